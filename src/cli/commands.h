@@ -1,0 +1,36 @@
+/// @file cli/commands.h
+/// The CLI's commands as functions (main.cpp only parses flags). Each returns an exit code:
+/// 0 success, 2 bad input, 1 internal error.
+#pragma once
+#include <string>
+#include <vector>
+
+namespace flipsim::cli {
+
+struct RunOptions {
+    std::string scene;             ///< empty: the built-in dam break
+    std::string out;               ///< empty: out/<scene name>
+    int frames = -1;               ///< -1: from the scene
+    int threads = 0;               ///< 0: all cores
+    std::vector<std::string> sets; ///< KEY=VALUE overrides
+    bool quiet = false;
+};
+int run_command(const RunOptions& o);
+
+struct ValidateOptions {
+    std::string scene;
+    std::vector<std::string> sets;
+};
+int validate_command(const ValidateOptions& o);
+
+struct BenchOptions {
+    std::vector<int> resolutions{64, 128};
+    int substeps = 10;
+    int warmup = 2;
+    int threads = 0;
+    std::string scene;             ///< empty: the benchmark dam break
+    std::vector<std::string> sets;
+};
+int bench_command(const BenchOptions& o);
+
+}  // namespace flipsim::cli

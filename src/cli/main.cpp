@@ -1,0 +1,51 @@
+/// @file cli/main.cpp
+/// The `flipsim` command line: flag parsing only; the commands live in commands.h.
+#include <CLI/CLI.hpp>
+
+#include "cli/commands.h"
+
+int main(int argc, char** argv) {
+    using namespace flipsim::cli;
+    CLI::App app{"flipsim: a PIC/FLIP liquid simulator"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", "flipsim 0.1.0");
+
+    RunOptions run;
+    auto* r = app.add_subcommand("run", "simulate a scene (default: the built-in dam break)");
+    r->add_option("scene", run.scene, "scene file (JSON)");
+    r->add_option("--out,-o", run.out, "output folder (default out/<scene name>)");
+    r->add_option("--frames", run.frames, "number of frames (overrides output.frames)")->check(CLI::Range(0, 1000000));
+    r->add_option("--threads", run.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
+    r->add_option("--set", run.sets, "override a scene key by dotted path, e.g. solver.flip_ratio=0.6")->allow_extra_args(false);
+    r->add_flag("--quiet,-q", run.quiet, "print nothing but errors");
+
+    ValidateOptions val;
+    auto* v = app.add_subcommand("validate", "check a scene and print it with every default filled in");
+    v->add_option("scene", val.scene, "scene file (JSON)")->required();
+    v->add_option("--set", val.sets, "override a scene key by dotted path")->allow_extra_args(false);
+
+    BenchOptions bench;
+    auto* b = app.add_subcommand("bench", "time the dam break per substep and per stage");
+    b->add_option("--resolutions", bench.resolutions, "cubic resolutions, e.g. 64,128")->delimiter(',')->check(CLI::Range(4, 1024));
+    b->add_option("--substeps", bench.substeps, "timed substeps per resolution")->check(CLI::Range(1, 100000));
+    b->add_option("--warmup", bench.warmup, "untimed substeps first")->check(CLI::Range(0, 100000));
+    b->add_option("--threads", bench.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
+    b->add_option("--set", bench.sets, "override a scene key of the benchmark scene")->allow_extra_args(false);
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);
+        return 2;  // bad input
+    }
+    if (*r) return run_command(run);
+    if (*v) return validate_command(val);
+    if (*b) return bench_command(bench);
+    return 2;
+}

@@ -1,0 +1,106 @@
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "cli/commands.h"
+#include "cli/progress.h"
+#include "flipsim/core/error.h"
+#include "flipsim/core/parallel.h"
+#include "flipsim/sim/simulation.h"
+#include "io/output.h"
+#include "io/ply.h"
+#include "io/scene_json.h"
+
+namespace flipsim::cli {
+
+namespace {
+
+std::vector<io::Override> parse_sets(const std::vector<std::string>& sets) {
+    std::vector<io::Override> o;
+    for (const auto& s : sets) o.push_back(io::parse_override(s));
+    return o;
+}
+
+Scene load(const std::string& path, const std::vector<std::string>& sets) {
+    const auto ov = parse_sets(sets);
+    return path.empty() ? io::default_scene(ov) : io::load_scene_file(path, ov);
+}
+
+/// Runs f, mapping exceptions to the CLI's exit codes with one clear message.
+template <class F>
+int guarded(F&& f) {
+    try {
+        return f();
+    } catch (const InputError& e) {
+        std::fprintf(stderr, "flipsim: %s\n", e.what());
+        return 2;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "flipsim: internal error: %s\n", e.what());
+        return 1;
+    }
+}
+
+}  // namespace
+
+int run_command(const RunOptions& o) {
+    return guarded([&] {
+        Scene scene = load(o.scene, o.sets);
+        if (o.frames >= 0) scene.output.frames = o.frames;
+        const std::string out = o.out.empty() ? "out/" + scene.name : o.out;
+        ThreadLimit limit(o.threads);
+        // Everything is validated before the first byte is written.
+        io::prepare_output_dir(out);
+        namespace fs = std::filesystem;
+        if (scene.output.particles) fs::create_directories(fs::path(out) / "particles");
+        io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
+
+        Simulation sim(scene);
+        io::StatsCsv stats;
+        const std::string stats_path = (fs::path(out) / "stats.csv").string();
+        auto write_frame = [&](FrameStats f) {
+            const auto t0 = std::chrono::steady_clock::now();
+            if (scene.output.particles) {
+                char comment[96];
+                std::snprintf(comment, sizeof comment, "flipsim frame %d time %.9g", f.frame, f.time);
+                io::write_file_atomic((fs::path(out) / io::particle_frame_name(f.frame)).string(),
+                                      io::encode_particles_ply(sim.particles(), comment));
+            }
+            f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            stats.add(f);
+            io::write_file_atomic(stats_path, stats.text());
+            return f;
+        };
+        Progress bar(scene.output.frames, !o.quiet);
+        if (!o.quiet && !bar.enabled())
+            std::fprintf(stderr, "flipsim: %s: %zu particles, %dx%dx%d cells, %d frames -> %s\n",
+                         scene.name.c_str(), sim.particles().size(), scene.resolution.x,
+                         scene.resolution.y, scene.resolution.z, scene.output.frames, out.c_str());
+        write_frame(sim.measure());
+        bool warned = false;
+        for (int k = 1; k <= scene.output.frames; ++k) {
+            const FrameStats f = write_frame(sim.advance_frame());
+            if (!f.pressure_converged && !warned && !o.quiet) {
+                std::fprintf(stderr, "\nflipsim: warning: frame %d: pressure solve stopped at max_iterations (%d) with relative residual %.3g\n",
+                             k, scene.solver.pressure_max_iterations, f.pressure_residual);
+                warned = true;
+            }
+            bar.update(k, f.substeps, f.particles);
+        }
+        bar.finish();
+        if (!o.quiet) std::fprintf(stderr, "flipsim: done: %s\n", out.c_str());
+        return 0;
+    });
+}
+
+int validate_command(const ValidateOptions& o) {
+    return guarded([&] {
+        const Scene scene = load(o.scene, o.sets);
+        std::cout << io::scene_to_json(scene);
+        const GridSpec g = scene.grid();
+        std::fprintf(stderr, "flipsim: %s is valid: %dx%dx%d cells of %.6g m\n",
+                     o.scene.empty() ? "<built-in dam_break>" : o.scene.c_str(), g.n.x, g.n.y, g.n.z, g.dx);
+        return 0;
+    });
+}
+
+}  // namespace flipsim::cli

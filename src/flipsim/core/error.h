@@ -1,0 +1,42 @@
+/// @file core/error.h
+/// Two kinds of failure (STYLE.md §7): InputError is the user's fault and names the file, the
+/// place and what was expected; FLIPSIM_CHECK guards internal invariants and is always on.
+#pragma once
+#include <stdexcept>
+#include <string>
+
+namespace flipsim {
+
+/// Bad user input. `where` is "line:column", a JSON pointer ("/solver/cfl") or empty.
+struct InputError : std::runtime_error {
+    InputError(std::string file_, std::string where_, std::string what_)
+        : std::runtime_error(format(file_, where_, what_)), file(std::move(file_)),
+          where(std::move(where_)), detail(std::move(what_)) {}
+    std::string file, where, detail;
+
+    static std::string format(const std::string& f, const std::string& w, const std::string& d) {
+        std::string s = f;
+        if (!w.empty()) s += (s.empty() ? "" : ":") + w;
+        return s.empty() ? d : s + ": " + d;
+    }
+};
+
+/// A broken internal invariant (a bug, not the user's fault).
+struct InternalError : std::logic_error {
+    using std::logic_error::logic_error;
+};
+
+[[noreturn]] void check_failed(const char* expr, const char* file, int line, const std::string& msg);
+
+}  // namespace flipsim
+
+#define FLIPSIM_CHECK(cond, msg)                                                 \
+    do {                                                                         \
+        if (!(cond)) ::flipsim::check_failed(#cond, __FILE__, __LINE__, (msg));  \
+    } while (0)
+
+#ifndef NDEBUG
+#define FLIPSIM_DCHECK(cond) FLIPSIM_CHECK(cond, "")
+#else
+#define FLIPSIM_DCHECK(cond) ((void)0)
+#endif

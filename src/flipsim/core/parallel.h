@@ -1,0 +1,104 @@
+/// @file core/parallel.h
+/// The one parallel idiom of flipsim (DESIGN.md §3): loops over fixed-size chunks of an index
+/// range or over k-slabs of a grid, via oneTBB. Chunk boundaries depend only on the range and the
+/// grain, never on the thread count, so per-chunk partial results combined in chunk order give
+/// bitwise identical answers for any number of threads.
+#pragma once
+#include <cstddef>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+
+namespace flipsim {
+
+/// body(begin, end) over [0, n) in chunks of `grain`.
+template <class F>
+void parallel_chunks(size_t n, size_t grain, F&& body) {
+    if (n == 0) return;
+    const size_t chunks = (n + grain - 1) / grain;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                          for (size_t c = r.begin(); c != r.end(); ++c) {
+                              const size_t b = c * grain;
+                              const size_t e = b + grain < n ? b + grain : n;
+                              body(b, e);
+                          }
+                      },
+                      tbb::simple_partitioner());
+}
+
+/// body(i) for every i in [0, n).
+template <class F>
+void parallel_for_each(size_t n, F&& body, size_t grain = 4096) {
+    parallel_chunks(n, grain, [&](size_t b, size_t e) {
+        for (size_t i = b; i < e; ++i) body(i);
+    });
+}
+
+/// body(j, k) for every row (j, k) of an (ny, nz) set of x-rows; rows are the unit of work.
+template <class F>
+void parallel_rows(int ny, int nz, F&& body) {
+    const size_t rows = size_t(ny) * size_t(nz);
+    parallel_chunks(rows, 8, [&](size_t b, size_t e) {
+        for (size_t r = b; r < e; ++r) body(int(r % size_t(ny)), int(r / size_t(ny)));
+    });
+}
+
+/// Deterministic reduction: value(begin, end) per fixed chunk, combined left to right.
+template <class T, class V, class C>
+T parallel_reduce_chunks(size_t n, size_t grain, T init, V&& value, C&& combine) {
+    if (n == 0) return init;
+    const size_t chunks = (n + grain - 1) / grain;
+    std::vector<T> partial(chunks, init);
+    parallel_chunks(n, grain, [&](size_t b, size_t e) { partial[b / grain] = value(b, e); });
+    T acc = init;
+    for (const T& p : partial) acc = combine(acc, p);
+    return acc;
+}
+
+/// Sum of f(i) over [0, n), deterministic for any thread count.
+template <class F>
+double parallel_sum(size_t n, F&& f, size_t grain = 8192) {
+    return parallel_reduce_chunks(
+        n, grain, 0.0,
+        [&](size_t b, size_t e) {
+            double s = 0.0;
+            for (size_t i = b; i < e; ++i) s += f(i);
+            return s;
+        },
+        [](double a, double b) { return a + b; });
+}
+
+/// Max of f(i) over [0, n) (order-independent, so exact for any thread count).
+template <class F>
+double parallel_max(size_t n, F&& f, double init = 0.0, size_t grain = 8192) {
+    return parallel_reduce_chunks(
+        n, grain, init,
+        [&](size_t b, size_t e) {
+            double m = init;
+            for (size_t i = b; i < e; ++i) {
+                const double v = f(i);
+                if (v > m) m = v;
+            }
+            return m;
+        },
+        [](double a, double b) { return a > b ? a : b; });
+}
+
+/// Limits the worker threads for the lifetime of the object (`--threads N`; 0 = all cores).
+class ThreadLimit {
+  public:
+    explicit ThreadLimit(int threads);
+    ~ThreadLimit();
+    ThreadLimit(const ThreadLimit&) = delete;
+    ThreadLimit& operator=(const ThreadLimit&) = delete;
+
+  private:
+    void* control_ = nullptr;
+};
+
+int default_thread_count();
+
+}  // namespace flipsim

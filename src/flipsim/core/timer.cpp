@@ -1,0 +1,25 @@
+#include "flipsim/core/timer.h"
+
+namespace flipsim {
+
+std::string_view stage_name(Stage s) {
+    switch (s) {
+        case Stage::Binning: return "binning";
+        case Stage::P2G: return "p2g";
+        case Stage::Labels: return "labels";
+        case Stage::LevelSet: return "levelset";
+        case Stage::Save: return "save";
+        case Stage::Forces: return "forces";
+        case Stage::Boundary: return "boundary";
+        case Stage::Pressure: return "pressure";
+        case Stage::Extrapolate: return "extrapolate";
+        case Stage::G2P: return "g2p";
+        case Stage::Advect: return "advect";
+        case Stage::PushOut: return "pushout";
+        case Stage::Output: return "output";
+        case Stage::Count: break;
+    }
+    return "?";
+}
+
+}  // namespace flipsim

@@ -1,0 +1,69 @@
+#include "flipsim/particles/seeding.h"
+
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+
+namespace flipsim {
+
+static uint64_t mix(uint64_t z) {
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+double hash_uniform(uint64_t seed, uint64_t a, uint64_t b) {
+    const uint64_t h = mix(mix(mix(seed) ^ a) ^ b);
+    return double(h >> 11) * (1.0 / 9007199254740992.0);
+}
+
+Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
+                       const SeedParams& prm) {
+    Particles out;
+    if (sources.empty()) return out;
+    const int ppc = prm.particles_per_cell;
+    const int s = int(std::lround(std::cbrt(double(ppc))));
+    const bool stratified = s * s * s == ppc;
+    const size_t cells = g.cell_count();
+
+    // Per x-row buffers keep the cell order (and so the output) independent of scheduling.
+    const size_t rows = size_t(g.n.y) * size_t(g.n.z);
+    std::vector<Particles> row_out(rows);
+    parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
+        Particles& r = row_out[size_t(j) + size_t(g.n.y) * size_t(k)];
+        for (int i = 0; i < g.n.x; ++i) {
+            const uint64_t cell = g.cell_index(i, j, k);
+            for (int q = 0; q < ppc; ++q) {
+                Vec3d u(hash_uniform(prm.seed, cell, uint64_t(q) * 3 + 0),
+                        hash_uniform(prm.seed, cell, uint64_t(q) * 3 + 1),
+                        hash_uniform(prm.seed, cell, uint64_t(q) * 3 + 2));
+                Vec3d local;
+                if (stratified) {
+                    const Vec3d sub(q % s, (q / s) % s, q / (s * s));
+                    local = (sub + Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * prm.jitter) *
+                            (1.0 / s);
+                } else {
+                    local = Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * prm.jitter;
+                }
+                const Vec3d p = g.origin + (Vec3d(i, j, k) + local) * g.dx;
+                for (const LiquidSource& src : sources) {
+                    if (src.shape.contains(p)) {
+                        r.push_back(p, src.velocity);
+                        break;
+                    }
+                }
+            }
+        }
+    });
+    size_t total = 0;
+    for (const auto& r : row_out) total += r.size();
+    out.reserve(total);
+    for (const auto& r : row_out)
+        for (int c = 0; c < Particles::kChannels; ++c)
+            out.channel(c).insert(out.channel(c).end(), r.channel(c).begin(), r.channel(c).end());
+    (void)cells;
+    return out;
+}
+
+}  // namespace flipsim

@@ -1,0 +1,35 @@
+/// @file particles/seeding.h
+/// Fills liquid sources with jittered particles. Each cell is split into s³ sub-cells
+/// (s = cbrt(particles_per_cell) when that is an integer) with one particle jittered inside each;
+/// otherwise particles are uniform random in the cell. The random numbers come from a counter
+/// hash of (seed, cell, particle), so seeding is reproducible and independent of thread count.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "flipsim/geometry/shapes.h"
+#include "flipsim/grid/grid_spec.h"
+#include "flipsim/particles/particles.h"
+
+namespace flipsim {
+
+struct LiquidSource {
+    Shape shape;
+    Vec3d velocity;
+};
+
+struct SeedParams {
+    int particles_per_cell = 8;
+    uint64_t seed = 1;
+    double jitter = 1.0;  ///< 0 = sub-cell centres, 1 = anywhere in the sub-cell
+};
+
+/// Particles inside the union of the sources; a particle takes the velocity of the first source
+/// (in list order) that contains it.
+Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
+                       const SeedParams& params);
+
+/// Uniform double in [0,1) from a counter (splitmix64 finaliser).
+double hash_uniform(uint64_t seed, uint64_t a, uint64_t b);
+
+}  // namespace flipsim

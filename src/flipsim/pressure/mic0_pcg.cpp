@@ -1,0 +1,100 @@
+#include "flipsim/pressure/mic0_pcg.h"
+
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+
+namespace flipsim {
+
+namespace {
+constexpr double kTau = 0.97, kSigma = 0.25;
+
+void apply_mic0(const PoissonSystem& A, const std::vector<double>& precon,
+                std::span<const double> r, std::span<double> z, std::vector<double>& q) {
+    const size_t m = A.size();
+    q.resize(m);
+    // Forward: L q = r, where L's strictly lower part is A's lower part times precon.
+    for (size_t u = 0; u < m; ++u) {
+        double t = r[u];
+        for (int a = 0; a < 3; ++a) {
+            const int32_t v = A.nbr_minus[a][u];
+            if (v >= 0) t -= A.plus[a][size_t(v)] * precon[size_t(v)] * q[size_t(v)];
+        }
+        q[u] = t * precon[u];
+    }
+    // Backward: Lᵀ z = q.
+    for (size_t u = m; u-- > 0;) {
+        double t = q[u];
+        for (int a = 0; a < 3; ++a) {
+            const int32_t v = A.nbr_plus[a][u];
+            if (v >= 0) t -= A.plus[a][u] * precon[u] * z[size_t(v)];
+        }
+        z[u] = t * precon[u];
+    }
+}
+}  // namespace
+
+void mic0_factor(const PoissonSystem& A, std::vector<double>& precon) {
+    const size_t m = A.size();
+    precon.assign(m, 0.0);
+    for (size_t u = 0; u < m; ++u) {
+        double e = A.diag[u];
+        for (int a = 0; a < 3; ++a) {
+            const int32_t v = A.nbr_minus[a][u];
+            if (v < 0) continue;
+            const double av = A.plus[a][size_t(v)] * precon[size_t(v)];
+            e -= av * av;
+            double other = 0.0;
+            for (int b = 0; b < 3; ++b)
+                if (b != a) other += A.plus[b][size_t(v)];
+            e -= kTau * A.plus[a][size_t(v)] * other * precon[size_t(v)] * precon[size_t(v)];
+        }
+        if (e < kSigma * A.diag[u]) e = A.diag[u];
+        precon[u] = 1.0 / std::sqrt(e);
+    }
+}
+
+double max_abs(std::span<const double> v) {
+    return parallel_max(v.size(), [&](size_t i) { return std::abs(v[i]); });
+}
+
+double dot(std::span<const double> a, std::span<const double> b) {
+    return parallel_sum(a.size(), [&](size_t i) { return a[i] * b[i]; });
+}
+
+SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
+                           double tol, int max_it, PcgScratch& sc) {
+    const size_t m = A.size();
+    SolveResult res;
+    std::fill(x.begin(), x.end(), 0.0);
+    const double bnorm = max_abs(b);
+    if (m == 0 || bnorm == 0.0) return res;
+    mic0_factor(A, sc.precon);
+    sc.r.assign(b.begin(), b.end());
+    sc.z.resize(m);
+    sc.s.resize(m);
+    apply_mic0(A, sc.precon, sc.r, sc.z, sc.q);
+    sc.s = sc.z;
+    double sigma = dot(sc.z, sc.r);
+    res.residual = 1.0;
+    for (int it = 1; it <= max_it; ++it) {
+        apply_poisson(A, sc.s, sc.z);
+        const double alpha = sigma / dot(sc.z, sc.s);
+        parallel_for_each(m, [&](size_t i) {
+            x[i] += alpha * sc.s[i];
+            sc.r[i] -= alpha * sc.z[i];
+        });
+        res.iterations = it;
+        res.residual = max_abs(sc.r) / bnorm;
+        if (res.residual <= tol) return res;
+        apply_mic0(A, sc.precon, sc.r, sc.z, sc.q);
+        const double sigma_new = dot(sc.z, sc.r);
+        const double beta = sigma_new / sigma;
+        parallel_for_each(m, [&](size_t i) { sc.s[i] = sc.z[i] + beta * sc.s[i]; });
+        sigma = sigma_new;
+    }
+    res.converged = false;
+    return res;
+}
+
+}  // namespace flipsim

@@ -1,0 +1,36 @@
+/// @file pressure/mic0_pcg.h
+/// Conjugate gradients preconditioned with modified incomplete Cholesky, MIC(0)
+/// (Bridson 2nd ed. §5.4, Fig. 5.6-5.8; tuning τ = 0.97, safety σ = 0.25). Converged when
+/// max|r| <= tolerance · max|b|. The triangular solves are sequential; everything else runs in
+/// parallel with fixed-chunk reductions, so results are identical for any thread count.
+#pragma once
+#include <span>
+#include <vector>
+
+#include "flipsim/pressure/poisson.h"
+
+namespace flipsim {
+
+struct SolveResult {
+    int iterations = 0;
+    double residual = 0.0;  ///< final max|r| / max|b| (0 when b = 0)
+    bool converged = true;
+};
+
+struct PcgScratch {
+    std::vector<double> precon, r, z, s, q;
+};
+
+/// Computes the MIC(0) factor of A into `precon`.
+void mic0_factor(const PoissonSystem& A, std::vector<double>& precon);
+
+/// Solves A x = b; x is overwritten (starts from 0).
+SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
+                           double tolerance, int max_iterations, PcgScratch& scratch);
+
+/// max |v_i|, parallel and exact.
+double max_abs(std::span<const double> v);
+/// Σ a_i b_i with fixed-chunk partials (deterministic for any thread count).
+double dot(std::span<const double> a, std::span<const double> b);
+
+}  // namespace flipsim

@@ -1,0 +1,199 @@
+#include "flipsim/pressure/poisson.h"
+
+#include <algorithm>
+#include <numeric>
+
+#include "flipsim/core/parallel.h"
+
+namespace flipsim {
+
+namespace {
+size_t flat(const Index3& n, int i, int j, int k) {
+    return size_t(i) + size_t(n.x) * (size_t(j) + size_t(n.y) * size_t(k));
+}
+int find_root(std::vector<int32_t>& parent, int32_t x) {
+    while (parent[size_t(x)] != x) {
+        parent[size_t(x)] = parent[size_t(parent[size_t(x)])];
+        x = parent[size_t(x)];
+    }
+    return x;
+}
+}  // namespace
+
+void build_poisson(const CellLabels& labels, const Array3<float>& phi,
+                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A) {
+    const Index3 n = labels.size();
+    A.n = n;
+    A.unknown_of_cell.assign(n.count(), -1);
+    A.cell_of_unknown.clear();
+    for (size_t c = 0; c < n.count(); ++c)
+        if (labels[c] == kFluid) {
+            A.unknown_of_cell[c] = int32_t(A.cell_of_unknown.size());
+            A.cell_of_unknown.push_back(uint32_t(c));
+        }
+    const size_t m = A.size();
+    A.diag.assign(m, 0.0);
+    for (int a = 0; a < 3; ++a) {
+        A.plus[a].assign(m, 0.0);
+        A.nbr_plus[a].assign(m, -1);
+        A.nbr_minus[a].assign(m, -1);
+        A.theta[a][0].assign(m, 1.0);
+        A.theta[a][1].assign(m, 1.0);
+    }
+    std::vector<uint8_t> touches_air(m, 0);
+
+    parallel_for_each(m, [&](size_t u) {
+        const size_t c = A.cell_of_unknown[u];
+        const int i = int(c % size_t(n.x)), j = int((c / size_t(n.x)) % size_t(n.y)),
+                  k = int(c / (size_t(n.x) * size_t(n.y)));
+        const Index3 me{i, j, k};
+        const double phi_i = phi(i, j, k);
+        double d = 0.0;
+        for (int a = 0; a < 3; ++a)
+            for (int side = 0; side < 2; ++side) {
+                A.theta[a][side][u] = 0.0;
+                Index3 face = me, nb = me;
+                if (side == 1) face[a] += 1;
+                nb[a] += side == 0 ? -1 : 1;
+                const double w = weights[a](face.x, face.y, face.z);
+                if (w <= 0.0) continue;
+                if (nb[a] < 0 || nb[a] >= n[a]) continue;  // domain sides are closed (w = 0)
+                const size_t nc = flat(n, nb.x, nb.y, nb.z);
+                const uint8_t lab = labels[nc];
+                if (lab == kFluid) {
+                    d += w;
+                    const int32_t v = A.unknown_of_cell[nc];
+                    if (side == 1) { A.plus[a][u] = -w; A.nbr_plus[a][u] = v; }
+                    else A.nbr_minus[a][u] = v;
+                } else if (lab == kAir) {
+                    double th = 1.0;
+                    if (opt.ghost_fluid) {
+                        const double phi_j = phi[nc];
+                        if (phi_i >= 0.0) th = opt.theta_min;         // surface at the centre
+                        else if (phi_j < 0.0) th = 1.0;               // surface beyond the air centre
+                        else th = phi_i / (phi_i - phi_j);
+                        th = std::clamp(th, opt.theta_min, 1.0);
+                    }
+                    A.theta[a][side][u] = th;
+                    d += w / th;
+                    touches_air[u] = 1;
+                }
+            }
+        A.diag[u] = d;
+    }, 2048);
+
+    // Regions with no air cell are singular (pure Neumann). Pin each one's lowest unknown to
+    // p = 0 and decouple it; poisson_rhs removes the region's mean so the system is compatible.
+    // The union-find runs serially in unknown order, so the choice is deterministic.
+    std::vector<int32_t> parent(m);
+    std::iota(parent.begin(), parent.end(), 0);
+    for (size_t u = 0; u < m; ++u)
+        for (int a = 0; a < 3; ++a) {
+            const int32_t v = A.nbr_plus[a][u];
+            if (v < 0) continue;
+            const int ru = find_root(parent, int32_t(u)), rv = find_root(parent, v);
+            if (ru != rv) parent[size_t(std::max(ru, rv))] = std::min(ru, rv);
+        }
+    std::vector<uint8_t> root_has_air(m, 0);
+    for (size_t u = 0; u < m; ++u)
+        if (touches_air[u]) root_has_air[size_t(find_root(parent, int32_t(u)))] = 1;
+    A.neumann_region.assign(m, -1);
+    for (size_t u = 0; u < m; ++u) {
+        const int32_t r = find_root(parent, int32_t(u));
+        if (!root_has_air[size_t(r)]) A.neumann_region[u] = r;
+    }
+    for (size_t u = 0; u < m; ++u) {
+        if (A.neumann_region[u] != int32_t(u)) continue;
+        A.diag[u] = 1.0;
+        for (int a = 0; a < 3; ++a) {
+            const int32_t vp = A.nbr_plus[a][u], vm = A.nbr_minus[a][u];
+            if (vp >= 0) { A.nbr_minus[a][size_t(vp)] = -1; A.plus[a][u] = 0; A.nbr_plus[a][u] = -1; }
+            if (vm >= 0) { A.plus[a][size_t(vm)] = 0; A.nbr_plus[a][size_t(vm)] = -1; A.nbr_minus[a][u] = -1; }
+        }
+    }
+}
+
+void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays<float>& weights,
+                 std::vector<double>& b) {
+    (void)weights;
+    const size_t m = A.size();
+    const Index3 n = A.n;
+    b.resize(m);
+    parallel_for_each(m, [&](size_t u) {
+        const size_t c = A.cell_of_unknown[u];
+        const int i = int(c % size_t(n.x)), j = int((c / size_t(n.x)) % size_t(n.y)),
+                  k = int(c / (size_t(n.x) * size_t(n.y)));
+        // Closed faces hold the solid velocity (apply_solid_boundary), so the flux through every
+        // face is the stored velocity: -(Σ ± u_f)·dx in the dx²-scaled system.
+        const double div = double(vel.u(i + 1, j, k)) - vel.u(i, j, k) + vel.v(i, j + 1, k) -
+                           vel.v(i, j, k) + vel.w(i, j, k + 1) - vel.w(i, j, k);
+        b[u] = -div;
+    }, 4096);
+    // Air-free regions: remove the mean (serial sums, deterministic) and zero the pinned row.
+    std::vector<double> sum(m, 0.0);
+    std::vector<uint32_t> cnt(m, 0);
+    bool any = false;
+    for (size_t u = 0; u < m; ++u) {
+        const int32_t r = A.neumann_region[u];
+        if (r < 0) continue;
+        any = true;
+        sum[size_t(r)] += b[u];
+        ++cnt[size_t(r)];
+    }
+    if (!any) return;
+    for (size_t u = 0; u < m; ++u) {
+        const int32_t r = A.neumann_region[u];
+        if (r < 0) continue;
+        b[u] = r == int32_t(u) ? 0.0 : b[u] - sum[size_t(r)] / cnt[size_t(r)];
+    }
+}
+
+void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y) {
+    parallel_for_each(A.size(), [&](size_t u) {
+        double s = A.diag[u] * x[u];
+        for (int a = 0; a < 3; ++a) {
+            const int32_t vp = A.nbr_plus[a][u];
+            if (vp >= 0) s += A.plus[a][u] * x[size_t(vp)];
+            const int32_t vm = A.nbr_minus[a][u];
+            if (vm >= 0) s += A.plus[a][size_t(vm)] * x[size_t(vm)];
+        }
+        y[u] = s;
+    }, 4096);
+}
+
+void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> p,
+                                const MacArrays<float>& weights, MacVelocity& vel) {
+    const Index3 n = A.n;
+    for (int a = 0; a < 3; ++a) {
+        Index3 fs = n;
+        fs[a] += 1;
+        Array3<float>& u = vel[a];
+        const Array3<float>& w = weights[a];
+        parallel_rows(fs.y, fs.z, [&](int j, int k) {
+            for (int i = 0; i < fs.x; ++i) {
+                if (w(i, j, k) <= 0.0f) continue;
+                Index3 lo{i, j, k}, hi{i, j, k};
+                lo[a] -= 1;
+                if (lo[a] < 0 || hi[a] >= n[a]) continue;
+                const int32_t ul = A.unknown_of_cell[flat(n, lo.x, lo.y, lo.z)];
+                const int32_t uh = A.unknown_of_cell[flat(n, hi.x, hi.y, hi.z)];
+                if (ul < 0 && uh < 0) continue;
+                double grad;
+                if (ul >= 0 && uh >= 0) {
+                    grad = p[size_t(uh)] - p[size_t(ul)];
+                } else if (ul >= 0) {  // air (ghost pressure) or solid above
+                    const double th = A.theta[a][1][size_t(ul)];
+                    if (th <= 0.0) continue;
+                    grad = -p[size_t(ul)] / th;
+                } else {
+                    const double th = A.theta[a][0][size_t(uh)];
+                    if (th <= 0.0) continue;
+                    grad = p[size_t(uh)] / th;
+                }
+                u(i, j, k) -= float(grad);
+            }
+        });
+    }
+}
+
+}  // namespace flipsim

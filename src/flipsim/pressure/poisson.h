@@ -1,0 +1,56 @@
+/// @file pressure/poisson.h
+/// The pressure Poisson system over FLUID cells (DESIGN.md §1 step 7; Bridson 2nd ed. §5),
+/// scaled by dx² so the coefficients are face open fractions:
+///     A_ii = Σ_f w_f c_f,  A_ij = -w_f (j FLUID),   c_f = 1 (FLUID neighbour) or 1/θ (AIR),
+///     b_i  = -dx · Σ_f ±w_f u_f = -dx² (∇·u)_i,
+/// for p̂ = p·dt/ρ. The free surface uses the ghost-fluid method of Gibou, Fedkiw, Cheng & Kang
+/// 2002: across a FLUID/AIR face, θ = φ_i/(φ_i - φ_j) ∈ [θ_min, 1] is where p = 0 lies between
+/// the two centres, which makes the surface condition second order. With ghost_fluid = false
+/// θ = 1 (p = 0 at the air cell centre), the first-order reference. The operator is applied
+/// matrix-free from the 7-point stencil coefficients. A fluid region touching no air (a closed,
+/// full container) has a singular system; its right-hand side is made compatible by removing its
+/// mean, and one cell is pinned to p = 0.
+#pragma once
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "flipsim/grid/array3.h"
+#include "flipsim/grid/mac_grid.h"
+#include "flipsim/stages/labels.h"
+
+namespace flipsim {
+
+struct PoissonOptions {
+    bool ghost_fluid = true;
+    double theta_min = 0.01;
+};
+
+struct PoissonSystem {
+    Index3 n;                               ///< grid cells
+    std::vector<int32_t> unknown_of_cell;   ///< cell -> unknown, -1 if not FLUID
+    std::vector<uint32_t> cell_of_unknown;  ///< unknown -> cell, ascending
+    std::vector<double> diag;               ///< A_ii
+    std::vector<double> plus[3];            ///< A_ij to the +axis neighbour (≤ 0; 0 if none)
+    std::vector<int32_t> nbr_plus[3], nbr_minus[3];  ///< neighbour unknowns, -1 if none
+    std::vector<double> theta[3][2];        ///< θ at the -/+ face along each axis; 0 if not AIR
+    std::vector<int32_t> neumann_region;    ///< per unknown: its region's pinned unknown, or -1
+    size_t size() const { return cell_of_unknown.size(); }
+};
+
+/// Builds A (and the unknown numbering) from the labels, the liquid level set and face weights.
+void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,
+                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A);
+
+/// b = -dx² ∇·u over the unknowns, made compatible on regions without air.
+void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays<float>& weights,
+                 std::vector<double>& b);
+
+/// y = A x (matrix-free stencil application).
+void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y);
+
+/// u -= ∇p̂ on faces next to FLUID cells (ghost values across the free surface).
+void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> p,
+                                const MacArrays<float>& weights, MacVelocity& vel);
+
+}  // namespace flipsim

@@ -1,0 +1,69 @@
+/// @file sim/scene.h
+/// A scene as plain data: what the JSON scene file describes (docs/scene_format.md), already
+/// validated. The solver core never parses files; src/io/scene_json.* fills this struct.
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "flipsim/grid/grid_spec.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/stages/advect.h"
+#include "flipsim/stages/level_set.h"
+#include "flipsim/stages/project.h"
+
+namespace flipsim {
+
+enum class TransferKind { Flip, Pic };
+
+struct SolverSettings {
+    TransferKind transfer = TransferKind::Flip;
+    double flip_ratio = 0.95;
+    AdvectionScheme advection = AdvectionScheme::RK2;
+    double cfl = 3.0;
+    int max_substeps = 64;
+    std::optional<double> fixed_dt;
+    int particles_per_cell = 8;
+    uint64_t seed = 1;
+    double jitter = 1.0;
+    double density = 1000.0;
+    int extrapolation_layers = 0;  ///< 0 = automatic: ceil(cfl) + 2
+    LevelSetParams level_set;
+    // pressure
+    PressureSolverKind pressure_solver = PressureSolverKind::Mic0Pcg;
+    double pressure_tolerance = 1e-6;
+    int pressure_max_iterations = 2000;
+    bool ghost_fluid = true;
+    double theta_min = 0.01;
+
+    int resolved_extrapolation_layers() const;
+    double effective_flip_ratio() const { return transfer == TransferKind::Pic ? 0.0 : flip_ratio; }
+};
+
+struct OutputSettings {
+    double fps = 30.0;
+    int frames = 60;
+    bool particles = true;
+};
+
+struct Scene {
+    std::string name = "scene";
+    Vec3d domain_min{0, 0, 0}, domain_max{1, 1, 1};
+    Index3 resolution{32, 32, 32};
+    Vec3d gravity{0, -9.81, 0};
+    SolverSettings solver;
+    std::vector<LiquidSource> liquids;
+    OutputSettings output;
+
+    GridSpec grid() const;
+};
+
+/// The built-in default scene (`flipsim run` with no file): a dam break in a unit box.
+Scene default_dam_break(int resolution = 64);
+
+std::string_view to_string(TransferKind k);
+std::string_view to_string(AdvectionScheme s);
+std::string_view to_string(PressureSolverKind s);
+
+}  // namespace flipsim

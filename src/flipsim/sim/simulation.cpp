@@ -1,0 +1,160 @@
+#include "flipsim/sim/simulation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "flipsim/core/error.h"
+#include "flipsim/sim/diagnostics.h"
+#include "flipsim/stages/advect.h"
+#include "flipsim/stages/extrapolate.h"
+#include "flipsim/stages/forces.h"
+#include "flipsim/stages/g2p.h"
+#include "flipsim/stages/level_set.h"
+#include "flipsim/stages/p2g.h"
+
+namespace flipsim {
+
+Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) {
+    SeedParams sp;
+    sp.particles_per_cell = scene_.solver.particles_per_cell;
+    sp.seed = scene_.solver.seed;
+    sp.jitter = scene_.solver.jitter;
+    particles_ = seed_liquids(scene_.liquids, grid_, sp);
+    weights_ = domain_face_weights(grid_);
+    vel_.resize(grid_);
+    vel_old_.resize(grid_);
+    valid_.resize(grid_);
+    labels_.resize(grid_.n);
+    phi_.resize(grid_.n);
+}
+
+double Simulation::particle_mass() const {
+    return scene_.solver.density * grid_.dx * grid_.dx * grid_.dx /
+           scene_.solver.particles_per_cell;
+}
+
+double Simulation::cfl_dt() const {
+    // Bridson 2nd ed. §3.3: add sqrt(5 dx |g|) so gravity cannot push a particle past the CFL
+    // distance within the step.
+    const double umax = max_speed(particles_) + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
+    if (umax <= 0) return 1.0 / scene_.output.fps;
+    return scene_.solver.cfl * grid_.dx / umax;
+}
+
+ProjectParams Simulation::project_params(double dt) const {
+    ProjectParams pp;
+    pp.solver = scene_.solver.pressure_solver;
+    pp.tolerance = scene_.solver.pressure_tolerance;
+    pp.max_iterations = scene_.solver.pressure_max_iterations;
+    pp.poisson.ghost_fluid = scene_.solver.ghost_fluid;
+    pp.poisson.theta_min = scene_.solver.theta_min;
+    pp.dt = dt;
+    pp.density = scene_.solver.density;
+    return pp;
+}
+
+void Simulation::classify(StageClock& clock) {
+    bin_particles(particles_, grid_, bins_, bin_scratch_);
+    clock.lap(Stage::Binning);
+    label_cells(bins_, grid_, labels_);
+    clock.lap(Stage::Labels);
+    build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set, phi_);
+    clock.lap(Stage::LevelSet);
+}
+
+SubstepStats Simulation::substep(double dt) {
+    SubstepStats st;
+    st.dt = dt;
+    const SolverSettings& s = scene_.solver;
+    const int layers = s.resolved_extrapolation_layers();
+    StageClock clock(st.ms);
+
+    bin_particles(particles_, grid_, bins_, bin_scratch_);                 clock.lap(Stage::Binning);
+    particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
+    label_cells(bins_, grid_, labels_);                                    clock.lap(Stage::Labels);
+    build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, phi_); clock.lap(Stage::LevelSet);
+    // The FLIP delta needs u_old wherever G2P will sample, so extrapolate before saving it.
+    apply_solid_boundary(weights_, vel_, &valid_);
+    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);
+    vel_old_ = vel_;                                                       clock.lap(Stage::Save);
+    add_body_force(scene_.gravity, dt, labels_, weights_, grid_, vel_);   clock.lap(Stage::Forces);
+    apply_solid_boundary(weights_, vel_);                                  clock.lap(Stage::Boundary);
+    st.pressure = project(labels_, phi_, weights_, grid_, project_params(dt), project_, vel_);
+    st.max_divergence = max_fluid_divergence(vel_, labels_, grid_);       clock.lap(Stage::Pressure);
+    mark_fluid_faces(labels_, weights_, grid_, valid_);
+    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);
+    grid_to_particles(vel_, vel_old_, s.effective_flip_ratio(), grid_, particles_);
+                                                                           clock.lap(Stage::G2P);
+    advect_particles(vel_, dt, s.advection, grid_, particles_);            clock.lap(Stage::Advect);
+    st.pushed = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
+                                                                           clock.lap(Stage::PushOut);
+    return st;
+}
+
+void Simulation::fill_state_stats(FrameStats& f) {
+    StageClock clock(f.ms);
+    classify(clock);
+    f.frame = frame_;
+    f.time = time_;
+    f.particles = particles_.size();
+    f.fluid_cells = size_t(std::count(labels_.span().begin(), labels_.span().end(), uint8_t(kFluid)));
+    f.liquid_volume = liquid_volume(phi_, grid_);
+    f.kinetic_energy = kinetic_energy(particles_, particle_mass());
+    f.max_speed = max_speed(particles_);
+    if (count_non_finite(particles_) > 0)
+        throw InternalError("non-finite particle position or velocity at t = " +
+                            std::to_string(time_) + " s");
+}
+
+FrameStats Simulation::measure() {
+    FrameStats f;
+    const auto t0 = std::chrono::steady_clock::now();
+    fill_state_stats(f);
+    f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return f;
+}
+
+FrameStats Simulation::advance_frame() {
+    const auto t0 = std::chrono::steady_clock::now();
+    FrameStats f;
+    const double fps = scene_.output.fps;
+    const double frame_dt = 1.0 / fps;
+    const double t_end = double(frame_ + 1) / fps;
+    const SolverSettings& s = scene_.solver;
+    int count = 0;
+    while (true) {
+        const double remaining = t_end - time_;
+        if (remaining <= 1e-9 * frame_dt) break;
+        double dt;
+        if (s.fixed_dt) {
+            dt = std::min(*s.fixed_dt, remaining);
+        } else {
+            dt = cfl_dt();
+            const int left = s.max_substeps - count;
+            // Never exceed max_substeps: the remaining steps must cover the rest of the frame.
+            dt = left <= 1 ? remaining : std::max(dt, remaining / left);
+            // Avoid a sliver step at the end of the frame: split the last two evenly.
+            if (dt < remaining && dt > 0.5 * remaining && left > 1) dt = 0.5 * remaining;
+            dt = std::min(dt, remaining);
+        }
+        const SubstepStats st = substep(dt);
+        ++count;
+        time_ = (dt >= remaining) ? t_end : time_ + dt;
+        f.ms += st.ms;
+        f.pressure_iterations = std::max(f.pressure_iterations, st.pressure.iterations);
+        f.pressure_residual = std::max(f.pressure_residual, st.pressure.residual);
+        f.pressure_converged = f.pressure_converged && st.pressure.converged;
+        f.max_divergence = st.max_divergence;
+        f.pushed += st.pushed;
+        if (dt >= remaining) break;
+    }
+    time_ = t_end;
+    ++frame_;
+    f.substeps = count;
+    fill_state_stats(f);
+    f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return f;
+}
+
+}  // namespace flipsim

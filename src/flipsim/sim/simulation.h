@@ -1,0 +1,93 @@
+/// @file sim/simulation.h
+/// Sequences the stages of one substep (DESIGN.md §1) and splits frames into CFL substeps.
+/// It owns the state (particles, grids, scratch) but no algorithm: each stage is a free function
+/// in stages/ with its inputs and outputs visible here.
+#pragma once
+#include <vector>
+
+#include "flipsim/core/timer.h"
+#include "flipsim/particles/binning.h"
+#include "flipsim/sim/scene.h"
+#include "flipsim/stages/boundary.h"
+#include "flipsim/stages/labels.h"
+#include "flipsim/stages/project.h"
+#include "flipsim/stages/push_out.h"
+
+namespace flipsim {
+
+struct SubstepStats {
+    double dt = 0;
+    ProjectStats pressure;
+    double max_divergence = 0;  ///< max |∇·u| over FLUID cells after projection (1/s)
+    size_t pushed = 0;
+    StageTimes ms;
+};
+
+/// One stats.csv row.
+struct FrameStats {
+    int frame = 0;
+    double time = 0;
+    int substeps = 0;
+    size_t particles = 0;
+    size_t fluid_cells = 0;
+    double liquid_volume = 0;       ///< m³, from the particle level set (level_set.h)
+    double kinetic_energy = 0;      ///< J
+    double max_speed = 0;           ///< m/s
+    double max_divergence = 0;      ///< 1/s, after the frame's last projection
+    int pressure_iterations = 0;    ///< largest among the frame's substeps
+    double pressure_residual = 0;   ///< largest final relative residual among the substeps
+    bool pressure_converged = true;
+    size_t pushed = 0;              ///< particles pushed out of walls during the frame
+    double wall_seconds = 0;
+    StageTimes ms;
+};
+
+class Simulation {
+  public:
+    explicit Simulation(const Scene& scene);
+
+    const Scene& scene() const { return scene_; }
+    const GridSpec& grid() const { return grid_; }
+    const Particles& particles() const { return particles_; }
+    Particles& particles() { return particles_; }
+    double time() const { return time_; }
+    int frame() const { return frame_; }
+    double particle_mass() const;
+
+    /// Largest stable substep from the CFL condition (before frame clamping).
+    double cfl_dt() const;
+    /// Advances by exactly dt.
+    SubstepStats substep(double dt);
+    /// Advances to the next frame time (frame + 1) / fps and returns its stats row.
+    FrameStats advance_frame();
+    /// Stats of the current state without advancing (frame 0's row).
+    FrameStats measure();
+
+    // Read access for tests and tools.
+    const MacVelocity& velocity() const { return vel_; }
+    const CellLabels& labels() const { return labels_; }
+    const Array3<float>& liquid_phi() const { return phi_; }
+    const ProjectScratch& projection() const { return project_; }
+    ProjectParams project_params(double dt) const;
+
+  private:
+    void classify(StageClock& clock);
+    void fill_state_stats(FrameStats& f);
+
+    Scene scene_;
+    GridSpec grid_;
+    Particles particles_;
+    ParticleBins bins_;
+    BinScratch bin_scratch_;
+    MacVelocity vel_, vel_old_;
+    FaceFlags valid_;
+    Array3<uint8_t> flag_scratch_;
+    FaceWeights weights_;
+    CellLabels labels_;
+    Array3<float> phi_;
+    ProjectScratch project_;
+    double time_ = 0;
+    int frame_ = 0;
+};
+
+}  // namespace flipsim

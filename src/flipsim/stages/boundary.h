@@ -1,0 +1,20 @@
+/// @file stages/boundary.h
+/// Solid boundary condition (DESIGN.md §1 step 6): on faces closed by a solid, u·n = u_solid·n.
+/// Face weights are the open fraction of each face (1 open, 0 closed; fractional values are the
+/// cut-cell areas of Batty, Bertails & Bridson 2007). The six domain sides are closed, free-slip
+/// walls: only the normal component is constrained.
+#pragma once
+#include "flipsim/grid/mac_grid.h"
+#include "flipsim/stages/p2g.h"
+
+namespace flipsim {
+
+using FaceWeights = MacArrays<float>;
+
+/// Open fractions for a box domain with solid walls: 0 on the outermost faces, 1 elsewhere.
+FaceWeights domain_face_weights(const GridSpec& g);
+
+/// Sets closed faces (weight 0) to the (static) wall velocity 0 and marks them valid.
+void apply_solid_boundary(const FaceWeights& weights, MacVelocity& vel, FaceFlags* valid = nullptr);
+
+}  // namespace flipsim

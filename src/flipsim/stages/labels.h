@@ -1,0 +1,17 @@
+/// @file stages/labels.h
+/// Cell classification (DESIGN.md §1 step 3): FLUID cells hold particles, SOLID cells are inside
+/// an obstacle, AIR is the rest. The domain walls are closed faces, not solid cells.
+#pragma once
+#include <cstdint>
+
+#include "flipsim/grid/array3.h"
+#include "flipsim/particles/binning.h"
+
+namespace flipsim {
+
+enum CellLabel : uint8_t { kAir = 0, kFluid = 1, kSolid = 2 };
+using CellLabels = Array3<uint8_t>;
+
+void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels);
+
+}  // namespace flipsim

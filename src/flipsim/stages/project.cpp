@@ -1,0 +1,45 @@
+#include "flipsim/stages/project.h"
+
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/operators.h"
+
+namespace flipsim {
+
+ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
+                     const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
+                     ProjectScratch& s, MacVelocity& vel) {
+    build_poisson(labels, liquid_phi, weights, prm.poisson, s.system);
+    poisson_rhs(s.system, vel, weights, s.rhs);
+    s.pressure.resize(s.system.size());
+    const SolveResult r = solve_mic0_pcg(s.system, s.rhs, s.pressure, prm.tolerance,
+                                         prm.max_iterations, s.pcg);
+    subtract_pressure_gradient(s.system, s.pressure, weights, vel);
+    ProjectStats st;
+    st.iterations = r.iterations;
+    st.residual = r.residual;
+    st.converged = r.converged;
+    st.unknowns = s.system.size();
+    (void)g;
+    return st;
+}
+
+double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g) {
+    return parallel_max(g.cell_count(), [&](size_t c) {
+        if (labels[c] != kFluid) return 0.0;
+        const int i = int(c % size_t(g.n.x)), j = int((c / size_t(g.n.x)) % size_t(g.n.y)),
+                  k = int(c / (size_t(g.n.x) * size_t(g.n.y)));
+        return std::abs(divergence(vel, g, i, j, k));
+    });
+}
+
+Array3<float> pressure_field(const ProjectScratch& s, const GridSpec& g, const ProjectParams& prm) {
+    Array3<float> p(g.n, 0.0f);
+    const double scale = prm.dt > 0 ? prm.density / prm.dt : 0.0;
+    for (size_t u = 0; u < s.system.size(); ++u)
+        p[s.system.cell_of_unknown[u]] = float(s.pressure[u] * scale);
+    return p;
+}
+
+}  // namespace flipsim

@@ -1,0 +1,49 @@
+/// @file stages/project.h
+/// Pressure projection (DESIGN.md §1 step 7): solve A p̂ = -dx²∇·u* over FLUID cells
+/// (pressure/poisson.h) with MIC(0)-PCG, then u = u* - ∇p̂. The residual of the solve is exactly
+/// -dx²∇·u of the projected field, so max|∇·u| after projection is at solver tolerance.
+/// Preconditions: labels, liquid_phi and weights current; closed faces hold the solid velocity.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "flipsim/pressure/mic0_pcg.h"
+#include "flipsim/stages/boundary.h"
+
+namespace flipsim {
+
+enum class PressureSolverKind { Mic0Pcg };
+
+struct ProjectParams {
+    PressureSolverKind solver = PressureSolverKind::Mic0Pcg;
+    double tolerance = 1e-6;
+    int max_iterations = 2000;
+    PoissonOptions poisson;
+    double dt = 0.0;
+    double density = 1000.0;
+};
+
+struct ProjectStats {
+    int iterations = 0;
+    double residual = 0.0;
+    bool converged = true;
+    size_t unknowns = 0;
+};
+
+struct ProjectScratch {
+    PoissonSystem system;
+    std::vector<double> rhs, pressure;  ///< pressure holds p̂ = p·dt/ρ after the solve
+    PcgScratch pcg;
+};
+
+ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
+                     const FaceWeights& weights, const GridSpec& g, const ProjectParams& params,
+                     ProjectScratch& scratch, MacVelocity& vel);
+
+/// max |∇·u| (1/s) over FLUID cells.
+double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g);
+
+/// Pressure in Pa at every cell (0 outside FLUID) from the last projection.
+Array3<float> pressure_field(const ProjectScratch& s, const GridSpec& g, const ProjectParams& prm);
+
+}  // namespace flipsim

@@ -1,0 +1,9 @@
+# File formats and scene parsing live here, outside the solver core.
+add_library(flipsim_io
+  scene_json.cpp
+  ply.cpp
+  output.cpp
+)
+target_include_directories(flipsim_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(flipsim_io PUBLIC flipsim PRIVATE nlohmann_json::nlohmann_json flipsim_warnings)
+target_compile_definitions(flipsim_io PRIVATE JSON_DIAGNOSTICS=1)

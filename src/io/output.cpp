@@ -1,0 +1,78 @@
+#include "io/output.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "flipsim/core/error.h"
+
+namespace flipsim::io {
+
+namespace fs = std::filesystem;
+
+void prepare_output_dir(const std::string& dir) {
+    std::error_code ec;
+    if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+        throw InputError(dir, "", "cannot use as output folder: it exists and is not a folder");
+    fs::create_directories(dir, ec);
+    if (ec) throw InputError(dir, "", "cannot create output folder: " + ec.message());
+    const fs::path probe = fs::path(dir) / ".flipsim_write_test.tmp";
+    {
+        std::ofstream f(probe, std::ios::binary);
+        if (!f || !(f << "x") || !(f.flush()))
+            throw InputError(dir, "", "cannot write to output folder: permission denied");
+    }
+    fs::remove(probe, ec);
+}
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+    const std::string tmp = path + ".tmp";
+    {
+        std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+        if (!f) throw std::runtime_error("cannot open '" + tmp + "' for writing");
+        f.write(bytes.data(), std::streamsize(bytes.size()));
+        f.flush();
+        if (!f) {
+            f.close();
+            std::remove(tmp.c_str());
+            throw std::runtime_error("cannot write '" + tmp + "' (disk full?)");
+        }
+    }
+    std::error_code ec;
+    fs::rename(tmp, path, ec);
+    if (ec) {
+        std::remove(tmp.c_str());
+        throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
+    }
+}
+
+std::string StatsCsv::header() {
+    std::string h = "frame,time,substeps,particles,fluid_cells,liquid_volume,kinetic_energy,max_speed,"
+                    "max_divergence,pressure_iterations,pressure_residual,wall_seconds";
+    for (int s = 0; s < kStageCount; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
+    h += ",pushed_particles\n";
+    return h;
+}
+
+StatsCsv::StatsCsv() : text_(header()) {}
+
+void StatsCsv::add(const FrameStats& f) {
+    std::ostringstream o;
+    o.precision(9);
+    o << f.frame << ',' << f.time << ',' << f.substeps << ',' << f.particles << ',' << f.fluid_cells << ','
+      << f.liquid_volume << ',' << f.kinetic_energy << ',' << f.max_speed << ',' << f.max_divergence << ','
+      << f.pressure_iterations << ',' << f.pressure_residual << ',' << f.wall_seconds;
+    o.precision(6);
+    for (int s = 0; s < kStageCount; ++s) o << ',' << f.ms.ms[size_t(s)];
+    o << ',' << f.pushed << '\n';
+    text_ += o.str();
+}
+
+std::string particle_frame_name(int frame) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "particles/frame_%04d.ply", frame);
+    return buf;
+}
+
+}  // namespace flipsim::io

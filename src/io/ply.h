@@ -1,0 +1,16 @@
+/// @file io/ply.h
+/// Particle caches as binary little-endian PLY: one vertex per particle with float properties
+/// x y z vx vy vz. The reader accepts exactly what the writer writes (for tests and tools).
+#pragma once
+#include <string>
+
+#include "flipsim/particles/particles.h"
+
+namespace flipsim::io {
+
+/// PLY file bytes for the particles; `comment` lines go into the header.
+std::string encode_particles_ply(const Particles& p, const std::string& comment = "");
+/// Reads a file written by encode_particles_ply; throws InputError on anything else.
+Particles read_particles_ply(const std::string& path);
+
+}  // namespace flipsim::io

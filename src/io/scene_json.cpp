@@ -1,0 +1,444 @@
+#include "io/scene_json.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "flipsim/core/error.h"
+
+namespace flipsim::io {
+
+using nlohmann::json;
+
+namespace {
+
+std::string fmt_num(double v) {
+    std::ostringstream o;
+    o.precision(12);
+    o << v;
+    return o.str();
+}
+
+std::string describe(const json& v) {
+    std::string d = v.dump();
+    if (d.size() > 60) d = d.substr(0, 57) + "...";
+    const char* t = v.is_string() ? "a string" : v.is_boolean() ? "a boolean" : v.is_number() ? "a number"
+                  : v.is_array() ? "an array" : v.is_object() ? "an object" : "null";
+    return std::string(t) + " " + d;
+}
+
+size_t edit_distance(const std::string& a, const std::string& b) {
+    std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+    for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+    for (size_t i = 1; i <= a.size(); ++i) {
+        cur[0] = i;
+        for (size_t j = 1; j <= b.size(); ++j)
+            cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] != b[j - 1])});
+        std::swap(prev, cur);
+    }
+    return prev[b.size()];
+}
+
+/// Reads one JSON object, remembering which keys were consumed so leftovers are reported.
+class Obj {
+  public:
+    Obj(const json& j, std::string ptr, const std::string& file) : j_(j), ptr_(std::move(ptr)), file_(file) {
+        if (!j_.is_object()) fail(ptr_, "expected an object, got " + describe(j_));
+    }
+    [[noreturn]] void fail(const std::string& ptr, const std::string& what) const {
+        throw InputError(file_, ptr.empty() ? "/" : ptr, what);
+    }
+    std::string at(const std::string& key) const { return ptr_ + "/" + key; }
+    const json* find(const std::string& key) {
+        known_.insert(key);
+        auto it = j_.find(key);
+        if (it == j_.end() || it->is_null()) return nullptr;
+        return &*it;
+    }
+    bool has(const std::string& key) { return find(key) != nullptr; }
+
+    double number(const std::string& key, double def, double lo, double hi, bool lo_open = false) {
+        const json* v = find(key);
+        if (!v) return def;
+        return number_value(*v, at(key), lo, hi, lo_open);
+    }
+    double number_value(const json& v, const std::string& p, double lo, double hi, bool lo_open) const {
+        const std::string range = std::string(lo_open ? "(" : "[") + fmt_num(lo) + ", " + fmt_num(hi) + "]";
+        if (!v.is_number()) fail(p, "expected a number in " + range + ", got " + describe(v));
+        const double x = v.get<double>();
+        if (!std::isfinite(x) || x < lo || x > hi || (lo_open && x <= lo))
+            fail(p, "expected a number in " + range + ", got " + fmt_num(x));
+        return x;
+    }
+    long long integer(const std::string& key, long long def, long long lo, long long hi) {
+        const json* v = find(key);
+        if (!v) return def;
+        return integer_value(*v, at(key), lo, hi);
+    }
+    long long integer_value(const json& v, const std::string& p, long long lo, long long hi) const {
+        const std::string range = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+        if (!v.is_number_integer()) {
+            if (v.is_number_float() && std::floor(v.get<double>()) == v.get<double>() &&
+                std::abs(v.get<double>()) < 9e15) {
+                // 64.0 is accepted as 64
+            } else {
+                fail(p, "expected an integer in " + range + ", got " + describe(v));
+            }
+        }
+        const long long x = v.is_number_integer() ? v.get<long long>() : (long long)v.get<double>();
+        if (x < lo || x > hi) fail(p, "expected an integer in " + range + ", got " + std::to_string(x));
+        return x;
+    }
+    bool boolean(const std::string& key, bool def) {
+        const json* v = find(key);
+        if (!v) return def;
+        if (!v->is_boolean()) fail(at(key), "expected true or false, got " + describe(*v));
+        return v->get<bool>();
+    }
+    std::string string(const std::string& key, const std::string& def) {
+        const json* v = find(key);
+        if (!v) return def;
+        if (!v->is_string()) fail(at(key), "expected a string, got " + describe(*v));
+        return v->get<std::string>();
+    }
+    std::string choice(const std::string& key, const std::string& def, const std::vector<std::string>& options) {
+        const json* v = find(key);
+        std::string list;
+        for (const auto& o : options) list += (list.empty() ? "" : ", ") + ("\"" + o + "\"");
+        if (!v) return def;
+        if (!v->is_string()) fail(at(key), "expected one of " + list + ", got " + describe(*v));
+        const std::string s = v->get<std::string>();
+        for (const auto& o : options)
+            if (o == s) return s;
+        fail(at(key), "expected one of " + list + ", got \"" + s + "\"");
+    }
+    Vec3d vec3(const std::string& key, Vec3d def, double lo = -1e9, double hi = 1e9) {
+        const json* v = find(key);
+        if (!v) return def;
+        if (!v->is_array() || v->size() != 3)
+            fail(at(key), "expected an array of 3 numbers, got " + describe(*v));
+        Vec3d r;
+        for (int a = 0; a < 3; ++a) r[a] = number_value((*v)[size_t(a)], at(key) + "/" + std::to_string(a), lo, hi, false);
+        return r;
+    }
+    Vec3d required_vec3(const std::string& key) {
+        if (!has(key)) fail(at(key), "missing required key '" + key + "' (an array of 3 numbers)");
+        return vec3(key, {});
+    }
+    Obj child(const std::string& key) {
+        static const json empty = json::object();
+        const json* v = find(key);
+        return Obj(v ? *v : empty, at(key), file_);
+    }
+    /// Any key not consumed is a mistake in the scene: report it with the closest known key.
+    void finish() const {
+        for (auto it = j_.begin(); it != j_.end(); ++it) {
+            if (known_.count(it.key())) continue;
+            std::string best;
+            size_t bd = 1000;
+            for (const auto& k : known_) {
+                const size_t d = edit_distance(it.key(), k);
+                if (d < bd) { bd = d; best = k; }
+            }
+            std::string msg = "unknown key '" + it.key() + "'";
+            if (!best.empty() && bd <= std::max<size_t>(2, best.size() / 3)) msg += " (did you mean '" + best + "'?)";
+            else {
+                std::string list;
+                for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
+                msg += "; expected one of: " + list;
+            }
+            fail(at(it.key()), msg);
+        }
+    }
+    const json& raw() const { return j_; }
+    const std::string& ptr() const { return ptr_; }
+    const std::string& file() const { return file_; }
+
+  private:
+    const json& j_;
+    std::string ptr_;
+    const std::string& file_;
+    std::set<std::string> known_;
+};
+
+std::string line_col(const std::string& text, size_t byte) {
+    size_t line = 1, col = 1;
+    for (size_t i = 0; i < text.size() && i + 1 < byte; ++i) {
+        if (text[i] == '\n') { ++line; col = 1; } else ++col;
+    }
+    return std::to_string(line) + ":" + std::to_string(col);
+}
+
+void apply_override(json& root, const Override& o, const std::string& file) {
+    json value;
+    try {
+        value = json::parse(o.value);
+    } catch (const json::parse_error&) {
+        value = o.value;  // not JSON: a plain string
+    }
+    json* node = &root;
+    std::string ptr;
+    std::stringstream ss(o.path);
+    std::string part;
+    std::vector<std::string> parts;
+    while (std::getline(ss, part, '.')) parts.push_back(part);
+    for (size_t i = 0; i < parts.size(); ++i) {
+        const std::string& key = parts[i];
+        if (key.empty()) throw InputError("--set", o.path, "empty path component in '" + o.path + "'");
+        ptr += "/" + key;
+        const bool last = i + 1 == parts.size();
+        if (node->is_array()) {
+            char* end = nullptr;
+            const long idx = std::strtol(key.c_str(), &end, 10);
+            if (*end != 0 || idx < 0 || size_t(idx) >= node->size())
+                throw InputError(file, ptr, "--set " + o.path + ": no array element '" + key + "' (array has " +
+                                 std::to_string(node->size()) + " elements)");
+            node = &(*node)[size_t(idx)];
+        } else {
+            if (node->is_null()) *node = json::object();
+            if (!node->is_object())
+                throw InputError(file, ptr, "--set " + o.path + ": '" + key + "' is inside a value that is not an object");
+            node = &(*node)[key];
+        }
+        if (last) *node = value;
+    }
+}
+
+Scene scene_from_json(const json& root, const std::string& file, const std::string& default_name) {
+    Scene s;
+    Obj top(root, "", file);
+    s.name = top.string("name", default_name);
+    if (s.name.empty() || s.name.find('/') != std::string::npos || s.name == "." || s.name == "..")
+        top.fail("/name", "expected a non-empty name without '/', got \"" + s.name + "\"");
+
+    // Domain
+    {
+        Obj d = top.child("domain");
+        s.domain_min = d.vec3("min", {0, 0, 0});
+        s.domain_max = d.vec3("max", {1, 1, 1});
+        for (int a = 0; a < 3; ++a)
+            if (!(s.domain_max[a] > s.domain_min[a]))
+                d.fail(d.at("max") + "/" + std::to_string(a),
+                       "expected max > min on every axis, got max " + fmt_num(s.domain_max[a]) + " <= min " + fmt_num(s.domain_min[a]));
+        const Vec3d L = s.domain_max - s.domain_min;
+        const bool has_res = d.has("resolution"), has_dx = d.has("dx");
+        if (has_res && has_dx) d.fail(d.at("dx"), "give either 'resolution' or 'dx', not both");
+        double dx = 0;
+        if (has_dx) {
+            dx = d.number("dx", 0, 0, 1e6, true);
+        } else if (has_res) {
+            const json& r = *d.find("resolution");
+            if (r.is_array()) {
+                if (r.size() != 3) d.fail(d.at("resolution"), "expected an integer or an array of 3 integers, got " + describe(r));
+                Index3 n;
+                for (int a = 0; a < 3; ++a)
+                    n[a] = int(d.integer_value(r[size_t(a)], d.at("resolution") + "/" + std::to_string(a), 1, 4096));
+                dx = L.x / n.x;
+                for (int a = 1; a < 3; ++a)
+                    if (std::abs(L[a] / n[a] - dx) > 1e-6 * dx)
+                        d.fail(d.at("resolution") + "/" + std::to_string(a),
+                               "cells must be cubes: (max - min) / resolution is " + fmt_num(L[a] / n[a]) +
+                               " on axis " + std::to_string(a) + " but " + fmt_num(dx) + " on axis 0");
+            } else {
+                dx = L.x / double(d.integer_value(r, d.at("resolution"), 1, 4096));
+            }
+        } else {
+            s.resolution = {32, 32, 32};
+            dx = L.x / 32;
+        }
+        for (int a = 0; a < 3; ++a) {
+            const double cells = L[a] / dx;
+            const long long n = std::llround(cells);
+            const std::string where = has_dx ? d.at("dx") : d.at("resolution");
+            if (n < 1 || std::abs(cells - double(n)) > 1e-6 * std::max(1.0, cells))
+                d.fail(where, "the domain size " + fmt_num(L[a]) + " on axis " + std::to_string(a) +
+                                  " is not a whole number of cells of size " + fmt_num(dx));
+            if (n > 4096) d.fail(where, "expected at most 4096 cells per axis, got " + std::to_string(n));
+            s.resolution[a] = int(n);
+        }
+        if (s.resolution.count() > size_t(std::numeric_limits<int32_t>::max()))
+            d.fail(d.at("resolution"), "expected fewer than 2^31 cells in all, got " + std::to_string(s.resolution.count()));
+        d.finish();
+    }
+    s.gravity = top.vec3("gravity", {0, -9.81, 0}, -1e4, 1e4);
+
+    // Solver
+    {
+        SolverSettings& v = s.solver;
+        Obj so = top.child("solver");
+        v.transfer = so.choice("transfer", "flip", {"flip", "pic"}) == "pic" ? TransferKind::Pic : TransferKind::Flip;
+        v.flip_ratio = so.number("flip_ratio", 0.95, 0, 1);
+        const std::string adv = so.choice("advection", "rk2", {"euler", "rk2", "rk3", "rk4"});
+        v.advection = adv == "euler" ? AdvectionScheme::Euler : adv == "rk2" ? AdvectionScheme::RK2
+                    : adv == "rk3" ? AdvectionScheme::RK3 : AdvectionScheme::RK4;
+        v.cfl = so.number("cfl", 3.0, 0, 50, true);
+        v.max_substeps = int(so.integer("max_substeps", 64, 1, 100000));
+        if (so.has("fixed_dt")) v.fixed_dt = so.number("fixed_dt", 0, 0, 10, true);
+        v.particles_per_cell = int(so.integer("particles_per_cell", 8, 1, 64));
+        v.seed = uint64_t(so.integer("seed", 1, 0, (1ll << 53)));
+        v.jitter = so.number("jitter", 1.0, 0, 1);
+        v.density = so.number("density", 1000.0, 0, 1e6, true);
+        v.extrapolation_layers = int(so.integer("extrapolation_layers", 0, 0, 64));
+        if (v.extrapolation_layers == 0) v.extrapolation_layers = v.resolved_extrapolation_layers();
+        {
+            Obj ls = so.child("level_set");
+            v.level_set.kernel_radius = ls.number("kernel_radius", 2.0, 0.5, 4.0);
+            v.level_set.particle_radius = ls.number("particle_radius", 0.6, 0, 2.0, true);
+            ls.finish();
+        }
+        {
+            Obj pr = so.child("pressure");
+            pr.choice("solver", "mic0pcg", {"mic0pcg"});
+            v.pressure_solver = PressureSolverKind::Mic0Pcg;
+            v.pressure_tolerance = pr.number("tolerance", 1e-6, 0, 0.1, true);
+            v.pressure_max_iterations = int(pr.integer("max_iterations", 2000, 1, 1000000));
+            v.ghost_fluid = pr.boolean("ghost_fluid", true);
+            v.theta_min = pr.number("theta_min", 0.01, 0, 0.5, true);
+            pr.finish();
+        }
+        so.finish();
+    }
+
+    // Liquids
+    if (const json* lq = top.find("liquids")) {
+        if (!lq->is_array()) top.fail("/liquids", "expected an array of liquid shapes, got " + describe(*lq));
+        for (size_t i = 0; i < lq->size(); ++i) {
+            Obj o((*lq)[i], "/liquids/" + std::to_string(i), file);
+            if (!o.has("shape")) o.fail(o.at("shape"), "missing required key 'shape' (\"box\" or \"sphere\")");
+            const std::string shape = o.choice("shape", "box", {"box", "sphere"});
+            LiquidSource src;
+            if (shape == "box") {
+                const Vec3d lo = o.required_vec3("min"), hi = o.required_vec3("max");
+                for (int a = 0; a < 3; ++a)
+                    if (!(hi[a] > lo[a]))
+                        o.fail(o.at("max") + "/" + std::to_string(a), "expected max > min, got " + fmt_num(hi[a]) + " <= " + fmt_num(lo[a]));
+                src.shape = Shape::box(lo, hi);
+            } else {
+                const Vec3d c = o.required_vec3("center");
+                if (!o.has("radius")) o.fail(o.at("radius"), "missing required key 'radius' (a number > 0)");
+                src.shape = Shape::sphere(c, o.number("radius", 0, 0, 1e6, true));
+            }
+            src.velocity = o.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
+            o.finish();
+            s.liquids.push_back(src);
+        }
+    }
+
+    // Output
+    {
+        Obj out = top.child("output");
+        s.output.fps = out.number("fps", 30, 0, 10000, true);
+        s.output.frames = int(out.integer("frames", 60, 0, 1000000));
+        s.output.particles = out.boolean("particles", true);
+        out.finish();
+    }
+    if (s.solver.fixed_dt) {
+        const double per_frame = std::ceil((1.0 / s.output.fps) / *s.solver.fixed_dt - 1e-9);
+        if (per_frame > s.solver.max_substeps)
+            top.fail("/solver/fixed_dt", "fixed_dt " + fmt_num(*s.solver.fixed_dt) + " needs " + fmt_num(per_frame) +
+                                            " substeps per frame at " + fmt_num(s.output.fps) +
+                                            " fps, more than max_substeps = " + std::to_string(s.solver.max_substeps));
+    }
+    top.finish();
+    return s;
+}
+
+}  // namespace
+
+Override parse_override(const std::string& arg) {
+    const size_t eq = arg.find('=');
+    if (eq == std::string::npos || eq == 0)
+        throw InputError("--set", "", "expected KEY=VALUE (for example solver.flip_ratio=0.6), got '" + arg + "'");
+    return {arg.substr(0, eq), arg.substr(eq + 1)};
+}
+
+Scene parse_scene(const std::string& text, const std::string& file, const std::vector<Override>& overrides,
+                  const std::string& default_name) {
+    json root;
+    if (text.empty()) {
+        root = json::object();
+    } else {
+        try {
+            root = json::parse(text, nullptr, true, /*ignore_comments=*/true);
+        } catch (const json::parse_error& e) {
+            std::string what = e.what();
+            const size_t pos = what.find("syntax error");
+            throw InputError(file, line_col(text, e.byte),
+                             "JSON syntax error: " + (pos != std::string::npos ? what.substr(pos + 13) : what));
+        }
+    }
+    for (const Override& o : overrides) apply_override(root, o, file);
+    return scene_from_json(root, file, default_name);
+}
+
+Scene load_scene_file(const std::string& path, const std::vector<Override>& overrides) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw InputError(path, "", "cannot read scene file: no such file");
+    if (fs::is_directory(path, ec)) throw InputError(path, "", "cannot read scene file: it is a directory");
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "", "cannot read scene file: permission denied or unreadable");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string text = ss.str();
+    if (text.find_first_not_of(" \t\r\n") == std::string::npos)
+        throw InputError(path, "1:1", "the scene file is empty; expected a JSON object");
+    return parse_scene(text, path, overrides, fs::path(path).stem().string());
+}
+
+Scene default_scene(const std::vector<Override>& overrides) {
+    const Scene d = default_dam_break(64);
+    json j = json::parse(scene_to_json(d));
+    for (const Override& o : overrides) apply_override(j, o, "<built-in dam_break>");
+    return scene_from_json(j, "<built-in dam_break>", "dam_break");
+}
+
+std::string scene_to_json(const Scene& s) {
+    using ojson = nlohmann::ordered_json;  // keep the documented key order in scene.json
+    auto vec = [](const Vec3d& v) { return ojson::array({v.x, v.y, v.z}); };
+    ojson j;
+    j["name"] = s.name;
+    j["domain"] = {{"min", vec(s.domain_min)}, {"max", vec(s.domain_max)},
+                   {"resolution", ojson::array({s.resolution.x, s.resolution.y, s.resolution.z})}};
+    j["gravity"] = vec(s.gravity);
+    const SolverSettings& v = s.solver;
+    ojson so = {{"transfer", std::string(to_string(v.transfer))},
+               {"flip_ratio", v.flip_ratio},
+               {"advection", std::string(to_string(v.advection))},
+               {"cfl", v.cfl},
+               {"max_substeps", v.max_substeps},
+               {"particles_per_cell", v.particles_per_cell},
+               {"seed", v.seed},
+               {"jitter", v.jitter},
+               {"density", v.density},
+               {"extrapolation_layers", v.resolved_extrapolation_layers()},
+               {"level_set", {{"kernel_radius", v.level_set.kernel_radius}, {"particle_radius", v.level_set.particle_radius}}},
+               {"pressure", {{"solver", std::string(to_string(v.pressure_solver))},
+                             {"tolerance", v.pressure_tolerance},
+                             {"max_iterations", v.pressure_max_iterations},
+                             {"ghost_fluid", v.ghost_fluid},
+                             {"theta_min", v.theta_min}}}};
+    so["fixed_dt"] = v.fixed_dt ? ojson(*v.fixed_dt) : ojson(nullptr);
+    j["solver"] = so;
+    ojson lq = ojson::array();
+    for (const LiquidSource& l : s.liquids) {
+        ojson o;
+        if (l.shape.kind == ShapeKind::Box) {
+            o = {{"shape", "box"}, {"min", vec(l.shape.min)}, {"max", vec(l.shape.max)}};
+        } else {
+            o = {{"shape", "sphere"}, {"center", vec(l.shape.center)}, {"radius", l.shape.radius}};
+        }
+        o["velocity"] = vec(l.velocity);
+        lq.push_back(o);
+    }
+    j["liquids"] = lq;
+    j["output"] = {{"fps", s.output.fps}, {"frames", s.output.frames}, {"particles", s.output.particles}};
+    return j.dump(2) + "\n";
+}
+
+}  // namespace flipsim::io
