@@ -17,6 +17,7 @@ add_library(flipsim
   stages/g2p.cpp
   stages/advect.cpp
   stages/push_out.cpp
+  stages/density_correction.cpp
   pressure/poisson.cpp
   pressure/mic0_pcg.cpp
   sim/diagnostics.cpp

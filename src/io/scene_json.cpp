@@ -284,6 +284,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         v.jitter = so.number("jitter", 1.0, 0, 1);
         v.density = so.number("density", 1000.0, 0, 1e6, true);
         v.extrapolation_layers = int(so.integer("extrapolation_layers", 0, 0, 64));
+        v.volume_correction = so.boolean("volume_correction", true);
         if (v.extrapolation_layers == 0) v.extrapolation_layers = v.resolved_extrapolation_layers();
         {
             Obj ls = so.child("level_set");
@@ -417,6 +418,7 @@ std::string scene_to_json(const Scene& s) {
                {"jitter", v.jitter},
                {"density", v.density},
                {"extrapolation_layers", v.resolved_extrapolation_layers()},
+               {"volume_correction", v.volume_correction},
                {"level_set", {{"kernel_radius", v.level_set.kernel_radius}, {"particle_radius", v.level_set.particle_radius}}},
                {"pressure", {{"solver", std::string(to_string(v.pressure_solver))},
                              {"tolerance", v.pressure_tolerance},

@@ -16,6 +16,7 @@ std::string_view stage_name(Stage s) {
         case Stage::G2P: return "g2p";
         case Stage::Advect: return "advect";
         case Stage::PushOut: return "pushout";
+        case Stage::Density: return "density";
         case Stage::Output: return "output";
         case Stage::Count: break;
     }

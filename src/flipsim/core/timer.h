@@ -10,7 +10,7 @@ namespace flipsim {
 
 enum class Stage : int {
     Binning, P2G, Labels, LevelSet, Save, Forces, Boundary, Pressure, Extrapolate, G2P, Advect,
-    PushOut, Output, Count
+    PushOut, Density, Output, Count
 };
 inline constexpr int kStageCount = int(Stage::Count);
 

@@ -30,6 +30,7 @@ struct SolverSettings {
     double density = 1000.0;
     int extrapolation_layers = 0;  ///< 0 = automatic: ceil(cfl) + 2
     LevelSetParams level_set;
+    bool volume_correction = true;  ///< density-based position correction (density_correction.h)
     // pressure
     PressureSolverKind pressure_solver = PressureSolverKind::Mic0Pcg;
     double pressure_tolerance = 1e-6;

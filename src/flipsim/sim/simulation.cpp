@@ -21,6 +21,7 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     sp.seed = scene_.solver.seed;
     sp.jitter = scene_.solver.jitter;
     particles_ = seed_liquids(scene_.liquids, grid_, sp);
+    scene_.solver.level_set.particles_per_cell = sp.particles_per_cell;
     weights_ = domain_face_weights(grid_);
     vel_.resize(grid_);
     vel_old_.resize(grid_);
@@ -59,7 +60,7 @@ void Simulation::classify(StageClock& clock) {
     clock.lap(Stage::Binning);
     label_cells(bins_, grid_, labels_);
     clock.lap(Stage::Labels);
-    build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set, phi_);
+    build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set, phi_, &fraction_);
     clock.lap(Stage::LevelSet);
 }
 
@@ -89,6 +90,12 @@ SubstepStats Simulation::substep(double dt) {
     advect_particles(vel_, dt, s.advection, grid_, particles_);            clock.lap(Stage::Advect);
     st.pushed = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
                                                                            clock.lap(Stage::PushOut);
+    if (s.volume_correction) {
+        DensityCorrectionParams dp;
+        dp.particles_per_cell = s.particles_per_cell;
+        st.density_error = correct_particle_density(grid_, weights_, dp, density_, particles_).max_error;
+        st.pushed += push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
+    }                                                                      clock.lap(Stage::Density);
     return st;
 }
 
@@ -99,7 +106,7 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.time = time_;
     f.particles = particles_.size();
     f.fluid_cells = size_t(std::count(labels_.span().begin(), labels_.span().end(), uint8_t(kFluid)));
-    f.liquid_volume = liquid_volume(phi_, grid_);
+    f.liquid_volume = liquid_volume(fraction_, grid_);
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
     f.max_speed = max_speed(particles_);
     if (count_non_finite(particles_) > 0)

@@ -9,6 +9,7 @@
 #include "flipsim/particles/binning.h"
 #include "flipsim/sim/scene.h"
 #include "flipsim/stages/boundary.h"
+#include "flipsim/stages/density_correction.h"
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/project.h"
 #include "flipsim/stages/push_out.h"
@@ -20,6 +21,7 @@ struct SubstepStats {
     ProjectStats pressure;
     double max_divergence = 0;  ///< max |∇·u| over FLUID cells after projection (1/s)
     size_t pushed = 0;
+    double density_error = 0;   ///< largest |ρ - 1| the volume correction saw
     StageTimes ms;
 };
 
@@ -84,8 +86,9 @@ class Simulation {
     Array3<uint8_t> flag_scratch_;
     FaceWeights weights_;
     CellLabels labels_;
-    Array3<float> phi_;
+    Array3<float> phi_, fraction_;
     ProjectScratch project_;
+    DensityScratch density_;
     double time_ = 0;
     int frame_ = 0;
 };

@@ -8,9 +8,17 @@
 namespace flipsim {
 
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
-                      const GridSpec& g, const LevelSetParams& prm, Array3<float>& phi) {
+                      const GridSpec& g, const LevelSetParams& prm, Array3<float>& phi,
+                      Array3<float>* fraction) {
     if (phi.size() != g.n) phi.resize(g.n);
-    const double R = prm.kernel_radius * g.dx, R2 = R * R, r = prm.particle_radius * g.dx;
+    if (fraction && fraction->size() != g.n) fraction->resize(g.n);
+    const double inv_dx = 1.0 / g.dx;
+    const double R = prm.kernel_radius * g.dx, R2 = R * R, r_bulk = prm.particle_radius * g.dx;
+    const double kPi = 3.14159265358979323846;
+    const double ppc = std::max(1, prm.particles_per_cell);
+    const double r_sparse = std::min(r_bulk, std::cbrt(3.0 / (4.0 * kPi * ppc)) * g.dx);
+    // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
+    const double k_surface = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;
     const int reach = int(std::ceil(prm.kernel_radius + 0.5));
     const Index3 n = g.n;
     parallel_rows(n.y, n.z, [&](int j, int k) {
@@ -26,16 +34,20 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                     }
             if (!band) {
                 phi(i, j, k) = float((fluid ? -kFar : kFar) * g.dx);
+                if (fraction) (*fraction)(i, j, k) = fluid ? 1.0f : 0.0f;
                 continue;
             }
             const Vec3d x = g.cell_center(i, j, k);
-            double sw = 0, sx = 0, sy = 0, sz = 0;
+            double sw = 0, sx = 0, sy = 0, sz = 0, tri = 0;
             for (int c = std::max(k - reach, 0); c <= std::min(k + reach, n.z - 1); ++c)
                 for (int b = std::max(j - reach, 0); b <= std::min(j + reach, n.y - 1); ++b) {
                     const uint32_t qb = bins.begin(g.cell_index(std::max(i - reach, 0), b, c));
                     const uint32_t qe = bins.end(g.cell_index(std::min(i + reach, n.x - 1), b, c));
                     for (uint32_t q = qb; q < qe; ++q) {
                         const double ddx = p.x[q] - x.x, ddy = p.y[q] - x.y, ddz = p.z[q] - x.z;
+                        const double ax = 1.0 - std::abs(ddx) * inv_dx, ay = 1.0 - std::abs(ddy) * inv_dx,
+                                     az = 1.0 - std::abs(ddz) * inv_dx;
+                        if (ax > 0 && ay > 0 && az > 0) tri += ax * ay * az;
                         const double d2 = ddx * ddx + ddy * ddy + ddz * ddz;
                         if (d2 >= R2) continue;
                         const double s = 1.0 - d2 / R2;
@@ -43,21 +55,33 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                         sw += w; sx += w * p.x[q]; sy += w * p.y[q]; sz += w * p.z[q];
                     }
                 }
-            double v = kFar * g.dx;
+            double v = kFar * g.dx, t = 0.0;
             if (sw > 0) {
                 const Vec3d mean(sx / sw, sy / sw, sz / sw);
+                t = std::min(1.0, sw / k_surface);
+                const double r = r_sparse + (r_bulk - r_sparse) * t * t;
                 v = std::min(length(x - mean) - r, kFar * g.dx);
             }
             phi(i, j, k) = float(v);
+            if (fraction) {
+                const double geometric = std::clamp(0.5 - v * inv_dx, 0.0, 1.0);
+                const double mass = std::min(1.0, tri / (ppc * wall_kernel_factor(g, i, j, k)));
+                (*fraction)(i, j, k) = float(t * geometric + (1.0 - t) * mass);
+            }
         }
     });
 }
 
-double liquid_volume(const Array3<float>& phi, const GridSpec& g) {
-    const double inv = 1.0 / g.dx, cell = g.dx * g.dx * g.dx;
-    return cell * parallel_sum(phi.count(), [&](size_t c) {
-        return std::clamp(0.5 - double(phi[c]) * inv, 0.0, 1.0);
-    });
+double liquid_volume(const Array3<float>& fraction, const GridSpec& g) {
+    return g.dx * g.dx * g.dx * parallel_sum(fraction.count(), [&](size_t c) { return double(fraction[c]); });
+}
+
+double wall_kernel_factor(const GridSpec& g, int i, int j, int k) {
+    double f = 1.0;
+    const int idx[3] = {i, j, k};
+    for (int a = 0; a < 3; ++a)
+        if (g.n[a] > 1 && (idx[a] == 0 || idx[a] == g.n[a] - 1)) f *= 0.875;
+    return f;
 }
 
 }  // namespace flipsim

@@ -1,8 +1,11 @@
 /// @file stages/level_set.h
 /// Liquid level set from particles (Zhu & Bridson 2005, §4): at a point x,
 ///     phi(x) = |x - x̄| - r̄,   x̄ = Σ k_i x_i / Σ k_i,   k_i = max(0, 1 - |x - x_i|²/R²)³,
-/// with one radius r for all particles, so r̄ = r. phi < 0 in the liquid. An isolated particle
-/// gives a sphere of radius r, so single-particle splashes still count.
+/// phi < 0 in the liquid. The radius adapts to the local particle density: where the kernel sees
+/// a full half-space of particles (a bulk surface) r̄ is the calibrated bulk radius; where it sees
+/// a single particle r̄ is that particle's volume-equivalent radius (3/(4π ppc))^⅓ dx, blending
+/// linearly in the kernel sum between. So single-particle splashes and thin sheets still count,
+/// but with the volume their particles carry, not a cell-sized blob each.
 /// phi is evaluated exactly in a band of cells next to a FLUID/AIR label change; deeper cells
 /// get ∓kFar·dx. The band is all that the ghost-fluid pressure and the volume estimate read.
 #pragma once
@@ -14,15 +17,25 @@ namespace flipsim {
 
 struct LevelSetParams {
     double kernel_radius = 2.0;    ///< R / dx
-    double particle_radius = 0.6;  ///< r / dx; calibrated so a seeded flat slab has phi = 0 at its face
+    double particle_radius = 0.6;  ///< bulk r / dx; calibrated so a seeded slab has phi = 0 at its face
+    int particles_per_cell = 8;    ///< seeding density (sets the sparse radius and the bulk kernel sum)
 };
 inline constexpr double kFar = 3.0;  ///< |phi| / dx assigned outside the band
 
+/// Also fills `fraction` (if given) with each cell's liquid volume fraction: 1 / 0 away from the
+/// band; in the band a blend, by the kernel support t = min(1, Σk / Σk_bulk-surface), of the
+/// geometric estimate clamp(½ - φ/dx, 0, 1) (exact for a plane, used where the liquid is bulk)
+/// and the mass estimate min(1, ρ) with ρ the trilinear particle density (exact for droplets and
+/// thin sheets, where one sample of φ per cell cannot resolve the shape).
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
-                      const GridSpec& g, const LevelSetParams& params, Array3<float>& phi);
+                      const GridSpec& g, const LevelSetParams& params, Array3<float>& phi,
+                      Array3<float>* fraction = nullptr);
 
-/// Liquid volume (m³) from cell-centred phi: each cell counts clamp(½ - phi/dx, 0, 1) of its
-/// volume (exact for a grid-aligned plane, second order for smooth surfaces).
-double liquid_volume(const Array3<float>& phi, const GridSpec& g);
+/// Liquid volume (m³): Σ fraction · dx³ (fraction from build_liquid_phi).
+double liquid_volume(const Array3<float>& fraction, const GridSpec& g);
+
+/// Expected Σ of trilinear weights at a cell centre for liquid filling the domain uniformly:
+/// a closed wall cuts 1/8 of the kernel off each wall-adjacent cell.
+double wall_kernel_factor(const GridSpec& g, int i, int j, int k);
 
 }  // namespace flipsim

@@ -1,0 +1,95 @@
+#include "flipsim/stages/density_correction.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/sample.h"
+#include "flipsim/stages/level_set.h"
+
+namespace flipsim {
+
+void particle_density(const Particles& p, const ParticleBins& bins, const GridSpec& g, int ppc,
+                      Array3<float>& rho) {
+    if (rho.size() != g.n) rho.resize(g.n);
+    const Index3 n = g.n;
+    const double inv = 1.0 / g.dx;
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const Vec3d c = g.cell_center(i, j, k);
+            double s = 0;
+            for (int c2 = std::max(k - 1, 0); c2 <= std::min(k + 1, n.z - 1); ++c2)
+                for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b) {
+                    const uint32_t qb = bins.begin(g.cell_index(std::max(i - 1, 0), b, c2));
+                    const uint32_t qe = bins.end(g.cell_index(std::min(i + 1, n.x - 1), b, c2));
+                    for (uint32_t q = qb; q < qe; ++q) {
+                        const double wx = 1.0 - std::abs(p.x[q] - c.x) * inv;
+                        const double wy = 1.0 - std::abs(p.y[q] - c.y) * inv;
+                        const double wz = 1.0 - std::abs(p.z[q] - c.z) * inv;
+                        if (wx > 0 && wy > 0 && wz > 0) s += wx * wy * wz;
+                    }
+                }
+            // A wall cuts 1/8 of the kernel's mass off a wall-adjacent cell; normalise by what a
+            // uniform liquid inside the domain would give, so walls do not read as low density.
+            rho(i, j, k) = float(s / (ppc * wall_kernel_factor(g, i, j, k)));
+        }
+    });
+}
+
+DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
+                                                const DensityCorrectionParams& prm,
+                                                DensityScratch& s, Particles& p) {
+    DensityCorrectionStats st;
+    if (p.empty()) return st;
+    bin_particles(p, g, s.bins, s.bin_scratch);
+    label_cells(s.bins, g, s.labels);
+    particle_density(p, s.bins, g, prm.particles_per_cell, s.density);
+    if (s.zero_phi.size() != g.n) s.zero_phi.resize(g.n, 0.0f);
+    PoissonOptions opt;
+    opt.ghost_fluid = false;  // p = 0 at air centres is enough for a correction
+    build_poisson(s.labels, s.zero_phi, weights, opt, s.system);
+    const size_t m = s.system.size();
+    s.rhs.assign(m, 0.0);
+    const Index3 n = g.n;
+    const double maxerr = parallel_max(m, [&](size_t u) {
+        const size_t c = s.system.cell_of_unknown[u];
+        const int i = int(c % size_t(n.x)), j = int((c / size_t(n.x)) % size_t(n.y)),
+                  k = int(c / (size_t(n.x) * size_t(n.y)));
+        bool deep = true;  // every cell of the 3x3x3 neighbourhood is fluid or outside the domain
+        for (int dk = -1; dk <= 1 && deep; ++dk)
+            for (int dj = -1; dj <= 1 && deep; ++dj)
+                for (int di = -1; di <= 1 && deep; ++di)
+                    if (s.labels.in_bounds(i + di, j + dj, k + dk) &&
+                        s.labels(i + di, j + dj, k + dk) != kFluid)
+                        deep = false;
+        double e = double(s.density[c]) - 1.0;
+        if (!deep) e = std::max(e, 0.0);
+        s.rhs[u] = e * g.dx;  // flux units: Σ±d = dx ∇·d
+        return std::abs(e);
+    });
+    st.max_error = maxerr;
+    // Remove the mean on air-free regions, like the pressure right-hand side.
+    for (size_t u = 0; u < m; ++u)
+        if (s.system.neumann_region[u] == int32_t(u)) s.rhs[u] = 0.0;
+    s.lambda.resize(m);
+    const SolveResult r = solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance,
+                                         prm.max_iterations, s.pcg);
+    st.iterations = r.iterations;
+    if (r.iterations == 0) return st;
+    // d = -∇λ on faces (closed faces stay 0); subtract_pressure_gradient does exactly that.
+    if (s.disp.u.size() != g.face_size(0)) s.disp.resize(g);
+    s.disp.fill(0.0f);
+    subtract_pressure_gradient(s.system, s.lambda, weights, s.disp);
+    const double dmax = prm.max_displacement * g.dx;
+    parallel_for_each(p.size(), [&](size_t q) {
+        Vec3d d = sample_velocity(s.disp, g, p.position(q));
+        const double len = length(d);
+        if (len > dmax) d *= dmax / len;
+        p.x[q] += float(d.x);
+        p.y[q] += float(d.y);
+        p.z[q] += float(d.z);
+    }, 4096);
+    return st;
+}
+
+}  // namespace flipsim

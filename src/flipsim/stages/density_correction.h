@@ -1,0 +1,49 @@
+/// @file stages/density_correction.h
+/// Volume preservation by particle position correction (after Kugelstadt, Longva, Thuerey &
+/// Bender 2019, "Implicit density projection for volume conserving liquids"). FLIP particles
+/// drift apart or clump over time, so the liquid region slowly gains or loses volume. After
+/// advection we measure the particle density ρ_c = Σ_p w_cp / particles_per_cell per FLUID cell
+/// (trilinear weights), ask for a displacement field d = -∇λ whose divergence removes the density
+/// error (∇·d = ρ_c - 1), solve for λ with the pressure machinery (p = 0 at air), and move the
+/// particles by d. Only positions change, so no kinetic energy is injected. Near the surface
+/// cells are legitimately part-filled, so there only compression (ρ > 1) is corrected.
+#pragma once
+#include "flipsim/particles/binning.h"
+#include "flipsim/pressure/mic0_pcg.h"
+#include "flipsim/stages/boundary.h"
+#include "flipsim/stages/labels.h"
+
+namespace flipsim {
+
+struct DensityCorrectionParams {
+    int particles_per_cell = 8;
+    double max_displacement = 0.25;  ///< per substep, in cells
+    double tolerance = 1e-3;
+    int max_iterations = 200;
+};
+
+struct DensityCorrectionStats {
+    double max_error = 0;       ///< largest |ρ - 1| corrected
+    int iterations = 0;
+};
+
+struct DensityScratch {
+    ParticleBins bins;
+    BinScratch bin_scratch;
+    CellLabels labels;
+    Array3<float> density, zero_phi;
+    PoissonSystem system;
+    std::vector<double> rhs, lambda;
+    PcgScratch pcg;
+    MacVelocity disp;
+};
+
+/// Per-cell particle density (1 = as seeded) from trilinear weights at cell centres.
+void particle_density(const Particles& p, const ParticleBins& bins, const GridSpec& g,
+                      int particles_per_cell, Array3<float>& density);
+
+DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
+                                                const DensityCorrectionParams& params,
+                                                DensityScratch& s, Particles& p);
+
+}  // namespace flipsim
