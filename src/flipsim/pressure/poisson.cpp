@@ -21,7 +21,8 @@ int find_root(std::vector<int32_t>& parent, int32_t x) {
 }  // namespace
 
 void build_poisson(const CellLabels& labels, const Array3<float>& phi,
-                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A) {
+                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
+                   const Array3<float>* fill) {
     const Index3 n = labels.size();
     A.n = n;
     A.unknown_of_cell.assign(n.count(), -1);
@@ -67,7 +68,9 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                     else A.nbr_minus[a][u] = v;
                 } else if (lab == kAir) {
                     double th = 1.0;
-                    if (opt.ghost_fluid) {
+                    if (opt.ghost_fluid && fill && (*fill)(i, j, k) >= 1.0f) {
+                        th = 0.5;
+                    } else if (opt.ghost_fluid) {
                         const double phi_j = phi[nc];
                         if (phi_i >= 0.0) th = opt.theta_min;         // surface at the centre
                         else if (phi_j < 0.0) th = 1.0;               // surface beyond the air centre

@@ -39,8 +39,13 @@ struct PoissonSystem {
 };
 
 /// Builds A (and the unknown numbering) from the labels, the liquid level set and face weights.
+/// `fill` (optional) is each cell's particle count over particles_per_cell: a FLUID cell with
+/// fill >= 1 next to an AIR cell (which holds no particle) has its surface at the shared face,
+/// θ = ½. That reading does not depend on where inside the cell the particles were jittered,
+/// which is what keeps still water still; elsewhere θ comes from the level set.
 void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,
-                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A);
+                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
+                   const Array3<float>* fill = nullptr);
 
 /// b = -dx² ∇·u over the unknowns, made compatible on regions without air.
 void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays<float>& weights,

@@ -73,7 +73,7 @@ SubstepStats Simulation::substep(double dt) {
 
     bin_particles(particles_, grid_, bins_, bin_scratch_);                 clock.lap(Stage::Binning);
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
-    label_cells(bins_, grid_, labels_);                                    clock.lap(Stage::Labels);
+    label_cells(bins_, grid_, labels_, &fill_, s.particles_per_cell);     clock.lap(Stage::Labels);
     build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, phi_); clock.lap(Stage::LevelSet);
     // The FLIP delta needs u_old wherever G2P will sample, so extrapolate before saving it.
     apply_solid_boundary(weights_, vel_, &valid_);
@@ -81,7 +81,7 @@ SubstepStats Simulation::substep(double dt) {
     vel_old_ = vel_;                                                       clock.lap(Stage::Save);
     add_body_force(scene_.gravity, dt, labels_, weights_, grid_, vel_);   clock.lap(Stage::Forces);
     apply_solid_boundary(weights_, vel_);                                  clock.lap(Stage::Boundary);
-    st.pressure = project(labels_, phi_, weights_, grid_, project_params(dt), project_, vel_);
+    st.pressure = project(labels_, phi_, weights_, grid_, project_params(dt), project_, vel_, &fill_);
     st.max_divergence = max_fluid_divergence(vel_, labels_, grid_);       clock.lap(Stage::Pressure);
     mark_fluid_faces(labels_, weights_, grid_, valid_);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);

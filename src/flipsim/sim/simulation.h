@@ -86,7 +86,7 @@ class Simulation {
     Array3<uint8_t> flag_scratch_;
     FaceWeights weights_;
     CellLabels labels_;
-    Array3<float> phi_, fraction_;
+    Array3<float> phi_, fraction_, fill_;
     ProjectScratch project_;
     DensityScratch density_;
     double time_ = 0;

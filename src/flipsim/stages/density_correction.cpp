@@ -29,8 +29,6 @@ void particle_density(const Particles& p, const ParticleBins& bins, const GridSp
                         if (wx > 0 && wy > 0 && wz > 0) s += wx * wy * wz;
                     }
                 }
-            // A wall cuts 1/8 of the kernel's mass off a wall-adjacent cell; normalise by what a
-            // uniform liquid inside the domain would give, so walls do not read as low density.
             rho(i, j, k) = float(s / (ppc * wall_kernel_factor(g, i, j, k)));
         }
     });
@@ -64,6 +62,9 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
                         deep = false;
         double e = double(s.density[c]) - 1.0;
         if (!deep) e = std::max(e, 0.0);
+        // Errors inside the dead zone are the sampling noise of jittered particles, not drift:
+        // leaving them alone keeps resting liquid at rest.
+        e = e > 0 ? std::max(0.0, e - prm.dead_zone) : std::min(0.0, e + prm.dead_zone);
         s.rhs[u] = e * g.dx;  // flux units: Σ±d = dx ∇·d
         return std::abs(e);
     });

@@ -3,7 +3,8 @@
 /// Bender 2019, "Implicit density projection for volume conserving liquids"). FLIP particles
 /// drift apart or clump over time, so the liquid region slowly gains or loses volume. After
 /// advection we measure the particle density ρ_c = Σ_p w_cp / particles_per_cell per FLUID cell
-/// (trilinear weights), ask for a displacement field d = -∇λ whose divergence removes the density
+/// (trilinear weights; walls accounted for), ask for a displacement field d = -∇λ whose
+/// divergence removes the density
 /// error (∇·d = ρ_c - 1), solve for λ with the pressure machinery (p = 0 at air), and move the
 /// particles by d. Only positions change, so no kinetic energy is injected. Near the surface
 /// cells are legitimately part-filled, so there only compression (ρ > 1) is corrected.
@@ -18,6 +19,7 @@ namespace flipsim {
 struct DensityCorrectionParams {
     int particles_per_cell = 8;
     double max_displacement = 0.25;  ///< per substep, in cells
+    double dead_zone = 0.3;          ///< |ρ - 1| below this is left alone (jitter noise)
     double tolerance = 1e-3;
     int max_iterations = 200;
 };

@@ -12,6 +12,8 @@ namespace flipsim {
 enum CellLabel : uint8_t { kAir = 0, kFluid = 1, kSolid = 2 };
 using CellLabels = Array3<uint8_t>;
 
-void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels);
+/// Also fills `fill` (if given) with count / particles_per_cell per cell.
+void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,
+                 Array3<float>* fill = nullptr, int particles_per_cell = 8);
 
 }  // namespace flipsim

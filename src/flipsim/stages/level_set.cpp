@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "flipsim/core/parallel.h"
 
@@ -39,6 +40,19 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
             }
             const Vec3d x = g.cell_center(i, j, k);
             double sw = 0, sx = 0, sy = 0, sz = 0, tri = 0;
+            // The domain walls are mirrors: particles reflected across a wall within R keep the
+            // kernel whole, so the surface next to a wall sits where it does in the middle.
+            double mirror[3][3];
+            int nm[3];
+            for (int a = 0; a < 3; ++a) {
+                nm[a] = 0;
+                mirror[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();  // identity
+                if (g.n[a] == 1) continue;
+                const double lo = g.origin[a], hi = g.origin[a] + g.n[a] * g.dx;
+                if (x[a] - lo < R) mirror[a][nm[a]++] = lo;
+                if (hi - x[a] < R) mirror[a][nm[a]++] = hi;
+            }
+            const bool near_wall = nm[0] + nm[1] + nm[2] > 3;
             for (int c = std::max(k - reach, 0); c <= std::min(k + reach, n.z - 1); ++c)
                 for (int b = std::max(j - reach, 0); b <= std::min(j + reach, n.y - 1); ++b) {
                     const uint32_t qb = bins.begin(g.cell_index(std::max(i - reach, 0), b, c));
@@ -48,11 +62,23 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                         const double ax = 1.0 - std::abs(ddx) * inv_dx, ay = 1.0 - std::abs(ddy) * inv_dx,
                                      az = 1.0 - std::abs(ddz) * inv_dx;
                         if (ax > 0 && ay > 0 && az > 0) tri += ax * ay * az;
-                        const double d2 = ddx * ddx + ddy * ddy + ddz * ddz;
-                        if (d2 >= R2) continue;
-                        const double s = 1.0 - d2 / R2;
-                        const double w = s * s * s;
-                        sw += w; sx += w * p.x[q]; sy += w * p.y[q]; sz += w * p.z[q];
+                        auto add = [&](double px, double py, double pz) {
+                            const double ex = px - x.x, ey = py - x.y, ez = pz - x.z;
+                            const double d2 = ex * ex + ey * ey + ez * ez;
+                            if (d2 >= R2) return;
+                            const double s = 1.0 - d2 / R2;
+                            const double w = s * s * s;
+                            sw += w; sx += w * px; sy += w * py; sz += w * pz;
+                        };
+                        if (!near_wall) { add(p.x[q], p.y[q], p.z[q]); continue; }
+                        for (int mx = 0; mx < nm[0]; ++mx)
+                            for (int my = 0; my < nm[1]; ++my)
+                                for (int mz = 0; mz < nm[2]; ++mz) {
+                                    const double px = mx ? 2 * mirror[0][mx] - p.x[q] : p.x[q];
+                                    const double py = my ? 2 * mirror[1][my] - p.y[q] : p.y[q];
+                                    const double pz = mz ? 2 * mirror[2][mz] - p.z[q] : p.z[q];
+                                    add(px, py, pz);
+                                }
                     }
                 }
             double v = kFar * g.dx, t = 0.0;

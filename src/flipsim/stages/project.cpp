@@ -9,8 +9,8 @@ namespace flipsim {
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
-                     ProjectScratch& s, MacVelocity& vel) {
-    build_poisson(labels, liquid_phi, weights, prm.poisson, s.system);
+                     ProjectScratch& s, MacVelocity& vel, const Array3<float>* fill) {
+    build_poisson(labels, liquid_phi, weights, prm.poisson, s.system, fill);
     poisson_rhs(s.system, vel, weights, s.rhs);
     s.pressure.resize(s.system.size());
     const SolveResult r = solve_mic0_pcg(s.system, s.rhs, s.pressure, prm.tolerance,

@@ -38,7 +38,7 @@ struct ProjectScratch {
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& params,
-                     ProjectScratch& scratch, MacVelocity& vel);
+                     ProjectScratch& scratch, MacVelocity& vel, const Array3<float>* fill = nullptr);
 
 /// max |∇·u| (1/s) over FLUID cells.
 double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g);
