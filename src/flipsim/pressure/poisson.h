@@ -1,9 +1,9 @@
 /// @file pressure/poisson.h
 /// The pressure Poisson system over FLUID cells (DESIGN.md §1 step 7; Bridson 2nd ed. §5),
-/// scaled by dx² so the coefficients are face open fractions:
+/// scaled so the coefficients are face open fractions:
 ///     A_ii = Σ_f w_f c_f,  A_ij = -w_f (j FLUID),   c_f = 1 (FLUID neighbour) or 1/θ (AIR),
-///     b_i  = -dx · Σ_f ±w_f u_f = -dx² (∇·u)_i,
-/// for p̂ = p·dt/ρ. The free surface uses the ghost-fluid method of Gibou, Fedkiw, Cheng & Kang
+///     b_i  = -Σ_f ±u_f = -dx (∇·u)_i,
+/// for q = p·dt/(ρ·dx); the velocity update is u_f -= q_j - q_i. The free surface uses the ghost-fluid method of Gibou, Fedkiw, Cheng & Kang
 /// 2002: across a FLUID/AIR face, θ = φ_i/(φ_i - φ_j) ∈ [θ_min, 1] is where p = 0 lies between
 /// the two centres, which makes the surface condition second order. With ghost_fluid = false
 /// θ = 1 (p = 0 at the air cell centre), the first-order reference. The operator is applied
@@ -47,14 +47,14 @@ void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,
                    const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
                    const Array3<float>* fill = nullptr);
 
-/// b = -dx² ∇·u over the unknowns, made compatible on regions without air.
+/// b = -dx ∇·u (minus the net face flux) over the unknowns, made compatible on air-free regions.
 void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays<float>& weights,
                  std::vector<double>& b);
 
 /// y = A x (matrix-free stencil application).
 void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y);
 
-/// u -= ∇p̂ on faces next to FLUID cells (ghost values across the free surface).
+/// u_f -= q_j - q_i on faces next to FLUID cells (ghost values across the free surface).
 void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> p,
                                 const MacArrays<float>& weights, MacVelocity& vel);
 

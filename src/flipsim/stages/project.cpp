@@ -36,7 +36,8 @@ double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, co
 
 Array3<float> pressure_field(const ProjectScratch& s, const GridSpec& g, const ProjectParams& prm) {
     Array3<float> p(g.n, 0.0f);
-    const double scale = prm.dt > 0 ? prm.density / prm.dt : 0.0;
+    // The dx²-scaled system solves for p·dt/(ρ·dx) (poisson.h), so undo that scaling.
+    const double scale = prm.dt > 0 ? prm.density * g.dx / prm.dt : 0.0;
     for (size_t u = 0; u < s.system.size(); ++u)
         p[s.system.cell_of_unknown[u]] = float(s.pressure[u] * scale);
     return p;

@@ -1,7 +1,8 @@
 /// @file stages/project.h
-/// Pressure projection (DESIGN.md §1 step 7): solve A p̂ = -dx²∇·u* over FLUID cells
-/// (pressure/poisson.h) with MIC(0)-PCG, then u = u* - ∇p̂. The residual of the solve is exactly
-/// -dx²∇·u of the projected field, so max|∇·u| after projection is at solver tolerance.
+/// Pressure projection (DESIGN.md §1 step 7): solve A q = -dx·∇·u* over FLUID cells
+/// (pressure/poisson.h; q = p·dt/(ρ·dx)) with MIC(0)-PCG, then u = u* - (q_j - q_i) across each
+/// face. The residual of the solve is exactly -dx·∇·u of the projected field, so max|∇·u| after
+/// projection is at solver tolerance.
 /// Preconditions: labels, liquid_phi and weights current; closed faces hold the solid velocity.
 #pragma once
 #include <string>
@@ -32,7 +33,7 @@ struct ProjectStats {
 
 struct ProjectScratch {
     PoissonSystem system;
-    std::vector<double> rhs, pressure;  ///< pressure holds p̂ = p·dt/ρ after the solve
+    std::vector<double> rhs, pressure;  ///< pressure holds p·dt/(ρ·dx) after the solve
     PcgScratch pcg;
 };
 

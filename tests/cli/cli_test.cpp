@@ -1,0 +1,115 @@
+// The `flipsim` binary end to end: exit codes, one clear message per bad input, nothing
+// half-written, and a run that writes exactly the documented outputs.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "io/ply.h"
+#include "../test_util.h"
+
+namespace fs = std::filesystem;
+using namespace flipsim;
+
+namespace {
+struct Result {
+    int code;
+    std::string err;
+};
+Result run(const std::string& args) {
+    const std::string errfile = fs::temp_directory_path() / "flipsim_cli_stderr.txt";
+    const std::string cmd = std::string(FLIPSIM_BIN) + " " + args + " >/dev/null 2>" + errfile;
+    const int status = std::system(cmd.c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_text(errfile)};
+}
+std::string bad_scene(const std::string& dir, const std::string& text) {
+    const std::string p = dir + "/bad.json";
+    test::write_text(p, text);
+    return p;
+}
+void expect_bad_input(const std::string& dir, const std::string& scene_text, const std::string& where,
+                      const std::string& what) {
+    const std::string scene = bad_scene(dir, scene_text);
+    const std::string out = dir + "/out";
+    const Result r = run("run " + scene + " --out " + out);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(scene + ":" + where), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+    EXPECT_FALSE(fs::exists(out)) << "nothing may be written on bad input";
+}
+}  // namespace
+
+TEST(Cli, SyntaxErrorExitsWith2AndNamesLineColumn) {
+    const std::string d = test::temp_dir("cli_syntax");
+    expect_bad_input(d, "{\n  \"name\": \"x\",\n  \"output\": {\"fps\": 30,}\n}\n", "3:", "syntax error");
+}
+TEST(Cli, UnknownKeyExitsWith2) {
+    const std::string d = test::temp_dir("cli_unknown");
+    expect_bad_input(d, R"({"output": {"frame": 3}})", "/output/frame", "did you mean 'frames'");
+}
+TEST(Cli, WrongTypeExitsWith2) {
+    const std::string d = test::temp_dir("cli_type");
+    expect_bad_input(d, R"({"domain": {"max": [1,1,1], "resolution": "high"}})", "/domain/resolution", "expected an integer");
+}
+TEST(Cli, OutOfRangeExitsWith2) {
+    const std::string d = test::temp_dir("cli_range");
+    expect_bad_input(d, R"({"solver": {"cfl": -1}})", "/solver/cfl", "expected a number in (0, 50], got -1");
+}
+TEST(Cli, MissingSceneFileExitsWith2) {
+    const std::string d = test::temp_dir("cli_missing");
+    const Result r = run("run " + d + "/nope.json --out " + d + "/out");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find(d + "/nope.json: cannot read scene file: no such file"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d + "/out"));
+}
+TEST(Cli, UnwritableOutputFolderExitsWith2) {
+    const std::string d = test::temp_dir("cli_unwritable");
+    test::write_text(d + "/afile", "x");  // a file where a folder is needed fails even for root
+    const Result r = run("run --frames 1 --set domain.resolution=8 --out " + d + "/afile/out");
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(d + "/afile/out: cannot create output folder"), std::string::npos) << r.err;
+    const Result r2 = run("run --frames 1 --set domain.resolution=8 --out " + d + "/afile");
+    EXPECT_EQ(r2.code, 2) << r2.err;
+    EXPECT_NE(r2.err.find("not a folder"), std::string::npos) << r2.err;
+}
+TEST(Cli, BadFlagOrSetExitsWith2) {
+    EXPECT_EQ(run("run --no-such-flag").code, 2);
+    EXPECT_EQ(run("frobnicate").code, 2);
+    const Result r = run("run --set solver.flip_ratio --out /tmp/flipsim_never");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("expected KEY=VALUE"), std::string::npos) << r.err;
+}
+
+TEST(Cli, RunWritesTheDocumentedOutputsAndReproducesFromSceneJson) {
+    const std::string d = test::temp_dir("cli_run");
+    const Result r = run("run --quiet --frames 2 --set domain.resolution=12 --out " + d + "/a");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(r.err.empty()) << "--quiet prints nothing: " << r.err;
+    for (const char* f : {"scene.json", "stats.csv", "particles/frame_0000.ply", "particles/frame_0001.ply",
+                          "particles/frame_0002.ply"})
+        EXPECT_TRUE(fs::exists(d + "/a/" + f)) << f;
+    EXPECT_FALSE(fs::exists(d + "/a/particles/frame_0003.ply"));
+    for (const auto& e : fs::recursive_directory_iterator(d + "/a"))
+        EXPECT_NE(e.path().extension(), ".tmp") << e.path();
+    const std::string csv = test::read_text(d + "/a/stats.csv");
+    EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 4);  // header + frames 0, 1, 2
+    // scene.json alone reproduces the run, bit for bit.
+    ASSERT_EQ(run("run --quiet " + d + "/a/scene.json --out " + d + "/b").code, 0);
+    EXPECT_EQ(test::read_text(d + "/a/particles/frame_0002.ply"), test::read_text(d + "/b/particles/frame_0002.ply"));
+    EXPECT_GT(io::read_particles_ply(d + "/b/particles/frame_0002.ply").size(), 1000u);
+}
+
+TEST(Cli, ValidatePrintsTheResolvedScene) {
+    const std::string d = test::temp_dir("cli_validate");
+    const std::string scene = bad_scene(d, R"({"name": "v", "liquids": [{"shape": "sphere", "center": [0.5,0.5,0.5], "radius": 0.2}]})");
+    const std::string out = d + "/resolved.json";
+    const int status = std::system((std::string(FLIPSIM_BIN) + " validate " + scene + " >" + out + " 2>/dev/null").c_str());
+    ASSERT_EQ(WEXITSTATUS(status), 0);
+    const std::string text = test::read_text(out);
+    EXPECT_NE(text.find("\"flip_ratio\": 0.95"), std::string::npos) << text;
+    EXPECT_NE(text.find("\"radius\": 0.2"), std::string::npos) << text;
+    EXPECT_EQ(run("validate " + bad_scene(d, R"({"solver": {"seed": -1}})")).code, 2);
+}

@@ -1,0 +1,78 @@
+// Grid operators on analytic fields (STYLE.md §9): exact answers, no tolerance games.
+#include <gtest/gtest.h>
+
+#include "flipsim/grid/operators.h"
+#include "flipsim/grid/sample.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/pressure/poisson.h"
+#include "flipsim/stages/boundary.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+TEST(Grid, DivergenceOfLinearFieldIsThree) {
+    const GridSpec g = test::grid(8, 5, 6, 0.1, {0.3, -0.2, 1.0});
+    const MacVelocity vel = test::fill_faces(g, [](Vec3d p) { return p; });
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) EXPECT_NEAR(divergence(vel, g, i, j, k), 3.0, 1e-4);
+}
+
+TEST(Grid, TrilinearSamplingReproducesLinearFields) {
+    const GridSpec g = test::grid(7, 6, 5, 0.25, {1, 2, 3});
+    auto f = [](Vec3d p) { return Vec3d(2 * p.x - p.y + 0.5 * p.z + 1, -p.x + 3 * p.z, 0.25 * p.y - 2); };
+    const MacVelocity vel = test::fill_faces(g, f);
+    for (int s = 0; s < 200; ++s) {
+        // Points well inside the sample lattices of all three components.
+        const Vec3d p = g.origin + Vec3d(0.6 + 5.8 * hash_uniform(7, s, 0), 0.6 + 4.8 * hash_uniform(7, s, 1),
+                                         0.6 + 3.8 * hash_uniform(7, s, 2)) * g.dx;
+        const Vec3d got = sample_velocity(vel, g, p), want = f(p);
+        for (int a = 0; a < 3; ++a) EXPECT_NEAR(got[a], want[a], 2e-5) << "axis " << a;
+    }
+}
+
+TEST(Grid, FaceAndCellPositionsFollowTheMacLayout) {
+    const GridSpec g = test::grid(4, 4, 4, 0.5, {1, 0, 0});
+    EXPECT_EQ(g.face_center(0, 2, 1, 3), Vec3d(2.0, 0.75, 1.75));
+    EXPECT_EQ(g.face_center(1, 2, 1, 3), Vec3d(2.25, 0.5, 1.75));
+    EXPECT_EQ(g.cell_center(0, 0, 0), Vec3d(1.25, 0.25, 0.25));
+    EXPECT_EQ(g.face_size(2), (Index3{4, 4, 5}));
+}
+
+TEST(Grid, MatrixFreeLaplacianMatchesHandStencil) {
+    // 4x4x4 grid, FLUID in the lower 4x2x4 cells, AIR above; θ = 1 (no ghost fluid) so the
+    // stencil is the textbook one: diag = open faces (+1 per AIR neighbour), -1 per FLUID one.
+    const GridSpec g = test::grid(4, 4, 4, 1.0);
+    CellLabels labels(g.n, kAir);
+    for (int k = 0; k < 4; ++k)
+        for (int j = 0; j < 2; ++j)
+            for (int i = 0; i < 4; ++i) labels(i, j, k) = kFluid;
+    Array3<float> phi(g.n, 1.0f);
+    PoissonOptions opt;
+    opt.ghost_fluid = false;
+    PoissonSystem A;
+    build_poisson(labels, phi, domain_face_weights(g), opt, A);
+    ASSERT_EQ(A.size(), 32u);
+    std::vector<double> x(A.size()), y(A.size());
+    for (size_t u = 0; u < x.size(); ++u) x[u] = hash_uniform(3, u, 0) - 0.5;
+    apply_poisson(A, x, y);
+    auto X = [&](int i, int j, int k) -> double {
+        if (i < 0 || i > 3 || k < 0 || k > 3 || j < 0 || j > 1) return 0.0;
+        return x[size_t(A.unknown_of_cell[g.cell_index(i, j, k)])];
+    };
+    for (int k = 0; k < 4; ++k)
+        for (int j = 0; j < 2; ++j)
+            for (int i = 0; i < 4; ++i) {
+                // Walls (domain sides) are closed: no term. The face to the AIR cell above (j=1)
+                // counts in the diagonal only.
+                double diag = 0, off = 0;
+                const int nb[6][3] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k}, {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
+                for (const auto& c : nb) {
+                    if (c[0] < 0 || c[0] > 3 || c[1] < 0 || c[2] < 0 || c[2] > 3) continue;  // wall
+                    diag += 1;
+                    off += X(c[0], c[1], c[2]);
+                }
+                const double want = diag * X(i, j, k) - off;
+                EXPECT_NEAR(y[size_t(A.unknown_of_cell[g.cell_index(i, j, k)])], want, 1e-12);
+            }
+}

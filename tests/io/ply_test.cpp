@@ -1,0 +1,40 @@
+// Particle caches round-trip exactly, and the header is what other tools expect.
+#include <gtest/gtest.h>
+
+#include "flipsim/particles/seeding.h"
+#include "io/output.h"
+#include "io/ply.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+TEST(Ply, WriteThenReadIsExact) {
+    Particles p;
+    for (int i = 0; i < 1000; ++i)
+        p.push_back({hash_uniform(1, i, 0), hash_uniform(1, i, 1), -hash_uniform(1, i, 2)},
+                    {1e-30 * i, -3.5e7 * i, hash_uniform(1, i, 3)});
+    const std::string dir = test::temp_dir("ply");
+    io::write_file_atomic(dir + "/f.ply", io::encode_particles_ply(p, "flipsim frame 3 time 0.1"));
+    const Particles q = io::read_particles_ply(dir + "/f.ply");
+    for (int c = 0; c < Particles::kChannels; ++c) EXPECT_EQ(q.channel(c), p.channel(c));
+    const std::string text = test::read_text(dir + "/f.ply");
+    EXPECT_EQ(text.rfind("ply\nformat binary_little_endian 1.0\ncomment flipsim frame 3 time 0.1\nelement vertex 1000\n"
+                         "property float x\nproperty float y\nproperty float z\nproperty float vx\n"
+                         "property float vy\nproperty float vz\nend_header\n", 0), 0u);
+    EXPECT_FALSE(std::filesystem::exists(dir + "/f.ply.tmp"));
+}
+
+TEST(Ply, EmptyCloudIsValid) {
+    const std::string dir = test::temp_dir("ply_empty");
+    io::write_file_atomic(dir + "/e.ply", io::encode_particles_ply(Particles{}));
+    EXPECT_EQ(io::read_particles_ply(dir + "/e.ply").size(), 0u);
+}
+
+TEST(StatsCsv, HeaderHasTheContractColumnsInOrder) {
+    const std::string h = io::StatsCsv::header();
+    EXPECT_EQ(h.rfind("frame,time,substeps,particles,fluid_cells,liquid_volume,kinetic_energy,max_speed,"
+                      "max_divergence,pressure_iterations,pressure_residual,wall_seconds,ms_binning,", 0), 0u);
+    for (const char* s : {"ms_p2g", "ms_labels", "ms_forces", "ms_boundary", "ms_pressure", "ms_extrapolate",
+                          "ms_g2p", "ms_advect", "ms_pushout", "ms_output"})
+        EXPECT_NE(h.find(s), std::string::npos) << s;
+}

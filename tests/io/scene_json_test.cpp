@@ -1,0 +1,113 @@
+// Scene files: a round trip is the identity, and every class of bad input gets one message that
+// names the file and the place.
+#include <gtest/gtest.h>
+
+#include "flipsim/core/error.h"
+#include "io/scene_json.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+namespace {
+std::string error_of(const std::string& text, const std::vector<io::Override>& ov = {}) {
+    try {
+        io::parse_scene(text, "scenes/bad.json", ov);
+    } catch (const InputError& e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+const char* kGood = R"({
+  "name": "dam_break",
+  "domain":  {"min": [0,0,0], "max": [1,1,1], "resolution": [64,64,64]},
+  "gravity": [0, -9.81, 0],
+  "solver":  {"transfer": "flip", "flip_ratio": 0.95, "advection": "rk2",
+              "cfl": 3.0, "max_substeps": 64, "particles_per_cell": 8, "seed": 1,
+              "pressure": {"solver": "mic0pcg", "tolerance": 1e-6, "max_iterations": 2000}},
+  "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.8,1], "velocity": [0,0,0]},
+              {"shape": "sphere", "center": [0.7,0.7,0.5], "radius": 0.1}],
+  "output":  {"fps": 30, "frames": 60, "particles": true}
+})";
+}  // namespace
+
+TEST(SceneJson, IssueExampleParses) {
+    const Scene s = io::parse_scene(kGood, "x.json");
+    EXPECT_EQ(s.name, "dam_break");
+    EXPECT_EQ(s.resolution, (Index3{64, 64, 64}));
+    EXPECT_EQ(s.liquids.size(), 2u);
+    EXPECT_EQ(s.liquids[1].shape.kind, ShapeKind::Sphere);
+    EXPECT_DOUBLE_EQ(s.solver.flip_ratio, 0.95);
+    EXPECT_EQ(s.output.frames, 60);
+}
+
+TEST(SceneJson, ResolvedSceneRoundTripsExactly) {
+    const Scene a = io::parse_scene(kGood, "x.json");
+    const std::string text = io::scene_to_json(a);
+    const Scene b = io::parse_scene(text, "scene.json");
+    EXPECT_EQ(io::scene_to_json(b), text);
+}
+
+TEST(SceneJson, DxAndScalarResolutionGiveTheSameGrid) {
+    const Scene a = io::parse_scene(R"({"domain": {"max": [2, 1, 1], "dx": 0.0625}})", "x.json");
+    const Scene b = io::parse_scene(R"({"domain": {"max": [2, 1, 1], "resolution": 32}})", "x.json");
+    EXPECT_EQ(a.resolution, (Index3{32, 16, 16}));
+    EXPECT_EQ(b.resolution, (Index3{32, 16, 16}));
+}
+
+TEST(SceneJson, SyntaxErrorNamesLineAndColumn) {
+    const std::string e = error_of("{\n  \"name\": \"x\",\n  \"gravity\": [0, -9.81 0]\n}");
+    EXPECT_NE(e.find("scenes/bad.json:3:"), std::string::npos) << e;
+    EXPECT_NE(e.find("syntax error"), std::string::npos) << e;
+}
+
+TEST(SceneJson, UnknownKeyIsAnErrorWithASuggestion) {
+    const std::string e = error_of(R"({"solver": {"flip_ration": 0.5}})");
+    EXPECT_NE(e.find("scenes/bad.json:/solver/flip_ration"), std::string::npos) << e;
+    EXPECT_NE(e.find("did you mean 'flip_ratio'"), std::string::npos) << e;
+}
+
+TEST(SceneJson, WrongTypeNamesThePathAndTheExpectedType) {
+    const std::string e = error_of(R"({"solver": {"cfl": "fast"}})");
+    EXPECT_NE(e.find("scenes/bad.json:/solver/cfl"), std::string::npos) << e;
+    EXPECT_NE(e.find("expected a number"), std::string::npos) << e;
+    const std::string e2 = error_of(R"({"liquids": [{"shape": "box", "min": [0,0], "max": [1,1,1]}]})");
+    EXPECT_NE(e2.find("/liquids/0/min"), std::string::npos) << e2;
+    EXPECT_NE(e2.find("array of 3 numbers"), std::string::npos) << e2;
+}
+
+TEST(SceneJson, OutOfRangeValueNamesTheRange) {
+    const std::string e = error_of(R"({"solver": {"flip_ratio": 1.4}})");
+    EXPECT_NE(e.find("scenes/bad.json:/solver/flip_ratio: expected a number in [0, 1], got 1.4"), std::string::npos) << e;
+    const std::string e2 = error_of(R"({"domain": {"max": [1, 1, 1], "resolution": [32, 16, 32]}})");
+    EXPECT_NE(e2.find("/domain/resolution/1"), std::string::npos) << e2;
+    EXPECT_NE(e2.find("cubes"), std::string::npos) << e2;
+    const std::string e3 = error_of(R"({"advection": "rk2"})");
+    EXPECT_NE(e3.find("unknown key 'advection'"), std::string::npos) << e3;
+    const std::string e4 = error_of(R"({"solver": {"advection": "rk5"}})");
+    EXPECT_NE(e4.find("expected one of \"euler\", \"rk2\", \"rk3\", \"rk4\""), std::string::npos) << e4;
+}
+
+TEST(SceneJson, MissingFileIsAnInputError) {
+    try {
+        io::load_scene_file("/nonexistent/scene.json");
+        FAIL();
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("/nonexistent/scene.json"), std::string::npos);
+        EXPECT_NE(std::string(e.what()).find("no such file"), std::string::npos);
+    }
+}
+
+TEST(SceneJson, OverridesSetAnyKeyByDottedPath) {
+    const Scene s = io::parse_scene(kGood, "x.json",
+                                    {io::parse_override("solver.flip_ratio=0.6"),
+                                     io::parse_override("domain.resolution=[96,96,96]"),
+                                     io::parse_override("liquids.1.velocity=[1,2,3]"),
+                                     io::parse_override("name=other")});
+    EXPECT_DOUBLE_EQ(s.solver.flip_ratio, 0.6);
+    EXPECT_EQ(s.resolution, (Index3{96, 96, 96}));
+    EXPECT_EQ(s.liquids[1].velocity, Vec3d(1, 2, 3));
+    EXPECT_EQ(s.name, "other");
+    const std::string e = error_of(kGood, {io::parse_override("solver.flip_ratio=2")});
+    EXPECT_NE(e.find("/solver/flip_ratio"), std::string::npos) << e;
+    EXPECT_THROW(io::parse_override("novalue"), InputError);
+}

@@ -1,0 +1,203 @@
+// Pressure projection: divergence-free to tolerance, idempotent, hydrostatic, deterministic,
+// and the ghost-fluid free surface converges at second order where p = 0 in air is first order.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/operators.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/stages/project.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+namespace {
+struct Problem {
+    GridSpec g;
+    CellLabels labels;
+    Array3<float> phi;
+    FaceWeights weights;
+    MacVelocity vel;
+};
+
+/// A ball of liquid (plus a floor layer) with a random velocity field; walls closed.
+Problem random_ball(int n, uint64_t seed = 5) {
+    Problem p;
+    p.g = test::grid(n, n, n, 1.0 / n);
+    p.labels.resize(p.g.n, kAir);
+    p.phi.resize(p.g.n, 0.0f);
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                const Vec3d x = p.g.cell_center(i, j, k);
+                const double ball = length(x - Vec3d(0.5, 0.55, 0.45)) - 0.3, floor = x.y - 0.15;
+                const double phi = std::min(ball, floor);
+                p.phi(i, j, k) = float(phi);
+                p.labels(i, j, k) = phi < 0 ? kFluid : kAir;
+            }
+    p.weights = domain_face_weights(p.g);
+    p.vel.resize(p.g);
+    for (int a = 0; a < 3; ++a)
+        for (size_t f = 0; f < p.vel[a].count(); ++f) p.vel[a][f] = float(2 * hash_uniform(seed, f, a) - 1);
+    apply_solid_boundary(p.weights, p.vel);
+    return p;
+}
+
+ProjectParams params(double tol = 1e-6) {
+    ProjectParams pp;
+    pp.tolerance = tol;
+    pp.max_iterations = 5000;
+    pp.dt = 0.01;
+    return pp;
+}
+}  // namespace
+
+TEST(Project, DivergenceAfterProjectionIsAtSolverTolerance) {
+    Problem p = random_ball(24);
+    const double before = max_fluid_divergence(p.vel, p.labels, p.g);
+    ProjectScratch s;
+    const ProjectStats st = project(p.labels, p.phi, p.weights, p.g, params(1e-6), s, p.vel);
+    EXPECT_TRUE(st.converged);
+    EXPECT_GT(st.iterations, 5);
+    const double after = max_fluid_divergence(p.vel, p.labels, p.g);
+    EXPECT_GT(before, 10.0);
+    EXPECT_LE(after, 2e-6 * before) << "before " << before << " after " << after;
+}
+
+TEST(Project, ProjectingTwiceChangesNothing) {
+    Problem p = random_ball(20);
+    ProjectScratch s;
+    project(p.labels, p.phi, p.weights, p.g, params(1e-8), s, p.vel);
+    const MacVelocity once = p.vel;
+    project(p.labels, p.phi, p.weights, p.g, params(1e-8), s, p.vel);
+    double change = 0, size = 0;
+    for (int a = 0; a < 3; ++a)
+        for (size_t f = 0; f < once[a].count(); ++f) {
+            change = std::max(change, double(std::abs(p.vel[a][f] - once[a][f])));
+            size = std::max(size, double(std::abs(once[a][f])));
+        }
+    EXPECT_LE(change, 1e-5 * size);
+}
+
+TEST(Project, HydrostaticSlabHasPressureRhoGDepthAndNoFlow) {
+    // Liquid below y = h; one substep of gravity; the projection must cancel it exactly.
+    const int n = 16;
+    const double h = 0.53, g_acc = 9.81, dt = 0.02, rho = 1000;
+    Problem p;
+    p.g = test::grid(n, n, n, 1.0 / n);
+    p.labels.resize(p.g.n, kAir);
+    p.phi.resize(p.g.n, 0.0f);
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                p.phi(i, j, k) = float(p.g.cell_center(i, j, k).y - h);
+                p.labels(i, j, k) = p.phi(i, j, k) < 0 ? kFluid : kAir;
+            }
+    p.weights = domain_face_weights(p.g);
+    p.vel.resize(p.g);
+    p.vel.v.fill(float(-g_acc * dt));
+    apply_solid_boundary(p.weights, p.vel);
+    ProjectParams pp = params(1e-10);
+    pp.dt = dt;
+    pp.density = rho;
+    ProjectScratch s;
+    project(p.labels, p.phi, p.weights, p.g, pp, s, p.vel);
+    const Array3<float> pressure = pressure_field(s, p.g, pp);
+    for (int j = 0; j < n; ++j) {
+        const double y = p.g.cell_center(3, j, 5).y;
+        if (y < h) EXPECT_NEAR(pressure(3, j, 5), rho * g_acc * (h - y), 1e-3 * rho * g_acc * h) << "j " << j;
+    }
+    for (int j = 0; j <= 8; ++j)  // every face at or below the surface
+        for (int k = 0; k < n; ++k)
+            for (int i = 0; i < n; ++i) EXPECT_NEAR(p.vel.v(i, j, k), 0.0, 1e-6);
+}
+
+TEST(Project, ClosedFullContainerIsSolvable) {
+    // No air at all: the Neumann problem is singular; the solver pins a cell and must still
+    // make the field divergence-free.
+    const int n = 12;
+    Problem p;
+    p.g = test::grid(n, n, n, 1.0 / n);
+    p.labels.resize(p.g.n, kFluid);
+    p.phi.resize(p.g.n, -1.0f);
+    p.weights = domain_face_weights(p.g);
+    p.vel.resize(p.g);
+    for (int a = 0; a < 3; ++a)
+        for (size_t f = 0; f < p.vel[a].count(); ++f) p.vel[a][f] = float(hash_uniform(9, f, a) - 0.5);
+    apply_solid_boundary(p.weights, p.vel);
+    const double before = max_fluid_divergence(p.vel, p.labels, p.g);
+    ProjectScratch s;
+    const ProjectStats st = project(p.labels, p.phi, p.weights, p.g, params(1e-8), s, p.vel);
+    EXPECT_TRUE(st.converged);
+    EXPECT_LE(max_fluid_divergence(p.vel, p.labels, p.g), 1e-5 * before);
+}
+
+TEST(Project, PressureIsBitwiseTheSameForAnyThreadCount) {
+    std::vector<double> first;
+    for (int threads : {1, 2, 4}) {
+        ThreadLimit limit(threads);
+        Problem p = random_ball(20);
+        ProjectScratch s;
+        project(p.labels, p.phi, p.weights, p.g, params(1e-6), s, p.vel);
+        if (first.empty()) first = s.pressure;
+        else EXPECT_EQ(s.pressure, first) << threads << " threads";
+    }
+}
+
+namespace {
+// Manufactured solution on a ball of radius R: p = cos(k r), k = π / (2R), so p = 0 on the
+// sphere; f = -∇²p = k² cos(kr) + 2k sin(kr) / r.
+double sphere_poisson_error(int n, bool ghost_fluid) {
+    const GridSpec g = test::grid(n, n, n, 1.0 / n);
+    const Vec3d c(0.5, 0.5, 0.5);
+    const double R = 0.37, k = 3.14159265358979323846 / (2 * R);
+    CellLabels labels(g.n, kAir);
+    Array3<float> phi(g.n);
+    for (int z = 0; z < n; ++z)
+        for (int y = 0; y < n; ++y)
+            for (int x = 0; x < n; ++x) {
+                phi(x, y, z) = float(length(g.cell_center(x, y, z) - c) - R);
+                labels(x, y, z) = phi(x, y, z) < 0 ? kFluid : kAir;
+            }
+    PoissonOptions opt;
+    opt.ghost_fluid = ghost_fluid;
+    opt.theta_min = 1e-3;
+    PoissonSystem A;
+    build_poisson(labels, phi, domain_face_weights(g), opt, A);
+    std::vector<double> b(A.size()), x(A.size());
+    for (size_t u = 0; u < A.size(); ++u) {
+        const size_t cell = A.cell_of_unknown[u];
+        const Vec3d p = g.cell_center(int(cell % n), int((cell / n) % n), int(cell / (size_t(n) * n)));
+        const double r = length(p - c);
+        const double f = r < 1e-12 ? 3 * k * k : k * k * std::cos(k * r) + 2 * k * std::sin(k * r) / r;
+        b[u] = f * g.dx * g.dx;  // A is -dx²∇²
+    }
+    PcgScratch s;
+    const SolveResult res = solve_mic0_pcg(A, b, x, 1e-12, 10000, s);
+    EXPECT_TRUE(res.converged);
+    double err = 0;
+    for (size_t u = 0; u < A.size(); ++u) {
+        const size_t cell = A.cell_of_unknown[u];
+        const Vec3d p = g.cell_center(int(cell % n), int((cell / n) % n), int(cell / (size_t(n) * n)));
+        err = std::max(err, std::abs(x[u] - std::cos(k * length(p - c))));
+    }
+    return err;
+}
+}  // namespace
+
+TEST(Project, GhostFluidSurfaceIsSecondOrderWherePlainDirichletIsFirst) {
+    const double g32 = sphere_poisson_error(32, true), g64 = sphere_poisson_error(64, true),
+                 g128 = sphere_poisson_error(128, true);
+    const double p32 = sphere_poisson_error(32, false), p64 = sphere_poisson_error(64, false),
+                 p128 = sphere_poisson_error(128, false);
+    const double ghost_order = std::log2(g32 / g128) / 2, plain_order = std::log2(p32 / p128) / 2;
+    RecordProperty("ghost_fluid_errors", std::to_string(g32) + " " + std::to_string(g64) + " " + std::to_string(g128));
+    RecordProperty("plain_errors", std::to_string(p32) + " " + std::to_string(p64) + " " + std::to_string(p128));
+    std::printf("ghost fluid max error %.3e %.3e %.3e (order %.2f); p=0 in air %.3e %.3e %.3e (order %.2f)\n",
+                g32, g64, g128, ghost_order, p32, p64, p128, plain_order);
+    EXPECT_GE(ghost_order, 1.8);
+    EXPECT_GE(std::log2(g64 / g128), 1.6);
+    EXPECT_LT(plain_order, 1.3);
+    EXPECT_LT(g128, p128 / 10);
+}

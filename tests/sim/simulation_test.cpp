@@ -1,0 +1,127 @@
+// Whole-simulation behaviour: still water stays still, the dam break keeps its volume, runs are
+// bitwise reproducible, and hostile inputs neither crash nor lose particles.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/sim/diagnostics.h"
+#include "flipsim/sim/simulation.h"
+#include "io/scene_json.h"
+
+using namespace flipsim;
+
+namespace {
+bool all_inside(const Particles& p, const GridSpec& g) {
+    const Vec3d lo = g.origin, hi = g.max_corner();
+    for (size_t i = 0; i < p.size(); ++i)
+        if (!(p.x[i] > lo.x && p.x[i] < hi.x && p.y[i] > lo.y && p.y[i] < hi.y && p.z[i] > lo.z && p.z[i] < hi.z))
+            return false;
+    return true;
+}
+Scene scene_file(const std::string& name) {
+    return io::load_scene_file(std::string(FLIPSIM_SOURCE_DIR) + "/scenes/" + name);
+}
+}  // namespace
+
+TEST(Simulation, StillTankStaysStill) {
+    Scene s = scene_file("still_tank.json");
+    ASSERT_EQ(s.solver.jitter, 1.0);  // jittered particles, as every scene seeds them
+    Simulation sim(s);
+    const size_t n = sim.particles().size();
+    FrameStats f;
+    while (sim.time() < 1.0 - 1e-9) f = sim.advance_frame();
+    EXPECT_LT(f.max_speed, 1e-3);
+    EXPECT_EQ(sim.particles().size(), n);
+    EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
+    EXPECT_LT(f.max_divergence, 1e-3);
+}
+
+TEST(Simulation, DamBreakKeepsItsVolumeFor1s) {
+    Scene s = scene_file("dam_break.json");
+    s.resolution = {32, 32, 32};
+    Simulation sim(s);
+    const FrameStats f0 = sim.measure();
+    const size_t n = f0.particles;
+    double worst = 0, max_div = 0;
+    while (sim.time() < 1.0 - 1e-9) {
+        const FrameStats f = sim.advance_frame();
+        worst = std::max(worst, std::abs(f.liquid_volume / f0.liquid_volume - 1));
+        max_div = std::max(max_div, f.max_divergence);
+        ASSERT_EQ(f.particles, n);
+        ASSERT_TRUE(all_inside(sim.particles(), sim.grid())) << "frame " << f.frame;
+        ASSERT_TRUE(f.pressure_converged);
+    }
+    EXPECT_EQ(count_non_finite(sim.particles()), 0u);
+    EXPECT_LT(worst, 0.03);
+    std::printf("dam break 32^3, 1 s: worst volume drift %.2f%%, max divergence %.2e 1/s\n", 100 * worst, max_div);
+    EXPECT_LT(max_div, 1e-2);
+    EXPECT_NEAR(sim.time(), 1.0, 1e-12);
+}
+
+TEST(Simulation, SameSceneGivesTheSameBitsForAnyThreadCount) {
+    Scene s = io::default_scene();
+    s.resolution = {16, 16, 16};
+    std::vector<Particles> results;
+    for (int threads : {1, 2, 4, 2}) {
+        ThreadLimit limit(threads);
+        Simulation sim(s);
+        for (int k = 0; k < 5; ++k) sim.advance_frame();
+        results.push_back(sim.particles());
+    }
+    for (size_t r = 1; r < results.size(); ++r)
+        for (int c = 0; c < Particles::kChannels; ++c)
+            EXPECT_EQ(results[r].channel(c), results[0].channel(c)) << "run " << r << " channel " << c;
+}
+
+TEST(Simulation, FramesLandExactlyAndRespectMaxSubsteps) {
+    Scene s = io::default_scene();
+    s.resolution = {16, 16, 16};
+    s.solver.max_substeps = 2;
+    s.output.fps = 24;
+    Simulation sim(s);
+    for (int k = 1; k <= 6; ++k) {
+        const FrameStats f = sim.advance_frame();
+        EXPECT_LE(f.substeps, 2);
+        EXPECT_EQ(sim.time(), double(k) / 24.0);
+    }
+    s.solver.fixed_dt = 0.01;
+    s.solver.max_substeps = 64;
+    Simulation fixed(s);
+    EXPECT_EQ(fixed.advance_frame().substeps, 5);  // 1/24 s = 4 x 0.01 + a shorter last one
+}
+
+TEST(Simulation, NoLiquidAtAllIsFine) {
+    Scene s;
+    s.resolution = {8, 8, 8};
+    Simulation sim(s);
+    const FrameStats f = sim.advance_frame();
+    EXPECT_EQ(f.particles, 0u);
+    EXPECT_EQ(f.liquid_volume, 0.0);
+}
+
+TEST(Simulation, FastJetAndHugeStepNeitherCrashNorLoseParticles) {
+    Scene s;
+    s.resolution = {16, 16, 16};
+    s.liquids.push_back({Shape::sphere({0.3, 0.5, 0.5}, 0.15), {80.0, 30.0, -20.0}});
+    s.solver.max_substeps = 1;  // forces a step far beyond the CFL limit
+    Simulation sim(s);
+    const size_t n = sim.particles().size();
+    for (int k = 0; k < 4; ++k) {
+        const FrameStats f = sim.advance_frame();
+        EXPECT_EQ(f.particles, n);
+        EXPECT_TRUE(std::isfinite(f.kinetic_energy));
+    }
+    EXPECT_EQ(count_non_finite(sim.particles()), 0u);
+    EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
+}
+
+TEST(Simulation, ParticleOnAWallStaysInside) {
+    Scene s;
+    s.resolution = {8, 8, 8};
+    Simulation sim(s);
+    sim.particles().push_back({0.0, 0.5, 1.0}, {-3, 0, 5});
+    sim.advance_frame();
+    EXPECT_EQ(sim.particles().size(), 1u);
+    EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
+}

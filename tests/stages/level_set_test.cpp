@@ -1,0 +1,77 @@
+// The particle level set: calibrated so a seeded slab's surface is where the slab ends, and its
+// volume estimate reads the seeded volume.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "flipsim/particles/binning.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/stages/level_set.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+namespace {
+struct Built {
+    GridSpec g;
+    Particles p;
+    ParticleBins bins;
+    CellLabels labels;
+    Array3<float> phi, fraction;
+};
+Built build(const std::vector<LiquidSource>& src, GridSpec g, uint64_t seed = 1) {
+    Built b;
+    b.g = g;
+    SeedParams sp;
+    sp.seed = seed;
+    b.p = seed_liquids(src, g, sp);
+    BinScratch s;
+    bin_particles(b.p, g, b.bins, s);
+    label_cells(b.bins, g, b.labels);
+    build_liquid_phi(b.p, b.bins, b.labels, g, LevelSetParams{}, b.phi, &b.fraction);
+    return b;
+}
+}  // namespace
+
+TEST(LevelSet, SlabSurfaceSitsAtTheSlabFace) {
+    // Slab y < 0.5 on a 16^3 unit grid: the surface is the face between rows 7 and 8.
+    const Built b = build({{Shape::box({0, 0, 0}, {1, 0.5, 1}), {}}}, test::grid(16, 16, 16, 1.0 / 16));
+    double mean_theta = 0;
+    int n = 0;
+    for (int k = 0; k < 16; ++k)
+        for (int i = 0; i < 16; ++i) {
+            const double a = b.phi(i, 7, k), c = b.phi(i, 8, k);
+            ASSERT_LT(a, 0.0);
+            ASSERT_GT(c, 0.0);
+            mean_theta += a / (a - c);
+            ++n;
+        }
+    EXPECT_NEAR(mean_theta / n, 0.5, 0.1);  // θ = ½ (surface on the shared face) to dx/10
+}
+
+TEST(LevelSet, VolumeOfSeededShapesIsTheirVolume) {
+    const GridSpec g = test::grid(32, 32, 32, 1.0 / 32);
+    const Built box = build({{Shape::box({0.1, 0, 0.2}, {0.6, 0.7, 0.9}), {}}}, g);
+    EXPECT_NEAR(liquid_volume(box.fraction, g) / (0.5 * 0.7 * 0.7), 1.0, 0.01);
+    const Built ball = build({{Shape::sphere({0.5, 0.5, 0.5}, 0.3), {}}}, g);
+    EXPECT_NEAR(liquid_volume(ball.fraction, g) / (4.0 / 3.0 * 3.14159265 * 0.027), 1.0, 0.02);
+}
+
+TEST(LevelSet, AnIsolatedParticleCountsItsOwnVolume) {
+    const GridSpec g = test::grid(8, 8, 8, 0.125);
+    Built b;
+    b.g = g;
+    b.p.push_back({0.51, 0.47, 0.53}, {0, 0, 0});
+    BinScratch s;
+    bin_particles(b.p, g, b.bins, s);
+    label_cells(b.bins, g, b.labels);
+    build_liquid_phi(b.p, b.bins, b.labels, g, LevelSetParams{}, b.phi, &b.fraction);
+    const Index3 c = g.cell_of({0.51, 0.47, 0.53});
+    EXPECT_EQ(b.labels(c.x, c.y, c.z), kFluid);
+    // Its cell's φ is the distance to a sphere of the particle's own volume around it.
+    const double r = std::cbrt(3.0 / (4.0 * 3.14159265 * 8)) * g.dx;
+    EXPECT_NEAR(b.phi(c.x, c.y, c.z), length(g.cell_center(c.x, c.y, c.z) - Vec3d(0.51, 0.47, 0.53)) - r, 1e-3 * g.dx);
+    const double vp = g.dx * g.dx * g.dx / 8;
+    EXPECT_NEAR(liquid_volume(b.fraction, g) / vp, 1.0, 0.1);  // its own volume, not a cell's
+}

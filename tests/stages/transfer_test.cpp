@@ -1,0 +1,98 @@
+// Particle <-> grid transfers: P2G then G2P must return a uniform field unchanged.
+#include <gtest/gtest.h>
+
+#include "flipsim/particles/binning.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/stages/extrapolate.h"
+#include "flipsim/stages/g2p.h"
+#include "flipsim/stages/p2g.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+namespace {
+struct Fixture {
+    GridSpec g = test::grid(12, 10, 8, 0.1);
+    Particles p;
+    ParticleBins bins;
+    BinScratch scratch;
+    MacVelocity vel;
+    FaceFlags valid;
+    Array3<uint8_t> tmp;
+    Vec3d u0{1.0, -2.0, 0.5};
+
+    Fixture() {
+        SeedParams sp;
+        p = seed_liquids({{Shape::sphere({0.6, 0.5, 0.4}, 0.33), u0}}, g, sp);
+        bin_particles(p, g, bins, scratch);
+        particles_to_grid(p, bins, g, vel, valid);
+        extrapolate_velocity(3, g, valid, vel, tmp);
+    }
+};
+}  // namespace
+
+TEST(Transfer, BinningIsAStableSortByCell) {
+    Fixture s;
+    size_t seen = 0;
+    for (size_t c = 0; c < s.g.cell_count(); ++c)
+        for (uint32_t q = s.bins.begin(c); q < s.bins.end(c); ++q) {
+            const Index3 cell = s.g.cell_of(s.p.position(q));
+            EXPECT_EQ(s.g.cell_index(cell.x, cell.y, cell.z), c);
+            ++seen;
+        }
+    EXPECT_EQ(seen, s.p.size());
+}
+
+TEST(Transfer, P2GOfUniformVelocityIsUniformOnEveryTouchedFace) {
+    Fixture s;
+    size_t touched = 0;
+    for (int a = 0; a < 3; ++a)
+        for (size_t f = 0; f < s.vel[a].count(); ++f) {
+            if (!s.valid[a][f]) continue;  // beyond the extrapolation layers
+            EXPECT_NEAR(s.vel[a][f], s.u0[a], 1e-6);  // touched and extrapolated faces alike
+            touched += 1;
+        }
+    EXPECT_GT(touched, 1000u);
+}
+
+TEST(Transfer, PicRoundTripReturnsUniformVelocity) {
+    Fixture s;
+    Particles q = s.p;
+    for (size_t i = 0; i < q.size(); ++i) q.vx[i] = q.vy[i] = q.vz[i] = 0;  // PIC ignores them
+    grid_to_particles(s.vel, s.vel, 0.0, s.g, q);
+    for (size_t i = 0; i < q.size(); ++i) {
+        ASSERT_NEAR(q.vx[i], 1.0, 1e-6);
+        ASSERT_NEAR(q.vy[i], -2.0, 1e-6);
+        ASSERT_NEAR(q.vz[i], 0.5, 1e-6);
+    }
+}
+
+TEST(Transfer, FlipAddsExactlyTheGridChange) {
+    Fixture s;
+    MacVelocity changed = s.vel;
+    const Vec3d d(0.0, -0.327, 0.01);  // e.g. one substep of gravity
+    for (int a = 0; a < 3; ++a)
+        for (size_t f = 0; f < changed[a].count(); ++f) changed[a][f] += float(d[a]);
+    for (double ratio : {1.0, 0.95, 0.5}) {
+        Particles q = s.p;
+        grid_to_particles(changed, s.vel, ratio, s.g, q);
+        for (size_t i = 0; i < q.size(); ++i) {
+            ASSERT_NEAR(q.vx[i], s.u0.x + d.x, 2e-6);
+            ASSERT_NEAR(q.vy[i], s.u0.y + d.y, 2e-6);
+            ASSERT_NEAR(q.vz[i], s.u0.z + d.z, 2e-6);
+        }
+    }
+}
+
+TEST(Transfer, SeedingFillsBoxesWithParticlesPerCell) {
+    const GridSpec g = test::grid(10, 10, 10, 0.1);
+    SeedParams sp;
+    sp.particles_per_cell = 8;
+    const Particles p = seed_liquids({{Shape::box({0, 0, 0}, {0.5, 0.3, 1.0}), {0, 0, 0}}}, g, sp);
+    EXPECT_EQ(p.size(), size_t(5 * 3 * 10 * 8));  // box edges on cell faces: exact count
+    const Particles again = seed_liquids({{Shape::box({0, 0, 0}, {0.5, 0.3, 1.0}), {0, 0, 0}}}, g, sp);
+    EXPECT_EQ(p.x, again.x);  // reproducible from the seed
+    sp.seed = 2;
+    const Particles other = seed_liquids({{Shape::box({0, 0, 0}, {0.5, 0.3, 1.0}), {0, 0, 0}}}, g, sp);
+    EXPECT_NE(p.x, other.x);
+}
