@@ -90,12 +90,7 @@ SubstepStats Simulation::substep(double dt) {
     advect_particles(vel_, dt, s.advection, grid_, particles_);            clock.lap(Stage::Advect);
     st.pushed = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
                                                                            clock.lap(Stage::PushOut);
-    if (s.volume_correction) {
-        DensityCorrectionParams dp;
-        dp.particles_per_cell = s.particles_per_cell;
-        st.density_error = correct_particle_density(grid_, weights_, dp, density_, particles_).max_error;
-        st.pushed += push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
-    }                                                                      clock.lap(Stage::Density);
+
     return st;
 }
 
@@ -159,6 +154,15 @@ FrameStats Simulation::advance_frame() {
     time_ = t_end;
     ++frame_;
     f.substeps = count;
+    // Density drift is slow, so the volume correction runs once per frame, not per substep.
+    if (s.volume_correction) {
+        StageClock clock(f.ms);
+        DensityCorrectionParams dp;
+        dp.particles_per_cell = s.particles_per_cell;
+        correct_particle_density(grid_, weights_, dp, density_, particles_);
+        f.pushed += push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
+        clock.lap(Stage::Density);
+    }
     fill_state_stats(f);
     f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return f;

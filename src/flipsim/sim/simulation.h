@@ -21,7 +21,6 @@ struct SubstepStats {
     ProjectStats pressure;
     double max_divergence = 0;  ///< max |∇·u| over FLUID cells after projection (1/s)
     size_t pushed = 0;
-    double density_error = 0;   ///< largest |ρ - 1| the volume correction saw
     StageTimes ms;
 };
 

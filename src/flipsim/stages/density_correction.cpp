@@ -16,6 +16,7 @@ void particle_density(const Particles& p, const ParticleBins& bins, const GridSp
     const double inv = 1.0 / g.dx;
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
+            if (bins.count(g.cell_index(i, j, k)) == 0) { rho(i, j, k) = 0.0f; continue; }
             const Vec3d c = g.cell_center(i, j, k);
             double s = 0;
             for (int c2 = std::max(k - 1, 0); c2 <= std::min(k + 1, n.z - 1); ++c2)
@@ -43,14 +44,13 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     label_cells(s.bins, g, s.labels);
     particle_density(p, s.bins, g, prm.particles_per_cell, s.density);
     if (s.zero_phi.size() != g.n) s.zero_phi.resize(g.n, 0.0f);
-    PoissonOptions opt;
-    opt.ghost_fluid = false;  // p = 0 at air centres is enough for a correction
-    build_poisson(s.labels, s.zero_phi, weights, opt, s.system);
-    const size_t m = s.system.size();
-    s.rhs.assign(m, 0.0);
+    // Density error per FLUID cell, on the grid first: most substeps have none beyond the
+    // dead zone, and then no system needs building.
     const Index3 n = g.n;
-    const double maxerr = parallel_max(m, [&](size_t u) {
-        const size_t c = s.system.cell_of_unknown[u];
+    if (s.error.size() != g.n) s.error.resize(g.n);
+    const double maxerr = parallel_max(g.cell_count(), [&](size_t c) {
+        s.error[c] = 0.0f;
+        if (s.labels[c] != kFluid) return 0.0;
         const int i = int(c % size_t(n.x)), j = int((c / size_t(n.x)) % size_t(n.y)),
                   k = int(c / (size_t(n.x) * size_t(n.y)));
         bool deep = true;  // every cell of the 3x3x3 neighbourhood is fluid or outside the domain
@@ -65,10 +65,18 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         // Errors inside the dead zone are the sampling noise of jittered particles, not drift:
         // leaving them alone keeps resting liquid at rest.
         e = e > 0 ? std::max(0.0, e - prm.dead_zone) : std::min(0.0, e + prm.dead_zone);
-        s.rhs[u] = e * g.dx;  // flux units: Σ±d = dx ∇·d
+        s.error[c] = float(e);
         return std::abs(e);
     });
     st.max_error = maxerr;
+    if (maxerr == 0.0) return st;
+    if (s.zero_phi.size() != g.n) s.zero_phi.resize(g.n, 0.0f);
+    PoissonOptions opt;
+    opt.ghost_fluid = false;  // p = 0 at air centres is enough for a correction
+    build_poisson(s.labels, s.zero_phi, weights, opt, s.system);
+    const size_t m = s.system.size();
+    s.rhs.resize(m);
+    for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[s.system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
     // Remove the mean on air-free regions, like the pressure right-hand side.
     for (size_t u = 0; u < m; ++u)
         if (s.system.neumann_region[u] == int32_t(u)) s.rhs[u] = 0.0;

@@ -8,6 +8,7 @@
 /// error (∇·d = ρ_c - 1), solve for λ with the pressure machinery (p = 0 at air), and move the
 /// particles by d. Only positions change, so no kinetic energy is injected. Near the surface
 /// cells are legitimately part-filled, so there only compression (ρ > 1) is corrected.
+/// The simulation runs it once per frame: drift builds up over many substeps.
 #pragma once
 #include "flipsim/particles/binning.h"
 #include "flipsim/pressure/mic0_pcg.h"
@@ -18,14 +19,14 @@ namespace flipsim {
 
 struct DensityCorrectionParams {
     int particles_per_cell = 8;
-    double max_displacement = 0.25;  ///< per substep, in cells
+    double max_displacement = 0.25;  ///< per call, in cells
     double dead_zone = 0.3;          ///< |ρ - 1| below this is left alone (jitter noise)
     double tolerance = 1e-3;
     int max_iterations = 200;
 };
 
 struct DensityCorrectionStats {
-    double max_error = 0;       ///< largest |ρ - 1| corrected
+    double max_error = 0;       ///< largest |ρ - 1| beyond the dead zone (0: nothing to do)
     int iterations = 0;
 };
 
@@ -33,7 +34,7 @@ struct DensityScratch {
     ParticleBins bins;
     BinScratch bin_scratch;
     CellLabels labels;
-    Array3<float> density, zero_phi;
+    Array3<float> density, error, zero_phi;
     PoissonSystem system;
     std::vector<double> rhs, lambda;
     PcgScratch pcg;

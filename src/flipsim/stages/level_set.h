@@ -4,7 +4,7 @@
 /// phi < 0 in the liquid. The radius adapts to the local particle density: where the kernel sees
 /// a full half-space of particles (a bulk surface) r̄ is the calibrated bulk radius; where it sees
 /// a single particle r̄ is that particle's volume-equivalent radius (3/(4π ppc))^⅓ dx, blending
-/// linearly in the kernel sum between. So single-particle splashes and thin sheets still count,
+/// with the square of the kernel sum's fraction t of the bulk-surface sum between. So single-particle splashes and thin sheets still count,
 /// but with the volume their particles carry, not a cell-sized blob each.
 /// phi is evaluated exactly in a band of cells next to a FLUID/AIR label change; deeper cells
 /// get ∓kFar·dx. The band is all that the ghost-fluid pressure and the volume estimate read.

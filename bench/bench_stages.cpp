@@ -1,0 +1,59 @@
+// Micro-benchmarks of the hot stages on the 64^3 dam break (one substep in, so the state is real).
+#include <benchmark/benchmark.h>
+
+#include <memory>
+
+#include "flipsim/sim/simulation.h"
+#include "flipsim/stages/advect.h"
+#include "flipsim/stages/g2p.h"
+#include "flipsim/stages/p2g.h"
+
+using namespace flipsim;
+
+namespace {
+Simulation& state(int res) {
+    static std::unique_ptr<Simulation> sim;
+    static int built = 0;
+    if (built != res) {
+        Scene s = default_dam_break(res);
+        s.solver.fixed_dt = 1.0 / 200;
+        sim = std::make_unique<Simulation>(s);
+        sim->substep(1.0 / 200);
+        built = res;
+    }
+    return *sim;
+}
+}  // namespace
+
+static void BM_P2G(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    ParticleBins bins;
+    BinScratch scratch;
+    Particles p = sim.particles();
+    bin_particles(p, sim.grid(), bins, scratch);
+    MacVelocity vel;
+    FaceFlags valid;
+    for (auto _ : st) particles_to_grid(p, bins, sim.grid(), vel, valid);
+    st.counters["particles"] = double(p.size());
+}
+BENCHMARK(BM_P2G)->Arg(64)->Unit(benchmark::kMillisecond);
+
+static void BM_G2P(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    Particles p = sim.particles();
+    for (auto _ : st) grid_to_particles(sim.velocity(), sim.velocity(), 0.95, sim.grid(), p);
+}
+BENCHMARK(BM_G2P)->Arg(64)->Unit(benchmark::kMillisecond);
+
+static void BM_AdvectRK2(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    Particles p = sim.particles();
+    for (auto _ : st) advect_particles(sim.velocity(), 1e-6, AdvectionScheme::RK2, sim.grid(), p);
+}
+BENCHMARK(BM_AdvectRK2)->Arg(64)->Unit(benchmark::kMillisecond);
+
+static void BM_Substep(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    for (auto _ : st) sim.substep(1.0 / 200);
+}
+BENCHMARK(BM_Substep)->Arg(64)->Unit(benchmark::kMillisecond);

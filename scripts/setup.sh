@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# flipsim set-up on Debian 12: installs what is missing (apt), builds a release build, then
+#   scripts/setup.sh        runs the default scene (a dam break) into out/dam_break
+#   scripts/setup.sh test   runs the whole test suite through ctest
+# Idempotent: packages already installed and an up-to-date build are skipped.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+MODE="${1:-run}"
+BUILD_DIR="${FLIPSIM_BUILD_DIR:-build}"
+PACKAGES=(cmake g++ make ninja-build pkg-config libtbb-dev nlohmann-json3-dev libcli11-dev
+          libgtest-dev libgmock-dev libbenchmark-dev)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+    SUDO=""
+    if [ "$(id -u)" -ne 0 ]; then
+        command -v sudo >/dev/null || { echo "setup: need root or sudo to install: ${missing[*]}" >&2; exit 1; }
+        SUDO="sudo"
+    fi
+    echo "setup: installing ${missing[*]}"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
+    cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release
+fi
+cmake --build "$BUILD_DIR" --parallel "$(nproc)"
+
+case "$MODE" in
+    run)  shift || true; exec "$BUILD_DIR/flipsim" run "$@" ;;
+    test) exec ctest --test-dir "$BUILD_DIR" --output-on-failure --parallel "$(nproc)" ;;
+    *)    echo "usage: scripts/setup.sh [run [flipsim run options] | test]" >&2; exit 2 ;;
+esac
