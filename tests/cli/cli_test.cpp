@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -19,10 +20,15 @@ struct Result {
     std::string err;
 };
 Result run(const std::string& args) {
-    const std::string errfile = fs::temp_directory_path() / "flipsim_cli_stderr.txt";
+    // One stderr file per call: ctest runs these tests in parallel processes.
+    static int calls = 0;
+    const std::string errfile = fs::temp_directory_path() /
+        ("flipsim_cli_stderr_" + std::to_string(getpid()) + "_" + std::to_string(calls++) + ".txt");
     const std::string cmd = std::string(FLIPSIM_BIN) + " " + args + " >/dev/null 2>" + errfile;
     const int status = std::system(cmd.c_str());
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_text(errfile)};
+    Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_text(errfile)};
+    fs::remove(errfile);
+    return r;
 }
 std::string bad_scene(const std::string& dir, const std::string& text) {
     const std::string p = dir + "/bad.json";
