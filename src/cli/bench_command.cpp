@@ -65,7 +65,7 @@ int bench_command(const BenchOptions& o) {
             const double tm = median(total);
             for (int k = 0; k < kStageCount; ++k) {
                 const double m = median(per[size_t(k)]);
-                if (Stage(k) == Stage::Output) continue;
+                if (Stage(k) == Stage::Output || Stage(k) == Stage::Density) continue;  // not per substep
                 std::printf("  %-12s %10.2f %6.1f%%\n", std::string(stage_name(Stage(k))).c_str(), m, tm > 0 ? 100 * m / tm : 0);
             }
             std::printf("  %-12s %10.2f\n", "substep", tm);

@@ -51,6 +51,13 @@ int run_command(const RunOptions& o) {
         // Everything is validated before the first byte is written.
         io::prepare_output_dir(out);
         namespace fs = std::filesystem;
+        // Frames of an earlier, longer run in the same folder would pass for this run's.
+        std::error_code ec;
+        for (const auto& e : fs::directory_iterator(fs::path(out) / "particles", ec)) {
+            const std::string name = e.path().filename().string();
+            if (name.rfind("frame_", 0) == 0 && (e.path().extension() == ".ply" || e.path().extension() == ".tmp"))
+                fs::remove(e.path(), ec);
+        }
         if (scene.output.particles) fs::create_directories(fs::path(out) / "particles");
         io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
 

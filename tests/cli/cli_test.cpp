@@ -106,6 +106,10 @@ TEST(Cli, RunWritesTheDocumentedOutputsAndReproducesFromSceneJson) {
     ASSERT_EQ(run("run --quiet " + d + "/a/scene.json --out " + d + "/b").code, 0);
     EXPECT_EQ(test::read_text(d + "/a/particles/frame_0002.ply"), test::read_text(d + "/b/particles/frame_0002.ply"));
     EXPECT_GT(io::read_particles_ply(d + "/b/particles/frame_0002.ply").size(), 1000u);
+    // A shorter run into the same folder leaves no frames of the longer one behind.
+    ASSERT_EQ(run("run --quiet --frames 1 --set domain.resolution=12 --out " + d + "/a").code, 0);
+    EXPECT_TRUE(fs::exists(d + "/a/particles/frame_0001.ply"));
+    EXPECT_FALSE(fs::exists(d + "/a/particles/frame_0002.ply"));
 }
 
 TEST(Cli, ValidatePrintsTheResolvedScene) {
