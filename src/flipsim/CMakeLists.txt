@@ -20,6 +20,7 @@ add_library(flipsim
   stages/density_correction.cpp
   pressure/poisson.cpp
   pressure/mic0_pcg.cpp
+  pressure/multigrid.cpp
   sim/diagnostics.cpp
   sim/simulation.cpp
   sim/scene.cpp

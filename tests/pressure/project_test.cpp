@@ -7,6 +7,7 @@
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/operators.h"
 #include "flipsim/particles/seeding.h"
+#include "flipsim/pressure/multigrid.h"
 #include "flipsim/stages/project.h"
 #include "../test_util.h"
 
@@ -200,4 +201,63 @@ TEST(Project, GhostFluidSurfaceIsSecondOrderWherePlainDirichletIsFirst) {
     EXPECT_GE(std::log2(g64 / g128), 1.6);
     EXPECT_LT(plain_order, 1.3);
     EXPECT_LT(g128, p128 / 10);
+}
+
+namespace {
+PoissonSystem ball_system(int n) {
+    Problem p = random_ball(n);
+    PoissonSystem A;
+    build_poisson(p.labels, p.phi, p.weights, PoissonOptions{}, A);
+    return A;
+}
+}  // namespace
+
+TEST(Multigrid, MgpcgAndMic0PcgAgreeOnTheGhostFluidSystem) {
+    const PoissonSystem A = ball_system(32);
+    ASSERT_TRUE(multigrid_applicable(A));
+    std::vector<double> b(A.size()), x1(A.size()), x2(A.size());
+    for (size_t u = 0; u < b.size(); ++u) b[u] = hash_uniform(4, u, 0) - 0.5;
+    PcgScratch s;
+    MultigridPreconditioner mg;
+    ASSERT_TRUE(solve_mic0_pcg(A, b, x1, 1e-9, 5000, s).converged);
+    ASSERT_TRUE(solve_mgpcg(A, b, x2, 1e-9, 5000, s, mg).converged);
+    double d = 0, m = 0;
+    for (size_t u = 0; u < b.size(); ++u) {
+        d = std::max(d, std::abs(x1[u] - x2[u]));
+        m = std::max(m, std::abs(x1[u]));
+    }
+    EXPECT_LT(d, 1e-6 * m);
+}
+
+TEST(Multigrid, IterationCountStaysFlatAsTheGridGrows) {
+    int it[2];
+    int idx = 0;
+    for (int n : {32, 64}) {
+        const PoissonSystem A = ball_system(n);
+        std::vector<double> b(A.size()), x(A.size());
+        for (size_t u = 0; u < b.size(); ++u) b[u] = hash_uniform(4, u, 0) - 0.5;
+        PcgScratch s;
+        MultigridPreconditioner mg;
+        const SolveResult r = solve_mgpcg(A, b, x, 1e-6, 5000, s, mg);
+        ASSERT_TRUE(r.converged);
+        it[idx++] = r.iterations;
+    }
+    std::printf("MGPCG iterations to 1e-6: 32^3 %d, 64^3 %d\n", it[0], it[1]);
+    EXPECT_LE(it[1], 1.5 * it[0]);
+}
+
+TEST(Multigrid, ProjectionWithMgpcgIsDivergenceFreeAndDeterministic) {
+    std::vector<double> first;
+    for (int threads : {1, 2, 4}) {
+        ThreadLimit limit(threads);
+        Problem p = random_ball(24);
+        const double before = max_fluid_divergence(p.vel, p.labels, p.g);
+        ProjectParams pp = params(1e-6);
+        pp.solver = PressureSolverKind::Mgpcg;
+        ProjectScratch s;
+        EXPECT_TRUE(project(p.labels, p.phi, p.weights, p.g, pp, s, p.vel).converged);
+        EXPECT_LE(max_fluid_divergence(p.vel, p.labels, p.g), 2e-6 * before);
+        if (first.empty()) first = s.pressure;
+        else EXPECT_EQ(s.pressure, first) << threads << " threads";
+    }
 }

@@ -64,16 +64,23 @@ double dot(std::span<const double> a, std::span<const double> b) {
 
 SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
                            double tol, int max_it, PcgScratch& sc) {
+    if (A.size() > 0) mic0_factor(A, sc.precon);
+    return solve_pcg(A, b, x, tol, max_it, sc, [&](std::span<const double> r, std::span<double> z) {
+        apply_mic0(A, sc.precon, r, z, sc.q);
+    });
+}
+
+SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
+                      double tol, int max_it, PcgScratch& sc, const Preconditioner& precondition) {
     const size_t m = A.size();
     SolveResult res;
     std::fill(x.begin(), x.end(), 0.0);
     const double bnorm = max_abs(b);
     if (m == 0 || bnorm == 0.0) return res;
-    mic0_factor(A, sc.precon);
     sc.r.assign(b.begin(), b.end());
     sc.z.resize(m);
     sc.s.resize(m);
-    apply_mic0(A, sc.precon, sc.r, sc.z, sc.q);
+    precondition(sc.r, sc.z);
     sc.s = sc.z;
     double sigma = dot(sc.z, sc.r);
     res.residual = 1.0;
@@ -87,7 +94,7 @@ SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, st
         res.iterations = it;
         res.residual = max_abs(sc.r) / bnorm;
         if (res.residual <= tol) return res;
-        apply_mic0(A, sc.precon, sc.r, sc.z, sc.q);
+        precondition(sc.r, sc.z);
         const double sigma_new = dot(sc.z, sc.r);
         const double beta = sigma_new / sigma;
         parallel_for_each(m, [&](size_t i) { sc.s[i] = sc.z[i] + beta * sc.s[i]; });

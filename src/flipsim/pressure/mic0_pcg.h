@@ -4,6 +4,7 @@
 /// max|r| <= tolerance · max|b|. The triangular solves are sequential; everything else runs in
 /// parallel with fixed-chunk reductions, so results are identical for any thread count.
 #pragma once
+#include <functional>
 #include <span>
 #include <vector>
 
@@ -27,6 +28,12 @@ void mic0_factor(const PoissonSystem& A, std::vector<double>& precon);
 /// Solves A x = b; x is overwritten (starts from 0).
 SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
                            double tolerance, int max_iterations, PcgScratch& scratch);
+
+/// Preconditioned CG with any symmetric positive definite preconditioner z = M⁻¹ r.
+using Preconditioner = std::function<void(std::span<const double> r, std::span<double> z)>;
+SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
+                      double tolerance, int max_iterations, PcgScratch& scratch,
+                      const Preconditioner& precondition);
 
 /// max |v_i|, parallel and exact.
 double max_abs(std::span<const double> v);

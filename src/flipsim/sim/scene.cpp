@@ -34,6 +34,8 @@ std::string_view to_string(AdvectionScheme s) {
     }
     return "?";
 }
-std::string_view to_string(PressureSolverKind) { return "mic0pcg"; }
+std::string_view to_string(PressureSolverKind s) {
+    return s == PressureSolverKind::Mgpcg ? "mgpcg" : "mic0pcg";
+}
 
 }  // namespace flipsim

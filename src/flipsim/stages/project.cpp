@@ -13,8 +13,11 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
     build_poisson(labels, liquid_phi, weights, prm.poisson, s.system, fill);
     poisson_rhs(s.system, vel, weights, s.rhs);
     s.pressure.resize(s.system.size());
-    const SolveResult r = solve_mic0_pcg(s.system, s.rhs, s.pressure, prm.tolerance,
-                                         prm.max_iterations, s.pcg);
+    const bool mg = prm.solver == PressureSolverKind::Mgpcg && multigrid_applicable(s.system);
+    const SolveResult r = mg ? solve_mgpcg(s.system, s.rhs, s.pressure, prm.tolerance,
+                                           prm.max_iterations, s.pcg, s.multigrid)
+                             : solve_mic0_pcg(s.system, s.rhs, s.pressure, prm.tolerance,
+                                              prm.max_iterations, s.pcg);
     subtract_pressure_gradient(s.system, s.pressure, weights, vel);
     ProjectStats st;
     st.iterations = r.iterations;

@@ -9,11 +9,14 @@
 #include <vector>
 
 #include "flipsim/pressure/mic0_pcg.h"
+#include "flipsim/pressure/multigrid.h"
 #include "flipsim/stages/boundary.h"
 
 namespace flipsim {
 
-enum class PressureSolverKind { Mic0Pcg };
+/// mic0pcg: MIC(0)-preconditioned CG (Bridson). mgpcg: multigrid-preconditioned CG (McAdams et
+/// al. 2010); regions with no air fall back to MIC(0).
+enum class PressureSolverKind { Mic0Pcg, Mgpcg };
 
 struct ProjectParams {
     PressureSolverKind solver = PressureSolverKind::Mic0Pcg;
@@ -35,6 +38,7 @@ struct ProjectScratch {
     PoissonSystem system;
     std::vector<double> rhs, pressure;  ///< pressure holds p·dt/(ρ·dx) after the solve
     PcgScratch pcg;
+    MultigridPreconditioner multigrid;
 };
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,

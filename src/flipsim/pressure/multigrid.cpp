@@ -1,0 +1,213 @@
+#include "flipsim/pressure/multigrid.h"
+
+#include <algorithm>
+
+#include "flipsim/core/parallel.h"
+
+namespace flipsim {
+
+namespace {
+size_t flat(const Index3& n, int i, int j, int k) {
+    return size_t(i) + size_t(n.x) * (size_t(j) + size_t(n.y) * size_t(k));
+}
+
+/// r = b - A x on one level.
+void residual(const MultigridLevel& L, bool fine, const std::vector<double>& x, std::vector<double>& r) {
+    const Index3 n = L.n;
+    const size_t sx = 1, sy = size_t(n.x), sz = size_t(n.x) * size_t(n.y);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const size_t c = flat(n, i, j, k);
+            if (!L.unknown[c]) { r[c] = 0; continue; }
+            double ax = L.diag[c] * x[c];
+            const int idx[3] = {i, j, k};
+            const size_t st[3] = {sx, sy, sz};
+            for (int a = 0; a < 3; ++a) {
+                if (idx[a] + 1 < n[a]) {
+                    const size_t nb = c + st[a];
+                    const double w = fine ? L.plus[a][c] : (L.unknown[nb] ? L.coarse_off : 0.0f);
+                    ax += w * x[nb];
+                }
+                if (idx[a] > 0) {
+                    const size_t nb = c - st[a];
+                    const double w = fine ? L.plus[a][nb] : (L.unknown[nb] ? L.coarse_off : 0.0f);
+                    ax += w * x[nb];
+                }
+            }
+            r[c] = L.b[c] - ax;
+        }
+    });
+}
+}  // namespace
+
+bool multigrid_applicable(const PoissonSystem& A) {
+    for (int32_t r : A.neumann_region)
+        if (r >= 0) return false;
+    return true;
+}
+
+void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParams& p) {
+    params_ = p;
+    levels_.clear();
+    // Level 0: the fine operator on the full grid.
+    MultigridLevel L0;
+    L0.n = A.n;
+    const size_t cells = A.n.count();
+    L0.unknown.assign(cells, 0);
+    L0.diag.assign(cells, 1.0f);
+    for (int a = 0; a < 3; ++a) L0.plus[a].assign(cells, 0.0f);
+    for (size_t u = 0; u < A.size(); ++u) {
+        const size_t c = A.cell_of_unknown[u];
+        L0.unknown[c] = 1;
+        L0.diag[c] = float(A.diag[u]);
+        for (int a = 0; a < 3; ++a) L0.plus[a][c] = float(A.plus[a][u]);
+    }
+    levels_.push_back(std::move(L0));
+    // Coarser levels: unknown if any child is; AIR-or-unknown children decide nothing else.
+    float scale = 1.0f;
+    while (true) {
+        const MultigridLevel& F = levels_.back();
+        const Index3 nf = F.n;
+        if (std::min({nf.x, nf.y, nf.z}) / 2 < p.coarsest_size && levels_.size() > 1) break;
+        if (std::min({nf.x, nf.y, nf.z}) < 2 * p.coarsest_size) break;
+        MultigridLevel C;
+        C.n = {(nf.x + 1) / 2, (nf.y + 1) / 2, (nf.z + 1) / 2};
+        const size_t cc = C.n.count();
+        // McAdams et al. 2010: a coarse cell with any AIR (Dirichlet) child is Dirichlet; else it
+        // is an unknown if any child is.
+        C.unknown.assign(cc, 0);
+        std::vector<uint8_t> dirichlet(cc, 0);
+        for (int k = 0; k < nf.z; ++k)
+            for (int j = 0; j < nf.y; ++j)
+                for (int i = 0; i < nf.x; ++i) {
+                    const size_t c = flat(C.n, i / 2, j / 2, k / 2);
+                    if (F.unknown[flat(nf, i, j, k)]) C.unknown[c] = 1;
+                    else dirichlet[c] = 1;
+                }
+        for (size_t c = 0; c < cc; ++c)
+            if (dirichlet[c]) C.unknown[c] = 0;
+        scale *= 0.25f;
+        C.coarse_off = -scale;
+        C.diag.assign(cc, 1.0f);
+        // Diagonal: every in-domain neighbour counts (unknown: coupled; not: p = 0, as AIR).
+        for (int k = 0; k < C.n.z; ++k)
+            for (int j = 0; j < C.n.y; ++j)
+                for (int i = 0; i < C.n.x; ++i) {
+                    const size_t c = flat(C.n, i, j, k);
+                    if (!C.unknown[c]) continue;
+                    int faces = 0;
+                    const int idx[3] = {i, j, k};
+                    for (int a = 0; a < 3; ++a) faces += (idx[a] > 0) + (idx[a] + 1 < C.n[a]);
+                    C.diag[c] = scale * float(faces);
+                }
+        levels_.push_back(std::move(C));
+    }
+    for (auto& L : levels_) {
+        const size_t c = L.n.count();
+        L.x.assign(c, 0.0);
+        L.b.assign(c, 0.0);
+        L.r.assign(c, 0.0);
+        L.tmp.assign(c, 0.0);
+    }
+}
+
+void MultigridPreconditioner::vcycle(size_t l) {
+    MultigridLevel& L = levels_[l];
+    const bool fine = l == 0;
+    const size_t cells = L.n.count();
+    const double w = params_.jacobi_omega;
+    auto jacobi = [&](int sweeps) {
+        for (int s = 0; s < sweeps; ++s) {
+            residual(L, fine, L.x, L.r);
+            parallel_for_each(cells, [&](size_t c) {
+                if (L.unknown[c]) L.x[c] += w * L.r[c] / L.diag[c];
+            }, 8192);
+        }
+    };
+    std::fill(L.x.begin(), L.x.end(), 0.0);
+    if (l + 1 == levels_.size()) {
+        jacobi(params_.coarsest_sweeps);
+        return;
+    }
+    jacobi(params_.smoothing_sweeps);
+    residual(L, fine, L.x, L.r);
+    // Restrict: coarse I gathers fine 2I-1 (¼), 2I (¾), 2I+1 (¾), 2I+2 (¼) per axis, over 8.
+    MultigridLevel& C = levels_[l + 1];
+    const Index3 nf = L.n;
+    parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
+        for (int I = 0; I < C.n.x; ++I) {
+            const size_t cc = flat(C.n, I, J, K);
+            if (!C.unknown[cc]) { C.b[cc] = 0; continue; }
+            static constexpr double wt[4] = {0.25, 0.75, 0.75, 0.25};
+            double s = 0;
+            for (int dk = 0; dk < 4; ++dk) {
+                const int k = 2 * K - 1 + dk;
+                if (k < 0 || k >= nf.z) continue;
+                for (int dj = 0; dj < 4; ++dj) {
+                    const int j = 2 * J - 1 + dj;
+                    if (j < 0 || j >= nf.y) continue;
+                    for (int di = 0; di < 4; ++di) {
+                        const int i = 2 * I - 1 + di;
+                        if (i < 0 || i >= nf.x) continue;
+                        s += wt[di] * wt[dj] * wt[dk] * L.r[flat(nf, i, j, k)];
+                    }
+                }
+            }
+            C.b[cc] = s / 8.0;
+        }
+    });
+    vcycle(l + 1);
+    // Prolong (trilinear) and add.
+    parallel_rows(nf.y, nf.z, [&](int j, int k) {
+        for (int i = 0; i < nf.x; ++i) {
+            const size_t c = flat(nf, i, j, k);
+            if (!L.unknown[c]) continue;
+            const int idx[3] = {i, j, k};
+            int lo[3];
+            double wlo[3];
+            for (int a = 0; a < 3; ++a) {
+                // Fine centre in coarse index space: idx/2 - 1/4.
+                lo[a] = (idx[a] % 2 == 0) ? idx[a] / 2 - 1 : idx[a] / 2;
+                wlo[a] = (idx[a] % 2 == 0) ? 0.25 : 0.75;
+            }
+            double s = 0;
+            for (int dk = 0; dk < 2; ++dk) {
+                const int K = lo[2] + dk;
+                if (K < 0 || K >= C.n.z) continue;
+                const double wk = dk ? 1 - wlo[2] : wlo[2];
+                for (int dj = 0; dj < 2; ++dj) {
+                    const int J = lo[1] + dj;
+                    if (J < 0 || J >= C.n.y) continue;
+                    const double wj = dj ? 1 - wlo[1] : wlo[1];
+                    for (int di = 0; di < 2; ++di) {
+                        const int I = lo[0] + di;
+                        if (I < 0 || I >= C.n.x) continue;
+                        const double wi = di ? 1 - wlo[0] : wlo[0];
+                        s += wi * wj * wk * C.x[flat(C.n, I, J, K)];
+                    }
+                }
+            }
+            L.x[c] += s;
+        }
+    });
+    jacobi(params_.smoothing_sweeps);
+}
+
+void MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {
+    MultigridLevel& L0 = levels_[0];
+    std::fill(L0.b.begin(), L0.b.end(), 0.0);
+    parallel_for_each(A.size(), [&](size_t u) { L0.b[A.cell_of_unknown[u]] = r[u]; }, 8192);
+    vcycle(0);
+    parallel_for_each(A.size(), [&](size_t u) { z[u] = L0.x[A.cell_of_unknown[u]]; }, 8192);
+}
+
+SolveResult solve_mgpcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
+                        double tol, int max_it, PcgScratch& sc, MultigridPreconditioner& mg) {
+    if (A.size() == 0) return solve_pcg(A, b, x, tol, max_it, sc, nullptr);
+    mg.build(A);
+    return solve_pcg(A, b, x, tol, max_it, sc, [&](std::span<const double> r, std::span<double> z) {
+        mg.apply(A, r, z);
+    });
+}
+
+}  // namespace flipsim

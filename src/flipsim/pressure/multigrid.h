@@ -1,0 +1,57 @@
+/// @file pressure/multigrid.h
+/// Geometric multigrid V-cycle as a CG preconditioner (MGPCG; McAdams, Sifakis & Teran 2010).
+/// Level 0 is the exact fine operator (ghost-fluid and face-weight terms included); coarser
+/// levels halve the grid: a coarse cell is an unknown if any of its 8 children is, and its
+/// operator is the plain 7-point stencil at twice the spacing (1/4 per level in the dx²-scaled
+/// units of poisson.h) with AIR neighbours as p = 0 and domain sides closed. Smoothing is
+/// damped Jacobi with the same number of sweeps before and after, restriction is the
+/// transpose of trilinear prolongation over 8, so the V-cycle is a fixed symmetric positive
+/// definite operator, as CG needs. Every loop is a gather: the result does not depend on the
+/// thread count.
+#pragma once
+#include <span>
+#include <vector>
+
+#include "flipsim/pressure/mic0_pcg.h"
+
+namespace flipsim {
+
+struct MultigridLevel {
+    Index3 n;
+    std::vector<uint8_t> unknown;  ///< 1 where the cell is an unknown
+    std::vector<float> diag;       ///< A_ii
+    std::vector<float> plus[3];    ///< coupling to the +axis neighbour (<= 0); level 0 only
+    float coarse_off = 0;          ///< coupling on coarse levels (uniform)
+    std::vector<double> x, b, r, tmp;
+};
+
+struct MultigridParams {
+    int smoothing_sweeps = 4;   ///< Jacobi sweeps before and after the coarse correction
+    double jacobi_omega = 0.8;
+    int coarsest_sweeps = 30;
+    int coarsest_size = 4;      ///< stop coarsening when an axis would go below this
+};
+
+class MultigridPreconditioner {
+  public:
+    /// Builds the hierarchy for A (call again whenever A changes).
+    void build(const PoissonSystem& A, const MultigridParams& p = {});
+    /// z = V-cycle(r) on A's unknowns.
+    void apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z);
+    size_t levels() const { return levels_.size(); }
+
+  private:
+    void vcycle(size_t l);
+    std::vector<MultigridLevel> levels_;
+    MultigridParams params_;
+};
+
+/// True when MGPCG handles A (it needs at least one AIR cell in every region; regions without
+/// air, such as a full closed tank, fall back to MIC(0)-PCG).
+bool multigrid_applicable(const PoissonSystem& A);
+
+SolveResult solve_mgpcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
+                        double tolerance, int max_iterations, PcgScratch& scratch,
+                        MultigridPreconditioner& mg);
+
+}  // namespace flipsim
