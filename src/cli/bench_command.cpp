@@ -5,6 +5,7 @@
 #include <sys/resource.h>
 
 #include "cli/commands.h"
+#include "cli/guarded.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/simulation.h"
@@ -27,7 +28,7 @@ double peak_rss_mib() {
 }  // namespace
 
 int bench_command(const BenchOptions& o) {
-    try {
+    return guarded([&] {
         ThreadLimit limit(o.threads);
         std::vector<io::Override> ov;
         for (const auto& s : o.sets) ov.push_back(io::parse_override(s));
@@ -72,13 +73,7 @@ int bench_command(const BenchOptions& o) {
             std::fflush(stdout);
         }
         return 0;
-    } catch (const InputError& e) {
-        std::fprintf(stderr, "flipsim: %s\n", e.what());
-        return 2;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "flipsim: internal error: %s\n", e.what());
-        return 1;
-    }
+    });
 }
 
 }  // namespace flipsim::cli

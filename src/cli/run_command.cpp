@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "cli/commands.h"
+#include "cli/guarded.h"
 #include "cli/progress.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
@@ -24,20 +25,6 @@ std::vector<io::Override> parse_sets(const std::vector<std::string>& sets) {
 Scene load(const std::string& path, const std::vector<std::string>& sets) {
     const auto ov = parse_sets(sets);
     return path.empty() ? io::default_scene(ov) : io::load_scene_file(path, ov);
-}
-
-/// Runs f, mapping exceptions to the CLI's exit codes with one clear message.
-template <class F>
-int guarded(F&& f) {
-    try {
-        return f();
-    } catch (const InputError& e) {
-        std::fprintf(stderr, "flipsim: %s\n", e.what());
-        return 2;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "flipsim: internal error: %s\n", e.what());
-        return 1;
-    }
 }
 
 }  // namespace

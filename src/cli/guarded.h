@@ -1,0 +1,25 @@
+/// @file cli/guarded.h
+/// Maps exceptions to the CLI's exit codes with one clear message on stderr.
+#pragma once
+#include <cstdio>
+#include <exception>
+
+#include "flipsim/core/error.h"
+
+namespace flipsim::cli {
+
+/// Runs f (which returns an exit code): InputError -> 2, any other exception -> 1.
+template <class F>
+int guarded(F&& f) {
+    try {
+        return f();
+    } catch (const InputError& e) {
+        std::fprintf(stderr, "flipsim: %s\n", e.what());
+        return 2;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "flipsim: internal error: %s\n", e.what());
+        return 1;
+    }
+}
+
+}  // namespace flipsim::cli
