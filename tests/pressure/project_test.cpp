@@ -107,7 +107,9 @@ TEST(Project, HydrostaticSlabHasPressureRhoGDepthAndNoFlow) {
     const Array3<float> pressure = pressure_field(s, p.g, pp);
     for (int j = 0; j < n; ++j) {
         const double y = p.g.cell_center(3, j, 5).y;
-        if (y < h) EXPECT_NEAR(pressure(3, j, 5), rho * g_acc * (h - y), 1e-3 * rho * g_acc * h) << "j " << j;
+        if (y < h) {
+            EXPECT_NEAR(pressure(3, j, 5), rho * g_acc * (h - y), 1e-3 * rho * g_acc * h) << "j " << j;
+        }
     }
     for (int j = 0; j <= 8; ++j)  // every face at or below the surface
         for (int k = 0; k < n; ++k)

@@ -41,6 +41,16 @@ struct Index3 {
     constexpr size_t count() const { return size_t(x) * size_t(y) * size_t(z); }
 };
 
+/// Flat index of (i,j,k) in an x-fastest array of size n: i + nx·(j + ny·k).
+constexpr size_t flat_index(const Index3& n, int i, int j, int k) {
+    return size_t(i) + size_t(n.x) * (size_t(j) + size_t(n.y) * size_t(k));
+}
+/// Inverse of flat_index.
+constexpr Index3 unflat_index(const Index3& n, size_t c) {
+    return {int(c % size_t(n.x)), int((c / size_t(n.x)) % size_t(n.y)),
+            int(c / (size_t(n.x) * size_t(n.y)))};
+}
+
 /// Half-open integer box [lo, hi) used for blocks of cells or faces.
 struct Box3i {
     Index3 lo, hi;

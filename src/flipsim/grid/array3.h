@@ -36,9 +36,7 @@ class Array3 {
     bool in_bounds(int i, int j, int k) const {
         return i >= 0 && j >= 0 && k >= 0 && i < n_.x && j < n_.y && k < n_.z;
     }
-    size_t flat(int i, int j, int k) const {
-        return size_t(i) + size_t(n_.x) * (size_t(j) + size_t(n_.y) * size_t(k));
-    }
+    size_t flat(int i, int j, int k) const { return flat_index(n_, i, j, k); }
     Index3 size() const { return n_; }
     size_t count() const { return data_.size(); }
     std::span<T> span() { return data_; }

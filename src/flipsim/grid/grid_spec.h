@@ -42,9 +42,7 @@ struct GridSpec {
         }
         return c;
     }
-    size_t cell_index(int i, int j, int k) const {
-        return size_t(i) + size_t(n.x) * (size_t(j) + size_t(n.y) * size_t(k));
-    }
+    size_t cell_index(int i, int j, int k) const { return flat_index(n, i, j, k); }
 };
 
 }  // namespace flipsim

@@ -7,17 +7,13 @@
 namespace flipsim {
 
 namespace {
-size_t flat(const Index3& n, int i, int j, int k) {
-    return size_t(i) + size_t(n.x) * (size_t(j) + size_t(n.y) * size_t(k));
-}
-
 /// r = b - A x on one level.
 void residual(const MultigridLevel& L, bool fine, const std::vector<double>& x, std::vector<double>& r) {
     const Index3 n = L.n;
     const size_t sx = 1, sy = size_t(n.x), sz = size_t(n.x) * size_t(n.y);
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
-            const size_t c = flat(n, i, j, k);
+            const size_t c = flat_index(n, i, j, k);
             if (!L.unknown[c]) { r[c] = 0; continue; }
             double ax = L.diag[c] * x[c];
             const int idx[3] = {i, j, k};
@@ -80,8 +76,8 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         for (int k = 0; k < nf.z; ++k)
             for (int j = 0; j < nf.y; ++j)
                 for (int i = 0; i < nf.x; ++i) {
-                    const size_t c = flat(C.n, i / 2, j / 2, k / 2);
-                    if (F.unknown[flat(nf, i, j, k)]) C.unknown[c] = 1;
+                    const size_t c = flat_index(C.n, i / 2, j / 2, k / 2);
+                    if (F.unknown[flat_index(nf, i, j, k)]) C.unknown[c] = 1;
                     else dirichlet[c] = 1;
                 }
         for (size_t c = 0; c < cc; ++c)
@@ -93,7 +89,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         for (int k = 0; k < C.n.z; ++k)
             for (int j = 0; j < C.n.y; ++j)
                 for (int i = 0; i < C.n.x; ++i) {
-                    const size_t c = flat(C.n, i, j, k);
+                    const size_t c = flat_index(C.n, i, j, k);
                     if (!C.unknown[c]) continue;
                     int faces = 0;
                     const int idx[3] = {i, j, k};
@@ -136,7 +132,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
     const Index3 nf = L.n;
     parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
         for (int I = 0; I < C.n.x; ++I) {
-            const size_t cc = flat(C.n, I, J, K);
+            const size_t cc = flat_index(C.n, I, J, K);
             if (!C.unknown[cc]) { C.b[cc] = 0; continue; }
             static constexpr double wt[4] = {0.25, 0.75, 0.75, 0.25};
             double s = 0;
@@ -149,7 +145,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
                     for (int di = 0; di < 4; ++di) {
                         const int i = 2 * I - 1 + di;
                         if (i < 0 || i >= nf.x) continue;
-                        s += wt[di] * wt[dj] * wt[dk] * L.r[flat(nf, i, j, k)];
+                        s += wt[di] * wt[dj] * wt[dk] * L.r[flat_index(nf, i, j, k)];
                     }
                 }
             }
@@ -160,7 +156,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
     // Prolong (trilinear) and add.
     parallel_rows(nf.y, nf.z, [&](int j, int k) {
         for (int i = 0; i < nf.x; ++i) {
-            const size_t c = flat(nf, i, j, k);
+            const size_t c = flat_index(nf, i, j, k);
             if (!L.unknown[c]) continue;
             const int idx[3] = {i, j, k};
             int lo[3];
@@ -183,7 +179,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
                         const int I = lo[0] + di;
                         if (I < 0 || I >= C.n.x) continue;
                         const double wi = di ? 1 - wlo[0] : wlo[0];
-                        s += wi * wj * wk * C.x[flat(C.n, I, J, K)];
+                        s += wi * wj * wk * C.x[flat_index(C.n, I, J, K)];
                     }
                 }
             }

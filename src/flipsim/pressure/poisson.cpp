@@ -8,9 +8,6 @@
 namespace flipsim {
 
 namespace {
-size_t flat(const Index3& n, int i, int j, int k) {
-    return size_t(i) + size_t(n.x) * (size_t(j) + size_t(n.y) * size_t(k));
-}
 int find_root(std::vector<int32_t>& parent, int32_t x) {
     while (parent[size_t(x)] != x) {
         parent[size_t(x)] = parent[size_t(parent[size_t(x)])];
@@ -44,10 +41,8 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
     std::vector<uint8_t> touches_air(m, 0);
 
     parallel_for_each(m, [&](size_t u) {
-        const size_t c = A.cell_of_unknown[u];
-        const int i = int(c % size_t(n.x)), j = int((c / size_t(n.x)) % size_t(n.y)),
-                  k = int(c / (size_t(n.x) * size_t(n.y)));
-        const Index3 me{i, j, k};
+        const Index3 me = unflat_index(n, A.cell_of_unknown[u]);
+        const int i = me.x, j = me.y, k = me.z;
         const double phi_i = phi(i, j, k);
         double d = 0.0;
         for (int a = 0; a < 3; ++a)
@@ -59,7 +54,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                 const double w = weights[a](face.x, face.y, face.z);
                 if (w <= 0.0) continue;
                 if (nb[a] < 0 || nb[a] >= n[a]) continue;  // domain sides are closed (w = 0)
-                const size_t nc = flat(n, nb.x, nb.y, nb.z);
+                const size_t nc = flat_index(n, nb.x, nb.y, nb.z);
                 const uint8_t lab = labels[nc];
                 if (lab == kFluid) {
                     d += w;
@@ -123,9 +118,7 @@ void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays
     const Index3 n = A.n;
     b.resize(m);
     parallel_for_each(m, [&](size_t u) {
-        const size_t c = A.cell_of_unknown[u];
-        const int i = int(c % size_t(n.x)), j = int((c / size_t(n.x)) % size_t(n.y)),
-                  k = int(c / (size_t(n.x) * size_t(n.y)));
+        const auto [i, j, k] = unflat_index(n, A.cell_of_unknown[u]);
         // Closed faces hold the solid velocity (apply_solid_boundary), so the flux through every
         // face is the stored velocity: -(Σ ± u_f)·dx in the dx²-scaled system.
         const double div = double(vel.u(i + 1, j, k)) - vel.u(i, j, k) + vel.v(i, j + 1, k) -
@@ -178,8 +171,8 @@ void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> 
                 Index3 lo{i, j, k}, hi{i, j, k};
                 lo[a] -= 1;
                 if (lo[a] < 0 || hi[a] >= n[a]) continue;
-                const int32_t ul = A.unknown_of_cell[flat(n, lo.x, lo.y, lo.z)];
-                const int32_t uh = A.unknown_of_cell[flat(n, hi.x, hi.y, hi.z)];
+                const int32_t ul = A.unknown_of_cell[flat_index(n, lo.x, lo.y, lo.z)];
+                const int32_t uh = A.unknown_of_cell[flat_index(n, hi.x, hi.y, hi.z)];
                 if (ul < 0 && uh < 0) continue;
                 double grad;
                 if (ul >= 0 && uh >= 0) {

@@ -51,8 +51,7 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     const double maxerr = parallel_max(g.cell_count(), [&](size_t c) {
         s.error[c] = 0.0f;
         if (s.labels[c] != kFluid) return 0.0;
-        const int i = int(c % size_t(n.x)), j = int((c / size_t(n.x)) % size_t(n.y)),
-                  k = int(c / (size_t(n.x) * size_t(n.y)));
+        const auto [i, j, k] = unflat_index(n, c);
         bool deep = true;  // every cell of the 3x3x3 neighbourhood is fluid or outside the domain
         for (int dk = -1; dk <= 1 && deep; ++dk)
             for (int dj = -1; dj <= 1 && deep; ++dj)

@@ -31,8 +31,7 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
 double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g) {
     return parallel_max(g.cell_count(), [&](size_t c) {
         if (labels[c] != kFluid) return 0.0;
-        const int i = int(c % size_t(g.n.x)), j = int((c / size_t(g.n.x)) % size_t(g.n.y)),
-                  k = int(c / (size_t(g.n.x) * size_t(g.n.y)));
+        const auto [i, j, k] = unflat_index(g.n, c);
         return std::abs(divergence(vel, g, i, j, k));
     });
 }
