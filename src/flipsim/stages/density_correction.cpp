@@ -52,13 +52,8 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         s.error[c] = 0.0f;
         if (s.labels[c] != kFluid) return 0.0;
         const auto [i, j, k] = unflat_index(n, c);
-        bool deep = true;  // every cell of the 3x3x3 neighbourhood is fluid or outside the domain
-        for (int dk = -1; dk <= 1 && deep; ++dk)
-            for (int dj = -1; dj <= 1 && deep; ++dj)
-                for (int di = -1; di <= 1 && deep; ++di)
-                    if (s.labels.in_bounds(i + di, j + dj, k + dk) &&
-                        s.labels(i + di, j + dj, k + dk) != kFluid)
-                        deep = false;
+        // Deep: every cell of the 3x3x3 neighbourhood is fluid or outside the domain.
+        const bool deep = !at_liquid_surface(s.labels, i, j, k);
         double e = double(s.density[c]) - 1.0;
         if (!deep) e = std::max(e, 0.0);
         // Errors inside the dead zone are the sampling noise of jittered particles, not drift:

@@ -4,6 +4,17 @@
 
 namespace flipsim {
 
+bool at_liquid_surface(const CellLabels& labels, int i, int j, int k) {
+    const bool fluid = labels(i, j, k) == kFluid;
+    for (int dk = -1; dk <= 1; ++dk)
+        for (int dj = -1; dj <= 1; ++dj)
+            for (int di = -1; di <= 1; ++di) {
+                const int a = i + di, b = j + dj, c = k + dk;
+                if (labels.in_bounds(a, b, c) && (labels(a, b, c) == kFluid) != fluid) return true;
+            }
+    return false;
+}
+
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,
                  Array3<float>* fill, int ppc) {
     if (labels.size() != g.n) labels.resize(g.n);

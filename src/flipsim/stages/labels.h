@@ -12,6 +12,10 @@ namespace flipsim {
 enum CellLabel : uint8_t { kAir = 0, kFluid = 1, kSolid = 2 };
 using CellLabels = Array3<uint8_t>;
 
+/// True when a cell of the 3x3x3 neighbourhood of (i,j,k) inside the grid differs from (i,j,k)
+/// in being FLUID: the cell is at the liquid's surface (the level-set band).
+bool at_liquid_surface(const CellLabels& labels, int i, int j, int k);
+
 /// Also fills `fill` (if given) with count / particles_per_cell per cell.
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,
                  Array3<float>* fill = nullptr, int particles_per_cell = 8);

@@ -25,15 +25,7 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
             const bool fluid = labels(i, j, k) == kFluid;
-            bool band = false;
-            for (int dk = -1; dk <= 1 && !band; ++dk)
-                for (int dj = -1; dj <= 1 && !band; ++dj)
-                    for (int di = -1; di <= 1 && !band; ++di) {
-                        const int a = i + di, b = j + dj, c = k + dk;
-                        if (!labels.in_bounds(a, b, c)) continue;
-                        band = (labels(a, b, c) == kFluid) != fluid;
-                    }
-            if (!band) {
+            if (!at_liquid_surface(labels, i, j, k)) {
                 phi(i, j, k) = float((fluid ? -kFar : kFar) * g.dx);
                 if (fraction) (*fraction)(i, j, k) = fluid ? 1.0f : 0.0f;
                 continue;
