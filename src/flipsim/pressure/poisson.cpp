@@ -120,23 +120,27 @@ void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays
     parallel_for_each(m, [&](size_t u) {
         const auto [i, j, k] = unflat_index(n, A.cell_of_unknown[u]);
         // Closed faces hold the solid velocity (apply_solid_boundary), so the flux through every
-        // face is the stored velocity: -(Σ ± u_f)·dx in the dx²-scaled system.
+        // face is the stored velocity: b = -Σ ± u_f (poisson.h).
         const double div = double(vel.u(i + 1, j, k)) - vel.u(i, j, k) + vel.v(i, j + 1, k) -
                            vel.v(i, j, k) + vel.w(i, j, k + 1) - vel.w(i, j, k);
         b[u] = -div;
     }, 4096);
+    make_compatible(A, b);
+}
+
+void make_compatible(const PoissonSystem& A, std::vector<double>& b) {
     // Air-free regions: remove the mean (serial sums, deterministic) and zero the pinned row.
+    const size_t m = A.size();
+    if (std::all_of(A.neumann_region.begin(), A.neumann_region.end(), [](int32_t r) { return r < 0; }))
+        return;  // the usual case: every region touches air, nothing to allocate
     std::vector<double> sum(m, 0.0);
     std::vector<uint32_t> cnt(m, 0);
-    bool any = false;
     for (size_t u = 0; u < m; ++u) {
         const int32_t r = A.neumann_region[u];
         if (r < 0) continue;
-        any = true;
         sum[size_t(r)] += b[u];
         ++cnt[size_t(r)];
     }
-    if (!any) return;
     for (size_t u = 0; u < m; ++u) {
         const int32_t r = A.neumann_region[u];
         if (r < 0) continue;

@@ -51,6 +51,10 @@ void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,
 void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays<float>& weights,
                  std::vector<double>& b);
 
+/// Makes b solvable on air-free (pure Neumann) regions: removes each region's mean and zeroes
+/// its pinned row. A no-op when every region touches air.
+void make_compatible(const PoissonSystem& A, std::vector<double>& b);
+
 /// y = A x (matrix-free stencil application).
 void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y);
 

@@ -43,9 +43,8 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     bin_particles(p, g, s.bins, s.bin_scratch);
     label_cells(s.bins, g, s.labels);
     particle_density(p, s.bins, g, prm.particles_per_cell, s.density);
-    if (s.zero_phi.size() != g.n) s.zero_phi.resize(g.n, 0.0f);
-    // Density error per FLUID cell, on the grid first: most substeps have none beyond the
-    // dead zone, and then no system needs building.
+    // Density error per FLUID cell, on the grid first: most calls find none beyond the dead
+    // zone, and then no system needs building.
     const Index3 n = g.n;
     if (s.error.size() != g.n) s.error.resize(g.n);
     const double maxerr = parallel_max(g.cell_count(), [&](size_t c) {
@@ -71,9 +70,7 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     const size_t m = s.system.size();
     s.rhs.resize(m);
     for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[s.system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
-    // Remove the mean on air-free regions, like the pressure right-hand side.
-    for (size_t u = 0; u < m; ++u)
-        if (s.system.neumann_region[u] == int32_t(u)) s.rhs[u] = 0.0;
+    make_compatible(s.system, s.rhs);
     s.lambda.resize(m);
     const SolveResult r = solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance,
                                          prm.max_iterations, s.pcg);
