@@ -59,7 +59,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         for (int a = 0; a < 3; ++a) L0.plus[a][c] = float(A.plus[a][u]);
     }
     levels_.push_back(std::move(L0));
-    // Coarser levels: unknown if any child is; AIR-or-unknown children decide nothing else.
+    // Coarser levels (labels as in McAdams et al., below).
     float scale = 1.0f;
     while (true) {
         const MultigridLevel& F = levels_.back();
@@ -103,7 +103,6 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         L.x.assign(c, 0.0);
         L.b.assign(c, 0.0);
         L.r.assign(c, 0.0);
-        L.tmp.assign(c, 0.0);
     }
 }
 

@@ -1,8 +1,8 @@
 /// @file pressure/multigrid.h
 /// Geometric multigrid V-cycle as a CG preconditioner (MGPCG; McAdams, Sifakis & Teran 2010).
 /// Level 0 is the exact fine operator (ghost-fluid and face-weight terms included); coarser
-/// levels halve the grid: a coarse cell is an unknown if any of its 8 children is, and its
-/// operator is the plain 7-point stencil at twice the spacing (1/4 per level in the dx²-scaled
+/// levels halve the grid: a coarse cell with any non-unknown (AIR) child is p = 0, otherwise it
+/// is an unknown if any child is (McAdams et al.), and its operator is the plain 7-point stencil at twice the spacing (1/4 per level in the dx²-scaled
 /// units of poisson.h) with AIR neighbours as p = 0 and domain sides closed. Smoothing is
 /// damped Jacobi with the same number of sweeps before and after, restriction is the
 /// transpose of trilinear prolongation over 8, so the V-cycle is a fixed symmetric positive
@@ -22,7 +22,7 @@ struct MultigridLevel {
     std::vector<float> diag;       ///< A_ii
     std::vector<float> plus[3];    ///< coupling to the +axis neighbour (<= 0); level 0 only
     float coarse_off = 0;          ///< coupling on coarse levels (uniform)
-    std::vector<double> x, b, r, tmp;
+    std::vector<double> x, b, r;
 };
 
 struct MultigridParams {

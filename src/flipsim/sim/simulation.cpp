@@ -58,7 +58,7 @@ ProjectParams Simulation::project_params(double dt) const {
 void Simulation::classify(StageClock& clock) {
     bin_particles(particles_, grid_, bins_, bin_scratch_);
     clock.lap(Stage::Binning);
-    label_cells(bins_, grid_, labels_);
+    label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell);
     clock.lap(Stage::Labels);
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set, phi_, &fraction_);
     clock.lap(Stage::LevelSet);
@@ -71,10 +71,8 @@ SubstepStats Simulation::substep(double dt) {
     const int layers = s.resolved_extrapolation_layers();
     StageClock clock(st.ms);
 
-    bin_particles(particles_, grid_, bins_, bin_scratch_);                 clock.lap(Stage::Binning);
+    classify(clock);  // bins, labels, cell fill, level set
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
-    label_cells(bins_, grid_, labels_, &fill_, s.particles_per_cell);     clock.lap(Stage::Labels);
-    build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, phi_); clock.lap(Stage::LevelSet);
     // The FLIP delta needs u_old wherever G2P will sample, so extrapolate before saving it.
     apply_solid_boundary(weights_, vel_, &valid_);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);
@@ -90,7 +88,6 @@ SubstepStats Simulation::substep(double dt) {
     advect_particles(vel_, dt, s.advection, grid_, particles_);            clock.lap(Stage::Advect);
     st.pushed = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
                                                                            clock.lap(Stage::PushOut);
-
     return st;
 }
 

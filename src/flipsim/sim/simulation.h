@@ -72,6 +72,7 @@ class Simulation {
     ProjectParams project_params(double dt) const;
 
   private:
+    /// Bins the particles and rebuilds labels, fill, level set and volume fractions from them.
     void classify(StageClock& clock);
     void fill_state_stats(FrameStats& f);
 
