@@ -22,8 +22,9 @@ struct Problem {
     MacVelocity vel;
 };
 
-/// A ball of liquid (plus a floor layer) with a random velocity field; walls closed.
-Problem random_ball(int n, uint64_t seed = 5) {
+/// Liquid where phi(cell centre) < 0 on an n³ unit grid with closed walls; velocity zero.
+template <class F>
+Problem liquid_where(int n, F&& phi_of) {
     Problem p;
     p.g = test::grid(n, n, n, 1.0 / n);
     p.labels.resize(p.g.n, kAir);
@@ -31,14 +32,20 @@ Problem random_ball(int n, uint64_t seed = 5) {
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
             for (int i = 0; i < n; ++i) {
-                const Vec3d x = p.g.cell_center(i, j, k);
-                const double ball = length(x - Vec3d(0.5, 0.55, 0.45)) - 0.3, floor = x.y - 0.15;
-                const double phi = std::min(ball, floor);
+                const double phi = phi_of(p.g.cell_center(i, j, k));
                 p.phi(i, j, k) = float(phi);
-                p.labels(i, j, k) = phi < 0 ? kFluid : kAir;
+                p.labels(i, j, k) = p.phi(i, j, k) < 0 ? kFluid : kAir;
             }
     p.weights = domain_face_weights(p.g);
     p.vel.resize(p.g);
+    return p;
+}
+
+/// A ball of liquid (plus a floor layer) with a random velocity field; walls closed.
+Problem random_ball(int n, uint64_t seed = 5) {
+    Problem p = liquid_where(n, [](Vec3d x) {
+        return std::min(length(x - Vec3d(0.5, 0.55, 0.45)) - 0.3, x.y - 0.15);
+    });
     for (int a = 0; a < 3; ++a)
         for (size_t f = 0; f < p.vel[a].count(); ++f) p.vel[a][f] = float(2 * hash_uniform(seed, f, a) - 1);
     apply_solid_boundary(p.weights, p.vel);
@@ -85,18 +92,7 @@ TEST(Project, HydrostaticSlabHasPressureRhoGDepthAndNoFlow) {
     // Liquid below y = h; one substep of gravity; the projection must cancel it exactly.
     const int n = 16;
     const double h = 0.53, g_acc = 9.81, dt = 0.02, rho = 1000;
-    Problem p;
-    p.g = test::grid(n, n, n, 1.0 / n);
-    p.labels.resize(p.g.n, kAir);
-    p.phi.resize(p.g.n, 0.0f);
-    for (int k = 0; k < n; ++k)
-        for (int j = 0; j < n; ++j)
-            for (int i = 0; i < n; ++i) {
-                p.phi(i, j, k) = float(p.g.cell_center(i, j, k).y - h);
-                p.labels(i, j, k) = p.phi(i, j, k) < 0 ? kFluid : kAir;
-            }
-    p.weights = domain_face_weights(p.g);
-    p.vel.resize(p.g);
+    Problem p = liquid_where(n, [&](Vec3d x) { return x.y - h; });
     p.vel.v.fill(float(-g_acc * dt));
     apply_solid_boundary(p.weights, p.vel);
     ProjectParams pp = params(1e-10);
@@ -120,12 +116,7 @@ TEST(Project, ClosedFullContainerIsSolvable) {
     // No air at all: the Neumann problem is singular; the solver pins a cell and must still
     // make the field divergence-free.
     const int n = 12;
-    Problem p;
-    p.g = test::grid(n, n, n, 1.0 / n);
-    p.labels.resize(p.g.n, kFluid);
-    p.phi.resize(p.g.n, -1.0f);
-    p.weights = domain_face_weights(p.g);
-    p.vel.resize(p.g);
+    Problem p = liquid_where(n, [](Vec3d) { return -1.0; });
     for (int a = 0; a < 3; ++a)
         for (size_t f = 0; f < p.vel[a].count(); ++f) p.vel[a][f] = float(hash_uniform(9, f, a) - 0.5);
     apply_solid_boundary(p.weights, p.vel);
@@ -152,22 +143,15 @@ namespace {
 // Manufactured solution on a ball of radius R: p = cos(k r), k = π / (2R), so p = 0 on the
 // sphere; f = -∇²p = k² cos(kr) + 2k sin(kr) / r.
 double sphere_poisson_error(int n, bool ghost_fluid) {
-    const GridSpec g = test::grid(n, n, n, 1.0 / n);
     const Vec3d c(0.5, 0.5, 0.5);
     const double R = 0.37, k = 3.14159265358979323846 / (2 * R);
-    CellLabels labels(g.n, kAir);
-    Array3<float> phi(g.n);
-    for (int z = 0; z < n; ++z)
-        for (int y = 0; y < n; ++y)
-            for (int x = 0; x < n; ++x) {
-                phi(x, y, z) = float(length(g.cell_center(x, y, z) - c) - R);
-                labels(x, y, z) = phi(x, y, z) < 0 ? kFluid : kAir;
-            }
+    const Problem pr = liquid_where(n, [&](Vec3d x) { return length(x - c) - R; });
+    const GridSpec& g = pr.g;
     PoissonOptions opt;
     opt.ghost_fluid = ghost_fluid;
     opt.theta_min = 1e-3;
     PoissonSystem A;
-    build_poisson(labels, phi, domain_face_weights(g), opt, A);
+    build_poisson(pr.labels, pr.phi, pr.weights, opt, A);
     std::vector<double> b(A.size()), x(A.size());
     for (size_t u = 0; u < A.size(); ++u) {
         const size_t cell = A.cell_of_unknown[u];
