@@ -29,7 +29,7 @@ Built build(const std::vector<LiquidSource>& src, GridSpec g, uint64_t seed = 1)
     BinScratch s;
     bin_particles(b.p, g, b.bins, s);
     label_cells(b.bins, g, b.labels);
-    build_liquid_phi(b.p, b.bins, b.labels, g, LevelSetParams{}, b.phi, &b.fraction);
+    build_liquid_phi(b.p, b.bins, b.labels, g, LevelSetParams{}, 8, b.phi, &b.fraction);
     return b;
 }
 }  // namespace
@@ -66,7 +66,7 @@ TEST(LevelSet, AnIsolatedParticleCountsItsOwnVolume) {
     BinScratch s;
     bin_particles(b.p, g, b.bins, s);
     label_cells(b.bins, g, b.labels);
-    build_liquid_phi(b.p, b.bins, b.labels, g, LevelSetParams{}, b.phi, &b.fraction);
+    build_liquid_phi(b.p, b.bins, b.labels, g, LevelSetParams{}, 8, b.phi, &b.fraction);
     const Index3 c = g.cell_of({0.51, 0.47, 0.53});
     EXPECT_EQ(b.labels(c.x, c.y, c.z), kFluid);
     // Its cell's φ is the distance to a sphere of the particle's own volume around it.

@@ -21,7 +21,6 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     sp.seed = scene_.solver.seed;
     sp.jitter = scene_.solver.jitter;
     particles_ = seed_liquids(scene_.liquids, grid_, sp);
-    scene_.solver.level_set.particles_per_cell = sp.particles_per_cell;
     weights_ = domain_face_weights(grid_);
     vel_.resize(grid_);
     vel_old_.resize(grid_);
@@ -60,7 +59,8 @@ void Simulation::classify(StageClock& clock) {
     clock.lap(Stage::Binning);
     label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell);
     clock.lap(Stage::Labels);
-    build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set, phi_, &fraction_);
+    build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
+                     scene_.solver.particles_per_cell, phi_, &fraction_);
     clock.lap(Stage::LevelSet);
 }
 

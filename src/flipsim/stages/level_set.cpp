@@ -9,14 +9,14 @@
 namespace flipsim {
 
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
-                      const GridSpec& g, const LevelSetParams& prm, Array3<float>& phi,
-                      Array3<float>* fraction) {
+                      const GridSpec& g, const LevelSetParams& prm, int particles_per_cell,
+                      Array3<float>& phi, Array3<float>* fraction) {
     if (phi.size() != g.n) phi.resize(g.n);
     if (fraction && fraction->size() != g.n) fraction->resize(g.n);
     const double inv_dx = 1.0 / g.dx;
     const double R = prm.kernel_radius * g.dx, R2 = R * R, r_bulk = prm.particle_radius * g.dx;
     const double kPi = 3.14159265358979323846;
-    const double ppc = std::max(1, prm.particles_per_cell);
+    const double ppc = std::max(1, particles_per_cell);
     const double r_sparse = std::min(r_bulk, std::cbrt(3.0 / (4.0 * kPi * ppc)) * g.dx);
     // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
     const double k_surface = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;

@@ -18,7 +18,6 @@ namespace flipsim {
 struct LevelSetParams {
     double kernel_radius = 2.0;    ///< R / dx
     double particle_radius = 0.6;  ///< bulk r / dx; calibrated so a seeded slab has phi = 0 at its face
-    int particles_per_cell = 8;    ///< seeding density (sets the sparse radius and the bulk kernel sum)
 };
 inline constexpr double kFar = 3.0;  ///< |phi| / dx assigned outside the band
 
@@ -27,9 +26,10 @@ inline constexpr double kFar = 3.0;  ///< |phi| / dx assigned outside the band
 /// geometric estimate clamp(½ - φ/dx, 0, 1) (exact for a plane, used where the liquid is bulk)
 /// and the mass estimate min(1, ρ) with ρ the trilinear particle density (exact for droplets and
 /// thin sheets, where one sample of φ per cell cannot resolve the shape).
+/// `particles_per_cell` is the seeding density (it sets the sparse radius and the bulk kernel sum).
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
-                      const GridSpec& g, const LevelSetParams& params, Array3<float>& phi,
-                      Array3<float>* fraction = nullptr);
+                      const GridSpec& g, const LevelSetParams& params, int particles_per_cell,
+                      Array3<float>& phi, Array3<float>* fraction = nullptr);
 
 /// Liquid volume (m³): Σ fraction · dx³ (fraction from build_liquid_phi).
 double liquid_volume(const Array3<float>& fraction, const GridSpec& g);
