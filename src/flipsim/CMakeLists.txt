@@ -4,6 +4,11 @@ add_library(flipsim
   core/timer.cpp
   grid/sample.cpp
   grid/operators.cpp
+  geometry/transform.cpp
+  geometry/mesh.cpp
+  geometry/mesh_sdf.cpp
+  geometry/shapes.cpp
+  geometry/obstacle.cpp
   particles/particles.cpp
   particles/binning.cpp
   particles/seeding.cpp
@@ -17,6 +22,7 @@ add_library(flipsim
   stages/g2p.cpp
   stages/advect.cpp
   stages/push_out.cpp
+  stages/solids.cpp
   stages/density_correction.cpp
   pressure/poisson.cpp
   pressure/mic0_pcg.cpp

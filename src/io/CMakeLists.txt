@@ -1,6 +1,7 @@
 # File formats and scene parsing live here, outside the solver core.
 add_library(flipsim_io
   scene_json.cpp
+  mesh_io.cpp
   ply.cpp
   output.cpp
 )

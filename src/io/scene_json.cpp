@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "flipsim/core/error.h"
+#include "flipsim/geometry/mesh_sdf.h"
+#include "io/mesh_io.h"
 
 namespace flipsim::io {
 
@@ -209,7 +211,100 @@ void apply_override(json& root, const Override& o, const std::string& file) {
     }
 }
 
-Scene scene_from_json(const json& root, const std::string& file, const std::string& default_name) {
+
+/// Reads a shape object's geometry keys (not "velocity"/"motion"): box, sphere, cylinder, plane
+/// or mesh. Mesh files are read relative to `base_dir` and turned into an SDF at spacing dx.
+Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<std::string>& warnings) {
+    static const std::vector<std::string> kinds = {"box", "sphere", "cylinder", "plane", "mesh"};
+    if (!o.has("shape")) o.fail(o.at("shape"), "missing required key 'shape' (\"box\", \"sphere\", \"cylinder\", \"plane\" or \"mesh\")");
+    const std::string kind = o.choice("shape", "box", kinds);
+    auto positive = [&](const char* key) {
+        if (!o.has(key)) o.fail(o.at(key), std::string("missing required key '") + key + "' (a number > 0)");
+        return o.number(key, 0, 0, 1e6, true);
+    };
+    Shape sh;
+    if (kind == "box") {
+        const Vec3d lo = o.required_vec3("min"), hi = o.required_vec3("max");
+        for (int a = 0; a < 3; ++a)
+            if (!(hi[a] > lo[a]))
+                o.fail(o.at("max") + "/" + std::to_string(a), "expected max > min, got " + fmt_num(hi[a]) + " <= " + fmt_num(lo[a]));
+        sh = Shape::box(lo, hi);
+        sh.set_rotation(o.vec3("rotate", {0, 0, 0}, -36000, 36000));
+    } else if (kind == "sphere") {
+        const Vec3d c = o.required_vec3("center");
+        sh = Shape::sphere(c, positive("radius"));
+    } else if (kind == "cylinder") {
+        const Vec3d c = o.required_vec3("center");
+        const double r = positive("radius"), h = positive("height");
+        const std::string axis = o.choice("axis", "y", {"x", "y", "z"});
+        sh = Shape::cylinder(c, r, h, axis[0] - 'x');
+        sh.set_rotation(o.vec3("rotate", {0, 0, 0}, -36000, 36000));
+    } else if (kind == "plane") {
+        const Vec3d p = o.required_vec3("point"), n = o.required_vec3("normal");
+        if (!(length(n) > 0)) o.fail(o.at("normal"), "expected a non-zero normal vector");
+        sh = Shape::plane(p, n);
+    } else {
+        if (!o.has("path")) o.fail(o.at("path"), "missing required key 'path' (a mesh file: .obj, .ply or .stl)");
+        const std::string rel = o.string("path", "");
+        if (rel.empty()) o.fail(o.at("path"), "expected a mesh file path, got an empty string");
+        MeshPlacement where;
+        where.path = std::filesystem::absolute(std::filesystem::path(base_dir) / rel).lexically_normal().string();
+        if (const json* sc = o.find("scale")) {
+            if (sc->is_number()) {
+                const double k = o.number_value(*sc, o.at("scale"), -1e9, 1e9, false);
+                where.scale = {k, k, k};
+            } else {
+                where.scale = o.vec3("scale", {1, 1, 1});
+            }
+            for (int a = 0; a < 3; ++a)
+                if (where.scale[a] == 0) o.fail(o.at("scale"), "expected a non-zero scale, got 0");
+        }
+        where.rotate_degrees = o.vec3("rotate", {0, 0, 0}, -36000, 36000);
+        where.translate = o.vec3("translate", {0, 0, 0});
+        TriangleMesh mesh = read_mesh(where.path);
+        for (auto& w : mesh_warnings(where.path, inspect_mesh(mesh))) warnings.push_back(w);
+        transform_mesh(mesh, where.scale, rotation_xyz_degrees(where.rotate_degrees), where.translate);
+        sh = Shape::from_mesh(std::make_shared<SdfGrid>(mesh_sdf(mesh, dx)), where);
+        Vec3d lo, hi;
+        mesh_bounds(mesh, lo, hi);
+        sh.center = (lo + hi) * 0.5;
+    }
+    return sh;
+}
+
+Motion parse_motion(Obj& m) {
+    Motion mo;
+    const std::string type = m.choice("type", "static", {"static", "constant", "keyframes"});
+    if (type == "constant") {
+        mo.kind = MotionKind::Constant;
+        mo.velocity = m.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
+        mo.angular_velocity_degrees = m.vec3("angular_velocity", {0, 0, 0}, -1e6, 1e6);
+    } else if (type == "keyframes") {
+        mo.kind = MotionKind::Keyframes;
+        const json* keys = m.find("keys");
+        if (!keys || !keys->is_array() || keys->empty())
+            m.fail(m.at("keys"), "expected a non-empty array of keyframes {\"time\", \"translate\", \"rotate\"}");
+        for (size_t i = 0; i < keys->size(); ++i) {
+            Obj k((*keys)[i], m.at("keys") + "/" + std::to_string(i), m.file());
+            Keyframe kf;
+            if (!k.has("time")) k.fail(k.at("time"), "missing required key 'time' (seconds)");
+            kf.time = k.number("time", 0, 0, 1e9);
+            if (!mo.keys.empty() && !(kf.time > mo.keys.back().time))
+                k.fail(k.at("time"), "keyframe times must increase, got " + fmt_num(kf.time) + " after " + fmt_num(mo.keys.back().time));
+            kf.translate = k.vec3("translate", {0, 0, 0});
+            kf.rotate_degrees = k.vec3("rotate", {0, 0, 0}, -1e6, 1e6);
+            k.finish();
+            mo.keys.push_back(kf);
+        }
+    }
+    m.finish();
+    return mo;
+}
+
+const char* kSideKeys[3][2] = {{"x_min", "x_max"}, {"y_min", "y_max"}, {"z_min", "z_max"}};
+
+Scene scene_from_json(const json& root, const std::string& file, const std::string& default_name,
+                       const std::string& base_dir) {
     Scene s;
     Obj top(root, "", file);
     s.name = top.string("name", default_name);
@@ -263,6 +358,13 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         }
         if (s.resolution.count() > size_t(std::numeric_limits<int32_t>::max()))
             d.fail(d.at("resolution"), "expected fewer than 2^31 cells in all, got " + std::to_string(s.resolution.count()));
+        if (d.has("sides")) {
+            Obj sd = d.child("sides");
+            for (int a = 0; a < 3; ++a)
+                for (int side = 0; side < 2; ++side)
+                    s.sides.open[a][side] = sd.choice(kSideKeys[a][side], "wall", {"wall", "open"}) == "open";
+            sd.finish();
+        }
         d.finish();
     }
     s.gravity = top.vec3("gravity", {0, -9.81, 0}, -1e4, 1e4);
@@ -299,6 +401,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             v.pressure_tolerance = pr.number("tolerance", 1e-6, 0, 0.1, true);
             v.pressure_max_iterations = int(pr.integer("max_iterations", 2000, 1, 1000000));
             v.ghost_fluid = pr.boolean("ghost_fluid", true);
+            v.cut_cells = so.boolean("cut_cells", true);
             v.theta_min = pr.number("theta_min", 0.01, 0, 0.5, true);
             pr.finish();
         }
@@ -310,23 +413,29 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         if (!lq->is_array()) top.fail("/liquids", "expected an array of liquid shapes, got " + describe(*lq));
         for (size_t i = 0; i < lq->size(); ++i) {
             Obj o((*lq)[i], "/liquids/" + std::to_string(i), file);
-            if (!o.has("shape")) o.fail(o.at("shape"), "missing required key 'shape' (\"box\" or \"sphere\")");
-            const std::string shape = o.choice("shape", "box", {"box", "sphere"});
             LiquidSource src;
-            if (shape == "box") {
-                const Vec3d lo = o.required_vec3("min"), hi = o.required_vec3("max");
-                for (int a = 0; a < 3; ++a)
-                    if (!(hi[a] > lo[a]))
-                        o.fail(o.at("max") + "/" + std::to_string(a), "expected max > min, got " + fmt_num(hi[a]) + " <= " + fmt_num(lo[a]));
-                src.shape = Shape::box(lo, hi);
-            } else {
-                const Vec3d c = o.required_vec3("center");
-                if (!o.has("radius")) o.fail(o.at("radius"), "missing required key 'radius' (a number > 0)");
-                src.shape = Shape::sphere(c, o.number("radius", 0, 0, 1e6, true));
-            }
+            src.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
             src.velocity = o.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
             o.finish();
             s.liquids.push_back(src);
+        }
+    }
+
+    // Obstacles
+    if (const json* ob = top.find("obstacles")) {
+        if (!ob->is_array()) top.fail("/obstacles", "expected an array of obstacle shapes, got " + describe(*ob));
+        for (size_t i = 0; i < ob->size(); ++i) {
+            Obj o((*ob)[i], "/obstacles/" + std::to_string(i), file);
+            Obstacle obs;
+            obs.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
+            obs.pivot = obs.shape.kind == ShapeKind::Plane ? obs.shape.point : obs.shape.center;
+            obs.pivot = o.vec3("pivot", obs.pivot);
+            if (o.has("motion")) {
+                Obj m = o.child("motion");
+                obs.motion = parse_motion(m);
+            }
+            o.finish();
+            s.obstacles.push_back(std::move(obs));
         }
     }
 
@@ -374,7 +483,8 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::v
         }
     }
     for (const Override& o : overrides) apply_override(root, o, file);
-    return scene_from_json(root, file, default_name);
+    std::string base = std::filesystem::path(file).parent_path().string();
+    return scene_from_json(root, file, default_name, base.empty() ? "." : base);
 }
 
 Scene load_scene_file(const std::string& path, const std::vector<Override>& overrides) {
@@ -396,16 +506,41 @@ Scene default_scene(const std::vector<Override>& overrides) {
     const Scene d = default_dam_break(64);
     json j = json::parse(scene_to_json(d));
     for (const Override& o : overrides) apply_override(j, o, "<built-in dam_break>");
-    return scene_from_json(j, "<built-in dam_break>", "dam_break");
+    return scene_from_json(j, "<built-in dam_break>", "dam_break", ".");
 }
 
+namespace {
+using ojson = nlohmann::ordered_json;  // keep the documented key order in scene.json
+ojson vec(const Vec3d& v) { return ojson::array({v.x, v.y, v.z}); }
+
+ojson shape_json(const Shape& sh) {
+    switch (sh.kind) {
+    case ShapeKind::Box:
+        return {{"shape", "box"}, {"min", vec(sh.min)}, {"max", vec(sh.max)}, {"rotate", vec(sh.rotate_degrees)}};
+    case ShapeKind::Sphere:
+        return {{"shape", "sphere"}, {"center", vec(sh.center)}, {"radius", sh.radius}};
+    case ShapeKind::Cylinder:
+        return {{"shape", "cylinder"}, {"center", vec(sh.center)}, {"radius", sh.radius}, {"height", sh.height},
+                {"axis", std::string(1, char('x' + sh.axis))}, {"rotate", vec(sh.rotate_degrees)}};
+    case ShapeKind::Plane:
+        return {{"shape", "plane"}, {"point", vec(sh.point)}, {"normal", vec(sh.normal)}};
+    case ShapeKind::Mesh:
+        return {{"shape", "mesh"}, {"path", sh.placement.path}, {"scale", vec(sh.placement.scale)},
+                {"rotate", vec(sh.placement.rotate_degrees)}, {"translate", vec(sh.placement.translate)}};
+    }
+    return {};
+}
+}  // namespace
+
 std::string scene_to_json(const Scene& s) {
-    using ojson = nlohmann::ordered_json;  // keep the documented key order in scene.json
-    auto vec = [](const Vec3d& v) { return ojson::array({v.x, v.y, v.z}); };
     ojson j;
     j["name"] = s.name;
     j["domain"] = {{"min", vec(s.domain_min)}, {"max", vec(s.domain_max)},
                    {"resolution", ojson::array({s.resolution.x, s.resolution.y, s.resolution.z})}};
+    ojson sides;
+    for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side) sides[kSideKeys[a][side]] = s.sides.open[a][side] ? "open" : "wall";
+    j["domain"]["sides"] = sides;
     j["gravity"] = vec(s.gravity);
     const SolverSettings& v = s.solver;
     ojson so = {{"transfer", std::string(to_string(v.transfer))},
@@ -425,20 +560,35 @@ std::string scene_to_json(const Scene& s) {
                              {"max_iterations", v.pressure_max_iterations},
                              {"ghost_fluid", v.ghost_fluid},
                              {"theta_min", v.theta_min}}}};
+    so["cut_cells"] = v.cut_cells;
     so["fixed_dt"] = v.fixed_dt ? ojson(*v.fixed_dt) : ojson(nullptr);
     j["solver"] = so;
     ojson lq = ojson::array();
     for (const LiquidSource& l : s.liquids) {
-        ojson o;
-        if (l.shape.kind == ShapeKind::Box) {
-            o = {{"shape", "box"}, {"min", vec(l.shape.min)}, {"max", vec(l.shape.max)}};
-        } else {
-            o = {{"shape", "sphere"}, {"center", vec(l.shape.center)}, {"radius", l.shape.radius}};
-        }
+        ojson o = shape_json(l.shape);
         o["velocity"] = vec(l.velocity);
         lq.push_back(o);
     }
     j["liquids"] = lq;
+    ojson ob = ojson::array();
+    for (const Obstacle& obs : s.obstacles) {
+        ojson o = shape_json(obs.shape);
+        o["pivot"] = vec(obs.pivot);
+        const Motion& m = obs.motion;
+        if (m.kind == MotionKind::Constant) {
+            o["motion"] = {{"type", "constant"}, {"velocity", vec(m.velocity)},
+                           {"angular_velocity", vec(m.angular_velocity_degrees)}};
+        } else if (m.kind == MotionKind::Keyframes) {
+            ojson keys = ojson::array();
+            for (const Keyframe& k : m.keys)
+                keys.push_back({{"time", k.time}, {"translate", vec(k.translate)}, {"rotate", vec(k.rotate_degrees)}});
+            o["motion"] = {{"type", "keyframes"}, {"keys", keys}};
+        } else {
+            o["motion"] = {{"type", "static"}};
+        }
+        ob.push_back(o);
+    }
+    j["obstacles"] = ob;
     j["output"] = {{"fps", s.output.fps}, {"frames", s.output.frames}, {"particles", s.output.particles}};
     return j.dump(2) + "\n";
 }

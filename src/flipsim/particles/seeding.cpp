@@ -19,7 +19,7 @@ double hash_uniform(uint64_t seed, uint64_t a, uint64_t b) {
 }
 
 Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
-                       const SeedParams& prm) {
+                       const SeedParams& prm, const SolidStep* solids) {
     Particles out;
     if (sources.empty()) return out;
     const int ppc = prm.particles_per_cell;
@@ -47,6 +47,7 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
                     local = Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * prm.jitter;
                 }
                 const Vec3d p = g.origin + (Vec3d(i, j, k) + local) * g.dx;
+                if (solids && solids->may_touch(p, p, 0.0) && !(solids->phi(p, 0) > 0.0)) continue;
                 for (const LiquidSource& src : sources) {
                     if (src.shape.contains(p)) {
                         r.push_back(p, src.velocity);

@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "flipsim/geometry/shapes.h"
+#include "flipsim/geometry/obstacle.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/particles/particles.h"
 
@@ -24,10 +24,11 @@ struct SeedParams {
     double jitter = 1.0;  ///< 0 = sub-cell centres, 1 = anywhere in the sub-cell
 };
 
-/// Particles inside the union of the sources; a particle takes the velocity of the first source
-/// (in list order) that contains it.
+/// Particles inside the union of the sources and outside every obstacle (`solids`, if given,
+/// at its first sub-time); a particle takes the velocity of the first source (in list order)
+/// that contains it.
 Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
-                       const SeedParams& params);
+                       const SeedParams& params, const SolidStep* solids = nullptr);
 
 /// Uniform double in [0,1) from a counter (splitmix64 finaliser).
 double hash_uniform(uint64_t seed, uint64_t a, uint64_t b);

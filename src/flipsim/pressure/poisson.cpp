@@ -53,9 +53,10 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                 nb[a] += side == 0 ? -1 : 1;
                 const double w = weights[a](face.x, face.y, face.z);
                 if (w <= 0.0) continue;
-                if (nb[a] < 0 || nb[a] >= n[a]) continue;  // domain sides are closed (w = 0)
-                const size_t nc = flat_index(n, nb.x, nb.y, nb.z);
-                const uint8_t lab = labels[nc];
+                // An open face on the domain side leads to air outside (p = 0 beyond the side).
+                const bool outside = nb[a] < 0 || nb[a] >= n[a];
+                const size_t nc = outside ? 0 : flat_index(n, nb.x, nb.y, nb.z);
+                const uint8_t lab = outside ? uint8_t(kAir) : labels[nc];
                 if (lab == kFluid) {
                     d += w;
                     const int32_t v = A.unknown_of_cell[nc];
@@ -65,7 +66,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                     double th = 1.0;
                     if (opt.ghost_fluid && fill && (*fill)(i, j, k) >= 1.0f) {
                         th = 0.5;
-                    } else if (opt.ghost_fluid) {
+                    } else if (opt.ghost_fluid && !outside) {
                         const double phi_j = phi[nc];
                         if (phi_i >= 0.0) th = opt.theta_min;         // surface at the centre
                         else if (phi_j < 0.0) th = 1.0;               // surface beyond the air centre
@@ -111,19 +112,29 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
     }
 }
 
+double face_flux(const MacVelocity& vel, const MacArrays<float>& weights, const MacVelocity* solid,
+                 int a, int i, int j, int k) {
+    const double u = vel[a](i, j, k);
+    if (!solid) return u;
+    const double w = weights[a](i, j, k);
+    return w * u + (1.0 - w) * double((*solid)[a](i, j, k));
+}
+
+double net_flux(const MacVelocity& vel, const MacArrays<float>& weights, const MacVelocity* solid,
+                int i, int j, int k) {
+    return face_flux(vel, weights, solid, 0, i + 1, j, k) - face_flux(vel, weights, solid, 0, i, j, k) +
+           face_flux(vel, weights, solid, 1, i, j + 1, k) - face_flux(vel, weights, solid, 1, i, j, k) +
+           face_flux(vel, weights, solid, 2, i, j, k + 1) - face_flux(vel, weights, solid, 2, i, j, k);
+}
+
 void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays<float>& weights,
-                 std::vector<double>& b) {
-    (void)weights;
+                 std::vector<double>& b, const MacVelocity* solid) {
     const size_t m = A.size();
     const Index3 n = A.n;
     b.resize(m);
     parallel_for_each(m, [&](size_t u) {
         const auto [i, j, k] = unflat_index(n, A.cell_of_unknown[u]);
-        // Closed faces hold the solid velocity (apply_solid_boundary), so the flux through every
-        // face is the stored velocity: b = -Σ ± u_f (poisson.h).
-        const double div = double(vel.u(i + 1, j, k)) - vel.u(i, j, k) + vel.v(i, j + 1, k) -
-                           vel.v(i, j, k) + vel.w(i, j, k + 1) - vel.w(i, j, k);
-        b[u] = -div;
+        b[u] = -net_flux(vel, weights, solid, i, j, k);
     }, 4096);
     make_compatible(A, b);
 }
@@ -174,9 +185,9 @@ void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> 
                 if (w(i, j, k) <= 0.0f) continue;
                 Index3 lo{i, j, k}, hi{i, j, k};
                 lo[a] -= 1;
-                if (lo[a] < 0 || hi[a] >= n[a]) continue;
-                const int32_t ul = A.unknown_of_cell[flat_index(n, lo.x, lo.y, lo.z)];
-                const int32_t uh = A.unknown_of_cell[flat_index(n, hi.x, hi.y, hi.z)];
+                // Beyond an open domain side lies air (build_poisson gave it a θ).
+                const int32_t ul = lo[a] < 0 ? -1 : A.unknown_of_cell[flat_index(n, lo.x, lo.y, lo.z)];
+                const int32_t uh = hi[a] >= n[a] ? -1 : A.unknown_of_cell[flat_index(n, hi.x, hi.y, hi.z)];
                 if (ul < 0 && uh < 0) continue;
                 double grad;
                 if (ul >= 0 && uh >= 0) {

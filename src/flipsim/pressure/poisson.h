@@ -2,14 +2,15 @@
 /// The pressure Poisson system over FLUID cells (DESIGN.md §1 step 7; Bridson 2nd ed. §5),
 /// scaled so the coefficients are face open fractions:
 ///     A_ii = Σ_f w_f c_f,  A_ij = -w_f (j FLUID),   c_f = 1 (FLUID neighbour) or 1/θ (AIR),
-///     b_i  = -Σ_f ±u_f = -dx (∇·u)_i,
+///     b_i  = -Σ_f ±(w_f u_f + (1 - w_f) u_solid,f) = -dx (∇·u)_i,
 /// for q = p·dt/(ρ·dx); the velocity update is u_f -= q_j - q_i. The free surface uses the ghost-fluid method of Gibou, Fedkiw, Cheng & Kang
 /// 2002: across a FLUID/AIR face, θ = φ_i/(φ_i - φ_j) ∈ [θ_min, 1] is where p = 0 lies between
 /// the two centres, which makes the surface condition second order. With ghost_fluid = false
 /// θ = 1 (p = 0 at the air cell centre), the first-order reference. The operator is applied
 /// matrix-free from the 7-point stencil coefficients. A fluid region touching no air (a closed,
 /// full container) has a singular system; its right-hand side is made compatible by removing its
-/// mean, and one cell is pinned to p = 0.
+/// mean, and one cell is pinned to p = 0. An open face on the domain side leads to air
+/// outside the domain (p = 0 there). A FLUID cell with no open face is its own air-free region.
 #pragma once
 #include <cstdint>
 #include <span>
@@ -47,9 +48,19 @@ void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,
                    const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
                    const Array3<float>* fill = nullptr);
 
+/// Flux through face (a; i,j,k): the stored velocity, or with `solid` velocities given the
+/// cut-cell blend w·u + (1 - w)·u_solid (Batty et al. 2007), the part of the face that is solid
+/// moving with the solid.
+double face_flux(const MacVelocity& vel, const MacArrays<float>& weights, const MacVelocity* solid,
+                 int a, int i, int j, int k);
+/// Σ± face_flux over the six faces of cell (i,j,k): dx·∇·u.
+double net_flux(const MacVelocity& vel, const MacArrays<float>& weights, const MacVelocity* solid,
+                int i, int j, int k);
+
 /// b = -dx ∇·u (minus the net face flux) over the unknowns, made compatible on air-free regions.
+/// Without `solid`, closed faces must already hold the solid velocity (apply_solid_boundary).
 void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays<float>& weights,
-                 std::vector<double>& b);
+                 std::vector<double>& b, const MacVelocity* solid = nullptr);
 
 /// Makes b solvable on air-free (pure Neumann) regions: removes each region's mean and zeroes
 /// its pinned row. A no-op when every region touches air.

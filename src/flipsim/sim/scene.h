@@ -7,11 +7,13 @@
 #include <string>
 #include <vector>
 
+#include "flipsim/geometry/obstacle.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/stages/advect.h"
 #include "flipsim/stages/level_set.h"
 #include "flipsim/stages/project.h"
+#include "flipsim/stages/solids.h"
 
 namespace flipsim {
 
@@ -37,6 +39,7 @@ struct SolverSettings {
     int pressure_max_iterations = 2000;
     bool ghost_fluid = true;
     double theta_min = 0.01;
+    bool cut_cells = true;  ///< false: staircase solids (a cell is solid if its centre is)
 
     int resolved_extrapolation_layers() const;
     double effective_flip_ratio() const { return transfer == TransferKind::Pic ? 0.0 : flip_ratio; }
@@ -54,8 +57,11 @@ struct Scene {
     Index3 resolution{32, 32, 32};
     Vec3d gravity{0, -9.81, 0};
     SolverSettings solver;
+    DomainSides sides;
     std::vector<LiquidSource> liquids;
+    std::vector<Obstacle> obstacles;
     OutputSettings output;
+    std::vector<std::string> warnings;  ///< found while loading (e.g. an open mesh); not saved
 
     GridSpec grid() const;
 };

@@ -20,8 +20,8 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     sp.particles_per_cell = scene_.solver.particles_per_cell;
     sp.seed = scene_.solver.seed;
     sp.jitter = scene_.solver.jitter;
-    particles_ = seed_liquids(scene_.liquids, grid_, sp);
-    weights_ = domain_face_weights(grid_);
+    place_solids(0.0);
+    particles_ = seed_liquids(scene_.liquids, grid_, sp, &solids_);
     vel_.resize(grid_);
     vel_old_.resize(grid_);
     valid_.resize(grid_);
@@ -38,8 +38,24 @@ double Simulation::cfl_dt() const {
     // Bridson 2nd ed. §3.3: add sqrt(5 dx |g|) so gravity cannot push a particle past the CFL
     // distance within the step.
     const double umax = max_speed(particles_) + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
-    if (umax <= 0) return 1.0 / scene_.output.fps;
-    return scene_.solver.cfl * grid_.dx / umax;
+    double dt = umax > 0 ? scene_.solver.cfl * grid_.dx / umax : 1.0 / scene_.output.fps;
+    // A moving obstacle goes at most one cell per substep, so its boundary condition and the
+    // sweep against tunnelling see it move in small steps.
+    if (!scene_.obstacles.empty()) {
+        const double vs = max_obstacle_speed(scene_.obstacles, time_, 1e-3 / scene_.output.fps);
+        if (vs > 0) dt = std::min(dt, grid_.dx / vs);
+    }
+    return dt;
+}
+
+void Simulation::place_solids(double dt) {
+    const bool moving = std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(),
+                                    [](const Obstacle& o) { return o.motion.kind != MotionKind::Static; });
+    if (solid_built_ && !moving) return;  // static solids: built once
+    solids_ = SolidStep(scene_.obstacles, time_, dt);
+    build_solid_grid(solids_, scene_.sides, scene_.solver.cut_cells, grid_, solid_);
+    solid_.moving = moving;
+    solid_built_ = true;
 }
 
 ProjectParams Simulation::project_params(double dt) const {
@@ -57,10 +73,13 @@ ProjectParams Simulation::project_params(double dt) const {
 void Simulation::classify(StageClock& clock) {
     bin_particles(particles_, grid_, bins_, bin_scratch_);
     clock.lap(Stage::Binning);
-    label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell);
+    label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell,
+                solid_.has_obstacles ? &solid_.open : nullptr);
+    extend_fluid_into_solids(solid_, labels_);
     clock.lap(Stage::Labels);
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
                      scene_.solver.particles_per_cell, phi_, &fraction_);
+    extend_liquid_phi_into_solids(solid_, labels_, grid_.dx, phi_);
     clock.lap(Stage::LevelSet);
 }
 
@@ -71,22 +90,35 @@ SubstepStats Simulation::substep(double dt) {
     const int layers = s.resolved_extrapolation_layers();
     StageClock clock(st.ms);
 
+    place_solids(dt);                                                      clock.lap(Stage::Boundary);
     classify(clock);  // bins, labels, cell fill, level set
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
+    const FaceWeights& weights = solid_.weights;
+    const MacVelocity* solid_vel = solid_.has_obstacles ? &solid_.velocity : nullptr;
     // The FLIP delta needs u_old wherever G2P will sample, so extrapolate before saving it.
-    apply_solid_boundary(weights_, vel_, &valid_);
+    apply_solid_boundary(weights, vel_, &valid_, solid_vel);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);
     vel_old_ = vel_;                                                       clock.lap(Stage::Save);
-    add_body_force(scene_.gravity, dt, labels_, weights_, grid_, vel_);   clock.lap(Stage::Forces);
-    apply_solid_boundary(weights_, vel_);                                  clock.lap(Stage::Boundary);
-    st.pressure = project(labels_, phi_, weights_, grid_, project_params(dt), project_, vel_, &fill_);
-    st.max_divergence = max_fluid_divergence(vel_, labels_, grid_);       clock.lap(Stage::Pressure);
-    mark_fluid_faces(labels_, weights_, grid_, valid_);
+    add_body_force(scene_.gravity, dt, labels_, weights, grid_, vel_);    clock.lap(Stage::Forces);
+    apply_solid_boundary(weights, vel_, nullptr, solid_vel);               clock.lap(Stage::Boundary);
+    st.pressure = project(labels_, phi_, weights, grid_, project_params(dt), project_, vel_, &fill_,
+                          solid_vel);
+    st.max_divergence = max_fluid_divergence(vel_, labels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
+                                                                           clock.lap(Stage::Pressure);
+    mark_fluid_faces(labels_, weights, grid_, valid_);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);
     grid_to_particles(vel_, vel_old_, s.effective_flip_ratio(), grid_, particles_);
                                                                            clock.lap(Stage::G2P);
+    if (!solids_.empty()) {  // start positions for the sweep against tunnelling
+        start_.x = particles_.x;
+        start_.y = particles_.y;
+        start_.z = particles_.z;
+    }
     advect_particles(vel_, dt, s.advection, grid_, particles_);            clock.lap(Stage::Advect);
-    st.pushed = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
+    const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides,
+                                               &solids_, solids_.empty() ? nullptr : &start_);
+    st.pushed = po.pushed;
+    st.removed = po.removed;
                                                                            clock.lap(Stage::PushOut);
     return st;
 }
@@ -101,6 +133,7 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.liquid_volume = liquid_volume(fraction_, grid_);
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
     f.max_speed = max_speed(particles_);
+    f.inside_solids = count_inside_solids(particles_, solids_);
     if (count_non_finite(particles_) > 0)
         throw InternalError("non-finite particle position or velocity at t = " +
                             std::to_string(time_) + " s");
@@ -146,6 +179,7 @@ FrameStats Simulation::advance_frame() {
         f.pressure_converged = f.pressure_converged && st.pressure.converged;
         f.max_divergence = st.max_divergence;
         f.pushed += st.pushed;
+        f.removed += st.removed;
         if (dt >= remaining) break;
     }
     time_ = t_end;
@@ -156,8 +190,11 @@ FrameStats Simulation::advance_frame() {
         StageClock clock(f.ms);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
-        correct_particle_density(grid_, weights_, dp, density_, particles_);
-        f.pushed += push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_).pushed;
+        correct_particle_density(grid_, solid_.weights, dp, density_, particles_,
+                                 solid_.has_obstacles ? &solid_.open : nullptr);
+        const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
+        f.pushed += po.pushed;
+        f.removed += po.removed;
         clock.lap(Stage::Density);
     }
     fill_state_stats(f);

@@ -21,6 +21,7 @@ struct SubstepStats {
     ProjectStats pressure;
     double max_divergence = 0;  ///< max |∇·u| over FLUID cells after projection (1/s)
     size_t pushed = 0;
+    size_t removed = 0;  ///< left through an open side
     StageTimes ms;
 };
 
@@ -39,6 +40,8 @@ struct FrameStats {
     double pressure_residual = 0;   ///< largest final relative residual among the substeps
     bool pressure_converged = true;
     size_t pushed = 0;              ///< particles pushed out of walls during the frame
+    size_t removed = 0;             ///< particles that left through open sides during the frame
+    size_t inside_solids = 0;       ///< particles inside an obstacle at the frame's end (leaks)
     double wall_seconds = 0;
     StageTimes ms;
 };
@@ -68,6 +71,9 @@ class Simulation {
     const MacVelocity& velocity() const { return vel_; }
     const CellLabels& labels() const { return labels_; }
     const Array3<float>& liquid_phi() const { return phi_; }
+    const SolidGrid& solid_grid() const { return solid_; }
+    /// The obstacles as placed over the last substep (at time() once it ended).
+    const SolidStep& solids() const { return solids_; }
     const ProjectScratch& projection() const { return project_; }
     ProjectParams project_params(double dt) const;
 
@@ -75,6 +81,8 @@ class Simulation {
     /// Bins the particles and rebuilds labels, fill, level set and volume fractions from them.
     void classify(StageClock& clock);
     void fill_state_stats(FrameStats& f);
+    /// Places the obstacles over [time_, time_ + dt] and rebuilds the solid grid if they move.
+    void place_solids(double dt);
 
     Scene scene_;
     GridSpec grid_;
@@ -84,7 +92,10 @@ class Simulation {
     MacVelocity vel_, vel_old_;
     FaceFlags valid_;
     Array3<uint8_t> flag_scratch_;
-    FaceWeights weights_;
+    SolidStep solids_;
+    SolidGrid solid_;
+    bool solid_built_ = false;
+    Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
     CellLabels labels_;
     Array3<float> phi_, fraction_, fill_;
     ProjectScratch project_;

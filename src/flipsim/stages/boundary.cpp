@@ -19,14 +19,16 @@ FaceWeights domain_face_weights(const GridSpec& g) {
     return w;
 }
 
-void apply_solid_boundary(const FaceWeights& weights, MacVelocity& vel, FaceFlags* valid) {
+void apply_solid_boundary(const FaceWeights& weights, MacVelocity& vel, FaceFlags* valid,
+                          const MacVelocity* solid) {
     for (int a = 0; a < 3; ++a) {
         const Array3<float>& w = weights[a];
         Array3<float>& u = vel[a];
+        const Array3<float>* us = solid ? &(*solid)[a] : nullptr;
         Array3<uint8_t>* fl = valid ? &(*valid)[a] : nullptr;
         parallel_for_each(w.count(), [&](size_t f) {
             if (w[f] <= 0.0f) {
-                u[f] = 0.0f;
+                u[f] = us ? (*us)[f] : 0.0f;
                 if (fl) (*fl)[f] = 1;
             }
         }, 16384);

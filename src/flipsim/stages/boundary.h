@@ -14,7 +14,9 @@ using FaceWeights = MacArrays<float>;
 /// Open fractions for a box domain with solid walls: 0 on the outermost faces, 1 elsewhere.
 FaceWeights domain_face_weights(const GridSpec& g);
 
-/// Sets closed faces (weight 0) to the (static) wall velocity 0 and marks them valid.
-void apply_solid_boundary(const FaceWeights& weights, MacVelocity& vel, FaceFlags* valid = nullptr);
+/// Sets closed faces (weight 0) to the solid's velocity (0 without `solid_velocity`: walls at
+/// rest) and marks them valid.
+void apply_solid_boundary(const FaceWeights& weights, MacVelocity& vel, FaceFlags* valid = nullptr,
+                          const MacVelocity* solid_velocity = nullptr);
 
 }  // namespace flipsim

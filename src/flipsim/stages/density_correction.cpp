@@ -37,7 +37,8 @@ void particle_density(const Particles& p, const ParticleBins& bins, const GridSp
 
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& prm,
-                                                DensityScratch& s, Particles& p) {
+                                                DensityScratch& s, Particles& p,
+                                                const Array3<float>* open) {
     DensityCorrectionStats st;
     if (p.empty()) return st;
     bin_particles(p, g, s.bins, s.bin_scratch);
@@ -53,7 +54,12 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         const auto [i, j, k] = unflat_index(n, c);
         // Deep: every cell of the 3x3x3 neighbourhood is fluid or outside the domain.
         const bool deep = !at_liquid_surface(s.labels, i, j, k);
-        double e = double(s.density[c]) - 1.0;
+        double rho = s.density[c];
+        if (open && (*open)[c] < 1.0f) {
+            if ((*open)[c] < 0.5f) return 0.0;  // too little liquid room to measure
+            rho /= (*open)[c];
+        }
+        double e = rho - 1.0;
         if (!deep) e = std::max(e, 0.0);
         // Errors inside the dead zone are the sampling noise of jittered particles, not drift:
         // leaving them alone keeps resting liquid at rest.

@@ -1,5 +1,7 @@
 #include "flipsim/stages/labels.h"
 
+#include <algorithm>
+
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
@@ -16,14 +18,16 @@ bool at_liquid_surface(const CellLabels& labels, int i, int j, int k) {
 }
 
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,
-                 Array3<float>* fill, int ppc) {
+                 Array3<float>* fill, int ppc, const Array3<float>* open) {
     if (labels.size() != g.n) labels.resize(g.n);
     if (fill && fill->size() != g.n) fill->resize(g.n);
     const float inv = 1.0f / float(ppc);
     parallel_for_each(g.cell_count(), [&](size_t c) {
         const uint32_t n = bins.count(c);
-        labels[c] = n > 0 ? kFluid : kAir;
-        if (fill) (*fill)[c] = float(n) * inv;
+        const float vol = open ? (*open)[c] : 1.0f;
+        labels[c] = n > 0 ? kFluid : (vol <= 0.0f ? kSolid : kAir);
+        // A cell that is part solid holds proportionally fewer particles when full.
+        if (fill) (*fill)[c] = vol >= 1.0f ? float(n) * inv : float(n) * inv / std::max(vol, 0.05f);
     }, 16384);
 }
 

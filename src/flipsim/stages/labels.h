@@ -16,8 +16,10 @@ using CellLabels = Array3<uint8_t>;
 /// in being FLUID: the cell is at the liquid's surface (the level-set band).
 bool at_liquid_surface(const CellLabels& labels, int i, int j, int k);
 
-/// Also fills `fill` (if given) with count / particles_per_cell per cell.
+/// Also fills `fill` (if given) with count / (particles_per_cell · open volume fraction) per
+/// cell. With `open` (solids.h) given, an empty cell with no open volume is SOLID.
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,
-                 Array3<float>* fill = nullptr, int particles_per_cell = 8);
+                 Array3<float>* fill = nullptr, int particles_per_cell = 8,
+                 const Array3<float>* open = nullptr);
 
 }  // namespace flipsim

@@ -9,9 +9,10 @@ namespace flipsim {
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
-                     ProjectScratch& s, MacVelocity& vel, const Array3<float>* fill) {
+                     ProjectScratch& s, MacVelocity& vel, const Array3<float>* fill,
+                     const MacVelocity* solid_velocity) {
     build_poisson(labels, liquid_phi, weights, prm.poisson, s.system, fill);
-    poisson_rhs(s.system, vel, weights, s.rhs);
+    poisson_rhs(s.system, vel, weights, s.rhs, solid_velocity);
     s.pressure.resize(s.system.size());
     const bool mg = prm.solver == PressureSolverKind::Mgpcg && multigrid_applicable(s.system);
     const SolveResult r = mg ? solve_mgpcg(s.system, s.rhs, s.pressure, prm.tolerance,
@@ -28,10 +29,12 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
     return st;
 }
 
-double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g) {
+double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g,
+                            const FaceWeights* weights, const MacVelocity* solid) {
     return parallel_max(g.cell_count(), [&](size_t c) {
         if (labels[c] != kFluid) return 0.0;
         const auto [i, j, k] = unflat_index(g.n, c);
+        if (weights && solid) return std::abs(net_flux(vel, *weights, solid, i, j, k)) / g.dx;
         return std::abs(divergence(vel, g, i, j, k));
     });
 }

@@ -3,7 +3,8 @@
 /// (pressure/poisson.h; q = p·dt/(ρ·dx)) with MIC(0)-PCG, then u = u* - (q_j - q_i) across each
 /// face. The residual of the solve is exactly -dx·∇·u of the projected field, so max|∇·u| after
 /// projection is at solver tolerance.
-/// Preconditions: labels, liquid_phi and weights current; closed faces hold the solid velocity.
+/// Preconditions: labels, liquid_phi and weights current; closed faces hold the solid velocity;
+/// `solid_velocity` (optional) holds the solids' normal velocity on faces that are part solid.
 #pragma once
 #include <string>
 #include <vector>
@@ -43,10 +44,14 @@ struct ProjectScratch {
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& params,
-                     ProjectScratch& scratch, MacVelocity& vel, const Array3<float>* fill = nullptr);
+                     ProjectScratch& scratch, MacVelocity& vel, const Array3<float>* fill = nullptr,
+                     const MacVelocity* solid_velocity = nullptr);
 
-/// max |∇·u| (1/s) over FLUID cells.
-double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g);
+/// max |∇·u| (1/s) over FLUID cells; with weights and solid velocities, of the cut-cell flux
+/// (poisson.h face_flux), the quantity the projection makes zero.
+double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g,
+                            const FaceWeights* weights = nullptr,
+                            const MacVelocity* solid_velocity = nullptr);
 
 /// Pressure in Pa at every cell (0 outside FLUID) from the last projection.
 Array3<float> pressure_field(const ProjectScratch& s, const GridSpec& g, const ProjectParams& prm);

@@ -1,0 +1,82 @@
+/// @file geometry/obstacle.h
+/// Obstacles: a shape with a prescribed rigid motion, and their union evaluated over one
+/// substep. A motion maps the shape's reference placement (as given in the scene, t = 0) to the
+/// world at time t:  x_world = pivot + d(t) + R(t)·(x_ref - pivot).
+///   static     d = 0, R = I
+///   constant   d = velocity·t, R = rotation by angular_velocity·t (degrees/s about `pivot`)
+///   keyframes  d and the Euler angles interpolated linearly between keys, held outside them
+#pragma once
+#include <vector>
+
+#include "flipsim/geometry/shapes.h"
+
+namespace flipsim {
+
+struct Keyframe {
+    double time = 0;
+    Vec3d translate;
+    Vec3d rotate_degrees;
+};
+
+enum class MotionKind { Static, Constant, Keyframes };
+
+struct Motion {
+    MotionKind kind = MotionKind::Static;
+    Vec3d velocity;                  ///< m/s (constant)
+    Vec3d angular_velocity_degrees;  ///< degrees/s about the pivot (constant)
+    std::vector<Keyframe> keys;      ///< ascending times (keyframes)
+
+    RigidTransform at(double t, const Vec3d& pivot) const;
+};
+
+struct Obstacle {
+    Shape shape;
+    Motion motion;
+    Vec3d pivot;  ///< rotation centre (the shape's centre unless the scene gives one)
+};
+
+/// The obstacles placed over one substep [t0, t0 + dt]: transforms at kSamples + 1 evenly
+/// spaced times, so the sweep against tunnelling and the boundary conditions agree on where
+/// each solid is.
+class SolidStep {
+  public:
+    static constexpr int kSamples = 8;
+
+    SolidStep() = default;
+    SolidStep(const std::vector<Obstacle>& obstacles, double t0, double dt);
+
+    bool empty() const { return placed_.empty(); }
+    double t0() const { return t0_; }
+    double dt() const { return dt_; }
+
+    /// Union SDF at sub-time s (0 = t0, kSamples = t0 + dt). Infinite with no obstacle.
+    double phi(const Vec3d& p, int s = kSamples) const;
+    /// Outward unit normal of the nearest obstacle at sub-time s (central differences, step h).
+    Vec3d normal(const Vec3d& p, double h, int s = kSamples) const;
+    /// Velocity over the substep of the material point of the nearest obstacle at p (at s = 0).
+    Vec3d velocity(const Vec3d& p) const;
+    /// Where the solid carries a point that is at p at sub-time s, by the end of the step.
+    Vec3d carry_to_end(const Vec3d& p, int s) const;
+    /// False when no obstacle's bounds over the whole step come within `margin` of [lo, hi].
+    bool may_touch(const Vec3d& lo, const Vec3d& hi, double margin) const;
+    /// Largest speed of any point of any obstacle's bounds over the step.
+    double max_speed() const { return max_speed_; }
+
+  private:
+    struct Placed {
+        const Obstacle* obstacle;
+        bool moving;
+        RigidTransform at[kSamples + 1];
+        Vec3d lo, hi;  ///< world bounds over the step
+    };
+    double phi_of(const Placed& o, const Vec3d& p, int s) const;
+    int nearest(const Vec3d& p, int s) const;
+
+    std::vector<Placed> placed_;
+    double t0_ = 0, dt_ = 0, max_speed_ = 0;
+};
+
+/// Largest obstacle speed at time t (over [t, t + h]), for the substep size.
+double max_obstacle_speed(const std::vector<Obstacle>& obstacles, double t, double h);
+
+}  // namespace flipsim

@@ -1,0 +1,187 @@
+#include "flipsim/stages/solids.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+
+namespace flipsim {
+
+namespace {
+/// Fraction of the segment [a, b] where φ < 0, φ linear between the end values.
+double inside_1d(double a, double b) {
+    if (a < 0 && b < 0) return 1;
+    if (a < 0) return a / (a - b);
+    if (b < 0) return b / (b - a);
+    return 0;
+}
+
+/// Area fraction of the unit square where φ < 0 (corners listed counter-clockwise).
+double inside_2d(double c0, double c1, double c2, double c3) {
+    double v[4] = {c0, c1, c2, c3};
+    const int in = (v[0] < 0) + (v[1] < 0) + (v[2] < 0) + (v[3] < 0);
+    auto rotate = [&] { const double t = v[0]; v[0] = v[1]; v[1] = v[2]; v[2] = v[3]; v[3] = t; };
+    if (in == 0) return 0;
+    if (in == 4) return 1;
+    if (in == 1) {  // one inside corner: a triangle
+        while (!(v[0] < 0)) rotate();
+        return 0.5 * inside_1d(v[0], v[3]) * inside_1d(v[0], v[1]);
+    }
+    if (in == 3) {  // one outside corner: the square minus a triangle
+        while (v[0] < 0) rotate();
+        return 1 - 0.5 * (1 - inside_1d(v[0], v[3])) * (1 - inside_1d(v[0], v[1]));
+    }
+    // Two inside corners.
+    while (!(v[0] < 0) || !(v[1] < 0 || v[2] < 0)) rotate();
+    if (v[1] < 0) return 0.5 * (inside_1d(v[0], v[3]) + inside_1d(v[1], v[2]));  // adjacent: a trapezoid
+    // Diagonal: the centre's sign decides whether the two inside corners connect.
+    const double mid = 0.25 * (v[0] + v[1] + v[2] + v[3]);
+    if (mid < 0) {
+        return 1 - 0.5 * (1 - inside_1d(v[0], v[3])) * (1 - inside_1d(v[2], v[3])) -
+               0.5 * (1 - inside_1d(v[0], v[1])) * (1 - inside_1d(v[2], v[1]));
+    }
+    return 0.5 * inside_1d(v[0], v[1]) * inside_1d(v[0], v[3]) +
+           0.5 * inside_1d(v[2], v[1]) * inside_1d(v[2], v[3]);
+}
+}  // namespace
+
+double open_area_fraction(double bl, double br, double tl, double tr) {
+    return 1.0 - inside_2d(bl, br, tr, tl);
+}
+
+void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cut_cells,
+                      const GridSpec& g, SolidGrid& out) {
+    const Index3 n = g.n;
+    out.has_obstacles = !solids.empty();
+    if (out.weights.u.size() != g.face_size(0)) {
+        out.weights = FaceWeights(g, 1.0f);
+        out.velocity.resize(g);
+    }
+    if (out.open.size() != n) { out.open.resize(n); out.center_phi.resize(n); }
+    out.velocity.fill(0.0f);
+    constexpr float kFar = 1e30f;
+    const int mid = SolidStep::kSamples / 2;
+
+    if (!out.has_obstacles) {
+        for (int a = 0; a < 3; ++a) out.weights[a].fill(1.0f);
+        out.open.fill(1.0f);
+        out.center_phi.fill(kFar);
+    } else {
+        // Solid SDF at the grid nodes, evaluated only near an obstacle.
+        const Index3 nn{n.x + 1, n.y + 1, n.z + 1};
+        Array3<float> node(nn);
+        const double reach = 2.0 * g.dx;
+        parallel_rows(nn.y, nn.z, [&](int j, int k) {
+            for (int i = 0; i < nn.x; ++i) {
+                const Vec3d p = g.origin + Vec3d(i, j, k) * g.dx;
+                node(i, j, k) = solids.may_touch(p, p, reach) ? float(solids.phi(p, mid)) : kFar;
+            }
+        });
+        parallel_for_each(n.count(), [&](size_t c) {
+            const auto [i, j, k] = unflat_index(n, c);
+            double s = 0;
+            for (int q = 0; q < 8; ++q) s += node(i + (q & 1), j + ((q >> 1) & 1), k + ((q >> 2) & 1));
+            out.center_phi[c] = float(s / 8);
+        }, 8192);
+        for (int a = 0; a < 3; ++a) {
+            const int b = (a + 1) % 3, c = (a + 2) % 3;
+            const Index3 fs = g.face_size(a);
+            Array3<float>& w = out.weights[a];
+            parallel_rows(fs.y, fs.z, [&](int j, int k) {
+                for (int i = 0; i < fs.x; ++i) {
+                    Index3 f{i, j, k};
+                    if (cut_cells) {
+                        auto corner = [&](int db, int dc) {
+                            Index3 q = f;
+                            q[b] += db;
+                            q[c] += dc;
+                            return double(node(q.x, q.y, q.z));
+                        };
+                        w(i, j, k) = float(open_area_fraction(corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1)));
+                    } else {
+                        Index3 lo = f;
+                        lo[a] -= 1;
+                        const bool solid_lo = lo[a] >= 0 && out.center_phi(lo.x, lo.y, lo.z) < 0;
+                        const bool solid_hi = f[a] < n[a] && out.center_phi(i, j, k) < 0;
+                        w(i, j, k) = (solid_lo || solid_hi) ? 0.0f : 1.0f;
+                    }
+                }
+            });
+        }
+        // Open volume: the mean of the six face fractions (exact for a plane through the cell).
+        parallel_for_each(n.count(), [&](size_t cc) {
+            const auto [i, j, k] = unflat_index(n, cc);
+            if (!cut_cells) { out.open[cc] = out.center_phi[cc] < 0 ? 0.0f : 1.0f; return; }
+            const double s = out.weights.u(i, j, k) + out.weights.u(i + 1, j, k) + out.weights.v(i, j, k) +
+                             out.weights.v(i, j + 1, k) + out.weights.w(i, j, k) + out.weights.w(i, j, k + 1);
+            out.open[cc] = float(s / 6);
+        }, 8192);
+        // Solid velocity on faces that are not fully open.
+        out.moving = false;
+        for (int a = 0; a < 3; ++a) {
+            const Index3 fs = g.face_size(a);
+            parallel_rows(fs.y, fs.z, [&](int j, int k) {
+                for (int i = 0; i < fs.x; ++i) {
+                    if (out.weights[a](i, j, k) >= 1.0f) continue;
+                    const Vec3d p = g.face_center(a, i, j, k);
+                    if (!solids.may_touch(p, p, g.dx)) continue;
+                    out.velocity[a](i, j, k) = float(solids.velocity(p)[a]);
+                }
+            });
+        }
+    }
+    // Domain sides: closed walls at rest, unless declared open.
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = g.face_size(a);
+        Array3<float>& w = out.weights[a];
+        for (int side = 0; side < 2; ++side) {
+            if (sides.open[a][side]) continue;
+            const int idx = side == 0 ? 0 : fs[a] - 1;
+            const int b = (a + 1) % 3, c = (a + 2) % 3;
+            for (int q = 0; q < fs[c]; ++q)
+                for (int r = 0; r < fs[b]; ++r) {
+                    Index3 f;
+                    f[a] = idx;
+                    f[b] = r;
+                    f[c] = q;
+                    w(f.x, f.y, f.z) = 0.0f;
+                    out.velocity[a](f.x, f.y, f.z) = 0.0f;
+                }
+        }
+    }
+}
+
+}  // namespace flipsim
+
+namespace flipsim {
+
+void extend_fluid_into_solids(const SolidGrid& solid, CellLabels& labels) {
+    if (!solid.has_obstacles) return;
+    const Index3 n = labels.size();
+    constexpr uint8_t kNew = 0xff;  // marked in this pass; becomes FLUID after it (one layer)
+    parallel_for_each(n.count(), [&](size_t c) {
+        if (labels[c] != kAir || !(solid.center_phi[c] < 0)) return;
+        const Index3 me = unflat_index(n, c);
+        for (int a = 0; a < 3; ++a)
+            for (int side = 0; side < 2; ++side) {
+                Index3 nb = me, face = me;
+                nb[a] += side ? 1 : -1;
+                if (side) face[a] += 1;
+                if (nb[a] < 0 || nb[a] >= n[a]) continue;
+                if (solid.weights[a](face.x, face.y, face.z) <= 0.0f) continue;
+                if (labels(nb.x, nb.y, nb.z) == kFluid) { labels[c] = kNew; return; }
+            }
+    }, 8192);
+    parallel_for_each(n.count(), [&](size_t c) { if (labels[c] == kNew) labels[c] = kFluid; }, 16384);
+}
+
+void extend_liquid_phi_into_solids(const SolidGrid& solid, const CellLabels& labels, double dx,
+                                   Array3<float>& phi) {
+    if (!solid.has_obstacles) return;
+    const float inside = float(-0.5 * dx);
+    parallel_for_each(labels.count(), [&](size_t c) {
+        if (labels[c] == kFluid && solid.center_phi[c] < 0) phi[c] = std::min(phi[c], inside);
+    }, 16384);
+}
+
+}  // namespace flipsim

@@ -1,0 +1,404 @@
+#include "io/mesh_io.h"
+
+#include <algorithm>
+#include <bit>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "flipsim/core/error.h"
+
+namespace flipsim::io {
+
+namespace {
+
+std::string lower(std::string s) {
+    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+std::string read_all(const std::string& path) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw InputError(path, "", "cannot read mesh file: no such file");
+    if (fs::is_directory(path, ec)) throw InputError(path, "", "cannot read mesh file: it is a directory");
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "", "cannot read mesh file: permission denied or unreadable");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+std::string at_line(size_t line) { return std::to_string(line); }
+
+/// Splits text into lines, remembering 1-based numbers; strips '\r'.
+struct Lines {
+    explicit Lines(const std::string& t) : text(t) {}
+    bool next(std::string_view& out) {
+        if (pos >= text.size()) return false;
+        size_t e = text.find('\n', pos);
+        if (e == std::string::npos) e = text.size();
+        out = std::string_view(text).substr(pos, e - pos);
+        if (!out.empty() && out.back() == '\r') out.remove_suffix(1);
+        pos = e + 1;
+        ++number;
+        return true;
+    }
+    const std::string& text;
+    size_t pos = 0, number = 0;
+};
+
+std::vector<std::string_view> tokens(std::string_view s) {
+    std::vector<std::string_view> out;
+    size_t i = 0;
+    while (i < s.size()) {
+        while (i < s.size() && std::isspace(static_cast<unsigned char>(s[i]))) ++i;
+        size_t j = i;
+        while (j < s.size() && !std::isspace(static_cast<unsigned char>(s[j]))) ++j;
+        if (j > i) out.push_back(s.substr(i, j - i));
+        i = j;
+    }
+    return out;
+}
+
+double parse_double(std::string_view t, const std::string& file, size_t line, const char* what) {
+    double v = 0;
+    std::string s(t);  // strtod accepts "nan"/"inf", which we report as such below
+    char* end = nullptr;
+    v = std::strtod(s.c_str(), &end);
+    if (s.empty() || end != s.c_str() + s.size())
+        throw InputError(file, at_line(line), std::string("expected a number for ") + what + ", got '" + s + "'");
+    if (!std::isfinite(v))
+        throw InputError(file, at_line(line), std::string(what) + " is not finite ('" + s + "')");
+    return v;
+}
+
+long long parse_int(std::string_view t, const std::string& file, size_t line, const char* what) {
+    long long v = 0;
+    const auto r = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (r.ec != std::errc() || r.ptr != t.data() + t.size())
+        throw InputError(file, at_line(line), std::string("expected an integer for ") + what + ", got '" + std::string(t) + "'");
+    return v;
+}
+
+void check_finite(const Vec3d& v, const std::string& file, const std::string& where) {
+    if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+        throw InputError(file, where, "vertex coordinate is not finite (NaN or Inf)");
+}
+
+void add_polygon(TriangleMesh& m, const std::vector<uint32_t>& poly) {
+    for (size_t q = 1; q + 1 < poly.size(); ++q) m.triangles.push_back({poly[0], poly[q], poly[q + 1]});
+}
+
+// ---------------------------------------------------------------------------------------- OBJ
+TriangleMesh read_obj(const std::string& file, const std::string& text) {
+    TriangleMesh m;
+    std::vector<std::vector<long long>> faces;  // indices are checked once every vertex is known
+    std::vector<size_t> face_lines;
+    Lines lines(text);
+    std::string_view l;
+    while (lines.next(l)) {
+        const auto t = tokens(l);
+        if (t.empty() || t[0][0] == '#') continue;
+        if (t[0] == "v") {
+            if (t.size() < 4) throw InputError(file, at_line(lines.number), "expected 'v x y z', got '" + std::string(l) + "'");
+            m.vertices.push_back({parse_double(t[1], file, lines.number, "vertex x"),
+                                  parse_double(t[2], file, lines.number, "vertex y"),
+                                  parse_double(t[3], file, lines.number, "vertex z")});
+        } else if (t[0] == "f") {
+            if (t.size() < 4) throw InputError(file, at_line(lines.number), "a face needs at least 3 vertices, got '" + std::string(l) + "'");
+            std::vector<long long> f;
+            for (size_t q = 1; q < t.size(); ++q) {
+                const std::string_view idx = t[q].substr(0, t[q].find('/'));  // v, v/vt, v//vn, v/vt/vn
+                long long v = parse_int(idx, file, lines.number, "a face's vertex index");
+                if (v == 0) throw InputError(file, at_line(lines.number), "vertex index 0 is invalid (OBJ indices start at 1)");
+                if (v < 0) {  // relative to the vertices read so far
+                    v += (long long)m.vertices.size() + 1;
+                    if (v < 1) throw InputError(file, at_line(lines.number), "relative vertex index " + std::string(idx) +
+                                                                                  " reaches before the first vertex");
+                }
+                f.push_back(v);
+            }
+            faces.push_back(std::move(f));
+            face_lines.push_back(lines.number);
+        }
+        // vt, vn, o, g, s, usemtl, mtllib, l, ...: not geometry we need
+    }
+    std::vector<uint32_t> poly;
+    for (size_t q = 0; q < faces.size(); ++q) {
+        poly.clear();
+        for (long long v : faces[q]) {
+            if (v > (long long)m.vertices.size())
+                throw InputError(file, at_line(face_lines[q]), "vertex index " + std::to_string(v) + " is out of range (the file has " +
+                                                                   std::to_string(m.vertices.size()) + " vertices)");
+            poly.push_back(uint32_t(v - 1));
+        }
+        add_polygon(m, poly);
+    }
+    return m;
+}
+
+// ---------------------------------------------------------------------------------------- PLY
+enum class PlyType { I8, U8, I16, U16, I32, U32, F32, F64 };
+int ply_size(PlyType t) {
+    switch (t) {
+    case PlyType::I8: case PlyType::U8: return 1;
+    case PlyType::I16: case PlyType::U16: return 2;
+    case PlyType::I32: case PlyType::U32: case PlyType::F32: return 4;
+    default: return 8;
+    }
+}
+bool ply_type(std::string_view s, PlyType& t) {
+    static const std::pair<const char*, PlyType> names[] = {
+        {"char", PlyType::I8}, {"int8", PlyType::I8}, {"uchar", PlyType::U8}, {"uint8", PlyType::U8},
+        {"short", PlyType::I16}, {"int16", PlyType::I16}, {"ushort", PlyType::U16}, {"uint16", PlyType::U16},
+        {"int", PlyType::I32}, {"int32", PlyType::I32}, {"uint", PlyType::U32}, {"uint32", PlyType::U32},
+        {"float", PlyType::F32}, {"float32", PlyType::F32}, {"double", PlyType::F64}, {"float64", PlyType::F64}};
+    for (const auto& [n, ty] : names)
+        if (s == n) { t = ty; return true; }
+    return false;
+}
+
+struct PlyProperty {
+    std::string name;
+    bool list = false;
+    PlyType count_type = PlyType::U8, type = PlyType::F32;
+};
+struct PlyElement {
+    std::string name;
+    size_t count = 0;
+    std::vector<PlyProperty> props;
+};
+
+TriangleMesh read_ply(const std::string& file, const std::string& text) {
+    Lines lines(text);
+    std::string_view l;
+    if (!lines.next(l) || l != "ply") throw InputError(file, "1", "not a PLY file: the first line must be 'ply'");
+    std::string format;
+    std::vector<PlyElement> elems;
+    size_t format_line = 0;
+    while (true) {
+        if (!lines.next(l)) throw InputError(file, at_line(lines.number), "the PLY header has no 'end_header' line");
+        const auto t = tokens(l);
+        if (t.empty() || t[0] == "comment" || t[0] == "obj_info") continue;
+        if (t[0] == "end_header") break;
+        if (t[0] == "format") {
+            if (t.size() < 2) throw InputError(file, at_line(lines.number), "expected 'format <ascii|binary_little_endian|binary_big_endian> 1.0'");
+            format = std::string(t[1]);
+            format_line = lines.number;
+        } else if (t[0] == "element") {
+            if (t.size() != 3) throw InputError(file, at_line(lines.number), "expected 'element <name> <count>'");
+            const long long c = parse_int(t[2], file, lines.number, "the element count");
+            if (c < 0) throw InputError(file, at_line(lines.number), "element count must be >= 0");
+            elems.push_back({std::string(t[1]), size_t(c), {}});
+        } else if (t[0] == "property") {
+            if (elems.empty()) throw InputError(file, at_line(lines.number), "'property' before any 'element'");
+            PlyProperty p;
+            if (t.size() == 5 && t[1] == "list") {
+                p.list = true;
+                if (!ply_type(t[2], p.count_type) || !ply_type(t[3], p.type))
+                    throw InputError(file, at_line(lines.number), "unknown PLY property type in '" + std::string(l) + "'");
+                p.name = std::string(t[4]);
+            } else if (t.size() == 3) {
+                if (!ply_type(t[1], p.type)) throw InputError(file, at_line(lines.number), "unknown PLY property type '" + std::string(t[1]) + "'");
+                p.name = std::string(t[2]);
+            } else {
+                throw InputError(file, at_line(lines.number), "expected 'property <type> <name>' or 'property list <type> <type> <name>'");
+            }
+            elems.back().props.push_back(p);
+        } else {
+            throw InputError(file, at_line(lines.number), "unexpected PLY header line '" + std::string(l) + "'");
+        }
+    }
+    if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
+        throw InputError(file, at_line(format_line ? format_line : 2), "unsupported PLY format '" + format +
+                                                                            "' (expected ascii, binary_little_endian or binary_big_endian)");
+    const bool ascii = format == "ascii";
+    const bool swap = (format == "binary_big_endian") != (std::endian::native == std::endian::big);
+    size_t pos = lines.pos;  // binary data starts right after the header's last newline
+
+    auto read_binary = [&](PlyType t, const std::string& where) -> double {
+        const int n = ply_size(t);
+        if (pos + size_t(n) > text.size()) throw InputError(file, where, "the file ends early (truncated binary PLY data)");
+        unsigned char b[8];
+        std::memcpy(b, text.data() + pos, size_t(n));
+        pos += size_t(n);
+        if (swap) std::reverse(b, b + n);
+        switch (t) {
+        case PlyType::I8: { int8_t v; std::memcpy(&v, b, 1); return v; }
+        case PlyType::U8: return b[0];
+        case PlyType::I16: { int16_t v; std::memcpy(&v, b, 2); return v; }
+        case PlyType::U16: { uint16_t v; std::memcpy(&v, b, 2); return v; }
+        case PlyType::I32: { int32_t v; std::memcpy(&v, b, 4); return v; }
+        case PlyType::U32: { uint32_t v; std::memcpy(&v, b, 4); return v; }
+        case PlyType::F32: { float v; std::memcpy(&v, b, 4); return v; }
+        default: { double v; std::memcpy(&v, b, 8); return v; }
+        }
+    };
+
+    TriangleMesh m;
+    bool have_vertices = false;
+    std::vector<std::pair<std::vector<long long>, std::string>> faces;
+    for (const PlyElement& e : elems) {
+        const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
+        int ix = -1, iy = -1, iz = -1, iidx = -1;
+        for (size_t q = 0; q < e.props.size(); ++q) {
+            const std::string& n = e.props[q].name;
+            if (n == "x") ix = int(q);
+            if (n == "y") iy = int(q);
+            if (n == "z") iz = int(q);
+            if ((n == "vertex_indices" || n == "vertex_index") && e.props[q].list) iidx = int(q);
+        }
+        if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) throw InputError(file, "header", "element 'vertex' has no x, y and z properties");
+        if (is_face && iidx < 0) throw InputError(file, "header", "element 'face' has no list property 'vertex_indices'");
+        have_vertices = have_vertices || is_vertex;
+        std::vector<double> vals;
+        std::vector<long long> idx;
+        for (size_t r = 0; r < e.count; ++r) {
+            Vec3d v;
+            idx.clear();
+            std::string where;
+            std::vector<std::string_view> tk;
+            size_t ti = 0;
+            if (ascii) {
+                do {
+                    if (!lines.next(l)) throw InputError(file, at_line(lines.number), "the file ends early: expected " + std::to_string(e.count) +
+                                                                                       " '" + e.name + "' lines");
+                    tk = tokens(l);
+                } while (tk.empty());
+                where = at_line(lines.number);
+            } else {
+                where = e.name + " " + std::to_string(r);
+            }
+            auto next_value = [&](PlyType t) -> double {
+                if (!ascii) return read_binary(t, where);
+                if (ti >= tk.size()) throw InputError(file, where, "too few values on this '" + e.name + "' line");
+                return parse_double(tk[ti++], file, lines.number, "a PLY value");
+            };
+            for (size_t q = 0; q < e.props.size(); ++q) {
+                const PlyProperty& p = e.props[q];
+                if (p.list) {
+                    const double cnt = next_value(p.count_type);
+                    if (cnt < 0 || cnt > 1e6) throw InputError(file, where, "bad list length " + std::to_string(cnt));
+                    for (int c = 0; c < int(cnt); ++c) {
+                        const double x = next_value(p.type);
+                        if (int(q) == iidx) idx.push_back((long long)x);
+                    }
+                } else {
+                    const double x = next_value(p.type);
+                    if (int(q) == ix) v.x = x;
+                    if (int(q) == iy) v.y = x;
+                    if (int(q) == iz) v.z = x;
+                }
+            }
+            if (is_vertex) {
+                check_finite(v, file, where);
+                m.vertices.push_back(v);
+            } else if (is_face) {
+                if (idx.size() < 3) throw InputError(file, where, "a face needs at least 3 vertices, got " + std::to_string(idx.size()));
+                faces.emplace_back(idx, where);
+            }
+        }
+    }
+    if (!have_vertices) throw InputError(file, "header", "no 'vertex' element");
+    std::vector<uint32_t> poly;
+    for (const auto& [f, where] : faces) {
+        poly.clear();
+        for (long long v : f) {
+            if (v < 0 || v >= (long long)m.vertices.size())
+                throw InputError(file, where, "vertex index " + std::to_string(v) + " is out of range (the file has " +
+                                                  std::to_string(m.vertices.size()) + " vertices, indices from 0)");
+            poly.push_back(uint32_t(v));
+        }
+        add_polygon(m, poly);
+    }
+    return m;
+}
+
+// ---------------------------------------------------------------------------------------- STL
+struct Welder {  // STL stores corners per triangle; shared corners are welded by exact position
+    TriangleMesh& m;
+    std::map<std::array<double, 3>, uint32_t> ids;
+    uint32_t id(const Vec3d& v) {
+        auto [it, fresh] = ids.try_emplace({v.x, v.y, v.z}, uint32_t(m.vertices.size()));
+        if (fresh) m.vertices.push_back(v);
+        return it->second;
+    }
+};
+
+TriangleMesh read_stl(const std::string& file, const std::string& text) {
+    TriangleMesh m;
+    Welder weld{m, {}};
+    if (text.size() >= 84) {
+        const auto* b = reinterpret_cast<const unsigned char*>(text.data() + 80);  // little-endian count
+        const uint32_t n = uint32_t(b[0]) | uint32_t(b[1]) << 8 | uint32_t(b[2]) << 16 | uint32_t(b[3]) << 24;
+        if (text.size() == 84 + size_t(n) * 50) {  // binary
+            for (uint32_t t = 0; t < n; ++t) {
+                const char* rec = text.data() + 84 + size_t(t) * 50 + 12;  // skip the normal
+                std::array<uint32_t, 3> tri{};
+                for (int c = 0; c < 3; ++c) {
+                    float f[3];
+                    std::memcpy(f, rec + 12 * c, 12);
+                    const Vec3d v(f[0], f[1], f[2]);
+                    check_finite(v, file, "triangle " + std::to_string(t));
+                    tri[size_t(c)] = weld.id(v);
+                }
+                m.triangles.push_back(tri);
+            }
+            return m;
+        }
+    }
+    if (lower(text.substr(0, 5)) != "solid")
+        throw InputError(file, "", "not an STL file: neither binary (size 84 + 50·triangles) nor ascii ('solid ...')");
+    Lines lines(text);
+    std::string_view l;
+    std::vector<uint32_t> corners;
+    while (lines.next(l)) {
+        const auto t = tokens(l);
+        if (t.empty()) continue;
+        if (t[0] == "vertex") {
+            if (t.size() != 4) throw InputError(file, at_line(lines.number), "expected 'vertex x y z'");
+            const Vec3d v(parse_double(t[1], file, lines.number, "vertex x"), parse_double(t[2], file, lines.number, "vertex y"),
+                          parse_double(t[3], file, lines.number, "vertex z"));
+            corners.push_back(weld.id(v));
+        } else if (t[0] == "endloop") {
+            if (corners.size() < 3) throw InputError(file, at_line(lines.number), "a facet needs 3 vertices, got " + std::to_string(corners.size()));
+            add_polygon(m, corners);
+            corners.clear();
+        } else if (t[0] != "solid" && t[0] != "facet" && t[0] != "outer" && t[0] != "endfacet" && t[0] != "endsolid") {
+            throw InputError(file, at_line(lines.number), "unexpected STL line '" + std::string(l) + "'");
+        }
+    }
+    return m;
+}
+
+}  // namespace
+
+TriangleMesh read_mesh(const std::string& path) {
+    const std::string ext = lower(std::filesystem::path(path).extension().string());
+    if (ext != ".obj" && ext != ".ply" && ext != ".stl")
+        throw InputError(path, "", "unknown mesh format '" + ext + "' (expected .obj, .ply or .stl)");
+    const std::string text = read_all(path);
+    TriangleMesh m = ext == ".obj" ? read_obj(path, text) : ext == ".ply" ? read_ply(path, text) : read_stl(path, text);
+    if (m.triangles.empty()) throw InputError(path, "", "the mesh has no triangles");
+    return m;
+}
+
+std::vector<std::string> mesh_warnings(const std::string& path, const MeshReport& r) {
+    std::vector<std::string> w;
+    if (r.degenerate_triangles)
+        w.push_back(path + ": warning: " + std::to_string(r.degenerate_triangles) + " degenerate (zero-area) triangles");
+    if (r.boundary_edges)
+        w.push_back(path + ": warning: the mesh is open (" + std::to_string(r.boundary_edges) +
+                    " boundary edges); inside and outside come from the winding number");
+    if (r.nonmanifold_edges)
+        w.push_back(path + ": warning: " + std::to_string(r.nonmanifold_edges) + " non-manifold edges (shared by 3 or more triangles)");
+    return w;
+}
+
+}  // namespace flipsim::io
