@@ -75,11 +75,10 @@ void Simulation::classify(StageClock& clock) {
     clock.lap(Stage::Binning);
     label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell,
                 solid_.has_obstacles ? &solid_.open : nullptr);
-    extend_fluid_into_solids(solid_, labels_);
     clock.lap(Stage::Labels);
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
                      scene_.solver.particles_per_cell, phi_, &fraction_);
-    extend_liquid_phi_into_solids(solid_, labels_, grid_.dx, phi_);
+    extend_liquid_into_solids(solid_, labels_, phi_);
     clock.lap(Stage::LevelSet);
 }
 
@@ -102,7 +101,7 @@ SubstepStats Simulation::substep(double dt) {
     add_body_force(scene_.gravity, dt, labels_, weights, grid_, vel_);    clock.lap(Stage::Forces);
     apply_solid_boundary(weights, vel_, nullptr, solid_vel);               clock.lap(Stage::Boundary);
     st.pressure = project(labels_, phi_, weights, grid_, project_params(dt), project_, vel_, &fill_,
-                          solid_vel);
+                          solid_vel, solid_.has_obstacles ? &solid_.open : nullptr);
     st.max_divergence = max_fluid_divergence(vel_, labels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(labels_, weights, grid_, valid_);

@@ -55,9 +55,15 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         // Deep: every cell of the 3x3x3 neighbourhood is fluid or outside the domain.
         const bool deep = !at_liquid_surface(s.labels, i, j, k);
         double rho = s.density[c];
-        if (open && (*open)[c] < 1.0f) {
-            if ((*open)[c] < 0.5f) return 0.0;  // too little liquid room to measure
-            rho /= (*open)[c];
+        if (open) {
+            // Next to an obstacle the kernel's share of solid is only known roughly, and an
+            // error of a tenth there is already a spurious correction that stirs resting
+            // liquid; those cells are left alone.
+            for (int dk = -1; dk <= 1; ++dk)
+                for (int dj = -1; dj <= 1; ++dj)
+                    for (int di = -1; di <= 1; ++di)
+                        if (open->in_bounds(i + di, j + dj, k + dk) && (*open)(i + di, j + dj, k + dk) < 1.0f)
+                            return 0.0;
         }
         double e = rho - 1.0;
         if (!deep) e = std::max(e, 0.0);

@@ -45,8 +45,8 @@ struct DensityScratch {
 void particle_density(const Particles& p, const ParticleBins& bins, const GridSpec& g,
                       int particles_per_cell, Array3<float>& density);
 
-/// `open` (optional, solids.h) is each cell's open volume fraction: densities are measured
-/// against it, and cells mostly inside a solid are left alone.
+/// `open` (optional, solids.h) is each cell's open volume fraction: cells within one cell of
+/// an obstacle are left alone.
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& params,
                                                 DensityScratch& s, Particles& p,

@@ -26,7 +26,7 @@ void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels
         const uint32_t n = bins.count(c);
         const float vol = open ? (*open)[c] : 1.0f;
         labels[c] = n > 0 ? kFluid : (vol <= 0.0f ? kSolid : kAir);
-        // A cell that is part solid holds proportionally fewer particles when full.
+        // A full cell that is part solid holds proportionally fewer particles.
         if (fill) (*fill)[c] = vol >= 1.0f ? float(n) * inv : float(n) * inv / std::max(vol, 0.05f);
     }, 16384);
 }

@@ -108,14 +108,30 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
                 }
             });
         }
-        // Open volume: the mean of the six face fractions (exact for a plane through the cell).
+        // Open volume: the share of 4³ sample points where the trilinear interpolant of the
+        // corner SDF values is positive. (The mean of the face fractions is off by a particle
+        // or more per cell at curved walls, which matters to the fill of part-solid cells.)
         parallel_for_each(n.count(), [&](size_t cc) {
             const auto [i, j, k] = unflat_index(n, cc);
             if (!cut_cells) { out.open[cc] = out.center_phi[cc] < 0 ? 0.0f : 1.0f; return; }
-            const double s = out.weights.u(i, j, k) + out.weights.u(i + 1, j, k) + out.weights.v(i, j, k) +
-                             out.weights.v(i, j + 1, k) + out.weights.w(i, j, k) + out.weights.w(i, j, k + 1);
-            out.open[cc] = float(s / 6);
-        }, 8192);
+            const double faces = out.weights.u(i, j, k) + out.weights.u(i + 1, j, k) + out.weights.v(i, j, k) +
+                                 out.weights.v(i, j + 1, k) + out.weights.w(i, j, k) + out.weights.w(i, j, k + 1);
+            if (faces <= 0) { out.open[cc] = 0.0f; return; }
+            if (faces >= 6) { out.open[cc] = 1.0f; return; }
+            double c[8];
+            for (int q = 0; q < 8; ++q) c[q] = node(i + (q & 1), j + ((q >> 1) & 1), k + ((q >> 2) & 1));
+            int outside = 0;
+            for (int sz = 0; sz < 4; ++sz)
+                for (int sy = 0; sy < 4; ++sy)
+                    for (int sx = 0; sx < 4; ++sx) {
+                        const double fx = (sx + 0.5) / 4, fy = (sy + 0.5) / 4, fz = (sz + 0.5) / 4;
+                        const double x0 = c[0] + (c[1] - c[0]) * fx, x1 = c[2] + (c[3] - c[2]) * fx;
+                        const double x2 = c[4] + (c[5] - c[4]) * fx, x3 = c[6] + (c[7] - c[6]) * fx;
+                        const double y0 = x0 + (x1 - x0) * fy, y1 = x2 + (x3 - x2) * fy;
+                        outside += (y0 + (y1 - y0) * fz) > 0;
+                    }
+            out.open[cc] = std::max(float(outside) / 64.0f, 1e-3f);
+        }, 4096);
         // Solid velocity on faces that are not fully open.
         out.moving = false;
         for (int a = 0; a < 3; ++a) {
@@ -155,33 +171,46 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
 
 namespace flipsim {
 
-void extend_fluid_into_solids(const SolidGrid& solid, CellLabels& labels) {
+void extend_liquid_into_solids(const SolidGrid& solid, CellLabels& labels, Array3<float>& phi) {
     if (!solid.has_obstacles) return;
     const Index3 n = labels.size();
-    constexpr uint8_t kNew = 0xff;  // marked in this pass; becomes FLUID after it (one layer)
+    // valid: 1 = outside the solid (or filled in by an earlier layer), 0 = still to be filled.
+    std::vector<uint8_t> valid(n.count()), next;
     parallel_for_each(n.count(), [&](size_t c) {
-        if (labels[c] != kAir || !(solid.center_phi[c] < 0)) return;
-        const Index3 me = unflat_index(n, c);
-        for (int a = 0; a < 3; ++a)
-            for (int side = 0; side < 2; ++side) {
-                Index3 nb = me, face = me;
-                nb[a] += side ? 1 : -1;
-                if (side) face[a] += 1;
-                if (nb[a] < 0 || nb[a] >= n[a]) continue;
-                if (solid.weights[a](face.x, face.y, face.z) <= 0.0f) continue;
-                if (labels(nb.x, nb.y, nb.z) == kFluid) { labels[c] = kNew; return; }
-            }
-    }, 8192);
-    parallel_for_each(n.count(), [&](size_t c) { if (labels[c] == kNew) labels[c] = kFluid; }, 16384);
-}
-
-void extend_liquid_phi_into_solids(const SolidGrid& solid, const CellLabels& labels, double dx,
-                                   Array3<float>& phi) {
-    if (!solid.has_obstacles) return;
-    const float inside = float(-0.5 * dx);
-    parallel_for_each(labels.count(), [&](size_t c) {
-        if (labels[c] == kFluid && solid.center_phi[c] < 0) phi[c] = std::min(phi[c], inside);
+        valid[c] = !(solid.center_phi[c] < 0) || solid.open[c] <= 0.0f;
     }, 16384);
+    std::vector<float> new_phi(n.count());
+    for (int layer = 0; layer < 2; ++layer) {
+        next = valid;
+        parallel_for_each(n.count(), [&](size_t c) {
+            if (valid[c]) return;
+            const Index3 me = unflat_index(n, c);
+            double best = 1e30;
+            int count = 0;
+            for (int a = 0; a < 3; ++a)
+                for (int side = 0; side < 2; ++side) {
+                    Index3 nb = me, face = me;
+                    nb[a] += side ? 1 : -1;
+                    if (side) face[a] += 1;
+                    if (nb[a] < 0 || nb[a] >= n[a]) continue;
+                    if (solid.weights[a](face.x, face.y, face.z) <= 0.0f) continue;
+                    const size_t q = flat_index(n, nb.x, nb.y, nb.z);
+                    if (!valid[q]) continue;
+                    ++count;
+                    best = std::min(best, double(phi[q]));
+                }
+            if (count == 0) return;
+            new_phi[c] = float(best);
+            next[c] = 2;  // filled in this layer
+        }, 4096);
+        parallel_for_each(n.count(), [&](size_t c) {
+            if (next[c] != 2) return;
+            phi[c] = new_phi[c];
+            if (new_phi[c] < 0 && labels[c] != kFluid) labels[c] = kFluid;
+            next[c] = 1;
+        }, 16384);
+        valid.swap(next);
+    }
 }
 
 }  // namespace flipsim

@@ -46,15 +46,15 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
 
 namespace flipsim {
 
-/// Cells whose centre is inside a solid but that border a FLUID cell through an open face
-/// become FLUID: their open part is wet, and leaving them AIR would put a false free surface
-/// (p = 0) against the solid, which pulls resting liquid toward it. Bridson 2nd ed. §5.3 /
-/// Batty et al. 2007 extend the liquid into the solid for the same reason.
-void extend_fluid_into_solids(const SolidGrid& solid, CellLabels& labels);
-
-/// Inside solids the particle level set knows nothing; a FLUID cell whose centre is in a solid
-/// gets φ = min(φ, -dx/2), so the ghost-fluid θ does not see a surface at the solid wall.
-void extend_liquid_phi_into_solids(const SolidGrid& solid, const CellLabels& labels, double dx,
-                                   Array3<float>& phi);
+/// The particle level set and the labels know nothing inside solids: a cell whose centre is in
+/// a solid holds few or no particles even when its open part is wet, and leaving it AIR would
+/// put a false free surface (p = 0) against the solid that pulls resting liquid toward it.
+/// Like Bridson (2nd ed. §5.3) and Batty et al. 2007 we extend the liquid into the solid, but by
+/// extrapolation rather than wholesale, so a solid that rises out of the liquid is not wetted
+/// above the surface: in two Jacobi layers, each cell with its centre in a solid takes the
+/// smallest φ of its neighbours across open faces whose centres lie outside the solid (or that
+/// were reached in the first layer); the level set of cells inside a solid is unreliable, as
+/// its kernel sees the solid as empty. An empty cell becomes FLUID where that φ < 0.
+void extend_liquid_into_solids(const SolidGrid& solid, CellLabels& labels, Array3<float>& phi);
 
 }  // namespace flipsim
