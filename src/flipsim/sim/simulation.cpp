@@ -119,6 +119,7 @@ SubstepStats Simulation::substep(double dt) {
     st.pushed = po.pushed;
     st.removed = po.removed;
                                                                            clock.lap(Stage::PushOut);
+    time_ += dt;
     return st;
 }
 
@@ -171,7 +172,7 @@ FrameStats Simulation::advance_frame() {
         }
         const SubstepStats st = substep(dt);
         ++count;
-        time_ = (dt >= remaining) ? t_end : time_ + dt;
+        if (dt >= remaining) time_ = t_end;  // land exactly on the frame time
         f.ms += st.ms;
         f.pressure_iterations = std::max(f.pressure_iterations, st.pressure.iterations);
         f.pressure_residual = std::max(f.pressure_residual, st.pressure.residual);
@@ -189,9 +190,15 @@ FrameStats Simulation::advance_frame() {
         StageClock clock(f.ms);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
+        if (!solids_.empty()) {
+            start_.x = particles_.x;
+            start_.y = particles_.y;
+            start_.z = particles_.z;
+        }
         correct_particle_density(grid_, solid_.weights, dp, density_, particles_,
                                  solid_.has_obstacles ? &solid_.open : nullptr);
-        const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
+        const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_,
+                                                   solids_.empty() ? nullptr : &start_, /*frozen=*/true);
         f.pushed += po.pushed;
         f.removed += po.removed;
         clock.lap(Stage::Density);

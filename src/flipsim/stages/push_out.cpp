@@ -12,7 +12,7 @@ constexpr int kEnd = SolidStep::kSamples;
 
 /// Steps 1 and 2 for one particle; true if it moved.
 bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, const Vec3d* from,
-                           Vec3d& x, Vec3d& v) {
+                           bool frozen, Vec3d& x, Vec3d& v) {
     bool moved = false;
     if (from) {
         Vec3d lo, hi;
@@ -21,8 +21,8 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
         Vec3d prev = *from;
         for (int s = 1; s <= kEnd; ++s) {
             const Vec3d q = *from + (x - *from) * (double(s) / kEnd);
-            if (solids.phi(q, s) < 0.0) {
-                x = solids.carry_to_end(prev, s - 1);
+            if (solids.phi(q, frozen ? kEnd : s) < 0.0) {
+                x = frozen ? prev : solids.carry_to_end(prev, s - 1);
                 moved = true;
                 break;
             }
@@ -47,7 +47,7 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
 
 PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                                 const DomainSides& sides, const SolidStep* solids,
-                                const Particles* start) {
+                                const Particles* start, bool frozen) {
     const Vec3d lo = g.origin + Vec3d(margin, margin, margin);
     const Vec3d hi = g.max_corner() - Vec3d(margin, margin, margin);
     const Vec3d dlo = g.origin, dhi = g.max_corner();
@@ -62,7 +62,7 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
         if (obstacles) {
             Vec3d x = p.position(i), v = p.velocity(i);
             const Vec3d from = start ? start->position(i) : Vec3d();
-            if (keep_out_of_obstacles(*solids, margin, h, start ? &from : nullptr, x, v)) {
+            if (keep_out_of_obstacles(*solids, margin, h, start ? &from : nullptr, frozen, x, v)) {
                 for (int a = 0; a < 3; ++a) { pos[a][i] = float(x[a]); vel[a][i] = float(v[a]); }
                 moved = true;
             }
