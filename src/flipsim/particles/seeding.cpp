@@ -26,6 +26,10 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
     const int s = int(std::lround(std::cbrt(double(ppc))));
     const bool stratified = s * s * s == ppc;
     const size_t cells = g.cell_count();
+    // A particle jittered onto a cell face (u → 1) can round, in double or in the float it is
+    // stored as, into the next cell or out of a box that ends there; a full surface cell one
+    // particle short is read as part-filled and still water starts to move. Keep a margin.
+    const double jitter = prm.jitter * (1.0 - 1e-3);
 
     // Per x-row buffers keep the cell order (and so the output) independent of scheduling.
     const size_t rows = size_t(g.n.y) * size_t(g.n.z);
@@ -41,10 +45,10 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
                 Vec3d local;
                 if (stratified) {
                     const Vec3d sub(q % s, (q / s) % s, q / (s * s));
-                    local = (sub + Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * prm.jitter) *
+                    local = (sub + Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * jitter) *
                             (1.0 / s);
                 } else {
-                    local = Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * prm.jitter;
+                    local = Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * jitter;
                 }
                 const Vec3d p = g.origin + (Vec3d(i, j, k) + local) * g.dx;
                 if (solids && solids->may_touch(p, p, 0.0) && !(solids->phi(p, 0) > 0.0)) continue;

@@ -19,7 +19,7 @@ int find_root(std::vector<int32_t>& parent, int32_t x) {
 
 void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                    const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
-                   const Array3<float>* fill, const Array3<float>* open) {
+                   const Array3<float>* fill, const Array3<uint8_t>* near_solid) {
     const Index3 n = labels.size();
     A.n = n;
     A.unknown_of_cell.assign(n.count(), -1);
@@ -64,8 +64,8 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                     else A.nbr_minus[a][u] = v;
                 } else if (lab == kAir) {
                     double th = 1.0;
-                    const bool near_solid = open && ((*open)(i, j, k) < 1.0f || (!outside && (*open)[nc] < 1.0f));
-                    if (opt.ghost_fluid && ((fill && (*fill)(i, j, k) >= 1.0f) || near_solid)) {
+                    const bool by_solid = near_solid && ((*near_solid)(i, j, k) || (!outside && (*near_solid)[nc]));
+                    if (opt.ghost_fluid && ((fill && (*fill)(i, j, k) >= 1.0f) || by_solid)) {
                         th = 0.5;
                     } else if (opt.ghost_fluid && !outside) {
                         const double phi_j = phi[nc];

@@ -44,13 +44,14 @@ struct PoissonSystem {
 /// fill >= 1 next to an AIR cell (which holds no particle) has its surface at the shared face,
 /// θ = ½. That reading does not depend on where inside the cell the particles were jittered,
 /// which is what keeps still water still; elsewhere θ comes from the level set.
-/// `open` (optional) is each cell's open volume fraction (stages/solids.h). Where the FLUID or
-/// the AIR cell is part solid, θ = ½ as well: there the level set's kernel sees the solid as
-/// empty and reads the liquid as thinner than it is, and a θ near θ_min from that error is a
-/// huge spurious pressure gradient along the solid.
+/// `near_solid` (optional, stages/solids.h) flags cells that are part solid or within a cell of
+/// a solid. Where the FLUID or the AIR cell is near a solid, θ = ½ as well: there the level
+/// set's kernel sees the solid as empty and reads the liquid as thinner than it is (a θ near
+/// θ_min from that error is a huge spurious pressure gradient along the solid), and particle
+/// counts are too noisy to tell a full cell from a part-filled one.
 void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,
                    const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
-                   const Array3<float>* fill = nullptr, const Array3<float>* open = nullptr);
+                   const Array3<float>* fill = nullptr, const Array3<uint8_t>* near_solid = nullptr);
 
 /// Flux through face (a; i,j,k): the stored velocity, or with `solid` velocities given the
 /// cut-cell blend w·u + (1 - w)·u_solid (Batty et al. 2007), the part of the face that is solid

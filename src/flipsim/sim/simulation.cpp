@@ -20,6 +20,8 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     sp.particles_per_cell = scene_.solver.particles_per_cell;
     sp.seed = scene_.solver.seed;
     sp.jitter = scene_.solver.jitter;
+    const double glen = length(scene_.gravity);
+    up_ = glen > 0 ? scene_.gravity * (-1.0 / glen) : Vec3d();
     place_solids(0.0);
     particles_ = seed_liquids(scene_.liquids, grid_, sp, &solids_);
     vel_.resize(grid_);
@@ -78,7 +80,7 @@ void Simulation::classify(StageClock& clock) {
     clock.lap(Stage::Labels);
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
                      scene_.solver.particles_per_cell, phi_, &fraction_);
-    extend_liquid_into_solids(solid_, labels_, phi_);
+    extend_liquid_into_solids(solid_, up_, grid_.dx, labels_, phi_);
     clock.lap(Stage::LevelSet);
 }
 
@@ -96,16 +98,22 @@ SubstepStats Simulation::substep(double dt) {
     const MacVelocity* solid_vel = solid_.has_obstacles ? &solid_.velocity : nullptr;
     // The FLIP delta needs u_old wherever G2P will sample, so extrapolate before saving it.
     apply_solid_boundary(weights, vel_, &valid_, solid_vel);
-    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);
+    release_obstacle_faces(solid_, grid_, valid_);
+    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);
+    constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
+                                                                           clock.lap(Stage::Extrapolate);
     vel_old_ = vel_;                                                       clock.lap(Stage::Save);
     add_body_force(scene_.gravity, dt, labels_, weights, grid_, vel_);    clock.lap(Stage::Forces);
     apply_solid_boundary(weights, vel_, nullptr, solid_vel);               clock.lap(Stage::Boundary);
     st.pressure = project(labels_, phi_, weights, grid_, project_params(dt), project_, vel_, &fill_,
-                          solid_vel, solid_.has_obstacles ? &solid_.open : nullptr);
+                          solid_vel, solid_.has_obstacles ? &solid_.near : nullptr);
     st.max_divergence = max_fluid_divergence(vel_, labels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(labels_, weights, grid_, valid_);
-    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);       clock.lap(Stage::Extrapolate);
+    release_obstacle_faces(solid_, grid_, valid_);
+    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);
+    constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
+                                                                           clock.lap(Stage::Extrapolate);
     grid_to_particles(vel_, vel_old_, s.effective_flip_ratio(), grid_, particles_);
                                                                            clock.lap(Stage::G2P);
     if (!solids_.empty()) {  // start positions for the sweep against tunnelling
@@ -190,15 +198,10 @@ FrameStats Simulation::advance_frame() {
         StageClock clock(f.ms);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
-        if (!solids_.empty()) {
-            start_.x = particles_.x;
-            start_.y = particles_.y;
-            start_.z = particles_.z;
-        }
         correct_particle_density(grid_, solid_.weights, dp, density_, particles_,
-                                 solid_.has_obstacles ? &solid_.open : nullptr);
-        const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_,
-                                                   solids_.empty() ? nullptr : &start_, /*frozen=*/true);
+                                 solid_.has_obstacles ? &solid_.open : nullptr,
+                                 solids_.empty() ? nullptr : &solids_);
+        const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;
         clock.lap(Stage::Density);

@@ -92,9 +92,11 @@ class Simulation {
     MacVelocity vel_, vel_old_;
     FaceFlags valid_;
     Array3<uint8_t> flag_scratch_;
+    std::vector<float> constrain_scratch_;
     SolidStep solids_;
     SolidGrid solid_;
     bool solid_built_ = false;
+    Vec3d up_;         ///< against gravity, for extending the liquid into solids
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
     CellLabels labels_;
     Array3<float> phi_, fraction_, fill_;

@@ -38,11 +38,18 @@ void particle_density(const Particles& p, const ParticleBins& bins, const GridSp
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& prm,
                                                 DensityScratch& s, Particles& p,
-                                                const Array3<float>* open) {
+                                                const Array3<float>* open, const SolidStep* solids) {
     DensityCorrectionStats st;
     if (p.empty()) return st;
     bin_particles(p, g, s.bins, s.bin_scratch);
     label_cells(s.bins, g, s.labels);
+    if (open) {
+        // Empty cells touching a solid are no free surface: were they AIR (λ = 0), the
+        // displacement would carry particles into the solid, where the push-out stacks them.
+        parallel_for_each(g.cell_count(), [&](size_t c) {
+            if (s.labels[c] == kAir && (*open)[c] < 1.0f) s.labels[c] = kSolid;
+        }, 16384);
+    }
     particle_density(p, s.bins, g, prm.particles_per_cell, s.density);
     // Density error per FLUID cell, on the grid first: most calls find none beyond the dead
     // zone, and then no system needs building.
@@ -55,18 +62,28 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         // Deep: every cell of the 3x3x3 neighbourhood is fluid or outside the domain.
         const bool deep = !at_liquid_surface(s.labels, i, j, k);
         double rho = s.density[c];
+        bool by_solid = false;
         if (open) {
-            // Next to an obstacle the kernel's share of solid is only known roughly, and an
-            // error of a tenth there is already a spurious correction that stirs resting
-            // liquid; those cells are left alone.
+            // Next to an obstacle the trilinear kernel covers some solid: measure against the
+            // room it sees, the product of (⅛, ¾, ⅛) per axis weighting each cell's open
+            // fraction (walls included, so it replaces wall_kernel_factor). That room is only
+            // known roughly, so there only compression is corrected, beyond a wider dead zone;
+            // particles do pile up against obstacles, and left alone the pile grows.
+            static constexpr double w1[3] = {0.125, 0.75, 0.125};
+            double room = 0;
             for (int dk = -1; dk <= 1; ++dk)
                 for (int dj = -1; dj <= 1; ++dj)
-                    for (int di = -1; di <= 1; ++di)
-                        if (open->in_bounds(i + di, j + dj, k + dk) && (*open)(i + di, j + dj, k + dk) < 1.0f)
-                            return 0.0;
+                    for (int di = -1; di <= 1; ++di) {
+                        if (!open->in_bounds(i + di, j + dj, k + dk)) continue;
+                        const float o = (*open)(i + di, j + dj, k + dk);
+                        by_solid = by_solid || o < 1.0f;
+                        room += w1[di + 1] * w1[dj + 1] * w1[dk + 1] * o;
+                    }
+            if (by_solid) rho *= wall_kernel_factor(g, i, j, k) / std::max(room, 0.1);
         }
         double e = rho - 1.0;
-        if (!deep) e = std::max(e, 0.0);
+        if (!deep || by_solid) e = std::max(e, 0.0);
+        if (by_solid) e = std::max(0.0, e - 0.1);
         // Errors inside the dead zone are the sampling noise of jittered particles, not drift:
         // leaving them alone keeps resting liquid at rest.
         e = e > 0 ? std::max(0.0, e - prm.dead_zone) : std::min(0.0, e + prm.dead_zone);
@@ -94,7 +111,13 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     subtract_pressure_gradient(s.system, s.lambda, weights, s.disp);
     const double dmax = prm.max_displacement * g.dx;
     parallel_for_each(p.size(), [&](size_t q) {
-        Vec3d d = sample_velocity(s.disp, g, p.position(q));
+        const Vec3d x = p.position(q);
+        Vec3d d = sample_velocity(s.disp, g, x);
+        if (solids && solids->may_touch(x, x, 2 * g.dx) && solids->phi(x) < 2 * g.dx) {
+            const Vec3d n = solids->normal(x, 0.05 * g.dx);
+            const double dn = dot(d, n);
+            if (dn < 0) d -= n * dn;
+        }
         const double len = length(d);
         if (len > dmax) d *= dmax / len;
         p.x[q] += float(d.x);

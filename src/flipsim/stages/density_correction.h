@@ -10,6 +10,7 @@
 /// cells are legitimately part-filled, so there only compression (ρ > 1) is corrected.
 /// The simulation runs it once per frame: drift builds up over many substeps.
 #pragma once
+#include "flipsim/geometry/obstacle.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/pressure/mic0_pcg.h"
 #include "flipsim/stages/boundary.h"
@@ -20,7 +21,7 @@ namespace flipsim {
 struct DensityCorrectionParams {
     int particles_per_cell = 8;
     double max_displacement = 0.25;  ///< per call, in cells
-    double dead_zone = 0.3;          ///< |ρ - 1| below this is left alone (jitter noise)
+    double dead_zone = 0.4;          ///< |ρ - 1| below this is left alone (jitter noise)
     double tolerance = 1e-3;
     int max_iterations = 200;
 };
@@ -45,11 +46,15 @@ struct DensityScratch {
 void particle_density(const Particles& p, const ParticleBins& bins, const GridSpec& g,
                       int particles_per_cell, Array3<float>& density);
 
-/// `open` (optional, solids.h) is each cell's open volume fraction: cells within one cell of
-/// an obstacle are left alone.
+/// `open` (optional, solids.h) is each cell's open volume fraction: next to an obstacle the
+/// density is measured against the open room and only compression is corrected; empty
+/// part-solid cells are walls, not free surface. With `solids`, a particle near an obstacle is
+/// not moved toward it: the displacement's component into the obstacle is dropped, since
+/// particles held back at the wall while the liquid behind them moves on would pile up there.
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& params,
                                                 DensityScratch& s, Particles& p,
-                                                const Array3<float>* open = nullptr);
+                                                const Array3<float>* open = nullptr,
+                                                const SolidStep* solids = nullptr);
 
 }  // namespace flipsim

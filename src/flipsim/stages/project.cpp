@@ -10,8 +10,8 @@ namespace flipsim {
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
                      ProjectScratch& s, MacVelocity& vel, const Array3<float>* fill,
-                     const MacVelocity* solid_velocity, const Array3<float>* open) {
-    build_poisson(labels, liquid_phi, weights, prm.poisson, s.system, fill, open);
+                     const MacVelocity* solid_velocity, const Array3<uint8_t>* near_solid) {
+    build_poisson(labels, liquid_phi, weights, prm.poisson, s.system, fill, near_solid);
     poisson_rhs(s.system, vel, weights, s.rhs, solid_velocity);
     s.pressure.resize(s.system.size());
     const bool mg = prm.solver == PressureSolverKind::Mgpcg && multigrid_applicable(s.system);

@@ -11,8 +11,39 @@ namespace {
 constexpr int kEnd = SolidStep::kSamples;
 
 /// Steps 1 and 2 for one particle; true if it moved.
+/// Where an obstacle meets a domain wall (a box standing on the floor), the SDF inside it near
+/// the wall points out through the wall, and the wall puts the particle straight back. Then
+/// the particle leaves by the shortest axis path that stays inside the walls instead.
+bool exit_along_axes(const SolidStep& solids, double margin, double dx, const Vec3d& lo, const Vec3d& hi,
+                     Vec3d& x) {
+    double best = 1e30;
+    Vec3d best_x = x;
+    for (int a = 0; a < 3; ++a)
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+            Vec3d e;
+            e[a] = sgn;
+            double inside = 0, outside = -1;
+            for (double t = 0.25 * dx; t <= 3.0 * dx + 1e-12; t += 0.25 * dx) {
+                const Vec3d q = x + e * t;
+                if (q[a] < lo[a] || q[a] > hi[a]) break;
+                if (solids.phi(q) > margin) { outside = t; break; }
+                inside = t;
+            }
+            if (outside < 0 || outside >= best) continue;
+            for (int it = 0; it < 6; ++it) {  // bisect to the surface, then step out by the margin
+                const double mid = 0.5 * (inside + outside);
+                (solids.phi(x + e * mid) > margin ? outside : inside) = mid;
+            }
+            best = outside;
+            best_x = x + e * outside;
+        }
+    if (best >= 1e30) return false;
+    x = best_x;
+    return true;
+}
+
 bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, const Vec3d* from,
-                           bool frozen, Vec3d& x, Vec3d& v) {
+                           bool frozen, const Vec3d& lo, const Vec3d& hi, double dx, Vec3d& x, Vec3d& v) {
     bool moved = false;
     if (from) {
         Vec3d lo, hi;
@@ -35,7 +66,10 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
         const double phi = solids.phi(x, kEnd);
         if (!(phi < margin)) break;
         const Vec3d n = solids.normal(x, h, kEnd);
-        x += n * (margin - phi + (iter ? 0.1 * margin : 0.0));
+        const Vec3d target = x + n * (margin - phi + (iter ? 0.1 * margin : 0.0));
+        bool in_walls = true;
+        for (int a = 0; a < 3; ++a) in_walls = in_walls && target[a] >= lo[a] && target[a] <= hi[a];
+        if (in_walls || !exit_along_axes(solids, margin, dx, lo, hi, x)) x = target;
         const Vec3d rel = v - solids.velocity(x);
         const double vn = dot(rel, n);
         if (vn < 0) v -= n * vn;
@@ -57,16 +91,16 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
     const bool open = sides.any_open();
     std::vector<uint8_t> keep(open ? p.size() : 0, 1);
     const double h = 0.05 * g.dx;
-    const double pushed = parallel_sum(p.size(), [&](size_t i) {
+    // The box the walls allow (open sides do not bound it).
+    Vec3d wall_lo = lo, wall_hi = hi;
+    for (int a = 0; a < 3; ++a) {
+        if (sides.open[a][0]) wall_lo[a] = -1e30;
+        if (sides.open[a][1]) wall_hi[a] = 1e30;
+    }
+    // Domain walls: back inside, velocity into the wall removed. Particles past an open side
+    // are marked for removal.
+    auto walls = [&](size_t i) {
         bool moved = false;
-        if (obstacles) {
-            Vec3d x = p.position(i), v = p.velocity(i);
-            const Vec3d from = start ? start->position(i) : Vec3d();
-            if (keep_out_of_obstacles(*solids, margin, h, start ? &from : nullptr, frozen, x, v)) {
-                for (int a = 0; a < 3; ++a) { pos[a][i] = float(x[a]); vel[a][i] = float(v[a]); }
-                moved = true;
-            }
-        }
         for (int a = 0; a < 3; ++a) {
             const double x = pos[a][i];
             if (x != x) {  // NaN positions are put on the wall rather than lost
@@ -82,6 +116,22 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                 if (sides.open[a][1]) { if (x >= dhi[a]) keep[i] = 0; continue; }
                 pos[a][i] = float(hi[a]);
                 if (vel[a][i] > 0) vel[a][i] = 0;
+                moved = true;
+            }
+        }
+        return moved;
+    };
+    const double pushed = parallel_sum(p.size(), [&](size_t i) {
+        // Walls first: an obstacle standing on a wall must get the last word, or the wall
+        // could put a particle from below the floor back up into the obstacle.
+        bool moved = walls(i);
+        if (obstacles) {
+            Vec3d x = p.position(i), v = p.velocity(i);
+            const Vec3d from = start ? start->position(i) : Vec3d();
+            if (keep_out_of_obstacles(*solids, margin, h, start ? &from : nullptr, frozen, wall_lo, wall_hi,
+                                      g.dx, x, v)) {
+                for (int a = 0; a < 3; ++a) { pos[a][i] = float(x[a]); vel[a][i] = float(v[a]); }
+                walls(i);  // only acts when no exit within the walls was found
                 moved = true;
             }
         }

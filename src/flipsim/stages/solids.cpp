@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/grid/sample.h"
 
 namespace flipsim {
 
@@ -57,7 +58,7 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
         out.weights = FaceWeights(g, 1.0f);
         out.velocity.resize(g);
     }
-    if (out.open.size() != n) { out.open.resize(n); out.center_phi.resize(n); }
+    if (out.open.size() != n) { out.open.resize(n); out.center_phi.resize(n); out.near.resize(n); }
     out.velocity.fill(0.0f);
     constexpr float kFar = 1e30f;
     const int mid = SolidStep::kSamples / 2;
@@ -66,6 +67,7 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
         for (int a = 0; a < 3; ++a) out.weights[a].fill(1.0f);
         out.open.fill(1.0f);
         out.center_phi.fill(kFar);
+        out.near.fill(0);
     } else {
         // Solid SDF at the grid nodes, evaluated only near an obstacle.
         const Index3 nn{n.x + 1, n.y + 1, n.z + 1};
@@ -108,30 +110,29 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
                 }
             });
         }
-        // Open volume: the share of 4³ sample points where the trilinear interpolant of the
-        // corner SDF values is positive. (The mean of the face fractions is off by a particle
-        // or more per cell at curved walls, which matters to the fill of part-solid cells.)
+        // Open volume: the share of 4³ sample points outside the solids, by the exact SDF
+        // (seeding uses it too). The mean of the face fractions is off by a particle or more
+        // per cell at curved walls, and a sphere can bulge into a cell without reaching any
+        // of its faces' corners; both matter to the fill of part-solid cells.
         parallel_for_each(n.count(), [&](size_t cc) {
             const auto [i, j, k] = unflat_index(n, cc);
             if (!cut_cells) { out.open[cc] = out.center_phi[cc] < 0 ? 0.0f : 1.0f; return; }
             const double faces = out.weights.u(i, j, k) + out.weights.u(i + 1, j, k) + out.weights.v(i, j, k) +
                                  out.weights.v(i, j + 1, k) + out.weights.w(i, j, k) + out.weights.w(i, j, k + 1);
             if (faces <= 0) { out.open[cc] = 0.0f; return; }
-            if (faces >= 6) { out.open[cc] = 1.0f; return; }
-            double c[8];
-            for (int q = 0; q < 8; ++q) c[q] = node(i + (q & 1), j + ((q >> 1) & 1), k + ((q >> 2) & 1));
+            if (faces >= 6 && out.center_phi[cc] > 0.9 * g.dx) { out.open[cc] = 1.0f; return; }
             int outside = 0;
             for (int sz = 0; sz < 4; ++sz)
                 for (int sy = 0; sy < 4; ++sy)
                     for (int sx = 0; sx < 4; ++sx) {
-                        const double fx = (sx + 0.5) / 4, fy = (sy + 0.5) / 4, fz = (sz + 0.5) / 4;
-                        const double x0 = c[0] + (c[1] - c[0]) * fx, x1 = c[2] + (c[3] - c[2]) * fx;
-                        const double x2 = c[4] + (c[5] - c[4]) * fx, x3 = c[6] + (c[7] - c[6]) * fx;
-                        const double y0 = x0 + (x1 - x0) * fy, y1 = x2 + (x3 - x2) * fy;
-                        outside += (y0 + (y1 - y0) * fz) > 0;
+                        const Vec3d p = g.origin + Vec3d(i + (sx + 0.5) / 4, j + (sy + 0.5) / 4, k + (sz + 0.5) / 4) * g.dx;
+                        outside += solids.phi(p, mid) > 0;
                     }
             out.open[cc] = std::max(float(outside) / 64.0f, 1e-3f);
-        }, 4096);
+        }, 1024);
+        parallel_for_each(n.count(), [&](size_t c) {
+            out.near[c] = out.open[c] < 1.0f || out.center_phi[c] < g.dx;
+        }, 16384);
         // Solid velocity on faces that are not fully open.
         out.moving = false;
         for (int a = 0; a < 3; ++a) {
@@ -171,7 +172,8 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
 
 namespace flipsim {
 
-void extend_liquid_into_solids(const SolidGrid& solid, CellLabels& labels, Array3<float>& phi) {
+void extend_liquid_into_solids(const SolidGrid& solid, const Vec3d& up, double dx, CellLabels& labels,
+                               Array3<float>& phi) {
     if (!solid.has_obstacles) return;
     const Index3 n = labels.size();
     // valid: 1 = outside the solid (or filled in by an earlier layer), 0 = still to be filled.
@@ -179,6 +181,21 @@ void extend_liquid_into_solids(const SolidGrid& solid, CellLabels& labels, Array
     parallel_for_each(n.count(), [&](size_t c) {
         valid[c] = !(solid.center_phi[c] < 0) || solid.open[c] <= 0.0f;
     }, 16384);
+    // Real air: AIR cells whose centre is outside every solid. Away from it (deep in the liquid)
+    // the level set next to a solid is unreliable (its kernel sees the solid as empty), and a
+    // wet neighbour is all it takes to be wet.
+    std::vector<uint8_t> near_air(n.count());
+    parallel_for_each(n.count(), [&](size_t c) {
+        const Index3 me = unflat_index(n, c);
+        uint8_t near = 0;
+        for (int dk = -1; dk <= 1 && !near; ++dk)
+            for (int dj = -1; dj <= 1 && !near; ++dj)
+                for (int di = -1; di <= 1 && !near; ++di) {
+                    const int i = me.x + di, j = me.y + dj, k = me.z + dk;
+                    if (labels.in_bounds(i, j, k) && labels(i, j, k) == kAir && !(solid.center_phi(i, j, k) < 0)) near = 1;
+                }
+        near_air[c] = near;
+    }, 4096);
     std::vector<float> new_phi(n.count());
     for (int layer = 0; layer < 2; ++layer) {
         next = valid;
@@ -195,11 +212,18 @@ void extend_liquid_into_solids(const SolidGrid& solid, CellLabels& labels, Array
                     if (nb[a] < 0 || nb[a] >= n[a]) continue;
                     if (solid.weights[a](face.x, face.y, face.z) <= 0.0f) continue;
                     const size_t q = flat_index(n, nb.x, nb.y, nb.z);
-                    if (!valid[q]) continue;
+                    if (!valid[q] && labels[q] != kFluid) continue;
                     ++count;
-                    best = std::min(best, double(phi[q]));
+                    // Resting liquid's φ grows along `up`: a cell above its source is drier.
+                    const double rise = side ? -up[a] : up[a];
+                    // A FLUID cell whose own centre is in the solid has an unreliable φ, but
+                    // it holds liquid: at least half a cell of it.
+                    double pq = phi[q];
+                    if (!valid[q]) pq = std::min(pq, -0.5 * dx);
+                    best = std::min(best, pq + dx * rise);
                 }
             if (count == 0) return;
+            if (!near_air[c]) best = std::min(best, -dx);
             new_phi[c] = float(best);
             next[c] = 2;  // filled in this layer
         }, 4096);
@@ -210,6 +234,55 @@ void extend_liquid_into_solids(const SolidGrid& solid, CellLabels& labels, Array
             next[c] = 1;
         }, 16384);
         valid.swap(next);
+    }
+}
+
+}  // namespace flipsim
+
+namespace flipsim {
+
+void constrain_velocity_at_solids(const SolidStep& solids, const SolidGrid& solid, const GridSpec& g,
+                                  MacVelocity& vel, std::vector<float>& scratch) {
+    if (!solid.has_obstacles) return;
+    const int mid = SolidStep::kSamples / 2;
+    const double h = 0.05 * g.dx;
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = g.face_size(a);
+        const Array3<float>& w = solid.weights[a];
+        scratch.resize(w.count());
+        // Jacobi: every face reads the field as it was, then all are written.
+        parallel_rows(fs.y, fs.z, [&](int j, int k) {
+            for (int i = 0; i < fs.x; ++i) {
+                const size_t f = flat_index(fs, i, j, k);
+                scratch[f] = vel[a][f];
+                if (w[f] > 0.0f) continue;
+                Index3 q{i, j, k};
+                if (q[a] == 0 || q[a] == fs[a] - 1) continue;  // domain walls: the axis component is the normal
+                const Vec3d p = g.face_center(a, i, j, k);
+                if (!solids.may_touch(p, p, 2 * g.dx) || !(solids.phi(p, mid) > -2 * g.dx)) continue;
+                const Vec3d v = sample_velocity(vel, g, p);
+                const Vec3d n = solids.normal(p, h, mid);
+                const Vec3d vs = solids.velocity(p);
+                scratch[f] = float((v - n * (dot(v, n) - dot(vs, n)))[a]);
+            }
+        });
+        Array3<float>& u = vel[a];
+        parallel_for_each(u.count(), [&](size_t f) { u[f] = scratch[f]; }, 16384);
+    }
+}
+
+void release_obstacle_faces(const SolidGrid& solid, const GridSpec& g, FaceFlags& valid) {
+    if (!solid.has_obstacles) return;
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = g.face_size(a);
+        const Array3<float>& w = solid.weights[a];
+        parallel_rows(fs.y, fs.z, [&](int j, int k) {
+            for (int i = 0; i < fs.x; ++i) {
+                const Index3 q{i, j, k};
+                if (q[a] == 0 || q[a] == fs[a] - 1) continue;
+                if (w(i, j, k) <= 0.0f) valid[a](i, j, k) = 0;
+            }
+        });
     }
 }
 

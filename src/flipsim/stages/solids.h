@@ -13,6 +13,9 @@
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/stages/boundary.h"
 #include "flipsim/stages/labels.h"
+#include "flipsim/stages/p2g.h"
+
+#include <vector>
 
 namespace flipsim {
 
@@ -31,6 +34,7 @@ struct SolidGrid {
     MacVelocity velocity;         ///< solid velocity component normal to each face
     Array3<float> open;           ///< open volume fraction per cell (obstacles only, not walls)
     Array3<float> center_phi;     ///< obstacle SDF at cell centres (+large where far)
+    Array3<uint8_t> near;         ///< 1: part solid (open < 1) or centre within one cell of a solid
     bool has_obstacles = false;
     bool moving = false;          ///< some obstacle moves: rebuild every substep
 };
@@ -51,10 +55,30 @@ namespace flipsim {
 /// put a false free surface (p = 0) against the solid that pulls resting liquid toward it.
 /// Like Bridson (2nd ed. §5.3) and Batty et al. 2007 we extend the liquid into the solid, but by
 /// extrapolation rather than wholesale, so a solid that rises out of the liquid is not wetted
-/// above the surface: in two Jacobi layers, each cell with its centre in a solid takes the
-/// smallest φ of its neighbours across open faces whose centres lie outside the solid (or that
-/// were reached in the first layer); the level set of cells inside a solid is unreliable, as
-/// its kernel sees the solid as empty. An empty cell becomes FLUID where that φ < 0.
-void extend_liquid_into_solids(const SolidGrid& solid, CellLabels& labels, Array3<float>& phi);
+/// above the surface. In two Jacobi layers, each cell with its centre in a solid takes
+///     φ = min over neighbours q across open faces of  φ_q + dx (up · (x - x_q))/dx,
+/// where q is outside the solid, holds particles, or was reached in the first layer: the level
+/// of resting liquid is level, so a cell beside a wet one is wet and a cell above it is not.
+/// `up` is the unit vector against gravity (zero without gravity). An empty cell becomes FLUID
+/// where that φ < 0.
+void extend_liquid_into_solids(const SolidGrid& solid, const Vec3d& up, double dx, CellLabels& labels,
+                               Array3<float>& phi);
+
+}  // namespace flipsim
+
+namespace flipsim {
+
+/// Closed faces beside an obstacle (w = 0) take the velocity interpolated from the field
+/// around them with its normal component (along the obstacle's SDF gradient) replaced by the
+/// obstacle's (Batty et al. 2007's constrain step). Without it a closed face holds only the
+/// solid's axis component, 0 at rest, which brakes liquid sliding along a sloped or curved
+/// wall and tilts the interpolated velocity near it into the wall, so particles pile up
+/// against it. The pressure solve never reads these faces (it uses the solid velocity).
+void constrain_velocity_at_solids(const SolidStep& solids, const SolidGrid& solid, const GridSpec& g,
+                                  MacVelocity& vel, std::vector<float>& scratch);
+
+/// Clears the valid flag of closed faces inside obstacles (not of the domain walls), so the
+/// extrapolation carries the liquid's velocity into them before constrain_velocity_at_solids.
+void release_obstacle_faces(const SolidGrid& solid, const GridSpec& g, FaceFlags& valid);
 
 }  // namespace flipsim
