@@ -3,13 +3,16 @@ include(GoogleTest)
 
 add_executable(flipsim_tests
   grid/grid_test.cpp
+  geometry/geometry_test.cpp
   stages/transfer_test.cpp
   stages/advect_test.cpp
   stages/level_set_test.cpp
   pressure/project_test.cpp
   sim/simulation_test.cpp
+  sim/solids_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
+  io/mesh_io_test.cpp
   cli/cli_test.cpp
 )
 target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)

@@ -4,9 +4,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <algorithm>
 #include <sstream>
 #include <string>
 
+#include "flipsim/geometry/mesh.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/grid/mac_grid.h"
 
@@ -51,6 +54,41 @@ inline std::string read_text(const std::string& path) {
 
 inline void write_text(const std::string& path, const std::string& text) {
     std::ofstream(path, std::ios::binary) << text;
+}
+
+/// A closed, outward-wound icosphere: an icosahedron subdivided `levels` times, projected onto
+/// the sphere of radius r about c.
+inline TriangleMesh icosphere(Vec3d c, double r, int levels) {
+    const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+    TriangleMesh m;
+    m.vertices = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                  {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+    m.triangles = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                   {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
+                   {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+    for (auto& v : m.vertices) v = v / length(v);
+    for (int l = 0; l < levels; ++l) {
+        std::vector<std::array<uint32_t, 3>> next;
+        std::map<std::pair<uint32_t, uint32_t>, uint32_t> mids;
+        auto mid = [&](uint32_t a, uint32_t b) {
+            const auto key = std::minmax(a, b);
+            auto it = mids.find(key);
+            if (it != mids.end()) return it->second;
+            const Vec3d p = (m.vertices[a] + m.vertices[b]) * 0.5;
+            m.vertices.push_back(p / length(p));
+            return mids[key] = uint32_t(m.vertices.size() - 1);
+        };
+        for (const auto& tr : m.triangles) {
+            const uint32_t a = mid(tr[0], tr[1]), b = mid(tr[1], tr[2]), cc = mid(tr[2], tr[0]);
+            next.push_back({tr[0], a, cc});
+            next.push_back({tr[1], b, a});
+            next.push_back({tr[2], cc, b});
+            next.push_back({a, b, cc});
+        }
+        m.triangles = std::move(next);
+    }
+    for (auto& v : m.vertices) v = c + v * r;
+    return m;
 }
 
 }  // namespace flipsim::test

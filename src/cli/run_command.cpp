@@ -24,7 +24,9 @@ std::vector<io::Override> parse_sets(const std::vector<std::string>& sets) {
 
 Scene load(const std::string& path, const std::vector<std::string>& sets) {
     const auto ov = parse_sets(sets);
-    return path.empty() ? io::default_scene(ov) : io::load_scene_file(path, ov);
+    Scene s = path.empty() ? io::default_scene(ov) : io::load_scene_file(path, ov);
+    for (const std::string& w : s.warnings) std::fprintf(stderr, "flipsim: %s\n", w.c_str());
+    return s;
 }
 
 }  // namespace

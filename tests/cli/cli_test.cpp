@@ -123,3 +123,64 @@ TEST(Cli, ValidatePrintsTheResolvedScene) {
     EXPECT_NE(text.find("\"radius\": 0.2"), std::string::npos) << text;
     EXPECT_EQ(run("validate " + bad_scene(d, R"({"solver": {"seed": -1}})")).code, 2);
 }
+
+namespace {
+/// A scene whose only liquid is the mesh file `mesh_name` with `mesh_text`; returns the result
+/// of `flipsim run` on it.
+Result run_with_mesh(const std::string& dir, const std::string& mesh_name, const std::string* mesh_text) {
+    if (mesh_text) test::write_text(dir + "/" + mesh_name, *mesh_text);
+    const std::string scene = dir + "/scene.json";
+    test::write_text(scene, R"({"liquids": [{"shape": "mesh", "path": ")" + mesh_name + R"("}]})");
+    return run("run " + scene + " --out " + dir + "/out");
+}
+void expect_mesh_error(const std::string& test_name, const std::string& mesh_name, const std::string* text,
+                       const std::string& where_what) {
+    const std::string d = test::temp_dir(test_name);
+    const Result r = run_with_mesh(d, mesh_name, text);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(fs::path(d + "/" + mesh_name).lexically_normal().string() + where_what), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+    EXPECT_FALSE(fs::exists(d + "/out")) << "nothing may be written on bad input";
+}
+}  // namespace
+
+TEST(Cli, MissingMeshExitsWith2) {
+    expect_mesh_error("cli_mesh_missing", "nothere.obj", nullptr, ": cannot read mesh file: no such file");
+}
+TEST(Cli, MeshParseErrorExitsWith2AndNamesTheLine) {
+    const std::string t = "v 0 0 0\nv 1 0 0\nv 0 1 x\nf 1 2 3\n";
+    expect_mesh_error("cli_mesh_parse", "bad.obj", &t, ":3: expected a number for vertex z, got 'x'");
+}
+TEST(Cli, MeshIndexOutOfRangeExitsWith2AndNamesTheLine) {
+    const std::string t = "v 0 0 0\nv 1 0 0\nv 0 1 0\n\nf 1 2 4\n";
+    expect_mesh_error("cli_mesh_index", "bad.obj", &t, ":5: vertex index 4 is out of range");
+}
+TEST(Cli, MeshNonFiniteCoordinateExitsWith2AndNamesTheLine) {
+    const std::string t = "v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n";
+    expect_mesh_error("cli_mesh_nan", "bad.obj", &t, ":2: vertex x is not finite");
+}
+TEST(Cli, MeshThatIsNotOfItsFormatExitsWith2) {
+    const std::string t = "v 0 0 0\n";
+    expect_mesh_error("cli_mesh_empty", "bad.stl", &t, ": not an STL file");
+}
+TEST(Cli, OpenMeshWarnsButRuns) {
+    const std::string d = test::temp_dir("cli_mesh_open");
+    const std::string t = "v 0.2 0.2 0.2\nv 0.8 0.2 0.2\nv 0.2 0.8 0.2\nv 0.2 0.2 0.8\nf 1 3 2\nf 1 2 4\nf 1 4 3\n";  // one face missing
+    test::write_text(d + "/tet.obj", t);
+    test::write_text(d + "/scene.json", R"({"liquids": [{"shape": "mesh", "path": "tet.obj"}], "output": {"frames": 1}})");
+    const Result r = run("run " + d + "/scene.json --out " + d + "/out");
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find("tet.obj: warning: the mesh is open (3 boundary edges)"), std::string::npos) << r.err;
+}
+TEST(Cli, ShippedObstacleScenesValidate) {
+    for (const char* name : {"obstacle_sphere.json", "moving_paddle.json", "bunny_drop.json", "bunny_drop_64.json"}) {
+        const std::string p = std::string(FLIPSIM_SOURCE_DIR) + "/scenes/" + name;
+        if (std::string(name).find("bunny") != std::string::npos &&
+            !fs::exists(std::string(FLIPSIM_SOURCE_DIR) + "/scenes/meshes/bunny.obj")) {
+            ADD_FAILURE() << "scenes/meshes/bunny.obj is missing: run scripts/setup.sh (it fetches npm bunny@1.0.1)";
+            continue;
+        }
+        const Result r = run("validate " + p);
+        EXPECT_EQ(r.code, 0) << name << ": " << r.err;
+    }
+}

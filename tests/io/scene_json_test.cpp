@@ -111,3 +111,49 @@ TEST(SceneJson, OverridesSetAnyKeyByDottedPath) {
     EXPECT_NE(e.find("/solver/flip_ratio"), std::string::npos) << e;
     EXPECT_THROW(io::parse_override("novalue"), InputError);
 }
+
+namespace {
+const char* kObstacles = R"({
+  "domain": {"resolution": 16, "sides": {"x_max": "open", "y_max": "wall"}},
+  "solver": {"cut_cells": false},
+  "liquids": [{"shape": "cylinder", "center": [0.3, 0.3, 0.5], "radius": 0.1, "height": 0.2, "axis": "x"},
+              {"shape": "plane", "point": [0, 0.1, 0], "normal": [0, 1, 0]}],
+  "obstacles": [
+    {"shape": "box", "min": [0.6, 0, 0], "max": [0.7, 0.5, 1], "rotate": [0, 0, 10]},
+    {"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.1,
+     "motion": {"type": "constant", "velocity": [1, 0, 0], "angular_velocity": [0, 90, 0]}},
+    {"shape": "cylinder", "center": [0.2, 0.5, 0.5], "radius": 0.05, "height": 0.5, "pivot": [0.2, 0.8, 0.5],
+     "motion": {"type": "keyframes", "keys": [{"time": 0, "rotate": [0, 0, 0]},
+                                              {"time": 1, "rotate": [0, 0, 30], "translate": [0.1, 0, 0]}]}}]
+})";
+}  // namespace
+
+TEST(SceneJson, ObstaclesSidesAndShapesRoundTrip) {
+    const Scene s = io::parse_scene(kObstacles, "obstacles.json");
+    ASSERT_EQ(s.obstacles.size(), 3u);
+    EXPECT_TRUE(s.sides.open[0][1]);
+    EXPECT_FALSE(s.sides.open[1][1]);
+    EXPECT_FALSE(s.solver.cut_cells);
+    EXPECT_EQ(s.liquids[0].shape.kind, ShapeKind::Cylinder);
+    EXPECT_EQ(s.liquids[0].shape.axis, 0);
+    EXPECT_EQ(s.obstacles[1].motion.kind, MotionKind::Constant);
+    EXPECT_EQ(s.obstacles[2].motion.keys.size(), 2u);
+    EXPECT_EQ(s.obstacles[2].pivot, Vec3d(0.2, 0.8, 0.5));
+    EXPECT_EQ(s.obstacles[1].pivot, Vec3d(0.5, 0.5, 0.5));  // the shape's centre by default
+    const std::string once = io::scene_to_json(s);
+    EXPECT_EQ(io::scene_to_json(io::parse_scene(once, "resolved.json")), once);
+}
+
+TEST(SceneJson, BadObstaclesNameTheirPlace) {
+    EXPECT_NE(error_of(R"({"obstacles": [{"shape": "cone"}]})").find("/obstacles/0/shape: expected one of \"box\""), std::string::npos);
+    EXPECT_NE(error_of(R"({"obstacles": [{"shape": "sphere", "center": [0,0,0]}]})").find("/obstacles/0/radius: missing required key"), std::string::npos);
+    EXPECT_NE(error_of(R"({"obstacles": [{"shape": "mesh"}]})").find("/obstacles/0/path: missing required key 'path'"), std::string::npos);
+    EXPECT_NE(error_of(R"({"obstacles": [{"shape": "plane", "point": [0,0,0], "normal": [0,0,0]}]})").find("/obstacles/0/normal: expected a non-zero"), std::string::npos);
+    EXPECT_NE(error_of(R"({"obstacles": [{"shape": "sphere", "center": [0,0,0], "radius": 1, "motion": {"type": "keyframes", "keys": [{"time": 1}, {"time": 0.5}]}}]})")
+                  .find("/obstacles/0/motion/keys/1/time: keyframe times must increase"), std::string::npos);
+    EXPECT_NE(error_of(R"({"obstacles": [{"shape": "sphere", "center": [0,0,0], "radius": 1, "motion": {"type": "constant", "speed": 1}}]})")
+                  .find("/obstacles/0/motion/speed: unknown key"), std::string::npos);
+    EXPECT_NE(error_of(R"({"domain": {"sides": {"x_max": "gone"}}})").find("/domain/sides/x_max: expected one of \"wall\", \"open\""), std::string::npos);
+    EXPECT_NE(error_of(R"({"domain": {"sides": {"xmax": "open"}}})").find("did you mean 'x_max'"), std::string::npos);
+    EXPECT_NE(error_of(R"({"liquids": [{"shape": "mesh", "path": "nope.obj"}]})").find("nope.obj: cannot read mesh file: no such file"), std::string::npos);
+}

@@ -131,7 +131,8 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
             out.open[cc] = std::max(float(outside) / 64.0f, 1e-3f);
         }, 1024);
         parallel_for_each(n.count(), [&](size_t c) {
-            out.near[c] = out.open[c] < 1.0f || out.center_phi[c] < g.dx;
+            // The staircase knows only which cells are solid: no sub-cell distances.
+            out.near[c] = out.open[c] < 1.0f || (cut_cells && out.center_phi[c] < g.dx);
         }, 16384);
         // Solid velocity on faces that are not fully open.
         out.moving = false;

@@ -34,7 +34,7 @@ struct SolidGrid {
     MacVelocity velocity;         ///< solid velocity component normal to each face
     Array3<float> open;           ///< open volume fraction per cell (obstacles only, not walls)
     Array3<float> center_phi;     ///< obstacle SDF at cell centres (+large where far)
-    Array3<uint8_t> near;         ///< 1: part solid (open < 1) or centre within one cell of a solid
+    Array3<uint8_t> near;         ///< 1: part solid (open < 1) or (cut cells) centre within a cell of a solid
     bool has_obstacles = false;
     bool moving = false;          ///< some obstacle moves: rebuild every substep
 };
