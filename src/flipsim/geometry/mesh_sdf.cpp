@@ -109,7 +109,7 @@ SdfGrid mesh_sdf(const TriangleMesh& mesh, double dx, int padding) {
     parallel_for_each(count, [&](size_t c) {
         if (dist[c] < near) {
             const Index3 q = unflat_index(n, c);
-            inside[c] = winding_number(mesh, node(q.x, q.y, q.z)) > 0.5 ? 1 : 0;
+            inside[c] = std::abs(winding_number(mesh, node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
         }
     }, 64);
     std::vector<int32_t> queue;
@@ -136,7 +136,7 @@ SdfGrid mesh_sdf(const TriangleMesh& mesh, double dx, int padding) {
         int votes_in = 0;
         for (size_t s = 0; s < samples; ++s) {
             const Index3 q = unflat_index(n, size_t(queue[s * queue.size() / samples]));
-            votes_in += winding_number(mesh, node(q.x, q.y, q.z)) > 0.5 ? 1 : 0;
+            votes_in += std::abs(winding_number(mesh, node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
         }
         if (votes_in == 0 || votes_in == int(samples)) {
             const int8_t v = votes_in ? 1 : 0;
@@ -144,7 +144,7 @@ SdfGrid mesh_sdf(const TriangleMesh& mesh, double dx, int padding) {
         } else {  // the region passes through a hole: evaluate every node
             parallel_for_each(queue.size(), [&](size_t h) {
                 const Index3 q = unflat_index(n, size_t(queue[h]));
-                inside[size_t(queue[h])] = winding_number(mesh, node(q.x, q.y, q.z)) > 0.5 ? 1 : 0;
+                inside[size_t(queue[h])] = std::abs(winding_number(mesh, node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
             }, 64);
         }
     }

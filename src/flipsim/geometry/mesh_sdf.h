@@ -5,7 +5,7 @@
 ///
 /// Distances are exact within 1.5 cells of the surface and propagated outward by fast sweeping
 /// of closest-triangle indices (as in Bridson's makelevelset3), so they are exact distances to
-/// some triangle everywhere. The sign comes from the generalized winding number (w > ½ is
+/// some triangle everywhere. The sign comes from the generalized winding number (|w| > ½ is
 /// inside): exactly at every node near the surface, and once per connected region of the nodes
 /// farther away, which lie wholly on one side of the surface. Where the samples of a region
 /// disagree (the mesh has a hole large enough for the region to pass through), every node of
