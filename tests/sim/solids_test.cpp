@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "flipsim/core/parallel.h"
 #include "flipsim/geometry/mesh.h"
 #include "flipsim/sim/diagnostics.h"
 #include "flipsim/sim/simulation.h"
@@ -156,4 +157,45 @@ TEST(Solids, MeshLiquidFillsItsVolume) {
     const Scene again = io::parse_scene(io::scene_to_json(s), "resolved.json");
     Simulation sim2(again);
     EXPECT_EQ(sim2.particles().size(), sim.particles().size());
+}
+
+TEST(Solids, MultigridAndMic0AgreeWithCutCellsAndAMovingSolid) {
+    Scene s = scene(R"({"domain": {"resolution": 24},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.6, 0.7, 1]}],
+      "obstacles": [{"shape": "sphere", "center": [0.4, 0.3, 0.5], "radius": 0.17,
+                     "motion": {"type": "constant", "velocity": [0.5, 0.2, 0]}}]})");
+    std::vector<Array3<float>> p;
+    for (PressureSolverKind k : {PressureSolverKind::Mic0Pcg, PressureSolverKind::Mgpcg}) {
+        s.solver.pressure_solver = k;
+        s.solver.pressure_tolerance = 1e-9;
+        Simulation sim(s);
+        sim.substep(1.0 / 100);
+        const SubstepStats st = sim.substep(1.0 / 100);
+        EXPECT_TRUE(st.pressure.converged);
+        p.push_back(pressure_field(sim.projection(), sim.grid(), sim.project_params(1.0 / 100)));
+    }
+    double diff = 0, scale = 0;
+    for (size_t c = 0; c < p[0].count(); ++c) {
+        diff = std::max(diff, double(std::abs(p[0][c] - p[1][c])));
+        scale = std::max(scale, double(std::abs(p[0][c])));
+    }
+    EXPECT_GT(scale, 1000.0);  // Pa: a real pressure field
+    EXPECT_LT(diff / scale, 1e-5);
+}
+
+TEST(Solids, MovingObstacleRunIsBitwiseTheSameForAnyThreadCount) {
+    Scene s = scene(R"({"domain": {"resolution": 16},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.6, 1]}],
+      "obstacles": [{"shape": "cylinder", "center": [0.6, 0.3, 0.5], "radius": 0.1, "height": 1, "axis": "z",
+                     "motion": {"type": "constant", "velocity": [-0.5, 0, 0], "angular_velocity": [0, 0, 90]}}]})");
+    std::vector<Particles> results;
+    for (int threads : {1, 2, 4}) {
+        ThreadLimit limit(threads);
+        Simulation sim(s);
+        for (int k = 0; k < 4; ++k) sim.advance_frame();
+        results.push_back(sim.particles());
+    }
+    for (size_t r = 1; r < results.size(); ++r)
+        for (int c = 0; c < Particles::kChannels; ++c)
+            EXPECT_EQ(results[r].channel(c), results[0].channel(c)) << "run " << r << " channel " << c;
 }
