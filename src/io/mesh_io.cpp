@@ -276,18 +276,31 @@ TriangleMesh read_ply(const std::string& file, const std::string& text) {
                 where = e.name + " " + std::to_string(r);
             }
             auto next_value = [&](PlyType t) -> double {
-                if (!ascii) return read_binary(t, where);
-                if (ti >= tk.size()) throw InputError(file, where, "too few values on this '" + e.name + "' line");
-                return parse_double(tk[ti++], file, lines.number, "a PLY value");
+                const bool integral = t != PlyType::F32 && t != PlyType::F64;
+                double x;
+                if (!ascii) {
+                    x = read_binary(t, where);
+                } else {
+                    if (ti >= tk.size()) throw InputError(file, where, "too few values on this '" + e.name + "' line");
+                    x = integral ? double(parse_int(tk[ti++], file, lines.number, "an integer PLY value"))
+                                 : parse_double(tk[ti++], file, lines.number, "a PLY value");
+                }
+                return x;
+            };
+            // List counts and vertex indices must be whole numbers, whatever type the header gave.
+            auto whole = [&](double x, const char* what) {
+                if (!std::isfinite(x) || x != std::floor(x) || std::abs(x) > 4e9)
+                    throw InputError(file, where, std::string(what) + " must be a whole number, got " + std::to_string(x));
+                return (long long)x;
             };
             for (size_t q = 0; q < e.props.size(); ++q) {
                 const PlyProperty& p = e.props[q];
                 if (p.list) {
-                    const double cnt = next_value(p.count_type);
-                    if (cnt < 0 || cnt > 1e6) throw InputError(file, where, "bad list length " + std::to_string(cnt));
-                    for (int c = 0; c < int(cnt); ++c) {
+                    const long long cnt = whole(next_value(p.count_type), "a list length");
+                    if (cnt < 0 || cnt > 1000000) throw InputError(file, where, "bad list length " + std::to_string(cnt));
+                    for (long long c = 0; c < cnt; ++c) {
                         const double x = next_value(p.type);
-                        if (int(q) == iidx) idx.push_back((long long)x);
+                        if (int(q) == iidx) idx.push_back(whole(x, "a vertex index"));
                     }
                 } else {
                     const double x = next_value(p.type);
@@ -296,6 +309,9 @@ TriangleMesh read_ply(const std::string& file, const std::string& text) {
                     if (int(q) == iz) v.z = x;
                 }
             }
+            if (ascii && ti != tk.size())
+                throw InputError(file, where, "too many values on this '" + e.name + "' line (expected " +
+                                                  std::to_string(ti) + ", got " + std::to_string(tk.size()) + ")");
             if (is_vertex) {
                 check_finite(v, file, where);
                 m.vertices.push_back(v);
@@ -306,6 +322,12 @@ TriangleMesh read_ply(const std::string& file, const std::string& text) {
         }
     }
     if (!have_vertices) throw InputError(file, "header", "no 'vertex' element");
+    if (ascii) {
+        while (lines.next(l))
+            if (!tokens(l).empty()) throw InputError(file, at_line(lines.number), "unexpected data after the last element");
+    } else if (pos != text.size()) {
+        throw InputError(file, "", std::to_string(text.size() - pos) + " unexpected bytes after the last element");
+    }
     std::vector<uint32_t> poly;
     for (const auto& [f, where] : faces) {
         poly.clear();
@@ -358,22 +380,32 @@ TriangleMesh read_stl(const std::string& file, const std::string& text) {
     Lines lines(text);
     std::string_view l;
     std::vector<uint32_t> corners;
+    bool in_loop = false;
+    size_t loop_line = 0;
     while (lines.next(l)) {
         const auto t = tokens(l);
         if (t.empty()) continue;
         if (t[0] == "vertex") {
+            if (!in_loop) throw InputError(file, at_line(lines.number), "'vertex' outside an 'outer loop'");
             if (t.size() != 4) throw InputError(file, at_line(lines.number), "expected 'vertex x y z'");
             const Vec3d v(parse_double(t[1], file, lines.number, "vertex x"), parse_double(t[2], file, lines.number, "vertex y"),
                           parse_double(t[3], file, lines.number, "vertex z"));
             corners.push_back(weld.id(v));
+        } else if (t[0] == "outer") {
+            if (in_loop) throw InputError(file, at_line(lines.number), "'outer loop' inside a loop");
+            in_loop = true;
+            loop_line = lines.number;
         } else if (t[0] == "endloop") {
+            if (!in_loop) throw InputError(file, at_line(lines.number), "'endloop' without 'outer loop'");
             if (corners.size() < 3) throw InputError(file, at_line(lines.number), "a facet needs 3 vertices, got " + std::to_string(corners.size()));
             add_polygon(m, corners);
             corners.clear();
-        } else if (t[0] != "solid" && t[0] != "facet" && t[0] != "outer" && t[0] != "endfacet" && t[0] != "endsolid") {
+            in_loop = false;
+        } else if (t[0] != "solid" && t[0] != "facet" && t[0] != "endfacet" && t[0] != "endsolid") {
             throw InputError(file, at_line(lines.number), "unexpected STL line '" + std::string(l) + "'");
         }
     }
+    if (in_loop) throw InputError(file, at_line(loop_line), "the file ends inside this facet's loop (truncated)");
     return m;
 }
 

@@ -264,9 +264,16 @@ Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<st
         TriangleMesh mesh = read_mesh(where.path);
         for (auto& w : mesh_warnings(where.path, inspect_mesh(mesh))) warnings.push_back(w);
         transform_mesh(mesh, where.scale, rotation_xyz_degrees(where.rotate_degrees), where.translate);
-        sh = Shape::from_mesh(std::make_shared<SdfGrid>(mesh_sdf(mesh, dx)), where);
         Vec3d lo, hi;
         mesh_bounds(mesh, lo, hi);
+        // The SDF grid covers the placed mesh at the scene's cell size: refuse sizes that
+        // would exhaust memory rather than fail hours in (2^28 nodes is 1 GiB of floats).
+        double nodes = 1;
+        for (int a = 0; a < 3; ++a) nodes *= (hi[a] - lo[a]) / dx + 7;
+        if (!(nodes <= double(1 << 28)))
+            o.fail(o.at("scale"), "the placed mesh spans " + fmt_num((hi.x - lo.x) / dx) + " x " + fmt_num((hi.y - lo.y) / dx) +
+                                      " x " + fmt_num((hi.z - lo.z) / dx) + " cells; its distance field would need more than 2^28 samples (check 'scale')");
+        sh = Shape::from_mesh(std::make_shared<SdfGrid>(mesh_sdf(mesh, dx)), where);
         sh.center = (lo + hi) * 0.5;
     }
     return sh;
@@ -433,6 +440,8 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             if (o.has("motion")) {
                 Obj m = o.child("motion");
                 obs.motion = parse_motion(m);
+                if (obs.shape.kind == ShapeKind::Plane && obs.motion.kind != MotionKind::Static)
+                    o.fail(o.at("motion"), "a plane obstacle cannot move (it is unbounded); use a box");
             }
             o.finish();
             s.obstacles.push_back(std::move(obs));

@@ -144,3 +144,20 @@ TEST(MeshIo, OpenAndDegenerateMeshesWarn) {
     EXPECT_NE(w[0].find("m.obj: warning: 1 degenerate"), std::string::npos);
     EXPECT_NE(w[1].find("the mesh is open (3 boundary edges)"), std::string::npos);
 }
+
+TEST(MeshIo, MalformedPlyAndStlStructureIsAnError) {
+    const std::string d = test::temp_dir("mesh_errors2");
+    auto err = [&](const std::string& name, const std::string& text) {
+        test::write_text(d + "/" + name, text);
+        return error_of(d + "/" + name);
+    };
+    const std::string head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                             "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+    EXPECT_NE(err("extra.ply", head + "0 0 0 9\n1 0 0\n0 1 0\n3 0 1 2\n").find(":10: too many values"), std::string::npos);
+    EXPECT_NE(err("frac.ply", head + "0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n").find(":13: expected an integer"), std::string::npos);
+    EXPECT_NE(err("tail.ply", head + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n7 7\n").find(":14: unexpected data after the last element"), std::string::npos);
+    std::string stl = cube_stl_ascii();
+    stl.resize(stl.rfind("endloop"));
+    EXPECT_NE(err("cut.stl", stl).find("the file ends inside this facet's loop"), std::string::npos);
+    EXPECT_NE(err("loose.stl", "solid x\nvertex 0 0 0\n").find(":2: 'vertex' outside an 'outer loop'"), std::string::npos);
+}

@@ -42,9 +42,10 @@ double Simulation::cfl_dt() const {
     const double umax = max_speed(particles_) + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
     double dt = umax > 0 ? scene_.solver.cfl * grid_.dx / umax : 1.0 / scene_.output.fps;
     // A moving obstacle goes at most one cell per substep, so its boundary condition and the
-    // sweep against tunnelling see it move in small steps.
+    // sweep against tunnelling see it move in small steps. Its speed is sampled over the
+    // candidate step itself, so a keyframed move that starts within it is seen.
     if (!scene_.obstacles.empty()) {
-        const double vs = max_obstacle_speed(scene_.obstacles, time_, 1e-3 / scene_.output.fps);
+        const double vs = max_obstacle_speed(scene_.obstacles, time_, std::min(dt, 1.0 / scene_.output.fps));
         if (vs > 0) dt = std::min(dt, grid_.dx / vs);
     }
     return dt;
@@ -56,7 +57,6 @@ void Simulation::place_solids(double dt) {
     if (solid_built_ && !moving) return;  // static solids: built once
     solids_ = SolidStep(scene_.obstacles, time_, dt);
     build_solid_grid(solids_, scene_.sides, scene_.solver.cut_cells, grid_, solid_);
-    solid_.moving = moving;
     solid_built_ = true;
 }
 

@@ -49,6 +49,9 @@ struct FrameStats {
 class Simulation {
   public:
     explicit Simulation(const Scene& scene);
+    // The placed obstacles point into scene_, so a copy would point into the original.
+    Simulation(const Simulation&) = delete;
+    Simulation& operator=(const Simulation&) = delete;
 
     const Scene& scene() const { return scene_; }
     const GridSpec& grid() const { return grid_; }
@@ -92,7 +95,7 @@ class Simulation {
     MacVelocity vel_, vel_old_;
     FaceFlags valid_;
     Array3<uint8_t> flag_scratch_;
-    std::vector<float> constrain_scratch_;
+    MacVelocity constrain_scratch_;
     SolidStep solids_;
     SolidGrid solid_;
     bool solid_built_ = false;

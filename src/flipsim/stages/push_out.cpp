@@ -43,7 +43,7 @@ bool exit_along_axes(const SolidStep& solids, double margin, double dx, const Ve
 }
 
 bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, const Vec3d* from,
-                           bool frozen, const Vec3d& lo, const Vec3d& hi, double dx, Vec3d& x, Vec3d& v) {
+                           const Vec3d& wall_lo, const Vec3d& wall_hi, double dx, Vec3d& x, Vec3d& v) {
     bool moved = false;
     if (from) {
         Vec3d lo, hi;
@@ -52,8 +52,8 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
         Vec3d prev = *from;
         for (int s = 1; s <= kEnd; ++s) {
             const Vec3d q = *from + (x - *from) * (double(s) / kEnd);
-            if (solids.phi(q, frozen ? kEnd : s) < 0.0) {
-                x = frozen ? prev : solids.carry_to_end(prev, s - 1);
+            if (solids.phi(q, s) < 0.0) {
+                x = solids.carry_to_end(prev, s - 1);
                 moved = true;
                 break;
             }
@@ -68,8 +68,8 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
         const Vec3d n = solids.normal(x, h, kEnd);
         const Vec3d target = x + n * (margin - phi + (iter ? 0.1 * margin : 0.0));
         bool in_walls = true;
-        for (int a = 0; a < 3; ++a) in_walls = in_walls && target[a] >= lo[a] && target[a] <= hi[a];
-        if (in_walls || !exit_along_axes(solids, margin, dx, lo, hi, x)) x = target;
+        for (int a = 0; a < 3; ++a) in_walls = in_walls && target[a] >= wall_lo[a] && target[a] <= wall_hi[a];
+        if (in_walls || !exit_along_axes(solids, margin, dx, wall_lo, wall_hi, x)) x = target;
         const Vec3d rel = v - solids.velocity(x);
         const double vn = dot(rel, n);
         if (vn < 0) v -= n * vn;
@@ -81,7 +81,7 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
 
 PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                                 const DomainSides& sides, const SolidStep* solids,
-                                const Particles* start, bool frozen) {
+                                const Particles* start) {
     const Vec3d lo = g.origin + Vec3d(margin, margin, margin);
     const Vec3d hi = g.max_corner() - Vec3d(margin, margin, margin);
     const Vec3d dlo = g.origin, dhi = g.max_corner();
@@ -128,7 +128,7 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
         if (obstacles) {
             Vec3d x = p.position(i), v = p.velocity(i);
             const Vec3d from = start ? start->position(i) : Vec3d();
-            if (keep_out_of_obstacles(*solids, margin, h, start ? &from : nullptr, frozen, wall_lo, wall_hi,
+            if (keep_out_of_obstacles(*solids, margin, h, start ? &from : nullptr, wall_lo, wall_hi,
                                       g.dx, x, v)) {
                 for (int a = 0; a < 3; ++a) { pos[a][i] = float(x[a]); vel[a][i] = float(v[a]); }
                 walls(i);  // only acts when no exit within the walls was found

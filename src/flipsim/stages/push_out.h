@@ -24,12 +24,10 @@ struct PushOutStats {
 };
 
 /// `start` holds the particles' positions at the start of the step (x, y, z; the same order as
-/// `p`), or is null to skip the sweep. `solids` may be null (walls only). `frozen`: the move
-/// from `start` happened with the solids at their end-of-step place (a position correction
-/// between steps), so the sweep checks every sample against that place.
+/// `p`), or is null to skip the sweep. `solids` may be null (walls only).
 PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                                 const DomainSides& sides = {}, const SolidStep* solids = nullptr,
-                                const Particles* start = nullptr, bool frozen = false);
+                                const Particles* start = nullptr);
 
 /// Particles with the obstacle SDF below zero (at the end of the step): should always be 0.
 size_t count_inside_solids(const Particles& p, const SolidStep& solids);

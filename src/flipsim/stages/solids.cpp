@@ -135,8 +135,7 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
             out.near[c] = out.open[c] < 1.0f || (cut_cells && out.center_phi[c] < g.dx);
         }, 16384);
         // Solid velocity on faces that are not fully open.
-        out.moving = false;
-        for (int a = 0; a < 3; ++a) {
+            for (int a = 0; a < 3; ++a) {
             const Index3 fs = g.face_size(a);
             parallel_rows(fs.y, fs.z, [&](int j, int k) {
                 for (int i = 0; i < fs.x; ++i) {
@@ -243,32 +242,27 @@ void extend_liquid_into_solids(const SolidGrid& solid, const Vec3d& up, double d
 namespace flipsim {
 
 void constrain_velocity_at_solids(const SolidStep& solids, const SolidGrid& solid, const GridSpec& g,
-                                  MacVelocity& vel, std::vector<float>& scratch) {
+                                  MacVelocity& vel, MacVelocity& before) {
     if (!solid.has_obstacles) return;
     const int mid = SolidStep::kSamples / 2;
     const double h = 0.05 * g.dx;
+    before = vel;  // every face reads the field as it was (Jacobi), whatever the axis order
     for (int a = 0; a < 3; ++a) {
         const Index3 fs = g.face_size(a);
         const Array3<float>& w = solid.weights[a];
-        scratch.resize(w.count());
-        // Jacobi: every face reads the field as it was, then all are written.
         parallel_rows(fs.y, fs.z, [&](int j, int k) {
             for (int i = 0; i < fs.x; ++i) {
-                const size_t f = flat_index(fs, i, j, k);
-                scratch[f] = vel[a][f];
-                if (w[f] > 0.0f) continue;
-                Index3 q{i, j, k};
+                if (w(i, j, k) > 0.0f) continue;
+                const Index3 q{i, j, k};
                 if (q[a] == 0 || q[a] == fs[a] - 1) continue;  // domain walls: the axis component is the normal
                 const Vec3d p = g.face_center(a, i, j, k);
                 if (!solids.may_touch(p, p, 2 * g.dx) || !(solids.phi(p, mid) > -2 * g.dx)) continue;
-                const Vec3d v = sample_velocity(vel, g, p);
+                const Vec3d v = sample_velocity(before, g, p);
                 const Vec3d n = solids.normal(p, h, mid);
                 const Vec3d vs = solids.velocity(p);
-                scratch[f] = float((v - n * (dot(v, n) - dot(vs, n)))[a]);
+                vel[a](i, j, k) = float((v - n * (dot(v, n) - dot(vs, n)))[a]);
             }
         });
-        Array3<float>& u = vel[a];
-        parallel_for_each(u.count(), [&](size_t f) { u[f] = scratch[f]; }, 16384);
     }
 }
 

@@ -15,7 +15,6 @@
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/p2g.h"
 
-#include <vector>
 
 namespace flipsim {
 
@@ -33,10 +32,9 @@ struct SolidGrid {
     FaceWeights weights;          ///< open fraction per face, walls included
     MacVelocity velocity;         ///< solid velocity component normal to each face
     Array3<float> open;           ///< open volume fraction per cell (obstacles only, not walls)
-    Array3<float> center_phi;     ///< obstacle SDF at cell centres (+large where far)
+    Array3<float> center_phi;     ///< mean of the obstacle SDF at the cell's 8 corners (+large where far)
     Array3<uint8_t> near;         ///< 1: part solid (open < 1) or (cut cells) centre within a cell of a solid
     bool has_obstacles = false;
-    bool moving = false;          ///< some obstacle moves: rebuild every substep
 };
 
 /// Face open fraction of a square from its corner SDF values (bottom-left, bottom-right,
@@ -74,8 +72,9 @@ namespace flipsim {
 /// solid's axis component, 0 at rest, which brakes liquid sliding along a sloped or curved
 /// wall and tilts the interpolated velocity near it into the wall, so particles pile up
 /// against it. The pressure solve never reads these faces (it uses the solid velocity).
+/// `before` is scratch (a copy of the field the faces read).
 void constrain_velocity_at_solids(const SolidStep& solids, const SolidGrid& solid, const GridSpec& g,
-                                  MacVelocity& vel, std::vector<float>& scratch);
+                                  MacVelocity& vel, MacVelocity& before);
 
 /// Clears the valid flag of closed faces inside obstacles (not of the domain walls), so the
 /// extrapolation carries the liquid's velocity into them before constrain_velocity_at_solids.
