@@ -10,6 +10,7 @@ add_executable(flipsim_tests
   pressure/project_test.cpp
   sim/simulation_test.cpp
   sim/solids_test.cpp
+  sim/memory_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp

@@ -14,6 +14,7 @@ struct RunOptions {
     int threads = 0;               ///< 0: all cores
     std::vector<std::string> sets; ///< KEY=VALUE overrides
     bool quiet = false;
+    bool dry_run = false;          ///< print the memory estimate and stop
 };
 int run_command(const RunOptions& o);
 

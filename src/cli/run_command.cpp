@@ -7,6 +7,7 @@
 #include "cli/progress.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
+#include "flipsim/sim/memory_estimate.h"
 #include "flipsim/sim/simulation.h"
 #include "io/output.h"
 #include "io/ply.h"
@@ -35,6 +36,17 @@ int run_command(const RunOptions& o) {
     return guarded([&] {
         Scene scene = load(o.scene, o.sets);
         if (o.frames >= 0) scene.output.frames = o.frames;
+        if (o.dry_run) {
+            ThreadLimit limit(o.threads);
+            const MemoryEstimate m = estimate_memory(scene);
+            const double mib = 1.0 / (1024.0 * 1024.0);
+            std::printf("%s: %dx%dx%d cells, %zu particles, about %zu liquid cells\n", scene.name.c_str(),
+                        scene.resolution.x, scene.resolution.y, scene.resolution.z, m.particles, m.liquid_cells);
+            std::printf("estimated peak memory: %.0f MiB (particles %.0f, grids %.0f, pressure solve %.0f, program %.0f MiB)\n",
+                        m.peak_bytes * mib, m.particle_bytes * mib, m.grid_bytes * mib, m.solver_bytes * mib,
+                        m.fixed_bytes * mib);
+            return 0;
+        }
         const std::string out = o.out.empty() ? "out/" + scene.name : o.out;
         ThreadLimit limit(o.threads);
         // Everything is validated before the first byte is written.

@@ -30,6 +30,7 @@ add_library(flipsim
   sim/diagnostics.cpp
   sim/simulation.cpp
   sim/scene.cpp
+  sim/memory_estimate.cpp
 )
 target_include_directories(flipsim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim PUBLIC TBB::tbb PRIVATE flipsim_warnings)

@@ -184,3 +184,14 @@ TEST(Cli, ShippedObstacleScenesValidate) {
         EXPECT_EQ(r.code, 0) << name << ": " << r.err;
     }
 }
+
+TEST(Cli, DryRunPrintsTheMemoryEstimateAndWritesNothing) {
+    const std::string d = test::temp_dir("cli_dry_run");
+    const std::string out = d + "/out";
+    const std::string cmd = std::string(FLIPSIM_BIN) + " run --dry-run --set domain.resolution=32 --out " + out + " > " + d + "/stdout.txt";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+    const std::string text = test::read_text(d + "/stdout.txt");
+    EXPECT_NE(text.find("dam_break: 32x32x32 cells, 83930 particles"), std::string::npos) << text;
+    EXPECT_NE(text.find("estimated peak memory: "), std::string::npos) << text;
+    EXPECT_FALSE(fs::exists(out));
+}

@@ -18,24 +18,20 @@ double hash_uniform(uint64_t seed, uint64_t a, uint64_t b) {
     return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
-Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
-                       const SeedParams& prm, const SolidStep* solids) {
-    Particles out;
-    if (sources.empty()) return out;
+namespace {
+/// Calls emit(i, j, k, position, source) for every seeding candidate inside a source and outside
+/// the obstacles, row by row (rows in parallel; candidates in cell order within a row).
+template <class Emit>
+void for_each_seed(const std::vector<LiquidSource>& sources, const GridSpec& g, const SeedParams& prm,
+                   const SolidStep* solids, Emit&& emit) {
     const int ppc = prm.particles_per_cell;
     const int s = int(std::lround(std::cbrt(double(ppc))));
     const bool stratified = s * s * s == ppc;
-    const size_t cells = g.cell_count();
     // A particle jittered onto a cell face (u → 1) can round, in double or in the float it is
     // stored as, into the next cell or out of a box that ends there; a full surface cell one
     // particle short is read as part-filled and still water starts to move. Keep a margin.
     const double jitter = prm.jitter * (1.0 - 1e-3);
-
-    // Per x-row buffers keep the cell order (and so the output) independent of scheduling.
-    const size_t rows = size_t(g.n.y) * size_t(g.n.z);
-    std::vector<Particles> row_out(rows);
     parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
-        Particles& r = row_out[size_t(j) + size_t(g.n.y) * size_t(k)];
         for (int i = 0; i < g.n.x; ++i) {
             const uint64_t cell = g.cell_index(i, j, k);
             for (int q = 0; q < ppc; ++q) {
@@ -54,12 +50,24 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
                 if (solids && solids->may_touch(p, p, 0.0) && !(solids->phi(p, 0) > 0.0)) continue;
                 for (const LiquidSource& src : sources) {
                     if (src.shape.contains(p)) {
-                        r.push_back(p, src.velocity);
+                        emit(j, k, p, src);
                         break;
                     }
                 }
             }
         }
+    });
+}
+}  // namespace
+
+Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
+                       const SeedParams& prm, const SolidStep* solids) {
+    Particles out;
+    if (sources.empty()) return out;
+    // Per x-row buffers keep the cell order (and so the output) independent of scheduling.
+    std::vector<Particles> row_out(size_t(g.n.y) * size_t(g.n.z));
+    for_each_seed(sources, g, prm, solids, [&](int j, int k, const Vec3d& p, const LiquidSource& src) {
+        row_out[size_t(j) + size_t(g.n.y) * size_t(k)].push_back(p, src.velocity);
     });
     size_t total = 0;
     for (const auto& r : row_out) total += r.size();
@@ -67,8 +75,19 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
     for (const auto& r : row_out)
         for (int c = 0; c < Particles::kChannels; ++c)
             out.channel(c).insert(out.channel(c).end(), r.channel(c).begin(), r.channel(c).end());
-    (void)cells;
     return out;
+}
+
+size_t count_seeded(const std::vector<LiquidSource>& sources, const GridSpec& g, const SeedParams& prm,
+                    const SolidStep* solids) {
+    if (sources.empty()) return 0;
+    std::vector<size_t> per_row(size_t(g.n.y) * size_t(g.n.z), 0);
+    for_each_seed(sources, g, prm, solids, [&](int j, int k, const Vec3d&, const LiquidSource&) {
+        ++per_row[size_t(j) + size_t(g.n.y) * size_t(k)];
+    });
+    size_t total = 0;
+    for (size_t n : per_row) total += n;
+    return total;
 }
 
 }  // namespace flipsim

@@ -30,6 +30,10 @@ struct SeedParams {
 Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
                        const SeedParams& params, const SolidStep* solids = nullptr);
 
+/// How many particles seed_liquids would make, without storing them (for memory estimates).
+size_t count_seeded(const std::vector<LiquidSource>& sources, const GridSpec& g, const SeedParams& params,
+                    const SolidStep* solids = nullptr);
+
 /// Uniform double in [0,1) from a counter (splitmix64 finaliser).
 double hash_uniform(uint64_t seed, uint64_t a, uint64_t b);
 

@@ -1,0 +1,61 @@
+#include "flipsim/sim/memory_estimate.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flipsim/particles/seeding.h"
+
+namespace flipsim {
+
+MemoryEstimate estimate_memory(const Scene& s) {
+    MemoryEstimate e;
+    const GridSpec g = s.grid();
+    const bool obstacles = !s.obstacles.empty();
+    const bool moving = std::any_of(s.obstacles.begin(), s.obstacles.end(),
+                                    [](const Obstacle& o) { return o.motion.kind != MotionKind::Static; });
+    SeedParams sp;
+    sp.particles_per_cell = s.solver.particles_per_cell;
+    sp.seed = s.solver.seed;
+    sp.jitter = s.solver.jitter;
+    const SolidStep solids(s.obstacles, 0.0, 0.0);
+    e.particles = count_seeded(s.liquids, g, sp, &solids);
+    e.cells = g.cell_count();
+    // Liquid spreads out (splashes, thin sheets): allow half again as many cells as were seeded.
+    e.liquid_cells = std::min(e.cells, size_t(1.5 * double(e.particles) / s.solver.particles_per_cell) + 1);
+
+    // Per particle: 6 float channels (24 B); binning's cell index, order and channel scratch
+    // (12 B), again for the volume correction's own binning (12 B); start positions for the
+    // sweep against obstacles (12 B).
+    const double per_particle = 24 + 12 + (s.solver.volume_correction ? 12 : 0) + (obstacles ? 12 : 0);
+    // Per cell: velocity and saved velocity (24 B), valid flags and extrapolation scratch (4 B),
+    // labels (1 B), level set, volume fraction and fill (12 B), bin offsets (4 B), the solid
+    // grid (face fractions 12 B, solid velocities 12 B, open volume, centre SDF, near flag 9 B),
+    // both Poisson systems' cell-to-unknown maps (8 B), the volume correction's labels,
+    // density, error, zero level set, displacement and bin offsets (29 B); with obstacles the
+    // constrain step's copy of the velocity (12 B) and, if they move, the node SDF (4 B).
+    double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + (s.solver.volume_correction ? 29 : 0) +
+                      (obstacles ? 12 : 0) + (moving ? 4 : 0);
+    // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all).
+    if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 40;
+    // Per liquid cell: a Poisson system (unknown map, diagonal, 3 couplings, 6 neighbour
+    // indices, 6 θ, region: 112 B), right-hand side and solution (16 B), CG vectors and the
+    // MIC(0) factor (40 B); the volume correction builds a second system (128 B).
+    const double per_liquid = 112 + 16 + 40 + (s.solver.volume_correction ? 128 : 0);
+
+    // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
+    // file name list and stream buffers (about 4 B).
+    const double per_particle_out = s.output.particles ? 28 : 0;
+
+    e.particle_bytes = (per_particle + per_particle_out) * double(e.particles);
+    e.grid_bytes = per_cell * double(e.cells);
+    e.solver_bytes = per_liquid * double(e.liquid_cells);
+    e.fixed_bytes = 16.0 * 1024 * 1024;
+    // Allocator slack and vectors grown past their size: 15 % on top.
+    const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes);
+    // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.
+    const double seeding = 72.0 * double(e.particles) + (33.0 + 12.0) * double(e.cells);
+    e.peak_bytes = std::max(steady, seeding) + e.fixed_bytes;
+    return e;
+}
+
+}  // namespace flipsim

@@ -1,0 +1,28 @@
+/// @file sim/memory_estimate.h
+/// What a scene will need before it runs (`flipsim run --dry-run`), so a user is not surprised
+/// by running out of memory hours in. The particle count is exact (seeding is counted, not
+/// stored); the liquid cell count is estimated from it. The byte counts per particle, per cell
+/// and per liquid cell are those of the arrays the simulation allocates (listed in the .cpp),
+/// plus 15 % for allocator slack. It is meant as an upper bound: against the measured peak RSS
+/// of 64³ runs it reads 8-26 % high (tests/sim/memory_test.cpp checks a 48³ run).
+#pragma once
+#include <cstddef>
+
+#include "flipsim/sim/scene.h"
+
+namespace flipsim {
+
+struct MemoryEstimate {
+    size_t particles = 0;
+    size_t cells = 0;
+    size_t liquid_cells = 0;     ///< estimated: seeded cells, plus a margin for spreading
+    double particle_bytes = 0;   ///< per-particle arrays (positions, velocities, sort scratch, output)
+    double grid_bytes = 0;       ///< per-cell arrays (velocities, labels, level set, solids)
+    double solver_bytes = 0;     ///< per-liquid-cell arrays (the Poisson systems, CG vectors)
+    double fixed_bytes = 0;      ///< program, thread stacks
+    double peak_bytes = 0;       ///< the largest of seeding time and the steady state
+};
+
+MemoryEstimate estimate_memory(const Scene& scene);
+
+}  // namespace flipsim

@@ -1,0 +1,29 @@
+// The memory estimate (`flipsim run --dry-run`) against the peak RSS of a real run: it must not
+// promise less than the run takes, nor exaggerate grossly.
+#include <gtest/gtest.h>
+
+#include <sys/resource.h>
+
+#include "flipsim/sim/memory_estimate.h"
+#include "flipsim/sim/simulation.h"
+#include "io/scene_json.h"
+
+using namespace flipsim;
+
+TEST(Memory, EstimateBoundsThePeakOfARealRun) {
+    Scene s = io::parse_scene(R"({"domain": {"resolution": 48},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}],
+      "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.15}],
+      "output": {"particles": false}})", "memory.json");
+    const MemoryEstimate e = estimate_memory(s);
+    Simulation sim(s);
+    EXPECT_EQ(e.particles, sim.particles().size());  // counted exactly, not stored
+    for (int f = 0; f < 3; ++f) sim.advance_frame();
+    rusage r{};
+    getrusage(RUSAGE_SELF, &r);
+    const double measured = double(r.ru_maxrss) * 1024.0;
+    std::printf("48^3 dam break with a sphere: estimated %.1f MiB, measured peak RSS %.1f MiB\n",
+                e.peak_bytes / 1048576.0, measured / 1048576.0);
+    EXPECT_GE(e.peak_bytes, 0.95 * measured);
+    EXPECT_LE(e.peak_bytes, 1.6 * measured);
+}
