@@ -28,7 +28,7 @@ struct BenchOptions {
     std::vector<int> resolutions{64, 128};
     int substeps = 10;
     int warmup = 2;
-    int threads = 0;
+    std::vector<int> threads{0};   ///< each thread count in turn; 0: all cores
     std::string scene;             ///< empty: the benchmark dam break
     std::vector<std::string> sets;
 };

@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
     b->add_option("--resolutions", bench.resolutions, "cubic resolutions, e.g. 64,128")->delimiter(',')->check(CLI::Range(4, 1024));
     b->add_option("--substeps", bench.substeps, "timed substeps per resolution")->check(CLI::Range(1, 100000));
     b->add_option("--warmup", bench.warmup, "untimed substeps first")->check(CLI::Range(0, 100000));
-    b->add_option("--threads", bench.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
+    b->add_option("--threads", bench.threads, "worker thread counts, e.g. 1,2 (default: all cores)")->delimiter(',')->check(CLI::Range(1, 4096));
     b->add_option("--set", bench.sets, "override a scene key of the benchmark scene")->allow_extra_args(false);
 
     try {
