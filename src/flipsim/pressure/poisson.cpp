@@ -79,6 +79,13 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                     touches_air[u] = 1;
                 }
             }
+        if (d == 0.0) {
+            // Solids close this cell on every side: no face uses its pressure. Decouple it
+            // (q = b) rather than count it as an air-free region, which would keep the
+            // multigrid from being used for the whole solve.
+            d = 1.0;
+            touches_air[u] = 1;
+        }
         A.diag[u] = d;
     }, 2048);
 
