@@ -7,30 +7,43 @@
 namespace flipsim {
 
 namespace {
-/// r = b - A x on one level.
-void residual(const MultigridLevel& L, bool fine, const std::vector<double>& x, std::vector<double>& r) {
+/// (A x)_c on one level, for an unknown cell c at (i, j, k).
+inline float apply_row(const MultigridLevel& L, bool fine, const std::vector<float>& x, size_t c, int i, int j, int k) {
     const Index3 n = L.n;
-    const size_t sx = 1, sy = size_t(n.x), sz = size_t(n.x) * size_t(n.y);
+    const size_t st[3] = {1, size_t(n.x), size_t(n.x) * size_t(n.y)};
+    const int idx[3] = {i, j, k};
+    float ax = L.diag[c] * x[c];
+    for (int a = 0; a < 3; ++a) {
+        if (idx[a] + 1 < n[a]) {
+            const size_t nb = c + st[a];
+            ax += (fine ? L.plus[a][c] : (L.unknown[nb] ? L.coarse_off : 0.0f)) * x[nb];
+        }
+        if (idx[a] > 0) {
+            const size_t nb = c - st[a];
+            ax += (fine ? L.plus[a][nb] : (L.unknown[nb] ? L.coarse_off : 0.0f)) * x[nb];
+        }
+    }
+    return ax;
+}
+
+/// r = b - A x on one level.
+void residual(const MultigridLevel& L, bool fine, const std::vector<float>& x, std::vector<float>& r) {
+    const Index3 n = L.n;
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
             const size_t c = flat_index(n, i, j, k);
-            if (!L.unknown[c]) { r[c] = 0; continue; }
-            double ax = L.diag[c] * x[c];
-            const int idx[3] = {i, j, k};
-            const size_t st[3] = {sx, sy, sz};
-            for (int a = 0; a < 3; ++a) {
-                if (idx[a] + 1 < n[a]) {
-                    const size_t nb = c + st[a];
-                    const double w = fine ? L.plus[a][c] : (L.unknown[nb] ? L.coarse_off : 0.0f);
-                    ax += w * x[nb];
-                }
-                if (idx[a] > 0) {
-                    const size_t nb = c - st[a];
-                    const double w = fine ? L.plus[a][nb] : (L.unknown[nb] ? L.coarse_off : 0.0f);
-                    ax += w * x[nb];
-                }
-            }
-            r[c] = L.b[c] - ax;
+            r[c] = L.unknown[c] ? L.b[c] - apply_row(L, fine, x, c, i, j, k) : 0.0f;
+        }
+    });
+}
+
+/// One damped Jacobi sweep from x into out (a gather: independent of the thread count).
+void jacobi_sweep(const MultigridLevel& L, bool fine, float w, const std::vector<float>& x, std::vector<float>& out) {
+    const Index3 n = L.n;
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const size_t c = flat_index(n, i, j, k);
+            out[c] = L.unknown[c] ? x[c] + w * (L.b[c] - apply_row(L, fine, x, c, i, j, k)) / L.diag[c] : 0.0f;
         }
     });
 }
@@ -100,9 +113,10 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
     }
     for (auto& L : levels_) {
         const size_t c = L.n.count();
-        L.x.assign(c, 0.0);
-        L.b.assign(c, 0.0);
-        L.r.assign(c, 0.0);
+        L.x.assign(c, 0.0f);
+        L.x2.assign(c, 0.0f);
+        L.b.assign(c, 0.0f);
+        L.r.assign(c, 0.0f);
     }
 }
 
@@ -110,21 +124,25 @@ void MultigridPreconditioner::vcycle(size_t l) {
     MultigridLevel& L = levels_[l];
     const bool fine = l == 0;
     const size_t cells = L.n.count();
-    const double w = params_.jacobi_omega;
-    auto jacobi = [&](int sweeps) {
-        for (int s = 0; s < sweeps; ++s) {
-            residual(L, fine, L.x, L.r);
-            parallel_for_each(cells, [&](size_t c) {
-                if (L.unknown[c]) L.x[c] += w * L.r[c] / L.diag[c];
-            }, 8192);
+    const float w = float(params_.jacobi_omega);
+    // Sweeps from x = 0: the first needs no residual (x = ω b / A_ii).
+    auto jacobi = [&](int sweeps, bool from_zero) {
+        int s = 0;
+        if (from_zero && sweeps == 0) std::fill(L.x.begin(), L.x.end(), 0.0f);
+        if (from_zero && sweeps > 0) {
+            parallel_for_each(cells, [&](size_t c) { L.x[c] = L.unknown[c] ? w * L.b[c] / L.diag[c] : 0.0f; }, 8192);
+            s = 1;
+        }
+        for (; s < sweeps; ++s) {
+            jacobi_sweep(L, fine, w, L.x, L.x2);
+            L.x.swap(L.x2);
         }
     };
-    std::fill(L.x.begin(), L.x.end(), 0.0);
     if (l + 1 == levels_.size()) {
-        jacobi(params_.coarsest_sweeps);
+        jacobi(params_.coarsest_sweeps, true);
         return;
     }
-    jacobi(params_.smoothing_sweeps);
+    jacobi(params_.smoothing_sweeps, true);
     residual(L, fine, L.x, L.r);
     // Restrict: coarse I gathers fine 2I-1 (¼), 2I (¾), 2I+1 (¾), 2I+2 (¼) per axis, over 8.
     MultigridLevel& C = levels_[l + 1];
@@ -133,8 +151,8 @@ void MultigridPreconditioner::vcycle(size_t l) {
         for (int I = 0; I < C.n.x; ++I) {
             const size_t cc = flat_index(C.n, I, J, K);
             if (!C.unknown[cc]) { C.b[cc] = 0; continue; }
-            static constexpr double wt[4] = {0.25, 0.75, 0.75, 0.25};
-            double s = 0;
+            static constexpr float wt[4] = {0.25f, 0.75f, 0.75f, 0.25f};
+            float s = 0;
             for (int dk = 0; dk < 4; ++dk) {
                 const int k = 2 * K - 1 + dk;
                 if (k < 0 || k >= nf.z) continue;
@@ -148,7 +166,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
                     }
                 }
             }
-            C.b[cc] = s / 8.0;
+            C.b[cc] = s * 0.125f;
         }
     });
     vcycle(l + 1);
@@ -159,25 +177,25 @@ void MultigridPreconditioner::vcycle(size_t l) {
             if (!L.unknown[c]) continue;
             const int idx[3] = {i, j, k};
             int lo[3];
-            double wlo[3];
+            float wlo[3];
             for (int a = 0; a < 3; ++a) {
                 // Fine centre in coarse index space: idx/2 - 1/4.
                 lo[a] = (idx[a] % 2 == 0) ? idx[a] / 2 - 1 : idx[a] / 2;
-                wlo[a] = (idx[a] % 2 == 0) ? 0.25 : 0.75;
+                wlo[a] = (idx[a] % 2 == 0) ? 0.25f : 0.75f;
             }
-            double s = 0;
+            float s = 0;
             for (int dk = 0; dk < 2; ++dk) {
                 const int K = lo[2] + dk;
                 if (K < 0 || K >= C.n.z) continue;
-                const double wk = dk ? 1 - wlo[2] : wlo[2];
+                const float wk = dk ? 1 - wlo[2] : wlo[2];
                 for (int dj = 0; dj < 2; ++dj) {
                     const int J = lo[1] + dj;
                     if (J < 0 || J >= C.n.y) continue;
-                    const double wj = dj ? 1 - wlo[1] : wlo[1];
+                    const float wj = dj ? 1 - wlo[1] : wlo[1];
                     for (int di = 0; di < 2; ++di) {
                         const int I = lo[0] + di;
                         if (I < 0 || I >= C.n.x) continue;
-                        const double wi = di ? 1 - wlo[0] : wlo[0];
+                        const float wi = di ? 1 - wlo[0] : wlo[0];
                         s += wi * wj * wk * C.x[flat_index(C.n, I, J, K)];
                     }
                 }
@@ -185,13 +203,13 @@ void MultigridPreconditioner::vcycle(size_t l) {
             L.x[c] += s;
         }
     });
-    jacobi(params_.smoothing_sweeps);
+    jacobi(params_.smoothing_sweeps, false);
 }
 
 void MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {
     MultigridLevel& L0 = levels_[0];
-    std::fill(L0.b.begin(), L0.b.end(), 0.0);
-    parallel_for_each(A.size(), [&](size_t u) { L0.b[A.cell_of_unknown[u]] = r[u]; }, 8192);
+    std::fill(L0.b.begin(), L0.b.end(), 0.0f);
+    parallel_for_each(A.size(), [&](size_t u) { L0.b[A.cell_of_unknown[u]] = float(r[u]); }, 8192);
     vcycle(0);
     parallel_for_each(A.size(), [&](size_t u) { z[u] = L0.x[A.cell_of_unknown[u]]; }, 8192);
 }

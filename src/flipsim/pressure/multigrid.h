@@ -4,7 +4,8 @@
 /// levels halve the grid: a coarse cell with any non-unknown (AIR) child is p = 0, otherwise it
 /// is an unknown if any child is (McAdams et al.), and its operator is the plain 7-point stencil at twice the spacing (1/4 per level in the dx²-scaled
 /// units of poisson.h) with AIR neighbours as p = 0 and domain sides closed. Smoothing is
-/// damped Jacobi with the same number of sweeps before and after, restriction is the
+/// damped Jacobi with the same number of sweeps before and after (each sweep one fused pass,
+/// x' = x + ω (b - A x) / A_ii, into a second buffer), restriction is the
 /// transpose of trilinear prolongation over 8, so the V-cycle is a fixed symmetric positive
 /// definite operator, as CG needs. Every loop is a gather: the result does not depend on the
 /// thread count.
@@ -22,7 +23,9 @@ struct MultigridLevel {
     std::vector<float> diag;       ///< A_ii
     std::vector<float> plus[3];    ///< coupling to the +axis neighbour (<= 0); level 0 only
     float coarse_off = 0;          ///< coupling on coarse levels (uniform)
-    std::vector<double> x, b, r;
+    // Single precision is enough inside a preconditioner (CG itself runs in double) and halves
+    // the memory traffic of every sweep.
+    std::vector<float> x, b, r, x2;
 };
 
 struct MultigridParams {
