@@ -30,7 +30,8 @@ inline float apply_row(const MultigridLevel& L, bool fine, const std::vector<flo
 void residual(const MultigridLevel& L, bool fine, const std::vector<float>& x, std::vector<float>& r) {
     const Index3 n = L.n;
     parallel_rows(n.y, n.z, [&](int j, int k) {
-        for (int i = 0; i < n.x; ++i) {
+        const size_t row = size_t(j) + size_t(n.y) * size_t(k);
+        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
             const size_t c = flat_index(n, i, j, k);
             r[c] = L.unknown[c] ? L.b[c] - apply_row(L, fine, x, c, i, j, k) : 0.0f;
         }
@@ -41,7 +42,8 @@ void residual(const MultigridLevel& L, bool fine, const std::vector<float>& x, s
 void jacobi_sweep(const MultigridLevel& L, bool fine, float w, const std::vector<float>& x, std::vector<float>& out) {
     const Index3 n = L.n;
     parallel_rows(n.y, n.z, [&](int j, int k) {
-        for (int i = 0; i < n.x; ++i) {
+        const size_t row = size_t(j) + size_t(n.y) * size_t(k);
+        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
             const size_t c = flat_index(n, i, j, k);
             out[c] = L.unknown[c] ? x[c] + w * (L.b[c] - apply_row(L, fine, x, c, i, j, k)) / L.diag[c] : 0.0f;
         }
@@ -113,6 +115,17 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
     }
     for (auto& L : levels_) {
         const size_t c = L.n.count();
+        const size_t rows = size_t(L.n.y) * size_t(L.n.z);
+        L.row_begin.assign(rows, 0);
+        L.row_end.assign(rows, 0);
+        for (size_t row = 0; row < rows; ++row) {
+            const size_t base = row * size_t(L.n.x);
+            int b = 0, e = L.n.x;
+            while (b < e && !L.unknown[base + size_t(b)]) ++b;
+            while (e > b && !L.unknown[base + size_t(e - 1)]) --e;
+            L.row_begin[row] = b;
+            L.row_end[row] = e;
+        }
         L.x.assign(c, 0.0f);
         L.x2.assign(c, 0.0f);
         L.b.assign(c, 0.0f);
@@ -123,14 +136,19 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
 void MultigridPreconditioner::vcycle(size_t l) {
     MultigridLevel& L = levels_[l];
     const bool fine = l == 0;
-    const size_t cells = L.n.count();
     const float w = float(params_.jacobi_omega);
     // Sweeps from x = 0: the first needs no residual (x = ω b / A_ii).
     auto jacobi = [&](int sweeps, bool from_zero) {
         int s = 0;
         if (from_zero && sweeps == 0) std::fill(L.x.begin(), L.x.end(), 0.0f);
         if (from_zero && sweeps > 0) {
-            parallel_for_each(cells, [&](size_t c) { L.x[c] = L.unknown[c] ? w * L.b[c] / L.diag[c] : 0.0f; }, 8192);
+            parallel_rows(L.n.y, L.n.z, [&](int j, int k) {
+                const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
+                for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
+                    const size_t c = flat_index(L.n, i, j, k);
+                    L.x[c] = L.unknown[c] ? w * L.b[c] / L.diag[c] : 0.0f;
+                }
+            });
             s = 1;
         }
         for (; s < sweeps; ++s) {
@@ -148,7 +166,8 @@ void MultigridPreconditioner::vcycle(size_t l) {
     MultigridLevel& C = levels_[l + 1];
     const Index3 nf = L.n;
     parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
-        for (int I = 0; I < C.n.x; ++I) {
+        const size_t row = size_t(J) + size_t(C.n.y) * size_t(K);
+        for (int I = C.row_begin[row]; I < C.row_end[row]; ++I) {
             const size_t cc = flat_index(C.n, I, J, K);
             if (!C.unknown[cc]) { C.b[cc] = 0; continue; }
             static constexpr float wt[4] = {0.25f, 0.75f, 0.75f, 0.25f};
@@ -172,7 +191,8 @@ void MultigridPreconditioner::vcycle(size_t l) {
     vcycle(l + 1);
     // Prolong (trilinear) and add.
     parallel_rows(nf.y, nf.z, [&](int j, int k) {
-        for (int i = 0; i < nf.x; ++i) {
+        const size_t row = size_t(j) + size_t(nf.y) * size_t(k);
+        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
             const size_t c = flat_index(nf, i, j, k);
             if (!L.unknown[c]) continue;
             const int idx[3] = {i, j, k};

@@ -26,6 +26,9 @@ struct MultigridLevel {
     // Single precision is enough inside a preconditioner (CG itself runs in double) and halves
     // the memory traffic of every sweep.
     std::vector<float> x, b, r, x2;
+    /// Per x-row (j + ny·k) the first and one-past-last i holding an unknown (equal: none).
+    /// Sweeps visit only these spans; cells outside hold 0 in every vector.
+    std::vector<int32_t> row_begin, row_end;
 };
 
 struct MultigridParams {
