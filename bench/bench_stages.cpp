@@ -6,6 +6,7 @@
 #include "flipsim/sim/simulation.h"
 #include "flipsim/stages/advect.h"
 #include "flipsim/stages/g2p.h"
+#include "flipsim/pressure/multigrid.h"
 #include "flipsim/stages/p2g.h"
 
 using namespace flipsim;
@@ -51,6 +52,28 @@ static void BM_AdvectRK2(benchmark::State& st) {
     for (auto _ : st) advect_particles(sim.velocity(), 1e-6, AdvectionScheme::RK2, sim.grid(), p);
 }
 BENCHMARK(BM_AdvectRK2)->Arg(64)->Unit(benchmark::kMillisecond);
+
+// One multigrid V-cycle (the MGPCG preconditioner) on the substep's pressure system, and
+// building its hierarchy, which MGPCG does once per solve.
+static void BM_VCycle(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    const PoissonSystem& A = sim.projection().system;
+    MultigridPreconditioner mg;
+    mg.build(A);
+    std::vector<double> r(A.size(), 1.0), z(A.size());
+    for (auto _ : st) mg.apply(A, r, z);
+    st.counters["unknowns"] = double(A.size());
+    st.counters["levels"] = double(mg.levels());
+}
+BENCHMARK(BM_VCycle)->Arg(64)->Unit(benchmark::kMillisecond);
+
+static void BM_MultigridBuild(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    const PoissonSystem& A = sim.projection().system;
+    MultigridPreconditioner mg;
+    for (auto _ : st) mg.build(A);
+}
+BENCHMARK(BM_MultigridBuild)->Arg(64)->Unit(benchmark::kMillisecond);
 
 static void BM_Substep(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));

@@ -57,79 +57,90 @@ bool multigrid_applicable(const PoissonSystem& A) {
     return true;
 }
 
+namespace {
+template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
+    v.resize(n);
+    parallel_for_each(n, [&](size_t c) { v[c] = value; }, 16384);
+}
+}  // namespace
+
 void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParams& p) {
+    // Runs once per solve, so every pass is parallel and the levels' storage is reused.
     params_ = p;
-    levels_.clear();
-    // Level 0: the fine operator on the full grid.
-    MultigridLevel L0;
-    L0.n = A.n;
-    const size_t cells = A.n.count();
-    L0.unknown.assign(cells, 0);
-    L0.diag.assign(cells, 1.0f);
-    for (int a = 0; a < 3; ++a) L0.plus[a].assign(cells, 0.0f);
-    for (size_t u = 0; u < A.size(); ++u) {
-        const size_t c = A.cell_of_unknown[u];
-        L0.unknown[c] = 1;
-        L0.diag[c] = float(A.diag[u]);
-        for (int a = 0; a < 3; ++a) L0.plus[a][c] = float(A.plus[a][u]);
-    }
-    levels_.push_back(std::move(L0));
-    // Coarser levels (labels as in McAdams et al., below).
-    float scale = 1.0f;
+    // Level sizes: halve until an axis would drop below coarsest_size.
+    std::vector<Index3> sizes{A.n};
     while (true) {
-        const MultigridLevel& F = levels_.back();
-        const Index3 nf = F.n;
-        if (std::min({nf.x, nf.y, nf.z}) / 2 < p.coarsest_size && levels_.size() > 1) break;
+        const Index3 nf = sizes.back();
+        if (std::min({nf.x, nf.y, nf.z}) / 2 < p.coarsest_size && sizes.size() > 1) break;
         if (std::min({nf.x, nf.y, nf.z}) < 2 * p.coarsest_size) break;
-        MultigridLevel C;
-        C.n = {(nf.x + 1) / 2, (nf.y + 1) / 2, (nf.z + 1) / 2};
+        sizes.push_back({(nf.x + 1) / 2, (nf.y + 1) / 2, (nf.z + 1) / 2});
+    }
+    levels_.resize(sizes.size());
+    // Level 0: the fine operator on the full grid.
+    {
+        MultigridLevel& L0 = levels_[0];
+        L0.n = A.n;
+        const size_t cells = A.n.count();
+        fill_parallel(L0.unknown, cells, uint8_t(0));
+        fill_parallel(L0.diag, cells, 1.0f);
+        for (int a = 0; a < 3; ++a) fill_parallel(L0.plus[a], cells, 0.0f);
+        parallel_for_each(A.size(), [&](size_t u) {
+            const size_t c = A.cell_of_unknown[u];
+            L0.unknown[c] = 1;
+            L0.diag[c] = float(A.diag[u]);
+            for (int a = 0; a < 3; ++a) L0.plus[a][c] = float(A.plus[a][u]);
+        }, 8192);
+    }
+    // Coarser levels (labels as in McAdams et al. 2010): a coarse cell with any AIR (Dirichlet)
+    // child is Dirichlet; else it is an unknown if any child is. Each coarse cell gathers its
+    // children.
+    float scale = 1.0f;
+    for (size_t l = 1; l < levels_.size(); ++l) {
+        const MultigridLevel& F = levels_[l - 1];
+        MultigridLevel& C = levels_[l];
+        const Index3 nf = F.n;
+        C.n = sizes[l];
         const size_t cc = C.n.count();
-        // McAdams et al. 2010: a coarse cell with any AIR (Dirichlet) child is Dirichlet; else it
-        // is an unknown if any child is.
-        C.unknown.assign(cc, 0);
-        std::vector<uint8_t> dirichlet(cc, 0);
-        for (int k = 0; k < nf.z; ++k)
-            for (int j = 0; j < nf.y; ++j)
-                for (int i = 0; i < nf.x; ++i) {
-                    const size_t c = flat_index(C.n, i / 2, j / 2, k / 2);
-                    if (F.unknown[flat_index(nf, i, j, k)]) C.unknown[c] = 1;
-                    else dirichlet[c] = 1;
-                }
-        for (size_t c = 0; c < cc; ++c)
-            if (dirichlet[c]) C.unknown[c] = 0;
+        C.unknown.resize(cc);
+        C.diag.resize(cc);
+        for (int a = 0; a < 3; ++a) C.plus[a].clear();
         scale *= 0.25f;
         C.coarse_off = -scale;
-        C.diag.assign(cc, 1.0f);
-        // Diagonal: every in-domain neighbour counts (unknown: coupled; not: p = 0, as AIR).
-        for (int k = 0; k < C.n.z; ++k)
-            for (int j = 0; j < C.n.y; ++j)
-                for (int i = 0; i < C.n.x; ++i) {
-                    const size_t c = flat_index(C.n, i, j, k);
-                    if (!C.unknown[c]) continue;
-                    int faces = 0;
-                    const int idx[3] = {i, j, k};
-                    for (int a = 0; a < 3; ++a) faces += (idx[a] > 0) + (idx[a] + 1 < C.n[a]);
-                    C.diag[c] = scale * float(faces);
-                }
-        levels_.push_back(std::move(C));
+        parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
+            for (int I = 0; I < C.n.x; ++I) {
+                bool any_unknown = false, any_dirichlet = false;
+                for (int dk = 0; dk < 2; ++dk)
+                    for (int dj = 0; dj < 2; ++dj)
+                        for (int di = 0; di < 2; ++di) {
+                            const int i = 2 * I + di, j = 2 * J + dj, k = 2 * K + dk;
+                            if (i >= nf.x || j >= nf.y || k >= nf.z) continue;
+                            (F.unknown[flat_index(nf, i, j, k)] ? any_unknown : any_dirichlet) = true;
+                        }
+                const size_t c = flat_index(C.n, I, J, K);
+                C.unknown[c] = any_unknown && !any_dirichlet;
+                // Diagonal: every in-domain neighbour counts (unknown: coupled; not: p = 0, as AIR).
+                const int faces = (I > 0) + (I + 1 < C.n.x) + (J > 0) + (J + 1 < C.n.y) + (K > 0) + (K + 1 < C.n.z);
+                C.diag[c] = C.unknown[c] ? scale * float(faces) : 1.0f;
+            }
+        });
     }
     for (auto& L : levels_) {
         const size_t c = L.n.count();
         const size_t rows = size_t(L.n.y) * size_t(L.n.z);
-        L.row_begin.assign(rows, 0);
-        L.row_end.assign(rows, 0);
-        for (size_t row = 0; row < rows; ++row) {
+        L.row_begin.resize(rows);
+        L.row_end.resize(rows);
+        parallel_for_each(rows, [&](size_t row) {
             const size_t base = row * size_t(L.n.x);
             int b = 0, e = L.n.x;
             while (b < e && !L.unknown[base + size_t(b)]) ++b;
             while (e > b && !L.unknown[base + size_t(e - 1)]) --e;
             L.row_begin[row] = b;
             L.row_end[row] = e;
-        }
-        L.x.assign(c, 0.0f);
-        L.x2.assign(c, 0.0f);
-        L.b.assign(c, 0.0f);
-        L.r.assign(c, 0.0f);
+        }, 256);
+        fill_parallel(L.x, c, 0.0f);
+        fill_parallel(L.x2, c, 0.0f);
+        fill_parallel(L.b, c, 0.0f);
+        fill_parallel(L.r, c, 0.0f);
     }
 }
 
