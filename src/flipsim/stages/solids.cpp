@@ -71,7 +71,8 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
     } else {
         // Solid SDF at the grid nodes, evaluated only near an obstacle.
         const Index3 nn{n.x + 1, n.y + 1, n.z + 1};
-        Array3<float> node(nn);
+        Array3<float>& node = out.node_phi;  // kept: moving obstacles rebuild it every substep
+        if (node.size() != nn) node.resize(nn);
         const double reach = 2.0 * g.dx;
         parallel_rows(nn.y, nn.z, [&](int j, int k) {
             for (int i = 0; i < nn.x; ++i) {

@@ -34,6 +34,7 @@ struct SolidGrid {
     Array3<float> open;           ///< open volume fraction per cell (obstacles only, not walls)
     Array3<float> center_phi;     ///< mean of the obstacle SDF at the cell's 8 corners (+large where far)
     Array3<uint8_t> near;         ///< 1: part solid (open < 1) or (cut cells) centre within a cell of a solid
+    Array3<float> node_phi;       ///< obstacle SDF at the grid nodes, (n+1)³ (+large where far)
     bool has_obstacles = false;
 };
 
