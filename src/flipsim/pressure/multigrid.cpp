@@ -49,6 +49,20 @@ void jacobi_sweep(const MultigridLevel& L, bool fine, float w, const std::vector
         }
     });
 }
+/// One Gauss-Seidel half sweep over the cells of one colour ((i + j + k) % 2), in place: each
+/// reads only the other colour, so the result does not depend on the order or thread count.
+void color_sweep(MultigridLevel& L, bool fine, int color) {
+    const Index3 n = L.n;
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        const size_t row = size_t(j) + size_t(n.y) * size_t(k);
+        int i0 = L.row_begin[row];
+        if (((i0 + j + k) & 1) != color) ++i0;
+        for (int i = i0; i < L.row_end[row]; i += 2) {
+            const size_t c = flat_index(n, i, j, k);
+            if (L.unknown[c]) L.x[c] += (L.b[c] - apply_row(L, fine, L.x, c, i, j, k)) / L.diag[c];
+        }
+    });
+}
 }  // namespace
 
 bool multigrid_applicable(const PoissonSystem& A) {
@@ -171,7 +185,24 @@ void MultigridPreconditioner::vcycle(size_t l) {
         jacobi(params_.coarsest_sweeps, true);
         return;
     }
-    jacobi(params_.smoothing_sweeps, true);
+    // Pre-smoothing: red-black Gauss-Seidel, red then black; post-smoothing mirrors it (black
+    // then red), so the V-cycle stays symmetric.
+    auto pre = [&] {
+        if (params_.red_black) {
+            std::fill(L.x.begin(), L.x.end(), 0.0f);
+            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, fine, 0); color_sweep(L, fine, 1); }
+        } else {
+            jacobi(params_.smoothing_sweeps, true);
+        }
+    };
+    auto post = [&] {
+        if (params_.red_black) {
+            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, fine, 1); color_sweep(L, fine, 0); }
+        } else {
+            jacobi(params_.smoothing_sweeps, false);
+        }
+    };
+    pre();
     residual(L, fine, L.x, L.r);
     // Restrict: coarse I gathers fine 2I-1 (¼), 2I (¾), 2I+1 (¾), 2I+2 (¼) per axis, over 8.
     MultigridLevel& C = levels_[l + 1];
@@ -234,7 +265,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
             L.x[c] += s;
         }
     });
-    jacobi(params_.smoothing_sweeps, false);
+    post();
 }
 
 void MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {

@@ -4,8 +4,9 @@
 /// levels halve the grid: a coarse cell with any non-unknown (AIR) child is p = 0, otherwise it
 /// is an unknown if any child is (McAdams et al.), and its operator is the plain 7-point stencil at twice the spacing (1/4 per level in the dx²-scaled
 /// units of poisson.h) with AIR neighbours as p = 0 and domain sides closed. Smoothing is
-/// damped Jacobi with the same number of sweeps before and after (each sweep one fused pass,
-/// x' = x + ω (b - A x) / A_ii, into a second buffer), restriction is the
+/// red-black Gauss-Seidel, red then black before the coarse correction and black then red
+/// after it (or damped Jacobi, each sweep one fused pass x' = x + ω (b - A x) / A_ii into a
+/// second buffer; the coarsest level always uses Jacobi), restriction is the
 /// transpose of trilinear prolongation over 8, so the V-cycle is a fixed symmetric positive
 /// definite operator, as CG needs. Every loop is a gather: the result does not depend on the
 /// thread count.
@@ -32,7 +33,10 @@ struct MultigridLevel {
 };
 
 struct MultigridParams {
-    int smoothing_sweeps = 4;   ///< Jacobi sweeps before and after the coarse correction
+    int smoothing_sweeps = 2;   ///< sweeps before and after the coarse correction
+    /// Red-black Gauss-Seidel (2 sweeps reach the iteration count of 4 damped-Jacobi sweeps,
+    /// for less work) instead of damped Jacobi.
+    bool red_black = true;
     double jacobi_omega = 0.8;
     int coarsest_sweeps = 30;
     int coarsest_size = 4;      ///< stop coarsening when an axis would go below this
