@@ -1,19 +1,47 @@
 #include "flipsim/stages/extrapolate.h"
 
+#include <algorithm>
+#include <vector>
+
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
 
 void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVelocity& vel,
                           Array3<uint8_t>& old) {
+    std::vector<int32_t> first, last;  // per row of the previous layer's flags: valid span
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         Array3<float>& u = vel[a];
         Array3<uint8_t>& fl = valid[a];
+        const size_t rows = size_t(s.y) * size_t(s.z);
+        first.resize(rows);
+        last.resize(rows);
         for (int layer = 0; layer < layers; ++layer) {
             old = fl;
+            parallel_for_each(rows, [&](size_t row) {
+                const uint8_t* f = &old[row * size_t(s.x)];
+                int b = 0, e = s.x - 1;
+                while (b < s.x && !f[b]) ++b;
+                while (e >= 0 && !f[e]) --e;
+                first[row] = b;  // b > e: no valid face in the row
+                last[row] = e;
+            }, 256);
             parallel_rows(s.y, s.z, [&](int j, int k) {
-                for (int i = 0; i < s.x; ++i) {
+                // A face can gain a value only next to a valid one: scan just past the valid
+                // spans of this row and of the four rows beside it.
+                int lo = s.x, hi = -1;
+                auto widen = [&](int jj, int kk) {
+                    if (jj < 0 || jj >= s.y || kk < 0 || kk >= s.z) return;
+                    const size_t r = size_t(jj) + size_t(s.y) * size_t(kk);
+                    if (first[r] > last[r]) return;
+                    lo = std::min(lo, first[r] - 1);
+                    hi = std::max(hi, last[r] + 1);
+                };
+                widen(j, k); widen(j - 1, k); widen(j + 1, k); widen(j, k - 1); widen(j, k + 1);
+                lo = std::max(lo, 0);
+                hi = std::min(hi, s.x - 1);
+                for (int i = lo; i <= hi; ++i) {
                     if (old(i, j, k)) continue;
                     double sum = 0;
                     int cnt = 0;
