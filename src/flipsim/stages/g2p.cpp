@@ -10,12 +10,11 @@ void grid_to_particles(const MacVelocity& vnew, const MacVelocity& vold, double 
     const double pic = 1.0 - flip_ratio;
     parallel_for_each(p.size(), [&](size_t i) {
         const Vec3d x = p.position(i);
-        const Vec3d un = sample_velocity(vnew, g, x);
+        Vec3d un, uo;
+        if (flip_ratio > 0.0) sample_velocity_pair(vnew, vold, g, x, un, uo);
+        else un = sample_velocity(vnew, g, x);
         Vec3d v = un * pic;
-        if (flip_ratio > 0.0) {
-            const Vec3d uo = sample_velocity(vold, g, x);
-            v += (p.velocity(i) + un - uo) * flip_ratio;
-        }
+        if (flip_ratio > 0.0) v += (p.velocity(i) + un - uo) * flip_ratio;
         p.vx[i] = float(v.x);
         p.vy[i] = float(v.y);
         p.vz[i] = float(v.z);
