@@ -20,7 +20,10 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
     const double r_sparse = std::min(r_bulk, std::cbrt(3.0 / (4.0 * kPi * ppc)) * g.dx);
     // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
     const double k_surface = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;
-    const int reach = int(std::ceil(prm.kernel_radius + 0.5));
+    // Cells whose particles can lie within R of the cell centre x = i + ½: [i + ½ - R, i + ½ + R]
+    // spans cells i - ceil(R - ½) … i + ceil(R - ½) (mirror images across a wall come from
+    // particles in that range too).
+    const int reach = int(std::ceil(prm.kernel_radius - 0.5));
     const Index3 n = g.n;
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
