@@ -403,7 +403,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         }
         {
             Obj pr = so.child("pressure");
-            v.pressure_solver = pr.choice("solver", "mic0pcg", {"mic0pcg", "mgpcg"}) == "mgpcg"
+            v.pressure_solver = pr.choice("solver", "mgpcg", {"mic0pcg", "mgpcg"}) == "mgpcg"
                                     ? PressureSolverKind::Mgpcg : PressureSolverKind::Mic0Pcg;
             v.pressure_tolerance = pr.number("tolerance", 1e-6, 0, 0.1, true);
             v.pressure_max_iterations = int(pr.integer("max_iterations", 2000, 1, 1000000));

@@ -34,7 +34,7 @@ struct SolverSettings {
     LevelSetParams level_set;
     bool volume_correction = true;  ///< density-based position correction (density_correction.h)
     // pressure
-    PressureSolverKind pressure_solver = PressureSolverKind::Mic0Pcg;
+    PressureSolverKind pressure_solver = PressureSolverKind::Mgpcg;
     double pressure_tolerance = 1e-6;
     int pressure_max_iterations = 2000;
     bool ghost_fluid = true;
