@@ -32,8 +32,9 @@ struct Stencil {
 
 inline Stencil make_stencil(const GridSpec& g, Index3 size, const Lattice& l, const Vec3d& p) {
     Stencil s;
+    const double inv_dx = 1.0 / g.dx;  // one division, not three
     for (int a = 0; a < 3; ++a) {
-        double x = (p[a] - g.origin[a]) / g.dx - l.offset[a];
+        double x = (p[a] - g.origin[a]) * inv_dx - l.offset[a];
         const int n = size[a];
         if (n <= 1) {
             s.base[a] = 0; s.frac[a] = 0.0; s.step[a] = 0;
