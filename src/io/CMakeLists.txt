@@ -2,6 +2,7 @@
 add_library(flipsim_io
   scene_json.cpp
   mesh_io.cpp
+  input_file.cpp
   ply.cpp
   output.cpp
 )

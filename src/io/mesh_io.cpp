@@ -7,11 +7,10 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <sstream>
 
 #include "flipsim/core/error.h"
+#include "io/input_file.h"
 
 namespace flipsim::io {
 
@@ -20,18 +19,6 @@ namespace {
 std::string lower(std::string s) {
     for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
     return s;
-}
-
-std::string read_all(const std::string& path) {
-    namespace fs = std::filesystem;
-    std::error_code ec;
-    if (!fs::exists(path, ec)) throw InputError(path, "", "cannot read mesh file: no such file");
-    if (fs::is_directory(path, ec)) throw InputError(path, "", "cannot read mesh file: it is a directory");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw InputError(path, "", "cannot read mesh file: permission denied or unreadable");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
 }
 
 std::string at_line(size_t line) { return std::to_string(line); }
@@ -415,7 +402,7 @@ TriangleMesh read_mesh(const std::string& path) {
     const std::string ext = lower(std::filesystem::path(path).extension().string());
     if (ext != ".obj" && ext != ".ply" && ext != ".stl")
         throw InputError(path, "", "unknown mesh format '" + ext + "' (expected .obj, .ply or .stl)");
-    const std::string text = read_all(path);
+    const std::string text = read_input_file(path, "mesh");
     TriangleMesh m = ext == ".obj" ? read_obj(path, text) : ext == ".ply" ? read_ply(path, text) : read_stl(path, text);
     if (m.triangles.empty()) throw InputError(path, "", "the mesh has no triangles");
     return m;

@@ -11,6 +11,7 @@
 
 #include "flipsim/core/error.h"
 #include "flipsim/geometry/mesh_sdf.h"
+#include "io/input_file.h"
 #include "io/mesh_io.h"
 
 namespace flipsim::io {
@@ -498,14 +499,7 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::v
 
 Scene load_scene_file(const std::string& path, const std::vector<Override>& overrides) {
     namespace fs = std::filesystem;
-    std::error_code ec;
-    if (!fs::exists(path, ec)) throw InputError(path, "", "cannot read scene file: no such file");
-    if (fs::is_directory(path, ec)) throw InputError(path, "", "cannot read scene file: it is a directory");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw InputError(path, "", "cannot read scene file: permission denied or unreadable");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    std::string text = ss.str();
+    const std::string text = read_input_file(path, "scene");
     if (text.find_first_not_of(" \t\r\n") == std::string::npos)
         throw InputError(path, "1:1", "the scene file is empty; expected a JSON object");
     return parse_scene(text, path, overrides, fs::path(path).stem().string());

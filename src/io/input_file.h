@@ -1,0 +1,12 @@
+/// @file io/input_file.h
+/// Reading a user's input file whole, with the one message per failure the CLI promises.
+#pragma once
+#include <string>
+
+namespace flipsim::io {
+
+/// The file's bytes. `kind` names it in errors ("scene", "mesh"): an InputError says
+/// "cannot read <kind> file: no such file" (or: it is a directory / permission denied).
+std::string read_input_file(const std::string& path, const std::string& kind);
+
+}  // namespace flipsim::io
