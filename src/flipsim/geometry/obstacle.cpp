@@ -41,7 +41,7 @@ void corners_of(const Vec3d& lo, const Vec3d& hi, Vec3d out[8]) {
 }
 }  // namespace
 
-SolidStep::SolidStep(const std::vector<Obstacle>& obstacles, double t0, double dt) : t0_(t0), dt_(dt) {
+SolidStep::SolidStep(const std::vector<Obstacle>& obstacles, double t0, double dt) : dt_(dt) {
     placed_.reserve(obstacles.size());
     for (const Obstacle& o : obstacles) {
         Placed p;
@@ -130,6 +130,11 @@ bool SolidStep::may_touch(const Vec3d& lo, const Vec3d& hi, double margin) const
         if (overlap) return true;
     }
     return false;
+}
+
+bool any_moving(const std::vector<Obstacle>& obstacles) {
+    return std::any_of(obstacles.begin(), obstacles.end(),
+                       [](const Obstacle& o) { return o.motion.kind != MotionKind::Static; });
 }
 
 double max_obstacle_speed(const std::vector<Obstacle>& obstacles, double t, double h) {

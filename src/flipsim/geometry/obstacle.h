@@ -46,8 +46,6 @@ class SolidStep {
     SolidStep(const std::vector<Obstacle>& obstacles, double t0, double dt);
 
     bool empty() const { return placed_.empty(); }
-    double t0() const { return t0_; }
-    double dt() const { return dt_; }
 
     /// Union SDF at sub-time s (0 = t0, kSamples = t0 + dt). Infinite with no obstacle.
     double phi(const Vec3d& p, int s = kSamples) const;
@@ -73,8 +71,11 @@ class SolidStep {
     int nearest(const Vec3d& p, int s) const;
 
     std::vector<Placed> placed_;
-    double t0_ = 0, dt_ = 0, max_speed_ = 0;
+    double dt_ = 0, max_speed_ = 0;
 };
+
+/// True when some obstacle has a motion (so the solid grid must be rebuilt every substep).
+bool any_moving(const std::vector<Obstacle>& obstacles);
 
 /// Largest obstacle speed at time t (over [t, t + h]), for the substep size.
 double max_obstacle_speed(const std::vector<Obstacle>& obstacles, double t, double h);

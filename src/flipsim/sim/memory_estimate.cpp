@@ -11,8 +11,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     MemoryEstimate e;
     const GridSpec g = s.grid();
     const bool obstacles = !s.obstacles.empty();
-    const bool moving = std::any_of(s.obstacles.begin(), s.obstacles.end(),
-                                    [](const Obstacle& o) { return o.motion.kind != MotionKind::Static; });
+    const bool moving = any_moving(s.obstacles);
     SeedParams sp;
     sp.particles_per_cell = s.solver.particles_per_cell;
     sp.seed = s.solver.seed;

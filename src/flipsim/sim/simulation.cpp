@@ -52,8 +52,7 @@ double Simulation::cfl_dt() const {
 }
 
 void Simulation::place_solids(double dt) {
-    const bool moving = std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(),
-                                    [](const Obstacle& o) { return o.motion.kind != MotionKind::Static; });
+    const bool moving = any_moving(scene_.obstacles);
     if (solid_built_ && !moving) return;  // static solids: built once
     solids_ = SolidStep(scene_.obstacles, time_, dt);
     build_solid_grid(solids_, scene_.sides, scene_.solver.cut_cells, grid_, solid_);

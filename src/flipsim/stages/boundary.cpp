@@ -4,18 +4,26 @@
 
 namespace flipsim {
 
+void close_domain_walls(const DomainSides& sides, FaceWeights& weights, MacVelocity* vel) {
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = weights[a].size();
+        const int b = (a + 1) % 3, c = (a + 2) % 3;
+        for (int side = 0; side < 2; ++side) {
+            if (sides.open[a][side]) continue;
+            Index3 f;
+            f[a] = side == 0 ? 0 : fs[a] - 1;
+            for (f[c] = 0; f[c] < fs[c]; ++f[c])
+                for (f[b] = 0; f[b] < fs[b]; ++f[b]) {
+                    weights[a](f.x, f.y, f.z) = 0.0f;
+                    if (vel) (*vel)[a](f.x, f.y, f.z) = 0.0f;
+                }
+        }
+    }
+}
+
 FaceWeights domain_face_weights(const GridSpec& g) {
     FaceWeights w(g, 1.0f);
-    for (int a = 0; a < 3; ++a) {
-        const Index3 s = g.face_size(a);
-        Array3<float>& arr = w[a];
-        for (int k = 0; k < s.z; ++k)
-            for (int j = 0; j < s.y; ++j)
-                for (int i = 0; i < s.x; ++i) {
-                    const int idx = a == 0 ? i : (a == 1 ? j : k);
-                    if (idx == 0 || idx == s[a] - 1) arr(i, j, k) = 0.0f;
-                }
-    }
+    close_domain_walls(DomainSides{}, w);
     return w;
 }
 

@@ -11,6 +11,20 @@ namespace flipsim {
 
 using FaceWeights = MacArrays<float>;
 
+/// Which domain sides are open (liquid leaves through them); the rest are free-slip walls.
+struct DomainSides {
+    bool open[3][2] = {{false, false}, {false, false}, {false, false}};  ///< [axis][min, max]
+    bool any_open() const {
+        for (const auto& a : open)
+            if (a[0] || a[1]) return true;
+        return false;
+    }
+};
+
+/// Closes the domain sides that are walls: weight 0 on their outermost faces and, with `vel`
+/// given, velocity 0 there (walls at rest). Open sides are left as they are.
+void close_domain_walls(const DomainSides& sides, FaceWeights& weights, MacVelocity* vel = nullptr);
+
 /// Open fractions for a box domain with solid walls: 0 on the outermost faces, 1 elsewhere.
 FaceWeights domain_face_weights(const GridSpec& g);
 

@@ -149,24 +149,7 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
         }
     }
     // Domain sides: closed walls at rest, unless declared open.
-    for (int a = 0; a < 3; ++a) {
-        const Index3 fs = g.face_size(a);
-        Array3<float>& w = out.weights[a];
-        for (int side = 0; side < 2; ++side) {
-            if (sides.open[a][side]) continue;
-            const int idx = side == 0 ? 0 : fs[a] - 1;
-            const int b = (a + 1) % 3, c = (a + 2) % 3;
-            for (int q = 0; q < fs[c]; ++q)
-                for (int r = 0; r < fs[b]; ++r) {
-                    Index3 f;
-                    f[a] = idx;
-                    f[b] = r;
-                    f[c] = q;
-                    w(f.x, f.y, f.z) = 0.0f;
-                    out.velocity[a](f.x, f.y, f.z) = 0.0f;
-                }
-        }
-    }
+    close_domain_walls(sides, out.weights, &out.velocity);
 }
 
 }  // namespace flipsim

@@ -18,15 +18,6 @@
 
 namespace flipsim {
 
-/// Which domain sides are open (liquid leaves through them); the rest are free-slip walls.
-struct DomainSides {
-    bool open[3][2] = {{false, false}, {false, false}, {false, false}};  ///< [axis][min, max]
-    bool any_open() const {
-        for (const auto& a : open)
-            if (a[0] || a[1]) return true;
-        return false;
-    }
-};
 
 struct SolidGrid {
     FaceWeights weights;          ///< open fraction per face, walls included
