@@ -408,6 +408,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                                     ? PressureSolverKind::Mgpcg : PressureSolverKind::Mic0Pcg;
             v.pressure_tolerance = pr.number("tolerance", 1e-6, 0, 0.1, true);
             v.pressure_max_iterations = int(pr.integer("max_iterations", 2000, 1, 1000000));
+            v.pressure_warm_start = pr.boolean("warm_start", true);
             v.ghost_fluid = pr.boolean("ghost_fluid", true);
             v.cut_cells = so.boolean("cut_cells", true);
             v.theta_min = pr.number("theta_min", 0.01, 0, 0.5, true);
@@ -561,6 +562,7 @@ std::string scene_to_json(const Scene& s) {
                {"pressure", {{"solver", std::string(to_string(v.pressure_solver))},
                              {"tolerance", v.pressure_tolerance},
                              {"max_iterations", v.pressure_max_iterations},
+                             {"warm_start", v.pressure_warm_start},
                              {"ghost_fluid", v.ghost_fluid},
                              {"theta_min", v.theta_min}}}};
     so["cut_cells"] = v.cut_cells;

@@ -215,6 +215,38 @@ TEST(Multigrid, MgpcgAndMic0PcgAgreeOnTheGhostFluidSystem) {
     EXPECT_LT(d, 1e-6 * m);
 }
 
+TEST(Multigrid, WarmStartReachesTheSameToleranceInFewerIterations) {
+    // A guess near the solution (the last substep's pressure, in a simulation) leaves a small
+    // residual; CG must still stop on the same max|r| <= tol·max|b| test.
+    const PoissonSystem A = ball_system(32);
+    std::vector<double> b(A.size()), x(A.size());
+    for (size_t u = 0; u < b.size(); ++u) b[u] = hash_uniform(4, u, 0) - 0.5;
+    PcgScratch s;
+    MultigridPreconditioner mg;
+    for (int mgpcg = 0; mgpcg < 2; ++mgpcg) {
+        auto solve = [&](std::vector<double>& v, bool guess) {
+            return mgpcg ? solve_mgpcg(A, b, v, 1e-8, 5000, s, mg, guess)
+                         : solve_mic0_pcg(A, b, v, 1e-8, 5000, s, guess);
+        };
+        const SolveResult cold = solve(x, false);
+        ASSERT_TRUE(cold.converged);
+        std::vector<double> y(x.size());
+        for (size_t u = 0; u < y.size(); ++u) y[u] = x[u] * (1.0 + 1e-3 * (hash_uniform(5, u, 0) - 0.5));
+        const SolveResult warm = solve(y, true);
+        ASSERT_TRUE(warm.converged);
+        EXPECT_LT(warm.iterations, cold.iterations) << (mgpcg ? "MGPCG" : "MIC(0)");
+        std::vector<double> ay(y.size());
+        apply_poisson(A, y, ay);
+        double r = 0;
+        for (size_t u = 0; u < y.size(); ++u) r = std::max(r, std::abs(b[u] - ay[u]));
+        EXPECT_LE(r, 1.01e-8 * max_abs(b));
+        // The exact solution as the guess: no iteration at all.
+        std::vector<double> z = x;
+        const SolveResult none = solve(z, true);
+        EXPECT_LE(none.iterations, 1);
+    }
+}
+
 TEST(Multigrid, IterationCountStaysFlatAsTheGridGrows) {
     int it[2];
     int idx = 0;

@@ -63,27 +63,39 @@ double dot(std::span<const double> a, std::span<const double> b) {
 }
 
 SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
-                           double tol, int max_it, PcgScratch& sc) {
+                           double tol, int max_it, PcgScratch& sc, bool use_guess) {
     if (A.size() > 0) mic0_factor(A, sc.precon);
     return solve_pcg(A, b, x, tol, max_it, sc, [&](std::span<const double> r, std::span<double> z) {
         apply_mic0(A, sc.precon, r, z, sc.q);
-    });
+    }, use_guess);
 }
 
 SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
-                      double tol, int max_it, PcgScratch& sc, const Preconditioner& precondition) {
+                      double tol, int max_it, PcgScratch& sc, const Preconditioner& precondition,
+                      bool use_guess) {
     const size_t m = A.size();
     SolveResult res;
-    std::fill(x.begin(), x.end(), 0.0);
     const double bnorm = max_abs(b);
-    if (m == 0 || bnorm == 0.0) return res;
-    sc.r.assign(b.begin(), b.end());
+    if (m == 0 || bnorm == 0.0) {
+        std::fill(x.begin(), x.end(), 0.0);
+        return res;
+    }
     sc.z.resize(m);
     sc.s.resize(m);
+    sc.r.resize(m);
+    if (use_guess) {
+        apply_poisson(A, x, sc.z);
+        parallel_for_each(m, [&](size_t i) { sc.r[i] = b[i] - sc.z[i]; });
+        res.residual = max_abs(sc.r) / bnorm;
+        if (res.residual <= tol) return res;
+    } else {
+        std::fill(x.begin(), x.end(), 0.0);
+        std::copy(b.begin(), b.end(), sc.r.begin());
+    }
     precondition(sc.r, sc.z);
     sc.s = sc.z;
     double sigma = dot(sc.z, sc.r);
-    res.residual = 1.0;
+    if (!use_guess) res.residual = 1.0;
     for (int it = 1; it <= max_it; ++it) {
         apply_poisson(A, sc.s, sc.z);
         const double alpha = sigma / dot(sc.z, sc.s);

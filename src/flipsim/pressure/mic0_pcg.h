@@ -25,15 +25,17 @@ struct PcgScratch {
 /// Computes the MIC(0) factor of A into `precon`.
 void mic0_factor(const PoissonSystem& A, std::vector<double>& precon);
 
-/// Solves A x = b; x is overwritten (starts from 0).
+/// Solves A x = b. x starts from 0, or with `use_guess` from the values it holds (a warm
+/// start: CG then only removes the guess's residual; the stopping test is the same).
 SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
-                           double tolerance, int max_iterations, PcgScratch& scratch);
+                           double tolerance, int max_iterations, PcgScratch& scratch,
+                           bool use_guess = false);
 
 /// Preconditioned CG with any symmetric positive definite preconditioner z = M⁻¹ r.
 using Preconditioner = std::function<void(std::span<const double> r, std::span<double> z)>;
 SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
                       double tolerance, int max_iterations, PcgScratch& scratch,
-                      const Preconditioner& precondition);
+                      const Preconditioner& precondition, bool use_guess = false);
 
 /// max |v_i|, parallel and exact.
 double max_abs(std::span<const double> v);

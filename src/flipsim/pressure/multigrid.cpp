@@ -7,60 +7,98 @@
 namespace flipsim {
 
 namespace {
-/// (A x)_c on one level, for an unknown cell c at (i, j, k).
-inline float apply_row(const MultigridLevel& L, bool fine, const std::vector<float>& x, size_t c, int i, int j, int k) {
-    const Index3 n = L.n;
-    const size_t st[3] = {1, size_t(n.x), size_t(n.x) * size_t(n.y)};
-    const int idx[3] = {i, j, k};
-    float ax = L.diag[c] * x[c];
-    for (int a = 0; a < 3; ++a) {
-        if (idx[a] + 1 < n[a]) {
-            const size_t nb = c + st[a];
-            ax += (fine ? L.plus[a][c] : (L.unknown[nb] ? L.coarse_off : 0.0f)) * x[nb];
+/// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
+/// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
+/// depend only on the level's size, never on the thread count.
+template <class F>
+void for_level_rows(const MultigridLevel& L, F&& body) {
+    const size_t rows = size_t(L.n.y) * size_t(L.n.z);
+    const size_t grain = std::max<size_t>(1, 8192 / size_t(std::max(L.n.x, 1)));
+    parallel_chunks(rows, grain, [&](size_t b, size_t e) {
+        for (size_t r = b; r < e; ++r) {
+            const int j = int(r % size_t(L.n.y)), k = int(r / size_t(L.n.y));
+            // Interior rows have all six neighbours of every cell in memory; couplings to a
+            // missing neighbour are 0 (plus[] is 0 at the domain's + side), so reading across
+            // a row end is harmless and the stencil needs no bounds tests.
+            const bool interior = j > 0 && j + 1 < L.n.y && k > 0 && k + 1 < L.n.z;
+            body(j, k, r, interior);
         }
-        if (idx[a] > 0) {
-            const size_t nb = c - st[a];
-            ax += (fine ? L.plus[a][nb] : (L.unknown[nb] ? L.coarse_off : 0.0f)) * x[nb];
-        }
+    });
+}
+
+/// Σ_nb A_c,nb x_nb on one level (the off-diagonal part of row c), for the cell c at (i, j, k).
+/// Every level stores its couplings (0 to a non-unknown), and a non-unknown cell has A_cc = 1
+/// with b = 0, so it stays at x = 0 without a test.
+template <bool Interior>
+inline float off_diagonal(const MultigridLevel& L, const float* x, size_t c, int i, int j, int k) {
+    const size_t sy = size_t(L.n.x), sz = size_t(L.n.x) * size_t(L.n.y);
+    const float* px = L.plus[0].data();
+    const float* py = L.plus[1].data();
+    const float* pz = L.plus[2].data();
+    if constexpr (Interior) {
+        (void)i; (void)j; (void)k;
+        return px[c] * x[c + 1] + px[c - 1] * x[c - 1] + py[c] * x[c + sy] + py[c - sy] * x[c - sy] +
+               pz[c] * x[c + sz] + pz[c - sz] * x[c - sz];
+    } else {
+        float s = 0.0f;
+        if (i + 1 < L.n.x) s += px[c] * x[c + 1];
+        if (i > 0) s += px[c - 1] * x[c - 1];
+        if (j + 1 < L.n.y) s += py[c] * x[c + sy];
+        if (j > 0) s += py[c - sy] * x[c - sy];
+        if (k + 1 < L.n.z) s += pz[c] * x[c + sz];
+        if (k > 0) s += pz[c - sz] * x[c - sz];
+        return s;
     }
-    return ax;
+}
+template <bool Interior>
+inline float apply_row(const MultigridLevel& L, const float* x, size_t c, int i, int j, int k) {
+    return L.diag[c] * x[c] + off_diagonal<Interior>(L, x, c, i, j, k);
 }
 
 /// r = b - A x on one level.
-void residual(const MultigridLevel& L, bool fine, const std::vector<float>& x, std::vector<float>& r) {
-    const Index3 n = L.n;
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        const size_t row = size_t(j) + size_t(n.y) * size_t(k);
-        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
-            const size_t c = flat_index(n, i, j, k);
-            r[c] = L.unknown[c] ? L.b[c] - apply_row(L, fine, x, c, i, j, k) : 0.0f;
-        }
+void residual(const MultigridLevel& L, const std::vector<float>& x, std::vector<float>& r) {
+    for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
+        const size_t base = size_t(L.n.x) * row;
+        if (interior)
+            for (int i = L.row_begin[row]; i < L.row_end[row]; ++i)
+                r[base + i] = L.b[base + i] - apply_row<true>(L, x.data(), base + i, i, j, k);
+        else
+            for (int i = L.row_begin[row]; i < L.row_end[row]; ++i)
+                r[base + i] = L.b[base + i] - apply_row<false>(L, x.data(), base + i, i, j, k);
     });
 }
 
 /// One damped Jacobi sweep from x into out (a gather: independent of the thread count).
-void jacobi_sweep(const MultigridLevel& L, bool fine, float w, const std::vector<float>& x, std::vector<float>& out) {
-    const Index3 n = L.n;
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        const size_t row = size_t(j) + size_t(n.y) * size_t(k);
+void jacobi_sweep(const MultigridLevel& L, float w, const std::vector<float>& x, std::vector<float>& out) {
+    for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
+        const size_t base = size_t(L.n.x) * row;
         for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
-            const size_t c = flat_index(n, i, j, k);
-            out[c] = L.unknown[c] ? x[c] + w * (L.b[c] - apply_row(L, fine, x, c, i, j, k)) / L.diag[c] : 0.0f;
+            const size_t c = base + size_t(i);
+            const float ax = interior ? apply_row<true>(L, x.data(), c, i, j, k)
+                                      : apply_row<false>(L, x.data(), c, i, j, k);
+            out[c] = x[c] + w * (L.b[c] - ax) * L.inv_diag[c];
         }
     });
 }
+
 /// One Gauss-Seidel half sweep over the cells of one colour ((i + j + k) % 2), in place: each
 /// reads only the other colour, so the result does not depend on the order or thread count.
-void color_sweep(MultigridLevel& L, bool fine, int color) {
-    const Index3 n = L.n;
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        const size_t row = size_t(j) + size_t(n.y) * size_t(k);
+void color_sweep(MultigridLevel& L, int color) {
+    float* x = L.x.data();
+    for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
+        const size_t base = size_t(L.n.x) * row;
         int i0 = L.row_begin[row];
         if (((i0 + j + k) & 1) != color) ++i0;
-        for (int i = i0; i < L.row_end[row]; i += 2) {
-            const size_t c = flat_index(n, i, j, k);
-            if (L.unknown[c]) L.x[c] += (L.b[c] - apply_row(L, fine, L.x, c, i, j, k)) / L.diag[c];
-        }
+        if (interior)
+            for (int i = i0; i < L.row_end[row]; i += 2) {
+                const size_t c = base + size_t(i);
+                x[c] = (L.b[c] - off_diagonal<true>(L, x, c, i, j, k)) * L.inv_diag[c];
+            }
+        else
+            for (int i = i0; i < L.row_end[row]; i += 2) {
+                const size_t c = base + size_t(i);
+                x[c] = (L.b[c] - off_diagonal<false>(L, x, c, i, j, k)) * L.inv_diag[c];
+            }
     });
 }
 }  // namespace
@@ -117,9 +155,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         const size_t cc = C.n.count();
         C.unknown.resize(cc);
         C.diag.resize(cc);
-        for (int a = 0; a < 3; ++a) C.plus[a].clear();
         scale *= 0.25f;
-        C.coarse_off = -scale;
         parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
             for (int I = 0; I < C.n.x; ++I) {
                 bool any_unknown = false, any_dirichlet = false;
@@ -137,6 +173,21 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
                 C.diag[c] = C.unknown[c] ? scale * float(faces) : 1.0f;
             }
         });
+        // Couplings to the + neighbour, -scale between two unknowns and 0 otherwise, stored
+        // like level 0's so one stencil kernel serves every level.
+        const size_t st[3] = {1, size_t(C.n.x), size_t(C.n.x) * size_t(C.n.y)};
+        for (int a = 0; a < 3; ++a) C.plus[a].resize(cc);
+        parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
+            const int idx[3] = {0, J, K};
+            for (int I = 0; I < C.n.x; ++I) {
+                const size_t c = flat_index(C.n, I, J, K);
+                for (int a = 0; a < 3; ++a) {
+                    const int at = a == 0 ? I : idx[a];
+                    const bool coupled = C.unknown[c] && at + 1 < C.n[a] && C.unknown[c + st[a]];
+                    C.plus[a][c] = coupled ? -scale : 0.0f;
+                }
+            }
+        });
     }
     for (auto& L : levels_) {
         const size_t c = L.n.count();
@@ -151,6 +202,8 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
             L.row_begin[row] = b;
             L.row_end[row] = e;
         }, 256);
+        L.inv_diag.resize(c);
+        parallel_for_each(c, [&](size_t q) { L.inv_diag[q] = 1.0f / L.diag[q]; }, 16384);
         fill_parallel(L.x, c, 0.0f);
         fill_parallel(L.x2, c, 0.0f);
         fill_parallel(L.b, c, 0.0f);
@@ -160,24 +213,21 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
 
 void MultigridPreconditioner::vcycle(size_t l) {
     MultigridLevel& L = levels_[l];
-    const bool fine = l == 0;
     const float w = float(params_.jacobi_omega);
     // Sweeps from x = 0: the first needs no residual (x = ω b / A_ii).
     auto jacobi = [&](int sweeps, bool from_zero) {
         int s = 0;
         if (from_zero && sweeps == 0) std::fill(L.x.begin(), L.x.end(), 0.0f);
         if (from_zero && sweeps > 0) {
-            parallel_rows(L.n.y, L.n.z, [&](int j, int k) {
-                const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
-                for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
-                    const size_t c = flat_index(L.n, i, j, k);
-                    L.x[c] = L.unknown[c] ? w * L.b[c] / L.diag[c] : 0.0f;
-                }
+            for_level_rows(L, [&](int, int, size_t row, bool) {
+                const size_t base = size_t(L.n.x) * row;
+                for (int i = L.row_begin[row]; i < L.row_end[row]; ++i)
+                    L.x[base + i] = w * L.b[base + i] * L.inv_diag[base + i];
             });
             s = 1;
         }
         for (; s < sweeps; ++s) {
-            jacobi_sweep(L, fine, w, L.x, L.x2);
+            jacobi_sweep(L, w, L.x, L.x2);
             L.x.swap(L.x2);
         }
     };
@@ -190,78 +240,90 @@ void MultigridPreconditioner::vcycle(size_t l) {
     auto pre = [&] {
         if (params_.red_black) {
             std::fill(L.x.begin(), L.x.end(), 0.0f);
-            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, fine, 0); color_sweep(L, fine, 1); }
+            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, 0); color_sweep(L, 1); }
         } else {
             jacobi(params_.smoothing_sweeps, true);
         }
     };
     auto post = [&] {
         if (params_.red_black) {
-            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, fine, 1); color_sweep(L, fine, 0); }
+            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, 1); color_sweep(L, 0); }
         } else {
             jacobi(params_.smoothing_sweeps, false);
         }
     };
     pre();
-    residual(L, fine, L.x, L.r);
+    residual(L, L.x, L.r);
     // Restrict: coarse I gathers fine 2I-1 (¼), 2I (¾), 2I+1 (¾), 2I+2 (¼) per axis, over 8.
+    // Per coarse row, the 16 fine rows it reads and their weights are set up once (a fine row
+    // outside the grid gets weight 0).
     MultigridLevel& C = levels_[l + 1];
     const Index3 nf = L.n;
-    parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
-        const size_t row = size_t(J) + size_t(C.n.y) * size_t(K);
-        for (int I = C.row_begin[row]; I < C.row_end[row]; ++I) {
-            const size_t cc = flat_index(C.n, I, J, K);
-            if (!C.unknown[cc]) { C.b[cc] = 0; continue; }
-            static constexpr float wt[4] = {0.25f, 0.75f, 0.75f, 0.25f};
-            float s = 0;
-            for (int dk = 0; dk < 4; ++dk) {
-                const int k = 2 * K - 1 + dk;
-                if (k < 0 || k >= nf.z) continue;
-                for (int dj = 0; dj < 4; ++dj) {
-                    const int j = 2 * J - 1 + dj;
-                    if (j < 0 || j >= nf.y) continue;
-                    for (int di = 0; di < 4; ++di) {
-                        const int i = 2 * I - 1 + di;
-                        if (i < 0 || i >= nf.x) continue;
-                        s += wt[di] * wt[dj] * wt[dk] * L.r[flat_index(nf, i, j, k)];
-                    }
-                }
+    static constexpr float wt[4] = {0.25f, 0.75f, 0.75f, 0.25f};
+    for_level_rows(C, [&](int J, int K, size_t row, bool) {
+        const float* rows[16];
+        float wrow[16];
+        for (int dk = 0; dk < 4; ++dk)
+            for (int dj = 0; dj < 4; ++dj) {
+                const int j = 2 * J - 1 + dj, k = 2 * K - 1 + dk;
+                const bool in = j >= 0 && j < nf.y && k >= 0 && k < nf.z;
+                rows[4 * dk + dj] = L.r.data() + (in ? flat_index(nf, 0, j, k) : 0);
+                wrow[4 * dk + dj] = in ? wt[dj] * wt[dk] * 0.125f : 0.0f;
             }
-            C.b[cc] = s * 0.125f;
+        const size_t base = size_t(C.n.x) * row;
+        for (int I = C.row_begin[row]; I < C.row_end[row]; ++I) {
+            const size_t cc = base + size_t(I);
+            if (!C.unknown[cc]) { C.b[cc] = 0; continue; }
+            const int i0 = 2 * I - 1;
+            float s = 0;
+            if (i0 >= 0 && i0 + 3 < nf.x) {
+                for (int q = 0; q < 16; ++q) {
+                    const float* f = rows[q] + i0;
+                    s += wrow[q] * (0.25f * (f[0] + f[3]) + 0.75f * (f[1] + f[2]));
+                }
+            } else {
+                for (int q = 0; q < 16; ++q)
+                    for (int di = 0; di < 4; ++di) {
+                        const int i = i0 + di;
+                        if (i >= 0 && i < nf.x) s += wrow[q] * wt[di] * rows[q][i];
+                    }
+            }
+            C.b[cc] = s;
         }
     });
     vcycle(l + 1);
-    // Prolong (trilinear) and add.
-    parallel_rows(nf.y, nf.z, [&](int j, int k) {
-        const size_t row = size_t(j) + size_t(nf.y) * size_t(k);
+    // Prolong (trilinear) and add. A fine centre sits at idx/2 - 1/4 in coarse index space: the
+    // lower coarse neighbour is idx/2 - 1 (weight ¼) for even idx, idx/2 (weight ¾) for odd.
+    // Coarse cells outside the grid count as 0.
+    auto lower = [](int idx, int nc, int& lo, float w[2]) {
+        lo = (idx % 2 == 0) ? idx / 2 - 1 : idx / 2;
+        const float wlo = (idx % 2 == 0) ? 0.25f : 0.75f;
+        w[0] = lo >= 0 ? wlo : 0.0f;
+        w[1] = lo + 1 < nc ? 1.0f - wlo : 0.0f;
+    };
+    for_level_rows(L, [&](int j, int k, size_t row, bool) {
+        int J0, K0;
+        float wj[2], wk[2];
+        lower(j, C.n.y, J0, wj);
+        lower(k, C.n.z, K0, wk);
+        const float* crow[4];
+        float wcr[4];
+        for (int dk = 0; dk < 2; ++dk)
+            for (int dj = 0; dj < 2; ++dj) {
+                const int Jc = std::clamp(J0 + dj, 0, C.n.y - 1), Kc = std::clamp(K0 + dk, 0, C.n.z - 1);
+                crow[2 * dk + dj] = C.x.data() + flat_index(C.n, 0, Jc, Kc);
+                wcr[2 * dk + dj] = wj[dj] * wk[dk];
+            }
+        const size_t base = size_t(nf.x) * row;
         for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
-            const size_t c = flat_index(nf, i, j, k);
+            const size_t c = base + size_t(i);
             if (!L.unknown[c]) continue;
-            const int idx[3] = {i, j, k};
-            int lo[3];
-            float wlo[3];
-            for (int a = 0; a < 3; ++a) {
-                // Fine centre in coarse index space: idx/2 - 1/4.
-                lo[a] = (idx[a] % 2 == 0) ? idx[a] / 2 - 1 : idx[a] / 2;
-                wlo[a] = (idx[a] % 2 == 0) ? 0.25f : 0.75f;
-            }
+            int I0;
+            float wi[2];
+            lower(i, C.n.x, I0, wi);
+            const int Ia = std::max(I0, 0), Ib = std::min(I0 + 1, C.n.x - 1);
             float s = 0;
-            for (int dk = 0; dk < 2; ++dk) {
-                const int K = lo[2] + dk;
-                if (K < 0 || K >= C.n.z) continue;
-                const float wk = dk ? 1 - wlo[2] : wlo[2];
-                for (int dj = 0; dj < 2; ++dj) {
-                    const int J = lo[1] + dj;
-                    if (J < 0 || J >= C.n.y) continue;
-                    const float wj = dj ? 1 - wlo[1] : wlo[1];
-                    for (int di = 0; di < 2; ++di) {
-                        const int I = lo[0] + di;
-                        if (I < 0 || I >= C.n.x) continue;
-                        const float wi = di ? 1 - wlo[0] : wlo[0];
-                        s += wi * wj * wk * C.x[flat_index(C.n, I, J, K)];
-                    }
-                }
-            }
+            for (int q = 0; q < 4; ++q) s += wcr[q] * (wi[0] * crow[q][Ia] + wi[1] * crow[q][Ib]);
             L.x[c] += s;
         }
     });
@@ -277,12 +339,13 @@ void MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const doub
 }
 
 SolveResult solve_mgpcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
-                        double tol, int max_it, PcgScratch& sc, MultigridPreconditioner& mg) {
+                        double tol, int max_it, PcgScratch& sc, MultigridPreconditioner& mg,
+                        bool use_guess) {
     if (A.size() == 0) return solve_pcg(A, b, x, tol, max_it, sc, nullptr);
     mg.build(A);
     return solve_pcg(A, b, x, tol, max_it, sc, [&](std::span<const double> r, std::span<double> z) {
         mg.apply(A, r, z);
-    });
+    }, use_guess);
 }
 
 }  // namespace flipsim

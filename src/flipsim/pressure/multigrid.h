@@ -21,9 +21,9 @@ namespace flipsim {
 struct MultigridLevel {
     Index3 n;
     std::vector<uint8_t> unknown;  ///< 1 where the cell is an unknown
-    std::vector<float> diag;       ///< A_ii
-    std::vector<float> plus[3];    ///< coupling to the +axis neighbour (<= 0); level 0 only
-    float coarse_off = 0;          ///< coupling on coarse levels (uniform)
+    std::vector<float> diag;       ///< A_ii (1 where the cell is not an unknown)
+    std::vector<float> inv_diag;   ///< 1 / A_ii
+    std::vector<float> plus[3];    ///< coupling to the +axis neighbour (<= 0; 0 unless both are unknowns)
     // Single precision is enough inside a preconditioner (CG itself runs in double) and halves
     // the memory traffic of every sweep.
     std::vector<float> x, b, r, x2;
@@ -62,6 +62,6 @@ bool multigrid_applicable(const PoissonSystem& A);
 
 SolveResult solve_mgpcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
                         double tolerance, int max_iterations, PcgScratch& scratch,
-                        MultigridPreconditioner& mg);
+                        MultigridPreconditioner& mg, bool use_guess = false);
 
 }  // namespace flipsim

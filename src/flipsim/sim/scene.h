@@ -37,6 +37,7 @@ struct SolverSettings {
     PressureSolverKind pressure_solver = PressureSolverKind::Mgpcg;
     double pressure_tolerance = 1e-6;
     int pressure_max_iterations = 2000;
+    bool pressure_warm_start = true;  ///< CG starts from the last substep's pressure
     bool ghost_fluid = true;
     double theta_min = 0.01;
     bool cut_cells = true;  ///< false: staircase solids (a cell is solid if its centre is)

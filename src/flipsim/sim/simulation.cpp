@@ -64,6 +64,7 @@ ProjectParams Simulation::project_params(double dt) const {
     pp.solver = scene_.solver.pressure_solver;
     pp.tolerance = scene_.solver.pressure_tolerance;
     pp.max_iterations = scene_.solver.pressure_max_iterations;
+    pp.warm_start = scene_.solver.pressure_warm_start;
     pp.poisson.ghost_fluid = scene_.solver.ghost_fluid;
     pp.poisson.theta_min = scene_.solver.theta_min;
     pp.dt = dt;

@@ -13,19 +13,33 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const MacVelocity* solid_velocity, const Array3<uint8_t>* near_solid) {
     build_poisson(labels, liquid_phi, weights, prm.poisson, s.system, fill, near_solid);
     poisson_rhs(s.system, vel, weights, s.rhs, solid_velocity);
-    s.pressure.resize(s.system.size());
+    const size_t m = s.system.size();
+    s.pressure.resize(m);
+    // q = p·dt/(ρ·dx) scales with dt, so the guess is stored as q/dt. Cells that were not FLUID
+    // last time hold 0.
+    const bool guess = prm.warm_start && prm.dt > 0 && s.last_q_per_dt.size() == g.cell_count();
+    if (guess)
+        parallel_for_each(m, [&](size_t u) {
+            s.pressure[u] = double(s.last_q_per_dt[s.system.cell_of_unknown[u]]) * prm.dt;
+        }, 8192);
     const bool mg = prm.solver == PressureSolverKind::Mgpcg && multigrid_applicable(s.system);
     const SolveResult r = mg ? solve_mgpcg(s.system, s.rhs, s.pressure, prm.tolerance,
-                                           prm.max_iterations, s.pcg, s.multigrid)
+                                           prm.max_iterations, s.pcg, s.multigrid, guess)
                              : solve_mic0_pcg(s.system, s.rhs, s.pressure, prm.tolerance,
-                                              prm.max_iterations, s.pcg);
+                                              prm.max_iterations, s.pcg, guess);
     subtract_pressure_gradient(s.system, s.pressure, weights, vel);
+    if (prm.warm_start && prm.dt > 0) {
+        s.last_q_per_dt.resize(g.cell_count());
+        parallel_for_each(g.cell_count(), [&](size_t c) { s.last_q_per_dt[c] = 0.0f; }, 16384);
+        parallel_for_each(m, [&](size_t u) {
+            s.last_q_per_dt[s.system.cell_of_unknown[u]] = float(s.pressure[u] / prm.dt);
+        }, 8192);
+    }
     ProjectStats st;
     st.iterations = r.iterations;
     st.residual = r.residual;
     st.converged = r.converged;
     st.unknowns = s.system.size();
-    (void)g;
     return st;
 }
 

@@ -26,6 +26,9 @@ struct ProjectParams {
     PoissonOptions poisson;
     double dt = 0.0;
     double density = 1000.0;
+    /// Start CG from the last projection's pressure (per cell, rescaled to this dt) instead of
+    /// zero. Pressure changes little between substeps, so fewer iterations reach the tolerance.
+    bool warm_start = true;
 };
 
 struct ProjectStats {
@@ -40,6 +43,8 @@ struct ProjectScratch {
     std::vector<double> rhs, pressure;  ///< pressure holds p·dt/(ρ·dx) after the solve
     PcgScratch pcg;
     MultigridPreconditioner multigrid;
+    /// The last solution per cell as q/dt (0 outside its FLUID cells), for the warm start.
+    std::vector<float> last_q_per_dt;
 };
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
