@@ -114,14 +114,12 @@ SubstepStats Simulation::substep(double dt) {
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);
     constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
                                                                            clock.lap(Stage::Extrapolate);
-    grid_to_particles(vel_, vel_old_, s.effective_flip_ratio(), grid_, particles_);
+    // G2P and advection in one pass (the velocity G2P samples is the scheme's first stage);
+    // with obstacles it also keeps the start positions for the sweep against tunnelling. The
+    // pass is timed as G2P.
+    grid_to_particles_and_advect(vel_, vel_old_, s.effective_flip_ratio(), dt, s.advection, grid_,
+                                 particles_, solids_.empty() ? nullptr : &start_);
                                                                            clock.lap(Stage::G2P);
-    if (!solids_.empty()) {  // start positions for the sweep against tunnelling
-        start_.x = particles_.x;
-        start_.y = particles_.y;
-        start_.z = particles_.z;
-    }
-    advect_particles(vel_, dt, s.advection, grid_, particles_);            clock.lap(Stage::Advect);
     const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides,
                                                &solids_, solids_.empty() ? nullptr : &start_);
     st.pushed = po.pushed;

@@ -6,10 +6,20 @@
 #pragma once
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/particles/particles.h"
+#include "flipsim/stages/advect.h"
 
 namespace flipsim {
 
 void grid_to_particles(const MacVelocity& vel_new, const MacVelocity& vel_old, double flip_ratio,
                        const GridSpec& g, Particles& p);
+
+/// G2P and then advection by `dt` through `vel_new` in one pass over the particles: the
+/// velocity G2P samples at each particle is the first stage of the advection scheme, so it is
+/// sampled once, not twice. Bitwise the same as grid_to_particles followed by
+/// advect_particles. With `start`, the positions before the move are stored in its x, y, z (for the sweep
+/// against tunnelling, push_out.h).
+void grid_to_particles_and_advect(const MacVelocity& vel_new, const MacVelocity& vel_old,
+                                  double flip_ratio, double dt, AdvectionScheme scheme,
+                                  const GridSpec& g, Particles& p, Particles* start = nullptr);
 
 }  // namespace flipsim
