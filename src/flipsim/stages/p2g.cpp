@@ -9,87 +9,104 @@
 namespace flipsim {
 
 namespace {
-constexpr int kTile = 8;  // face rows per tile along y and z
+constexpr int kTileY = 8, kTileZ = 16;  // face rows per tile along y and z
+
+/// Lower sample index and weight fraction along one axis of a particle at X (grid units on
+/// that lattice), clamped so that even a particle just outside the domain writes only into the
+/// tile's padded buffer; its weight then lands on faces outside the grid, which are dropped.
+inline void lower_sample(float X, int faces, int& b, float& f) {
+    X = std::clamp(X, -1.0f, float(faces));
+    // X + 2 >= 1, so truncation is floor (std::floor is a library call without SSE4.1).
+    b = std::min(int(X + 2.0f) - 2, faces - 1);
+    f = X - float(b);
+}
 }  // namespace
 
 // One pass over the particles for all three components: a tile of face rows [y0,y1)x[z0,z1)
 // gathers the particles of the cells that can reach any of its faces (one cell of halo on
-// each side) and scatters each into the tile-local sums of every component it reaches. Per
-// face the particles are added in the same (cell, then bin) order whatever the tiling, so the
-// result does not depend on the thread count.
+// each side) and scatters each into a tile-local buffer padded by one face on every side, so
+// the 2x2x2 stencil needs no bounds tests. Per face the particles are added in the same
+// (cell, then bin) order whatever the tiling, so the result does not depend on the thread
+// count. Sums are single precision: a face gathers a few dozen weights at most.
 void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridSpec& g,
                        MacVelocity& vel, FaceFlags& valid) {
     if (vel.u.size() != g.face_size(0)) vel.resize(g);
     if (valid.u.size() != g.face_size(0)) valid.resize(g);
     const Index3 n = g.n;
-    const int tiles_y = (n.y + 1 + kTile - 1) / kTile, tiles_z = (n.z + 1 + kTile - 1) / kTile;
-    const double inv_dx = 1.0 / g.dx;
+    const int tiles_y = (n.y + 1 + kTileY - 1) / kTileY, tiles_z = (n.z + 1 + kTileZ - 1) / kTileZ;
+    const float inv_dx = float(1.0 / g.dx);
+    const float ox = float(g.origin.x), oy = float(g.origin.y), oz = float(g.origin.z);
 
     parallel_for_each(size_t(tiles_y) * size_t(tiles_z), [&](size_t t) {
-        const int y0 = int(t % size_t(tiles_y)) * kTile, z0 = int(t / size_t(tiles_y)) * kTile;
-        thread_local std::vector<double> acc[3];
-        int ya[3], za[3], ty[3], tz[3], fx[3];
+        const int y0 = int(t % size_t(tiles_y)) * kTileY, z0 = int(t / size_t(tiles_y)) * kTileZ;
+        thread_local std::vector<float> acc[3];
+        // Per component: face range of the tile [y0, ya) x [z0, za), the padded buffer's row
+        // length (px faces x 2 floats) and rows along y (py).
+        int ya[3], za[3], fx[3], px[3], py[3];
         for (int a = 0; a < 3; ++a) {
             const Index3 fs = g.face_size(a);
-            ya[a] = std::min(y0 + kTile, fs.y);
-            za[a] = std::min(z0 + kTile, fs.z);
-            ty[a] = std::max(ya[a] - y0, 0);
-            tz[a] = std::max(za[a] - z0, 0);
+            ya[a] = std::min(y0 + kTileY, fs.y);
+            za[a] = std::min(z0 + kTileZ, fs.z);
             fx[a] = fs.x;
-            acc[a].assign(size_t(fs.x) * size_t(ty[a]) * size_t(tz[a]) * 2, 0.0);
+            px[a] = fs.x + 2;
+            py[a] = std::max(ya[a] - y0, 0) + 2;
+            const int pz = std::max(za[a] - z0, 0) + 2;
+            acc[a].assign(size_t(px[a]) * size_t(py[a]) * size_t(pz) * 2, 0.0f);
         }
-        const int cy0 = std::max(y0 - 1, 0), cy1 = std::min(y0 + kTile + 1, n.y);
-        const int cz0 = std::max(z0 - 1, 0), cz1 = std::min(z0 + kTile + 1, n.z);
+        const int cy0 = std::max(y0 - 1, 0), cy1 = std::min(y0 + kTileY + 1, n.y);
+        const int cz0 = std::max(z0 - 1, 0), cz1 = std::min(z0 + kTileZ + 1, n.z);
         for (int ck = cz0; ck < cz1; ++ck)
             for (int cj = cy0; cj < cy1; ++cj) {
                 const uint32_t b = bins.begin(g.cell_index(0, cj, ck));
                 const uint32_t e = bins.end(g.cell_index(n.x - 1, cj, ck));
                 for (uint32_t q = b; q < e; ++q) {
-                    const double Xc = (p.x[q] - g.origin.x) * inv_dx;
-                    const double Yc = (p.y[q] - g.origin.y) * inv_dx;
-                    const double Zc = (p.z[q] - g.origin.z) * inv_dx;
-                    const double vq[3] = {p.vx[q], p.vy[q], p.vz[q]};
+                    const float Xc[3] = {(p.x[q] - ox) * inv_dx, (p.y[q] - oy) * inv_dx, (p.z[q] - oz) * inv_dx};
+                    const float vq[3] = {p.vx[q], p.vy[q], p.vz[q]};
+                    // Per axis: the lower sample on the face lattice (offset 0, n + 1 samples) and
+                    // on the cell-centre lattice (offset ½, n samples); component a uses the
+                    // face lattice along a and the centre lattice along the other two.
+                    int bf[3], bc[3];
+                    float ff[3], fc[3];
+                    for (int d = 0; d < 3; ++d) {
+                        lower_sample(Xc[d], n[d] + 1, bf[d], ff[d]);
+                        lower_sample(Xc[d] - 0.5f, n[d], bc[d], fc[d]);
+                    }
                     for (int a = 0; a < 3; ++a) {
-                        if (ty[a] == 0 || tz[a] == 0) continue;
-                        // Face a sits at the cell centre on the other two axes.
-                        const double X = Xc - (a == 0 ? 0.0 : 0.5);
-                        const double Y = Yc - (a == 1 ? 0.0 : 0.5);
-                        const double Z = Zc - (a == 2 ? 0.0 : 0.5);
-                        const int bx = int(std::floor(X)), by = int(std::floor(Y)), bz = int(std::floor(Z));
-                        if (bz + 1 < z0 || bz >= za[a] || by + 1 < y0 || by >= ya[a]) continue;
-                        const double fxx = X - bx, fy = Y - by, fz = Z - bz;
-                        const double wx[2] = {1 - fxx, fxx}, wy[2] = {1 - fy, fy}, wz[2] = {1 - fz, fz};
-                        const double v = vq[a];
-                        for (int dk = 0; dk < 2; ++dk) {
-                            const int iz = bz + dk;
-                            if (iz < z0 || iz >= za[a]) continue;
-                            for (int dj = 0; dj < 2; ++dj) {
-                                const int iy = by + dj;
-                                if (iy < y0 || iy >= ya[a]) continue;
-                                const double wyz = wy[dj] * wz[dk];
-                                double* row = &acc[a][(size_t(iy - y0) + size_t(ty[a]) * size_t(iz - z0)) *
-                                                      size_t(fx[a]) * 2];
-                                for (int di = 0; di < 2; ++di) {
-                                    const int ix = bx + di;
-                                    if (ix < 0 || ix >= fx[a]) continue;
-                                    const double w = wx[di] * wyz;
-                                    row[2 * ix] += w * v;
-                                    row[2 * ix + 1] += w;
-                                }
-                            }
+                        if (ya[a] <= y0 || za[a] <= z0) continue;
+                        int bi[3];
+                        float fr[3];
+                        for (int d = 0; d < 3; ++d) {
+                            bi[d] = d == a ? bf[d] : bc[d];
+                            fr[d] = d == a ? ff[d] : fc[d];
                         }
+                        if (bi[2] + 1 < z0 || bi[2] >= za[a] || bi[1] + 1 < y0 || bi[1] >= ya[a]) continue;
+                        const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
+                        const float v = vq[a];
+                        float* base = &acc[a][((size_t(bi[1] - y0 + 1) + size_t(py[a]) * size_t(bi[2] - z0 + 1)) *
+                                                   size_t(px[a]) + size_t(bi[0] + 1)) * 2];
+                        for (int dk = 0; dk < 2; ++dk)
+                            for (int dj = 0; dj < 2; ++dj) {
+                                float* row = base + (size_t(dj) + size_t(py[a]) * size_t(dk)) * size_t(px[a]) * 2;
+                                const float wyz = wy[dj] * wz[dk];
+                                const float w0 = wx0 * wyz, w1 = wx1 * wyz;
+                                row[0] += w0 * v;
+                                row[1] += w0;
+                                row[2] += w1 * v;
+                                row[3] += w1;
+                            }
                     }
                 }
             }
         for (int a = 0; a < 3; ++a)
             for (int k = z0; k < za[a]; ++k)
                 for (int j = y0; j < ya[a]; ++j) {
-                    const double* row = &acc[a][(size_t(j - y0) + size_t(ty[a]) * size_t(k - z0)) * size_t(fx[a]) * 2];
+                    const float* row = &acc[a][((size_t(j - y0 + 1) + size_t(py[a]) * size_t(k - z0 + 1)) *
+                                                    size_t(px[a]) + 1) * 2];
                     for (int i = 0; i < fx[a]; ++i) {
-                        const double w = row[2 * i + 1];
+                        const float w = row[2 * i + 1];
                         // Tiny weights come from particles almost a cell away; treat them as unknown.
-                        const bool ok = w > 1e-6;
-                        vel[a](i, j, k) = ok ? float(row[2 * i] / w) : 0.0f;
+                        const bool ok = w > 1e-6f;
+                        vel[a](i, j, k) = ok ? row[2 * i] / w : 0.0f;
                         valid[a](i, j, k) = ok ? 1 : 0;
                     }
                 }

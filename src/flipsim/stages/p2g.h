@@ -4,7 +4,8 @@
 ///     u_f = sum_p w_fp v_p / sum_p w_fp,   w_fp = prod_a max(0, 1 - |x_p,a - x_f,a| / dx).
 /// Implemented as a gather over tiles of face rows: each tile reads the particles of its
 /// neighbouring bins in a fixed order and keeps only its own faces, so no atomics are needed and
-/// the sums do not depend on the thread count. Faces with zero weight are marked invalid.
+/// the sums do not depend on the thread count. Sums are in single precision. Faces with zero
+/// weight are marked invalid.
 #pragma once
 #include <cstdint>
 
