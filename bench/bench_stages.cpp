@@ -6,6 +6,8 @@
 #include "flipsim/sim/simulation.h"
 #include "flipsim/stages/advect.h"
 #include "flipsim/stages/g2p.h"
+#include "flipsim/stages/labels.h"
+#include "flipsim/stages/level_set.h"
 #include "flipsim/pressure/multigrid.h"
 #include "flipsim/stages/p2g.h"
 
@@ -38,6 +40,21 @@ static void BM_P2G(benchmark::State& st) {
     st.counters["particles"] = double(p.size());
 }
 BENCHMARK(BM_P2G)->Arg(64)->Unit(benchmark::kMillisecond);
+
+// The liquid level set (and volume fractions) in the surface band, from binned particles.
+static void BM_LevelSet(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    ParticleBins bins;
+    BinScratch scratch;
+    Particles p = sim.particles();
+    bin_particles(p, sim.grid(), bins, scratch);
+    CellLabels labels;
+    label_cells(bins, sim.grid(), labels, nullptr, 8);
+    Array3<float> phi, fraction;
+    for (auto _ : st)
+        build_liquid_phi(p, bins, labels, sim.grid(), LevelSetParams{}, 8, phi, &fraction);
+}
+BENCHMARK(BM_LevelSet)->Arg(64)->Unit(benchmark::kMillisecond);
 
 static void BM_G2P(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));

@@ -75,3 +75,30 @@ TEST(LevelSet, AnIsolatedParticleCountsItsOwnVolume) {
     const double vp = g.dx * g.dx * g.dx / 8;
     EXPECT_NEAR(liquid_volume(b.fraction, g) / vp, 1.0, 0.1);  // its own volume, not a cell's
 }
+
+TEST(LevelSet, RowWiseSurfaceBandMatchesTheCellTest) {
+    // liquid_surface_row is the band the level set evaluates; it must agree with
+    // at_liquid_surface everywhere, domain edges included.
+    const Index3 n{13, 7, 9};
+    CellLabels labels(n, uint8_t(kAir));
+    // A blob touching the x = 0 side, a few stray droplets and some solid cells.
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const double r = hash_uniform(11, flat_index(n, i, j, k), 0);
+                const bool blob = i * i + (j - 3) * (j - 3) + (k - 4) * (k - 4) < 20;
+                labels(i, j, k) = blob || r < 0.02 ? kFluid : (r > 0.95 ? kSolid : kAir);
+            }
+    std::vector<uint8_t> band(size_t(n.x));
+    size_t in_band = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j) {
+            liquid_surface_row(labels, j, k, band.data());
+            for (int i = 0; i < n.x; ++i) {
+                ASSERT_EQ(bool(band[size_t(i)]), at_liquid_surface(labels, i, j, k)) << i << " " << j << " " << k;
+                in_band += band[size_t(i)];
+            }
+        }
+    EXPECT_GT(in_band, 0u);
+    EXPECT_LT(in_band, n.count());
+}

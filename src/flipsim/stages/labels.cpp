@@ -17,6 +17,35 @@ bool at_liquid_surface(const CellLabels& labels, int i, int j, int k) {
     return false;
 }
 
+void liquid_surface_row(const CellLabels& labels, int j, int k, uint8_t* band) {
+    const Index3 n = labels.size();
+    // Per i: whether the 3x3 rows around (j, k) hold a FLUID cell and a non-FLUID cell there;
+    // then the same over i - 1 … i + 1.
+    constexpr int kMax = 4096;
+    uint8_t col_fluid[kMax], col_other[kMax];
+    if (n.x > kMax) {
+        for (int i = 0; i < n.x; ++i) band[i] = at_liquid_surface(labels, i, j, k);
+        return;
+    }
+    for (int i = 0; i < n.x; ++i) col_fluid[i] = col_other[i] = 0;
+    for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
+        for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b) {
+            const uint8_t* row = &labels(0, b, c);
+            for (int i = 0; i < n.x; ++i) {
+                const uint8_t f = row[i] == kFluid;
+                col_fluid[i] |= f;
+                col_other[i] |= uint8_t(f ^ 1);
+            }
+        }
+    const uint8_t* me = &labels(0, j, k);
+    for (int i = 0; i < n.x; ++i) {
+        const int lo = std::max(i - 1, 0), hi = std::min(i + 1, n.x - 1);
+        uint8_t f = 0, o = 0;
+        for (int a = lo; a <= hi; ++a) { f |= col_fluid[a]; o |= col_other[a]; }
+        band[i] = me[i] == kFluid ? o : f;
+    }
+}
+
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,
                  Array3<float>* fill, int ppc, const Array3<float>* open) {
     if (labels.size() != g.n) labels.resize(g.n);

@@ -16,6 +16,10 @@ using CellLabels = Array3<uint8_t>;
 /// in being FLUID: the cell is at the liquid's surface (the level-set band).
 bool at_liquid_surface(const CellLabels& labels, int i, int j, int k);
 
+/// at_liquid_surface for every cell of the x-row (j, k) at once, into band[0..nx): the same
+/// answer from 9 row reads instead of 27 reads per cell.
+void liquid_surface_row(const CellLabels& labels, int j, int k, uint8_t* band);
+
 /// Also fills `fill` (if given) with count / (particles_per_cell · open volume fraction) per
 /// cell. With `open` (solids.h) given, an empty cell with no open volume is SOLID.
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,

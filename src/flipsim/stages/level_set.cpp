@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "flipsim/core/parallel.h"
 
@@ -24,11 +25,15 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
     // spans cells i - ceil(R - ½) … i + ceil(R - ½) (mirror images across a wall come from
     // particles in that range too).
     const int reach = int(std::ceil(prm.kernel_radius - 0.5));
+    const double kr2 = prm.kernel_radius * prm.kernel_radius;  // R² in cells²
     const Index3 n = g.n;
     parallel_rows(n.y, n.z, [&](int j, int k) {
+        thread_local std::vector<uint8_t> band;
+        band.resize(size_t(n.x));
+        liquid_surface_row(labels, j, k, band.data());
         for (int i = 0; i < n.x; ++i) {
             const bool fluid = labels(i, j, k) == kFluid;
-            if (!at_liquid_surface(labels, i, j, k)) {
+            if (!band[size_t(i)]) {
                 phi(i, j, k) = float((fluid ? -kFar : kFar) * g.dx);
                 if (fraction) (*fraction)(i, j, k) = fluid ? 1.0f : 0.0f;
                 continue;
@@ -50,8 +55,18 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
             const bool near_wall = nm[0] + nm[1] + nm[2] > 3;
             for (int c = std::max(k - reach, 0); c <= std::min(k + reach, n.z - 1); ++c)
                 for (int b = std::max(j - reach, 0); b <= std::min(j + reach, n.y - 1); ++b) {
-                    const uint32_t qb = bins.begin(g.cell_index(std::max(i - reach, 0), b, c));
-                    const uint32_t qe = bins.end(g.cell_index(std::min(i + reach, n.x - 1), b, c));
+                    // Away from walls, skip the cells no particle of which can lie within R:
+                    // the row (b, c) is at least ey, ez cells away along y and z, and cell
+                    // i' at least |i' - i| - ½ along x (mirror images near a wall need them all).
+                    int rx = reach;
+                    if (!near_wall) {
+                        const double ey = std::max(0.0, std::abs(b - j) - 0.5), ez = std::max(0.0, std::abs(c - k) - 0.5);
+                        const double left = kr2 - ey * ey - ez * ez;
+                        if (left <= 0.0) continue;
+                        rx = std::min(reach, int(std::ceil(std::sqrt(left) - 0.5)));
+                    }
+                    const uint32_t qb = bins.begin(g.cell_index(std::max(i - rx, 0), b, c));
+                    const uint32_t qe = bins.end(g.cell_index(std::min(i + rx, n.x - 1), b, c));
                     for (uint32_t q = qb; q < qe; ++q) {
                         const double ddx = p.x[q] - x.x, ddy = p.y[q] - x.y, ddz = p.z[q] - x.z;
                         const double ax = 1.0 - std::abs(ddx) * inv_dx, ay = 1.0 - std::abs(ddy) * inv_dx,
