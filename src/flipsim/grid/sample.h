@@ -69,20 +69,71 @@ inline double sample(const Array3<float>& a, const GridSpec& g, const Lattice& l
     return sample_at(a, make_stencil(g, a.size(), l, p));
 }
 
-/// Both fields at p with one stencil per component (they share the layout): G2P's new and
-/// old velocities. Bitwise the same as two sample_velocity calls.
+/// One axis of a stencil: make_stencil's arithmetic for a lattice of n samples at offset o.
+struct AxisStencil {
+    int base;
+    double frac;
+    int step;
+};
+inline AxisStencil axis_stencil(double p, double origin, double inv_dx, double offset, int n) {
+    if (n <= 1) return {0, 0.0, 0};
+    double x = (p - origin) * inv_dx - offset;
+    if (x < 0.0) x = 0.0;
+    if (x > double(n - 1)) x = double(n - 1);
+    int b = int(x);
+    if (b > n - 2) b = n - 2;
+    return {b, x - b, 1};
+}
+
+/// The stencils of all three MAC components at one point: per axis, one on the face lattice
+/// (offset 0, n + 1 samples) and one on the cell-centre lattice (offset ½, n samples);
+/// component a uses the face one along a. Six axis stencils instead of nine.
+struct VelocityStencil {
+    AxisStencil face[3], centre[3];
+};
+inline VelocityStencil velocity_stencil(const GridSpec& g, const Vec3d& p) {
+    VelocityStencil s;
+    const double inv_dx = 1.0 / g.dx;
+    for (int a = 0; a < 3; ++a) {
+        s.face[a] = axis_stencil(p[a], g.origin[a], inv_dx, 0.0, g.n[a] + 1);
+        s.centre[a] = axis_stencil(p[a], g.origin[a], inv_dx, 0.5, g.n[a]);
+    }
+    return s;
+}
+
+/// Trilinear value of component c (its array `a`) from a velocity stencil; bitwise the same as
+/// sample_at with make_stencil.
+inline double sample_component(const Array3<float>& a, int c, const VelocityStencil& s) {
+    const AxisStencil& X = c == 0 ? s.face[0] : s.centre[0];
+    const AxisStencil& Y = c == 1 ? s.face[1] : s.centre[1];
+    const AxisStencil& Z = c == 2 ? s.face[2] : s.centre[2];
+    const Index3 n = a.size();
+    const size_t sy = size_t(n.x), sz = size_t(n.x) * size_t(n.y);
+    const float* p0 = a.data() + size_t(X.base) + sy * size_t(Y.base) + sz * size_t(Z.base);
+    const size_t di = size_t(X.step), dj = sy * size_t(Y.step), dk = sz * size_t(Z.step);
+    auto lerp = [](double x0, double x1, double t) { return x0 + (x1 - x0) * t; };
+    const double fx = X.frac, fy = Y.frac, fz = Z.frac;
+    const double c00 = lerp(p0[0], p0[di], fx);
+    const double c10 = lerp(p0[dj], p0[dj + di], fx);
+    const double c01 = lerp(p0[dk], p0[dk + di], fx);
+    const double c11 = lerp(p0[dj + dk], p0[dj + dk + di], fx);
+    return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+}
+
+/// Both fields at p with one stencil (they share the layout): G2P's new and old velocities.
+/// Bitwise the same as two sample_velocity calls.
 inline void sample_velocity_pair(const MacVelocity& a, const MacVelocity& b, const GridSpec& g, const Vec3d& p,
                           Vec3d& va, Vec3d& vb) {
+    const VelocityStencil s = velocity_stencil(g, p);
     for (int c = 0; c < 3; ++c) {
-        const Stencil s = make_stencil(g, a[c].size(), face_lattice(c), p);
-        va[c] = sample_at(a[c], s);
-        vb[c] = sample_at(b[c], s);
+        va[c] = sample_component(a[c], c, s);
+        vb[c] = sample_component(b[c], c, s);
     }
 }
 
 inline Vec3d sample_velocity(const MacVelocity& vel, const GridSpec& g, const Vec3d& p) {
-    return {sample(vel.u, g, face_lattice(0), p), sample(vel.v, g, face_lattice(1), p),
-            sample(vel.w, g, face_lattice(2), p)};
+    const VelocityStencil s = velocity_stencil(g, p);
+    return {sample_component(vel.u, 0, s), sample_component(vel.v, 1, s), sample_component(vel.w, 2, s)};
 }
 
 }  // namespace flipsim
