@@ -10,6 +10,7 @@ namespace flipsim {
 void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVelocity& vel,
                           Array3<uint8_t>& old) {
     std::vector<int32_t> first, last;  // per row of the previous layer's flags: valid span
+    std::vector<uint8_t> zeros;
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         Array3<float>& u = vel[a];
@@ -17,8 +18,13 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
         const size_t rows = size_t(s.y) * size_t(s.z);
         first.resize(rows);
         last.resize(rows);
+        zeros.assign(size_t(s.x), 0);
         for (int layer = 0; layer < layers; ++layer) {
-            old = fl;
+            // Snapshot of the flags (the layer reads only the previous layer's values).
+            if (old.size() != s) old.resize(s);
+            parallel_chunks(fl.count(), 1 << 16, [&](size_t b, size_t e) {
+                std::copy(fl.data() + b, fl.data() + e, old.data() + b);
+            });
             parallel_for_each(rows, [&](size_t row) {
                 const uint8_t* f = &old[row * size_t(s.x)];
                 int b = 0, e = s.x - 1;
@@ -41,20 +47,34 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
                 widen(j, k); widen(j - 1, k); widen(j + 1, k); widen(j, k - 1); widen(j, k + 1);
                 lo = std::max(lo, 0);
                 hi = std::min(hi, s.x - 1);
+                // Rows beside this one (a row of zeros outside the grid).
+                const uint8_t* o = &old(0, j, k);
+                const uint8_t* ym = j > 0 ? &old(0, j - 1, k) : zeros.data();
+                const uint8_t* yp = j + 1 < s.y ? &old(0, j + 1, k) : zeros.data();
+                const uint8_t* zm = k > 0 ? &old(0, j, k - 1) : zeros.data();
+                const uint8_t* zp = k + 1 < s.z ? &old(0, j, k + 1) : zeros.data();
+                const float* uo = &u(0, j, k);
+                const float* uym = j > 0 ? &u(0, j - 1, k) : nullptr;
+                const float* uyp = j + 1 < s.y ? &u(0, j + 1, k) : nullptr;
+                const float* uzm = k > 0 ? &u(0, j, k - 1) : nullptr;
+                const float* uzp = k + 1 < s.z ? &u(0, j, k + 1) : nullptr;
+                float* un = &u(0, j, k);
+                uint8_t* fn = &fl(0, j, k);
                 for (int i = lo; i <= hi; ++i) {
-                    if (old(i, j, k)) continue;
+                    if (o[i]) continue;
+                    const uint8_t l = i > 0 ? o[i - 1] : 0, r = i + 1 < s.x ? o[i + 1] : 0;
+                    if (!(l | r | ym[i] | yp[i] | zm[i] | zp[i])) continue;
+                    // The mean of the valid neighbours, in a fixed order (-x, +x, -y, +y, -z, +z).
                     double sum = 0;
                     int cnt = 0;
-                    auto take = [&](int x, int y, int z) {
-                        if (old.in_bounds(x, y, z) && old(x, y, z)) { sum += u(x, y, z); ++cnt; }
-                    };
-                    take(i - 1, j, k); take(i + 1, j, k);
-                    take(i, j - 1, k); take(i, j + 1, k);
-                    take(i, j, k - 1); take(i, j, k + 1);
-                    if (cnt > 0) {
-                        u(i, j, k) = float(sum / cnt);
-                        fl(i, j, k) = 1;
-                    }
+                    if (l) { sum += uo[i - 1]; ++cnt; }
+                    if (r) { sum += uo[i + 1]; ++cnt; }
+                    if (ym[i]) { sum += uym[i]; ++cnt; }
+                    if (yp[i]) { sum += uyp[i]; ++cnt; }
+                    if (zm[i]) { sum += uzm[i]; ++cnt; }
+                    if (zp[i]) { sum += uzp[i]; ++cnt; }
+                    un[i] = float(sum / cnt);
+                    fn[i] = 1;
                 }
             });
         }
