@@ -82,7 +82,7 @@ static void BM_VCycle(benchmark::State& st) {
     st.counters["unknowns"] = double(A.size());
     st.counters["levels"] = double(mg.levels());
 }
-BENCHMARK(BM_VCycle)->Arg(64)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_VCycle)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 static void BM_MultigridBuild(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
@@ -91,6 +91,31 @@ static void BM_MultigridBuild(benchmark::State& st) {
     for (auto _ : st) mg.build(A);
 }
 BENCHMARK(BM_MultigridBuild)->Arg(64)->Unit(benchmark::kMillisecond);
+
+// Building the pressure system (unknown numbering, coefficients, air-free regions) and one
+// whole MGPCG solve of it from zero.
+static void BM_BuildPoisson(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    PoissonSystem A;
+    const ProjectParams pp = sim.project_params(1.0 / 200);
+    for (auto _ : st)
+        build_poisson(sim.labels(), sim.liquid_phi(), sim.solid_grid().weights, pp.poisson, A);
+    st.counters["unknowns"] = double(A.size());
+}
+BENCHMARK(BM_BuildPoisson)->Arg(64)->Unit(benchmark::kMillisecond);
+
+static void BM_MgpcgSolve(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    const PoissonSystem& A = sim.projection().system;
+    const std::vector<double>& b = sim.projection().rhs;
+    std::vector<double> x(A.size());
+    PcgScratch sc;
+    MultigridPreconditioner mg;
+    int its = 0;
+    for (auto _ : st) its = solve_mgpcg(A, b, x, 1e-6, 1000, sc, mg).iterations;
+    st.counters["iterations"] = its;
+}
+BENCHMARK(BM_MgpcgSolve)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 static void BM_Substep(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));

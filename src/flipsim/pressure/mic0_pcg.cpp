@@ -1,5 +1,6 @@
 #include "flipsim/pressure/mic0_pcg.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
@@ -96,15 +97,35 @@ SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::sp
     sc.s = sc.z;
     double sigma = dot(sc.z, sc.r);
     if (!use_guess) res.residual = 1.0;
+    // Fused passes (the vectors are large and the loops memory-bound): z = A s with s·z, and
+    // the x, r updates with max|r|. Both reductions use dot()'s fixed chunks, so the result is
+    // the same as separate passes.
+    constexpr size_t kGrain = 8192;
     for (int it = 1; it <= max_it; ++it) {
-        apply_poisson(A, sc.s, sc.z);
-        const double alpha = sigma / dot(sc.z, sc.s);
-        parallel_for_each(m, [&](size_t i) {
-            x[i] += alpha * sc.s[i];
-            sc.r[i] -= alpha * sc.z[i];
-        });
+        const double sz = parallel_reduce_chunks(
+            m, kGrain, 0.0,
+            [&](size_t b0, size_t e0) {
+                apply_poisson_range(A, sc.s, sc.z, b0, e0);
+                double acc = 0.0;
+                for (size_t i = b0; i < e0; ++i) acc += sc.z[i] * sc.s[i];
+                return acc;
+            },
+            [](double a, double b2) { return a + b2; });
+        const double alpha = sigma / sz;
+        const double rmax = parallel_reduce_chunks(
+            m, kGrain, 0.0,
+            [&](size_t b0, size_t e0) {
+                double mx = 0.0;
+                for (size_t i = b0; i < e0; ++i) {
+                    x[i] += alpha * sc.s[i];
+                    sc.r[i] -= alpha * sc.z[i];
+                    mx = std::max(mx, std::abs(sc.r[i]));
+                }
+                return mx;
+            },
+            [](double a, double b2) { return a > b2 ? a : b2; });
         res.iterations = it;
-        res.residual = max_abs(sc.r) / bnorm;
+        res.residual = rmax / bnorm;
         if (res.residual <= tol) return res;
         precondition(sc.r, sc.z);
         const double sigma_new = dot(sc.z, sc.r);

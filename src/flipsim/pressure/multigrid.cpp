@@ -81,25 +81,42 @@ void jacobi_sweep(const MultigridLevel& L, float w, const std::vector<float>& x,
     });
 }
 
-/// One Gauss-Seidel half sweep over the cells of one colour ((i + j + k) % 2), in place: each
-/// reads only the other colour, so the result does not depend on the order or thread count.
-void color_sweep(MultigridLevel& L, int color) {
+/// One row of a Gauss-Seidel half sweep over the cells of one colour ((i + j + k) % 2), in
+/// place: each reads only the other colour, so the result does not depend on the order or the
+/// thread count. `from_zero`: the first red half sweep from x = 0, x = b / A_ii (the
+/// neighbours are all 0), so x needs no clearing first; the black half sweep that follows
+/// overwrites the rest.
+inline void color_row(MultigridLevel& L, int j, int k, int color, bool from_zero) {
     float* x = L.x.data();
-    for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
-        const size_t base = size_t(L.n.x) * row;
-        int i0 = L.row_begin[row];
-        if (((i0 + j + k) & 1) != color) ++i0;
-        if (interior)
-            for (int i = i0; i < L.row_end[row]; i += 2) {
-                const size_t c = base + size_t(i);
-                x[c] = (L.b[c] - off_diagonal<true>(L, x, c, i, j, k)) * L.inv_diag[c];
-            }
-        else
-            for (int i = i0; i < L.row_end[row]; i += 2) {
-                const size_t c = base + size_t(i);
-                x[c] = (L.b[c] - off_diagonal<false>(L, x, c, i, j, k)) * L.inv_diag[c];
-            }
-    });
+    const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
+    const size_t base = size_t(L.n.x) * row;
+    int i0 = L.row_begin[row];
+    if (((i0 + j + k) & 1) != color) ++i0;
+    const int i1 = L.row_end[row];
+    if (from_zero) {
+        for (int i = i0; i < i1; i += 2) x[base + i] = L.b[base + i] * L.inv_diag[base + i];
+    } else if (j > 0 && j + 1 < L.n.y && k > 0 && k + 1 < L.n.z) {
+        for (int i = i0; i < i1; i += 2) {
+            const size_t c = base + size_t(i);
+            x[c] = (L.b[c] - off_diagonal<true>(L, x, c, i, j, k)) * L.inv_diag[c];
+        }
+    } else {
+        for (int i = i0; i < i1; i += 2) {
+            const size_t c = base + size_t(i);
+            x[c] = (L.b[c] - off_diagonal<false>(L, x, c, i, j, k)) * L.inv_diag[c];
+        }
+    }
+}
+
+/// `sweeps` red-black sweeps: 2·sweeps half sweeps of colours first, 1 - first, first, ...
+/// (A wavefront through the k-slabs, one pass through memory for all half sweeps, was tried:
+/// bitwise the same but slower here, its many small parallel steps costing more than the
+/// memory traffic it saves.)
+void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
+    for (int st = 0; st < 2 * sweeps; ++st) {
+        const int color = first ^ (st & 1);
+        for_level_rows(L, [&](int j, int k, size_t, bool) { color_row(L, j, k, color, from_zero && st == 0); });
+    }
 }
 }  // namespace
 
@@ -239,15 +256,15 @@ void MultigridPreconditioner::vcycle(size_t l) {
     // then red), so the V-cycle stays symmetric.
     auto pre = [&] {
         if (params_.red_black) {
-            std::fill(L.x.begin(), L.x.end(), 0.0f);
-            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, 0); color_sweep(L, 1); }
+            if (params_.smoothing_sweeps == 0) std::fill(L.x.begin(), L.x.end(), 0.0f);
+            rb_sweeps(L, 0, params_.smoothing_sweeps, true);
         } else {
             jacobi(params_.smoothing_sweeps, true);
         }
     };
     auto post = [&] {
         if (params_.red_black) {
-            for (int s = 0; s < params_.smoothing_sweeps; ++s) { color_sweep(L, 1); color_sweep(L, 0); }
+            rb_sweeps(L, 1, params_.smoothing_sweeps, false);
         } else {
             jacobi(params_.smoothing_sweeps, false);
         }
@@ -332,7 +349,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
 
 void MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {
     MultigridLevel& L0 = levels_[0];
-    std::fill(L0.b.begin(), L0.b.end(), 0.0f);
+    // b is 0 off the unknowns since build(), and only the unknowns are written here.
     parallel_for_each(A.size(), [&](size_t u) { L0.b[A.cell_of_unknown[u]] = float(r[u]); }, 8192);
     vcycle(0);
     parallel_for_each(A.size(), [&](size_t u) { z[u] = L0.x[A.cell_of_unknown[u]]; }, 8192);

@@ -167,8 +167,9 @@ void make_compatible(const PoissonSystem& A, std::vector<double>& b) {
     }
 }
 
-void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y) {
-    parallel_for_each(A.size(), [&](size_t u) {
+void apply_poisson_range(const PoissonSystem& A, std::span<const double> x, std::span<double> y,
+                         size_t begin, size_t end) {
+    for (size_t u = begin; u < end; ++u) {
         double s = A.diag[u] * x[u];
         for (int a = 0; a < 3; ++a) {
             const int32_t vp = A.nbr_plus[a][u];
@@ -177,7 +178,11 @@ void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<
             if (vm >= 0) s += A.plus[a][size_t(vm)] * x[size_t(vm)];
         }
         y[u] = s;
-    }, 4096);
+    }
+}
+
+void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y) {
+    parallel_chunks(A.size(), 4096, [&](size_t b, size_t e) { apply_poisson_range(A, x, y, b, e); });
 }
 
 void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> p,

@@ -73,6 +73,9 @@ void make_compatible(const PoissonSystem& A, std::vector<double>& b);
 
 /// y = A x (matrix-free stencil application).
 void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y);
+/// y_u = (A x)_u for the unknowns u in [begin, end) only (one chunk of apply_poisson).
+void apply_poisson_range(const PoissonSystem& A, std::span<const double> x, std::span<double> y,
+                         size_t begin, size_t end);
 
 /// u_f -= q_j - q_i on faces next to FLUID cells (ghost values across the free surface).
 void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> p,
