@@ -102,7 +102,7 @@ static void BM_BuildPoisson(benchmark::State& st) {
         build_poisson(sim.labels(), sim.liquid_phi(), sim.solid_grid().weights, pp.poisson, A);
     st.counters["unknowns"] = double(A.size());
 }
-BENCHMARK(BM_BuildPoisson)->Arg(64)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BuildPoisson)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 static void BM_MgpcgSolve(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));

@@ -22,27 +22,59 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                    const Array3<float>* fill, const Array3<uint8_t>* near_solid) {
     const Index3 n = labels.size();
     A.n = n;
-    A.unknown_of_cell.assign(n.count(), -1);
-    A.cell_of_unknown.clear();
-    for (size_t c = 0; c < n.count(); ++c)
-        if (labels[c] == kFluid) {
-            A.unknown_of_cell[c] = int32_t(A.cell_of_unknown.size());
-            A.cell_of_unknown.push_back(uint32_t(c));
+    // Unknowns in cell order: count per x-row, prefix sums, then each row numbers its own.
+    const size_t rows = size_t(n.y) * size_t(n.z);
+    std::vector<uint32_t>& row_start = A.build_row_start;
+    row_start.resize(rows + 1);
+    A.unknown_of_cell.resize(n.count());
+    parallel_for_each(rows, [&](size_t r) {
+        const uint8_t* row = &labels[r * size_t(n.x)];
+        uint32_t cnt = 0;
+        for (int i = 0; i < n.x; ++i) cnt += row[i] == kFluid;
+        row_start[r + 1] = cnt;
+    }, 64);
+    row_start[0] = 0;
+    for (size_t r = 0; r < rows; ++r) row_start[r + 1] += row_start[r];
+    const size_t m = row_start[rows];
+    A.cell_of_unknown.resize(m);
+    parallel_for_each(rows, [&](size_t r) {
+        const size_t base = r * size_t(n.x);
+        uint32_t u = row_start[r];
+        for (int i = 0; i < n.x; ++i) {
+            const size_t c = base + size_t(i);
+            if (labels[c] == kFluid) {
+                A.unknown_of_cell[c] = int32_t(u);
+                A.cell_of_unknown[u++] = uint32_t(c);
+            } else {
+                A.unknown_of_cell[c] = -1;
+            }
         }
-    const size_t m = A.size();
-    A.diag.assign(m, 0.0);
+    }, 64);
+    // Every entry below is written by the coefficient pass, so the arrays are only resized.
+    A.diag.resize(m);
     for (int a = 0; a < 3; ++a) {
-        A.plus[a].assign(m, 0.0);
-        A.nbr_plus[a].assign(m, -1);
-        A.nbr_minus[a].assign(m, -1);
-        A.theta[a][0].assign(m, 1.0);
-        A.theta[a][1].assign(m, 1.0);
+        A.plus[a].resize(m);
+        A.nbr_plus[a].resize(m);
+        A.nbr_minus[a].resize(m);
+        A.theta[a][0].resize(m);
+        A.theta[a][1].resize(m);
     }
-    std::vector<uint8_t> touches_air(m, 0);
+    std::vector<uint8_t>& touches_air = A.build_touches_air;
+    touches_air.resize(m);
 
-    parallel_for_each(m, [&](size_t u) {
-        const Index3 me = unflat_index(n, A.cell_of_unknown[u]);
-        const int i = me.x, j = me.y, k = me.z;
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+      const size_t base = flat_index(n, 0, j, k);
+      for (int i = 0; i < n.x; ++i) {
+        const int32_t uu = A.unknown_of_cell[base + size_t(i)];
+        if (uu < 0) continue;
+        const size_t u = size_t(uu);
+        const Index3 me{i, j, k};
+        touches_air[u] = 0;
+        for (int a = 0; a < 3; ++a) {
+            A.plus[a][u] = 0.0;
+            A.nbr_plus[a][u] = -1;
+            A.nbr_minus[a][u] = -1;
+        }
         const double phi_i = phi(i, j, k);
         double d = 0.0;
         for (int a = 0; a < 3; ++a)
@@ -87,12 +119,14 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
             touches_air[u] = 1;
         }
         A.diag[u] = d;
-    }, 2048);
+      }
+    });
 
     // Regions with no air cell are singular (pure Neumann). Pin each one's lowest unknown to
     // p = 0 and decouple it; poisson_rhs removes the region's mean so the system is compatible.
     // The union-find runs serially in unknown order, so the choice is deterministic.
-    std::vector<int32_t> parent(m);
+    std::vector<int32_t>& parent = A.build_parent;
+    parent.resize(m);
     std::iota(parent.begin(), parent.end(), 0);
     for (size_t u = 0; u < m; ++u)
         for (int a = 0; a < 3; ++a) {
@@ -101,7 +135,8 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
             const int ru = find_root(parent, int32_t(u)), rv = find_root(parent, v);
             if (ru != rv) parent[size_t(std::max(ru, rv))] = std::min(ru, rv);
         }
-    std::vector<uint8_t> root_has_air(m, 0);
+    std::vector<uint8_t>& root_has_air = A.build_root_has_air;
+    root_has_air.assign(m, 0);
     for (size_t u = 0; u < m; ++u)
         if (touches_air[u]) root_has_air[size_t(find_root(parent, int32_t(u)))] = 1;
     A.neumann_region.assign(m, -1);
