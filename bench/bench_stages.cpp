@@ -28,6 +28,17 @@ Simulation& state(int res) {
 }
 }  // namespace
 
+// Binning the (already nearly sorted) particles of a substep: the counting sort and the
+// permutation of every channel.
+static void BM_Binning(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    ParticleBins bins;
+    BinScratch scratch;
+    Particles p = sim.particles();
+    for (auto _ : st) bin_particles(p, sim.grid(), bins, scratch);
+}
+BENCHMARK(BM_Binning)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
+
 static void BM_P2G(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
     ParticleBins bins;

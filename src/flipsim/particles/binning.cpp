@@ -4,6 +4,9 @@
 
 namespace flipsim {
 
+// The counting sort's histogram and scatter are serial: a two-pass parallel version (by z-slab,
+// then by cell within each slab) was measured slower, because the particles arrive nearly
+// sorted from the last substep and the serial passes stream through memory.
 void bin_particles(Particles& p, const GridSpec& g, ParticleBins& bins, BinScratch& s) {
     const size_t n = p.size();
     const size_t cells = g.cell_count();
@@ -20,7 +23,8 @@ void bin_particles(Particles& p, const GridSpec& g, ParticleBins& bins, BinScrat
     // Stable scatter into sorted order; the running offsets reuse the order buffer's slots.
     s.order.resize(n);
     std::vector<uint32_t>& next = s.cell_of;  // reuse: cell ids are consumed in the same pass
-    std::vector<uint32_t> offset(bins.cell_start.begin(), bins.cell_start.end() - 1);
+    std::vector<uint32_t>& offset = s.offset;
+    offset.assign(bins.cell_start.begin(), bins.cell_start.end() - 1);
     for (size_t i = 0; i < n; ++i) s.order[offset[next[i]]++] = uint32_t(i);
     p.permute(s.order, s.channel);
 }

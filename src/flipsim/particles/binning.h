@@ -20,7 +20,7 @@ struct ParticleBins {
 
 /// Reused buffers so binning allocates nothing once sizes are stable.
 struct BinScratch {
-    std::vector<uint32_t> cell_of, order;
+    std::vector<uint32_t> cell_of, order, offset;
     std::vector<float> channel;
 };
 
