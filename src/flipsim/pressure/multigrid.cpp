@@ -28,43 +28,73 @@ void for_level_rows(const MultigridLevel& L, F&& body) {
 
 /// Σ_nb A_c,nb x_nb on one level (the off-diagonal part of row c), for the cell c at (i, j, k).
 /// Every level stores its couplings (0 to a non-unknown), and a non-unknown cell has A_cc = 1
-/// with b = 0, so it stays at x = 0 without a test.
-template <bool Interior>
+/// with b = 0, so it stays at x = 0 without a test. Uniform levels keep one coupling value and
+/// a byte of link bits per cell instead of three float arrays (a third of the memory traffic
+/// of a sweep); the terms are added in the same order either way.
+template <bool Interior, bool Uniform>
 inline float off_diagonal(const MultigridLevel& L, const float* x, size_t c, int i, int j, int k) {
     const size_t sy = size_t(L.n.x), sz = size_t(L.n.x) * size_t(L.n.y);
-    const float* px = L.plus[0].data();
-    const float* py = L.plus[1].data();
-    const float* pz = L.plus[2].data();
+    float cp[6];  // couplings: +x, -x, +y, -y, +z, -z
+    if constexpr (Uniform) {
+        const uint8_t* lk = L.links.data();
+        const float v = L.link_value;
+        const uint8_t me = lk[c];
+        cp[0] = (me & 1) ? v : 0.0f;
+        cp[2] = (me & 2) ? v : 0.0f;
+        cp[4] = (me & 4) ? v : 0.0f;
+        cp[1] = (Interior || i > 0) && (lk[c - 1] & 1) ? v : 0.0f;
+        cp[3] = (Interior || j > 0) && (lk[c - sy] & 2) ? v : 0.0f;
+        cp[5] = (Interior || k > 0) && (lk[c - sz] & 4) ? v : 0.0f;
+    } else {
+        const float* px = L.plus[0].data();
+        const float* py = L.plus[1].data();
+        const float* pz = L.plus[2].data();
+        cp[0] = px[c];
+        cp[2] = py[c];
+        cp[4] = pz[c];
+        cp[1] = (Interior || i > 0) ? px[c - 1] : 0.0f;
+        cp[3] = (Interior || j > 0) ? py[c - sy] : 0.0f;
+        cp[5] = (Interior || k > 0) ? pz[c - sz] : 0.0f;
+    }
     if constexpr (Interior) {
         (void)i; (void)j; (void)k;
-        return px[c] * x[c + 1] + px[c - 1] * x[c - 1] + py[c] * x[c + sy] + py[c - sy] * x[c - sy] +
-               pz[c] * x[c + sz] + pz[c - sz] * x[c - sz];
+        return cp[0] * x[c + 1] + cp[1] * x[c - 1] + cp[2] * x[c + sy] + cp[3] * x[c - sy] +
+               cp[4] * x[c + sz] + cp[5] * x[c - sz];
     } else {
         float s = 0.0f;
-        if (i + 1 < L.n.x) s += px[c] * x[c + 1];
-        if (i > 0) s += px[c - 1] * x[c - 1];
-        if (j + 1 < L.n.y) s += py[c] * x[c + sy];
-        if (j > 0) s += py[c - sy] * x[c - sy];
-        if (k + 1 < L.n.z) s += pz[c] * x[c + sz];
-        if (k > 0) s += pz[c - sz] * x[c - sz];
+        if (i + 1 < L.n.x) s += cp[0] * x[c + 1];
+        if (i > 0) s += cp[1] * x[c - 1];
+        if (j + 1 < L.n.y) s += cp[2] * x[c + sy];
+        if (j > 0) s += cp[3] * x[c - sy];
+        if (k + 1 < L.n.z) s += cp[4] * x[c + sz];
+        if (k > 0) s += cp[5] * x[c - sz];
         return s;
     }
 }
-template <bool Interior>
+template <bool Interior, bool Uniform>
 inline float apply_row(const MultigridLevel& L, const float* x, size_t c, int i, int j, int k) {
-    return L.diag[c] * x[c] + off_diagonal<Interior>(L, x, c, i, j, k);
+    return L.diag[c] * x[c] + off_diagonal<Interior, Uniform>(L, x, c, i, j, k);
+}
+
+/// Calls f.template operator()<Interior, Uniform>() with the row's and the level's flags as
+/// compile-time constants.
+template <class F>
+inline void dispatch(bool interior, bool uniform, F&& f) {
+    if (interior) {
+        if (uniform) f.template operator()<true, true>(); else f.template operator()<true, false>();
+    } else {
+        if (uniform) f.template operator()<false, true>(); else f.template operator()<false, false>();
+    }
 }
 
 /// r = b - A x on one level.
 void residual(const MultigridLevel& L, const std::vector<float>& x, std::vector<float>& r) {
     for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
         const size_t base = size_t(L.n.x) * row;
-        if (interior)
+        dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
             for (int i = L.row_begin[row]; i < L.row_end[row]; ++i)
-                r[base + i] = L.b[base + i] - apply_row<true>(L, x.data(), base + i, i, j, k);
-        else
-            for (int i = L.row_begin[row]; i < L.row_end[row]; ++i)
-                r[base + i] = L.b[base + i] - apply_row<false>(L, x.data(), base + i, i, j, k);
+                r[base + i] = L.b[base + i] - apply_row<I, U>(L, x.data(), base + i, i, j, k);
+        });
     });
 }
 
@@ -72,12 +102,12 @@ void residual(const MultigridLevel& L, const std::vector<float>& x, std::vector<
 void jacobi_sweep(const MultigridLevel& L, float w, const std::vector<float>& x, std::vector<float>& out) {
     for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
         const size_t base = size_t(L.n.x) * row;
-        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
-            const size_t c = base + size_t(i);
-            const float ax = interior ? apply_row<true>(L, x.data(), c, i, j, k)
-                                      : apply_row<false>(L, x.data(), c, i, j, k);
-            out[c] = x[c] + w * (L.b[c] - ax) * L.inv_diag[c];
-        }
+        dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
+            for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
+                const size_t c = base + size_t(i);
+                out[c] = x[c] + w * (L.b[c] - apply_row<I, U>(L, x.data(), c, i, j, k)) * L.inv_diag[c];
+            }
+        });
     });
 }
 
@@ -95,16 +125,14 @@ inline void color_row(MultigridLevel& L, int j, int k, int color, bool from_zero
     const int i1 = L.row_end[row];
     if (from_zero) {
         for (int i = i0; i < i1; i += 2) x[base + i] = L.b[base + i] * L.inv_diag[base + i];
-    } else if (j > 0 && j + 1 < L.n.y && k > 0 && k + 1 < L.n.z) {
-        for (int i = i0; i < i1; i += 2) {
-            const size_t c = base + size_t(i);
-            x[c] = (L.b[c] - off_diagonal<true>(L, x, c, i, j, k)) * L.inv_diag[c];
-        }
     } else {
-        for (int i = i0; i < i1; i += 2) {
-            const size_t c = base + size_t(i);
-            x[c] = (L.b[c] - off_diagonal<false>(L, x, c, i, j, k)) * L.inv_diag[c];
-        }
+        const bool interior = j > 0 && j + 1 < L.n.y && k > 0 && k + 1 < L.n.z;
+        dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
+            for (int i = i0; i < i1; i += 2) {
+                const size_t c = base + size_t(i);
+                x[c] = (L.b[c] - off_diagonal<I, U>(L, x, c, i, j, k)) * L.inv_diag[c];
+            }
+        });
     }
 }
 
@@ -152,12 +180,38 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         const size_t cells = A.n.count();
         fill_parallel(L0.unknown, cells, uint8_t(0));
         fill_parallel(L0.diag, cells, 1.0f);
-        for (int a = 0; a < 3; ++a) fill_parallel(L0.plus[a], cells, 0.0f);
+        // Uniform when every coupling is 0 or -1 (no part-solid face): the usual case without
+        // obstacles, where the link bits carry the whole off-diagonal part.
+        const bool uniform = parallel_reduce_chunks(
+            A.size(), 8192, true,
+            [&](size_t b0, size_t e0) {
+                for (size_t u = b0; u < e0; ++u)
+                    for (int a = 0; a < 3; ++a)
+                        if (A.plus[a][u] != 0.0 && A.plus[a][u] != -1.0) return false;
+                return true;
+            },
+            [](bool x, bool y) { return x && y; });
+        L0.uniform_links = uniform;
+        L0.link_value = -1.0f;
+        if (uniform) {
+            for (int a = 0; a < 3; ++a) L0.plus[a].clear();
+            fill_parallel(L0.links, cells, uint8_t(0));
+        } else {
+            for (int a = 0; a < 3; ++a) fill_parallel(L0.plus[a], cells, 0.0f);
+            L0.links.clear();
+        }
         parallel_for_each(A.size(), [&](size_t u) {
             const size_t c = A.cell_of_unknown[u];
             L0.unknown[c] = 1;
             L0.diag[c] = float(A.diag[u]);
-            for (int a = 0; a < 3; ++a) L0.plus[a][c] = float(A.plus[a][u]);
+            if (uniform) {
+                uint8_t bits = 0;
+                for (int a = 0; a < 3; ++a)
+                    if (A.plus[a][u] != 0.0) bits |= uint8_t(1 << a);
+                L0.links[c] = bits;
+            } else {
+                for (int a = 0; a < 3; ++a) L0.plus[a][c] = float(A.plus[a][u]);
+            }
         }, 8192);
     }
     // Coarser levels (labels as in McAdams et al. 2010): a coarse cell with any AIR (Dirichlet)
@@ -190,19 +244,22 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
                 C.diag[c] = C.unknown[c] ? scale * float(faces) : 1.0f;
             }
         });
-        // Couplings to the + neighbour, -scale between two unknowns and 0 otherwise, stored
-        // like level 0's so one stencil kernel serves every level.
+        // Couplings to the + neighbour: -scale between two unknowns, 0 otherwise (link bits).
         const size_t st[3] = {1, size_t(C.n.x), size_t(C.n.x) * size_t(C.n.y)};
-        for (int a = 0; a < 3; ++a) C.plus[a].resize(cc);
+        C.uniform_links = true;
+        C.link_value = -scale;
+        for (int a = 0; a < 3; ++a) C.plus[a].clear();
+        C.links.resize(cc);
         parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
             const int idx[3] = {0, J, K};
             for (int I = 0; I < C.n.x; ++I) {
                 const size_t c = flat_index(C.n, I, J, K);
+                uint8_t bits = 0;
                 for (int a = 0; a < 3; ++a) {
                     const int at = a == 0 ? I : idx[a];
-                    const bool coupled = C.unknown[c] && at + 1 < C.n[a] && C.unknown[c + st[a]];
-                    C.plus[a][c] = coupled ? -scale : 0.0f;
+                    if (C.unknown[c] && at + 1 < C.n[a] && C.unknown[c + st[a]]) bits |= uint8_t(1 << a);
                 }
+                C.links[c] = bits;
             }
         });
     }

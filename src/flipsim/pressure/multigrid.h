@@ -24,6 +24,12 @@ struct MultigridLevel {
     std::vector<float> diag;       ///< A_ii (1 where the cell is not an unknown)
     std::vector<float> inv_diag;   ///< 1 / A_ii
     std::vector<float> plus[3];    ///< coupling to the +axis neighbour (<= 0; 0 unless both are unknowns)
+    /// With uniform_links, plus[] is empty: every coupling is link_value or 0, and bit a of
+    /// links[c] says whether c is coupled to its +a neighbour (coarse levels always; level 0
+    /// when no face is part solid).
+    bool uniform_links = false;
+    float link_value = 0.0f;
+    std::vector<uint8_t> links;
     // Single precision is enough inside a preconditioner (CG itself runs in double) and halves
     // the memory traffic of every sweep.
     std::vector<float> x, b, r, x2;
