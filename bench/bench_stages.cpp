@@ -101,7 +101,7 @@ static void BM_MultigridBuild(benchmark::State& st) {
     MultigridPreconditioner mg;
     for (auto _ : st) mg.build(A);
 }
-BENCHMARK(BM_MultigridBuild)->Arg(64)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MultigridBuild)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 // Building the pressure system (unknown numbering, coefficients, air-free regions) and one
 // whole MGPCG solve of it from zero.

@@ -263,7 +263,9 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
             }
         });
     }
-    for (auto& L : levels_) {
+    for (size_t l = 0; l < levels_.size(); ++l) {
+        MultigridLevel& L = levels_[l];
+        const bool coarsest = l + 1 == levels_.size();
         const size_t c = L.n.count();
         const size_t rows = size_t(L.n.y) * size_t(L.n.z);
         L.row_begin.resize(rows);
@@ -278,10 +280,15 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         }, 256);
         L.inv_diag.resize(c);
         parallel_for_each(c, [&](size_t q) { L.inv_diag[q] = 1.0f / L.diag[q]; }, 16384);
+        // Cells off the spans must read 0 in x, b and r (the stencils and the restriction reach
+        // them); x2 serves only Jacobi (the coarsest level, or every level without red-black)
+        // and r only levels with a coarser one.
         fill_parallel(L.x, c, 0.0f);
-        fill_parallel(L.x2, c, 0.0f);
         fill_parallel(L.b, c, 0.0f);
-        fill_parallel(L.r, c, 0.0f);
+        if (coarsest || !p.red_black) fill_parallel(L.x2, c, 0.0f);
+        else L.x2.clear();
+        if (!coarsest) fill_parallel(L.r, c, 0.0f);
+        else L.r.clear();
     }
 }
 

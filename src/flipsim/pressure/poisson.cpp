@@ -228,7 +228,17 @@ void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> 
         fs[a] += 1;
         Array3<float>& u = vel[a];
         const Array3<float>& w = weights[a];
+        const bool counted = A.build_row_start.size() == size_t(n.y) * size_t(n.z) + 1;
+        auto row_has_fluid = [&](int j, int k) {
+            if (j < 0 || k < 0 || j >= n.y || k >= n.z) return false;
+            const size_t r = size_t(j) + size_t(n.y) * size_t(k);
+            return A.build_row_start[r + 1] > A.build_row_start[r];
+        };
         parallel_rows(fs.y, fs.z, [&](int j, int k) {
+            // A face row beside no FLUID cell row has no face to update.
+            if (counted && !row_has_fluid(j, k) && !(a == 1 && row_has_fluid(j - 1, k)) &&
+                !(a == 2 && row_has_fluid(j, k - 1)))
+                return;
             for (int i = 0; i < fs.x; ++i) {
                 if (w(i, j, k) <= 0.0f) continue;
                 Index3 lo{i, j, k}, hi{i, j, k};
