@@ -135,15 +135,18 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
             const int ru = find_root(parent, int32_t(u)), rv = find_root(parent, v);
             if (ru != rv) parent[size_t(std::max(ru, rv))] = std::min(ru, rv);
         }
+    // Unions always point the larger index at the smaller, so parent[u] <= u: one pass in
+    // increasing order leaves every entry pointing at its root.
+    for (size_t u = 0; u < m; ++u) parent[u] = parent[size_t(parent[u])];
     std::vector<uint8_t>& root_has_air = A.build_root_has_air;
     root_has_air.assign(m, 0);
     for (size_t u = 0; u < m; ++u)
-        if (touches_air[u]) root_has_air[size_t(find_root(parent, int32_t(u)))] = 1;
-    A.neumann_region.assign(m, -1);
-    for (size_t u = 0; u < m; ++u) {
-        const int32_t r = find_root(parent, int32_t(u));
-        if (!root_has_air[size_t(r)]) A.neumann_region[u] = r;
-    }
+        if (touches_air[u]) root_has_air[size_t(parent[u])] = 1;
+    A.neumann_region.resize(m);
+    parallel_for_each(m, [&](size_t u) {
+        const int32_t r = parent[u];
+        A.neumann_region[u] = root_has_air[size_t(r)] ? -1 : r;
+    }, 16384);
     for (size_t u = 0; u < m; ++u) {
         if (A.neumann_region[u] != int32_t(u)) continue;
         A.diag[u] = 1.0;

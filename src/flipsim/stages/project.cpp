@@ -1,5 +1,6 @@
 #include "flipsim/stages/project.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
@@ -45,12 +46,26 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
 
 double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g,
                             const FaceWeights* weights, const MacVelocity* solid) {
-    return parallel_max(g.cell_count(), [&](size_t c) {
-        if (labels[c] != kFluid) return 0.0;
-        const auto [i, j, k] = unflat_index(g.n, c);
-        if (weights && solid) return std::abs(net_flux(vel, *weights, solid, i, j, k)) / g.dx;
-        return std::abs(divergence(vel, g, i, j, k));
-    });
+    // By rows (no index divisions); the max does not depend on the order.
+    const Index3 n = g.n;
+    const size_t rows = size_t(n.y) * size_t(n.z);
+    return parallel_reduce_chunks(
+        rows, 64, 0.0,
+        [&](size_t b, size_t e) {
+            double m = 0.0;
+            for (size_t r = b; r < e; ++r) {
+                const int j = int(r % size_t(n.y)), k = int(r / size_t(n.y));
+                const uint8_t* lab = &labels(0, j, k);
+                for (int i = 0; i < n.x; ++i) {
+                    if (lab[i] != kFluid) continue;
+                    const double d = weights && solid ? std::abs(net_flux(vel, *weights, solid, i, j, k)) / g.dx
+                                                      : std::abs(divergence(vel, g, i, j, k));
+                    m = std::max(m, d);
+                }
+            }
+            return m;
+        },
+        [](double a, double b2) { return a > b2 ? a : b2; });
 }
 
 Array3<float> pressure_field(const ProjectScratch& s, const GridSpec& g, const ProjectParams& prm) {
