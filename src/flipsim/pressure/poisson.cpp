@@ -71,7 +71,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
         const Index3 me{i, j, k};
         touches_air[u] = 0;
         for (int a = 0; a < 3; ++a) {
-            A.plus[a][u] = 0.0;
+            A.plus[a][u] = 0.0f;
             A.nbr_plus[a][u] = -1;
             A.nbr_minus[a][u] = -1;
         }
@@ -92,7 +92,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                 if (lab == kFluid) {
                     d += w;
                     const int32_t v = A.unknown_of_cell[nc];
-                    if (side == 1) { A.plus[a][u] = -w; A.nbr_plus[a][u] = v; }
+                    if (side == 1) { A.plus[a][u] = -float(w); A.nbr_plus[a][u] = v; }
                     else A.nbr_minus[a][u] = v;
                 } else if (lab == kAir) {
                     double th = 1.0;

@@ -32,7 +32,9 @@ struct PoissonSystem {
     std::vector<int32_t> unknown_of_cell;   ///< cell -> unknown, -1 if not FLUID
     std::vector<uint32_t> cell_of_unknown;  ///< unknown -> cell, ascending
     std::vector<double> diag;               ///< A_ii
-    std::vector<double> plus[3];            ///< A_ij to the +axis neighbour (≤ 0; 0 if none)
+    /// A_ij to the +axis neighbour (≤ 0; 0 if none): minus a face fraction, so exact in float
+    /// (less memory traffic in the matrix-free product).
+    std::vector<float> plus[3];
     std::vector<int32_t> nbr_plus[3], nbr_minus[3];  ///< neighbour unknowns, -1 if none
     std::vector<double> theta[3][2];        ///< θ at the -/+ face along each axis; 0 if not AIR
     std::vector<int32_t> neumann_region;    ///< per unknown: its region's pinned unknown, or -1
