@@ -38,7 +38,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 40;
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour
     // indices, 6 θ, region: 100 B), right-hand side and solution (16 B), CG vectors and the
-    // MIC(0) factor (40 B); the volume correction builds a second system (128 B).
+    // MIC(0) factor (40 B); the volume correction builds a second system (116 B).
     const double per_liquid = 100 + 16 + 40 + (s.solver.volume_correction ? 116 : 0);
 
     // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
