@@ -72,14 +72,14 @@ ProjectParams Simulation::project_params(double dt) const {
     return pp;
 }
 
-void Simulation::classify(StageClock& clock) {
+void Simulation::classify(StageClock& clock, bool volume_fractions) {
     bin_particles(particles_, grid_, bins_, bin_scratch_);
     clock.lap(Stage::Binning);
     label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell,
                 solid_.has_obstacles ? &solid_.open : nullptr);
     clock.lap(Stage::Labels);
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
-                     scene_.solver.particles_per_cell, phi_, &fraction_);
+                     scene_.solver.particles_per_cell, phi_, volume_fractions ? &fraction_ : nullptr);
     extend_liquid_into_solids(solid_, up_, grid_.dx, labels_, phi_);
     clock.lap(Stage::LevelSet);
 }
@@ -92,7 +92,7 @@ SubstepStats Simulation::substep(double dt) {
     StageClock clock(st.ms);
 
     place_solids(dt);                                                      clock.lap(Stage::Boundary);
-    classify(clock);  // bins, labels, cell fill, level set
+    classify(clock, false);  // bins, labels, cell fill, level set (volume fractions: per frame)
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
     const FaceWeights& weights = solid_.weights;
     const MacVelocity* solid_vel = solid_.has_obstacles ? &solid_.velocity : nullptr;
@@ -131,7 +131,7 @@ SubstepStats Simulation::substep(double dt) {
 
 void Simulation::fill_state_stats(FrameStats& f) {
     StageClock clock(f.ms);
-    classify(clock);
+    classify(clock, true);
     f.frame = frame_;
     f.time = time_;
     f.particles = particles_.size();

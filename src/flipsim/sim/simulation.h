@@ -81,8 +81,9 @@ class Simulation {
     ProjectParams project_params(double dt) const;
 
   private:
-    /// Bins the particles and rebuilds labels, fill, level set and volume fractions from them.
-    void classify(StageClock& clock);
+    /// Bins the particles and rebuilds labels, fill and level set from them, and with
+    /// `volume_fractions` the cells' liquid fractions (only the frame statistics read them).
+    void classify(StageClock& clock, bool volume_fractions);
     void fill_state_stats(FrameStats& f);
     /// Places the obstacles over [time_, time_ + dt] and rebuilds the solid grid if they move.
     void place_solids(double dt);

@@ -26,7 +26,9 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
     // particles in that range too).
     const int reach = int(std::ceil(prm.kernel_radius - 0.5));
     const double kr2 = prm.kernel_radius * prm.kernel_radius;  // R² in cells²
+    const double inv_R2 = 1.0 / R2;
     const Index3 n = g.n;
+    const bool want_fraction = fraction != nullptr;  // the mass estimate's sum is only for it
     parallel_rows(n.y, n.z, [&](int j, int k) {
         thread_local std::vector<uint8_t> band;
         band.resize(size_t(n.x));
@@ -71,12 +73,12 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                         const double ddx = p.x[q] - x.x, ddy = p.y[q] - x.y, ddz = p.z[q] - x.z;
                         const double ax = 1.0 - std::abs(ddx) * inv_dx, ay = 1.0 - std::abs(ddy) * inv_dx,
                                      az = 1.0 - std::abs(ddz) * inv_dx;
-                        if (ax > 0 && ay > 0 && az > 0) tri += ax * ay * az;
+                        if (want_fraction && ax > 0 && ay > 0 && az > 0) tri += ax * ay * az;
                         auto add = [&](double px, double py, double pz) {
                             const double ex = px - x.x, ey = py - x.y, ez = pz - x.z;
                             const double d2 = ex * ex + ey * ey + ez * ez;
                             if (d2 >= R2) return;
-                            const double s = 1.0 - d2 / R2;
+                            const double s = 1.0 - d2 * inv_R2;
                             const double w = s * s * s;
                             sw += w; sx += w * px; sy += w * py; sz += w * pz;
                         };
