@@ -1,6 +1,8 @@
 #include "flipsim/stages/extrapolate.h"
 
 #include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "flipsim/core/parallel.h"
@@ -60,7 +62,22 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
                 const float* uzp = k + 1 < s.z ? &u(0, j, k + 1) : nullptr;
                 float* un = &u(0, j, k);
                 uint8_t* fn = &fl(0, j, k);
+                auto word = [](const uint8_t* q) {
+                    uint64_t w;
+                    std::memcpy(&w, q, sizeof w);
+                    return w;
+                };
                 for (int i = lo; i <= hi; ++i) {
+                    // Eight faces at a time while no face of them can gain a value: flags are
+                    // 0 or 1, so ~flag & (any neighbour's flag) is non-zero exactly at a
+                    // candidate byte.
+                    while (i >= 1 && i + 8 < s.x && i + 7 <= hi) {
+                        const uint64_t nb = word(o + i - 1) | word(o + i + 1) | word(ym + i) | word(yp + i) |
+                                            word(zm + i) | word(zp + i);
+                        if (~word(o + i) & nb) break;
+                        i += 8;
+                    }
+                    if (i > hi) break;
                     if (o[i]) continue;
                     const uint8_t l = i > 0 ? o[i - 1] : 0, r = i + 1 < s.x ? o[i + 1] : 0;
                     if (!(l | r | ym[i] | yp[i] | zm[i] | zp[i])) continue;
