@@ -5,6 +5,7 @@
 /// bitwise identical answers for any number of threads.
 #pragma once
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -46,15 +47,23 @@ void parallel_rows(int ny, int nz, F&& body) {
     });
 }
 
-/// Deterministic reduction: value(begin, end) per fixed chunk, combined left to right.
+/// Deterministic reduction: value(begin, end) per fixed chunk, combined left to right. Up to
+/// 256 chunks keep their partials on the stack, so the solver's reductions allocate nothing.
 template <class T, class V, class C>
 T parallel_reduce_chunks(size_t n, size_t grain, T init, V&& value, C&& combine) {
     if (n == 0) return init;
     const size_t chunks = (n + grain - 1) / grain;
-    std::vector<T> partial(chunks, init);
+    constexpr size_t kStack = 256;
+    T stack[kStack];
+    std::unique_ptr<T[]> heap;
+    T* partial = stack;
+    if (chunks > kStack) {
+        heap = std::make_unique<T[]>(chunks);
+        partial = heap.get();
+    }
     parallel_chunks(n, grain, [&](size_t b, size_t e) { partial[b / grain] = value(b, e); });
     T acc = init;
-    for (const T& p : partial) acc = combine(acc, p);
+    for (size_t c = 0; c < chunks; ++c) acc = combine(acc, partial[c]);
     return acc;
 }
 

@@ -165,7 +165,8 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
     // Runs once per solve, so every pass is parallel and the levels' storage is reused.
     params_ = p;
     // Level sizes: halve until an axis would drop below coarsest_size.
-    std::vector<Index3> sizes{A.n};
+    std::vector<Index3>& sizes = sizes_;
+    sizes.assign(1, A.n);
     while (true) {
         const Index3 nf = sizes.back();
         if (std::min({nf.x, nf.y, nf.z}) / 2 < p.coarsest_size && sizes.size() > 1) break;

@@ -59,6 +59,7 @@ class MultigridPreconditioner {
   private:
     void vcycle(size_t l);
     std::vector<MultigridLevel> levels_;
+    std::vector<Index3> sizes_;  // build scratch
     MultigridParams params_;
 };
 

@@ -11,8 +11,10 @@ namespace flipsim {
 
 void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVelocity& vel,
                           Array3<uint8_t>& old) {
-    std::vector<int32_t> first, last;  // per row of the previous layer's flags: valid span
-    std::vector<uint8_t> zeros;
+    // Per row of the previous layer's flags: the valid span; and a row of zeros. Kept between
+    // calls (per calling thread) so a substep allocates nothing here.
+    static thread_local std::vector<int32_t> first, last;
+    static thread_local std::vector<uint8_t> zeros;
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         Array3<float>& u = vel[a];
