@@ -13,8 +13,13 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
                           Array3<uint8_t>& old) {
     // Per row of the previous layer's flags: the valid span; and a row of zeros. Kept between
     // calls (per calling thread) so a substep allocates nothing here.
-    static thread_local std::vector<int32_t> first, last;
-    static thread_local std::vector<uint8_t> zeros;
+    // (References bound here, in the calling thread: the parallel bodies below must use this
+    // thread's vectors, not their own thread-local ones.)
+    static thread_local std::vector<int32_t> tl_first, tl_last;
+    static thread_local std::vector<uint8_t> tl_zeros;
+    std::vector<int32_t>& first = tl_first;
+    std::vector<int32_t>& last = tl_last;
+    std::vector<uint8_t>& zeros = tl_zeros;
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         Array3<float>& u = vel[a];
