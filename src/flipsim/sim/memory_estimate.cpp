@@ -36,6 +36,8 @@ MemoryEstimate estimate_memory(const Scene& s) {
                       (obstacles ? 12 : 0) + (moving ? 4 : 0);
     // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all).
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 40;
+    // The warm start keeps the last two pressures per cell.
+    if (s.solver.pressure_warm_start) per_cell += 8;
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour
     // indices, 6 θ, region: 100 B), right-hand side and solution (16 B), CG vectors and the
     // MIC(0) factor (40 B); the volume correction builds a second system (116 B).

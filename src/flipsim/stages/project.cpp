@@ -17,11 +17,16 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
     const size_t m = s.system.size();
     s.pressure.resize(m);
     // q = p·dt/(ρ·dx) scales with dt, so the guess is stored as q/dt. Cells that were not FLUID
-    // last time hold 0.
+    // last time hold 0. Where a cell was FLUID in the last two solves, the guess extrapolates
+    // linearly in time (one iteration fewer on the dam break than the last value alone).
     const bool guess = prm.warm_start && prm.dt > 0 && s.last_q_per_dt.size() == g.cell_count();
+    const bool two = guess && s.prev_q_per_dt.size() == g.cell_count();
     if (guess)
         parallel_for_each(m, [&](size_t u) {
-            s.pressure[u] = double(s.last_q_per_dt[s.system.cell_of_unknown[u]]) * prm.dt;
+            const size_t c = s.system.cell_of_unknown[u];
+            double q = s.last_q_per_dt[c];
+            if (two && q != 0.0 && s.prev_q_per_dt[c] != 0.0) q = 2.0 * q - double(s.prev_q_per_dt[c]);
+            s.pressure[u] = q * prm.dt;
         }, 8192);
     const bool mg = prm.solver == PressureSolverKind::Mgpcg && multigrid_applicable(s.system);
     const SolveResult r = mg ? solve_mgpcg(s.system, s.rhs, s.pressure, prm.tolerance,
@@ -30,6 +35,7 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                                               prm.max_iterations, s.pcg, guess);
     subtract_pressure_gradient(s.system, s.pressure, weights, vel);
     if (prm.warm_start && prm.dt > 0) {
+        if (s.last_q_per_dt.size() == g.cell_count()) s.prev_q_per_dt.swap(s.last_q_per_dt);
         s.last_q_per_dt.resize(g.cell_count());
         parallel_for_each(g.cell_count(), [&](size_t c) { s.last_q_per_dt[c] = 0.0f; }, 16384);
         parallel_for_each(m, [&](size_t u) {

@@ -43,8 +43,8 @@ struct ProjectScratch {
     std::vector<double> rhs, pressure;  ///< pressure holds p·dt/(ρ·dx) after the solve
     PcgScratch pcg;
     MultigridPreconditioner multigrid;
-    /// The last solution per cell as q/dt (0 outside its FLUID cells), for the warm start.
-    std::vector<float> last_q_per_dt;
+    /// The last two solutions per cell as q/dt (0 outside their FLUID cells), for the warm start.
+    std::vector<float> last_q_per_dt, prev_q_per_dt;
 };
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
