@@ -130,7 +130,14 @@ inline void color_row(MultigridLevel& L, int j, int k, int color, bool from_zero
         dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
             for (int i = i0; i < i1; i += 2) {
                 const size_t c = base + size_t(i);
-                x[c] = (L.b[c] - off_diagonal<I, U>(L, x, c, i, j, k)) * L.inv_diag[c];
+                // The row's first and last cells take the bounds-tested stencil even in an
+                // interior row: across the row end lies a cell of the same colour in another
+                // row, which this half sweep may be writing (its coupling is 0, but the read
+                // would still race).
+                if (I && (i == 0 || i + 1 == L.n.x))
+                    x[c] = (L.b[c] - off_diagonal<false, U>(L, x, c, i, j, k)) * L.inv_diag[c];
+                else
+                    x[c] = (L.b[c] - off_diagonal<I, U>(L, x, c, i, j, k)) * L.inv_diag[c];
             }
         });
     }

@@ -16,8 +16,10 @@ constexpr int kTileY = 8, kTileZ = 16;  // face rows per tile along y and z
 /// tile's padded buffer; its weight then lands on faces outside the grid, which are dropped.
 inline void lower_sample(float X, int faces, int& b, float& f) {
     X = std::clamp(X, -1.0f, float(faces));
-    // X + 2 >= 1, so truncation is floor (std::floor is a library call without SSE4.1).
-    b = std::min(int(X + 2.0f) - 2, faces - 1);
+    // Exact floor by truncation (std::floor is a library call without SSE4.1): int() rounds
+    // toward zero, so step down where that went up.
+    const int t = int(X);
+    b = std::min(t - (X < float(t) ? 1 : 0), faces - 1);
     f = X - float(b);
 }
 }  // namespace

@@ -19,6 +19,10 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
     // q = p·dt/(ρ·dx) scales with dt, so the guess is stored as q/dt. Cells that were not FLUID
     // last time hold 0. Where a cell was FLUID in the last two solves, the guess extrapolates
     // linearly in time (one iteration fewer on the dam break than the last value alone).
+    if (s.history_n != g.n) {  // another grid: the per-cell history means nothing here
+        s.last_q_per_dt.clear();
+        s.prev_q_per_dt.clear();
+    }
     const bool guess = prm.warm_start && prm.dt > 0 && s.last_q_per_dt.size() == g.cell_count();
     const bool two = guess && s.prev_q_per_dt.size() == g.cell_count();
     if (guess)
@@ -36,7 +40,9 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
     subtract_pressure_gradient(s.system, s.pressure, weights, vel);
     if (prm.warm_start && prm.dt > 0) {
         if (s.last_q_per_dt.size() == g.cell_count()) s.prev_q_per_dt.swap(s.last_q_per_dt);
+        else s.prev_q_per_dt.clear();
         s.last_q_per_dt.resize(g.cell_count());
+        s.history_n = g.n;
         parallel_for_each(g.cell_count(), [&](size_t c) { s.last_q_per_dt[c] = 0.0f; }, 16384);
         parallel_for_each(m, [&](size_t u) {
             s.last_q_per_dt[s.system.cell_of_unknown[u]] = float(s.pressure[u] / prm.dt);

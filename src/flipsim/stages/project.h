@@ -45,6 +45,7 @@ struct ProjectScratch {
     MultigridPreconditioner multigrid;
     /// The last two solutions per cell as q/dt (0 outside their FLUID cells), for the warm start.
     std::vector<float> last_q_per_dt, prev_q_per_dt;
+    Index3 history_n{};  ///< the grid the history belongs to
 };
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
