@@ -16,10 +16,9 @@ constexpr int kTileY = 8, kTileZ = 16;  // face rows per tile along y and z
 /// tile's padded buffer; its weight then lands on faces outside the grid, which are dropped.
 inline void lower_sample(float X, int faces, int& b, float& f) {
     X = std::clamp(X, -1.0f, float(faces));
-    // Exact floor by truncation (std::floor is a library call without SSE4.1): int() rounds
-    // toward zero, so step down where that went up.
-    const int t = int(X);
-    b = std::min(t - (X < float(t) ? 1 : 0), faces - 1);
+    // Floor by truncation (std::floor is a library call without SSE4.1): X + 2 >= 1, and in
+    // double the sum is exact for any float X, so truncating it is exactly floor(X) + 2.
+    b = std::min(int(double(X) + 2.0) - 2, faces - 1);
     f = X - float(b);
 }
 }  // namespace
