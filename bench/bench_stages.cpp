@@ -67,6 +67,21 @@ static void BM_LevelSet(benchmark::State& st) {
 }
 BENCHMARK(BM_LevelSet)->Arg(64)->Unit(benchmark::kMillisecond);
 
+// As a substep without obstacles builds it: no volume fractions, only the face band.
+static void BM_LevelSetSubstep(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    ParticleBins bins;
+    BinScratch scratch;
+    Particles p = sim.particles();
+    bin_particles(p, sim.grid(), bins, scratch);
+    CellLabels labels;
+    label_cells(bins, sim.grid(), labels, nullptr, 8);
+    Array3<float> phi;
+    for (auto _ : st)
+        build_liquid_phi(p, bins, labels, sim.grid(), LevelSetParams{}, 8, phi, nullptr, true);
+}
+BENCHMARK(BM_LevelSetSubstep)->Arg(64)->Unit(benchmark::kMillisecond);
+
 static void BM_G2P(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
     Particles p = sim.particles();

@@ -101,4 +101,44 @@ TEST(LevelSet, RowWiseSurfaceBandMatchesTheCellTest) {
         }
     EXPECT_GT(in_band, 0u);
     EXPECT_LT(in_band, n.count());
+
+    // The face band: a face neighbour differs in being FLUID; it lies inside the full band.
+    size_t in_face_band = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j) {
+            liquid_face_band_row(labels, j, k, band.data());
+            for (int i = 0; i < n.x; ++i) {
+                const bool f = labels(i, j, k) == kFluid;
+                bool diff = false;
+                const int d[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
+                for (const auto& o : d) {
+                    const int a = i + o[0], b = j + o[1], c = k + o[2];
+                    if (labels.in_bounds(a, b, c) && (labels(a, b, c) == kFluid) != f) diff = true;
+                }
+                ASSERT_EQ(bool(band[size_t(i)]), diff) << i << " " << j << " " << k;
+                if (diff) EXPECT_TRUE(at_liquid_surface(labels, i, j, k));
+                in_face_band += band[size_t(i)];
+            }
+        }
+    EXPECT_GT(in_face_band, 0u);
+    EXPECT_LT(in_face_band, in_band);
+}
+
+TEST(LevelSet, FaceBandGivesTheSamePhiWhereThePressureReadsIt) {
+    const GridSpec g = test::grid(16, 16, 16, 1.0 / 16);
+    Built full = build({{Shape::sphere({0.5, 0.45, 0.5}, 0.3), {0, 0, 0}}}, g);
+    Array3<float> narrow;
+    build_liquid_phi(full.p, full.bins, full.labels, g, LevelSetParams{}, 8, narrow, nullptr, true);
+    std::vector<uint8_t> band(16);
+    size_t checked = 0;
+    for (int k = 0; k < 16; ++k)
+        for (int j = 0; j < 16; ++j) {
+            liquid_face_band_row(full.labels, j, k, band.data());
+            for (int i = 0; i < 16; ++i)
+                if (band[size_t(i)]) {
+                    EXPECT_EQ(narrow(i, j, k), full.phi(i, j, k));
+                    ++checked;
+                }
+        }
+    EXPECT_GT(checked, 100u);
 }

@@ -79,7 +79,10 @@ void Simulation::classify(StageClock& clock, bool volume_fractions) {
                 solid_.has_obstacles ? &solid_.open : nullptr);
     clock.lap(Stage::Labels);
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
-                     scene_.solver.particles_per_cell, phi_, volume_fractions ? &fraction_ : nullptr);
+                     scene_.solver.particles_per_cell, phi_, volume_fractions ? &fraction_ : nullptr,
+                     // Substeps without obstacles need phi only where the pressure reads it;
+                     // the extension into solids reads the whole band.
+                     !volume_fractions && !solid_.has_obstacles);
     extend_liquid_into_solids(solid_, up_, grid_.dx, labels_, phi_);
     clock.lap(Stage::LevelSet);
 }

@@ -46,6 +46,20 @@ void liquid_surface_row(const CellLabels& labels, int j, int k, uint8_t* band) {
     }
 }
 
+void liquid_face_band_row(const CellLabels& labels, int j, int k, uint8_t* band) {
+    const Index3 n = labels.size();
+    const uint8_t* me = &labels(0, j, k);
+    const uint8_t* nb[4] = {j > 0 ? &labels(0, j - 1, k) : nullptr, j + 1 < n.y ? &labels(0, j + 1, k) : nullptr,
+                            k > 0 ? &labels(0, j, k - 1) : nullptr, k + 1 < n.z ? &labels(0, j, k + 1) : nullptr};
+    for (int i = 0; i < n.x; ++i) {
+        const bool f = me[i] == kFluid;
+        bool diff = (i > 0 && (me[i - 1] == kFluid) != f) || (i + 1 < n.x && (me[i + 1] == kFluid) != f);
+        for (const uint8_t* r : nb)
+            if (r && (r[i] == kFluid) != f) diff = true;
+        band[i] = diff;
+    }
+}
+
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,
                  Array3<float>* fill, int ppc, const Array3<float>* open) {
     if (labels.size() != g.n) labels.resize(g.n);

@@ -20,6 +20,11 @@ bool at_liquid_surface(const CellLabels& labels, int i, int j, int k);
 /// answer from 9 row reads instead of 27 reads per cell.
 void liquid_surface_row(const CellLabels& labels, int j, int k, uint8_t* band);
 
+/// The narrower band of the x-row (j, k): cells with a face neighbour (6-neighbourhood, inside
+/// the grid) that differs in being FLUID, the only cells whose level set the ghost-fluid
+/// pressure reads.
+void liquid_face_band_row(const CellLabels& labels, int j, int k, uint8_t* band);
+
 /// Also fills `fill` (if given) with count / (particles_per_cell · open volume fraction) per
 /// cell. With `open` (solids.h) given, an empty cell with no open volume is SOLID.
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,

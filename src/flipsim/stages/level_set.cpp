@@ -11,7 +11,8 @@ namespace flipsim {
 
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
                       const GridSpec& g, const LevelSetParams& prm, int particles_per_cell,
-                      Array3<float>& phi, Array3<float>* fraction) {
+                      Array3<float>& phi, Array3<float>* fraction, bool face_band) {
+    if (fraction) face_band = false;  // the volume estimate reads the whole band
     if (phi.size() != g.n) phi.resize(g.n);
     if (fraction && fraction->size() != g.n) fraction->resize(g.n);
     const double inv_dx = 1.0 / g.dx;
@@ -32,7 +33,8 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
     parallel_rows(n.y, n.z, [&](int j, int k) {
         thread_local std::vector<uint8_t> band;
         band.resize(size_t(n.x));
-        liquid_surface_row(labels, j, k, band.data());
+        if (face_band) liquid_face_band_row(labels, j, k, band.data());
+        else liquid_surface_row(labels, j, k, band.data());
         for (int i = 0; i < n.x; ++i) {
             const bool fluid = labels(i, j, k) == kFluid;
             if (!band[size_t(i)]) {

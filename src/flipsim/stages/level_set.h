@@ -27,9 +27,11 @@ inline constexpr double kFar = 3.0;  ///< |phi| / dx assigned outside the band
 /// and the mass estimate min(1, ρ) with ρ the trilinear particle density (exact for droplets and
 /// thin sheets, where one sample of φ per cell cannot resolve the shape).
 /// `particles_per_cell` is the seeding density (it sets the sparse radius and the bulk kernel sum).
+/// `face_band`: evaluate phi only where a face neighbour differs in being FLUID (what the
+/// ghost-fluid pressure reads); the rest of the band gets ∓kFar·dx too. Not with `fraction`.
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
                       const GridSpec& g, const LevelSetParams& params, int particles_per_cell,
-                      Array3<float>& phi, Array3<float>* fraction = nullptr);
+                      Array3<float>& phi, Array3<float>* fraction = nullptr, bool face_band = false);
 
 /// Liquid volume (m³): Σ fraction · dx³ (fraction from build_liquid_phi).
 double liquid_volume(const Array3<float>& fraction, const GridSpec& g);
