@@ -68,6 +68,7 @@ SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, st
     if (A.size() > 0) mic0_factor(A, sc.precon);
     return solve_pcg(A, b, x, tol, max_it, sc, [&](std::span<const double> r, std::span<double> z) {
         apply_mic0(A, sc.precon, r, z, sc.q);
+        return dot(z, r);
     }, use_guess);
 }
 
@@ -93,9 +94,8 @@ SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::sp
         std::fill(x.begin(), x.end(), 0.0);
         std::copy(b.begin(), b.end(), sc.r.begin());
     }
-    precondition(sc.r, sc.z);
+    double sigma = precondition(sc.r, sc.z);
     sc.s = sc.z;
-    double sigma = dot(sc.z, sc.r);
     if (!use_guess) res.residual = 1.0;
     // Fused passes (the vectors are large and the loops memory-bound): z = A s with s·z, and
     // the x, r updates with max|r|. Both reductions use dot()'s fixed chunks, so the result is
@@ -127,8 +127,7 @@ SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::sp
         res.iterations = it;
         res.residual = rmax / bnorm;
         if (res.residual <= tol) return res;
-        precondition(sc.r, sc.z);
-        const double sigma_new = dot(sc.z, sc.r);
+        const double sigma_new = precondition(sc.r, sc.z);
         const double beta = sigma_new / sigma;
         parallel_for_each(m, [&](size_t i) { sc.s[i] = sc.z[i] + beta * sc.s[i]; });
         sigma = sigma_new;

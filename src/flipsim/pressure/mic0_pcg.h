@@ -31,8 +31,9 @@ SolveResult solve_mic0_pcg(const PoissonSystem& A, std::span<const double> b, st
                            double tolerance, int max_iterations, PcgScratch& scratch,
                            bool use_guess = false);
 
-/// Preconditioned CG with any symmetric positive definite preconditioner z = M⁻¹ r.
-using Preconditioner = std::function<void(std::span<const double> r, std::span<double> z)>;
+/// Preconditioned CG with any symmetric positive definite preconditioner z = M⁻¹ r, which
+/// returns z·r (summed as dot() does, so a preconditioner may fuse it into its last pass).
+using Preconditioner = std::function<double(std::span<const double> r, std::span<double> z)>;
 SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
                       double tolerance, int max_iterations, PcgScratch& scratch,
                       const Preconditioner& precondition, bool use_guess = false);

@@ -419,12 +419,23 @@ void MultigridPreconditioner::vcycle(size_t l) {
     post();
 }
 
-void MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {
+double MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {
     MultigridLevel& L0 = levels_[0];
     // b is 0 off the unknowns since build(), and only the unknowns are written here.
     parallel_for_each(A.size(), [&](size_t u) { L0.b[A.cell_of_unknown[u]] = float(r[u]); }, 8192);
     vcycle(0);
-    parallel_for_each(A.size(), [&](size_t u) { z[u] = L0.x[A.cell_of_unknown[u]]; }, 8192);
+    // Gather z and sum z·r in the same pass, in dot()'s chunks and order (bitwise the same).
+    return parallel_reduce_chunks(
+        A.size(), 8192, 0.0,
+        [&](size_t b0, size_t e0) {
+            double acc = 0.0;
+            for (size_t u = b0; u < e0; ++u) {
+                z[u] = L0.x[A.cell_of_unknown[u]];
+                acc += z[u] * r[u];
+            }
+            return acc;
+        },
+        [](double a, double b2) { return a + b2; });
 }
 
 SolveResult solve_mgpcg(const PoissonSystem& A, std::span<const double> b, std::span<double> x,
@@ -433,7 +444,7 @@ SolveResult solve_mgpcg(const PoissonSystem& A, std::span<const double> b, std::
     if (A.size() == 0) return solve_pcg(A, b, x, tol, max_it, sc, nullptr);
     mg.build(A);
     return solve_pcg(A, b, x, tol, max_it, sc, [&](std::span<const double> r, std::span<double> z) {
-        mg.apply(A, r, z);
+        return mg.apply(A, r, z);
     }, use_guess);
 }
 

@@ -52,8 +52,8 @@ class MultigridPreconditioner {
   public:
     /// Builds the hierarchy for A (call again whenever A changes).
     void build(const PoissonSystem& A, const MultigridParams& p = {});
-    /// z = V-cycle(r) on A's unknowns.
-    void apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z);
+    /// z = V-cycle(r) on A's unknowns; returns z·r, summed in dot()'s fixed chunks.
+    double apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z);
     size_t levels() const { return levels_.size(); }
 
   private:
