@@ -79,7 +79,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
         double d = 0.0;
         for (int a = 0; a < 3; ++a)
             for (int side = 0; side < 2; ++side) {
-                A.theta[a][side][u] = 0.0;
+                A.theta[a][side][u] = 0.0f;
                 Index3 face = me, nb = me;
                 if (side == 1) face[a] += 1;
                 nb[a] += side == 0 ? -1 : 1;
@@ -106,8 +106,11 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                         else th = phi_i / (phi_i - phi_j);
                         th = std::clamp(th, opt.theta_min, 1.0);
                     }
-                    A.theta[a][side][u] = th;
-                    d += w / th;
+                    // Stored in single precision; the diagonal uses the stored value, so the
+                    // matrix and the gradient update (which reads it back) stay consistent.
+                    const float thf = float(th);
+                    A.theta[a][side][u] = thf;
+                    d += w / double(thf);
                     touches_air[u] = 1;
                 }
             }

@@ -36,7 +36,7 @@ struct PoissonSystem {
     /// (less memory traffic in the matrix-free product).
     std::vector<float> plus[3];
     std::vector<int32_t> nbr_plus[3], nbr_minus[3];  ///< neighbour unknowns, -1 if none
-    std::vector<double> theta[3][2];        ///< θ at the -/+ face along each axis; 0 if not AIR
+    std::vector<float> theta[3][2];         ///< θ at the -/+ face along each axis; 0 if not AIR
     std::vector<int32_t> neumann_region;    ///< per unknown: its region's pinned unknown, or -1
     size_t size() const { return cell_of_unknown.size(); }
     // build_poisson's scratch, kept so a rebuild allocates nothing once sizes are stable.
