@@ -39,9 +39,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // The warm start keeps the last two pressures per cell.
     if (s.solver.pressure_warm_start) per_cell += 8;
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour
-    // indices, 6 θ, region: 100 B), right-hand side and solution (16 B), CG vectors and the
-    // MIC(0) factor (40 B); the volume correction builds a second system (116 B).
-    const double per_liquid = 100 + 16 + 40 + (s.solver.volume_correction ? 116 : 0);
+    // indices, 6 float θ, region: 76 B), right-hand side and solution (16 B), CG vectors and the
+    // MIC(0) factor (40 B); the volume correction builds a second system (92 B).
+    const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 92 : 0);
 
     // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
     // file name list and stream buffers (about 4 B).
