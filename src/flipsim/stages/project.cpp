@@ -23,8 +23,9 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
         s.last_q_per_dt.clear();
         s.prev_q_per_dt.clear();
     }
-    const bool guess = prm.warm_start && prm.dt > 0 && s.last_q_per_dt.size() == g.cell_count();
-    const bool two = guess && s.prev_q_per_dt.size() == g.cell_count();
+    // (A non-empty history belongs to this grid: it is cleared above otherwise.)
+    const bool guess = prm.warm_start && prm.dt > 0 && !s.last_q_per_dt.empty();
+    const bool two = guess && !s.prev_q_per_dt.empty();
     if (guess)
         parallel_for_each(m, [&](size_t u) {
             const size_t c = s.system.cell_of_unknown[u];
@@ -39,7 +40,7 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                                               prm.max_iterations, s.pcg, guess);
     subtract_pressure_gradient(s.system, s.pressure, weights, vel);
     if (prm.warm_start && prm.dt > 0) {
-        if (s.last_q_per_dt.size() == g.cell_count()) s.prev_q_per_dt.swap(s.last_q_per_dt);
+        if (!s.last_q_per_dt.empty()) s.prev_q_per_dt.swap(s.last_q_per_dt);
         else s.prev_q_per_dt.clear();
         s.last_q_per_dt.resize(g.cell_count());
         s.history_n = g.n;
