@@ -26,59 +26,56 @@ Simulation& state(int res) {
     }
     return *sim;
 }
+
+/// A copy of the state's particles, binned, with the cell labels built from them.
+struct Binned {
+    ParticleBins bins;
+    BinScratch scratch;
+    Particles p;
+    CellLabels labels;
+    explicit Binned(Simulation& sim) : p(sim.particles()) {
+        bin_particles(p, sim.grid(), bins, scratch);
+        label_cells(bins, sim.grid(), labels, nullptr, 8);
+    }
+};
 }  // namespace
 
 // Binning the (already nearly sorted) particles of a substep: the counting sort and the
 // permutation of every channel.
 static void BM_Binning(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
-    ParticleBins bins;
-    BinScratch scratch;
-    Particles p = sim.particles();
-    for (auto _ : st) bin_particles(p, sim.grid(), bins, scratch);
+    Binned b(sim);  // binning again re-sorts particles already sorted, as a substep does
+    for (auto _ : st) bin_particles(b.p, sim.grid(), b.bins, b.scratch);
 }
 BENCHMARK(BM_Binning)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 static void BM_P2G(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
-    ParticleBins bins;
-    BinScratch scratch;
-    Particles p = sim.particles();
-    bin_particles(p, sim.grid(), bins, scratch);
+    Binned b(sim);
     MacVelocity vel;
     FaceFlags valid;
-    for (auto _ : st) particles_to_grid(p, bins, sim.grid(), vel, valid);
-    st.counters["particles"] = double(p.size());
+    for (auto _ : st) particles_to_grid(b.p, b.bins, sim.grid(), vel, valid);
+    st.counters["particles"] = double(b.p.size());
 }
 BENCHMARK(BM_P2G)->Arg(64)->Unit(benchmark::kMillisecond);
 
 // The liquid level set (and volume fractions) in the surface band, from binned particles.
 static void BM_LevelSet(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
-    ParticleBins bins;
-    BinScratch scratch;
-    Particles p = sim.particles();
-    bin_particles(p, sim.grid(), bins, scratch);
-    CellLabels labels;
-    label_cells(bins, sim.grid(), labels, nullptr, 8);
+    Binned b(sim);
     Array3<float> phi, fraction;
     for (auto _ : st)
-        build_liquid_phi(p, bins, labels, sim.grid(), LevelSetParams{}, 8, phi, &fraction);
+        build_liquid_phi(b.p, b.bins, b.labels, sim.grid(), LevelSetParams{}, 8, phi, &fraction);
 }
 BENCHMARK(BM_LevelSet)->Arg(64)->Unit(benchmark::kMillisecond);
 
 // As a substep without obstacles builds it: no volume fractions, only the face band.
 static void BM_LevelSetSubstep(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
-    ParticleBins bins;
-    BinScratch scratch;
-    Particles p = sim.particles();
-    bin_particles(p, sim.grid(), bins, scratch);
-    CellLabels labels;
-    label_cells(bins, sim.grid(), labels, nullptr, 8);
+    Binned b(sim);
     Array3<float> phi;
     for (auto _ : st)
-        build_liquid_phi(p, bins, labels, sim.grid(), LevelSetParams{}, 8, phi, nullptr, true);
+        build_liquid_phi(b.p, b.bins, b.labels, sim.grid(), LevelSetParams{}, 8, phi, nullptr, true);
 }
 BENCHMARK(BM_LevelSetSubstep)->Arg(64)->Unit(benchmark::kMillisecond);
 
