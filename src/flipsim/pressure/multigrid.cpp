@@ -116,7 +116,7 @@ void jacobi_sweep(const MultigridLevel& L, float w, const std::vector<float>& x,
 /// thread count. `from_zero`: the first red half sweep from x = 0, x = b / A_ii (the
 /// neighbours are all 0), so x needs no clearing first; the black half sweep that follows
 /// overwrites the rest.
-inline void color_row(MultigridLevel& L, int j, int k, int color, bool from_zero) {
+inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color, bool from_zero) {
     float* x = L.x.data();
     const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
     const size_t base = size_t(L.n.x) * row;
@@ -126,7 +126,6 @@ inline void color_row(MultigridLevel& L, int j, int k, int color, bool from_zero
     if (from_zero) {
         for (int i = i0; i < i1; i += 2) x[base + i] = L.b[base + i] * L.inv_diag[base + i];
     } else {
-        const bool interior = j > 0 && j + 1 < L.n.y && k > 0 && k + 1 < L.n.z;
         dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
             for (int i = i0; i < i1; i += 2) {
                 const size_t c = base + size_t(i);
@@ -150,7 +149,9 @@ inline void color_row(MultigridLevel& L, int j, int k, int color, bool from_zero
 void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     for (int st = 0; st < 2 * sweeps; ++st) {
         const int color = first ^ (st & 1);
-        for_level_rows(L, [&](int j, int k, size_t, bool) { color_row(L, j, k, color, from_zero && st == 0); });
+        for_level_rows(L, [&](int j, int k, size_t, bool interior) {
+            color_row(L, j, k, interior, color, from_zero && st == 0);
+        });
     }
 }
 }  // namespace
