@@ -24,6 +24,7 @@ add_library(flipsim
   stages/push_out.cpp
   stages/solids.cpp
   stages/density_correction.cpp
+  stages/surface.cpp
   pressure/poisson.cpp
   pressure/mic0_pcg.cpp
   pressure/multigrid.cpp

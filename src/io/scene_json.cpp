@@ -400,6 +400,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             Obj ls = so.child("level_set");
             v.level_set.kernel_radius = ls.number("kernel_radius", 2.0, 0.5, 4.0);
             v.level_set.particle_radius = ls.number("particle_radius", 0.6, 0, 2.0, true);
+            v.level_set.surface_tolerance = ls.number("surface_tolerance", 0.5, 0, 2.0);
             ls.finish();
         }
         {
@@ -558,7 +559,8 @@ std::string scene_to_json(const Scene& s) {
                {"density", v.density},
                {"extrapolation_layers", v.resolved_extrapolation_layers()},
                {"volume_correction", v.volume_correction},
-               {"level_set", {{"kernel_radius", v.level_set.kernel_radius}, {"particle_radius", v.level_set.particle_radius}}},
+               {"level_set", {{"kernel_radius", v.level_set.kernel_radius}, {"particle_radius", v.level_set.particle_radius},
+                              {"surface_tolerance", v.level_set.surface_tolerance}}},
                {"pressure", {{"solver", std::string(to_string(v.pressure_solver))},
                              {"tolerance", v.pressure_tolerance},
                              {"max_iterations", v.pressure_max_iterations},

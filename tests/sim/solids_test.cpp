@@ -59,17 +59,23 @@ const char* kSphere = R"({"domain": {"resolution": 16},
   "output": {"fps": 30}})";
 }  // namespace
 
-TEST(Solids, StillWaterBesideASlopeAndASphereStaysStillWithCutCells) {
-    for (const char* text : {kSlope, kSphere}) {
-        Scene s = scene(text);
-        const double cut = speed_after(s, 1.0);
-        s.solver.cut_cells = false;
-        const double stair = speed_after(s, 1.0);
-        std::printf("%s: max speed after 1 s: cut cells %.2e m/s, staircase %.2e m/s\n",
-                    text == kSlope ? "30-degree slope" : "sphere", cut, stair);
-        EXPECT_LT(cut, 1e-3);
-        EXPECT_GT(stair, 100 * cut);  // the staircase's waterline is off by up to half a cell
-    }
+TEST(Solids, StillWaterBesideASlopeAndASphereStaysStill) {
+    // Hydrostatic rest does not depend on the walls' shape once the surface is flat, so cut
+    // cells and the staircase both stay still; the surface on a face (as written) and at two
+    // heights inside a cell (where the tracked surface, not the particles, must keep it flat).
+    for (const char* text : {kSlope, kSphere})
+        for (double lift : {0.0, 0.3, 0.55}) {
+            Scene s = scene(text);
+            s.liquids[0].shape.max.y += lift / 16;
+            s.liquids[0].shape.center = (s.liquids[0].shape.min + s.liquids[0].shape.max) * 0.5;
+            const double cut = speed_after(s, 1.0);
+            s.solver.cut_cells = false;
+            const double stair = speed_after(s, 1.0);
+            std::printf("%s, surface %.2f cells above a face: max speed after 1 s: cut cells %.2e m/s, staircase %.2e m/s\n",
+                        text == kSlope ? "30-degree slope" : "sphere", lift, cut, stair);
+            EXPECT_LT(cut, 1e-3);
+            EXPECT_LT(stair, 1e-3);
+        }
 }
 
 TEST(Solids, NoParticleEverInsideAThinWallInADamBreak) {

@@ -21,6 +21,10 @@ class Array3 {
         data_.assign(n.count(), init);
     }
     void fill(T v) { std::fill(data_.begin(), data_.end(), v); }
+    void swap(Array3& o) noexcept {
+        std::swap(n_, o.n_);
+        data_.swap(o.data_);
+    }
 
     T& operator()(int i, int j, int k) {
         FLIPSIM_DCHECK(in_bounds(i, j, k));

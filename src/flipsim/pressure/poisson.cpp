@@ -18,8 +18,7 @@ int find_root(std::vector<int32_t>& parent, int32_t x) {
 }  // namespace
 
 void build_poisson(const CellLabels& labels, const Array3<float>& phi,
-                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
-                   const Array3<float>* fill, const Array3<uint8_t>* near_solid) {
+                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A) {
     const Index3 n = labels.size();
     A.n = n;
     // Unknowns in cell order: count per x-row, prefix sums, then each row numbers its own.
@@ -75,7 +74,9 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
             A.nbr_plus[a][u] = -1;
             A.nbr_minus[a][u] = -1;
         }
-        const double phi_i = phi(i, j, k);
+        double phi_i = phi(i, j, k);
+        const double phi_snap = opt.theta_min * opt.dx;  // 0 without dx
+        if (phi_i < 0.0) phi_i = std::min(phi_i, -phi_snap);
         double d = 0.0;
         for (int a = 0; a < 3; ++a)
             for (int side = 0; side < 2; ++side) {
@@ -96,11 +97,8 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                     else A.nbr_minus[a][u] = v;
                 } else if (lab == kAir) {
                     double th = 1.0;
-                    const bool by_solid = near_solid && ((*near_solid)(i, j, k) || (!outside && (*near_solid)[nc]));
-                    if (opt.ghost_fluid && ((fill && (*fill)(i, j, k) >= 1.0f) || by_solid)) {
-                        th = 0.5;
-                    } else if (opt.ghost_fluid && !outside) {
-                        const double phi_j = phi[nc];
+                    if (opt.ghost_fluid && !outside) {
+                        const double phi_j = phi_snap > 0.0 ? std::max(double(phi[nc]), phi_snap) : double(phi[nc]);
                         if (phi_i >= 0.0) th = opt.theta_min;         // surface at the centre
                         else if (phi_j < 0.0) th = 1.0;               // surface beyond the air centre
                         else th = phi_i / (phi_i - phi_j);

@@ -25,6 +25,14 @@ namespace flipsim {
 struct PoissonOptions {
     bool ghost_fluid = true;
     double theta_min = 0.01;
+    /// Cell size. With dx > 0 a surface within θ_min·dx of a cell centre is moved to θ_min·dx
+    /// above it: φ_i := min(φ_i, -θ_min·dx) for FLUID cells, φ_j := max(φ_j, θ_min·dx) for
+    /// AIR ones (stages/surface.h labels exactly the cells with φ < -θ_min·dx FLUID). So θ needs
+    /// no clamp and every face of a cell sees one surface position. Clamping each face's θ
+    /// instead breaks rest where the surface passes through centres: the cell's pressure comes
+    /// out θ_min/θ times too large, and its sideways faces, whose true θ is far larger, push the
+    /// liquid sideways with up to the full weight of gravity.
+    double dx = 0.0;
 };
 
 struct PoissonSystem {
@@ -46,18 +54,12 @@ struct PoissonSystem {
 };
 
 /// Builds A (and the unknown numbering) from the labels, the liquid level set and face weights.
-/// `fill` (optional) is each cell's particle count over particles_per_cell: a FLUID cell with
-/// fill >= 1 next to an AIR cell (which holds no particle) has its surface at the shared face,
-/// θ = ½. That reading does not depend on where inside the cell the particles were jittered,
-/// which is what keeps still water still; elsewhere θ comes from the level set.
-/// `near_solid` (optional, stages/solids.h) flags cells that are part solid or within a cell of
-/// a solid. Where the FLUID or the AIR cell is near a solid, θ = ½ as well: there the level
-/// set's kernel sees the solid as empty and reads the liquid as thinner than it is (a θ near
-/// θ_min from that error is a huge spurious pressure gradient along the solid), and particle
-/// counts are too noisy to tell a full cell from a part-filled one.
+/// θ comes from the level set by one rule for every cell (the simulation passes the tracked
+/// surface, stages/surface.h, whose FLUID cells are exactly those with φ < 0).
+/// Beside obstacles θ follows the same rule: the tracked surface is exact there too, where the
+/// particle level set is not (stages/surface.h).
 void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,
-                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A,
-                   const Array3<float>* fill = nullptr, const Array3<uint8_t>* near_solid = nullptr);
+                   const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A);
 
 /// Flux through face (a; i,j,k): the stored velocity, or with `solid` velocities given the
 /// cut-cell blend w·u + (1 - w)·u_solid (Batty et al. 2007), the part of the face that is solid

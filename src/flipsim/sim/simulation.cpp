@@ -12,6 +12,7 @@
 #include "flipsim/stages/g2p.h"
 #include "flipsim/stages/level_set.h"
 #include "flipsim/stages/p2g.h"
+#include "flipsim/stages/surface.h"
 
 namespace flipsim {
 
@@ -29,6 +30,12 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     valid_.resize(grid_);
     labels_.resize(grid_.n);
     phi_.resize(grid_.n);
+    // The tracked surface starts exact: flat where the sources are flat, whatever the jitter.
+    if (scene_.solver.level_set.surface_tolerance > 0) source_surface_phi(scene_.liquids, grid_, surface_);
+}
+
+double Simulation::particle_volume() const {
+    return grid_.dx * grid_.dx * grid_.dx / scene_.solver.particles_per_cell;
 }
 
 double Simulation::particle_mass() const {
@@ -78,12 +85,22 @@ void Simulation::classify(StageClock& clock, bool volume_fractions) {
     label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell,
                 solid_.has_obstacles ? &solid_.open : nullptr);
     clock.lap(Stage::Labels);
+    const double tol = scene_.solver.level_set.surface_tolerance;
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
                      scene_.solver.particles_per_cell, phi_, volume_fractions ? &fraction_ : nullptr,
-                     // Substeps without obstacles need phi only where the pressure reads it;
-                     // the extension into solids reads the whole band.
-                     !volume_fractions && !solid_.has_obstacles);
+                     // Without tracking, substeps without obstacles need phi only where the
+                     // pressure reads it; the extension into solids and the tracked surface's
+                     // constraint read the whole band (the same band every call).
+                     !volume_fractions && !solid_.has_obstacles && tol <= 0);
     extend_liquid_into_solids(solid_, up_, grid_.dx, labels_, phi_);
+    // Without the ghost fluid the surface is at air cell centres: any φ < 0 is FLUID.
+    const double snap = scene_.solver.ghost_fluid ? scene_.solver.theta_min * grid_.dx : 0.0;
+    if (tol > 0)
+        constrain_surface_to_particles(phi_, tol, 2 * snap + 0.05 * grid_.dx, grid_, surface_,
+                                       solid_.has_obstacles ? &solid_.center_phi : nullptr,
+                                       (scene_.solver.level_set.kernel_radius + 1.0) * grid_.dx);
+    else surface_ = phi_;
+    flipsim::pressure_labels(labels_, surface_, snap, &fill_, plabels_);
     clock.lap(Stage::LevelSet);
 }
 
@@ -106,13 +123,14 @@ SubstepStats Simulation::substep(double dt) {
     constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
                                                                            clock.lap(Stage::Extrapolate);
     vel_old_ = vel_;                                                       clock.lap(Stage::Save);
-    add_body_force(scene_.gravity, dt, labels_, weights, grid_, vel_);    clock.lap(Stage::Forces);
+    wet_labels(labels_, plabels_, wet_);
+    add_body_force(scene_.gravity, dt, wet_, weights, grid_, vel_);      clock.lap(Stage::Forces);
     apply_solid_boundary(weights, vel_, nullptr, solid_vel);               clock.lap(Stage::Boundary);
-    st.pressure = project(labels_, phi_, weights, grid_, project_params(dt), project_, vel_, &fill_,
-                          solid_vel, solid_.has_obstacles ? &solid_.near : nullptr);
-    st.max_divergence = max_fluid_divergence(vel_, labels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
+    st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel);
+    st.max_divergence = max_fluid_divergence(vel_, plabels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
                                                                            clock.lap(Stage::Pressure);
-    mark_fluid_faces(labels_, weights, grid_, valid_);
+    mark_fluid_faces(plabels_, weights, grid_, valid_);
+    mark_ballistic_faces(labels_, plabels_, weights, grid_, valid_);
     release_obstacle_faces(solid_, grid_, valid_);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);
     constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
@@ -128,6 +146,12 @@ SubstepStats Simulation::substep(double dt) {
     st.pushed = po.pushed;
     st.removed = po.removed;
                                                                            clock.lap(Stage::PushOut);
+    // The tracked surface moves with the same divergence-free velocity as the particles.
+    if (scene_.solver.level_set.surface_tolerance > 0) {
+        advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_);
+        surface_.swap(surface_tmp_);
+        clock.lap(Stage::LevelSet);
+    }
     time_ += dt;
     return st;
 }
@@ -163,6 +187,12 @@ FrameStats Simulation::advance_frame() {
     const double frame_dt = 1.0 / fps;
     const double t_end = double(frame_ + 1) / fps;
     const SolverSettings& s = scene_.solver;
+    if (s.volume_correction && volume_target_ < 0) {
+        // The volume to hold: the liquid's at the start.
+        StageClock clock(f.ms);
+        classify(clock, true);
+        volume_target_ = liquid_volume(fraction_, grid_);
+    }
     int count = 0;
     while (true) {
         const double remaining = t_end - time_;
@@ -197,8 +227,14 @@ FrameStats Simulation::advance_frame() {
     // Density drift is slow, so the volume correction runs once per frame, not per substep.
     if (s.volume_correction) {
         StageClock clock(f.ms);
+        // Liquid that left through an open side no longer counts toward the target.
+        volume_target_ = std::max(0.0, volume_target_ - double(f.removed) * particle_volume());
+        StageTimes scratch_ms;
+        StageClock measure_clock(scratch_ms);
+        classify(measure_clock, true);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
+        dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_);
         correct_particle_density(grid_, solid_.weights, dp, density_, particles_,
                                  solid_.has_obstacles ? &solid_.open : nullptr,
                                  solids_.empty() ? nullptr : &solids_);

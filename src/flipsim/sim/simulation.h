@@ -60,6 +60,9 @@ class Simulation {
     double time() const { return time_; }
     int frame() const { return frame_; }
     double particle_mass() const;
+    double particle_volume() const;  ///< dx³ / particles_per_cell
+    /// The liquid volume the frame-end correction holds (m³; < 0 until the first frame).
+    double volume_target() const { return volume_target_; }
 
     /// Largest stable substep from the CFL condition (before frame clamping).
     double cfl_dt() const;
@@ -73,7 +76,13 @@ class Simulation {
     // Read access for tests and tools.
     const MacVelocity& velocity() const { return vel_; }
     const CellLabels& labels() const { return labels_; }
+    /// The particle level set (level_set.h) of the last classification.
     const Array3<float>& liquid_phi() const { return phi_; }
+    /// The tracked surface the pressure reads (stages/surface.h), and its FLUID cells.
+    const Array3<float>& surface_phi() const { return surface_; }
+    const CellLabels& pressure_labels() const { return plabels_; }
+    /// Each cell's liquid volume fraction at the last frame statistics (level_set.h).
+    const Array3<float>& fraction() const { return fraction_; }
     const SolidGrid& solid_grid() const { return solid_; }
     /// The obstacles as placed over the last substep (at time() once it ended).
     const SolidStep& solids() const { return solids_; }
@@ -102,10 +111,14 @@ class Simulation {
     bool solid_built_ = false;
     Vec3d up_;         ///< against gravity, for extending the liquid into solids
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
-    CellLabels labels_;
+    CellLabels labels_;   ///< by particles: FLUID cells hold one
+    CellLabels plabels_;  ///< by the tracked surface: the cells the pressure solves for
+    CellLabels wet_;      ///< FLUID in either: the cells gravity acts on
     Array3<float> phi_, fraction_, fill_;
+    Array3<float> surface_, surface_tmp_;  ///< the tracked surface; the advection's output
     ProjectScratch project_;
     DensityScratch density_;
+    double volume_target_ = -1.0;
     double time_ = 0;
     int frame_ = 0;
 };

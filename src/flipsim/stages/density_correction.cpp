@@ -55,12 +55,15 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     // zone, and then no system needs building.
     const Index3 n = g.n;
     if (s.error.size() != g.n) s.error.resize(g.n);
-    const double maxerr = parallel_max(g.cell_count(), [&](size_t c) {
+    if (s.surface.size() != g.n) s.surface.resize(g.n);
+    double maxerr = parallel_max(g.cell_count(), [&](size_t c) {
         s.error[c] = 0.0f;
+        s.surface[c] = 0;
         if (s.labels[c] != kFluid) return 0.0;
         const auto [i, j, k] = unflat_index(n, c);
         // Deep: every cell of the 3x3x3 neighbourhood is fluid or outside the domain.
         const bool deep = !at_liquid_surface(s.labels, i, j, k);
+        s.surface[c] = !deep;
         double rho = s.density[c];
         bool by_solid = false;
         if (open) {
@@ -90,6 +93,18 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         s.error[c] = float(e);
         return std::abs(e);
     });
+    if (prm.volume_error != 0.0) {
+        const double cells = parallel_sum(g.cell_count(), [&](size_t c) { return double(s.surface[c]); });
+        if (cells > 0) {
+            // e is a density excess: +e·dx³ in a cell pushes that much volume out of it.
+            const double add = prm.volume_gain * prm.volume_error / (cells * g.dx * g.dx * g.dx);
+            maxerr = std::max(maxerr, parallel_max(g.cell_count(), [&](size_t c) {
+                if (!s.surface[c]) return 0.0;
+                s.error[c] = float(double(s.error[c]) + add);
+                return std::abs(double(s.error[c]));
+            }));
+        }
+    }
     st.max_error = maxerr;
     if (maxerr == 0.0) return st;
     if (s.zero_phi.size() != g.n) s.zero_phi.resize(g.n, 0.0f);

@@ -20,6 +20,13 @@ namespace flipsim {
 
 struct DensityCorrectionParams {
     int particles_per_cell = 8;
+    /// m³ of liquid to restore (target volume minus the measured one; negative: to remove).
+    /// Spread as an even source over the surface cells, it moves the surface out (or in) by
+    /// volume / surface area, on top of the local density corrections. This is what holds the
+    /// volume: FLIP's compression at the surface is too noisy to see cell by cell (a surface
+    /// cell's particle count is a coin toss) but exact in sum.
+    double volume_error = 0.0;
+    double volume_gain = 1.0;  ///< share of volume_error restored per call
     double max_displacement = 0.25;  ///< per call, in cells
     double dead_zone = 0.4;          ///< |ρ - 1| below this is left alone (jitter noise)
     double tolerance = 1e-3;
@@ -36,6 +43,7 @@ struct DensityScratch {
     BinScratch bin_scratch;
     CellLabels labels;
     Array3<float> density, error, zero_phi;
+    Array3<uint8_t> surface;  ///< FLUID cells at the liquid's surface (the even source's cells)
     PoissonSystem system;
     std::vector<double> rhs, lambda;
     PcgScratch pcg;

@@ -18,6 +18,9 @@ namespace flipsim {
 struct LevelSetParams {
     double kernel_radius = 2.0;    ///< R / dx
     double particle_radius = 0.6;  ///< bulk r / dx; calibrated so a seeded slab has phi = 0 at its face
+    /// τ / dx of the tracked surface (stages/surface.h): how far it may stay from the particle
+    /// level set. 0: the pressure reads the particle level set itself.
+    double surface_tolerance = 0.5;
 };
 inline constexpr double kFar = 3.0;  ///< |phi| / dx assigned outside the band
 

@@ -10,9 +10,11 @@ namespace flipsim {
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
-                     ProjectScratch& s, MacVelocity& vel, const Array3<float>* fill,
-                     const MacVelocity* solid_velocity, const Array3<uint8_t>* near_solid) {
-    build_poisson(labels, liquid_phi, weights, prm.poisson, s.system, fill, near_solid);
+                     ProjectScratch& s, MacVelocity& vel,
+                     const MacVelocity* solid_velocity) {
+    PoissonOptions po = prm.poisson;
+    po.dx = g.dx;
+    build_poisson(labels, liquid_phi, weights, po, s.system);
     poisson_rhs(s.system, vel, weights, s.rhs, solid_velocity);
     const size_t m = s.system.size();
     s.pressure.resize(m);

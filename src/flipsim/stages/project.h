@@ -50,9 +50,8 @@ struct ProjectScratch {
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& params,
-                     ProjectScratch& scratch, MacVelocity& vel, const Array3<float>* fill = nullptr,
-                     const MacVelocity* solid_velocity = nullptr,
-                     const Array3<uint8_t>* near_solid = nullptr);
+                     ProjectScratch& scratch, MacVelocity& vel,
+                     const MacVelocity* solid_velocity = nullptr);
 
 /// max |∇·u| (1/s) over FLUID cells; with weights and solid velocities, of the cut-cell flux
 /// (poisson.h face_flux), the quantity the projection makes zero.

@@ -1,0 +1,138 @@
+#include "flipsim/stages/surface.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/sample.h"
+#include "flipsim/stages/level_set.h"
+
+namespace flipsim {
+
+void source_surface_phi(const std::vector<LiquidSource>& sources, const GridSpec& g, Array3<float>& phi) {
+    if (phi.size() != g.n) phi.resize(g.n);
+    const double far = kFar * g.dx;
+    // A box side on or beyond a domain wall is no liquid surface (the wall holds the liquid
+    // there): move it out of reach, or a tank's cells beside the walls would read the wall as
+    // their nearest surface.
+    std::vector<Shape> shapes;
+    for (const LiquidSource& s : sources) {
+        Shape sh = s.shape;
+        if (sh.kind == ShapeKind::Box && !sh.rotated) {
+            const Vec3d lo = g.origin, hi = g.max_corner();
+            for (int a = 0; a < 3; ++a) {
+                if (sh.min[a] <= lo[a]) sh.min[a] = lo[a] - 2 * far;
+                if (sh.max[a] >= hi[a]) sh.max[a] = hi[a] + 2 * far;
+            }
+            sh.center = (sh.min + sh.max) * 0.5;
+        }
+        shapes.push_back(sh);
+    }
+    parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
+        for (int i = 0; i < g.n.x; ++i) {
+            const Vec3d x = g.cell_center(i, j, k);
+            double d = far;
+            for (const Shape& s : shapes) d = std::min(d, s.sdf(x));
+            phi(i, j, k) = float(std::clamp(d, -far, far));
+        }
+    });
+}
+
+void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double dt, const GridSpec& g,
+                        Array3<float>& out) {
+    if (out.size() != g.n) out.resize(g.n);
+    const float skip = float((kFar - 1.0) * g.dx);
+    const Lattice cells = cell_lattice();
+    parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
+        for (int i = 0; i < g.n.x; ++i) {
+            const float v = phi(i, j, k);
+            if (std::abs(v) >= skip) { out(i, j, k) = v; continue; }
+            const Vec3d x = g.cell_center(i, j, k);
+            const Vec3d mid = x - sample_velocity(vel, g, x) * (0.5 * dt);
+            const Vec3d back = x - sample_velocity(vel, g, mid) * dt;
+            out(i, j, k) = float(sample(phi, g, cells, back));
+        }
+    });
+}
+
+size_t constrain_surface_to_particles(const Array3<float>& pphi, double tol_cells, double depth,
+                                      const GridSpec& g, Array3<float>& phi, const Array3<float>* solid_phi,
+                                      double solid_reach) {
+    if (phi.size() != g.n) {  // nothing tracked yet: start from the particles
+        phi = pphi;
+        return 0;
+    }
+    const float tau = float(tol_cells * g.dx), far = float(kFar * g.dx);
+    const float tau_solid = tau + float(g.dx);
+    // Off the particle level set's band φ_p is only ∓kFar·dx: there the particles say just
+    // which side the cell is on (a cell whose whole neighbourhood is full is liquid), so only
+    // the sign is held.
+    const float margin = float(depth);
+    return size_t(parallel_sum(g.cell_count(), [&](size_t c) {
+        const float p = pphi[c], v = phi[c];
+        float w;
+        if (p <= -far) w = std::clamp(v, -far, -margin);
+        else if (p >= far) w = std::clamp(v, margin, far);
+        else w = std::abs(v - p) <= (solid_phi && (*solid_phi)[c] < solid_reach ? tau_solid : tau) ? v : p;
+        phi[c] = w;
+        return w != v ? 1.0 : 0.0;
+    }));
+}
+
+void pressure_labels(const CellLabels& occ, const Array3<float>& phi, double snap,
+                     const Array3<float>* fill, CellLabels& out) {
+    if (out.size() != occ.size()) out.resize(occ.size());
+    const float lim = -float(snap);
+    parallel_for_each(occ.count(), [&](size_t c) {
+        const bool full = fill && occ[c] == kFluid && (*fill)[c] >= 1.0f;
+        out[c] = occ[c] == kSolid ? uint8_t(kSolid) : (phi[c] < lim || full ? uint8_t(kFluid) : uint8_t(kAir));
+    }, 16384);
+}
+
+void wet_labels(const CellLabels& occ, const CellLabels& pressure, CellLabels& out) {
+    if (out.size() != occ.size()) out.resize(occ.size());
+    parallel_for_each(occ.count(), [&](size_t c) {
+        out[c] = (occ[c] == kFluid || pressure[c] == kFluid) ? uint8_t(kFluid) : occ[c];
+    }, 16384);
+}
+
+void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, const FaceWeights& weights,
+                          const GridSpec& g, FaceFlags& valid) {
+    const Index3 n = g.n;
+    auto fluid = [&](int i, int j, int k) {
+        return i >= 0 && j >= 0 && k >= 0 && i < n.x && j < n.y && k < n.z && pressure(i, j, k) == kFluid;
+    };
+    // A cell of the resolved liquid or beside it (diagonals too: beside an obstacle the cell
+    // across a face is often solid): its faces are the projection's or the extrapolation's.
+    auto near_liquid = [&](int i, int j, int k) {
+        for (int c = k - 1; c <= k + 1; ++c)
+            for (int b = j - 1; b <= j + 1; ++b)
+                for (int a = i - 1; a <= i + 1; ++a)
+                    if (fluid(a, b, c)) return true;
+        return false;
+    };
+    auto loose = [&](int i, int j, int k) {  // holds particles, away from the resolved liquid
+        if (i < 0 || j < 0 || k < 0 || i >= n.x || j >= n.y || k >= n.z) return false;
+        return occ(i, j, k) == kFluid && !near_liquid(i, j, k);
+    };
+    auto near_or_out = [&](int i, int j, int k) {
+        if (i < 0 || j < 0 || k < 0 || i >= n.x || j >= n.y || k >= n.z) return false;
+        return near_liquid(i, j, k);
+    };
+    for (int a = 0; a < 3; ++a) {
+        const Index3 s = g.face_size(a);
+        parallel_rows(s.y, s.z, [&](int j, int k) {
+            for (int i = 0; i < s.x; ++i) {
+                if (valid[a](i, j, k) || weights[a](i, j, k) <= 0.0f) continue;
+                Index3 lo{i, j, k};
+                lo[a] -= 1;
+                if ((loose(lo.x, lo.y, lo.z) || loose(i, j, k)) && !near_or_out(lo.x, lo.y, lo.z) &&
+                    !near_or_out(i, j, k))
+                    valid[a](i, j, k) = 1;
+            }
+        });
+    }
+}
+
+}  // namespace flipsim

@@ -1,0 +1,73 @@
+/// @file stages/surface.h
+/// The tracked liquid surface: the level set the pressure's ghost-fluid boundary reads.
+///
+/// Why not the particle level set alone (level_set.h): jittered particles give a particle level
+/// set whose zero crossing wobbles by about 0.03 dx (up to 0.15 dx where the top particle layer
+/// is sparse) over a flat surface, and a surface height error of a dx drives a gravity wave of
+/// about √(g k)·a. For a still pool to stay below 1e-3 m/s the surface must be flat to ~1e-3 dx,
+/// far below what any kernel over jittered particles can give. So the surface is tracked:
+///   1. it starts as the exact signed distance of the liquid sources (flat where they are flat);
+///   2. each substep it is advected semi-Lagrangian through the divergence-free grid velocity
+///      the particles moved in (at rest it does not change at all);
+///   3. each substep it is held within `tolerance` (default ½ dx, the particle spacing at 8 per
+///      cell) of the particle level set: φ = clamp(φ_tracked, φ_p - τ, φ_p + τ). The particles stay
+///      the truth about where the liquid is; the tracked field only refines it below their
+///      sampling resolution, and it cannot drift or lose volume by more than τ.
+/// This is the particle-level-set idea (Enright et al. 2002) turned around: the grid level set
+/// carries the sub-particle detail, the particles correct it when they disagree by more than
+/// their spacing. The pressure's FLUID cells are then the cells with φ < 0 (pressure_labels), so
+/// θ = φ_i / (φ_i - φ_j) ∈ (0, 1] by one rule everywhere.
+#pragma once
+#include <vector>
+
+#include "flipsim/grid/array3.h"
+#include "flipsim/grid/mac_grid.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/stages/boundary.h"
+#include "flipsim/stages/labels.h"
+
+namespace flipsim {
+
+/// φ at every cell centre: the signed distance to the union of the sources, clamped to ±kFar·dx.
+void source_surface_phi(const std::vector<LiquidSource>& sources, const GridSpec& g, Array3<float>& phi);
+
+/// Semi-Lagrangian advection of φ (cell centres) over dt through `vel`, midpoint back-trace:
+/// out(x) = φ(x - dt·u(x - ½dt·u(x))). Cells with |φ| >= kFar·dx - dx (far from any surface)
+/// are copied. `out` must not alias `phi`.
+void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double dt, const GridSpec& g,
+                        Array3<float>& out);
+
+/// φ = clamp(φ, φ_p - τ, φ_p + τ) where the particle level set φ_p was evaluated (τ =
+/// tolerance_cells·dx); off its band (φ_p = ∓kFar·dx) only φ's sign is made φ_p's, with |φ| at
+/// least `depth` (give more than pressure_labels' snap, so such a cell is FLUID there). With
+/// `phi` still empty it becomes φ_p. Returns how many cells changed (a resting pool: none).
+/// `solid_phi` (optional: the obstacles' SDF at cell centres, solids.h): within `solid_reach` of
+/// an obstacle the particle level set reads the liquid as thinner than it is (its kernel sees
+/// the solid as empty, by up to about a cell), so there the tolerance is τ + dx.
+size_t constrain_surface_to_particles(const Array3<float>& particle_phi, double tolerance_cells,
+                                      double depth, const GridSpec& g, Array3<float>& phi,
+                                      const Array3<float>* solid_phi = nullptr, double solid_reach = 0.0);
+
+/// The cells the pressure solves for: FLUID where φ < -snap and the cell is not SOLID (whether
+/// it holds particles or not), AIR elsewhere; SOLID stays SOLID. `snap` = θ_min·dx: a surface
+/// that close to a centre counts as just above it (PoissonOptions::dx says why).
+/// With `fill` (label_cells: particles over particles_per_cell and open volume), a cell holding
+/// a full cell's worth of particles is FLUID whatever φ says: particles left outside the
+/// pressure solve move with extrapolated velocities that need not be divergence-free, and where
+/// those converge (into a corner, against a wall) nothing would stop them piling up. At rest
+/// this never applies: a cell is only full when the surface lies above its centre.
+void pressure_labels(const CellLabels& occupied, const Array3<float>& phi, double snap,
+                     const Array3<float>* fill, CellLabels& out);
+
+/// Cells that get gravity: FLUID where either labelling says FLUID.
+void wet_labels(const CellLabels& occupied, const CellLabels& pressure, CellLabels& out);
+
+/// After mark_fluid_faces(pressure labels): also flags the faces of particle-holding cells with
+/// no pressure FLUID cell in their 3x3x3 neighbourhood. Those particles (splashes, droplets
+/// away from the resolved liquid) move ballistically with their own P2G velocity plus gravity;
+/// the thin layer right above the resolved surface instead takes the extrapolated velocity of
+/// the liquid below it, so a resting pool's top particles stay at rest.
+void mark_ballistic_faces(const CellLabels& occupied, const CellLabels& pressure,
+                          const FaceWeights& weights, const GridSpec& g, FaceFlags& valid);
+
+}  // namespace flipsim

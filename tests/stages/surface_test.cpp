@@ -1,0 +1,105 @@
+// The tracked surface (stages/surface.h): exact start beside walls, semi-Lagrangian advection,
+// the particle constraint, the pressure labels and the faces left to ballistic particles.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "flipsim/stages/level_set.h"
+#include "flipsim/stages/surface.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+TEST(Surface, SourceBoxBesideTheWallsIsItsTopFaceOnly) {
+    const GridSpec g = test::grid(16, 16, 16, 1.0 / 16);
+    Array3<float> phi;
+    source_surface_phi({{Shape::box({0, 0, 0}, {1, 0.3, 1}), {}}}, g, phi);
+    for (int k : {0, 7, 15})
+        for (int i : {0, 8, 15})
+            for (int j = 0; j < 16; ++j) {
+                const double y = (j + 0.5) / 16;
+                const double expect = std::clamp(y - 0.3, -kFar / 16, kFar / 16);
+                ASSERT_NEAR(phi(i, j, k), expect, 1e-6) << i << " " << j << " " << k;
+            }
+}
+
+TEST(Surface, AdvectionMovesAPlaneExactlyAndKeepsRestFixed) {
+    const GridSpec g = test::grid(16, 16, 16, 1.0 / 16);
+    Array3<float> phi(g.n), out;
+    for (int k = 0; k < 16; ++k)
+        for (int j = 0; j < 16; ++j)
+            for (int i = 0; i < 16; ++i) phi(i, j, k) = float(((j + 0.5) / 16 - 0.47) * 0.8 + ((i + 0.5) / 16 - 0.5) * 0.6);
+    // Uniform velocity: the plane φ = n·x - c moves by u·dt, linear so trilinear is exact.
+    const Vec3d u(0.3, -0.2, 0.1);
+    const MacVelocity vel = test::fill_faces(g, [&](const Vec3d&) { return u; });
+    const double dt = 0.05;
+    advect_surface_phi(phi, vel, dt, g, out);
+    const double shift = (0.6 * u.x + 0.8 * u.y) * dt;
+    for (int k = 0; k < 16; ++k)
+        for (int j = 3; j < 13; ++j)
+            for (int i = 3; i < 13; ++i) {
+                if (std::abs(phi(i, j, k)) >= (kFar - 1) / 16) continue;
+                ASSERT_NEAR(out(i, j, k), phi(i, j, k) - shift, 1e-6);
+            }
+    // No velocity: not a bit changes, whatever the field.
+    const MacVelocity still(g);
+    advect_surface_phi(phi, still, dt, g, out);
+    for (size_t c = 0; c < phi.count(); ++c) ASSERT_EQ(out[c], phi[c]);
+}
+
+TEST(Surface, ParticlesCorrectTheSurfaceOnlyBeyondTheTolerance) {
+    const GridSpec g = test::grid(4, 1, 1, 1.0);
+    Array3<float> pphi(g.n), phi(g.n);
+    // Cells: within τ, beyond τ, deep liquid (off band), deep air (off band).
+    pphi(0, 0, 0) = 0.2f;   phi(0, 0, 0) = -0.1f;
+    pphi(1, 0, 0) = 0.2f;   phi(1, 0, 0) = -0.4f;
+    pphi(2, 0, 0) = -3.0f;  phi(2, 0, 0) = 0.3f;
+    pphi(3, 0, 0) = 3.0f;   phi(3, 0, 0) = 2.0f;
+    EXPECT_EQ(constrain_surface_to_particles(pphi, 0.5, 0.07, g, phi), 2u);
+    EXPECT_FLOAT_EQ(phi(0, 0, 0), -0.1f);  // kept: the particles cannot resolve that finely
+    EXPECT_FLOAT_EQ(phi(1, 0, 0), 0.2f);   // taken from the particles
+    EXPECT_FLOAT_EQ(phi(2, 0, 0), -0.07f); // full neighbourhood: liquid
+    EXPECT_FLOAT_EQ(phi(3, 0, 0), 2.0f);   // air, and says so
+    // Near an obstacle the tolerance is a cell wider.
+    Array3<float> solid(g.n, 10.0f);
+    solid(1, 0, 0) = 0.5f;
+    phi(1, 0, 0) = -1.2f;
+    constrain_surface_to_particles(pphi, 0.5, 0.07, g, phi, &solid, 3.0);
+    EXPECT_FLOAT_EQ(phi(1, 0, 0), -1.2f);
+    phi(1, 0, 0) = -1.4f;
+    constrain_surface_to_particles(pphi, 0.5, 0.07, g, phi, &solid, 3.0);
+    EXPECT_FLOAT_EQ(phi(1, 0, 0), 0.2f);
+}
+
+TEST(Surface, PressureLabelsSnapNearCentresAndKeepFullCells) {
+    const GridSpec g = test::grid(5, 1, 1, 1.0);
+    CellLabels occ(g.n, kFluid), out;
+    occ(4, 0, 0) = kSolid;
+    Array3<float> phi(g.n), fill(g.n, 0.5f);
+    phi(0, 0, 0) = -0.5f;   // liquid
+    phi(1, 0, 0) = -0.005f; // within the snap of the centre: air
+    phi(2, 0, 0) = 0.2f;    // air
+    phi(3, 0, 0) = 0.2f;    // air by φ, but a full cell's worth of particles
+    fill(3, 0, 0) = 1.0f;
+    phi(4, 0, 0) = -1.0f;
+    pressure_labels(occ, phi, 0.01, &fill, out);
+    EXPECT_EQ(out(0, 0, 0), kFluid);
+    EXPECT_EQ(out(1, 0, 0), kAir);
+    EXPECT_EQ(out(2, 0, 0), kAir);
+    EXPECT_EQ(out(3, 0, 0), kFluid);
+    EXPECT_EQ(out(4, 0, 0), kSolid);
+}
+
+TEST(Surface, OnlyDropletsAwayFromTheLiquidMoveBallistically) {
+    const GridSpec g = test::grid(8, 1, 1, 1.0);
+    CellLabels occ(g.n, kAir), pressure(g.n, kAir);
+    for (int i : {0, 1, 2}) occ(i, 0, 0) = kFluid;  // a pool: 0, 1 resolved, 2 the layer above
+    pressure(0, 0, 0) = pressure(1, 0, 0) = kFluid;
+    occ(6, 0, 0) = kFluid;                          // a droplet
+    FaceWeights w = domain_face_weights(g);
+    FaceFlags valid(g);
+    mark_ballistic_faces(occ, pressure, w, g, valid);
+    for (int i = 1; i <= 4; ++i) EXPECT_EQ(valid.u(i, 0, 0), 0) << i;  // extrapolated from the pool
+    EXPECT_EQ(valid.u(6, 0, 0), 1);
+    EXPECT_EQ(valid.u(7, 0, 0), 1);
+}
