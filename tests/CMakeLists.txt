@@ -12,6 +12,7 @@ add_executable(flipsim_tests
   sim/simulation_test.cpp
   sim/solids_test.cpp
   sim/rest_test.cpp
+  sim/density_control_test.cpp
   sim/memory_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp

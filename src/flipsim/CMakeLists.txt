@@ -25,6 +25,7 @@ add_library(flipsim
   stages/solids.cpp
   stages/density_correction.cpp
   stages/surface.cpp
+  stages/density_control.cpp
   pressure/poisson.cpp
   pressure/mic0_pcg.cpp
   pressure/multigrid.cpp

@@ -395,6 +395,17 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         v.density = so.number("density", 1000.0, 0, 1e6, true);
         v.extrapolation_layers = int(so.integer("extrapolation_layers", 0, 0, 64));
         v.volume_correction = so.boolean("volume_correction", true);
+        {
+            Obj dc = so.child("density_control");
+            v.density_control = dc.boolean("enabled", true);
+            v.min_particles_per_cell = int(dc.integer("min_particles_per_cell", v.resolved_min_particles(), 1, 4096));
+            v.max_particles_per_cell = int(dc.integer("max_particles_per_cell", v.resolved_max_particles(), 1, 4096));
+            if (v.min_particles_per_cell > v.max_particles_per_cell)
+                dc.fail(dc.at("min_particles_per_cell"), "expected at most max_particles_per_cell (" +
+                                                             std::to_string(v.max_particles_per_cell) + "), got " +
+                                                             std::to_string(v.min_particles_per_cell));
+            dc.finish();
+        }
         if (v.extrapolation_layers == 0) v.extrapolation_layers = v.resolved_extrapolation_layers();
         {
             Obj ls = so.child("level_set");
@@ -559,6 +570,9 @@ std::string scene_to_json(const Scene& s) {
                {"density", v.density},
                {"extrapolation_layers", v.resolved_extrapolation_layers()},
                {"volume_correction", v.volume_correction},
+               {"density_control", {{"enabled", v.density_control},
+                                    {"min_particles_per_cell", v.resolved_min_particles()},
+                                    {"max_particles_per_cell", v.resolved_max_particles()}}},
                {"level_set", {{"kernel_radius", v.level_set.kernel_radius}, {"particle_radius", v.level_set.particle_radius},
                               {"surface_tolerance", v.level_set.surface_tolerance}}},
                {"pressure", {{"solver", std::string(to_string(v.pressure_solver))},

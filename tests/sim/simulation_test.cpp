@@ -42,12 +42,14 @@ TEST(Simulation, DamBreakKeepsItsVolumeFor1s) {
     s.resolution = {32, 32, 32};
     Simulation sim(s);
     const FrameStats f0 = sim.measure();
-    const size_t n = f0.particles;
+    size_t n = f0.particles;
     double worst = 0, max_div = 0;
     while (sim.time() < 1.0 - 1e-9) {
         const FrameStats f = sim.advance_frame();
         worst = std::max(worst, std::abs(f.liquid_volume / f0.liquid_volume - 1));
         max_div = std::max(max_div, f.max_divergence);
+        // No particle is lost: the count changes only by what density control says it did.
+        n = n + f.reseeded - f.thinned;
         ASSERT_EQ(f.particles, n);
         ASSERT_TRUE(all_inside(sim.particles(), sim.grid())) << "frame " << f.frame;
         ASSERT_TRUE(f.pressure_converged);

@@ -135,10 +135,15 @@ TEST(Solids, OpenSideLetsTheLiquidOut) {
       "liquids": [{"shape": "box", "min": [0.5, 0, 0], "max": [1, 0.5, 1]}]})");
     Simulation sim(s);
     const size_t n0 = sim.particles().size();
-    size_t removed = 0;
-    while (sim.time() < 0.5 - 1e-9) removed += sim.advance_frame().removed;
+    size_t removed = 0, reseeded = 0, thinned = 0;
+    while (sim.time() < 0.5 - 1e-9) {
+        const FrameStats f = sim.advance_frame();
+        removed += f.removed;
+        reseeded += f.reseeded;
+        thinned += f.thinned;
+    }
     EXPECT_GT(removed, n0 / 10);
-    EXPECT_EQ(sim.particles().size() + removed, n0);
+    EXPECT_EQ(sim.particles().size() + removed + thinned, n0 + reseeded);
     for (size_t i = 0; i < sim.particles().size(); ++i) ASSERT_LT(sim.particles().x[i], 1.0f);
 }
 

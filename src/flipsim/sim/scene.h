@@ -2,6 +2,7 @@
 /// A scene as plain data: what the JSON scene file describes (docs/scene_format.md), already
 /// validated. The solver core never parses files; src/io/scene_json.* fills this struct.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -33,6 +34,13 @@ struct SolverSettings {
     int extrapolation_layers = 0;  ///< 0 = automatic: ceil(cfl) + 2
     LevelSetParams level_set;
     bool volume_correction = true;  ///< density-based position correction (density_correction.h)
+    /// Particle density control (density_control.h): reseed interior cells below the minimum,
+    /// thin cells above the maximum, once per frame. 0 = automatic: ppc / 2 and 2 ppc.
+    bool density_control = true;
+    int min_particles_per_cell = 0;
+    int max_particles_per_cell = 0;
+    int resolved_min_particles() const { return min_particles_per_cell > 0 ? min_particles_per_cell : std::max(1, particles_per_cell / 2); }
+    int resolved_max_particles() const { return max_particles_per_cell > 0 ? max_particles_per_cell : 2 * particles_per_cell; }
     // pressure
     PressureSolverKind pressure_solver = PressureSolverKind::Mgpcg;
     double pressure_tolerance = 1e-6;

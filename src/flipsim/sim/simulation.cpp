@@ -110,6 +110,7 @@ SubstepStats Simulation::substep(double dt) {
     const SolverSettings& s = scene_.solver;
     const int layers = s.resolved_extrapolation_layers();
     StageClock clock(st.ms);
+    measured_ = false;
 
     place_solids(dt);                                                      clock.lap(Stage::Boundary);
     classify(clock, false);  // bins, labels, cell fill, level set (volume fractions: per frame)
@@ -159,6 +160,7 @@ SubstepStats Simulation::substep(double dt) {
 void Simulation::fill_state_stats(FrameStats& f) {
     StageClock clock(f.ms);
     classify(clock, true);
+    measured_ = true;  // bins, labels and fractions describe the particles as they are
     f.frame = frame_;
     f.time = time_;
     f.particles = particles_.size();
@@ -190,7 +192,7 @@ FrameStats Simulation::advance_frame() {
     if (s.volume_correction && volume_target_ < 0) {
         // The volume to hold: the liquid's at the start.
         StageClock clock(f.ms);
-        classify(clock, true);
+        if (!measured_) classify(clock, true);
         volume_target_ = liquid_volume(fraction_, grid_);
     }
     int count = 0;
@@ -224,24 +226,43 @@ FrameStats Simulation::advance_frame() {
     time_ = t_end;
     ++frame_;
     f.substeps = count;
-    // Density drift is slow, so the volume correction runs once per frame, not per substep.
+    // Liquid that left through an open side no longer counts toward the volume to hold.
+    if (volume_target_ >= 0)
+        volume_target_ = std::max(0.0, volume_target_ - double(f.removed) * particle_volume());
+    // Particle upkeep, once per frame (density drift is slow), at the frame's end so that the
+    // frame's particles and stats row are the corrected ones: the volume correction, then the
+    // density control, last, so every frame ends within its bounds.
+    const Array3<float>* open = solid_.has_obstacles ? &solid_.open : nullptr;
     if (s.volume_correction) {
         StageClock clock(f.ms);
-        // Liquid that left through an open side no longer counts toward the target.
-        volume_target_ = std::max(0.0, volume_target_ - double(f.removed) * particle_volume());
-        StageTimes scratch_ms;
-        StageClock measure_clock(scratch_ms);
-        classify(measure_clock, true);
+        StageTimes inner;  // the measurement is part of the correction's cost, not the level set's
+        StageClock inner_clock(inner);
+        classify(inner_clock, true);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_);
-        correct_particle_density(grid_, solid_.weights, dp, density_, particles_,
-                                 solid_.has_obstacles ? &solid_.open : nullptr,
+        correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
                                  solids_.empty() ? nullptr : &solids_);
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;
         clock.lap(Stage::Density);
+    }
+    if (s.density_control) {
+        const auto tc = std::chrono::steady_clock::now();
+        bin_particles(particles_, grid_, bins_, bin_scratch_);
+        label_cells(bins_, grid_, labels_, nullptr, s.particles_per_cell, open);
+        DensityControlParams dc;
+        dc.min_particles = s.resolved_min_particles();
+        dc.max_particles = s.resolved_max_particles();
+        dc.seed = s.seed;
+        dc.step = uint64_t(frame_);
+        dc.interior_depth = 1.5 * grid_.dx;
+        const DensityControlStats r =
+            control_particle_density(grid_, dc, bins_, labels_, surface_, vel_, particles_, density_control_, open);
+        f.reseeded = r.reseeded;
+        f.thinned = r.thinned;
+        f.ms_density_control = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tc).count();
     }
     fill_state_stats(f);
     f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -9,6 +9,7 @@
 #include "flipsim/particles/binning.h"
 #include "flipsim/sim/scene.h"
 #include "flipsim/stages/boundary.h"
+#include "flipsim/stages/density_control.h"
 #include "flipsim/stages/density_correction.h"
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/project.h"
@@ -42,6 +43,9 @@ struct FrameStats {
     size_t pushed = 0;              ///< particles pushed out of walls during the frame
     size_t removed = 0;             ///< particles that left through open sides during the frame
     size_t inside_solids = 0;       ///< particles inside an obstacle at the frame's end (leaks)
+    size_t reseeded = 0;            ///< particles added by density control at the frame's end
+    size_t thinned = 0;             ///< particles removed by density control at the frame's end
+    double ms_density_control = 0;  ///< wall time of the density control (not in ms)
     double wall_seconds = 0;
     StageTimes ms;
 };
@@ -118,7 +122,9 @@ class Simulation {
     Array3<float> surface_, surface_tmp_;  ///< the tracked surface; the advection's output
     ProjectScratch project_;
     DensityScratch density_;
+    DensityControlScratch density_control_;
     double volume_target_ = -1.0;
+    bool measured_ = false;  ///< bins_, labels_, fraction_ are of the current particles
     double time_ = 0;
     int frame_ = 0;
 };

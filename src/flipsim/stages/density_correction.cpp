@@ -9,40 +9,56 @@
 
 namespace flipsim {
 
-void particle_density(const Particles& p, const ParticleBins& bins, const GridSpec& g, int ppc,
-                      Array3<float>& rho) {
-    if (rho.size() != g.n) rho.resize(g.n);
-    const Index3 n = g.n;
-    const double inv = 1.0 / g.dx;
+namespace {
+/// out = in convolved along axis a with (⅛, ¾, ⅛), cells outside the grid left out.
+void smooth_axis(const Array3<float>& in, int a, Array3<float>& out) {
+    const Index3 n = in.size();
+    if (out.size() != n) out.resize(n);
+    const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
     parallel_rows(n.y, n.z, [&](int j, int k) {
+        const size_t base = flat_index(n, 0, j, k);
+        const int idx[2] = {j, k};
         for (int i = 0; i < n.x; ++i) {
-            if (bins.count(g.cell_index(i, j, k)) == 0) { rho(i, j, k) = 0.0f; continue; }
-            const Vec3d c = g.cell_center(i, j, k);
-            double s = 0;
-            for (int c2 = std::max(k - 1, 0); c2 <= std::min(k + 1, n.z - 1); ++c2)
-                for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b) {
-                    const uint32_t qb = bins.begin(g.cell_index(std::max(i - 1, 0), b, c2));
-                    const uint32_t qe = bins.end(g.cell_index(std::min(i + 1, n.x - 1), b, c2));
-                    for (uint32_t q = qb; q < qe; ++q) {
-                        const double wx = 1.0 - std::abs(p.x[q] - c.x) * inv;
-                        const double wy = 1.0 - std::abs(p.y[q] - c.y) * inv;
-                        const double wz = 1.0 - std::abs(p.z[q] - c.z) * inv;
-                        if (wx > 0 && wy > 0 && wz > 0) s += wx * wy * wz;
-                    }
-                }
-            rho(i, j, k) = float(s / (ppc * wall_kernel_factor(g, i, j, k)));
+            const int pos = a == 0 ? i : idx[a - 1];
+            const size_t c = base + size_t(i);
+            double v = 0.75 * in[c];
+            if (pos > 0) v += 0.125 * in[c - stride];
+            if (pos + 1 < n[a]) v += 0.125 * in[c + stride];
+            out[c] = float(v);
         }
     });
+}
+}  // namespace
+
+void particle_density(const ParticleBins& bins, const GridSpec& g, int ppc, Array3<float>& rho,
+                      const Array3<float>* open, Array3<float>* room_scratch, Array3<float>* tmp_scratch) {
+    Array3<float> own_room, own_tmp;
+    Array3<float>& room = room_scratch ? *room_scratch : own_room;
+    Array3<float>& tmp = tmp_scratch ? *tmp_scratch : own_tmp;
+    if (rho.size() != g.n) rho.resize(g.n);
+    if (room.size() != g.n) room.resize(g.n);
+    parallel_for_each(g.cell_count(), [&](size_t c) {
+        rho[c] = float(bins.count(c));
+        room[c] = open ? (*open)[c] : 1.0f;
+    }, 16384);
+    for (Array3<float>* f : {&rho, &room}) {
+        if (g.n.x > 1) { smooth_axis(*f, 0, tmp); f->swap(tmp); }
+        if (g.n.y > 1) { smooth_axis(*f, 1, tmp); f->swap(tmp); }
+        if (g.n.z > 1) { smooth_axis(*f, 2, tmp); f->swap(tmp); }
+    }
+    const float inv = 1.0f / float(std::max(ppc, 1));
+    parallel_for_each(g.cell_count(), [&](size_t c) {
+        rho[c] = bins.count(c) == 0 ? 0.0f : rho[c] * inv / std::max(room[c], 0.1f);
+    }, 16384);
 }
 
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& prm,
-                                                DensityScratch& s, Particles& p,
+                                                const ParticleBins& bins, DensityScratch& s, Particles& p,
                                                 const Array3<float>* open, const SolidStep* solids) {
     DensityCorrectionStats st;
     if (p.empty()) return st;
-    bin_particles(p, g, s.bins, s.bin_scratch);
-    label_cells(s.bins, g, s.labels);
+    label_cells(bins, g, s.labels);
     if (open) {
         // Empty cells touching a solid are no free surface: were they AIR (λ = 0), the
         // displacement would carry particles into the solid, where the push-out stacks them.
@@ -50,7 +66,7 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
             if (s.labels[c] == kAir && (*open)[c] < 1.0f) s.labels[c] = kSolid;
         }, 16384);
     }
-    particle_density(p, s.bins, g, prm.particles_per_cell, s.density);
+    particle_density(bins, g, prm.particles_per_cell, s.density, open, &s.room, &s.tmp);
     // Density error per FLUID cell, on the grid first: most calls find none beyond the dead
     // zone, and then no system needs building.
     const Index3 n = g.n;
@@ -64,26 +80,18 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         // Deep: every cell of the 3x3x3 neighbourhood is fluid or outside the domain.
         const bool deep = !at_liquid_surface(s.labels, i, j, k);
         s.surface[c] = !deep;
-        double rho = s.density[c];
+        const double rho = s.density[c];
+        // Next to an obstacle the density is measured against the open room the kernel sees
+        // (particle_density). That room is only known roughly, so there only compression is
+        // corrected, beyond a wider dead zone; particles do pile up against obstacles, and left
+        // alone the pile grows.
         bool by_solid = false;
-        if (open) {
-            // Next to an obstacle the trilinear kernel covers some solid: measure against the
-            // room it sees, the product of (⅛, ¾, ⅛) per axis weighting each cell's open
-            // fraction (walls included, so it replaces wall_kernel_factor). That room is only
-            // known roughly, so there only compression is corrected, beyond a wider dead zone;
-            // particles do pile up against obstacles, and left alone the pile grows.
-            static constexpr double w1[3] = {0.125, 0.75, 0.125};
-            double room = 0;
-            for (int dk = -1; dk <= 1; ++dk)
+        if (open)
+            for (int dk = -1; dk <= 1 && !by_solid; ++dk)
                 for (int dj = -1; dj <= 1; ++dj)
-                    for (int di = -1; di <= 1; ++di) {
-                        if (!open->in_bounds(i + di, j + dj, k + dk)) continue;
-                        const float o = (*open)(i + di, j + dj, k + dk);
-                        by_solid = by_solid || o < 1.0f;
-                        room += w1[di + 1] * w1[dj + 1] * w1[dk + 1] * o;
-                    }
-            if (by_solid) rho *= wall_kernel_factor(g, i, j, k) / std::max(room, 0.1);
-        }
+                    for (int di = -1; di <= 1; ++di)
+                        if (open->in_bounds(i + di, j + dj, k + dk) && (*open)(i + di, j + dj, k + dk) < 1.0f)
+                            by_solid = true;
         double e = rho - 1.0;
         if (!deep || by_solid) e = std::max(e, 0.0);
         if (by_solid) e = std::max(0.0, e - 0.1);
@@ -116,8 +124,10 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[s.system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
     make_compatible(s.system, s.rhs);
     s.lambda.resize(m);
-    const SolveResult r = solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance,
-                                         prm.max_iterations, s.pcg);
+    // The pressure's multigrid-preconditioned CG where it applies (every region touches air).
+    const SolveResult r = multigrid_applicable(s.system)
+                              ? solve_mgpcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg, s.multigrid)
+                              : solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg);
     st.iterations = r.iterations;
     if (r.iterations == 0) return st;
     // d = -∇λ on faces (closed faces stay 0); subtract_pressure_gradient does exactly that.

@@ -2,17 +2,20 @@
 /// Volume preservation by particle position correction (after Kugelstadt, Longva, Thuerey &
 /// Bender 2019, "Implicit density projection for volume conserving liquids"). FLIP particles
 /// drift apart or clump over time, so the liquid region slowly gains or loses volume. After
-/// advection we measure the particle density ρ_c = Σ_p w_cp / particles_per_cell per FLUID cell
-/// (trilinear weights; walls accounted for), ask for a displacement field d = -∇λ whose
+/// advection we measure the particle density ρ_c per FLUID cell (particle_density: counts under
+/// the trilinear kernel; walls accounted for), ask for a displacement field d = -∇λ whose
 /// divergence removes the density
 /// error (∇·d = ρ_c - 1), solve for λ with the pressure machinery (p = 0 at air), and move the
 /// particles by d. Only positions change, so no kinetic energy is injected. Near the surface
-/// cells are legitimately part-filled, so there only compression (ρ > 1) is corrected.
-/// The simulation runs it once per frame: drift builds up over many substeps.
+/// cells are legitimately part-filled, so there only compression (ρ > 1) is corrected, and the
+/// volume lost since the start is restored by an even source over the surface cells.
+/// The simulation runs it once per frame, on the state the frame statistics measured (their
+/// bins and volume): drift builds up over many substeps.
 #pragma once
 #include "flipsim/geometry/obstacle.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/pressure/mic0_pcg.h"
+#include "flipsim/pressure/multigrid.h"
 #include "flipsim/stages/boundary.h"
 #include "flipsim/stages/labels.h"
 
@@ -29,7 +32,7 @@ struct DensityCorrectionParams {
     double volume_gain = 1.0;  ///< share of volume_error restored per call
     double max_displacement = 0.25;  ///< per call, in cells
     double dead_zone = 0.4;          ///< |ρ - 1| below this is left alone (jitter noise)
-    double tolerance = 1e-3;
+    double tolerance = 1e-2;  ///< a correction needs no precision: it runs again next frame
     int max_iterations = 200;
 };
 
@@ -39,29 +42,33 @@ struct DensityCorrectionStats {
 };
 
 struct DensityScratch {
-    ParticleBins bins;
-    BinScratch bin_scratch;
     CellLabels labels;
-    Array3<float> density, error, zero_phi;
+    Array3<float> density, error, zero_phi, room, tmp;
     Array3<uint8_t> surface;  ///< FLUID cells at the liquid's surface (the even source's cells)
     PoissonSystem system;
     std::vector<double> rhs, lambda;
     PcgScratch pcg;
+    MultigridPreconditioner multigrid;
     MacVelocity disp;
 };
 
-/// Per-cell particle density (1 = as seeded) from trilinear weights at cell centres.
-void particle_density(const Particles& p, const ParticleBins& bins, const GridSpec& g,
-                      int particles_per_cell, Array3<float>& density);
+/// Per-cell particle density (1 = as seeded): the particle counts smoothed by the trilinear
+/// kernel's cell weights (⅛, ¾, ⅛) per axis, over the room that kernel sees (cells inside the
+/// domain, times their open fraction `open` if given). Three separable passes over the grid:
+/// it reads the bins, not the particles, so it costs a few grid sweeps however many particles.
+void particle_density(const ParticleBins& bins, const GridSpec& g, int particles_per_cell,
+                      Array3<float>& density, const Array3<float>* open = nullptr,
+                      Array3<float>* room_scratch = nullptr, Array3<float>* tmp_scratch = nullptr);
 
-/// `open` (optional, solids.h) is each cell's open volume fraction: next to an obstacle the
-/// density is measured against the open room and only compression is corrected; empty
-/// part-solid cells are walls, not free surface. With `solids`, a particle near an obstacle is
-/// not moved toward it: the displacement's component into the obstacle is dropped, since
-/// particles held back at the wall while the liquid behind them moves on would pile up there.
+/// `bins` must bin `p` as it is (the simulation passes the frame statistics' bins).
+/// `open` (optional, solids.h) is each cell's open volume fraction: next to an obstacle only
+/// compression is corrected; empty part-solid cells are walls, not free surface. With
+/// `solids`, a particle near an obstacle is not moved toward it: the displacement's component
+/// into the obstacle is dropped, since particles held back at the wall while the liquid behind
+/// them moves on would pile up there.
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& params,
-                                                DensityScratch& s, Particles& p,
+                                                const ParticleBins& bins, DensityScratch& s, Particles& p,
                                                 const Array3<float>* open = nullptr,
                                                 const SolidStep* solids = nullptr);
 

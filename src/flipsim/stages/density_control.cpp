@@ -1,0 +1,101 @@
+#include "flipsim/stages/density_control.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/sample.h"
+#include "flipsim/particles/seeding.h"
+
+namespace flipsim {
+
+namespace {
+/// Every cell of the 3x3x3 neighbourhood that lies inside the grid holds particles.
+bool interior(const CellLabels& labels, int i, int j, int k) {
+    for (int c = k - 1; c <= k + 1; ++c)
+        for (int b = j - 1; b <= j + 1; ++b)
+            for (int a = i - 1; a <= i + 1; ++a)
+                if (labels.in_bounds(a, b, c) && labels(a, b, c) != kFluid) return false;
+    return true;
+}
+}  // namespace
+
+DensityControlStats control_particle_density(const GridSpec& g, const DensityControlParams& prm,
+                                             const ParticleBins& bins, const CellLabels& labels,
+                                             const Array3<float>& phi, const MacVelocity& vel, Particles& p,
+                                             DensityControlScratch& s, const Array3<float>* open) {
+    DensityControlStats st;
+    const size_t cells = g.cell_count();
+    const Index3 n = g.n;
+    const float depth = float(prm.interior_depth);
+    s.add.assign(cells, 0);
+    s.remove.assign(cells, 0);
+    // Per cell: how many to add or remove (a gather over the labels; no particle is touched).
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const size_t c = g.cell_index(i, j, k);
+            if (labels[c] != kFluid) continue;
+            const uint32_t count = bins.count(c);
+            const float room = open ? (*open)[c] : 1.0f;
+            const uint32_t most = uint32_t(std::max(1.0, std::floor(double(prm.max_particles) * room)));
+            if (count > most) s.remove[c] = count - most;
+            else if (room >= 1.0f && count < uint32_t(prm.min_particles) && phi[c] <= -depth &&
+                     interior(labels, i, j, k))
+                s.add[c] = uint32_t(prm.min_particles) - count;
+        }
+    });
+    // Thinning: mark the particles with the smallest hashes of each over-full cell.
+    s.keep.assign(p.size(), 1);
+    const uint64_t key = prm.seed * 0x9e3779b97f4a7c15ull + prm.step;
+    parallel_for_each(cells, [&](size_t c) {
+        const uint32_t drop = s.remove[c];
+        if (!drop) return;
+        const uint32_t b = bins.begin(c), cnt = bins.count(c);
+        // Rank by hash (ties by rank in the cell): drop the `drop` smallest. Cells are small.
+        uint32_t idx[256];
+        double h[256];
+        const uint32_t m = std::min<uint32_t>(cnt, 256);
+        for (uint32_t q = 0; q < m; ++q) { idx[q] = q; h[q] = hash_uniform(key, c, q); }
+        std::sort(idx, idx + m, [&](uint32_t a, uint32_t b2) { return h[a] < h[b2] || (h[a] == h[b2] && a < b2); });
+        for (uint32_t q = 0; q < std::min(drop, m); ++q) s.keep[b + idx[q]] = 0;
+        // A cell beyond 256 particles drops every particle past the first 256 as well.
+        for (uint32_t q = m; q < cnt; ++q) s.keep[b + q] = 0;
+    }, 1024);
+    // Reseeding: offsets of each cell's new particles, in cell order.
+    s.add_offset.resize(cells + 1);
+    s.add_offset[0] = 0;
+    for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
+    const size_t added = s.add_offset[cells];
+    for (size_t c = 0; c < cells; ++c) st.thinned += s.remove[c];
+    if (st.thinned) {
+        // Particles past 256 in a cell were dropped too: count what compact() removes.
+        const size_t before = p.size();
+        p.compact(s.keep);
+        st.thinned = before - p.size();
+    }
+    if (added) {
+        const size_t base = p.size();
+        for (int ch = 0; ch < Particles::kChannels; ++ch) p.channel(ch).resize(base + added);
+        parallel_for_each(cells, [&](size_t c) {
+            const uint32_t a = s.add[c];
+            if (!a) return;
+            const auto [i, j, k] = unflat_index(n, c);
+            for (uint32_t q = 0; q < a; ++q) {
+                // Stream 1 << 32 onward keeps these hashes apart from the thinning's.
+                const uint64_t id = (uint64_t(1) << 32) + 3 * uint64_t(q);
+                // Kept a little inside the cell, so no new particle starts on a face.
+                const Vec3d u(0.02 + 0.96 * hash_uniform(key, c, id), 0.02 + 0.96 * hash_uniform(key, c, id + 1),
+                              0.02 + 0.96 * hash_uniform(key, c, id + 2));
+                const Vec3d x = g.origin + (Vec3d(i, j, k) + u) * g.dx;
+                const Vec3d v = sample_velocity(vel, g, x);
+                const size_t o = base + s.add_offset[c] + q;
+                p.x[o] = float(x.x); p.y[o] = float(x.y); p.z[o] = float(x.z);
+                p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
+            }
+        }, 1024);
+    }
+    st.reseeded = added;
+    return st;
+}
+
+}  // namespace flipsim
