@@ -37,4 +37,8 @@ TEST(StatsCsv, HeaderHasTheContractColumnsInOrder) {
     for (const char* s : {"ms_p2g", "ms_labels", "ms_forces", "ms_boundary", "ms_pressure", "ms_extrapolate",
                           "ms_g2p", "ms_advect", "ms_pushout", "ms_output"})
         EXPECT_NE(h.find(s), std::string::npos) << s;
+    // Columns are only ever added at the end.
+    EXPECT_NE(h.find(",ms_density,ms_output,pushed_particles,removed_particles,particles_in_solids,"
+                     "reseeded_particles,thinned_particles,ms_density_control\n"),
+              std::string::npos);
 }

@@ -98,7 +98,8 @@ TEST(Surface, OnlyDropletsAwayFromTheLiquidMoveBallistically) {
     occ(6, 0, 0) = kFluid;                          // a droplet
     FaceWeights w = domain_face_weights(g);
     FaceFlags valid(g);
-    mark_ballistic_faces(occ, pressure, w, g, valid);
+    Array3<uint8_t> near, tmp;
+    mark_ballistic_faces(occ, pressure, w, g, valid, near, tmp);
     for (int i = 1; i <= 4; ++i) EXPECT_EQ(valid.u(i, 0, 0), 0) << i;  // extrapolated from the pool
     EXPECT_EQ(valid.u(6, 0, 0), 1);
     EXPECT_EQ(valid.u(7, 0, 0), 1);

@@ -40,7 +40,7 @@ inline Stencil make_stencil(const GridSpec& g, Index3 size, const Lattice& l, co
             s.base[a] = 0; s.frac[a] = 0.0; s.step[a] = 0;
             continue;
         }
-        if (x < 0.0) x = 0.0;
+        if (!(x >= 0.0)) x = 0.0;  // also NaN
         if (x > double(n - 1)) x = double(n - 1);
         int b = int(x);
         if (b > n - 2) b = n - 2;
@@ -78,7 +78,7 @@ struct AxisStencil {
 inline AxisStencil axis_stencil(double p, double origin, double inv_dx, double offset, int n) {
     if (n <= 1) return {0, 0.0, 0};
     double x = (p - origin) * inv_dx - offset;
-    if (x < 0.0) x = 0.0;
+    if (!(x >= 0.0)) x = 0.0;  // also NaN: a blown-up position samples the boundary, never out of bounds
     if (x > double(n - 1)) x = double(n - 1);
     int b = int(x);
     if (b > n - 2) b = n - 2;

@@ -97,38 +97,51 @@ void wet_labels(const CellLabels& occ, const CellLabels& pressure, CellLabels& o
     }, 16384);
 }
 
+namespace {
+/// out = max of `in` over the 3 cells along axis a (cells outside the grid left out).
+void dilate_axis(const Array3<uint8_t>& in, int a, Array3<uint8_t>& out) {
+    const Index3 n = in.size();
+    if (out.size() != n) out.resize(n);
+    const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        const size_t base = flat_index(n, 0, j, k);
+        const int idx[2] = {j, k};
+        for (int i = 0; i < n.x; ++i) {
+            const int pos = a == 0 ? i : idx[a - 1];
+            const size_t c = base + size_t(i);
+            uint8_t v = in[c];
+            if (pos > 0) v |= in[c - stride];
+            if (pos + 1 < n[a]) v |= in[c + stride];
+            out[c] = v;
+        }
+    });
+}
+}  // namespace
+
 void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, const FaceWeights& weights,
-                          const GridSpec& g, FaceFlags& valid) {
+                          const GridSpec& g, FaceFlags& valid, Array3<uint8_t>& near, Array3<uint8_t>& tmp) {
     const Index3 n = g.n;
-    auto fluid = [&](int i, int j, int k) {
-        return i >= 0 && j >= 0 && k >= 0 && i < n.x && j < n.y && k < n.z && pressure(i, j, k) == kFluid;
-    };
-    // A cell of the resolved liquid or beside it (diagonals too: beside an obstacle the cell
-    // across a face is often solid): its faces are the projection's or the extrapolation's.
-    auto near_liquid = [&](int i, int j, int k) {
-        for (int c = k - 1; c <= k + 1; ++c)
-            for (int b = j - 1; b <= j + 1; ++b)
-                for (int a = i - 1; a <= i + 1; ++a)
-                    if (fluid(a, b, c)) return true;
-        return false;
-    };
-    auto loose = [&](int i, int j, int k) {  // holds particles, away from the resolved liquid
-        if (i < 0 || j < 0 || k < 0 || i >= n.x || j >= n.y || k >= n.z) return false;
-        return occ(i, j, k) == kFluid && !near_liquid(i, j, k);
-    };
-    auto near_or_out = [&](int i, int j, int k) {
-        if (i < 0 || j < 0 || k < 0 || i >= n.x || j >= n.y || k >= n.z) return false;
-        return near_liquid(i, j, k);
-    };
+    // near: a pressure FLUID cell in the 3x3x3 neighbourhood (diagonals too: beside an
+    // obstacle the cell across a face is often solid). Three separable passes.
+    if (near.size() != n) near.resize(n);
+    parallel_for_each(g.cell_count(), [&](size_t c) { near[c] = pressure[c] == kFluid; }, 16384);
+    for (int a = 0; a < 3; ++a) {
+        dilate_axis(near, a, tmp);
+        near.swap(tmp);
+    }
+    auto in_grid = [&](const Index3& c) { return c.x >= 0 && c.y >= 0 && c.z >= 0 && c.x < n.x && c.y < n.y && c.z < n.z; };
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         parallel_rows(s.y, s.z, [&](int j, int k) {
             for (int i = 0; i < s.x; ++i) {
                 if (valid[a](i, j, k) || weights[a](i, j, k) <= 0.0f) continue;
                 Index3 lo{i, j, k};
+                const Index3 hi{i, j, k};
                 lo[a] -= 1;
-                if ((loose(lo.x, lo.y, lo.z) || loose(i, j, k)) && !near_or_out(lo.x, lo.y, lo.z) &&
-                    !near_or_out(i, j, k))
+                const bool in_lo = in_grid(lo), in_hi = in_grid(hi);
+                // Neither side is the resolved liquid or beside it; one side holds particles.
+                if ((in_lo && near(lo.x, lo.y, lo.z)) || (in_hi && near(hi.x, hi.y, hi.z))) continue;
+                if ((in_lo && occ(lo.x, lo.y, lo.z) == kFluid) || (in_hi && occ(hi.x, hi.y, hi.z) == kFluid))
                     valid[a](i, j, k) = 1;
             }
         });

@@ -67,7 +67,9 @@ void wet_labels(const CellLabels& occupied, const CellLabels& pressure, CellLabe
 /// away from the resolved liquid) move ballistically with their own P2G velocity plus gravity;
 /// the thin layer right above the resolved surface instead takes the extrapolated velocity of
 /// the liquid below it, so a resting pool's top particles stay at rest.
+/// `near` and `tmp` are scratch (resized as needed).
 void mark_ballistic_faces(const CellLabels& occupied, const CellLabels& pressure,
-                          const FaceWeights& weights, const GridSpec& g, FaceFlags& valid);
+                          const FaceWeights& weights, const GridSpec& g, FaceFlags& valid,
+                          Array3<uint8_t>& near, Array3<uint8_t>& tmp);
 
 }  // namespace flipsim
