@@ -110,10 +110,14 @@ SubstepStats Simulation::substep(double dt) {
     const SolverSettings& s = scene_.solver;
     const int layers = s.resolved_extrapolation_layers();
     StageClock clock(st.ms);
-    measured_ = false;
-
     place_solids(dt);                                                      clock.lap(Stage::Boundary);
-    classify(clock, false);  // bins, labels, cell fill, level set (volume fractions: per frame)
+    // Bins, labels, cell fill, level set and tracked surface (volume fractions: per frame).
+    // Right after the frame statistics they are already those of these particles (the same
+    // band, so the same bits), unless obstacles moved.
+    const bool fresh = measured_ && !any_moving(scene_.obstacles) &&
+                       scene_.solver.level_set.surface_tolerance > 0;
+    measured_ = false;
+    if (!fresh) classify(clock, false);
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
     const FaceWeights& weights = solid_.weights;
     const MacVelocity* solid_vel = solid_.has_obstacles ? &solid_.velocity : nullptr;
