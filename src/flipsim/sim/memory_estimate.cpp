@@ -23,17 +23,19 @@ MemoryEstimate estimate_memory(const Scene& s) {
     e.liquid_cells = std::min(e.cells, size_t(1.5 * double(e.particles) / s.solver.particles_per_cell) + 1);
 
     // Per particle: 6 float channels (24 B); binning's cell index, order and channel scratch
-    // (12 B), again for the volume correction's own binning (12 B); start positions for the
-    // sweep against obstacles (12 B).
-    const double per_particle = 24 + 12 + (s.solver.volume_correction ? 12 : 0) + (obstacles ? 12 : 0);
+    // (12 B); density control's keep flags (1 B); start positions for the sweep against
+    // obstacles (12 B).
+    const double per_particle = 24 + 12 + (s.solver.density_control ? 1 : 0) + (obstacles ? 12 : 0);
     // Per cell: velocity and saved velocity (24 B), valid flags and extrapolation scratch (4 B),
     // labels (1 B), level set, volume fraction and fill (12 B), bin offsets (4 B), the solid
     // grid (face fractions 12 B, solid velocities 12 B, open volume, centre SDF, near flag 9 B),
     // both Poisson systems' cell-to-unknown maps (8 B), the volume correction's labels,
-    // density, error, zero level set, displacement and bin offsets (29 B); with obstacles the
+    // density, error, zero level set, room, scratch, surface flags and displacement (33 B); the
+    // tracked surface and its advection output (8 B), pressure and wet labels and the ballistic
+    // faces' scratch (4 B); density control's per-cell counts (12 B); with obstacles the
     // constrain step's copy of the velocity (12 B) and, if they move, the node SDF (4 B).
-    double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + (s.solver.volume_correction ? 29 : 0) +
-                      (obstacles ? 12 : 0) + (moving ? 4 : 0);
+    double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
+                      (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
     // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all).
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 40;
     // The warm start keeps the last two pressures per cell.
