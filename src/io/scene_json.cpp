@@ -398,12 +398,13 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         {
             Obj dc = so.child("density_control");
             v.density_control = dc.boolean("enabled", true);
-            v.min_particles_per_cell = int(dc.integer("min_particles_per_cell", v.resolved_min_particles(), 1, 4096));
-            v.max_particles_per_cell = int(dc.integer("max_particles_per_cell", v.resolved_max_particles(), 1, 4096));
-            if (v.min_particles_per_cell > v.max_particles_per_cell)
+            // 0 or absent: derived from particles_per_cell where used.
+            v.min_particles_per_cell = int(dc.integer("min_particles_per_cell", 0, 0, 4096));
+            v.max_particles_per_cell = int(dc.integer("max_particles_per_cell", 0, 0, 4096));
+            if (v.resolved_min_particles() > v.resolved_max_particles())
                 dc.fail(dc.at("min_particles_per_cell"), "expected at most max_particles_per_cell (" +
-                                                             std::to_string(v.max_particles_per_cell) + "), got " +
-                                                             std::to_string(v.min_particles_per_cell));
+                                                             std::to_string(v.resolved_max_particles()) + "), got " +
+                                                             std::to_string(v.resolved_min_particles()));
             dc.finish();
         }
         if (v.extrapolation_layers == 0) v.extrapolation_layers = v.resolved_extrapolation_layers();
@@ -521,6 +522,11 @@ Scene load_scene_file(const std::string& path, const std::vector<Override>& over
 Scene default_scene(const std::vector<Override>& overrides) {
     const Scene d = default_dam_break(64);
     json j = json::parse(scene_to_json(d));
+    // Settings derived from others are derived again after the overrides (a --set of
+    // particles_per_cell or cfl must not keep the default's derived numbers).
+    j["solver"].erase("extrapolation_layers");
+    j["solver"]["density_control"].erase("min_particles_per_cell");
+    j["solver"]["density_control"].erase("max_particles_per_cell");
     for (const Override& o : overrides) apply_override(j, o, "<built-in dam_break>");
     return scene_from_json(j, "<built-in dam_break>", "dam_break", ".");
 }

@@ -157,3 +157,32 @@ TEST(SceneJson, BadObstaclesNameTheirPlace) {
     EXPECT_NE(error_of(R"({"domain": {"sides": {"xmax": "open"}}})").find("did you mean 'x_max'"), std::string::npos);
     EXPECT_NE(error_of(R"({"liquids": [{"shape": "mesh", "path": "nope.obj"}]})").find("nope.obj: cannot read mesh file: no such file"), std::string::npos);
 }
+
+TEST(SceneJson, DensityControlAndSurfaceKeys) {
+    // Defaults follow particles_per_cell, also when it is set from the command line.
+    const Scene d = io::default_scene({io::parse_override("solver.particles_per_cell=27")});
+    EXPECT_EQ(d.solver.resolved_min_particles(), 13);
+    EXPECT_EQ(d.solver.resolved_max_particles(), 54);
+    EXPECT_EQ(d.solver.resolved_extrapolation_layers(), 5);
+    const Scene c = io::default_scene({io::parse_override("solver.cfl=5")});
+    EXPECT_EQ(c.solver.resolved_extrapolation_layers(), 7);
+    const Scene s = io::parse_scene(R"({"solver": {"density_control": {"enabled": false, "max_particles_per_cell": 12},
+                                       "level_set": {"surface_tolerance": 0.25}}})", "x.json");
+    EXPECT_FALSE(s.solver.density_control);
+    EXPECT_EQ(s.solver.resolved_min_particles(), 4);
+    EXPECT_EQ(s.solver.resolved_max_particles(), 12);
+    EXPECT_DOUBLE_EQ(s.solver.level_set.surface_tolerance, 0.25);
+    // The resolved scene writes the numbers and reads back the same.
+    const Scene back = io::parse_scene(io::scene_to_json(s), "back.json");
+    EXPECT_EQ(back.solver.resolved_max_particles(), 12);
+    EXPECT_FALSE(back.solver.density_control);
+    EXPECT_DOUBLE_EQ(back.solver.level_set.surface_tolerance, 0.25);
+    // Bad values name the key.
+    std::string e = error_of(R"({"solver": {"density_control": {"min_particles_per_cell": 20}}})");
+    EXPECT_NE(e.find("/solver/density_control/min_particles_per_cell: expected at most max_particles_per_cell (16), got 20"),
+              std::string::npos) << e;
+    e = error_of(R"({"solver": {"density_control": {"min_particle_per_cell": 2}}})");
+    EXPECT_NE(e.find("did you mean 'min_particles_per_cell'"), std::string::npos) << e;
+    e = error_of(R"({"solver": {"level_set": {"surface_tolerance": -1}}})");
+    EXPECT_NE(e.find("/solver/level_set/surface_tolerance"), std::string::npos) << e;
+}

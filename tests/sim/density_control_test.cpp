@@ -143,3 +143,19 @@ TEST(DensityControl, ThinsAndReseedsExactlyToTheBounds) {
     EXPECT_EQ(bins.count(g.cell_index(1, 1, 1)), 16u);
     EXPECT_EQ(bins.count(g.cell_index(2, 2, 2)), 4u);
 }
+
+TEST(DensityControl, AHugePileIsThinnedToTheMaximumExactly) {
+    const GridSpec g = test::grid(3, 3, 3, 0.1);
+    Particles p;
+    for (int q = 0; q < 300; ++q) p.push_back(g.origin + Vec3d(1.1 + 0.8 * q / 300.0, 1.5, 1.5) * g.dx, {});
+    ParticleBins bins;
+    BinScratch bs;
+    bin_particles(p, g, bins, bs);
+    CellLabels labels;
+    label_cells(bins, g, labels);
+    DensityControlScratch scratch;
+    const DensityControlStats st =
+        control_particle_density(g, DensityControlParams{}, bins, labels, Array3<float>(g.n, 1.0f), MacVelocity(g), p, scratch);
+    EXPECT_EQ(st.thinned, 284u);
+    EXPECT_EQ(p.size(), 16u);
+}

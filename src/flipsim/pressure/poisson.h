@@ -55,7 +55,8 @@ struct PoissonSystem {
 
 /// Builds A (and the unknown numbering) from the labels, the liquid level set and face weights.
 /// θ comes from the level set by one rule for every cell (the simulation passes the tracked
-/// surface, stages/surface.h, whose FLUID cells are exactly those with φ < 0).
+/// surface, stages/surface.h, whose FLUID cells are those with φ < -θ_min·dx and those holding
+/// a full cell's worth of particles).
 /// Beside obstacles θ follows the same rule: the tracked surface is exact there too, where the
 /// particle level set is not (stages/surface.h).
 void build_poisson(const CellLabels& labels, const Array3<float>& liquid_phi,

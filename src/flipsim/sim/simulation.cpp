@@ -239,9 +239,11 @@ FrameStats Simulation::advance_frame() {
     const Array3<float>* open = solid_.has_obstacles ? &solid_.open : nullptr;
     if (s.volume_correction) {
         StageClock clock(f.ms);
-        StageTimes inner;  // the measurement is part of the correction's cost, not the level set's
-        StageClock inner_clock(inner);
-        classify(inner_clock, true);
+        // The measurement is part of the correction's cost: bins, labels and the volume
+        // fractions only (the frame statistics redo the rest after the correction).
+        bin_particles(particles_, grid_, bins_, bin_scratch_);
+        label_cells(bins_, grid_, labels_, &fill_, s.particles_per_cell, open);
+        build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, s.particles_per_cell, phi_, &fraction_);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_);
@@ -250,6 +252,7 @@ FrameStats Simulation::advance_frame() {
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;
+        volume_target_ = std::max(0.0, volume_target_ - double(po.removed) * particle_volume());
         clock.lap(Stage::Density);
     }
     if (s.density_control) {

@@ -51,15 +51,14 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
         const uint32_t drop = s.remove[c];
         if (!drop) return;
         const uint32_t b = bins.begin(c), cnt = bins.count(c);
-        // Rank by hash (ties by rank in the cell): drop the `drop` smallest. Cells are small.
-        uint32_t idx[256];
-        double h[256];
-        const uint32_t m = std::min<uint32_t>(cnt, 256);
-        for (uint32_t q = 0; q < m; ++q) { idx[q] = q; h[q] = hash_uniform(key, c, q); }
-        std::sort(idx, idx + m, [&](uint32_t a, uint32_t b2) { return h[a] < h[b2] || (h[a] == h[b2] && a < b2); });
-        for (uint32_t q = 0; q < std::min(drop, m); ++q) s.keep[b + idx[q]] = 0;
-        // A cell beyond 256 particles drops every particle past the first 256 as well.
-        for (uint32_t q = m; q < cnt; ++q) s.keep[b + q] = 0;
+        // Rank by hash (ties by rank in the cell): drop the `drop` smallest.
+        thread_local std::vector<uint32_t> idx;
+        thread_local std::vector<double> h;
+        idx.resize(cnt);
+        h.resize(cnt);
+        for (uint32_t q = 0; q < cnt; ++q) { idx[q] = q; h[q] = hash_uniform(key, c, q); }
+        std::sort(idx.begin(), idx.end(), [&](uint32_t a, uint32_t b2) { return h[a] < h[b2] || (h[a] == h[b2] && a < b2); });
+        for (uint32_t q = 0; q < drop; ++q) s.keep[b + idx[q]] = 0;
     }, 1024);
     // Reseeding: offsets of each cell's new particles, in cell order.
     s.add_offset.resize(cells + 1);
@@ -67,12 +66,7 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
     for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
     const size_t added = s.add_offset[cells];
     for (size_t c = 0; c < cells; ++c) st.thinned += s.remove[c];
-    if (st.thinned) {
-        // Particles past 256 in a cell were dropped too: count what compact() removes.
-        const size_t before = p.size();
-        p.compact(s.keep);
-        st.thinned = before - p.size();
-    }
+    if (st.thinned) p.compact(s.keep);
     if (added) {
         const size_t base = p.size();
         for (int ch = 0; ch < Particles::kChannels; ++ch) p.channel(ch).resize(base + added);

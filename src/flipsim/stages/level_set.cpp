@@ -72,10 +72,6 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                     const uint32_t qb = bins.begin(g.cell_index(std::max(i - rx, 0), b, c));
                     const uint32_t qe = bins.end(g.cell_index(std::min(i + rx, n.x - 1), b, c));
                     for (uint32_t q = qb; q < qe; ++q) {
-                        const double ddx = p.x[q] - x.x, ddy = p.y[q] - x.y, ddz = p.z[q] - x.z;
-                        const double ax = 1.0 - std::abs(ddx) * inv_dx, ay = 1.0 - std::abs(ddy) * inv_dx,
-                                     az = 1.0 - std::abs(ddz) * inv_dx;
-                        if (want_fraction && ax > 0 && ay > 0 && az > 0) tri += ax * ay * az;
                         auto add = [&](double px, double py, double pz) {
                             const double ex = px - x.x, ey = py - x.y, ez = pz - x.z;
                             const double d2 = ex * ex + ey * ey + ez * ez;
@@ -103,6 +99,22 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                 v = std::min(length(x - mean) - r, kFar * g.dx);
             }
             phi(i, j, k) = float(v);
+            if (want_fraction && t < 1.0) {
+                // The mass estimate, which only the blend below reads where t < 1: the
+                // trilinear kernel reaches one cell, so only the 3x3x3 cells around (the same
+                // particles in the same order as a pass over the whole reach would take).
+                for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
+                    for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b) {
+                        const uint32_t qb = bins.begin(g.cell_index(std::max(i - 1, 0), b, c));
+                        const uint32_t qe = bins.end(g.cell_index(std::min(i + 1, n.x - 1), b, c));
+                        for (uint32_t q = qb; q < qe; ++q) {
+                            const double ax = 1.0 - std::abs(p.x[q] - x.x) * inv_dx,
+                                         ay = 1.0 - std::abs(p.y[q] - x.y) * inv_dx,
+                                         az = 1.0 - std::abs(p.z[q] - x.z) * inv_dx;
+                            if (ax > 0 && ay > 0 && az > 0) tri += ax * ay * az;
+                        }
+                    }
+            }
             if (fraction) {
                 const double geometric = std::clamp(0.5 - v * inv_dx, 0.0, 1.0);
                 const double mass = std::min(1.0, tri / (ppc * wall_kernel_factor(g, i, j, k)));

@@ -9,14 +9,15 @@
 ///   1. it starts as the exact signed distance of the liquid sources (flat where they are flat);
 ///   2. each substep it is advected semi-Lagrangian through the divergence-free grid velocity
 ///      the particles moved in (at rest it does not change at all);
-///   3. each substep it is held within `tolerance` (default ½ dx, the particle spacing at 8 per
-///      cell) of the particle level set: φ = clamp(φ_tracked, φ_p - τ, φ_p + τ). The particles stay
-///      the truth about where the liquid is; the tracked field only refines it below their
-///      sampling resolution, and it cannot drift or lose volume by more than τ.
+///   3. each substep, where it is more than `tolerance` τ (default ½ dx, the particle spacing at 8
+///      per cell) from the particle level set φ_p, it is reset to φ_p. The particles stay the
+///      truth about where the liquid is; the tracked field only refines it below their sampling
+///      resolution, and it cannot drift or lose volume by more than τ.
 /// This is the particle-level-set idea (Enright et al. 2002) turned around: the grid level set
 /// carries the sub-particle detail, the particles correct it when they disagree by more than
-/// their spacing. The pressure's FLUID cells are then the cells with φ < 0 (pressure_labels), so
-/// θ = φ_i / (φ_i - φ_j) ∈ (0, 1] by one rule everywhere.
+/// their spacing. The pressure's FLUID cells are then the cells with φ < -θ_min·dx, and those
+/// holding a full cell's worth of particles (pressure_labels), so θ = φ_i / (φ_i - φ_j) by one
+/// rule everywhere.
 #pragma once
 #include <vector>
 
@@ -37,7 +38,7 @@ void source_surface_phi(const std::vector<LiquidSource>& sources, const GridSpec
 void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double dt, const GridSpec& g,
                         Array3<float>& out);
 
-/// φ = clamp(φ, φ_p - τ, φ_p + τ) where the particle level set φ_p was evaluated (τ =
+/// φ = φ_p where |φ - φ_p| > τ and the particle level set φ_p was evaluated (τ =
 /// tolerance_cells·dx); off its band (φ_p = ∓kFar·dx) only φ's sign is made φ_p's, with |φ| at
 /// least `depth` (give more than pressure_labels' snap, so such a cell is FLUID there). With
 /// `phi` still empty it becomes φ_p. Returns how many cells changed (a resting pool: none).
