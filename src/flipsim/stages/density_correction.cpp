@@ -28,6 +28,24 @@ void smooth_axis(const Array3<float>& in, int a, Array3<float>& out) {
         }
     });
 }
+/// out = max of `in` over the 3 cells along axis a (cells outside the grid left out).
+void max_axis(const Array3<float>& in, int a, Array3<float>& out) {
+    const Index3 n = in.size();
+    if (out.size() != n) out.resize(n);
+    const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        const size_t base = flat_index(n, 0, j, k);
+        const int idx[2] = {j, k};
+        for (int i = 0; i < n.x; ++i) {
+            const int pos = a == 0 ? i : idx[a - 1];
+            const size_t c = base + size_t(i);
+            float v = in[c];
+            if (pos > 0) v = std::max(v, in[c - stride]);
+            if (pos + 1 < n[a]) v = std::max(v, in[c + stride]);
+            out[c] = v;
+        }
+    });
+}
 }  // namespace
 
 void particle_density(const ParticleBins& bins, const GridSpec& g, int ppc, Array3<float>& rho,
@@ -135,7 +153,24 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     s.disp.fill(0.0f);
     subtract_pressure_gradient(s.system, s.lambda, weights, s.disp);
     const double dmax = prm.max_displacement * g.dx;
-    parallel_for_each(p.size(), [&](size_t q) {
+    // Deep in the liquid the displacement is a smooth, nearly uniform drift with no divergence:
+    // particles in cells whose whole trilinear stencil moves less than 1e-4 dx stay put.
+    if (s.reach.size() != g.n) s.reach.resize(g.n);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const float m = std::max({std::abs(s.disp.u(i, j, k)), std::abs(s.disp.u(i + 1, j, k)),
+                                      std::abs(s.disp.v(i, j, k)), std::abs(s.disp.v(i, j + 1, k)),
+                                      std::abs(s.disp.w(i, j, k)), std::abs(s.disp.w(i, j, k + 1))});
+            s.reach(i, j, k) = m;
+        }
+    });
+    for (int a = 0; a < 3; ++a) {
+        if (g.n[a] > 1) { max_axis(s.reach, a, s.tmp); s.reach.swap(s.tmp); }
+    }
+    const float still = float(1e-4 * g.dx);
+    parallel_for_each(g.cell_count(), [&](size_t c) {
+      if (bins.count(c) == 0 || s.reach[c] < still) return;
+      for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) {
         const Vec3d x = p.position(q);
         Vec3d d = sample_velocity(s.disp, g, x);
         if (solids && solids->may_touch(x, x, 2 * g.dx) && solids->phi(x) < 2 * g.dx) {
@@ -148,7 +183,8 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         p.x[q] += float(d.x);
         p.y[q] += float(d.y);
         p.z[q] += float(d.z);
-    }, 4096);
+      }
+    }, 512);
     return st;
 }
 

@@ -43,7 +43,7 @@ struct DensityCorrectionStats {
 
 struct DensityScratch {
     CellLabels labels;
-    Array3<float> density, error, zero_phi, room, tmp;
+    Array3<float> density, error, zero_phi, room, tmp, reach;
     Array3<uint8_t> surface;  ///< FLUID cells at the liquid's surface (the even source's cells)
     PoissonSystem system;
     std::vector<double> rhs, lambda;
