@@ -210,3 +210,20 @@ TEST(Solids, MovingObstacleRunIsBitwiseTheSameForAnyThreadCount) {
         for (int c = 0; c < Particles::kChannels; ++c)
             EXPECT_EQ(results[r].channel(c), results[0].channel(c)) << "run " << r << " channel " << c;
 }
+
+TEST(Solids, DamBreakAroundASphereStaysBounded) {
+    // Where the liquid surface meets the sphere, cut faces nearly closed by the solid carry
+    // almost no flux, and a ghost-fluid gradient across one once flung particles off the sphere
+    // at 40-130 m/s. A dam of 0.8 m released into a sphere splashes at up to ~12 m/s.
+    Scene s = io::load_scene_file(std::string(FLIPSIM_SOURCE_DIR) + "/scenes/obstacle_sphere.json");
+    s.resolution = {64, 64, 64};
+    Simulation sim(s);
+    double fastest = 0;
+    for (int f = 0; f < 9; ++f) {
+        const FrameStats st = sim.advance_frame();
+        fastest = std::max(fastest, st.max_speed);
+        EXPECT_EQ(st.inside_solids, 0u);
+    }
+    std::printf("dam break around a sphere, 64^3, 0.3 s: fastest particle %.2f m/s\n", fastest);
+    EXPECT_LT(fastest, 15.0);
+}

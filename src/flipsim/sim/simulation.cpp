@@ -135,6 +135,7 @@ SubstepStats Simulation::substep(double dt) {
     st.max_divergence = max_fluid_divergence(vel_, plabels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(plabels_, weights, grid_, valid_);
+    if (solid_.has_obstacles) release_cut_surface_faces(plabels_, weights, grid_, valid_);
     mark_ballistic_faces(labels_, plabels_, weights, grid_, valid_, near_scratch_, near_tmp_);
     release_obstacle_faces(solid_, grid_, valid_);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);

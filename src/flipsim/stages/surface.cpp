@@ -118,6 +118,25 @@ void dilate_axis(const Array3<uint8_t>& in, int a, Array3<uint8_t>& out) {
 }
 }  // namespace
 
+void release_cut_surface_faces(const CellLabels& pressure, const FaceWeights& weights, const GridSpec& g,
+                               FaceFlags& valid) {
+    const Index3 n = g.n;
+    for (int a = 0; a < 3; ++a) {
+        const Index3 s = g.face_size(a);
+        parallel_rows(s.y, s.z, [&](int j, int k) {
+            for (int i = 0; i < s.x; ++i) {
+                const float w = weights[a](i, j, k);
+                if (!(w > 0.0f && w < 0.5f)) continue;
+                Index3 lo{i, j, k};
+                lo[a] -= 1;
+                if (lo[a] < 0 || i >= n.x || j >= n.y || k >= n.z) continue;
+                const uint8_t l = pressure(lo.x, lo.y, lo.z), h = pressure(i, j, k);
+                if ((l == kFluid && h == kAir) || (l == kAir && h == kFluid)) valid[a](i, j, k) = 0;
+            }
+        });
+    }
+}
+
 void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, const FaceWeights& weights,
                           const GridSpec& g, FaceFlags& valid, Array3<uint8_t>& near, Array3<uint8_t>& tmp) {
     const Index3 n = g.n;

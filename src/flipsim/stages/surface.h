@@ -68,6 +68,15 @@ void wet_labels(const CellLabels& occupied, const CellLabels& pressure, CellLabe
 /// away from the resolved liquid) move ballistically with their own P2G velocity plus gravity;
 /// the thin layer right above the resolved surface instead takes the extrapolated velocity of
 /// the liquid below it, so a resting pool's top particles stay at rest.
+/// Unflags the faces between a pressure FLUID and an AIR cell that an obstacle closes by more
+/// than half (open fraction in (0, ½)), so the extrapolation overwrites them. Such a face carries
+/// almost no flux, so the projection barely constrains it, yet the ghost-fluid gradient p/θ
+/// across it can be huge where the surface meets the solid (a θ near θ_min beside a cell under
+/// pressure): particles sampling it were flung off obstacles at 100 m/s. At rest its velocity
+/// and its neighbours' are 0 alike.
+void release_cut_surface_faces(const CellLabels& pressure, const FaceWeights& weights, const GridSpec& g,
+                               FaceFlags& valid);
+
 /// `near` and `tmp` are scratch (resized as needed).
 void mark_ballistic_faces(const CellLabels& occupied, const CellLabels& pressure,
                           const FaceWeights& weights, const GridSpec& g, FaceFlags& valid,
