@@ -4,49 +4,11 @@
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/grid/axis_pass.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/stages/level_set.h"
 
 namespace flipsim {
-
-namespace {
-/// out = in convolved along axis a with (⅛, ¾, ⅛), cells outside the grid left out.
-void smooth_axis(const Array3<float>& in, int a, Array3<float>& out) {
-    const Index3 n = in.size();
-    if (out.size() != n) out.resize(n);
-    const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        const size_t base = flat_index(n, 0, j, k);
-        const int idx[2] = {j, k};
-        for (int i = 0; i < n.x; ++i) {
-            const int pos = a == 0 ? i : idx[a - 1];
-            const size_t c = base + size_t(i);
-            double v = 0.75 * in[c];
-            if (pos > 0) v += 0.125 * in[c - stride];
-            if (pos + 1 < n[a]) v += 0.125 * in[c + stride];
-            out[c] = float(v);
-        }
-    });
-}
-/// out = max of `in` over the 3 cells along axis a (cells outside the grid left out).
-void max_axis(const Array3<float>& in, int a, Array3<float>& out) {
-    const Index3 n = in.size();
-    if (out.size() != n) out.resize(n);
-    const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        const size_t base = flat_index(n, 0, j, k);
-        const int idx[2] = {j, k};
-        for (int i = 0; i < n.x; ++i) {
-            const int pos = a == 0 ? i : idx[a - 1];
-            const size_t c = base + size_t(i);
-            float v = in[c];
-            if (pos > 0) v = std::max(v, in[c - stride]);
-            if (pos + 1 < n[a]) v = std::max(v, in[c + stride]);
-            out[c] = v;
-        }
-    });
-}
-}  // namespace
 
 void particle_density(const ParticleBins& bins, const GridSpec& g, int ppc, Array3<float>& rho,
                       const Array3<float>* open, Array3<float>* room_scratch, Array3<float>* tmp_scratch) {
@@ -59,11 +21,15 @@ void particle_density(const ParticleBins& bins, const GridSpec& g, int ppc, Arra
         rho[c] = float(bins.count(c));
         room[c] = open ? (*open)[c] : 1.0f;
     }, 16384);
-    for (Array3<float>* f : {&rho, &room}) {
-        if (g.n.x > 1) { smooth_axis(*f, 0, tmp); f->swap(tmp); }
-        if (g.n.y > 1) { smooth_axis(*f, 1, tmp); f->swap(tmp); }
-        if (g.n.z > 1) { smooth_axis(*f, 2, tmp); f->swap(tmp); }
-    }
+    // The trilinear kernel's weights at the cell centres around: (⅛, ¾, ⅛) per axis.
+    auto smooth = [](float c, const float* lo, const float* hi) {
+        double v = 0.75 * c;
+        if (lo) v += 0.125 * *lo;
+        if (hi) v += 0.125 * *hi;
+        return float(v);
+    };
+    axis_passes(rho, tmp, smooth);
+    axis_passes(room, tmp, smooth);
     const float inv = 1.0f / float(std::max(ppc, 1));
     parallel_for_each(g.cell_count(), [&](size_t c) {
         rho[c] = bins.count(c) == 0 ? 0.0f : rho[c] * inv / std::max(room[c], 0.1f);
@@ -164,9 +130,9 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
             s.reach(i, j, k) = m;
         }
     });
-    for (int a = 0; a < 3; ++a) {
-        if (g.n[a] > 1) { max_axis(s.reach, a, s.tmp); s.reach.swap(s.tmp); }
-    }
+    axis_passes(s.reach, s.tmp, [](float c, const float* lo, const float* hi) {
+        return std::max({c, lo ? *lo : 0.0f, hi ? *hi : 0.0f});
+    });
     const float still = float(1e-4 * g.dx);
     parallel_for_each(g.cell_count(), [&](size_t c) {
       if (bins.count(c) == 0 || s.reach[c] < still) return;

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/grid/axis_pass.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/stages/level_set.h"
 
@@ -97,27 +98,6 @@ void wet_labels(const CellLabels& occ, const CellLabels& pressure, CellLabels& o
     }, 16384);
 }
 
-namespace {
-/// out = max of `in` over the 3 cells along axis a (cells outside the grid left out).
-void dilate_axis(const Array3<uint8_t>& in, int a, Array3<uint8_t>& out) {
-    const Index3 n = in.size();
-    if (out.size() != n) out.resize(n);
-    const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        const size_t base = flat_index(n, 0, j, k);
-        const int idx[2] = {j, k};
-        for (int i = 0; i < n.x; ++i) {
-            const int pos = a == 0 ? i : idx[a - 1];
-            const size_t c = base + size_t(i);
-            uint8_t v = in[c];
-            if (pos > 0) v |= in[c - stride];
-            if (pos + 1 < n[a]) v |= in[c + stride];
-            out[c] = v;
-        }
-    });
-}
-}  // namespace
-
 void release_cut_surface_faces(const CellLabels& pressure, const FaceWeights& weights, const GridSpec& g,
                                FaceFlags& valid) {
     const Index3 n = g.n;
@@ -144,10 +124,9 @@ void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, con
     // obstacle the cell across a face is often solid). Three separable passes.
     if (near.size() != n) near.resize(n);
     parallel_for_each(g.cell_count(), [&](size_t c) { near[c] = pressure[c] == kFluid; }, 16384);
-    for (int a = 0; a < 3; ++a) {
-        dilate_axis(near, a, tmp);
-        near.swap(tmp);
-    }
+    axis_passes(near, tmp, [](uint8_t c, const uint8_t* lo, const uint8_t* hi) {
+        return uint8_t(c | (lo ? *lo : 0) | (hi ? *hi : 0));
+    });
     auto in_grid = [&](const Index3& c) { return c.x >= 0 && c.y >= 0 && c.z >= 0 && c.x < n.x && c.y < n.y && c.z < n.z; };
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);

@@ -1,0 +1,39 @@
+/// @file grid/axis_pass.h
+/// One pass of a separable 3-cell stencil along an axis of a cell array: out(c) =
+/// combine(in(c), in(c - e_a) or null, in(c + e_a) or null), null where that neighbour is
+/// outside the grid. Three passes (x, y, z) give a 3x3x3 smoothing, maximum or dilation at
+/// the cost of three sweeps. Rows in parallel; each output depends on its inputs only, so the
+/// result does not depend on the thread count.
+#pragma once
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/array3.h"
+
+namespace flipsim {
+
+template <class T, class Combine>
+void axis_pass(const Array3<T>& in, int a, Array3<T>& out, Combine&& combine) {
+    const Index3 n = in.size();
+    if (out.size() != n) out.resize(n);
+    const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        const size_t base = flat_index(n, 0, j, k);
+        const int idx[2] = {j, k};
+        for (int i = 0; i < n.x; ++i) {
+            const int pos = a == 0 ? i : idx[a - 1];
+            const size_t c = base + size_t(i);
+            out[c] = combine(in[c], pos > 0 ? &in[c - stride] : nullptr, pos + 1 < n[a] ? &in[c + stride] : nullptr);
+        }
+    });
+}
+
+/// axis_pass along x, y and z in turn (axes of a single cell skipped); `tmp` is scratch.
+template <class T, class Combine>
+void axis_passes(Array3<T>& field, Array3<T>& tmp, Combine&& combine) {
+    for (int a = 0; a < 3; ++a) {
+        if (field.size()[a] <= 1) continue;
+        axis_pass(field, a, tmp, combine);
+        field.swap(tmp);
+    }
+}
+
+}  // namespace flipsim
