@@ -24,6 +24,14 @@ Scene jet_scene() {
       "output": {"fps": 30}})", "jet.json");
 }
 
+/// Sorts `p` into `bins` and labels the cells that hold particles, as the simulation does
+/// before density control.
+void bin_and_label(Particles& p, const GridSpec& g, ParticleBins& bins, CellLabels& labels) {
+    BinScratch scratch;
+    bin_particles(p, g, bins, scratch);
+    label_cells(bins, g, labels);
+}
+
 struct Bounds {
     uint32_t fewest_interior = ~0u, most = 0;
     size_t interior_cells = 0;
@@ -34,10 +42,8 @@ Bounds measure(const Simulation& sim) {
     const GridSpec& g = sim.grid();
     Particles p = sim.particles();
     ParticleBins bins;
-    BinScratch scratch;
-    bin_particles(p, g, bins, scratch);
     CellLabels labels;
-    label_cells(bins, g, labels);
+    bin_and_label(p, g, bins, labels);
     Bounds b;
     for (int k = 0; k < g.n.z; ++k)
         for (int j = 0; j < g.n.y; ++j)
@@ -120,10 +126,8 @@ TEST(DensityControl, ThinsAndReseedsExactlyToTheBounds) {
                                 {1, 2, 3});
             }
     ParticleBins bins;
-    BinScratch bs;
-    bin_particles(p, g, bins, bs);
     CellLabels labels;
-    label_cells(bins, g, labels);
+    bin_and_label(p, g, bins, labels);
     Array3<float> phi(g.n, -1.0f);  // all deep inside
     const MacVelocity vel = test::fill_faces(g, [](const Vec3d&) { return Vec3d(0.5, -1, 0.25); });
     DensityControlParams prm;  // 4 .. 16
@@ -139,7 +143,7 @@ TEST(DensityControl, ThinsAndReseedsExactlyToTheBounds) {
         EXPECT_FLOAT_EQ(p.vy[q], -1.0f);
         EXPECT_FLOAT_EQ(p.vz[q], 0.25f);
     }
-    bin_particles(p, g, bins, bs);
+    bin_and_label(p, g, bins, labels);
     EXPECT_EQ(bins.count(g.cell_index(1, 1, 1)), 16u);
     EXPECT_EQ(bins.count(g.cell_index(2, 2, 2)), 4u);
 }
@@ -149,10 +153,8 @@ TEST(DensityControl, AHugePileIsThinnedToTheMaximumExactly) {
     Particles p;
     for (int q = 0; q < 300; ++q) p.push_back(g.origin + Vec3d(1.1 + 0.8 * q / 300.0, 1.5, 1.5) * g.dx, {});
     ParticleBins bins;
-    BinScratch bs;
-    bin_particles(p, g, bins, bs);
     CellLabels labels;
-    label_cells(bins, g, labels);
+    bin_and_label(p, g, bins, labels);
     DensityControlScratch scratch;
     const DensityControlStats st =
         control_particle_density(g, DensityControlParams{}, bins, labels, Array3<float>(g.n, 1.0f), MacVelocity(g), p, scratch);

@@ -8,9 +8,13 @@
 
 using namespace flipsim;
 
-TEST(SlowVolume, DamBreak32HoldsItsVolumeWithinOnePercentFor10s) {
+class SlowVolume : public ::testing::TestWithParam<int> {};
+
+// Two seeds, so the bound does not hinge on one lucky particle layout.
+TEST_P(SlowVolume, DamBreak32HoldsItsVolumeWithinOnePercentFor10s) {
     Scene s = io::load_scene_file(std::string(FLIPSIM_SOURCE_DIR) + "/scenes/dam_break.json");
     s.resolution = {32, 32, 32};
+    s.solver.seed = uint64_t(GetParam());
     Simulation sim(s);
     const FrameStats f0 = sim.measure();
     double worst = 0, worst_t = 0, density_ms = 0, total_ms = 0;
@@ -22,7 +26,9 @@ TEST(SlowVolume, DamBreak32HoldsItsVolumeWithinOnePercentFor10s) {
         total_ms += 1e3 * f.wall_seconds;
         ASSERT_TRUE(std::isfinite(f.kinetic_energy));
     }
-    std::printf("dam break 32^3, 10 s: worst volume drift %.2f%% (at t = %.2f s); volume mechanism %.1f%% of the run\n",
-                100 * worst, worst_t, 100 * density_ms / total_ms);
+    std::printf("dam break 32^3, seed %d, 10 s: worst volume drift %.2f%% (at t = %.2f s); volume mechanism %.1f%% of the run\n",
+                GetParam(), 100 * worst, worst_t, 100 * density_ms / total_ms);
     EXPECT_LE(worst, 0.01);
 }
+
+INSTANTIATE_TEST_SUITE_P(Seeds, SlowVolume, ::testing::Values(1, 2));

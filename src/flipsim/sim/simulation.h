@@ -45,7 +45,7 @@ struct FrameStats {
     size_t inside_solids = 0;       ///< particles inside an obstacle at the frame's end (leaks)
     size_t reseeded = 0;            ///< particles added by density control at the frame's end
     size_t thinned = 0;             ///< particles removed by density control at the frame's end
-    double ms_density_control = 0;  ///< wall time of the density control (not in ms)
+    double ms_density_control = 0;  ///< wall time of the density control (its own column, not a stage of ms)
     double wall_seconds = 0;
     StageTimes ms;
 };

@@ -9,17 +9,6 @@
 
 namespace flipsim {
 
-namespace {
-/// Every cell of the 3x3x3 neighbourhood that lies inside the grid holds particles.
-bool interior(const CellLabels& labels, int i, int j, int k) {
-    for (int c = k - 1; c <= k + 1; ++c)
-        for (int b = j - 1; b <= j + 1; ++b)
-            for (int a = i - 1; a <= i + 1; ++a)
-                if (labels.in_bounds(a, b, c) && labels(a, b, c) != kFluid) return false;
-    return true;
-}
-}  // namespace
-
 DensityControlStats control_particle_density(const GridSpec& g, const DensityControlParams& prm,
                                              const ParticleBins& bins, const CellLabels& labels,
                                              const Array3<float>& phi, const MacVelocity& vel, Particles& p,
@@ -39,8 +28,10 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
             const float room = open ? (*open)[c] : 1.0f;
             const uint32_t most = uint32_t(std::max(1.0, std::floor(double(prm.max_particles) * room)));
             if (count > most) s.remove[c] = count - most;
+            // Interior: a FLUID cell away from the surface, every cell of its 3x3x3
+            // neighbourhood inside the grid holds particles.
             else if (room >= 1.0f && count < uint32_t(prm.min_particles) && phi[c] <= -depth &&
-                     interior(labels, i, j, k))
+                     !at_liquid_surface(labels, i, j, k))
                 s.add[c] = uint32_t(prm.min_particles) - count;
         }
     });

@@ -1,7 +1,6 @@
 #include "flipsim/stages/surface.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
@@ -127,7 +126,6 @@ void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, con
     axis_passes(near, tmp, [](uint8_t c, const uint8_t* lo, const uint8_t* hi) {
         return uint8_t(c | (lo ? *lo : 0) | (hi ? *hi : 0));
     });
-    auto in_grid = [&](const Index3& c) { return c.x >= 0 && c.y >= 0 && c.z >= 0 && c.x < n.x && c.y < n.y && c.z < n.z; };
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         parallel_rows(s.y, s.z, [&](int j, int k) {
@@ -136,7 +134,7 @@ void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, con
                 Index3 lo{i, j, k};
                 const Index3 hi{i, j, k};
                 lo[a] -= 1;
-                const bool in_lo = in_grid(lo), in_hi = in_grid(hi);
+                const bool in_lo = near.in_bounds(lo.x, lo.y, lo.z), in_hi = near.in_bounds(hi.x, hi.y, hi.z);
                 // Neither side is the resolved liquid or beside it; one side holds particles.
                 if ((in_lo && near(lo.x, lo.y, lo.z)) || (in_hi && near(hi.x, hi.y, hi.z))) continue;
                 if ((in_lo && occ(lo.x, lo.y, lo.z) == kFluid) || (in_hi && occ(hi.x, hi.y, hi.z) == kFluid))
