@@ -9,7 +9,11 @@ cd "$(dirname "$0")/.."
 MODE="${1:-run}"
 BUILD_DIR="${FLIPSIM_BUILD_DIR:-build}"
 PACKAGES=(cmake g++ make ninja-build pkg-config libtbb-dev nlohmann-json3-dev libcli11-dev
-          libgtest-dev libgmock-dev libbenchmark-dev)
+          libgtest-dev libgmock-dev libbenchmark-dev libopenvdb-dev libboost-iostreams-dev)
+# The test suite also opens the outputs in the programs users load them in (ctest label "clients").
+if [ "$MODE" = test ]; then
+    PACKAGES+=(python3-openvdb blender paraview python3-paraview)
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -40,6 +44,9 @@ fi
 
 if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
     cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release
+else
+    # Configure again (seconds): programs installed since, such as the test clients, are found.
+    cmake "$BUILD_DIR" >/dev/null
 fi
 cmake --build "$BUILD_DIR" --parallel "$(nproc)"
 

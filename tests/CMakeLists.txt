@@ -18,8 +18,10 @@ add_executable(flipsim_tests
   io/ply_test.cpp
   io/mesh_io_test.cpp
   cli/cli_test.cpp
+  surface/surface_test.cpp
+  cli/mesh_cli_test.cpp
 )
-target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
+target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io flipsim_surface GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_tests PRIVATE
   FLIPSIM_BIN="$<TARGET_FILE:flipsim_cli>"
   FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -31,3 +33,31 @@ add_executable(flipsim_slow_tests slow/volume_test.cpp)
 target_link_libraries(flipsim_slow_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_slow_tests PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(flipsim_slow_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS slow TIMEOUT 900)
+
+# Real clients read what a run writes (label "clients"): python3-openvdb, Blender and ParaView.
+# One small run is their fixture; a client that is not installed skips (scripts/setup.sh test
+# installs them).
+set(CLIENTS_OUT ${CMAKE_CURRENT_BINARY_DIR}/clients_out)
+add_test(NAME clients.run
+         COMMAND $<TARGET_FILE:flipsim_cli> run ${CMAKE_CURRENT_SOURCE_DIR}/clients/scene.json --out ${CLIENTS_OUT} -q)
+set_tests_properties(clients.run PROPERTIES FIXTURES_SETUP clients_out LABELS clients)
+find_program(SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)  # Debian's, which has pyopenvdb
+find_program(BLENDER blender)
+find_program(PVPYTHON pvpython)
+# A client that is missing makes its test fail with this message rather than vanish.
+foreach(tool SYSTEM_PYTHON3 BLENDER PVPYTHON)
+  if(NOT ${tool})
+    set(${tool} ${CMAKE_CURRENT_SOURCE_DIR}/clients/missing.sh ${tool})
+  endif()
+endforeach()
+add_test(NAME clients.python_openvdb
+         COMMAND ${CMAKE_COMMAND} -E env PYTHONDONTWRITEBYTECODE=1
+                 ${SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/clients/vdb_check.py ${CLIENTS_OUT})
+add_test(NAME clients.blender
+         COMMAND ${BLENDER} -b --factory-startup --python-exit-code 1
+                 --python ${CMAKE_CURRENT_SOURCE_DIR}/clients/blender_check.py -- ${CLIENTS_OUT})
+add_test(NAME clients.paraview
+         COMMAND ${PVPYTHON} --force-offscreen-rendering ${CMAKE_CURRENT_SOURCE_DIR}/clients/paraview_check.py ${CLIENTS_OUT})
+set_tests_properties(clients.python_openvdb clients.blender clients.paraview PROPERTIES
+                     FIXTURES_REQUIRED clients_out LABELS clients TIMEOUT 300
+                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")

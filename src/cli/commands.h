@@ -24,6 +24,16 @@ struct ValidateOptions {
 };
 int validate_command(const ValidateOptions& o);
 
+struct MeshOptions {
+    std::string out_dir;           ///< a finished run's output folder
+    std::vector<std::string> sets; ///< output.surface.KEY=VALUE / output.vdb=VALUE overrides
+    std::string frames;            ///< "A:B" inclusive; empty: all
+    int threads = 0;
+    bool quiet = false;
+};
+/// Exit codes as run's; a frame that fails is reported and the others are still written.
+int mesh_command(const MeshOptions& o);
+
 struct BenchOptions {
     std::vector<int> resolutions{64, 128};
     int substeps = 10;

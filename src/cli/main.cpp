@@ -1,11 +1,18 @@
 /// @file cli/main.cpp
 /// The `flipsim` command line: flag parsing only; the commands live in commands.h.
+#include <malloc.h>
+
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
 
 int main(int argc, char** argv) {
     using namespace flipsim::cli;
+    // Every frame allocates and frees the same large buffers (surface voxels, meshes, file
+    // bytes). glibc would map each afresh and return it, paying page faults for every byte
+    // again; from the heap they are reused.
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
     CLI::App app{"flipsim: a PIC/FLIP liquid simulator"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "flipsim 0.1.0");
@@ -24,6 +31,14 @@ int main(int argc, char** argv) {
     auto* v = app.add_subcommand("validate", "check a scene and print it with every default filled in");
     v->add_option("scene", val.scene, "scene file (JSON)")->required();
     v->add_option("--set", val.sets, "override a scene key by dotted path")->allow_extra_args(false);
+
+    MeshOptions mesh;
+    auto* m = app.add_subcommand("mesh", "rebuild surface/ and vdb/ of a finished run from its particle frames");
+    m->add_option("out_dir", mesh.out_dir, "the run's output folder")->required();
+    m->add_option("--set", mesh.sets, "override an output.surface key or output.vdb, e.g. output.surface.smoothing=4")->allow_extra_args(false);
+    m->add_option("--frames", mesh.frames, "frames A:B (inclusive; default all)");
+    m->add_option("--threads", mesh.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
+    m->add_flag("--quiet,-q", mesh.quiet, "print nothing but errors");
 
     BenchOptions bench;
     auto* b = app.add_subcommand("bench", "time the dam break per substep and per stage");
@@ -48,5 +63,6 @@ int main(int argc, char** argv) {
     if (*r) return run_command(run);
     if (*v) return validate_command(val);
     if (*b) return bench_command(bench);
+    if (*m) return mesh_command(mesh);
     return 2;
 }

@@ -27,8 +27,9 @@ void Progress::update(int frame, int substeps, size_t particles) {
     const int fill = total_ > 0 ? frame * width / total_ : width;
     std::string bar(size_t(fill), '#');
     bar.resize(size_t(width), '.');
-    std::fprintf(stderr, "\r[%s] frame %d/%d  substeps %d  particles %zu  elapsed %s  ETA %s ",
-                 bar.c_str(), frame, total_, substeps, particles, clock_text(el).c_str(),
+    const std::string steps = substeps >= 0 ? "  substeps " + std::to_string(substeps) : "";
+    std::fprintf(stderr, "\r[%s] frame %d/%d%s  particles %zu  elapsed %s  ETA %s ",
+                 bar.c_str(), frame, total_, steps.c_str(), particles, clock_text(el).c_str(),
                  clock_text(eta).c_str());
     std::fflush(stderr);
 }

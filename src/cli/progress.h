@@ -9,7 +9,7 @@ namespace flipsim::cli {
 class Progress {
   public:
     Progress(int total_frames, bool enabled);
-    void update(int frame, int substeps, size_t particles);
+    void update(int frame, int substeps, size_t particles);  ///< substeps < 0: not shown
     void finish();
     bool enabled() const { return enabled_; }
 

@@ -12,6 +12,7 @@
 #include "io/output.h"
 #include "io/ply.h"
 #include "io/scene_json.h"
+#include "surface/frame_outputs.h"
 
 namespace flipsim::cli {
 
@@ -42,9 +43,9 @@ int run_command(const RunOptions& o) {
             const double mib = 1.0 / (1024.0 * 1024.0);
             std::printf("%s: %dx%dx%d cells, %zu particles, about %zu liquid cells\n", scene.name.c_str(),
                         scene.resolution.x, scene.resolution.y, scene.resolution.z, m.particles, m.liquid_cells);
-            std::printf("estimated peak memory: %.0f MiB (particles %.0f, grids %.0f, pressure solve %.0f, program %.0f MiB)\n",
+            std::printf("estimated peak memory: %.0f MiB (particles %.0f, grids %.0f, pressure solve %.0f, surface output %.0f, program %.0f MiB)\n",
                         m.peak_bytes * mib, m.particle_bytes * mib, m.grid_bytes * mib, m.solver_bytes * mib,
-                        m.fixed_bytes * mib);
+                        m.surface_bytes * mib, m.fixed_bytes * mib);
             return 0;
         }
         const std::string out = o.out.empty() ? "out/" + scene.name : o.out;
@@ -54,12 +55,16 @@ int run_command(const RunOptions& o) {
         namespace fs = std::filesystem;
         // Frames of an earlier, longer run in the same folder would pass for this run's.
         std::error_code ec;
-        for (const auto& e : fs::directory_iterator(fs::path(out) / "particles", ec)) {
-            const std::string name = e.path().filename().string();
-            if (name.rfind("frame_", 0) == 0 && (e.path().extension() == ".ply" || e.path().extension() == ".tmp"))
-                fs::remove(e.path(), ec);
-        }
+        for (const char* sub : {"particles", "surface", "vdb"})
+            for (const auto& e : fs::directory_iterator(fs::path(out) / sub, ec)) {
+                const std::string name = e.path().filename().string();
+                const std::string ext = e.path().extension().string();
+                if (name.rfind("frame_", 0) == 0 && (ext == ".ply" || ext == ".obj" || ext == ".vdb" || ext == ".tmp"))
+                    fs::remove(e.path(), ec);
+            }
         if (scene.output.particles) fs::create_directories(fs::path(out) / "particles");
+        if (scene.output.surface.enabled) fs::create_directories(fs::path(out) / "surface");
+        if (scene.output.vdb) fs::create_directories(fs::path(out) / "vdb");
         io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
 
         Simulation sim(scene);
@@ -74,6 +79,14 @@ int run_command(const RunOptions& o) {
                                       io::encode_particles_ply(sim.particles(), comment));
             }
             f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            if (scene.output.surface.enabled || scene.output.vdb) {
+                // Frame 0 has no grid velocity yet: its "v" comes from the particles.
+                const surface::CellVelocity v = f.frame == 0
+                    ? surface::cell_velocity_from_particles(sim.particles(), sim.grid())
+                    : surface::cell_velocity(sim.velocity(), sim.liquid_phi(), sim.grid());
+                f.ms_surface = surface::write_surface_frame(out, sim.particles(), scene, f.frame,
+                                                            scene.output.vdb ? &v : nullptr).ms;
+            }
             stats.add(f);
             io::write_file_atomic(stats_path, stats.text());
             return f;

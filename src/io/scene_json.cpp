@@ -469,6 +469,22 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         s.output.fps = out.number("fps", 30, 0, 10000, true);
         s.output.frames = int(out.integer("frames", 60, 0, 1000000));
         s.output.particles = out.boolean("particles", true);
+        {
+            Obj sf = out.child("surface");
+            SurfaceSettings& su = s.output.surface;
+            su.enabled = sf.boolean("enabled", true);
+            su.format = sf.choice("format", "ply", {"ply", "obj"}) == "obj" ? MeshFormat::Obj : MeshFormat::Ply;
+            su.resolution_scale = int(sf.integer("resolution_scale", 2, 1, 8));
+            su.kernel_radius = sf.number("kernel_radius", 2.0, 0.5, 4.0);
+            su.particle_radius = sf.number("particle_radius", 0.6, 0.05, 2.0);
+            if (su.particle_radius >= su.kernel_radius)
+                sf.fail(sf.at("particle_radius"), "expected a particle_radius below kernel_radius (" +
+                                                       fmt_num(su.kernel_radius) + "), got " + fmt_num(su.particle_radius));
+            su.smoothing = int(sf.integer("smoothing", 0, 0, 100));
+            su.preserve_volume = sf.boolean("preserve_volume", true);
+            sf.finish();
+        }
+        s.output.vdb = out.boolean("vdb", true);
         out.finish();
     }
     if (s.solver.fixed_dt) {
@@ -616,7 +632,13 @@ std::string scene_to_json(const Scene& s) {
         ob.push_back(o);
     }
     j["obstacles"] = ob;
-    j["output"] = {{"fps", s.output.fps}, {"frames", s.output.frames}, {"particles", s.output.particles}};
+    const SurfaceSettings& su = s.output.surface;
+    j["output"] = {{"fps", s.output.fps}, {"frames", s.output.frames}, {"particles", s.output.particles},
+                   {"surface", {{"enabled", su.enabled}, {"format", std::string(to_string(su.format))},
+                                {"resolution_scale", su.resolution_scale}, {"kernel_radius", su.kernel_radius},
+                                {"particle_radius", su.particle_radius}, {"smoothing", su.smoothing},
+                                {"preserve_volume", su.preserve_volume}}},
+                   {"vdb", s.output.vdb}};
     return j.dump(2) + "\n";
 }
 

@@ -52,9 +52,17 @@ MemoryEstimate estimate_memory(const Scene& s) {
     e.particle_bytes = (per_particle + per_particle_out) * double(e.particles);
     e.grid_bytes = per_cell * double(e.cells);
     e.solver_bytes = per_liquid * double(e.liquid_cells);
-    e.fixed_bytes = 16.0 * 1024 * 1024;
+    // The binary links OpenVDB: about 35 MiB resident before the scene is read.
+    e.fixed_bytes = 36.0 * 1024 * 1024;
+    // Surfacing (src/surface) holds, while a frame is written: a float per surface voxel (the
+    // dense level set), about as much again for the sparse tree and the mesh near the surface,
+    // a cell index per particle and a byte per cell.
+    if (s.output.surface.enabled || s.output.vdb) {
+        const double voxels = std::pow(double(s.output.surface.resolution_scale), 3) * double(e.cells);
+        e.surface_bytes = 6.0 * voxels + 4.0 * double(e.particles) + double(e.cells);
+    }
     // Allocator slack and vectors grown past their size: 15 % on top.
-    const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes);
+    const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes);
     // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.
     const double seeding = 72.0 * double(e.particles) + (33.0 + 12.0) * double(e.cells);
     e.peak_bytes = std::max(steady, seeding) + e.fixed_bytes;

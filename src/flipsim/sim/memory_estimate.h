@@ -19,7 +19,8 @@ struct MemoryEstimate {
     double particle_bytes = 0;   ///< per-particle arrays (positions, velocities, sort scratch, output)
     double grid_bytes = 0;       ///< per-cell arrays (velocities, labels, level set, solids)
     double solver_bytes = 0;     ///< per-liquid-cell arrays (the Poisson systems, CG vectors)
-    double fixed_bytes = 0;      ///< program, thread stacks
+    double surface_bytes = 0;    ///< a frame's surface output (dense fine level set, VDB tree, mesh)
+    double fixed_bytes = 0;      ///< program and its libraries (OpenVDB, TBB), thread stacks
     double peak_bytes = 0;       ///< the largest of seeding time and the steady state
 };
 

@@ -54,10 +54,25 @@ struct SolverSettings {
     double effective_flip_ratio() const { return transfer == TransferKind::Pic ? 0.0 : flip_ratio; }
 };
 
+enum class MeshFormat { Ply, Obj };
+
+/// The liquid surface written with each frame (src/surface, docs/outputs.md).
+struct SurfaceSettings {
+    bool enabled = true;
+    MeshFormat format = MeshFormat::Ply;
+    int resolution_scale = 2;      ///< surface voxels per simulation cell along each axis
+    double kernel_radius = 2.0;    ///< Zhu–Bridson kernel radius R, in simulation cells
+    double particle_radius = 0.6;  ///< bulk particle radius r, in simulation cells
+    int smoothing = 0;             ///< mean-curvature flow iterations (OpenVDB LevelSetFilter), each about as costly as the rasterization
+    bool preserve_volume = true;   ///< undo the smoothing's volume change by an offset
+};
+
 struct OutputSettings {
     double fps = 30.0;
     int frames = 60;
     bool particles = true;
+    SurfaceSettings surface;
+    bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
 };
 
 struct Scene {
@@ -79,6 +94,7 @@ struct Scene {
 Scene default_dam_break(int resolution = 64);
 
 std::string_view to_string(TransferKind k);
+std::string_view to_string(MeshFormat f);
 std::string_view to_string(AdvectionScheme s);
 std::string_view to_string(PressureSolverKind s);
 

@@ -9,6 +9,100 @@
 
 namespace flipsim {
 
+ParticlePhi::ParticlePhi(const GridSpec& g, const LevelSetParams& prm, int particles_per_cell) : g_(g) {
+    const double R = prm.kernel_radius * g.dx;
+    R_ = R;
+    R2_ = R * R;
+    inv_R2_ = 1.0 / R2_;
+    kr2_ = prm.kernel_radius * prm.kernel_radius;  // R² in cells²
+    r_bulk_ = prm.particle_radius * g.dx;
+    const double kPi = 3.14159265358979323846;
+    const double ppc = std::max(1, particles_per_cell);
+    r_sparse_ = std::min(r_bulk_, std::cbrt(3.0 / (4.0 * kPi * ppc)) * g.dx);
+    // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
+    k_surface_ = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;
+    reach_ = int(std::ceil(prm.kernel_radius));
+}
+
+KernelSum ParticlePhi::sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const {
+    const GridSpec& g = g_;
+    const Index3 n = g.n;
+    const double inv_dx = 1.0 / g.dx;
+    // x in cell units; the particles within R lie in cells floor(xc - R) … floor(xc + R).
+    const Vec3d xc = (x - g.origin) * inv_dx;
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+        const int c = int(std::floor(xc[a]));
+        lo[a] = std::max(c - reach_, 0);
+        hi[a] = std::min(c + reach_, n[a] - 1);
+    }
+    double mirror[3][3];
+    int nm[3];
+    for (int a = 0; a < 3; ++a) {
+        nm[a] = 0;
+        mirror[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();  // identity
+        if (g.n[a] == 1) continue;
+        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
+        if (x[a] - wlo < R_) mirror[a][nm[a]++] = wlo;
+        if (whi - x[a] < R_) mirror[a][nm[a]++] = whi;
+    }
+    const bool near_wall = nm[0] + nm[1] + nm[2] > 3;
+    const double R2 = R2_, inv_R2 = inv_R2_;
+    KernelSum s;
+    // Which cells are visited only decides what is skipped: any cell holding a particle within R
+    // is visited, in the same order, so the sums do not depend on the culling.
+    for (int c = lo[2]; c <= hi[2]; ++c)
+        for (int b = lo[1]; b <= hi[1]; ++b) {
+            int ilo = lo[0], ihi = hi[0];
+            if (!near_wall) {
+                // Away from walls, skip the cells no particle of which can lie within R: the
+                // row (b, c) is at least ey, ez cells away along y and z.
+                const double ey = std::max({0.0, b - xc.y, xc.y - (b + 1)});
+                const double ez = std::max({0.0, c - xc.z, xc.z - (c + 1)});
+                const double left = kr2_ - ey * ey - ez * ez;
+                if (left <= 0.0) continue;
+                const double w = std::sqrt(left);
+                ilo = std::max(ilo, int(std::floor(xc.x - w)));
+                ihi = std::min(ihi, int(std::floor(xc.x + w)));
+                if (ilo > ihi) continue;
+            }
+            const uint32_t qb = bins.begin(g.cell_index(ilo, b, c));
+            const uint32_t qe = bins.end(g.cell_index(ihi, b, c));
+            for (uint32_t q = qb; q < qe; ++q) {
+                auto add = [&](double px, double py, double pz) {
+                    const double ex = px - x.x, ey = py - x.y, ez = pz - x.z;
+                    const double d2 = ex * ex + ey * ey + ez * ez;
+                    if (d2 >= R2) return;
+                    const double t = 1.0 - d2 * inv_R2;
+                    const double w = t * t * t;
+                    s.w += w; s.x += w * px; s.y += w * py; s.z += w * pz;
+                };
+                if (!near_wall) { add(p.x[q], p.y[q], p.z[q]); continue; }
+                for (int mx = 0; mx < nm[0]; ++mx)
+                    for (int my = 0; my < nm[1]; ++my)
+                        for (int mz = 0; mz < nm[2]; ++mz) {
+                            const double px = mx ? 2 * mirror[0][mx] - p.x[q] : p.x[q];
+                            const double py = my ? 2 * mirror[1][my] - p.y[q] : p.y[q];
+                            const double pz = mz ? 2 * mirror[2][mz] - p.z[q] : p.z[q];
+                            add(px, py, pz);
+                        }
+            }
+        }
+    return s;
+}
+
+double ParticlePhi::phi(const KernelSum& s, const Vec3d& x, double* support) const {
+    double v = kFar * g_.dx, t = 0.0;
+    if (s.w > 0) {
+        const Vec3d mean(s.x / s.w, s.y / s.w, s.z / s.w);
+        t = std::min(1.0, s.w / k_surface_);
+        const double r = r_sparse_ + (r_bulk_ - r_sparse_) * t * t;
+        v = std::min(length(x - mean) - r, kFar * g_.dx);
+    }
+    if (support) *support = t;
+    return v;
+}
+
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
                       const GridSpec& g, const LevelSetParams& prm, int particles_per_cell,
                       Array3<float>& phi, Array3<float>* fraction, bool face_band) {
@@ -16,18 +110,8 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
     if (phi.size() != g.n) phi.resize(g.n);
     if (fraction && fraction->size() != g.n) fraction->resize(g.n);
     const double inv_dx = 1.0 / g.dx;
-    const double R = prm.kernel_radius * g.dx, R2 = R * R, r_bulk = prm.particle_radius * g.dx;
-    const double kPi = 3.14159265358979323846;
     const double ppc = std::max(1, particles_per_cell);
-    const double r_sparse = std::min(r_bulk, std::cbrt(3.0 / (4.0 * kPi * ppc)) * g.dx);
-    // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
-    const double k_surface = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;
-    // Cells whose particles can lie within R of the cell centre x = i + ½: [i + ½ - R, i + ½ + R]
-    // spans cells i - ceil(R - ½) … i + ceil(R - ½) (mirror images across a wall come from
-    // particles in that range too).
-    const int reach = int(std::ceil(prm.kernel_radius - 0.5));
-    const double kr2 = prm.kernel_radius * prm.kernel_radius;  // R² in cells²
-    const double inv_R2 = 1.0 / R2;
+    const ParticlePhi kernel(g, prm, particles_per_cell);
     const Index3 n = g.n;
     const bool want_fraction = fraction != nullptr;  // the mass estimate's sum is only for it
     parallel_rows(n.y, n.z, [&](int j, int k) {
@@ -43,61 +127,8 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                 continue;
             }
             const Vec3d x = g.cell_center(i, j, k);
-            double sw = 0, sx = 0, sy = 0, sz = 0, tri = 0;
-            // The domain walls are mirrors: particles reflected across a wall within R keep the
-            // kernel whole, so the surface next to a wall sits where it does in the middle.
-            double mirror[3][3];
-            int nm[3];
-            for (int a = 0; a < 3; ++a) {
-                nm[a] = 0;
-                mirror[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();  // identity
-                if (g.n[a] == 1) continue;
-                const double lo = g.origin[a], hi = g.origin[a] + g.n[a] * g.dx;
-                if (x[a] - lo < R) mirror[a][nm[a]++] = lo;
-                if (hi - x[a] < R) mirror[a][nm[a]++] = hi;
-            }
-            const bool near_wall = nm[0] + nm[1] + nm[2] > 3;
-            for (int c = std::max(k - reach, 0); c <= std::min(k + reach, n.z - 1); ++c)
-                for (int b = std::max(j - reach, 0); b <= std::min(j + reach, n.y - 1); ++b) {
-                    // Away from walls, skip the cells no particle of which can lie within R:
-                    // the row (b, c) is at least ey, ez cells away along y and z, and cell
-                    // i' at least |i' - i| - ½ along x (mirror images near a wall need them all).
-                    int rx = reach;
-                    if (!near_wall) {
-                        const double ey = std::max(0.0, std::abs(b - j) - 0.5), ez = std::max(0.0, std::abs(c - k) - 0.5);
-                        const double left = kr2 - ey * ey - ez * ez;
-                        if (left <= 0.0) continue;
-                        rx = std::min(reach, int(std::ceil(std::sqrt(left) - 0.5)));
-                    }
-                    const uint32_t qb = bins.begin(g.cell_index(std::max(i - rx, 0), b, c));
-                    const uint32_t qe = bins.end(g.cell_index(std::min(i + rx, n.x - 1), b, c));
-                    for (uint32_t q = qb; q < qe; ++q) {
-                        auto add = [&](double px, double py, double pz) {
-                            const double ex = px - x.x, ey = py - x.y, ez = pz - x.z;
-                            const double d2 = ex * ex + ey * ey + ez * ez;
-                            if (d2 >= R2) return;
-                            const double s = 1.0 - d2 * inv_R2;
-                            const double w = s * s * s;
-                            sw += w; sx += w * px; sy += w * py; sz += w * pz;
-                        };
-                        if (!near_wall) { add(p.x[q], p.y[q], p.z[q]); continue; }
-                        for (int mx = 0; mx < nm[0]; ++mx)
-                            for (int my = 0; my < nm[1]; ++my)
-                                for (int mz = 0; mz < nm[2]; ++mz) {
-                                    const double px = mx ? 2 * mirror[0][mx] - p.x[q] : p.x[q];
-                                    const double py = my ? 2 * mirror[1][my] - p.y[q] : p.y[q];
-                                    const double pz = mz ? 2 * mirror[2][mz] - p.z[q] : p.z[q];
-                                    add(px, py, pz);
-                                }
-                    }
-                }
-            double v = kFar * g.dx, t = 0.0;
-            if (sw > 0) {
-                const Vec3d mean(sx / sw, sy / sw, sz / sw);
-                t = std::min(1.0, sw / k_surface);
-                const double r = r_sparse + (r_bulk - r_sparse) * t * t;
-                v = std::min(length(x - mean) - r, kFar * g.dx);
-            }
+            double t = 0.0, tri = 0.0;
+            const double v = kernel.phi(kernel.sum(p, bins, x), x, &t);
             phi(i, j, k) = float(v);
             if (want_fraction && t < 1.0) {
                 // The mass estimate, which only the blend below reads where t < 1: the

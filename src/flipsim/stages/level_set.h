@@ -24,6 +24,30 @@ struct LevelSetParams {
 };
 inline constexpr double kFar = 3.0;  ///< |phi| / dx assigned outside the band
 
+/// The kernel sums of the formula above at one point: Σk and Σk·x.
+struct KernelSum {
+    double w = 0, x = 0, y = 0, z = 0;
+};
+
+/// The particle level set's formula at any point, not only at cell centres (the surface meshes
+/// of src/surface sample it finer than the grid). `g` is the grid the particles are binned on;
+/// R and r are in its cells.
+class ParticlePhi {
+  public:
+    ParticlePhi(const GridSpec& g, const LevelSetParams& params, int particles_per_cell);
+    /// Σk, Σk·x over the particles within R of x; the domain walls are mirrors (a particle
+    /// reflected across a wall within R counts too), so a surface next to a wall sits where it
+    /// does in the middle.
+    KernelSum sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const;
+    /// phi at x from its kernel sum, at most kFar·dx; `support` gets t = min(1, Σk / Σk_bulk-surface).
+    double phi(const KernelSum& s, const Vec3d& x, double* support = nullptr) const;
+
+  private:
+    GridSpec g_;
+    double R_, R2_, inv_R2_, kr2_, r_bulk_, r_sparse_, k_surface_;
+    int reach_;
+};
+
 /// Also fills `fraction` (if given) with each cell's liquid volume fraction: 1 / 0 away from the
 /// band; in the band a blend, by the kernel support t = min(1, Σk / Σk_bulk-surface), of the
 /// geometric estimate clamp(½ - φ/dx, 0, 1) (exact for a plane, used where the liquid is bulk)

@@ -1,0 +1,14 @@
+# Surface meshes and OpenVDB volumes for output: the only place OpenVDB is used (its headers
+# cost seconds per TU and stay in surface.cpp). Deps: the core, src/io, OpenVDB.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+add_library(flipsim_surface STATIC
+  surface.cpp
+  mesh_file.cpp
+  mesh_normals.cpp
+  frame_outputs.cpp
+)
+target_include_directories(flipsim_surface PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(flipsim_surface PUBLIC flipsim flipsim_io PRIVATE OpenVDB::openvdb flipsim_warnings)
+# The kernel sums are SIMD reductions (#pragma omp simd); no OpenMP runtime is linked.
+target_compile_options(flipsim_surface PRIVATE -fopenmp-simd)

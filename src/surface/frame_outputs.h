@@ -1,0 +1,33 @@
+/// @file surface/frame_outputs.h
+/// One frame's surface outputs, the same for `flipsim run` and `flipsim mesh`:
+/// surface/frame_NNNN.{ply,obj} and vdb/frame_NNNN.vdb, each written atomically.
+#pragma once
+#include <string>
+
+#include "flipsim/grid/mac_grid.h"
+#include "surface/surface.h"
+
+namespace flipsim::surface {
+
+std::string surface_frame_name(int frame, MeshFormat format);  ///< "surface/frame_0012.ply"
+std::string vdb_frame_name(int frame);                          ///< "vdb/frame_0012.vdb"
+
+struct SurfaceFrameStats {
+    double ms = 0;  ///< wall time of the level set, the mesh and the writing
+    size_t vertices = 0, triangles = 0;
+};
+
+/// Writes what scene.output asks for (surface mesh if output.surface.enabled, VDB if
+/// output.vdb) into out_dir, whose surface/ and vdb/ folders must exist. `velocity` may be null
+/// (the VDB then has no "v" grid). Throws std::runtime_error on a write failure.
+SurfaceFrameStats write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene,
+                                      int frame, const CellVelocity* velocity);
+
+/// The simulation's grid velocity averaged from faces to cell centres, active in the cells
+/// with liquid_phi < dx (the liquid and the layer around it).
+CellVelocity cell_velocity(const MacVelocity& u, const Array3<float>& liquid_phi, const GridSpec& g);
+/// Without the simulation's grid: the particles' velocities averaged into cell centres with
+/// trilinear weights, active where a particle is within a cell.
+CellVelocity cell_velocity_from_particles(const Particles& p, const GridSpec& g);
+
+}  // namespace flipsim::surface

@@ -1,0 +1,118 @@
+#include "surface/mesh_file.h"
+
+#include <bit>
+#include <charconv>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "flipsim/core/error.h"
+
+namespace flipsim::surface {
+
+static_assert(std::endian::native == std::endian::little, "PLY writer assumes a little-endian host");
+
+static const char* kVertexProps[6] = {"x", "y", "z", "nx", "ny", "nz"};
+
+std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment) {
+    std::ostringstream h;
+    h << "ply\nformat binary_little_endian 1.0\n";
+    if (!comment.empty()) h << "comment " << comment << "\n";
+    h << "element vertex " << m.positions.size() << "\n";
+    for (const char* p : kVertexProps) h << "property float " << p << "\n";
+    h << "element face " << m.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
+    std::string out = h.str();
+    size_t at = out.size();
+    out.resize(at + m.positions.size() * 24 + m.triangles.size() * 13);
+    for (size_t i = 0; i < m.positions.size(); ++i) {
+        std::memcpy(&out[at], m.positions[i].data(), 12);
+        std::memcpy(&out[at + 12], m.normals[i].data(), 12);
+        at += 24;
+    }
+    for (const auto& t : m.triangles) {
+        out[at] = char(3);
+        const int32_t idx[3] = {int32_t(t[0]), int32_t(t[1]), int32_t(t[2])};
+        std::memcpy(&out[at + 1], idx, 12);
+        at += 13;
+    }
+    return out;
+}
+
+std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment) {
+    std::string out;
+    out.reserve(m.positions.size() * 70 + m.triangles.size() * 30);
+    if (!comment.empty()) out += "# " + comment + "\n";
+    char buf[32];
+    auto put = [&](float v) {
+        // Shortest round-trip form: a reader gets the same float back.
+        auto r = std::to_chars(buf, buf + sizeof buf, v);
+        out.append(buf, r.ptr);
+    };
+    auto triple = [&](const char* tag, const std::array<float, 3>& v) {
+        out += tag;
+        for (int a = 0; a < 3; ++a) { out += ' '; put(v[size_t(a)]); }
+        out += '\n';
+    };
+    for (const auto& p : m.positions) triple("v", p);
+    for (const auto& n : m.normals) triple("vn", n);
+    for (const auto& t : m.triangles) {
+        out += 'f';
+        for (uint32_t v : t) {
+            const std::string s = std::to_string(v + 1);
+            out += ' ';
+            out += s;
+            out += "//";
+            out += s;
+        }
+        out += '\n';
+    }
+    return out;
+}
+
+SurfaceMesh read_mesh_ply(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "", "cannot open PLY file");
+    std::string line;
+    size_t nv = 0, nf = 0;
+    int lineno = 0;
+    bool binary = false, ended = false;
+    while (std::getline(in, line)) {
+        ++lineno;
+        if (line == "end_header") { ended = true; break; }
+        std::istringstream ls(line);
+        std::string w, e;
+        ls >> w;
+        if (w == "format") { ls >> e; binary = e == "binary_little_endian"; }
+        if (w == "element") {
+            size_t c = 0;
+            ls >> e >> c;
+            if (e == "vertex") nv = c;
+            else if (e == "face") nf = c;
+            else throw InputError(path, std::to_string(lineno), "unexpected element '" + e + "'");
+        }
+    }
+    if (!binary || !ended) throw InputError(path, "", "not a binary little-endian PLY surface mesh");
+    SurfaceMesh m;
+    m.positions.resize(nv);
+    m.normals.resize(nv);
+    for (size_t i = 0; i < nv; ++i) {
+        in.read(reinterpret_cast<char*>(m.positions[i].data()), 12);
+        in.read(reinterpret_cast<char*>(m.normals[i].data()), 12);
+    }
+    m.triangles.resize(nf);
+    for (size_t i = 0; i < nf; ++i) {
+        unsigned char k = 0;
+        int32_t idx[3];
+        in.read(reinterpret_cast<char*>(&k), 1);
+        in.read(reinterpret_cast<char*>(idx), 12);
+        if (!in || k != 3) throw InputError(path, "", "face " + std::to_string(i) + " is not a triangle or the file ends early");
+        for (int a = 0; a < 3; ++a) {
+            if (idx[a] < 0 || size_t(idx[a]) >= nv) throw InputError(path, "", "face " + std::to_string(i) + " has a vertex index out of range");
+            m.triangles[i][size_t(a)] = uint32_t(idx[a]);
+        }
+    }
+    if (!in) throw InputError(path, "", "file ends early");
+    return m;
+}
+
+}  // namespace flipsim::surface

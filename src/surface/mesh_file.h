@@ -1,0 +1,17 @@
+/// @file surface/mesh_file.h
+/// Surface meshes as files: binary little-endian PLY (vertex x y z nx ny nz as float, faces as
+/// `list uchar int vertex_indices` triangles) or Wavefront OBJ (v, vn, f a//a b//b c//c).
+/// The bytes depend only on the mesh, so a re-mesh of the same input gives the same file.
+#pragma once
+#include <string>
+
+#include "surface/surface.h"
+
+namespace flipsim::surface {
+
+std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment = "");
+std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment = "");
+/// Reads a PLY written by encode_mesh_ply (tests and tools); throws InputError on anything else.
+SurfaceMesh read_mesh_ply(const std::string& path);
+
+}  // namespace flipsim::surface

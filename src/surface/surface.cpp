@@ -1,0 +1,480 @@
+#include "surface/surface.h"
+#include "surface/mesh_normals.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+#include <stdexcept>
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Interpolation.h>
+#include <openvdb/tools/LevelSetFilter.h>
+#include <openvdb/tools/SignedFloodFill.h>
+#include <openvdb/tools/VolumeToMesh.h>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/geometry/obstacle.h"
+#include "flipsim/grid/array3.h"
+#include "flipsim/particles/binning.h"
+#include "flipsim/stages/level_set.h"
+
+namespace flipsim::surface {
+
+namespace {
+
+namespace vdb = openvdb;
+constexpr double kBandVoxels = 3.0;  // OpenVDB's usual narrow band: ±3 voxels
+
+void init_vdb() {
+    static std::once_flag once;
+    std::call_once(once, [] { vdb::initialize(); });
+}
+
+/// Index space of a cell-centred grid: voxel (i, j, k) has its centre at origin + (i + ½)·dx.
+vdb::math::Transform::Ptr cell_centred_transform(const GridSpec& g) {
+    auto t = vdb::math::Transform::createLinearTransform(g.dx);
+    t->postTranslate(vdb::Vec3d(g.origin.x + 0.5 * g.dx, g.origin.y + 0.5 * g.dx, g.origin.z + 0.5 * g.dx));
+    return t;
+}
+
+/// Signed distance to the domain box, positive outside.
+double box_distance(const Vec3d& x, const Vec3d& lo, const Vec3d& hi) {
+    double out2 = 0, in = -1e300;
+    for (int a = 0; a < 3; ++a) {
+        const double q = std::max(lo[a] - x[a], x[a] - hi[a]);
+        if (q > 0) out2 += q * q;
+        in = std::max(in, q);
+    }
+    return out2 > 0 ? std::sqrt(out2) : in;
+}
+
+/// Volume and area of φ < 0 with a smeared Heaviside of half-width 1.5 h, summed in the tree's
+/// (serial, fixed) order so the result does not depend on the thread count.
+void measure(const vdb::FloatGrid& grid, double h, double& volume, double& area) {
+    const double eps = 1.5 * h, kPi = 3.14159265358979323846, h3 = h * h * h;
+    volume = area = 0;
+    for (auto it = grid.tree().cbeginValueAll(); it; ++it) {
+        const double phi = *it;
+        const double n = double(it.getVoxelCount());
+        if (phi <= -eps) volume += n * h3;
+        else if (phi < eps) {
+            const double H = 0.5 * (1.0 + phi / eps + std::sin(kPi * phi / eps) / kPi);
+            volume += n * h3 * (1.0 - H);
+            area += n * h3 * (1.0 + std::cos(kPi * phi / eps)) / (2.0 * eps);
+        }
+    }
+}
+
+/// The particles' positions binned by cell (stages/level_set.h reads them so), without a copy
+/// when they already are in cell order; a stable counting sort of the positions otherwise.
+/// Non-finite positions are dropped.
+class ParticlesByCell {
+  public:
+    ParticlesByCell(const Particles& in, const GridSpec& g) : in_(in) {
+        const size_t np = in.size(), nc = g.cell_count();
+        std::vector<uint32_t> cell(np);
+        std::atomic<bool> ok{true};
+        parallel_for_each(np, [&](size_t q) {
+            const Vec3d x(in.x[q], in.y[q], in.z[q]);
+            if (!std::isfinite(x.x + x.y + x.z)) { cell[q] = uint32_t(nc); ok = false; return; }
+            const Index3 c = g.cell_of(x);
+            cell[q] = uint32_t(g.cell_index(c.x, c.y, c.z));
+        });
+        bool in_order = ok;
+        for (size_t q = 1; q < np && in_order; ++q) in_order = cell[q - 1] <= cell[q];
+        bins_.cell_start.assign(nc + 2, 0);
+        for (uint32_t c : cell) ++bins_.cell_start[c + 1];
+        for (size_t c = 0; c <= nc; ++c) bins_.cell_start[c + 1] += bins_.cell_start[c];
+        bins_.cell_start.resize(nc + 1);
+        if (in_order) return;
+        std::vector<uint32_t> at(bins_.cell_start.begin(), bins_.cell_start.end() - 1);
+        const size_t kept = bins_.cell_start[nc];
+        own_.x.resize(kept); own_.y.resize(kept); own_.z.resize(kept);
+        for (size_t q = 0; q < np; ++q) {
+            if (cell[q] >= nc) continue;
+            const uint32_t d = at[cell[q]]++;
+            own_.x[d] = in.x[q]; own_.y[d] = in.y[q]; own_.z[d] = in.z[q];
+        }
+        sorted_copy_ = true;
+    }
+    const Particles& particles() const { return sorted_copy_ ? own_ : in_; }
+    const ParticleBins& bins() const { return bins_; }
+
+  private:
+    const Particles& in_;
+    Particles own_;  ///< positions only
+    ParticleBins bins_;
+    bool sorted_copy_ = false;
+};
+
+}  // namespace
+
+GridSpec surface_grid(const Scene& scene) {
+    const GridSpec g = scene.grid();
+    const int s = scene.output.surface.resolution_scale;
+    GridSpec f;
+    f.n = Index3(g.n.x * s, g.n.y * s, g.n.z * s);
+    f.dx = g.dx / s;
+    f.origin = g.origin;
+    return f;
+}
+
+struct LiquidSurface::Impl {
+    vdb::FloatGrid::Ptr grid;
+    GridSpec fine;
+    double band = 0;
+    Vec3d lo, hi;
+    SolidStep solids;
+
+    /// φ = max(φ, d_box, -φ_solid): the domain's walls and the obstacles bound the liquid.
+    float clip(const Vec3d& x, float v) const {
+        double c = std::max(double(v), box_distance(x, lo, hi));
+        if (!solids.empty()) c = std::max(c, -solids.phi(x));
+        return float(std::clamp(c, -band, band));
+    }
+    Vec3d center(const vdb::Coord& c) const { return fine.cell_center(c.x(), c.y(), c.z()); }
+};
+
+LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int frame) : impl_(new Impl) {
+    init_vdb();
+    Impl& m = *impl_;
+    const GridSpec g = scene.grid();
+    const SurfaceSettings& ss = scene.output.surface;
+    const int s = ss.resolution_scale;
+    m.fine = surface_grid(scene);
+    const GridSpec& f = m.fine;
+    const double h = f.dx;
+    m.band = kBandVoxels * h;
+    m.lo = g.origin;
+    m.hi = g.max_corner();
+    m.solids = SolidStep(scene.obstacles, frame / scene.output.fps, 0.0);
+    const float band = float(m.band);
+
+    // 1. The particle level set's formula at the surface voxels, near a change of occupancy.
+    // The particles come in cell order (the simulation's frame statistics bin them last, and
+    // the cache keeps that order): then the bins are counted without moving anything.
+    const ParticlesByCell sorted(particles, g);
+    const Particles& p = sorted.particles();
+    const ParticleBins& bins = sorted.bins();
+    const Index3 n = g.n;
+    Array3<uint8_t> near(n);
+    // Cells on either side of a change of occupancy: about ±1 cell around the surface, which
+    // covers the band the mesher reads (|φ| below 2 voxels); beyond it φ is ±band by occupancy.
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
+            uint8_t e = 0;
+            for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1) && !e; ++c)
+                for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1) && !e; ++b)
+                    for (int a = std::max(i - 1, 0); a <= std::min(i + 1, n.x - 1); ++a)
+                        if ((bins.count(g.cell_index(a, b, c)) > 0) != occ) { e = 1; break; }
+            near(i, j, k) = e;
+        }
+    });
+    LevelSetParams prm;
+    prm.kernel_radius = ss.kernel_radius;
+    prm.particle_radius = ss.particle_radius;
+    const ParticlePhi kernel(g, prm, scene.solver.particles_per_cell);
+    Array3<float> dense(f.n);
+    const double R = ss.kernel_radius;                   // in cells
+    const double e = 0.5 - 0.5 / s;                      // voxel centres lie within ±e of the cell's
+    const float inv_R2 = float(1.0 / (R * R * g.dx * g.dx));
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        thread_local std::vector<float> gx, gy, gz;
+        for (int i = 0; i < n.x; ++i) {
+            const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
+            if (!near(i, j, k)) {
+                for (int c = k * s; c < (k + 1) * s; ++c)
+                    for (int b = j * s; b < (j + 1) * s; ++b)
+                        for (int a = i * s; a < (i + 1) * s; ++a) dense(a, b, c) = occ ? -band : band;
+                continue;
+            }
+            const int idx[3] = {i, j, k};
+            // The particles that can reach any of the cell's voxels, relative to its centre, in
+            // float, gathered once for the cell's s³ voxels. Near a wall their mirror images
+            // across it count too, as in the solver's sum (ParticlePhi::sum).
+            const Vec3d cc = g.cell_center(i, j, k);
+            const double reach = (R + std::sqrt(3.0) * e) * g.dx;
+            int lo[3], hi[3], nm[3];
+            double mirror[3][3];
+            for (int ax = 0; ax < 3; ++ax) {
+                lo[ax] = std::max(0, int(std::floor(idx[ax] + 0.5 - R - e)));
+                hi[ax] = std::min(n[ax] - 1, int(std::floor(idx[ax] + 0.5 + R + e)));
+                nm[ax] = 1;
+                mirror[ax][0] = 0;
+                if (n[ax] == 1) continue;
+                const double wlo = g.origin[ax], whi = g.origin[ax] + n[ax] * g.dx;
+                if (cc[ax] - wlo < reach) mirror[ax][nm[ax]++] = wlo;
+                if (whi - cc[ax] < reach) mirror[ax][nm[ax]++] = whi;
+            }
+            gx.clear(); gy.clear(); gz.clear();
+            for (int c = lo[2]; c <= hi[2]; ++c)
+                for (int b = lo[1]; b <= hi[1]; ++b) {
+                    const uint32_t qb = bins.begin(g.cell_index(lo[0], b, c)), qe = bins.end(g.cell_index(hi[0], b, c));
+                    for (uint32_t q = qb; q < qe; ++q)
+                        for (int mx = 0; mx < nm[0]; ++mx)
+                            for (int my = 0; my < nm[1]; ++my)
+                                for (int mz = 0; mz < nm[2]; ++mz) {
+                                    const double px = mx ? 2 * mirror[0][mx] - p.x[q] : p.x[q];
+                                    const double py = my ? 2 * mirror[1][my] - p.y[q] : p.y[q];
+                                    const double pz = mz ? 2 * mirror[2][mz] - p.z[q] : p.z[q];
+                                    const double dx_ = px - cc.x, dy_ = py - cc.y, dz_ = pz - cc.z;
+                                    if (dx_ * dx_ + dy_ * dy_ + dz_ * dz_ >= reach * reach) continue;
+                                    gx.push_back(float(dx_)); gy.push_back(float(dy_)); gz.push_back(float(dz_));
+                                }
+                }
+            const size_t np = gx.size();
+            for (int c = k * s; c < (k + 1) * s; ++c)
+                for (int b = j * s; b < (j + 1) * s; ++b)
+                    for (int a = i * s; a < (i + 1) * s; ++a) {
+                        const Vec3d x = f.cell_center(a, b, c);
+                        const float ox = float(x.x - cc.x), oy = float(x.y - cc.y), oz = float(x.z - cc.z);
+                        // A SIMD reduction (-fopenmp-simd): its order is fixed by the build, not
+                        // by the thread count.
+                        const float* __restrict px = gx.data();
+                        const float* __restrict py = gy.data();
+                        const float* __restrict pz = gz.data();
+                        float sw = 0, sx1 = 0, sy1 = 0, sz1 = 0;
+#pragma omp simd reduction(+ : sw, sx1, sy1, sz1)
+                        for (size_t q = 0; q < np; ++q) {
+                            const float ex = px[q] - ox, ey = py[q] - oy, ez = pz[q] - oz;
+                            const float t = std::max(0.0f, 1.0f - (ex * ex + ey * ey + ez * ez) * inv_R2);
+                            const float w = t * t * t;
+                            sw += w;
+                            sx1 += w * px[q];
+                            sy1 += w * py[q];
+                            sz1 += w * pz[q];
+                        }
+                        KernelSum ks;
+                        ks.w = sw;
+                        const double sx = sx1, sy = sy1, sz = sz1;
+                        // Σk·x = Σk·(centre + d)
+                        ks.x = cc.x * ks.w + sx; ks.y = cc.y * ks.w + sy; ks.z = cc.z * ks.w + sz;
+                        dense(a, b, c) = float(std::clamp(kernel.phi(ks, x), -m.band, m.band));
+                    }
+        }
+    });
+
+    // 2. Clip and store the narrow band, one tree per slab of leaf nodes (8 voxels along z),
+    // merged in slab order: the same tree at any thread count.
+    using Tree = vdb::FloatTree;
+    const int K0 = -1, K1 = f.n.z;  // one voxel outside the domain on each side
+    const int slab0 = int(std::floor(K0 / 8.0)), slab1 = int(std::floor(K1 / 8.0));
+    const bool no_solids = m.solids.empty();
+    std::vector<std::unique_ptr<Tree>> slabs(size_t(slab1 - slab0 + 1));
+    parallel_for_each(slabs.size(), [&](size_t sl) {
+        auto tree = std::make_unique<Tree>(band);
+        vdb::tree::ValueAccessor<Tree> acc(*tree);
+        const int ka = std::max(K0, (slab0 + int(sl)) * 8), kb = std::min(K1, (slab0 + int(sl)) * 8 + 7);
+        for (int c = ka; c <= kb; ++c)
+            for (int b = -1; b <= f.n.y; ++b)
+                for (int a = -1; a <= f.n.x; ++a) {
+                    // Outside the domain the liquid's φ is its mirror image (the kernel mirrors
+                    // particles at the walls), so the box clip puts the zero at the wall itself.
+                    const float base = dense(std::clamp(a, 0, f.n.x - 1), std::clamp(b, 0, f.n.y - 1),
+                                             std::clamp(c, 0, f.n.z - 1));
+                    if (base >= band) continue;  // air: the background
+                    // Deep liquid away from walls and solids stays -band: inactive, flood-filled.
+                    if (base <= -band && no_solids && a >= 3 && b >= 3 && c >= 3 && a < f.n.x - 3 &&
+                        b < f.n.y - 3 && c < f.n.z - 3)
+                        continue;
+                    const vdb::Coord ijk(a, b, c);
+                    const float v = m.clip(m.center(ijk), base);
+                    if (v > -band && v < band) acc.setValue(ijk, v);
+                }
+        slabs[sl] = std::move(tree);
+    }, 1);
+    m.grid = vdb::FloatGrid::create(band);
+    for (auto& t : slabs) m.grid->tree().merge(*t);
+    vdb::tools::signedFloodFill(m.grid->tree());
+    m.grid->setTransform(cell_centred_transform(f));
+    m.grid->setGridClass(vdb::GRID_LEVEL_SET);
+    m.grid->setName("surface");
+
+    // 3. Smoothing that keeps the volume, then the clip again (the flow rounds the walls' edges).
+    if (ss.smoothing > 0) {
+        double v0 = 0, a0 = 0;
+        measure(*m.grid, h, v0, a0);
+        vdb::tools::LevelSetFilter<vdb::FloatGrid> filter(*m.grid);
+        for (int it = 0; it < ss.smoothing; ++it) filter.meanCurvature();
+        if (ss.preserve_volume) {
+            // Two Newton steps on V(offset): the first is within a few per mille of V0.
+            for (int pass = 0; pass < 2; ++pass) {
+                double v1 = 0, a1 = 0;
+                measure(*m.grid, h, v1, a1);
+                if (a1 <= 0) break;
+                const double d = (v1 - v0) / a1;
+                if (std::abs(d) < 1e-4 * h) break;
+                filter.offset(float(d));
+            }
+        }
+        for (auto it = m.grid->tree().beginValueOn(); it; ++it) it.setValue(m.clip(m.center(it.getCoord()), *it));
+        vdb::tools::signedFloodFill(m.grid->tree());
+    }
+}
+
+LiquidSurface::~LiquidSurface() = default;
+
+double LiquidSurface::voxel_size() const { return impl_->fine.dx; }
+
+double LiquidSurface::phi(const std::array<double, 3>& x) const {
+    const auto& grid = *impl_->grid;
+    const vdb::Vec3d ijk = grid.worldToIndex(vdb::Vec3d(x[0], x[1], x[2]));
+    auto acc = grid.getConstAccessor();
+    return vdb::tools::BoxSampler::sample(acc, ijk);
+}
+
+double LiquidSurface::volume() const {
+    double v = 0, a = 0;
+    measure(*impl_->grid, impl_->fine.dx, v, a);
+    return v;
+}
+
+SurfaceMesh LiquidSurface::mesh() const {
+    std::vector<vdb::Vec3s> points;
+    std::vector<vdb::Vec4I> quads;
+    vdb::tools::volumeToMesh(*impl_->grid, points, quads, 0.0);
+    SurfaceMesh out;
+    out.positions.resize(points.size());
+    for (size_t i = 0; i < points.size(); ++i) out.positions[i] = {points[i].x(), points[i].y(), points[i].z()};
+    out.triangles.reserve(quads.size() * 2);
+    auto d2 = [&](uint32_t a, uint32_t b) { return (points[a] - points[b]).lengthSqr(); };
+    for (const vdb::Vec4I& q : quads) {
+        // OpenVDB's quads face into the liquid (negative φ): reverse them. Split along the
+        // shorter diagonal, which keeps the triangles closer to equilateral.
+        const uint32_t a = q[3], b = q[2], c = q[1], d = q[0];
+        if (d2(a, c) <= d2(b, d)) {
+            out.triangles.push_back({a, b, c});
+            out.triangles.push_back({a, c, d});
+        } else {
+            out.triangles.push_back({a, b, d});
+            out.triangles.push_back({b, c, d});
+        }
+    }
+    compute_normals(out);
+    return out;
+}
+
+void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time) const {
+    vdb::GridPtrVec grids;
+    grids.push_back(impl_->grid);
+    if (velocity) {
+        const GridSpec& g = velocity->grid;
+        auto vg = vdb::Vec3SGrid::create(vdb::Vec3s(0.0f));
+        vg->setName("v");
+        vg->setTransform(cell_centred_transform(g));
+        vg->setVectorType(vdb::VEC_CONTRAVARIANT_RELATIVE);  // a velocity, in world units (m/s)
+        auto acc = vg->getAccessor();
+        for (int k = 0; k < g.n.z; ++k)
+            for (int j = 0; j < g.n.y; ++j)
+                for (int i = 0; i < g.n.x; ++i) {
+                    const size_t c = g.cell_index(i, j, k);
+                    if (!velocity->active[c]) continue;
+                    const auto& v = velocity->v[c];
+                    acc.setValue(vdb::Coord(i, j, k), vdb::Vec3s(v[0], v[1], v[2]));
+                }
+        grids.push_back(vg);
+    }
+    vdb::MetaMap meta;
+    meta.insertMeta("creator", vdb::StringMetadata("flipsim"));
+    meta.insertMeta("frame", vdb::Int32Metadata(frame));
+    meta.insertMeta("time", vdb::DoubleMetadata(time));
+    const std::string tmp = path + ".tmp";
+    try {
+        vdb::io::File file(tmp);
+        // Blosc where the library has it (fast), else no compression but the active mask:
+        // zip costs more per frame than the surfacing itself.
+        file.setCompression(vdb::io::Archive::hasBloscCompression() ? vdb::io::COMPRESS_BLOSC | vdb::io::COMPRESS_ACTIVE_MASK
+                                                                     : vdb::io::COMPRESS_ACTIVE_MASK);
+        file.write(grids, meta);
+        file.close();
+    } catch (const std::exception& e) {
+        std::filesystem::remove(tmp);
+        throw std::runtime_error("cannot write '" + tmp + "': " + e.what());
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) {
+        std::filesystem::remove(tmp);
+        throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
+    }
+}
+
+namespace {
+vdb::GridPtrVecPtr read_grids(const std::string& path) {
+    init_vdb();
+    vdb::io::File file(path);
+    file.open();
+    auto grids = file.getGrids();
+    file.close();
+    return grids;
+}
+}  // namespace
+
+bool read_vdb_velocity(const std::string& path, const GridSpec& g, CellVelocity& out) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) return false;
+    vdb::GridPtrVecPtr grids;
+    try {
+        grids = read_grids(path);
+    } catch (const std::exception&) {
+        return false;  // unreadable: rebuilt from the particles instead
+    }
+    for (const auto& base : *grids) {
+        if (base->getName() != "v") continue;
+        auto vg = vdb::gridPtrCast<vdb::Vec3SGrid>(base);
+        if (!vg) return false;
+        const vdb::Vec3d o = vg->indexToWorld(vdb::Coord(0, 0, 0));
+        if (std::abs(vg->voxelSize()[0] - g.dx) > 1e-9 * g.dx ||
+            std::abs(o.x() - (g.origin.x + 0.5 * g.dx)) > 1e-6 * g.dx ||
+            std::abs(o.y() - (g.origin.y + 0.5 * g.dx)) > 1e-6 * g.dx ||
+            std::abs(o.z() - (g.origin.z + 0.5 * g.dx)) > 1e-6 * g.dx)
+            return false;
+        out.grid = g;
+        out.v.assign(g.cell_count(), {0, 0, 0});
+        out.active.assign(g.cell_count(), 0);
+        for (auto it = vg->cbeginValueOn(); it; ++it) {
+            const vdb::Coord c = it.getCoord();
+            if (c.x() < 0 || c.y() < 0 || c.z() < 0 || c.x() >= g.n.x || c.y() >= g.n.y || c.z() >= g.n.z) continue;
+            const size_t idx = g.cell_index(c.x(), c.y(), c.z());
+            out.v[idx] = {(*it).x(), (*it).y(), (*it).z()};
+            out.active[idx] = 1;
+        }
+        return true;
+    }
+    return false;
+}
+
+std::vector<VdbGridInfo> inspect_vdb(const std::string& path) {
+    std::vector<VdbGridInfo> out;
+    const vdb::GridPtrVecPtr grids = read_grids(path);  // a range-for over *read_grids() would dangle
+    for (const auto& g : *grids) {
+        VdbGridInfo i;
+        i.name = g->getName();
+        i.grid_class = vdb::GridBase::gridClassToString(g->getGridClass());
+        i.value_type = g->valueType();
+        i.voxel_size = g->voxelSize()[0];
+        const vdb::Vec3d o = g->indexToWorld(vdb::Coord(0, 0, 0));
+        i.origin = {o.x(), o.y(), o.z()};
+        i.active_voxels = size_t(g->activeVoxelCount());
+        out.push_back(i);
+    }
+    return out;
+}
+
+std::array<float, 3> vdb_value(const std::string& path, const std::string& name, int i, int j, int k) {
+    const vdb::GridPtrVecPtr grids = read_grids(path);
+    for (const auto& g : *grids) {
+        if (g->getName() != name) continue;
+        if (auto fg = vdb::gridPtrCast<vdb::FloatGrid>(g)) return {fg->tree().getValue(vdb::Coord(i, j, k)), 0, 0};
+        if (auto vg = vdb::gridPtrCast<vdb::Vec3SGrid>(g)) {
+            const vdb::Vec3s v = vg->tree().getValue(vdb::Coord(i, j, k));
+            return {v.x(), v.y(), v.z()};
+        }
+    }
+    throw std::runtime_error("'" + path + "' has no float or vec3s grid named '" + name + "'");
+}
+
+}  // namespace flipsim::surface

@@ -1,0 +1,87 @@
+/// @file surface/surface.h
+/// The liquid's surface for output: a narrow-band level set at `resolution_scale` × the
+/// simulation resolution, built from the particles, and a closed triangle mesh of it.
+/// OpenVDB does the sparse storage, the smoothing, the meshing and the .vdb files; it stays in
+/// surface.cpp, so nothing else includes its headers (DESIGN.md §4: heavy headers off the core).
+///
+/// The level set, at the centre x of each surface voxel:
+///  1. the particle level set's formula (stages/level_set.h, Zhu & Bridson 2005) with the
+///     surface settings' R and r. It averages particle positions, so jittered particles at rest
+///     give a flat surface rather than one bump per particle; it is evaluated only in the cells
+///     around a change of particle occupancy, the rest is ±(band) by occupancy;
+///  2. clipped against the domain box and the obstacles at the frame's time t = frame / fps:
+///     φ = max(φ, d_box(x), -φ_solid(x)), so the mesh closes on walls and never enters a solid;
+///  3. `smoothing` iterations of mean-curvature flow, then (with preserve_volume) an offset
+///     by ΔV / area that gives the volume back, then the clip again;
+///  4. meshed with OpenVDB's volumeToMesh at φ = 0; quads are split into triangles, normals are
+///     area-weighted face normals, pointing out of the liquid.
+/// It reads only the particle positions (as float, as the particle cache stores them) and the
+/// scene, so `flipsim mesh` rebuilds exactly what the run wrote, at any thread count.
+#pragma once
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flipsim/grid/grid_spec.h"
+#include "flipsim/particles/particles.h"
+#include "flipsim/sim/scene.h"
+
+namespace flipsim::surface {
+
+struct SurfaceMesh {
+    std::vector<std::array<float, 3>> positions, normals;  ///< world space (m); unit normals
+    std::vector<std::array<uint32_t, 3>> triangles;        ///< counter-clockwise seen from outside
+};
+
+/// A velocity field at the simulation's cell centres: the `v` grid of the .vdb.
+struct CellVelocity {
+    GridSpec grid;
+    std::vector<std::array<float, 3>> v;  ///< one per cell, x fastest
+    std::vector<uint8_t> active;          ///< cells written to the VDB (the liquid and one layer)
+};
+
+/// The voxel grid of the surface: voxel (I, J, K) has its centre at origin + (I + ½, J + ½, K + ½)·h,
+/// for I in [-1, n.x·s] (one voxel outside the domain on each side, so the mesh closes there).
+GridSpec surface_grid(const Scene& scene);
+
+class LiquidSurface {
+  public:
+    /// Builds the level set of one frame (steps 1–3 above).
+    LiquidSurface(const Particles& p, const Scene& scene, int frame);
+    ~LiquidSurface();
+    LiquidSurface(const LiquidSurface&) = delete;
+    LiquidSurface& operator=(const LiquidSurface&) = delete;
+
+    /// Step 4.
+    SurfaceMesh mesh() const;
+    /// φ at a world point (trilinear; the band's half-width outside the narrow band).
+    double phi(const std::array<double, 3>& x) const;
+    double voxel_size() const;
+    /// Volume enclosed by φ < 0 (m³), OpenVDB's level-set measure.
+    double volume() const;
+    /// Writes `path` (via path.tmp and a rename) with the grid "surface" and, given a velocity,
+    /// the grid "v". Throws std::runtime_error on a write failure.
+    void write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time) const;
+
+  private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+/// The `v` grid of a .vdb written by write_vdb, if the file has one that matches `grid`.
+/// Used by `flipsim mesh`, which keeps the simulation's velocity when it rebuilds a VDB.
+bool read_vdb_velocity(const std::string& path, const GridSpec& grid, CellVelocity& out);
+
+/// Grid names, class, voxel size and voxel counts of a .vdb (for tests and tools).
+struct VdbGridInfo {
+    std::string name, grid_class, value_type;
+    double voxel_size = 0;
+    std::array<double, 3> origin{};  ///< world position of voxel (0,0,0)'s centre
+    size_t active_voxels = 0;
+};
+std::vector<VdbGridInfo> inspect_vdb(const std::string& path);
+/// Value of grid `name` at voxel (i, j, k) (float grids: x only).
+std::array<float, 3> vdb_value(const std::string& path, const std::string& name, int i, int j, int k);
+
+}  // namespace flipsim::surface

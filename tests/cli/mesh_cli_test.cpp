@@ -1,0 +1,106 @@
+// `flipsim run` writes surfaces and VDBs for every frame; `flipsim mesh` rebuilds them from the
+// particle frames, byte for byte, and reports a broken frame without losing the others.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "../test_util.h"
+#include "surface/mesh_file.h"
+
+namespace fs = std::filesystem;
+using namespace flipsim;
+
+namespace {
+struct Result {
+    int code;
+    std::string err;
+};
+Result run(const std::string& args) {
+    static int calls = 0;
+    const std::string errfile = fs::temp_directory_path() /
+        ("flipsim_mesh_stderr_" + std::to_string(getpid()) + "_" + std::to_string(calls++) + ".txt");
+    const int status = std::system((std::string(FLIPSIM_BIN) + " " + args + " >/dev/null 2>" + errfile).c_str());
+    Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_text(errfile)};
+    fs::remove(errfile);
+    return r;
+}
+const char* kScene = R"({"name": "small", "domain": {"resolution": 20},
+  "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.6, 1]}],
+  "obstacles": [{"shape": "sphere", "center": [0.7, 0.15, 0.5], "radius": 0.15}],
+  "output": {"frames": 3}})";
+}  // namespace
+
+TEST(MeshCli, RunWritesSurfacesAndMeshRebuildsThemByteForByte) {
+    const std::string d = test::temp_dir("mesh_cli");
+    test::write_text(d + "/s.json", kScene);
+    Result r = run("run " + d + "/s.json --out " + d + "/o --threads 2 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    for (int f = 0; f <= 3; ++f) {
+        const std::string n = "/o/surface/frame_000" + std::to_string(f) + ".ply";
+        ASSERT_TRUE(fs::exists(d + n)) << n;
+        ASSERT_TRUE(fs::exists(d + "/o/vdb/frame_000" + std::to_string(f) + ".vdb"));
+        const surface::SurfaceMesh m = surface::read_mesh_ply(d + n);
+        EXPECT_GT(m.triangles.size(), 500u);
+        fs::copy_file(d + n, d + "/run_" + std::to_string(f) + ".ply");
+    }
+    const std::string csv = test::read_text(d + "/o/stats.csv");
+    EXPECT_NE(csv.find(",ms_surface\n"), std::string::npos);
+    // Other settings change the files; the run's settings give them back exactly, at 1 thread.
+    r = run("mesh " + d + "/o --set output.surface.resolution_scale=1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(test::read_text(d + "/o/surface/frame_0002.ply"), test::read_text(d + "/run_2.ply"));
+    r = run("mesh " + d + "/o --threads 1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    for (int f = 0; f <= 3; ++f)
+        EXPECT_EQ(test::read_text(d + "/o/surface/frame_000" + std::to_string(f) + ".ply"),
+                  test::read_text(d + "/run_" + std::to_string(f) + ".ply")) << "frame " << f;
+    // OBJ instead, for two frames: the PLY of those frames goes, the others stay.
+    r = run("mesh " + d + "/o --set output.surface.format=obj --frames 1:2 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(d + "/o/surface/frame_0001.obj"));
+    EXPECT_FALSE(fs::exists(d + "/o/surface/frame_0001.ply"));
+    EXPECT_TRUE(fs::exists(d + "/o/surface/frame_0003.ply"));
+    EXPECT_EQ(test::read_text(d + "/o/surface/frame_0001.obj").rfind("# flipsim surface frame 1", 0), 0u);
+}
+
+TEST(MeshCli, BrokenParticleFrameIsNamedAndTheOthersAreWritten) {
+    const std::string d = test::temp_dir("mesh_cli_broken");
+    test::write_text(d + "/s.json", kScene);
+    ASSERT_EQ(run("run " + d + "/s.json --out " + d + "/o -q --set output.vdb=false").code, 0);
+    for (int f = 0; f <= 3; ++f) fs::remove(d + "/o/surface/frame_000" + std::to_string(f) + ".ply");
+    const std::string broken = d + "/o/particles/frame_0001.ply";
+    const std::string bytes = test::read_text(broken);
+    test::write_text(broken, bytes.substr(0, bytes.size() / 2));  // truncated mid-vertex
+    const Result r = run("mesh " + d + "/o -q");
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(broken), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+    EXPECT_FALSE(fs::exists(d + "/o/surface/frame_0001.ply"));
+    for (int f : {0, 2, 3}) EXPECT_TRUE(fs::exists(d + "/o/surface/frame_000" + std::to_string(f) + ".ply")) << f;
+    EXPECT_FALSE(fs::exists(d + "/o/vdb")) << "output.vdb stays false";
+}
+
+TEST(MeshCli, BadRequestsExitWith2) {
+    const std::string d = test::temp_dir("mesh_cli_bad");
+    test::write_text(d + "/s.json", kScene);
+    ASSERT_EQ(run("run " + d + "/s.json --out " + d + "/np -q --frames 1 --set output.particles=false").code, 0);
+    Result r = run("mesh " + d + "/np");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("output.particles was false"), std::string::npos) << r.err;
+    r = run("mesh " + d + "/nothing_here");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("nothing_here"), std::string::npos) << r.err;
+    ASSERT_EQ(run("run " + d + "/s.json --out " + d + "/o -q --frames 1").code, 0);
+    r = run("mesh " + d + "/o --set solver.flip_ratio=0.5");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("changes only output.surface"), std::string::npos) << r.err;
+    r = run("mesh " + d + "/o --set output.surface.resolution_scale=0");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("/output/surface/resolution_scale"), std::string::npos) << r.err;
+    r = run("mesh " + d + "/o --frames 0:7");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("--frames"), std::string::npos) << r.err;
+}

@@ -1,0 +1,182 @@
+// The output surface (src/surface): a closed mesh with outward normals that keeps a sphere's
+// volume, a flat top on a resting pool at any fill height, no liquid inside obstacles, and
+// .vdb files that read back with the expected grids.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <algorithm>
+
+#include "flipsim/sim/simulation.h"
+#include "io/scene_json.h"
+#include "surface/frame_outputs.h"
+#include "surface/mesh_file.h"
+#include "surface/mesh_normals.h"
+#include "surface/surface.h"
+
+using namespace flipsim;
+using surface::SurfaceMesh;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Scene scene_with(const std::string& liquids, const std::string& extra = "") {
+    return io::parse_scene(R"({"domain": {"resolution": 32}, "liquids": [)" + liquids + "]" + extra + "}", "surface.json");
+}
+
+/// Every edge shared by exactly two triangles, used once in each direction (consistent winding).
+bool closed_and_consistent(const SurfaceMesh& m) {
+    std::map<std::pair<uint32_t, uint32_t>, int> directed;
+    for (const auto& t : m.triangles)
+        for (int e = 0; e < 3; ++e) ++directed[{t[size_t(e)], t[size_t((e + 1) % 3)]}];
+    for (const auto& [edge, count] : directed) {
+        if (count != 1) return false;
+        auto back = directed.find({edge.second, edge.first});
+        if (back == directed.end() || back->second != 1) return false;
+    }
+    return true;
+}
+
+}  // namespace
+
+TEST(Surface, SphereOfRestingParticlesGivesAClosedMeshWithItsVolume) {
+    // Radius 8 cells at 32³, off the grid's symmetry, several seeds.
+    const double r = 8.0 / 32.0;
+    const std::array<double, 3> c{0.503, 0.49, 0.517};
+    for (uint64_t seed : {1u, 2u, 3u}) {
+        Scene s = scene_with(R"({"shape": "sphere", "center": [0.503, 0.49, 0.517], "radius": 0.25})",
+                             R"(, "gravity": [0, 0, 0], "solver": {"seed": )" + std::to_string(seed) + "}");
+        Simulation sim(s);
+        const surface::LiquidSurface ls(sim.particles(), s, 0);
+        const SurfaceMesh m = ls.mesh();
+        ASSERT_GT(m.triangles.size(), 1000u);
+        EXPECT_TRUE(closed_and_consistent(m));
+        const double exact = 4.0 / 3.0 * kPi * r * r * r;
+        const double v = surface::mesh_volume(m);
+        std::printf("seed %llu: %zu vertices, %zu triangles, volume %.5f (sphere %.5f, error %+.2f %%)\n",
+                    (unsigned long long)seed, m.positions.size(), m.triangles.size(), v, exact, 100 * (v / exact - 1));
+        EXPECT_NEAR(v / exact, 1.0, 0.03);
+        // Normals point out of the liquid: away from the centre, and agree with the faces.
+        size_t inward = 0;
+        double worst_radius = 0;
+        for (size_t i = 0; i < m.positions.size(); ++i) {
+            double d[3], dot = 0, len = 0;
+            for (int a = 0; a < 3; ++a) d[a] = m.positions[i][size_t(a)] - c[size_t(a)];
+            for (int a = 0; a < 3; ++a) { dot += d[a] * m.normals[i][size_t(a)]; len += d[a] * d[a]; }
+            if (dot <= 0.9 * std::sqrt(len)) ++inward;
+            worst_radius = std::max(worst_radius, std::abs(std::sqrt(len) - r));
+        }
+        EXPECT_EQ(inward, 0u) << "vertex normals more than 25 degrees off the outward radial";
+        EXPECT_LT(worst_radius, 0.5 / 32.0) << "a vertex half a cell off the sphere";
+    }
+}
+
+TEST(Surface, RestingPoolHasAFlatTopAtAnyFillHeight) {
+    const double dx = 1.0 / 32.0;
+    for (double h_cells : {11.0, 13.3, 17.77, 20.5}) {
+        for (uint64_t seed : {1u, 7u}) {
+            Scene s = scene_with(R"({"shape": "box", "min": [0, 0, 0], "max": [1, 0.5, 1]})",
+                                 R"(, "solver": {"seed": )" + std::to_string(seed) + "}");
+            s.liquids[0].shape = Shape::box({0, 0, 0}, {1, h_cells * dx, 1});
+            Simulation sim(s);
+            const surface::LiquidSurface ls(sim.particles(), s, 0);
+            const SurfaceMesh m = ls.mesh();
+            std::vector<double> y;
+            for (size_t i = 0; i < m.positions.size(); ++i) {
+                const auto& p = m.positions[i];
+                // The top, away from the walls (where the mesh turns down the wall).
+                if (p[1] < 0.5 * h_cells * dx || p[0] < 2 * dx || p[0] > 1 - 2 * dx || p[2] < 2 * dx || p[2] > 1 - 2 * dx) continue;
+                y.push_back(p[1] / dx);
+            }
+            ASSERT_GT(y.size(), 1000u);
+            double mean = 0, var = 0;
+            for (double v : y) mean += v / double(y.size());
+            for (double v : y) var += (v - mean) * (v - mean) / double(y.size());
+            const auto [lo, hi] = std::minmax_element(y.begin(), y.end());
+            std::printf("h = %.2f cells, seed %llu: top at %.4f cells, rms %.4f dx, range %.4f dx (%zu vertices)\n", h_cells,
+                        (unsigned long long)seed, mean, std::sqrt(var), *hi - *lo, y.size());
+            // Jittered particles leave waves of the kernel's size (4 dx) on the averaged surface:
+            // their rms stays below 0.05 dx; the range over thousands of vertices is 5-8 rms.
+            EXPECT_LT(std::sqrt(var), 0.05);
+            EXPECT_LT(*hi - *lo, 0.35);
+            EXPECT_NEAR(mean, h_cells, 0.15) << "the top sits at the fill height";
+            EXPECT_TRUE(closed_and_consistent(m));
+        }
+    }
+}
+
+TEST(Surface, NoLiquidInsideObstacles) {
+    // A pool over a sphere sunk in it: the mesh passes around the solid, never through it.
+    Scene s = scene_with(R"({"shape": "box", "min": [0, 0, 0], "max": [1, 0.5, 1]})",
+                         R"(, "obstacles": [{"shape": "sphere", "center": [0.5, 0.3, 0.5], "radius": 0.15}])");
+    Simulation sim(s);
+    const surface::LiquidSurface ls(sim.particles(), s, 0);
+    const SurfaceMesh m = ls.mesh();
+    EXPECT_TRUE(closed_and_consistent(m));
+    const double h = ls.voxel_size();
+    size_t inside = 0, on_sphere = 0;
+    for (const auto& p : m.positions) {
+        const double d = std::sqrt(std::pow(p[0] - 0.5, 2) + std::pow(p[1] - 0.3, 2) + std::pow(p[2] - 0.5, 2)) - 0.15;
+        if (d < -0.1 * h) ++inside;
+        if (std::abs(d) < 0.5 * h) ++on_sphere;
+    }
+    EXPECT_EQ(inside, 0u);
+    EXPECT_GT(on_sphere, 200u) << "the mesh wraps the sphere";
+    EXPECT_GT(ls.phi({0.5, 0.3, 0.5}), 0.0) << "the sphere's centre is not liquid";
+    EXPECT_LT(ls.phi({0.1, 0.2, 0.1}), 0.0);
+}
+
+TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
+    const std::string dir = (std::filesystem::temp_directory_path() / "flipsim_vdb_roundtrip").string();
+    std::filesystem::create_directories(dir);
+    Scene s = scene_with(R"({"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.25})", R"(, "gravity": [0, 0, 0])");
+    s.domain_min = {-1, 0.5, 2};
+    s.domain_max = {0, 1.5, 3};
+    s.liquids[0].shape = Shape::sphere({-0.5, 1.0, 2.5}, 0.25);
+    Simulation sim(s);
+    const surface::LiquidSurface ls(sim.particles(), s, 0);
+    const GridSpec g = s.grid();
+    surface::CellVelocity v;
+    v.grid = g;
+    v.v.resize(g.cell_count());
+    v.active.assign(g.cell_count(), 0);
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) {
+                v.v[g.cell_index(i, j, k)] = {float(i), float(j) * 0.5f, -float(k)};
+                v.active[g.cell_index(i, j, k)] = (i + j + k) % 3 == 0;
+            }
+    const std::string path = dir + "/f.vdb";
+    ls.write_vdb(path, &v, 7, 0.25);
+    EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+    const auto grids = surface::inspect_vdb(path);
+    ASSERT_EQ(grids.size(), 2u);
+    const double h = g.dx / 2;
+    EXPECT_EQ(grids[0].name, "surface");
+    EXPECT_EQ(grids[0].grid_class, "level set");
+    EXPECT_EQ(grids[0].value_type, "float");
+    EXPECT_DOUBLE_EQ(grids[0].voxel_size, h);
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(grids[0].origin[size_t(a)], s.domain_min[a] + 0.5 * h, 1e-12);
+    EXPECT_EQ(grids[1].name, "v");
+    EXPECT_EQ(grids[1].value_type, "vec3s");
+    EXPECT_DOUBLE_EQ(grids[1].voxel_size, g.dx);
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(grids[1].origin[size_t(a)], s.domain_min[a] + 0.5 * g.dx, 1e-12);
+    size_t active = 0;
+    for (uint8_t a : v.active) active += a;
+    EXPECT_EQ(grids[1].active_voxels, active);
+    // Values: φ at voxel centres as the surface reports it, the velocity as given.
+    for (auto [i, j, k] : {std::array<int, 3>{32, 32, 32}, {32, 48, 32}, {20, 31, 40}, {0, 0, 0}}) {
+        const float phi = surface::vdb_value(path, "surface", i, j, k)[0];
+        EXPECT_NEAR(phi, ls.phi({s.domain_min.x + (i + 0.5) * h, s.domain_min.y + (j + 0.5) * h, s.domain_min.z + (k + 0.5) * h}), 1e-6);
+    }
+    EXPECT_LT(surface::vdb_value(path, "surface", 32, 32, 32)[0], 0.0f);
+    EXPECT_GT(surface::vdb_value(path, "surface", 0, 0, 0)[0], 0.0f);
+    EXPECT_EQ(surface::vdb_value(path, "v", 3, 3, 3), (std::array<float, 3>{3, 1.5f, -3}));
+    surface::CellVelocity back;
+    ASSERT_TRUE(surface::read_vdb_velocity(path, g, back));
+    EXPECT_EQ(back.active, v.active);
+    for (size_t c = 0; c < g.cell_count(); ++c)
+        if (v.active[c]) ASSERT_EQ(back.v[c], v.v[c]);
+}
