@@ -18,15 +18,21 @@ add_executable(flipsim_tests
   io/ply_test.cpp
   io/mesh_io_test.cpp
   cli/cli_test.cpp
-  surface/surface_test.cpp
-  cli/mesh_cli_test.cpp
 )
-target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io flipsim_surface GTest::gtest_main flipsim_warnings)
+target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_tests PRIVATE
   FLIPSIM_BIN="$<TARGET_FILE:flipsim_cli>"
   FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(flipsim_tests flipsim_cli)
 gtest_discover_tests(flipsim_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
+
+# The surface outputs (src/surface, OpenVDB) in their own binary: the solver core's tests above
+# build and run without OpenVDB.
+add_executable(flipsim_surface_tests surface/surface_test.cpp cli/mesh_cli_test.cpp)
+target_link_libraries(flipsim_surface_tests PRIVATE flipsim flipsim_io flipsim_surface GTest::gtest_main flipsim_warnings)
+target_compile_definitions(flipsim_surface_tests PRIVATE FLIPSIM_BIN="$<TARGET_FILE:flipsim_cli>")
+add_dependencies(flipsim_surface_tests flipsim_cli)
+gtest_discover_tests(flipsim_surface_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
 
 # Long runs, labelled "slow" (`ctest -LE slow` skips them; the default test command runs all).
 add_executable(flipsim_slow_tests slow/volume_test.cpp)

@@ -1,18 +1,11 @@
 /// @file cli/main.cpp
 /// The `flipsim` command line: flag parsing only; the commands live in commands.h.
-#include <malloc.h>
-
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
 
 int main(int argc, char** argv) {
     using namespace flipsim::cli;
-    // Every frame allocates and frees the same large buffers (surface voxels, meshes, file
-    // bytes). glibc would map each afresh and return it, paying page faults for every byte
-    // again; from the heap they are reused.
-    mallopt(M_MMAP_THRESHOLD, 1 << 30);
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
     CLI::App app{"flipsim: a PIC/FLIP liquid simulator"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "flipsim 0.1.0");

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 
 #include <tbb/parallel_for.h>
@@ -13,6 +14,7 @@
 #include "cli/progress.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
+#include "flipsim/sim/memory_estimate.h"
 #include "io/output.h"
 #include "io/ply.h"
 #include "io/scene_json.h"
@@ -49,6 +51,18 @@ std::pair<int, int> parse_frames(const std::string& text, int last) {
     return {a, b};
 }
 
+/// MemAvailable from /proc/meminfo (bytes); 4 GiB where it cannot be read.
+double available_memory() {
+    std::ifstream in("/proc/meminfo");
+    std::string key;
+    double kib = 0;
+    while (in >> key >> kib) {
+        if (key == "MemAvailable:") return kib * 1024.0;
+        in.ignore(1 << 12, '\n');
+    }
+    return 4.0 * 1024 * 1024 * 1024;
+}
+
 }  // namespace
 
 int mesh_command(const MeshOptions& o) {
@@ -76,8 +90,13 @@ int mesh_command(const MeshOptions& o) {
         const auto [first, last] = parse_frames(o.frames, scene.output.frames);
 
         ThreadLimit limit(o.threads);
-        if (scene.output.surface.enabled) fs::create_directories(fs::path(o.out_dir) / "surface");
-        if (scene.output.vdb) fs::create_directories(fs::path(o.out_dir) / "vdb");
+        if (scene.output.surface.enabled) io::prepare_output_dir((fs::path(o.out_dir) / "surface").string());
+        if (scene.output.vdb) io::prepare_output_dir((fs::path(o.out_dir) / "vdb").string());
+        // Frames run side by side as far as memory allows (each holds its particles and its
+        // surface voxels); each frame's own stages are parallel too (TBB nests them).
+        const MemoryEstimate est = estimate_memory(scene);
+        const double per_frame = est.surface_bytes + 60.0 * double(est.particles);
+        const int side_by_side = int(std::clamp(0.5 * available_memory() / std::max(per_frame, 1.0), 1.0, 1e6));
         const int count = last - first + 1;
         std::vector<std::string> errors(static_cast<size_t>(count));
         std::vector<char> bad_input(size_t(count), 0);
@@ -86,8 +105,7 @@ int mesh_command(const MeshOptions& o) {
         Progress bar(count, !o.quiet);
         if (!o.quiet && !bar.enabled())
             std::fprintf(stderr, "flipsim: mesh %s: frames %d to %d\n", o.out_dir.c_str(), first, last);
-        // One task per frame; each frame's own stages are parallel too (TBB nests them).
-        tbb::parallel_for(0, count, 1, [&](int n) {
+        auto one_frame = [&](int n) {
             const int frame = first + n;
             try {
                 const std::string ply = (fs::path(o.out_dir) / io::particle_frame_name(frame)).string();
@@ -99,11 +117,11 @@ int mesh_command(const MeshOptions& o) {
                 if (scene.output.vdb && !surface::read_vdb_velocity(vdb, scene.grid(), v))
                     v = surface::cell_velocity_from_particles(p, scene.grid());
                 // A mesh of the other format would pass for this one's.
-                for (MeshFormat f : {MeshFormat::Ply, MeshFormat::Obj})
-                    if (f != scene.output.surface.format || !scene.output.surface.enabled) {
-                        std::error_code e2;
-                        fs::remove(fs::path(o.out_dir) / surface::surface_frame_name(frame, f), e2);
-                    }
+                if (scene.output.surface.enabled) {
+                    const MeshFormat other = scene.output.surface.format == MeshFormat::Ply ? MeshFormat::Obj : MeshFormat::Ply;
+                    std::error_code e2;
+                    fs::remove(fs::path(o.out_dir) / surface::surface_frame_name(frame, other), e2);
+                }
                 surface::write_surface_frame(o.out_dir, p, scene, frame, scene.output.vdb ? &v : nullptr);
                 const int k = ++done;
                 std::lock_guard<std::mutex> lock(bar_mutex);
@@ -114,7 +132,9 @@ int mesh_command(const MeshOptions& o) {
             } catch (const std::exception& e) {
                 errors[size_t(n)] = std::string("internal error: ") + e.what();
             }
-        });
+        };
+        for (int b = 0; b < count; b += side_by_side)
+            tbb::parallel_for(b, std::min(count, b + side_by_side), 1, one_frame);
         bar.finish();
         // Bad input (a missing or broken frame) is exit 2 unless something else failed too.
         int failed = 0, code = 0;

@@ -80,12 +80,14 @@ int run_command(const RunOptions& o) {
             }
             f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
             if (scene.output.surface.enabled || scene.output.vdb) {
+                const auto ts = std::chrono::steady_clock::now();
                 // Frame 0 has no grid velocity yet: its "v" comes from the particles.
-                const surface::CellVelocity v = f.frame == 0
-                    ? surface::cell_velocity_from_particles(sim.particles(), sim.grid())
-                    : surface::cell_velocity(sim.velocity(), sim.liquid_phi(), sim.grid());
-                f.ms_surface = surface::write_surface_frame(out, sim.particles(), scene, f.frame,
-                                                            scene.output.vdb ? &v : nullptr).ms;
+                surface::CellVelocity v;
+                if (scene.output.vdb)
+                    v = f.frame == 0 ? surface::cell_velocity_from_particles(sim.particles(), sim.grid())
+                                     : surface::cell_velocity(sim.velocity(), sim.liquid_phi(), sim.grid());
+                surface::write_surface_frame(out, sim.particles(), scene, f.frame, scene.output.vdb ? &v : nullptr);
+                f.ms_surface = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
             }
             stats.add(f);
             io::write_file_atomic(stats_path, stats.text());

@@ -39,6 +39,10 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
             throw std::runtime_error("cannot write '" + tmp + "' (disk full?)");
         }
     }
+    rename_into_place(tmp, path);
+}
+
+void rename_into_place(const std::string& tmp, const std::string& path) {
     std::error_code ec;
     fs::rename(tmp, path, ec);
     if (ec) {
@@ -69,10 +73,12 @@ void StatsCsv::add(const FrameStats& f) {
     text_ += o.str();
 }
 
-std::string particle_frame_name(int frame) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "particles/frame_%04d.ply", frame);
-    return buf;
+std::string frame_file_name(const std::string& folder, int frame, const std::string& ext) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%04d", frame);
+    return folder + "/frame_" + buf + "." + ext;
 }
+
+std::string particle_frame_name(int frame) { return frame_file_name("particles", frame, "ply"); }
 
 }  // namespace flipsim::io

@@ -14,6 +14,9 @@ void prepare_output_dir(const std::string& dir);
 
 /// Writes bytes to path atomically (temporary file + rename); throws std::runtime_error.
 void write_file_atomic(const std::string& path, const std::string& bytes);
+/// The second half of an atomic write whose bytes some library wrote to `tmp`: renames it to
+/// `path`, or removes it and throws std::runtime_error.
+void rename_into_place(const std::string& tmp, const std::string& path);
 
 /// stats.csv: header plus one row per frame. Columns are a contract (README, docs/outputs.md).
 class StatsCsv {
@@ -27,6 +30,8 @@ class StatsCsv {
     std::string text_;
 };
 
+/// "<folder>/frame_0012.<ext>": the name of every per-frame file.
+std::string frame_file_name(const std::string& folder, int frame, const std::string& ext);
 /// "particles/frame_0012.ply"
 std::string particle_frame_name(int frame);
 

@@ -12,16 +12,10 @@
 namespace flipsim::surface {
 
 std::string surface_frame_name(int frame, MeshFormat format) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "surface/frame_%04d.%s", frame, format == MeshFormat::Obj ? "obj" : "ply");
-    return buf;
+    return io::frame_file_name("surface", frame, std::string(to_string(format)));
 }
 
-std::string vdb_frame_name(int frame) {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "vdb/frame_%04d.vdb", frame);
-    return buf;
-}
+std::string vdb_frame_name(int frame) { return io::frame_file_name("vdb", frame, "vdb"); }
 
 SurfaceFrameStats write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
                                       const CellVelocity* velocity) {

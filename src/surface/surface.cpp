@@ -19,6 +19,7 @@
 #include "flipsim/grid/array3.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/stages/level_set.h"
+#include "io/output.h"
 
 namespace flipsim::surface {
 
@@ -161,14 +162,16 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const Index3 n = g.n;
     Array3<uint8_t> near(n);
     // Cells on either side of a change of occupancy: about ±1 cell around the surface, which
-    // covers the band the mesher reads (|φ| below 2 voxels); beyond it φ is ±band by occupancy.
+    // covers what the mesher reads (|φ| up to 2 voxels at scale 2); beyond it φ is ±band by
+    // occupancy. At scale 1 the band is 3 cells wide, and one more layer is evaluated.
+    const int dilate = s == 1 ? 2 : 1;
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
             const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
             uint8_t e = 0;
-            for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1) && !e; ++c)
-                for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1) && !e; ++b)
-                    for (int a = std::max(i - 1, 0); a <= std::min(i + 1, n.x - 1); ++a)
+            for (int c = std::max(k - dilate, 0); c <= std::min(k + dilate, n.z - 1) && !e; ++c)
+                for (int b = std::max(j - dilate, 0); b <= std::min(j + dilate, n.y - 1) && !e; ++b)
+                    for (int a = std::max(i - dilate, 0); a <= std::min(i + dilate, n.x - 1); ++a)
                         if ((bins.count(g.cell_index(a, b, c)) > 0) != occ) { e = 1; break; }
             near(i, j, k) = e;
         }
@@ -191,40 +194,17 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                         for (int a = i * s; a < (i + 1) * s; ++a) dense(a, b, c) = occ ? -band : band;
                 continue;
             }
-            const int idx[3] = {i, j, k};
             // The particles that can reach any of the cell's voxels, relative to its centre, in
-            // float, gathered once for the cell's s³ voxels. Near a wall their mirror images
-            // across it count too, as in the solver's sum (ParticlePhi::sum).
+            // float, gathered once for the cell's s³ voxels (with their mirror images across a
+            // wall nearby, as the solver's sum has them).
             const Vec3d cc = g.cell_center(i, j, k);
-            const double reach = (R + std::sqrt(3.0) * e) * g.dx;
-            int lo[3], hi[3], nm[3];
-            double mirror[3][3];
-            for (int ax = 0; ax < 3; ++ax) {
-                lo[ax] = std::max(0, int(std::floor(idx[ax] + 0.5 - R - e)));
-                hi[ax] = std::min(n[ax] - 1, int(std::floor(idx[ax] + 0.5 + R + e)));
-                nm[ax] = 1;
-                mirror[ax][0] = 0;
-                if (n[ax] == 1) continue;
-                const double wlo = g.origin[ax], whi = g.origin[ax] + n[ax] * g.dx;
-                if (cc[ax] - wlo < reach) mirror[ax][nm[ax]++] = wlo;
-                if (whi - cc[ax] < reach) mirror[ax][nm[ax]++] = whi;
-            }
+            const double reach_cells = R + std::sqrt(3.0) * e, reach2 = std::pow(reach_cells * g.dx, 2);
             gx.clear(); gy.clear(); gz.clear();
-            for (int c = lo[2]; c <= hi[2]; ++c)
-                for (int b = lo[1]; b <= hi[1]; ++b) {
-                    const uint32_t qb = bins.begin(g.cell_index(lo[0], b, c)), qe = bins.end(g.cell_index(hi[0], b, c));
-                    for (uint32_t q = qb; q < qe; ++q)
-                        for (int mx = 0; mx < nm[0]; ++mx)
-                            for (int my = 0; my < nm[1]; ++my)
-                                for (int mz = 0; mz < nm[2]; ++mz) {
-                                    const double px = mx ? 2 * mirror[0][mx] - p.x[q] : p.x[q];
-                                    const double py = my ? 2 * mirror[1][my] - p.y[q] : p.y[q];
-                                    const double pz = mz ? 2 * mirror[2][mz] - p.z[q] : p.z[q];
-                                    const double dx_ = px - cc.x, dy_ = py - cc.y, dz_ = pz - cc.z;
-                                    if (dx_ * dx_ + dy_ * dy_ + dz_ * dz_ >= reach * reach) continue;
-                                    gx.push_back(float(dx_)); gy.push_back(float(dy_)); gz.push_back(float(dz_));
-                                }
-                }
+            kernel.visit(p, bins, cc, reach_cells, [&](double px, double py, double pz) {
+                const double ex = px - cc.x, ey = py - cc.y, ez = pz - cc.z;
+                if (ex * ex + ey * ey + ez * ez >= reach2) return;
+                gx.push_back(float(ex)); gy.push_back(float(ey)); gz.push_back(float(ez));
+            });
             const size_t np = gx.size();
             for (int c = k * s; c < (k + 1) * s; ++c)
                 for (int b = j * s; b < (j + 1) * s; ++b)
@@ -394,12 +374,7 @@ void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* veloc
         std::filesystem::remove(tmp);
         throw std::runtime_error("cannot write '" + tmp + "': " + e.what());
     }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) {
-        std::filesystem::remove(tmp);
-        throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
-    }
+    io::rename_into_place(tmp, path);
 }
 
 namespace {

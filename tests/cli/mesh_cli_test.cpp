@@ -103,4 +103,11 @@ TEST(MeshCli, BadRequestsExitWith2) {
     r = run("mesh " + d + "/o --frames 0:7");
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.err.find("--frames"), std::string::npos) << r.err;
+    // An output folder that cannot be written (a file where surface/ should be).
+    fs::remove_all(d + "/o/surface");
+    test::write_text(d + "/o/surface", "not a folder");
+    r = run("mesh " + d + "/o");
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(d + "/o/surface"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
 }

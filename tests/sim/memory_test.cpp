@@ -14,7 +14,7 @@ TEST(Memory, EstimateBoundsThePeakOfARealRun) {
     Scene s = io::parse_scene(R"({"domain": {"resolution": 48},
       "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}],
       "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.15}],
-      "output": {"particles": false}})", "memory.json");
+      "output": {"particles": false, "surface": {"enabled": false}, "vdb": false}})", "memory.json");
     const MemoryEstimate e = estimate_memory(s);
     Simulation sim(s);
     EXPECT_EQ(e.particles, sim.particles().size());  // counted exactly, not stored

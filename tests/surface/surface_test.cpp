@@ -8,7 +8,9 @@
 #include <map>
 #include <algorithm>
 
+#include "flipsim/particles/binning.h"
 #include "flipsim/sim/simulation.h"
+#include "flipsim/stages/level_set.h"
 #include "io/scene_json.h"
 #include "surface/frame_outputs.h"
 #include "surface/mesh_file.h"
@@ -179,4 +181,35 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
     EXPECT_EQ(back.active, v.active);
     for (size_t c = 0; c < g.cell_count(); ++c)
         if (v.active[c]) ASSERT_EQ(back.v[c], v.v[c]);
+}
+
+TEST(Surface, FloatKernelSumsAgreeWithTheSolversLevelSet) {
+    // At resolution_scale 1 the surface voxels are the cell centres: its gathered float sums
+    // must give the solver's particle level set (double, ParticlePhi::sum) to float round-off,
+    // beside walls (mirror images) too.
+    Scene s = scene_with(R"({"shape": "box", "min": [0, 0, 0], "max": [0.45, 0.3, 1]},
+                            {"shape": "sphere", "center": [0.7, 0.7, 0.4], "radius": 0.15})",
+                         R"(, "gravity": [0, 0, 0], "output": {"surface": {"resolution_scale": 1}})");
+    Simulation sim(s);
+    const surface::LiquidSurface ls(sim.particles(), s, 0);
+    Particles p = sim.particles();
+    ParticleBins bins;
+    BinScratch scratch;
+    const GridSpec g = s.grid();
+    bin_particles(p, g, bins, scratch);
+    const ParticlePhi kernel(g, s.solver.level_set, s.solver.particles_per_cell);
+    size_t compared = 0;
+    double worst = 0;
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) {
+                const Vec3d x = g.cell_center(i, j, k);
+                const double ref = kernel.phi(kernel.sum(p, bins, x), x);
+                if (std::abs(ref) > 0.45 * g.dx) continue;  // the band both evaluate, unclipped
+                worst = std::max(worst, std::abs(ls.phi({x.x, x.y, x.z}) - ref));
+                ++compared;
+            }
+    std::printf("%zu cells compared: largest difference %.2e dx\n", compared, worst / g.dx);
+    EXPECT_GT(compared, 800u);
+    EXPECT_LT(worst, 1e-5 * g.dx);
 }

@@ -14,80 +14,28 @@ ParticlePhi::ParticlePhi(const GridSpec& g, const LevelSetParams& prm, int parti
     R_ = R;
     R2_ = R * R;
     inv_R2_ = 1.0 / R2_;
-    kr2_ = prm.kernel_radius * prm.kernel_radius;  // R² in cells²
+    kr_ = prm.kernel_radius;
     r_bulk_ = prm.particle_radius * g.dx;
     const double kPi = 3.14159265358979323846;
     const double ppc = std::max(1, particles_per_cell);
     r_sparse_ = std::min(r_bulk_, std::cbrt(3.0 / (4.0 * kPi * ppc)) * g.dx);
     // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
     k_surface_ = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;
-    reach_ = int(std::ceil(prm.kernel_radius));
 }
 
 KernelSum ParticlePhi::sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const {
-    const GridSpec& g = g_;
-    const Index3 n = g.n;
-    const double inv_dx = 1.0 / g.dx;
-    // x in cell units; the particles within R lie in cells floor(xc - R) … floor(xc + R).
-    const Vec3d xc = (x - g.origin) * inv_dx;
-    int lo[3], hi[3];
-    for (int a = 0; a < 3; ++a) {
-        const int c = int(std::floor(xc[a]));
-        lo[a] = std::max(c - reach_, 0);
-        hi[a] = std::min(c + reach_, n[a] - 1);
-    }
-    double mirror[3][3];
-    int nm[3];
-    for (int a = 0; a < 3; ++a) {
-        nm[a] = 0;
-        mirror[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();  // identity
-        if (g.n[a] == 1) continue;
-        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
-        if (x[a] - wlo < R_) mirror[a][nm[a]++] = wlo;
-        if (whi - x[a] < R_) mirror[a][nm[a]++] = whi;
-    }
-    const bool near_wall = nm[0] + nm[1] + nm[2] > 3;
     const double R2 = R2_, inv_R2 = inv_R2_;
     KernelSum s;
-    // Which cells are visited only decides what is skipped: any cell holding a particle within R
-    // is visited, in the same order, so the sums do not depend on the culling.
-    for (int c = lo[2]; c <= hi[2]; ++c)
-        for (int b = lo[1]; b <= hi[1]; ++b) {
-            int ilo = lo[0], ihi = hi[0];
-            if (!near_wall) {
-                // Away from walls, skip the cells no particle of which can lie within R: the
-                // row (b, c) is at least ey, ez cells away along y and z.
-                const double ey = std::max({0.0, b - xc.y, xc.y - (b + 1)});
-                const double ez = std::max({0.0, c - xc.z, xc.z - (c + 1)});
-                const double left = kr2_ - ey * ey - ez * ez;
-                if (left <= 0.0) continue;
-                const double w = std::sqrt(left);
-                ilo = std::max(ilo, int(std::floor(xc.x - w)));
-                ihi = std::min(ihi, int(std::floor(xc.x + w)));
-                if (ilo > ihi) continue;
-            }
-            const uint32_t qb = bins.begin(g.cell_index(ilo, b, c));
-            const uint32_t qe = bins.end(g.cell_index(ihi, b, c));
-            for (uint32_t q = qb; q < qe; ++q) {
-                auto add = [&](double px, double py, double pz) {
-                    const double ex = px - x.x, ey = py - x.y, ez = pz - x.z;
-                    const double d2 = ex * ex + ey * ey + ez * ez;
-                    if (d2 >= R2) return;
-                    const double t = 1.0 - d2 * inv_R2;
-                    const double w = t * t * t;
-                    s.w += w; s.x += w * px; s.y += w * py; s.z += w * pz;
-                };
-                if (!near_wall) { add(p.x[q], p.y[q], p.z[q]); continue; }
-                for (int mx = 0; mx < nm[0]; ++mx)
-                    for (int my = 0; my < nm[1]; ++my)
-                        for (int mz = 0; mz < nm[2]; ++mz) {
-                            const double px = mx ? 2 * mirror[0][mx] - p.x[q] : p.x[q];
-                            const double py = my ? 2 * mirror[1][my] - p.y[q] : p.y[q];
-                            const double pz = mz ? 2 * mirror[2][mz] - p.z[q] : p.z[q];
-                            add(px, py, pz);
-                        }
-            }
-        }
+    // Which cells are visited only decides what is skipped: every particle within R is visited,
+    // in the same order, so the sums do not depend on the culling.
+    visit(p, bins, x, kr_, [&](double px, double py, double pz) {
+        const double ex = px - x.x, ey = py - x.y, ez = pz - x.z;
+        const double d2 = ex * ex + ey * ey + ez * ez;
+        if (d2 >= R2) return;
+        const double t = 1.0 - d2 * inv_R2;
+        const double w = t * t * t;
+        s.w += w; s.x += w * px; s.y += w * py; s.z += w * pz;
+    });
     return s;
 }
 

@@ -9,6 +9,10 @@
 /// phi is evaluated exactly in a band of cells next to a FLUID/AIR label change; deeper cells
 /// get ∓kFar·dx. The band is all that the ghost-fluid pressure and the volume estimate read.
 #pragma once
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 #include "flipsim/grid/array3.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/stages/labels.h"
@@ -42,11 +46,66 @@ class ParticlePhi {
     /// phi at x from its kernel sum, at most kFar·dx; `support` gets t = min(1, Σk / Σk_bulk-surface).
     double phi(const KernelSum& s, const Vec3d& x, double* support = nullptr) const;
 
+    /// Calls f(px, py, pz) for every particle that can lie within `reach` cells of x and, where x
+    /// is within reach of a wall, for every mirror image across it; rows of cells in order, then
+    /// the particles of a row in order, so sums over them have a fixed order. Candidates may
+    /// lie a little beyond reach: f tests the distance.
+    template <class F>
+    void visit(const Particles& p, const ParticleBins& bins, const Vec3d& x, double reach, F&& f) const;
+
   private:
     GridSpec g_;
-    double R_, R2_, inv_R2_, kr2_, r_bulk_, r_sparse_, k_surface_;
-    int reach_;
+    double R_, R2_, inv_R2_, kr_, r_bulk_, r_sparse_, k_surface_;
 };
+
+template <class F>
+void ParticlePhi::visit(const Particles& p, const ParticleBins& bins, const Vec3d& x, double kr, F&& f) const {
+    const GridSpec& g = g_;
+    const Index3 n = g.n;
+    // x in cell units; cell c's slab [c, c + 1) comes within kr of xc for floor(xc - kr) <= c < xc + kr.
+    const Vec3d xc = (x - g.origin) * (1.0 / g.dx);
+    int lo[3], hi[3];
+    double mirror[3][3];
+    int nm[3];
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = std::max(int(std::floor(xc[a] - kr)), 0);
+        hi[a] = std::min(int(std::ceil(xc[a] + kr)) - 1, n[a] - 1);
+        nm[a] = 0;
+        mirror[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();  // identity
+        if (g.n[a] == 1) continue;
+        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
+        if (x[a] - wlo < kr * g.dx) mirror[a][nm[a]++] = wlo;
+        if (whi - x[a] < kr * g.dx) mirror[a][nm[a]++] = whi;
+    }
+    const bool near_wall = nm[0] + nm[1] + nm[2] > 3;
+    const double kr2 = kr * kr;
+    for (int c = lo[2]; c <= hi[2]; ++c)
+        for (int b = lo[1]; b <= hi[1]; ++b) {
+            int ilo = lo[0], ihi = hi[0];
+            if (!near_wall) {
+                // Away from walls, skip the cells no particle of which can lie within reach: the
+                // row (b, c) is at least ey, ez cells away along y and z.
+                const double ey = std::max({0.0, b - xc.y, xc.y - (b + 1)});
+                const double ez = std::max({0.0, c - xc.z, xc.z - (c + 1)});
+                const double left = kr2 - ey * ey - ez * ez;
+                if (left <= 0.0) continue;
+                const double w = std::sqrt(left);
+                ilo = std::max(ilo, int(std::floor(xc.x - w)));
+                ihi = std::min(ihi, int(std::ceil(xc.x + w)) - 1);
+                if (ilo > ihi) continue;
+            }
+            const uint32_t qb = bins.begin(g.cell_index(ilo, b, c));
+            const uint32_t qe = bins.end(g.cell_index(ihi, b, c));
+            for (uint32_t q = qb; q < qe; ++q) {
+                if (!near_wall) { f(double(p.x[q]), double(p.y[q]), double(p.z[q])); continue; }
+                for (int mx = 0; mx < nm[0]; ++mx)
+                    for (int my = 0; my < nm[1]; ++my)
+                        for (int mz = 0; mz < nm[2]; ++mz)
+                            f(mx ? 2 * mirror[0][mx] - p.x[q] : double(p.x[q]), my ? 2 * mirror[1][my] - p.y[q] : double(p.y[q]),
+                              mz ? 2 * mirror[2][mz] - p.z[q] : double(p.z[q]));
+            }
+        }
+}
 
 /// Also fills `fraction` (if given) with each cell's liquid volume fraction: 1 / 0 away from the
 /// band; in the band a blend, by the kernel support t = min(1, Σk / Σk_bulk-surface), of the
