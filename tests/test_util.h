@@ -9,6 +9,9 @@
 #include <sstream>
 #include <string>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "flipsim/geometry/mesh.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/grid/mac_grid.h"
@@ -55,6 +58,25 @@ inline std::string read_text(const std::string& path) {
 inline void write_text(const std::string& path, const std::string& text) {
     std::ofstream(path, std::ios::binary) << text;
 }
+
+#ifdef FLIPSIM_BIN
+/// The `flipsim` binary's exit code and stderr for one command line (stdout discarded).
+struct CliResult {
+    int code;
+    std::string err;
+};
+inline CliResult run_flipsim(const std::string& args) {
+    namespace fs = std::filesystem;
+    // One stderr file per call: ctest runs tests in parallel processes.
+    static int calls = 0;
+    const std::string errfile = (fs::temp_directory_path() / ("flipsim_cli_stderr_" + std::to_string(getpid()) + "_" +
+                                                              std::to_string(calls++) + ".txt")).string();
+    const int status = std::system((std::string(FLIPSIM_BIN) + " " + args + " >/dev/null 2>" + errfile).c_str());
+    CliResult r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_text(errfile)};
+    fs::remove(errfile);
+    return r;
+}
+#endif
 
 /// A closed, outward-wound icosphere: an icosahedron subdivided `levels` times, projected onto
 /// the sphere of radius r about c.

@@ -1,11 +1,19 @@
 /// @file cli/main.cpp
 /// The `flipsim` command line: flag parsing only; the commands live in commands.h.
+#include <malloc.h>
+
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
 
 int main(int argc, char** argv) {
     using namespace flipsim::cli;
+    // Every frame allocates and frees the same large buffers (surface voxels, trees, meshes,
+    // file bytes). By default glibc maps each afresh and unmaps it on free, so every frame
+    // pays page faults and zeroing for all of them again (a fifth of the surfacing's time in a
+    // profile); kept in the heap they are reused. Costs a few % of peak RSS.
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
     CLI::App app{"flipsim: a PIC/FLIP liquid simulator"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "flipsim 0.1.0");

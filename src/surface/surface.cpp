@@ -197,15 +197,30 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
             // The particles that can reach any of the cell's voxels, relative to its centre, in
             // float, gathered once for the cell's s³ voxels (with their mirror images across a
             // wall nearby, as the solver's sum has them).
-            const Vec3d cc = g.cell_center(i, j, k);
+            const Vec3d c0 = g.cell_center(i, j, k);
+            const float fx = float(c0.x), fy = float(c0.y), fz = float(c0.z);
+            const Vec3d cc(fx, fy, fz);
             const double reach_cells = R + std::sqrt(3.0) * e, reach2 = std::pow(reach_cells * g.dx, 2);
-            gx.clear(); gy.clear(); gz.clear();
-            kernel.visit(p, bins, cc, reach_cells, [&](double px, double py, double pz) {
-                const double ex = px - cc.x, ey = py - cc.y, ez = pz - cc.z;
-                if (ex * ex + ey * ey + ez * ez >= reach2) return;
-                gx.push_back(float(ex)); gy.push_back(float(ey)); gz.push_back(float(ez));
+            const float reach2f = float(reach2);
+            size_t np = 0;
+            // Away from walls straight from the rows of cells, in float.
+            const bool inner = kernel.spans(bins, cc, reach_cells, [&](uint32_t qb, uint32_t qe) {
+                if (gx.size() < np + (qe - qb)) { gx.resize(2 * (np + (qe - qb))); gy.resize(gx.size()); gz.resize(gx.size()); }
+                for (uint32_t q = qb; q < qe; ++q) {
+                    const float ex = p.x[q] - fx, ey = p.y[q] - fy, ez = p.z[q] - fz;
+                    gx[np] = ex; gy[np] = ey; gz[np] = ez;
+                    np += ex * ex + ey * ey + ez * ez < reach2f;  // kept when within reach
+                }
             });
-            const size_t np = gx.size();
+            if (!inner) {
+                gx.clear(); gy.clear(); gz.clear();
+                kernel.visit(p, bins, cc, reach_cells, [&](double px, double py, double pz) {
+                    const double ex = px - cc.x, ey = py - cc.y, ez = pz - cc.z;
+                    if (ex * ex + ey * ey + ez * ez >= reach2) return;
+                    gx.push_back(float(ex)); gy.push_back(float(ey)); gz.push_back(float(ez));
+                });
+                np = gx.size();
+            }
             for (int c = k * s; c < (k + 1) * s; ++c)
                 for (int b = j * s; b < (j + 1) * s; ++b)
                     for (int a = i * s; a < (i + 1) * s; ++a) {
@@ -237,33 +252,45 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
         }
     });
 
-    // 2. Clip and store the narrow band, one tree per slab of leaf nodes (8 voxels along z),
+    // 2. Clip and store the narrow band, leaf node by leaf node (8³ voxels, filled in place
+    // rather than voxel by voxel through an accessor), one tree per slab of leaves along z,
     // merged in slab order: the same tree at any thread count.
     using Tree = vdb::FloatTree;
+    using Leaf = Tree::LeafNodeType;
+    static_assert(Leaf::DIM == 8);
     const int K0 = -1, K1 = f.n.z;  // one voxel outside the domain on each side
     const int slab0 = int(std::floor(K0 / 8.0)), slab1 = int(std::floor(K1 / 8.0));
+    const int by0 = int(std::floor(-1 / 8.0)), by1 = int(std::floor(f.n.y / 8.0));
+    const int bx0 = int(std::floor(-1 / 8.0)), bx1 = int(std::floor(f.n.x / 8.0));
     const bool no_solids = m.solids.empty();
     std::vector<std::unique_ptr<Tree>> slabs(size_t(slab1 - slab0 + 1));
     parallel_for_each(slabs.size(), [&](size_t sl) {
         auto tree = std::make_unique<Tree>(band);
-        vdb::tree::ValueAccessor<Tree> acc(*tree);
-        const int ka = std::max(K0, (slab0 + int(sl)) * 8), kb = std::min(K1, (slab0 + int(sl)) * 8 + 7);
-        for (int c = ka; c <= kb; ++c)
-            for (int b = -1; b <= f.n.y; ++b)
-                for (int a = -1; a <= f.n.x; ++a) {
-                    // Outside the domain the liquid's φ is its mirror image (the kernel mirrors
-                    // particles at the walls), so the box clip puts the zero at the wall itself.
-                    const float base = dense(std::clamp(a, 0, f.n.x - 1), std::clamp(b, 0, f.n.y - 1),
-                                             std::clamp(c, 0, f.n.z - 1));
-                    if (base >= band) continue;  // air: the background
-                    // Deep liquid away from walls and solids stays -band: inactive, flood-filled.
-                    if (base <= -band && no_solids && a >= 3 && b >= 3 && c >= 3 && a < f.n.x - 3 &&
-                        b < f.n.y - 3 && c < f.n.z - 3)
-                        continue;
-                    const vdb::Coord ijk(a, b, c);
-                    const float v = m.clip(m.center(ijk), base);
-                    if (v > -band && v < band) acc.setValue(ijk, v);
-                }
+        const int bz = slab0 + int(sl);
+        for (int by = by0; by <= by1; ++by)
+            for (int bx = bx0; bx <= bx1; ++bx) {
+                Leaf* leaf = nullptr;
+                for (int c = std::max(K0, bz * 8); c <= std::min(K1, bz * 8 + 7); ++c)
+                    for (int b = std::max(-1, by * 8); b <= std::min(f.n.y, by * 8 + 7); ++b)
+                        for (int a = std::max(-1, bx * 8); a <= std::min(f.n.x, bx * 8 + 7); ++a) {
+                            // Outside the domain the liquid's φ is its mirror image (the kernel
+                            // mirrors particles at the walls), so the box clip puts the zero at
+                            // the wall itself.
+                            const float base = dense(std::clamp(a, 0, f.n.x - 1), std::clamp(b, 0, f.n.y - 1),
+                                                     std::clamp(c, 0, f.n.z - 1));
+                            if (base >= band) continue;  // air: the background
+                            // Deep liquid away from walls and solids stays -band: inactive, flood-filled.
+                            if (base <= -band && no_solids && a >= 3 && b >= 3 && c >= 3 && a < f.n.x - 3 &&
+                                b < f.n.y - 3 && c < f.n.z - 3)
+                                continue;
+                            const vdb::Coord ijk(a, b, c);
+                            const float v = m.clip(m.center(ijk), base);
+                            if (!(v > -band && v < band)) continue;
+                            if (!leaf) leaf = new Leaf(vdb::Coord(bx * 8, by * 8, bz * 8), band, false);
+                            leaf->setValueOn(Leaf::coordToOffset(ijk), v);
+                        }
+                if (leaf) tree->addLeaf(leaf);  // the tree owns it
+            }
         slabs[sl] = std::move(tree);
     }, 1);
     m.grid = vdb::FloatGrid::create(band);

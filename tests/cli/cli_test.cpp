@@ -15,21 +15,8 @@ namespace fs = std::filesystem;
 using namespace flipsim;
 
 namespace {
-struct Result {
-    int code;
-    std::string err;
-};
-Result run(const std::string& args) {
-    // One stderr file per call: ctest runs these tests in parallel processes.
-    static int calls = 0;
-    const std::string errfile = fs::temp_directory_path() /
-        ("flipsim_cli_stderr_" + std::to_string(getpid()) + "_" + std::to_string(calls++) + ".txt");
-    const std::string cmd = std::string(FLIPSIM_BIN) + " " + args + " >/dev/null 2>" + errfile;
-    const int status = std::system(cmd.c_str());
-    Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_text(errfile)};
-    fs::remove(errfile);
-    return r;
-}
+using Result = test::CliResult;
+Result run(const std::string& args) { return test::run_flipsim(args); }
 std::string bad_scene(const std::string& dir, const std::string& text) {
     const std::string p = dir + "/bad.json";
     test::write_text(p, text);

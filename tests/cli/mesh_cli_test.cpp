@@ -14,19 +14,8 @@ namespace fs = std::filesystem;
 using namespace flipsim;
 
 namespace {
-struct Result {
-    int code;
-    std::string err;
-};
-Result run(const std::string& args) {
-    static int calls = 0;
-    const std::string errfile = fs::temp_directory_path() /
-        ("flipsim_mesh_stderr_" + std::to_string(getpid()) + "_" + std::to_string(calls++) + ".txt");
-    const int status = std::system((std::string(FLIPSIM_BIN) + " " + args + " >/dev/null 2>" + errfile).c_str());
-    Result r{WIFEXITED(status) ? WEXITSTATUS(status) : -1, test::read_text(errfile)};
-    fs::remove(errfile);
-    return r;
-}
+using Result = test::CliResult;
+Result run(const std::string& args) { return test::run_flipsim(args); }
 const char* kScene = R"({"name": "small", "domain": {"resolution": 20},
   "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.6, 1]}],
   "obstacles": [{"shape": "sphere", "center": [0.7, 0.15, 0.5], "radius": 0.15}],

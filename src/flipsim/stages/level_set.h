@@ -52,17 +52,58 @@ class ParticlePhi {
     /// lie a little beyond reach: f tests the distance.
     template <class F>
     void visit(const Particles& p, const ParticleBins& bins, const Vec3d& x, double reach, F&& f) const;
+    /// Away from the walls (no mirror image within reach): calls g(begin, end) for the particle
+    /// range of each row of cells that can come within `reach` cells of x, in the order visit
+    /// takes them, and returns true. Within reach of a wall: does nothing and returns false.
+    template <class G>
+    bool spans(const ParticleBins& bins, const Vec3d& x, double reach, G&& g) const;
 
   private:
     GridSpec g_;
     double R_, R2_, inv_R2_, kr_, r_bulk_, r_sparse_, k_surface_;
 };
 
+template <class G>
+bool ParticlePhi::spans(const ParticleBins& bins, const Vec3d& x, double kr, G&& g) const {
+    const GridSpec& gs = g_;
+    const Index3 n = gs.n;
+    for (int a = 0; a < 3; ++a)
+        if (n[a] > 1 && (x[a] - gs.origin[a] < kr * gs.dx || gs.origin[a] + n[a] * gs.dx - x[a] < kr * gs.dx))
+            return false;
+    // x in cell units; cell c's slab [c, c + 1) comes within kr of xc for floor(xc - kr) <= c < xc + kr.
+    const Vec3d xc = (x - gs.origin) * (1.0 / gs.dx);
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = std::max(int(std::floor(xc[a] - kr)), 0);
+        hi[a] = std::min(int(std::ceil(xc[a] + kr)) - 1, n[a] - 1);
+    }
+    const double kr2 = kr * kr;
+    for (int c = lo[2]; c <= hi[2]; ++c)
+        for (int b = lo[1]; b <= hi[1]; ++b) {
+            // Skip the cells no particle of which can lie within reach: the row (b, c) is at
+            // least ey, ez cells away along y and z.
+            const double ey = std::max({0.0, b - xc.y, xc.y - (b + 1)});
+            const double ez = std::max({0.0, c - xc.z, xc.z - (c + 1)});
+            const double left = kr2 - ey * ey - ez * ez;
+            if (left <= 0.0) continue;
+            const double w = std::sqrt(left);
+            const int ilo = std::max(lo[0], int(std::floor(xc.x - w)));
+            const int ihi = std::min(hi[0], int(std::ceil(xc.x + w)) - 1);
+            if (ilo > ihi) continue;
+            g(bins.begin(gs.cell_index(ilo, b, c)), bins.end(gs.cell_index(ihi, b, c)));
+        }
+    return true;
+}
+
 template <class F>
 void ParticlePhi::visit(const Particles& p, const ParticleBins& bins, const Vec3d& x, double kr, F&& f) const {
+    if (spans(bins, x, kr, [&](uint32_t qb, uint32_t qe) {
+            for (uint32_t q = qb; q < qe; ++q) f(double(p.x[q]), double(p.y[q]), double(p.z[q]));
+        }))
+        return;
+    // Within reach of a wall: every cell in range, with the mirror images across the walls.
     const GridSpec& g = g_;
     const Index3 n = g.n;
-    // x in cell units; cell c's slab [c, c + 1) comes within kr of xc for floor(xc - kr) <= c < xc + kr.
     const Vec3d xc = (x - g.origin) * (1.0 / g.dx);
     int lo[3], hi[3];
     double mirror[3][3];
@@ -77,33 +118,16 @@ void ParticlePhi::visit(const Particles& p, const ParticleBins& bins, const Vec3
         if (x[a] - wlo < kr * g.dx) mirror[a][nm[a]++] = wlo;
         if (whi - x[a] < kr * g.dx) mirror[a][nm[a]++] = whi;
     }
-    const bool near_wall = nm[0] + nm[1] + nm[2] > 3;
-    const double kr2 = kr * kr;
     for (int c = lo[2]; c <= hi[2]; ++c)
         for (int b = lo[1]; b <= hi[1]; ++b) {
-            int ilo = lo[0], ihi = hi[0];
-            if (!near_wall) {
-                // Away from walls, skip the cells no particle of which can lie within reach: the
-                // row (b, c) is at least ey, ez cells away along y and z.
-                const double ey = std::max({0.0, b - xc.y, xc.y - (b + 1)});
-                const double ez = std::max({0.0, c - xc.z, xc.z - (c + 1)});
-                const double left = kr2 - ey * ey - ez * ez;
-                if (left <= 0.0) continue;
-                const double w = std::sqrt(left);
-                ilo = std::max(ilo, int(std::floor(xc.x - w)));
-                ihi = std::min(ihi, int(std::ceil(xc.x + w)) - 1);
-                if (ilo > ihi) continue;
-            }
-            const uint32_t qb = bins.begin(g.cell_index(ilo, b, c));
-            const uint32_t qe = bins.end(g.cell_index(ihi, b, c));
-            for (uint32_t q = qb; q < qe; ++q) {
-                if (!near_wall) { f(double(p.x[q]), double(p.y[q]), double(p.z[q])); continue; }
+            const uint32_t qb = bins.begin(g.cell_index(lo[0], b, c));
+            const uint32_t qe = bins.end(g.cell_index(hi[0], b, c));
+            for (uint32_t q = qb; q < qe; ++q)
                 for (int mx = 0; mx < nm[0]; ++mx)
                     for (int my = 0; my < nm[1]; ++my)
                         for (int mz = 0; mz < nm[2]; ++mz)
                             f(mx ? 2 * mirror[0][mx] - p.x[q] : double(p.x[q]), my ? 2 * mirror[1][my] - p.y[q] : double(p.y[q]),
                               mz ? 2 * mirror[2][mz] - p.z[q] : double(p.z[q]));
-            }
         }
 }
 
@@ -125,5 +149,6 @@ double liquid_volume(const Array3<float>& fraction, const GridSpec& g);
 /// Expected Σ of trilinear weights at a cell centre for liquid filling the domain uniformly:
 /// a closed wall cuts 1/8 of the kernel off each wall-adjacent cell.
 double wall_kernel_factor(const GridSpec& g, int i, int j, int k);
+
 
 }  // namespace flipsim
