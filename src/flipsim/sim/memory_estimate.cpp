@@ -56,12 +56,13 @@ MemoryEstimate estimate_memory(const Scene& s) {
     e.fixed_bytes = 36.0 * 1024 * 1024;
     // Surfacing (src/surface) holds, while a frame is written: a float per surface voxel (the
     // dense level set), and near the surface the sparse tree, the mesher's buffers, the mesh and
-    // its file bytes, about 10 bytes per voxel more on a splashing 64³ dam break (measured:
-    // 200 MiB peak RSS against 165 MiB without surfaces); plus a cell index per particle and
-    // the cell-centred velocity (13 bytes per cell).
+    // its file bytes, which glibc keeps in the heap between frames (cli/main.cpp); fitted to a
+    // splashing 64³ dam break as 26 bytes per voxel in all (measured: 230 MiB peak RSS over 35
+    // frames, 186 MiB without surfaces); plus a cell index per particle and the cell-centred
+    // velocity (13 bytes per cell).
     if (s.output.surface.enabled || s.output.vdb) {
         const double voxels = std::pow(double(s.output.surface.resolution_scale), 3) * double(e.cells);
-        e.surface_bytes = 14.0 * voxels + 4.0 * double(e.particles) + 13.0 * double(e.cells);
+        e.surface_bytes = 26.0 * voxels + 4.0 * double(e.particles) + 13.0 * double(e.cells);
     }
     // Allocator slack and vectors grown past their size: 15 % on top.
     const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes);
