@@ -1,6 +1,5 @@
 #include "surface/frame_outputs.h"
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -17,27 +16,21 @@ std::string surface_frame_name(int frame, MeshFormat format) {
 
 std::string vdb_frame_name(int frame) { return io::frame_file_name("vdb", frame, "vdb"); }
 
-SurfaceFrameStats write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
-                                      const CellVelocity* velocity) {
+void write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
+                         const CellVelocity* velocity) {
     namespace fs = std::filesystem;
-    const auto t0 = std::chrono::steady_clock::now();
-    SurfaceFrameStats st;
     const OutputSettings& o = scene.output;
-    if (!o.surface.enabled && !o.vdb) return st;
+    if (!o.surface.enabled && !o.vdb) return;
     const double time = frame / o.fps;
     const LiquidSurface ls(p, scene, frame);
     if (o.surface.enabled) {
         const SurfaceMesh m = ls.mesh();
-        st.vertices = m.positions.size();
-        st.triangles = m.triangles.size();
         char comment[96];
         std::snprintf(comment, sizeof comment, "flipsim surface frame %d time %.9g", frame, time);
         const std::string bytes = o.surface.format == MeshFormat::Obj ? encode_mesh_obj(m, comment) : encode_mesh_ply(m, comment);
         io::write_file_atomic((fs::path(out_dir) / surface_frame_name(frame, o.surface.format)).string(), bytes);
     }
     if (o.vdb) ls.write_vdb((fs::path(out_dir) / vdb_frame_name(frame)).string(), velocity, frame, time);
-    st.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    return st;
 }
 
 CellVelocity cell_velocity(const MacVelocity& u, const Array3<float>& liquid_phi, const GridSpec& g) {

@@ -12,16 +12,11 @@ namespace flipsim::surface {
 std::string surface_frame_name(int frame, MeshFormat format);  ///< "surface/frame_0012.ply"
 std::string vdb_frame_name(int frame);                          ///< "vdb/frame_0012.vdb"
 
-struct SurfaceFrameStats {
-    double ms = 0;  ///< wall time of the level set, the mesh and the writing
-    size_t vertices = 0, triangles = 0;
-};
-
 /// Writes what scene.output asks for (surface mesh if output.surface.enabled, VDB if
 /// output.vdb) into out_dir, whose surface/ and vdb/ folders must exist. `velocity` may be null
 /// (the VDB then has no "v" grid). Throws std::runtime_error on a write failure.
-SurfaceFrameStats write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene,
-                                      int frame, const CellVelocity* velocity);
+void write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
+                         const CellVelocity* velocity);
 
 /// The simulation's grid velocity averaged from faces to cell centres, active in the cells
 /// with liquid_phi < dx (the liquid and the layer around it).

@@ -110,8 +110,7 @@ class ParticlesByCell {
     bool sorted_copy_ = false;
 };
 
-}  // namespace
-
+/// The surface's voxel grid: the simulation's refined resolution_scale times.
 GridSpec surface_grid(const Scene& scene) {
     const GridSpec g = scene.grid();
     const int s = scene.output.surface.resolution_scale;
@@ -121,6 +120,8 @@ GridSpec surface_grid(const Scene& scene) {
     f.origin = g.origin;
     return f;
 }
+
+}  // namespace
 
 struct LiquidSurface::Impl {
     vdb::FloatGrid::Ptr grid;
@@ -333,12 +334,6 @@ double LiquidSurface::phi(const std::array<double, 3>& x) const {
     return vdb::tools::BoxSampler::sample(acc, ijk);
 }
 
-double LiquidSurface::volume() const {
-    double v = 0, a = 0;
-    measure(*impl_->grid, impl_->fine.dx, v, a);
-    return v;
-}
-
 SurfaceMesh LiquidSurface::mesh() const {
     std::vector<vdb::Vec3s> points;
     std::vector<vdb::Vec4I> quads;
@@ -417,14 +412,18 @@ vdb::GridPtrVecPtr read_grids(const std::string& path) {
 bool read_vdb_velocity(const std::string& path, const GridSpec& g, CellVelocity& out) {
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) return false;
-    vdb::GridPtrVecPtr grids;
+    // Only the "v" grid is read: the surface grid is the larger one and is rebuilt anyway.
+    vdb::GridBase::Ptr base;
     try {
-        grids = read_grids(path);
+        init_vdb();
+        vdb::io::File file(path);
+        file.open();
+        if (file.hasGrid("v")) base = file.readGrid("v");
+        file.close();
     } catch (const std::exception&) {
         return false;  // unreadable: rebuilt from the particles instead
     }
-    for (const auto& base : *grids) {
-        if (base->getName() != "v") continue;
+    if (base) {
         auto vg = vdb::gridPtrCast<vdb::Vec3SGrid>(base);
         if (!vg) return false;
         const vdb::Vec3d o = vg->indexToWorld(vdb::Coord(0, 0, 0));

@@ -41,10 +41,8 @@ struct CellVelocity {
     std::vector<uint8_t> active;          ///< cells written to the VDB (the liquid and one layer)
 };
 
-/// The voxel grid of the surface: voxel (I, J, K) has its centre at origin + (I + ½, J + ½, K + ½)·h,
+/// Its voxel (I, J, K) has its centre at domain min + (I + ½, J + ½, K + ½)·h, h = dx / scale,
 /// for I in [-1, n.x·s] (one voxel outside the domain on each side, so the mesh closes there).
-GridSpec surface_grid(const Scene& scene);
-
 class LiquidSurface {
   public:
     /// Builds the level set of one frame (steps 1–3 above).
@@ -58,8 +56,6 @@ class LiquidSurface {
     /// φ at a world point (trilinear; the band's half-width outside the narrow band).
     double phi(const std::array<double, 3>& x) const;
     double voxel_size() const;
-    /// Volume enclosed by φ < 0 (m³), OpenVDB's level-set measure.
-    double volume() const;
     /// Writes `path` (via path.tmp and a rename) with the grid "surface" and, given a velocity,
     /// the grid "v". Throws std::runtime_error on a write failure.
     void write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time) const;

@@ -180,7 +180,9 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
     ASSERT_TRUE(surface::read_vdb_velocity(path, g, back));
     EXPECT_EQ(back.active, v.active);
     for (size_t c = 0; c < g.cell_count(); ++c)
-        if (v.active[c]) ASSERT_EQ(back.v[c], v.v[c]);
+        if (v.active[c]) {
+            ASSERT_EQ(back.v[c], v.v[c]);
+        }
 }
 
 TEST(Surface, FloatKernelSumsAgreeWithTheSolversLevelSet) {
