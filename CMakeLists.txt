@@ -21,6 +21,7 @@ find_package(CLI11 REQUIRED)
 add_subdirectory(src/flipsim)
 add_subdirectory(src/io)
 add_subdirectory(src/surface)
+add_subdirectory(src/render)
 add_subdirectory(src/cli)
 
 if(FLIPSIM_BUILD_TESTS)

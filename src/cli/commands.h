@@ -34,6 +34,35 @@ struct MeshOptions {
 /// Exit codes as run's; a frame that fails is reported and the others are still written.
 int mesh_command(const MeshOptions& o);
 
+struct RenderOptions {
+    std::string out_dir;           ///< a finished run's output folder
+    std::vector<std::string> sets; ///< output.preview.KEY=VALUE overrides
+    std::string frames;            ///< "A:B" inclusive; empty: all
+    int threads = 0;
+    bool quiet = false;
+};
+/// Renders preview/ (and preview.mp4) from the run's saved surfaces or particles.
+int render_command(const RenderOptions& o);
+
+struct PlotOptions {
+    std::string out_dir;
+    int width = 1000, height = 600;  ///< pixels per plot
+    bool quiet = false;
+};
+/// OUT_DIR/plots/*.png from OUT_DIR/stats.csv (exit 2 for a missing or malformed CSV).
+int plot_command(const PlotOptions& o);
+
+struct FigureOptions {
+    std::string name;                  ///< "bunny-blend"
+    std::string out;                   ///< empty: out/figure_bunny_blend
+    std::string scene;                 ///< empty: scenes/bunny_drop_64.json of the source tree
+    std::vector<double> times{0.4, 1.2};  ///< simulated seconds, one row each
+    int samples = 16;
+    int threads = 0;
+    bool quiet = false;
+};
+int figure_command(const FigureOptions& o);
+
 struct BenchOptions {
     std::vector<int> resolutions{64, 128};
     int substeps = 10;

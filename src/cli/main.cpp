@@ -41,6 +41,31 @@ int main(int argc, char** argv) {
     m->add_option("--threads", mesh.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     m->add_flag("--quiet,-q", mesh.quiet, "print nothing but errors");
 
+    RenderOptions ren;
+    auto* rn = app.add_subcommand("render", "render preview/ and preview.mp4 of a finished run from its surfaces (or particles)");
+    rn->add_option("out_dir", ren.out_dir, "the run's output folder")->required();
+    rn->add_option("--set", ren.sets, "override an output.preview key, e.g. output.preview.samples=8")->allow_extra_args(false);
+    rn->add_option("--frames", ren.frames, "frames A:B (inclusive; default all)");
+    rn->add_option("--threads", ren.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
+    rn->add_flag("--quiet,-q", ren.quiet, "print nothing but errors");
+
+    PlotOptions plot;
+    auto* pl = app.add_subcommand("plot", "plot a run's stats.csv into OUT_DIR/plots/ (matplotlib)");
+    pl->add_option("out_dir", plot.out_dir, "the run's output folder")->required();
+    pl->add_option("--width", plot.width, "pixels per plot (default 1000)")->check(CLI::Range(200, 8000));
+    pl->add_option("--height", plot.height, "pixels per plot (default 600)")->check(CLI::Range(150, 8000));
+    pl->add_flag("--quiet,-q", plot.quiet, "print nothing but errors");
+
+    FigureOptions fig;
+    auto* fg = app.add_subcommand("figure", "make the report's Figure 1: bunny-blend (PIC to FLIP side by side)");
+    fg->add_option("name", fig.name, "the figure: bunny-blend")->required();
+    fg->add_option("--out,-o", fig.out, "output folder (default out/figure_bunny_blend)");
+    fg->add_option("--scene", fig.scene, "the scene to blend (default scenes/bunny_drop_64.json)");
+    fg->add_option("--times", fig.times, "simulated times of the rows in seconds (default 0.4,1.2)")->delimiter(',');
+    fg->add_option("--samples", fig.samples, "rays per pixel (default 16)")->check(CLI::Range(1, 1024));
+    fg->add_option("--threads", fig.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
+    fg->add_flag("--quiet,-q", fig.quiet, "print nothing but errors");
+
     BenchOptions bench;
     auto* b = app.add_subcommand("bench", "time the dam break per substep and per stage");
     b->add_option("--resolutions", bench.resolutions, "cubic resolutions, e.g. 64,128")->delimiter(',')->check(CLI::Range(4, 1024));
@@ -65,5 +90,8 @@ int main(int argc, char** argv) {
     if (*v) return validate_command(val);
     if (*b) return bench_command(bench);
     if (*m) return mesh_command(mesh);
+    if (*rn) return render_command(ren);
+    if (*pl) return plot_command(plot);
+    if (*fg) return figure_command(fig);
     return 2;
 }

@@ -1,6 +1,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 
 #include "cli/commands.h"
 #include "cli/guarded.h"
@@ -12,6 +13,7 @@
 #include "io/output.h"
 #include "io/ply.h"
 #include "io/scene_json.h"
+#include "render/preview_outputs.h"
 #include "surface/frame_outputs.h"
 
 namespace flipsim::cli {
@@ -55,16 +57,22 @@ int run_command(const RunOptions& o) {
         namespace fs = std::filesystem;
         // Frames of an earlier, longer run in the same folder would pass for this run's.
         std::error_code ec;
-        for (const char* sub : {"particles", "surface", "vdb"})
+        for (const char* sub : {"particles", "surface", "vdb", "preview"})
             for (const auto& e : fs::directory_iterator(fs::path(out) / sub, ec)) {
                 const std::string name = e.path().filename().string();
                 const std::string ext = e.path().extension().string();
-                if (name.rfind("frame_", 0) == 0 && (ext == ".ply" || ext == ".obj" || ext == ".vdb" || ext == ".tmp"))
+                if (name.rfind("frame_", 0) == 0 && (ext == ".ply" || ext == ".obj" || ext == ".vdb" || ext == ".png" || ext == ".tmp"))
                     fs::remove(e.path(), ec);
             }
+        fs::remove(fs::path(out) / "preview.mp4", ec);
+        const PreviewSettings& preview = scene.output.preview;
+        // Built before the first frame: it reads the obstacles' mesh files.
+        std::unique_ptr<render::PreviewRenderer> renderer;
+        if (preview.enabled) renderer = std::make_unique<render::PreviewRenderer>(scene);
         if (scene.output.particles) fs::create_directories(fs::path(out) / "particles");
         if (scene.output.surface.enabled) fs::create_directories(fs::path(out) / "surface");
         if (scene.output.vdb) fs::create_directories(fs::path(out) / "vdb");
+        if (preview.enabled) fs::create_directories(fs::path(out) / "preview");
         io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
 
         Simulation sim(scene);
@@ -79,6 +87,7 @@ int run_command(const RunOptions& o) {
                                       io::encode_particles_ply(sim.particles(), comment));
             }
             f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            surface::SurfaceMesh mesh;
             if (scene.output.surface.enabled || scene.output.vdb) {
                 const auto ts = std::chrono::steady_clock::now();
                 // Frame 0 has no grid velocity yet: its "v" comes from the particles.
@@ -86,8 +95,17 @@ int run_command(const RunOptions& o) {
                 if (scene.output.vdb)
                     v = f.frame == 0 ? surface::cell_velocity_from_particles(sim.particles(), sim.grid())
                                      : surface::cell_velocity(sim.velocity(), sim.liquid_phi(), sim.grid());
-                surface::write_surface_frame(out, sim.particles(), scene, f.frame, scene.output.vdb ? &v : nullptr);
+                mesh = surface::write_surface_frame(out, sim.particles(), scene, f.frame, scene.output.vdb ? &v : nullptr);
                 f.ms_surface = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
+            }
+            if (renderer) {
+                // The same mesh (float, as the PLY holds it) or particles `flipsim render` reads back.
+                const auto tp = std::chrono::steady_clock::now();
+                render::PreviewContent content;
+                if (scene.output.surface.enabled) content.liquid = &mesh;
+                else content.particles = &sim.particles();
+                render::write_preview_frame(out, *renderer, content, f.frame, scene.output.fps);
+                f.ms_preview = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tp).count();
             }
             stats.add(f);
             io::write_file_atomic(stats_path, stats.text());
@@ -110,6 +128,10 @@ int run_command(const RunOptions& o) {
             bar.update(k, f.substeps, f.particles);
         }
         bar.finish();
+        if (renderer && preview.movie) {
+            const std::string warning = render::make_movie(out, scene.output.fps);
+            if (!warning.empty()) std::fprintf(stderr, "flipsim: warning: %s\n", warning.c_str());
+        }
         if (!o.quiet) std::fprintf(stderr, "flipsim: done: %s\n", out.c_str());
         return 0;
     });

@@ -485,6 +485,23 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             sf.finish();
         }
         s.output.vdb = out.boolean("vdb", true);
+        {
+            Obj pv = out.child("preview");
+            PreviewSettings& pr = s.output.preview;
+            pr.enabled = pv.boolean("enabled", true);
+            pr.width = int(pv.integer("width", 640, 16, 8192));
+            pr.height = int(pv.integer("height", 360, 16, 8192));
+            pr.samples = int(pv.integer("samples", 2, 1, 1024));
+            pr.movie = pv.boolean("movie", true);
+            Obj cam = pv.child("camera");
+            if (cam.has("position")) pr.camera_position = cam.vec3("position", {});
+            if (cam.has("target")) pr.camera_target = cam.vec3("target", {});
+            if (pr.camera_position && pr.camera_target && *pr.camera_position == *pr.camera_target)
+                cam.fail(cam.at("target"), "expected a camera target away from the camera position, got the same point");
+            pr.fov = cam.number("fov", 40, 1, 170);
+            cam.finish();
+            pv.finish();
+        }
         out.finish();
     }
     if (s.solver.fixed_dt) {
@@ -639,6 +656,12 @@ std::string scene_to_json(const Scene& s) {
                                 {"particle_radius", su.particle_radius}, {"smoothing", su.smoothing},
                                 {"preserve_volume", su.preserve_volume}}},
                    {"vdb", s.output.vdb}};
+    const PreviewSettings& pr = s.output.preview;
+    j["output"]["preview"] = {{"enabled", pr.enabled}, {"width", pr.width}, {"height", pr.height}, {"samples", pr.samples},
+                              {"movie", pr.movie},
+                              {"camera", {{"position", pr.camera_position ? vec(*pr.camera_position) : ojson(nullptr)},
+                                          {"target", pr.camera_target ? vec(*pr.camera_target) : ojson(nullptr)},
+                                          {"fov", pr.fov}}}};
     return j.dump(2) + "\n";
 }
 

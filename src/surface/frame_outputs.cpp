@@ -16,21 +16,23 @@ std::string surface_frame_name(int frame, MeshFormat format) {
 
 std::string vdb_frame_name(int frame) { return io::frame_file_name("vdb", frame, "vdb"); }
 
-void write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
-                         const CellVelocity* velocity) {
+SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
+                                const CellVelocity* velocity) {
     namespace fs = std::filesystem;
     const OutputSettings& o = scene.output;
-    if (!o.surface.enabled && !o.vdb) return;
+    SurfaceMesh m;
+    if (!o.surface.enabled && !o.vdb) return m;
     const double time = frame / o.fps;
     const LiquidSurface ls(p, scene, frame);
     if (o.surface.enabled) {
-        const SurfaceMesh m = ls.mesh();
+        m = ls.mesh();
         char comment[96];
         std::snprintf(comment, sizeof comment, "flipsim surface frame %d time %.9g", frame, time);
         const std::string bytes = o.surface.format == MeshFormat::Obj ? encode_mesh_obj(m, comment) : encode_mesh_ply(m, comment);
         io::write_file_atomic((fs::path(out_dir) / surface_frame_name(frame, o.surface.format)).string(), bytes);
     }
     if (o.vdb) ls.write_vdb((fs::path(out_dir) / vdb_frame_name(frame)).string(), velocity, frame, time);
+    return m;
 }
 
 CellVelocity cell_velocity(const MacVelocity& u, const Array3<float>& liquid_phi, const GridSpec& g) {

@@ -14,8 +14,9 @@ std::string vdb_frame_name(int frame);                          ///< "vdb/frame_
 
 /// Writes what scene.output asks for (surface mesh if output.surface.enabled, VDB if
 /// output.vdb) into out_dir, whose surface/ and vdb/ folders must exist. `velocity` may be null
-/// (the VDB then has no "v" grid). Throws std::runtime_error on a write failure.
-void write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
+/// (the VDB then has no "v" grid). Throws std::runtime_error on a write failure. Returns the
+/// mesh it wrote (empty when output.surface.enabled is false), for the preview.
+SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
                          const CellVelocity* velocity);
 
 /// The simulation's grid velocity averaged from faces to cell centres, active in the cells

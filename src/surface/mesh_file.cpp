@@ -115,4 +115,54 @@ SurfaceMesh read_mesh_ply(const std::string& path) {
     return m;
 }
 
+SurfaceMesh read_mesh_obj(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "", "cannot open OBJ file");
+    SurfaceMesh m;
+    std::string line;
+    int lineno = 0;
+    while (std::getline(in, line)) {
+        ++lineno;
+        if (line.empty() || line[0] == '#') continue;
+        const char* p = line.data();
+        const char* end = p + line.size();
+        auto fail = [&](const std::string& what) { throw InputError(path, std::to_string(lineno), what); };
+        auto skip = [&] { while (p < end && *p == ' ') ++p; };
+        auto number = [&](float& v) {
+            skip();
+            const auto r = std::from_chars(p, end, v);
+            if (r.ec != std::errc()) fail("expected a number");
+            p = r.ptr;
+        };
+        if (line.rfind("v ", 0) == 0 || line.rfind("vn ", 0) == 0) {
+            const bool normal = line[1] == 'n';
+            p += normal ? 3 : 2;
+            std::array<float, 3> v{};
+            for (float& c : v) number(c);
+            (normal ? m.normals : m.positions).push_back(v);
+        } else if (line.rfind("f ", 0) == 0) {
+            p += 2;
+            std::array<uint32_t, 3> t{};
+            for (uint32_t& c : t) {
+                skip();
+                uint32_t a = 0, b = 0;
+                auto r = std::from_chars(p, end, a);
+                if (r.ec != std::errc() || r.ptr + 2 > end || r.ptr[0] != '/' || r.ptr[1] != '/') fail("expected a face corner 'a//a'");
+                r = std::from_chars(r.ptr + 2, end, b);
+                if (r.ec != std::errc() || a != b || a == 0) fail("expected a face corner 'a//a' with one index from 1");
+                p = r.ptr;
+                c = a - 1;
+            }
+            m.triangles.push_back(t);
+        } else {
+            fail("expected 'v', 'vn' or 'f' (a flipsim surface OBJ)");
+        }
+    }
+    if (m.normals.size() != m.positions.size()) throw InputError(path, "", "expected one normal per vertex");
+    for (const auto& t : m.triangles)
+        for (uint32_t v : t)
+            if (v >= m.positions.size()) throw InputError(path, "", "a face has a vertex index out of range");
+    return m;
+}
+
 }  // namespace flipsim::surface

@@ -13,5 +13,8 @@ std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment = "
 std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment = "");
 /// Reads a PLY written by encode_mesh_ply (tests and tools); throws InputError on anything else.
 SurfaceMesh read_mesh_ply(const std::string& path);
+/// Reads an OBJ written by encode_mesh_obj (v, vn, f a//a b//b c//c), giving back the exact
+/// floats (they are written in shortest round-trip form); throws InputError naming the line.
+SurfaceMesh read_mesh_obj(const std::string& path);
 
 }  // namespace flipsim::surface

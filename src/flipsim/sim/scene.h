@@ -67,12 +67,24 @@ struct SurfaceSettings {
     bool preserve_volume = true;   ///< undo the smoothing's volume change by an offset
 };
 
+/// Preview images of each frame and a movie of them (src/render, docs/outputs.md).
+struct PreviewSettings {
+    bool enabled = true;
+    int width = 640, height = 360;
+    int samples = 2;                      ///< camera rays per pixel (antialiasing, soft shadows)
+    std::optional<Vec3d> camera_position;  ///< unset: a three-quarter view that frames the domain
+    std::optional<Vec3d> camera_target;    ///< unset: the domain's centre
+    double fov = 40.0;                    ///< vertical field of view, degrees
+    bool movie = true;                    ///< preview.mp4 from the frames when the run ends (ffmpeg)
+};
+
 struct OutputSettings {
     double fps = 30.0;
     int frames = 60;
     bool particles = true;
     SurfaceSettings surface;
     bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
+    PreviewSettings preview;
 };
 
 struct Scene {

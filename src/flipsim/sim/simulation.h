@@ -47,6 +47,7 @@ struct FrameStats {
     size_t thinned = 0;             ///< particles removed by density control at the frame's end
     double ms_density_control = 0;  ///< wall time of the density control (its own column, not a stage of ms)
     double ms_surface = 0;          ///< wall time of the surface mesh and VDB output (filled by the caller)
+    double ms_preview = 0;          ///< wall time of the preview image (filled by the caller)
     double wall_seconds = 0;
     StageTimes ms;
 };

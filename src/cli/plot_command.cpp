@@ -1,0 +1,97 @@
+/// `flipsim plot OUT_DIR`: PNG plots of a run's stats.csv in OUT_DIR/plots/, drawn by
+/// matplotlib through a Python script built into the binary (cli/plot_stats.py). The CSV is
+/// checked here first, so a malformed one gets one message naming the file and the line.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "cli/commands.h"
+#include "cli/guarded.h"
+#include "cli/plot_script.h"
+#include "flipsim/core/error.h"
+#include "io/output.h"
+#include "io/process.h"
+
+namespace flipsim::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<std::string> split(const std::string& line) {
+    std::vector<std::string> f;
+    std::stringstream s(line);
+    std::string x;
+    while (std::getline(s, x, ',')) f.push_back(x);
+    if (!line.empty() && line.back() == ',') f.emplace_back();
+    return f;
+}
+
+/// Throws InputError naming the file and line unless it is a stats.csv: a header with the
+/// columns the plots need, then rows of as many numbers.
+void check_stats_csv(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "", "missing or unreadable; expected the stats.csv that flipsim run writes");
+    std::string line;
+    if (!std::getline(in, line)) throw InputError(path, "1", "empty file; expected a header line of column names");
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const std::vector<std::string> header = split(line);
+    for (const char* need : {"frame", "time", "liquid_volume", "kinetic_energy", "max_speed", "max_divergence", "pressure_iterations"}) {
+        bool found = false;
+        for (const std::string& h : header) found = found || h == need;
+        if (!found) throw InputError(path, "1", std::string("missing column '") + need + "' in the header (expected the header flipsim run writes)");
+    }
+    int lineno = 1, rows = 0;
+    while (std::getline(in, line)) {
+        ++lineno;
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        if (line.empty()) continue;
+        const std::vector<std::string> f = split(line);
+        if (f.size() != header.size())
+            throw InputError(path, std::to_string(lineno), "expected " + std::to_string(header.size()) +
+                                                               " comma-separated values (one per header column), got " + std::to_string(f.size()));
+        for (size_t c = 0; c < f.size(); ++c) {
+            char* end = nullptr;
+            const char* s = f[c].c_str();
+            std::strtod(s, &end);
+            if (f[c].empty() || *end != '\0')
+                throw InputError(path, std::to_string(lineno), "column '" + header[c] + "': expected a number, got '" + f[c] + "'");
+        }
+        ++rows;
+    }
+    if (rows == 0) throw InputError(path, std::to_string(lineno), "no rows after the header: the run wrote no frame yet");
+}
+
+}  // namespace
+
+int plot_command(const PlotOptions& o) {
+    return guarded([&] {
+        std::error_code ec;
+        if (!fs::is_directory(o.out_dir, ec)) throw InputError(o.out_dir, "", "no such folder; expected the output folder of a flipsim run");
+        const std::string stats = (fs::path(o.out_dir) / "stats.csv").string();
+        check_stats_csv(stats);
+        const std::string plots = (fs::path(o.out_dir) / "plots").string();
+        io::prepare_output_dir(plots);
+        // Debian's Python has Debian's matplotlib; FLIPSIM_PYTHON picks another.
+        std::string python;
+        if (const char* env = std::getenv("FLIPSIM_PYTHON"); env && *env) python = env;
+        else if (::access("/usr/bin/python3", X_OK) == 0) python = "/usr/bin/python3";
+        else python = io::find_program("python3");
+        const std::string hint = "flipsim plot needs Python 3 with matplotlib (Debian: apt install python3-matplotlib; "
+                                 "or set FLIPSIM_PYTHON to a python3 that has it)";
+        if (python.empty()) throw std::runtime_error("python3 not found: " + hint);
+        std::string out, err;
+        const int status = io::run_program({python, "-c", kPlotScript, stats, plots, std::to_string(o.width), std::to_string(o.height)}, &out, &err);
+        if (status == 3 || status == 127) throw std::runtime_error((status == 127 ? "cannot start " + python : err.substr(0, err.find('\n'))) + ": " + hint);
+        if (status != 0) throw std::runtime_error("the plot script failed (exit status " + std::to_string(status) + "): " + err);
+        if (!o.quiet) std::fprintf(stderr, "flipsim: plots of %s:\n%s", stats.c_str(), out.c_str());
+        return 0;
+    });
+}
+
+}  // namespace flipsim::cli

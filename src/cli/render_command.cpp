@@ -1,0 +1,65 @@
+/// `flipsim render OUT_DIR`: renders or re-renders a finished run's previews from its saved
+/// surfaces (or its particles where it saved no surface), without simulating, and rebuilds the
+/// movie. The images are the run's own, byte for byte, with the same settings.
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/commands.h"
+#include "cli/guarded.h"
+#include "cli/run_folder.h"
+#include "flipsim/core/error.h"
+#include "flipsim/core/parallel.h"
+#include "io/output.h"
+#include "io/ply.h"
+#include "render/preview_outputs.h"
+#include "surface/frame_outputs.h"
+#include "surface/mesh_file.h"
+
+namespace flipsim::cli {
+
+namespace fs = std::filesystem;
+
+int render_command(const RenderOptions& o) {
+    return guarded([&] {
+        Scene scene = load_run_scene(o.out_dir, o.sets, {"output.preview."}, "flipsim render");
+        const auto [first, last] = parse_frames(o.frames, scene.output.frames);
+        ThreadLimit limit(o.threads);
+        io::prepare_output_dir((fs::path(o.out_dir) / "preview").string());
+        const render::PreviewRenderer renderer(scene);
+        // Frames side by side, two per thread: the PNG encoding of one overlaps the tracing
+        // of another (each frame holds one mesh and one image).
+        const int side_by_side = 2 * (o.threads > 0 ? o.threads : default_thread_count());
+        const int code = for_each_frame(first, last, side_by_side, o.quiet, "render " + o.out_dir, "rendered in " + o.out_dir, [&](int frame) {
+            // What the run drew: its surface mesh where it saved one, else its particles.
+            render::PreviewContent content;
+            surface::SurfaceMesh mesh;
+            Particles particles;
+            const fs::path ply = fs::path(o.out_dir) / surface::surface_frame_name(frame, MeshFormat::Ply);
+            const fs::path obj = fs::path(o.out_dir) / surface::surface_frame_name(frame, MeshFormat::Obj);
+            const fs::path pts = fs::path(o.out_dir) / io::particle_frame_name(frame);
+            if (fs::exists(ply)) {
+                mesh = surface::read_mesh_ply(ply.string());
+                content.liquid = &mesh;
+            } else if (fs::exists(obj)) {
+                mesh = surface::read_mesh_obj(obj.string());
+                content.liquid = &mesh;
+            } else if (fs::exists(pts)) {
+                particles = io::read_particles_ply(pts.string());
+                content.particles = &particles;
+            } else {
+                throw InputError(ply.string(), "", "missing, and so is " + pts.string() +
+                                                      ": nothing to render this frame from (the run saved neither a surface nor particles)");
+            }
+            render::write_preview_frame(o.out_dir, renderer, content, frame, scene.output.fps);
+            return content.liquid ? mesh.positions.size() : particles.size();
+        });
+        if (code == 0 && scene.output.preview.movie) {
+            const std::string warning = render::make_movie(o.out_dir, scene.output.fps);
+            if (!warning.empty()) std::fprintf(stderr, "flipsim: warning: %s\n", warning.c_str());
+        }
+        return code;
+    });
+}
+
+}  // namespace flipsim::cli

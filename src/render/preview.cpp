@@ -1,0 +1,578 @@
+#include "render/preview.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "flipsim/geometry/mesh.h"
+#include "flipsim/geometry/transform.h"
+#include "io/mesh_io.h"
+#include "io/output.h"
+
+namespace flipsim::render {
+
+std::string preview_frame_name(int frame) { return io::frame_file_name("preview", frame, "png"); }
+
+namespace {
+
+using V = Vec3<float>;
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr double kPi = 3.14159265358979323846;
+
+V unit(const V& v) { return v / std::sqrt(dot(v, v)); }
+V mul(const V& a, const V& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
+V vexp(const V& a) { return {std::exp(a.x), std::exp(a.y), std::exp(a.z)}; }
+V mix(const V& a, const V& b, float t) { return a + (b - a) * t; }
+V to_v(const Vec3d& d) { return {float(d.x), float(d.y), float(d.z)}; }
+
+/// A triangle mesh with a normal per vertex, as the renderer draws it.
+struct RenderMesh {
+    std::vector<V> pos, nrm;
+    std::vector<std::array<uint32_t, 3>> tri;
+
+    void quad(V a, V b, V c, V d, V n) {  // counter-clockwise seen from where n points
+        const uint32_t o = uint32_t(pos.size());
+        for (const V& p : {a, b, c, d}) { pos.push_back(p); nrm.push_back(n); }
+        tri.push_back({o, o + 1, o + 2});
+        tri.push_back({o, o + 2, o + 3});
+    }
+};
+
+enum class Material : uint8_t { Liquid, Particles, Floor, Wall, Ground, Obstacle };
+
+/// Obstacle meshes at their reference placement (t = 0 without motion).
+RenderMesh box_mesh(const Shape& s) {
+    RenderMesh m;
+    auto corner = [&](int n) {
+        Vec3d p{(n & 1) ? s.max.x : s.min.x, (n & 2) ? s.max.y : s.min.y, (n & 4) ? s.max.z : s.min.z};
+        return to_v(s.rotated ? s.center + s.rotation * (p - s.center) : p);
+    };
+    auto normal = [&](Vec3d n) { return to_v(s.rotated ? s.rotation * n : n); };
+    // Each face's corners counter-clockwise seen from outside.
+    m.quad(corner(0), corner(4), corner(6), corner(2), normal({-1, 0, 0}));
+    m.quad(corner(1), corner(3), corner(7), corner(5), normal({1, 0, 0}));
+    m.quad(corner(0), corner(1), corner(5), corner(4), normal({0, -1, 0}));
+    m.quad(corner(2), corner(6), corner(7), corner(3), normal({0, 1, 0}));
+    m.quad(corner(0), corner(2), corner(3), corner(1), normal({0, 0, -1}));
+    m.quad(corner(4), corner(5), corner(7), corner(6), normal({0, 0, 1}));
+    return m;
+}
+
+RenderMesh sphere_mesh(const Shape& s) {
+    RenderMesh m;
+    const int rings = 32, segs = 64;
+    for (int r = 0; r <= rings; ++r)
+        for (int k = 0; k <= segs; ++k) {
+            const double th = kPi * r / rings, ph = 2 * kPi * k / segs;
+            const Vec3d n{std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)};
+            m.pos.push_back(to_v(s.center + n * s.radius));
+            m.nrm.push_back(to_v(n));
+        }
+    for (int r = 0; r < rings; ++r)
+        for (int k = 0; k < segs; ++k) {
+            const uint32_t a = uint32_t(r * (segs + 1) + k), b = a + 1, c = a + uint32_t(segs + 1), d = c + 1;
+            m.tri.push_back({a, b, d});
+            m.tri.push_back({a, d, c});
+        }
+    return m;
+}
+
+RenderMesh cylinder_mesh(const Shape& s) {
+    RenderMesh m;
+    Vec3d ax{0, 0, 0}, e1{0, 0, 0}, e2;
+    ax[s.axis] = 1;
+    e1[(s.axis + 1) % 3] = 1;
+    e2 = cross(ax, e1);
+    auto place = [&](const Vec3d& local) { return to_v(s.center + (s.rotated ? s.rotation * local : local)); };
+    auto dir = [&](const Vec3d& local) { return to_v(s.rotated ? s.rotation * local : local); };
+    const int segs = 64;
+    const double h = 0.5 * s.height;
+    for (int k = 0; k < segs; ++k) {
+        const double p0 = 2 * kPi * k / segs, p1 = 2 * kPi * (k + 1) / segs;
+        const Vec3d r0 = e1 * std::cos(p0) + e2 * std::sin(p0), r1 = e1 * std::cos(p1) + e2 * std::sin(p1);
+        const uint32_t o = uint32_t(m.pos.size());
+        for (const Vec3d& p : {r0 * s.radius - ax * h, r1 * s.radius - ax * h, r1 * s.radius + ax * h, r0 * s.radius + ax * h})
+            m.pos.push_back(place(p));
+        for (const Vec3d& n : {r0, r1, r1, r0}) m.nrm.push_back(dir(n));
+        m.tri.push_back({o, o + 3, o + 2});
+        m.tri.push_back({o, o + 2, o + 1});
+        // Caps: a fan of flat triangles each.
+        for (int cap = 0; cap < 2; ++cap) {
+            const double sg = cap ? 1.0 : -1.0;
+            const uint32_t c = uint32_t(m.pos.size());
+            for (const Vec3d& p : {ax * (sg * h), r0 * s.radius + ax * (sg * h), r1 * s.radius + ax * (sg * h)}) {
+                m.pos.push_back(place(p));
+                m.nrm.push_back(dir(ax * sg));
+            }
+            if (cap) m.tri.push_back({c, c + 2, c + 1}); else m.tri.push_back({c, c + 1, c + 2});
+        }
+    }
+    return m;
+}
+
+/// The plane clipped to the domain box (a convex polygon, fanned).
+RenderMesh plane_mesh(const Shape& s, const Vec3d& lo, const Vec3d& hi) {
+    RenderMesh m;
+    std::vector<Vec3d> pts;
+    for (int axis = 0; axis < 3; ++axis)
+        for (int n = 0; n < 4; ++n) {  // the 4 box edges along this axis
+            const int b = (axis + 1) % 3, c = (axis + 2) % 3;
+            Vec3d p0, p1;
+            p0[b] = p1[b] = (n & 1) ? hi[b] : lo[b];
+            p0[c] = p1[c] = (n & 2) ? hi[c] : lo[c];
+            p0[axis] = lo[axis];
+            p1[axis] = hi[axis];
+            const double d0 = dot(p0 - s.point, s.normal), d1 = dot(p1 - s.point, s.normal);
+            if ((d0 <= 0) != (d1 <= 0)) pts.push_back(p0 + (p1 - p0) * (d0 / (d0 - d1)));
+        }
+    if (pts.size() < 3) return m;
+    Vec3d c{0, 0, 0};
+    for (const Vec3d& p : pts) c += p;
+    c = c / double(pts.size());
+    Vec3d e1 = cross(s.normal, std::abs(s.normal.x) < 0.9 ? Vec3d{1, 0, 0} : Vec3d{0, 1, 0});
+    e1 = e1 / length(e1);
+    const Vec3d e2 = cross(s.normal, e1);
+    std::sort(pts.begin(), pts.end(), [&](const Vec3d& p, const Vec3d& q) {
+        return std::atan2(dot(p - c, e2), dot(p - c, e1)) < std::atan2(dot(q - c, e2), dot(q - c, e1));
+    });
+    m.pos.push_back(to_v(c));
+    m.nrm.push_back(to_v(s.normal));
+    for (const Vec3d& p : pts) { m.pos.push_back(to_v(p)); m.nrm.push_back(to_v(s.normal)); }
+    for (uint32_t k = 0; k < pts.size(); ++k)
+        m.tri.push_back({0, 1 + k, 1 + (k + 1) % uint32_t(pts.size())});
+    return m;
+}
+
+/// A mesh file's triangles placed as the scene places them; smooth normals except across
+/// edges sharper than 40°, where each triangle keeps its own.
+RenderMesh file_mesh(const Shape& s) {
+    TriangleMesh t = io::read_mesh(s.placement.path);
+    transform_mesh(t, s.placement.scale, rotation_xyz_degrees(s.placement.rotate_degrees), s.placement.translate);
+    std::vector<Vec3d> vn(t.vertices.size(), Vec3d{0, 0, 0}), fn(t.triangles.size());
+    for (size_t f = 0; f < t.triangles.size(); ++f) {
+        const auto& tr = t.triangles[f];
+        const Vec3d n = cross(t.vertices[tr[1]] - t.vertices[tr[0]], t.vertices[tr[2]] - t.vertices[tr[0]]);
+        for (uint32_t v : tr) vn[v] += n;  // area-weighted
+        const double l = length(n);
+        fn[f] = l > 0 ? n / l : Vec3d{0, 0, 0};
+    }
+    RenderMesh m;
+    for (size_t f = 0; f < t.triangles.size(); ++f) {
+        const uint32_t o = uint32_t(m.pos.size());
+        for (uint32_t v : t.triangles[f]) {
+            const double l = length(vn[v]);
+            const Vec3d n = l > 0 && dot(vn[v] / l, fn[f]) > 0.766 ? vn[v] / l : fn[f];
+            m.pos.push_back(to_v(t.vertices[v]));
+            m.nrm.push_back(to_v(n));
+        }
+        m.tri.push_back({o, o + 1, o + 2});
+    }
+    return m;
+}
+
+uint32_t hash32(uint32_t x) {  // lowbias32 (Wellons)
+    x ^= x >> 16; x *= 0x7feb352dU; x ^= x >> 15; x *= 0x846ca68bU; x ^= x >> 16;
+    return x;
+}
+
+/// Per-sample random numbers: a counter hashed, so every pixel's stream is its own.
+struct Rng {
+    uint32_t state;
+    float next() { state = hash32(state + 0x9e3779b9U); return float(state >> 8) * (1.0f / 16777216.0f); }
+};
+
+float aces(float x) { return std::clamp((x * (2.51f * x + 0.03f)) / (x * (2.43f * x + 0.59f) + 0.14f), 0.0f, 1.0f); }
+uint8_t to_srgb8(float linear) {
+    const float c = aces(linear);
+    const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+    return uint8_t(std::lround(std::clamp(s, 0.0f, 1.0f) * 255.0f));
+}
+
+/// Blue at rest through cyan, green and yellow to red at `ref`.
+V speed_colour(float speed, float ref) {
+    static const V ramp[5] = {{0.05f, 0.15f, 0.75f}, {0.05f, 0.6f, 0.85f}, {0.2f, 0.75f, 0.25f}, {0.95f, 0.8f, 0.1f}, {0.85f, 0.1f, 0.05f}};
+    const float t = std::clamp(speed / ref, 0.0f, 1.0f) * 4.0f;
+    const int i = std::min(3, int(t));
+    return mix(ramp[i], ramp[i + 1], t - float(i));
+}
+
+struct Hit {
+    bool hit = false;
+    float t = kInf, u = 0, v = 0;
+    unsigned geom = RTC_INVALID_GEOMETRY_ID, prim = 0;
+    V ng;  ///< Embree's geometric normal (used for particles)
+};
+
+}  // namespace
+
+struct PreviewRenderer::Impl {
+    Scene scene;
+    Camera camera;
+    RTCDevice device = nullptr;
+    V up, sun;           ///< unit directions
+    float size = 1;      ///< the domain's largest extent
+    float eps = 1e-4f;   ///< ray offset
+    V sigma;             ///< water absorption per metre
+    float speed_ref = 1;
+    struct Static {
+        RenderMesh mesh;
+        Material mat;
+        V albedo;
+    };
+    std::vector<Static> statics;     ///< tank faces and ground
+    std::vector<RenderMesh> obstacles;  ///< reference placement
+    int floor_axis = 1;
+    float floor_tile = 0.125f;
+    Vec3d lo, hi;
+
+    /// One frame's Embree scene and its geometry IDs' materials and meshes.
+    struct Frame {
+        RTCScene rtc = nullptr;
+        std::vector<Material> mat;
+        std::vector<const RenderMesh*> mesh;  ///< null for the liquid and the particles
+        std::vector<V> albedo;
+        const surface::SurfaceMesh* liquid = nullptr;
+        const Particles* particles = nullptr;
+        std::vector<RenderMesh> moved;  ///< obstacles placed at the frame's time
+        ~Frame() { if (rtc) rtcReleaseScene(rtc); }
+    };
+
+    Hit intersect(const Frame& f, const V& o, const V& d, float tnear) const {
+        RTCIntersectContext ctx;
+        rtcInitIntersectContext(&ctx);
+        RTCRayHit rh;
+        rh.ray.org_x = o.x; rh.ray.org_y = o.y; rh.ray.org_z = o.z;
+        rh.ray.dir_x = d.x; rh.ray.dir_y = d.y; rh.ray.dir_z = d.z;
+        rh.ray.tnear = tnear;
+        rh.ray.tfar = kInf;
+        rh.ray.time = 0;
+        rh.ray.mask = 0xFFFFFFFFu;
+        rh.ray.id = 0;
+        rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(f.rtc, &ctx, &rh);
+        Hit h;
+        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return h;
+        h.hit = true;
+        h.t = rh.ray.tfar;
+        h.u = rh.hit.u;
+        h.v = rh.hit.v;
+        h.geom = rh.hit.geomID;
+        h.prim = rh.hit.primID;
+        h.ng = {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z};
+        return h;
+    }
+
+    V sky(const V& d) const {
+        const float h = dot(d, up);
+        V c = h >= 0 ? mix(V{0.72f, 0.80f, 0.90f}, V{0.16f, 0.34f, 0.72f}, std::pow(h, 0.6f)) : V{0.32f, 0.31f, 0.30f};
+        if (dot(d, sun) > 0.99756f) c += V{18.0f, 17.0f, 15.0f};  // the sun's disk (4°): highlights on the water
+        return c;
+    }
+
+    V sample_sun(Rng& rng) const {
+        // A direction within the sun's 4° disk (uniform in the disk's tangent plane).
+        const V e1 = unit(std::abs(sun.x) < 0.9f ? cross(sun, V{1, 0, 0}) : cross(sun, V{0, 1, 0}));
+        const V e2 = cross(sun, e1);
+        const float r = 0.0699f * std::sqrt(rng.next()), a = 6.2831853f * rng.next();
+        return unit(sun + e1 * (r * std::cos(a)) + e2 * (r * std::sin(a)));
+    }
+
+    /// Liquid surface normal at a hit: interpolated (outward) and geometric (outward).
+    void liquid_normals(const Frame& f, const Hit& h, V& ns, V& ng) const {
+        const auto& tr = f.liquid->triangles[h.prim];
+        const auto& P = f.liquid->positions;
+        const auto& N = f.liquid->normals;
+        auto v3 = [](const std::array<float, 3>& a) { return V{a[0], a[1], a[2]}; };
+        const V p0 = v3(P[tr[0]]), p1 = v3(P[tr[1]]), p2 = v3(P[tr[2]]);
+        ng = unit(cross(p1 - p0, p2 - p0));
+        const V n = v3(N[tr[0]]) * (1 - h.u - h.v) + v3(N[tr[1]]) * h.u + v3(N[tr[2]]) * h.v;
+        const float l2 = dot(n, n);
+        ns = l2 > 0 ? n / std::sqrt(l2) : ng;
+    }
+
+    /// Sunlight reaching a point along `l`: 0 behind an opaque surface; through the liquid,
+    /// dimmed by absorption over the length travelled inside it (up to 4 crossings).
+    V transmission(const Frame& f, V o, const V& l) const {
+        V T{1, 1, 1};
+        float inside_from = 0;  // distance along the ray where the current inside stretch began
+        bool inside = false, first = true;
+        float travelled = 0;
+        for (int k = 0; k < 4; ++k) {
+            const Hit h = intersect(f, o, l, eps);
+            if (!h.hit) return T;
+            if (f.mat[h.geom] != Material::Liquid) return {0, 0, 0};
+            V ns, ng;
+            liquid_normals(f, h, ns, ng);
+            const bool entering = dot(l, ng) < 0;
+            if (first && !entering) inside = true;  // the point lies in the liquid
+            first = false;
+            if (entering) {
+                inside = true;
+                inside_from = travelled + h.t;
+            } else if (inside) {
+                T = mul(T, vexp(sigma * -(travelled + h.t - inside_from)));
+                inside = false;
+            }
+            travelled += h.t;
+            o = o + l * h.t;
+        }
+        return T;
+    }
+
+    V diffuse(const Frame& f, const V& p, const V& n, const V& albedo, Rng& rng, bool shadows) const {
+        const V l = sample_sun(rng);
+        const float ndl = dot(n, l);
+        V direct{0, 0, 0};
+        if (ndl > 0) direct = mul(V{1.55f, 1.5f, 1.4f} * ndl, shadows ? transmission(f, p + n * eps, l) : V{1, 1, 1});
+        const V ambient = V{0.30f, 0.34f, 0.42f} * (0.6f + 0.4f * dot(n, up));
+        return mul(albedo, direct + ambient);
+    }
+
+    V radiance(const Frame& f, const V& o, const V& d, int depth, bool inside, Rng& rng) const {
+        const Hit h = intersect(f, o, d, 0.0f);
+        if (!h.hit) return inside ? V{0, 0, 0} : sky(d);
+        const V att = inside ? vexp(sigma * -h.t) : V{1, 1, 1};
+        const V p = o + d * h.t;
+        const Material m = f.mat[h.geom];
+        if (m == Material::Liquid) {
+            V ns, ng;
+            liquid_normals(f, h, ns, ng);
+            const bool entering = dot(d, ng) < 0;
+            V n = entering ? ns : -ns;
+            const V g = entering ? ng : -ng;  // geometric normal on the ray's side
+            if (dot(n, d) >= 0) n = g;        // interpolation past the silhouette
+            const float eta = entering ? 1.0f / 1.33f : 1.33f;
+            const float ci = -dot(d, n);
+            const float k = 1 - eta * eta * (1 - ci * ci);
+            const V r = d + n * (2 * ci);
+            float F = 1;
+            V t{0, 0, 0};
+            if (k > 0) {
+                const float ct = std::sqrt(k);
+                t = unit(d * eta + n * (eta * ci - ct));
+                const float c = entering ? ci : ct;
+                F = 0.02f + 0.98f * std::pow(1 - c, 5.0f);
+            }
+            const V above = p + g * eps, below = p - g * eps;
+            const V deep{0.0f, 0.05f, 0.08f};  // what a ray lost inside the liquid shows
+            if (depth >= 6) return mul(att, inside ? deep : sky(r) * F);
+            if (F >= 1) return mul(att, radiance(f, above, r, depth + 1, inside, rng));  // total internal reflection
+            // The first hit traces both rays; deeper ones trace the refraction and take the
+            // reflection from the sky (or the deep colour inside), which keeps the rays per
+            // pixel bounded and the image free of the noise a random choice would add.
+            const V reflected = depth == 0 ? radiance(f, above, r, depth + 1, inside, rng) : (inside ? deep : sky(r));
+            return mul(att, reflected * F + radiance(f, below, t, depth + 1, !inside, rng) * (1 - F));
+        }
+        V n, albedo = f.albedo[h.geom];
+        if (m == Material::Particles) {
+            n = unit(h.ng);
+            const size_t q = h.prim;
+            const Particles& P = *f.particles;
+            albedo = speed_colour(std::sqrt(P.vx[q] * P.vx[q] + P.vy[q] * P.vy[q] + P.vz[q] * P.vz[q]), speed_ref);
+        } else {
+            const RenderMesh& rm = *f.mesh[h.geom];
+            const auto& tr = rm.tri[h.prim];
+            n = unit(rm.nrm[tr[0]] * (1 - h.u - h.v) + rm.nrm[tr[1]] * h.u + rm.nrm[tr[2]] * h.v);
+            if (m == Material::Floor) {
+                const int b = (floor_axis + 1) % 3, c = (floor_axis + 2) % 3;
+                const int ti = int(std::floor((p[b] - float(lo[b])) / floor_tile)), tj = int(std::floor((p[c] - float(lo[c])) / floor_tile));
+                if ((ti + tj) & 1) albedo = albedo * 0.82f;
+            }
+        }
+        if (dot(n, d) > 0) n = -n;  // planes and walls are seen from either side
+        return mul(att, diffuse(f, p, n, albedo, rng, depth <= 2));
+    }
+};
+
+PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Impl>()) {
+    Impl& I = *impl_;
+    I.scene = scene;
+    I.camera = Camera::for_scene(scene);
+    I.device = rtcNewDevice(nullptr);
+    if (!I.device) throw std::runtime_error("cannot start Embree (rtcNewDevice failed)");
+    I.lo = scene.domain_min;
+    I.hi = scene.domain_max;
+    const Vec3d ext = I.hi - I.lo;
+    I.size = float(std::max({ext.x, ext.y, ext.z}));
+    I.eps = 2e-5f * I.size;
+    I.sigma = V{2.0f, 0.6f, 0.35f} / I.size;
+    const Vec3d up = scene_up(scene);
+    I.up = to_v(up);
+    Vec3d a, b;
+    horizontal_axes(up, a, b);
+    // The sun: 55° high, from the camera's left-behind side of the automatic view.
+    const double az = -20.0 * kPi / 180.0, el = 55.0 * kPi / 180.0;
+    I.sun = unit(to_v((b * std::cos(az) + a * std::sin(az)) * std::cos(el) + up * std::sin(el)));
+    I.speed_ref = float(std::sqrt(2.0 * std::max(length(scene.gravity), 1e-6) * std::abs(dot(ext, up))));
+    if (!(I.speed_ref > 0)) I.speed_ref = 1;
+
+    // The tank's faces whose inside the camera sees; the floor is the face against gravity.
+    int floor_face = 0;
+    double best = -2;
+    for (int face = 0; face < 6; ++face) {
+        Vec3d out{0, 0, 0};
+        out[face / 2] = (face & 1) ? 1 : -1;
+        if (dot(out, -up) > best) { best = dot(out, -up); floor_face = face; }
+    }
+    I.floor_axis = floor_face / 2;
+    const int fb = (I.floor_axis + 1) % 3, fc = (I.floor_axis + 2) % 3;
+    I.floor_tile = float(std::max(ext[fb], ext[fc]) / 8.0);
+    const Vec3d cam = I.camera.position;
+    for (int face = 0; face < 6; ++face) {
+        const int k = face / 2;
+        const bool high = face & 1;
+        const double plane = high ? I.hi[k] : I.lo[k];
+        if (high ? cam[k] >= plane : cam[k] <= plane) continue;  // seen from outside: left open
+        const int b1 = (k + 1) % 3, b2 = (k + 2) % 3;
+        // The liquid's mesh closes exactly on the domain's faces: the tank's faces sit a tenth
+        // of a cell outside, so a ray meets the liquid's face first instead of either at random.
+        const double out_shift = (high ? 1 : -1) * 0.1 * I.scene.grid().dx;
+        auto corner = [&](int u, int v, double shift) {
+            Vec3d p;
+            p[k] = plane + out_shift + shift;
+            p[b1] = u ? I.hi[b1] : I.lo[b1];
+            p[b2] = v ? I.hi[b2] : I.lo[b2];
+            return to_v(p);
+        };
+        Vec3d inward{0, 0, 0};
+        inward[k] = high ? -1 : 1;
+        Impl::Static st;
+        const bool is_floor = face == floor_face;
+        st.mat = is_floor ? Material::Floor : Material::Wall;
+        st.albedo = is_floor ? V{0.78f, 0.78f, 0.76f} : V{0.62f, 0.64f, 0.66f};
+        st.mesh.quad(corner(0, 0, 0), corner(1, 0, 0), corner(1, 1, 0), corner(0, 1, 0), to_v(inward));
+        I.statics.push_back(std::move(st));
+        if (is_floor) {
+            // The ground around the tank, a little below its floor.
+            Impl::Static g;
+            g.mat = Material::Ground;
+            g.albedo = V{0.20f, 0.21f, 0.20f};
+            const double R = 30.0 * I.size, drop = out_shift + (high ? 1 : -1) * 1e-3 * I.size;
+            auto gc = [&](double u, double v) {
+                Vec3d p;
+                p[k] = plane + drop;
+                p[b1] = 0.5 * (I.lo[b1] + I.hi[b1]) + u * R;
+                p[b2] = 0.5 * (I.lo[b2] + I.hi[b2]) + v * R;
+                return to_v(p);
+            };
+            g.mesh.quad(gc(-1, -1), gc(1, -1), gc(1, 1), gc(-1, 1), to_v(inward));
+            I.statics.push_back(std::move(g));
+        }
+    }
+    for (const Obstacle& o : scene.obstacles) {
+        switch (o.shape.kind) {
+        case ShapeKind::Box: I.obstacles.push_back(box_mesh(o.shape)); break;
+        case ShapeKind::Sphere: I.obstacles.push_back(sphere_mesh(o.shape)); break;
+        case ShapeKind::Cylinder: I.obstacles.push_back(cylinder_mesh(o.shape)); break;
+        case ShapeKind::Plane: I.obstacles.push_back(plane_mesh(o.shape, I.lo, I.hi)); break;
+        case ShapeKind::Mesh: I.obstacles.push_back(file_mesh(o.shape)); break;
+        }
+    }
+}
+
+PreviewRenderer::~PreviewRenderer() {
+    if (impl_ && impl_->device) rtcReleaseDevice(impl_->device);
+}
+
+const Camera& PreviewRenderer::camera() const { return impl_->camera; }
+
+Image PreviewRenderer::render(const PreviewContent& content, double time) const {
+    const Impl& I = *impl_;
+    Impl::Frame f;
+    f.rtc = rtcNewScene(I.device);
+    f.liquid = content.liquid && !content.liquid->triangles.empty() ? content.liquid : nullptr;
+    f.particles = f.liquid || !content.particles || content.particles->empty() ? nullptr : content.particles;
+    auto add = [&](RTCGeometry g, Material m, const RenderMesh* mesh, V albedo) {
+        rtcCommitGeometry(g);
+        const unsigned id = rtcAttachGeometry(f.rtc, g);
+        rtcReleaseGeometry(g);
+        if (f.mat.size() <= id) { f.mat.resize(id + 1); f.mesh.resize(id + 1); f.albedo.resize(id + 1); }
+        f.mat[id] = m;
+        f.mesh[id] = mesh;
+        f.albedo[id] = albedo;
+    };
+    auto add_triangles = [&](const float* xyz, size_t nv, const uint32_t* idx, size_t nt, Material m, const RenderMesh* mesh, V albedo) {
+        if (nt == 0) return;
+        RTCGeometry g = rtcNewGeometry(I.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), nv));
+        auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nt));
+        std::copy(xyz, xyz + 3 * nv, vb);
+        std::copy(idx, idx + 3 * nt, ib);
+        add(g, m, mesh, albedo);
+    };
+    auto add_mesh = [&](const RenderMesh& rm, Material m, V albedo) {
+        add_triangles(&rm.pos[0].x, rm.pos.size(), rm.tri.data()->data(), rm.tri.size(), m, &rm, albedo);
+    };
+    static_assert(sizeof(V) == 3 * sizeof(float) && sizeof(std::array<float, 3>) == 3 * sizeof(float));
+    if (f.liquid)
+        add_triangles(f.liquid->positions.data()->data(), f.liquid->positions.size(), f.liquid->triangles.data()->data(),
+                      f.liquid->triangles.size(), Material::Liquid, nullptr, {});
+    if (f.particles) {
+        const Particles& P = *f.particles;
+        RTCGeometry g = rtcNewGeometry(I.device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), P.size()));
+        // Spheres of 0.35 dx: at 8 particles per cell they touch their neighbours.
+        const float r = float(0.35 * I.scene.grid().dx);
+        for (size_t q = 0; q < P.size(); ++q) {
+            vb[4 * q] = P.x[q]; vb[4 * q + 1] = P.y[q]; vb[4 * q + 2] = P.z[q]; vb[4 * q + 3] = r;
+        }
+        add(g, Material::Particles, nullptr, {});
+    }
+    for (const Impl::Static& s : I.statics) add_mesh(s.mesh, s.mat, s.albedo);
+    f.moved.reserve(I.obstacles.size());
+    const V obstacle_albedo{0.72f, 0.36f, 0.22f};
+    for (size_t n = 0; n < I.obstacles.size(); ++n) {
+        const Obstacle& o = I.scene.obstacles[n];
+        if (o.motion.kind == MotionKind::Static) {
+            add_mesh(I.obstacles[n], Material::Obstacle, obstacle_albedo);
+            continue;
+        }
+        const RigidTransform T = o.motion.at(time, o.pivot);
+        RenderMesh m = I.obstacles[n];
+        for (V& p : m.pos) p = to_v(T.apply(Vec3d(p)));
+        for (V& q : m.nrm) q = to_v(T.R * Vec3d(q));
+        f.moved.push_back(std::move(m));
+        add_mesh(f.moved.back(), Material::Obstacle, obstacle_albedo);
+    }
+    rtcCommitScene(f.rtc);
+    if (const RTCError e = rtcGetDeviceError(I.device); e != RTC_ERROR_NONE)
+        throw std::runtime_error("Embree failed to build the preview scene (error " + std::to_string(int(e)) + ")");
+
+    const Camera& cam = I.camera;
+    Image img(cam.width, cam.height);
+    const int spp = I.scene.output.preview.samples;
+    const V origin = to_v(cam.position);
+    // The camera's ray directions, as Camera::ray_direction gives them, without its tangents per ray.
+    const double ty = std::tan(0.5 * cam.fov_degrees * kPi / 180.0), tx = ty * double(cam.width) / double(cam.height);
+    const V rx = to_v(cam.right * (2.0 * tx / double(cam.width))), uy = to_v(cam.up * (-2.0 * ty / double(cam.height)));
+    const V corner = to_v(cam.forward - cam.right * tx + cam.up * ty);
+    tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 2), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y)
+            for (int x = 0; x < cam.width; ++x) {
+                const uint32_t pixel = uint32_t(y) * uint32_t(cam.width) + uint32_t(x);
+                // Sub-pixel positions: the R2 sequence shifted per pixel (stratified, no grid pattern).
+                const float sx = float(hash32(pixel * 2 + 1) >> 8) * (1.0f / 16777216.0f);
+                const float sy = float(hash32(pixel * 2 + 2) >> 8) * (1.0f / 16777216.0f);
+                V sum{0, 0, 0};
+                for (int s = 0; s < spp; ++s) {
+                    const float jx = std::fmod(sx + 0.7548777f * float(s), 1.0f), jy = std::fmod(sy + 0.5698403f * float(s), 1.0f);
+                    Rng rng{hash32(pixel * 1031u + uint32_t(s) * 0x632be5abU + 7u)};
+                    const V d = unit(corner + rx * (float(x) + jx) + uy * (float(y) + jy));
+                    sum += I.radiance(f, origin, d, 0, false, rng);
+                }
+                sum = sum / float(spp);
+                img.set(x, y, {to_srgb8(sum.x), to_srgb8(sum.y), to_srgb8(sum.z)});
+            }
+    });
+    return img;
+}
+
+}  // namespace flipsim::render
