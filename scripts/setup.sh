@@ -9,7 +9,8 @@ cd "$(dirname "$0")/.."
 MODE="${1:-run}"
 BUILD_DIR="${FLIPSIM_BUILD_DIR:-build}"
 PACKAGES=(cmake g++ make ninja-build pkg-config libtbb-dev nlohmann-json3-dev libcli11-dev
-          libgtest-dev libgmock-dev libbenchmark-dev libopenvdb-dev libboost-iostreams-dev)
+          libgtest-dev libgmock-dev libbenchmark-dev libopenvdb-dev libboost-iostreams-dev
+          libembree-dev libstb-dev ffmpeg python3-matplotlib)
 # The test suite also opens the outputs in the programs users load them in (ctest label "clients").
 if [ "$MODE" = test ]; then
     PACKAGES+=(python3-openvdb blender paraview python3-paraview)
