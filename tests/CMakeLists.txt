@@ -34,6 +34,13 @@ target_compile_definitions(flipsim_surface_tests PRIVATE FLIPSIM_BIN="$<TARGET_F
 add_dependencies(flipsim_surface_tests flipsim_cli)
 gtest_discover_tests(flipsim_surface_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
 
+# The previews, figures and plots (src/render: Embree, stb; `flipsim plot` runs matplotlib).
+add_executable(flipsim_render_tests render/render_test.cpp cli/render_cli_test.cpp)
+target_link_libraries(flipsim_render_tests PRIVATE flipsim flipsim_io flipsim_surface flipsim_render GTest::gtest_main flipsim_warnings)
+target_compile_definitions(flipsim_render_tests PRIVATE FLIPSIM_BIN="$<TARGET_FILE:flipsim_cli>")
+add_dependencies(flipsim_render_tests flipsim_cli)
+gtest_discover_tests(flipsim_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
+
 # Long runs, labelled "slow" (`ctest -LE slow` skips them; the default test command runs all).
 add_executable(flipsim_slow_tests slow/volume_test.cpp)
 target_link_libraries(flipsim_slow_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
