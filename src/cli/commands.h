@@ -56,7 +56,7 @@ struct FigureOptions {
     std::string name;                  ///< "bunny-blend"
     std::string out;                   ///< empty: out/figure_bunny_blend
     std::string scene;                 ///< empty: scenes/bunny_drop_64.json of the source tree
-    std::vector<double> times{0.4, 1.2};  ///< simulated seconds, one row each
+    std::vector<double> times{0.2, 1.0};  ///< simulated seconds, one row each
     int samples = 16;
     int threads = 0;
     bool quiet = false;

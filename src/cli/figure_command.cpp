@@ -44,7 +44,7 @@ int figure_command(const FigureOptions& o) {
         const std::string scene_file = o.scene.empty() ? std::string(FLIPSIM_SOURCE_DIR) + "/scenes/bunny_drop_64.json" : o.scene;
         const std::vector<double> ratios = {0.0, 0.3, 0.6, 1.0};
         if (o.times.size() < 1 || o.times.size() > 4)
-            throw InputError("--times", "", "expected 1 to 4 simulated times in seconds, e.g. 0.4,1.2");
+            throw InputError("--times", "", "expected 1 to 4 simulated times in seconds, e.g. 0.2,1.0");
         std::vector<Scene> scenes;
         for (double r : ratios) {
             std::vector<io::Override> ov = {{"solver.transfer", "flip"}, {"solver.flip_ratio", ratio_text(r)},

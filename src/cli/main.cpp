@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
     fg->add_option("name", fig.name, "the figure: bunny-blend")->required();
     fg->add_option("--out,-o", fig.out, "output folder (default out/figure_bunny_blend)");
     fg->add_option("--scene", fig.scene, "the scene to blend (default scenes/bunny_drop_64.json)");
-    fg->add_option("--times", fig.times, "simulated times of the rows in seconds (default 0.4,1.2)")->delimiter(',');
+    fg->add_option("--times", fig.times, "simulated times of the rows in seconds (default 0.2,1.0)")->delimiter(',');
     fg->add_option("--samples", fig.samples, "rays per pixel (default 16)")->check(CLI::Range(1, 1024));
     fg->add_option("--threads", fig.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     fg->add_flag("--quiet,-q", fig.quiet, "print nothing but errors");

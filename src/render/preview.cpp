@@ -426,20 +426,24 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     const int fb = (I.floor_axis + 1) % 3, fc = (I.floor_axis + 2) % 3;
     I.floor_tile = float(std::max(ext[fb], ext[fc]) / 8.0);
     const Vec3d cam = I.camera.position;
+    const int top_face = floor_face ^ 1;
     for (int face = 0; face < 6; ++face) {
         const int k = face / 2;
         const bool high = face & 1;
         const double plane = high ? I.hi[k] : I.lo[k];
-        if (high ? cam[k] >= plane : cam[k] <= plane) continue;  // seen from outside: left open
+        // A tank: open at the top, and the walls the camera sees from outside left out.
+        if (face == top_face || (high ? cam[k] >= plane : cam[k] <= plane)) continue;
         const int b1 = (k + 1) % 3, b2 = (k + 2) % 3;
         // The liquid's mesh closes exactly on the domain's faces: the tank's faces sit a tenth
         // of a cell outside, so a ray meets the liquid's face first instead of either at random.
         const double out_shift = (high ? 1 : -1) * 0.1 * I.scene.grid().dx;
+        // Each face reaches as far out as its neighbours are shifted, so no light leaks between them.
+        const double reach = std::abs(out_shift);
         auto corner = [&](int u, int v, double shift) {
             Vec3d p;
             p[k] = plane + out_shift + shift;
-            p[b1] = u ? I.hi[b1] : I.lo[b1];
-            p[b2] = v ? I.hi[b2] : I.lo[b2];
+            p[b1] = u ? I.hi[b1] + reach : I.lo[b1] - reach;
+            p[b2] = v ? I.hi[b2] + reach : I.lo[b2] - reach;
             return to_v(p);
         };
         Vec3d inward{0, 0, 0};
