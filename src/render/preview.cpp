@@ -216,6 +216,7 @@ struct PreviewRenderer::Impl {
     Camera camera;
     RTCDevice device = nullptr;
     V up, sun;           ///< unit directions
+    V sun_e1, sun_e2;    ///< the sun disk's plane
     float size = 1;      ///< the domain's largest extent
     float eps = 1e-4f;   ///< ray offset
     V sigma;             ///< water absorption per metre
@@ -279,33 +280,33 @@ struct PreviewRenderer::Impl {
 
     V sample_sun(Rng& rng) const {
         // A direction within the sun's 4° disk (uniform in the disk's tangent plane).
-        const V e1 = unit(std::abs(sun.x) < 0.9f ? cross(sun, V{1, 0, 0}) : cross(sun, V{0, 1, 0}));
-        const V e2 = cross(sun, e1);
         const float r = 0.0699f * std::sqrt(rng.next()), a = 6.2831853f * rng.next();
-        return unit(sun + e1 * (r * std::cos(a)) + e2 * (r * std::sin(a)));
+        return unit(sun + sun_e1 * (r * std::cos(a)) + sun_e2 * (r * std::sin(a)));
     }
 
     /// Liquid surface normal at a hit: interpolated (outward) and geometric (outward).
     void liquid_normals(const Frame& f, const Hit& h, V& ns, V& ng) const {
         const auto& tr = f.liquid->triangles[h.prim];
-        const auto& P = f.liquid->positions;
         const auto& N = f.liquid->normals;
         auto v3 = [](const std::array<float, 3>& a) { return V{a[0], a[1], a[2]}; };
-        const V p0 = v3(P[tr[0]]), p1 = v3(P[tr[1]]), p2 = v3(P[tr[2]]);
-        ng = unit(cross(p1 - p0, p2 - p0));
+        // Embree's Ng points as (v1 - v0) × (v2 - v0): outward for these counter-clockwise
+        // triangles (the sphere test fails with the other sign).
+        ng = unit(h.ng);
         const V n = v3(N[tr[0]]) * (1 - h.u - h.v) + v3(N[tr[1]]) * h.u + v3(N[tr[2]]) * h.v;
         const float l2 = dot(n, n);
         ns = l2 > 0 ? n / std::sqrt(l2) : ng;
     }
 
     /// Sunlight reaching a point along `l`: 0 behind an opaque surface; through the liquid,
-    /// dimmed by absorption over the length travelled inside it (up to 4 crossings).
+    /// dimmed by absorption over the length travelled inside it. Two crossings of the liquid's
+    /// surface are followed (out of the liquid the point lies in, or through one body of it):
+    /// the shadow of what lies beyond them is left out, for speed.
     V transmission(const Frame& f, V o, const V& l) const {
         V T{1, 1, 1};
         float inside_from = 0;  // distance along the ray where the current inside stretch began
         bool inside = false, first = true;
         float travelled = 0;
-        for (int k = 0; k < 4; ++k) {
+        for (int k = 0; k < 2; ++k) {
             const Hit h = intersect(f, o, l, eps);
             if (!h.hit) return T;
             if (f.mat[h.geom] != Material::Liquid) return {0, 0, 0};
@@ -336,7 +337,7 @@ struct PreviewRenderer::Impl {
         return mul(albedo, direct + ambient);
     }
 
-    V radiance(const Frame& f, const V& o, const V& d, int depth, bool inside, Rng& rng) const {
+    V radiance(const Frame& f, const V& o, const V& d, int depth, bool inside, bool shadows, Rng& rng) const {
         const Hit h = intersect(f, o, d, 0.0f);
         if (!h.hit) return inside ? V{0, 0, 0} : sky(d);
         const V att = inside ? vexp(sigma * -h.t) : V{1, 1, 1};
@@ -359,17 +360,19 @@ struct PreviewRenderer::Impl {
                 const float ct = std::sqrt(k);
                 t = unit(d * eta + n * (eta * ci - ct));
                 const float c = entering ? ci : ct;
-                F = 0.02f + 0.98f * std::pow(1 - c, 5.0f);
+                const float q = 1 - c, q2 = q * q;
+                F = 0.02f + 0.98f * q2 * q2 * q;
             }
             const V above = p + g * eps, below = p - g * eps;
             const V deep{0.0f, 0.05f, 0.08f};  // what a ray lost inside the liquid shows
             if (depth >= 6) return mul(att, inside ? deep : sky(r) * F);
-            if (F >= 1) return mul(att, radiance(f, above, r, depth + 1, inside, rng));  // total internal reflection
+            if (F >= 1) return mul(att, radiance(f, above, r, depth + 1, inside, shadows, rng));  // total internal reflection
             // The first hit traces both rays; deeper ones trace the refraction and take the
             // reflection from the sky (or the deep colour inside), which keeps the rays per
-            // pixel bounded and the image free of the noise a random choice would add.
-            const V reflected = depth == 0 ? radiance(f, above, r, depth + 1, inside, rng) : (inside ? deep : sky(r));
-            return mul(att, reflected * F + radiance(f, below, t, depth + 1, !inside, rng) * (1 - F));
+            // pixel bounded and the image free of the noise a random choice would add. What
+            // the reflection shows (weight F, mostly a few %) is shaded without shadows.
+            const V reflected = depth == 0 ? radiance(f, above, r, depth + 1, inside, false, rng) : (inside ? deep : sky(r));
+            return mul(att, reflected * F + radiance(f, below, t, depth + 1, !inside, shadows, rng) * (1 - F));
         }
         V n, albedo = f.albedo[h.geom];
         if (m == Material::Particles) {
@@ -388,7 +391,7 @@ struct PreviewRenderer::Impl {
             }
         }
         if (dot(n, d) > 0) n = -n;  // planes and walls are seen from either side
-        return mul(att, diffuse(f, p, n, albedo, rng, depth <= 2));
+        return mul(att, diffuse(f, p, n, albedo, rng, shadows));
     }
 };
 
@@ -411,6 +414,8 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     // The sun: 55° high, from the camera's left-behind side of the automatic view.
     const double az = -20.0 * kPi / 180.0, el = 55.0 * kPi / 180.0;
     I.sun = unit(to_v((b * std::cos(az) + a * std::sin(az)) * std::cos(el) + up * std::sin(el)));
+    I.sun_e1 = unit(std::abs(I.sun.x) < 0.9f ? cross(I.sun, V{1, 0, 0}) : cross(I.sun, V{0, 1, 0}));
+    I.sun_e2 = cross(I.sun, I.sun_e1);
     I.speed_ref = float(std::sqrt(2.0 * std::max(length(scene.gravity), 1e-6) * std::abs(dot(ext, up))));
     if (!(I.speed_ref > 0)) I.speed_ref = 1;
 
@@ -570,7 +575,7 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
                     const float jx = std::fmod(sx + 0.7548777f * float(s), 1.0f), jy = std::fmod(sy + 0.5698403f * float(s), 1.0f);
                     Rng rng{hash32(pixel * 1031u + uint32_t(s) * 0x632be5abU + 7u)};
                     const V d = unit(corner + rx * (float(x) + jx) + uy * (float(y) + jy));
-                    sum += I.radiance(f, origin, d, 0, false, rng);
+                    sum += I.radiance(f, origin, d, 0, false, true, rng);
                 }
                 sum = sum / float(spp);
                 img.set(x, y, {to_srgb8(sum.x), to_srgb8(sum.y), to_srgb8(sum.z)});
