@@ -69,8 +69,11 @@ add_test(NAME clients.python_openvdb
 add_test(NAME clients.blender
          COMMAND ${BLENDER} -b --factory-startup --python-exit-code 1
                  --python ${CMAKE_CURRENT_SOURCE_DIR}/clients/blender_check.py -- ${CLIENTS_OUT})
+add_test(NAME clients.ffprobe
+         COMMAND ${CMAKE_COMMAND} -E env PYTHONDONTWRITEBYTECODE=1
+                 ${SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/clients/movie_check.py ${CLIENTS_OUT})
 add_test(NAME clients.paraview
          COMMAND ${PVPYTHON} --force-offscreen-rendering ${CMAKE_CURRENT_SOURCE_DIR}/clients/paraview_check.py ${CLIENTS_OUT})
-set_tests_properties(clients.python_openvdb clients.blender clients.paraview PROPERTIES
+set_tests_properties(clients.python_openvdb clients.ffprobe clients.blender clients.paraview PROPERTIES
                      FIXTURES_REQUIRED clients_out LABELS clients TIMEOUT 300
                      ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
