@@ -45,6 +45,8 @@ int figure_command(const FigureOptions& o) {
         const std::vector<double> ratios = {0.0, 0.3, 0.6, 1.0};
         if (o.times.size() < 1 || o.times.size() > 4)
             throw InputError("--times", "", "expected 1 to 4 simulated times in seconds, e.g. 0.2,1.0");
+        for (double t : o.times)
+            if (!(t >= 0) || t > 1e4) throw InputError("--times", "", "expected times in [0, 10000] s, got " + std::to_string(t));
         std::vector<Scene> scenes;
         for (double r : ratios) {
             std::vector<io::Override> ov = {{"solver.transfer", "flip"}, {"solver.flip_ratio", ratio_text(r)},
@@ -53,11 +55,9 @@ int figure_command(const FigureOptions& o) {
         }
         const Scene& base = scenes[0];
         std::vector<int> frames;
-        for (double t : o.times) {
-            if (!(t >= 0) || t > 1e4) throw InputError("--times", "", "expected times of at least 0 s, got " + std::to_string(t));
-            frames.push_back(int(std::lround(t * base.output.fps)));
-        }
+        for (double t : o.times) frames.push_back(int(std::lround(t * base.output.fps)));
         std::sort(frames.begin(), frames.end());
+        frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
         const int last = frames.back();
         const std::string out = o.out.empty() ? "out/figure_bunny_blend" : o.out;
         ThreadLimit limit(o.threads);

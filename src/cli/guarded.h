@@ -3,10 +3,17 @@
 #pragma once
 #include <cstdio>
 #include <exception>
+#include <stdexcept>
 
 #include "flipsim/core/error.h"
 
 namespace flipsim::cli {
+
+/// A program flipsim needs is not installed (Python with matplotlib for `flipsim plot`): not
+/// the user's input and not a bug, so exit 1 with the message alone.
+struct MissingProgram : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
 
 /// Runs f (which returns an exit code): InputError -> 2, any other exception -> 1.
 template <class F>
@@ -16,6 +23,9 @@ int guarded(F&& f) {
     } catch (const InputError& e) {
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         return 2;
+    } catch (const MissingProgram& e) {
+        std::fprintf(stderr, "flipsim: %s\n", e.what());
+        return 1;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "flipsim: internal error: %s\n", e.what());
         return 1;

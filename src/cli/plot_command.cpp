@@ -3,6 +3,7 @@
 /// checked here first, so a malformed one gets one message naming the file and the line.
 #include <unistd.h>
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -56,10 +57,13 @@ void check_stats_csv(const std::string& path) {
             throw InputError(path, std::to_string(lineno), "expected " + std::to_string(header.size()) +
                                                                " comma-separated values (one per header column), got " + std::to_string(f.size()));
         for (size_t c = 0; c < f.size(); ++c) {
-            char* end = nullptr;
-            const char* s = f[c].c_str();
-            std::strtod(s, &end);
-            if (f[c].empty() || *end != '\0')
+            // Decimal or exponent notation, inf or nan: what Python's float() reads too.
+            double v = 0;
+            const char* b = f[c].data();
+            const char* e = b + f[c].size();
+            if (b != e && *b == '+') ++b;
+            const auto r = std::from_chars(b, e, v);
+            if (f[c].empty() || r.ec != std::errc() || r.ptr != e || f[c].find('(') != std::string::npos)
                 throw InputError(path, std::to_string(lineno), "column '" + header[c] + "': expected a number, got '" + f[c] + "'");
         }
         ++rows;
@@ -77,17 +81,20 @@ int plot_command(const PlotOptions& o) {
         check_stats_csv(stats);
         const std::string plots = (fs::path(o.out_dir) / "plots").string();
         io::prepare_output_dir(plots);
-        // Debian's Python has Debian's matplotlib; FLIPSIM_PYTHON picks another.
+        // Debian's Python has Debian's matplotlib; FLIPSIM_PYTHON picks another (a path, or a
+        // name looked up on PATH).
         std::string python;
-        if (const char* env = std::getenv("FLIPSIM_PYTHON"); env && *env) python = env;
+        if (const char* env = std::getenv("FLIPSIM_PYTHON"); env && *env)
+            python = std::string(env).find('/') == std::string::npos ? io::find_program(env) : env;
         else if (::access("/usr/bin/python3", X_OK) == 0) python = "/usr/bin/python3";
         else python = io::find_program("python3");
         const std::string hint = "flipsim plot needs Python 3 with matplotlib (Debian: apt install python3-matplotlib; "
                                  "or set FLIPSIM_PYTHON to a python3 that has it)";
-        if (python.empty()) throw std::runtime_error("python3 not found: " + hint);
+        if (python.empty()) throw MissingProgram("no python3 found: " + hint);
         std::string out, err;
         const int status = io::run_program({python, "-c", kPlotScript, stats, plots, std::to_string(o.width), std::to_string(o.height)}, &out, &err);
-        if (status == 3 || status == 127) throw std::runtime_error((status == 127 ? "cannot start " + python : err.substr(0, err.find('\n'))) + ": " + hint);
+        if (status == 127) throw MissingProgram("cannot start " + python + ": " + hint);
+        if (status == 3) throw MissingProgram(python + " has no matplotlib (" + err.substr(0, err.find('\n')) + "): " + hint);
         if (status != 0) throw std::runtime_error("the plot script failed (exit status " + std::to_string(status) + "): " + err);
         if (!o.quiet) std::fprintf(stderr, "flipsim: plots of %s:\n%s", stats.c_str(), out.c_str());
         return 0;

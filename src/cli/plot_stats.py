@@ -10,7 +10,7 @@ try:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 except ImportError as e:
-    print("flipsim plot needs matplotlib: %s" % e, file=sys.stderr)
+    print(e, file=sys.stderr)
     sys.exit(3)
 
 stats_path, plots_dir, width, height = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
@@ -51,7 +51,7 @@ else:
 line_plot("kinetic_energy.png", col["kinetic_energy"], "kinetic energy (J)", "Kinetic energy of the liquid")
 line_plot("max_speed.png", col["max_speed"], "max speed (m/s)", "Largest particle speed")
 line_plot("max_divergence.png", col["max_divergence"], "max |∇·u| after projection (1/s)", "Largest divergence after projection")
-line_plot("pressure_iterations.png", col["pressure_iterations"], "pressure solver iterations per frame",
+line_plot("pressure_iterations.png", col["pressure_iterations"], "PCG iterations (largest of the frame's substeps)",
           "Pressure solve iterations", fmt="-o")
 
 # Time per stage, stacked per frame: every ms_* column (the solver's stages, then the outputs).

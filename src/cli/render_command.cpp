@@ -27,9 +27,20 @@ int render_command(const RenderOptions& o) {
         ThreadLimit limit(o.threads);
         io::prepare_output_dir((fs::path(o.out_dir) / "preview").string());
         const render::PreviewRenderer renderer(scene);
-        // Frames side by side, two per thread: the PNG encoding of one overlaps the tracing
-        // of another (each frame holds one mesh and one image).
-        const int side_by_side = 2 * (o.threads > 0 ? o.threads : default_thread_count());
+        // Frames side by side, two per thread (the PNG encoding of one overlaps the tracing of
+        // another), as far as half the available memory allows: a frame holds its mesh (or
+        // particles), Embree's copy and tree of it (about 6 times the file) and the image.
+        double largest = 0;
+        for (int k = first; k <= last; ++k)
+            for (const std::string& name : {surface::surface_frame_name(k, MeshFormat::Ply), surface::surface_frame_name(k, MeshFormat::Obj),
+                                            io::particle_frame_name(k)}) {
+                std::error_code ec;
+                const auto bytes = fs::file_size(fs::path(o.out_dir) / name, ec);
+                if (!ec) largest = std::max(largest, double(bytes));
+            }
+        const double per_frame = 8.0 * largest + 40.0 * scene.output.preview.width * scene.output.preview.height;
+        const int side_by_side = int(std::clamp(0.5 * available_memory() / std::max(per_frame, 1.0), 1.0,
+                                                2.0 * (o.threads > 0 ? o.threads : default_thread_count())));
         const int code = for_each_frame(first, last, side_by_side, o.quiet, "render " + o.out_dir, "rendered in " + o.out_dir, [&](int frame) {
             // What the run drew: its surface mesh where it saved one, else its particles.
             render::PreviewContent content;
@@ -55,7 +66,7 @@ int render_command(const RenderOptions& o) {
             return content.liquid ? mesh.positions.size() : particles.size();
         });
         if (code == 0 && scene.output.preview.movie) {
-            const std::string warning = render::make_movie(o.out_dir, scene.output.fps);
+            const std::string warning = render::make_movie(o.out_dir, scene.output.fps, scene.output.frames);
             if (!warning.empty()) std::fprintf(stderr, "flipsim: warning: %s\n", warning.c_str());
         }
         return code;

@@ -52,7 +52,11 @@ int run_command(const RunOptions& o) {
         }
         const std::string out = o.out.empty() ? "out/" + scene.name : o.out;
         ThreadLimit limit(o.threads);
-        // Everything is validated before the first byte is written.
+        // Everything is validated before the first byte is written: the preview renderer
+        // reads the obstacles' mesh files.
+        const PreviewSettings& preview = scene.output.preview;
+        std::unique_ptr<render::PreviewRenderer> renderer;
+        if (preview.enabled) renderer = std::make_unique<render::PreviewRenderer>(scene);
         io::prepare_output_dir(out);
         namespace fs = std::filesystem;
         // Frames of an earlier, longer run in the same folder would pass for this run's.
@@ -65,10 +69,6 @@ int run_command(const RunOptions& o) {
                     fs::remove(e.path(), ec);
             }
         fs::remove(fs::path(out) / "preview.mp4", ec);
-        const PreviewSettings& preview = scene.output.preview;
-        // Built before the first frame: it reads the obstacles' mesh files.
-        std::unique_ptr<render::PreviewRenderer> renderer;
-        if (preview.enabled) renderer = std::make_unique<render::PreviewRenderer>(scene);
         if (scene.output.particles) fs::create_directories(fs::path(out) / "particles");
         if (scene.output.surface.enabled) fs::create_directories(fs::path(out) / "surface");
         if (scene.output.vdb) fs::create_directories(fs::path(out) / "vdb");
@@ -129,7 +129,7 @@ int run_command(const RunOptions& o) {
         }
         bar.finish();
         if (renderer && preview.movie) {
-            const std::string warning = render::make_movie(out, scene.output.fps);
+            const std::string warning = render::make_movie(out, scene.output.fps, scene.output.frames);
             if (!warning.empty()) std::fprintf(stderr, "flipsim: warning: %s\n", warning.c_str());
         }
         if (!o.quiet) std::fprintf(stderr, "flipsim: done: %s\n", out.c_str());

@@ -1,6 +1,6 @@
 /// @file cli/run_folder.h
-/// What the commands that work on a finished run's folder share (`flipsim mesh`, `render`,
-/// `plot`): its checks, its scene with a restricted set of overrides, and --frames.
+/// What the commands that work on a finished run's folder share (`flipsim mesh`, `render`):
+/// its checks, its scene with a restricted set of overrides, --frames, and the loop over frames.
 #pragma once
 #include <cstddef>
 #include <functional>

@@ -496,8 +496,13 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             Obj cam = pv.child("camera");
             if (cam.has("position")) pr.camera_position = cam.vec3("position", {});
             if (cam.has("target")) pr.camera_target = cam.vec3("target", {});
-            if (pr.camera_position && pr.camera_target && *pr.camera_position == *pr.camera_target)
-                cam.fail(cam.at("target"), "expected a camera target away from the camera position, got the same point");
+            // The target defaults to the domain's centre: the camera must look somewhere else.
+            if (pr.camera_position) {
+                const Vec3d target = pr.camera_target ? *pr.camera_target : (s.domain_min + s.domain_max) * 0.5;
+                if (!(length(*pr.camera_position - target) > 1e-9 * length(s.domain_max - s.domain_min)))
+                    cam.fail(cam.at(pr.camera_target ? "target" : "position"),
+                             "expected the camera position and target (default: the domain's centre) to differ, got the same point");
+            }
             pr.fov = cam.number("fov", 40, 1, 170);
             cam.finish();
             pv.finish();

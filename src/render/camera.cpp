@@ -73,10 +73,17 @@ Camera Camera::for_scene(const Scene& scene) {
     return c;
 }
 
-Vec3d Camera::ray_direction(double px, double py) const {
+void Camera::image_plane(Vec3d& corner, Vec3d& step_x, Vec3d& step_y) const {
     const double ty = std::tan(0.5 * fov_degrees * kPi / 180.0), tx = ty * double(width) / double(height);
-    const double sx = (2.0 * px / double(width) - 1.0) * tx, sy = (1.0 - 2.0 * py / double(height)) * ty;
-    return unit(forward + right * sx + up * sy);
+    corner = forward - right * tx + up * ty;  // the image's top-left corner at distance 1
+    step_x = right * (2.0 * tx / double(width));
+    step_y = up * (-2.0 * ty / double(height));
+}
+
+Vec3d Camera::ray_direction(double px, double py) const {
+    Vec3d c, sx, sy;
+    image_plane(c, sx, sy);
+    return unit(c + sx * px + sy * py);
 }
 
 bool Camera::project(const Vec3d& p, double& px, double& py) const {

@@ -17,8 +17,10 @@ struct Camera {
     /// From output.preview's camera keys and the domain (the automatic view where unset).
     static Camera for_scene(const Scene& scene);
     /// Unit direction of the ray through image point (px, py): px in [0, width), py in
-    /// [0, height) from the top, pixel centres at +0.5.
+    /// [0, height) from the top, pixel centres at +0.5. It is unit(corner + px·step_x + py·step_y)
+    /// with the vectors of image_plane, which the renderer uses in float.
     Vec3d ray_direction(double px, double py) const;
+    void image_plane(Vec3d& corner, Vec3d& step_x, Vec3d& step_y) const;
     /// Image point of a world point in front of the camera; false behind it.
     bool project(const Vec3d& p, double& px, double& py) const;
 };

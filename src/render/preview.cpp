@@ -212,6 +212,9 @@ struct Hit {
 }  // namespace
 
 struct PreviewRenderer::Impl {
+    ~Impl() {
+        if (device) rtcReleaseDevice(device);  // also when the constructor throws
+    }
     Scene scene;
     Camera camera;
     RTCDevice device = nullptr;
@@ -219,6 +222,7 @@ struct PreviewRenderer::Impl {
     V sun_e1, sun_e2;    ///< the sun disk's plane
     float size = 1;      ///< the domain's largest extent
     float eps = 1e-4f;   ///< ray offset
+    float wall_tolerance = 1e-5f;  ///< how close to a tank face the liquid's closing face lies
     V sigma;             ///< water absorption per metre
     float speed_ref = 1;
     struct Static {
@@ -227,6 +231,15 @@ struct PreviewRenderer::Impl {
         V albedo;
     };
     std::vector<Static> statics;     ///< tank faces and ground
+    /// The drawn tank faces, unshifted: the liquid's mesh closes exactly on them.
+    struct TankFace {
+        int axis;
+        float plane;
+        V inward;
+        Material mat;
+        V albedo;
+    };
+    std::vector<TankFace> tank_faces;
     std::vector<RenderMesh> obstacles;  ///< reference placement
     int floor_axis = 1;
     float floor_tile = 0.125f;
@@ -269,6 +282,14 @@ struct PreviewRenderer::Impl {
         h.prim = rh.hit.primID;
         h.ng = {rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z};
         return h;
+    }
+
+    /// A material's colour at p: the floor's checker of tiles.
+    V surface_albedo(Material m, const V& albedo, const V& p) const {
+        if (m != Material::Floor) return albedo;
+        const int b = (floor_axis + 1) % 3, c = (floor_axis + 2) % 3;
+        const int ti = int(std::floor((p[b] - float(lo[b])) / floor_tile)), tj = int(std::floor((p[c] - float(lo[c])) / floor_tile));
+        return (ti + tj) & 1 ? albedo * 0.82f : albedo;
     }
 
     V sky(const V& d) const {
@@ -343,6 +364,14 @@ struct PreviewRenderer::Impl {
         const V att = inside ? vexp(sigma * -h.t) : V{1, 1, 1};
         const V p = o + d * h.t;
         const Material m = f.mat[h.geom];
+        if (m == Material::Liquid && inside) {
+            // Where the liquid's mesh closes on a drawn wall or the floor, the liquid touches
+            // it: a ray from inside sees the wall there (it sits a tenth of a cell behind),
+            // not an interface to air that would refract or reflect it.
+            for (const TankFace& w : tank_faces)
+                if (std::abs(p[w.axis] - w.plane) < wall_tolerance)
+                    return mul(att, diffuse(f, p, w.inward, surface_albedo(w.mat, w.albedo, p), rng, shadows));
+        }
         if (m == Material::Liquid) {
             V ns, ng;
             liquid_normals(f, h, ns, ng);
@@ -364,14 +393,14 @@ struct PreviewRenderer::Impl {
                 F = 0.02f + 0.98f * q2 * q2 * q;
             }
             const V above = p + g * eps, below = p - g * eps;
-            const V deep{0.0f, 0.05f, 0.08f};  // what a ray lost inside the liquid shows
-            if (depth >= 6) return mul(att, inside ? deep : sky(r) * F);
+            const V deep{0.06f, 0.22f, 0.28f};  // what a ray cut short inside the liquid shows: lit water
+            if (depth >= 5) return mul(att, inside ? deep : sky(r) * F);
             if (F >= 1) return mul(att, radiance(f, above, r, depth + 1, inside, shadows, rng));  // total internal reflection
-            // The first hit traces both rays; deeper ones trace the refraction and take the
-            // reflection from the sky (or the deep colour inside), which keeps the rays per
-            // pixel bounded and the image free of the noise a random choice would add. What
-            // the reflection shows (weight F, mostly a few %) is shaded without shadows.
-            const V reflected = depth == 0 ? radiance(f, above, r, depth + 1, inside, false, rng) : (inside ? deep : sky(r));
+            // The first hit traces both rays where the reflection weighs (F > 10 %, towards
+            // grazing); elsewhere, and deeper, the refraction is traced and the reflection taken
+            // from the sky (or the deep colour inside). That bounds the rays per pixel and adds
+            // no noise, as a random choice would. A traced reflection is shaded without shadows.
+            const V reflected = depth == 0 && F > 0.1f ? radiance(f, above, r, depth + 1, inside, false, rng) : (inside ? deep : sky(r));
             return mul(att, reflected * F + radiance(f, below, t, depth + 1, !inside, shadows, rng) * (1 - F));
         }
         V n, albedo = f.albedo[h.geom];
@@ -384,11 +413,7 @@ struct PreviewRenderer::Impl {
             const RenderMesh& rm = *f.mesh[h.geom];
             const auto& tr = rm.tri[h.prim];
             n = unit(rm.nrm[tr[0]] * (1 - h.u - h.v) + rm.nrm[tr[1]] * h.u + rm.nrm[tr[2]] * h.v);
-            if (m == Material::Floor) {
-                const int b = (floor_axis + 1) % 3, c = (floor_axis + 2) % 3;
-                const int ti = int(std::floor((p[b] - float(lo[b])) / floor_tile)), tj = int(std::floor((p[c] - float(lo[c])) / floor_tile));
-                if ((ti + tj) & 1) albedo = albedo * 0.82f;
-            }
+            albedo = surface_albedo(m, albedo, p);
         }
         if (dot(n, d) > 0) n = -n;  // planes and walls are seen from either side
         return mul(att, diffuse(f, p, n, albedo, rng, shadows));
@@ -406,6 +431,7 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     const Vec3d ext = I.hi - I.lo;
     I.size = float(std::max({ext.x, ext.y, ext.z}));
     I.eps = 2e-5f * I.size;
+    I.wall_tolerance = float(1e-3 * scene.grid().dx);
     I.sigma = V{2.0f, 0.6f, 0.35f} / I.size;
     const Vec3d up = scene_up(scene);
     I.up = to_v(up);
@@ -457,6 +483,7 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
         const bool is_floor = face == floor_face;
         st.mat = is_floor ? Material::Floor : Material::Wall;
         st.albedo = is_floor ? V{0.78f, 0.78f, 0.76f} : V{0.62f, 0.64f, 0.66f};
+        I.tank_faces.push_back({k, float(plane), to_v(inward), st.mat, st.albedo});
         st.mesh.quad(corner(0, 0, 0), corner(1, 0, 0), corner(1, 1, 0), corner(0, 1, 0), to_v(inward));
         I.statics.push_back(std::move(st));
         if (is_floor) {
@@ -487,16 +514,19 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     }
 }
 
-PreviewRenderer::~PreviewRenderer() {
-    if (impl_ && impl_->device) rtcReleaseDevice(impl_->device);
-}
+PreviewRenderer::~PreviewRenderer() = default;
 
 const Camera& PreviewRenderer::camera() const { return impl_->camera; }
 
 Image PreviewRenderer::render(const PreviewContent& content, double time) const {
     const Impl& I = *impl_;
     Impl::Frame f;
+    // Embree returns null when it runs out of memory: say so rather than write through it.
+    auto check = [&](const void* p) {
+        if (!p) throw std::runtime_error("Embree could not allocate the preview scene (error " + std::to_string(int(rtcGetDeviceError(I.device))) + ")");
+    };
     f.rtc = rtcNewScene(I.device);
+    check(f.rtc);
     f.liquid = content.liquid && !content.liquid->triangles.empty() ? content.liquid : nullptr;
     f.particles = f.liquid || !content.particles || content.particles->empty() ? nullptr : content.particles;
     auto add = [&](RTCGeometry g, Material m, const RenderMesh* mesh, V albedo) {
@@ -509,16 +539,21 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
         f.albedo[id] = albedo;
     };
     auto add_triangles = [&](const float* xyz, size_t nv, const uint32_t* idx, size_t nt, Material m, const RenderMesh* mesh, V albedo) {
-        if (nt == 0) return;
+        if (nt == 0 || nv == 0) return;
         RTCGeometry g = rtcNewGeometry(I.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+        check(g);
         auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), nv));
         auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nt));
+        if (!vb || !ib) rtcReleaseGeometry(g);
+        check(vb);
+        check(ib);
         std::copy(xyz, xyz + 3 * nv, vb);
         std::copy(idx, idx + 3 * nt, ib);
         add(g, m, mesh, albedo);
     };
     auto add_mesh = [&](const RenderMesh& rm, Material m, V albedo) {
-        add_triangles(&rm.pos[0].x, rm.pos.size(), rm.tri.data()->data(), rm.tri.size(), m, &rm, albedo);
+        if (rm.tri.empty()) return;  // a plane that misses the domain
+        add_triangles(&rm.pos.front().x, rm.pos.size(), rm.tri.front().data(), rm.tri.size(), m, &rm, albedo);
     };
     static_assert(sizeof(V) == 3 * sizeof(float) && sizeof(std::array<float, 3>) == 3 * sizeof(float));
     if (f.liquid)
@@ -527,8 +562,12 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
     if (f.particles) {
         const Particles& P = *f.particles;
         RTCGeometry g = rtcNewGeometry(I.device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+        check(g);
         auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), P.size()));
-        // Spheres of 0.35 dx: at 8 particles per cell they touch their neighbours.
+        if (!vb) rtcReleaseGeometry(g);
+        check(vb);
+        // Spheres of 0.35 dx: at 8 particles per cell (0.5 dx apart) they overlap, so a
+        // seeded block reads as a solid body rather than a lattice.
         const float r = float(0.35 * I.scene.grid().dx);
         for (size_t q = 0; q < P.size(); ++q) {
             vb[4 * q] = P.x[q]; vb[4 * q + 1] = P.y[q]; vb[4 * q + 2] = P.z[q]; vb[4 * q + 3] = r;
@@ -556,29 +595,53 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
         throw std::runtime_error("Embree failed to build the preview scene (error " + std::to_string(int(e)) + ")");
 
     const Camera& cam = I.camera;
-    Image img(cam.width, cam.height);
+    const int W = cam.width, H = cam.height;
     const int spp = I.scene.output.preview.samples;
     const V origin = to_v(cam.position);
-    // The camera's ray directions, as Camera::ray_direction gives them, without its tangents per ray.
-    const double ty = std::tan(0.5 * cam.fov_degrees * kPi / 180.0), tx = ty * double(cam.width) / double(cam.height);
-    const V rx = to_v(cam.right * (2.0 * tx / double(cam.width))), uy = to_v(cam.up * (-2.0 * ty / double(cam.height)));
-    const V corner = to_v(cam.forward - cam.right * tx + cam.up * ty);
-    tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 2), [&](const tbb::blocked_range<int>& rows) {
+    Vec3d c0, cx, cy;
+    cam.image_plane(c0, cx, cy);
+    const V corner = to_v(c0), rx = to_v(cx), uy = to_v(cy);
+    auto sample = [&](int x, int y, int s) {
+        const uint32_t pixel = uint32_t(y) * uint32_t(W) + uint32_t(x);
+        // Sub-pixel positions: the R2 sequence shifted per pixel (stratified, no grid pattern).
+        const float sx = float(hash32(pixel * 2 + 1) >> 8) * (1.0f / 16777216.0f);
+        const float sy = float(hash32(pixel * 2 + 2) >> 8) * (1.0f / 16777216.0f);
+        const float jx = std::fmod(sx + 0.7548777f * float(s), 1.0f), jy = std::fmod(sy + 0.5698403f * float(s), 1.0f);
+        Rng rng{hash32(pixel * 1031u + uint32_t(s) * 0x632be5abU + 7u)};
+        const V d = unit(corner + rx * (float(x) + jx) + uy * (float(y) + jy));
+        return I.radiance(f, origin, d, 0, false, true, rng);
+    };
+    // Adaptive: one ray per pixel first; the other samples - 1 only where a pixel differs from
+    // a neighbour by more than 2 % of the display range (edges, penumbras, detail in the
+    // water), which is a third to a half of a typical frame. The second pass reads only the
+    // first one's results, so the image stays the same at any thread count.
+    std::vector<V> first(size_t(W) * size_t(H)), display(first.size());
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 2), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y < rows.end(); ++y)
-            for (int x = 0; x < cam.width; ++x) {
-                const uint32_t pixel = uint32_t(y) * uint32_t(cam.width) + uint32_t(x);
-                // Sub-pixel positions: the R2 sequence shifted per pixel (stratified, no grid pattern).
-                const float sx = float(hash32(pixel * 2 + 1) >> 8) * (1.0f / 16777216.0f);
-                const float sy = float(hash32(pixel * 2 + 2) >> 8) * (1.0f / 16777216.0f);
-                V sum{0, 0, 0};
-                for (int s = 0; s < spp; ++s) {
-                    const float jx = std::fmod(sx + 0.7548777f * float(s), 1.0f), jy = std::fmod(sy + 0.5698403f * float(s), 1.0f);
-                    Rng rng{hash32(pixel * 1031u + uint32_t(s) * 0x632be5abU + 7u)};
-                    const V d = unit(corner + rx * (float(x) + jx) + uy * (float(y) + jy));
-                    sum += I.radiance(f, origin, d, 0, false, true, rng);
+            for (int x = 0; x < W; ++x) {
+                const size_t p = size_t(y) * size_t(W) + size_t(x);
+                first[p] = sample(x, y, 0);
+                display[p] = {aces(first[p].x), aces(first[p].y), aces(first[p].z)};
+            }
+    });
+    Image img(W, H);
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 2), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y)
+            for (int x = 0; x < W; ++x) {
+                const size_t p = size_t(y) * size_t(W) + size_t(x);
+                V c = first[p];
+                bool refine = false;
+                for (const auto& [ox, oy] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}}) {
+                    const int nx = x + ox, ny = y + oy;
+                    if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+                    const V d = display[p] - display[size_t(ny) * size_t(W) + size_t(nx)];
+                    refine = refine || std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}) > 0.02f;
                 }
-                sum = sum / float(spp);
-                img.set(x, y, {to_srgb8(sum.x), to_srgb8(sum.y), to_srgb8(sum.z)});
+                if (refine && spp > 1) {
+                    for (int s = 1; s < spp; ++s) c += sample(x, y, s);
+                    c = c / float(spp);
+                }
+                img.set(x, y, {to_srgb8(c.x), to_srgb8(c.y), to_srgb8(c.z)});
             }
     });
     return img;

@@ -16,9 +16,21 @@ void write_preview_frame(const std::string& out_dir, const PreviewRenderer& rend
     io::write_file_atomic((fs::path(out_dir) / preview_frame_name(frame)).string(), encode_png(img));
 }
 
-std::string make_movie(const std::string& out_dir, double fps) {
+std::string make_movie(const std::string& out_dir, double fps, int last_frame) {
     const fs::path dir(out_dir);
     const std::string movie = (dir / "preview.mp4").string();
+    // One movie of one size from every frame, or none: ffmpeg would stop at a gap.
+    int w0 = 0, h0 = 0;
+    for (int k = 0; k <= last_frame; ++k) {
+        const std::string png = (dir / preview_frame_name(k)).string();
+        int w = 0, h = 0;
+        if (!png_size(png, w, h))
+            return movie + " not made: " + png + " is missing or not a PNG (render every frame first: flipsim render " + out_dir + ")";
+        if (k == 0) { w0 = w; h0 = h; }
+        else if (w != w0 || h != h0)
+            return movie + " not made: " + png + " is " + std::to_string(w) + "x" + std::to_string(h) + ", frame 0 is " +
+                   std::to_string(w0) + "x" + std::to_string(h0) + " (render every frame with the same settings)";
+    }
     const std::string ffmpeg = io::find_program("ffmpeg");
     if (ffmpeg.empty())
         return "ffmpeg not found, so no " + movie + " was made; the frames are in " + (dir / "preview").string() +

@@ -13,9 +13,10 @@ namespace flipsim::render {
 void write_preview_frame(const std::string& out_dir, const PreviewRenderer& renderer, const PreviewContent& content,
                          int frame, double fps);
 
-/// Assembles out_dir/preview.mp4 (H.264, yuv420p, `fps`) from preview/frame_%04d.png starting
-/// at frame 0, through a temporary file and a rename. Returns an empty string on success, else
-/// one warning line (ffmpeg missing or failing); the PNGs stay either way.
-std::string make_movie(const std::string& out_dir, double fps);
+/// Assembles out_dir/preview.mp4 (H.264, yuv420p, `fps`) from preview/frame_0000.png to
+/// frame_<last>.png, through a temporary file and a rename. Returns an empty string on
+/// success, else one warning line: a frame missing or of another size than frame 0 (the old
+/// movie is then left as it was), ffmpeg missing or failing. The PNGs stay either way.
+std::string make_movie(const std::string& out_dir, double fps, int last_frame);
 
 }  // namespace flipsim::render

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "flipsim/core/error.h"
 
@@ -76,6 +77,7 @@ SurfaceMesh read_mesh_ply(const std::string& path) {
     size_t nv = 0, nf = 0;
     int lineno = 0;
     bool binary = false, ended = false;
+    std::vector<std::string> props;  // the vertex and face properties, in order
     while (std::getline(in, line)) {
         ++lineno;
         if (line == "end_header") { ended = true; break; }
@@ -83,6 +85,7 @@ SurfaceMesh read_mesh_ply(const std::string& path) {
         std::string w, e;
         ls >> w;
         if (w == "format") { ls >> e; binary = e == "binary_little_endian"; }
+        if (w == "property") props.push_back(line);
         if (w == "element") {
             size_t c = 0;
             ls >> e >> c;
@@ -92,6 +95,19 @@ SurfaceMesh read_mesh_ply(const std::string& path) {
         }
     }
     if (!binary || !ended) throw InputError(path, "", "not a binary little-endian PLY surface mesh");
+    std::vector<std::string> expected;
+    for (const char* p : kVertexProps) expected.push_back(std::string("property float ") + p);
+    expected.push_back("property list uchar int vertex_indices");
+    if (props != expected)
+        throw InputError(path, "", "expected the properties a flipsim surface mesh has (float x y z nx ny nz, list uchar int vertex_indices)");
+    // The counts must fit the bytes that follow, before anything is allocated for them.
+    const std::streamoff body = in.tellg();
+    in.seekg(0, std::ios::end);
+    const double have = double(in.tellg() - body);
+    in.seekg(body);
+    if (double(nv) * 24 + double(nf) * 13 > have)
+        throw InputError(path, "", "the header announces " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
+                                       " triangles, more than the file holds");
     SurfaceMesh m;
     m.positions.resize(nv);
     m.normals.resize(nv);
@@ -139,6 +155,8 @@ SurfaceMesh read_mesh_obj(const std::string& path) {
             p += normal ? 3 : 2;
             std::array<float, 3> v{};
             for (float& c : v) number(c);
+            skip();
+            if (p != end) fail("expected 3 numbers");
             (normal ? m.normals : m.positions).push_back(v);
         } else if (line.rfind("f ", 0) == 0) {
             p += 2;
@@ -153,6 +171,8 @@ SurfaceMesh read_mesh_obj(const std::string& path) {
                 p = r.ptr;
                 c = a - 1;
             }
+            skip();
+            if (p != end) fail("expected a triangle (3 corners)");
             m.triangles.push_back(t);
         } else {
             fail("expected 'v', 'vn' or 'f' (a flipsim surface OBJ)");

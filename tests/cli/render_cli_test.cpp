@@ -52,7 +52,13 @@ TEST(RenderCli, RunEndsWithPreviewsAndAMovieAndRenderReproducesThemByteForByte) 
     r = run("render " + d + "/o --threads 1 -q");
     ASSERT_EQ(r.code, 0) << r.err;
     expect_same_previews(d + "/o", d + "/ran", 3);
-    EXPECT_TRUE(fs::exists(d + "/o/preview.mp4"));
+    ASSERT_TRUE(fs::exists(d + "/o/preview.mp4"));
+    // One frame at another size: no movie of mixed sizes, the old one stays, and it says why.
+    const std::string movie = test::read_text(d + "/o/preview.mp4");
+    r = run("render " + d + "/o --frames 1 --set output.preview.width=64");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find("preview.mp4 not made: " + d + "/o/preview/frame_0001.png is 64x54, frame 0 is 96x54"), std::string::npos) << r.err;
+    EXPECT_EQ(test::read_text(d + "/o/preview.mp4"), movie);
 }
 
 TEST(RenderCli, RenderReproducesRunsWithObjSurfacesAndWithParticlesOnly) {
@@ -100,9 +106,11 @@ TEST(RenderCli, BadInputIsExitTwoWithTheFileNamed) {
 TEST(RenderCli, WithoutFfmpegTheRunWarnsOnceAndKeepsThePngs) {
     const std::string d = test::temp_dir("render_cli_noffmpeg");
     test::write_text(d + "/s.json", kScene);
-    // A PATH without ffmpeg (the binary is called by its full path).
+    // With ffmpeg on PATH the run makes its movie (so this machine has one) ...
     const Result r = test::run_flipsim("run " + d + "/s.json --out " + d + "/o --frames 1 -q");
-    ASSERT_EQ(r.code, 0);
+    ASSERT_EQ(r.code, 0) << r.err;
+    ASSERT_TRUE(fs::exists(d + "/o/preview.mp4"));
+    // ... and with a PATH without it (the binary is called by its full path) it warns.
     const int status = std::system(("env PATH=" + d + " " + std::string(FLIPSIM_BIN) + " run " + d + "/s.json --out " + d +
                                     "/o --frames 1 -q 2>" + d + "/err.txt").c_str());
     EXPECT_EQ(WEXITSTATUS(status), 0);
@@ -111,6 +119,36 @@ TEST(RenderCli, WithoutFfmpegTheRunWarnsOnceAndKeepsThePngs) {
     EXPECT_EQ(err.find("warning", err.find("warning") + 1), std::string::npos) << "one warning: " << err;
     EXPECT_TRUE(fs::exists(d + "/o/preview/frame_0001.png"));
     EXPECT_FALSE(fs::exists(d + "/o/preview.mp4"));
+}
+
+TEST(FigureCli, SmallBlendGivesFourColumnsAndItsRowsAndBadInputIsExitTwo) {
+    const std::string d = test::temp_dir("figure_cli");
+    test::write_text(d + "/s.json", R"({"name": "tiny", "domain": {"resolution": 12},
+      "liquids": [{"shape": "sphere", "center": [0.5, 0.6, 0.5], "radius": 0.2}],
+      "output": {"fps": 30, "preview": {"width": 80, "height": 48}}})");
+    Result r = run("figure bunny-blend --scene " + d + "/s.json --times 0,0.5 --samples 1 --out " + d + "/f -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    int w = 0, h = 0;
+    ASSERT_TRUE(render::png_size(d + "/f/figure1.png", w, h));
+    EXPECT_GT(w, 4 * 80);
+    EXPECT_GT(h, 2 * 48);
+    for (const char* ratio : {"0.0", "0.3", "0.6", "1.0"})
+        for (const char* frame : {"0000", "0015"})
+            EXPECT_TRUE(fs::exists(d + "/f/panels/flip_ratio_" + std::string(ratio) + "_frame_" + frame + ".png")) << ratio << " " << frame;
+    // After the splash the blends differ: PIC's and FLIP's panels are not the same picture,
+    // while at t = 0 all four are.
+    EXPECT_TRUE(test::read_text(d + "/f/panels/flip_ratio_0.0_frame_0015.png") != test::read_text(d + "/f/panels/flip_ratio_1.0_frame_0015.png"));
+    EXPECT_TRUE(test::read_text(d + "/f/panels/flip_ratio_0.0_frame_0000.png") == test::read_text(d + "/f/panels/flip_ratio_1.0_frame_0000.png"));
+    r = run("figure bunny-splash --out " + d + "/g -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("unknown figure 'bunny-splash'; expected bunny-blend"), std::string::npos) << r.err;
+    r = run("figure bunny-blend --scene " + d + "/s.json --times=-1 --out " + d + "/g -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("--times"), std::string::npos) << r.err;
+    r = run("figure bunny-blend --scene " + d + "/none.json --out " + d + "/g -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find(d + "/none.json"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d + "/g"));
 }
 
 TEST(PlotCli, KnownStatsGiveEveryPlotAtItsSize) {

@@ -4,6 +4,9 @@
 #include <cmath>
 
 #include "../test_util.h"
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
+
 #include "flipsim/core/parallel.h"
 #include "render/camera.h"
 #include "render/figure.h"
@@ -97,26 +100,69 @@ TEST(Render, SphereOfLiquidIsWaterColouredWhereItProjectsAndTheRestIsUnchanged) 
     EXPECT_GT(unchanged_far, 0.97 * far) << unchanged_far << " of " << far;
 }
 
-TEST(Render, SameBitsTwiceAndAtOneAndTwoThreads) {
-    const Scene s = tank(120, 80);
-    const surface::SurfaceMesh ball = sphere({0.45, 0.3, 0.55}, 0.25);
-    PreviewContent c;
-    c.liquid = &ball;
-    const PreviewRenderer r(s);
-    const Image a = r.render(c, 0.0), b = r.render(c, 0.0);
-    EXPECT_EQ(a, b);
-    Image one, two;
-    {
-        ThreadLimit limit(1);
-        one = PreviewRenderer(s).render(c, 0.0);
+TEST(Render, SameBitsTwiceAndAtOneTwoAndEightThreads) {
+    // Water, particles and a mesh obstacle (a cube read from a file), at 4 rays per pixel.
+    const std::string d = test::temp_dir("render_threads");
+    test::write_text(d + "/cube.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+                                      "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\nf 2 3 7 6\n");
+    Scene s = tank(120, 80);
+    s.output.preview.samples = 4;
+    Obstacle o;
+    o.shape.kind = ShapeKind::Mesh;
+    o.shape.placement.path = d + "/cube.obj";
+    o.shape.placement.scale = {0.2, 0.3, 0.2};
+    o.shape.placement.translate = {0.65, 0.0, 0.35};
+    s.obstacles.push_back(o);
+    const surface::SurfaceMesh ball = sphere({0.4, 0.3, 0.55}, 0.25);
+    Particles drops;
+    for (int k = 0; k < 400; ++k) drops.push_back({0.2 + 0.0015 * k, 0.6 + 0.3 * std::sin(0.1 * k), 0.5}, {0.01 * k, 0, 0});
+    for (int kind = 0; kind < 2; ++kind) {
+        PreviewContent c;
+        if (kind == 0) c.liquid = &ball;
+        else c.particles = &drops;
+        const PreviewRenderer r(s);
+        const Image a = r.render(c, 0.0), b = r.render(c, 0.0);
+        EXPECT_EQ(a, b);
+        for (int threads : {1, 2, 8}) {
+            // An arena of its own, and the limit raised: 8 workers even on a machine with fewer cores.
+            tbb::global_control allow(tbb::global_control::max_allowed_parallelism, size_t(threads));
+            tbb::task_arena arena(threads);
+            Image img;
+            arena.execute([&] { img = PreviewRenderer(s).render(c, 0.0); });
+            EXPECT_EQ(differing(img, a), 0) << threads << " threads, " << (kind ? "particles" : "liquid");
+        }
     }
-    {
-        ThreadLimit limit(2);
-        two = PreviewRenderer(s).render(c, 0.0);
+}
+
+TEST(Render, EveryKindOfObstacleIsDrawn) {
+    const std::string d = test::temp_dir("render_obstacles");
+    test::write_text(d + "/tetra.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
+    Obstacle mesh;
+    mesh.shape.kind = ShapeKind::Mesh;
+    mesh.shape.placement.path = d + "/tetra.obj";
+    mesh.shape.placement.scale = {0.25, 0.25, 0.25};
+    mesh.shape.placement.translate = {0.1, 0.5, 0.5};
+    Obstacle box, ball, cyl, slope, missing;
+    box.shape = Shape::box({0.1, 0.05, 0.5}, {0.3, 0.25, 0.7});
+    ball.shape = Shape::sphere({0.5, 0.55, 0.5}, 0.1);
+    cyl.shape = Shape::cylinder({0.8, 0.2, 0.5}, 0.08, 0.3, 1);
+    slope.shape = Shape::plane({0.5, 0.02, 0.5}, {0, 1, 0.4});  // a ramp just above the floor
+    missing.shape = Shape::plane({0, 5, 0}, {0, 1, 0});        // misses the domain: nothing to draw
+    // Where to look for each: a point on its surface that faces the camera.
+    const std::vector<std::pair<Obstacle, Vec3d>> cases = {
+        {box, {0.2, 0.15, 0.7}}, {ball, {0.5, 0.55, 0.6}}, {cyl, {0.8, 0.2, 0.58}},
+        {slope, {0.5, 0.01, 0.55}}, {mesh, {0.15, 0.55, 0.55}}};
+    auto obstacle_coloured = [](Rgb8 p) { return int(p.r) > int(p.b) + 40; };
+    for (const auto& [o, at] : cases) {
+        Scene s = tank();
+        s.obstacles = {o, missing};
+        const PreviewRenderer r(s);
+        const Image img = r.render({}, 0.0), empty = PreviewRenderer(tank()).render({}, 0.0);
+        double x = 0, y = 0;
+        ASSERT_TRUE(r.camera().project(at, x, y));
+        EXPECT_TRUE(obstacle_coloured(img.at(int(x), int(y)))) << int(o.shape.kind);
+        EXPECT_FALSE(obstacle_coloured(empty.at(int(x), int(y)))) << int(o.shape.kind);
     }
-    EXPECT_EQ(differing(one, a), 0);
-    EXPECT_EQ(differing(two, a), 0);
-    EXPECT_EQ(encode_png(one), encode_png(two));
 }
 
 TEST(Render, AutomaticCameraFramesTheWholeDomainFromAThreeQuarterView) {
@@ -142,6 +188,11 @@ TEST(Render, AutomaticCameraFramesTheWholeDomainFromAThreeQuarterView) {
         ASSERT_TRUE(cam.project(cam.target, px, py));
         EXPECT_NEAR(px, 0.5 * cam.width, 1e-6);
         EXPECT_NEAR(py, 0.5 * cam.height, 1e-6);
+        // The ray through a point's image goes through the point.
+        const Vec3d p{0.3 * hi.x, 0.8 * hi.y, 0.1 * hi.z};
+        ASSERT_TRUE(cam.project(p, px, py));
+        const Vec3d dir = cam.ray_direction(px, py), to = (p - cam.position) / length(p - cam.position);
+        EXPECT_NEAR(dot(dir, to), 1.0, 1e-12);
     }
 }
 
@@ -211,8 +262,12 @@ TEST(Figure, FourImagesAreLaidOutWithTheirLabels) {
         for (int c = 0; c < 4; ++c) {
             const Rect& b = L.panels[size_t(r)][size_t(c)];
             ASSERT_EQ(b.w, 24);
-            if (c > 0) EXPECT_GT(b.x, L.panels[size_t(r)][size_t(c - 1)].x + 24);
-            if (r > 0) EXPECT_GT(b.y, L.panels[0][size_t(c)].y + 14);
+            if (c > 0) {
+                EXPECT_GT(b.x, L.panels[size_t(r)][size_t(c - 1)].x + 24);
+            }
+            if (r > 0) {
+                EXPECT_GT(b.y, L.panels[0][size_t(c)].y + 14);
+            }
             for (int y = 0; y < 14; ++y)
                 for (int x = 0; x < 24; ++x) ASSERT_EQ(fig.at(b.x + x, b.y + y), panels[size_t(r)][size_t(c)].at(x, y));
             cover(b);
@@ -241,7 +296,9 @@ TEST(Figure, FourImagesAreLaidOutWithTheirLabels) {
     cover(L.title);
     for (int y = 0; y < fig.height; ++y)
         for (int x = 0; x < fig.width; ++x)
-            if (!covered[size_t(y) * size_t(fig.width) + size_t(x)]) ASSERT_EQ(fig.at(x, y), kFigureBackground) << x << "," << y;
+            if (!covered[size_t(y) * size_t(fig.width) + size_t(x)]) {
+                ASSERT_EQ(fig.at(x, y), kFigureBackground) << x << "," << y;
+            }
     // Panels of different sizes are refused.
     panels[1][2] = Image(23, 14);
     EXPECT_THROW(compose_figure(panels, cols, rows, ""), std::invalid_argument);
