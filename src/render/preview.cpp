@@ -224,6 +224,7 @@ struct PreviewRenderer::Impl {
     float eps = 1e-4f;   ///< ray offset
     float wall_tolerance = 1e-5f;  ///< how close to a tank face the liquid's closing face lies
     V sigma;             ///< water absorption per metre
+    V water_glow{0.05f, 0.20f, 0.26f};  ///< light scattered by the water itself
     float speed_ref = 1;
     struct Static {
         RenderMesh mesh;
@@ -291,6 +292,11 @@ struct PreviewRenderer::Impl {
         const int ti = int(std::floor((p[b] - float(lo[b])) / floor_tile)), tj = int(std::floor((p[c] - float(lo[c])) / floor_tile));
         return (ti + tj) & 1 ? albedo * 0.82f : albedo;
     }
+
+    /// What a ray that travelled inside the liquid brings back: the light behind, dimmed by
+    /// the absorption `att`, plus the light the water scatters towards the eye (its own
+    /// blue-green), so deep water reads as water rather than as black.
+    V through(const V& att, const V& behind) const { return mul(att, behind) + mul(V{1, 1, 1} - att, water_glow); }
 
     V sky(const V& d) const {
         const float h = dot(d, up);
@@ -370,7 +376,7 @@ struct PreviewRenderer::Impl {
             // not an interface to air that would refract or reflect it.
             for (const TankFace& w : tank_faces)
                 if (std::abs(p[w.axis] - w.plane) < wall_tolerance)
-                    return mul(att, diffuse(f, p, w.inward, surface_albedo(w.mat, w.albedo, p), rng, shadows));
+                    return through(att, diffuse(f, p, w.inward, surface_albedo(w.mat, w.albedo, p), rng, shadows));
         }
         if (m == Material::Liquid) {
             V ns, ng;
@@ -393,15 +399,15 @@ struct PreviewRenderer::Impl {
                 F = 0.02f + 0.98f * q2 * q2 * q;
             }
             const V above = p + g * eps, below = p - g * eps;
-            const V deep{0.06f, 0.22f, 0.28f};  // what a ray cut short inside the liquid shows: lit water
-            if (depth >= 5) return mul(att, inside ? deep : sky(r) * F);
-            if (F >= 1) return mul(att, radiance(f, above, r, depth + 1, inside, shadows, rng));  // total internal reflection
+            // A ray cut short inside the liquid shows the water's own light.
+            if (depth >= 5) return through(att, inside ? water_glow : sky(r) * F);
+            if (F >= 1) return through(att, radiance(f, above, r, depth + 1, inside, shadows, rng));  // total internal reflection
             // The first hit traces both rays where the reflection weighs (F > 10 %, towards
             // grazing); elsewhere, and deeper, the refraction is traced and the reflection taken
-            // from the sky (or the deep colour inside). That bounds the rays per pixel and adds
+            // from the sky (or the water's own light inside). That bounds the rays per pixel and adds
             // no noise, as a random choice would. A traced reflection is shaded without shadows.
-            const V reflected = depth == 0 && F > 0.1f ? radiance(f, above, r, depth + 1, inside, false, rng) : (inside ? deep : sky(r));
-            return mul(att, reflected * F + radiance(f, below, t, depth + 1, !inside, shadows, rng) * (1 - F));
+            const V reflected = depth == 0 && F > 0.1f ? radiance(f, above, r, depth + 1, inside, false, rng) : (inside ? water_glow : sky(r));
+            return through(att, reflected * F + radiance(f, below, t, depth + 1, !inside, shadows, rng) * (1 - F));
         }
         V n, albedo = f.albedo[h.geom];
         if (m == Material::Particles) {
@@ -416,7 +422,7 @@ struct PreviewRenderer::Impl {
             albedo = surface_albedo(m, albedo, p);
         }
         if (dot(n, d) > 0) n = -n;  // planes and walls are seen from either side
-        return mul(att, diffuse(f, p, n, albedo, rng, shadows));
+        return through(att, diffuse(f, p, n, albedo, rng, shadows));
     }
 };
 
@@ -432,7 +438,9 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     I.size = float(std::max({ext.x, ext.y, ext.z}));
     I.eps = 2e-5f * I.size;
     I.wall_tolerance = float(1e-3 * scene.grid().dx);
-    I.sigma = V{2.0f, 0.6f, 0.35f} / I.size;
+    // Stronger than real water (about 0.45, 0.07, 0.02 per metre), scaled to the domain, so
+    // that a shallow pool in a 1 m tank is visibly blue-green.
+    I.sigma = V{5.0f, 1.5f, 0.9f} / I.size;
     const Vec3d up = scene_up(scene);
     I.up = to_v(up);
     Vec3d a, b;
