@@ -14,10 +14,12 @@ add_executable(flipsim_tests
   sim/rest_test.cpp
   sim/density_control_test.cpp
   sim/memory_test.cpp
+  sim/checkpoint_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp
   cli/cli_test.cpp
+  cli/resume_cli_test.cpp
 )
 target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_tests PRIVATE

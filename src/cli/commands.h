@@ -1,6 +1,6 @@
 /// @file cli/commands.h
 /// The CLI's commands as functions (main.cpp only parses flags). Each returns an exit code:
-/// 0 success, 2 bad input, 1 internal error.
+/// 0 success, 2 bad input, 1 internal error, 3 interrupted (SIGINT/SIGTERM; `run` only).
 #pragma once
 #include <string>
 #include <vector>
@@ -15,6 +15,7 @@ struct RunOptions {
     std::vector<std::string> sets; ///< KEY=VALUE overrides
     bool quiet = false;
     bool dry_run = false;          ///< print the memory estimate and stop
+    std::string resume;            ///< an output folder to continue from its newest checkpoint
 };
 int run_command(const RunOptions& o);
 

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
     r->add_option("--threads", run.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     r->add_option("--set", run.sets, "override a scene key by dotted path, e.g. solver.flip_ratio=0.6")->allow_extra_args(false);
     r->add_flag("--quiet,-q", run.quiet, "print nothing but errors");
+    r->add_option("--resume", run.resume, "continue the run in this output folder from its newest checkpoint");
     r->add_flag("--dry-run", run.dry_run, "validate the scene, print the particle count and the memory it will need, write nothing");
 
     ValidateOptions val;

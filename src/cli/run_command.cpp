@@ -1,3 +1,5 @@
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -6,6 +8,8 @@
 #include "cli/commands.h"
 #include "cli/guarded.h"
 #include "cli/progress.h"
+#include "cli/run_folder.h"
+#include "io/checkpoint.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/memory_estimate.h"
@@ -35,9 +39,67 @@ Scene load(const std::string& path, const std::vector<std::string>& sets) {
 
 }  // namespace
 
+namespace {
+
+/// The first SIGINT or SIGTERM asks the run to stop after the frame in progress; the handler
+/// then steps aside, so a second one ends the program at once.
+std::atomic<int> g_stop_signal{0};
+extern "C" void on_stop_signal(int sig) {
+    g_stop_signal = sig;
+    std::signal(sig, SIG_DFL);
+}
+
+/// Installs the handler for the lifetime of a run and puts the old ones back after it.
+class StopSignals {
+  public:
+    StopSignals() {
+        g_stop_signal = 0;
+        old_int_ = std::signal(SIGINT, on_stop_signal);
+        old_term_ = std::signal(SIGTERM, on_stop_signal);
+    }
+    ~StopSignals() {
+        std::signal(SIGINT, old_int_);
+        std::signal(SIGTERM, old_term_);
+    }
+    StopSignals(const StopSignals&) = delete;
+    StopSignals& operator=(const StopSignals&) = delete;
+
+  private:
+    void (*old_int_)(int) = SIG_DFL;
+    void (*old_term_)(int) = SIG_DFL;
+};
+
+/// The newest checkpoint of out_dir that reads; an older one (with a warning) when the newest
+/// does not. Throws InputError when none does.
+io::Checkpoint newest_checkpoint(const std::string& out, bool quiet) {
+    namespace fs = std::filesystem;
+    const std::vector<int> frames = io::checkpoint_frames(out);
+    if (frames.empty())
+        throw InputError((fs::path(out) / "checkpoint").string(), "",
+                         "no checkpoint to resume from (a run writes one every output.checkpoint_every frames, at its end, and when interrupted)");
+    std::string first_error;
+    for (auto it = frames.rbegin(); it != frames.rend(); ++it) {
+        try {
+            return io::read_checkpoint((fs::path(out) / io::checkpoint_name(*it)).string());
+        } catch (const InputError& e) {
+            if (first_error.empty()) first_error = e.what();
+            if (!quiet) std::fprintf(stderr, "flipsim: warning: %s; trying an older checkpoint\n", e.what());
+        }
+    }
+    throw InputError((fs::path(out) / "checkpoint").string(), "", "no checkpoint reads: " + first_error);
+}
+
+}  // namespace
+
 int run_command(const RunOptions& o) {
     return guarded([&] {
-        Scene scene = load(o.scene, o.sets);
+        namespace fs = std::filesystem;
+        const bool resume = !o.resume.empty();
+        if (resume && (!o.scene.empty() || !o.sets.empty() || !o.out.empty()))
+            throw InputError("--resume", "", "takes the run's output folder alone (its scene.json is the scene); "
+                                             "only --frames, --threads and --quiet go with it");
+        if (resume) check_run_folder(o.resume);
+        Scene scene = resume ? load((fs::path(o.resume) / "scene.json").string(), {}) : load(o.scene, o.sets);
         if (o.frames >= 0) scene.output.frames = o.frames;
         if (o.dry_run) {
             ThreadLimit limit(o.threads);
@@ -50,33 +112,52 @@ int run_command(const RunOptions& o) {
                         m.surface_bytes * mib, m.fixed_bytes * mib);
             return 0;
         }
-        const std::string out = o.out.empty() ? "out/" + scene.name : o.out;
+        const std::string out = resume ? o.resume : o.out.empty() ? "out/" + scene.name : o.out;
         ThreadLimit limit(o.threads);
         // Everything is validated before the first byte is written: the preview renderer
-        // reads the obstacles' mesh files.
+        // reads the obstacles' mesh files, a resume its checkpoint.
         const PreviewSettings& preview = scene.output.preview;
         std::unique_ptr<render::PreviewRenderer> renderer;
         if (preview.enabled) renderer = std::make_unique<render::PreviewRenderer>(scene);
+        const std::string scene_key = io::checkpoint_scene_key(scene);
+        io::Checkpoint ck;
+        if (resume) {
+            ck = newest_checkpoint(out, o.quiet);
+            const std::string ck_path = (fs::path(out) / io::checkpoint_name(ck.state.frame)).string();
+            if (ck.scene_key != scene_key)
+                throw InputError(ck_path, "", "written for another scene than " + (fs::path(out) / "scene.json").string() +
+                                                  " (its domain, solver, liquids, obstacles or fps differ); run it again instead of resuming");
+            if (ck.state.frame > scene.output.frames)
+                throw InputError("--frames", "", "the newest checkpoint is at frame " + std::to_string(ck.state.frame) +
+                                                     ", past the " + std::to_string(scene.output.frames) + " frames asked");
+        }
         io::prepare_output_dir(out);
-        namespace fs = std::filesystem;
-        // Frames of an earlier, longer run in the same folder would pass for this run's.
         std::error_code ec;
-        for (const char* sub : {"particles", "surface", "vdb", "preview"})
-            for (const auto& e : fs::directory_iterator(fs::path(out) / sub, ec)) {
-                const std::string name = e.path().filename().string();
-                const std::string ext = e.path().extension().string();
-                if (name.rfind("frame_", 0) == 0 && (ext == ".ply" || ext == ".obj" || ext == ".vdb" || ext == ".png" || ext == ".tmp"))
-                    fs::remove(e.path(), ec);
-            }
+        if (!resume) {
+            // Frames (and checkpoints) of an earlier, longer run in the same folder would pass for this run's.
+            for (const char* sub : {"particles", "surface", "vdb", "preview", "checkpoint"})
+                for (const auto& e : fs::directory_iterator(fs::path(out) / sub, ec)) {
+                    const std::string name = e.path().filename().string();
+                    const std::string ext = e.path().extension().string();
+                    if (name.rfind("frame_", 0) == 0 &&
+                        (ext == ".ply" || ext == ".obj" || ext == ".vdb" || ext == ".png" || ext == ".ckpt" || ext == ".tmp"))
+                        fs::remove(e.path(), ec);
+                }
+        }
         fs::remove(fs::path(out) / "preview.mp4", ec);
         if (scene.output.particles) fs::create_directories(fs::path(out) / "particles");
         if (scene.output.surface.enabled) fs::create_directories(fs::path(out) / "surface");
         if (scene.output.vdb) fs::create_directories(fs::path(out) / "vdb");
         if (preview.enabled) fs::create_directories(fs::path(out) / "preview");
+        fs::create_directories(fs::path(out) / "checkpoint");
         io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
 
         Simulation sim(scene);
         io::StatsCsv stats;
+        if (resume) {
+            stats = io::StatsCsv(ck.stats_csv, (fs::path(out) / io::checkpoint_name(ck.state.frame)).string());
+            sim.restore(std::move(ck.state));
+        }
         const std::string stats_path = (fs::path(out) / "stats.csv").string();
         auto write_frame = [&](FrameStats f) {
             const auto t0 = std::chrono::steady_clock::now();
@@ -111,14 +192,24 @@ int run_command(const RunOptions& o) {
             io::write_file_atomic(stats_path, stats.text());
             return f;
         };
+        // The state after frame k, the scene it belongs to and stats.csv so far; the last two stay.
+        auto write_checkpoint = [&](int k) {
+            io::Checkpoint c{sim.state(), scene_key, stats.text()};
+            io::write_file_atomic((fs::path(out) / io::checkpoint_name(k)).string(), io::encode_checkpoint(c));
+            const std::vector<int> all = io::checkpoint_frames(out);
+            for (size_t n = 0; n + 2 < all.size(); ++n) fs::remove(fs::path(out) / io::checkpoint_name(all[n]), ec);
+        };
+        const int first = sim.frame();
         Progress bar(scene.output.frames, !o.quiet);
         if (!o.quiet && !bar.enabled())
-            std::fprintf(stderr, "flipsim: %s: %zu particles, %dx%dx%d cells, %d frames -> %s\n",
-                         scene.name.c_str(), sim.particles().size(), scene.resolution.x,
-                         scene.resolution.y, scene.resolution.z, scene.output.frames, out.c_str());
-        write_frame(sim.measure());
+            std::fprintf(stderr, "flipsim: %s: %zu particles, %dx%dx%d cells, frames %d to %d -> %s\n",
+                         scene.name.c_str(), sim.particles().size(), scene.resolution.x, scene.resolution.y,
+                         scene.resolution.z, first, scene.output.frames, out.c_str());
+        StopSignals signals;
+        if (!resume) write_frame(sim.measure());
         bool warned = false;
-        for (int k = 1; k <= scene.output.frames; ++k) {
+        const int every = scene.output.checkpoint_every;
+        for (int k = first + 1; k <= scene.output.frames; ++k) {
             const FrameStats f = write_frame(sim.advance_frame());
             if (!f.pressure_converged && !warned && !o.quiet) {
                 std::fprintf(stderr, "\nflipsim: warning: frame %d: pressure solve stopped at max_iterations (%d) with relative residual %.3g\n",
@@ -126,6 +217,15 @@ int run_command(const RunOptions& o) {
                 warned = true;
             }
             bar.update(k, f.substeps, f.particles);
+            const int sig = g_stop_signal;
+            if (sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames))) write_checkpoint(k);
+            if (sig != 0) {
+                bar.finish();
+                std::fprintf(stderr, "flipsim: %s at frame %d of %d: frame %d is complete and checkpointed; continue with\n"
+                                     "  flipsim run --resume %s\n",
+                             sig == SIGINT ? "interrupted" : "terminated", k, scene.output.frames, k, out.c_str());
+                return 3;
+            }
         }
         bar.finish();
         if (renderer && preview.movie) {

@@ -55,11 +55,16 @@ std::string StatsCsv::header() {
     std::string h = "frame,time,substeps,particles,fluid_cells,liquid_volume,kinetic_energy,max_speed,"
                     "max_divergence,pressure_iterations,pressure_residual,wall_seconds";
     for (int s = 0; s < kStageCount; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
-    h += ",pushed_particles,removed_particles,particles_in_solids,reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview\n";
+    h += ",pushed_particles,removed_particles,particles_in_solids,reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview,pressure_converged\n";
     return h;
 }
 
 StatsCsv::StatsCsv() : text_(header()) {}
+
+StatsCsv::StatsCsv(std::string text, const std::string& where) : text_(std::move(text)) {
+    if (text_.compare(0, header().size(), header()) != 0)
+        throw InputError(where, "", "its stats.csv has other columns than this flipsim writes; run again instead of resuming");
+}
 
 void StatsCsv::add(const FrameStats& f) {
     std::ostringstream o;
@@ -69,7 +74,7 @@ void StatsCsv::add(const FrameStats& f) {
       << f.pressure_iterations << ',' << f.pressure_residual << ',' << f.wall_seconds;
     o.precision(6);
     for (int s = 0; s < kStageCount; ++s) o << ',' << f.ms.ms[size_t(s)];
-    o << ',' << f.pushed << ',' << f.removed << ',' << f.inside_solids << ',' << f.reseeded << ',' << f.thinned << ',' << f.ms_density_control << ',' << f.ms_surface << ',' << f.ms_preview << '\n';
+    o << ',' << f.pushed << ',' << f.removed << ',' << f.inside_solids << ',' << f.reseeded << ',' << f.thinned << ',' << f.ms_density_control << ',' << f.ms_surface << ',' << f.ms_preview << ',' << (f.pressure_converged ? 1 : 0) << '\n';
     text_ += o.str();
 }
 

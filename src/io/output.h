@@ -22,6 +22,9 @@ void rename_into_place(const std::string& tmp, const std::string& path);
 class StatsCsv {
   public:
     StatsCsv();
+    /// Goes on from an earlier text (a resumed run): throws InputError unless its header is
+    /// this version's.
+    explicit StatsCsv(std::string text, const std::string& where);
     void add(const FrameStats& f);
     const std::string& text() const { return text_; }
     static std::string header();

@@ -485,6 +485,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             sf.finish();
         }
         s.output.vdb = out.boolean("vdb", true);
+        s.output.checkpoint_every = int(out.integer("checkpoint_every", 10, 0, 1000000));
         {
             Obj pv = out.child("preview");
             PreviewSettings& pr = s.output.preview;
@@ -661,6 +662,7 @@ std::string scene_to_json(const Scene& s) {
                                 {"particle_radius", su.particle_radius}, {"smoothing", su.smoothing},
                                 {"preserve_volume", su.preserve_volume}}},
                    {"vdb", s.output.vdb}};
+    j["output"]["checkpoint_every"] = s.output.checkpoint_every;
     const PreviewSettings& pr = s.output.preview;
     j["output"]["preview"] = {{"enabled", pr.enabled}, {"width", pr.width}, {"height", pr.height}, {"samples", pr.samples},
                               {"movie", pr.movie},

@@ -85,6 +85,9 @@ struct OutputSettings {
     SurfaceSettings surface;
     bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
     PreviewSettings preview;
+    /// checkpoint/frame_NNNN.ckpt every this many frames and at the end (0: only when
+    /// interrupted); the last two are kept (io/checkpoint.h).
+    int checkpoint_every = 10;
 };
 
 struct Scene {

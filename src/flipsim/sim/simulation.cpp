@@ -64,6 +64,49 @@ void Simulation::place_solids(double dt) {
     solids_ = SolidStep(scene_.obstacles, time_, dt);
     build_solid_grid(solids_, scene_.sides, scene_.solver.cut_cells, grid_, solid_);
     solid_built_ = true;
+    solids_t0_ = time_;
+    solids_dt_ = dt;
+}
+
+SimulationState Simulation::state() const {
+    SimulationState s;
+    s.frame = frame_;
+    s.time = time_;
+    s.volume_target = volume_target_;
+    s.solids_t0 = solids_t0_;
+    s.solids_dt = solids_dt_;
+    s.particles = particles_;
+    s.surface = surface_;
+    s.pressure_last = project_.last_q_per_dt;
+    s.pressure_prev = project_.prev_q_per_dt;
+    s.pressure_history_n = project_.history_n;
+    return s;
+}
+
+void Simulation::restore(SimulationState s) {
+    FLIPSIM_CHECK(s.surface.size() == surface_.size(), "restore: the state's tracked surface is of another grid");
+    particles_ = std::move(s.particles);
+    frame_ = s.frame;
+    time_ = s.time;
+    volume_target_ = s.volume_target;
+    surface_ = std::move(s.surface);
+    project_.last_q_per_dt = std::move(s.pressure_last);
+    project_.prev_q_per_dt = std::move(s.pressure_prev);
+    project_.history_n = s.pressure_history_n;
+    // Moving obstacles as the last substep placed them (static ones are as the constructor built them).
+    if (any_moving(scene_.obstacles)) {
+        const double t = time_;
+        time_ = s.solids_t0;
+        solid_built_ = false;
+        place_solids(s.solids_dt);
+        time_ = t;
+    }
+    // What the frame's statistics left for the next substep: bins, labels, level set and
+    // pressure cells of these particles. The tracked surface was already held to them.
+    StageTimes ms;
+    StageClock clock(ms);
+    classify(clock, true, /*constrain_surface=*/false);
+    measured_ = true;
 }
 
 ProjectParams Simulation::project_params(double dt) const {
@@ -79,7 +122,7 @@ ProjectParams Simulation::project_params(double dt) const {
     return pp;
 }
 
-void Simulation::classify(StageClock& clock, bool volume_fractions) {
+void Simulation::classify(StageClock& clock, bool volume_fractions, bool constrain_surface) {
     bin_particles(particles_, grid_, bins_, bin_scratch_);
     clock.lap(Stage::Binning);
     label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell,
@@ -95,11 +138,11 @@ void Simulation::classify(StageClock& clock, bool volume_fractions) {
     extend_liquid_into_solids(solid_, up_, grid_.dx, labels_, phi_);
     // Without the ghost fluid the surface is at air cell centres: any φ < 0 is FLUID.
     const double snap = scene_.solver.ghost_fluid ? scene_.solver.theta_min * grid_.dx : 0.0;
-    if (tol > 0)
+    if (tol > 0 && constrain_surface)
         constrain_surface_to_particles(phi_, tol, 2 * snap + 0.05 * grid_.dx, grid_, surface_,
                                        solid_.has_obstacles ? &solid_.center_phi : nullptr,
                                        (scene_.solver.level_set.kernel_radius + 1.0) * grid_.dx);
-    else surface_ = phi_;
+    else if (tol <= 0) surface_ = phi_;
     flipsim::pressure_labels(labels_, surface_, snap, &fill_, plabels_);
     clock.lap(Stage::LevelSet);
 }

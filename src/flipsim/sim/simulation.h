@@ -52,6 +52,20 @@ struct FrameStats {
     StageTimes ms;
 };
 
+/// Everything the next frame reads that the scene does not determine: a checkpoint
+/// (io/checkpoint.h). Restored at a frame's end into a Simulation of the same scene, the run
+/// goes on bit for bit as if it had never stopped.
+struct SimulationState {
+    int frame = 0;
+    double time = 0;
+    double volume_target = -1;        ///< the volume the frame-end correction holds
+    double solids_t0 = 0, solids_dt = 0;  ///< the obstacles' placement over the last substep
+    Particles particles;              ///< in the order the solver keeps them (cell order)
+    Array3<float> surface;            ///< the tracked surface (stages/surface.h)
+    std::vector<float> pressure_last, pressure_prev;  ///< the pressure warm start's history
+    Index3 pressure_history_n{};
+};
+
 class Simulation {
   public:
     explicit Simulation(const Scene& scene);
@@ -79,6 +93,11 @@ class Simulation {
     /// Stats of the current state without advancing (frame 0's row).
     FrameStats measure();
 
+    /// The state at the end of the current frame (after measure() or advance_frame()).
+    SimulationState state() const;
+    /// Continues from a state taken by state() from a Simulation of the same scene.
+    void restore(SimulationState s);
+
     // Read access for tests and tools.
     const MacVelocity& velocity() const { return vel_; }
     const CellLabels& labels() const { return labels_; }
@@ -98,7 +117,7 @@ class Simulation {
   private:
     /// Bins the particles and rebuilds labels, fill and level set from them, and with
     /// `volume_fractions` the cells' liquid fractions (only the frame statistics read them).
-    void classify(StageClock& clock, bool volume_fractions);
+    void classify(StageClock& clock, bool volume_fractions, bool constrain_surface = true);
     void fill_state_stats(FrameStats& f);
     /// Places the obstacles over [time_, time_ + dt] and rebuilds the solid grid if they move.
     void place_solids(double dt);
@@ -115,6 +134,7 @@ class Simulation {
     SolidStep solids_;
     SolidGrid solid_;
     bool solid_built_ = false;
+    double solids_t0_ = 0, solids_dt_ = 0;  ///< the placement solids_ describes
     Vec3d up_;         ///< against gravity, for extending the liquid into solids
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
     CellLabels labels_;   ///< by particles: FLUID cells hold one

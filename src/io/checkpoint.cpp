@@ -1,0 +1,188 @@
+#include "io/checkpoint.h"
+
+#include <algorithm>
+#include <bit>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "flipsim/core/error.h"
+#include "io/output.h"
+#include "io/scene_json.h"
+
+namespace flipsim::io {
+
+static_assert(std::endian::native == std::endian::little, "checkpoints assume a little-endian host");
+
+namespace {
+
+constexpr char kMagic[] = "FLIPSIM CHECKPOINT\n";
+
+uint64_t fnv1a(const char* p, size_t n) {
+    uint64_t h = 1469598103934665603ull;
+    for (size_t i = 0; i < n; ++i) {
+        h ^= uint8_t(p[i]);
+        h *= 1099511628211ull;
+    }
+    return h;
+}
+
+class Writer {
+  public:
+    template <class T>
+    void put(const T& v) {
+        static_assert(std::is_trivially_copyable_v<T>);
+        out_.append(reinterpret_cast<const char*>(&v), sizeof v);
+    }
+    template <class T>
+    void array(const T* data, size_t n) {
+        put(uint64_t(n));
+        out_.append(reinterpret_cast<const char*>(data), n * sizeof(T));
+    }
+    void text(const std::string& s) { array(s.data(), s.size()); }
+    std::string& bytes() { return out_; }
+
+  private:
+    std::string out_;
+};
+
+class Reader {
+  public:
+    Reader(const std::string& bytes, const std::string& path) : b_(bytes), path_(path) {}
+    template <class T>
+    T get() {
+        T v;
+        need(sizeof v);
+        std::memcpy(&v, b_.data() + at_, sizeof v);
+        at_ += sizeof v;
+        return v;
+    }
+    template <class T>
+    std::vector<T> array() {
+        const uint64_t n = get<uint64_t>();
+        if (n > (b_.size() - at_) / sizeof(T)) fail("a section is longer than the file");
+        std::vector<T> v(n);
+        std::memcpy(v.data(), b_.data() + at_, n * sizeof(T));
+        at_ += n * sizeof(T);
+        return v;
+    }
+    std::string text() {
+        const std::vector<char> c = array<char>();
+        return std::string(c.begin(), c.end());
+    }
+    [[noreturn]] void fail(const std::string& what) const { throw InputError(path_, "", "not a usable checkpoint: " + what); }
+    size_t left() const { return b_.size() - at_; }
+
+  private:
+    void need(size_t n) const {
+        if (n > b_.size() - at_) fail("it ends early");
+    }
+    const std::string& b_;
+    std::string path_;
+    size_t at_ = 0;
+};
+
+}  // namespace
+
+std::string checkpoint_scene_key(const Scene& scene) {
+    nlohmann::ordered_json j = nlohmann::ordered_json::parse(scene_to_json(scene));
+    const double fps = j["output"]["fps"].get<double>();
+    j["output"] = {{"fps", fps}};
+    return j.dump(1);
+}
+
+std::string encode_checkpoint(const Checkpoint& c) {
+    Writer w;
+    w.bytes().append(kMagic, sizeof kMagic - 1);
+    w.put(kCheckpointVersion);
+    w.text(c.scene_key);
+    w.text(c.stats_csv);
+    const SimulationState& s = c.state;
+    w.put(int32_t(s.frame));
+    w.put(s.time);
+    w.put(s.volume_target);
+    w.put(s.solids_t0);
+    w.put(s.solids_dt);
+    w.put(uint64_t(s.particles.size()));
+    for (int ch = 0; ch < Particles::kChannels; ++ch) w.array(s.particles.channel(ch).data(), s.particles.size());
+    const Index3 n = s.surface.size();
+    w.put(int32_t(n.x)); w.put(int32_t(n.y)); w.put(int32_t(n.z));
+    w.array(s.surface.span().data(), s.surface.span().size());
+    w.array(s.pressure_last.data(), s.pressure_last.size());
+    w.array(s.pressure_prev.data(), s.pressure_prev.size());
+    w.put(int32_t(s.pressure_history_n.x)); w.put(int32_t(s.pressure_history_n.y)); w.put(int32_t(s.pressure_history_n.z));
+    const uint64_t sum = fnv1a(w.bytes().data(), w.bytes().size());
+    w.put(sum);
+    return std::move(w.bytes());
+}
+
+Checkpoint read_checkpoint(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "", "cannot open checkpoint");
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    const std::string bytes = ss.str();
+    Reader r(bytes, path);
+    if (bytes.compare(0, sizeof kMagic - 1, kMagic) != 0) r.fail("it does not start as a flipsim checkpoint");
+    if (bytes.size() < sizeof kMagic - 1 + 4 + 8) r.fail("it ends early");
+    uint64_t stored = 0;
+    std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
+    uint32_t version = 0;
+    std::memcpy(&version, bytes.data() + sizeof kMagic - 1, 4);
+    if (version != kCheckpointVersion)
+        throw InputError(path, "", "checkpoint format version " + std::to_string(version) + ", but this flipsim reads version " +
+                                       std::to_string(kCheckpointVersion) + "; resume it with the flipsim that wrote it, or run again");
+    if (fnv1a(bytes.data(), bytes.size() - 8) != stored) r.fail("its checksum does not match (cut short or altered)");
+    for (size_t i = 0; i < sizeof kMagic - 1; ++i) r.get<char>();
+    r.get<uint32_t>();
+    Checkpoint c;
+    c.scene_key = r.text();
+    c.stats_csv = r.text();
+    SimulationState& s = c.state;
+    s.frame = r.get<int32_t>();
+    s.time = r.get<double>();
+    s.volume_target = r.get<double>();
+    s.solids_t0 = r.get<double>();
+    s.solids_dt = r.get<double>();
+    const uint64_t np = r.get<uint64_t>();
+    for (int ch = 0; ch < Particles::kChannels; ++ch) {
+        std::vector<float> v = r.array<float>();
+        if (v.size() != np) r.fail("its particle channels differ in length");
+        s.particles.channel(ch) = std::move(v);
+    }
+    Index3 n;
+    n.x = r.get<int32_t>(); n.y = r.get<int32_t>(); n.z = r.get<int32_t>();
+    const std::vector<float> surf = r.array<float>();
+    if (n.x < 0 || n.y < 0 || n.z < 0 || surf.size() != n.count()) r.fail("its tracked surface does not match its grid");
+    s.surface.resize(n);
+    std::copy(surf.begin(), surf.end(), s.surface.span().begin());
+    s.pressure_last = r.array<float>();
+    s.pressure_prev = r.array<float>();
+    s.pressure_history_n.x = r.get<int32_t>(); s.pressure_history_n.y = r.get<int32_t>(); s.pressure_history_n.z = r.get<int32_t>();
+    if (r.left() != 8) r.fail("it has bytes after its last section");
+    return c;
+}
+
+std::string checkpoint_name(int frame) { return frame_file_name("checkpoint", frame, "ckpt"); }
+
+std::vector<int> checkpoint_frames(const std::string& out_dir) {
+    namespace fs = std::filesystem;
+    std::vector<int> frames;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(fs::path(out_dir) / "checkpoint", ec)) {
+        const std::string name = e.path().filename().string();
+        int f = -1;
+        char tail[8] = {};
+        if (std::sscanf(name.c_str(), "frame_%d.ck%7s", &f, tail) == 2 && std::string(tail) == "pt" && f >= 0 &&
+            name == fs::path(checkpoint_name(f)).filename().string())
+            frames.push_back(f);
+    }
+    std::sort(frames.begin(), frames.end());
+    return frames;
+}
+
+}  // namespace flipsim::io

@@ -1,0 +1,39 @@
+/// @file io/checkpoint.h
+/// Checkpoints: checkpoint/frame_NNNN.ckpt, the solver's whole state at the end of a frame
+/// (SimulationState), the scene it belongs to and stats.csv up to that frame, so that
+/// `flipsim run --resume OUT_DIR` continues bit for bit. A little-endian binary file:
+///   "FLIPSIM CHECKPOINT\n", u32 version, then length-prefixed sections (the scene's key, the
+///   stats text, the state's numbers and arrays), then an FNV-1a 64 checksum of all of it.
+/// Written atomically like every output; a file that is cut short or altered fails its
+/// checksum and is refused.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "flipsim/sim/simulation.h"
+
+namespace flipsim::io {
+
+inline constexpr uint32_t kCheckpointVersion = 1;
+
+struct Checkpoint {
+    SimulationState state;
+    std::string scene_key;  ///< checkpoint_scene_key of the scene that wrote it
+    std::string stats_csv;  ///< stats.csv as it was after this frame's row
+};
+
+/// What must match to resume: the resolved scene without the outputs (only output.fps, which
+/// sets the frame times, counts), so a resumed run may go on for more frames or write other
+/// outputs but not simulate something else.
+std::string checkpoint_scene_key(const Scene& scene);
+
+std::string encode_checkpoint(const Checkpoint& c);
+/// Throws InputError naming the file: not a checkpoint, another version, cut short or altered.
+Checkpoint read_checkpoint(const std::string& path);
+
+/// "checkpoint/frame_0012.ckpt"
+std::string checkpoint_name(int frame);
+/// The frames of the checkpoints in out_dir/checkpoint/, ascending.
+std::vector<int> checkpoint_frames(const std::string& out_dir);
+
+}  // namespace flipsim::io

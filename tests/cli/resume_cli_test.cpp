@@ -1,0 +1,168 @@
+// Checkpoint and resume through the real binary: a run stopped at any point (an earlier
+// checkpoint, SIGINT, SIGTERM, SIGKILL mid-frame) and resumed writes every later frame byte
+// for byte as the uninterrupted run; a checkpoint of another scene or version is refused.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include "../test_util.h"
+#include "io/output.h"
+
+namespace fs = std::filesystem;
+using namespace flipsim;
+
+extern char** environ;
+
+namespace {
+
+using Result = test::CliResult;
+Result run(const std::string& args) { return test::run_flipsim(args); }
+
+// 24³ so that a frame takes long enough (tens of ms) to be caught in the middle.
+const char* kScene = R"({"name": "resume", "domain": {"resolution": 24},
+  "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.45, 0.7, 1]}],
+  "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.12}],
+  "output": {"frames": 10, "checkpoint_every": 3, "vdb": false, "surface": {"enabled": false},
+             "preview": {"enabled": false}}})";
+
+/// flipsim started in the background (through sh, which execs it, so the pid is flipsim's).
+pid_t spawn(const std::string& args, const std::string& errfile) {
+    const std::string cmd = "exec " + std::string(FLIPSIM_BIN) + " " + args + " >/dev/null 2>" + errfile;
+    const char* argv[] = {"/bin/sh", "-c", cmd.c_str(), nullptr};
+    pid_t pid = 0;
+    EXPECT_EQ(posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ), 0);
+    return pid;
+}
+
+bool wait_for(const std::string& path, double seconds) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < end) {
+        if (fs::exists(path)) return true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    return false;
+}
+
+void expect_same_frames(const std::string& a, const std::string& b, int frames) {
+    for (int f = 0; f <= frames; ++f) {
+        const std::string n = "/" + io::particle_frame_name(f);
+        ASSERT_TRUE(fs::exists(b + n)) << n;
+        EXPECT_TRUE(test::read_text(a + n) == test::read_text(b + n)) << n << " differs";
+    }
+}
+
+/// The uninterrupted run every test compares with (2 threads).
+std::string reference(const std::string& d) {
+    test::write_text(d + "/s.json", kScene);
+    const Result r = run("run " + d + "/s.json --out " + d + "/whole --threads 2 -q");
+    EXPECT_EQ(r.code, 0) << r.err;
+    return d + "/whole";
+}
+
+}  // namespace
+
+TEST(ResumeCli, FromAnEarlierCheckpointAtAnotherThreadCountTheFramesAreTheSame) {
+    const std::string d = test::temp_dir("resume_earlier");
+    const std::string whole = reference(d);
+    // Stopped after frame 7: checkpoints 6 and 7 are there; the newest is dropped, as if it never got written.
+    Result r = run("run " + d + "/s.json --out " + d + "/o --frames 7 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(d + "/o/checkpoint/frame_0006.ckpt"));
+    EXPECT_FALSE(fs::exists(d + "/o/checkpoint/frame_0003.ckpt")) << "only the last two are kept";
+    fs::remove(d + "/o/checkpoint/frame_0007.ckpt");
+    r = run("run --resume " + d + "/o --frames 10 --threads 1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_frames(whole, d + "/o", 10);
+    // stats.csv has one row per frame, those before the checkpoint kept.
+    const std::string csv = test::read_text(d + "/o/stats.csv");
+    EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 12);
+}
+
+TEST(ResumeCli, SigintOrSigtermFinishesTheFrameExitsThreeAndResumes) {
+    for (const int sig : {SIGINT, SIGTERM}) {
+        const std::string d = test::temp_dir("resume_signal_" + std::to_string(sig));
+        const std::string whole = reference(d);
+        const pid_t pid = spawn("run " + d + "/s.json --out " + d + "/o", d + "/err.txt");
+        ASSERT_TRUE(wait_for(d + "/o/particles/frame_0004.ply", 60));
+        kill(pid, sig);
+        int status = 0;
+        waitpid(pid, &status, 0);
+        ASSERT_TRUE(WIFEXITED(status));
+        EXPECT_EQ(WEXITSTATUS(status), 3);
+        const std::string err = test::read_text(d + "/err.txt");
+        EXPECT_NE(err.find("flipsim run --resume " + d + "/o"), std::string::npos) << err;
+        EXPECT_FALSE(fs::exists(d + "/o/particles/frame_0010.ply")) << "stopped early";
+        const Result r = run("run --resume " + d + "/o -q");
+        ASSERT_EQ(r.code, 0) << r.err;
+        expect_same_frames(whole, d + "/o", 10);
+    }
+}
+
+TEST(ResumeCli, SigkillMidFrameLeavesOnlyCompleteFilesAndResumes) {
+    const std::string d = test::temp_dir("resume_kill");
+    const std::string whole = reference(d);
+    const pid_t pid = spawn("run " + d + "/s.json --out " + d + "/o", d + "/err.txt");
+    ASSERT_TRUE(wait_for(d + "/o/particles/frame_0005.ply", 60));
+    std::this_thread::sleep_for(std::chrono::milliseconds(15));  // into frame 6's simulation
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    // Every file with its final name is whole: the frames written are the reference's own.
+    for (int f = 0; f <= 10; ++f) {
+        const std::string n = "/" + io::particle_frame_name(f);
+        if (fs::exists(d + "/o" + n)) EXPECT_TRUE(test::read_text(d + "/o" + n) == test::read_text(whole + n)) << n;
+    }
+    const Result r = run("run --resume " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_frames(whole, d + "/o", 10);
+}
+
+TEST(ResumeCli, AnotherSceneABrokenCheckpointOrBadFlagsAreRefused) {
+    const std::string d = test::temp_dir("resume_bad");
+    test::write_text(d + "/s.json", kScene);
+    Result r = run("run " + d + "/s.json --out " + d + "/o --frames 6 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const std::string scene = test::read_text(d + "/o/scene.json");
+    // Another scene: a changed flip_ratio.
+    std::string other = scene;
+    const size_t at = other.find("\"flip_ratio\": 0.95");
+    ASSERT_NE(at, std::string::npos);
+    other.replace(at, 18, "\"flip_ratio\": 0.5");
+    test::write_text(d + "/o/scene.json", other);
+    r = run("run --resume " + d + "/o -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("written for another scene"), std::string::npos) << r.err;
+    test::write_text(d + "/o/scene.json", scene);
+    // The newest checkpoint altered: the older one is used, with a warning.
+    std::string ck = test::read_text(d + "/o/checkpoint/frame_0006.ckpt");
+    ck[ck.size() / 2] ^= 1;
+    test::write_text(d + "/o/checkpoint/frame_0006.ckpt", ck);
+    r = run("run --resume " + d + "/o --frames 8");
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find("checksum does not match"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("frames 3 to 8"), std::string::npos) << r.err;
+    // Another format version, alone: refused with the version named.
+    for (const auto& e : fs::directory_iterator(d + "/o/checkpoint")) fs::remove(e.path());
+    r = run("run --resume " + d + "/o -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("no checkpoint to resume from"), std::string::npos) << r.err;
+    r = run("run " + d + "/s.json --out " + d + "/o --frames 3 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    ck = test::read_text(d + "/o/checkpoint/frame_0003.ckpt");
+    ck[19] = char(99);  // the version right after the magic line
+    test::write_text(d + "/o/checkpoint/frame_0003.ckpt", ck);
+    r = run("run --resume " + d + "/o -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("checkpoint format version 99"), std::string::npos) << r.err;
+    r = run("run " + d + "/s.json --resume " + d + "/o -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("--resume"), std::string::npos) << r.err;
+    r = run("run --resume " + d + "/none -q");
+    EXPECT_EQ(r.code, 2);
+}

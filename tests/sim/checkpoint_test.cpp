@@ -1,0 +1,70 @@
+// A state taken at a frame's end and restored into a new Simulation of the same scene goes on
+// bit for bit as the uninterrupted run: the particles, the frame statistics, for FLIP and PIC,
+// with static and moving obstacles, at 1 and 2 threads, from several frames.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/sim/simulation.h"
+#include "io/scene_json.h"
+
+using namespace flipsim;
+
+namespace {
+
+bool same_bits(const Particles& a, const Particles& b) {
+    if (a.size() != b.size()) return false;
+    for (int c = 0; c < Particles::kChannels; ++c)
+        if (std::memcmp(a.channel(c).data(), b.channel(c).data(), a.size() * sizeof(float)) != 0) return false;
+    return true;
+}
+
+Scene small(const std::string& extra) {
+    return io::parse_scene(R"({"name": "ck", "domain": {"resolution": 16},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.45, 0.7, 1]}],
+      "output": {"fps": 30})" + extra + "}", "ck.json", {});
+}
+
+}  // namespace
+
+TEST(Checkpoint, RestoredStateContinuesBitForBit) {
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {"flip", ""},
+        {"pic with a static sphere", R"(, "solver": {"transfer": "pic"},
+          "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.15}])"},
+        {"moving paddle", R"(, "obstacles": [{"shape": "box", "min": [0.55, 0, 0.3], "max": [0.62, 0.5, 0.7],
+          "motion": {"type": "constant", "velocity": [-0.4, 0, 0]}}])"},
+    };
+    for (const auto& [name, extra] : cases) {
+        const Scene scene = small(extra);
+        for (int threads : {1, 2}) {
+            ThreadLimit limit(threads);
+            Simulation whole(scene);
+            std::vector<Particles> frames;
+            std::vector<FrameStats> rows;
+            for (int k = 1; k <= 7; ++k) {
+                rows.push_back(whole.advance_frame());
+                frames.push_back(whole.particles());
+            }
+            for (int stop : {1, 3, 5}) {
+                Simulation first(scene);
+                for (int k = 1; k <= stop; ++k) first.advance_frame();
+                SimulationState st = first.state();
+                Simulation resumed(scene);
+                resumed.restore(std::move(st));
+                EXPECT_EQ(resumed.frame(), stop);
+                for (int k = stop + 1; k <= 7; ++k) {
+                    const FrameStats f = resumed.advance_frame();
+                    const FrameStats& g = rows[size_t(k - 1)];
+                    ASSERT_TRUE(same_bits(resumed.particles(), frames[size_t(k - 1)]))
+                        << name << ", " << threads << " threads, stopped at " << stop << ", frame " << k;
+                    EXPECT_EQ(f.substeps, g.substeps);
+                    EXPECT_EQ(f.pressure_iterations, g.pressure_iterations);
+                    EXPECT_EQ(f.liquid_volume, g.liquid_volume);
+                    EXPECT_EQ(f.kinetic_energy, g.kinetic_energy);
+                }
+            }
+        }
+    }
+}
