@@ -16,6 +16,7 @@ struct RunOptions {
     bool quiet = false;
     bool dry_run = false;          ///< print the memory estimate and stop
     std::string resume;            ///< an output folder to continue from its newest checkpoint
+    bool force = false;            ///< skip the memory and disk checks
 };
 int run_command(const RunOptions& o);
 

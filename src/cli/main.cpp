@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
     r->add_option("--set", run.sets, "override a scene key by dotted path, e.g. solver.flip_ratio=0.6")->allow_extra_args(false);
     r->add_flag("--quiet,-q", run.quiet, "print nothing but errors");
     r->add_option("--resume", run.resume, "continue the run in this output folder from its newest checkpoint");
+    r->add_flag("--force", run.force, "run even when the memory estimate exceeds the memory available or the files the free disk space");
     r->add_flag("--dry-run", run.dry_run, "validate the scene, print the particle count and the memory it will need, write nothing");
 
     ValidateOptions val;

@@ -89,6 +89,41 @@ io::Checkpoint newest_checkpoint(const std::string& out, bool quiet) {
     throw InputError((fs::path(out) / "checkpoint").string(), "", "no checkpoint reads: " + first_error);
 }
 
+std::string gib(double bytes) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f GiB", bytes / (1024.0 * 1024.0 * 1024.0));
+    return b;
+}
+
+/// Refuses (InputError, so exit 2) a run whose memory estimate exceeds the memory available,
+/// or whose files would not fit in the output folder's free space, before anything is
+/// allocated or written. The memory check first uses a bound that needs no particle count, so
+/// a scene far too large is refused at once.
+void check_resources(const Scene& scene, const std::string& where, const std::string& out, int frames_to_write) {
+    namespace fs = std::filesystem;
+    const double available = available_memory();
+    const std::string hint = "; make the grid coarser, lower solver.particles_per_cell or the surface's resolution_scale, "
+                             "or pass --force to run anyway";
+    const double bound = memory_lower_bound(scene);
+    if (bound > available)
+        throw InputError(where, "", "the run needs at least " + gib(bound) + " of memory and " + gib(available) +
+                                        " is available (flipsim run --dry-run itemizes the estimate)" + hint);
+    const MemoryEstimate m = estimate_memory(scene);
+    if (m.peak_bytes > available)
+        throw InputError(where, "", "the run needs about " + gib(m.peak_bytes) + " of memory and " + gib(available) +
+                                        " is available (flipsim run --dry-run itemizes the estimate)" + hint);
+    fs::path p = fs::absolute(out);
+    std::error_code ec;
+    while (!fs::exists(p, ec) && p.has_parent_path() && p != p.parent_path()) p = p.parent_path();
+    const fs::space_info sp = fs::space(p, ec);
+    const double need = estimate_output_bytes(scene, m.particles, frames_to_write);
+    if (!ec && need > double(sp.available))
+        throw InputError(out, "", "the run's files need about " + gib(need) + " and " + p.string() + " has " +
+                                      gib(double(sp.available)) + " free; free some space, write fewer outputs "
+                                      "(output.particles, output.surface.enabled, output.vdb, output.preview.enabled) or frames, "
+                                      "or pass --force to run anyway");
+}
+
 }  // namespace
 
 int run_command(const RunOptions& o) {
@@ -114,6 +149,10 @@ int run_command(const RunOptions& o) {
         }
         const std::string out = resume ? o.resume : o.out.empty() ? "out/" + scene.name : o.out;
         ThreadLimit limit(o.threads);
+        if (!o.force) {
+            const std::string where = resume ? (fs::path(out) / "scene.json").string() : o.scene.empty() ? "<built-in dam_break>" : o.scene;
+            check_resources(scene, where, out, scene.output.frames);
+        }
         // Everything is validated before the first byte is written: the preview renderer
         // reads the obstacles' mesh files, a resume its checkpoint.
         const PreviewSettings& preview = scene.output.preview;

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 
@@ -181,4 +182,28 @@ TEST(Cli, DryRunPrintsTheMemoryEstimateAndWritesNothing) {
     EXPECT_NE(text.find("dam_break: 32x32x32 cells, 83930 particles"), std::string::npos) << text;
     EXPECT_NE(text.find("estimated peak memory: "), std::string::npos) << text;
     EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Cli, RunThatCannotFitInMemoryIsRefusedAtOnceWithBothNumbers) {
+    const std::string d = test::temp_dir("cli_no_memory");
+    const auto t0 = std::chrono::steady_clock::now();
+    const Result r = run("run --set domain.resolution=1024 --out " + d + "/o");
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(r.code, 2);
+    EXPECT_LT(seconds, 1.0);
+    EXPECT_NE(r.err.find("<built-in dam_break>: the run needs at least "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(" GiB of memory and "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(" GiB is available"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--force"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(d + "/o")) << "nothing written";
+}
+
+TEST(Cli, RunWhoseFilesCannotFitOnTheDiskIsRefused) {
+    const std::string d = test::temp_dir("cli_no_disk");
+    // A million frames of a 24³ tank: terabytes.
+    const Result r = run("run --set domain.resolution=24 --frames 1000000 --out " + d + "/o -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find(d + "/o: the run's files need about "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(" free;"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(d + "/o"));
 }

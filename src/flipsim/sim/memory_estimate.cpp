@@ -7,11 +7,45 @@
 
 namespace flipsim {
 
+namespace {
+
+/// Bytes per cell of the solver's grids (see the list in estimate_memory).
+double grid_bytes_per_cell(const Scene& s) {
+    const bool obstacles = !s.obstacles.empty();
+    const bool moving = any_moving(s.obstacles);
+    double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
+                      (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
+    if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 40;
+    if (s.solver.pressure_warm_start) per_cell += 8;
+    return per_cell;
+}
+
+}  // namespace
+
+double memory_lower_bound(const Scene& s) {
+    const double cells = double(s.grid().cell_count());
+    double surface = 0;
+    if (s.output.surface.enabled || s.output.vdb)
+        surface = 26.0 * std::pow(double(s.output.surface.resolution_scale), 3) * cells + 13.0 * cells;
+    return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
+}
+
+double estimate_output_bytes(const Scene& s, size_t particles, int frames) {
+    const GridSpec g = s.grid();
+    const double n = double(std::max({g.n.x, g.n.y, g.n.z})) * s.output.surface.resolution_scale;
+    double per_frame = 0;
+    if (s.output.particles) per_frame += 24.0 * double(particles) + 512;
+    if (s.output.surface.enabled) per_frame += 400.0 * n * n;
+    if (s.output.vdb) per_frame += 240.0 * n * n + 13.0 * double(g.cell_count());
+    if (s.output.preview.enabled) per_frame += 1.5 * s.output.preview.width * s.output.preview.height;
+    const double checkpoints = 2.0 * (29.0 * double(particles) + 12.0 * double(g.cell_count()));
+    return per_frame * double(frames + 1) + checkpoints + 1.0 * 1024 * 1024;
+}
+
 MemoryEstimate estimate_memory(const Scene& s) {
     MemoryEstimate e;
     const GridSpec g = s.grid();
     const bool obstacles = !s.obstacles.empty();
-    const bool moving = any_moving(s.obstacles);
     SeedParams sp;
     sp.particles_per_cell = s.solver.particles_per_cell;
     sp.seed = s.solver.seed;
@@ -34,12 +68,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // tracked surface and its advection output (8 B), pressure and wet labels and the ballistic
     // faces' scratch (4 B); density control's per-cell counts (12 B); with obstacles the
     // constrain step's copy of the velocity (12 B) and, if they move, the node SDF (4 B).
-    double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
-                      (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
-    // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all).
-    if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 40;
-    // The warm start keeps the last two pressures per cell.
-    if (s.solver.pressure_warm_start) per_cell += 8;
+    // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all);
+    // the warm start keeps the last two pressures per cell.
+    const double per_cell = grid_bytes_per_cell(s);
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour
     // indices, 6 float θ, region: 76 B), right-hand side and solution (16 B), CG vectors and the
     // MIC(0) factor (40 B); the volume correction builds a second system (92 B).

@@ -26,4 +26,14 @@ struct MemoryEstimate {
 
 MemoryEstimate estimate_memory(const Scene& scene);
 
+/// A lower bound on estimate_memory's peak_bytes that needs no particle count (the grids, the
+/// surface output and the program alone): instant at any size, so a scene that cannot fit is
+/// refused before the count, which takes a minute at 1024³.
+double memory_lower_bound(const Scene& scene);
+
+/// The bytes a run's files will take on disk for `frames` frames with `particles` particles
+/// (particle and surface frames, VDBs, previews, two checkpoints), an estimate fitted to the
+/// 64³ dam break (6.5 MB of mesh and 3.9 MB of VDB a frame at 128² surface voxels of area).
+double estimate_output_bytes(const Scene& scene, size_t particles, int frames);
+
 }  // namespace flipsim
