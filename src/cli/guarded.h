@@ -23,6 +23,9 @@ int guarded(F&& f) {
     } catch (const InputError& e) {
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         return 2;
+    } catch (const GuardError& e) {
+        std::fprintf(stderr, "flipsim: %s\n", e.what());
+        return 1;
     } catch (const MissingProgram& e) {
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         return 1;

@@ -232,12 +232,12 @@ int run_command(const RunOptions& o) {
             return f;
         };
         // The state after frame k, the scene it belongs to and stats.csv so far; the last two stay.
-        auto write_checkpoint = [&](int k) {
-            io::Checkpoint c{sim.state(), scene_key, stats.text()};
-            io::write_file_atomic((fs::path(out) / io::checkpoint_name(k)).string(), io::encode_checkpoint(c));
+        auto write_checkpoint_of = [&](const io::Checkpoint& c) {
+            io::write_file_atomic((fs::path(out) / io::checkpoint_name(c.state.frame)).string(), io::encode_checkpoint(c));
             const std::vector<int> all = io::checkpoint_frames(out);
             for (size_t n = 0; n + 2 < all.size(); ++n) fs::remove(fs::path(out) / io::checkpoint_name(all[n]), ec);
         };
+        auto write_checkpoint = [&](int) { write_checkpoint_of(io::Checkpoint{sim.state(), scene_key, stats.text()}); };
         const int first = sim.frame();
         Progress bar(scene.output.frames, !o.quiet);
         if (!o.quiet && !bar.enabled())
@@ -248,14 +248,28 @@ int run_command(const RunOptions& o) {
         if (!resume) write_frame(sim.measure());
         bool warned = false;
         const int every = scene.output.checkpoint_every;
+        // The last good frame, for a checkpoint when a guard stops the next one halfway.
+        io::Checkpoint last_good{sim.state(), scene_key, stats.text()};
         for (int k = first + 1; k <= scene.output.frames; ++k) {
-            const FrameStats f = write_frame(sim.advance_frame());
+            FrameStats row;
+            try {
+                row = sim.advance_frame();
+            } catch (const GuardError& e) {
+                bar.finish();
+                write_checkpoint_of(last_good);
+                std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
+                                     "(solver.runaway may change in %s) and continue with\n  flipsim run --resume %s\n",
+                             e.what(), last_good.state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
+                return 1;
+            }
+            const FrameStats f = write_frame(row);
             if (!f.pressure_converged && !warned && !o.quiet) {
                 std::fprintf(stderr, "\nflipsim: warning: frame %d: pressure solve stopped at max_iterations (%d) with relative residual %.3g\n",
                              k, scene.solver.pressure_max_iterations, f.pressure_residual);
                 warned = true;
             }
             bar.update(k, f.substeps, f.particles);
+            last_good = io::Checkpoint{sim.state(), scene_key, stats.text()};
             const int sig = g_stop_signal;
             if (sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames))) write_checkpoint(k);
             if (sig != 0) {

@@ -92,6 +92,8 @@ std::string checkpoint_scene_key(const Scene& scene) {
     nlohmann::ordered_json j = nlohmann::ordered_json::parse(scene_to_json(scene));
     const double fps = j["output"]["fps"].get<double>();
     j["output"] = {{"fps", fps}};
+    // What to do with runaway particles may change on resume: it is how a guard is answered.
+    j["solver"].erase("runaway");
     return j.dump(1);
 }
 

@@ -23,8 +23,9 @@ struct Checkpoint {
 };
 
 /// What must match to resume: the resolved scene without the outputs (only output.fps, which
-/// sets the frame times, counts), so a resumed run may go on for more frames or write other
-/// outputs but not simulate something else.
+/// sets the frame times, counts) and without solver.runaway, so a resumed run may go on for
+/// more frames, write other outputs or answer a guard differently, but not simulate
+/// something else.
 std::string checkpoint_scene_key(const Scene& scene);
 
 std::string encode_checkpoint(const Checkpoint& c);

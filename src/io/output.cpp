@@ -55,7 +55,7 @@ std::string StatsCsv::header() {
     std::string h = "frame,time,substeps,particles,fluid_cells,liquid_volume,kinetic_energy,max_speed,"
                     "max_divergence,pressure_iterations,pressure_residual,wall_seconds";
     for (int s = 0; s < kStageCount; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
-    h += ",pushed_particles,removed_particles,particles_in_solids,reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview,pressure_converged\n";
+    h += ",pushed_particles,removed_particles,particles_in_solids,reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview,pressure_converged,runaway_particles\n";
     return h;
 }
 
@@ -74,7 +74,7 @@ void StatsCsv::add(const FrameStats& f) {
       << f.pressure_iterations << ',' << f.pressure_residual << ',' << f.wall_seconds;
     o.precision(6);
     for (int s = 0; s < kStageCount; ++s) o << ',' << f.ms.ms[size_t(s)];
-    o << ',' << f.pushed << ',' << f.removed << ',' << f.inside_solids << ',' << f.reseeded << ',' << f.thinned << ',' << f.ms_density_control << ',' << f.ms_surface << ',' << f.ms_preview << ',' << (f.pressure_converged ? 1 : 0) << '\n';
+    o << ',' << f.pushed << ',' << f.removed << ',' << f.inside_solids << ',' << f.reseeded << ',' << f.thinned << ',' << f.ms_density_control << ',' << f.ms_surface << ',' << f.ms_preview << ',' << (f.pressure_converged ? 1 : 0) << ',' << f.runaway << '\n';
     text_ += o.str();
 }
 

@@ -388,6 +388,8 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                     : adv == "rk3" ? AdvectionScheme::RK3 : AdvectionScheme::RK4;
         v.cfl = so.number("cfl", 3.0, 0, 50, true);
         v.max_substeps = int(so.integer("max_substeps", 64, 1, 100000));
+        const std::string runaway = so.choice("runaway", "stop", {"stop", "clamp", "remove"});
+        v.runaway = runaway == "clamp" ? RunawayPolicy::Clamp : runaway == "remove" ? RunawayPolicy::Remove : RunawayPolicy::Stop;
         if (so.has("fixed_dt")) v.fixed_dt = so.number("fixed_dt", 0, 0, 10, true);
         v.particles_per_cell = int(so.integer("particles_per_cell", 8, 1, 64));
         v.seed = uint64_t(so.integer("seed", 1, 0, (1ll << 53)));
@@ -609,6 +611,7 @@ std::string scene_to_json(const Scene& s) {
                {"advection", std::string(to_string(v.advection))},
                {"cfl", v.cfl},
                {"max_substeps", v.max_substeps},
+               {"runaway", std::string(to_string(v.runaway))},
                {"particles_per_cell", v.particles_per_cell},
                {"seed", v.seed},
                {"jitter", v.jitter},

@@ -166,3 +166,30 @@ TEST(ResumeCli, AnotherSceneABrokenCheckpointOrBadFlagsAreRefused) {
     r = run("run --resume " + d + "/none -q");
     EXPECT_EQ(r.code, 2);
 }
+
+TEST(ResumeCli, AGuardStopsTheRunWithExitOneAndItsCheckpointResumesWithAnotherPolicy) {
+    const std::string d = test::temp_dir("resume_guard");
+    // A ball of water thrown down at 60 m/s: too fast for 3 substeps a frame.
+    test::write_text(d + "/s.json", R"({"name": "fast", "domain": {"resolution": 16},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.45, 0.3, 1]},
+                  {"shape": "sphere", "center": [0.7, 0.7, 0.5], "radius": 0.1, "velocity": [0, -60, 0]}],
+      "solver": {"max_substeps": 3},
+      "output": {"frames": 3, "vdb": false, "preview": {"enabled": false}}})");
+    Result r = run("run " + d + "/s.json --out " + d + "/o -q");
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("frame 1, substep 1, stage cfl: particles at up to 60 m/s"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("internal error"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("frame 0, the last good one, is checkpointed"), std::string::npos) << r.err;
+    ASSERT_TRUE(fs::exists(d + "/o/checkpoint/frame_0000.ckpt"));
+    // The answer: clamp them, and go on from the checkpoint.
+    std::string scene = test::read_text(d + "/o/scene.json");
+    const size_t at = scene.find("\"runaway\": \"stop\"");
+    ASSERT_NE(at, std::string::npos);
+    scene.replace(at, 17, "\"runaway\": \"clamp\"");
+    test::write_text(d + "/o/scene.json", scene);
+    r = run("run --resume " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const std::string csv = test::read_text(d + "/o/stats.csv");
+    const std::string row1 = csv.substr(csv.find("\n1,") + 1, csv.find('\n', csv.find("\n1,") + 1) - csv.find("\n1,") - 1);
+    EXPECT_NE(row1.substr(row1.rfind(',') + 1), "0") << "frame 1 clamped particles: " << row1;
+}

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/diagnostics.h"
@@ -106,13 +107,15 @@ TEST(Simulation, FastJetAndHugeStepNeitherCrashNorLoseParticles) {
     Scene s;
     s.resolution = {16, 16, 16};
     s.liquids.push_back({Shape::sphere({0.3, 0.5, 0.5}, 0.15), {80.0, 30.0, -20.0}});
-    s.solver.max_substeps = 1;  // forces a step far beyond the CFL limit
+    s.solver.max_substeps = 1;  // far too few for the jet: its particles are clamped
+    s.solver.runaway = RunawayPolicy::Clamp;
     Simulation sim(s);
     const size_t n = sim.particles().size();
     for (int k = 0; k < 4; ++k) {
         const FrameStats f = sim.advance_frame();
         EXPECT_EQ(f.particles, n);
         EXPECT_TRUE(std::isfinite(f.kinetic_energy));
+        if (k == 0) EXPECT_EQ(f.runaway, n) << "every particle of the jet is too fast at first";
     }
     EXPECT_EQ(count_non_finite(sim.particles()), 0u);
     EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
@@ -126,4 +129,55 @@ TEST(Simulation, ParticleOnAWallStaysInside) {
     sim.advance_frame();
     EXPECT_EQ(sim.particles().size(), 1u);
     EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
+}
+
+TEST(Simulation, GuardsStopARunThatGoesWrongAndSayWhere) {
+    // Too fast for max_substeps: the CFL guard, in the first substep of frame 1.
+    Scene s;
+    s.resolution = {16, 16, 16};
+    s.liquids.push_back({Shape::sphere({0.3, 0.5, 0.5}, 0.15), {80.0, 30.0, -20.0}});
+    s.solver.max_substeps = 2;
+    {
+        Simulation sim(s);
+        try {
+            sim.advance_frame();
+            FAIL() << "no guard fired";
+        } catch (const GuardError& e) {
+            EXPECT_EQ(e.frame, 1);
+            EXPECT_EQ(e.substep, 1);
+            EXPECT_EQ(e.stage, "cfl");
+            EXPECT_NE(std::string(e.what()).find("max_substeps (2)"), std::string::npos) << e.what();
+        }
+    }
+    // Removed instead: the jet's particles go, the frame is counted.
+    s.solver.runaway = RunawayPolicy::Remove;
+    {
+        Simulation sim(s);
+        const size_t n = sim.particles().size();
+        const FrameStats f = sim.advance_frame();
+        EXPECT_EQ(f.runaway, n);
+        EXPECT_EQ(f.particles, 0u);
+    }
+    // A pressure solve that cannot converge in one iteration, and a NaN velocity.
+    Scene p = io::default_scene();
+    p.resolution = {16, 16, 16};
+    p.solver.pressure_max_iterations = 1;
+    {
+        Simulation sim(p);
+        EXPECT_THROW(
+            {
+                try {
+                    sim.advance_frame();
+                } catch (const GuardError& e) {
+                    EXPECT_EQ(e.stage, "pressure");
+                    EXPECT_NE(std::string(e.what()).find("did not converge"), std::string::npos) << e.what();
+                    throw;
+                }
+            },
+            GuardError);
+    }
+    p.solver.pressure_max_iterations = 2000;
+    Simulation sim(p);
+    sim.particles().vx[10] = std::numeric_limits<float>::quiet_NaN();
+    EXPECT_THROW(sim.advance_frame(), GuardError);
 }

@@ -21,6 +21,18 @@ struct InputError : std::runtime_error {
     }
 };
 
+/// A run that went wrong: a non-finite value, a pressure solve that did not converge, a flow
+/// faster than max_substeps allow, particles outside the domain. Says where: the frame being
+/// simulated, the substep in it (from 1) and the stage.
+struct GuardError : std::runtime_error {
+    GuardError(int frame_, int substep_, std::string stage_, const std::string& what_)
+        : std::runtime_error("frame " + std::to_string(frame_) + ", substep " + std::to_string(substep_) + ", stage " +
+                             stage_ + ": " + what_),
+          frame(frame_), substep(substep_), stage(std::move(stage_)) {}
+    int frame, substep;
+    std::string stage;
+};
+
 /// A broken internal invariant (a bug, not the user's fault).
 struct InternalError : std::logic_error {
     using std::logic_error::logic_error;

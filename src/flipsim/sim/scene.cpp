@@ -25,6 +25,9 @@ Scene default_dam_break(int res) {
 }
 
 std::string_view to_string(TransferKind k) { return k == TransferKind::Pic ? "pic" : "flip"; }
+std::string_view to_string(RunawayPolicy p) {
+    return p == RunawayPolicy::Clamp ? "clamp" : p == RunawayPolicy::Remove ? "remove" : "stop";
+}
 std::string_view to_string(MeshFormat f) { return f == MeshFormat::Obj ? "obj" : "ply"; }
 std::string_view to_string(AdvectionScheme s) {
     switch (s) {

@@ -20,12 +20,17 @@ namespace flipsim {
 
 enum class TransferKind { Flip, Pic };
 
+/// What a run does with particles too fast for max_substeps (the CFL guard): stop with an
+/// error, clamp their speed to what the substeps left allow, or remove them.
+enum class RunawayPolicy { Stop, Clamp, Remove };
+
 struct SolverSettings {
     TransferKind transfer = TransferKind::Flip;
     double flip_ratio = 0.95;
     AdvectionScheme advection = AdvectionScheme::RK2;
     double cfl = 3.0;
     int max_substeps = 64;
+    RunawayPolicy runaway = RunawayPolicy::Stop;
     std::optional<double> fixed_dt;
     int particles_per_cell = 8;
     uint64_t seed = 1;
@@ -109,6 +114,7 @@ struct Scene {
 Scene default_dam_break(int resolution = 64);
 
 std::string_view to_string(TransferKind k);
+std::string_view to_string(RunawayPolicy p);
 std::string_view to_string(MeshFormat f);
 std::string_view to_string(AdvectionScheme s);
 std::string_view to_string(PressureSolverKind s);

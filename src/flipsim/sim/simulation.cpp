@@ -68,6 +68,47 @@ void Simulation::place_solids(double dt) {
     solids_dt_ = dt;
 }
 
+void Simulation::fail(const std::string& stage, const std::string& what) const {
+    throw GuardError(frame_ + 1, substep_in_frame_, stage, what);
+}
+
+size_t Simulation::guard_runaway(double remaining, int left) {
+    const double dt = cfl_dt();
+    if (remaining <= dt * left * (1 + 1e-9)) return 0;
+    const SolverSettings& s = scene_.solver;
+    // The speed at which the substeps left just cover the frame (cfl_dt's formula inverted).
+    // A fast obstacle alone (not the particles) keeps the old rule: the substeps grow.
+    const double limit = s.cfl * grid_.dx * left / remaining - std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
+    if (limit > 0 && max_speed(particles_) <= limit) return 0;
+    char what[320];
+    std::snprintf(what, sizeof what,
+                  "particles at up to %.4g m/s need %.0f substeps for the rest of this frame, and max_substeps (%d) leaves %d; "
+                  "raise solver.max_substeps or solver.cfl, or set solver.runaway to \"clamp\" or \"remove\"",
+                  max_speed(particles_), std::ceil(remaining / dt), s.max_substeps, left);
+    if (s.runaway == RunawayPolicy::Stop || !(limit > 0)) fail("cfl", what);
+    std::vector<uint8_t> keep(particles_.size(), 1);
+    size_t n = 0;
+    for (size_t i = 0; i < particles_.size(); ++i) {
+        const double v = std::sqrt(double(particles_.vx[i]) * particles_.vx[i] + double(particles_.vy[i]) * particles_.vy[i] +
+                                   double(particles_.vz[i]) * particles_.vz[i]);
+        if (!(v > limit)) continue;
+        ++n;
+        if (s.runaway == RunawayPolicy::Remove) {
+            keep[i] = 0;
+        } else {
+            const float k = float(limit / v);
+            particles_.vx[i] *= k;
+            particles_.vy[i] *= k;
+            particles_.vz[i] *= k;
+        }
+    }
+    if (s.runaway == RunawayPolicy::Remove && n > 0) {
+        particles_.compact(keep);
+        measured_ = false;  // the bins describe particles that are gone
+    }
+    return n;
+}
+
 SimulationState Simulation::state() const {
     SimulationState s;
     s.frame = frame_;
@@ -175,6 +216,17 @@ SubstepStats Simulation::substep(double dt) {
     add_body_force(scene_.gravity, dt, wet_, weights, grid_, vel_);      clock.lap(Stage::Forces);
     apply_solid_boundary(weights, vel_, nullptr, solid_vel);               clock.lap(Stage::Boundary);
     st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel);
+    if (!st.pressure.converged) {
+        char what[320];
+        std::snprintf(what, sizeof what,
+                      "the pressure solve did not converge: relative residual %.3g after %d iterations, tolerance %.3g "
+                      "(raise solver.pressure.max_iterations, or look for a flow that blows up)",
+                      st.pressure.residual, st.pressure.iterations, s.pressure_tolerance);
+        fail("pressure", what);
+    }
+    for (int a = 0; a < 3; ++a)
+        for (const float u : vel_[a].span())
+            if (!std::isfinite(u)) fail("pressure", "a grid velocity is not finite (NaN or Inf) after the projection");
     st.max_divergence = max_fluid_divergence(vel_, plabels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(plabels_, weights, grid_, valid_);
@@ -194,6 +246,16 @@ SubstepStats Simulation::substep(double dt) {
                                                &solids_, solids_.empty() ? nullptr : &start_);
     st.pushed = po.pushed;
     st.removed = po.removed;
+    if (const size_t bad = count_non_finite(particles_); bad > 0)
+        fail("g2p", std::to_string(bad) + " particles have a non-finite (NaN or Inf) position or velocity after the transfer and advection");
+    {
+        const Vec3d lo = grid_.origin, hi = grid_.max_corner();
+        size_t out = 0;
+        for (size_t i = 0; i < particles_.size(); ++i)
+            out += !(particles_.x[i] >= lo.x && particles_.x[i] <= hi.x && particles_.y[i] >= lo.y && particles_.y[i] <= hi.y &&
+                     particles_.z[i] >= lo.z && particles_.z[i] <= hi.z);
+        if (out > 0) fail("pushout", std::to_string(out) + " particles are outside the domain after the push-out");
+    }
                                                                            clock.lap(Stage::PushOut);
     // The tracked surface moves with the same divergence-free velocity as the particles.
     if (scene_.solver.level_set.surface_tolerance > 0) {
@@ -218,8 +280,7 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.max_speed = max_speed(particles_);
     f.inside_solids = count_inside_solids(particles_, solids_);
     if (count_non_finite(particles_) > 0)
-        throw InternalError("non-finite particle position or velocity at t = " +
-                            std::to_string(time_) + " s");
+        throw GuardError(frame_, substep_in_frame_, "frame statistics", "a particle position or velocity is not finite (NaN or Inf)");
 }
 
 FrameStats Simulation::measure() {
@@ -247,7 +308,9 @@ FrameStats Simulation::advance_frame() {
     while (true) {
         const double remaining = t_end - time_;
         if (remaining <= 1e-9 * frame_dt) break;
+        substep_in_frame_ = count + 1;
         double dt;
+        if (!s.fixed_dt) f.runaway += guard_runaway(remaining, s.max_substeps - count);
         if (s.fixed_dt) {
             dt = std::min(*s.fixed_dt, remaining);
         } else {

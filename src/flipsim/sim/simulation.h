@@ -45,6 +45,7 @@ struct FrameStats {
     size_t inside_solids = 0;       ///< particles inside an obstacle at the frame's end (leaks)
     size_t reseeded = 0;            ///< particles added by density control at the frame's end
     size_t thinned = 0;             ///< particles removed by density control at the frame's end
+    size_t runaway = 0;             ///< particles clamped or removed as too fast (solver.runaway)
     double ms_density_control = 0;  ///< wall time of the density control (its own column, not a stage of ms)
     double ms_surface = 0;          ///< wall time of the surface mesh and VDB output (filled by the caller)
     double ms_preview = 0;          ///< wall time of the preview image (filled by the caller)
@@ -135,6 +136,11 @@ class Simulation {
     SolidGrid solid_;
     bool solid_built_ = false;
     double solids_t0_ = 0, solids_dt_ = 0;  ///< the placement solids_ describes
+    int substep_in_frame_ = 0;              ///< for the guards' messages (from 1)
+    /// The CFL guard before a substep: particles too fast for the substeps left stop the run,
+    /// or are clamped or removed (solver.runaway); returns how many were.
+    size_t guard_runaway(double remaining, int left);
+    [[noreturn]] void fail(const std::string& stage, const std::string& what) const;
     Vec3d up_;         ///< against gravity, for extending the liquid into solids
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
     CellLabels labels_;   ///< by particles: FLUID cells hold one
