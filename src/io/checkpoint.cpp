@@ -41,7 +41,7 @@ class Writer {
     template <class T>
     void array(const T* data, size_t n) {
         put(uint64_t(n));
-        out_.append(reinterpret_cast<const char*>(data), n * sizeof(T));
+        if (n > 0) out_.append(reinterpret_cast<const char*>(data), n * sizeof(T));
     }
     void text(const std::string& s) { array(s.data(), s.size()); }
     std::string& bytes() { return out_; }
@@ -66,7 +66,7 @@ class Reader {
         const uint64_t n = get<uint64_t>();
         if (n > (b_.size() - at_) / sizeof(T)) fail("a section is longer than the file");
         std::vector<T> v(n);
-        std::memcpy(v.data(), b_.data() + at_, n * sizeof(T));
+        if (n > 0) std::memcpy(v.data(), b_.data() + at_, n * sizeof(T));
         at_ += n * sizeof(T);
         return v;
     }

@@ -186,3 +186,14 @@ TEST(SceneJson, DensityControlAndSurfaceKeys) {
     e = error_of(R"({"solver": {"level_set": {"surface_tolerance": -1}}})");
     EXPECT_NE(e.find("/solver/level_set/surface_tolerance"), std::string::npos) << e;
 }
+
+TEST(SceneJson, TheResolvedSceneReadsBackToTheSameText) {
+    // Found by the scene fuzzer: a plane's normal was normalized again on every read, so
+    // scene.json read back was not the same scene (and a resume refused it).
+    const std::string text = R"({"liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.5, 0.5]}],
+      "obstacles": [{"shape": "plane", "point": [0, 0.1, 0], "normal": [0, 1, 0.2]},
+                    {"shape": "box", "min": [0.6, 0, 0.3], "max": [0.8, 0.3, 0.6], "rotate": [10, 20, 30]}],
+      "solver": {"runaway": "clamp"}, "output": {"checkpoint_every": 0}})";
+    const std::string once = io::scene_to_json(io::parse_scene(text, "s.json", {}));
+    EXPECT_EQ(io::scene_to_json(io::parse_scene(once, "scene.json", {})), once);
+}

@@ -11,6 +11,9 @@
 using namespace flipsim;
 
 TEST(Memory, EstimateBoundsThePeakOfARealRun) {
+#if defined(__SANITIZE_ADDRESS__)
+    GTEST_SKIP() << "AddressSanitizer's shadow memory and redzones are not the run's";
+#endif
     Scene s = io::parse_scene(R"({"domain": {"resolution": 48},
       "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}],
       "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.15}],

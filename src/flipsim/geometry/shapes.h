@@ -4,6 +4,7 @@
 /// Signed distance convention: negative inside, positive outside. A plane's inside is the side
 /// its normal points away from (a floor with normal +y is solid below).
 #pragma once
+#include <cmath>
 #include <memory>
 #include <string>
 
@@ -42,7 +43,14 @@ struct Shape {
     static Shape cylinder(Vec3d c, double r, double h, int axis) {
         Shape s; s.kind = ShapeKind::Cylinder; s.center = c; s.radius = r; s.height = h; s.axis = axis; return s;
     }
-    static Shape plane(Vec3d p, Vec3d n) { Shape s; s.kind = ShapeKind::Plane; s.point = p; s.normal = n / length(n); return s; }
+    /// A normal of unit length within round-off is kept as it is, so that a resolved scene
+    /// read back (scene.json, a resume) gives the same bits (normalizing again would not).
+    static Shape plane(Vec3d p, Vec3d n) {
+        Shape s; s.kind = ShapeKind::Plane; s.point = p;
+        const double l = length(n);
+        s.normal = std::abs(l - 1.0) < 1e-12 ? n : n / l;
+        return s;
+    }
     static Shape from_mesh(std::shared_ptr<const SdfGrid> sdf, MeshPlacement where) {
         Shape s; s.kind = ShapeKind::Mesh; s.mesh = std::move(sdf); s.placement = std::move(where); return s;
     }

@@ -1,0 +1,19 @@
+# Fuzz targets for the readers of user files (the scene with --set, OBJ/PLY/STL meshes,
+# particle frames, checkpoints). Every build replays the committed seed corpus through each
+# target as a test (label fast; under the sanitizer build, that is the corpus replayed under
+# ASan + UBSan). With -DFLIPSIM_FUZZ=ON and clang, the same targets are built as libFuzzer
+# binaries (scripts/fuzz.sh runs them).
+set(FLIPSIM_FUZZ_TARGETS scene mesh_obj mesh_ply mesh_stl particles checkpoint)
+foreach(t ${FLIPSIM_FUZZ_TARGETS})
+  if(FLIPSIM_FUZZ)
+    add_executable(fuzz_${t} fuzz_${t}.cpp)
+    target_compile_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+    target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+  else()
+    add_executable(fuzz_${t} fuzz_${t}.cpp replay_main.cpp)
+    add_test(NAME fuzz.replay.${t} COMMAND fuzz_${t} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+    set_tests_properties(fuzz.replay.${t} PROPERTIES LABELS fast)
+  endif()
+  target_include_directories(fuzz_${t} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(fuzz_${t} PRIVATE flipsim flipsim_io flipsim_warnings)
+endforeach()
