@@ -94,7 +94,7 @@ std::string checkpoint_scene_key(const Scene& scene) {
     j["output"] = {{"fps", fps}};
     // What to do with runaway particles may change on resume: it is how a guard is answered.
     j["solver"].erase("runaway");
-    return j.dump(1);
+    return j.dump(1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
 std::string encode_checkpoint(const Checkpoint& c) {

@@ -28,7 +28,7 @@ std::string fmt_num(double v) {
 }
 
 std::string describe(const json& v) {
-    std::string d = v.dump();
+    std::string d = v.dump(-1, ' ', false, json::error_handler_t::replace);
     if (d.size() > 60) d = d.substr(0, 57) + "...";
     const char* t = v.is_string() ? "a string" : v.is_boolean() ? "a boolean" : v.is_number() ? "a number"
                   : v.is_array() ? "an array" : v.is_object() ? "an object" : "null";
@@ -672,7 +672,7 @@ std::string scene_to_json(const Scene& s) {
                               {"camera", {{"position", pr.camera_position ? vec(*pr.camera_position) : ojson(nullptr)},
                                           {"target", pr.camera_target ? vec(*pr.camera_target) : ojson(nullptr)},
                                           {"fov", pr.fov}}}};
-    return j.dump(2) + "\n";
+    return j.dump(2, ' ', false, ojson::error_handler_t::replace) + "\n";
 }
 
 }  // namespace flipsim::io
