@@ -232,12 +232,11 @@ int run_command(const RunOptions& o) {
             return f;
         };
         // The state after frame k, the scene it belongs to and stats.csv so far; the last two stay.
-        auto write_checkpoint_of = [&](const io::Checkpoint& c) {
+        auto write_checkpoint = [&](const io::Checkpoint& c) {
             io::write_file_atomic((fs::path(out) / io::checkpoint_name(c.state.frame)).string(), io::encode_checkpoint(c));
             const std::vector<int> all = io::checkpoint_frames(out);
             for (size_t n = 0; n + 2 < all.size(); ++n) fs::remove(fs::path(out) / io::checkpoint_name(all[n]), ec);
         };
-        auto write_checkpoint = [&](int) { write_checkpoint_of(io::Checkpoint{sim.state(), scene_key, stats.text()}); };
         const int first = sim.frame();
         Progress bar(scene.output.frames, !o.quiet);
         if (!o.quiet && !bar.enabled())
@@ -256,7 +255,7 @@ int run_command(const RunOptions& o) {
                 row = sim.advance_frame();
             } catch (const GuardError& e) {
                 bar.finish();
-                write_checkpoint_of(last_good);
+                write_checkpoint(last_good);
                 std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
                                      "(solver.runaway may change in %s) and continue with\n  flipsim run --resume %s\n",
                              e.what(), last_good.state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
@@ -269,9 +268,10 @@ int run_command(const RunOptions& o) {
                 warned = true;
             }
             bar.update(k, f.substeps, f.particles);
+            // The frame's state, copied once: for the checkpoint below or the next frame's guards.
             last_good = io::Checkpoint{sim.state(), scene_key, stats.text()};
             const int sig = g_stop_signal;
-            if (sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames))) write_checkpoint(k);
+            if (sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames))) write_checkpoint(last_good);
             if (sig != 0) {
                 bar.finish();
                 std::fprintf(stderr, "flipsim: %s at frame %d of %d: frame %d is complete and checkpointed; continue with\n"
