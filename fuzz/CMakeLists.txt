@@ -1,8 +1,8 @@
 # Fuzz targets for the readers of user files (the scene with --set, OBJ/PLY/STL meshes,
 # particle frames, checkpoints). Every build replays the committed seed corpus through each
 # target as a test (label fast; under the sanitizer build, that is the corpus replayed under
-# ASan + UBSan). With -DFLIPSIM_FUZZ=ON and clang, the same targets are built as libFuzzer
-# binaries (scripts/fuzz.sh runs them).
+# ASan + UBSan). With -DFLIPSIM_FUZZ=ON and clang, the same targets are also built as libFuzzer
+# binaries fuzz_<target> (scripts/fuzz.sh runs them).
 set(FLIPSIM_FUZZ_TARGETS scene mesh_obj mesh_ply mesh_stl particles checkpoint)
 foreach(t ${FLIPSIM_FUZZ_TARGETS})
   # The three mesh targets are one source, one reader each.
@@ -10,18 +10,21 @@ foreach(t ${FLIPSIM_FUZZ_TARGETS})
   if(t MATCHES "^mesh_(.*)$")
     set(src fuzz_mesh.cpp)
   endif()
+  set(exes replay_${t})
+  add_executable(replay_${t} ${src} replay_main.cpp)
+  add_test(NAME fuzz.replay.${t} COMMAND replay_${t} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+  set_tests_properties(fuzz.replay.${t} PROPERTIES LABELS fast)
   if(FLIPSIM_FUZZ)
+    list(APPEND exes fuzz_${t})
     add_executable(fuzz_${t} ${src})
     target_compile_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
     target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
-  else()
-    add_executable(fuzz_${t} ${src} replay_main.cpp)
-    add_test(NAME fuzz.replay.${t} COMMAND fuzz_${t} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
-    set_tests_properties(fuzz.replay.${t} PROPERTIES LABELS fast)
   endif()
-  if(t MATCHES "^mesh_(.*)$")
-    target_compile_definitions(fuzz_${t} PRIVATE FLIPSIM_FUZZ_EXT=".${CMAKE_MATCH_1}")
-  endif()
-  target_include_directories(fuzz_${t} PRIVATE ${PROJECT_SOURCE_DIR})
-  target_link_libraries(fuzz_${t} PRIVATE flipsim flipsim_io flipsim_warnings)
+  foreach(exe ${exes})
+    if(t MATCHES "^mesh_(.*)$")
+      target_compile_definitions(${exe} PRIVATE FLIPSIM_FUZZ_EXT=".${CMAKE_MATCH_1}")
+    endif()
+    target_include_directories(${exe} PRIVATE ${PROJECT_SOURCE_DIR})
+    target_link_libraries(${exe} PRIVATE flipsim flipsim_io flipsim_warnings)
+  endforeach()
 endforeach()

@@ -1,14 +1,52 @@
 #!/usr/bin/env bash
-# The whole test suite (without the long "slow" label) under AddressSanitizer and
-# UndefinedBehaviorSanitizer, in build-asan/ (gcc; about 10 minutes to build on 2 cores).
-# The fuzz corpora replay as tests there too (ctest -R fuzz.replay), so this also checks that
-# they replay clean under ASan + UBSan.
+# The sanitizer checks that `scripts/setup.sh test` (and so CI) runs after the release suite:
+#   1. build-san/: the whole project and its tests with clang under AddressSanitizer and
+#      UndefinedBehaviorSanitizer, plus the libFuzzer binaries; runs the suite without the long
+#      "slow" and the "clients" labels. The fuzz corpora replay there too (ctest -R fuzz.replay).
+#   2. a short libFuzzer run of each target (FLIPSIM_FUZZ_SECONDS, default 30 s each, two at a
+#      time), from the committed seeds (scripts/fuzz.sh).
+#   3. build-tsan/: the solver core and its tests under ThreadSanitizer; runs the determinism
+#      and parallel-stage tests (FLIPSIM_TSAN_FILTER).
+# Usage: scripts/sanitizers.sh [asan|fuzz|tsan ...]   (default: all three, in that order;
+#        configure-asan only configures build-san/, for scripts/fuzz.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if [ ! -f build-asan/CMakeCache.txt ]; then
-    cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLIPSIM_BUILD_BENCH=OFF \
-        "-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" >/dev/null
-fi
-cmake --build build-asan
-UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ASAN_OPTIONS=detect_leaks=1 \
-    ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" -LE "slow|clients"
+STEPS=("$@")
+((${#STEPS[@]})) || STEPS=(asan fuzz tsan)
+JOBS="$(nproc)"
+# -O2 (the suite's physics tests run 2-3x longer at -O1) with line tables only for the traces.
+COMMON=(-G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DFLIPSIM_BUILD_BENCH=OFF
+        -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only")
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0
+TSAN_TESTS='*ThreadCount*:*Deterministic*:Checkpoint.*:Transfer.*:LevelSet.*:Surface.*:Project.DivergenceAfterProjectionIsAtSolverTolerance:Solids.MovingObstacleProjectionIsDivergenceFree:DensityControl.ThinsAndReseedsExactlyToTheBounds'
+export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1
+
+for step in "${STEPS[@]}"; do
+    start=$SECONDS
+    case "$step" in
+    configure-asan)
+        [ -f build-san/CMakeCache.txt ] || cmake -S . -B build-san "${COMMON[@]}" -DFLIPSIM_FUZZ=ON \
+            "-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -fsanitize-ignorelist=$PWD/cmake/sanitizer_ignore.txt" >/dev/null
+        continue
+        ;;
+    asan)
+        bash "$0" configure-asan
+        cmake --build build-san --parallel "$JOBS"
+        ctest --test-dir build-san --output-on-failure --parallel "$JOBS" -LE "slow|clients"
+        ;;
+    fuzz)
+        bash scripts/fuzz.sh "${FLIPSIM_FUZZ_SECONDS:-30}"
+        ;;
+    tsan)
+        [ -f build-tsan/CMakeCache.txt ] || cmake -S . -B build-tsan "${COMMON[@]}" -DFLIPSIM_CORE_ONLY=ON \
+            "-DCMAKE_CXX_FLAGS=-fsanitize=thread" >/dev/null
+        cmake --build build-tsan --parallel "$JOBS"
+        # Every test that runs a stage at several thread counts, and the stage tests; the whole
+        # core suite takes about 12 minutes under TSan (FLIPSIM_TSAN_FILTER='*' runs it).
+        build-tsan/tests/flipsim_tests --gtest_brief=1 --gtest_filter="${FLIPSIM_TSAN_FILTER:-$TSAN_TESTS}"
+        ;;
+    *) echo "usage: scripts/sanitizers.sh [asan|fuzz|tsan|configure-asan ...]" >&2; exit 2 ;;
+    esac
+    echo "sanitizers: $step passed in $((SECONDS - start)) s"
+done

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # flipsim set-up on Debian 12: installs what is missing (apt), builds a release build, then
 #   scripts/setup.sh        runs the default scene (a dam break) into out/dam_break
-#   scripts/setup.sh test   runs the whole test suite through ctest
+#   scripts/setup.sh test   runs the whole test suite through ctest, then the sanitizer checks
+#                           (scripts/sanitizers.sh: ASan + UBSan suite, short fuzz runs, TSan;
+#                           FLIPSIM_SANITIZERS=0 skips them)
 # Idempotent: packages already installed and an up-to-date build are skipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,9 +13,10 @@ BUILD_DIR="${FLIPSIM_BUILD_DIR:-build}"
 PACKAGES=(cmake g++ make ninja-build pkg-config libtbb-dev nlohmann-json3-dev libcli11-dev
           libgtest-dev libgmock-dev libbenchmark-dev libopenvdb-dev libboost-iostreams-dev
           libembree-dev libstb-dev ffmpeg python3-matplotlib)
-# The test suite also opens the outputs in the programs users load them in (ctest label "clients").
+# The test suite also opens the outputs in the programs users load them in (ctest label "clients"),
+# and builds again with clang's sanitizers and libFuzzer (llvm: the symbolizer for their reports).
 if [ "$MODE" = test ]; then
-    PACKAGES+=(python3-openvdb blender paraview python3-paraview)
+    PACKAGES+=(python3-openvdb blender paraview python3-paraview clang libclang-rt-14-dev llvm)
 fi
 
 missing=()
@@ -53,6 +56,9 @@ cmake --build "$BUILD_DIR" --parallel "$(nproc)"
 
 case "$MODE" in
     run)  shift || true; exec "$BUILD_DIR/flipsim" run "$@" ;;
-    test) exec ctest --test-dir "$BUILD_DIR" --output-on-failure --parallel "$(nproc)" ;;
+    test)
+        ctest --test-dir "$BUILD_DIR" --output-on-failure --parallel "$(nproc)"
+        [ "${FLIPSIM_SANITIZERS:-1}" = 0 ] || exec bash scripts/sanitizers.sh
+        ;;
     *)    echo "usage: scripts/setup.sh [run [flipsim run options] | test]" >&2; exit 2 ;;
 esac

@@ -18,15 +18,22 @@ add_executable(flipsim_tests
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp
-  cli/cli_test.cpp
-  cli/resume_cli_test.cpp
 )
 target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
-target_compile_definitions(flipsim_tests PRIVATE
+target_compile_definitions(flipsim_tests PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(flipsim_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
+if(FLIPSIM_CORE_ONLY)
+  return()
+endif()
+
+# The command line, run as a program.
+add_executable(flipsim_cli_tests cli/cli_test.cpp cli/resume_cli_test.cpp)
+target_link_libraries(flipsim_cli_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
+target_compile_definitions(flipsim_cli_tests PRIVATE
   FLIPSIM_BIN="$<TARGET_FILE:flipsim_cli>"
   FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(flipsim_tests flipsim_cli)
-gtest_discover_tests(flipsim_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
+add_dependencies(flipsim_cli_tests flipsim_cli)
+gtest_discover_tests(flipsim_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
 
 # The surface outputs (src/surface, OpenVDB) in their own binary: the solver core's tests above
 # build and run without OpenVDB.

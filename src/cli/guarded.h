@@ -26,6 +26,9 @@ int guarded(F&& f) {
     } catch (const GuardError& e) {
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         return 1;
+    } catch (const WriteError& e) {
+        std::fprintf(stderr, "flipsim: %s\n", e.what());
+        return 1;
     } catch (const MissingProgram& e) {
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         return 1;

@@ -1,5 +1,6 @@
 /// @file cli/main.cpp
 /// The `flipsim` command line: flag parsing only; the commands live in commands.h.
+#include <csignal>
 #include <malloc.h>
 
 #include <CLI/CLI.hpp>
@@ -14,6 +15,9 @@ int main(int argc, char** argv) {
     // profile); kept in the heap they are reused. Costs a few % of peak RSS.
     mallopt(M_MMAP_THRESHOLD, 1 << 30);
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    // A file size limit (ulimit -f) then fails the write with "File too large", reported with
+    // the file's name, instead of killing the run with SIGXFSZ.
+    std::signal(SIGXFSZ, SIG_IGN);
     CLI::App app{"flipsim: a PIC/FLIP liquid simulator"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "flipsim 0.1.0");

@@ -195,7 +195,12 @@ int run_command(const RunOptions& o) {
         io::StatsCsv stats;
         if (resume) {
             stats = io::StatsCsv(ck.stats_csv, (fs::path(out) / io::checkpoint_name(ck.state.frame)).string());
-            sim.restore(std::move(ck.state));
+            const std::string ck_file = (fs::path(out) / io::checkpoint_name(ck.state.frame)).string();
+            try {
+                sim.restore(std::move(ck.state));
+            } catch (const InputError& e) {
+                throw InputError(ck_file, "", e.detail);
+            }
         }
         const std::string stats_path = (fs::path(out) / "stats.csv").string();
         auto write_frame = [&](FrameStats f) {
@@ -244,41 +249,60 @@ int run_command(const RunOptions& o) {
                          scene.name.c_str(), sim.particles().size(), scene.resolution.x, scene.resolution.y,
                          scene.resolution.z, first, scene.output.frames, out.c_str());
         StopSignals signals;
-        if (!resume) write_frame(sim.measure());
         bool warned = false;
         const int every = scene.output.checkpoint_every;
         // The last good frame, for a checkpoint when a guard stops the next one halfway.
         io::Checkpoint last_good{sim.state(), scene_key, stats.text()};
-        for (int k = first + 1; k <= scene.output.frames; ++k) {
-            FrameStats row;
-            try {
-                row = sim.advance_frame();
-            } catch (const GuardError& e) {
-                bar.finish();
-                write_checkpoint(last_good);
-                std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
-                                     "(solver.runaway may change in %s) and continue with\n  flipsim run --resume %s\n",
-                             e.what(), last_good.state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
-                return 1;
+        int written = resume ? first : first - 1;  // the last frame whose files are all written
+        try {
+            if (!resume) {
+                write_frame(sim.measure());
+                written = first;
             }
-            const FrameStats f = write_frame(row);
-            if (!f.pressure_converged && !warned && !o.quiet) {
-                std::fprintf(stderr, "\nflipsim: warning: frame %d: pressure solve stopped at max_iterations (%d) with relative residual %.3g\n",
-                             k, scene.solver.pressure_max_iterations, f.pressure_residual);
-                warned = true;
+            for (int k = first + 1; k <= scene.output.frames; ++k) {
+                FrameStats row;
+                try {
+                    row = sim.advance_frame();
+                } catch (const GuardError& e) {
+                    bar.finish();
+                    write_checkpoint(last_good);
+                    std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
+                                         "(solver.runaway may change in %s) and continue with\n  flipsim run --resume %s\n",
+                                 e.what(), last_good.state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
+                    return 1;
+                }
+                const FrameStats f = write_frame(row);
+                written = k;
+                if (!f.pressure_converged && !warned && !o.quiet) {
+                    std::fprintf(stderr, "\nflipsim: warning: frame %d: pressure solve stopped at max_iterations (%d) with relative residual %.3g\n",
+                                 k, scene.solver.pressure_max_iterations, f.pressure_residual);
+                    warned = true;
+                }
+                bar.update(k, f.substeps, f.particles);
+                // The frame's state, copied once: for the checkpoint below or the next frame's guards.
+                last_good = io::Checkpoint{sim.state(), scene_key, stats.text()};
+                const int sig = g_stop_signal;
+                if (sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames))) write_checkpoint(last_good);
+                if (sig != 0) {
+                    bar.finish();
+                    std::fprintf(stderr, "flipsim: %s at frame %d of %d: frame %d is complete and checkpointed; continue with\n"
+                                         "  flipsim run --resume %s\n",
+                                 sig == SIGINT ? "interrupted" : "terminated", k, scene.output.frames, k, out.c_str());
+                    return 3;
+                }
             }
-            bar.update(k, f.substeps, f.particles);
-            // The frame's state, copied once: for the checkpoint below or the next frame's guards.
-            last_good = io::Checkpoint{sim.state(), scene_key, stats.text()};
-            const int sig = g_stop_signal;
-            if (sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames))) write_checkpoint(last_good);
-            if (sig != 0) {
-                bar.finish();
-                std::fprintf(stderr, "flipsim: %s at frame %d of %d: frame %d is complete and checkpointed; continue with\n"
-                                     "  flipsim run --resume %s\n",
-                             sig == SIGINT ? "interrupted" : "terminated", k, scene.output.frames, k, out.c_str());
-                return 3;
-            }
+        } catch (const WriteError& e) {
+            // A full disk or a size limit: say what is complete and how to go on once there is room.
+            bar.finish();
+            const std::vector<int> ck = io::checkpoint_frames(out);
+            std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; ", e.what());
+            if (written >= 0) std::fprintf(stderr, "frames up to %d are complete; ", written);
+            if (ck.empty())
+                std::fprintf(stderr, "no checkpoint was written yet, so make room and run again\n");
+            else
+                std::fprintf(stderr, "frame %d is the newest checkpoint. Make room and continue with\n  flipsim run --resume %s\n",
+                             ck.back(), out.c_str());
+            return 1;
         }
         bar.finish();
         if (renderer && preview.movie) {

@@ -1,6 +1,8 @@
 #include "io/output.h"
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -28,16 +30,15 @@ void prepare_output_dir(const std::string& dir) {
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
     const std::string tmp = path + ".tmp";
-    {
-        std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-        if (!f) throw std::runtime_error("cannot open '" + tmp + "' for writing");
-        f.write(bytes.data(), std::streamsize(bytes.size()));
-        f.flush();
-        if (!f) {
-            f.close();
-            std::remove(tmp.c_str());
-            throw std::runtime_error("cannot write '" + tmp + "' (disk full?)");
-        }
+    // stdio rather than iostreams: errno then says why a write failed (a full disk, a limit).
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) throw WriteError("cannot write '" + path + "': " + std::strerror(errno));
+    const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size() && std::fflush(f) == 0;
+    const int why = errno;
+    const bool closed = std::fclose(f) == 0;
+    if (!written || !closed) {
+        std::remove(tmp.c_str());
+        throw WriteError("cannot write '" + path + "': " + std::strerror(written ? errno : why));
     }
     rename_into_place(tmp, path);
 }
@@ -47,7 +48,7 @@ void rename_into_place(const std::string& tmp, const std::string& path) {
     fs::rename(tmp, path, ec);
     if (ec) {
         std::remove(tmp.c_str());
-        throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
+        throw WriteError("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
     }
 }
 

@@ -14,6 +14,7 @@
 #include <openvdb/tools/SignedFloodFill.h>
 #include <openvdb/tools/VolumeToMesh.h>
 
+#include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/geometry/obstacle.h"
 #include "flipsim/grid/array3.h"
@@ -115,7 +116,7 @@ GridSpec surface_grid(const Scene& scene) {
     const GridSpec g = scene.grid();
     const int s = scene.output.surface.resolution_scale;
     GridSpec f;
-    f.n = Index3(g.n.x * s, g.n.y * s, g.n.z * s);
+    f.n = Index3{g.n.x * s, g.n.y * s, g.n.z * s};
     f.dx = g.dx / s;
     f.origin = g.origin;
     return f;
@@ -393,7 +394,7 @@ void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* veloc
         file.close();
     } catch (const std::exception& e) {
         std::filesystem::remove(tmp);
-        throw std::runtime_error("cannot write '" + tmp + "': " + e.what());
+        throw WriteError("cannot write '" + path + "': " + e.what());
     }
     io::rename_into_place(tmp, path);
 }

@@ -193,3 +193,33 @@ TEST(ResumeCli, AGuardStopsTheRunWithExitOneAndItsCheckpointResumesWithAnotherPo
     const std::string row1 = csv.substr(csv.find("\n1,") + 1, csv.find('\n', csv.find("\n1,") + 1) - csv.find("\n1,") - 1);
     EXPECT_NE(row1.substr(row1.rfind(',') + 1), "0") << "frame 1 clamped particles: " << row1;
 }
+
+TEST(ResumeCli, AFullDiskStopsTheRunNamingTheFileAndItResumesOnceThereIsRoom) {
+    const std::string d = test::temp_dir("resume_full");
+    const std::string whole = reference(d);
+    // Frames 0 to 4 (checkpoints at 3 and 4), then on to 10 with frame 6's particle file on a
+    // full disk: its temporary file is /dev/full, which fails every write with ENOSPC.
+    Result r = run("run " + d + "/s.json --out " + d + "/o --frames 4 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    fs::create_symlink("/dev/full", d + "/o/" + io::particle_frame_name(6) + ".tmp");
+    r = run("run --resume " + d + "/o --frames 10 -q");
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("cannot write '" + d + "/o/" + io::particle_frame_name(6) + "': No space left on device"),
+              std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("frames up to 5 are complete; frame 4 is the newest checkpoint"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("flipsim run --resume " + d + "/o"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("internal error"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d + "/o/" + io::particle_frame_name(6)));
+    EXPECT_FALSE(fs::exists(fs::symlink_status(d + "/o/" + io::particle_frame_name(6) + ".tmp")));
+    // A file size limit (ulimit -f, in 512-byte blocks for sh) fails a write the same way.
+    const int status = std::system(("ulimit -f 20; exec " + std::string(FLIPSIM_BIN) + " run " + d + "/s.json --out " + d +
+                                    "/limited -q 2>" + d + "/limited.err").c_str());
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << status;
+    const std::string err = test::read_text(d + "/limited.err");
+    EXPECT_NE(err.find("File too large"), std::string::npos) << err;
+    EXPECT_NE(err.find("no checkpoint was written yet, so make room and run again"), std::string::npos) << err;
+    // With room again, the resumed run writes every frame as the uninterrupted one.
+    r = run("run --resume " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_frames(whole, d + "/o", 10);
+}

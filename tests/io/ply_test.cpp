@@ -1,6 +1,10 @@
-// Particle caches round-trip exactly, and the header is what other tools expect.
+// Particle caches round-trip exactly, the header is what other tools expect, and a write that
+// fails says which file and why.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
+#include "flipsim/core/error.h"
 #include "flipsim/particles/seeding.h"
 #include "io/output.h"
 #include "io/ply.h"
@@ -41,4 +45,21 @@ TEST(StatsCsv, HeaderHasTheContractColumnsInOrder) {
     EXPECT_NE(h.find(",ms_density,ms_output,pushed_particles,removed_particles,particles_in_solids,"
                      "reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview,pressure_converged,runaway_particles\n"),
               std::string::npos);
+}
+
+TEST(Output, AFailedWriteNamesTheFileAndTheReasonAndLeavesNothing) {
+    // The temporary file is /dev/full, which fails every write with ENOSPC, as a full disk does.
+    const std::string dir = test::temp_dir("write_full");
+    std::filesystem::create_symlink("/dev/full", dir + "/f.ply.tmp");
+    try {
+        io::write_file_atomic(dir + "/f.ply", std::string(1 << 16, 'x'));
+        FAIL() << "the write did not fail";
+    } catch (const WriteError& e) {
+        EXPECT_NE(std::string(e.what()).find("cannot write '" + dir + "/f.ply': No space left on device"), std::string::npos)
+            << e.what();
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir + "/f.ply"));
+    EXPECT_FALSE(std::filesystem::exists(std::filesystem::symlink_status(dir + "/f.ply.tmp")));
+    // An unwritable place.
+    EXPECT_THROW(io::write_file_atomic(dir + "/no/such/folder/f.ply", "x"), WriteError);
 }

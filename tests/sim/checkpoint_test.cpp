@@ -3,8 +3,11 @@
 // with static and moving obstacles, at 1 and 2 threads, from several frames.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <limits>
 
+#include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
@@ -67,4 +70,34 @@ TEST(Checkpoint, RestoredStateContinuesBitForBit) {
             }
         }
     }
+}
+
+TEST(Checkpoint, AStateThatDoesNotFitTheSceneIsRefused) {
+    const Scene scene = small("");
+    Simulation sim(scene);
+    sim.advance_frame();
+    auto refused = [&](auto&& spoil) {
+        SimulationState st = sim.state();
+        spoil(st);
+        Simulation other(scene);
+        try {
+            other.restore(std::move(st));
+        } catch (const InputError& e) {
+            return std::string(e.what());
+        }
+        return std::string("restored");
+    };
+    EXPECT_EQ(refused([](SimulationState&) {}), "restored");
+    EXPECT_NE(refused([](SimulationState& st) { st.particles.x[0] = -1.0f; }).find("particle 0 is outside the domain"),
+              std::string::npos);
+    EXPECT_NE(refused([](SimulationState& st) { st.particles.vy[5] = std::numeric_limits<float>::infinity(); })
+                  .find("particle 5 is outside the domain or not finite"),
+              std::string::npos);
+    EXPECT_NE(refused([](SimulationState& st) { st.particles.vz.pop_back(); }).find("differ in length"), std::string::npos);
+    EXPECT_NE(refused([&](SimulationState& st) {
+                  st.pressure_history_n = sim.grid().n;
+                  st.pressure_last.assign(100, 0.0f);
+              }).find("pressure history is of another grid"),
+              std::string::npos);
+    EXPECT_NE(refused([](SimulationState& st) { st.time = std::nan(""); }).find("frame or time"), std::string::npos);
 }

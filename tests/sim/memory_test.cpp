@@ -4,6 +4,7 @@
 
 #include <sys/resource.h>
 
+#include "flipsim/core/sanitizers.h"
 #include "flipsim/sim/memory_estimate.h"
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
@@ -11,8 +12,8 @@
 using namespace flipsim;
 
 TEST(Memory, EstimateBoundsThePeakOfARealRun) {
-#if defined(__SANITIZE_ADDRESS__)
-    GTEST_SKIP() << "AddressSanitizer's shadow memory and redzones are not the run's";
+#if FLIPSIM_ASAN || FLIPSIM_TSAN
+    GTEST_SKIP() << "a sanitizer's shadow memory is not the run's";
 #endif
     Scene s = io::parse_scene(R"({"domain": {"resolution": 48},
       "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}],

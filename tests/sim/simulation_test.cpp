@@ -177,7 +177,41 @@ TEST(Simulation, GuardsStopARunThatGoesWrongAndSayWhere) {
             GuardError);
     }
     p.solver.pressure_max_iterations = 2000;
-    Simulation sim(p);
-    sim.particles().vx[10] = std::numeric_limits<float>::quiet_NaN();
-    EXPECT_THROW(sim.advance_frame(), GuardError);
+    {
+        Simulation sim(p);
+        sim.particles().vx[10] = std::numeric_limits<float>::quiet_NaN();
+        EXPECT_THROW(sim.advance_frame(), GuardError);
+    }
+    // A particle far past a wall, farther than any particle can move in a substep (as a flow
+    // that blew up within one would carry it): the escape guard, before the push-out.
+    auto throw_one_out = [](Simulation& sim) {
+        sim.particles().x[3] = float(sim.grid().max_corner().x + 5 * sim.grid().dx);
+        return sim.particles().size();
+    };
+    {
+        Simulation sim(p);
+        throw_one_out(sim);
+        try {
+            sim.advance_frame();
+            FAIL() << "no guard fired";
+        } catch (const GuardError& e) {
+            EXPECT_EQ(e.frame, 1);
+            EXPECT_EQ(e.substep, 1);
+            EXPECT_EQ(e.stage, "advect");
+            EXPECT_NE(std::string(e.what()).find("1 particles were carried up to 5 cells past a closed side of the domain"),
+                      std::string::npos) << e.what();
+        }
+    }
+    // Clamped, it is put back on the wall; removed, it is gone. Either is counted.
+    for (RunawayPolicy policy : {RunawayPolicy::Clamp, RunawayPolicy::Remove}) {
+        p.solver.runaway = policy;
+        Simulation sim(p);
+        const size_t n = throw_one_out(sim);
+        const FrameStats f = sim.advance_frame();
+        EXPECT_EQ(f.runaway, 1u);
+        EXPECT_EQ(f.particles, policy == RunawayPolicy::Clamp ? n : n - 1);
+        float xmax = 0;
+        for (float x : sim.particles().x) xmax = std::max(xmax, x);
+        EXPECT_LE(xmax, float(sim.grid().max_corner().x));
+    }
 }

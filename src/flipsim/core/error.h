@@ -33,6 +33,12 @@ struct GuardError : std::runtime_error {
     std::string stage;
 };
 
+/// An output file that could not be written: a full disk, a file size limit, a folder removed
+/// under the run. The message names the file and the system's reason.
+struct WriteError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
 /// A broken internal invariant (a bug, not the user's fault).
 struct InternalError : std::logic_error {
     using std::logic_error::logic_error;

@@ -3,10 +3,19 @@
 /// range or over k-slabs of a grid, via oneTBB. Chunk boundaries depend only on the range and the
 /// grain, never on the thread count, so per-chunk partial results combined in chunk order give
 /// bitwise identical answers for any number of threads.
+///
+/// Under ThreadSanitizer the chunks run on std::threads instead (detail::run_chunks_tsan):
+/// Debian's libtbb is not instrumented, so TSan cannot see its task hand-offs and would report
+/// each as a race. The chunks, their bounds and what they touch are the same; each chunk is
+/// claimed with a relaxed atomic, so TSan orders no chunk after another and reports any two that
+/// touch the same memory.
 #pragma once
 #include <cstddef>
+#include <functional>
 #include <memory>
 #include <vector>
+
+#include "flipsim/core/sanitizers.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -14,11 +23,22 @@
 
 namespace flipsim {
 
+namespace detail {
+/// chunk(c) for every c in [0, chunks) on the ThreadLimit's number of std::threads.
+void run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& chunk);
+}  // namespace detail
+
 /// body(begin, end) over [0, n) in chunks of `grain`.
 template <class F>
 void parallel_chunks(size_t n, size_t grain, F&& body) {
     if (n == 0) return;
     const size_t chunks = (n + grain - 1) / grain;
+#if FLIPSIM_TSAN
+    detail::run_chunks_tsan(chunks, [&](size_t c) {
+        const size_t b = c * grain;
+        body(b, b + grain < n ? b + grain : n);
+    });
+#else
     tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1),
                       [&](const tbb::blocked_range<size_t>& r) {
                           for (size_t c = r.begin(); c != r.end(); ++c) {
@@ -28,6 +48,7 @@ void parallel_chunks(size_t n, size_t grain, F&& body) {
                           }
                       },
                       tbb::simple_partitioner());
+#endif
 }
 
 /// body(i) for every i in [0, n).
@@ -106,6 +127,7 @@ class ThreadLimit {
 
   private:
     void* control_ = nullptr;
+    int previous_ = 0;
 };
 
 int default_thread_count();

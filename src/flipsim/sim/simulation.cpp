@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "flipsim/core/error.h"
+#include "flipsim/core/parallel.h"
 #include "flipsim/sim/diagnostics.h"
 #include "flipsim/stages/advect.h"
 #include "flipsim/stages/extrapolate.h"
@@ -43,10 +44,13 @@ double Simulation::particle_mass() const {
            scene_.solver.particles_per_cell;
 }
 
-double Simulation::cfl_dt() const {
+double Simulation::speed_bound() const {
     // Bridson 2nd ed. §3.3: add sqrt(5 dx |g|) so gravity cannot push a particle past the CFL
     // distance within the step.
-    const double umax = max_speed(particles_) + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
+    return max_speed(particles_) + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
+}
+
+double Simulation::cfl_dt(double umax) const {
     double dt = umax > 0 ? scene_.solver.cfl * grid_.dx / umax : 1.0 / scene_.output.fps;
     // A moving obstacle goes at most one cell per substep, so its boundary condition and the
     // sweep against tunnelling see it move in small steps. Its speed is sampled over the
@@ -72,8 +76,8 @@ void Simulation::fail(const std::string& stage, const std::string& what) const {
     throw GuardError(frame_ + 1, substep_in_frame_, stage, what);
 }
 
-size_t Simulation::guard_runaway(double remaining, int left) {
-    const double dt = cfl_dt();
+size_t Simulation::guard_runaway(double remaining, int left, double umax) {
+    const double dt = cfl_dt(umax);
     if (remaining <= dt * left * (1 + 1e-9)) return 0;
     const SolverSettings& s = scene_.solver;
     // The speed at which the substeps left just cover the frame (cfl_dt's formula inverted).
@@ -109,6 +113,47 @@ size_t Simulation::guard_runaway(double remaining, int left) {
     return n;
 }
 
+size_t Simulation::guard_escaped(double reach) {
+    // Particles carried past a closed side of the domain farther than the substep lets any
+    // particle move: the grid velocity grew within the substep far beyond what its dt was
+    // chosen for, a blow-up the walls no longer hold. (A splash against a wall overshoots it by
+    // less than a substep's travel and is pushed back.)
+    const Vec3d lo = grid_.origin, hi = grid_.max_corner();
+    const DomainSides& sides = scene_.sides;
+    const float* pos[3] = {particles_.x.data(), particles_.y.data(), particles_.z.data()};
+    auto past = [&](size_t i) {
+        double d = 0;
+        for (int a = 0; a < 3; ++a) {
+            if (!sides.open[a][0]) d = std::max(d, lo[a] - pos[a][i]);
+            if (!sides.open[a][1]) d = std::max(d, pos[a][i] - hi[a]);
+        }
+        return d;
+    };
+    const double worst = parallel_max(particles_.size(), past);
+    if (!(worst > reach)) return 0;
+    const SolverSettings& s = scene_.solver;
+    std::vector<uint8_t> keep(particles_.size(), 1);
+    size_t n = 0;
+    for (size_t i = 0; i < particles_.size(); ++i)
+        if (past(i) > reach) {
+            keep[i] = 0;
+            ++n;
+        }
+    char what[320];
+    std::snprintf(what, sizeof what,
+                  "%zu particles were carried up to %.3g cells past a closed side of the domain, farther than this substep "
+                  "lets any particle move (%.3g cells): the flow blew up; lower solver.cfl, or set solver.runaway to \"clamp\" "
+                  "or \"remove\"",
+                  n, worst / grid_.dx, reach / grid_.dx);
+    if (s.runaway == RunawayPolicy::Stop) fail("advect", what);
+    if (s.runaway == RunawayPolicy::Remove) {
+        particles_.compact(keep);
+        if (!solids_.empty()) start_.compact(keep);
+    }
+    // Clamped: the push-out puts them back on the wall they crossed.
+    return n;
+}
+
 SimulationState Simulation::state() const {
     SimulationState s;
     s.frame = frame_;
@@ -124,8 +169,32 @@ SimulationState Simulation::state() const {
     return s;
 }
 
+namespace {
+// A state that passed its checkpoint's checksum but does not fit this scene (a bug, or a file
+// made by hand) is refused here, before any stage indexes a grid with it.
+void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_size) {
+    auto refuse = [](const std::string& what) { throw InputError("", "", "cannot resume from this state: " + what); };
+    const Particles& p = s.particles;
+    for (int c = 0; c < Particles::kChannels; ++c)
+        if (p.channel(c).size() != p.size()) refuse("its particle channels differ in length");
+    if (s.surface.size() != surface_size) refuse("its tracked surface is of another grid");
+    if (s.pressure_history_n == g.n)
+        for (const std::vector<float>* h : {&s.pressure_last, &s.pressure_prev})
+            if (!h->empty() && h->size() != g.n.count()) refuse("its pressure history is of another grid");
+    if (s.frame < 0 || !std::isfinite(s.time) || s.time < 0 || !std::isfinite(s.solids_t0) || !std::isfinite(s.solids_dt))
+        refuse("its frame or time is not valid");
+    const Vec3d lo = g.origin, hi = g.max_corner();
+    for (size_t i = 0; i < p.size(); ++i) {
+        const Vec3d x = p.position(i);
+        if (!(x.x >= lo.x && x.x <= hi.x && x.y >= lo.y && x.y <= hi.y && x.z >= lo.z && x.z <= hi.z) ||
+            !std::isfinite(p.vx[i]) || !std::isfinite(p.vy[i]) || !std::isfinite(p.vz[i]))
+            refuse("particle " + std::to_string(i) + " is outside the domain or not finite");
+    }
+}
+}  // namespace
+
 void Simulation::restore(SimulationState s) {
-    FLIPSIM_CHECK(s.surface.size() == surface_.size(), "restore: the state's tracked surface is of another grid");
+    check_state(s, grid_, surface_.size());
     particles_ = std::move(s.particles);
     frame_ = s.frame;
     time_ = s.time;
@@ -188,7 +257,7 @@ void Simulation::classify(StageClock& clock, bool volume_fractions, bool constra
     clock.lap(Stage::LevelSet);
 }
 
-SubstepStats Simulation::substep(double dt) {
+SubstepStats Simulation::substep(double dt, double reach) {
     SubstepStats st;
     st.dt = dt;
     const SolverSettings& s = scene_.solver;
@@ -242,6 +311,7 @@ SubstepStats Simulation::substep(double dt) {
     grid_to_particles_and_advect(vel_, vel_old_, s.effective_flip_ratio(), dt, s.advection, grid_,
                                  particles_, solids_.empty() ? nullptr : &start_);
                                                                            clock.lap(Stage::G2P);
+    st.escaped = guard_escaped(reach);
     const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides,
                                                &solids_, solids_.empty() ? nullptr : &start_);
     st.pushed = po.pushed;
@@ -310,11 +380,16 @@ FrameStats Simulation::advance_frame() {
         if (remaining <= 1e-9 * frame_dt) break;
         substep_in_frame_ = count + 1;
         double dt;
-        if (!s.fixed_dt) f.runaway += guard_runaway(remaining, s.max_substeps - count);
+        double umax = speed_bound();
+        if (!s.fixed_dt) {
+            const size_t runaway = guard_runaway(remaining, s.max_substeps - count, umax);
+            if (runaway > 0) umax = speed_bound();
+            f.runaway += runaway;
+        }
         if (s.fixed_dt) {
             dt = std::min(*s.fixed_dt, remaining);
         } else {
-            dt = cfl_dt();
+            dt = cfl_dt(umax);
             const int left = s.max_substeps - count;
             // Never exceed max_substeps: the remaining steps must cover the rest of the frame.
             dt = left <= 1 ? remaining : std::max(dt, remaining / left);
@@ -322,7 +397,9 @@ FrameStats Simulation::advance_frame() {
             if (dt < remaining && dt > 0.5 * remaining && left > 1) dt = 0.5 * remaining;
             dt = std::min(dt, remaining);
         }
-        const SubstepStats st = substep(dt);
+        // No particle can go farther in this substep than the fastest one at its start, plus a
+        // cell for the grid's interpolation (the escape guard in substep()).
+        const SubstepStats st = substep(dt, umax * dt + grid_.dx);
         ++count;
         if (dt >= remaining) time_ = t_end;  // land exactly on the frame time
         f.ms += st.ms;
@@ -332,6 +409,7 @@ FrameStats Simulation::advance_frame() {
         f.max_divergence = st.max_divergence;
         f.pushed += st.pushed;
         f.removed += st.removed;
+        f.runaway += st.escaped;
         if (dt >= remaining) break;
     }
     time_ = t_end;

@@ -23,6 +23,7 @@ struct SubstepStats {
     double max_divergence = 0;  ///< max |∇·u| over FLUID cells after projection (1/s)
     size_t pushed = 0;
     size_t removed = 0;  ///< left through an open side
+    size_t escaped = 0;  ///< carried impossibly far past a closed side, clamped or removed (solver.runaway)
     StageTimes ms;
 };
 
@@ -85,10 +86,16 @@ class Simulation {
     /// The liquid volume the frame-end correction holds (m³; < 0 until the first frame).
     double volume_target() const { return volume_target_; }
 
-    /// Largest stable substep from the CFL condition (before frame clamping).
-    double cfl_dt() const;
-    /// Advances by exactly dt.
-    SubstepStats substep(double dt);
+    /// The fastest particle's speed plus gravity's allowance (Bridson §3.3), in m/s.
+    double speed_bound() const;
+    /// Largest stable substep from the CFL condition (before frame clamping), for the speed
+    /// bound umax.
+    double cfl_dt(double umax) const;
+    double cfl_dt() const { return cfl_dt(speed_bound()); }
+    /// Advances by exactly dt. No particle may go farther than `reach` (m) past a closed side
+    /// (the escape guard); by default, as far as the fastest particle goes in dt plus a cell.
+    SubstepStats substep(double dt, double reach);
+    SubstepStats substep(double dt) { return substep(dt, speed_bound() * dt + grid_.dx); }
     /// Advances to the next frame time (frame + 1) / fps and returns its stats row.
     FrameStats advance_frame();
     /// Stats of the current state without advancing (frame 0's row).
@@ -139,7 +146,8 @@ class Simulation {
     int substep_in_frame_ = 0;              ///< for the guards' messages (from 1)
     /// The CFL guard before a substep: particles too fast for the substeps left stop the run,
     /// or are clamped or removed (solver.runaway); returns how many were.
-    size_t guard_runaway(double remaining, int left);
+    size_t guard_runaway(double remaining, int left, double umax);
+    size_t guard_escaped(double reach);
     [[noreturn]] void fail(const std::string& stage, const std::string& what) const;
     Vec3d up_;         ///< against gravity, for extending the liquid into solids
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
