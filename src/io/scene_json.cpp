@@ -183,6 +183,8 @@ void apply_override(json& root, const Override& o, const std::string& file) {
         value = json::parse(o.value);
     } catch (const json::parse_error&) {
         value = o.value;  // not JSON: a plain string
+    } catch (const json::out_of_range&) {  // a number too large for a double
+        throw InputError("--set", o.path, "expected a number within the range of a double, got '" + o.value + "'");
     }
     json* node = &root;
     std::string ptr;
@@ -545,6 +547,15 @@ Scene parse_scene(const std::string& text, const std::string& file, const std::v
             const size_t pos = what.find("syntax error");
             throw InputError(file, line_col(text, e.byte),
                              "JSON syntax error: " + (pos != std::string::npos ? what.substr(pos + 13) : what));
+        } catch (const json::out_of_range& e) {
+            // A number too large for a double ("number overflow parsing '1e999'"); the parser
+            // gives no position, so it is found by its text.
+            const std::string what = e.what();
+            const size_t q = what.find('\''), q2 = what.rfind('\'');
+            const std::string number = q != std::string::npos && q2 > q ? what.substr(q + 1, q2 - q - 1) : "";
+            const size_t at = number.empty() ? std::string::npos : text.find(number);
+            throw InputError(file, at != std::string::npos ? line_col(text, at + 1) : "",
+                             "number out of range: " + (number.empty() ? what : "'" + number + "' does not fit a double"));
         }
     }
     for (const Override& o : overrides) apply_override(root, o, file);

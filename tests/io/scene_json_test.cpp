@@ -60,6 +60,19 @@ TEST(SceneJson, SyntaxErrorNamesLineAndColumn) {
     EXPECT_NE(e.find("syntax error"), std::string::npos) << e;
 }
 
+TEST(SceneJson, ANumberTooLargeForADoubleIsAnInputErrorWithItsPlace) {
+    // Found by the scene fuzzer: nlohmann's out_of_range escaped as an internal error.
+    const std::string e = error_of("{\n  \"domain\": {\"size\": [1, 2e999, 1]}}");
+    EXPECT_NE(e.find("scenes/bad.json:2:26: number out of range: '2e999' does not fit a double"), std::string::npos) << e;
+    try {
+        io::parse_scene("{}", "s.json", {{"solver.cfl", "1e400"}});
+        FAIL() << "accepted";
+    } catch (const InputError& x) {
+        EXPECT_NE(std::string(x.what()).find("--set:solver.cfl: expected a number within the range of a double, got '1e400'"),
+                  std::string::npos) << x.what();
+    }
+}
+
 TEST(SceneJson, UnknownKeyIsAnErrorWithASuggestion) {
     const std::string e = error_of(R"({"solver": {"flip_ration": 0.5}})");
     EXPECT_NE(e.find("scenes/bad.json:/solver/flip_ration"), std::string::npos) << e;
