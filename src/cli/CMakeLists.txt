@@ -4,6 +4,7 @@ add_library(flipsim_app
   progress.cpp
   mesh_command.cpp
   run_folder.cpp
+  output_queue.cpp
   render_command.cpp
   plot_command.cpp
   figure_command.cpp

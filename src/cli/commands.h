@@ -17,6 +17,7 @@ struct RunOptions {
     bool dry_run = false;          ///< print the memory estimate and stop
     std::string resume;            ///< an output folder to continue from its newest checkpoint
     bool force = false;            ///< skip the memory and disk checks
+    bool sync_output = false;      ///< write each frame's files before simulating the next
 };
 int run_command(const RunOptions& o);
 

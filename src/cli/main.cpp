@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
     r->add_flag("--quiet,-q", run.quiet, "print nothing but errors");
     r->add_option("--resume", run.resume, "continue the run in this output folder from its newest checkpoint");
     r->add_flag("--force", run.force, "run even when the memory estimate exceeds the memory available or the files the free disk space");
+    r->add_flag("--sync-output", run.sync_output, "write each frame's files before simulating the next, instead of on a background thread while it simulates (the files are the same)");
     r->add_flag("--dry-run", run.dry_run, "validate the scene, print the particle count and the memory it will need, write nothing");
 
     ValidateOptions val;

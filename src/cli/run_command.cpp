@@ -7,6 +7,7 @@
 
 #include "cli/commands.h"
 #include "cli/guarded.h"
+#include "cli/output_queue.h"
 #include "cli/progress.h"
 #include "cli/run_folder.h"
 #include "io/checkpoint.h"
@@ -142,9 +143,10 @@ int run_command(const RunOptions& o) {
             const double mib = 1.0 / (1024.0 * 1024.0);
             std::printf("%s: %dx%dx%d cells, %zu particles, about %zu liquid cells\n", scene.name.c_str(),
                         scene.resolution.x, scene.resolution.y, scene.resolution.z, m.particles, m.liquid_cells);
-            std::printf("estimated peak memory: %.0f MiB (particles %.0f, grids %.0f, pressure solve %.0f, surface output %.0f, program %.0f MiB)\n",
+            std::printf("estimated peak memory: %.0f MiB (particles %.0f, grids %.0f, pressure solve %.0f, surface output %.0f, "
+                        "frame state copies %.0f, program %.0f MiB)\n",
                         m.peak_bytes * mib, m.particle_bytes * mib, m.grid_bytes * mib, m.solver_bytes * mib,
-                        m.surface_bytes * mib, m.fixed_bytes * mib);
+                        m.surface_bytes * mib, m.snapshot_bytes * mib, m.fixed_bytes * mib);
             return 0;
         }
         const std::string out = resume ? o.resume : o.out.empty() ? "out/" + scene.name : o.out;
@@ -203,44 +205,70 @@ int run_command(const RunOptions& o) {
             }
         }
         const std::string stats_path = (fs::path(out) / "stats.csv").string();
-        auto write_frame = [&](FrameStats f) {
-            const auto t0 = std::chrono::steady_clock::now();
-            if (scene.output.particles) {
-                char comment[96];
-                std::snprintf(comment, sizeof comment, "flipsim frame %d time %.9g", f.frame, f.time);
-                io::write_file_atomic((fs::path(out) / io::particle_frame_name(f.frame)).string(),
-                                      io::encode_particles_ply(sim.particles(), comment));
-            }
-            f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-            surface::SurfaceMesh mesh;
-            if (scene.output.surface.enabled || scene.output.vdb) {
-                const auto ts = std::chrono::steady_clock::now();
-                // Frame 0 has no grid velocity yet: its "v" comes from the particles.
-                surface::CellVelocity v;
-                if (scene.output.vdb)
-                    v = f.frame == 0 ? surface::cell_velocity_from_particles(sim.particles(), sim.grid())
-                                     : surface::cell_velocity(sim.velocity(), sim.liquid_phi(), sim.grid());
-                mesh = surface::write_surface_frame(out, sim.particles(), scene, f.frame, scene.output.vdb ? &v : nullptr);
-                f.ms_surface = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
-            }
-            if (renderer) {
-                // The same mesh (float, as the PLY holds it) or particles `flipsim render` reads back.
-                const auto tp = std::chrono::steady_clock::now();
-                render::PreviewContent content;
-                if (scene.output.surface.enabled) content.liquid = &mesh;
-                else content.particles = &sim.particles();
-                render::write_preview_frame(out, *renderer, content, f.frame, scene.output.fps);
-                f.ms_preview = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tp).count();
-            }
-            stats.add(f);
-            io::write_file_atomic(stats_path, stats.text());
-            return f;
-        };
+        const GridSpec grid = sim.grid();
+        int written = resume ? sim.frame() : sim.frame() - 1;  // the last frame whose files are all written
+        // The state after a frame, copied once: the particles its files are written from, its
+        // checkpoint (whose stats.csv text the output thread fills in) and, for the guards, the
+        // last good frame.
+        using Snapshot = std::shared_ptr<io::Checkpoint>;
+        auto snapshot = [&] { return std::make_shared<io::Checkpoint>(io::Checkpoint{sim.state(), scene_key, ""}); };
         // The state after frame k, the scene it belongs to and stats.csv so far; the last two stay.
-        auto write_checkpoint = [&](const io::Checkpoint& c) {
+        auto write_checkpoint = [&](io::Checkpoint& c) {
+            c.stats_csv = stats.text();
             io::write_file_atomic((fs::path(out) / io::checkpoint_name(c.state.frame)).string(), io::encode_checkpoint(c));
             const std::vector<int> all = io::checkpoint_frames(out);
             for (size_t n = 0; n + 2 < all.size(); ++n) fs::remove(fs::path(out) / io::checkpoint_name(all[n]), ec);
+        };
+        // A frame's files, then its stats.csv row, then (when due) its checkpoint, from its
+        // snapshot (on the output thread). vdb_velocity is the grid velocity the VDB holds,
+        // taken before the next frame changes it.
+        auto frame_job = [&](FrameStats f, Snapshot snap, std::shared_ptr<surface::CellVelocity> vdb_velocity, double ms_velocity,
+                             bool checkpoint) {
+            return [&, f, snap, vdb_velocity, ms_velocity, checkpoint]() mutable {
+                const Particles& particles = snap->state.particles;
+                const auto t0 = std::chrono::steady_clock::now();
+                if (scene.output.particles) {
+                    char comment[96];
+                    std::snprintf(comment, sizeof comment, "flipsim frame %d time %.9g", f.frame, f.time);
+                    io::write_file_atomic((fs::path(out) / io::particle_frame_name(f.frame)).string(),
+                                          io::encode_particles_ply(particles, comment));
+                }
+                f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+                surface::SurfaceMesh mesh;
+                if (scene.output.surface.enabled || scene.output.vdb) {
+                    const auto ts = std::chrono::steady_clock::now();
+                    // Frame 0 has no grid velocity yet: its "v" comes from the particles.
+                    if (scene.output.vdb && !vdb_velocity)
+                        vdb_velocity = std::make_shared<surface::CellVelocity>(surface::cell_velocity_from_particles(particles, grid));
+                    mesh = surface::write_surface_frame(out, particles, scene, f.frame, vdb_velocity.get());
+                    f.ms_surface = ms_velocity + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
+                }
+                if (renderer) {
+                    // The same mesh (float, as the PLY holds it) or particles `flipsim render` reads back.
+                    const auto tp = std::chrono::steady_clock::now();
+                    render::PreviewContent content;
+                    if (scene.output.surface.enabled) content.liquid = &mesh;
+                    else content.particles = &particles;
+                    render::write_preview_frame(out, *renderer, content, f.frame, scene.output.fps);
+                    f.ms_preview = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tp).count();
+                }
+                stats.add(f);
+                io::write_file_atomic(stats_path, stats.text());
+                written = f.frame;
+                if (checkpoint) write_checkpoint(*snap);
+            };
+        };
+        // Declared after everything its jobs use, so that it is gone (its job done) before they are.
+        OutputQueue queue(!o.sync_output);
+        auto submit_frame = [&](const FrameStats& f, const Snapshot& snap, bool checkpoint) {
+            std::shared_ptr<surface::CellVelocity> v;
+            double ms_velocity = 0;
+            if (scene.output.vdb && f.frame > 0) {
+                const auto tv = std::chrono::steady_clock::now();
+                v = std::make_shared<surface::CellVelocity>(surface::cell_velocity(sim.velocity(), sim.liquid_phi(), grid));
+                ms_velocity = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tv).count();
+            }
+            queue.submit(frame_job(f, snap, std::move(v), ms_velocity, checkpoint));
         };
         const int first = sim.frame();
         Progress bar(scene.output.frames, !o.quiet);
@@ -252,38 +280,33 @@ int run_command(const RunOptions& o) {
         bool warned = false;
         const int every = scene.output.checkpoint_every;
         // The last good frame, for a checkpoint when a guard stops the next one halfway.
-        io::Checkpoint last_good{sim.state(), scene_key, stats.text()};
-        int written = resume ? first : first - 1;  // the last frame whose files are all written
+        Snapshot last_good = snapshot();
         try {
-            if (!resume) {
-                write_frame(sim.measure());
-                written = first;
-            }
+            if (!resume) submit_frame(sim.measure(), last_good, false);
             for (int k = first + 1; k <= scene.output.frames; ++k) {
                 FrameStats row;
                 try {
                     row = sim.advance_frame();
                 } catch (const GuardError& e) {
                     bar.finish();
-                    write_checkpoint(last_good);
+                    queue.flush();
+                    write_checkpoint(*last_good);
                     std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
                                          "(solver.runaway may change in %s) and continue with\n  flipsim run --resume %s\n",
-                                 e.what(), last_good.state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
+                                 e.what(), last_good->state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
                     return 1;
                 }
-                const FrameStats f = write_frame(row);
-                written = k;
-                if (!f.pressure_converged && !warned && !o.quiet) {
+                last_good = snapshot();
+                const int sig = g_stop_signal;
+                submit_frame(row, last_good, sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames)));
+                if (!row.pressure_converged && !warned && !o.quiet) {
                     std::fprintf(stderr, "\nflipsim: warning: frame %d: pressure solve stopped at max_iterations (%d) with relative residual %.3g\n",
-                                 k, scene.solver.pressure_max_iterations, f.pressure_residual);
+                                 k, scene.solver.pressure_max_iterations, row.pressure_residual);
                     warned = true;
                 }
-                bar.update(k, f.substeps, f.particles);
-                // The frame's state, copied once: for the checkpoint below or the next frame's guards.
-                last_good = io::Checkpoint{sim.state(), scene_key, stats.text()};
-                const int sig = g_stop_signal;
-                if (sig != 0 || (every > 0 && (k % every == 0 || k == scene.output.frames))) write_checkpoint(last_good);
+                bar.update(k, row.substeps, row.particles);
                 if (sig != 0) {
+                    queue.flush();
                     bar.finish();
                     std::fprintf(stderr, "flipsim: %s at frame %d of %d: frame %d is complete and checkpointed; continue with\n"
                                          "  flipsim run --resume %s\n",
@@ -291,6 +314,7 @@ int run_command(const RunOptions& o) {
                     return 3;
                 }
             }
+            queue.flush();
         } catch (const WriteError& e) {
             // A full disk or a size limit: say what is complete and how to go on once there is room.
             bar.finish();

@@ -2,13 +2,18 @@
 // half-written, and a run that writes exactly the documented outputs.
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <sstream>
+#include <vector>
 
+#include "flipsim/core/sanitizers.h"
+#include "io/checkpoint.h"
 #include "io/ply.h"
 #include "../test_util.h"
 
@@ -206,4 +211,87 @@ TEST(Cli, RunWhoseFilesCannotFitOnTheDiskIsRefused) {
     EXPECT_NE(r.err.find(d + "/o: the run's files need about "), std::string::npos) << r.err;
     EXPECT_NE(r.err.find(" free;"), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(d + "/o"));
+}
+
+TEST(Cli, BackgroundWriterWritesTheSameFilesAsSyncOutput) {
+    // Every output on: particles, surface, VDB, previews, checkpoints, stats.csv.
+    const std::string d = test::temp_dir("cli_writer");
+    test::write_text(d + "/s.json", R"({"name": "writer", "domain": {"resolution": 20},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.45, 0.7, 1]}],
+      "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.12}],
+      "output": {"frames": 5, "checkpoint_every": 2, "preview": {"width": 64, "height": 36, "movie": false}}})");
+    Result r = run("run " + d + "/s.json --out " + d + "/bg -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    r = run("run " + d + "/s.json --out " + d + "/sync --sync-output -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    int files = 0;
+    for (const auto& e : fs::recursive_directory_iterator(d + "/sync")) {
+        if (!e.is_regular_file()) continue;
+        const std::string rel = fs::relative(e.path(), d + "/sync").string();
+        const std::string a = test::read_text(e.path().string()), b = test::read_text(d + "/bg/" + rel);
+        ASSERT_TRUE(fs::exists(d + "/bg/" + rel)) << rel;
+        ++files;
+        if (rel == "stats.csv" || e.path().extension() == ".ckpt") {
+            // Their timing columns differ; every other column must not.
+            auto untimed = [](const std::string& text) {
+                const size_t at = text.find("frame,time,");
+                std::istringstream in(text.substr(at == std::string::npos ? 0 : at));
+                std::string line, header, kept;
+                std::getline(in, header);
+                std::vector<bool> timing;
+                std::istringstream h(header);
+                for (std::string c; std::getline(h, c, ',');) timing.push_back(c.rfind("ms_", 0) == 0 || c == "wall_seconds");
+                while (std::getline(in, line)) {
+                    std::istringstream l(line);
+                    size_t col = 0;
+                    for (std::string v; std::getline(l, v, ','); ++col)
+                        if (col < timing.size() && !timing[col]) kept += v + ",";
+                    kept += "\n";
+                }
+                return kept;
+            };
+            if (rel == "stats.csv") {
+                EXPECT_EQ(untimed(a), untimed(b)) << rel;
+            } else {
+                io::Checkpoint ca = io::read_checkpoint(e.path().string()), cb = io::read_checkpoint(d + "/bg/" + rel);
+                EXPECT_EQ(untimed(ca.stats_csv), untimed(cb.stats_csv)) << rel;
+                ca.stats_csv.clear();
+                cb.stats_csv.clear();
+                EXPECT_TRUE(io::encode_checkpoint(ca) == io::encode_checkpoint(cb)) << rel << ": the state differs";
+            }
+        } else if (e.path().extension() == ".vdb") {
+            // OpenVDB draws a random UUID for the header of every file (bytes 16 to 64).
+            ASSERT_EQ(a.size(), b.size()) << rel;
+            EXPECT_TRUE(a.compare(0, 16, b, 0, 16) == 0 && a.compare(64, std::string::npos, b, 64, std::string::npos) == 0) << rel;
+        } else {
+            EXPECT_TRUE(a == b) << rel << " differs";
+        }
+    }
+    EXPECT_GE(files, 6 * 4 + 3);  // per frame: particles, surface, vdb, preview; stats, scene, checkpoints
+}
+
+TEST(Cli, MemoryEstimateBoundsTheRunCommandsPeak) {
+#if FLIPSIM_ASAN || FLIPSIM_TSAN
+    GTEST_SKIP() << "a sanitizer's shadow memory is not the run's";
+#endif
+    // The estimate `--dry-run` prints against the peak RSS of the same `flipsim run` (with its
+    // surfaces, previews, checkpoints and the background writer's frame copies).
+    const std::string d = test::temp_dir("cli_memory");
+    test::write_text(d + "/s.json", R"({"name": "memory", "domain": {"resolution": 40},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}],
+      "output": {"frames": 6, "checkpoint_every": 3, "preview": {"width": 160, "height": 90, "movie": false}}})");
+    const std::string text_file = d + "/dry.txt";
+    ASSERT_EQ(std::system((std::string(FLIPSIM_BIN) + " run " + d + "/s.json --dry-run > " + text_file).c_str()), 0);
+    const std::string text = test::read_text(text_file);
+    const size_t at = text.find("estimated peak memory: ");
+    ASSERT_NE(at, std::string::npos) << text;
+    const double estimate_mib = std::stod(text.substr(at + 23));
+    const Result r = run("run " + d + "/s.json --out " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    rusage u{};
+    getrusage(RUSAGE_CHILDREN, &u);  // the largest child waited for: the run
+    const double measured_mib = double(u.ru_maxrss) / 1024.0;
+    std::printf("40^3 run: estimated %.0f MiB, measured peak RSS %.1f MiB\n", estimate_mib, measured_mib);
+    EXPECT_GE(estimate_mib, 0.95 * measured_mib);
+    EXPECT_LE(estimate_mib, 1.6 * measured_mib);
 }

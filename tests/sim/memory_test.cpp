@@ -28,6 +28,10 @@ TEST(Memory, EstimateBoundsThePeakOfARealRun) {
     const double measured = double(r.ru_maxrss) * 1024.0;
     std::printf("48^3 dam break with a sphere: estimated %.1f MiB, measured peak RSS %.1f MiB\n",
                 e.peak_bytes / 1048576.0, measured / 1048576.0);
-    EXPECT_GE(e.peak_bytes, 0.95 * measured);
-    EXPECT_LE(e.peak_bytes, 1.6 * measured);
+    // This process runs the simulation alone: without the copies of each frame's state that
+    // `flipsim run` keeps (Cli.MemoryEstimateBoundsTheRunCommandsPeak checks those) and without
+    // the program's libraries that it links (OpenVDB, Embree).
+    const double simulation_alone = e.peak_bytes - 1.15 * e.snapshot_bytes - e.fixed_bytes;
+    EXPECT_GE(simulation_alone + 8.0 * 1048576.0, 0.95 * measured);
+    EXPECT_LE(simulation_alone + 8.0 * 1048576.0, 1.6 * measured);
 }

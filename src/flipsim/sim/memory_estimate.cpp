@@ -95,8 +95,16 @@ MemoryEstimate estimate_memory(const Scene& s) {
         const double voxels = std::pow(double(s.output.surface.resolution_scale), 3) * double(e.cells);
         e.surface_bytes = 26.0 * voxels + 4.0 * double(e.particles) + 13.0 * double(e.cells);
     }
+    // `flipsim run` copies each frame's state (particles, tracked surface, pressure history:
+    // 24 B a particle, 12 B a cell): the last good frame for the guards, the one whose files the
+    // background writer is still writing, and a checkpoint's encoding of it. The writer's
+    // thread allocates from its own malloc arena, which the simulation's freed memory does not
+    // serve: about one more state and 12 MiB. Measured peak RSS with and without the writer
+    // (--sync-output): 299 and 256 MiB on the default 64³ run, 116 and 99 MiB at 40³.
+    const double state = 24.0 * double(e.particles) + 12.0 * double(e.cells);
+    e.snapshot_bytes = 4.0 * state + 12.0 * 1024 * 1024;
     // Allocator slack and vectors grown past their size: 15 % on top.
-    const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes);
+    const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes);
     // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.
     const double seeding = 72.0 * double(e.particles) + (33.0 + 12.0) * double(e.cells);
     e.peak_bytes = std::max(steady, seeding) + e.fixed_bytes;

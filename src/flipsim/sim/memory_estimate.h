@@ -20,6 +20,7 @@ struct MemoryEstimate {
     double grid_bytes = 0;       ///< per-cell arrays (velocities, labels, level set, solids)
     double solver_bytes = 0;     ///< per-liquid-cell arrays (the Poisson systems, CG vectors)
     double surface_bytes = 0;    ///< a frame's surface output (dense fine level set, VDB tree, mesh)
+    double snapshot_bytes = 0;   ///< `flipsim run`'s copies of a frame's state (guards, background writer, checkpoint)
     double fixed_bytes = 0;      ///< program and its libraries (OpenVDB, TBB), thread stacks
     double peak_bytes = 0;       ///< the largest of seeding time and the steady state
 };
