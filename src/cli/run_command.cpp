@@ -279,10 +279,12 @@ int run_command(const RunOptions& o) {
         StopSignals signals;
         bool warned = false;
         const int every = scene.output.checkpoint_every;
+        // Frame 0's row; measuring bins the particles, so the snapshot follows it.
+        const FrameStats first_row = resume ? FrameStats{} : sim.measure();
         // The last good frame, for a checkpoint when a guard stops the next one halfway.
         Snapshot last_good = snapshot();
         try {
-            if (!resume) submit_frame(sim.measure(), last_good, false);
+            if (!resume) submit_frame(first_row, last_good, false);
             for (int k = first + 1; k <= scene.output.frames; ++k) {
                 FrameStats row;
                 try {
