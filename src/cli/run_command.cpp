@@ -291,11 +291,13 @@ int run_command(const RunOptions& o) {
                     row = sim.advance_frame();
                 } catch (const GuardError& e) {
                     bar.finish();
+                    // Said first: finishing the last frame's files may still fail (a full disk).
+                    std::fprintf(stderr, "flipsim: %s\n", e.what());
                     queue.flush();
                     write_checkpoint(*last_good);
-                    std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
+                    std::fprintf(stderr, "flipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
                                          "(solver.runaway may change in %s) and continue with\n  flipsim run --resume %s\n",
-                                 e.what(), last_good->state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
+                                 last_good->state.frame, (fs::path(out) / "scene.json").c_str(), out.c_str());
                     return 1;
                 }
                 last_good = snapshot();

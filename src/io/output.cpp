@@ -32,13 +32,17 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
     const std::string tmp = path + ".tmp";
     // stdio rather than iostreams: errno then says why a write failed (a full disk, a limit).
     std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw WriteError("cannot write '" + path + "': " + std::strerror(errno));
+    if (!f) {
+        const int why = errno;  // before any allocation below may change it
+        throw WriteError("cannot write '" + path + "': " + std::strerror(why));
+    }
     const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size() && std::fflush(f) == 0;
     const int why = errno;
     const bool closed = std::fclose(f) == 0;
     if (!written || !closed) {
+        const int reason = written ? errno : why;
         std::remove(tmp.c_str());
-        throw WriteError("cannot write '" + path + "': " + std::strerror(written ? errno : why));
+        throw WriteError("cannot write '" + path + "': " + std::strerror(reason));
     }
     rename_into_place(tmp, path);
 }

@@ -50,7 +50,10 @@ void detail::run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& c
         }
     };
     std::vector<std::thread> pool;
-    for (size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+    try {
+        for (size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+    } catch (...) {  // no more threads to be had: those started and this one do the rest
+    }
     work();
     for (std::thread& t : pool) t.join();
     if (failure) std::rethrow_exception(failure);

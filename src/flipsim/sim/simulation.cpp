@@ -113,7 +113,14 @@ size_t Simulation::guard_runaway(double remaining, int left, double umax) {
     return n;
 }
 
-size_t Simulation::guard_escaped(double reach) {
+double Simulation::escape_reach(double umax, double dt) const {
+    // No particle can go farther in a substep than the fastest one at its start, plus a cell
+    // for the grid's interpolation and one for a moving obstacle's push (cfl_dt keeps those to a
+    // cell a substep).
+    return umax * dt + grid_.dx * (any_moving(scene_.obstacles) ? 2 : 1);
+}
+
+size_t Simulation::guard_escaped(double reach, double dt) {
     // Particles carried past a closed side of the domain farther than the substep lets any
     // particle move: the grid velocity grew within the substep far beyond what its dt was
     // chosen for, a blow-up the walls no longer hold. (A splash against a wall overshoots it by
@@ -149,8 +156,21 @@ size_t Simulation::guard_escaped(double reach) {
     if (s.runaway == RunawayPolicy::Remove) {
         particles_.compact(keep);
         if (!solids_.empty()) start_.compact(keep);
+        return n;
     }
-    // Clamped: the push-out puts them back on the wall they crossed.
+    // Clamped: the push-out puts them back on the wall they crossed; their speed is limited to
+    // what the substep allows, so the blown-up velocity does not carry them off again.
+    const double vmax = dt > 0 ? reach / dt : 0.0;
+    for (size_t i = 0; i < particles_.size(); ++i) {
+        if (keep[i]) continue;
+        const double v = std::sqrt(double(particles_.vx[i]) * particles_.vx[i] + double(particles_.vy[i]) * particles_.vy[i] +
+                                   double(particles_.vz[i]) * particles_.vz[i]);
+        if (!(v > vmax)) continue;
+        const float k = float(vmax / v);
+        particles_.vx[i] *= k;
+        particles_.vy[i] *= k;
+        particles_.vz[i] *= k;
+    }
     return n;
 }
 
@@ -311,7 +331,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     grid_to_particles_and_advect(vel_, vel_old_, s.effective_flip_ratio(), dt, s.advection, grid_,
                                  particles_, solids_.empty() ? nullptr : &start_);
                                                                            clock.lap(Stage::G2P);
-    st.escaped = guard_escaped(reach);
+    st.escaped = guard_escaped(reach, dt);
     const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides,
                                                &solids_, solids_.empty() ? nullptr : &start_);
     st.pushed = po.pushed;
@@ -397,9 +417,7 @@ FrameStats Simulation::advance_frame() {
             if (dt < remaining && dt > 0.5 * remaining && left > 1) dt = 0.5 * remaining;
             dt = std::min(dt, remaining);
         }
-        // No particle can go farther in this substep than the fastest one at its start, plus a
-        // cell for the grid's interpolation (the escape guard in substep()).
-        const SubstepStats st = substep(dt, umax * dt + grid_.dx);
+        const SubstepStats st = substep(dt, escape_reach(umax, dt));
         ++count;
         if (dt >= remaining) time_ = t_end;  // land exactly on the frame time
         f.ms += st.ms;

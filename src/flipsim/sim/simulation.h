@@ -93,9 +93,11 @@ class Simulation {
     double cfl_dt(double umax) const;
     double cfl_dt() const { return cfl_dt(speed_bound()); }
     /// Advances by exactly dt. No particle may go farther than `reach` (m) past a closed side
-    /// (the escape guard); by default, as far as the fastest particle goes in dt plus a cell.
+    /// (the escape guard); by default escape_reach().
     SubstepStats substep(double dt, double reach);
-    SubstepStats substep(double dt) { return substep(dt, speed_bound() * dt + grid_.dx); }
+    SubstepStats substep(double dt) { return substep(dt, escape_reach(speed_bound(), dt)); }
+    /// How far past a closed side a particle may get in a substep of dt (the escape guard).
+    double escape_reach(double umax, double dt) const;
     /// Advances to the next frame time (frame + 1) / fps and returns its stats row.
     FrameStats advance_frame();
     /// Stats of the current state without advancing (frame 0's row).
@@ -147,7 +149,7 @@ class Simulation {
     /// The CFL guard before a substep: particles too fast for the substeps left stop the run,
     /// or are clamped or removed (solver.runaway); returns how many were.
     size_t guard_runaway(double remaining, int left, double umax);
-    size_t guard_escaped(double reach);
+    size_t guard_escaped(double reach, double dt);
     [[noreturn]] void fail(const std::string& stage, const std::string& what) const;
     Vec3d up_;         ///< against gravity, for extending the liquid into solids
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
