@@ -11,8 +11,8 @@ namespace flipsim::cli {
 
 /// A program flipsim needs is not installed (Python with matplotlib for `flipsim plot`): not
 /// the user's input and not a bug, so exit 1 with the message alone.
-struct MissingProgram : std::runtime_error {
-    using std::runtime_error::runtime_error;
+struct MissingProgram : RunFault {
+    using RunFault::RunFault;
 };
 
 /// Runs f (which returns an exit code): InputError -> 2, any other exception -> 1.
@@ -23,13 +23,7 @@ int guarded(F&& f) {
     } catch (const InputError& e) {
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         return 2;
-    } catch (const GuardError& e) {
-        std::fprintf(stderr, "flipsim: %s\n", e.what());
-        return 1;
-    } catch (const WriteError& e) {
-        std::fprintf(stderr, "flipsim: %s\n", e.what());
-        return 1;
-    } catch (const MissingProgram& e) {
+    } catch (const RunFault& e) {  // a guard, a failed write, a missing program
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         return 1;
     } catch (const std::exception& e) {

@@ -162,9 +162,10 @@ int run_command(const RunOptions& o) {
         if (preview.enabled) renderer = std::make_unique<render::PreviewRenderer>(scene);
         const std::string scene_key = io::checkpoint_scene_key(scene);
         io::Checkpoint ck;
+        std::string ck_path;  // the checkpoint a resume starts from
         if (resume) {
             ck = newest_checkpoint(out, o.quiet);
-            const std::string ck_path = (fs::path(out) / io::checkpoint_name(ck.state.frame)).string();
+            ck_path = (fs::path(out) / io::checkpoint_name(ck.state.frame)).string();
             if (ck.scene_key != scene_key)
                 throw InputError(ck_path, "", "written for another scene than " + (fs::path(out) / "scene.json").string() +
                                                   " (its domain, solver, liquids, obstacles or fps differ); run it again instead of resuming");
@@ -196,12 +197,11 @@ int run_command(const RunOptions& o) {
         Simulation sim(scene);
         io::StatsCsv stats;
         if (resume) {
-            stats = io::StatsCsv(ck.stats_csv, (fs::path(out) / io::checkpoint_name(ck.state.frame)).string());
-            const std::string ck_file = (fs::path(out) / io::checkpoint_name(ck.state.frame)).string();
+            stats = io::StatsCsv(ck.stats_csv, ck_path);
             try {
                 sim.restore(std::move(ck.state));
             } catch (const InputError& e) {
-                throw InputError(ck_file, "", e.detail);
+                throw InputError(ck_path, "", e.detail);
             }
         }
         const std::string stats_path = (fs::path(out) / "stats.csv").string();

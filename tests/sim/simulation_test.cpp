@@ -131,6 +131,22 @@ TEST(Simulation, ParticleOnAWallStaysInside) {
     EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
 }
 
+namespace {
+// The next frame (frame 1 of a new simulation) stops in its first substep, at `stage`, with a
+// message that contains `text`.
+void expect_guard_in_first_substep(Simulation& sim, const std::string& stage, const std::string& text) {
+    try {
+        sim.advance_frame();
+        FAIL() << "no guard fired";
+    } catch (const GuardError& e) {
+        EXPECT_EQ(e.frame, 1);
+        EXPECT_EQ(e.substep, 1);
+        EXPECT_EQ(e.stage, stage);
+        EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+    }
+}
+}  // namespace
+
 TEST(Simulation, GuardsStopARunThatGoesWrongAndSayWhere) {
     // Too fast for max_substeps: the CFL guard, in the first substep of frame 1.
     Scene s;
@@ -139,15 +155,7 @@ TEST(Simulation, GuardsStopARunThatGoesWrongAndSayWhere) {
     s.solver.max_substeps = 2;
     {
         Simulation sim(s);
-        try {
-            sim.advance_frame();
-            FAIL() << "no guard fired";
-        } catch (const GuardError& e) {
-            EXPECT_EQ(e.frame, 1);
-            EXPECT_EQ(e.substep, 1);
-            EXPECT_EQ(e.stage, "cfl");
-            EXPECT_NE(std::string(e.what()).find("max_substeps (2)"), std::string::npos) << e.what();
-        }
+        expect_guard_in_first_substep(sim, "cfl", "max_substeps (2)");
     }
     // Removed instead: the jet's particles go, the frame is counted.
     s.solver.runaway = RunawayPolicy::Remove;
@@ -191,16 +199,7 @@ TEST(Simulation, GuardsStopARunThatGoesWrongAndSayWhere) {
     {
         Simulation sim(p);
         throw_one_out(sim);
-        try {
-            sim.advance_frame();
-            FAIL() << "no guard fired";
-        } catch (const GuardError& e) {
-            EXPECT_EQ(e.frame, 1);
-            EXPECT_EQ(e.substep, 1);
-            EXPECT_EQ(e.stage, "advect");
-            EXPECT_NE(std::string(e.what()).find("1 particles were carried up to 5 cells past a closed side of the domain"),
-                      std::string::npos) << e.what();
-        }
+        expect_guard_in_first_substep(sim, "advect", "1 particles were carried up to 5 cells past a closed side of the domain");
     }
     // Clamped, it is put back on the wall; removed, it is gone. Either is counted.
     for (RunawayPolicy policy : {RunawayPolicy::Clamp, RunawayPolicy::Remove}) {

@@ -21,12 +21,17 @@ struct InputError : std::runtime_error {
     }
 };
 
+/// A fault during a run that is neither bad input nor a bug (exit code 1, its message alone).
+struct RunFault : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
 /// A run that went wrong: a non-finite value, a pressure solve that did not converge, a flow
 /// faster than max_substeps allow, particles outside the domain. Says where: the frame being
 /// simulated, the substep in it (from 1) and the stage.
-struct GuardError : std::runtime_error {
+struct GuardError : RunFault {
     GuardError(int frame_, int substep_, std::string stage_, const std::string& what_)
-        : std::runtime_error("frame " + std::to_string(frame_) + ", substep " + std::to_string(substep_) + ", stage " +
+        : RunFault("frame " + std::to_string(frame_) + ", substep " + std::to_string(substep_) + ", stage " +
                              stage_ + ": " + what_),
           frame(frame_), substep(substep_), stage(std::move(stage_)) {}
     int frame, substep;
@@ -35,8 +40,8 @@ struct GuardError : std::runtime_error {
 
 /// An output file that could not be written: a full disk, a file size limit, a folder removed
 /// under the run. The message names the file and the system's reason.
-struct WriteError : std::runtime_error {
-    using std::runtime_error::runtime_error;
+struct WriteError : RunFault {
+    using RunFault::RunFault;
 };
 
 /// A broken internal invariant (a bug, not the user's fault).

@@ -72,6 +72,28 @@ void Simulation::place_solids(double dt) {
     solids_dt_ = dt;
 }
 
+namespace {
+double speed(const Particles& p, size_t i) {
+    return std::sqrt(double(p.vx[i]) * p.vx[i] + double(p.vy[i]) * p.vy[i] + double(p.vz[i]) * p.vz[i]);
+}
+
+// Scales particle i's velocity down to `limit` (m/s) if it is faster; returns whether it was.
+bool slow_down(Particles& p, size_t i, double limit) {
+    const double v = speed(p, i);
+    if (!(v > limit)) return false;
+    const float k = float(limit / v);
+    p.vx[i] *= k;
+    p.vy[i] *= k;
+    p.vz[i] *= k;
+    return true;
+}
+
+bool inside_domain(const Particles& p, size_t i, const GridSpec& g) {
+    const Vec3d lo = g.origin, hi = g.max_corner();
+    return p.x[i] >= lo.x && p.x[i] <= hi.x && p.y[i] >= lo.y && p.y[i] <= hi.y && p.z[i] >= lo.z && p.z[i] <= hi.z;
+}
+}  // namespace
+
 void Simulation::fail(const std::string& stage, const std::string& what) const {
     throw GuardError(frame_ + 1, substep_in_frame_, stage, what);
 }
@@ -93,17 +115,13 @@ size_t Simulation::guard_runaway(double remaining, int left, double umax) {
     std::vector<uint8_t> keep(particles_.size(), 1);
     size_t n = 0;
     for (size_t i = 0; i < particles_.size(); ++i) {
-        const double v = std::sqrt(double(particles_.vx[i]) * particles_.vx[i] + double(particles_.vy[i]) * particles_.vy[i] +
-                                   double(particles_.vz[i]) * particles_.vz[i]);
-        if (!(v > limit)) continue;
-        ++n;
         if (s.runaway == RunawayPolicy::Remove) {
-            keep[i] = 0;
+            if (speed(particles_, i) > limit) {
+                keep[i] = 0;
+                ++n;
+            }
         } else {
-            const float k = float(limit / v);
-            particles_.vx[i] *= k;
-            particles_.vy[i] *= k;
-            particles_.vz[i] *= k;
+            n += slow_down(particles_, i, limit);
         }
     }
     if (s.runaway == RunawayPolicy::Remove && n > 0) {
@@ -161,16 +179,8 @@ size_t Simulation::guard_escaped(double reach, double dt) {
     // Clamped: the push-out puts them back on the wall they crossed; their speed is limited to
     // what the substep allows, so the blown-up velocity does not carry them off again.
     const double vmax = dt > 0 ? reach / dt : 0.0;
-    for (size_t i = 0; i < particles_.size(); ++i) {
-        if (keep[i]) continue;
-        const double v = std::sqrt(double(particles_.vx[i]) * particles_.vx[i] + double(particles_.vy[i]) * particles_.vy[i] +
-                                   double(particles_.vz[i]) * particles_.vz[i]);
-        if (!(v > vmax)) continue;
-        const float k = float(vmax / v);
-        particles_.vx[i] *= k;
-        particles_.vy[i] *= k;
-        particles_.vz[i] *= k;
-    }
+    for (size_t i = 0; i < particles_.size(); ++i)
+        if (!keep[i]) slow_down(particles_, i, vmax);
     return n;
 }
 
@@ -203,11 +213,8 @@ void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_siz
             if (!h->empty() && h->size() != g.n.count()) refuse("its pressure history is of another grid");
     if (s.frame < 0 || !std::isfinite(s.time) || s.time < 0 || !std::isfinite(s.solids_t0) || !std::isfinite(s.solids_dt))
         refuse("its frame or time is not valid");
-    const Vec3d lo = g.origin, hi = g.max_corner();
     for (size_t i = 0; i < p.size(); ++i) {
-        const Vec3d x = p.position(i);
-        if (!(x.x >= lo.x && x.x <= hi.x && x.y >= lo.y && x.y <= hi.y && x.z >= lo.z && x.z <= hi.z) ||
-            !std::isfinite(p.vx[i]) || !std::isfinite(p.vy[i]) || !std::isfinite(p.vz[i]))
+        if (!inside_domain(p, i, g) || !std::isfinite(p.vx[i]) || !std::isfinite(p.vy[i]) || !std::isfinite(p.vz[i]))
             refuse("particle " + std::to_string(i) + " is outside the domain or not finite");
     }
 }
@@ -339,11 +346,8 @@ SubstepStats Simulation::substep(double dt, double reach) {
     if (const size_t bad = count_non_finite(particles_); bad > 0)
         fail("g2p", std::to_string(bad) + " particles have a non-finite (NaN or Inf) position or velocity after the transfer and advection");
     {
-        const Vec3d lo = grid_.origin, hi = grid_.max_corner();
         size_t out = 0;
-        for (size_t i = 0; i < particles_.size(); ++i)
-            out += !(particles_.x[i] >= lo.x && particles_.x[i] <= hi.x && particles_.y[i] >= lo.y && particles_.y[i] <= hi.y &&
-                     particles_.z[i] >= lo.z && particles_.z[i] <= hi.z);
+        for (size_t i = 0; i < particles_.size(); ++i) out += !inside_domain(particles_, i, grid_);
         if (out > 0) fail("pushout", std::to_string(out) + " particles are outside the domain after the push-out");
     }
                                                                            clock.lap(Stage::PushOut);
