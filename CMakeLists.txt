@@ -12,6 +12,7 @@ option(FLIPSIM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLIPSIM_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" ON)
 option(FLIPSIM_WERROR "Treat warnings as errors" OFF)
 option(FLIPSIM_FUZZ "Also build the libFuzzer binaries (clang; scripts/fuzz.sh)" OFF)
+option(FLIPSIM_SIMD "Vectorized particle kernels with Google Highway (libhwy-dev); OFF: scalar code only" ON)
 option(FLIPSIM_CORE_ONLY "Only the solver core, io and their tests: no OpenVDB, Embree or CLI (the TSan build)" OFF)
 
 include(cmake/warnings.cmake)

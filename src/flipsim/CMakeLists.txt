@@ -2,6 +2,7 @@
 add_library(flipsim
   core/parallel.cpp
   core/timer.cpp
+  simd/simd.cpp
   grid/sample.cpp
   grid/operators.cpp
   geometry/transform.cpp
@@ -36,3 +37,14 @@ add_library(flipsim
 )
 target_include_directories(flipsim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim PUBLIC TBB::tbb PRIVATE flipsim_warnings)
+# The vectorized particle kernels (simd/simd.h): Highway picks AVX-512, AVX2 or SSE4 at run time,
+# so the baseline build needs no -march flags.
+if(FLIPSIM_SIMD)
+  find_package(HWY 1.0 REQUIRED)
+  target_sources(flipsim PRIVATE simd/particle_kernels_hwy.cpp)
+  # No contraction of a * b + c into FMAs behind the code's back: P2G's scatter must round like
+  # the scalar reference (bitwise the same sums); the kernels ask for FMAs where they want them.
+  set_source_files_properties(simd/particle_kernels_hwy.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  target_link_libraries(flipsim PRIVATE hwy::hwy)
+  target_compile_definitions(flipsim PUBLIC FLIPSIM_HAVE_HWY=1)
+endif()

@@ -2,6 +2,10 @@
 
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/sample.h"
+#include "flipsim/simd/simd.h"
+#if FLIPSIM_HAVE_HWY
+#include "flipsim/simd/particle_kernels.h"
+#endif
 
 namespace flipsim {
 
@@ -36,6 +40,28 @@ void grid_to_particles_and_advect(const MacVelocity& vnew, const MacVelocity& vo
         start->y.resize(p.size());
         start->z.resize(p.size());
     }
+#if FLIPSIM_HAVE_HWY
+    if (simd_enabled()) {
+        simd::G2PArgs a;
+        for (int c = 0; c < 3; ++c) {
+            a.vel[c].data = vnew[c].data();
+            a.old[c].data = vold[c].data();
+            for (int k = 0; k < 3; ++k) a.vel[c].n[k] = a.old[c].n[k] = vnew[c].size()[k];
+            a.origin[c] = float(g.origin[c]);
+        }
+        a.inv_dx = float(1.0 / g.dx);
+        a.flip = float(flip_ratio);
+        a.dt = float(dt);
+        a.scheme = int(scheme);
+        a.x = p.x.data(); a.y = p.y.data(); a.z = p.z.data();
+        a.vx = p.vx.data(); a.vy = p.vy.data(); a.vz = p.vz.data();
+        if (start) {
+            a.sx = start->x.data(); a.sy = start->y.data(); a.sz = start->z.data();
+        }
+        parallel_chunks(p.size(), 2048, [&](size_t b, size_t e) { simd::g2p_advect(a, b, e); });
+        return;
+    }
+#endif
     parallel_for_each(p.size(), [&](size_t i) {
         const Vec3d x = p.position(i);
         const Vec3d un = transfer_particle(vnew, vold, flip_ratio, g, p, i, x);

@@ -6,6 +6,10 @@
 #include <vector>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/simd/simd.h"
+#if FLIPSIM_HAVE_HWY
+#include "flipsim/simd/particle_kernels.h"
+#endif
 
 namespace flipsim {
 
@@ -26,6 +30,32 @@ ParticlePhi::ParticlePhi(const GridSpec& g, const LevelSetParams& prm, int parti
 KernelSum ParticlePhi::sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const {
     const double R2 = R2_, inv_R2 = inv_R2_;
     KernelSum s;
+#if FLIPSIM_HAVE_HWY
+    // Away from the walls: the rows' particle ranges, summed by the vectorized kernel.
+    if (simd_enabled()) {
+        uint32_t spans_buf[2 * 64];
+        int count = 0;
+        bool fits = true;
+        const bool inner = spans(bins, x, kr_, [&](uint32_t qb, uint32_t qe) {
+            if (qb == qe) return;
+            if (count == 64) { fits = false; return; }
+            spans_buf[2 * count] = qb;
+            spans_buf[2 * count + 1] = qe;
+            ++count;
+        });
+        if (inner && fits) {
+            const double c[3] = {x.x, x.y, x.z};
+            double out[4];
+            simd::kernel_sum(p.x.data(), p.y.data(), p.z.data(), spans_buf, count, c, R2, inv_R2, out);
+            // Offsets from x in the kernel (precise in single precision); absolute here.
+            s.w = out[0];
+            s.x = out[1] + x.x * out[0];
+            s.y = out[2] + x.y * out[0];
+            s.z = out[3] + x.z * out[0];
+            return s;
+        }
+    }
+#endif
     // Which cells are visited only decides what is skipped: every particle within R is visited,
     // in the same order, so the sums do not depend on the culling.
     visit(p, bins, x, kr_, [&](double px, double py, double pz) {

@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/simd/particle_kernels.h"
+#include "flipsim/simd/simd.h"
 
 namespace flipsim {
 
@@ -21,6 +23,49 @@ inline void lower_sample(float X, int faces, int& b, float& f) {
     b = std::min(int(double(X) + 2.0) - 2, faces - 1);
     f = X - float(b);
 }
+
+/// The scalar reference of simd::p2g_scatter: particles [b, e) into the tile's buffers.
+void scatter_scalar(const simd::P2GTile& t, uint32_t b, uint32_t e) {
+    for (uint32_t q = b; q < e; ++q) {
+        const float Xc[3] = {(t.x[q] - t.origin[0]) * t.inv_dx, (t.y[q] - t.origin[1]) * t.inv_dx,
+                             (t.z[q] - t.origin[2]) * t.inv_dx};
+        const float vq[3] = {t.vx[q], t.vy[q], t.vz[q]};
+        // Per axis: the lower sample on the face lattice (offset 0, n + 1 samples) and on the
+        // cell-centre lattice (offset ½, n samples); component a uses the face lattice along a
+        // and the centre lattice along the other two.
+        int bf[3], bc[3];
+        float ff[3], fc[3];
+        for (int d = 0; d < 3; ++d) {
+            lower_sample(Xc[d], t.n[d] + 1, bf[d], ff[d]);
+            lower_sample(Xc[d] - 0.5f, t.n[d], bc[d], fc[d]);
+        }
+        for (int a = 0; a < 3; ++a) {
+            if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) continue;
+            int bi[3];
+            float fr[3];
+            for (int d = 0; d < 3; ++d) {
+                bi[d] = d == a ? bf[d] : bc[d];
+                fr[d] = d == a ? ff[d] : fc[d];
+            }
+            if (bi[2] + 1 < t.z0 || bi[2] >= t.za[a] || bi[1] + 1 < t.y0 || bi[1] >= t.ya[a]) continue;
+            const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
+            const float v = vq[a];
+            const size_t px = size_t(t.px[a]), py = size_t(t.py[a]);
+            float* base = t.acc[a] + ((size_t(bi[1] - t.y0 + 1) + py * size_t(bi[2] - t.z0 + 1)) * px +
+                                      size_t(bi[0] + 1)) * 2;
+            for (int dk = 0; dk < 2; ++dk)
+                for (int dj = 0; dj < 2; ++dj) {
+                    float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
+                    const float wyz = wy[dj] * wz[dk];
+                    const float w0 = wx0 * wyz, w1 = wx1 * wyz;
+                    row[0] += w0 * v;
+                    row[1] += w0;
+                    row[2] += w1 * v;
+                    row[3] += w1;
+                }
+        }
+    }
+}
 }  // namespace
 
 // One pass over the particles for all three components: a tile of face rows [y0,y1)x[z0,z1)
@@ -36,7 +81,7 @@ void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridS
     const Index3 n = g.n;
     const int tiles_y = (n.y + 1 + kTileY - 1) / kTileY, tiles_z = (n.z + 1 + kTileZ - 1) / kTileZ;
     const float inv_dx = float(1.0 / g.dx);
-    const float ox = float(g.origin.x), oy = float(g.origin.y), oz = float(g.origin.z);
+    const float origin[3] = {float(g.origin.x), float(g.origin.y), float(g.origin.z)};
 
     parallel_for_each(size_t(tiles_y) * size_t(tiles_z), [&](size_t t) {
         const int y0 = int(t % size_t(tiles_y)) * kTileY, z0 = int(t / size_t(tiles_y)) * kTileZ;
@@ -54,49 +99,35 @@ void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridS
             const int pz = std::max(za[a] - z0, 0) + 2;
             acc[a].assign(size_t(px[a]) * size_t(py[a]) * size_t(pz) * 2, 0.0f);
         }
+        simd::P2GTile tile;
+        tile.x = p.x.data(); tile.y = p.y.data(); tile.z = p.z.data();
+        tile.vx = p.vx.data(); tile.vy = p.vy.data(); tile.vz = p.vz.data();
+        for (int d = 0; d < 3; ++d) {
+            tile.origin[d] = origin[d];
+            tile.n[d] = n[d];
+            tile.ya[d] = ya[d]; tile.za[d] = za[d];
+            tile.px[d] = px[d]; tile.py[d] = py[d];
+            tile.acc[d] = acc[d].data();
+        }
+        tile.inv_dx = inv_dx;
+        tile.y0 = y0;
+        tile.z0 = z0;
+#if FLIPSIM_HAVE_HWY
+        const bool vectorized = simd_enabled();
+#endif
         const int cy0 = std::max(y0 - 1, 0), cy1 = std::min(y0 + kTileY + 1, n.y);
         const int cz0 = std::max(z0 - 1, 0), cz1 = std::min(z0 + kTileZ + 1, n.z);
         for (int ck = cz0; ck < cz1; ++ck)
             for (int cj = cy0; cj < cy1; ++cj) {
                 const uint32_t b = bins.begin(g.cell_index(0, cj, ck));
                 const uint32_t e = bins.end(g.cell_index(n.x - 1, cj, ck));
-                for (uint32_t q = b; q < e; ++q) {
-                    const float Xc[3] = {(p.x[q] - ox) * inv_dx, (p.y[q] - oy) * inv_dx, (p.z[q] - oz) * inv_dx};
-                    const float vq[3] = {p.vx[q], p.vy[q], p.vz[q]};
-                    // Per axis: the lower sample on the face lattice (offset 0, n + 1 samples) and
-                    // on the cell-centre lattice (offset ½, n samples); component a uses the
-                    // face lattice along a and the centre lattice along the other two.
-                    int bf[3], bc[3];
-                    float ff[3], fc[3];
-                    for (int d = 0; d < 3; ++d) {
-                        lower_sample(Xc[d], n[d] + 1, bf[d], ff[d]);
-                        lower_sample(Xc[d] - 0.5f, n[d], bc[d], fc[d]);
-                    }
-                    for (int a = 0; a < 3; ++a) {
-                        if (ya[a] <= y0 || za[a] <= z0) continue;
-                        int bi[3];
-                        float fr[3];
-                        for (int d = 0; d < 3; ++d) {
-                            bi[d] = d == a ? bf[d] : bc[d];
-                            fr[d] = d == a ? ff[d] : fc[d];
-                        }
-                        if (bi[2] + 1 < z0 || bi[2] >= za[a] || bi[1] + 1 < y0 || bi[1] >= ya[a]) continue;
-                        const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
-                        const float v = vq[a];
-                        float* base = &acc[a][((size_t(bi[1] - y0 + 1) + size_t(py[a]) * size_t(bi[2] - z0 + 1)) *
-                                                   size_t(px[a]) + size_t(bi[0] + 1)) * 2];
-                        for (int dk = 0; dk < 2; ++dk)
-                            for (int dj = 0; dj < 2; ++dj) {
-                                float* row = base + (size_t(dj) + size_t(py[a]) * size_t(dk)) * size_t(px[a]) * 2;
-                                const float wyz = wy[dj] * wz[dk];
-                                const float w0 = wx0 * wyz, w1 = wx1 * wyz;
-                                row[0] += w0 * v;
-                                row[1] += w0;
-                                row[2] += w1 * v;
-                                row[3] += w1;
-                            }
-                    }
+#if FLIPSIM_HAVE_HWY
+                if (vectorized) {
+                    simd::p2g_scatter(tile, b, e);
+                    continue;
                 }
+#endif
+                scatter_scalar(tile, b, e);
             }
         for (int a = 0; a < 3; ++a)
             for (int k = z0; k < za[a]; ++k)

@@ -1,0 +1,51 @@
+/// @file simd/particle_kernels.h
+/// Vectorized particle kernels (Google Highway, run-time dispatch), SIMD across particles. Each
+/// has a scalar reference in stages/ that simd_enabled() selects instead; tests check the two
+/// agree to float round-off. Only the stage files include this header.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+namespace flipsim::simd {
+
+/// One MAC component's face array: data, sizes and strides (x fastest).
+struct FaceArray {
+    const float* data = nullptr;
+    int n[3] = {0, 0, 0};
+};
+
+/// G2P with the FLIP/PIC blend, then one advection step through `vel` (stages/g2p.h).
+struct G2PArgs {
+    FaceArray vel[3], old[3];
+    float origin[3] = {0, 0, 0};
+    float inv_dx = 1;
+    float flip = 0;  ///< FLIP ratio; 0 samples only the new velocity
+    float dt = 0;
+    int scheme = 1;  ///< AdvectionScheme: 0 Euler, 1 RK2, 2 RK3, 3 RK4
+    float *x, *y, *z, *vx, *vy, *vz;
+    float *sx = nullptr, *sy = nullptr, *sz = nullptr;  ///< start positions, if kept
+};
+/// Particles [begin, end).
+void g2p_advect(const G2PArgs& a, size_t begin, size_t end);
+
+/// Σw and Σw·(p - x) over the particles of the ranges [spans[2s], spans[2s+1]) that lie within
+/// R of x, w = (1 - d²/R²)³: the level set's kernel sum (stages/level_set.h). Returns
+/// {Σw, Σw·ex, Σw·ey, Σw·ez}.
+void kernel_sum(const float* px, const float* py, const float* pz, const uint32_t* spans, int nspans,
+                const double x[3], double R2, double inv_R2, double out[4]);
+
+/// P2G's scatter into one tile's padded buffers (stages/p2g.cpp): component a's faces
+/// [y0, ya[a]) x [z0, za[a]) of rows px[a] faces long (interleaved w·v, w), py[a] rows per slab.
+struct P2GTile {
+    const float *x, *y, *z, *vx, *vy, *vz;
+    float origin[3];
+    float inv_dx;
+    int n[3];  ///< cells
+    int y0, z0;
+    int ya[3], za[3], px[3], py[3];
+    float* acc[3];
+};
+/// Adds particles [begin, end) to the tile, in order: bitwise the scalar reference's sums.
+void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
+
+}  // namespace flipsim::simd

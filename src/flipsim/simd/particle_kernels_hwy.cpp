@@ -1,0 +1,321 @@
+// Highway kernels of simd/particle_kernels.h, compiled once per target (foreach_target.h
+// includes this file again for each) and dispatched at run time to the best the CPU has.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "flipsim/simd/particle_kernels_hwy.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include <algorithm>
+
+#include "flipsim/simd/particle_kernels.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace flipsim::simd {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+using DF = hn::ScalableTag<float>;
+using DI = hn::RebindToSigned<DF>;
+using VF = hn::Vec<DF>;
+using VI = hn::Vec<DI>;
+
+/// One axis of a trilinear stencil on a lattice of n samples, X already shifted by the
+/// lattice offset: sample_at's clamping (NaN to the first sample, never out of bounds).
+struct Axis {
+    VI b;
+    VF f;
+};
+HWY_INLINE Axis axis(DF d, VF x, int n) {
+    const DI di;
+    x = hn::IfThenElse(hn::Ge(x, hn::Zero(d)), x, hn::Zero(d));  // also NaN
+    x = hn::Min(x, hn::Set(d, float(std::max(n - 1, 0))));
+    const VI b = hn::Min(hn::ConvertTo(di, x), hn::Set(di, std::max(n - 2, 0)));
+    return {b, hn::Sub(x, hn::ConvertTo(d, b))};
+}
+
+/// Stencils of one point for the three MAC components: per axis, on the face lattice (n + 1
+/// samples, offset 0) and on the cell-centre lattice (n samples, offset ½).
+struct Stencils {
+    Axis face[3], centre[3];
+};
+HWY_INLINE Stencils stencils(DF d, const G2PArgs& a, VF X, VF Y, VF Z) {
+    // The u array has n.x + 1 samples along x and n.y, n.z along the others.
+    const int n[3] = {a.vel[0].n[0] - 1, a.vel[0].n[1], a.vel[0].n[2]};
+    const VF P[3] = {X, Y, Z};
+    const VF half = hn::Set(d, 0.5f);
+    Stencils s;
+    for (int k = 0; k < 3; ++k) {
+        s.face[k] = axis(d, P[k], n[k] + 1);
+        s.centre[k] = axis(d, hn::Sub(P[k], half), n[k]);
+    }
+    return s;
+}
+
+/// Where component c's stencil starts in its array, and its corner offsets.
+struct Corners {
+    VI base;
+    int di, dj, dk;
+    VF fx, fy, fz;
+};
+HWY_INLINE Corners corners(DI di, const FaceArray& arr, int c, const Stencils& s) {
+    const Axis& X = c == 0 ? s.face[0] : s.centre[0];
+    const Axis& Y = c == 1 ? s.face[1] : s.centre[1];
+    const Axis& Z = c == 2 ? s.face[2] : s.centre[2];
+    const int sy = arr.n[0], sz = arr.n[0] * arr.n[1];
+    Corners k;
+    k.base = hn::Add(X.b, hn::Add(hn::Mul(Y.b, hn::Set(di, sy)), hn::Mul(Z.b, hn::Set(di, sz))));
+    k.di = arr.n[0] > 1 ? 1 : 0;
+    k.dj = arr.n[1] > 1 ? sy : 0;
+    k.dk = arr.n[2] > 1 ? sz : 0;
+    k.fx = X.f;
+    k.fy = Y.f;
+    k.fz = Z.f;
+    return k;
+}
+
+HWY_INLINE VF lerp(VF a, VF b, VF t) { return hn::MulAdd(hn::Sub(b, a), t, a); }
+
+HWY_INLINE VF trilinear(DF d, const float* data, const Corners& k) {
+    const DI di;
+    const VI i000 = k.base, i010 = hn::Add(k.base, hn::Set(di, k.dj));
+    const VI i001 = hn::Add(k.base, hn::Set(di, k.dk)), i011 = hn::Add(i010, hn::Set(di, k.dk));
+    const VI dx = hn::Set(di, k.di);
+    const VF c00 = lerp(hn::GatherIndex(d, data, i000), hn::GatherIndex(d, data, hn::Add(i000, dx)), k.fx);
+    const VF c10 = lerp(hn::GatherIndex(d, data, i010), hn::GatherIndex(d, data, hn::Add(i010, dx)), k.fx);
+    const VF c01 = lerp(hn::GatherIndex(d, data, i001), hn::GatherIndex(d, data, hn::Add(i001, dx)), k.fx);
+    const VF c11 = lerp(hn::GatherIndex(d, data, i011), hn::GatherIndex(d, data, hn::Add(i011, dx)), k.fx);
+    return lerp(lerp(c00, c10, k.fy), lerp(c01, c11, k.fy), k.fz);
+}
+
+struct V3 {
+    VF x, y, z;
+};
+
+/// The new velocity at grid-unit points P.
+HWY_INLINE V3 velocity(DF d, const G2PArgs& a, const V3& P) {
+    const DI di;
+    const Stencils s = stencils(d, a, P.x, P.y, P.z);
+    return {trilinear(d, a.vel[0].data, corners(di, a.vel[0], 0, s)),
+            trilinear(d, a.vel[1].data, corners(di, a.vel[1], 1, s)),
+            trilinear(d, a.vel[2].data, corners(di, a.vel[2], 2, s))};
+}
+
+/// G2P and advection of one vector of particles at ptr offset i of the given channels.
+HWY_INLINE void g2p_vector(DF d, const G2PArgs& a, float* x, float* y, float* z, float* vx, float* vy,
+                           float* vz, float* sx, float* sy, float* sz) {
+    const DI di;
+    const VF ox = hn::Set(d, a.origin[0]), oy = hn::Set(d, a.origin[1]), oz = hn::Set(d, a.origin[2]);
+    const VF inv = hn::Set(d, a.inv_dx);
+    const VF px = hn::LoadU(d, x), py = hn::LoadU(d, y), pz = hn::LoadU(d, z);
+    // Positions in grid units for the sampling; the step itself is taken in world units.
+    const V3 P{hn::Mul(hn::Sub(px, ox), inv), hn::Mul(hn::Sub(py, oy), inv), hn::Mul(hn::Sub(pz, oz), inv)};
+    const Stencils s = stencils(d, a, P.x, P.y, P.z);
+    VF un[3], v[3];
+    const VF vp[3] = {hn::LoadU(d, vx), hn::LoadU(d, vy), hn::LoadU(d, vz)};
+    const VF keep = hn::Set(d, 1.0f - a.flip), r = hn::Set(d, a.flip);
+    for (int c = 0; c < 3; ++c) {
+        const Corners k = corners(di, a.vel[c], c, s);
+        un[c] = trilinear(d, a.vel[c].data, k);
+        v[c] = hn::Mul(un[c], keep);
+        if (a.flip > 0.0f) {
+            const VF uo = trilinear(d, a.old[c].data, k);
+            v[c] = hn::MulAdd(hn::Sub(hn::Add(vp[c], un[c]), uo), r, v[c]);
+        }
+    }
+    hn::StoreU(v[0], d, vx);
+    hn::StoreU(v[1], d, vy);
+    hn::StoreU(v[2], d, vz);
+    if (sx) {
+        hn::StoreU(px, d, sx);
+        hn::StoreU(py, d, sy);
+        hn::StoreU(pz, d, sz);
+    }
+    // The scheme's stages in grid units: k·dt/dx moves a grid-unit point.
+    const V3 k1{un[0], un[1], un[2]};
+    auto at = [&](const V3& k, float h) {  // P + k·h/dx
+        const VF t = hn::Set(d, h * a.inv_dx);
+        return V3{hn::MulAdd(k.x, t, P.x), hn::MulAdd(k.y, t, P.y), hn::MulAdd(k.z, t, P.z)};
+    };
+    V3 step;  // the velocity the whole step moves with
+    const float dt = a.dt;
+    switch (a.scheme) {
+        case 0: step = k1; break;
+        case 1: step = velocity(d, a, at(k1, 0.5f * dt)); break;
+        case 2: {
+            const V3 k2 = velocity(d, a, at(k1, 0.5f * dt));
+            const V3 k3 = velocity(d, a, at(k2, 0.75f * dt));
+            const VF c1 = hn::Set(d, 2.0f / 9.0f), c2 = hn::Set(d, 3.0f / 9.0f), c3 = hn::Set(d, 4.0f / 9.0f);
+            step = {hn::MulAdd(k3.x, c3, hn::MulAdd(k2.x, c2, hn::Mul(k1.x, c1))),
+                    hn::MulAdd(k3.y, c3, hn::MulAdd(k2.y, c2, hn::Mul(k1.y, c1))),
+                    hn::MulAdd(k3.z, c3, hn::MulAdd(k2.z, c2, hn::Mul(k1.z, c1)))};
+            break;
+        }
+        default: {
+            const V3 k2 = velocity(d, a, at(k1, 0.5f * dt));
+            const V3 k3 = velocity(d, a, at(k2, 0.5f * dt));
+            const V3 k4 = velocity(d, a, at(k3, dt));
+            const VF sixth = hn::Set(d, 1.0f / 6.0f), third = hn::Set(d, 1.0f / 3.0f);
+            step = {hn::MulAdd(hn::Add(k1.x, k4.x), sixth, hn::Mul(hn::Add(k2.x, k3.x), third)),
+                    hn::MulAdd(hn::Add(k1.y, k4.y), sixth, hn::Mul(hn::Add(k2.y, k3.y), third)),
+                    hn::MulAdd(hn::Add(k1.z, k4.z), sixth, hn::Mul(hn::Add(k2.z, k3.z), third))};
+            break;
+        }
+    }
+    const VF vdt = hn::Set(d, dt);
+    hn::StoreU(hn::MulAdd(step.x, vdt, px), d, x);
+    hn::StoreU(hn::MulAdd(step.y, vdt, py), d, y);
+    hn::StoreU(hn::MulAdd(step.z, vdt, pz), d, z);
+}
+
+void G2PAdvect(const G2PArgs& a, size_t begin, size_t end) {
+    const DF d;
+    const size_t N = hn::Lanes(d);
+    size_t i = begin;
+    for (; i + N <= end; i += N)
+        g2p_vector(d, a, a.x + i, a.y + i, a.z + i, a.vx + i, a.vy + i, a.vz + i, a.sx ? a.sx + i : nullptr,
+                   a.sy ? a.sy + i : nullptr, a.sz ? a.sz + i : nullptr);
+    if (i == end) return;
+    // The tail: a full vector padded with copies of its first particle, stored back in part.
+    constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+    HWY_ALIGN float buf[9][kMax];
+    float* const src[6] = {a.x, a.y, a.z, a.vx, a.vy, a.vz};
+    const size_t m = end - i;
+    for (int c = 0; c < 6; ++c)
+        for (size_t l = 0; l < N; ++l) buf[c][l] = src[c][i + (l < m ? l : 0)];
+    g2p_vector(d, a, buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7], buf[8]);
+    for (int c = 0; c < 6; ++c) std::copy(buf[c], buf[c] + m, src[c] + i);
+    if (a.sx) {
+        std::copy(buf[6], buf[6] + m, a.sx + i);
+        std::copy(buf[7], buf[7] + m, a.sy + i);
+        std::copy(buf[8], buf[8] + m, a.sz + i);
+    }
+}
+
+void KernelSum(const float* px, const float* py, const float* pz, const uint32_t* spans, int nspans,
+               const double x[3], double R2, double inv_R2, double out[4]) {
+    const DF d;
+    const size_t N = hn::Lanes(d);
+    const VF cx = hn::Set(d, float(x[0])), cy = hn::Set(d, float(x[1])), cz = hn::Set(d, float(x[2]));
+    const VF r2 = hn::Set(d, float(R2)), ir2 = hn::Set(d, float(inv_R2)), one = hn::Set(d, 1.0f);
+    VF sw = hn::Zero(d), sx = hn::Zero(d), sy = hn::Zero(d), sz = hn::Zero(d);
+    auto add = [&](VF ex, VF ey, VF ez, hn::Mask<DF> live) {
+        const VF d2 = hn::MulAdd(ez, ez, hn::MulAdd(ey, ey, hn::Mul(ex, ex)));
+        const VF t = hn::NegMulAdd(d2, ir2, one);  // 1 - d²/R²
+        const VF w = hn::IfThenElseZero(hn::And(live, hn::Lt(d2, r2)), hn::Mul(hn::Mul(t, t), t));
+        sw = hn::Add(sw, w);
+        sx = hn::MulAdd(w, ex, sx);
+        sy = hn::MulAdd(w, ey, sy);
+        sz = hn::MulAdd(w, ez, sz);
+    };
+    for (int s = 0; s < nspans; ++s) {
+        size_t q = spans[2 * s];
+        const size_t e = spans[2 * s + 1];
+        for (; q + N <= e; q += N)
+            add(hn::Sub(hn::LoadU(d, px + q), cx), hn::Sub(hn::LoadU(d, py + q), cy),
+                hn::Sub(hn::LoadU(d, pz + q), cz), hn::FirstN(d, N));
+        if (q < e) {
+            const auto live = hn::FirstN(d, e - q);
+            add(hn::Sub(hn::MaskedLoad(live, d, px + q), cx), hn::Sub(hn::MaskedLoad(live, d, py + q), cy),
+                hn::Sub(hn::MaskedLoad(live, d, pz + q), cz), live);
+        }
+    }
+    out[0] = double(hn::GetLane(hn::SumOfLanes(d, sw)));
+    out[1] = double(hn::GetLane(hn::SumOfLanes(d, sx)));
+    out[2] = double(hn::GetLane(hn::SumOfLanes(d, sy)));
+    out[3] = double(hn::GetLane(hn::SumOfLanes(d, sz)));
+}
+
+/// P2G's lower sample along one axis, vectorized: bitwise stages/p2g.cpp's lower_sample.
+HWY_INLINE void lower_sample(DF d, VF X, int faces, int* b, float* f) {
+    const DI di;
+    X = hn::Min(hn::Max(X, hn::Set(d, -1.0f)), hn::Set(d, float(faces)));
+    const VI bi = hn::Min(hn::ConvertTo(di, hn::Floor(X)), hn::Set(di, faces - 1));
+    hn::Store(bi, di, b);
+    hn::Store(hn::Sub(X, hn::ConvertTo(d, bi)), d, f);
+}
+
+void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
+    const DF d;
+    const size_t N = hn::Lanes(d);
+    constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+    // Per axis: the face lattice's lower sample [axis] and the centre lattice's [3 + axis].
+    HWY_ALIGN int bs[6][kMax];
+    HWY_ALIGN float fs[6][kMax];
+    const float* const pos[3] = {t.x, t.y, t.z};
+    const float* const vel[3] = {t.vx, t.vy, t.vz};
+    const VF half = hn::Set(d, 0.5f), inv = hn::Set(d, t.inv_dx);
+    for (size_t q0 = begin; q0 < end; q0 += N) {
+        const size_t m = std::min(N, size_t(end) - q0);
+        const auto live = hn::FirstN(d, m);
+        // The stencils of N particles at once; then each particle's scatter, in order.
+        for (int k = 0; k < 3; ++k) {
+            const VF X = hn::Mul(hn::Sub(hn::MaskedLoad(live, d, pos[k] + q0), hn::Set(d, t.origin[k])), inv);
+            lower_sample(d, X, t.n[k] + 1, bs[k], fs[k]);
+            lower_sample(d, hn::Sub(X, half), t.n[k], bs[3 + k], fs[3 + k]);
+        }
+        for (size_t l = 0; l < m; ++l) {
+            for (int a = 0; a < 3; ++a) {
+                if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) continue;
+                int bi[3];
+                float fr[3];
+                for (int k = 0; k < 3; ++k) {
+                    bi[k] = bs[k == a ? k : 3 + k][l];
+                    fr[k] = fs[k == a ? k : 3 + k][l];
+                }
+                if (bi[2] + 1 < t.z0 || bi[2] >= t.za[a] || bi[1] + 1 < t.y0 || bi[1] >= t.ya[a]) continue;
+                const float v = vel[a][q0 + l];
+                const size_t px = size_t(t.px[a]), py = size_t(t.py[a]);
+                float* base = t.acc[a] + ((size_t(bi[1] - t.y0 + 1) + py * size_t(bi[2] - t.z0 + 1)) * px +
+                                          size_t(bi[0] + 1)) * 2;
+                const float wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
+#if HWY_TARGET == HWY_SCALAR
+                const float wx0 = 1 - fr[0], wx1 = fr[0];
+                for (int dk = 0; dk < 2; ++dk)
+                    for (int dj = 0; dj < 2; ++dj) {
+                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
+                        const float wyz = wy[dj] * wz[dk];
+                        const float w0 = wx0 * wyz, w1 = wx1 * wyz;
+                        row[0] += w0 * v;
+                        row[1] += w0;
+                        row[2] += w1 * v;
+                        row[3] += w1;
+                    }
+#else
+                // A row's two faces, (w·v, w) each, are four adjacent floats: one 128-bit add.
+                // The same products in the same order as the scalar code, so the same bits.
+                const hn::FixedTag<float, 4> d4;
+                HWY_ALIGN const float wx4[4] = {1 - fr[0], 1 - fr[0], fr[0], fr[0]};
+                HWY_ALIGN const float v4[4] = {v, 1.0f, v, 1.0f};
+                const auto W = hn::Load(d4, wx4), V = hn::Load(d4, v4);
+                for (int dk = 0; dk < 2; ++dk)
+                    for (int dj = 0; dj < 2; ++dj) {
+                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
+                        const auto w = hn::Mul(hn::Set(d4, wy[dj] * wz[dk]), W);
+                        hn::StoreU(hn::Add(hn::LoadU(d4, row), hn::Mul(w, V)), d4, row);
+                    }
+#endif
+            }
+        }
+    }
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace flipsim::simd
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace flipsim::simd {
+HWY_EXPORT(G2PAdvect);
+HWY_EXPORT(KernelSum);
+HWY_EXPORT(P2GScatter);
+
+void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }
+
+void g2p_advect(const G2PArgs& a, size_t begin, size_t end) { HWY_DYNAMIC_DISPATCH(G2PAdvect)(a, begin, end); }
+
+void kernel_sum(const float* px, const float* py, const float* pz, const uint32_t* spans, int nspans,
+                const double x[3], double R2, double inv_R2, double out[4]) {
+    HWY_DYNAMIC_DISPATCH(KernelSum)(px, py, pz, spans, nspans, x, R2, inv_R2, out);
+}
+}  // namespace flipsim::simd
+#endif

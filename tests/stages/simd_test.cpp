@@ -1,0 +1,155 @@
+// The vectorized particle kernels (simd/) against the scalar reference they replace: the same
+// results to float round-off on random particles, including particles outside the domain
+// (clamped sampling) and vector tails.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "flipsim/particles/binning.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/simd/simd.h"
+#include "flipsim/stages/g2p.h"
+#include "flipsim/stages/labels.h"
+#include "flipsim/stages/level_set.h"
+#include "flipsim/stages/p2g.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+namespace {
+/// Restores the switch whatever the test does.
+struct SimdSwitch {
+    bool was = simd_enabled();
+    ~SimdSwitch() { set_simd_enabled(was); }
+};
+
+bool have_kernels() {
+    SimdSwitch s;
+    set_simd_enabled(true);
+    return simd_enabled();
+}
+
+MacVelocity random_field(const GridSpec& g, std::mt19937& rng, float scale) {
+    MacVelocity v(g);
+    std::uniform_real_distribution<float> u(-scale, scale);
+    for (int a = 0; a < 3; ++a)
+        for (float& f : v[a].span()) f = u(rng);
+    return v;
+}
+
+/// Uniform in the domain grown by `margin` cells on every side, so some lie outside it.
+Particles random_particles(const GridSpec& g, size_t n, double margin, std::mt19937& rng) {
+    Particles p;
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::uniform_real_distribution<double> vel(-1.5, 1.5);
+    for (size_t i = 0; i < n; ++i) {
+        Vec3d x;
+        for (int a = 0; a < 3; ++a) x[a] = g.origin[a] + (-margin + (g.n[a] + 2 * margin) * u(rng)) * g.dx;
+        p.push_back(x, {vel(rng), vel(rng), vel(rng)});
+    }
+    return p;
+}
+}  // namespace
+
+TEST(Simd, G2PAndAdvectionAgreeWithTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    std::mt19937 rng(20261216);
+    const GridSpec g = test::grid(17, 13, 11, 0.05, {-0.3, 0.1, 0.2});
+    const MacVelocity vnew = random_field(g, rng, 2.0f), vold = random_field(g, rng, 2.0f);
+    // 1003: not a multiple of any vector width, so every chunk ends in a tail.
+    const Particles start = random_particles(g, 1003, 0.4, rng);
+    const AdvectionScheme schemes[] = {AdvectionScheme::Euler, AdvectionScheme::RK2, AdvectionScheme::RK3,
+                                       AdvectionScheme::RK4};
+    for (const AdvectionScheme scheme : schemes)
+        for (const double flip : {0.0, 0.95}) {
+            Particles ref = start, vec = start, ref_start, vec_start;
+            set_simd_enabled(false);
+            grid_to_particles_and_advect(vnew, vold, flip, 0.01, scheme, g, ref, &ref_start);
+            set_simd_enabled(true);
+            grid_to_particles_and_advect(vnew, vold, flip, 0.01, scheme, g, vec, &vec_start);
+            double dv = 0, dx = 0, moved = 0;
+            for (size_t i = 0; i < start.size(); ++i) {
+                for (int c = 0; c < 6; ++c) {
+                    const double d = std::abs(double(ref.channel(c)[i]) - double(vec.channel(c)[i]));
+                    (c < 3 ? dx : dv) = std::max(c < 3 ? dx : dv, d);
+                }
+                for (int c = 0; c < 3; ++c) {
+                    EXPECT_EQ(vec_start.channel(c)[i], start.channel(c)[i]);
+                    moved = std::max(moved, std::abs(double(ref.channel(c)[i]) - double(start.channel(c)[i])));
+                }
+            }
+            SCOPED_TRACE("scheme " + std::to_string(int(scheme)) + ", flip " + std::to_string(flip));
+            // Fields of magnitude 2, FLIP sums up to 5.5 and positions up to 1: the float kernel's
+            // round-off (tens of ulps; a wrong stencil would be off by order 1).
+            EXPECT_LT(dv, 1e-5);
+            EXPECT_LT(dx, 1e-6);
+            EXPECT_GT(moved, 0.01);  // the step moved the particles far more than that
+        }
+}
+
+TEST(Simd, LevelSetAgreesWithTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    for (const unsigned seed : {1u, 2u, 3u}) {
+        std::mt19937 rng(seed);
+        const GridSpec g = test::grid(26, 23, 21, 0.05);
+        SeedParams sp;
+        sp.seed = seed;
+        // A sphere and a slab on the floor: surfaces in the middle of the domain and at walls.
+        Particles p = seed_liquids({{Shape::sphere({0.6, 0.6, 0.5}, 0.28), {0, 0, 0}},
+                                    {Shape::box({0, 0, 0}, {1.3, 0.22, 1.05}), {0, 0, 0}}},
+                                   g, sp);
+        ParticleBins bins;
+        BinScratch scratch;
+        bin_particles(p, g, bins, scratch);
+        CellLabels labels;
+        label_cells(bins, g, labels);
+        Array3<float> phi_ref, phi_vec, frac_ref, frac_vec;
+        set_simd_enabled(false);
+        build_liquid_phi(p, bins, labels, g, LevelSetParams{}, 8, phi_ref, &frac_ref);
+        set_simd_enabled(true);
+        build_liquid_phi(p, bins, labels, g, LevelSetParams{}, 8, phi_vec, &frac_vec);
+        double dphi = 0, dfrac = 0;
+        size_t band = 0;
+        for (size_t c = 0; c < phi_ref.count(); ++c) {
+            dphi = std::max(dphi, std::abs(double(phi_ref[c]) - double(phi_vec[c])));
+            dfrac = std::max(dfrac, std::abs(double(frac_ref[c]) - double(frac_vec[c])));
+            band += std::abs(phi_ref[c]) < 1.5 * g.dx;
+        }
+        SCOPED_TRACE("seed " + std::to_string(seed));
+        EXPECT_GT(band, 500u);
+        EXPECT_LT(dphi, 1e-5 * g.dx);
+        EXPECT_LT(dfrac, 1e-4);
+    }
+}
+
+TEST(Simd, P2GIsBitwiseTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    for (const unsigned seed : {7u, 8u}) {
+        std::mt19937 rng(seed);
+        // Sizes that leave partial tiles; particles also outside the domain.
+        const GridSpec g = test::grid(19, 21, 35, 0.05, {0.5, -0.2, 0.0});
+        Particles p = random_particles(g, 20011, 0.6, rng);
+        ParticleBins bins;
+        BinScratch scratch;
+        bin_particles(p, g, bins, scratch);
+        MacVelocity ref, vec;
+        FaceFlags ref_valid, vec_valid;
+        set_simd_enabled(false);
+        particles_to_grid(p, bins, g, ref, ref_valid);
+        set_simd_enabled(true);
+        particles_to_grid(p, bins, g, vec, vec_valid);
+        size_t faces = 0;
+        for (int a = 0; a < 3; ++a)
+            for (size_t f = 0; f < ref[a].count(); ++f) {
+                // The scatter does the same float operations in the same order: the same bits.
+                ASSERT_EQ(ref[a][f], vec[a][f]) << "component " << a << ", face " << f;
+                ASSERT_EQ(ref_valid[a][f], vec_valid[a][f]);
+                faces += ref_valid[a][f];
+            }
+        EXPECT_GT(faces, 20000u);
+    }
+}
