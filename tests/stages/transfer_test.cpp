@@ -1,6 +1,8 @@
 // Particle <-> grid transfers: P2G then G2P must return a uniform field unchanged.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "flipsim/particles/binning.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/stages/extrapolate.h"
@@ -95,4 +97,47 @@ TEST(Transfer, SeedingFillsBoxesWithParticlesPerCell) {
     sp.seed = 2;
     const Particles other = seed_liquids({{Shape::box({0, 0, 0}, {0.5, 0.3, 1.0}), {0, 0, 0}}}, g, sp);
     EXPECT_NE(p.x, other.x);
+}
+
+// The incremental re-sort (the default) against a full counting sort of the same particles:
+// the same order, channel for channel, and the same bins, whether few or many particles changed
+// cells, some jumped far, or the array was shuffled in between.
+TEST(Transfer, IncrementalSortGivesExactlyTheFullSortsOrder) {
+    const GridSpec g = test::grid(23, 17, 19, 0.1, {0.3, -0.1, 0.2});
+    std::mt19937 rng(99);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    Particles base;
+    for (int i = 0; i < 40000; ++i)
+        base.push_back({0.3 + 2.3 * u(rng), -0.1 + 1.7 * u(rng), 0.2 + 1.9 * u(rng)}, {u(rng), u(rng), u(rng)});
+    struct Case { double fraction, reach; bool shuffle; };
+    const Case cases[] = {{0.0, 0, false}, {0.002, 1.2, false}, {0.01, 0.6, false}, {0.02, 3.0, false},
+                          {0.3, 0.8, false}, {0.01, 0.5, true}};
+    size_t incremental = 0;
+    for (const Case& c : cases) {
+        SCOPED_TRACE("fraction " + std::to_string(c.fraction) + (c.shuffle ? ", shuffled" : ""));
+        Particles p = base;
+        ParticleBins bins;
+        BinScratch scratch;
+        bin_particles(p, g, bins, scratch);  // sorted; `bins` now fit these particles
+        std::uniform_real_distribution<double> step(-c.reach * g.dx, c.reach * g.dx);
+        for (size_t i = 0; i < p.size(); ++i)
+            if (u(rng) < c.fraction) {
+                p.x[i] += float(step(rng));
+                p.y[i] += float(step(rng));
+                p.z[i] += float(step(rng));
+            }
+        if (c.shuffle)  // the same count, another order: every particle may count as a mover
+            for (size_t i = 0; i + 1 < p.size(); i += 2)
+                if (u(rng) < 0.01)
+                    for (int ch = 0; ch < Particles::kChannels; ++ch) std::swap(p.channel(ch)[i], p.channel(ch)[i + 1]);
+        Particles full = p;
+        ParticleBins full_bins;
+        BinScratch full_scratch;
+        bin_particles(full, g, full_bins, full_scratch, BinMode::Full);
+        bin_particles(p, g, bins, scratch, BinMode::Incremental);
+        incremental += scratch.last_movers >= 0;
+        ASSERT_EQ(bins.cell_start, full_bins.cell_start);
+        for (int ch = 0; ch < Particles::kChannels; ++ch) ASSERT_EQ(p.channel(ch), full.channel(ch)) << "channel " << ch;
+    }
+    EXPECT_GE(incremental, 4u);  // the small changes took the incremental path
 }

@@ -22,10 +22,26 @@ struct ParticleBins {
 struct BinScratch {
     std::vector<uint32_t> cell_of, order, offset;
     std::vector<float> channel;
+    // The incremental sort's: movers per chunk (then their offsets), the movers by index, the
+    // cells they left, the movers by new cell, per cell whether any particle left or entered and
+    // how many more entered than left, the new bins.
+    std::vector<uint32_t> chunk_movers, movers, left, sorted_movers, new_start, touched_cells;
+    std::vector<uint8_t> touched;
+    std::vector<int32_t> delta;
+    long last_movers = -1;  ///< what the last call did: particles re-sorted incrementally, or -1 for a full sort
 };
 
-/// Sorts `p` in place by cell index (x fastest) and fills `bins`. Particles outside the grid are
-/// binned in the nearest cell.
-void bin_particles(Particles& p, const GridSpec& g, ParticleBins& bins, BinScratch& scratch);
+enum class BinMode {
+    Incremental,  ///< from the last sort's bins where they fit (the same order, less work)
+    Full,         ///< a counting sort of every particle
+};
+
+/// Sorts `p` in place by cell index (x fastest), stably, and fills `bins`. Particles outside the
+/// grid are binned in the nearest cell. Incremental (the default) starts from `bins` as the last
+/// call left them for these particles (same count, in that call's order): if few particles
+/// changed cells, only those are sorted again, and if none did, nothing moves. The order is
+/// exactly the full sort's either way.
+void bin_particles(Particles& p, const GridSpec& g, ParticleBins& bins, BinScratch& scratch,
+                   BinMode mode = BinMode::Incremental);
 
 }  // namespace flipsim

@@ -48,4 +48,9 @@ struct P2GTile {
 /// Adds particles [begin, end) to the tile, in order: bitwise the scalar reference's sums.
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
 
+/// Binning's cell index of particles [begin, end): bitwise GridSpec::cell_of (the same
+/// double-precision division and floor, clamped to the grid), x fastest.
+void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
+              double dx, const int n[3], uint32_t* out);
+
 }  // namespace flipsim::simd

@@ -6,6 +6,7 @@
 #include <hwy/highway.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "flipsim/simd/particle_kernels.h"
 
@@ -299,6 +300,33 @@ void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
     }
 }
 
+void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
+             double dx, const int n[3], uint32_t* out) {
+    const hn::ScalableTag<double> dd;
+    const hn::Rebind<float, decltype(dd)> df;
+    const hn::Rebind<int32_t, decltype(dd)> di;
+    const size_t N = hn::Lanes(dd);
+    const float* const pos[3] = {x, y, z};
+    auto axis = [&](int a, size_t i) {
+        const auto v = hn::Floor(hn::Div(hn::Sub(hn::PromoteTo(dd, hn::LoadU(df, pos[a] + i)), hn::Set(dd, origin[a])),
+                                         hn::Set(dd, dx)));
+        return hn::Min(hn::Max(hn::DemoteTo(di, v), hn::Zero(di)), hn::Set(di, n[a] - 1));
+    };
+    size_t i = begin;
+    for (; i + N <= end; i += N) {
+        const auto c = hn::Add(axis(0, i), hn::Mul(hn::Set(di, n[0]), hn::Add(axis(1, i), hn::Mul(hn::Set(di, n[1]), axis(2, i)))));
+        hn::StoreU(c, di, reinterpret_cast<int32_t*>(out + i));
+    }
+    for (; i < end; ++i) {  // GridSpec::cell_of
+        int c[3];
+        for (int a = 0; a < 3; ++a) {
+            const int v = int(std::floor((double(pos[a][i]) - origin[a]) / dx));
+            c[a] = v < 0 ? 0 : (v >= n[a] ? n[a] - 1 : v);
+        }
+        out[i] = uint32_t(c[0] + n[0] * (c[1] + n[1] * c[2]));
+    }
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace flipsim::simd
 HWY_AFTER_NAMESPACE();
@@ -308,6 +336,12 @@ namespace flipsim::simd {
 HWY_EXPORT(G2PAdvect);
 HWY_EXPORT(KernelSum);
 HWY_EXPORT(P2GScatter);
+HWY_EXPORT(CellsOf);
+
+void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
+              double dx, const int n[3], uint32_t* out) {
+    HWY_DYNAMIC_DISPATCH(CellsOf)(x, y, z, begin, end, origin, dx, n, out);
+}
 
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }
 
