@@ -8,6 +8,7 @@
 #include "flipsim/grid/operators.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/pressure/multigrid.h"
+#include "flipsim/simd/simd.h"
 #include "flipsim/stages/project.h"
 #include "../test_util.h"
 
@@ -278,4 +279,24 @@ TEST(Multigrid, ProjectionWithMgpcgIsDivergenceFreeAndDeterministic) {
         if (first.empty()) first = s.pressure;
         else EXPECT_EQ(s.pressure, first) << threads << " threads";
     }
+}
+
+// The vectorized red-black half sweeps (simd/, on levels of at least 2^19 cells) against the
+// scalar ones: the same products in the same order, so the same projection bit for bit.
+TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
+    const bool was = simd_enabled();
+    set_simd_enabled(true);
+    if (!simd_enabled()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    const Problem p = random_ball(82);  // 551,368 cells: level 0 takes the vectorized sweep
+    MacVelocity ref = p.vel, vec = p.vel;
+    ProjectScratch s1, s2;
+    set_simd_enabled(false);
+    const ProjectStats a = project(p.labels, p.phi, p.weights, p.g, params(1e-6), s1, ref);
+    set_simd_enabled(true);
+    const ProjectStats b = project(p.labels, p.phi, p.weights, p.g, params(1e-6), s2, vec);
+    set_simd_enabled(was);
+    EXPECT_TRUE(a.converged);
+    EXPECT_EQ(a.iterations, b.iterations);
+    for (int c = 0; c < 3; ++c)
+        for (size_t f = 0; f < ref[c].count(); ++f) ASSERT_EQ(ref[c][f], vec[c][f]) << "component " << c << ", face " << f;
 }

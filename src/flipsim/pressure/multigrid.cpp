@@ -3,6 +3,10 @@
 #include <algorithm>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/simd/simd.h"
+#if FLIPSIM_HAVE_HWY
+#include "flipsim/simd/particle_kernels.h"
+#endif
 
 namespace flipsim {
 
@@ -10,6 +14,8 @@ namespace {
 /// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
 /// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
 /// depend only on the level's size, never on the thread count.
+constexpr size_t kVectorSweepCells = size_t(1) << 19;  // levels at least this large sweep vectorized
+
 template <class F>
 void for_level_rows(const MultigridLevel& L, F&& body) {
     const size_t rows = size_t(L.n.y) * size_t(L.n.z);
@@ -115,8 +121,9 @@ void jacobi_sweep(const MultigridLevel& L, float w, const std::vector<float>& x,
 /// place: each reads only the other colour, so the result does not depend on the order or the
 /// thread count. `from_zero`: the first red half sweep from x = 0, x = b / A_ii (the
 /// neighbours are all 0), so x needs no clearing first; the black half sweep that follows
-/// overwrites the rest.
-inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color, bool from_zero) {
+/// overwrites the rest. `vectorized`: interior rows of uniform levels take the SIMD kernel,
+/// which computes both colours and stores one (bitwise the same values).
+inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color, bool from_zero, bool vectorized) {
     float* x = L.x.data();
     const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
     const size_t base = size_t(L.n.x) * row;
@@ -125,6 +132,13 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
     const int i1 = L.row_end[row];
     if (from_zero) {
         for (int i = i0; i < i1; i += 2) x[base + i] = L.b[base + i] * L.inv_diag[base + i];
+    } else if (vectorized && interior && L.uniform_links) {
+#if FLIPSIM_HAVE_HWY
+        // The row's end cells need no bounds test here: across the row end lies a cell of a
+        // row of the other phase (rb_sweeps), not written in this one, and its coupling is 0.
+        simd::rb_row_uniform(x, L.b.data(), L.inv_diag.data(), L.links.data(), L.link_value, base, i0, i1,
+                             size_t(L.n.x), size_t(L.n.x) * size_t(L.n.y));
+#endif
     } else {
         dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
             for (int i = i0; i < i1; i += 2) {
@@ -143,15 +157,33 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
 }
 
 /// `sweeps` red-black sweeps: 2·sweeps half sweeps of colours first, 1 - first, first, ...
-/// (A wavefront through the k-slabs, one pass through memory for all half sweeps, was tried:
+/// Each half sweep runs in two phases, the rows with j + k even and then the odd ones: a row
+/// reads only the four rows beside it, all of the other phase, so no row is read while another
+/// thread writes it, even by the vectorized rows' loads of cells they then drop. (The result
+/// is the same in any row order: a half sweep reads only cells it does not write.) (A
+/// wavefront through the k-slabs, one pass through memory for all half sweeps, was tried:
 /// bitwise the same but slower here, its many small parallel steps costing more than the
 /// memory traffic it saves.)
 void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
+    // Measured at 128³ (2 threads): on the 2M-cell level 0 the kernel's half sweeps take 2.4
+    // instead of 3.0 ms; on the 262k-cell level 1 the second phase's start-up costs more than
+    // the kernel saves (0.57 against 0.38 ms), so smaller levels stay scalar. The sweep is
+    // bound by the latency of its short row spans (the hot spots are the loads), not by its
+    // arithmetic.
+    const bool vectorized = simd_enabled() && L.n.count() >= kVectorSweepCells;
     for (int st = 0; st < 2 * sweeps; ++st) {
         const int color = first ^ (st & 1);
-        for_level_rows(L, [&](int j, int k, size_t, bool interior) {
-            color_row(L, j, k, interior, color, from_zero && st == 0);
-        });
+        const bool zero = from_zero && st == 0;
+        if (zero || !vectorized) {  // nothing read across rows (from zero) or all in order (scalar)
+            for_level_rows(L, [&](int j, int k, size_t, bool interior) {
+                color_row(L, j, k, interior, color, zero, false);
+            });
+            continue;
+        }
+        for (int phase = 0; phase < 2; ++phase)
+            for_level_rows(L, [&](int j, int k, size_t, bool interior) {
+                if (((j + k) & 1) == phase) color_row(L, j, k, interior, color, false, true);
+            });
     }
 }
 }  // namespace

@@ -1,5 +1,5 @@
 /// @file simd/particle_kernels.h
-/// Vectorized particle kernels (Google Highway, run-time dispatch), SIMD across particles. Each
+/// Vectorized particle kernels (and the multigrid smoother's row sweep) (Google Highway, run-time dispatch), SIMD across particles. Each
 /// has a scalar reference in stages/ that simd_enabled() selects instead; tests check the two
 /// agree to float round-off. Only the stage files include this header.
 #pragma once
@@ -52,5 +52,14 @@ void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
 /// double-precision division and floor, clamped to the grid), x fastest.
 void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
               double dx, const int n[3], uint32_t* out);
+
+/// One red-black Gauss-Seidel half sweep of a row of a uniform multigrid level
+/// (pressure/multigrid.cpp): cells i0, i0 + 2, ... below i1 of the row at `base`, each
+/// x = (b - Σ couplings · neighbours) / A_ii with couplings v or 0 by the link bits. An interior
+/// row only: all six neighbours lie in memory, and the lanes of the other colour, computed and
+/// dropped, read up to one vector past the row. Bitwise the scalar sweep (same products, same
+/// order, no FMA).
+void rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
+                    int i0, int i1, size_t sy, size_t sz);
 
 }  // namespace flipsim::simd

@@ -327,6 +327,39 @@ void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_
     }
 }
 
+void RbRowUniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
+                  int i0, int i1, size_t sy, size_t sz) {
+    const DF d;
+    const DI di;
+    const hn::Rebind<uint8_t, DI> d8;
+    const size_t N = hn::Lanes(d);
+    const VF vv = hn::Set(d, v);
+    const VI one = hn::Set(di, 1), two = hn::Set(di, 2), four = hn::Set(di, 4);
+    auto bit = [&](const uint8_t* p, VI mask) {  // v where the link bit is set, else 0
+        const VI l = hn::PromoteTo(di, hn::LoadU(d8, p));
+        return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, mask), hn::Zero(di))), vv);
+    };
+    // The cells of this colour are every other one from i0: the even lanes (one lane only:
+    // every step a cell of this colour).
+    const auto even = hn::RebindMask(d, hn::Eq(hn::And(hn::Iota(di, 0), one), hn::Zero(di)));
+    const size_t step = N == 1 ? 2 : N;
+    for (size_t i = size_t(i0); i < size_t(i1); i += step) {
+        const size_t c = base + i;
+        const VF cp0 = bit(links + c, one), cp1 = bit(links + c - 1, one);
+        const VF cp2 = bit(links + c, two), cp3 = bit(links + c - sy, two);
+        const VF cp4 = bit(links + c, four), cp5 = bit(links + c - sz, four);
+        VF s = hn::Mul(cp0, hn::LoadU(d, x + c + 1));
+        s = hn::Add(s, hn::Mul(cp1, hn::LoadU(d, x + c - 1)));
+        s = hn::Add(s, hn::Mul(cp2, hn::LoadU(d, x + c + sy)));
+        s = hn::Add(s, hn::Mul(cp3, hn::LoadU(d, x + c - sy)));
+        s = hn::Add(s, hn::Mul(cp4, hn::LoadU(d, x + c + sz)));
+        s = hn::Add(s, hn::Mul(cp5, hn::LoadU(d, x + c - sz)));
+        const VF nx = hn::Mul(hn::Sub(hn::LoadU(d, b + c), s), hn::LoadU(d, inv_diag + c));
+        const auto store = hn::And(even, hn::FirstN(d, size_t(i1) - i));
+        hn::BlendedStore(nx, store, d, x + c);
+    }
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace flipsim::simd
 HWY_AFTER_NAMESPACE();
@@ -337,6 +370,12 @@ HWY_EXPORT(G2PAdvect);
 HWY_EXPORT(KernelSum);
 HWY_EXPORT(P2GScatter);
 HWY_EXPORT(CellsOf);
+HWY_EXPORT(RbRowUniform);
+
+void rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
+                    int i0, int i1, size_t sy, size_t sz) {
+    HWY_DYNAMIC_DISPATCH(RbRowUniform)(x, b, inv_diag, links, v, base, i0, i1, sy, sz);
+}
 
 void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
               double dx, const int n[3], uint32_t* out) {
