@@ -295,3 +295,25 @@ TEST(Cli, MemoryEstimateBoundsTheRunCommandsPeak) {
     EXPECT_GE(estimate_mib, 0.95 * measured_mib);
     EXPECT_LE(estimate_mib, 1.6 * measured_mib);
 }
+
+// `flipsim bench` prints, per resolution and thread count, the measured memory bandwidth and
+// each stage's time against its memory floor, and names the particle kernels it ran.
+TEST(Cli, BenchPrintsEachStageAgainstItsMemoryFloor) {
+    const std::string d = test::temp_dir("cli_bench");
+    const int status = std::system((std::string(FLIPSIM_BIN) + " bench --resolutions 12 --substeps 2 --warmup 0 --threads 1 >" +
+                                    d + "/out.txt 2>&1").c_str());
+    ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+    struct { std::string out; } r{test::read_text(d + "/out.txt")};
+    EXPECT_NE(r.out.find("particle kernels: "), std::string::npos) << r.out;
+    const size_t at = r.out.find("memory bandwidth (triad, 1 threads): ");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    EXPECT_GT(std::atof(r.out.c_str() + at + 37), 0.1) << r.out;  // GB/s, measured
+    EXPECT_NE(r.out.find("MB moved"), std::string::npos) << r.out;
+    for (const char* stage : {"binning", "p2g", "levelset", "pressure", "extrapolate", "g2p", "pushout"}) {
+        // "  stage   ms   share%   MB   floor   N.Nx": a row with its ratio to the floor.
+        const size_t row = r.out.find(std::string("  ") + stage + " ");
+        ASSERT_NE(row, std::string::npos) << stage << "\n" << r.out;
+        const std::string line = r.out.substr(row, r.out.find('\n', row) - row);
+        EXPECT_EQ(line.back(), 'x') << line;
+    }
+}
