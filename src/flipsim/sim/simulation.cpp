@@ -343,12 +343,30 @@ SubstepStats Simulation::substep(double dt, double reach) {
                                                &solids_, solids_.empty() ? nullptr : &start_);
     st.pushed = po.pushed;
     st.removed = po.removed;
-    if (const size_t bad = count_non_finite(particles_); bad > 0)
-        fail("g2p", std::to_string(bad) + " particles have a non-finite (NaN or Inf) position or velocity after the transfer and advection");
     {
-        size_t out = 0;
-        for (size_t i = 0; i < particles_.size(); ++i) out += !inside_domain(particles_, i, grid_);
-        if (out > 0) fail("pushout", std::to_string(out) + " particles are outside the domain after the push-out");
+        // Both guards in one parallel pass: particles not finite, and particles outside.
+        struct Bad {
+            size_t non_finite = 0, outside = 0;
+        };
+        const Vec3d lo = grid_.origin, hi = grid_.max_corner();
+        const Particles& q = particles_;
+        const Bad bad = parallel_reduce_chunks(
+            q.size(), 16384, Bad{},
+            [&](size_t b, size_t e) {
+                Bad c;
+                for (size_t i = b; i < e; ++i) {
+                    c.non_finite += !(std::isfinite(q.x[i]) && std::isfinite(q.y[i]) && std::isfinite(q.z[i]) &&
+                                      std::isfinite(q.vx[i]) && std::isfinite(q.vy[i]) && std::isfinite(q.vz[i]));
+                    c.outside += !(q.x[i] >= lo.x && q.x[i] <= hi.x && q.y[i] >= lo.y && q.y[i] <= hi.y &&
+                                   q.z[i] >= lo.z && q.z[i] <= hi.z);
+                }
+                return c;
+            },
+            [](Bad a, Bad b) { return Bad{a.non_finite + b.non_finite, a.outside + b.outside}; });
+        if (bad.non_finite > 0)
+            fail("g2p", std::to_string(bad.non_finite) +
+                            " particles have a non-finite (NaN or Inf) position or velocity after the transfer and advection");
+        if (bad.outside > 0) fail("pushout", std::to_string(bad.outside) + " particles are outside the domain after the push-out");
     }
                                                                            clock.lap(Stage::PushOut);
     // The tracked surface moves with the same divergence-free velocity as the particles.
