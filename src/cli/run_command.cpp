@@ -187,11 +187,13 @@ int run_command(const RunOptions& o) {
                 }
         }
         fs::remove(fs::path(out) / "preview.mp4", ec);
-        if (scene.output.particles) fs::create_directories(fs::path(out) / "particles");
-        if (scene.output.surface.enabled) fs::create_directories(fs::path(out) / "surface");
-        if (scene.output.vdb) fs::create_directories(fs::path(out) / "vdb");
-        if (preview.enabled) fs::create_directories(fs::path(out) / "preview");
-        fs::create_directories(fs::path(out) / "checkpoint");
+        // Each subfolder checked like the folder itself (a file in its place, or no room to
+        // create it, is an input error naming it, not an internal one).
+        if (scene.output.particles) io::prepare_output_dir((fs::path(out) / "particles").string());
+        if (scene.output.surface.enabled) io::prepare_output_dir((fs::path(out) / "surface").string());
+        if (scene.output.vdb) io::prepare_output_dir((fs::path(out) / "vdb").string());
+        if (preview.enabled) io::prepare_output_dir((fs::path(out) / "preview").string());
+        io::prepare_output_dir((fs::path(out) / "checkpoint").string());
         io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
 
         Simulation sim(scene);

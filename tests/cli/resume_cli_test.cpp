@@ -223,3 +223,41 @@ TEST(ResumeCli, AFullDiskStopsTheRunNamingTheFileAndItResumesOnceThereIsRoom) {
     ASSERT_EQ(r.code, 0) << r.err;
     expect_same_frames(whole, d + "/o", 10);
 }
+
+// A folder that stops being writable mid-run (the particles folder replaced by a file, as root
+// ignores permissions): the background writer's failure stops the run with exit 1, naming the
+// file and the reason. A resume into such a folder is refused up front (exit 2), naming it.
+TEST(ResumeCli, AFolderThatBecomesUnwritableStopsTheRunNamingTheFile) {
+    const std::string d = test::temp_dir("resume_unwritable");
+    test::write_text(d + "/s.json", kScene);
+    // Mid-run: wait for frame 2's particles, then pull the folder away under the run.
+    const std::string cmd = std::string(FLIPSIM_BIN) + " run " + d + "/s.json --set output.checkpoint_every=1 --out " + d + "/m --frames 400 -q 2>" + d +
+                            "/m.err; echo $? >" + d + "/m.rc";
+    ASSERT_EQ(std::system(("(" + cmd + ") &").c_str()), 0);
+    const auto t0 = std::chrono::steady_clock::now();
+    auto waited = [&] { return std::chrono::steady_clock::now() - t0 > std::chrono::seconds(120); };
+    while (!fs::exists(d + "/m/" + io::particle_frame_name(2)) && !waited())
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::error_code ec;
+    fs::rename(d + "/m/particles", d + "/m/particles_gone", ec);
+    ASSERT_FALSE(ec) << ec.message();
+    test::write_text(d + "/m/particles", "not a folder\n");
+    while (!fs::exists(d + "/m.rc") && !waited()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));  // the echo's write
+    ASSERT_TRUE(fs::exists(d + "/m.rc")) << "the run did not stop";
+    EXPECT_EQ(test::read_text(d + "/m.rc"), "1\n");
+    const std::string err = test::read_text(d + "/m.err");
+    // "cannot write '.../particles/frame_N.ply': Not a directory" (or, if the folder went while
+    // a file was open in it, "cannot rename '...tmp' to '.../frame_N.ply': Not a directory").
+    EXPECT_EQ(err.find("flipsim: cannot "), 0u) << err;
+    EXPECT_NE(err.find(d + "/m/particles/frame_"), std::string::npos) << err;
+    EXPECT_NE(err.find(".ply': Not a directory"), std::string::npos) << err;
+    EXPECT_NE(err.find("flipsim run --resume " + d + "/m"), std::string::npos) << err;
+    EXPECT_EQ(err.find("internal error"), std::string::npos) << err;
+
+    // Resuming into it: refused before anything runs.
+    const Result r = run("run --resume " + d + "/m --frames 410 -q");
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(d + "/m/particles: cannot use as output folder: it exists and is not a folder"),
+              std::string::npos) << r.err;
+}
