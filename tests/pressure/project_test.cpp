@@ -289,14 +289,25 @@ TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
     if (!simd_enabled()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
     const Problem p = random_ball(82);  // 551,368 cells: level 0 takes the vectorized sweep
     MacVelocity ref = p.vel, vec = p.vel;
-    ProjectScratch s1, s2;
+    ProjectParams pp = params(1e-6);
+    pp.solver = PressureSolverKind::Mgpcg;  // the smoother is the multigrid's
+    ProjectScratch s1;
     set_simd_enabled(false);
-    const ProjectStats a = project(p.labels, p.phi, p.weights, p.g, params(1e-6), s1, ref);
-    set_simd_enabled(true);
-    const ProjectStats b = project(p.labels, p.phi, p.weights, p.g, params(1e-6), s2, vec);
-    set_simd_enabled(was);
+    const ProjectStats a = project(p.labels, p.phi, p.weights, p.g, pp, s1, ref);
     EXPECT_TRUE(a.converged);
-    EXPECT_EQ(a.iterations, b.iterations);
-    for (int c = 0; c < 3; ++c)
-        for (size_t f = 0; f < ref[c].count(); ++f) ASSERT_EQ(ref[c][f], vec[c][f]) << "component " << c << ", face " << f;
+    EXPECT_GE(s1.multigrid.levels(), 3u);
+    const std::vector<std::string> targets = simd_targets();
+    for (size_t k = 0; k < targets.size(); ++k) {  // every instruction set this processor runs
+        SCOPED_TRACE("instruction set " + targets[k]);
+        select_simd_target(int(k));
+        set_simd_enabled(true);
+        MacVelocity v = vec;
+        ProjectScratch s2;
+        const ProjectStats b = project(p.labels, p.phi, p.weights, p.g, pp, s2, v);
+        EXPECT_EQ(a.iterations, b.iterations);
+        for (int c = 0; c < 3; ++c)
+            for (size_t f = 0; f < ref[c].count(); ++f) ASSERT_EQ(ref[c][f], v[c][f]) << "component " << c << ", face " << f;
+    }
+    select_simd_target(-1);
+    set_simd_enabled(was);
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "flipsim/particles/binning.h"
@@ -18,11 +19,30 @@
 using namespace flipsim;
 
 namespace {
-/// Restores the switch whatever the test does.
+/// Restores the switch and the instruction set whatever the test does.
 struct SimdSwitch {
     bool was = simd_enabled();
-    ~SimdSwitch() { set_simd_enabled(was); }
+    ~SimdSwitch() {
+        set_simd_enabled(was);
+        select_simd_target(-1);
+    }
 };
+
+/// f() once per instruction set the kernels were compiled for and this processor runs (AVX-512,
+/// AVX2, SSE4, ... and Highway's portable fallback), with the kernels on.
+template <class F>
+void for_each_target(F&& f) {
+    const std::vector<std::string> targets = simd_targets();
+    ASSERT_FALSE(targets.empty());
+    for (size_t k = 0; k < targets.size(); ++k) {
+        select_simd_target(int(k));
+        set_simd_enabled(true);
+        SCOPED_TRACE("instruction set " + targets[k]);
+        ASSERT_EQ(std::string(simd_target()), targets[k]);
+        f();
+    }
+    select_simd_target(-1);
+}
 
 bool have_kernels() {
     SimdSwitch s;
@@ -64,10 +84,11 @@ TEST(Simd, G2PAndAdvectionAgreeWithTheScalarReference) {
                                        AdvectionScheme::RK4};
     for (const AdvectionScheme scheme : schemes)
         for (const double flip : {0.0, 0.95}) {
-            Particles ref = start, vec = start, ref_start, vec_start;
+            Particles ref = start, ref_start;
             set_simd_enabled(false);
             grid_to_particles_and_advect(vnew, vold, flip, 0.01, scheme, g, ref, &ref_start);
-            set_simd_enabled(true);
+            for_each_target([&] {
+            Particles vec = start, vec_start;
             grid_to_particles_and_advect(vnew, vold, flip, 0.01, scheme, g, vec, &vec_start);
             double dv = 0, dx = 0, moved = 0;
             for (size_t i = 0; i < start.size(); ++i) {
@@ -86,6 +107,7 @@ TEST(Simd, G2PAndAdvectionAgreeWithTheScalarReference) {
             EXPECT_LT(dv, 1e-5);
             EXPECT_LT(dx, 1e-6);
             EXPECT_GT(moved, 0.01);  // the step moved the particles far more than that
+            });
         }
 }
 
@@ -109,7 +131,7 @@ TEST(Simd, LevelSetAgreesWithTheScalarReference) {
         Array3<float> phi_ref, phi_vec, frac_ref, frac_vec;
         set_simd_enabled(false);
         build_liquid_phi(p, bins, labels, g, LevelSetParams{}, 8, phi_ref, &frac_ref);
-        set_simd_enabled(true);
+        for_each_target([&] {
         build_liquid_phi(p, bins, labels, g, LevelSetParams{}, 8, phi_vec, &frac_vec);
         double dphi = 0, dfrac = 0;
         size_t band = 0;
@@ -122,6 +144,7 @@ TEST(Simd, LevelSetAgreesWithTheScalarReference) {
         EXPECT_GT(band, 500u);
         EXPECT_LT(dphi, 1e-5 * g.dx);
         EXPECT_LT(dfrac, 1e-4);
+        });
     }
 }
 
@@ -140,7 +163,7 @@ TEST(Simd, P2GAgreesWithTheScalarReference) {
         FaceFlags ref_valid, vec_valid;
         set_simd_enabled(false);
         particles_to_grid(p, bins, g, ref, ref_valid);
-        set_simd_enabled(true);
+        for_each_target([&] {
         particles_to_grid(p, bins, g, vec, vec_valid);
         size_t faces = 0;
         double worst = 0;
@@ -153,5 +176,43 @@ TEST(Simd, P2GAgreesWithTheScalarReference) {
         EXPECT_GT(faces, 20000u);
         // Weighted means of velocities up to 1.5, summed per cell first: float round-off.
         EXPECT_LT(worst, 2e-6);
+        });
     }
+}
+
+// Binning's vectorized cell index against GridSpec::cell_of: the same bins and the same order,
+// bit for bit, for particles inside, on cell faces, outside the domain, far outside and NaN.
+TEST(Simd, BinningIsBitwiseTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    std::mt19937 rng(42);
+    const GridSpec g = test::grid(21, 13, 17, 0.05, {-0.2, 0.3, 0.0});
+    Particles p = random_particles(g, 30011, 0.7, rng);
+    for (size_t i = 0; i < p.size(); i += 97) p.x[i] = float(g.origin.x + 0.05 * double(i % 21));  // on faces
+    p.y[5] = std::numeric_limits<float>::quiet_NaN();
+    p.z[6] = 1e30f;
+    p.x[7] = -1e30f;
+    p.x[8] = std::numeric_limits<float>::infinity();
+    Particles ref = p;
+    ParticleBins ref_bins;
+    BinScratch ref_scratch;
+    set_simd_enabled(false);
+    bin_particles(ref, g, ref_bins, ref_scratch);
+    for (size_t i = 0; i < ref.size(); ++i) {  // the reference is GridSpec::cell_of
+        const Index3 c = g.cell_of({ref.x[i], ref.y[i], ref.z[i]});
+        const size_t cell = g.cell_index(c.x, c.y, c.z);
+        ASSERT_TRUE(ref_bins.begin(cell) <= i && i < ref_bins.end(cell));
+    }
+    for_each_target([&] {
+        Particles vec = p;
+        ParticleBins bins;
+        BinScratch scratch;
+        bin_particles(vec, g, bins, scratch);
+        ASSERT_EQ(bins.cell_start, ref_bins.cell_start);
+        for (int c = 0; c < Particles::kChannels; ++c)
+            for (size_t i = 0; i < vec.size(); ++i) {
+                const float a = vec.channel(c)[i], b = ref.channel(c)[i];
+                ASSERT_TRUE(a == b || (a != a && b != b)) << "channel " << c << ", particle " << i;
+            }
+    });
 }

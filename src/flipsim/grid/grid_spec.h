@@ -37,8 +37,9 @@ struct GridSpec {
     Index3 cell_of(const Vec3d& p) const {
         Index3 c;
         for (int a = 0; a < 3; ++a) {
-            int v = int(std::floor((p[a] - origin[a]) / dx));
-            c[a] = v < 0 ? 0 : (v >= n[a] ? n[a] - 1 : v);
+            // Clamped before the conversion, so NaN (cell 0) and points far outside are defined.
+            const double f = std::floor((p[a] - origin[a]) / dx);
+            c[a] = !(f >= 0.0) ? 0 : (f >= double(n[a]) ? n[a] - 1 : int(f));
         }
         return c;
     }

@@ -132,14 +132,17 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
     const int i1 = L.row_end[row];
     if (from_zero) {
         for (int i = i0; i < i1; i += 2) x[base + i] = L.b[base + i] * L.inv_diag[base + i];
-    } else if (vectorized && interior && L.uniform_links) {
-#if FLIPSIM_HAVE_HWY
-        // The row's end cells need no bounds test here: across the row end lies a cell of a
-        // row of the other phase (rb_sweeps), not written in this one, and its coupling is 0.
-        simd::rb_row_uniform(x, L.b.data(), L.inv_diag.data(), L.links.data(), L.link_value, base, i0, i1,
-                             size_t(L.n.x), size_t(L.n.x) * size_t(L.n.y));
-#endif
     } else {
+#if FLIPSIM_HAVE_HWY
+        // The kernel's cells need no bounds test: across the row end lies a cell of a row of
+        // the other phase (rb_sweeps), not written in this one, and its coupling is 0. It stops
+        // before a partial vector; the scalar loop below does the rest.
+        if (vectorized && interior && L.uniform_links)
+            i0 = simd::rb_row_uniform(x, L.b.data(), L.inv_diag.data(), L.links.data(), L.link_value, base, i0, i1,
+                                      size_t(L.n.x), size_t(L.n.x) * size_t(L.n.y));
+#else
+        (void)vectorized;
+#endif
         dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
             for (int i = i0; i < i1; i += 2) {
                 const size_t c = base + size_t(i);

@@ -45,8 +45,6 @@ struct P2GTile {
     int ya[3], za[3], px[3], py[3];
     float* acc[3];
 };
-/// Adds particles [begin, end) to the tile, in order: bitwise the scalar reference's sums.
-void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
 /// Adds the particles of the x-row of cells (·, cj, ck) to the tile, `starts` the row's nx + 1
 /// bin starts: summed per cell in registers first, so to round-off the scalar reference's sums.
 void p2g_row(const P2GTile& t, const uint32_t* starts, int cj, int ck);
@@ -57,12 +55,13 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
               double dx, const int n[3], uint32_t* out);
 
 /// One red-black Gauss-Seidel half sweep of a row of a uniform multigrid level
-/// (pressure/multigrid.cpp): cells i0, i0 + 2, ... below i1 of the row at `base`, each
-/// x = (b - Σ couplings · neighbours) / A_ii with couplings v or 0 by the link bits. An interior
-/// row only: all six neighbours lie in memory, and the lanes of the other colour, computed and
-/// dropped, read up to one vector past the row. Bitwise the scalar sweep (same products, same
-/// order, no FMA).
-void rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
-                    int i0, int i1, size_t sy, size_t sz);
+/// (pressure/multigrid.cpp): cells i0, i0 + 2, ... of the row at `base`, each
+/// x = (b - Σ couplings · neighbours) / A_ii with couplings v or 0 by the link bits, in whole
+/// vectors of cells (both colours computed, this one stored) while they fit below i1. Returns
+/// the first cell it did not do (of this colour); the caller does the rest. An interior row
+/// only: all six neighbours lie in memory. Bitwise the scalar sweep (same products, same order,
+/// no FMA).
+int rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
+                   int i0, int i1, size_t sy, size_t sz);
 
 }  // namespace flipsim::simd

@@ -215,9 +215,14 @@ void KernelSum(const float* px, const float* py, const float* pz, const uint32_t
             add(hn::Sub(hn::LoadU(d, px + q), cx), hn::Sub(hn::LoadU(d, py + q), cy),
                 hn::Sub(hn::LoadU(d, pz + q), cz), hn::FirstN(d, N));
         if (q < e) {
-            const auto live = hn::FirstN(d, e - q);
-            add(hn::Sub(hn::MaskedLoad(live, d, px + q), cx), hn::Sub(hn::MaskedLoad(live, d, py + q), cy),
-                hn::Sub(hn::MaskedLoad(live, d, pz + q), cz), live);
+            // The tail from a padded copy: MaskedLoad below AVX2 is a full (aligned) load.
+            constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+            HWY_ALIGN float bx[kMax] = {}, by[kMax] = {}, bz[kMax] = {};
+            const size_t m = e - q;
+            std::copy(px + q, px + e, bx);
+            std::copy(py + q, py + e, by);
+            std::copy(pz + q, pz + e, bz);
+            add(hn::Sub(hn::Load(d, bx), cx), hn::Sub(hn::Load(d, by), cy), hn::Sub(hn::Load(d, bz), cz), hn::FirstN(d, m));
         }
     }
     out[0] = double(hn::GetLane(hn::SumOfLanes(d, sw)));
@@ -226,16 +231,6 @@ void KernelSum(const float* px, const float* py, const float* pz, const uint32_t
     out[3] = double(hn::GetLane(hn::SumOfLanes(d, sz)));
 }
 
-/// P2G's lower sample along one axis, vectorized: bitwise stages/p2g.cpp's lower_sample.
-HWY_INLINE void lower_sample(DF d, VF X, int faces, int* b, float* f) {
-    const DI di;
-    X = hn::Min(hn::Max(X, hn::Set(d, -1.0f)), hn::Set(d, float(faces)));
-    const VI bi = hn::Min(hn::ConvertTo(di, hn::Floor(X)), hn::Set(di, faces - 1));
-    hn::Store(bi, di, b);
-    hn::Store(hn::Sub(X, hn::ConvertTo(d, bi)), d, f);
-}
-
-#if HWY_TARGET != HWY_SCALAR
 /// One particle's component a, scattered into the tile as the scalar reference does.
 void P2GScatterOne(const P2GTile& t, uint32_t q, int a) {
     if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) return;
@@ -249,7 +244,8 @@ void P2GScatterOne(const P2GTile& t, uint32_t q, int a) {
             X -= 0.5f;
             faces = t.n[k];
         }
-        X = std::min(std::max(X, -1.0f), float(faces));
+        if (!(X >= -1.0f)) X = -1.0f;  // also NaN: onto the padding, never outside the buffer
+        X = std::min(X, float(faces));
         bi[k] = std::min(int(std::floor(X)), faces - 1);
         fr[k] = X - float(bi[k]);
     }
@@ -269,7 +265,6 @@ void P2GScatterOne(const P2GTile& t, uint32_t q, int a) {
             row[3] += w1;
         }
 }
-#endif
 
 #if HWY_TARGET != HWY_SCALAR
 /// P2G for one x-row of cells (cj, ck): per cell and component, the particles' weights are
@@ -391,74 +386,11 @@ void P2GRow(const P2GTile& t, const uint32_t* starts, int cj, int ck) {
     P2GRowComponent<2>(t, starts, cj, ck);
 }
 #else
-void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end);
-void P2GRow(const P2GTile& t, const uint32_t* starts, int, int) { P2GScatter(t, starts[0], starts[t.n[0]]); }
-#endif
-
-void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
-    const DF d;
-    const size_t N = hn::Lanes(d);
-    constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
-    // Per axis: the face lattice's lower sample [axis] and the centre lattice's [3 + axis].
-    HWY_ALIGN int bs[6][kMax];
-    HWY_ALIGN float fs[6][kMax];
-    const float* const pos[3] = {t.x, t.y, t.z};
-    const float* const vel[3] = {t.vx, t.vy, t.vz};
-    const VF half = hn::Set(d, 0.5f), inv = hn::Set(d, t.inv_dx);
-    for (size_t q0 = begin; q0 < end; q0 += N) {
-        const size_t m = std::min(N, size_t(end) - q0);
-        const auto live = hn::FirstN(d, m);
-        // The stencils of N particles at once; then each particle's scatter, in order.
-        for (int k = 0; k < 3; ++k) {
-            const VF X = hn::Mul(hn::Sub(hn::MaskedLoad(live, d, pos[k] + q0), hn::Set(d, t.origin[k])), inv);
-            lower_sample(d, X, t.n[k] + 1, bs[k], fs[k]);
-            lower_sample(d, hn::Sub(X, half), t.n[k], bs[3 + k], fs[3 + k]);
-        }
-        for (size_t l = 0; l < m; ++l) {
-            for (int a = 0; a < 3; ++a) {
-                if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) continue;
-                int bi[3];
-                float fr[3];
-                for (int k = 0; k < 3; ++k) {
-                    bi[k] = bs[k == a ? k : 3 + k][l];
-                    fr[k] = fs[k == a ? k : 3 + k][l];
-                }
-                if (bi[2] + 1 < t.z0 || bi[2] >= t.za[a] || bi[1] + 1 < t.y0 || bi[1] >= t.ya[a]) continue;
-                const float v = vel[a][q0 + l];
-                const size_t px = size_t(t.px[a]), py = size_t(t.py[a]);
-                float* base = t.acc[a] + ((size_t(bi[1] - t.y0 + 1) + py * size_t(bi[2] - t.z0 + 1)) * px +
-                                          size_t(bi[0] + 1)) * 2;
-                const float wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
-#if HWY_TARGET == HWY_SCALAR
-                const float wx0 = 1 - fr[0], wx1 = fr[0];
-                for (int dk = 0; dk < 2; ++dk)
-                    for (int dj = 0; dj < 2; ++dj) {
-                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
-                        const float wyz = wy[dj] * wz[dk];
-                        const float w0 = wx0 * wyz, w1 = wx1 * wyz;
-                        row[0] += w0 * v;
-                        row[1] += w0;
-                        row[2] += w1 * v;
-                        row[3] += w1;
-                    }
-#else
-                // A row's two faces, (w·v, w) each, are four adjacent floats: one 128-bit add.
-                // The same products in the same order as the scalar code, so the same bits.
-                const hn::FixedTag<float, 4> d4;
-                // Built in registers (scalar stores read back as a vector would stall).
-                const auto W = hn::ConcatLowerLower(d4, hn::Set(d4, fr[0]), hn::Set(d4, 1 - fr[0]));
-                const auto V = hn::InterleaveLower(d4, hn::Set(d4, v), hn::Set(d4, 1.0f));
-                for (int dk = 0; dk < 2; ++dk)
-                    for (int dj = 0; dj < 2; ++dj) {
-                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
-                        const auto w = hn::Mul(hn::Set(d4, wy[dj] * wz[dk]), W);
-                        hn::StoreU(hn::Add(hn::LoadU(d4, row), hn::Mul(w, V)), d4, row);
-                    }
-#endif
-            }
-        }
-    }
+void P2GRow(const P2GTile& t, const uint32_t* starts, int, int) {  // one lane: the scalar scatter
+    for (uint32_t q = starts[0]; q < starts[t.n[0]]; ++q)
+        for (int a = 0; a < 3; ++a) P2GScatterOne(t, q, a);
 }
+#endif
 
 void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
              double dx, const int n[3], uint32_t* out) {
@@ -468,8 +400,10 @@ void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_
     const size_t N = hn::Lanes(dd);
     const float* const pos[3] = {x, y, z};
     auto axis = [&](int a, size_t i) {
-        const auto v = hn::Floor(hn::Div(hn::Sub(hn::PromoteTo(dd, hn::LoadU(df, pos[a] + i)), hn::Set(dd, origin[a])),
-                                         hn::Set(dd, dx)));
+        auto v = hn::Floor(hn::Div(hn::Sub(hn::PromoteTo(dd, hn::LoadU(df, pos[a] + i)), hn::Set(dd, origin[a])),
+                                   hn::Set(dd, dx)));
+        v = hn::IfThenElse(hn::Eq(v, v), v, hn::Set(dd, -1.0));  // NaN: cell 0, as GridSpec::cell_of
+        // DemoteTo saturates, so far outside the grid is clamped like cell_of does.
         return hn::Min(hn::Max(hn::DemoteTo(di, v), hn::Zero(di)), hn::Set(di, n[a] - 1));
     };
     size_t i = begin;
@@ -480,15 +414,15 @@ void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_
     for (; i < end; ++i) {  // GridSpec::cell_of
         int c[3];
         for (int a = 0; a < 3; ++a) {
-            const int v = int(std::floor((double(pos[a][i]) - origin[a]) / dx));
-            c[a] = v < 0 ? 0 : (v >= n[a] ? n[a] - 1 : v);
+            const double f = std::floor((double(pos[a][i]) - origin[a]) / dx);
+            c[a] = !(f >= 0.0) ? 0 : (f >= double(n[a]) ? n[a] - 1 : int(f));
         }
         out[i] = uint32_t(c[0] + n[0] * (c[1] + n[1] * c[2]));
     }
 }
 
-void RbRowUniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
-                  int i0, int i1, size_t sy, size_t sz) {
+int RbRowUniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
+                 int i0, int i1, size_t sy, size_t sz) {
     const DF d;
     const DI di;
     const hn::Rebind<uint8_t, DI> d8;
@@ -502,8 +436,11 @@ void RbRowUniform(float* x, const float* b, const float* inv_diag, const uint8_t
     // The cells of this colour are every other one from i0: the even lanes (one lane only:
     // every step a cell of this colour).
     const auto even = hn::RebindMask(d, hn::Eq(hn::And(hn::Iota(di, 0), one), hn::Zero(di)));
-    const size_t step = N == 1 ? 2 : N;
-    for (size_t i = size_t(i0); i < size_t(i1); i += step) {
+    if (N == 1) return i0;  // one lane: all scalar
+    // Whole vectors only, so no lane reads past the row: the +1 neighbour of the last lane is
+    // at most the first cell of the next row, which is of the other phase.
+    size_t i = size_t(i0);
+    for (; i + N <= size_t(i1); i += N) {
         const size_t c = base + i;
         const VF cp0 = bit(links + c, one), cp1 = bit(links + c - 1, one);
         const VF cp2 = bit(links + c, two), cp3 = bit(links + c - sy, two);
@@ -515,9 +452,9 @@ void RbRowUniform(float* x, const float* b, const float* inv_diag, const uint8_t
         s = hn::Add(s, hn::Mul(cp4, hn::LoadU(d, x + c + sz)));
         s = hn::Add(s, hn::Mul(cp5, hn::LoadU(d, x + c - sz)));
         const VF nx = hn::Mul(hn::Sub(hn::LoadU(d, b + c), s), hn::LoadU(d, inv_diag + c));
-        const auto store = hn::And(even, hn::FirstN(d, size_t(i1) - i));
-        hn::BlendedStore(nx, store, d, x + c);
+        hn::BlendedStore(nx, even, d, x + c);
     }
+    return int(i);
 }
 
 }  // namespace HWY_NAMESPACE
@@ -528,16 +465,15 @@ HWY_AFTER_NAMESPACE();
 namespace flipsim::simd {
 HWY_EXPORT(G2PAdvect);
 HWY_EXPORT(KernelSum);
-HWY_EXPORT(P2GScatter);
 HWY_EXPORT(P2GRow);
 
 void p2g_row(const P2GTile& t, const uint32_t* starts, int cj, int ck) { HWY_DYNAMIC_DISPATCH(P2GRow)(t, starts, cj, ck); }
 HWY_EXPORT(CellsOf);
 HWY_EXPORT(RbRowUniform);
 
-void rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
-                    int i0, int i1, size_t sy, size_t sz) {
-    HWY_DYNAMIC_DISPATCH(RbRowUniform)(x, b, inv_diag, links, v, base, i0, i1, sy, sz);
+int rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
+                   int i0, int i1, size_t sy, size_t sz) {
+    return HWY_DYNAMIC_DISPATCH(RbRowUniform)(x, b, inv_diag, links, v, base, i0, i1, sy, sz);
 }
 
 void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
@@ -545,7 +481,6 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
     HWY_DYNAMIC_DISPATCH(CellsOf)(x, y, z, begin, end, origin, dx, n, out);
 }
 
-void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }
 
 void g2p_advect(const G2PArgs& a, size_t begin, size_t end) { HWY_DYNAMIC_DISPATCH(G2PAdvect)(a, begin, end); }
 

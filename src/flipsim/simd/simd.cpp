@@ -47,4 +47,24 @@ const char* simd_target() {
     return "scalar";
 }
 
+std::vector<std::string> simd_targets() {
+    std::vector<std::string> names;
+#if FLIPSIM_HAVE_HWY
+    for (const int64_t t : hwy::SupportedAndGeneratedTargets()) names.emplace_back(hwy::TargetName(t));
+#endif
+    return names;
+}
+
+void select_simd_target(int k) {
+#if FLIPSIM_HAVE_HWY
+    hwy::SetSupportedTargetsForTest(0);  // the real set first, to index it
+    const auto targets = hwy::SupportedAndGeneratedTargets();
+    if (k >= 0 && size_t(k) < targets.size()) hwy::SetSupportedTargetsForTest(targets[size_t(k)]);
+    // The dispatch tables pick their target again on the next call.
+    hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+#else
+    (void)k;
+#endif
+}
+
 }  // namespace flipsim

@@ -9,6 +9,8 @@
 /// precision and with fused multiply-adds where the processor has them), so a run and its
 /// resume must use the same setting to agree bit for bit.
 #pragma once
+#include <string>
+#include <vector>
 
 namespace flipsim {
 
@@ -18,5 +20,10 @@ bool simd_enabled();
 void set_simd_enabled(bool on);
 /// The instruction set the kernels run with, e.g. "AVX3" (AVX-512) or "AVX2"; "scalar" when off.
 const char* simd_target();
+/// The instruction sets the kernels were compiled for that this processor runs, best first
+/// (empty in a build without them).
+std::vector<std::string> simd_targets();
+/// For tests: the kernels run with simd_targets()[k] from now on; k < 0 restores the best.
+void select_simd_target(int k);
 
 }  // namespace flipsim
