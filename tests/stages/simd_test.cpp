@@ -148,7 +148,7 @@ TEST(Simd, LevelSetAgreesWithTheScalarReference) {
     }
 }
 
-TEST(Simd, P2GAgreesWithTheScalarReference) {
+TEST(Simd, P2GIsBitwiseTheScalarReference) {
     if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
     SimdSwitch keep;
     for (const unsigned seed : {7u, 8u}) {
@@ -166,16 +166,14 @@ TEST(Simd, P2GAgreesWithTheScalarReference) {
         for_each_target([&] {
         particles_to_grid(p, bins, g, vec, vec_valid);
         size_t faces = 0;
-        double worst = 0;
         for (int a = 0; a < 3; ++a)
             for (size_t f = 0; f < ref[a].count(); ++f) {
-                ASSERT_EQ(ref_valid[a][f], vec_valid[a][f]) << "component " << a << ", face " << f;
-                worst = std::max(worst, std::abs(double(ref[a][f]) - double(vec[a][f])));
+                // The scatter does the same float operations in the same order: the same bits.
+                ASSERT_EQ(ref[a][f], vec[a][f]) << "component " << a << ", face " << f;
+                ASSERT_EQ(ref_valid[a][f], vec_valid[a][f]);
                 faces += ref_valid[a][f];
             }
         EXPECT_GT(faces, 20000u);
-        // Weighted means of velocities up to 1.5, summed per cell first: float round-off.
-        EXPECT_LT(worst, 2e-6);
         });
     }
 }

@@ -45,9 +45,8 @@ struct P2GTile {
     int ya[3], za[3], px[3], py[3];
     float* acc[3];
 };
-/// Adds the particles of the x-row of cells (·, cj, ck) to the tile, `starts` the row's nx + 1
-/// bin starts: summed per cell in registers first, so to round-off the scalar reference's sums.
-void p2g_row(const P2GTile& t, const uint32_t* starts, int cj, int ck);
+/// Adds particles [begin, end) to the tile, in order: bitwise the scalar reference's sums.
+void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
 
 /// Binning's cell index of particles [begin, end): bitwise GridSpec::cell_of (the same
 /// double-precision division and floor, clamped to the grid), x fastest.

@@ -231,166 +231,85 @@ void KernelSum(const float* px, const float* py, const float* pz, const uint32_t
     out[3] = double(hn::GetLane(hn::SumOfLanes(d, sz)));
 }
 
-/// One particle's component a, scattered into the tile as the scalar reference does.
-void P2GScatterOne(const P2GTile& t, uint32_t q, int a) {
-    if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) return;
-    const float* const pos[3] = {t.x, t.y, t.z};
-    int bi[3];
-    float fr[3];
-    for (int k = 0; k < 3; ++k) {
-        float X = (pos[k][q] - t.origin[k]) * t.inv_dx;
-        int faces = t.n[k] + 1;
-        if (k != a) {
-            X -= 0.5f;
-            faces = t.n[k];
-        }
-        if (!(X >= -1.0f)) X = -1.0f;  // also NaN: onto the padding, never outside the buffer
-        X = std::min(X, float(faces));
-        bi[k] = std::min(int(std::floor(X)), faces - 1);
-        fr[k] = X - float(bi[k]);
-    }
-    if (bi[2] + 1 < t.z0 || bi[2] >= t.za[a] || bi[1] + 1 < t.y0 || bi[1] >= t.ya[a]) return;
-    const float v = (a == 0 ? t.vx : a == 1 ? t.vy : t.vz)[q];
-    const size_t px = size_t(t.px[a]), py = size_t(t.py[a]);
-    float* base = t.acc[a] + ((size_t(bi[1] - t.y0 + 1) + py * size_t(bi[2] - t.z0 + 1)) * px + size_t(bi[0] + 1)) * 2;
-    const float wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]}, wx0 = 1 - fr[0], wx1 = fr[0];
-    for (int dk = 0; dk < 2; ++dk)
-        for (int dj = 0; dj < 2; ++dj) {
-            float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
-            const float wyz = wy[dj] * wz[dk];
-            const float w0 = wx0 * wyz, w1 = wx1 * wyz;
-            row[0] += w0 * v;
-            row[1] += w0;
-            row[2] += w1 * v;
-            row[3] += w1;
-        }
+/// P2G's lower sample along one axis, vectorized: bitwise stages/p2g.cpp's lower_sample.
+HWY_INLINE void lower_sample(DF d, VF X, int faces, int* b, float* f) {
+    const DI di;
+    X = hn::Min(hn::Max(X, hn::Set(d, -1.0f)), hn::Set(d, float(faces)));
+    const VI bi = hn::Min(hn::ConvertTo(di, hn::Floor(X)), hn::Set(di, faces - 1));
+    hn::Store(bi, di, b);
+    hn::Store(hn::Sub(X, hn::ConvertTo(d, bi)), d, f);
 }
 
-#if HWY_TARGET != HWY_SCALAR
-/// P2G for one x-row of cells (cj, ck): per cell and component, the particles' weights are
-/// summed in registers over the cell's window of faces (2 along the component's axis, 3 along
-/// the others), and each face is added to the tile once, when the last cell that reaches it in
-/// this row is done. The tile then sees one 64-bit add per face and cell instead of four
-/// 128-bit adds per particle, each of which had to wait for the one before it (the rows of
-/// neighbouring particles overlap by half). A particle outside its cell's window (outside the
-/// domain, or a float rounding at a cell face) goes through P2GScatter's per-particle path.
-/// Float sums in another order than the scalar reference: they agree to round-off.
-template <int A>
-HWY_INLINE void P2GRowComponent(const P2GTile& t, const uint32_t* starts, int cj, int ck) {
-    const hn::FixedTag<float, 4> d4;
-    const hn::FixedTag<float, 2> d2;
-    using V4 = decltype(hn::Zero(d4));
+void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
+    const DF d;
+    const size_t N = hn::Lanes(d);
+    constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+    // Per axis: the face lattice's lower sample [axis] and the centre lattice's [3 + axis].
+    HWY_ALIGN int bs[6][kMax];
+    HWY_ALIGN float fs[6][kMax];
     const float* const pos[3] = {t.x, t.y, t.z};
-    const float* const vel = A == 0 ? t.vx : A == 1 ? t.vy : t.vz;
-    const int nx = t.n[0];
-    if (t.ya[A] <= t.y0 || t.za[A] <= t.z0) return;
-    // Window rows: along y and z, the face rows the cells of this row reach (face axis: c,
-    // c + 1; centre axis: c - 1 .. c + 1), and which of them the tile's buffer holds.
-    constexpr int nj = A == 1 ? 2 : 3, nk = A == 2 ? 2 : 3, nr = nj * nk;
-    constexpr bool x_face = A == 0;
-    const int jlo = A == 1 ? cj : cj - 1, klo = A == 2 ? ck : ck - 1;
-    const size_t px = size_t(t.px[A]), py = size_t(t.py[A]);
-    float* rows[nr];
-    bool any = false;
-    for (int dk = 0; dk < nk; ++dk)
-        for (int dj = 0; dj < nj; ++dj) {
-            const int j = jlo + dj, k = klo + dk;
-            const bool in = j >= t.y0 && j < t.ya[A] && k >= t.z0 && k < t.za[A];
-            rows[dk * nj + dj] = in ? t.acc[A] + ((size_t(j - t.y0 + 1) + py * size_t(k - t.z0 + 1)) * px + 1) * 2 : nullptr;
-            any = any || in;
+    const float* const vel[3] = {t.vx, t.vy, t.vz};
+    const VF half = hn::Set(d, 0.5f), inv = hn::Set(d, t.inv_dx);
+    for (size_t q0 = begin; q0 < end; q0 += N) {
+        const size_t m = std::min(N, size_t(end) - q0);
+        // The stencils of N particles at once; then each particle's scatter, in order.
+        for (int k = 0; k < 3; ++k) {
+            // A tail from a padded copy (a masked load below AVX2 is a full aligned load).
+            HWY_ALIGN float tail[kMax] = {};
+            const float* src = pos[k] + q0;
+            if (m < N) {
+                std::copy(src, src + m, tail);
+                src = tail;
+            }
+            const VF X = hn::Mul(hn::Sub(hn::LoadU(d, src), hn::Set(d, t.origin[k])), inv);
+            lower_sample(d, X, t.n[k] + 1, bs[k], fs[k]);
+            lower_sample(d, hn::Sub(X, half), t.n[k], bs[3 + k], fs[3 + k]);
         }
-    if (!any) return;
-    // Per window row: lo = (face f0: w·v, w | face f0 + 1: w·v, w), hi = (face f0 + 2 | 0),
-    // f0 = ci (u) or ci - 1 (v, w). After cell ci, face f0 is complete and added; the rest
-    // shifts down one face for cell ci + 1. Compile-time sizes: the window stays in registers.
-    V4 lo[nr], hi[nr];
-    const V4 zero = hn::Zero(d4);
-    for (int r = 0; r < nr; ++r) lo[r] = hi[r] = zero;
-    auto flush_low = [&](int f) {  // adds the (w·v, w) of face f (the low half of lo)
-        for (int r = 0; r < nr; ++r)
-            if (rows[r]) {
-                float* q = rows[r] + ptrdiff_t(f) * 2;
-                hn::StoreU(hn::Add(hn::LoadU(d2, q), hn::LowerHalf(d2, lo[r])), d2, q);
-            }
-    };
-    auto shift = [&] {
-        for (int r = 0; r < nr; ++r) {
-            lo[r] = hn::ConcatLowerUpper(d4, hi[r], lo[r]);
-            hi[r] = zero;
-        }
-    };
-    auto centre = [](float x, float* w) {  // the centre lattice's weights at c - 1, c, c + 1
-        w[0] = std::max(0.5f - x, 0.0f);
-        w[2] = std::max(x - 0.5f, 0.0f);
-        w[1] = 1.0f - w[0] - w[2];
-    };
-    constexpr int kCarry = x_face ? 1 : 2;  // cells after the last particle the window still holds
-    int since = kCarry;                     // cells since the last one with particles
-    for (int ci = 0; ci < nx; ++ci) {
-        const uint32_t b = starts[ci], e = starts[ci + 1];
-        if (b == e && since >= kCarry) continue;  // an empty window: nothing to add or shift
-        since = b == e ? since + 1 : 0;
-        for (uint32_t q = b; q < e; ++q) {
-            float tt[3];
-            const int c3[3] = {ci, cj, ck};
-            bool inside = true;
-            for (int k = 0; k < 3; ++k) {
-                tt[k] = (pos[k][q] - t.origin[k]) * t.inv_dx - float(c3[k]);
-                inside = inside && tt[k] >= 0.0f && tt[k] < 1.0f;
-            }
-            if (!inside) {
-                P2GScatterOne(t, q, A);
-                continue;
-            }
-            // Weights over the window: face axis (1 - t, t); centre axis (c - 1, c, c + 1).
-            float wy[3], wz[3];
-            if (A == 1) { wy[0] = 1 - tt[1]; wy[1] = tt[1]; } else centre(tt[1], wy);
-            if (A == 2) { wz[0] = 1 - tt[2]; wz[1] = tt[2]; } else centre(tt[2], wz);
-            // (w0·v, w0, w1·v, w1) built in registers: four scalar stores read back as one
-            // vector would wait for the stores to retire.
-            const V4 V = hn::InterleaveLower(d4, hn::Set(d4, vel[q]), hn::Set(d4, 1.0f));  // (v, 1, v, 1)
-            V4 Wl, Wh = zero;
-            if (x_face) {
-                Wl = hn::Mul(hn::ConcatLowerLower(d4, hn::Set(d4, tt[0]), hn::Set(d4, 1 - tt[0])), V);
-            } else {
-                float wx[3];
-                centre(tt[0], wx);
-                Wl = hn::Mul(hn::ConcatLowerLower(d4, hn::Set(d4, wx[1]), hn::Set(d4, wx[0])), V);
-                Wh = hn::Mul(hn::ConcatLowerLower(d4, zero, hn::Set(d4, wx[2])), V);
-            }
-            for (int dk = 0; dk < nk; ++dk)
-                for (int dj = 0; dj < nj; ++dj) {
-                    const int r = dk * nj + dj;
-                    const V4 w = hn::Set(d4, wy[dj] * wz[dk]);
-                    lo[r] = hn::MulAdd(w, Wl, lo[r]);
-                    if (!x_face) hi[r] = hn::MulAdd(w, Wh, hi[r]);
+        for (size_t l = 0; l < m; ++l) {
+            for (int a = 0; a < 3; ++a) {
+                if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) continue;
+                int bi[3];
+                float fr[3];
+                for (int k = 0; k < 3; ++k) {
+                    bi[k] = bs[k == a ? k : 3 + k][l];
+                    fr[k] = fs[k == a ? k : 3 + k][l];
                 }
-        }
-        flush_low(x_face ? ci : ci - 1);  // face f0 is complete
-        shift();
-    }
-    // The row's last faces: nx (u), or nx - 1 and nx (v, w); after an empty stretch they are
-    // zero, and adding zero changes nothing.
-    if (since < kCarry) {
-        flush_low(x_face ? nx : nx - 1);
-        if (!x_face) {
-            shift();
-            flush_low(nx);
-        }
-    }
-}
-
-void P2GRow(const P2GTile& t, const uint32_t* starts, int cj, int ck) {
-    P2GRowComponent<0>(t, starts, cj, ck);
-    P2GRowComponent<1>(t, starts, cj, ck);
-    P2GRowComponent<2>(t, starts, cj, ck);
-}
+                if (bi[2] + 1 < t.z0 || bi[2] >= t.za[a] || bi[1] + 1 < t.y0 || bi[1] >= t.ya[a]) continue;
+                const float v = vel[a][q0 + l];
+                const size_t px = size_t(t.px[a]), py = size_t(t.py[a]);
+                float* base = t.acc[a] + ((size_t(bi[1] - t.y0 + 1) + py * size_t(bi[2] - t.z0 + 1)) * px +
+                                          size_t(bi[0] + 1)) * 2;
+                const float wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
+#if HWY_TARGET == HWY_SCALAR
+                const float wx0 = 1 - fr[0], wx1 = fr[0];
+                for (int dk = 0; dk < 2; ++dk)
+                    for (int dj = 0; dj < 2; ++dj) {
+                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
+                        const float wyz = wy[dj] * wz[dk];
+                        const float w0 = wx0 * wyz, w1 = wx1 * wyz;
+                        row[0] += w0 * v;
+                        row[1] += w0;
+                        row[2] += w1 * v;
+                        row[3] += w1;
+                    }
 #else
-void P2GRow(const P2GTile& t, const uint32_t* starts, int, int) {  // one lane: the scalar scatter
-    for (uint32_t q = starts[0]; q < starts[t.n[0]]; ++q)
-        for (int a = 0; a < 3; ++a) P2GScatterOne(t, q, a);
-}
+                // A row's two faces, (w·v, w) each, are four adjacent floats: one 128-bit add.
+                // The same products in the same order as the scalar code, so the same bits.
+                const hn::FixedTag<float, 4> d4;
+                // Built in registers (scalar stores read back as a vector would stall).
+                const auto W = hn::ConcatLowerLower(d4, hn::Set(d4, fr[0]), hn::Set(d4, 1 - fr[0]));
+                const auto V = hn::InterleaveLower(d4, hn::Set(d4, v), hn::Set(d4, 1.0f));
+                for (int dk = 0; dk < 2; ++dk)
+                    for (int dj = 0; dj < 2; ++dj) {
+                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
+                        const auto w = hn::Mul(hn::Set(d4, wy[dj] * wz[dk]), W);
+                        hn::StoreU(hn::Add(hn::LoadU(d4, row), hn::Mul(w, V)), d4, row);
+                    }
 #endif
+            }
+        }
+    }
+}
 
 void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
              double dx, const int n[3], uint32_t* out) {
@@ -465,9 +384,10 @@ HWY_AFTER_NAMESPACE();
 namespace flipsim::simd {
 HWY_EXPORT(G2PAdvect);
 HWY_EXPORT(KernelSum);
-HWY_EXPORT(P2GRow);
+HWY_EXPORT(P2GScatter);
 
-void p2g_row(const P2GTile& t, const uint32_t* starts, int cj, int ck) { HWY_DYNAMIC_DISPATCH(P2GRow)(t, starts, cj, ck); }
+void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }
+
 HWY_EXPORT(CellsOf);
 HWY_EXPORT(RbRowUniform);
 

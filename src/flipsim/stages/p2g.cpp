@@ -123,7 +123,7 @@ void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridS
                 const uint32_t e = bins.end(g.cell_index(n.x - 1, cj, ck));
 #if FLIPSIM_HAVE_HWY
                 if (vectorized) {
-                    if (b < e) simd::p2g_row(tile, bins.cell_start.data() + g.cell_index(0, cj, ck), cj, ck);
+                    simd::p2g_scatter(tile, b, e);
                     continue;
                 }
 #endif
