@@ -21,11 +21,7 @@ double max_speed(const Particles& p) {
 }
 
 size_t count_non_finite(const Particles& p) {
-    return size_t(parallel_sum(p.size(), [&](size_t i) {
-        return std::isfinite(p.x[i]) && std::isfinite(p.y[i]) && std::isfinite(p.z[i]) &&
-                       std::isfinite(p.vx[i]) && std::isfinite(p.vy[i]) && std::isfinite(p.vz[i])
-                   ? 0.0 : 1.0;
-    }));
+    return size_t(parallel_sum(p.size(), [&](size_t i) { return particle_is_finite(p, i) ? 0.0 : 1.0; }));
 }
 
 }  // namespace flipsim

@@ -88,8 +88,8 @@ bool slow_down(Particles& p, size_t i, double limit) {
     return true;
 }
 
-bool inside_domain(const Particles& p, size_t i, const GridSpec& g) {
-    const Vec3d lo = g.origin, hi = g.max_corner();
+/// Whether particle i lies in the box [lo, hi] (false for a NaN position).
+bool inside_box(const Particles& p, size_t i, const Vec3d& lo, const Vec3d& hi) {
     return p.x[i] >= lo.x && p.x[i] <= hi.x && p.y[i] >= lo.y && p.y[i] <= hi.y && p.z[i] >= lo.z && p.z[i] <= hi.z;
 }
 }  // namespace
@@ -213,8 +213,9 @@ void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_siz
             if (!h->empty() && h->size() != g.n.count()) refuse("its pressure history is of another grid");
     if (s.frame < 0 || !std::isfinite(s.time) || s.time < 0 || !std::isfinite(s.solids_t0) || !std::isfinite(s.solids_dt))
         refuse("its frame or time is not valid");
+    const Vec3d lo = g.origin, hi = g.max_corner();
     for (size_t i = 0; i < p.size(); ++i) {
-        if (!inside_domain(p, i, g) || !std::isfinite(p.vx[i]) || !std::isfinite(p.vy[i]) || !std::isfinite(p.vz[i]))
+        if (!inside_box(p, i, lo, hi) || !particle_is_finite(p, i))
             refuse("particle " + std::to_string(i) + " is outside the domain or not finite");
     }
 }
@@ -355,10 +356,8 @@ SubstepStats Simulation::substep(double dt, double reach) {
             [&](size_t b, size_t e) {
                 Bad c;
                 for (size_t i = b; i < e; ++i) {
-                    c.non_finite += !(std::isfinite(q.x[i]) && std::isfinite(q.y[i]) && std::isfinite(q.z[i]) &&
-                                      std::isfinite(q.vx[i]) && std::isfinite(q.vy[i]) && std::isfinite(q.vz[i]));
-                    c.outside += !(q.x[i] >= lo.x && q.x[i] <= hi.x && q.y[i] >= lo.y && q.y[i] <= hi.y &&
-                                   q.z[i] >= lo.z && q.z[i] <= hi.z);
+                    c.non_finite += !particle_is_finite(q, i);
+                    c.outside += !inside_box(q, i, lo, hi);
                 }
                 return c;
             },

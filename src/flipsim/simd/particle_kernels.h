@@ -44,7 +44,37 @@ struct P2GTile {
     int y0, z0;
     int ya[3], za[3], px[3], py[3];
     float* acc[3];
+
+    /// Whether the tile holds any face of component a.
+    bool has(int a) const { return ya[a] > y0 && za[a] > z0; }
+    /// The buffer entry of component a's stencil corner `bi` (lower sample per axis), or null
+    /// when the 2x2x2 stencil reaches none of the tile's faces.
+    float* corner(int a, const int bi[3]) const {
+        if (bi[2] + 1 < z0 || bi[2] >= za[a] || bi[1] + 1 < y0 || bi[1] >= ya[a]) return nullptr;
+        const size_t sx = size_t(px[a]), sy = size_t(py[a]);
+        return acc[a] + ((size_t(bi[1] - y0 + 1) + sy * size_t(bi[2] - z0 + 1)) * sx + size_t(bi[0] + 1)) * 2;
+    }
+    /// The row of two faces (w·v, w each) at offset (dj, dk) from a corner.
+    float* row(int a, float* corner, int dj, int dk) const {
+        return corner + (size_t(dj) + size_t(py[a]) * size_t(dk)) * size_t(px[a]) * 2;
+    }
 };
+
+/// Adds one particle's trilinear weights (fractions fr per axis) and weighted velocity v to the
+/// 2x2 rows at a corner: the scalar reference's arithmetic, which the kernels match bit for bit.
+inline void add_rows_scalar(const P2GTile& t, int a, float* corner, const float fr[3], float v) {
+    const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
+    for (int dk = 0; dk < 2; ++dk)
+        for (int dj = 0; dj < 2; ++dj) {
+            float* r = t.row(a, corner, dj, dk);
+            const float wyz = wy[dj] * wz[dk];
+            const float w0 = wx0 * wyz, w1 = wx1 * wyz;
+            r[0] += w0 * v;
+            r[1] += w0;
+            r[2] += w1 * v;
+            r[3] += w1;
+        }
+}
 /// Adds particles [begin, end) to the tile, in order: bitwise the scalar reference's sums.
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
 

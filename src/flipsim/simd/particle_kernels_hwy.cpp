@@ -267,41 +267,32 @@ void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
         }
         for (size_t l = 0; l < m; ++l) {
             for (int a = 0; a < 3; ++a) {
-                if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) continue;
+                if (!t.has(a)) continue;
                 int bi[3];
                 float fr[3];
                 for (int k = 0; k < 3; ++k) {
                     bi[k] = bs[k == a ? k : 3 + k][l];
                     fr[k] = fs[k == a ? k : 3 + k][l];
                 }
-                if (bi[2] + 1 < t.z0 || bi[2] >= t.za[a] || bi[1] + 1 < t.y0 || bi[1] >= t.ya[a]) continue;
+                float* const corner = t.corner(a, bi);
+                if (!corner) continue;
                 const float v = vel[a][q0 + l];
-                const size_t px = size_t(t.px[a]), py = size_t(t.py[a]);
-                float* base = t.acc[a] + ((size_t(bi[1] - t.y0 + 1) + py * size_t(bi[2] - t.z0 + 1)) * px +
-                                          size_t(bi[0] + 1)) * 2;
-                const float wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
 #if HWY_TARGET == HWY_SCALAR
-                const float wx0 = 1 - fr[0], wx1 = fr[0];
-                for (int dk = 0; dk < 2; ++dk)
-                    for (int dj = 0; dj < 2; ++dj) {
-                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
-                        const float wyz = wy[dj] * wz[dk];
-                        const float w0 = wx0 * wyz, w1 = wx1 * wyz;
-                        row[0] += w0 * v;
-                        row[1] += w0;
-                        row[2] += w1 * v;
-                        row[3] += w1;
-                    }
+                add_rows_scalar(t, a, corner, fr, v);
 #else
                 // A row's two faces, (w·v, w) each, are four adjacent floats: one 128-bit add.
-                // The same products in the same order as the scalar code, so the same bits.
+                // The same products in the same order as add_rows_scalar, so the same bits.
                 const hn::FixedTag<float, 4> d4;
                 // Built in registers (scalar stores read back as a vector would stall).
                 const auto W = hn::ConcatLowerLower(d4, hn::Set(d4, fr[0]), hn::Set(d4, 1 - fr[0]));
                 const auto V = hn::InterleaveLower(d4, hn::Set(d4, v), hn::Set(d4, 1.0f));
+                const float wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
+                // The row strides in locals: a vector store may alias anything, so t's fields
+                // would be read again after every one.
+                const size_t ry = size_t(t.px[a]) * 2, rz = ry * size_t(t.py[a]);
                 for (int dk = 0; dk < 2; ++dk)
                     for (int dj = 0; dj < 2; ++dj) {
-                        float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
+                        float* row = corner + size_t(dj) * ry + size_t(dk) * rz;
                         const auto w = hn::Mul(hn::Set(d4, wy[dj] * wz[dk]), W);
                         hn::StoreU(hn::Add(hn::LoadU(d4, row), hn::Mul(w, V)), d4, row);
                     }

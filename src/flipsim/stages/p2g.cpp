@@ -40,29 +40,14 @@ void scatter_scalar(const simd::P2GTile& t, uint32_t b, uint32_t e) {
             lower_sample(Xc[d] - 0.5f, t.n[d], bc[d], fc[d]);
         }
         for (int a = 0; a < 3; ++a) {
-            if (t.ya[a] <= t.y0 || t.za[a] <= t.z0) continue;
+            if (!t.has(a)) continue;
             int bi[3];
             float fr[3];
             for (int d = 0; d < 3; ++d) {
                 bi[d] = d == a ? bf[d] : bc[d];
                 fr[d] = d == a ? ff[d] : fc[d];
             }
-            if (bi[2] + 1 < t.z0 || bi[2] >= t.za[a] || bi[1] + 1 < t.y0 || bi[1] >= t.ya[a]) continue;
-            const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
-            const float v = vq[a];
-            const size_t px = size_t(t.px[a]), py = size_t(t.py[a]);
-            float* base = t.acc[a] + ((size_t(bi[1] - t.y0 + 1) + py * size_t(bi[2] - t.z0 + 1)) * px +
-                                      size_t(bi[0] + 1)) * 2;
-            for (int dk = 0; dk < 2; ++dk)
-                for (int dj = 0; dj < 2; ++dj) {
-                    float* row = base + (size_t(dj) + py * size_t(dk)) * px * 2;
-                    const float wyz = wy[dj] * wz[dk];
-                    const float w0 = wx0 * wyz, w1 = wx1 * wyz;
-                    row[0] += w0 * v;
-                    row[1] += w0;
-                    row[2] += w1 * v;
-                    row[3] += w1;
-                }
+            if (float* corner = t.corner(a, bi)) simd::add_rows_scalar(t, a, corner, fr, vq[a]);
         }
     }
 }
