@@ -37,7 +37,7 @@ Particles read_particles_ply(const std::string& path) {
     std::string line;
     size_t count = 0;
     int props = 0, lineno = 0;
-    bool binary = false;
+    bool binary = false, have_element = false;
     while (std::getline(in, line)) {
         ++lineno;
         if (line == "end_header") break;
@@ -50,8 +50,11 @@ Particles read_particles_ply(const std::string& path) {
             binary = f == "binary_little_endian";
         } else if (w == "element") {
             std::string e;
-            ls >> e >> count;
+            ls >> e;
             if (e != "vertex") throw InputError(path, std::to_string(lineno), "unexpected element '" + e + "'");
+            if (have_element) throw InputError(path, std::to_string(lineno), "a second 'element vertex' line");
+            if (!(ls >> count)) throw InputError(path, std::to_string(lineno), "expected a vertex count after 'element vertex'");
+            have_element = true;
         } else if (w == "property") {
             std::string t, n;
             ls >> t >> n;
@@ -62,6 +65,15 @@ Particles read_particles_ply(const std::string& path) {
         }
     }
     if (!binary || props != 6) throw InputError(path, "", "not a flipsim binary particle PLY");
+    // The count must fit in what the file holds, so a corrupt header cannot ask for terabytes.
+    const std::streampos body = in.tellg();
+    in.seekg(0, std::ios::end);
+    const std::streamoff left = in.tellg() - body;
+    in.seekg(body);
+    constexpr size_t kVertexBytes = 6 * sizeof(float);
+    if (left < 0 || count > size_t(left) / kVertexBytes)
+        throw InputError(path, "", "file ends after " + std::to_string(left < 0 ? 0 : size_t(left) / kVertexBytes) +
+                                   " of " + std::to_string(count) + " vertices");
     Particles p;
     p.reserve(count);
     for (size_t i = 0; i < count; ++i) {

@@ -63,3 +63,29 @@ TEST(Output, AFailedWriteNamesTheFileAndTheReasonAndLeavesNothing) {
     // An unwritable place.
     EXPECT_THROW(io::write_file_atomic(dir + "/no/such/folder/f.ply", "x"), WriteError);
 }
+
+TEST(Ply, ACorruptHeaderIsAnInputErrorNotAHugeAllocation) {
+    // Found by fuzz_particles: a second 'element vertex' line with a count past size_t made the
+    // reader reserve without bound (std::length_error). Counts are now held to the file's size.
+    const std::string dir = test::temp_dir("ply_corrupt");
+    const std::string head = "ply\nformat binary_little_endian 1.0\n";
+    const std::string props = "property float x\nproperty float y\nproperty float z\nproperty float vx\n"
+                              "property float vy\nproperty float vz\nend_header\n";
+    const std::string body(2 * 6 * sizeof(float), '\0');
+    struct Case { std::string header, expect; };
+    for (const Case& c : {Case{"element vertex 2\nelement vertex 11111111111111111111111111\n", "second 'element vertex'"},
+                          Case{"element vertex 11111111111111111111111111\n", "expected a vertex count"},
+                          Case{"element vertex 3\n", "file ends after 2 of 3 vertices"},
+                          Case{"element vertex 100000000000000\n", "of 100000000000000 vertices"}}) {
+        io::write_file_atomic(dir + "/c.ply", head + c.header + props + body);
+        try {
+            io::read_particles_ply(dir + "/c.ply");
+            ADD_FAILURE() << "accepted: " << c.header;
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find(c.expect), std::string::npos) << e.what();
+            EXPECT_NE(std::string(e.what()).find(dir + "/c.ply"), std::string::npos) << e.what();
+        }
+    }
+    io::write_file_atomic(dir + "/ok.ply", head + "element vertex 2\n" + props + body);
+    EXPECT_EQ(io::read_particles_ply(dir + "/ok.ply").size(), 2u);
+}
