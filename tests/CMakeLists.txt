@@ -8,6 +8,7 @@ add_executable(flipsim_tests
   stages/advect_test.cpp
   stages/level_set_test.cpp
   stages/simd_test.cpp
+  stages/apic_test.cpp
   stages/surface_test.cpp
   pressure/project_test.cpp
   sim/simulation_test.cpp

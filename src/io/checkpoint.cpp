@@ -100,7 +100,9 @@ std::string checkpoint_scene_key(const Scene& scene) {
 std::string encode_checkpoint(const Checkpoint& c) {
     Writer w;
     w.bytes().append(kMagic, sizeof kMagic - 1);
-    w.put(kCheckpointVersion);
+    FLIPSIM_CHECK(c.version == kCheckpointVersion || (c.version == 1 && !c.state.particles.affine_enabled()),
+                  "checkpoint version 1 cannot hold APIC particles");
+    w.put(c.version);
     w.text(c.scene_key);
     w.text(c.stats_csv);
     const SimulationState& s = c.state;
@@ -117,6 +119,9 @@ std::string encode_checkpoint(const Checkpoint& c) {
     w.array(s.pressure_last.data(), s.pressure_last.size());
     w.array(s.pressure_prev.data(), s.pressure_prev.size());
     w.put(int32_t(s.pressure_history_n.x)); w.put(int32_t(s.pressure_history_n.y)); w.put(int32_t(s.pressure_history_n.z));
+    const int affine = s.particles.affine_enabled() ? Particles::kAffineChannels : 0;
+    if (c.version >= 2) w.put(uint32_t(affine));
+    for (int ch = 0; ch < affine; ++ch) w.array(s.particles.affine[ch].data(), s.particles.size());
     const uint64_t sum = fnv1a(w.bytes().data(), w.bytes().size());
     w.put(sum);
     return std::move(w.bytes());
@@ -135,13 +140,14 @@ Checkpoint read_checkpoint(const std::string& path) {
     std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
     uint32_t version = 0;
     std::memcpy(&version, bytes.data() + sizeof kMagic - 1, 4);
-    if (version != kCheckpointVersion)
+    if (version != kCheckpointVersion && version != 1)
         throw InputError(path, "", "checkpoint format version " + std::to_string(version) + ", but this flipsim reads version " +
                                        std::to_string(kCheckpointVersion) + "; resume it with the flipsim that wrote it, or run again");
     if (fnv1a(bytes.data(), bytes.size() - 8) != stored) r.fail("its checksum does not match (cut short or altered)");
     for (size_t i = 0; i < sizeof kMagic - 1; ++i) r.get<char>();
     r.get<uint32_t>();
     Checkpoint c;
+    c.version = version;
     c.scene_key = r.text();
     c.stats_csv = r.text();
     SimulationState& s = c.state;
@@ -165,6 +171,18 @@ Checkpoint read_checkpoint(const std::string& path) {
     s.pressure_last = r.array<float>();
     s.pressure_prev = r.array<float>();
     s.pressure_history_n.x = r.get<int32_t>(); s.pressure_history_n.y = r.get<int32_t>(); s.pressure_history_n.z = r.get<int32_t>();
+    if (version >= 2) {
+        const uint32_t affine = r.get<uint32_t>();
+        if (affine != 0 && affine != uint32_t(Particles::kAffineChannels)) r.fail("its particles have " + std::to_string(affine) + " affine channels, expected 0 or 9");
+        if (affine) {
+            s.particles.set_affine(true);
+            for (int ch = 0; ch < Particles::kAffineChannels; ++ch) {
+                std::vector<float> v = r.array<float>();
+                if (v.size() != np) r.fail("its particle channels differ in length");
+                s.particles.affine[ch] = std::move(v);
+            }
+        }
+    }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;
 }

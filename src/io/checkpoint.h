@@ -14,12 +14,16 @@
 
 namespace flipsim::io {
 
-inline constexpr uint32_t kCheckpointVersion = 1;
+/// Version 2 added the particles' APIC affine channels (a count, 0 or 9, then the arrays, after
+/// the pressure history); version 1 files, which have none, still read.
+inline constexpr uint32_t kCheckpointVersion = 2;
 
 struct Checkpoint {
     SimulationState state;
     std::string scene_key;  ///< checkpoint_scene_key of the scene that wrote it
     std::string stats_csv;  ///< stats.csv as it was after this frame's row
+    /// The format version read (a version 1 file writes back as version 1); new ones are current.
+    uint32_t version = kCheckpointVersion;
 };
 
 /// What must match to resume: the resolved scene without the outputs (only output.fps, which

@@ -383,7 +383,8 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
     {
         SolverSettings& v = s.solver;
         Obj so = top.child("solver");
-        v.transfer = so.choice("transfer", "flip", {"flip", "pic"}) == "pic" ? TransferKind::Pic : TransferKind::Flip;
+        const std::string transfer = so.choice("transfer", "flip", {"flip", "pic", "apic"});
+        v.transfer = transfer == "pic" ? TransferKind::Pic : (transfer == "apic" ? TransferKind::Apic : TransferKind::Flip);
         v.flip_ratio = so.number("flip_ratio", 0.95, 0, 1);
         const std::string adv = so.choice("advection", "rk2", {"euler", "rk2", "rk3", "rk4"});
         v.advection = adv == "euler" ? AdvectionScheme::Euler : adv == "rk2" ? AdvectionScheme::RK2
@@ -442,6 +443,8 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             LiquidSource src;
             src.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
             src.velocity = o.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
+            src.angular_velocity = o.vec3("angular_velocity", {0, 0, 0}, -1e5, 1e5);
+            if (o.has("center")) src.center = o.vec3("center", {0, 0, 0});
             o.finish();
             s.liquids.push_back(src);
         }
@@ -647,6 +650,8 @@ std::string scene_to_json(const Scene& s) {
     for (const LiquidSource& l : s.liquids) {
         ojson o = shape_json(l.shape);
         o["velocity"] = vec(l.velocity);
+        o["angular_velocity"] = vec(l.angular_velocity);
+        if (l.center) o["center"] = vec(*l.center);
         lq.push_back(o);
     }
     j["liquids"] = lq;

@@ -82,16 +82,24 @@ TEST(Simd, G2PAndAdvectionAgreeWithTheScalarReference) {
     const Particles start = random_particles(g, 1003, 0.4, rng);
     const AdvectionScheme schemes[] = {AdvectionScheme::Euler, AdvectionScheme::RK2, AdvectionScheme::RK3,
                                        AdvectionScheme::RK4};
+    for (const bool apic : {false, true})
     for (const AdvectionScheme scheme : schemes)
         for (const double flip : {0.0, 0.95}) {
+            if (apic && flip > 0) continue;  // APIC runs at flip ratio 0
             Particles ref = start, ref_start;
+            ref.set_affine(apic);
             set_simd_enabled(false);
             grid_to_particles_and_advect(vnew, vold, flip, 0.01, scheme, g, ref, &ref_start);
             for_each_target([&] {
             Particles vec = start, vec_start;
+            vec.set_affine(apic);
             grid_to_particles_and_advect(vnew, vold, flip, 0.01, scheme, g, vec, &vec_start);
-            double dv = 0, dx = 0, moved = 0;
+            double dv = 0, dx = 0, moved = 0, dc = 0, cmax = 0;
             for (size_t i = 0; i < start.size(); ++i) {
+                for (int c = 0; apic && c < Particles::kAffineChannels; ++c) {
+                    dc = std::max(dc, std::abs(double(ref.affine[c][i]) - double(vec.affine[c][i])));
+                    cmax = std::max(cmax, std::abs(double(ref.affine[c][i])));
+                }
                 for (int c = 0; c < 6; ++c) {
                     const double d = std::abs(double(ref.channel(c)[i]) - double(vec.channel(c)[i]));
                     (c < 3 ? dx : dv) = std::max(c < 3 ? dx : dv, d);
@@ -101,7 +109,13 @@ TEST(Simd, G2PAndAdvectionAgreeWithTheScalarReference) {
                     moved = std::max(moved, std::abs(double(ref.channel(c)[i]) - double(start.channel(c)[i])));
                 }
             }
-            SCOPED_TRACE("scheme " + std::to_string(int(scheme)) + ", flip " + std::to_string(flip));
+            SCOPED_TRACE("scheme " + std::to_string(int(scheme)) + ", flip " + std::to_string(flip) + (apic ? ", APIC" : ""));
+            if (apic) {
+                // Gradients of a random field of magnitude 2 at dx = 0.05: up to ~80 1/s, and
+                // differences of floats divided by dx (a wrong corner would be off by tens).
+                EXPECT_GT(cmax, 20.0);
+                EXPECT_LT(dc, 2e-4 * cmax);
+            }
             // Fields of magnitude 2, FLIP sums up to 5.5 and positions up to 1: the float kernel's
             // round-off (tens of ulps; a wrong stencil would be off by order 1).
             EXPECT_LT(dv, 1e-5);
@@ -156,6 +170,12 @@ TEST(Simd, P2GIsBitwiseTheScalarReference) {
         // Sizes that leave partial tiles; particles also outside the domain.
         const GridSpec g = test::grid(19, 21, 35, 0.05, {0.5, -0.2, 0.0});
         Particles p = random_particles(g, 20011, 0.6, rng);
+        if (seed == 8) {  // APIC: each particle also spreads its affine velocity
+            p.set_affine(true);
+            std::uniform_real_distribution<float> c(-20.0f, 20.0f);
+            for (auto& ch : p.affine)
+                for (float& v : ch) v = c(rng);
+        }
         ParticleBins bins;
         BinScratch scratch;
         bin_particles(p, g, bins, scratch);

@@ -120,6 +120,29 @@ inline double sample_component(const Array3<float>& a, int c, const VelocitySten
     return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
 }
 
+/// sample_component and its gradient (per grid unit: multiply by 1/dx), the exact derivative of
+/// the trilinear interpolant (0 along an axis of one sample). APIC's G2P (stages/g2p.h).
+inline double sample_component_gradient(const Array3<float>& a, int c, const VelocityStencil& s, double grad[3]) {
+    const AxisStencil& X = c == 0 ? s.face[0] : s.centre[0];
+    const AxisStencil& Y = c == 1 ? s.face[1] : s.centre[1];
+    const AxisStencil& Z = c == 2 ? s.face[2] : s.centre[2];
+    const Index3 n = a.size();
+    const size_t sy = size_t(n.x), sz = size_t(n.x) * size_t(n.y);
+    const float* p0 = a.data() + size_t(X.base) + sy * size_t(Y.base) + sz * size_t(Z.base);
+    const size_t di = size_t(X.step), dj = sy * size_t(Y.step), dk = sz * size_t(Z.step);
+    auto lerp = [](double x0, double x1, double t) { return x0 + (x1 - x0) * t; };
+    const double fx = X.frac, fy = Y.frac, fz = Z.frac;
+    const double p000 = p0[0], p100 = p0[di], p010 = p0[dj], p110 = p0[dj + di];
+    const double p001 = p0[dk], p101 = p0[dk + di], p011 = p0[dj + dk], p111 = p0[dj + dk + di];
+    const double c00 = lerp(p000, p100, fx), c10 = lerp(p010, p110, fx);
+    const double c01 = lerp(p001, p101, fx), c11 = lerp(p011, p111, fx);
+    const double e0 = lerp(c00, c10, fy), e1 = lerp(c01, c11, fy);
+    grad[0] = lerp(lerp(p100 - p000, p110 - p010, fy), lerp(p101 - p001, p111 - p011, fy), fz);
+    grad[1] = lerp(c10 - c00, c11 - c01, fz);
+    grad[2] = e1 - e0;
+    return lerp(e0, e1, fz);
+}
+
 /// Both fields at p with one stencil (they share the layout): G2P's new and old velocities.
 /// Bitwise the same as two sample_velocity calls.
 inline void sample_velocity_pair(const MacVelocity& a, const MacVelocity& b, const GridSpec& g, const Vec3d& p,

@@ -67,13 +67,13 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
     // Per x-row buffers keep the cell order (and so the output) independent of scheduling.
     std::vector<Particles> row_out(size_t(g.n.y) * size_t(g.n.z));
     for_each_seed(sources, g, prm, solids, [&](int j, int k, const Vec3d& p, const LiquidSource& src) {
-        row_out[size_t(j) + size_t(g.n.y) * size_t(k)].push_back(p, src.velocity);
+        row_out[size_t(j) + size_t(g.n.y) * size_t(k)].push_back(p, src.velocity_at(p));
     });
     size_t total = 0;
     for (const auto& r : row_out) total += r.size();
     out.reserve(total);
     for (const auto& r : row_out)
-        for (int c = 0; c < Particles::kChannels; ++c)
+        for (int c = 0; c < out.channel_count(); ++c)
             out.channel(c).insert(out.channel(c).end(), r.channel(c).begin(), r.channel(c).end());
     return out;
 }

@@ -5,6 +5,7 @@
 /// hash of (seed, cell, particle), so seeding is reproducible and independent of thread count.
 #pragma once
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "flipsim/geometry/obstacle.h"
@@ -16,6 +17,16 @@ namespace flipsim {
 struct LiquidSource {
     Shape shape;
     Vec3d velocity;
+    /// A rigid rotation added to `velocity` (rad/s) about `center`, or unset about the shape's
+    /// centre (box and sphere centre, a mesh's bounding-box centre, a plane's point).
+    Vec3d angular_velocity;
+    std::optional<Vec3d> center;
+
+    Vec3d rotation_center() const {
+        return center ? *center : (shape.kind == ShapeKind::Plane ? shape.point : shape.center);
+    }
+    /// velocity + ω × (p - centre): the velocity a particle seeded at p starts with.
+    Vec3d velocity_at(const Vec3d& p) const { return velocity + cross(angular_velocity, p - rotation_center()); }
 };
 
 struct SeedParams {

@@ -24,7 +24,9 @@ Scene default_dam_break(int res) {
     return s;
 }
 
-std::string_view to_string(TransferKind k) { return k == TransferKind::Pic ? "pic" : "flip"; }
+std::string_view to_string(TransferKind k) {
+    return k == TransferKind::Pic ? "pic" : (k == TransferKind::Apic ? "apic" : "flip");
+}
 std::string_view to_string(RunawayPolicy p) {
     return p == RunawayPolicy::Clamp ? "clamp" : p == RunawayPolicy::Remove ? "remove" : "stop";
 }

@@ -18,7 +18,9 @@
 
 namespace flipsim {
 
-enum class TransferKind { Flip, Pic };
+/// flip: the FLIP/PIC blend of flip_ratio; pic: flip_ratio 0; apic: affine particle-in-cell
+/// (Jiang et al. 2015), PIC velocities plus each particle's velocity gradient (stages/g2p.h).
+enum class TransferKind { Flip, Pic, Apic };
 
 /// What a run does with particles too fast for max_substeps (the CFL guard): stop with an
 /// error, clamp their speed to what the substeps left allow, or remove them.
@@ -56,7 +58,9 @@ struct SolverSettings {
     bool cut_cells = true;  ///< false: staircase solids (a cell is solid if its centre is)
 
     int resolved_extrapolation_layers() const;
-    double effective_flip_ratio() const { return transfer == TransferKind::Pic ? 0.0 : flip_ratio; }
+    /// APIC carries no FLIP share: its particles take the grid velocity and gradient.
+    double effective_flip_ratio() const { return transfer == TransferKind::Flip ? flip_ratio : 0.0; }
+    bool apic() const { return transfer == TransferKind::Apic; }
 };
 
 enum class MeshFormat { Ply, Obj };

@@ -26,6 +26,8 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     up_ = glen > 0 ? scene_.gravity * (-1.0 / glen) : Vec3d();
     place_solids(0.0);
     particles_ = seed_liquids(scene_.liquids, grid_, sp, &solids_);
+    // APIC's affine velocities start at zero: the first G2P measures them.
+    particles_.set_affine(scene_.solver.apic());
     vel_.resize(grid_);
     vel_old_.resize(grid_);
     valid_.resize(grid_);
@@ -205,7 +207,7 @@ namespace {
 void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_size) {
     auto refuse = [](const std::string& what) { throw InputError("", "", "cannot resume from this state: " + what); };
     const Particles& p = s.particles;
-    for (int c = 0; c < Particles::kChannels; ++c)
+    for (int c = 0; c < p.channel_count(); ++c)
         if (p.channel(c).size() != p.size()) refuse("its particle channels differ in length");
     if (s.surface.size() != surface_size) refuse("its tracked surface is of another grid");
     if (s.pressure_history_n == g.n)
@@ -223,6 +225,10 @@ void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_siz
 
 void Simulation::restore(SimulationState s) {
     check_state(s, grid_, surface_.size());
+    if (s.particles.affine_enabled() != scene_.solver.apic())
+        throw InputError("", "", std::string("cannot resume from this state: its particles ") +
+                                     (scene_.solver.apic() ? "have no APIC affine velocities" : "carry APIC affine velocities") +
+                                     ", but the scene's solver.transfer is '" + std::string(to_string(scene_.solver.transfer)) + "'");
     particles_ = std::move(s.particles);
     frame_ = s.frame;
     time_ = s.time;

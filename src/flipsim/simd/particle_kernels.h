@@ -24,6 +24,7 @@ struct G2PArgs {
     int scheme = 1;  ///< AdvectionScheme: 0 Euler, 1 RK2, 2 RK3, 3 RK4
     float *x, *y, *z, *vx, *vy, *vz;
     float *sx = nullptr, *sy = nullptr, *sz = nullptr;  ///< start positions, if kept
+    float* affine[9] = {};  ///< APIC: receives ∂u_a/∂x_d at [3a + d]; null for FLIP/PIC
 };
 /// Particles [begin, end).
 void g2p_advect(const G2PArgs& a, size_t begin, size_t end);
@@ -38,8 +39,11 @@ void kernel_sum(const float* px, const float* py, const float* pz, const uint32_
 /// [y0, ya[a]) x [z0, za[a]) of rows px[a] faces long (interleaved w·v, w), py[a] rows per slab.
 struct P2GTile {
     const float *x, *y, *z, *vx, *vy, *vz;
+    /// APIC: the particles' affine channels (Particles::affine), or all null for FLIP/PIC.
+    const float* affine[9] = {};
     float origin[3];
     float inv_dx;
+    float dx;  ///< 1 / inv_dx as the scene has it (APIC's offsets x_f - x_p)
     int n[3];  ///< cells
     int y0, z0;
     int ya[3], za[3], px[3], py[3];
@@ -74,6 +78,34 @@ inline void add_rows_scalar(const P2GTile& t, int a, float* corner, const float 
             r[2] += w1 * v;
             r[3] += w1;
         }
+}
+/// APIC's rows: the particle adds w·(v + C_a·(x_f - x_p)) instead of w·v. With g = dx·C_a (per
+/// grid unit) that value is linear in the corner offsets: at the lower x face of row (dj, dk)
+/// base = (v0 + g_y·dj) + g_z·dk with v0 = v - g·fr, at the upper one base + g_x. Computed in this
+/// order by the kernels too, so their sums stay bitwise these.
+inline void affine_row_values(float v, const float g[3], const float fr[3], int dj, int dk, float& lo, float& hi) {
+    const float v0 = v - (g[0] * fr[0] + g[1] * fr[1] + g[2] * fr[2]);
+    lo = (v0 + (dj ? g[1] : 0.0f)) + (dk ? g[2] : 0.0f);
+    hi = lo + g[0];
+}
+inline void add_rows_affine_scalar(const P2GTile& t, int a, float* corner, const float fr[3], float v, const float g[3]) {
+    const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
+    for (int dk = 0; dk < 2; ++dk)
+        for (int dj = 0; dj < 2; ++dj) {
+            float* r = t.row(a, corner, dj, dk);
+            const float wyz = wy[dj] * wz[dk];
+            const float w0 = wx0 * wyz, w1 = wx1 * wyz;
+            float lo, hi;
+            affine_row_values(v, g, fr, dj, dk, lo, hi);
+            r[0] += w0 * lo;
+            r[1] += w0;
+            r[2] += w1 * hi;
+            r[3] += w1;
+        }
+}
+/// g = dx·C_a of particle q for component a (zero without affine channels).
+inline void affine_step(const P2GTile& t, int a, uint32_t q, float dx, float g[3]) {
+    for (int d = 0; d < 3; ++d) g[d] = t.affine[0] ? dx * t.affine[3 * a + d][q] : 0.0f;
 }
 /// Adds particles [begin, end) to the tile, in order: bitwise the scalar reference's sums.
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);

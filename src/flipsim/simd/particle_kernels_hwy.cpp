@@ -88,6 +88,25 @@ HWY_INLINE VF trilinear(DF d, const float* data, const Corners& k) {
     return lerp(lerp(c00, c10, k.fy), lerp(c01, c11, k.fy), k.fz);
 }
 
+/// trilinear() and its gradient per grid unit (sample_component_gradient's formulas).
+HWY_INLINE VF trilinear_gradient(DF d, const float* data, const Corners& k, VF g[3]) {
+    const DI di;
+    const VI i000 = k.base, i010 = hn::Add(k.base, hn::Set(di, k.dj));
+    const VI i001 = hn::Add(k.base, hn::Set(di, k.dk)), i011 = hn::Add(i010, hn::Set(di, k.dk));
+    const VI dx = hn::Set(di, k.di);
+    const VF p000 = hn::GatherIndex(d, data, i000), p100 = hn::GatherIndex(d, data, hn::Add(i000, dx));
+    const VF p010 = hn::GatherIndex(d, data, i010), p110 = hn::GatherIndex(d, data, hn::Add(i010, dx));
+    const VF p001 = hn::GatherIndex(d, data, i001), p101 = hn::GatherIndex(d, data, hn::Add(i001, dx));
+    const VF p011 = hn::GatherIndex(d, data, i011), p111 = hn::GatherIndex(d, data, hn::Add(i011, dx));
+    const VF c00 = lerp(p000, p100, k.fx), c10 = lerp(p010, p110, k.fx);
+    const VF c01 = lerp(p001, p101, k.fx), c11 = lerp(p011, p111, k.fx);
+    const VF e0 = lerp(c00, c10, k.fy), e1 = lerp(c01, c11, k.fy);
+    g[0] = lerp(lerp(hn::Sub(p100, p000), hn::Sub(p110, p010), k.fy), lerp(hn::Sub(p101, p001), hn::Sub(p111, p011), k.fy), k.fz);
+    g[1] = lerp(hn::Sub(c10, c00), hn::Sub(c11, c01), k.fz);
+    g[2] = hn::Sub(e1, e0);
+    return lerp(e0, e1, k.fz);
+}
+
 struct V3 {
     VF x, y, z;
 };
@@ -103,7 +122,7 @@ HWY_INLINE V3 velocity(DF d, const G2PArgs& a, const V3& P) {
 
 /// G2P and advection of one vector of particles at ptr offset i of the given channels.
 HWY_INLINE void g2p_vector(DF d, const G2PArgs& a, float* x, float* y, float* z, float* vx, float* vy,
-                           float* vz, float* sx, float* sy, float* sz) {
+                           float* vz, float* sx, float* sy, float* sz, float* const* aff) {
     const DI di;
     const VF ox = hn::Set(d, a.origin[0]), oy = hn::Set(d, a.origin[1]), oz = hn::Set(d, a.origin[2]);
     const VF inv = hn::Set(d, a.inv_dx);
@@ -116,7 +135,13 @@ HWY_INLINE void g2p_vector(DF d, const G2PArgs& a, float* x, float* y, float* z,
     const VF keep = hn::Set(d, 1.0f - a.flip), r = hn::Set(d, a.flip);
     for (int c = 0; c < 3; ++c) {
         const Corners k = corners(di, a.vel[c], c, s);
-        un[c] = trilinear(d, a.vel[c].data, k);
+        if (aff) {  // APIC: the gradient too, per metre
+            VF g[3];
+            un[c] = trilinear_gradient(d, a.vel[c].data, k, g);
+            for (int e = 0; e < 3; ++e) hn::StoreU(hn::Mul(g[e], inv), d, aff[3 * c + e]);
+        } else {
+            un[c] = trilinear(d, a.vel[c].data, k);
+        }
         v[c] = hn::Mul(un[c], keep);
         if (a.flip > 0.0f) {
             const VF uo = trilinear(d, a.old[c].data, k);
@@ -172,9 +197,14 @@ void G2PAdvect(const G2PArgs& a, size_t begin, size_t end) {
     const DF d;
     const size_t N = hn::Lanes(d);
     size_t i = begin;
-    for (; i + N <= end; i += N)
+    const bool apic = a.affine[0] != nullptr;
+    float* aff[9];
+    for (; i + N <= end; i += N) {
+        if (apic)
+            for (int c = 0; c < 9; ++c) aff[c] = a.affine[c] + i;
         g2p_vector(d, a, a.x + i, a.y + i, a.z + i, a.vx + i, a.vy + i, a.vz + i, a.sx ? a.sx + i : nullptr,
-                   a.sy ? a.sy + i : nullptr, a.sz ? a.sz + i : nullptr);
+                   a.sy ? a.sy + i : nullptr, a.sz ? a.sz + i : nullptr, apic ? aff : nullptr);
+    }
     if (i == end) return;
     // The tail: a full vector padded with copies of its first particle, stored back in part.
     constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
@@ -183,8 +213,12 @@ void G2PAdvect(const G2PArgs& a, size_t begin, size_t end) {
     const size_t m = end - i;
     for (int c = 0; c < 6; ++c)
         for (size_t l = 0; l < N; ++l) buf[c][l] = src[c][i + (l < m ? l : 0)];
-    g2p_vector(d, a, buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7], buf[8]);
+    HWY_ALIGN float abuf[9][kMax];
+    for (int c = 0; c < 9; ++c) aff[c] = abuf[c];
+    g2p_vector(d, a, buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7], buf[8], apic ? aff : nullptr);
     for (int c = 0; c < 6; ++c) std::copy(buf[c], buf[c] + m, src[c] + i);
+    if (apic)
+        for (int c = 0; c < 9; ++c) std::copy(abuf[c], abuf[c] + m, a.affine[c] + i);
     if (a.sx) {
         std::copy(buf[6], buf[6] + m, a.sx + i);
         std::copy(buf[7], buf[7] + m, a.sy + i);
@@ -278,18 +312,40 @@ void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
                 if (!corner) continue;
                 const float v = vel[a][q0 + l];
 #if HWY_TARGET == HWY_SCALAR
-                add_rows_scalar(t, a, corner, fr, v);
+                if (t.affine[0]) {
+                    float gs[3];
+                    affine_step(t, a, uint32_t(q0 + l), t.dx, gs);
+                    add_rows_affine_scalar(t, a, corner, fr, v, gs);
+                } else {
+                    add_rows_scalar(t, a, corner, fr, v);
+                }
 #else
                 // A row's two faces, (w·v, w) each, are four adjacent floats: one 128-bit add.
                 // The same products in the same order as add_rows_scalar, so the same bits.
                 const hn::FixedTag<float, 4> d4;
                 // Built in registers (scalar stores read back as a vector would stall).
                 const auto W = hn::ConcatLowerLower(d4, hn::Set(d4, fr[0]), hn::Set(d4, 1 - fr[0]));
-                const auto V = hn::InterleaveLower(d4, hn::Set(d4, v), hn::Set(d4, 1.0f));
+                const auto one = hn::Set(d4, 1.0f);
                 const float wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
                 // The row strides in locals: a vector store may alias anything, so t's fields
                 // would be read again after every one.
                 const size_t ry = size_t(t.px[a]) * 2, rz = ry * size_t(t.py[a]);
+                if (t.affine[0]) {
+                    // APIC: each row's (lo, 1, hi, 1) values, affine_row_values' arithmetic.
+                    float gs[3];
+                    affine_step(t, a, uint32_t(q0 + l), t.dx, gs);
+                    for (int dk = 0; dk < 2; ++dk)
+                        for (int dj = 0; dj < 2; ++dj) {
+                            float lo, hi;
+                            affine_row_values(v, gs, fr, dj, dk, lo, hi);
+                            const auto V = hn::InterleaveLower(d4, hn::InterleaveLower(d4, hn::Set(d4, lo), hn::Set(d4, hi)), one);
+                            float* row = corner + size_t(dj) * ry + size_t(dk) * rz;
+                            const auto w = hn::Mul(hn::Set(d4, wy[dj] * wz[dk]), W);
+                            hn::StoreU(hn::Add(hn::LoadU(d4, row), hn::Mul(w, V)), d4, row);
+                        }
+                    continue;
+                }
+                const auto V = hn::InterleaveLower(d4, hn::Set(d4, v), one);
                 for (int dk = 0; dk < 2; ++dk)
                     for (int dj = 0; dj < 2; ++dj) {
                         float* row = corner + size_t(dj) * ry + size_t(dk) * rz;

@@ -60,7 +60,7 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
     if (st.thinned) p.compact(s.keep);
     if (added) {
         const size_t base = p.size();
-        for (int ch = 0; ch < Particles::kChannels; ++ch) p.channel(ch).resize(base + added);
+        for (int ch = 0; ch < p.channel_count(); ++ch) p.channel(ch).resize(base + added);  // APIC: C = 0
         parallel_for_each(cells, [&](size_t c) {
             const uint32_t a = s.add[c];
             if (!a) return;

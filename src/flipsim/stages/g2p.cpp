@@ -13,6 +13,28 @@ namespace {
 /// The FLIP/PIC blend for particle i at x: writes its new velocity and returns I(u_new) at x.
 inline Vec3d transfer_particle(const MacVelocity& vnew, const MacVelocity& vold, double flip_ratio,
                                const GridSpec& g, Particles& p, size_t i, const Vec3d& x) {
+    if (p.affine_enabled()) {
+        // APIC (Jiang et al. 2015): the particle keeps the grid's velocity and its gradient,
+        // C_a = Σ_f u_f ∇w_f, which P2G spreads back as v + C_a·(x_f - x_p).
+        const VelocityStencil s = velocity_stencil(g, x);
+        const double inv_dx = 1.0 / g.dx;
+        Vec3d un, v;
+        for (int c = 0; c < 3; ++c) {
+            double grad[3];
+            un[c] = sample_component_gradient(vnew[c], c, s, grad);
+            for (int d = 0; d < 3; ++d) p.affine[3 * c + d][i] = float(grad[d] * inv_dx);
+        }
+        v = un * (1.0 - flip_ratio);
+        if (flip_ratio > 0.0) {
+            Vec3d uo;
+            for (int c = 0; c < 3; ++c) uo[c] = sample_component(vold[c], c, s);
+            v += (p.velocity(i) + un - uo) * flip_ratio;
+        }
+        p.vx[i] = float(v.x);
+        p.vy[i] = float(v.y);
+        p.vz[i] = float(v.z);
+        return un;
+    }
     Vec3d un, uo;
     if (flip_ratio > 0.0) sample_velocity_pair(vnew, vold, g, x, un, uo);
     else un = sample_velocity(vnew, g, x);
@@ -55,6 +77,8 @@ void grid_to_particles_and_advect(const MacVelocity& vnew, const MacVelocity& vo
         a.scheme = int(scheme);
         a.x = p.x.data(); a.y = p.y.data(); a.z = p.z.data();
         a.vx = p.vx.data(); a.vy = p.vy.data(); a.vz = p.vz.data();
+        if (p.affine_enabled())
+            for (int c = 0; c < 9; ++c) a.affine[c] = p.affine[c].data();
         if (start) {
             a.sx = start->x.data(); a.sy = start->y.data(); a.sz = start->z.data();
         }

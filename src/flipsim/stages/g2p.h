@@ -3,6 +3,10 @@
 ///     v_p = flip_ratio · (v_p + I(u_new - u_old)) + (1 - flip_ratio) · I(u_new),
 /// flip_ratio = 1 is pure FLIP, 0 is pure PIC. (The report writes the same blend with θ as the
 /// PIC share: θ = 1 - flip_ratio.) I is trilinear interpolation of the staggered grid.
+/// Particles with affine channels (APIC, Jiang et al. 2015; Particles::set_affine) also take
+/// C_a = ∇I(u_new,a), the exact gradient of the interpolant: with the trilinear kernel it equals
+/// the paper's B_p D_p⁻¹, so P2G (stages/p2g.h) and G2P together conserve angular momentum and
+/// carry any affine velocity field unchanged.
 #pragma once
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/particles/particles.h"

@@ -47,7 +47,15 @@ void scatter_scalar(const simd::P2GTile& t, uint32_t b, uint32_t e) {
                 bi[d] = d == a ? bf[d] : bc[d];
                 fr[d] = d == a ? ff[d] : fc[d];
             }
-            if (float* corner = t.corner(a, bi)) simd::add_rows_scalar(t, a, corner, fr, vq[a]);
+            float* corner = t.corner(a, bi);
+            if (!corner) continue;
+            if (t.affine[0]) {
+                float gs[3];
+                simd::affine_step(t, a, q, t.dx, gs);
+                simd::add_rows_affine_scalar(t, a, corner, fr, vq[a], gs);
+            } else {
+                simd::add_rows_scalar(t, a, corner, fr, vq[a]);
+            }
         }
     }
 }
@@ -95,6 +103,9 @@ void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridS
             tile.acc[d] = acc[d].data();
         }
         tile.inv_dx = inv_dx;
+        tile.dx = float(g.dx);
+        if (p.affine_enabled())
+            for (int c = 0; c < 9; ++c) tile.affine[c] = p.affine[c].data();
         tile.y0 = y0;
         tile.z0 = z0;
 #if FLIPSIM_HAVE_HWY

@@ -5,7 +5,9 @@
 /// Implemented as a gather over tiles of face rows: each tile reads the particles of its
 /// neighbouring bins in a fixed order and keeps only its own faces, so no atomics are needed and
 /// the sums do not depend on the thread count. Sums are in single precision. Faces with zero
-/// weight are marked invalid.
+/// weight are marked invalid. Particles with affine channels (APIC) add
+///     u_f = sum_p w_fp (v_p + C_p,a · (x_f - x_p)) / sum_p w_fp
+/// instead (Jiang et al. 2015, §5.3), C_p,a the gradient of component a that G2P measured.
 #pragma once
 #include <cstdint>
 
