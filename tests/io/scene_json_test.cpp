@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "flipsim/core/error.h"
+#include "flipsim/particles/seeding.h"
 #include "io/scene_json.h"
 #include "../test_util.h"
 
@@ -209,4 +210,44 @@ TEST(SceneJson, TheResolvedSceneReadsBackToTheSameText) {
       "solver": {"runaway": "clamp"}, "output": {"checkpoint_every": 0}})";
     const std::string once = io::scene_to_json(io::parse_scene(text, "s.json", {}));
     EXPECT_EQ(io::scene_to_json(io::parse_scene(once, "scene.json", {})), once);
+}
+
+TEST(SceneJson, ApicAndRotatingLiquidsParseSeedAndRoundTrip) {
+    const std::string text = R"({"domain": {"resolution": 16}, "solver": {"transfer": "apic"},
+      "liquids": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "velocity": [0.1, 0, 0],
+                   "angular_velocity": [0, 0, 2]},
+                  {"shape": "box", "min": [0, 0, 0], "max": [1, 0.2, 1], "angular_velocity": [1, 0, 0],
+                   "center": [0.5, 0, 0.5]}]})";
+    const Scene s = io::parse_scene(text, "s.json");
+    EXPECT_EQ(s.solver.transfer, TransferKind::Apic);
+    EXPECT_EQ(s.solver.effective_flip_ratio(), 0.0);
+    EXPECT_EQ(s.liquids[0].rotation_center(), Vec3d(0.5, 0.5, 0.5));  // the sphere's centre
+    EXPECT_EQ(s.liquids[1].rotation_center(), Vec3d(0.5, 0, 0.5));    // the explicit one
+    // velocity + ω × (p - centre): at (0.7, 0.5, 0.5) the sphere's liquid moves +y at 2·0.2.
+    const Vec3d v = s.liquids[0].velocity_at({0.7, 0.5, 0.5});
+    EXPECT_DOUBLE_EQ(v.x, 0.1);
+    EXPECT_DOUBLE_EQ(v.y, 0.4);
+    EXPECT_DOUBLE_EQ(v.z, 0.0);
+    const std::string once = io::scene_to_json(s);
+    EXPECT_NE(once.find("\"transfer\": \"apic\""), std::string::npos) << once;
+    EXPECT_EQ(io::scene_to_json(io::parse_scene(once, "scene.json")), once);
+    // Seeded particles carry the rotation, and APIC particles its gradient.
+    SeedParams sp;
+    sp.affine = true;
+    const Particles p = seed_liquids({s.liquids[0]}, s.grid(), sp);
+    ASSERT_GT(p.size(), 100u);
+    ASSERT_TRUE(p.affine_enabled());
+    for (size_t i = 0; i < p.size(); ++i) {
+        const Vec3d want = s.liquids[0].velocity_at(p.position(i));
+        ASSERT_NEAR(p.vx[i], want.x, 1e-6);
+        ASSERT_NEAR(p.vy[i], want.y, 1e-6);
+        ASSERT_EQ(p.affine[1][i], -2.0f);  // ∂u_x/∂y = -ω_z
+        ASSERT_EQ(p.affine[3][i], 2.0f);   // ∂u_y/∂x = ω_z
+        ASSERT_EQ(p.affine[0][i], 0.0f);
+    }
+    // Bad values name their place.
+    const std::string e = error_of(R"({"liquids": [{"shape": "box", "min": [0,0,0], "max": [1,1,1], "angular_velocity": [0, 1]}]})");
+    EXPECT_NE(e.find("/liquids/0/angular_velocity"), std::string::npos) << e;
+    const std::string e2 = error_of(R"({"solver": {"transfer": "affine"}})");
+    EXPECT_NE(e2.find("expected one of \"flip\", \"pic\", \"apic\""), std::string::npos) << e2;
 }

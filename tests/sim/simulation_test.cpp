@@ -214,3 +214,40 @@ TEST(Simulation, GuardsStopARunThatGoesWrongAndSayWhere) {
         EXPECT_LE(xmax, float(sim.grid().max_corner().x));
     }
 }
+
+namespace {
+/// Σ m (x - c) × v over the particles (kg m²/s).
+Vec3d particle_angular_momentum(const Particles& p, const Vec3d& c, double m) {
+    Vec3d L;
+    for (size_t i = 0; i < p.size(); ++i) L += cross(p.position(i) - c, p.velocity(i)) * m;
+    return L;
+}
+}  // namespace
+
+TEST(Simulation, ARotatingBallKeepsItsAngularMomentumWithApic) {
+    // No gravity: the ball spins at half a turn per second (scenes/rotating_sphere.json); only the
+    // transfers and the projection change L. APIC keeps it; FLIP's loss is reported.
+    double lo[3] = {1, 1, 1}, hi[3] = {1, 1, 1};
+    const TransferKind kinds[3] = {TransferKind::Apic, TransferKind::Flip, TransferKind::Pic};
+    for (int t = 0; t < 3; ++t) {
+        Scene s = scene_file("rotating_sphere.json");
+        s.solver.transfer = kinds[t];
+        Simulation sim(s);
+        const Vec3d c(0.5, 0.5, 0.5);
+        const double L0 = particle_angular_momentum(sim.particles(), c, sim.particle_mass()).z;
+        ASSERT_GT(L0, 0);
+        while (sim.time() < 0.5 - 1e-9) {
+            sim.advance_frame();
+            const Vec3d L = particle_angular_momentum(sim.particles(), c, sim.particle_mass());
+            lo[t] = std::min(lo[t], L.z / L0);
+            hi[t] = std::max(hi[t], L.z / L0);
+            ASSERT_TRUE(all_inside(sim.particles(), sim.grid()));
+        }
+    }
+    std::printf("rotating ball 32^3, 0.5 s: L(t)/L(0) in [%.4f, %.4f] APIC, [%.4f, %.4f] FLIP 0.95, [%.4f, %.4f] PIC\n",
+                lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
+    EXPECT_GE(lo[0], 0.98);
+    EXPECT_LE(hi[0], 1.02);  // kept, not made
+    EXPECT_LT(lo[2], 0.9);   // PIC's averaging loses it
+    EXPECT_LT(lo[2], lo[1]);
+}

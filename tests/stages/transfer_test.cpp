@@ -141,3 +141,58 @@ TEST(Transfer, IncrementalSortGivesExactlyTheFullSortsOrder) {
     }
     EXPECT_GE(incremental, 4u);  // the small changes took the incremental path
 }
+
+TEST(Transfer, LinearFirstLayerExtendsALinearFieldExactly) {
+    // Valid faces inside a ball, a linear field on them: the linear first layer (APIC's, after
+    // the projection) extends it exactly by one face; the constant one misses by a gradient.
+    const GridSpec g = test::grid(16, 16, 16, 0.1);
+    auto field = [](int a, const Vec3d& x) { return 0.3 * a + 1.5 * x.y - 2.0 * x.x + 0.7 * x.z * (a + 1); };
+    for (const bool linear : {true, false}) {
+        MacVelocity vel(g);
+        FaceFlags valid;
+        valid.resize(g);
+        for (int a = 0; a < 3; ++a) {
+            const Index3 n = vel[a].size();
+            for (int k = 0; k < n.z; ++k)
+                for (int j = 0; j < n.y; ++j)
+                    for (int i = 0; i < n.x; ++i) {
+                        Vec3d x = Vec3d(i + 0.5, j + 0.5, k + 0.5) * g.dx;
+                        x[a] -= 0.5 * g.dx;
+                        const bool in = length(x - Vec3d(0.8, 0.8, 0.8)) < 0.45;
+                        valid[a](i, j, k) = in;
+                        vel[a](i, j, k) = in ? float(field(a, x)) : 0.0f;
+                    }
+        }
+        const FaceFlags before = valid;
+        Array3<uint8_t> tmp;
+        extrapolate_velocity(2, g, valid, vel, tmp, linear);
+        double first = 0, second = 0;
+        size_t n1 = 0;
+        for (int a = 0; a < 3; ++a) {
+            const Index3 n = vel[a].size();
+            for (int k = 0; k < n.z; ++k)
+                for (int j = 0; j < n.y; ++j)
+                    for (int i = 0; i < n.x; ++i) {
+                        if (before[a](i, j, k) || !valid[a](i, j, k)) continue;
+                        Vec3d x = Vec3d(i + 0.5, j + 0.5, k + 0.5) * g.dx;
+                        x[a] -= 0.5 * g.dx;
+                        // First layer: a face beside an originally valid one.
+                        bool beside = false;
+                        for (int d = 0; d < 3; ++d)
+                            for (int s = -1; s <= 1; s += 2) {
+                                Index3 q{i, j, k};
+                                q[d] += s;
+                                beside |= before[a].in_bounds(q.x, q.y, q.z) && before[a](q.x, q.y, q.z);
+                            }
+                        const double err = std::abs(vel[a](i, j, k) - field(a, x));
+                        if (beside) { first = std::max(first, err); ++n1; }
+                        else second = std::max(second, err);
+                    }
+        }
+        SCOPED_TRACE(linear ? "linear" : "constant");
+        EXPECT_GT(n1, 500u);
+        if (linear) EXPECT_LT(first, 1e-5);
+        else EXPECT_GT(first, 0.05);
+        EXPECT_GT(second, 0.05);  // later layers stay constant extensions
+    }
+}

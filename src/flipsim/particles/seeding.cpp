@@ -66,8 +66,16 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
     if (sources.empty()) return out;
     // Per x-row buffers keep the cell order (and so the output) independent of scheduling.
     std::vector<Particles> row_out(size_t(g.n.y) * size_t(g.n.z));
+    out.set_affine(prm.affine);
+    for (Particles& r : row_out) r.set_affine(prm.affine);
     for_each_seed(sources, g, prm, solids, [&](int j, int k, const Vec3d& p, const LiquidSource& src) {
-        row_out[size_t(j) + size_t(g.n.y) * size_t(k)].push_back(p, src.velocity_at(p));
+        Particles& row = row_out[size_t(j) + size_t(g.n.y) * size_t(k)];
+        row.push_back(p, src.velocity_at(p));
+        if (prm.affine) {
+            float grad[9];
+            src.velocity_gradient(grad);
+            for (int c = 0; c < 9; ++c) row.affine[c].back() = grad[c];
+        }
     });
     size_t total = 0;
     for (const auto& r : row_out) total += r.size();

@@ -27,12 +27,21 @@ struct LiquidSource {
     }
     /// velocity + ω × (p - centre): the velocity a particle seeded at p starts with.
     Vec3d velocity_at(const Vec3d& p) const { return velocity + cross(angular_velocity, p - rotation_center()); }
+    /// ∇u of velocity_at, row-major (g[3a + d] = ∂u_a/∂x_d).
+    void velocity_gradient(float g[9]) const {
+        const Vec3d& w = angular_velocity;
+        const double m[9] = {0, -w.z, w.y, w.z, 0, -w.x, -w.y, w.x, 0};
+        for (int c = 0; c < 9; ++c) g[c] = float(m[c]);
+    }
 };
 
 struct SeedParams {
     int particles_per_cell = 8;
     uint64_t seed = 1;
     double jitter = 1.0;  ///< 0 = sub-cell centres, 1 = anywhere in the sub-cell
+    /// Give the particles APIC's affine channels, holding their source's velocity gradient
+    /// (that of the rigid rotation ω × r: ∂u_a/∂x_d = ε_abd ω_b; 0 without one).
+    bool affine = false;
 };
 
 /// Particles inside the union of the sources and outside every obstacle (`solids`, if given,

@@ -25,9 +25,10 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     const double glen = length(scene_.gravity);
     up_ = glen > 0 ? scene_.gravity * (-1.0 / glen) : Vec3d();
     place_solids(0.0);
+    // APIC's particles start with their source's velocity gradient (a rotation's), so the first
+    // P2G already carries the rotation exactly.
+    sp.affine = scene_.solver.apic();
     particles_ = seed_liquids(scene_.liquids, grid_, sp, &solids_);
-    // APIC's affine velocities start at zero: the first G2P measures them.
-    particles_.set_affine(scene_.solver.apic());
     vel_.resize(grid_);
     vel_old_.resize(grid_);
     valid_.resize(grid_);
@@ -336,7 +337,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     if (solid_.has_obstacles) release_cut_surface_faces(plabels_, weights, grid_, valid_);
     mark_ballistic_faces(labels_, plabels_, weights, grid_, valid_, near_scratch_, near_tmp_);
     release_obstacle_faces(solid_, grid_, valid_);
-    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_);
+    extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_, s.apic());
     constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
                                                                            clock.lap(Stage::Extrapolate);
     // G2P and advection in one pass (the velocity G2P samples is the scheme's first stage);

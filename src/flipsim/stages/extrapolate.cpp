@@ -10,7 +10,7 @@
 namespace flipsim {
 
 void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVelocity& vel,
-                          Array3<uint8_t>& old) {
+                          Array3<uint8_t>& old, bool linear_first_layer) {
     // Per row of the previous layer's flags: the valid span; and a row of zeros. Kept between
     // calls (per calling thread) so a substep allocates nothing here.
     // (References bound here, in the calling thread: the parallel bodies below must use this
@@ -91,6 +91,23 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
                     // The mean of the valid neighbours, in a fixed order (-x, +x, -y, +y, -z, +z).
                     double sum = 0;
                     int cnt = 0;
+                    if (layer == 0 && linear_first_layer) {
+                        // Each valid neighbour n1 = f + e, and 2u(n1) - u(f + 2e) where that
+                        // face is valid too (flags of the layer's snapshot, like n1's).
+                        auto along = [&](int di, int dj, int dk) {
+                            const int i1 = i + di, j1 = j + dj, k1 = k + dk;
+                            if (i1 < 0 || i1 >= s.x || j1 < 0 || j1 >= s.y || k1 < 0 || k1 >= s.z) return;
+                            if (!old(i1, j1, k1)) return;
+                            const int i2 = i1 + di, j2 = j1 + dj, k2 = k1 + dk;
+                            const bool two = i2 >= 0 && i2 < s.x && j2 >= 0 && j2 < s.y && k2 >= 0 && k2 < s.z && old(i2, j2, k2);
+                            sum += two ? 2.0 * double(u(i1, j1, k1)) - double(u(i2, j2, k2)) : double(u(i1, j1, k1));
+                            ++cnt;
+                        };
+                        along(-1, 0, 0); along(1, 0, 0); along(0, -1, 0); along(0, 1, 0); along(0, 0, -1); along(0, 0, 1);
+                        un[i] = float(sum / cnt);
+                        fn[i] = 1;
+                        continue;
+                    }
                     if (l) { sum += uo[i - 1]; ++cnt; }
                     if (r) { sum += uo[i + 1]; ++cnt; }
                     if (ym[i]) { sum += uym[i]; ++cnt; }
