@@ -11,22 +11,26 @@ namespace flipsim::io {
 
 static_assert(std::endian::native == std::endian::little, "PLY writer assumes a little-endian host");
 
-static const char* kProps[6] = {"x", "y", "z", "vx", "vy", "vz"};
+static const char* kProps[15] = {"x", "y", "z", "vx", "vy", "vz", "cxx", "cxy", "cxz",
+                                 "cyx", "cyy", "cyz", "czx", "czy", "czz"};
 
-std::string encode_particles_ply(const Particles& p, const std::string& comment) {
+std::string encode_particles_ply(const Particles& p, const std::string& comment, bool affine) {
+    FLIPSIM_CHECK(!affine || p.affine_enabled(), "the particle cache's affine properties need APIC particles");
+    const int props = affine ? 15 : 6;
     std::ostringstream h;
     h << "ply\nformat binary_little_endian 1.0\n";
     if (!comment.empty()) h << "comment " << comment << "\n";
     h << "element vertex " << p.size() << "\n";
-    for (const char* name : kProps) h << "property float " << name << "\n";
+    for (int c = 0; c < props; ++c) h << "property float " << kProps[c] << "\n";
     h << "end_header\n";
     std::string out = h.str();
     const size_t head = out.size();
-    out.resize(head + p.size() * 6 * sizeof(float));
+    out.resize(head + p.size() * size_t(props) * sizeof(float));
     char* dst = out.data() + head;
     for (size_t i = 0; i < p.size(); ++i) {
-        const float v[6] = {p.x[i], p.y[i], p.z[i], p.vx[i], p.vy[i], p.vz[i]};
-        std::memcpy(dst + i * sizeof(v), v, sizeof(v));
+        float v[15];
+        for (int c = 0; c < props; ++c) v[c] = p.channel(c)[i];
+        std::memcpy(dst + i * size_t(props) * sizeof(float), v, size_t(props) * sizeof(float));
     }
     return out;
 }
@@ -58,29 +62,30 @@ Particles read_particles_ply(const std::string& path) {
         } else if (w == "property") {
             std::string t, n;
             ls >> t >> n;
-            if (t != "float" || props >= 6 || n != kProps[props])
+            if (t != "float" || props >= 15 || n != kProps[props])
                 throw InputError(path, std::to_string(lineno), "expected 'property float " +
-                                 std::string(props < 6 ? kProps[props] : "?") + "'");
+                                 std::string(props < 15 ? kProps[props] : "?") + "'");
             ++props;
         }
     }
-    if (!binary || props != 6) throw InputError(path, "", "not a flipsim binary particle PLY");
+    if (!binary || (props != 6 && props != 15)) throw InputError(path, "", "not a flipsim binary particle PLY");
     // The count must fit in what the file holds, so a corrupt header cannot ask for terabytes.
     const std::streampos body = in.tellg();
     in.seekg(0, std::ios::end);
     const std::streamoff left = in.tellg() - body;
     in.seekg(body);
-    constexpr size_t kVertexBytes = 6 * sizeof(float);
+    const size_t kVertexBytes = size_t(props) * sizeof(float);
     if (left < 0 || count > size_t(left) / kVertexBytes)
         throw InputError(path, "", "file ends after " + std::to_string(left < 0 ? 0 : size_t(left) / kVertexBytes) +
                                    " of " + std::to_string(count) + " vertices");
     Particles p;
+    p.set_affine(props == 15);
     p.reserve(count);
     for (size_t i = 0; i < count; ++i) {
-        float v[6];
-        if (!in.read(reinterpret_cast<char*>(v), sizeof(v)))
+        float v[15];
+        if (!in.read(reinterpret_cast<char*>(v), std::streamsize(kVertexBytes)))
             throw InputError(path, "", "file ends after " + std::to_string(i) + " of " + std::to_string(count) + " vertices");
-        for (int c = 0; c < 6; ++c) p.channel(c).push_back(v[c]);
+        for (int c = 0; c < props; ++c) p.channel(c).push_back(v[c]);
     }
     return p;
 }

@@ -1,6 +1,8 @@
 /// @file io/ply.h
 /// Particle caches as binary little-endian PLY: one vertex per particle with float properties
-/// x y z vx vy vz. The reader accepts exactly what the writer writes (for tests and tools).
+/// x y z vx vy vz, and with `affine` (output.particle_attributes ["affine"], APIC runs) then
+/// cxx cxy cxz cyx cyy cyz czx czy czz, c_ad = ∂u_a/∂x_d in 1/s. The reader accepts exactly
+/// what the writer writes (for tests and tools).
 #pragma once
 #include <string>
 
@@ -9,7 +11,7 @@
 namespace flipsim::io {
 
 /// PLY file bytes for the particles; `comment` lines go into the header.
-std::string encode_particles_ply(const Particles& p, const std::string& comment = "");
+std::string encode_particles_ply(const Particles& p, const std::string& comment = "", bool affine = false);
 /// Reads a file written by encode_particles_ply; throws InputError on anything else.
 Particles read_particles_ply(const std::string& path);
 

@@ -476,6 +476,20 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         s.output.fps = out.number("fps", 30, 0, 10000, true);
         s.output.frames = int(out.integer("frames", 60, 0, 1000000));
         s.output.particles = out.boolean("particles", true);
+        if (const json* pa = out.find("particle_attributes")) {
+            const std::string where = out.at("particle_attributes");
+            if (!pa->is_array()) out.fail(where, "expected an array of attribute names (\"affine\"), got " + describe(*pa));
+            for (size_t i = 0; i < pa->size(); ++i) {
+                const json& a = (*pa)[i];
+                const std::string p = where + "/" + std::to_string(i);
+                if (!a.is_string() || a.get<std::string>() != "affine")
+                    out.fail(p, "expected one of \"affine\", got " + describe(a));
+                if (s.solver.transfer != TransferKind::Apic)
+                    out.fail(p, "\"affine\" is APIC's velocity gradient: it needs solver.transfer \"apic\", not \"" +
+                                    std::string(to_string(s.solver.transfer)) + "\"");
+                s.output.particle_affine = true;
+            }
+        }
         {
             Obj sf = out.child("surface");
             SurfaceSettings& su = s.output.surface;
@@ -682,6 +696,7 @@ std::string scene_to_json(const Scene& s) {
                                 {"preserve_volume", su.preserve_volume}}},
                    {"vdb", s.output.vdb}};
     j["output"]["checkpoint_every"] = s.output.checkpoint_every;
+    j["output"]["particle_attributes"] = s.output.particle_affine ? ojson::array({"affine"}) : ojson::array();
     const PreviewSettings& pr = s.output.preview;
     j["output"]["preview"] = {{"enabled", pr.enabled}, {"width", pr.width}, {"height", pr.height}, {"samples", pr.samples},
                               {"movie", pr.movie},

@@ -317,3 +317,29 @@ TEST(Cli, BenchPrintsEachStageAgainstItsMemoryFloor) {
         EXPECT_EQ(line.back(), 'x') << line;
     }
 }
+
+TEST(Cli, ApicRunWritesTheAffineParticleAttributesOnRequest) {
+    const std::string d = test::temp_dir("cli_apic");
+    const std::string scene = std::string(FLIPSIM_SOURCE_DIR) + "/scenes/rotating_sphere.json";
+    const std::string quiet = " --quiet --frames 1 --set output.surface.enabled=false --set output.vdb=false"
+                              " --set output.preview.enabled=false --set domain.resolution=16";
+    ASSERT_EQ(run("run" + quiet + " " + scene + " --set 'output.particle_attributes=[\"affine\"]' --out " + d + "/a").code, 0);
+    const Particles p = io::read_particles_ply(d + "/a/particles/frame_0001.ply");
+    ASSERT_TRUE(p.affine_enabled());
+    ASSERT_GT(p.size(), 1000u);
+    // The ball spins at π rad/s about z: ∂u_x/∂y = -π, ∂u_y/∂x = π, on average over the ball.
+    double cxy = 0, cyx = 0;
+    for (size_t i = 0; i < p.size(); ++i) { cxy += p.affine[1][i]; cyx += p.affine[3][i]; }
+    EXPECT_NEAR(cxy / double(p.size()), -3.14159, 0.3);
+    EXPECT_NEAR(cyx / double(p.size()), 3.14159, 0.3);
+    const std::string head = test::read_text(d + "/a/particles/frame_0001.ply").substr(0, 400);
+    EXPECT_NE(head.find("property float vz\nproperty float cxx\nproperty float cxy\n"), std::string::npos) << head;
+    // Without the request the cache keeps its six properties.
+    ASSERT_EQ(run("run" + quiet + " " + scene + " --out " + d + "/b").code, 0);
+    EXPECT_FALSE(io::read_particles_ply(d + "/b/particles/frame_0001.ply").affine_enabled());
+    // Asking for them without APIC is refused, naming the place.
+    expect_bad_input(d, R"({"output": {"particle_attributes": ["affine"]}})", "/output/particle_attributes/0",
+                     "needs solver.transfer \"apic\"");
+    expect_bad_input(d, R"({"solver": {"transfer": "apic"}, "output": {"particle_attributes": ["speed"]}})",
+                     "/output/particle_attributes/0", "expected one of \"affine\"");
+}

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "../test_util.h"
+#include "io/ply.h"
 #include "io/output.h"
 
 namespace fs = std::filesystem;
@@ -260,4 +261,22 @@ TEST(ResumeCli, AFolderThatBecomesUnwritableStopsTheRunNamingTheFile) {
     EXPECT_EQ(r.code, 2) << r.err;
     EXPECT_NE(r.err.find(d + "/m/particles: cannot use as output folder: it exists and is not a folder"),
               std::string::npos) << r.err;
+}
+
+TEST(ResumeCli, AnApicRunResumesBitForBitWithItsAffineVelocities) {
+    // The affine channels travel in the checkpoint (format version 2): the particle caches,
+    // which hold them here, are the same bytes after a resume.
+    const std::string d = test::temp_dir("resume_apic");
+    const std::string scene = std::string(FLIPSIM_SOURCE_DIR) + "/scenes/rotating_sphere.json";
+    const std::string opts = " -q --set domain.resolution=16 --set output.checkpoint_every=3 --set output.vdb=false"
+                             " --set output.surface.enabled=false --set output.preview.enabled=false"
+                             " --set 'output.particle_attributes=[\"affine\"]'";
+    ASSERT_EQ(run("run " + scene + opts + " --frames 6 --out " + d + "/whole").code, 0);
+    Result r = run("run " + scene + opts + " --frames 4 --out " + d + "/o");
+    ASSERT_EQ(r.code, 0) << r.err;
+    fs::remove(d + "/o/checkpoint/frame_0004.ckpt");  // resume from frame 3
+    r = run("run --resume " + d + "/o --frames 6 --threads 1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_frames(d + "/whole", d + "/o", 6);
+    EXPECT_TRUE(io::read_particles_ply(d + "/o/particles/frame_0006.ply").affine_enabled());
 }

@@ -89,3 +89,21 @@ TEST(Ply, ACorruptHeaderIsAnInputErrorNotAHugeAllocation) {
     io::write_file_atomic(dir + "/ok.ply", head + "element vertex 2\n" + props + body);
     EXPECT_EQ(io::read_particles_ply(dir + "/ok.ply").size(), 2u);
 }
+
+TEST(Ply, AffinePropertiesRoundTripExactly) {
+    Particles p;
+    p.set_affine(true);
+    for (int i = 0; i < 300; ++i) {
+        p.push_back({hash_uniform(2, i, 0), hash_uniform(2, i, 1), hash_uniform(2, i, 2)}, {1.0 * i, -2.0, 0.5});
+        for (int c = 0; c < Particles::kAffineChannels; ++c) p.affine[c].back() = float(hash_uniform(3, i, c) - 0.5) * 1e3f;
+    }
+    const std::string dir = test::temp_dir("ply_affine");
+    io::write_file_atomic(dir + "/a.ply", io::encode_particles_ply(p, "", true));
+    const Particles q = io::read_particles_ply(dir + "/a.ply");
+    ASSERT_TRUE(q.affine_enabled());
+    for (int c = 0; c < p.channel_count(); ++c) EXPECT_EQ(q.channel(c), p.channel(c)) << c;
+    EXPECT_NE(test::read_text(dir + "/a.ply").find("property float czz\nend_header\n"), std::string::npos);
+    // Written without them, the same particles read back without them.
+    io::write_file_atomic(dir + "/b.ply", io::encode_particles_ply(p));
+    EXPECT_FALSE(io::read_particles_ply(dir + "/b.ply").affine_enabled());
+}

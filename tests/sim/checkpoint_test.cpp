@@ -1,5 +1,5 @@
 // A state taken at a frame's end and restored into a new Simulation of the same scene goes on
-// bit for bit as the uninterrupted run: the particles, the frame statistics, for FLIP and PIC,
+// bit for bit as the uninterrupted run: the particles, the frame statistics, for FLIP, APIC and PIC,
 // with static and moving obstacles, at 1 and 2 threads, from several frames.
 #include <gtest/gtest.h>
 
@@ -17,8 +17,8 @@ using namespace flipsim;
 namespace {
 
 bool same_bits(const Particles& a, const Particles& b) {
-    if (a.size() != b.size()) return false;
-    for (int c = 0; c < Particles::kChannels; ++c)
+    if (a.size() != b.size() || a.affine_enabled() != b.affine_enabled()) return false;
+    for (int c = 0; c < a.channel_count(); ++c)
         if (std::memcmp(a.channel(c).data(), b.channel(c).data(), a.size() * sizeof(float)) != 0) return false;
     return true;
 }
@@ -34,6 +34,7 @@ Scene small(const std::string& extra) {
 TEST(Checkpoint, RestoredStateContinuesBitForBit) {
     const std::vector<std::pair<std::string, std::string>> cases = {
         {"flip", ""},
+        {"apic", R"(, "solver": {"transfer": "apic"})"},
         {"pic with a static sphere", R"(, "solver": {"transfer": "pic"},
           "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.15}])"},
         {"moving paddle", R"(, "obstacles": [{"shape": "box", "min": [0.55, 0, 0.3], "max": [0.62, 0.5, 0.7],

@@ -91,6 +91,9 @@ struct OutputSettings {
     double fps = 30.0;
     int frames = 60;
     bool particles = true;
+    /// Extra per-particle properties in the particle cache: "affine" (APIC's velocity gradient,
+    /// properties cxx ... czz; needs solver.transfer "apic"). io/ply.h.
+    bool particle_affine = false;
     SurfaceSettings surface;
     bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
     PreviewSettings preview;
