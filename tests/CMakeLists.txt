@@ -88,3 +88,13 @@ add_test(NAME clients.paraview
 set_tests_properties(clients.python_openvdb clients.ffprobe clients.blender clients.paraview PROPERTIES
                      FIXTURES_REQUIRED clients_out LABELS clients TIMEOUT 300
                      ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+
+# The validation suite (docs/validation.md): each case a ctest of its own, label "validation";
+# scripts/validation_report.sh runs them all and writes the report.
+add_executable(flipsim_validation validation/validation.cpp)
+target_link_libraries(flipsim_validation PRIVATE flipsim flipsim_io nlohmann_json::nlohmann_json flipsim_warnings)
+target_compile_definitions(flipsim_validation PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+foreach(case hydrostatic sloshing rotating_sphere poisson dam_break_volume)
+  add_test(NAME validation.${case} COMMAND flipsim_validation --out ${CMAKE_BINARY_DIR}/validation ${case})
+  set_tests_properties(validation.${case} PROPERTIES LABELS validation TIMEOUT 900)
+endforeach()

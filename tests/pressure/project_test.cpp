@@ -11,6 +11,7 @@
 #include "flipsim/simd/simd.h"
 #include "flipsim/stages/project.h"
 #include "../test_util.h"
+#include "sphere_poisson.h"
 
 using namespace flipsim;
 
@@ -140,41 +141,8 @@ TEST(Project, PressureIsBitwiseTheSameForAnyThreadCount) {
     }
 }
 
-namespace {
-// Manufactured solution on a ball of radius R: p = cos(k r), k = π / (2R), so p = 0 on the
-// sphere; f = -∇²p = k² cos(kr) + 2k sin(kr) / r.
-double sphere_poisson_error(int n, bool ghost_fluid) {
-    const Vec3d c(0.5, 0.5, 0.5);
-    const double R = 0.37, k = 3.14159265358979323846 / (2 * R);
-    const Problem pr = liquid_where(n, [&](Vec3d x) { return length(x - c) - R; });
-    const GridSpec& g = pr.g;
-    PoissonOptions opt;
-    opt.ghost_fluid = ghost_fluid;
-    opt.theta_min = 1e-3;
-    PoissonSystem A;
-    build_poisson(pr.labels, pr.phi, pr.weights, opt, A);
-    std::vector<double> b(A.size()), x(A.size());
-    for (size_t u = 0; u < A.size(); ++u) {
-        const size_t cell = A.cell_of_unknown[u];
-        const Vec3d p = g.cell_center(int(cell % n), int((cell / n) % n), int(cell / (size_t(n) * n)));
-        const double r = length(p - c);
-        const double f = r < 1e-12 ? 3 * k * k : k * k * std::cos(k * r) + 2 * k * std::sin(k * r) / r;
-        b[u] = f * g.dx * g.dx;  // A is -dx²∇²
-    }
-    PcgScratch s;
-    const SolveResult res = solve_mic0_pcg(A, b, x, 1e-12, 10000, s);
-    EXPECT_TRUE(res.converged);
-    double err = 0;
-    for (size_t u = 0; u < A.size(); ++u) {
-        const size_t cell = A.cell_of_unknown[u];
-        const Vec3d p = g.cell_center(int(cell % n), int((cell / n) % n), int(cell / (size_t(n) * n)));
-        err = std::max(err, std::abs(x[u] - std::cos(k * length(p - c))));
-    }
-    return err;
-}
-}  // namespace
-
 TEST(Project, GhostFluidSurfaceIsSecondOrderWherePlainDirichletIsFirst) {
+    using test::sphere_poisson_error;
     const double g32 = sphere_poisson_error(32, true), g64 = sphere_poisson_error(64, true),
                  g128 = sphere_poisson_error(128, true);
     const double p32 = sphere_poisson_error(32, false), p64 = sphere_poisson_error(64, false),

@@ -1,0 +1,334 @@
+// flipsim_validation: the validation suite (docs/validation.md). Each case runs a scene, measures
+// a quantity with an analytic or experimental reference, prints measured against expected and
+// holds it to a bound. For the report it writes, per case, OUT/CASE.json (the table) and
+// OUT/CASE.csv (the time series the plot shows); scripts/validation_report.py turns them into
+// docs/validation.md. Exit code 0 when every case run met its bounds, 1 otherwise, 2 on bad
+// arguments.
+//
+//   flipsim_validation [--out DIR] CASE...     CASE: hydrostatic sloshing rotating_sphere
+//                                              poisson dam_break_volume, or all
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "flipsim/sim/simulation.h"
+#include "io/scene_json.h"
+#include "../pressure/sphere_poisson.h"
+
+using namespace flipsim;
+using json = nlohmann::ordered_json;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string scene_path(const std::string& name) { return std::string(FLIPSIM_SOURCE_DIR) + "/scenes/" + name; }
+
+/// One case's results: table rows (measured against expected, held or only reported) and the
+/// columns of its time series.
+struct Report {
+    Report(std::string n, std::string t) : name(std::move(n)), title(std::move(t)) {}
+    std::string name, title;
+    json rows = json::array();
+    std::vector<std::string> columns;
+    std::vector<std::vector<double>> series;
+    bool pass = true;
+    json notes = json::array();
+
+    /// A checked row: `ok` says whether `measured` meets `bound` (a phrase such as "≤ 1e-3").
+    void check(const std::string& what, double measured, const std::string& expected, const std::string& bound, bool ok,
+               const std::string& unit = "") {
+        rows.push_back({{"what", what}, {"measured", measured}, {"expected", expected}, {"bound", bound},
+                        {"unit", unit}, {"pass", ok}});
+        pass = pass && ok;
+        std::printf("  %-58s %12.6g %-6s expected %-22s bound %-14s %s\n", what.c_str(), measured, unit.c_str(),
+                    expected.c_str(), bound.c_str(), ok ? "PASS" : "FAIL");
+    }
+    /// A row that is reported, not held to a bound.
+    void report(const std::string& what, double measured, const std::string& expected, const std::string& unit = "") {
+        rows.push_back({{"what", what}, {"measured", measured}, {"expected", expected}, {"bound", "reported"},
+                        {"unit", unit}, {"pass", nullptr}});
+        std::printf("  %-58s %12.6g %-6s expected %-22s (reported)\n", what.c_str(), measured, unit.c_str(), expected.c_str());
+    }
+    void row(std::vector<double> r) { series.push_back(std::move(r)); }
+
+    void write(const fs::path& dir) const {
+        json j = {{"case", name}, {"title", title}, {"pass", pass}, {"rows", rows}, {"notes", notes},
+                  {"series", name + ".csv"}};
+        std::ofstream(dir / (name + ".json")) << j.dump(2) << "\n";
+        std::ofstream csv(dir / (name + ".csv"));
+        for (size_t c = 0; c < columns.size(); ++c) csv << (c ? "," : "") << columns[c];
+        csv << "\n";
+        char buf[64];
+        for (const auto& r : series) {
+            for (size_t c = 0; c < r.size(); ++c) {
+                std::snprintf(buf, sizeof buf, "%.9g", r[c]);
+                csv << (c ? "," : "") << buf;
+            }
+            csv << "\n";
+        }
+    }
+};
+
+std::string num(double x, const char* fmt = "%.4g") {
+    char b[64];
+    std::snprintf(b, sizeof b, fmt, x);
+    return b;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Hydrostatic tank: a 32³ tank filled to a height inside a cell (17.6 cells), 2 s.
+
+Report hydrostatic() {
+    Report r("hydrostatic", "Hydrostatic tank: rest and pressure against ρ g depth");
+    Scene s = io::load_scene_file(scene_path("still_tank.json"));
+    const double h = s.liquids[0].shape.max.y;
+    Simulation sim(s);
+    r.columns = {"t", "max_speed"};
+    FrameStats f;
+    while (sim.time() < 2.0 - 1e-9) {
+        f = sim.advance_frame();
+        r.row({f.time, f.max_speed});
+    }
+    r.check("max particle speed after 2 s", f.max_speed, "0", "≤ 1e-3", f.max_speed <= 1e-3, "m/s");
+    // Pressure along the tank's central column (the solver keeps q/dt = p / (ρ dx) per cell).
+    const SimulationState st = sim.state();
+    const GridSpec& g = sim.grid();
+    const double rho = s.solver.density, gacc = -s.gravity.y;
+    double worst = 0;
+    r.notes.push_back("pressure column: i = k = " + std::to_string(g.n.x / 2));
+    for (int j = 0; j < g.n.y; ++j) {
+        const double y = g.cell_center(0, j, 0).y;
+        if (y >= h) break;
+        const double p = st.pressure_last[g.cell_index(g.n.x / 2, j, g.n.z / 2)] * rho * g.dx;
+        const double want = rho * gacc * (h - y);
+        worst = std::max(worst, std::abs(p - want) / (rho * gacc * h));
+    }
+    r.check("pressure along a column: max |p - ρ g (h - y)| / (ρ g h)", worst, "0", "≤ 0.01", worst <= 0.01);
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sloshing: the first mode of a rectangular tank (L = 1 m, depth h = 0.5 m, 64 cells along the
+// tank, a 4-cell slab across it), started from a tilted surface (amplitude 1 cm at the walls,
+// 81 % of it in the first mode). The liquid's centre of mass along x swings with that mode.
+
+struct Sloshing {
+    double period = 0, decay = 0;  // period (s) and amplitude ratio per period
+    int crossings = 0;
+};
+
+/// Period from the zero crossings and decay from the half cycles' extremes of x(t) about its
+/// least-squares line (the centre of mass drifts by about a millimetre over the run, which would
+/// bias crossings about a constant mean).
+Sloshing measure_sloshing(const std::vector<double>& t, const std::vector<double>& x) {
+    const double n = double(x.size());
+    double st = 0, sx = 0, stt = 0, stx = 0;
+    for (size_t i = 0; i < x.size(); ++i) {
+        st += t[i]; sx += x[i]; stt += t[i] * t[i]; stx += t[i] * x[i];
+    }
+    const double slope = (n * stx - st * sx) / (n * stt - st * st), icpt = (sx - slope * st) / n;
+    std::vector<double> cross, peaks;
+    double peak = 0;
+    for (size_t i = 1; i < x.size(); ++i) {
+        const double a = x[i - 1] - (icpt + slope * t[i - 1]), b = x[i] - (icpt + slope * t[i]);
+        peak = std::max(peak, std::abs(b));
+        if ((a < 0) != (b < 0)) {
+            cross.push_back(t[i - 1] + (t[i] - t[i - 1]) * a / (a - b));
+            if (cross.size() > 1) peaks.push_back(peak);  // the half cycle's extreme
+            peak = 0;
+        }
+    }
+    Sloshing s;
+    s.crossings = int(cross.size());
+    if (cross.size() >= 3) s.period = 2 * (cross.back() - cross.front()) / double(cross.size() - 1);
+    if (peaks.size() >= 3) s.decay = std::pow(peaks.back() / peaks.front(), 2.0 / double(peaks.size() - 1));
+    return s;
+}
+
+Report sloshing() {
+    Report r("sloshing", "First sloshing mode of a rectangular tank: period and damping");
+    const double L = 1.0, h = 0.5, a = 0.01, gacc = 9.81, k = kPi / L;
+    const double omega = std::sqrt(gacc * k * std::tanh(k * h)), T = 2 * kPi / omega;
+    const double duration = 3.2 * T;
+    struct Run { std::string label, transfer; double flip; bool held; };
+    const std::vector<Run> runs = {{"PIC", "pic", 0.0, false},       {"FLIP 0.3", "flip", 0.3, false},
+                                   {"FLIP 0.6", "flip", 0.6, false}, {"FLIP 0.95", "flip", 0.95, true},
+                                   {"FLIP 1", "flip", 1.0, false},   {"APIC", "apic", 0.0, true}};
+    r.columns = {"t"};
+    for (const Run& run : runs) r.columns.push_back("x_cm_" + run.transfer + "_" + num(run.flip, "%g"));
+    std::vector<std::vector<double>> xs(runs.size());
+    std::vector<double> ts;
+    for (size_t q = 0; q < runs.size(); ++q) {
+        const Run& run = runs[q];
+        const std::string text = R"({"name": "sloshing", "domain": {"min": [0, 0, 0], "max": [1, 0.75, 0.0625], "resolution": [64, 48, 4]},
+          "solver": {"transfer": ")" + run.transfer + R"(", "flip_ratio": )" + num(run.flip, "%g") + R"(},
+          "liquids": [{"shape": "plane", "point": [0.5, 0.5, 0], "normal": [)" + num(-2 * a / L, "%.17g") + R"(, 1, 0]}],
+          "output": {"fps": 60}})";
+        const Scene s = io::parse_scene(text, "sloshing.json");
+        Simulation sim(s);
+        ts.clear();
+        auto sample = [&] {
+            const Particles& p = sim.particles();
+            double sx = 0;
+            for (size_t i = 0; i < p.size(); ++i) sx += p.x[i];
+            ts.push_back(sim.time());
+            xs[q].push_back(sx / double(p.size()));
+        };
+        sample();
+        while (sim.time() < duration) {
+            sim.advance_frame();
+            sample();
+        }
+        const Sloshing m = measure_sloshing(ts, xs[q]);
+        const double err = std::abs(m.period / T - 1);
+        const std::string what = run.label + ": period";
+        if (run.held) r.check(what, m.period, num(T) + " s", "within 1 %", err <= 0.01 && m.crossings >= 5, "s");
+        else r.report(what, m.period, num(T) + " s", "s");
+        r.report(run.label + ": amplitude ratio per period", m.decay, "1 (inviscid)");
+    }
+    for (size_t i = 0; i < ts.size(); ++i) {
+        std::vector<double> row = {ts[i]};
+        for (const auto& x : xs) row.push_back(i < x.size() ? x[i] : NAN);
+        r.row(row);
+    }
+    r.notes.push_back("analytic: ω² = g k tanh(k h), k = π / L, L = 1 m, h = 0.5 m: T = " + num(T, "%.5g") + " s");
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rotating sphere without gravity: angular momentum L(t)/L(0) over 0.5 s.
+
+Report rotating_sphere() {
+    Report r("rotating_sphere", "A rotating ball of liquid without gravity: angular momentum");
+    const std::vector<std::pair<std::string, TransferKind>> kinds = {
+        {"APIC", TransferKind::Apic}, {"FLIP 0.95", TransferKind::Flip}, {"PIC", TransferKind::Pic}};
+    r.columns = {"t", "L_apic", "L_flip", "L_pic"};
+    std::vector<std::vector<double>> Ls(kinds.size());
+    std::vector<double> ts;
+    for (size_t q = 0; q < kinds.size(); ++q) {
+        Scene s = io::load_scene_file(scene_path("rotating_sphere.json"));
+        s.solver.transfer = kinds[q].second;
+        Simulation sim(s);
+        const Vec3d c = s.liquids[0].rotation_center();
+        auto L = [&] {
+            const Particles& p = sim.particles();
+            double l = 0;
+            for (size_t i = 0; i < p.size(); ++i) l += cross(p.position(i) - c, p.velocity(i)).z;
+            return l;
+        };
+        const double L0 = L();
+        ts = {0.0};
+        Ls[q] = {1.0};
+        while (sim.time() < 0.5 - 1e-9) {
+            sim.advance_frame();
+            ts.push_back(sim.time());
+            Ls[q].push_back(L() / L0);
+        }
+        const double lo = *std::min_element(Ls[q].begin(), Ls[q].end());
+        const double hi = *std::max_element(Ls[q].begin(), Ls[q].end());
+        if (kinds[q].second == TransferKind::Apic) {
+            r.check("APIC: min L(t)/L(0) over 0.5 s", lo, "1", "≥ 0.98", lo >= 0.98);
+            r.check("APIC: max L(t)/L(0) over 0.5 s", hi, "1", "≤ 1.02", hi <= 1.02);
+        } else {
+            r.report(kinds[q].first + ": min L(t)/L(0) over 0.5 s", lo, "1");
+        }
+    }
+    for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], Ls[0][i], Ls[1][i], Ls[2][i]});
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ghost-fluid Poisson convergence on a ball (p = cos(k r), p = 0 on the sphere), max norm.
+
+Report poisson() {
+    Report r("poisson", "Ghost-fluid free surface: convergence order of the pressure (max norm)");
+    r.columns = {"n", "error_ghost_fluid", "error_p0_in_air"};
+    std::vector<double> eg, ep;
+    const int ns[] = {16, 32, 64, 128};
+    for (int n : ns) {
+        eg.push_back(test::sphere_poisson_error(n, true));
+        ep.push_back(test::sphere_poisson_error(n, false));
+        r.row({double(n), eg.back(), ep.back()});
+    }
+    const double og = std::log2(eg[1] / eg[3]) / 2, op = std::log2(ep[1] / ep[3]) / 2;
+    r.check("ghost fluid: order from 32³ to 128³", og, "2", "≥ 1.8", og >= 1.8);
+    r.report("p = 0 in air cells: order from 32³ to 128³", op, "1");
+    r.check("ghost fluid: max error at 128³", eg[3], "0", "≤ p=0's / 10", eg[3] <= ep[3] / 10);
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dam break volume over 10 s (32³).
+
+Report dam_break_volume() {
+    Report r("dam_break_volume", "Dam break: liquid volume over 10 s");
+    Scene s = io::load_scene_file(scene_path("dam_break.json"));
+    s.resolution = {32, 32, 32};
+    Simulation sim(s);
+    const FrameStats f0 = sim.measure();
+    r.columns = {"t", "volume_ratio", "particles"};
+    r.row({0.0, 1.0, double(f0.particles)});
+    double worst = 0;
+    while (sim.time() < 10.0 - 1e-9) {
+        const FrameStats f = sim.advance_frame();
+        const double v = f.liquid_volume / f0.liquid_volume;
+        worst = std::max(worst, std::abs(v - 1));
+        r.row({f.time, v, double(f.particles)});
+    }
+    r.check("worst |V(t)/V(0) - 1| over 10 s", worst, "0", "≤ 0.01", worst <= 0.01);
+    return r;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const std::map<std::string, std::function<Report()>> cases = {
+        {"hydrostatic", hydrostatic}, {"sloshing", sloshing}, {"rotating_sphere", rotating_sphere},
+        {"poisson", poisson},         {"dam_break_volume", dam_break_volume}};
+    const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "dam_break_volume"};
+    fs::path out = "validation";
+    std::vector<std::string> todo;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--out" && i + 1 < argc) out = argv[++i];
+        else if (a == "all") todo.insert(todo.end(), order.begin(), order.end());
+        else if (cases.count(a)) todo.push_back(a);
+        else {
+            std::fprintf(stderr, "flipsim_validation: unknown case '%s' (cases: all", a.c_str());
+            for (const auto& c : order) std::fprintf(stderr, ", %s", c.c_str());
+            std::fprintf(stderr, ")\n");
+            return 2;
+        }
+    }
+    if (todo.empty()) {
+        std::fprintf(stderr, "usage: flipsim_validation [--out DIR] CASE... | all\n");
+        return 2;
+    }
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec) {
+        std::fprintf(stderr, "flipsim_validation: cannot create '%s': %s\n", out.c_str(), ec.message().c_str());
+        return 2;
+    }
+    bool all = true;
+    for (const std::string& c : todo) {
+        std::printf("%s\n", c.c_str());
+        const auto t0 = std::chrono::steady_clock::now();
+        Report r = cases.at(c)();
+        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        r.notes.push_back("wall time " + num(secs, "%.1f") + " s");
+        r.write(out);
+        std::printf("  -> %s (%.1f s)\n", r.pass ? "PASS" : "FAIL", secs);
+        all = all && r.pass;
+    }
+    return all ? 0 : 1;
+}
