@@ -6,7 +6,7 @@
 // arguments.
 //
 //   flipsim_validation [--out DIR] CASE...     CASE: hydrostatic sloshing rotating_sphere
-//                                              poisson dam_break_volume, or all
+//                                              poisson column_collapse dam_break_volume, or all
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -288,13 +288,105 @@ Report dam_break_volume() {
     return r;
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Collapse of a liquid column (Martin & Moyce 1952, Phil. Trans. R. Soc. A 244, 312-324):
+// a column a wide and n²a high against the wall at x = 0, released at t = 0, in a slab four
+// cells thick (their plane case). Front Z = z/a against T = n t sqrt(g/a) (their Tables 1 and
+// 2, 2¼ in column), residual height H = h/(n²a) at the wall against τ = t sqrt(g/a) (Tables 1
+// and 6). Their clock starts before the gate is fully open: the table's T = 1.19 at Z = 1.44
+// (n² = 2) is a normalisation, and solvers that release the column at once reach Z = 1.44
+// about 0.25 earlier (Landet et al. 2018: 0.21-0.27), so the front is also compared with the
+// simulated T shifted by that fixed 0.25, for Table 1 (normalised alike, T = 0.80 at Z = 1.44)
+// too. Never fitted per run. Table 6's heights are on the heater clock and get no shift.
+
+struct MMPoint { double t, v; };
+// (T, Z): n² = 1 means of Table 1; n² = 2 means of Table 2 (2¼ in column), as transcribed in
+// public validation data (RISE LiquidValidation.cpp, jax-sph dambreak_data.py; ENTROPY
+// martin_moyce_1952.toml, Ocellaris plot_dam_break.py): the transcriptions agree within 0.01.
+const std::vector<MMPoint> kFront1 = {{0.43, 1.11}, {0.62, 1.22}, {0.80, 1.44}, {0.97, 1.67}, {1.14, 1.89},
+                                      {1.29, 2.11}, {1.45, 2.33}, {1.62, 2.56}, {1.76, 2.78}, {1.93, 3.00},
+                                      {2.07, 3.22}, {2.24, 3.44}, {2.40, 3.67}, {2.54, 3.89}, {2.71, 4.11}};
+const std::vector<MMPoint> kFront2 = {{0.41, 1.11}, {0.84, 1.22}, {1.19, 1.44}, {1.43, 1.67}, {1.63, 1.89},
+                                      {1.83, 2.11}, {1.98, 2.33}, {2.20, 2.56}, {2.32, 2.78}, {2.51, 3.00},
+                                      {2.65, 3.22}, {2.83, 3.44}, {2.97, 3.67}, {3.11, 3.89}, {3.33, 4.11}};
+// (τ, H): n² = 1 (Table 1; jax-sph, Leakey et al. 2022), n² = 2 (Table 6, 2¼ in; ENTROPY, Ocellaris).
+const std::vector<MMPoint> kHeight1 = {{0.80, 0.89}, {1.29, 0.78}, {1.74, 0.67}, {2.15, 0.56}, {2.57, 0.44}};
+const std::vector<MMPoint> kHeight2 = {{0.56, 0.94}, {0.77, 0.89}, {0.93, 0.83}, {1.08, 0.78}, {1.28, 0.72},
+                                       {1.46, 0.67}, {1.66, 0.61}, {1.84, 0.56}, {2.00, 0.50}, {2.21, 0.44}};
+
+double interpolate(const std::vector<double>& x, const std::vector<double>& y, double at) {
+    for (size_t i = 1; i < x.size(); ++i)
+        if (x[i] >= at) return y[i - 1] + (y[i] - y[i - 1]) * (at - x[i - 1]) / (x[i] - x[i - 1]);
+    return y.back();
+}
+
+Report column_collapse() {
+    Report r("column_collapse", "Collapse of a liquid column against Martin & Moyce (1952)");
+    const double a = 0.05715, gacc = 9.81;  // their 2¼ in column
+    const int cells = 20;                   // across the column's width
+    const double dx = a / cells;
+    r.columns = {"n2", "T", "Z", "tau", "H"};
+    for (const int n2 : {1, 2}) {
+        const double n = std::sqrt(double(n2)), Tend = n2 == 1 ? 2.8 : 3.4;
+        const double t_end = Tend / (n * std::sqrt(gacc / a));
+        char text[1024];
+        std::snprintf(text, sizeof text, R"({"name": "column", "domain": {"min": [0, 0, 0], "max": [%.17g, %.17g, %.17g],
+          "resolution": [%d, %d, 4]}, "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [%.17g, %.17g, 1]}],
+          "output": {"fps": %.17g}})", 5.5 * a, 2.4 * a, 4 * dx, int(5.5 * cells), int(2.4 * cells), a, n2 * a,
+                      40 / t_end);
+        const Scene s = io::parse_scene(text, "column.json");
+        Simulation sim(s);
+        std::vector<double> T, Z, tau, H;
+        while (sim.time() < t_end) {
+            sim.advance_frame();
+            const Particles& p = sim.particles();
+            double front = 0, top = 0;
+            for (size_t i = 0; i < p.size(); ++i) {
+                front = std::max(front, double(p.x[i]));
+                if (p.x[i] < dx) top = std::max(top, double(p.y[i]));
+            }
+            T.push_back(n * sim.time() * std::sqrt(gacc / a));
+            Z.push_back(front / a);
+            tau.push_back(sim.time() * std::sqrt(gacc / a));
+            H.push_back(top / (n2 * a));
+            r.row({double(n2), T.back(), Z.back(), tau.back(), H.back()});
+        }
+        const double shift = 0.25;
+        auto front_error = [&](double dT) {  // RMS of Z at the table's times, simulated T + dT
+            double e2 = 0;
+            const auto& table = n2 == 1 ? kFront1 : kFront2;
+            for (const MMPoint& m : table) {
+                const double z = interpolate(T, Z, m.t - dT);
+                e2 += (z - m.v) * (z - m.v);
+            }
+            return std::sqrt(e2 / double(table.size()));
+        };
+        double h2 = 0;
+        const auto& ht = n2 == 1 ? kHeight1 : kHeight2;
+        for (const MMPoint& m : ht) {
+            const double hh = interpolate(tau, H, m.t);
+            h2 += (hh - m.v) * (hh - m.v);
+        }
+        const double herr = std::sqrt(h2 / double(ht.size()));
+        const std::string tag = "n² = " + std::to_string(n2) + ": ";
+        r.report(tag + "front, RMS error in Z, no time shift", front_error(0), "0");
+        r.check(tag + "front, RMS error in Z, T shifted by " + num(shift, "%.3g"), front_error(shift), "0", "≤ 0.15",
+                front_error(shift) <= 0.15);
+        r.check(tag + "height at the wall, RMS error in H", herr, "0", "≤ 0.05", herr <= 0.05);
+    }
+    r.notes.push_back("front: max x of the particles; height: max y of the particles within one cell of the wall");
+    return r;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     const std::map<std::string, std::function<Report()>> cases = {
         {"hydrostatic", hydrostatic}, {"sloshing", sloshing}, {"rotating_sphere", rotating_sphere},
-        {"poisson", poisson},         {"dam_break_volume", dam_break_volume}};
-    const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "dam_break_volume"};
+        {"poisson", poisson},         {"dam_break_volume", dam_break_volume}, {"column_collapse", column_collapse}};
+    const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse",
+                                            "dam_break_volume"};
     fs::path out = "validation";
     std::vector<std::string> todo;
     for (int i = 1; i < argc; ++i) {

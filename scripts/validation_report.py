@@ -1,0 +1,206 @@
+#!/usr/bin/python3
+"""Writes the validation report (docs/validation.md and its plots) from what flipsim_validation
+left in RESULTS: per case CASE.json (the table: measured, expected, bound, pass) and CASE.csv
+(the time series). Exit status 1 when a case is missing or failed its bounds.
+
+Usage: validation_report.py RESULTS OUT_MD [--machine TEXT]
+       (the plots go to OUT_MD's folder, under validation/)
+"""
+import csv
+import json
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume"]
+
+# What each case is, for the report (the numbers come from the run).
+ABOUT = {
+    "hydrostatic": "`scenes/still_tank.json`: a 32³ tank filled to 0.55 m (17.6 cells, so the surface lies "
+                   "inside a cell), FLIP 0.95, 2 s. The particles must stay at rest and the pressure along the "
+                   "tank's central column must be ρ g (h - y).",
+    "sloshing": "A rectangular tank 1 m long, 0.5 m deep, 64 cells along it and a 4-cell slab across it "
+                "(closed walls, so the flow is plane), started from a surface tilted by ±1 cm at the walls "
+                "(81 % of it in the first mode). The liquid's centre of mass along the tank swings with "
+                "the first mode; its period, from the zero crossings about the signal's least-squares line "
+                "over 3.2 periods, is held to linear theory, ω² = g k tanh(k h), k = π/L, for FLIP 0.95 and "
+                "APIC. The other transfers of the report's blend (PIC, FLIP 0.3, 0.6 and 1) are reported, "
+                "with the amplitude ratio per period (1 for an inviscid liquid).",
+    "rotating_sphere": "`scenes/rotating_sphere.json`: a ball of radius 0.25 m spinning at π rad/s about z "
+                       "without gravity, 32³, 0.5 s. Only the transfers and the projection change its angular "
+                       "momentum L = Σ m (x - c) × v: Euler advection moves each particle along its own "
+                       "velocity, which keeps r × v (RK2 bends the path but not the carried velocity, a "
+                       "splitting loss of about (ω dt)²/2 a substep for every transfer), and density control "
+                       "and the volume correction are off.",
+    "poisson": "The ghost-fluid pressure solve alone on a manufactured solution: p = cos(k r) on a ball of "
+               "radius 0.37 (k = π / 2R, so p = 0 on the sphere), max-norm error at 16³ ... 128³, against the "
+               "first-order surface (p = 0 at air cell centres).",
+    "column_collapse": "A column a = 2¼ in wide and n²a high (n² = 1 and 2) against the wall at x = 0, "
+                       "released at t = 0 in a 4-cell slab, 20 cells across a, FLIP 0.95, against Martin & "
+                       "Moyce (1952), Phil. Trans. R. Soc. A 244, 312-324: the surge front Z = z/a against "
+                       "T = n t √(g/a) (Tables 1 and 2) and the residual height at the wall H = h/(n²a) "
+                       "against τ = t √(g/a) (Tables 1 and 6). Their front clock is a normalisation that "
+                       "starts before the gate is open (T = 1.19 at Z = 1.44 for n² = 2): solvers that "
+                       "release the column at once reach Z = 1.44 about 0.25 earlier (Landet et al. 2018: "
+                       "0.21-0.27), so the front is compared both as simulated and with T shifted by that "
+                       "fixed 0.25 (never fitted). The table values are the means as transcribed in public "
+                       "validation data sets (two independent transcriptions each, agreeing within 0.01).",
+    "dam_break_volume": "`scenes/dam_break.json` at 32³ for 10 s: the liquid volume (from the particle "
+                        "level set, as stats.csv's `liquid_volume`) against its value at t = 0.",
+}
+
+MM_FRONT = {1: [(0.43, 1.11), (0.62, 1.22), (0.80, 1.44), (0.97, 1.67), (1.14, 1.89), (1.29, 2.11), (1.45, 2.33),
+                (1.62, 2.56), (1.76, 2.78), (1.93, 3.00), (2.07, 3.22), (2.24, 3.44), (2.40, 3.67), (2.54, 3.89),
+                (2.71, 4.11)],
+            2: [(0.41, 1.11), (0.84, 1.22), (1.19, 1.44), (1.43, 1.67), (1.63, 1.89), (1.83, 2.11), (1.98, 2.33),
+                (2.20, 2.56), (2.32, 2.78), (2.51, 3.00), (2.65, 3.22), (2.83, 3.44), (2.97, 3.67), (3.11, 3.89),
+                (3.33, 4.11)]}
+MM_HEIGHT = {1: [(0.80, 0.89), (1.29, 0.78), (1.74, 0.67), (2.15, 0.56), (2.57, 0.44)],
+             2: [(0.56, 0.94), (0.77, 0.89), (0.93, 0.83), (1.08, 0.78), (1.28, 0.72), (1.46, 0.67), (1.66, 0.61),
+                 (1.84, 0.56), (2.00, 0.50), (2.21, 0.44)]}
+
+
+def read_csv(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return {k: [float(r[k]) for r in rows] for k in rows[0]} if rows else {}
+
+
+def plot(case, data, path):
+    fig, ax = plt.subplots(figsize=(7.5, 3.8), dpi=100)
+    if case == "hydrostatic":
+        ax.semilogy(data["t"], [max(v, 1e-12) for v in data["max_speed"]], color="tab:blue")
+        ax.axhline(1e-3, color="tab:red", ls="--", label="bound 1e-3 m/s")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("max particle speed (m/s)")
+        ax.legend()
+    elif case == "sloshing":
+        for k in data:
+            if k != "t":
+                label = k.replace("x_cm_", "").replace("_", " ").replace("apic 0", "APIC").replace("pic 0", "PIC")
+                ax.plot(data["t"], [1000 * (v - 0.5) for v in data[k]], label=label.replace("flip", "FLIP"), lw=1.2)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("centre of mass x - L/2 (mm)")
+        ax.legend(ncol=3, fontsize=8)
+    elif case == "rotating_sphere":
+        for k, label in (("L_apic", "APIC"), ("L_flip", "FLIP 0.95"), ("L_pic", "PIC")):
+            ax.plot(data["t"], data[k], label=label, marker="o", ms=3)
+        ax.axhline(0.98, color="tab:red", ls="--", lw=0.8, label="APIC bounds")
+        ax.axhline(1.02, color="tab:red", ls="--", lw=0.8)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("L(t) / L(0)")
+        ax.legend()
+    elif case == "poisson":
+        n = data["n"]
+        ax.loglog(n, data["error_ghost_fluid"], "o-", label="ghost fluid")
+        ax.loglog(n, data["error_p0_in_air"], "s-", label="p = 0 in air cells")
+        ref2 = [data["error_ghost_fluid"][0] * (n[0] / m) ** 2 for m in n]
+        ref1 = [data["error_p0_in_air"][0] * (n[0] / m) for m in n]
+        ax.loglog(n, ref2, "k:", lw=0.8, label="order 2")
+        ax.loglog(n, ref1, "k--", lw=0.8, label="order 1")
+        ax.set_xlabel("cells per axis")
+        ax.set_ylabel("max |p - p_exact|")
+        ax.legend()
+    elif case == "column_collapse":
+        fig.clf()
+        axs = fig.subplots(1, 2)
+        for n2, color in ((1, "tab:blue"), (2, "tab:orange")):
+            sel = [i for i, v in enumerate(data["n2"]) if int(v) == n2]
+            T = [data["T"][i] for i in sel]
+            axs[0].plot(T, [data["Z"][i] for i in sel], color=color, lw=1, ls=":", label=f"n²={n2} as simulated")
+            axs[0].plot([t + 0.25 for t in T], [data["Z"][i] for i in sel], color=color, lw=1.4,
+                        label=f"n²={n2}, T + 0.25")
+            axs[0].plot(*zip(*MM_FRONT[n2]), "o", color=color, ms=4, mfc="none", label=f"n²={n2} M&M")
+            axs[1].plot([data["tau"][i] for i in sel], [data["H"][i] for i in sel], color=color, lw=1.4,
+                        label=f"n²={n2}")
+            axs[1].plot(*zip(*MM_HEIGHT[n2]), "o", color=color, ms=4, mfc="none", label=f"n²={n2} M&M")
+        axs[0].set_xlabel("T = n t √(g/a)")
+        axs[0].set_ylabel("front Z = z/a")
+        axs[0].set_xlim(0, 3.5)
+        axs[0].legend(fontsize=7)
+        axs[1].set_xlabel("τ = t √(g/a)")
+        axs[1].set_ylabel("height H = h/(n² a)")
+        axs[1].set_xlim(0, 2.8)
+        axs[1].legend(fontsize=7)
+    elif case == "dam_break_volume":
+        ax.plot(data["t"], [100 * (v - 1) for v in data["volume_ratio"]])
+        ax.axhline(1, color="tab:red", ls="--", lw=0.8, label="bound ±1 %")
+        ax.axhline(-1, color="tab:red", ls="--", lw=0.8)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("V(t)/V(0) - 1 (%)")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def fmt(x):
+    if x is None:
+        return ""
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    return str(x)
+
+
+def main():
+    args = sys.argv[1:]
+    machine = ""
+    if "--machine" in args:
+        i = args.index("--machine")
+        machine = args[i + 1]
+        del args[i:i + 2]
+    if len(args) != 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    results, out_md = args
+    plots = os.path.join(os.path.dirname(os.path.abspath(out_md)), "validation")
+    os.makedirs(plots, exist_ok=True)
+    lines = ["# Validation", "",
+             "Generated by `bash scripts/validation_report.sh` from a Release build (do not edit by hand: run it "
+             "again). Each case is a scene and a small analysis in `tests/validation/validation.cpp`; "
+             "`ctest --test-dir build -L validation` runs them as tests, and every held row below is a bound "
+             "that test enforces.", ""]
+    if machine:
+        lines += [f"Machine: {machine}", ""]
+    ok = True
+    summary = ["| Case | Result | Wall time |", "|---|---|---|"]
+    body = []
+    for case in CASES:
+        jpath = os.path.join(results, case + ".json")
+        if not os.path.exists(jpath):
+            print(f"validation_report: {jpath} is missing (run flipsim_validation {case})", file=sys.stderr)
+            ok = False
+            continue
+        with open(jpath) as f:
+            j = json.load(f)
+        ok = ok and j["pass"]
+        wall = next((n for n in j["notes"] if n.startswith("wall time")), "")
+        summary.append(f"| [{j['title']}](#{case.replace('_', '-')}) | {'pass' if j['pass'] else '**FAIL**'} | "
+                       f"{wall.replace('wall time ', '')} |")
+        body += [f"## {j['title']}", "", f'<a id="{case.replace("_", "-")}"></a>', "", ABOUT[case], "",
+                 "| Quantity | Measured | Expected | Bound | |", "|---|---|---|---|---|"]
+        for r in j["rows"]:
+            unit = f" {r['unit']}" if r["unit"] else ""
+            verdict = "reported" if r["pass"] is None else ("pass" if r["pass"] else "**FAIL**")
+            bound = "–" if r["pass"] is None else r["bound"]
+            cells = [r["what"], f"{fmt(r['measured'])}{unit}", r["expected"], bound, verdict]
+            body.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        notes = [n for n in j["notes"] if not n.startswith("wall time")]
+        if notes:
+            body += [""] + [f"- {n}" for n in notes]
+        png = f"validation/{case}.png"
+        plot(case, read_csv(os.path.join(results, j["series"])), os.path.join(plots, case + ".png"))
+        body += ["", f"![{j['title']}]({png})", ""]
+    lines += summary + [""] + body
+    with open(out_md, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print(f"validation_report: wrote {out_md} and {plots}/; {'every case met its bounds' if ok else 'a case FAILED'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
