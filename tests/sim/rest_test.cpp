@@ -62,14 +62,17 @@ INSTANTIATE_TEST_SUITE_P(FlipAndPic, StillTank,
 
 TEST(StillTankVariants, OtherSeedsJittersAndBlendsStayStill) {
     // Not just the default seed and jitter: rest must not hinge on a lucky particle layout.
-    struct Case { double h; uint64_t seed; double jitter; double flip; };
-    for (const Case c : {Case{19.3, 7, 1.0, 0.95}, Case{19.55, 3, 0.5, 0.6}, Case{19.8, 11, 0.25, 1.0}}) {
+    struct Case { double h; uint64_t seed; double jitter; double flip; bool apic = false; };
+    for (const Case c : {Case{19.3, 7, 1.0, 0.95}, Case{19.55, 3, 0.5, 0.6}, Case{19.8, 11, 0.25, 1.0},
+                         Case{19.17, 5, 0.8, 0.0, true}, Case{19.62, 9, 1.0, 0.0, true}}) {
         Scene s = tank(c.h, c.flip);
+        if (c.apic) s.solver.transfer = TransferKind::Apic;
         s.solver.seed = c.seed;
         s.solver.jitter = c.jitter;
         const Rest r = run_for(s, 1.0);
-        std::printf("h = %.2f, seed %llu, jitter %.2f, flip_ratio %.2f: max speed %.2e m/s\n", c.h,
-                    static_cast<unsigned long long>(c.seed), c.jitter, c.flip, r.max_speed);
+        std::printf("h = %.2f, seed %llu, jitter %.2f, %s: max speed %.2e m/s\n", c.h,
+                    static_cast<unsigned long long>(c.seed), c.jitter,
+                    c.apic ? "APIC" : ("flip_ratio " + std::to_string(c.flip)).c_str(), r.max_speed);
         EXPECT_LE(r.max_speed, 1e-3);
     }
 }
@@ -78,14 +81,16 @@ TEST(StillTankVariants, SubmergedAndPiercingSpheresStayStillAtMidCellHeights) {
     // Cut cells around a submerged sphere, and a sphere through the surface, whose level set
     // near the solid the particles alone would get wrong.
     for (double cy : {0.3, 0.55})
-        for (double flip : {0.95, 0.0}) {
-            Scene s = tank(19.5, flip);
+        for (double flip : {0.95, 0.0, -1.0}) {  // -1: APIC
+            Scene s = tank(19.5, std::max(flip, 0.0));
+            if (flip < 0) s.solver.transfer = TransferKind::Apic;
             Obstacle o;
             o.shape = Shape::sphere({0.5, cy, 0.5}, 0.15);
             o.pivot = o.shape.center;
             s.obstacles.push_back(o);
             const Rest r = run_for(s, 1.0);
-            std::printf("sphere at y = %.2f, h = 19.5 cells, flip_ratio %.2f: max speed %.2e m/s\n", cy, flip, r.max_speed);
+            std::printf("sphere at y = %.2f, h = 19.5 cells, %s: max speed %.2e m/s\n", cy,
+                        flip < 0 ? "APIC" : ("flip_ratio " + std::to_string(flip)).c_str(), r.max_speed);
             EXPECT_LE(r.max_speed, 1e-3);
         }
 }

@@ -85,10 +85,14 @@ TEST(Solids, NoParticleEverInsideAThinWallInADamBreak) {
       "obstacles": [{"shape": "box", "min": [0.6, 0, 0], "max": [0.65, 0.5, 1]}],
       "output": {"fps": 30}})");
     s.solver.volume_correction = false;  // its frame-end step is covered below
-    Simulation sim(s);
-    size_t worst = 0;
-    while (sim.time() < 0.8 - 1e-9) frame_checking_leaks(sim, worst);
-    EXPECT_EQ(worst, 0u);
+    for (const TransferKind t : {TransferKind::Flip, TransferKind::Apic}) {
+        s.solver.transfer = t;
+        Simulation sim(s);
+        size_t worst = 0;
+        while (sim.time() < 0.8 - 1e-9) frame_checking_leaks(sim, worst);
+        EXPECT_EQ(worst, 0u) << to_string(t);
+    }
+    s.solver.transfer = TransferKind::Flip;
     // With the frame-end volume correction, as users run it.
     s.solver.volume_correction = true;
     Simulation full(s);
