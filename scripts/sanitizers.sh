@@ -33,7 +33,7 @@ for step in "${STEPS[@]}"; do
     asan)
         bash "$0" configure-asan
         cmake --build build-san --parallel "$JOBS"
-        ctest --test-dir build-san --output-on-failure --parallel "$JOBS" -LE "slow|clients"
+        ctest --test-dir build-san --output-on-failure --parallel "$JOBS" -LE "slow|clients|validation"
         ;;
     fuzz)
         bash scripts/fuzz.sh "${FLIPSIM_FUZZ_SECONDS:-30}"

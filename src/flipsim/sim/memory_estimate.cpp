@@ -34,11 +34,11 @@ double estimate_output_bytes(const Scene& s, size_t particles, int frames) {
     const GridSpec g = s.grid();
     const double n = double(std::max({g.n.x, g.n.y, g.n.z})) * s.output.surface.resolution_scale;
     double per_frame = 0;
-    if (s.output.particles) per_frame += 24.0 * double(particles) + 512;
+    if (s.output.particles) per_frame += (s.output.particle_affine ? 60.0 : 24.0) * double(particles) + 512;
     if (s.output.surface.enabled) per_frame += 400.0 * n * n;
     if (s.output.vdb) per_frame += 240.0 * n * n + 13.0 * double(g.cell_count());
     if (s.output.preview.enabled) per_frame += 1.5 * s.output.preview.width * s.output.preview.height;
-    const double checkpoints = 2.0 * (29.0 * double(particles) + 12.0 * double(g.cell_count()));
+    const double checkpoints = 2.0 * ((s.solver.apic() ? 65.0 : 29.0) * double(particles) + 12.0 * double(g.cell_count()));
     return per_frame * double(frames + 1) + checkpoints + 1.0 * 1024 * 1024;
 }
 
@@ -58,8 +58,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
 
     // Per particle: 6 float channels (24 B); binning's cell index, order and channel scratch
     // (12 B); density control's keep flags (1 B); start positions for the sweep against
-    // obstacles (12 B).
-    const double per_particle = 24 + 12 + (s.solver.density_control ? 1 : 0) + (obstacles ? 12 : 0);
+    // obstacles (12 B); APIC's nine affine channels (36 B).
+    const double affine = s.solver.apic() ? 36 : 0;
+    const double per_particle = 24 + affine + 12 + (s.solver.density_control ? 1 : 0) + (obstacles ? 12 : 0);
     // Per cell: velocity and saved velocity (24 B), valid flags and extrapolation scratch (4 B),
     // labels (1 B), level set, volume fraction and fill (12 B), bin offsets (4 B), the solid
     // grid (face fractions 12 B, solid velocities 12 B, open volume, centre SDF, near flag 9 B),
@@ -78,7 +79,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
 
     // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
     // file name list and stream buffers (about 4 B).
-    const double per_particle_out = s.output.particles ? 28 : 0;
+    const double per_particle_out = s.output.particles ? (s.output.particle_affine ? 64 : 28) : 0;
 
     e.particle_bytes = (per_particle + per_particle_out) * double(e.particles);
     e.grid_bytes = per_cell * double(e.cells);
@@ -101,12 +102,12 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // thread allocates from its own malloc arena, which the simulation's freed memory does not
     // serve: about one more state and 12 MiB. Measured peak RSS with and without the writer
     // (--sync-output): 299 and 256 MiB on the default 64³ run, 116 and 99 MiB at 40³.
-    const double state = 24.0 * double(e.particles) + 12.0 * double(e.cells);
+    const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
     e.snapshot_bytes = 4.0 * state + 12.0 * 1024 * 1024;
     // Allocator slack and vectors grown past their size: 15 % on top.
     const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes);
     // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.
-    const double seeding = 72.0 * double(e.particles) + (33.0 + 12.0) * double(e.cells);
+    const double seeding = (72.0 + 3 * affine) * double(e.particles) + (33.0 + 12.0) * double(e.cells);
     e.peak_bytes = std::max(steady, seeding) + e.fixed_bytes;
     return e;
 }
