@@ -32,7 +32,9 @@ ABOUT = {
                 "with the amplitude ratio per period (1 for an inviscid liquid).",
     "rotating_sphere": "`scenes/rotating_sphere.json`: a ball of radius 0.25 m spinning at π rad/s about z "
                        "without gravity, 32³, 0.5 s. Only the transfers and the projection change its angular "
-                       "momentum L = Σ m (x - c) × v: Euler advection moves each particle along its own "
+                       "momentum L = Σ m (x - c) × v (with APIC plus the part its affine velocities carry, Σ m Σ_a "
+                       "(D_a C_a) × e_a, which the transfers conserve exactly; without it APIC's L reads up to "
+                       "0.5 % high): Euler advection moves each particle along its own "
                        "velocity, which keeps r × v (RK2 bends the path but not the carried velocity, a "
                        "splitting loss of about (ω dt)²/2 a substep for every transfer), and density control "
                        "and the volume correction are off.",
@@ -50,7 +52,10 @@ ABOUT = {
                        "fixed 0.25 (never fitted). The table values are the means as transcribed in public "
                        "validation data sets (two independent transcriptions each, agreeing within 0.01).",
     "dam_break_volume": "`scenes/dam_break.json` at 32³ for 10 s: the liquid volume (from the particle "
-                        "level set, as stats.csv's `liquid_volume`) against its value at t = 0.",
+                        "level set, as stats.csv's `liquid_volume`) against its value at t = 0, as users run it "
+                        "(the frame-end volume correction on: it steers toward the start volume, so this holds "
+                        "the whole mechanism) and, reported, without the correction: what the particles alone "
+                        "keep (docs/method.md explains why they lose volume).",
 }
 
 MM_FRONT = {1: [(0.43, 1.11), (0.62, 1.22), (0.80, 1.44), (0.97, 1.67), (1.14, 1.89), (1.29, 2.11), (1.45, 2.33),
@@ -127,12 +132,18 @@ def plot(case, data, path):
         axs[1].set_xlim(0, 2.8)
         axs[1].legend(fontsize=7)
     elif case == "dam_break_volume":
-        ax.plot(data["t"], [100 * (v - 1) for v in data["volume_ratio"]])
-        ax.axhline(1, color="tab:red", ls="--", lw=0.8, label="bound ±1 %")
-        ax.axhline(-1, color="tab:red", ls="--", lw=0.8)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("V(t)/V(0) - 1 (%)")
-        ax.legend()
+        fig.clf()
+        axs = fig.subplots(1, 2)
+        axs[0].plot(data["t"], [100 * (v - 1) for v in data["volume_ratio"]])
+        axs[0].axhline(1, color="tab:red", ls="--", lw=0.8, label="bound ±1 %")
+        axs[0].axhline(-1, color="tab:red", ls="--", lw=0.8)
+        axs[0].set_title("volume correction on (default)", fontsize=9)
+        axs[1].plot(data["t"], [100 * (v - 1) for v in data["volume_ratio_uncorrected"]], color="tab:gray")
+        axs[1].set_title("volume correction off (reported)", fontsize=9)
+        for a in axs:
+            a.set_xlabel("t (s)")
+            a.set_ylabel("V(t)/V(0) - 1 (%)")
+        axs[0].legend()
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -141,7 +141,7 @@ Checkpoint read_checkpoint(const std::string& path) {
     uint32_t version = 0;
     std::memcpy(&version, bytes.data() + sizeof kMagic - 1, 4);
     if (version != kCheckpointVersion && version != 1)
-        throw InputError(path, "", "checkpoint format version " + std::to_string(version) + ", but this flipsim reads version " +
+        throw InputError(path, "", "checkpoint format version " + std::to_string(version) + ", but this flipsim reads versions 1 to " +
                                        std::to_string(kCheckpointVersion) + "; resume it with the flipsim that wrote it, or run again");
     if (fnv1a(bytes.data(), bytes.size() - 8) != stored) r.fail("its checksum does not match (cut short or altered)");
     for (size_t i = 0; i < sizeof kMagic - 1; ++i) r.get<char>();

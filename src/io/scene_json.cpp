@@ -664,7 +664,9 @@ std::string scene_to_json(const Scene& s) {
     for (const LiquidSource& l : s.liquids) {
         ojson o = shape_json(l.shape);
         o["velocity"] = vec(l.velocity);
-        o["angular_velocity"] = vec(l.angular_velocity);
+        // Written only when set, so the resolved scenes (and checkpoint keys) of runs without a
+        // rotation are the text they were before the key existed.
+        if (l.angular_velocity != Vec3d()) o["angular_velocity"] = vec(l.angular_velocity);
         if (l.center) o["center"] = vec(*l.center);
         lq.push_back(o);
     }

@@ -230,6 +230,10 @@ TEST(SceneJson, ApicAndRotatingLiquidsParseSeedAndRoundTrip) {
     EXPECT_DOUBLE_EQ(v.z, 0.0);
     const std::string once = io::scene_to_json(s);
     EXPECT_NE(once.find("\"transfer\": \"apic\""), std::string::npos) << once;
+    // A liquid without a rotation writes no angular_velocity: resolved scenes, and so the keys
+    // of checkpoints written before the key existed, stay what they were.
+    const std::string plain = io::scene_to_json(io::parse_scene(kGood, "x.json"));
+    EXPECT_EQ(plain.find("angular_velocity"), std::string::npos) << plain;
     EXPECT_EQ(io::scene_to_json(io::parse_scene(once, "scene.json")), once);
     // Seeded particles carry the rotation, and APIC particles its gradient.
     SeedParams sp;

@@ -104,21 +104,26 @@ TEST(Simulation, NoLiquidAtAllIsFine) {
 }
 
 TEST(Simulation, FastJetAndHugeStepNeitherCrashNorLoseParticles) {
-    Scene s;
-    s.resolution = {16, 16, 16};
-    s.liquids.push_back({Shape::sphere({0.3, 0.5, 0.5}, 0.15), {80.0, 30.0, -20.0}});
-    s.solver.max_substeps = 1;  // far too few for the jet: its particles are clamped
-    s.solver.runaway = RunawayPolicy::Clamp;
-    Simulation sim(s);
-    const size_t n = sim.particles().size();
-    for (int k = 0; k < 4; ++k) {
-        const FrameStats f = sim.advance_frame();
-        EXPECT_EQ(f.particles, n);
-        EXPECT_TRUE(std::isfinite(f.kinetic_energy));
-        if (k == 0) EXPECT_EQ(f.runaway, n) << "every particle of the jet is too fast at first";
+    for (const TransferKind t : {TransferKind::Flip, TransferKind::Apic}) {  // APIC: its gradients clamped too
+        Scene s;
+        s.resolution = {16, 16, 16};
+        s.liquids.push_back({Shape::sphere({0.3, 0.5, 0.5}, 0.15), {80.0, 30.0, -20.0}, {0, 0, 400.0}});
+        s.solver.transfer = t;
+        s.solver.max_substeps = 1;  // far too few for the jet: its particles are clamped
+        s.solver.runaway = RunawayPolicy::Clamp;
+        Simulation sim(s);
+        const size_t n = sim.particles().size();
+        for (int k = 0; k < 4; ++k) {
+            const FrameStats f = sim.advance_frame();
+            EXPECT_EQ(f.particles, n) << to_string(t);
+            EXPECT_TRUE(std::isfinite(f.kinetic_energy));
+            if (k == 0) {
+                EXPECT_EQ(f.runaway, n) << "every particle of the jet is too fast at first";
+            }
+        }
+        EXPECT_EQ(count_non_finite(sim.particles()), 0u);
+        EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
     }
-    EXPECT_EQ(count_non_finite(sim.particles()), 0u);
-    EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
 }
 
 TEST(Simulation, ParticleOnAWallStaysInside) {
@@ -215,15 +220,6 @@ TEST(Simulation, GuardsStopARunThatGoesWrongAndSayWhere) {
     }
 }
 
-namespace {
-/// Σ m (x - c) × v over the particles (kg m²/s).
-Vec3d particle_angular_momentum(const Particles& p, const Vec3d& c, double m) {
-    Vec3d L;
-    for (size_t i = 0; i < p.size(); ++i) L += cross(p.position(i) - c, p.velocity(i)) * m;
-    return L;
-}
-}  // namespace
-
 TEST(Simulation, ARotatingBallKeepsItsAngularMomentumWithApic) {
     // No gravity: the ball spins at half a turn per second (scenes/rotating_sphere.json); only the
     // transfers and the projection change L. APIC keeps it; FLIP's loss is reported.
@@ -234,11 +230,11 @@ TEST(Simulation, ARotatingBallKeepsItsAngularMomentumWithApic) {
         s.solver.transfer = kinds[t];
         Simulation sim(s);
         const Vec3d c(0.5, 0.5, 0.5);
-        const double L0 = particle_angular_momentum(sim.particles(), c, sim.particle_mass()).z;
+        const double L0 = angular_momentum(sim.particles(), sim.grid(), c, sim.particle_mass()).z;
         ASSERT_GT(L0, 0);
         while (sim.time() < 0.5 - 1e-9) {
             sim.advance_frame();
-            const Vec3d L = particle_angular_momentum(sim.particles(), c, sim.particle_mass());
+            const Vec3d L = angular_momentum(sim.particles(), sim.grid(), c, sim.particle_mass());
             lo[t] = std::min(lo[t], L.z / L0);
             hi[t] = std::max(hi[t], L.z / L0);
             ASSERT_TRUE(all_inside(sim.particles(), sim.grid()));
@@ -246,7 +242,7 @@ TEST(Simulation, ARotatingBallKeepsItsAngularMomentumWithApic) {
     }
     std::printf("rotating ball 32^3, 0.5 s: L(t)/L(0) in [%.4f, %.4f] APIC, [%.4f, %.4f] FLIP 0.95, [%.4f, %.4f] PIC\n",
                 lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
-    EXPECT_GE(lo[0], 0.98);
+    EXPECT_GE(lo[0], 0.98);  // the bound; docs/validation.md holds it to 1 %
     EXPECT_LE(hi[0], 1.02);  // kept, not made
     EXPECT_LT(lo[2], 0.9);   // PIC's averaging loses it
     EXPECT_LT(lo[2], lo[1]);

@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "flipsim/particles/binning.h"
 #include "flipsim/particles/seeding.h"
+#include "flipsim/sim/diagnostics.h"
 #include "flipsim/simd/simd.h"
 #include "flipsim/stages/g2p.h"
 #include "flipsim/stages/p2g.h"
@@ -30,31 +32,6 @@ Vec3d face_position(const GridSpec& g, int a, int i, int j, int k) {
     Vec3d x = g.origin + Vec3d(i + 0.5, j + 0.5, k + 0.5) * g.dx;
     x[a] -= 0.5 * g.dx;
     return x;
-}
-
-/// The particles' angular momentum about c with unit masses, APIC's affine part included:
-/// Σ_p x_p × v_p + Σ_a (D_p,a C_p,a) × e_a, D_p,a = Σ_f w_fp (x_f - x_p)(x_f - x_p)ᵀ (diagonal
-/// for the trilinear kernel: f(1 - f)dx² per axis on component a's lattice). This is what P2G
-/// hands to the grid and G2P back, exactly (Jiang et al. 2015, §5.3).
-Vec3d angular_momentum(const Particles& p, const GridSpec& g, const Vec3d& c) {
-    Vec3d L;
-    for (size_t i = 0; i < p.size(); ++i) {
-        const Vec3d x = p.position(i);
-        L += cross(x - c, p.velocity(i));
-        if (!p.affine_enabled()) continue;
-        for (int a = 0; a < 3; ++a) {
-            Vec3d Dc;
-            for (int d = 0; d < 3; ++d) {
-                const double X = (x[d] - g.origin[d]) / g.dx - (d == a ? 0.0 : 0.5);
-                const double f = X - std::floor(X);
-                Dc[d] = f * (1 - f) * g.dx * g.dx * p.affine[3 * a + d][i];
-            }
-            Vec3d e;
-            e[a] = 1;
-            L += cross(Dc, e);
-        }
-    }
-    return L;
 }
 
 void round_trip(Particles& p, const GridSpec& g, MacVelocity& vel, FaceFlags& valid) {
@@ -170,11 +147,11 @@ TEST(Apic, TransfersConserveAngularMomentumOver100RoundTrips) {
         for (const bool apic : {true, false}) {
             Particles p = start;
             p.set_affine(apic);
-            const Vec3d L0 = angular_momentum(p, g, c);
+            const Vec3d L0 = angular_momentum(p, g, c, 1.0);
             double worst = 0;
             for (int trip = 0; trip < 100; ++trip) {
                 round_trip(p, g, vel, valid);
-                worst = std::max(worst, length(angular_momentum(p, g, c) - L0) / length(L0));
+                worst = std::max(worst, length(angular_momentum(p, g, c, 1.0) - L0) / length(L0));
             }
             drift[apic] = worst;
         }
@@ -183,4 +160,16 @@ TEST(Apic, TransfersConserveAngularMomentumOver100RoundTrips) {
         EXPECT_LT(drift[1], 1e-6);
         EXPECT_GT(drift[0], 0.05);  // PIC's averaging loses the rotation's momentum
     }
+}
+
+TEST(Apic, TheGuardsSeeANonFiniteAffineVelocity) {
+    // A NaN in C would reach the grid at the next P2G; the particle guards name it there and then.
+    Particles p;
+    p.set_affine(true);
+    for (int i = 0; i < 10; ++i) p.push_back({0.1 * i, 0.2, 0.3}, {1, 0, 0});
+    EXPECT_EQ(count_non_finite(p), 0u);
+    p.affine[5][7] = std::numeric_limits<float>::quiet_NaN();
+    EXPECT_EQ(count_non_finite(p), 1u);
+    EXPECT_FALSE(particle_is_finite(p, 7));
+    EXPECT_TRUE(particle_is_finite(p, 6));
 }

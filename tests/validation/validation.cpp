@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "flipsim/sim/diagnostics.h"
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
 #include "../pressure/sphere_poisson.h"
@@ -93,26 +94,30 @@ Report hydrostatic() {
     const double h = s.liquids[0].shape.max.y;
     Simulation sim(s);
     r.columns = {"t", "max_speed"};
-    FrameStats f;
+    double fastest = 0;
+    bool finite = true;
     while (sim.time() < 2.0 - 1e-9) {
-        f = sim.advance_frame();
+        const FrameStats f = sim.advance_frame();
         r.row({f.time, f.max_speed});
+        finite = finite && std::isfinite(f.max_speed);
+        fastest = std::max(fastest, f.max_speed);
     }
-    r.check("max particle speed after 2 s", f.max_speed, "0", "≤ 1e-3", f.max_speed <= 1e-3, "m/s");
+    r.check("max particle speed over 2 s", fastest, "0", "≤ 1e-5", finite && fastest <= 1e-5, "m/s");
     // Pressure along the tank's central column (the solver keeps q/dt = p / (ρ dx) per cell).
     const SimulationState st = sim.state();
     const GridSpec& g = sim.grid();
     const double rho = s.solver.density, gacc = -s.gravity.y;
-    double worst = 0;
+    double worst = st.pressure_last.size() == g.cell_count() ? 0.0 : INFINITY;  // the warm start keeps it
     r.notes.push_back("pressure column: i = k = " + std::to_string(g.n.x / 2));
-    for (int j = 0; j < g.n.y; ++j) {
+    for (int j = 0; j < g.n.y && std::isfinite(worst); ++j) {
         const double y = g.cell_center(0, j, 0).y;
         if (y >= h) break;
         const double p = st.pressure_last[g.cell_index(g.n.x / 2, j, g.n.z / 2)] * rho * g.dx;
         const double want = rho * gacc * (h - y);
-        worst = std::max(worst, std::abs(p - want) / (rho * gacc * h));
+        const double e = std::abs(p - want) / (rho * gacc * h);
+        worst = std::isfinite(e) ? std::max(worst, e) : INFINITY;  // a NaN pressure fails
     }
-    r.check("pressure along a column: max |p - ρ g (h - y)| / (ρ g h)", worst, "0", "≤ 0.01", worst <= 0.01);
+    r.check("pressure along a column: max |p - ρ g (h - y)| / (ρ g h)", worst, "0", "≤ 1e-4", worst <= 1e-4);
     return r;
 }
 
@@ -219,12 +224,8 @@ Report rotating_sphere() {
         s.solver.transfer = kinds[q].second;
         Simulation sim(s);
         const Vec3d c = s.liquids[0].rotation_center();
-        auto L = [&] {
-            const Particles& p = sim.particles();
-            double l = 0;
-            for (size_t i = 0; i < p.size(); ++i) l += cross(p.position(i) - c, p.velocity(i)).z;
-            return l;
-        };
+        // With APIC, the part of L the affine velocities carry too (sim/diagnostics.h).
+        auto L = [&] { return angular_momentum(sim.particles(), sim.grid(), c, 1.0).z; };
         const double L0 = L();
         ts = {0.0};
         Ls[q] = {1.0};
@@ -236,8 +237,9 @@ Report rotating_sphere() {
         const double lo = *std::min_element(Ls[q].begin(), Ls[q].end());
         const double hi = *std::max_element(Ls[q].begin(), Ls[q].end());
         if (kinds[q].second == TransferKind::Apic) {
-            r.check("APIC: min L(t)/L(0) over 0.5 s", lo, "1", "≥ 0.98", lo >= 0.98);
-            r.check("APIC: max L(t)/L(0) over 0.5 s", hi, "1", "≤ 1.02", hi <= 1.02);
+            // The issue asks ≥ 0.98; held here to 1 % either way.
+            r.check("APIC: min L(t)/L(0) over 0.5 s", lo, "1", "≥ 0.99", lo >= 0.99);
+            r.check("APIC: max L(t)/L(0) over 0.5 s", hi, "1", "≤ 1.01", hi <= 1.01);
         } else {
             r.report(kinds[q].first + ": min L(t)/L(0) over 0.5 s", lo, "1");
         }
@@ -271,20 +273,38 @@ Report poisson() {
 
 Report dam_break_volume() {
     Report r("dam_break_volume", "Dam break: liquid volume over 10 s");
-    Scene s = io::load_scene_file(scene_path("dam_break.json"));
-    s.resolution = {32, 32, 32};
-    Simulation sim(s);
-    const FrameStats f0 = sim.measure();
-    r.columns = {"t", "volume_ratio", "particles"};
-    r.row({0.0, 1.0, double(f0.particles)});
-    double worst = 0;
-    while (sim.time() < 10.0 - 1e-9) {
-        const FrameStats f = sim.advance_frame();
-        const double v = f.liquid_volume / f0.liquid_volume;
-        worst = std::max(worst, std::abs(v - 1));
-        r.row({f.time, v, double(f.particles)});
+    // As users run it (the frame-end volume correction on: it steers toward the start volume, so
+    // this holds the whole mechanism), and without the correction (what the solver alone keeps,
+    // reported).
+    r.columns = {"t", "volume_ratio", "particles", "volume_ratio_uncorrected"};
+    std::vector<std::vector<double>> runs;
+    for (const bool corrected : {true, false}) {
+        Scene s = io::load_scene_file(scene_path("dam_break.json"));
+        s.resolution = {32, 32, 32};
+        s.solver.volume_correction = corrected;
+        Simulation sim(s);
+        const FrameStats f0 = sim.measure();
+        std::vector<double> v = {1.0}, n = {double(f0.particles)}, t = {0.0};
+        double worst = 0;
+        while (sim.time() < 10.0 - 1e-9) {
+            const FrameStats f = sim.advance_frame();
+            const double ratio = f.liquid_volume / f0.liquid_volume;
+            worst = std::isfinite(ratio) ? std::max(worst, std::abs(ratio - 1)) : INFINITY;
+            v.push_back(ratio);
+            n.push_back(double(f.particles));
+            t.push_back(f.time);
+        }
+        if (corrected) {
+            r.check("worst |V(t)/V(0) - 1| over 10 s (volume correction on, the default)", worst, "0", "≤ 0.01",
+                    worst <= 0.01);
+            runs = {t, v, n};
+        } else {
+            r.report("worst |V(t)/V(0) - 1| over 10 s, volume correction off", worst, "0");
+            runs.push_back(v);
+        }
     }
-    r.check("worst |V(t)/V(0) - 1| over 10 s", worst, "0", "≤ 0.01", worst <= 0.01);
+    for (size_t i = 0; i < runs[0].size(); ++i)
+        r.row({runs[0][i], runs[1][i], runs[2][i], i < runs[3].size() ? runs[3][i] : NAN});
     return r;
 }
 

@@ -19,8 +19,8 @@ struct LiquidSource {
     Vec3d velocity;
     /// A rigid rotation added to `velocity` (rad/s) about `center`, or unset about the shape's
     /// centre (box and sphere centre, a mesh's bounding-box centre, a plane's point).
-    Vec3d angular_velocity;
-    std::optional<Vec3d> center;
+    Vec3d angular_velocity{};
+    std::optional<Vec3d> center{};
 
     Vec3d rotation_center() const {
         return center ? *center : (shape.kind == ShapeKind::Plane ? shape.point : shape.center);

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/geometry/transform.h"  // cross
 
 namespace flipsim {
 
@@ -18,6 +19,29 @@ double max_speed(const Particles& p) {
         const double x = p.vx[i], y = p.vy[i], z = p.vz[i];
         return x * x + y * y + z * z;
     }));
+}
+
+Vec3d angular_momentum(const Particles& p, const GridSpec& g, const Vec3d& c, double m) {
+    // Per component in fixed chunks, so the sum does not depend on the thread count.
+    Vec3d L;
+    for (int k = 0; k < 3; ++k)
+        L[k] = m * parallel_sum(p.size(), [&](size_t i) {
+            const Vec3d x = p.position(i);
+            Vec3d l = cross(x - c, p.velocity(i));
+            if (p.affine_enabled())
+                for (int a = 0; a < 3; ++a) {
+                    Vec3d Dc, e;
+                    for (int d = 0; d < 3; ++d) {
+                        const double X = (x[d] - g.origin[d]) / g.dx - (d == a ? 0.0 : 0.5);
+                        const double f = X - std::floor(X);
+                        Dc[d] = f * (1 - f) * g.dx * g.dx * p.affine[3 * a + d][i];
+                    }
+                    e[a] = 1;
+                    l += cross(Dc, e);
+                }
+            return l[k];
+        });
+    return L;
 }
 
 size_t count_non_finite(const Particles& p) {

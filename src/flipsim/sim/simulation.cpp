@@ -88,6 +88,9 @@ bool slow_down(Particles& p, size_t i, double limit) {
     p.vx[i] *= k;
     p.vy[i] *= k;
     p.vz[i] *= k;
+    // APIC: the gradient that came with the blown-up velocity goes down with it.
+    if (p.affine_enabled())
+        for (std::vector<float>& c : p.affine) c[i] *= k;
     return true;
 }
 
