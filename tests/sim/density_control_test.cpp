@@ -148,6 +148,38 @@ TEST(DensityControl, ThinsAndReseedsExactlyToTheBounds) {
     EXPECT_EQ(bins.count(g.cell_index(2, 2, 2)), 4u);
 }
 
+TEST(DensityControl, ReseededApicParticlesTakeTheGridsGradient) {
+    // The same block, with APIC particles in a linear velocity field: the new particles get the
+    // field's value and gradient, the kept ones keep theirs.
+    const GridSpec g = test::grid(5, 5, 5, 0.2);
+    Particles p;
+    p.set_affine(true);
+    for (int k = 1; k <= 3; ++k)
+        for (int j = 1; j <= 3; ++j)
+            for (int i = 1; i <= 3; ++i) {
+                const int n = (i == 2 && j == 2 && k == 2) ? 1 : 8;
+                for (int q = 0; q < n; ++q) {
+                    p.push_back(g.origin + (Vec3d(i, j, k) + Vec3d(0.1 + 0.8 * (q % 5) / 4.0, 0.5, 0.1 + 0.1 * q)) * g.dx, {1, 2, 3});
+                    p.affine[4].back() = 7.0f;
+                }
+            }
+    ParticleBins bins;
+    CellLabels labels;
+    bin_and_label(p, g, bins, labels);
+    Array3<float> phi(g.n, -1.0f);
+    const MacVelocity vel = test::fill_faces(g, [](const Vec3d& x) { return Vec3d(0.5 + 2 * x.y, -1 + 3 * x.z, 0.25 - x.x); });
+    DensityControlParams prm;
+    DensityControlScratch scratch;
+    const size_t before = p.size();
+    const DensityControlStats st = control_particle_density(g, prm, bins, labels, phi, vel, p, scratch);
+    ASSERT_EQ(st.reseeded, 3u);
+    ASSERT_EQ(p.size(), before + 3);
+    const float want[9] = {0, 2, 0, 0, 0, 3, -1, 0, 0};  // ∂u_a/∂x_d of the field
+    for (size_t q = before; q < p.size(); ++q)
+        for (int c = 0; c < 9; ++c) EXPECT_NEAR(p.affine[c][q], want[c], 1e-4) << "particle " << q << ", entry " << c;
+    for (size_t q = 0; q < before; ++q) ASSERT_EQ(p.affine[4][q], 7.0f);
+}
+
 TEST(DensityControl, AHugePileIsThinnedToTheMaximumExactly) {
     const GridSpec g = test::grid(3, 3, 3, 0.1);
     Particles p;

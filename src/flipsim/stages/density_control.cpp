@@ -60,7 +60,7 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
     if (st.thinned) p.compact(s.keep);
     if (added) {
         const size_t base = p.size();
-        for (int ch = 0; ch < p.channel_count(); ++ch) p.channel(ch).resize(base + added);  // APIC: C = 0
+        for (int ch = 0; ch < p.channel_count(); ++ch) p.channel(ch).resize(base + added);
         parallel_for_each(cells, [&](size_t c) {
             const uint32_t a = s.add[c];
             if (!a) return;
@@ -76,6 +76,14 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
                 const size_t o = base + s.add_offset[c] + q;
                 p.x[o] = float(x.x); p.y[o] = float(x.y); p.z[o] = float(x.z);
                 p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
+                if (p.affine_enabled()) {  // APIC: the grid's gradient there, as G2P would give it
+                    const VelocityStencil vs = velocity_stencil(g, x);
+                    for (int a = 0; a < 3; ++a) {
+                        double grad[3];
+                        sample_component_gradient(vel[a], a, vs, grad);
+                        for (int d = 0; d < 3; ++d) p.affine[3 * a + d][o] = float(grad[d] / g.dx);
+                    }
+                }
             }
         }, 1024);
     }
