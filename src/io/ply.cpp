@@ -27,9 +27,11 @@ std::string encode_particles_ply(const Particles& p, const std::string& comment,
     const size_t head = out.size();
     out.resize(head + p.size() * size_t(props) * sizeof(float));
     char* dst = out.data() + head;
+    const float* ch[15];
+    for (int c = 0; c < props; ++c) ch[c] = p.channel(c).data();
     for (size_t i = 0; i < p.size(); ++i) {
         float v[15];
-        for (int c = 0; c < props; ++c) v[c] = p.channel(c)[i];
+        for (int c = 0; c < props; ++c) v[c] = ch[c][i];
         std::memcpy(dst + i * size_t(props) * sizeof(float), v, size_t(props) * sizeof(float));
     }
     return out;

@@ -484,7 +484,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                 const std::string p = where + "/" + std::to_string(i);
                 if (!a.is_string() || a.get<std::string>() != "affine")
                     out.fail(p, "expected one of \"affine\", got " + describe(a));
-                if (s.solver.transfer != TransferKind::Apic)
+                if (!s.solver.apic())
                     out.fail(p, "\"affine\" is APIC's velocity gradient: it needs solver.transfer \"apic\", not \"" +
                                     std::string(to_string(s.solver.transfer)) + "\"");
                 s.output.particle_affine = true;

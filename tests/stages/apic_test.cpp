@@ -28,12 +28,6 @@ struct Affine {
     double at(int a, const Vec3d& x) const { return g[a] + G[a][0] * x.x + G[a][1] * x.y + G[a][2] * x.z; }
 };
 
-Vec3d face_position(const GridSpec& g, int a, int i, int j, int k) {
-    Vec3d x = g.origin + Vec3d(i + 0.5, j + 0.5, k + 0.5) * g.dx;
-    x[a] -= 0.5 * g.dx;
-    return x;
-}
-
 void round_trip(Particles& p, const GridSpec& g, MacVelocity& vel, FaceFlags& valid) {
     ParticleBins bins;
     BinScratch scratch;
@@ -58,13 +52,7 @@ TEST(Apic, AnAffineVelocityFieldSurvivesG2PAndP2GExactly) {
                 f.g[a] = u(rng);
                 for (int d = 0; d < 3; ++d) f.G[a][d] = 3 * u(rng);  // 1/s
             }
-            MacVelocity vel(g);
-            for (int a = 0; a < 3; ++a) {
-                const Index3 n = vel[a].size();
-                for (int k = 0; k < n.z; ++k)
-                    for (int j = 0; j < n.y; ++j)
-                        for (int i = 0; i < n.x; ++i) vel[a](i, j, k) = float(f.at(a, face_position(g, a, i, j, k)));
-            }
+            MacVelocity vel = test::fill_faces(g, [&](const Vec3d& x) { return Vec3d(f.at(0, x), f.at(1, x), f.at(2, x)); });
             // A jittered blob with a free edge, and a varied jitter and count per seed, away from
             // the domain sides (where the stencils clamp).
             SeedParams sp;
@@ -101,7 +89,7 @@ TEST(Apic, AnAffineVelocityFieldSurvivesG2PAndP2GExactly) {
                         for (int i = 0; i < n.x; ++i) {
                             if (!valid[a](i, j, k)) continue;
                             ++faces;
-                            du = std::max(du, std::abs(back[a](i, j, k) - f.at(a, face_position(g, a, i, j, k))));
+                            du = std::max(du, std::abs(back[a](i, j, k) - f.at(a, g.face_center(a, i, j, k))));
                         }
             }
             EXPECT_GT(faces, 3000u);
@@ -116,7 +104,7 @@ TEST(Apic, AnAffineVelocityFieldSurvivesG2PAndP2GExactly) {
                     for (int j = 0; j < n.y; ++j)
                         for (int i = 0; i < n.x; ++i)
                             if (valid[a](i, j, k))
-                                pic = std::max(pic, std::abs(back[a](i, j, k) - f.at(a, face_position(g, a, i, j, k))));
+                                pic = std::max(pic, std::abs(back[a](i, j, k) - f.at(a, g.face_center(a, i, j, k))));
             }
             EXPECT_GT(pic, 1e3 * du);
         }

@@ -156,8 +156,7 @@ TEST(Transfer, LinearFirstLayerExtendsALinearFieldExactly) {
             for (int k = 0; k < n.z; ++k)
                 for (int j = 0; j < n.y; ++j)
                     for (int i = 0; i < n.x; ++i) {
-                        Vec3d x = Vec3d(i + 0.5, j + 0.5, k + 0.5) * g.dx;
-                        x[a] -= 0.5 * g.dx;
+                        const Vec3d x = g.face_center(a, i, j, k);
                         const bool in = length(x - Vec3d(0.8, 0.8, 0.8)) < 0.45;
                         valid[a](i, j, k) = in;
                         vel[a](i, j, k) = in ? float(field(a, x)) : 0.0f;
@@ -174,8 +173,7 @@ TEST(Transfer, LinearFirstLayerExtendsALinearFieldExactly) {
                 for (int j = 0; j < n.y; ++j)
                     for (int i = 0; i < n.x; ++i) {
                         if (before[a](i, j, k) || !valid[a](i, j, k)) continue;
-                        Vec3d x = Vec3d(i + 0.5, j + 0.5, k + 0.5) * g.dx;
-                        x[a] -= 0.5 * g.dx;
+                        const Vec3d x = g.face_center(a, i, j, k);
                         // First layer: a face beside an originally valid one.
                         bool beside = false;
                         for (int d = 0; d < 3; ++d)

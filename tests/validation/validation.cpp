@@ -341,6 +341,17 @@ double interpolate(const std::vector<double>& x, const std::vector<double>& y, d
     return y.back();
 }
 
+/// RMS of the simulated y(x + shift) against a table's values at its x (NaN fails every bound).
+double rms_against(const std::vector<MMPoint>& table, const std::vector<double>& x, const std::vector<double>& y,
+                   double shift = 0) {
+    double e2 = 0;
+    for (const MMPoint& m : table) {
+        const double v = interpolate(x, y, m.t - shift);
+        e2 += (v - m.v) * (v - m.v);
+    }
+    return std::sqrt(e2 / double(table.size()));
+}
+
 Report column_collapse() {
     Report r("column_collapse", "Collapse of a liquid column against Martin & Moyce (1952)");
     const double a = 0.05715, gacc = 9.81;  // their 2¼ in column
@@ -373,26 +384,13 @@ Report column_collapse() {
             r.row({double(n2), T.back(), Z.back(), tau.back(), H.back()});
         }
         const double shift = 0.25;
-        auto front_error = [&](double dT) {  // RMS of Z at the table's times, simulated T + dT
-            double e2 = 0;
-            const auto& table = n2 == 1 ? kFront1 : kFront2;
-            for (const MMPoint& m : table) {
-                const double z = interpolate(T, Z, m.t - dT);
-                e2 += (z - m.v) * (z - m.v);
-            }
-            return std::sqrt(e2 / double(table.size()));
-        };
-        double h2 = 0;
-        const auto& ht = n2 == 1 ? kHeight1 : kHeight2;
-        for (const MMPoint& m : ht) {
-            const double hh = interpolate(tau, H, m.t);
-            h2 += (hh - m.v) * (hh - m.v);
-        }
-        const double herr = std::sqrt(h2 / double(ht.size()));
+        const auto& front = n2 == 1 ? kFront1 : kFront2;
+        const double front_shifted = rms_against(front, T, Z, shift);
+        const double herr = rms_against(n2 == 1 ? kHeight1 : kHeight2, tau, H);
         const std::string tag = "n² = " + std::to_string(n2) + ": ";
-        r.report(tag + "front, RMS error in Z, no time shift", front_error(0), "0");
-        r.check(tag + "front, RMS error in Z, T shifted by " + num(shift, "%.3g"), front_error(shift), "0", "≤ 0.15",
-                front_error(shift) <= 0.15);
+        r.report(tag + "front, RMS error in Z, no time shift", rms_against(front, T, Z), "0");
+        r.check(tag + "front, RMS error in Z, T shifted by " + num(shift, "%.3g"), front_shifted, "0", "≤ 0.15",
+                front_shifted <= 0.15);
         r.check(tag + "height at the wall, RMS error in H", herr, "0", "≤ 0.05", herr <= 0.05);
     }
     r.notes.push_back("front: max x of the particles; height: max y of the particles within one cell of the wall");

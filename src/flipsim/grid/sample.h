@@ -101,18 +101,29 @@ inline VelocityStencil velocity_stencil(const GridSpec& g, const Vec3d& p) {
     return s;
 }
 
-/// Trilinear value of component c (its array `a`) from a velocity stencil; bitwise the same as
-/// sample_at with make_stencil.
-inline double sample_component(const Array3<float>& a, int c, const VelocityStencil& s) {
+/// Component c's eight stencil corners in its array `a` (the first, and the strides to the
+/// others along x, y, z) and fractions: what sample_component and its gradient read.
+struct ComponentCorners {
+    const float* p0;
+    size_t di, dj, dk;
+    double fx, fy, fz;
+};
+inline ComponentCorners component_corners(const Array3<float>& a, int c, const VelocityStencil& s) {
     const AxisStencil& X = c == 0 ? s.face[0] : s.centre[0];
     const AxisStencil& Y = c == 1 ? s.face[1] : s.centre[1];
     const AxisStencil& Z = c == 2 ? s.face[2] : s.centre[2];
     const Index3 n = a.size();
     const size_t sy = size_t(n.x), sz = size_t(n.x) * size_t(n.y);
-    const float* p0 = a.data() + size_t(X.base) + sy * size_t(Y.base) + sz * size_t(Z.base);
-    const size_t di = size_t(X.step), dj = sy * size_t(Y.step), dk = sz * size_t(Z.step);
-    auto lerp = [](double x0, double x1, double t) { return x0 + (x1 - x0) * t; };
-    const double fx = X.frac, fy = Y.frac, fz = Z.frac;
+    return {a.data() + size_t(X.base) + sy * size_t(Y.base) + sz * size_t(Z.base),
+            size_t(X.step), sy * size_t(Y.step), sz * size_t(Z.step), X.frac, Y.frac, Z.frac};
+}
+inline double stencil_lerp(double x0, double x1, double t) { return x0 + (x1 - x0) * t; }
+
+/// Trilinear value of component c (its array `a`) from a velocity stencil; bitwise the same as
+/// sample_at with make_stencil.
+inline double sample_component(const Array3<float>& a, int c, const VelocityStencil& s) {
+    const auto [p0, di, dj, dk, fx, fy, fz] = component_corners(a, c, s);
+    const auto lerp = stencil_lerp;
     const double c00 = lerp(p0[0], p0[di], fx);
     const double c10 = lerp(p0[dj], p0[dj + di], fx);
     const double c01 = lerp(p0[dk], p0[dk + di], fx);
@@ -123,15 +134,8 @@ inline double sample_component(const Array3<float>& a, int c, const VelocitySten
 /// sample_component and its gradient (per grid unit: multiply by 1/dx), the exact derivative of
 /// the trilinear interpolant (0 along an axis of one sample). APIC's G2P (stages/g2p.h).
 inline double sample_component_gradient(const Array3<float>& a, int c, const VelocityStencil& s, double grad[3]) {
-    const AxisStencil& X = c == 0 ? s.face[0] : s.centre[0];
-    const AxisStencil& Y = c == 1 ? s.face[1] : s.centre[1];
-    const AxisStencil& Z = c == 2 ? s.face[2] : s.centre[2];
-    const Index3 n = a.size();
-    const size_t sy = size_t(n.x), sz = size_t(n.x) * size_t(n.y);
-    const float* p0 = a.data() + size_t(X.base) + sy * size_t(Y.base) + sz * size_t(Z.base);
-    const size_t di = size_t(X.step), dj = sy * size_t(Y.step), dk = sz * size_t(Z.step);
-    auto lerp = [](double x0, double x1, double t) { return x0 + (x1 - x0) * t; };
-    const double fx = X.frac, fy = Y.frac, fz = Z.frac;
+    const auto [p0, di, dj, dk, fx, fy, fz] = component_corners(a, c, s);
+    const auto lerp = stencil_lerp;
     const double p000 = p0[0], p100 = p0[di], p010 = p0[dj], p110 = p0[dj + di];
     const double p001 = p0[dk], p101 = p0[dk + di], p011 = p0[dj + dk], p111 = p0[dj + dk + di];
     const double c00 = lerp(p000, p100, fx), c10 = lerp(p010, p110, fx);
@@ -141,17 +145,6 @@ inline double sample_component_gradient(const Array3<float>& a, int c, const Vel
     grad[1] = lerp(c10 - c00, c11 - c01, fz);
     grad[2] = e1 - e0;
     return lerp(e0, e1, fz);
-}
-
-/// Both fields at p with one stencil (they share the layout): G2P's new and old velocities.
-/// Bitwise the same as two sample_velocity calls.
-inline void sample_velocity_pair(const MacVelocity& a, const MacVelocity& b, const GridSpec& g, const Vec3d& p,
-                          Vec3d& va, Vec3d& vb) {
-    const VelocityStencil s = velocity_stencil(g, p);
-    for (int c = 0; c < 3; ++c) {
-        va[c] = sample_component(a[c], c, s);
-        vb[c] = sample_component(b[c], c, s);
-    }
 }
 
 inline Vec3d sample_velocity(const MacVelocity& vel, const GridSpec& g, const Vec3d& p) {

@@ -64,21 +64,6 @@ struct P2GTile {
     }
 };
 
-/// Adds one particle's trilinear weights (fractions fr per axis) and weighted velocity v to the
-/// 2x2 rows at a corner: the scalar reference's arithmetic, which the kernels match bit for bit.
-inline void add_rows_scalar(const P2GTile& t, int a, float* corner, const float fr[3], float v) {
-    const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
-    for (int dk = 0; dk < 2; ++dk)
-        for (int dj = 0; dj < 2; ++dj) {
-            float* r = t.row(a, corner, dj, dk);
-            const float wyz = wy[dj] * wz[dk];
-            const float w0 = wx0 * wyz, w1 = wx1 * wyz;
-            r[0] += w0 * v;
-            r[1] += w0;
-            r[2] += w1 * v;
-            r[3] += w1;
-        }
-}
 /// APIC's rows: the particle adds w·(v + C_a·(x_f - x_p)) instead of w·v. With g = dx·C_a (per
 /// grid unit) that value is linear in the corner offsets: at the lower x face of row (dj, dk)
 /// base = (v0 + g_y·dj) + g_z·dk with v0 = v - g·fr, at the upper one base + g_x. Computed in this
@@ -88,24 +73,28 @@ inline void affine_row_values(float v, const float g[3], const float fr[3], int 
     lo = (v0 + (dj ? g[1] : 0.0f)) + (dk ? g[2] : 0.0f);
     hi = lo + g[0];
 }
-inline void add_rows_affine_scalar(const P2GTile& t, int a, float* corner, const float fr[3], float v, const float g[3]) {
+/// Adds one particle's trilinear weights (fractions fr per axis) and weighted velocity to the
+/// 2x2 rows at a corner: v at every face, or with APIC's g (null otherwise) affine_row_values.
+/// The scalar reference's arithmetic, which the kernels match bit for bit.
+inline void add_rows_scalar(const P2GTile& t, int a, float* corner, const float fr[3], float v,
+                            const float* g = nullptr) {
     const float wx0 = 1 - fr[0], wx1 = fr[0], wy[2] = {1 - fr[1], fr[1]}, wz[2] = {1 - fr[2], fr[2]};
     for (int dk = 0; dk < 2; ++dk)
         for (int dj = 0; dj < 2; ++dj) {
             float* r = t.row(a, corner, dj, dk);
             const float wyz = wy[dj] * wz[dk];
             const float w0 = wx0 * wyz, w1 = wx1 * wyz;
-            float lo, hi;
-            affine_row_values(v, g, fr, dj, dk, lo, hi);
+            float lo = v, hi = v;
+            if (g) affine_row_values(v, g, fr, dj, dk, lo, hi);
             r[0] += w0 * lo;
             r[1] += w0;
             r[2] += w1 * hi;
             r[3] += w1;
         }
 }
-/// g = dx·C_a of particle q for component a (zero without affine channels).
+/// g = dx·C_a of particle q for component a (APIC tiles only: t.affine set).
 inline void affine_step(const P2GTile& t, int a, uint32_t q, float dx, float g[3]) {
-    for (int d = 0; d < 3; ++d) g[d] = t.affine[0] ? dx * t.affine[3 * a + d][q] : 0.0f;
+    for (int d = 0; d < 3; ++d) g[d] = dx * t.affine[3 * a + d][q];
 }
 /// Adds particles [begin, end) to the tile, in order: bitwise the scalar reference's sums.
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);

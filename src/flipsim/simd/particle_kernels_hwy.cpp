@@ -312,13 +312,9 @@ void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
                 if (!corner) continue;
                 const float v = vel[a][q0 + l];
 #if HWY_TARGET == HWY_SCALAR
-                if (t.affine[0]) {
-                    float gs[3];
-                    affine_step(t, a, uint32_t(q0 + l), t.dx, gs);
-                    add_rows_affine_scalar(t, a, corner, fr, v, gs);
-                } else {
-                    add_rows_scalar(t, a, corner, fr, v);
-                }
+                float gs[3];
+                if (t.affine[0]) affine_step(t, a, uint32_t(q0 + l), t.dx, gs);
+                add_rows_scalar(t, a, corner, fr, v, t.affine[0] ? gs : nullptr);
 #else
                 // A row's two faces, (w·v, w) each, are four adjacent floats: one 128-bit add.
                 // The same products in the same order as add_rows_scalar, so the same bits.

@@ -11,33 +11,24 @@ namespace flipsim {
 
 namespace {
 /// The FLIP/PIC blend for particle i at x: writes its new velocity and returns I(u_new) at x.
+/// Particles with affine channels (APIC) also take the gradient of I(u_new) (Jiang et al. 2015:
+/// C_a = Σ_f u_f ∇w_f, which P2G spreads back as v + C_a·(x_f - x_p)).
 inline Vec3d transfer_particle(const MacVelocity& vnew, const MacVelocity& vold, double flip_ratio,
                                const GridSpec& g, Particles& p, size_t i, const Vec3d& x) {
-    if (p.affine_enabled()) {
-        // APIC (Jiang et al. 2015): the particle keeps the grid's velocity and its gradient,
-        // C_a = Σ_f u_f ∇w_f, which P2G spreads back as v + C_a·(x_f - x_p).
-        const VelocityStencil s = velocity_stencil(g, x);
-        const double inv_dx = 1.0 / g.dx;
-        Vec3d un, v;
-        for (int c = 0; c < 3; ++c) {
+    const VelocityStencil s = velocity_stencil(g, x);
+    const bool apic = p.affine_enabled();
+    const double inv_dx = 1.0 / g.dx;
+    Vec3d un, uo;
+    for (int c = 0; c < 3; ++c) {
+        if (apic) {
             double grad[3];
             un[c] = sample_component_gradient(vnew[c], c, s, grad);
             for (int d = 0; d < 3; ++d) p.affine[3 * c + d][i] = float(grad[d] * inv_dx);
+        } else {
+            un[c] = sample_component(vnew[c], c, s);
         }
-        v = un * (1.0 - flip_ratio);
-        if (flip_ratio > 0.0) {
-            Vec3d uo;
-            for (int c = 0; c < 3; ++c) uo[c] = sample_component(vold[c], c, s);
-            v += (p.velocity(i) + un - uo) * flip_ratio;
-        }
-        p.vx[i] = float(v.x);
-        p.vy[i] = float(v.y);
-        p.vz[i] = float(v.z);
-        return un;
+        if (flip_ratio > 0.0) uo[c] = sample_component(vold[c], c, s);
     }
-    Vec3d un, uo;
-    if (flip_ratio > 0.0) sample_velocity_pair(vnew, vold, g, x, un, uo);
-    else un = sample_velocity(vnew, g, x);
     Vec3d v = un * (1.0 - flip_ratio);
     if (flip_ratio > 0.0) v += (p.velocity(i) + un - uo) * flip_ratio;
     p.vx[i] = float(v.x);

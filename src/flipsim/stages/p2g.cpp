@@ -49,13 +49,9 @@ void scatter_scalar(const simd::P2GTile& t, uint32_t b, uint32_t e) {
             }
             float* corner = t.corner(a, bi);
             if (!corner) continue;
-            if (t.affine[0]) {
-                float gs[3];
-                simd::affine_step(t, a, q, t.dx, gs);
-                simd::add_rows_affine_scalar(t, a, corner, fr, vq[a], gs);
-            } else {
-                simd::add_rows_scalar(t, a, corner, fr, vq[a]);
-            }
+            float gs[3];
+            if (t.affine[0]) simd::affine_step(t, a, q, t.dx, gs);
+            simd::add_rows_scalar(t, a, corner, fr, vq[a], t.affine[0] ? gs : nullptr);
         }
     }
 }
