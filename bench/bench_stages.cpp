@@ -93,6 +93,22 @@ static void BM_AdvectRK2(benchmark::State& st) {
 }
 BENCHMARK(BM_AdvectRK2)->Arg(64)->Unit(benchmark::kMillisecond);
 
+// The substep's fused G2P and RK2 advection (FLIP 0.95, start positions kept), from the same
+// particles every iteration.
+static void BM_G2PAdvect(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    const Particles p0 = sim.particles();
+    Particles p = p0, start;
+    for (auto _ : st) {
+        st.PauseTiming();
+        p = p0;
+        st.ResumeTiming();
+        grid_to_particles_and_advect(sim.velocity(), sim.velocity(), 0.95, 1.0 / 200, AdvectionScheme::RK2,
+                                     sim.grid(), p, &start);
+    }
+}
+BENCHMARK(BM_G2PAdvect)->Arg(64)->Unit(benchmark::kMillisecond);
+
 // One multigrid V-cycle (the MGPCG preconditioner) on the substep's pressure system, and
 // building its hierarchy, which MGPCG does once per solve.
 static void BM_VCycle(benchmark::State& st) {

@@ -76,28 +76,59 @@ HWY_INLINE Corners corners(DI di, const FaceArray& arr, int c, const Stencils& s
 
 HWY_INLINE VF lerp(VF a, VF b, VF t) { return hn::MulAdd(hn::Sub(b, a), t, a); }
 
-HWY_INLINE VF trilinear(DF d, const float* data, const Corners& k) {
+/// The eight corner values of a trilinear stencil: p[4 dz + 2 dy + dx]. The two corners of an
+/// x-edge are adjacent floats (k.di = 1; 0 only on a one-sample axis).
+HWY_INLINE void gather_corners(DF d, const float* data, const Corners& k, VF p[8]) {
     const DI di;
+#if HWY_TARGET == HWY_AVX2
+    // AVX2 gathers are microcoded, about one load's worth of uops per element and more (Zen 2:
+    // the G2P stage spent 70 % of its time in them). Each x-edge is one 64-bit load per lane
+    // instead: eight loads, two inserts and two shuffles give both corners' vectors, half the
+    // loads of two gathers and far fewer uops. The values, and so every result, are the same.
+    if (k.di == 1) {
+        alignas(32) int32_t ix[8];
+        hn::Store(k.base, di, ix);
+        const float* rows[4] = {data, data + k.dj, data + k.dk, data + k.dj + k.dk};
+        for (int q = 0; q < 4; ++q) {
+            const float* r = rows[q];
+            auto pairs = [&](int l0, int l1) {
+                const __m128 lo = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(r + ix[l0]));
+                return _mm_loadh_pi(lo, reinterpret_cast<const __m64*>(r + ix[l1]));
+            };
+            // [lanes 0, 1 | lanes 4, 5] and [lanes 2, 3 | lanes 6, 7], each lane's (x, x + 1):
+            // the in-lane shuffles then put lanes 0..7 in order.
+            const __m256 g0 = _mm256_insertf128_ps(_mm256_castps128_ps256(pairs(0, 1)), pairs(4, 5), 1);
+            const __m256 g1 = _mm256_insertf128_ps(_mm256_castps128_ps256(pairs(2, 3)), pairs(6, 7), 1);
+            p[2 * q] = VF{_mm256_shuffle_ps(g0, g1, _MM_SHUFFLE(2, 0, 2, 0))};
+            p[2 * q + 1] = VF{_mm256_shuffle_ps(g0, g1, _MM_SHUFFLE(3, 1, 3, 1))};
+        }
+        return;
+    }
+#endif
     const VI i000 = k.base, i010 = hn::Add(k.base, hn::Set(di, k.dj));
     const VI i001 = hn::Add(k.base, hn::Set(di, k.dk)), i011 = hn::Add(i010, hn::Set(di, k.dk));
     const VI dx = hn::Set(di, k.di);
-    const VF c00 = lerp(hn::GatherIndex(d, data, i000), hn::GatherIndex(d, data, hn::Add(i000, dx)), k.fx);
-    const VF c10 = lerp(hn::GatherIndex(d, data, i010), hn::GatherIndex(d, data, hn::Add(i010, dx)), k.fx);
-    const VF c01 = lerp(hn::GatherIndex(d, data, i001), hn::GatherIndex(d, data, hn::Add(i001, dx)), k.fx);
-    const VF c11 = lerp(hn::GatherIndex(d, data, i011), hn::GatherIndex(d, data, hn::Add(i011, dx)), k.fx);
+    const VI at[4] = {i000, i010, i001, i011};
+    for (int q = 0; q < 4; ++q) {
+        p[2 * q] = hn::GatherIndex(d, data, at[q]);
+        p[2 * q + 1] = hn::GatherIndex(d, data, hn::Add(at[q], dx));
+    }
+}
+
+HWY_INLINE VF trilinear(DF d, const float* data, const Corners& k) {
+    VF p[8];
+    gather_corners(d, data, k, p);
+    const VF c00 = lerp(p[0], p[1], k.fx), c10 = lerp(p[2], p[3], k.fx);
+    const VF c01 = lerp(p[4], p[5], k.fx), c11 = lerp(p[6], p[7], k.fx);
     return lerp(lerp(c00, c10, k.fy), lerp(c01, c11, k.fy), k.fz);
 }
 
 /// trilinear() and its gradient per grid unit (sample_component_gradient's formulas).
 HWY_INLINE VF trilinear_gradient(DF d, const float* data, const Corners& k, VF g[3]) {
-    const DI di;
-    const VI i000 = k.base, i010 = hn::Add(k.base, hn::Set(di, k.dj));
-    const VI i001 = hn::Add(k.base, hn::Set(di, k.dk)), i011 = hn::Add(i010, hn::Set(di, k.dk));
-    const VI dx = hn::Set(di, k.di);
-    const VF p000 = hn::GatherIndex(d, data, i000), p100 = hn::GatherIndex(d, data, hn::Add(i000, dx));
-    const VF p010 = hn::GatherIndex(d, data, i010), p110 = hn::GatherIndex(d, data, hn::Add(i010, dx));
-    const VF p001 = hn::GatherIndex(d, data, i001), p101 = hn::GatherIndex(d, data, hn::Add(i001, dx));
-    const VF p011 = hn::GatherIndex(d, data, i011), p111 = hn::GatherIndex(d, data, hn::Add(i011, dx));
+    VF p[8];
+    gather_corners(d, data, k, p);
+    const VF &p000 = p[0], &p100 = p[1], &p010 = p[2], &p110 = p[3];
+    const VF &p001 = p[4], &p101 = p[5], &p011 = p[6], &p111 = p[7];
     const VF c00 = lerp(p000, p100, k.fx), c10 = lerp(p010, p110, k.fx);
     const VF c01 = lerp(p001, p101, k.fx), c11 = lerp(p011, p111, k.fx);
     const VF e0 = lerp(c00, c10, k.fy), e1 = lerp(c01, c11, k.fy);
