@@ -1,8 +1,10 @@
 // Micro-benchmarks of the hot stages on the 64^3 dam break (one substep in, so the state is real).
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <memory>
 
+#include "flipsim/core/parallel.h"
 #include "flipsim/sim/simulation.h"
 #include "flipsim/stages/advect.h"
 #include "flipsim/stages/g2p.h"
@@ -12,6 +14,9 @@
 #include "flipsim/stages/p2g.h"
 
 using namespace flipsim;
+
+// FLIPSIM_BENCH_THREADS=N runs every benchmark on N worker threads (default: all cores).
+static const ThreadLimit g_threads(std::getenv("FLIPSIM_BENCH_THREADS") ? std::atoi(std::getenv("FLIPSIM_BENCH_THREADS")) : 0);
 
 namespace {
 Simulation& state(int res) {

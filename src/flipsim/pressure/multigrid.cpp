@@ -134,8 +134,9 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
         for (int i = i0; i < i1; i += 2) x[base + i] = L.b[base + i] * L.inv_diag[base + i];
     } else {
 #if FLIPSIM_HAVE_HWY
-        // The kernel's cells need no bounds test: across the row end lies a cell of a row of
-        // the other phase (rb_sweeps), not written in this one, and its coupling is 0. It stops
+        // The kernel's cells need no bounds test: across the row end lies a cell of the next or
+        // previous row of the same slab, which only this task writes (for_slab_chunks), and
+        // its coupling is 0. It stops
         // before a partial vector; the scalar loop below does the rest.
         if (vectorized && interior && L.uniform_links)
             i0 = simd::rb_row_uniform(x, L.b.data(), L.inv_diag.data(), L.links.data(), L.link_value, base, i0, i1,
@@ -159,20 +160,56 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
     }
 }
 
+/// body(j, k, interior) for every row of the level, for a vectorized half sweep: its rows also
+/// load cells of their own colour in the rows beside them (and drop them), so no row may be
+/// written while another thread reads it. Rows go by whole k-slabs, in chunks of at least two
+/// slabs, one chunk per task; a row reads only its own slab and the two beside it. Three steps
+/// keep every slab being written away from every slab another task reads: first each chunk's
+/// inner slabs (their neighbours lie in the same chunk), then every chunk's first slab, then
+/// every last one. Nearly all the work is in the first step, one pass through memory with long
+/// runs per task. (The result is the same in any order: a half sweep reads only cells it does
+/// not write.)
+template <class F>
+void for_slab_chunks(const MultigridLevel& L, F&& body) {
+    const int nz = L.n.z, ny = L.n.y;
+    auto slab = [&](int k) {
+        for (int j = 0; j < ny; ++j) body(j, k, j > 0 && j + 1 < ny && k > 0 && k + 1 < nz);
+    };
+    // About 64k cells per chunk: coarse levels in a few tasks, the fine level in dozens.
+    const size_t slab_cells = size_t(L.n.x) * size_t(ny);
+    const int per = std::max<int>(2, int((size_t(1) << 16) / std::max<size_t>(slab_cells, 1)));
+    const int chunks = nz / per;
+    if (chunks < 2) {  // one task: the slabs in order
+        for (int k = 0; k < nz; ++k) slab(k);
+        return;
+    }
+    auto range = [&](size_t c, int& k0, int& k1) {
+        k0 = int(size_t(nz) * c / size_t(chunks));
+        k1 = int(size_t(nz) * (c + 1) / size_t(chunks));
+    };
+    parallel_for_each(size_t(chunks), [&](size_t c) {
+        int k0, k1;
+        range(c, k0, k1);
+        for (int k = k0 + 1; k + 1 < k1; ++k) slab(k);
+    }, 1);
+    parallel_for_each(size_t(chunks), [&](size_t c) {
+        int k0, k1;
+        range(c, k0, k1);
+        slab(k0);
+    }, 1);
+    parallel_for_each(size_t(chunks), [&](size_t c) {
+        int k0, k1;
+        range(c, k0, k1);
+        slab(k1 - 1);
+    }, 1);
+}
+
 /// `sweeps` red-black sweeps: 2·sweeps half sweeps of colours first, 1 - first, first, ...
-/// Each half sweep runs in two phases, the rows with j + k even and then the odd ones: a row
-/// reads only the four rows beside it, all of the other phase, so no row is read while another
-/// thread writes it, even by the vectorized rows' loads of cells they then drop. (The result
-/// is the same in any row order: a half sweep reads only cells it does not write.) (A
-/// wavefront through the k-slabs, one pass through memory for all half sweeps, was tried:
-/// bitwise the same but slower here, its many small parallel steps costing more than the
-/// memory traffic it saves.)
+/// Scalar half sweeps read only the other colour, so their rows may run in any order at once;
+/// vectorized ones go by slabs (for_slab_chunks). (Two earlier schedules were slower: rows in
+/// two phases by the parity of j + k, each a pass through all of memory, and a wavefront
+/// through the k-slabs, whose many small parallel steps cost more than the traffic it saved.)
 void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
-    // Measured at 128³ (2 threads): on the 2M-cell level 0 the kernel's half sweeps take 2.4
-    // instead of 3.0 ms; on the 262k-cell level 1 the second phase's start-up costs more than
-    // the kernel saves (0.57 against 0.38 ms), so smaller levels stay scalar. The sweep is
-    // bound by the latency of its short row spans (the hot spots are the loads), not by its
-    // arithmetic.
     const bool vectorized = simd_enabled() && L.n.count() >= kVectorSweepCells;
     for (int st = 0; st < 2 * sweeps; ++st) {
         const int color = first ^ (st & 1);
@@ -183,10 +220,7 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
             });
             continue;
         }
-        for (int phase = 0; phase < 2; ++phase)
-            for_level_rows(L, [&](int j, int k, size_t, bool interior) {
-                if (((j + k) & 1) == phase) color_row(L, j, k, interior, color, false, true);
-            });
+        for_slab_chunks(L, [&](int j, int k, bool interior) { color_row(L, j, k, interior, color, false, true); });
     }
 }
 }  // namespace
@@ -420,11 +454,11 @@ void MultigridPreconditioner::vcycle(size_t l) {
     // Prolong (trilinear) and add. A fine centre sits at idx/2 - 1/4 in coarse index space: the
     // lower coarse neighbour is idx/2 - 1 (weight ¼) for even idx, idx/2 (weight ¾) for odd.
     // Coarse cells outside the grid count as 0.
-    auto lower = [](int idx, int nc, int& lo, float w[2]) {
+    auto lower = [](int idx, int nc, int& lo, float wts[2]) {
         lo = (idx % 2 == 0) ? idx / 2 - 1 : idx / 2;
         const float wlo = (idx % 2 == 0) ? 0.25f : 0.75f;
-        w[0] = lo >= 0 ? wlo : 0.0f;
-        w[1] = lo + 1 < nc ? 1.0f - wlo : 0.0f;
+        wts[0] = lo >= 0 ? wlo : 0.0f;
+        wts[1] = lo + 1 < nc ? 1.0f - wlo : 0.0f;
     };
     for_level_rows(L, [&](int j, int k, size_t row, bool) {
         int J0, K0;

@@ -431,7 +431,7 @@ int RbRowUniform(float* x, const float* b, const float* inv_diag, const uint8_t*
     const auto even = hn::RebindMask(d, hn::Eq(hn::And(hn::Iota(di, 0), one), hn::Zero(di)));
     if (N == 1) return i0;  // one lane: all scalar
     // Whole vectors only, so no lane reads past the row: the +1 neighbour of the last lane is
-    // at most the first cell of the next row, which is of the other phase.
+    // at most the first cell of the next row, in the same slab (see multigrid.cpp's schedule).
     size_t i = size_t(i0);
     for (; i + N <= size_t(i1); i += N) {
         const size_t c = base + i;
