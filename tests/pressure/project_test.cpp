@@ -249,33 +249,49 @@ TEST(Multigrid, ProjectionWithMgpcgIsDivergenceFreeAndDeterministic) {
     }
 }
 
-// The vectorized red-black half sweeps (simd/, on levels of at least 2^19 cells) against the
-// scalar ones: the same products in the same order, so the same projection bit for bit.
+// The vectorized red-black half sweeps (simd/, on a fine level of at least 2^19 cells, stored
+// colour-split) against the scalar ones in natural order: the same products in the same order,
+// so the same projection bit for bit.
 TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
     const bool was = simd_enabled();
     set_simd_enabled(true);
     if (!simd_enabled()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
-    const Problem p = random_ball(82);  // 551,368 cells: level 0 takes the vectorized sweep
-    MacVelocity ref = p.vel, vec = p.vel;
-    ProjectParams pp = params(1e-6);
-    pp.solver = PressureSolverKind::Mgpcg;  // the smoother is the multigrid's
-    ProjectScratch s1;
-    set_simd_enabled(false);
-    const ProjectStats a = project(p.labels, p.phi, p.weights, p.g, pp, s1, ref);
-    EXPECT_TRUE(a.converged);
-    EXPECT_GE(s1.multigrid.levels(), 3u);
-    const std::vector<std::string> targets = simd_targets();
-    for (size_t k = 0; k < targets.size(); ++k) {  // every instruction set this processor runs
-        SCOPED_TRACE("instruction set " + targets[k]);
-        select_simd_target(int(k));
-        set_simd_enabled(true);
-        MacVelocity v = vec;
-        ProjectScratch s2;
-        const ProjectStats b = project(p.labels, p.phi, p.weights, p.g, pp, s2, v);
-        EXPECT_EQ(a.iterations, b.iterations);
-        for (int c = 0; c < 3; ++c)
-            for (size_t f = 0; f < ref[c].count(); ++f) ASSERT_EQ(ref[c][f], v[c][f]) << "component " << c << ", face " << f;
+    // 82³ = 551,368 and 83³ = 571,787 cells: level 0 takes the vectorized sweep; an odd row
+    // length leaves a padding slot in one colour's rows.
+    for (int n : {82, 83}) {
+        SCOPED_TRACE("n = " + std::to_string(n));
+        const Problem p = random_ball(n);
+        MacVelocity ref = p.vel;
+        ProjectParams pp = params(1e-6);
+        pp.solver = PressureSolverKind::Mgpcg;  // the smoother is the multigrid's
+        ProjectScratch s1;
+        set_simd_enabled(false);
+        const ProjectStats a = project(p.labels, p.phi, p.weights, p.g, pp, s1, ref);
+        EXPECT_TRUE(a.converged);
+        EXPECT_GE(s1.multigrid.levels(), 3u);
+        EXPECT_FALSE(s1.multigrid.colour_split());  // the scalar reference: natural order
+        auto check = [&](const char* what) {
+            SCOPED_TRACE(what);
+            set_simd_enabled(true);
+            MacVelocity v = p.vel;
+            ProjectScratch s2;
+            const ProjectStats b = project(p.labels, p.phi, p.weights, p.g, pp, s2, v);
+            EXPECT_TRUE(s2.multigrid.colour_split());  // the vectorized sweeps run on colour-split storage
+            EXPECT_EQ(a.iterations, b.iterations);
+            for (int c = 0; c < 3; ++c)
+                for (size_t f = 0; f < ref[c].count(); ++f)
+                    ASSERT_EQ(ref[c][f], v[c][f]) << "component " << c << ", face " << f;
+        };
+        const std::vector<std::string> targets = simd_targets();
+        for (size_t k = 0; k < targets.size(); ++k) {  // every instruction set this processor runs
+            select_simd_target(int(k));
+            check(("instruction set " + targets[k]).c_str());
+        }
+        select_simd_target(-1);
+        for (int threads : {1, 3}) {
+            ThreadLimit limit(threads);
+            check((std::to_string(threads) + " threads").c_str());
+        }
     }
-    select_simd_target(-1);
     set_simd_enabled(was);
 }

@@ -11,6 +11,11 @@
 namespace flipsim {
 
 namespace {
+template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
+    v.resize(n);
+    parallel_for_each(n, [&](size_t c) { v[c] = value; }, 16384);
+}
+
 /// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
 /// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
 /// depend only on the level's size, never on the thread count.
@@ -93,10 +98,60 @@ inline void dispatch(bool interior, bool uniform, F&& f) {
     }
 }
 
+/// Colour-split levels (MultigridLevel::split). The slot of cell (i, j, k) in row `row`.
+inline size_t split_slot(const MultigridLevel& L, int i, int j, int k, size_t row) {
+    return size_t((i + j + k) & 1) * L.half + row * L.hx + size_t(i >> 1);
+}
+/// x at natural cell index c (any cell in memory): for the stencils that reach across a row end.
+inline float split_value(const MultigridLevel& L, size_t c) {
+    const size_t row = c / size_t(L.n.x);
+    const int i = int(c % size_t(L.n.x)), j = int(row % size_t(L.n.y)), k = int(row / size_t(L.n.y));
+    return L.x[split_slot(L, i, j, k, row)];
+}
+/// off_diagonal() on a split level for cell i of colour slot `own` in row `row`: the same
+/// terms in the same order. An interior row's row-end cells (Interior, used by the residual)
+/// read the wrapped cells off_diagonal reads, through split_value.
+template <bool Interior>
+inline float split_off_diagonal(const MultigridLevel& L, size_t own, size_t row, int i, int j, int k) {
+    const uint8_t l = L.links6[own];
+    const float v = L.link_value;
+    const float cp[6] = {(l & 1) ? v : 0.0f, (l & 2) ? v : 0.0f, (l & 4) ? v : 0.0f,
+                         (l & 8) ? v : 0.0f, (l & 16) ? v : 0.0f, (l & 32) ? v : 0.0f};
+    const int other = 1 - ((i + j + k) & 1);
+    const float* xo = L.x.data() + size_t(other) * L.half + row * L.hx;  // the other colour, this row
+    const size_t m = size_t(i >> 1), p = size_t(i & 1);
+    const size_t hy = L.hx, hz = L.hx * size_t(L.n.y);
+    if constexpr (Interior) {
+        const size_t c = row * size_t(L.n.x) + size_t(i);
+        const float xp = i + 1 < L.n.x ? xo[m + p] : split_value(L, c + 1);
+        const float xm = i > 0 ? xo[m + p - 1] : split_value(L, c - 1);
+        return cp[0] * xp + cp[1] * xm + cp[2] * xo[m + hy] + cp[3] * xo[m - hy] + cp[4] * xo[m + hz] +
+               cp[5] * xo[m - hz];
+    } else {
+        float s = 0.0f;
+        if (i + 1 < L.n.x) s += cp[0] * xo[m + p];
+        if (i > 0) s += cp[1] * xo[m + p - 1];
+        if (j + 1 < L.n.y) s += cp[2] * xo[m + hy];
+        if (j > 0) s += cp[3] * xo[m - hy];
+        if (k + 1 < L.n.z) s += cp[4] * xo[m + hz];
+        if (k > 0) s += cp[5] * xo[m - hz];
+        return s;
+    }
+}
+
 /// r = b - A x on one level.
 void residual(const MultigridLevel& L, const std::vector<float>& x, std::vector<float>& r) {
     for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
         const size_t base = size_t(L.n.x) * row;
+        if (L.split) {  // apply_row's terms in its order; r in natural order
+            for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
+                const size_t q = split_slot(L, i, j, k, row);
+                const float off = interior ? split_off_diagonal<true>(L, q, row, i, j, k)
+                                           : split_off_diagonal<false>(L, q, row, i, j, k);
+                r[base + i] = L.b[q] - (L.diag[q] * x[q] + off);
+            }
+            return;
+        }
         dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
             for (int i = L.row_begin[row]; i < L.row_end[row]; ++i)
                 r[base + i] = L.b[base + i] - apply_row<I, U>(L, x.data(), base + i, i, j, k);
@@ -121,9 +176,8 @@ void jacobi_sweep(const MultigridLevel& L, float w, const std::vector<float>& x,
 /// place: each reads only the other colour, so the result does not depend on the order or the
 /// thread count. `from_zero`: the first red half sweep from x = 0, x = b / A_ii (the
 /// neighbours are all 0), so x needs no clearing first; the black half sweep that follows
-/// overwrites the rest. `vectorized`: interior rows of uniform levels take the SIMD kernel,
-/// which computes both colours and stores one (bitwise the same values).
-inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color, bool from_zero, bool vectorized) {
+/// overwrites the rest.
+inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color, bool from_zero) {
     float* x = L.x.data();
     const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
     const size_t base = size_t(L.n.x) * row;
@@ -132,96 +186,121 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
     const int i1 = L.row_end[row];
     if (from_zero) {
         for (int i = i0; i < i1; i += 2) x[base + i] = L.b[base + i] * L.inv_diag[base + i];
-    } else {
+        return;
+    }
+    dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
+        for (int i = i0; i < i1; i += 2) {
+            const size_t c = base + size_t(i);
+            // The row's first and last cells take the bounds-tested stencil even in an interior
+            // row: across the row end lies a cell of the same colour in another row, which this
+            // half sweep may be writing (its coupling is 0, but the read would still race).
+            if (I && (i == 0 || i + 1 == L.n.x))
+                x[c] = (L.b[c] - off_diagonal<false, U>(L, x, c, i, j, k)) * L.inv_diag[c];
+            else
+                x[c] = (L.b[c] - off_diagonal<I, U>(L, x, c, i, j, k)) * L.inv_diag[c];
+        }
+    });
+}
+
+/// color_row() on a split level: bitwise the same values. It writes one colour's array and
+/// reads only the other's, so rows run in any order at once; interior rows take the SIMD
+/// kernel between their row-end cells.
+inline void split_color_row(MultigridLevel& L, int j, int k, bool interior, int color, bool from_zero) {
+    const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
+    int i = L.row_begin[row];
+    if (((i + j + k) & 1) != color) ++i;
+    const int i1 = L.row_end[row];
+    if (i >= i1) return;
+    const size_t rb = row * L.hx, at = size_t(color) * L.half + rb;
+    float* own = L.x.data() + at;
+    const float* b = L.b.data() + at;
+    const float* inv = L.inv_diag.data() + at;
+    if (from_zero) {
+        for (; i < i1; i += 2) own[i >> 1] = b[i >> 1] * inv[i >> 1];
+        return;
+    }
+    auto bounded = [&](int ic) {
+        const size_t m = size_t(ic >> 1);
+        own[m] = (b[m] - split_off_diagonal<false>(L, at + m, row, ic, j, k)) * inv[m];
+    };
+    if (!interior) {
+        for (; i < i1; i += 2) bounded(i);
+        return;
+    }
+    if (i == 0) {
+        bounded(0);
+        i = 2;
+    }
+    const int inner_end = std::min(i1, L.n.x - 1);  // cells below it have both x neighbours in the row
 #if FLIPSIM_HAVE_HWY
-        // The kernel's cells need no bounds test: across the row end lies a cell of the next or
-        // previous row of the same slab, which only this task writes (for_slab_chunks), and
-        // its coupling is 0. It stops
-        // before a partial vector; the scalar loop below does the rest.
-        if (vectorized && interior && L.uniform_links)
-            i0 = simd::rb_row_uniform(x, L.b.data(), L.inv_diag.data(), L.links.data(), L.link_value, base, i0, i1,
-                                      size_t(L.n.x), size_t(L.n.x) * size_t(L.n.y));
-#else
-        (void)vectorized;
+    if (simd_enabled() && i < inner_end) {
+        const size_t p = size_t(i & 1), m0 = size_t(i >> 1), m1 = m0 + size_t(inner_end - i + 1) / 2;
+        const size_t m = size_t(simd::rb_row_split(own, L.x.data() + size_t(1 - color) * L.half + rb, b, inv,
+                                                   L.links6.data() + at, L.link_value, m0, m1, p, L.hx,
+                                                   L.hx * size_t(L.n.y)));
+        i = int(2 * m + p);
+    }
 #endif
-        dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {
-            for (int i = i0; i < i1; i += 2) {
-                const size_t c = base + size_t(i);
-                // The row's first and last cells take the bounds-tested stencil even in an
-                // interior row: across the row end lies a cell of the same colour in another
-                // row, which this half sweep may be writing (its coupling is 0, but the read
-                // would still race).
-                if (I && (i == 0 || i + 1 == L.n.x))
-                    x[c] = (L.b[c] - off_diagonal<false, U>(L, x, c, i, j, k)) * L.inv_diag[c];
-                else
-                    x[c] = (L.b[c] - off_diagonal<I, U>(L, x, c, i, j, k)) * L.inv_diag[c];
-            }
+    for (; i < inner_end; i += 2) {
+        const size_t m = size_t(i >> 1);
+        own[m] = (b[m] - split_off_diagonal<true>(L, at + m, row, i, j, k)) * inv[m];
+    }
+    for (; i < i1; i += 2) bounded(i);
+}
+
+/// `sweeps` red-black sweeps: 2·sweeps half sweeps of colours first, 1 - first, first, ...
+/// A half sweep reads only cells it does not write, so its rows run in any order at once and
+/// the result does not depend on the thread count.
+void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
+    for (int st = 0; st < 2 * sweeps; ++st) {
+        const int color = first ^ (st & 1);
+        const bool zero = from_zero && st == 0;
+        for_level_rows(L, [&](int j, int k, size_t, bool interior) {
+            if (L.split) split_color_row(L, j, k, interior, color, zero);
+            else color_row(L, j, k, interior, color, zero);
         });
     }
 }
 
-/// body(j, k, interior) for every row of the level, for a vectorized half sweep: its rows also
-/// load cells of their own colour in the rows beside them (and drop them), so no row may be
-/// written while another thread reads it. Rows go by whole k-slabs, in chunks of at least two
-/// slabs, one chunk per task; a row reads only its own slab and the two beside it. Three steps
-/// keep every slab being written away from every slab another task reads: first each chunk's
-/// inner slabs (their neighbours lie in the same chunk), then every chunk's first slab, then
-/// every last one. Nearly all the work is in the first step, one pass through memory with long
-/// runs per task. (The result is the same in any order: a half sweep reads only cells it does
-/// not write.)
-template <class F>
-void for_slab_chunks(const MultigridLevel& L, F&& body) {
-    const int nz = L.n.z, ny = L.n.y;
-    auto slab = [&](int k) {
-        for (int j = 0; j < ny; ++j) body(j, k, j > 0 && j + 1 < ny && k > 0 && k + 1 < nz);
-    };
-    // About 64k cells per chunk: coarse levels in a few tasks, the fine level in dozens.
-    const size_t slab_cells = size_t(L.n.x) * size_t(ny);
-    const int per = std::max<int>(2, int((size_t(1) << 16) / std::max<size_t>(slab_cells, 1)));
-    const int chunks = nz / per;
-    if (chunks < 2) {  // one task: the slabs in order
-        for (int k = 0; k < nz; ++k) slab(k);
-        return;
-    }
-    auto range = [&](size_t c, int& k0, int& k1) {
-        k0 = int(size_t(nz) * c / size_t(chunks));
-        k1 = int(size_t(nz) * (c + 1) / size_t(chunks));
-    };
-    parallel_for_each(size_t(chunks), [&](size_t c) {
-        int k0, k1;
-        range(c, k0, k1);
-        for (int k = k0 + 1; k + 1 < k1; ++k) slab(k);
-    }, 1);
-    parallel_for_each(size_t(chunks), [&](size_t c) {
-        int k0, k1;
-        range(c, k0, k1);
-        slab(k0);
-    }, 1);
-    parallel_for_each(size_t(chunks), [&](size_t c) {
-        int k0, k1;
-        range(c, k0, k1);
-        slab(k1 - 1);
-    }, 1);
-}
-
-/// `sweeps` red-black sweeps: 2·sweeps half sweeps of colours first, 1 - first, first, ...
-/// Scalar half sweeps read only the other colour, so their rows may run in any order at once;
-/// vectorized ones go by slabs (for_slab_chunks). (Two earlier schedules were slower: rows in
-/// two phases by the parity of j + k, each a pass through all of memory, and a wavefront
-/// through the k-slabs, whose many small parallel steps cost more than the traffic it saved.)
-void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
-    const bool vectorized = simd_enabled() && L.n.count() >= kVectorSweepCells;
-    for (int st = 0; st < 2 * sweeps; ++st) {
-        const int color = first ^ (st & 1);
-        const bool zero = from_zero && st == 0;
-        if (zero || !vectorized) {  // nothing read across rows (from zero) or all in order (scalar)
-            for_level_rows(L, [&](int j, int k, size_t, bool interior) {
-                color_row(L, j, k, interior, color, zero, false);
-            });
-            continue;
+/// Stores level 0 colour-split (MultigridLevel::split) once it is built in natural order.
+void make_split(MultigridLevel& L, const PoissonSystem& A) {
+    const Index3 n = L.n;
+    L.split = true;
+    L.hx = size_t(n.x + 1) / 2;
+    L.half = L.hx * size_t(n.y) * size_t(n.z);
+    const size_t slots = 2 * L.half;
+    // Padding slots (odd n.x) keep A_ii = 1, b = x = 0 and no links, as cells off the spans do.
+    std::vector<float> diag, inv;
+    fill_parallel(diag, slots, 1.0f);
+    fill_parallel(inv, slots, 1.0f);
+    fill_parallel(L.links6, slots, uint8_t(0));
+    const size_t sy = size_t(n.x), sz = sy * size_t(n.y);
+    const uint8_t* lk = L.links.data();
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        const size_t row = size_t(j) + size_t(n.y) * size_t(k), base = row * sy;
+        for (int i = 0; i < n.x; ++i) {
+            const size_t c = base + size_t(i), q = split_slot(L, i, j, k, row);
+            diag[q] = L.diag[c];
+            inv[q] = L.inv_diag[c];
+            const uint8_t me = lk[c];
+            uint8_t bits = uint8_t((me & 1) | ((me & 2) << 1) | ((me & 4) << 2));
+            if (i > 0 && (lk[c - 1] & 1)) bits |= 2;
+            if (j > 0 && (lk[c - sy] & 2)) bits |= 8;
+            if (k > 0 && (lk[c - sz] & 4)) bits |= 32;
+            L.links6[q] = bits;
         }
-        for_slab_chunks(L, [&](int j, int k, bool interior) { color_row(L, j, k, interior, color, false, true); });
-    }
+    });
+    L.diag.swap(diag);
+    L.inv_diag.swap(inv);
+    L.links.clear();
+    L.links.shrink_to_fit();
+    fill_parallel(L.x, slots, 0.0f);
+    fill_parallel(L.b, slots, 0.0f);
+    L.unknown_slot.resize(A.size());
+    parallel_for_each(A.size(), [&](size_t u) {
+        const size_t c = A.cell_of_unknown[u], row = c / sy;
+        L.unknown_slot[u] = uint32_t(split_slot(L, int(c % sy), int(row % size_t(n.y)), int(row / size_t(n.y)), row));
+    }, 8192);
 }
 }  // namespace
 
@@ -231,12 +310,6 @@ bool multigrid_applicable(const PoissonSystem& A) {
     return true;
 }
 
-namespace {
-template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
-    v.resize(n);
-    parallel_for_each(n, [&](size_t c) { v[c] = value; }, 16384);
-}
-}  // namespace
 
 void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParams& p) {
     // Runs once per solve, so every pass is parallel and the levels' storage is reused.
@@ -368,6 +441,17 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         if (!coarsest) fill_parallel(L.r, c, 0.0f);
         else L.r.clear();
     }
+    // Level 0 goes colour-split where its sweeps vectorize: red-black, uniform couplings and
+    // large (measured at 128³ on 2 threads, Zen 2: see docs/performance.md). The layout is
+    // chosen here, so a sweep gives the same bits whether or not it then runs the SIMD kernel.
+    MultigridLevel& L0 = levels_[0];
+    L0.split = false;
+    L0.links6.clear();
+    L0.unknown_slot.clear();
+#if FLIPSIM_HAVE_HWY
+    if (p.red_black && L0.uniform_links && levels_.size() > 1 && simd_enabled() && L0.n.count() >= kVectorSweepCells)
+        make_split(L0, A);
+#endif
 }
 
 void MultigridPreconditioner::vcycle(size_t l) {
@@ -483,7 +567,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
             const int Ia = std::max(I0, 0), Ib = std::min(I0 + 1, C.n.x - 1);
             float s = 0;
             for (int q = 0; q < 4; ++q) s += wcr[q] * (wi[0] * crow[q][Ia] + wi[1] * crow[q][Ib]);
-            L.x[c] += s;
+            L.x[L.split ? split_slot(L, i, j, k, row) : c] += s;
         }
     });
     post();
@@ -492,7 +576,8 @@ void MultigridPreconditioner::vcycle(size_t l) {
 double MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {
     MultigridLevel& L0 = levels_[0];
     // b is 0 off the unknowns since build(), and only the unknowns are written here.
-    parallel_for_each(A.size(), [&](size_t u) { L0.b[A.cell_of_unknown[u]] = float(r[u]); }, 8192);
+    const uint32_t* at = L0.split ? L0.unknown_slot.data() : A.cell_of_unknown.data();
+    parallel_for_each(A.size(), [&](size_t u) { L0.b[at[u]] = float(r[u]); }, 8192);
     vcycle(0);
     // Gather z and sum z·r in the same pass, in dot()'s chunks and order (bitwise the same).
     return parallel_reduce_chunks(
@@ -500,7 +585,7 @@ double MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const do
         [&](size_t b0, size_t e0) {
             double acc = 0.0;
             for (size_t u = b0; u < e0; ++u) {
-                z[u] = L0.x[A.cell_of_unknown[u]];
+                z[u] = L0.x[at[u]];
                 acc += z[u] * r[u];
             }
             return acc;

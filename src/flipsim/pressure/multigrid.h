@@ -36,6 +36,16 @@ struct MultigridLevel {
     /// Per x-row (j + ny·k) the first and one-past-last i holding an unknown (equal: none).
     /// Sweeps visit only these spans; cells outside hold 0 in every vector.
     std::vector<int32_t> row_begin, row_end;
+    /// Colour-split storage (the fine level when its red-black sweeps are vectorized): x, b,
+    /// diag and inv_diag hold cell (i, j, k) of colour c = (i + j + k) % 2 at
+    /// c·half + (j + ny·k)·hx + i/2, so a half sweep reads one colour's array and writes the
+    /// other's with unit-stride vectors and no masks, half the memory traffic of a sweep over
+    /// both colours. links6 (same slots) has bits +x, -x, +y, -y, +z, -z of its couplings
+    /// (uniform levels only); r, unknown and the spans stay in natural order.
+    bool split = false;
+    size_t hx = 0, half = 0;
+    std::vector<uint8_t> links6;
+    std::vector<uint32_t> unknown_slot;  ///< the slot of each of A's unknowns (split level 0)
 };
 
 struct MultigridParams {
@@ -55,6 +65,8 @@ class MultigridPreconditioner {
     /// z = V-cycle(r) on A's unknowns; returns z·r, summed in dot()'s fixed chunks.
     double apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z);
     size_t levels() const { return levels_.size(); }
+    /// Whether the fine level is stored colour-split (MultigridLevel::split).
+    bool colour_split() const { return !levels_.empty() && levels_[0].split; }
 
   private:
     void vcycle(size_t l);

@@ -104,14 +104,15 @@ void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
 void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
               double dx, const int n[3], uint32_t* out);
 
-/// One red-black Gauss-Seidel half sweep of a row of a uniform multigrid level
-/// (pressure/multigrid.cpp): cells i0, i0 + 2, ... of the row at `base`, each
-/// x = (b - Σ couplings · neighbours) / A_ii with couplings v or 0 by the link bits, in whole
-/// vectors of cells (both colours computed, this one stored) while they fit below i1. Returns
-/// the first cell it did not do (of this colour); the caller does the rest. An interior row
-/// only: all six neighbours lie in memory. Bitwise the scalar sweep (same products, same order,
-/// no FMA).
-int rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
-                   int i0, int i1, size_t sy, size_t sz);
+/// One red-black Gauss-Seidel half sweep of part of a row of a colour-split multigrid level
+/// (MultigridLevel::split): slots [m0, m1) of one colour, own[m] = (b[m] - Σ couplings ·
+/// neighbours) · inv[m], couplings v or 0 by links6's bits. Every pointer is at the row's first
+/// slot; `other` is the other colour's array, whose slots m + p and m + p - 1 are the ±x
+/// neighbours (p = the cells' parity along x), ±hy the ±y and ±hz the ±z ones. Whole vectors
+/// only; returns the first slot not done, for the caller to finish. An interior row and no
+/// row-end cell (all six neighbours in memory). Bitwise the scalar sweep (same products, same
+/// order, no FMA).
+int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
+                 size_t m0, size_t m1, size_t p, size_t hy, size_t hz);
 
 }  // namespace flipsim::simd

@@ -414,40 +414,29 @@ void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_
     }
 }
 
-int RbRowUniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
-                 int i0, int i1, size_t sy, size_t sz) {
+int RbRowSplit(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
+               size_t m0, size_t m1, size_t p, size_t hy, size_t hz) {
     const DF d;
     const DI di;
     const hn::Rebind<uint8_t, DI> d8;
     const size_t N = hn::Lanes(d);
     const VF vv = hn::Set(d, v);
-    const VI one = hn::Set(di, 1), two = hn::Set(di, 2), four = hn::Set(di, 4);
-    auto bit = [&](const uint8_t* p, VI mask) {  // v where the link bit is set, else 0
-        const VI l = hn::PromoteTo(di, hn::LoadU(d8, p));
-        return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, mask), hn::Zero(di))), vv);
+    auto cp = [&](VI l, int bit) {  // v where the link bit is set, else 0
+        return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, hn::Set(di, bit)), hn::Zero(di))), vv);
     };
-    // The cells of this colour are every other one from i0: the even lanes (one lane only:
-    // every step a cell of this colour).
-    const auto even = hn::RebindMask(d, hn::Eq(hn::And(hn::Iota(di, 0), one), hn::Zero(di)));
-    if (N == 1) return i0;  // one lane: all scalar
-    // Whole vectors only, so no lane reads past the row: the +1 neighbour of the last lane is
-    // at most the first cell of the next row, in the same slab (see multigrid.cpp's schedule).
-    size_t i = size_t(i0);
-    for (; i + N <= size_t(i1); i += N) {
-        const size_t c = base + i;
-        const VF cp0 = bit(links + c, one), cp1 = bit(links + c - 1, one);
-        const VF cp2 = bit(links + c, two), cp3 = bit(links + c - sy, two);
-        const VF cp4 = bit(links + c, four), cp5 = bit(links + c - sz, four);
-        VF s = hn::Mul(cp0, hn::LoadU(d, x + c + 1));
-        s = hn::Add(s, hn::Mul(cp1, hn::LoadU(d, x + c - 1)));
-        s = hn::Add(s, hn::Mul(cp2, hn::LoadU(d, x + c + sy)));
-        s = hn::Add(s, hn::Mul(cp3, hn::LoadU(d, x + c - sy)));
-        s = hn::Add(s, hn::Mul(cp4, hn::LoadU(d, x + c + sz)));
-        s = hn::Add(s, hn::Mul(cp5, hn::LoadU(d, x + c - sz)));
-        const VF nx = hn::Mul(hn::Sub(hn::LoadU(d, b + c), s), hn::LoadU(d, inv_diag + c));
-        hn::BlendedStore(nx, even, d, x + c);
+    size_t m = m0;
+    for (; m + N <= m1; m += N) {
+        const VI l = hn::PromoteTo(di, hn::LoadU(d8, links6 + m));
+        const float* o = other + m;
+        VF s = hn::Mul(cp(l, 1), hn::LoadU(d, o + p));
+        s = hn::Add(s, hn::Mul(cp(l, 2), hn::LoadU(d, o + p - 1)));
+        s = hn::Add(s, hn::Mul(cp(l, 4), hn::LoadU(d, o + hy)));
+        s = hn::Add(s, hn::Mul(cp(l, 8), hn::LoadU(d, o - hy)));
+        s = hn::Add(s, hn::Mul(cp(l, 16), hn::LoadU(d, o + hz)));
+        s = hn::Add(s, hn::Mul(cp(l, 32), hn::LoadU(d, o - hz)));
+        hn::StoreU(hn::Mul(hn::Sub(hn::LoadU(d, b + m), s), hn::LoadU(d, inv + m)), d, own + m);
     }
-    return int(i);
+    return int(m);
 }
 
 }  // namespace HWY_NAMESPACE
@@ -463,11 +452,11 @@ HWY_EXPORT(P2GScatter);
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }
 
 HWY_EXPORT(CellsOf);
-HWY_EXPORT(RbRowUniform);
+HWY_EXPORT(RbRowSplit);
 
-int rb_row_uniform(float* x, const float* b, const float* inv_diag, const uint8_t* links, float v, size_t base,
-                   int i0, int i1, size_t sy, size_t sz) {
-    return HWY_DYNAMIC_DISPATCH(RbRowUniform)(x, b, inv_diag, links, v, base, i0, i1, sy, sz);
+int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
+                 size_t m0, size_t m1, size_t p, size_t hy, size_t hz) {
+    return HWY_DYNAMIC_DISPATCH(RbRowSplit)(own, other, b, inv, links6, v, m0, m1, p, hy, hz);
 }
 
 void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
