@@ -144,12 +144,31 @@ void residual(const MultigridLevel& L, const std::vector<float>& x, std::vector<
     for_level_rows(L, [&](int j, int k, size_t row, bool interior) {
         const size_t base = size_t(L.n.x) * row;
         if (L.split) {  // apply_row's terms in its order; r in natural order
-            for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
+            auto cell = [&](int i) {
                 const size_t q = split_slot(L, i, j, k, row);
                 const float off = interior ? split_off_diagonal<true>(L, q, row, i, j, k)
                                            : split_off_diagonal<false>(L, q, row, i, j, k);
                 r[base + i] = L.b[q] - (L.diag[q] * x[q] + off);
+            };
+            int i = L.row_begin[row];
+            const int i1 = L.row_end[row];
+#if FLIPSIM_HAVE_HWY
+            // Whole pairs (2m, 2m + 1) of cells with both x neighbours in the row, vectorized.
+            const int first = std::max(i, 1), last = std::min(i1, L.n.x - 1);  // cells [first, last)
+            const size_t m0 = size_t(first + 1) / 2, m1 = size_t(std::max(last, 0)) / 2;
+            if (interior && simd_enabled() && m1 > m0) {
+                const size_t rb = row * L.hx, ce = size_t((j + k) & 1), co = 1 - ce;
+                auto rows = [&](size_t c) {
+                    const size_t at = c * L.half + rb;
+                    return simd::SplitRows{L.x.data() + at, L.b.data() + at, L.diag.data() + at, L.links6.data() + at};
+                };
+                for (; i < int(2 * m0); ++i) cell(i);
+                const size_t m = size_t(simd::residual_row_split(r.data() + base, rows(ce), rows(co), L.link_value, m0,
+                                                                 m1, L.hx, L.hx * size_t(L.n.y)));
+                i = int(2 * m);
             }
+#endif
+            for (; i < i1; ++i) cell(i);
             return;
         }
         dispatch(interior, L.uniform_links, [&]<bool I, bool U>() {

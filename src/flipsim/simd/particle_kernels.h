@@ -115,4 +115,15 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
 int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
                  size_t m0, size_t m1, size_t p, size_t hy, size_t hz);
 
+/// The residual r = b - A x of an interior row of a colour-split level, in natural order: the
+/// cell pairs (2m, 2m + 1) for m in [m0, m1), whole vectors of pairs; returns the first m not
+/// done. `e` names the arrays (at the row's first slot) of the colour of the row's even cells,
+/// `o` those of its odd cells. No pair may hold a row-end cell. Bitwise the scalar residual.
+struct SplitRows {
+    const float *x, *b, *diag;
+    const uint8_t* links6;
+};
+int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v, size_t m0, size_t m1, size_t hy,
+                       size_t hz);
+
 }  // namespace flipsim::simd

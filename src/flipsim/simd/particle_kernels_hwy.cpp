@@ -439,6 +439,36 @@ int RbRowSplit(float* own, const float* other, const float* b, const float* inv,
     return int(m);
 }
 
+int ResidualRowSplit(float* r, const SplitRows& e, const SplitRows& o, float v, size_t m0, size_t m1, size_t hy,
+                     size_t hz) {
+    const DF d;
+    const DI di;
+    const hn::Rebind<uint8_t, DI> d8;
+    const size_t N = hn::Lanes(d);
+    const VF vv = hn::Set(d, v);
+    auto cp = [&](VI l, int bit) {
+        return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, hn::Set(di, bit)), hn::Zero(di))), vv);
+    };
+    // b - (A_ii x + Σ couplings · neighbours) for the cells of one colour, whose ±x neighbours
+    // are the other colour's slots m + p and m + p - 1.
+    auto one = [&](const SplitRows& me, const float* other, size_t m, size_t p) {
+        const VI l = hn::PromoteTo(di, hn::LoadU(d8, me.links6 + m));
+        const float* nb = other + m;
+        VF s = hn::Mul(cp(l, 1), hn::LoadU(d, nb + p));
+        s = hn::Add(s, hn::Mul(cp(l, 2), hn::LoadU(d, nb + p - 1)));
+        s = hn::Add(s, hn::Mul(cp(l, 4), hn::LoadU(d, nb + hy)));
+        s = hn::Add(s, hn::Mul(cp(l, 8), hn::LoadU(d, nb - hy)));
+        s = hn::Add(s, hn::Mul(cp(l, 16), hn::LoadU(d, nb + hz)));
+        s = hn::Add(s, hn::Mul(cp(l, 32), hn::LoadU(d, nb - hz)));
+        const VF ax = hn::Add(hn::Mul(hn::LoadU(d, me.diag + m), hn::LoadU(d, me.x + m)), s);
+        return hn::Sub(hn::LoadU(d, me.b + m), ax);
+    };
+    size_t m = m0;
+    for (; m + N <= m1; m += N)
+        hn::StoreInterleaved2(one(e, o.x, m, 0), one(o, e.x, m, 1), d, r + 2 * m);
+    return int(m);
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace flipsim::simd
 HWY_AFTER_NAMESPACE();
@@ -453,7 +483,12 @@ void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_D
 
 HWY_EXPORT(CellsOf);
 HWY_EXPORT(RbRowSplit);
+HWY_EXPORT(ResidualRowSplit);
 
+int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v, size_t m0, size_t m1, size_t hy,
+                       size_t hz) {
+    return HWY_DYNAMIC_DISPATCH(ResidualRowSplit)(r, e, o, v, m0, m1, hy, hz);
+}
 int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
                  size_t m0, size_t m1, size_t p, size_t hy, size_t hz) {
     return HWY_DYNAMIC_DISPATCH(RbRowSplit)(own, other, b, inv, links6, v, m0, m1, p, hy, hz);
