@@ -306,6 +306,7 @@ void make_split(MultigridLevel& L, const PoissonSystem& A) {
             if (i > 0 && (lk[c - 1] & 1)) bits |= 2;
             if (j > 0 && (lk[c - sy] & 2)) bits |= 8;
             if (k > 0 && (lk[c - sz] & 4)) bits |= 32;
+            if (L.unknown[c]) bits |= 64;
             L.links6[q] = bits;
         }
     });
@@ -577,9 +578,9 @@ void MultigridPreconditioner::vcycle(size_t l) {
                 wcr[2 * dk + dj] = wj[dj] * wk[dk];
             }
         const size_t base = size_t(nf.x) * row;
-        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
+        auto cell = [&](int i) {
             const size_t c = base + size_t(i);
-            if (!L.unknown[c]) continue;
+            if (!L.unknown[c]) return;
             int I0;
             float wi[2];
             lower(i, C.n.x, I0, wi);
@@ -587,7 +588,22 @@ void MultigridPreconditioner::vcycle(size_t l) {
             float s = 0;
             for (int q = 0; q < 4; ++q) s += wcr[q] * (wi[0] * crow[q][Ia] + wi[1] * crow[q][Ib]);
             L.x[L.split ? split_slot(L, i, j, k, row) : c] += s;
+        };
+        int i = L.row_begin[row];
+        const int i1 = L.row_end[row];
+#if FLIPSIM_HAVE_HWY
+        // Split levels: whole pairs (2m, 2m + 1) whose coarse cells m - 1 .. m + 1 lie in the
+        // coarse rows, vectorized.
+        const size_t m0 = size_t(std::max(1, (i + 1) / 2)), m1 = size_t(std::max(0, std::min(i1 / 2, C.n.x - 1)));
+        if (L.split && simd_enabled() && m1 > m0) {
+            for (; i < int(2 * m0); ++i) cell(i);
+            const size_t rb = row * L.hx, ce = size_t((j + k) & 1) * L.half + rb, co = size_t(1 - ((j + k) & 1)) * L.half + rb;
+            const size_t m = size_t(simd::prolong_row_split(L.x.data() + ce, L.x.data() + co, L.links6.data() + ce,
+                                                            L.links6.data() + co, crow, wcr, m0, m1));
+            i = int(2 * m);
         }
+#endif
+        for (; i < i1; ++i) cell(i);
     });
     post();
 }

@@ -41,7 +41,8 @@ struct MultigridLevel {
     /// c·half + (j + ny·k)·hx + i/2, so a half sweep reads one colour's array and writes the
     /// other's with unit-stride vectors and no masks, half the memory traffic of a sweep over
     /// both colours. links6 (same slots) has bits +x, -x, +y, -y, +z, -z of its couplings
-    /// (uniform levels only); r, unknown and the spans stay in natural order.
+    /// (uniform levels only) and bit 6 set on unknowns; r, unknown and the spans stay in
+    /// natural order.
     bool split = false;
     size_t hx = 0, half = 0;
     std::vector<uint8_t> links6;

@@ -469,6 +469,34 @@ int ResidualRowSplit(float* r, const SplitRows& e, const SplitRows& o, float v, 
     return int(m);
 }
 
+int ProlongRowSplit(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, const float* const crow[4],
+                    const float wc[4], size_t m0, size_t m1) {
+    const DF d;
+    const DI di;
+    const hn::Rebind<uint8_t, DI> d8;
+    const size_t N = hn::Lanes(d);
+    const VF quarter = hn::Set(d, 0.25f), three = hn::Set(d, 0.75f);
+    const VI unknown = hn::Set(di, 64);
+    auto add = [&](float* x, const uint8_t* l, size_t m, VF s) {
+        const auto mask = hn::RebindMask(d, hn::Ne(hn::And(hn::PromoteTo(di, hn::LoadU(d8, l + m)), unknown), hn::Zero(di)));
+        const VF old = hn::LoadU(d, x + m);
+        hn::StoreU(hn::IfThenElse(mask, hn::Add(old, s), old), d, x + m);
+    };
+    size_t m = m0;
+    for (; m + N <= m1; m += N) {
+        VF se = hn::Zero(d), so = hn::Zero(d);
+        for (int q = 0; q < 4; ++q) {
+            const VF w = hn::Set(d, wc[q]);
+            const VF a = hn::LoadU(d, crow[q] + m - 1), b = hn::LoadU(d, crow[q] + m), c = hn::LoadU(d, crow[q] + m + 1);
+            se = hn::Add(se, hn::Mul(w, hn::Add(hn::Mul(quarter, a), hn::Mul(three, b))));
+            so = hn::Add(so, hn::Mul(w, hn::Add(hn::Mul(three, b), hn::Mul(quarter, c))));
+        }
+        add(xe, le, m, se);
+        add(xo, lo, m, so);
+    }
+    return int(m);
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace flipsim::simd
 HWY_AFTER_NAMESPACE();
@@ -484,10 +512,15 @@ void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_D
 HWY_EXPORT(CellsOf);
 HWY_EXPORT(RbRowSplit);
 HWY_EXPORT(ResidualRowSplit);
+HWY_EXPORT(ProlongRowSplit);
 
 int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v, size_t m0, size_t m1, size_t hy,
                        size_t hz) {
     return HWY_DYNAMIC_DISPATCH(ResidualRowSplit)(r, e, o, v, m0, m1, hy, hz);
+}
+int prolong_row_split(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, const float* const crow[4],
+                      const float wc[4], size_t m0, size_t m1) {
+    return HWY_DYNAMIC_DISPATCH(ProlongRowSplit)(xe, xo, le, lo, crow, wc, m0, m1);
 }
 int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
                  size_t m0, size_t m1, size_t p, size_t hy, size_t hz) {
