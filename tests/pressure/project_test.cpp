@@ -249,16 +249,16 @@ TEST(Multigrid, ProjectionWithMgpcgIsDivergenceFreeAndDeterministic) {
     }
 }
 
-// The vectorized red-black half sweeps (simd/, on a fine level of at least 2^19 cells, stored
+// The vectorized red-black half sweeps (simd/, on a fine level of at least 2^16 cells, stored
 // colour-split) against the scalar ones in natural order: the same products in the same order,
 // so the same projection bit for bit.
 TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
     const bool was = simd_enabled();
     set_simd_enabled(true);
     if (!simd_enabled()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
-    // 82³ = 551,368 and 83³ = 571,787 cells: level 0 takes the vectorized sweep; an odd row
-    // length leaves a padding slot in one colour's rows.
-    for (int n : {82, 83}) {
+    // 48³ and 49³ cells: level 0 takes the vectorized sweep; an odd row length leaves a padding
+    // slot in one colour's rows. 82³ as well, a fine level past the size of a cache.
+    for (int n : {48, 49, 82}) {
         SCOPED_TRACE("n = " + std::to_string(n));
         const Problem p = random_ball(n);
         MacVelocity ref = p.vel;

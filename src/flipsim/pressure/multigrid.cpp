@@ -19,7 +19,9 @@ template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
 /// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
 /// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
 /// depend only on the level's size, never on the thread count.
-constexpr size_t kVectorSweepCells = size_t(1) << 19;  // levels at least this large sweep vectorized
+// A fine level at least this large is stored colour-split and swept vectorized; smaller ones fit
+// in cache, where the layout's set-up would cost more than it saves.
+constexpr size_t kSplitCells = size_t(1) << 16;
 
 template <class F>
 void for_level_rows(const MultigridLevel& L, F&& body) {
@@ -462,14 +464,14 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         else L.r.clear();
     }
     // Level 0 goes colour-split where its sweeps vectorize: red-black, uniform couplings and
-    // large (measured at 128³ on 2 threads, Zen 2: see docs/performance.md). The layout is
+    // not tiny (see docs/performance.md). The layout is
     // chosen here, so a sweep gives the same bits whether or not it then runs the SIMD kernel.
     MultigridLevel& L0 = levels_[0];
     L0.split = false;
     L0.links6.clear();
     L0.unknown_slot.clear();
 #if FLIPSIM_HAVE_HWY
-    if (p.red_black && L0.uniform_links && levels_.size() > 1 && simd_enabled() && L0.n.count() >= kVectorSweepCells)
+    if (p.red_black && L0.uniform_links && levels_.size() > 1 && simd_enabled() && L0.n.count() >= kSplitCells)
         make_split(L0, A);
 #endif
 }
