@@ -108,10 +108,10 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
 /// (MultigridLevel::split): slots [m0, m1) of one colour, own[m] = (b[m] - Σ couplings ·
 /// neighbours) · inv[m], couplings v or 0 by links6's bits. Every pointer is at the row's first
 /// slot; `other` is the other colour's array, whose slots m + p and m + p - 1 are the ±x
-/// neighbours (p = the cells' parity along x), ±hy the ±y and ±hz the ±z ones. Whole vectors
-/// only; returns the first slot not done, for the caller to finish. An interior row and no
-/// row-end cell (all six neighbours in memory). Bitwise the scalar sweep (same products, same
-/// order, no FMA).
+/// neighbours (p = the cells' parity along x), ±hy the ±y and ±hz the ±z ones. The last
+/// partial vector is stored masked; returns the first slot not done (m1, or m0 with one lane).
+/// An interior row and no row-end cell (all six neighbours in memory). Bitwise the scalar
+/// sweep (same products, same order, no FMA).
 int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
                  size_t m0, size_t m1, size_t p, size_t hy, size_t hz);
 

@@ -424,8 +424,7 @@ int RbRowSplit(float* own, const float* other, const float* b, const float* inv,
     auto cp = [&](VI l, int bit) {  // v where the link bit is set, else 0
         return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, hn::Set(di, bit)), hn::Zero(di))), vv);
     };
-    size_t m = m0;
-    for (; m + N <= m1; m += N) {
+    auto value = [&](size_t m) {
         const VI l = hn::PromoteTo(di, hn::LoadU(d8, links6 + m));
         const float* o = other + m;
         VF s = hn::Mul(cp(l, 1), hn::LoadU(d, o + p));
@@ -434,7 +433,16 @@ int RbRowSplit(float* own, const float* other, const float* b, const float* inv,
         s = hn::Add(s, hn::Mul(cp(l, 8), hn::LoadU(d, o - hy)));
         s = hn::Add(s, hn::Mul(cp(l, 16), hn::LoadU(d, o + hz)));
         s = hn::Add(s, hn::Mul(cp(l, 32), hn::LoadU(d, o - hz)));
-        hn::StoreU(hn::Mul(hn::Sub(hn::LoadU(d, b + m), s), hn::LoadU(d, inv + m)), d, own + m);
+        return hn::Mul(hn::Sub(hn::LoadU(d, b + m), s), hn::LoadU(d, inv + m));
+    };
+    size_t m = m0;
+    for (; m + N <= m1; m += N) hn::StoreU(value(m), d, own + m);
+    // The last, partial vector: its loads past m1 read slots of this colour's read-only arrays
+    // and of the other colour's x (an interior row has whole slabs after it), and only its
+    // first lanes are stored, so no slot another task writes is touched.
+    if (m < m1 && N > 1) {
+        hn::BlendedStore(value(m), hn::FirstN(d, m1 - m), d, own + m);
+        m = m1;
     }
     return int(m);
 }
