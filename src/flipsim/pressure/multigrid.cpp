@@ -16,13 +16,13 @@ template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
     parallel_for_each(n, [&](size_t c) { v[c] = value; }, 16384);
 }
 
-/// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
-/// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
-/// depend only on the level's size, never on the thread count.
 // A fine level at least this large is stored colour-split and swept vectorized; smaller ones fit
 // in cache, where the layout's set-up would cost more than it saves.
 constexpr size_t kSplitCells = size_t(1) << 16;
 
+/// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
+/// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
+/// depend only on the level's size, never on the thread count.
 template <class F>
 void for_level_rows(const MultigridLevel& L, F&& body) {
     const size_t rows = size_t(L.n.y) * size_t(L.n.z);
@@ -283,15 +283,17 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     }
 }
 
-/// Stores level 0 colour-split (MultigridLevel::split) once it is built in natural order.
-void make_split(MultigridLevel& L, const PoissonSystem& A) {
+/// Stores a level colour-split (MultigridLevel::split) once it is built in natural order; A
+/// (level 0 only) gives the slots of its unknowns.
+void make_split(MultigridLevel& L, const PoissonSystem* A) {
     const Index3 n = L.n;
     L.split = true;
     L.hx = size_t(n.x + 1) / 2;
     L.half = L.hx * size_t(n.y) * size_t(n.z);
     const size_t slots = 2 * L.half;
     // Padding slots (odd n.x) keep A_ii = 1, b = x = 0 and no links, as cells off the spans do.
-    std::vector<float> diag, inv;
+    std::vector<float>& diag = L.spare_diag;
+    std::vector<float>& inv = L.spare_inv;
     fill_parallel(diag, slots, 1.0f);
     fill_parallel(inv, slots, 1.0f);
     fill_parallel(L.links6, slots, uint8_t(0));
@@ -315,14 +317,17 @@ void make_split(MultigridLevel& L, const PoissonSystem& A) {
     L.diag.swap(diag);
     L.inv_diag.swap(inv);
     L.links.clear();
-    L.links.shrink_to_fit();
     fill_parallel(L.x, slots, 0.0f);
     fill_parallel(L.b, slots, 0.0f);
-    L.unknown_slot.resize(A.size());
-    parallel_for_each(A.size(), [&](size_t u) {
-        const size_t c = A.cell_of_unknown[u], row = c / sy;
-        L.unknown_slot[u] = uint32_t(split_slot(L, int(c % sy), int(row % size_t(n.y)), int(row / size_t(n.y)), row));
-    }, 8192);
+    if (A) {
+        L.unknown_slot.resize(A->size());
+        parallel_for_each(A->size(), [&](size_t u) {
+            const size_t c = A->cell_of_unknown[u], row = c / sy;
+            L.unknown_slot[u] = uint32_t(split_slot(L, int(c % sy), int(row % size_t(n.y)), int(row / size_t(n.y)), row));
+        }, 8192);
+    } else {
+        fill_parallel(L.x_natural, n.count(), 0.0f);  // cells off the spans stay 0
+    }
 }
 }  // namespace
 
@@ -463,17 +468,20 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         if (!coarsest) fill_parallel(L.r, c, 0.0f);
         else L.r.clear();
     }
-    // Level 0 goes colour-split where its sweeps vectorize: red-black, uniform couplings and
-    // not tiny (see docs/performance.md). The layout is
-    // chosen here, so a sweep gives the same bits whether or not it then runs the SIMD kernel.
-    MultigridLevel& L0 = levels_[0];
-    L0.split = false;
-    L0.links6.clear();
-    L0.unknown_slot.clear();
+    // Levels go colour-split where their sweeps vectorize: red-black, uniform couplings (the
+    // coarse levels always), not the coarsest (Jacobi) and not tiny (see docs/performance.md).
+    // The layout is chosen here, so a sweep gives the same bits whether or not it then runs the
+    // SIMD kernel.
+    for (size_t l = 0; l < levels_.size(); ++l) {
+        MultigridLevel& L = levels_[l];
+        L.split = false;
+        L.links6.clear();
+        L.unknown_slot.clear();
 #if FLIPSIM_HAVE_HWY
-    if (p.red_black && L0.uniform_links && levels_.size() > 1 && simd_enabled() && L0.n.count() >= kSplitCells)
-        make_split(L0, A);
+        if (p.red_black && L.uniform_links && l + 1 < levels_.size() && simd_enabled() && L.n.count() >= kSplitCells)
+            make_split(L, l == 0 ? &A : nullptr);
 #endif
+    }
 }
 
 void MultigridPreconditioner::vcycle(size_t l) {
@@ -538,7 +546,8 @@ void MultigridPreconditioner::vcycle(size_t l) {
         const size_t base = size_t(C.n.x) * row;
         for (int I = C.row_begin[row]; I < C.row_end[row]; ++I) {
             const size_t cc = base + size_t(I);
-            if (!C.unknown[cc]) { C.b[cc] = 0; continue; }
+            float& out = C.b[C.split ? split_slot(C, I, J, K, row) : cc];
+            if (!C.unknown[cc]) { out = 0; continue; }
             const int i0 = 2 * I - 1;
             float s = 0;
             if (i0 >= 0 && i0 + 3 < nf.x) {
@@ -553,10 +562,17 @@ void MultigridPreconditioner::vcycle(size_t l) {
                         if (i >= 0 && i < nf.x) s += wrow[q] * wt[di] * rows[q][i];
                     }
             }
-            C.b[cc] = s;
+            out = s;
         }
     });
     vcycle(l + 1);
+    if (C.split)  // the prolongation reads C's x in natural order
+        for_level_rows(C, [&](int J, int K, size_t row, bool) {
+            const size_t base = size_t(C.n.x) * row;
+            for (int I = C.row_begin[row]; I < C.row_end[row]; ++I)
+                C.x_natural[base + size_t(I)] = C.x[split_slot(C, I, J, K, row)];
+        });
+    const std::vector<float>& cx = C.split ? C.x_natural : C.x;
     // Prolong (trilinear) and add. A fine centre sits at idx/2 - 1/4 in coarse index space: the
     // lower coarse neighbour is idx/2 - 1 (weight ¼) for even idx, idx/2 (weight ¾) for odd.
     // Coarse cells outside the grid count as 0.
@@ -576,7 +592,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
         for (int dk = 0; dk < 2; ++dk)
             for (int dj = 0; dj < 2; ++dj) {
                 const int Jc = std::clamp(J0 + dj, 0, C.n.y - 1), Kc = std::clamp(K0 + dk, 0, C.n.z - 1);
-                crow[2 * dk + dj] = C.x.data() + flat_index(C.n, 0, Jc, Kc);
+                crow[2 * dk + dj] = cx.data() + flat_index(C.n, 0, Jc, Kc);
                 wcr[2 * dk + dj] = wj[dj] * wk[dk];
             }
         const size_t base = size_t(nf.x) * row;

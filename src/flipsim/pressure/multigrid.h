@@ -36,7 +36,8 @@ struct MultigridLevel {
     /// Per x-row (j + ny·k) the first and one-past-last i holding an unknown (equal: none).
     /// Sweeps visit only these spans; cells outside hold 0 in every vector.
     std::vector<int32_t> row_begin, row_end;
-    /// Colour-split storage (the fine level when its red-black sweeps are vectorized): x, b,
+    /// Colour-split storage (each level but the coarsest, when its red-black sweeps are
+    /// vectorized): x, b,
     /// diag and inv_diag hold cell (i, j, k) of colour c = (i + j + k) % 2 at
     /// c·half + (j + ny·k)·hx + i/2, so a half sweep reads one colour's array and writes the
     /// other's with unit-stride vectors and no masks, half the memory traffic of a sweep over
@@ -47,6 +48,11 @@ struct MultigridLevel {
     size_t hx = 0, half = 0;
     std::vector<uint8_t> links6;
     std::vector<uint32_t> unknown_slot;  ///< the slot of each of A's unknowns (split level 0)
+    /// A split level below the fine one: x in natural order, for the prolongation that reads it.
+    std::vector<float> x_natural;
+    /// The natural-order arrays the split ones replaced, kept so that the next build (once per
+    /// solve) allocates nothing.
+    std::vector<float> spare_diag, spare_inv;
 };
 
 struct MultigridParams {

@@ -15,7 +15,7 @@ double grid_bytes_per_cell(const Scene& s) {
     const bool moving = any_moving(s.obstacles);
     double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
                       (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
-    if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 40;
+    if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
     if (s.solver.pressure_warm_start) per_cell += 8;
     return per_cell;
 }
@@ -69,7 +69,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // tracked surface and its advection output (8 B), pressure and wet labels and the ballistic
     // faces' scratch (4 B); density control's per-cell counts (12 B); with obstacles the
     // constrain step's copy of the velocity (12 B) and, if they move, the node SDF (4 B).
-    // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all);
+    // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all,
+    // and 10 B more where the fine level is stored colour-split: its link bits and the natural
+    // arrays kept for the next build);
     // the warm start keeps the last two pressures per cell.
     const double per_cell = grid_bytes_per_cell(s);
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour
