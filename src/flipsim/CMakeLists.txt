@@ -44,9 +44,11 @@ if(FLIPSIM_SIMD)
   target_sources(flipsim PRIVATE simd/particle_kernels_hwy.cpp)
   # No contraction of a * b + c into FMAs behind the code's back: P2G's scatter must round like
   # the scalar reference (bitwise the same sums); the kernels ask for FMAs where they want them.
-  # The scalar reference in stages/p2g.cpp too (add_rows_scalar), so a
-  # build with -march=native or on another architecture does not fuse its products alone.
-  set_source_files_properties(simd/particle_kernels_hwy.cpp stages/p2g.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  # The scalar reference in stages/p2g.cpp too (add_rows_scalar), and the multigrid's scalar
+  # sweeps beside its kernels, so a build with -march=native or on another architecture does
+  # not fuse their products alone.
+  set_source_files_properties(simd/particle_kernels_hwy.cpp stages/p2g.cpp pressure/multigrid.cpp
+                              PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
   target_link_libraries(flipsim PRIVATE hwy::hwy)
   target_compile_definitions(flipsim PUBLIC FLIPSIM_HAVE_HWY=1)
 endif()

@@ -26,14 +26,14 @@ struct Problem {
 
 /// Liquid where phi(cell centre) < 0 on an n³ unit grid with closed walls; velocity zero.
 template <class F>
-Problem liquid_where(int n, F&& phi_of) {
+Problem liquid_where(Index3 n, double dx, F&& phi_of) {
     Problem p;
-    p.g = test::grid(n, n, n, 1.0 / n);
+    p.g = test::grid(n.x, n.y, n.z, dx);
     p.labels.resize(p.g.n, kAir);
     p.phi.resize(p.g.n, 0.0f);
-    for (int k = 0; k < n; ++k)
-        for (int j = 0; j < n; ++j)
-            for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
                 const double phi = phi_of(p.g.cell_center(i, j, k));
                 p.phi(i, j, k) = float(phi);
                 p.labels(i, j, k) = p.phi(i, j, k) < 0 ? kFluid : kAir;
@@ -41,6 +41,10 @@ Problem liquid_where(int n, F&& phi_of) {
     p.weights = domain_face_weights(p.g);
     p.vel.resize(p.g);
     return p;
+}
+template <class F>
+Problem liquid_where(int n, F&& phi_of) {
+    return liquid_where(Index3{n, n, n}, 1.0 / n, phi_of);
 }
 
 /// A ball of liquid (plus a floor layer) with a random velocity field; walls closed.
@@ -257,26 +261,39 @@ TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
     set_simd_enabled(true);
     if (!simd_enabled()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
     // 48³ and 49³ cells: level 0 takes the vectorized sweep; an odd row length leaves a padding
-    // slot in one colour's rows. 82³ as well, a fine level past the size of a cache.
-    for (int n : {48, 49, 82}) {
-        SCOPED_TRACE("n = " + std::to_string(n));
-        const Problem p = random_ball(n);
+    // slot in one colour's rows. 82³, a fine level past the size of a cache and a split level 1.
+    // 10 x 128 x 96: rows of five slots per colour, shorter than an AVX2 vector, whose masked
+    // loads reach past the last row (the padding after each colour); two levels.
+    struct Case {
+        Index3 n;
+        double dx;
+    };
+    const Case cases[] = {{{48, 48, 48}, 1.0 / 48}, {{49, 49, 49}, 1.0 / 49}, {{82, 82, 82}, 1.0 / 82},
+                          {{10, 128, 96}, 1.0 / 128}};
+    for (const Case& cs : cases) {
+        SCOPED_TRACE("n = " + std::to_string(cs.n.x) + " x " + std::to_string(cs.n.y) + " x " + std::to_string(cs.n.z));
+        Problem p = liquid_where(cs.n, cs.dx, [](Vec3d x) {
+            return std::min(length(x - Vec3d(0.5, 0.55, 0.45)) - 0.3, x.y - 0.15);
+        });
+        for (int a = 0; a < 3; ++a)
+            for (size_t f = 0; f < p.vel[a].count(); ++f) p.vel[a][f] = float(2 * hash_uniform(5, f, a) - 1);
+        apply_solid_boundary(p.weights, p.vel);
         MacVelocity ref = p.vel;
         ProjectParams pp = params(1e-6);
         pp.solver = PressureSolverKind::Mgpcg;  // the smoother is the multigrid's
+        pp.warm_start = false;                   // a reused scratch solves from zero as well
         ProjectScratch s1;
         set_simd_enabled(false);
         const ProjectStats a = project(p.labels, p.phi, p.weights, p.g, pp, s1, ref);
         EXPECT_TRUE(a.converged);
-        EXPECT_GE(s1.multigrid.levels(), 3u);
+        EXPECT_GE(s1.multigrid.levels(), cs.n.x > 16 ? 3u : 2u);
         EXPECT_FALSE(s1.multigrid.colour_split());  // the scalar reference: natural order
-        auto check = [&](const char* what) {
+        auto check = [&](const char* what, ProjectScratch& s2, bool simd) {
             SCOPED_TRACE(what);
-            set_simd_enabled(true);
+            set_simd_enabled(simd);
             MacVelocity v = p.vel;
-            ProjectScratch s2;
             const ProjectStats b = project(p.labels, p.phi, p.weights, p.g, pp, s2, v);
-            EXPECT_TRUE(s2.multigrid.colour_split());  // the vectorized sweeps run on colour-split storage
+            EXPECT_EQ(s2.multigrid.colour_split(), simd);  // the vectorized sweeps run on colour-split storage
             EXPECT_EQ(a.iterations, b.iterations);
             for (int c = 0; c < 3; ++c)
                 for (size_t f = 0; f < ref[c].count(); ++f)
@@ -285,13 +302,20 @@ TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
         const std::vector<std::string> targets = simd_targets();
         for (size_t k = 0; k < targets.size(); ++k) {  // every instruction set this processor runs
             select_simd_target(int(k));
-            check(("instruction set " + targets[k]).c_str());
+            ProjectScratch s2;
+            check(("instruction set " + targets[k]).c_str(), s2, true);
         }
         select_simd_target(-1);
         for (int threads : {1, 3}) {
             ThreadLimit limit(threads);
-            check((std::to_string(threads) + " threads").c_str());
+            ProjectScratch s2;
+            check((std::to_string(threads) + " threads").c_str(), s2, true);
         }
+        // One hierarchy rebuilt split, natural and split again (its storage reused each time).
+        ProjectScratch s3;
+        check("reused, split", s3, true);
+        check("reused, natural", s3, false);
+        check("reused, split again", s3, true);
     }
     set_simd_enabled(was);
 }

@@ -16,9 +16,13 @@ template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
     parallel_for_each(n, [&](size_t c) { v[c] = value; }, 16384);
 }
 
-// A fine level at least this large is stored colour-split and swept vectorized; smaller ones fit
-// in cache, where the layout's set-up would cost more than it saves.
-constexpr size_t kSplitCells = size_t(1) << 16;
+// A level at least this large is stored colour-split and swept vectorized; smaller ones fit in
+// cache, where the layout's set-up would cost more than it saves.
+[[maybe_unused]] constexpr size_t kSplitCells = size_t(1) << 16;
+// Slots after each colour's cells (a colour's stride is its cells plus these): the sweep
+// kernel's last, masked vector loads up to a vector past the last row's slots, which must stay
+// inside the array and off the other colour's slots that another task writes.
+constexpr size_t kSplitPad = 64;
 
 /// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
 /// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
@@ -120,23 +124,23 @@ inline float split_off_diagonal(const MultigridLevel& L, size_t own, size_t row,
     const float cp[6] = {(l & 1) ? v : 0.0f, (l & 2) ? v : 0.0f, (l & 4) ? v : 0.0f,
                          (l & 8) ? v : 0.0f, (l & 16) ? v : 0.0f, (l & 32) ? v : 0.0f};
     const int other = 1 - ((i + j + k) & 1);
-    const float* xo = L.x.data() + size_t(other) * L.half + row * L.hx;  // the other colour, this row
-    const size_t m = size_t(i >> 1), p = size_t(i & 1);
-    const size_t hy = L.hx, hz = L.hx * size_t(L.n.y);
+    // The other colour's slot m of this row (pointer steps, signed: the -y and -z neighbours lie
+    // before it in the array).
+    const float* xo = L.x.data() + size_t(other) * L.half + row * L.hx + size_t(i >> 1);
+    const ptrdiff_t p = i & 1, hy = ptrdiff_t(L.hx), hz = ptrdiff_t(L.hx) * L.n.y;
     if constexpr (Interior) {
         const size_t c = row * size_t(L.n.x) + size_t(i);
-        const float xp = i + 1 < L.n.x ? xo[m + p] : split_value(L, c + 1);
-        const float xm = i > 0 ? xo[m + p - 1] : split_value(L, c - 1);
-        return cp[0] * xp + cp[1] * xm + cp[2] * xo[m + hy] + cp[3] * xo[m - hy] + cp[4] * xo[m + hz] +
-               cp[5] * xo[m - hz];
+        const float xp = i + 1 < L.n.x ? xo[p] : split_value(L, c + 1);
+        const float xm = i > 0 ? xo[p - 1] : split_value(L, c - 1);
+        return cp[0] * xp + cp[1] * xm + cp[2] * xo[hy] + cp[3] * xo[-hy] + cp[4] * xo[hz] + cp[5] * xo[-hz];
     } else {
         float s = 0.0f;
-        if (i + 1 < L.n.x) s += cp[0] * xo[m + p];
-        if (i > 0) s += cp[1] * xo[m + p - 1];
-        if (j + 1 < L.n.y) s += cp[2] * xo[m + hy];
-        if (j > 0) s += cp[3] * xo[m - hy];
-        if (k + 1 < L.n.z) s += cp[4] * xo[m + hz];
-        if (k > 0) s += cp[5] * xo[m - hz];
+        if (i + 1 < L.n.x) s += cp[0] * xo[p];
+        if (i > 0) s += cp[1] * xo[p - 1];
+        if (j + 1 < L.n.y) s += cp[2] * xo[hy];
+        if (j > 0) s += cp[3] * xo[-hy];
+        if (k + 1 < L.n.z) s += cp[4] * xo[hz];
+        if (k > 0) s += cp[5] * xo[-hz];
         return s;
     }
 }
@@ -285,13 +289,14 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
 
 /// Stores a level colour-split (MultigridLevel::split) once it is built in natural order; A
 /// (level 0 only) gives the slots of its unknowns.
-void make_split(MultigridLevel& L, const PoissonSystem* A) {
+[[maybe_unused]] void make_split(MultigridLevel& L, const PoissonSystem* A) {
     const Index3 n = L.n;
     L.split = true;
     L.hx = size_t(n.x + 1) / 2;
-    L.half = L.hx * size_t(n.y) * size_t(n.z);
+    L.half = L.hx * size_t(n.y) * size_t(n.z) + kSplitPad;
     const size_t slots = 2 * L.half;
-    // Padding slots (odd n.x) keep A_ii = 1, b = x = 0 and no links, as cells off the spans do.
+    // Padding slots (odd n.x, kSplitPad) keep A_ii = 1, b = x = 0 and no links, as cells off the
+    // spans do; nothing writes them.
     std::vector<float>& diag = L.spare_diag;
     std::vector<float>& inv = L.spare_inv;
     fill_parallel(diag, slots, 1.0f);

@@ -39,7 +39,7 @@ struct MultigridLevel {
     /// Colour-split storage (each level but the coarsest, when its red-black sweeps are
     /// vectorized): x, b,
     /// diag and inv_diag hold cell (i, j, k) of colour c = (i + j + k) % 2 at
-    /// c·half + (j + ny·k)·hx + i/2, so a half sweep reads one colour's array and writes the
+    /// c·half + (j + ny·k)·hx + i/2 (half: a colour's slots and some padding), so a half sweep reads one colour's array and writes the
     /// other's with unit-stride vectors and no masks, half the memory traffic of a sweep over
     /// both colours. links6 (same slots) has bits +x, -x, +y, -y, +z, -z of its couplings
     /// (uniform levels only) and bit 6 set on unknowns; r, unknown and the spans stay in

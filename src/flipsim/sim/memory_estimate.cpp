@@ -76,8 +76,10 @@ MemoryEstimate estimate_memory(const Scene& s) {
     const double per_cell = grid_bytes_per_cell(s);
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour
     // indices, 6 float θ, region: 76 B), right-hand side and solution (16 B), CG vectors and the
-    // MIC(0) factor (40 B); the volume correction builds a second system (92 B).
-    const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 92 : 0);
+    // MIC(0) factor (40 B); the volume correction builds a second system (92 B); a colour-split
+    // multigrid keeps each unknown's slot (4 B).
+    const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 92 : 0) +
+                              (s.solver.pressure_solver == PressureSolverKind::Mgpcg ? 4 : 0);
 
     // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
     // file name list and stream buffers (about 4 B).

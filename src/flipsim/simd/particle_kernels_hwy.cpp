@@ -438,8 +438,9 @@ int RbRowSplit(float* own, const float* other, const float* b, const float* inv,
     size_t m = m0;
     for (; m + N <= m1; m += N) hn::StoreU(value(m), d, own + m);
     // The last, partial vector: its loads past m1 read slots of this colour's read-only arrays
-    // and of the other colour's x (an interior row has whole slabs after it), and only its
-    // first lanes are stored, so no slot another task writes is touched.
+    // and of the other colour's x (the arrays are padded after each colour's slots: see
+    // multigrid.cpp), and only its first lanes are stored, so no slot another task writes is
+    // touched.
     if (m < m1 && N > 1) {
         hn::BlendedStore(value(m), hn::FirstN(d, m1 - m), d, own + m);
         m = m1;
