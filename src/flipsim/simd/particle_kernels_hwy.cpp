@@ -414,25 +414,32 @@ void CellsOf(const float* x, const float* y, const float* z, size_t begin, size_
     }
 }
 
+/// Σ couplings · neighbours of one colour's cells at slots m.. of a colour-split row (links6 and
+/// nb at slot m; nb in the other colour's array, whose slots m + p and m + p - 1 are the ±x
+/// neighbours): off_diagonal()'s six terms in its order, couplings v or 0 by the link bits.
+HWY_INLINE VF split_neighbour_sum(DF d, const uint8_t* links6, const float* nb, size_t p, size_t hy, size_t hz,
+                                  VF v) {
+    const DI di;
+    const hn::Rebind<uint8_t, DI> d8;
+    const VI l = hn::PromoteTo(di, hn::LoadU(d8, links6));
+    auto cp = [&](int bit) {  // v where the link bit is set, else 0
+        return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, hn::Set(di, bit)), hn::Zero(di))), v);
+    };
+    VF s = hn::Mul(cp(1), hn::LoadU(d, nb + p));
+    s = hn::Add(s, hn::Mul(cp(2), hn::LoadU(d, nb + p - 1)));
+    s = hn::Add(s, hn::Mul(cp(4), hn::LoadU(d, nb + hy)));
+    s = hn::Add(s, hn::Mul(cp(8), hn::LoadU(d, nb - hy)));
+    s = hn::Add(s, hn::Mul(cp(16), hn::LoadU(d, nb + hz)));
+    return hn::Add(s, hn::Mul(cp(32), hn::LoadU(d, nb - hz)));
+}
+
 int RbRowSplit(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
                size_t m0, size_t m1, size_t p, size_t hy, size_t hz) {
     const DF d;
-    const DI di;
-    const hn::Rebind<uint8_t, DI> d8;
     const size_t N = hn::Lanes(d);
     const VF vv = hn::Set(d, v);
-    auto cp = [&](VI l, int bit) {  // v where the link bit is set, else 0
-        return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, hn::Set(di, bit)), hn::Zero(di))), vv);
-    };
     auto value = [&](size_t m) {
-        const VI l = hn::PromoteTo(di, hn::LoadU(d8, links6 + m));
-        const float* o = other + m;
-        VF s = hn::Mul(cp(l, 1), hn::LoadU(d, o + p));
-        s = hn::Add(s, hn::Mul(cp(l, 2), hn::LoadU(d, o + p - 1)));
-        s = hn::Add(s, hn::Mul(cp(l, 4), hn::LoadU(d, o + hy)));
-        s = hn::Add(s, hn::Mul(cp(l, 8), hn::LoadU(d, o - hy)));
-        s = hn::Add(s, hn::Mul(cp(l, 16), hn::LoadU(d, o + hz)));
-        s = hn::Add(s, hn::Mul(cp(l, 32), hn::LoadU(d, o - hz)));
+        const VF s = split_neighbour_sum(d, links6 + m, other + m, p, hy, hz, vv);
         return hn::Mul(hn::Sub(hn::LoadU(d, b + m), s), hn::LoadU(d, inv + m));
     };
     size_t m = m0;
@@ -451,24 +458,12 @@ int RbRowSplit(float* own, const float* other, const float* b, const float* inv,
 int ResidualRowSplit(float* r, const SplitRows& e, const SplitRows& o, float v, size_t m0, size_t m1, size_t hy,
                      size_t hz) {
     const DF d;
-    const DI di;
-    const hn::Rebind<uint8_t, DI> d8;
     const size_t N = hn::Lanes(d);
     const VF vv = hn::Set(d, v);
-    auto cp = [&](VI l, int bit) {
-        return hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::And(l, hn::Set(di, bit)), hn::Zero(di))), vv);
-    };
-    // b - (A_ii x + Σ couplings · neighbours) for the cells of one colour, whose ±x neighbours
-    // are the other colour's slots m + p and m + p - 1.
+    // b - (A_ii x + Σ couplings · neighbours) for the cells of one colour; p is their parity
+    // along x.
     auto one = [&](const SplitRows& me, const float* other, size_t m, size_t p) {
-        const VI l = hn::PromoteTo(di, hn::LoadU(d8, me.links6 + m));
-        const float* nb = other + m;
-        VF s = hn::Mul(cp(l, 1), hn::LoadU(d, nb + p));
-        s = hn::Add(s, hn::Mul(cp(l, 2), hn::LoadU(d, nb + p - 1)));
-        s = hn::Add(s, hn::Mul(cp(l, 4), hn::LoadU(d, nb + hy)));
-        s = hn::Add(s, hn::Mul(cp(l, 8), hn::LoadU(d, nb - hy)));
-        s = hn::Add(s, hn::Mul(cp(l, 16), hn::LoadU(d, nb + hz)));
-        s = hn::Add(s, hn::Mul(cp(l, 32), hn::LoadU(d, nb - hz)));
+        const VF s = split_neighbour_sum(d, me.links6 + m, other + m, p, hy, hz, vv);
         const VF ax = hn::Add(hn::Mul(hn::LoadU(d, me.diag + m), hn::LoadU(d, me.x + m)), s);
         return hn::Sub(hn::LoadU(d, me.b + m), ax);
     };
