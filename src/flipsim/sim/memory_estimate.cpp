@@ -16,6 +16,9 @@ double grid_bytes_per_cell(const Scene& s) {
     double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
                       (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
+    // The volume correction's own multigrid (it takes MGPCG whatever the pressure solver) goes
+    // colour-split too: its link bits and kept natural arrays.
+    if (s.solver.volume_correction) per_cell += 10;
     if (s.solver.pressure_warm_start) per_cell += 8;
     return per_cell;
 }
