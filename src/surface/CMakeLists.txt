@@ -10,5 +10,3 @@ add_library(flipsim_surface STATIC
 )
 target_include_directories(flipsim_surface PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim_surface PUBLIC flipsim flipsim_io PRIVATE OpenVDB::openvdb flipsim_warnings)
-# The kernel sums are SIMD reductions (#pragma omp simd); no OpenMP runtime is linked.
-target_compile_options(flipsim_surface PRIVATE -fopenmp-simd)

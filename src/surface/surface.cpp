@@ -187,7 +187,7 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const double e = 0.5 - 0.5 / s;                      // voxel centres lie within ±e of the cell's
     const float inv_R2 = float(1.0 / (R * R * g.dx * g.dx));
     parallel_rows(n.y, n.z, [&](int j, int k) {
-        thread_local std::vector<float> gx, gy, gz;
+        thread_local std::vector<float> gx, gy, gz, offsets, sums;
         for (int i = 0; i < n.x; ++i) {
             const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
             if (!near(i, j, k)) {
@@ -202,51 +202,51 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
             const Vec3d c0 = g.cell_center(i, j, k);
             const float fx = float(c0.x), fy = float(c0.y), fz = float(c0.z);
             const Vec3d cc(fx, fy, fz);
-            const double reach_cells = R + std::sqrt(3.0) * e, reach2 = std::pow(reach_cells * g.dx, 2);
-            const float reach2f = float(reach2);
+            const double reach_cells = R + std::sqrt(3.0) * e;
+            const float reach2f = float(std::pow(reach_cells * g.dx, 2));
             size_t np = 0;
-            // Away from walls straight from the rows of cells, in float.
-            const bool inner = kernel.spans(bins, cc, reach_cells, [&](uint32_t qb, uint32_t qe) {
-                if (gx.size() < np + (qe - qb)) { gx.resize(2 * (np + (qe - qb))); gy.resize(gx.size()); gz.resize(gx.size()); }
-                for (uint32_t q = qb; q < qe; ++q) {
-                    const float ex = p.x[q] - fx, ey = p.y[q] - fy, ez = p.z[q] - fz;
-                    gx[np] = ex; gy[np] = ey; gz[np] = ez;
-                    np += ex * ex + ey * ey + ez * ez < reach2f;  // kept when within reach
-                }
-            });
-            if (!inner) {
-                gx.clear(); gy.clear(); gz.clear();
-                kernel.visit(p, bins, cc, reach_cells, [&](double px, double py, double pz) {
-                    const double ex = px - cc.x, ey = py - cc.y, ez = pz - cc.z;
-                    if (ex * ex + ey * ey + ez * ez >= reach2) return;
-                    gx.push_back(float(ex)); gy.push_back(float(ey)); gz.push_back(float(ez));
+            // Straight from the rows of cells, in float; near a wall once more from x's mirror
+            // image, whose offsets are the particles' images' offsets with the mirrored axes
+            // negated (ParticlePhi::mirrors).
+            kernel.mirrors(cc, reach_cells, [&](const Vec3d& xm, const bool* flip) {
+                const float mx = float(xm.x), my = float(xm.y), mz = float(xm.z);
+                const float fsx = flip[0] ? -1.0f : 1.0f, fsy = flip[1] ? -1.0f : 1.0f, fsz = flip[2] ? -1.0f : 1.0f;
+                kernel.rows(bins, xm, reach_cells, [&](uint32_t qb, uint32_t qe) {
+                    if (gx.size() < np + (qe - qb)) { gx.resize(2 * (np + (qe - qb))); gy.resize(gx.size()); gz.resize(gx.size()); }
+                    for (uint32_t q = qb; q < qe; ++q) {
+                        const float ex = p.x[q] - mx, ey = p.y[q] - my, ez = p.z[q] - mz;
+                        gx[np] = fsx * ex; gy[np] = fsy * ey; gz[np] = fsz * ez;
+                        np += ex * ex + ey * ey + ez * ez < reach2f;  // kept when within reach
+                    }
                 });
-                np = gx.size();
-            }
+            });
+            // Padded with far-away entries (w = 0) to the kernel's multiple.
+            const size_t padded = (np + kKernelSumPad - 1) / kKernelSumPad * kKernelSumPad;
+            if (gx.size() < padded) { gx.resize(padded); gy.resize(padded); gz.resize(padded); }
+            std::fill(gx.begin() + ptrdiff_t(np), gx.begin() + ptrdiff_t(padded), 1e12f);
+            std::fill(gy.begin() + ptrdiff_t(np), gy.begin() + ptrdiff_t(padded), 1e12f);
+            std::fill(gz.begin() + ptrdiff_t(np), gz.begin() + ptrdiff_t(padded), 1e12f);
+            // The cell's s³ voxels, all summed over the one list.
+            offsets.clear();
             for (int c = k * s; c < (k + 1) * s; ++c)
                 for (int b = j * s; b < (j + 1) * s; ++b)
                     for (int a = i * s; a < (i + 1) * s; ++a) {
                         const Vec3d x = f.cell_center(a, b, c);
-                        const float ox = float(x.x - cc.x), oy = float(x.y - cc.y), oz = float(x.z - cc.z);
-                        // A SIMD reduction (-fopenmp-simd): its order is fixed by the build, not
-                        // by the thread count.
-                        const float* __restrict px = gx.data();
-                        const float* __restrict py = gy.data();
-                        const float* __restrict pz = gz.data();
-                        float sw = 0, sx1 = 0, sy1 = 0, sz1 = 0;
-#pragma omp simd reduction(+ : sw, sx1, sy1, sz1)
-                        for (size_t q = 0; q < np; ++q) {
-                            const float ex = px[q] - ox, ey = py[q] - oy, ez = pz[q] - oz;
-                            const float t = std::max(0.0f, 1.0f - (ex * ex + ey * ey + ez * ez) * inv_R2);
-                            const float w = t * t * t;
-                            sw += w;
-                            sx1 += w * px[q];
-                            sy1 += w * py[q];
-                            sz1 += w * pz[q];
-                        }
+                        offsets.push_back(float(x.x - cc.x));
+                        offsets.push_back(float(x.y - cc.y));
+                        offsets.push_back(float(x.z - cc.z));
+                    }
+            sums.resize(offsets.size() / 3 * 4);
+            kernel_sums_at(gx.data(), gy.data(), gz.data(), padded, offsets.data(), int(offsets.size() / 3), inv_R2,
+                           sums.data());
+            int v = 0;
+            for (int c = k * s; c < (k + 1) * s; ++c)
+                for (int b = j * s; b < (j + 1) * s; ++b)
+                    for (int a = i * s; a < (i + 1) * s; ++a, ++v) {
+                        const Vec3d x = f.cell_center(a, b, c);
                         KernelSum ks;
-                        ks.w = sw;
-                        const double sx = sx1, sy = sy1, sz = sz1;
+                        ks.w = sums[size_t(4 * v)];
+                        const double sx = sums[size_t(4 * v + 1)], sy = sums[size_t(4 * v + 2)], sz = sums[size_t(4 * v + 3)];
                         // Σk·x = Σk·(centre + d)
                         ks.x = cc.x * ks.w + sx; ks.y = cc.y * ks.w + sy; ks.z = cc.z * ks.w + sz;
                         dense(a, b, c) = float(std::clamp(kernel.phi(ks, x), -m.band, m.band));

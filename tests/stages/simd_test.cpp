@@ -234,3 +234,44 @@ TEST(Simd, BinningIsBitwiseTheScalarReference) {
             }
     });
 }
+
+// The surface meshes' per-cell kernel sums (stages/level_set.h kernel_sums_at) against their
+// scalar loop: the same sums to float round-off, for 8 and 27 points (an odd count: the kernel
+// takes two points a pass), offsets within and beyond the kernel's reach, and padded lists.
+TEST(Simd, SurfaceKernelSumsAgreeWithTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    std::mt19937 rng(11);
+    const float dx = 0.02f, R = 2.0f * dx, inv_R2 = 1.0f / (R * R);
+    std::uniform_real_distribution<float> u(-2.6f * dx, 2.6f * dx);
+    for (const size_t np : {size_t(1), size_t(15), size_t(16), size_t(333), size_t(1000)}) {
+        for (const int s : {2, 3}) {
+            const size_t padded = (np + kKernelSumPad - 1) / kKernelSumPad * kKernelSumPad;
+            std::vector<float> ex(padded, 1e12f), ey(padded, 1e12f), ez(padded, 1e12f);
+            for (size_t q = 0; q < np; ++q) { ex[q] = u(rng); ey[q] = u(rng); ez[q] = u(rng); }
+            std::vector<float> o;
+            for (int c = 0; c < s; ++c)
+                for (int b = 0; b < s; ++b)
+                    for (int a = 0; a < s; ++a)
+                        for (const int i : {a, b, c}) o.push_back((float(i) + 0.5f) * dx / float(s) - 0.5f * dx);
+            const int nv = s * s * s;
+            std::vector<float> ref(size_t(4 * nv)), vec(size_t(4 * nv));
+            set_simd_enabled(false);
+            kernel_sums_at(ex.data(), ey.data(), ez.data(), padded, o.data(), nv, inv_R2, ref.data());
+            SCOPED_TRACE("particles " + std::to_string(np) + ", scale " + std::to_string(s));
+            double total = 0;
+            for (int v = 0; v < nv; ++v) total += ref[size_t(4 * v)];
+            if (np >= 333) EXPECT_GT(total, 1.0);  // the points do see particles
+            for_each_target([&] {
+                kernel_sums_at(ex.data(), ey.data(), ez.data(), padded, o.data(), nv, inv_R2, vec.data());
+                for (int v = 0; v < nv; ++v) {
+                    const double w = ref[size_t(4 * v)];
+                    EXPECT_NEAR(vec[size_t(4 * v)], w, 1e-5 * (w + 1.0)) << "point " << v;
+                    for (int a = 1; a < 4; ++a)
+                        EXPECT_NEAR(vec[size_t(4 * v + a)], ref[size_t(4 * v + a)], 1e-5 * (w + 1.0) * R)
+                            << "point " << v << ", axis " << a;
+                }
+            });
+        }
+    }
+}

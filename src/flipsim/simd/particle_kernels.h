@@ -31,9 +31,14 @@ void g2p_advect(const G2PArgs& a, size_t begin, size_t end);
 
 /// Σw and Σw·(p - x) over the particles of the ranges [spans[2s], spans[2s+1]) that lie within
 /// R of x, w = (1 - d²/R²)³: the level set's kernel sum (stages/level_set.h). Returns
-/// {Σw, Σw·ex, Σw·ey, Σw·ez}.
-void kernel_sum(const float* px, const float* py, const float* pz, const uint32_t* spans, int nspans,
+/// {Σw, Σw·ex, Σw·ey, Σw·ez}. `count`: the arrays' length (a tail's vector may read past its
+/// span but not past the arrays).
+void kernel_sum(const float* px, const float* py, const float* pz, size_t count, const uint32_t* spans, int nspans,
                 const double x[3], double R2, double inv_R2, double out[4]);
+
+/// stages/level_set.h's kernel_sums_at: nv points, n (a multiple of 16) particle offsets.
+void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
+                    float inv_R2, float* out);
 
 /// P2G's scatter into one tile's padded buffers (stages/p2g.cpp): component a's faces
 /// [y0, ya[a]) x [z0, za[a]) of rows px[a] faces long (interleaved w·v, w), py[a] rows per slab.

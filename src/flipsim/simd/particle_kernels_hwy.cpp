@@ -257,7 +257,7 @@ void G2PAdvect(const G2PArgs& a, size_t begin, size_t end) {
     }
 }
 
-void KernelSum(const float* px, const float* py, const float* pz, const uint32_t* spans, int nspans,
+void KernelSum(const float* px, const float* py, const float* pz, size_t count, const uint32_t* spans, int nspans,
                const double x[3], double R2, double inv_R2, double out[4]) {
     const DF d;
     const size_t N = hn::Lanes(d);
@@ -279,8 +279,15 @@ void KernelSum(const float* px, const float* py, const float* pz, const uint32_t
         for (; q + N <= e; q += N)
             add(hn::Sub(hn::LoadU(d, px + q), cx), hn::Sub(hn::LoadU(d, py + q), cy),
                 hn::Sub(hn::LoadU(d, pz + q), cz), hn::FirstN(d, N));
-        if (q < e) {
-            // The tail from a padded copy: MaskedLoad below AVX2 is a full (aligned) load.
+        if (q < e && q + N <= count) {
+            // The tail as a whole vector of the arrays, its lanes past the span zeroed (they
+            // hold other particles) and masked off: the same lanes, the same sums, as the copy.
+            const auto m = hn::FirstN(d, e - q);
+            add(hn::Sub(hn::IfThenElseZero(m, hn::LoadU(d, px + q)), cx),
+                hn::Sub(hn::IfThenElseZero(m, hn::LoadU(d, py + q)), cy),
+                hn::Sub(hn::IfThenElseZero(m, hn::LoadU(d, pz + q)), cz), m);
+        } else if (q < e) {
+            // The arrays' last tail from a padded copy: MaskedLoad below AVX2 is a full (aligned) load.
             constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
             HWY_ALIGN float bx[kMax] = {}, by[kMax] = {}, bz[kMax] = {};
             const size_t m = e - q;
@@ -294,6 +301,48 @@ void KernelSum(const float* px, const float* py, const float* pz, const uint32_t
     out[1] = double(hn::GetLane(hn::SumOfLanes(d, sx)));
     out[2] = double(hn::GetLane(hn::SumOfLanes(d, sy)));
     out[3] = double(hn::GetLane(hn::SumOfLanes(d, sz)));
+}
+
+/// Two points per pass over the offsets, so each load feeds both (eight accumulators).
+void KernelSumsAt(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv, float inv_R2,
+                  float* out) {
+    const DF d;
+    const size_t N = hn::Lanes(d);
+    const VF ir2 = hn::Set(d, inv_R2), one = hn::Set(d, 1.0f), zero = hn::Zero(d);
+    for (int v0 = 0; v0 < nv; v0 += 2) {
+        const int v1 = std::min(v0 + 1, nv - 1);  // an odd count computes its last point twice
+        const VF ax = hn::Set(d, o[3 * v0]), ay = hn::Set(d, o[3 * v0 + 1]), az = hn::Set(d, o[3 * v0 + 2]);
+        const VF bx = hn::Set(d, o[3 * v1]), by = hn::Set(d, o[3 * v1 + 1]), bz = hn::Set(d, o[3 * v1 + 2]);
+        VF aw = zero, asx = zero, asy = zero, asz = zero, bw = zero, bsx = zero, bsy = zero, bsz = zero;
+        for (size_t q = 0; q < n; q += N) {
+            const VF x = hn::LoadU(d, ex + q), y = hn::LoadU(d, ey + q), z = hn::LoadU(d, ez + q);
+            const VF adx = hn::Sub(x, ax), ady = hn::Sub(y, ay), adz = hn::Sub(z, az);
+            const VF bdx = hn::Sub(x, bx), bdy = hn::Sub(y, by), bdz = hn::Sub(z, bz);
+            const VF ad2 = hn::MulAdd(adz, adz, hn::MulAdd(ady, ady, hn::Mul(adx, adx)));
+            const VF bd2 = hn::MulAdd(bdz, bdz, hn::MulAdd(bdy, bdy, hn::Mul(bdx, bdx)));
+            const VF at = hn::Max(zero, hn::NegMulAdd(ad2, ir2, one));
+            const VF bt = hn::Max(zero, hn::NegMulAdd(bd2, ir2, one));
+            const VF awq = hn::Mul(hn::Mul(at, at), at), bwq = hn::Mul(hn::Mul(bt, bt), bt);
+            aw = hn::Add(aw, awq);
+            asx = hn::MulAdd(awq, x, asx);
+            asy = hn::MulAdd(awq, y, asy);
+            asz = hn::MulAdd(awq, z, asz);
+            bw = hn::Add(bw, bwq);
+            bsx = hn::MulAdd(bwq, x, bsx);
+            bsy = hn::MulAdd(bwq, y, bsy);
+            bsz = hn::MulAdd(bwq, z, bsz);
+        }
+        float* a = out + 4 * v0;
+        a[0] = hn::GetLane(hn::SumOfLanes(d, aw));
+        a[1] = hn::GetLane(hn::SumOfLanes(d, asx));
+        a[2] = hn::GetLane(hn::SumOfLanes(d, asy));
+        a[3] = hn::GetLane(hn::SumOfLanes(d, asz));
+        float* b = out + 4 * v1;
+        b[0] = hn::GetLane(hn::SumOfLanes(d, bw));
+        b[1] = hn::GetLane(hn::SumOfLanes(d, bsx));
+        b[2] = hn::GetLane(hn::SumOfLanes(d, bsy));
+        b[3] = hn::GetLane(hn::SumOfLanes(d, bsz));
+    }
 }
 
 /// P2G's lower sample along one axis, vectorized: bitwise stages/p2g.cpp's lower_sample.
@@ -510,6 +559,11 @@ namespace flipsim::simd {
 HWY_EXPORT(G2PAdvect);
 HWY_EXPORT(KernelSum);
 HWY_EXPORT(P2GScatter);
+HWY_EXPORT(KernelSumsAt);
+void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
+                    float inv_R2, float* out) {
+    HWY_DYNAMIC_DISPATCH(KernelSumsAt)(ex, ey, ez, n, o, nv, inv_R2, out);
+}
 
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }
 
@@ -539,9 +593,9 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
 
 void g2p_advect(const G2PArgs& a, size_t begin, size_t end) { HWY_DYNAMIC_DISPATCH(G2PAdvect)(a, begin, end); }
 
-void kernel_sum(const float* px, const float* py, const float* pz, const uint32_t* spans, int nspans,
+void kernel_sum(const float* px, const float* py, const float* pz, size_t count, const uint32_t* spans, int nspans,
                 const double x[3], double R2, double inv_R2, double out[4]) {
-    HWY_DYNAMIC_DISPATCH(KernelSum)(px, py, pz, spans, nspans, x, R2, inv_R2, out);
+    HWY_DYNAMIC_DISPATCH(KernelSum)(px, py, pz, count, spans, nspans, x, R2, inv_R2, out);
 }
 }  // namespace flipsim::simd
 #endif

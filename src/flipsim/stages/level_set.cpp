@@ -25,37 +25,84 @@ ParticlePhi::ParticlePhi(const GridSpec& g, const LevelSetParams& prm, int parti
     r_sparse_ = std::min(r_bulk_, std::cbrt(3.0 / (4.0 * kPi * ppc)) * g.dx);
     // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
     k_surface_ = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;
+    // rows()'s arithmetic for a centre at (0.5, 0.5, 0.5) cells, unclamped.
+    const double kr = kr_, xc = 0.5, kr2 = kr * kr;
+    const int lo = int(std::floor(xc - kr)), hi = int(std::ceil(xc + kr)) - 1;
+    for (int dc = lo; dc <= hi; ++dc)
+        for (int db = lo; db <= hi; ++db) {
+            const double ey = std::max({0.0, db - xc, xc - (db + 1)});
+            const double ez = std::max({0.0, dc - xc, xc - (dc + 1)});
+            const double left = kr2 - ey * ey - ez * ez;
+            if (left <= 0.0) continue;
+            const double w = std::sqrt(left);
+            const int dlo = std::max(lo, int(std::floor(xc - w))), dhi = std::min(hi, int(std::ceil(xc + w)) - 1);
+            if (dlo <= dhi) centre_rows_.push_back({db, dc, dlo, dhi});
+        }
 }
 
-KernelSum ParticlePhi::sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const {
-    const double R2 = R2_, inv_R2 = inv_R2_;
-    KernelSum s;
+template <class S>
+bool ParticlePhi::vector_sum([[maybe_unused]] const Particles& p, [[maybe_unused]] const Vec3d& x,
+                             [[maybe_unused]] S&& spans_of, [[maybe_unused]] KernelSum& s) const {
 #if FLIPSIM_HAVE_HWY
-    // Away from the walls: the rows' particle ranges, summed by the vectorized kernel.
-    if (simd_enabled()) {
+    // The rows' particle ranges, summed by the vectorized kernel; near a wall once more for each
+    // mirror image of x (the images of the particles, seen from x, are the particles seen from
+    // x's image, with the mirrored axes' offsets negated).
+    if (!simd_enabled()) return false;
+    double acc[4] = {0, 0, 0, 0};
+    bool fits = true;
+    mirrors(x, kr_, [&](const Vec3d& xm, const bool* flip) {
         uint32_t spans_buf[2 * 64];
         int count = 0;
-        bool fits = true;
-        const bool inner = spans(bins, x, kr_, [&](uint32_t qb, uint32_t qe) {
+        spans_of(xm, [&](uint32_t qb, uint32_t qe) {
             if (qb == qe) return;
             if (count == 64) { fits = false; return; }
             spans_buf[2 * count] = qb;
             spans_buf[2 * count + 1] = qe;
             ++count;
         });
-        if (inner && fits) {
-            const double c[3] = {x.x, x.y, x.z};
-            double out[4];
-            simd::kernel_sum(p.x.data(), p.y.data(), p.z.data(), spans_buf, count, c, R2, inv_R2, out);
-            // Offsets from x in the kernel (precise in single precision); absolute here.
-            s.w = out[0];
-            s.x = out[1] + x.x * out[0];
-            s.y = out[2] + x.y * out[0];
-            s.z = out[3] + x.z * out[0];
-            return s;
-        }
-    }
+        if (!fits || count == 0) return;
+        const double c[3] = {xm.x, xm.y, xm.z};
+        double out[4];
+        simd::kernel_sum(p.x.data(), p.y.data(), p.z.data(), p.size(), spans_buf, count, c, R2_, inv_R2_, out);
+        acc[0] += out[0];
+        for (int a = 0; a < 3; ++a) acc[a + 1] += flip[a] ? -out[a + 1] : out[a + 1];
+    });
+    if (!fits) return false;
+    // Offsets from x in the kernel (precise in single precision); absolute here.
+    s.w = acc[0];
+    s.x = acc[1] + x.x * acc[0];
+    s.y = acc[2] + x.y * acc[0];
+    s.z = acc[3] + x.z * acc[0];
+    return true;
+#else
+    return false;
 #endif
+}
+
+KernelSum ParticlePhi::sum_cell(const Particles& p, const ParticleBins& bins, int i, int j, int k) const {
+    const Vec3d x = g_.cell_center(i, j, k);
+    KernelSum s;
+    const Index3 n = g_.n;
+    // x_m is a cell centre, x's or a mirror image's (outside the domain): its cell's index.
+    auto spans_of = [&](const Vec3d& xm, auto&& emit) {
+        int I[3];
+        for (int a = 0; a < 3; ++a) I[a] = int(std::lround((xm[a] - g_.origin[a]) / g_.dx - 0.5));
+        for (const Row& r : centre_rows_) {
+            const int b = I[1] + r.db, c = I[2] + r.dc;
+            if (b < 0 || c < 0 || b >= n.y || c >= n.z) continue;
+            const int ilo = std::max(I[0] + r.dlo, 0), ihi = std::min(I[0] + r.dhi, n.x - 1);
+            if (ilo > ihi) continue;
+            emit(bins.begin(g_.cell_index(ilo, b, c)), bins.end(g_.cell_index(ihi, b, c)));
+        }
+    };
+    if (vector_sum(p, x, spans_of, s)) return s;
+    return sum(p, bins, x);
+}
+
+KernelSum ParticlePhi::sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const {
+    const double R2 = R2_, inv_R2 = inv_R2_;
+    KernelSum s;
+    if (vector_sum(p, x, [&](const Vec3d& xm, auto&& emit) { rows(bins, xm, kr_, emit); }, s)) return s;
     // Which cells are visited only decides what is skipped: every particle within R is visited,
     // in the same order, so the sums do not depend on the culling.
     visit(p, bins, x, kr_, [&](double px, double py, double pz) {
@@ -106,7 +153,7 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
             }
             const Vec3d x = g.cell_center(i, j, k);
             double t = 0.0, tri = 0.0;
-            const double v = kernel.phi(kernel.sum(p, bins, x), x, &t);
+            const double v = kernel.phi(kernel.sum_cell(p, bins, i, j, k), x, &t);
             phi(i, j, k) = float(v);
             if (want_fraction && t < 1.0) {
                 // The mass estimate, which only the blend below reads where t < 1: the
@@ -131,6 +178,27 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
             }
         }
     });
+}
+
+void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
+                    float inv_R2, float* out) {
+#if FLIPSIM_HAVE_HWY
+    if (simd_enabled()) {
+        simd::kernel_sums_at(ex, ey, ez, n, o, nv, inv_R2, out);
+        return;
+    }
+#endif
+    for (int v = 0; v < nv; ++v) {
+        const float ox = o[3 * v], oy = o[3 * v + 1], oz = o[3 * v + 2];
+        float sw = 0, sx = 0, sy = 0, sz = 0;
+        for (size_t q = 0; q < n; ++q) {
+            const float dx = ex[q] - ox, dy = ey[q] - oy, dz = ez[q] - oz;
+            const float t = std::max(0.0f, 1.0f - (dx * dx + dy * dy + dz * dz) * inv_R2);
+            const float w = t * t * t;
+            sw += w; sx += w * ex[q]; sy += w * ey[q]; sz += w * ez[q];
+        }
+        out[4 * v] = sw; out[4 * v + 1] = sx; out[4 * v + 2] = sy; out[4 * v + 3] = sz;
+    }
 }
 
 double liquid_volume(const Array3<float>& fraction, const GridSpec& g) {

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "flipsim/grid/array3.h"
 #include "flipsim/particles/binning.h"
@@ -43,6 +44,9 @@ class ParticlePhi {
     /// reflected across a wall within R counts too), so a surface next to a wall sits where it
     /// does in the middle.
     KernelSum sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const;
+    /// sum() at the centre of cell (i, j, k): the same particles, from rows of cells precomputed
+    /// once for a cell centre (a cell centre's mirror images are the centres of cells outside).
+    KernelSum sum_cell(const Particles& p, const ParticleBins& bins, int i, int j, int k) const;
     /// phi at x from its kernel sum, at most kFar·dx; `support` gets t = min(1, Σk / Σk_bulk-surface).
     double phi(const KernelSum& s, const Vec3d& x, double* support = nullptr) const;
 
@@ -57,10 +61,30 @@ class ParticlePhi {
     /// takes them, and returns true. Within reach of a wall: does nothing and returns false.
     template <class G>
     bool spans(const ParticleBins& bins, const Vec3d& x, double reach, G&& g) const;
+    /// spans without the walls: the rows of cells within the domain that can come within
+    /// `reach` cells of x, wherever x is (also outside the domain: a mirror image's centre).
+    template <class G>
+    void rows(const ParticleBins& bins, const Vec3d& x, double reach, G&& g) const;
+    /// Calls m(x_m, flip) for x and each of its mirror images across the walls within `reach`
+    /// cells of it: x_m the image, flip[a] whether it is mirrored along a. A particle's image
+    /// lies within reach of x exactly when the particle lies within reach of x_m, and the
+    /// image's offset from x is the particle's offset from x_m with the flipped axes negated.
+    template <class M>
+    void mirrors(const Vec3d& x, double reach, M&& m) const;
 
   private:
+    /// One row of cells near a cell centre: the row (j + db, k + dc), cells i + dlo .. i + dhi.
+    struct Row {
+        int db, dc, dlo, dhi;
+    };
+    /// Σk and Σk·x from x's vectorized sums: x's and its mirror images' row spans (each from
+    /// spans_of(x_m, g)). Returns false, leaving s alone, where the rows do not fit.
+    template <class S>
+    bool vector_sum(const Particles& p, const Vec3d& x, S&& spans_of, KernelSum& s) const;
+
     GridSpec g_;
     double R_, R2_, inv_R2_, kr_, r_bulk_, r_sparse_, k_surface_;
+    std::vector<Row> centre_rows_;  ///< rows() for a cell centre, as offsets from its cell
 };
 
 template <class G>
@@ -70,6 +94,41 @@ bool ParticlePhi::spans(const ParticleBins& bins, const Vec3d& x, double kr, G&&
     for (int a = 0; a < 3; ++a)
         if (n[a] > 1 && (x[a] - gs.origin[a] < kr * gs.dx || gs.origin[a] + n[a] * gs.dx - x[a] < kr * gs.dx))
             return false;
+    rows(bins, x, kr, std::forward<G>(g));
+    return true;
+}
+
+template <class M>
+void ParticlePhi::mirrors(const Vec3d& x, double kr, M&& m) const {
+    const GridSpec& g = g_;
+    double at[3][3];  // per axis: the identity (NaN), then the walls within reach
+    int nm[3];
+    for (int a = 0; a < 3; ++a) {
+        nm[a] = 0;
+        at[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();
+        if (g.n[a] == 1) continue;
+        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
+        if (x[a] - wlo < kr * g.dx) at[a][nm[a]++] = wlo;
+        if (whi - x[a] < kr * g.dx) at[a][nm[a]++] = whi;
+    }
+    for (int mx = 0; mx < nm[0]; ++mx)
+        for (int my = 0; my < nm[1]; ++my)
+            for (int mz = 0; mz < nm[2]; ++mz) {
+                const int sel[3] = {mx, my, mz};
+                Vec3d xm = x;
+                bool flip[3];
+                for (int a = 0; a < 3; ++a) {
+                    flip[a] = sel[a] != 0;
+                    if (flip[a]) xm[a] = 2 * at[a][sel[a]] - x[a];
+                }
+                m(xm, static_cast<const bool*>(flip));
+            }
+}
+
+template <class G>
+void ParticlePhi::rows(const ParticleBins& bins, const Vec3d& x, double kr, G&& g) const {
+    const GridSpec& gs = g_;
+    const Index3 n = gs.n;
     // x in cell units; cell c's slab [c, c + 1) comes within kr of xc for floor(xc - kr) <= c < xc + kr.
     const Vec3d xc = (x - gs.origin) * (1.0 / gs.dx);
     int lo[3], hi[3];
@@ -92,7 +151,6 @@ bool ParticlePhi::spans(const ParticleBins& bins, const Vec3d& x, double kr, G&&
             if (ilo > ihi) continue;
             g(bins.begin(gs.cell_index(ilo, b, c)), bins.end(gs.cell_index(ihi, b, c)));
         }
-    return true;
 }
 
 template <class F>
@@ -142,6 +200,19 @@ void ParticlePhi::visit(const Particles& p, const ParticleBins& bins, const Vec3
 void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLabels& labels,
                       const GridSpec& g, const LevelSetParams& params, int particles_per_cell,
                       Array3<float>& phi, Array3<float>* fraction = nullptr, bool face_band = false);
+
+/// How kernel_sums_at's particle count is padded: a multiple of the widest vector's floats.
+inline constexpr size_t kKernelSumPad = 16;
+
+/// The kernel sums at nv points near one centre, over one list of particle offsets from that
+/// centre, in float: point v at offset (o[3v], o[3v+1], o[3v+2]) gets
+/// out[4v..4v+3] = {Σw, Σw·ex, Σw·ey, Σw·ez}, w = max(0, 1 - |e - o_v|²·inv_R2)³, e the particle
+/// offsets (ex, ey, ez) (note: Σw·e, not Σw·(e - o_v)). n is a multiple of kKernelSumPad; the
+/// entries past the real ones lie far away (w = 0). The surface meshes' voxels of one cell
+/// (src/surface). Vectorized when simd_enabled(); the summation order is fixed by the
+/// instruction set, not by the thread count.
+void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
+                    float inv_R2, float* out);
 
 /// Liquid volume (m³): Σ fraction · dx³ (fraction from build_liquid_phi).
 double liquid_volume(const Array3<float>& fraction, const GridSpec& g);
