@@ -130,13 +130,26 @@ void mark_fluid_faces(const CellLabels& labels, const FaceWeights& weights, cons
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         parallel_rows(s.y, s.z, [&](int j, int k) {
+            const float* w = &weights[a](0, j, k);
+            uint8_t* out = &valid[a](0, j, k);
+            if (a == 0) {
+                // Faces i of the row: the cells i - 1 and i of the same row.
+                const uint8_t* L = &labels(0, j, k);
+                const int n = g.n.x;
+                for (int i = 0; i < s.x; ++i) {
+                    const bool below = i > 0 && L[i - 1] == kFluid, above = i < n && L[i] == kFluid;
+                    out[i] = uint8_t(w[i] <= 0.0f || below || above);
+                }
+                return;
+            }
+            // Along y or z: the rows of cells below and above the row of faces (none outside).
+            const int jb = a == 1 ? j - 1 : j, kb = a == 2 ? k - 1 : k;
+            const bool has_below = (a == 1 ? jb : kb) >= 0, has_above = (a == 1 ? j : k) < g.n[a];
+            const uint8_t* Lb = has_below ? &labels(0, jb, kb) : nullptr;
+            const uint8_t* La = has_above ? &labels(0, j, k) : nullptr;
             for (int i = 0; i < s.x; ++i) {
-                if (weights[a](i, j, k) <= 0.0f) { valid[a](i, j, k) = 1; continue; }
-                Index3 lo{i, j, k};
-                lo[a] -= 1;
-                const bool below = lo[a] >= 0 && labels(lo.x, lo.y, lo.z) == kFluid;
-                const bool above = Index3{i, j, k}[a] < g.n[a] && labels(i, j, k) == kFluid;
-                valid[a](i, j, k) = (below || above) ? 1 : 0;
+                const bool below = Lb && Lb[i] == kFluid, above = La && La[i] == kFluid;
+                out[i] = uint8_t(w[i] <= 0.0f || below || above);
             }
         });
     }

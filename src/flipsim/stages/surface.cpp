@@ -49,7 +49,12 @@ void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double
             const float v = phi(i, j, k);
             if (std::abs(v) >= skip) { out(i, j, k) = v; continue; }
             const Vec3d x = g.cell_center(i, j, k);
-            const Vec3d mid = x - sample_velocity(vel, g, x) * (0.5 * dt);
+            // The trilinear velocity at a cell centre is the mean of the cell's two faces along
+            // each axis (the other axes' weights are 0 and 1): no stencil to build.
+            const Vec3d uc(0.5 * (double(vel.u(i, j, k)) + double(vel.u(i + 1, j, k))),
+                           0.5 * (double(vel.v(i, j, k)) + double(vel.v(i, j + 1, k))),
+                           0.5 * (double(vel.w(i, j, k)) + double(vel.w(i, j, k + 1))));
+            const Vec3d mid = x - uc * (0.5 * dt);
             const Vec3d back = x - sample_velocity(vel, g, mid) * dt;
             out(i, j, k) = float(sample(phi, g, cells, back));
         }
