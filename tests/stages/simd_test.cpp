@@ -14,6 +14,7 @@
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/level_set.h"
 #include "flipsim/stages/p2g.h"
+#include "flipsim/stages/surface.h"
 #include "../test_util.h"
 
 using namespace flipsim;
@@ -273,5 +274,43 @@ TEST(Simd, SurfaceKernelSumsAgreeWithTheScalarReference) {
                 }
             });
         }
+    }
+}
+
+// The tracked surface's advection (stages/surface.h), vectorized along rows, against the double
+// reference: the same φ to float round-off on a random velocity field that moves it cells far,
+// with rows that end in a scalar rest (nx 21, 13), departure points clamped at the walls, and
+// far cells (|φ| >= 2 dx) copied unchanged.
+TEST(Simd, SurfaceAdvectionAgreesWithTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    for (const int nx : {21, 13, 32}) {
+        std::mt19937 rng{unsigned(nx)};
+        const GridSpec g = test::grid(nx, 14, 11, 0.05, {-0.3, 0.1, 0.2});
+        const MacVelocity vel = random_field(g, rng, 3.0f);
+        Array3<float> phi(g.n);
+        const Vec3d c = g.origin + Vec3d(0.5 * nx, 6.0, 5.0) * g.dx;
+        for (int k = 0; k < g.n.z; ++k)
+            for (int j = 0; j < g.n.y; ++j)
+                for (int i = 0; i < g.n.x; ++i)
+                    phi(i, j, k) = float(std::clamp(length(g.cell_center(i, j, k) - c) - 4.0 * g.dx, -kFar * g.dx, kFar * g.dx));
+        Array3<float> ref, vec;
+        set_simd_enabled(false);
+        advect_surface_phi(phi, vel, 0.02, g, ref);
+        for_each_target([&] {
+            advect_surface_phi(phi, vel, 0.02, g, vec);
+            double d = 0, moved = 0;
+            size_t band = 0;
+            for (size_t q = 0; q < phi.count(); ++q) {
+                d = std::max(d, std::abs(double(ref[q]) - double(vec[q])));
+                moved = std::max(moved, std::abs(double(ref[q]) - double(phi[q])));
+                if (std::abs(phi[q]) >= float((kFar - 1.0) * g.dx)) EXPECT_EQ(vec[q], phi[q]);
+                else ++band;
+            }
+            SCOPED_TRACE("nx " + std::to_string(nx));
+            EXPECT_GT(band, 300u);
+            EXPECT_GT(moved, 0.5 * g.dx);   // 3 m/s over 0.02 s: cells far
+            EXPECT_LT(d, 2e-5 * g.dx * 10);  // float round-off of values of a few dx
+        });
     }
 }

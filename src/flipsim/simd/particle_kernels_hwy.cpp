@@ -303,6 +303,63 @@ void KernelSum(const float* px, const float* py, const float* pz, size_t count, 
     out[3] = double(hn::GetLane(hn::SumOfLanes(d, sz)));
 }
 
+/// The tracked surface's RK2 step along one row: the first velocity at the cell centres is the
+/// mean of each axis's two faces (unit-stride loads), the second the trilinear one at the
+/// midpoints, and phi is sampled trilinearly on the cell lattice at the departure points.
+size_t AdvectSurfaceRow(const G2PArgs& a, const float* phi, const int* n, int j, int k, float skip, float* out) {
+    const DF d;
+    const DI di;
+    const size_t N = hn::Lanes(d);
+    const size_t nx = size_t(n[0]), ny = size_t(n[1]), nz = size_t(n[2]);
+    const size_t done = nx / N * N;
+    const size_t row = size_t(j) + ny * size_t(k);
+    const float* prow = phi + row * nx;
+    float* orow = out + row * nx;
+    const float* u = a.vel[0].data + row * (nx + 1);
+    const float* v0 = a.vel[1].data + nx * (size_t(j) + (ny + 1) * size_t(k));
+    const float* v1 = v0 + nx;
+    const float* w0 = a.vel[2].data + row * nx;
+    const float* w1 = w0 + nx * ny;
+    const VF half = hn::Set(d, 0.5f), sk = hn::Set(d, skip);
+    const VF hdt = hn::Set(d, 0.5f * a.dt * a.inv_dx), dtg = hn::Set(d, a.dt * a.inv_dx);
+    const VF Y = hn::Set(d, float(j) + 0.5f), Z = hn::Set(d, float(k) + 0.5f);
+    for (size_t i = 0; i < done; i += N) {
+        const VF ph = hn::LoadU(d, prow + i);
+        const auto band = hn::Lt(hn::Abs(ph), sk);
+        if (hn::AllFalse(d, band)) {
+            hn::StoreU(ph, d, orow + i);
+            continue;
+        }
+        const VF X = hn::Add(hn::ConvertTo(d, hn::Iota(di, int32_t(i))), half);
+        const VF ux = hn::Mul(half, hn::Add(hn::LoadU(d, u + i), hn::LoadU(d, u + i + 1)));
+        const VF vy = hn::Mul(half, hn::Add(hn::LoadU(d, v0 + i), hn::LoadU(d, v1 + i)));
+        const VF wz = hn::Mul(half, hn::Add(hn::LoadU(d, w0 + i), hn::LoadU(d, w1 + i)));
+        const V3 mid{hn::NegMulAdd(ux, hdt, X), hn::NegMulAdd(vy, hdt, Y), hn::NegMulAdd(wz, hdt, Z)};
+        const V3 u2 = velocity(d, a, mid);
+        const VF bx = hn::NegMulAdd(u2.x, dtg, X), by = hn::NegMulAdd(u2.y, dtg, Y), bz = hn::NegMulAdd(u2.z, dtg, Z);
+        const Axis ax = axis(d, hn::Sub(bx, half), n[0]), ay = axis(d, hn::Sub(by, half), n[1]),
+                   az = axis(d, hn::Sub(bz, half), n[2]);
+        Corners c;
+        c.base = hn::Add(ax.b, hn::Add(hn::Mul(ay.b, hn::Set(di, int32_t(nx))), hn::Mul(az.b, hn::Set(di, int32_t(nx * ny)))));
+        c.di = nx > 1 ? 1 : 0;
+        c.dj = ny > 1 ? int(nx) : 0;
+        c.dk = nz > 1 ? int(nx * ny) : 0;
+        c.fx = ax.f;
+        c.fy = ay.f;
+        c.fz = az.f;
+        // Weights t·b + (1 - t)·a, exact at t = 0 and 1 (the plain lerp's b - a rounds), so a
+        // departure point on a cell centre, as at rest, returns its value bit for bit.
+        VF p[8];
+        gather_corners(d, phi, c, p);
+        auto mix = [](VF x0, VF x1, VF t) { return hn::MulAdd(t, x1, hn::NegMulAdd(t, x0, x0)); };
+        const VF c00 = mix(p[0], p[1], c.fx), c10 = mix(p[2], p[3], c.fx);
+        const VF c01 = mix(p[4], p[5], c.fx), c11 = mix(p[6], p[7], c.fx);
+        const VF val = mix(mix(c00, c10, c.fy), mix(c01, c11, c.fy), c.fz);
+        hn::StoreU(hn::IfThenElse(band, val, ph), d, orow + i);
+    }
+    return done;
+}
+
 /// Two points per pass over the offsets, so each load feeds both (eight accumulators).
 void KernelSumsAt(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv, float inv_R2,
                   float* out) {
@@ -560,6 +617,10 @@ HWY_EXPORT(G2PAdvect);
 HWY_EXPORT(KernelSum);
 HWY_EXPORT(P2GScatter);
 HWY_EXPORT(KernelSumsAt);
+HWY_EXPORT(AdvectSurfaceRow);
+size_t advect_surface_row(const G2PArgs& a, const float* phi, const int n[3], int j, int k, float skip, float* out) {
+    return HWY_DYNAMIC_DISPATCH(AdvectSurfaceRow)(a, phi, n, j, k, skip, out);
+}
 void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
                     float inv_R2, float* out) {
     HWY_DYNAMIC_DISPATCH(KernelSumsAt)(ex, ey, ez, n, o, nv, inv_R2, out);

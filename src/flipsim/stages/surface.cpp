@@ -6,7 +6,11 @@
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/axis_pass.h"
 #include "flipsim/grid/sample.h"
+#include "flipsim/simd/simd.h"
 #include "flipsim/stages/level_set.h"
+#if FLIPSIM_HAVE_HWY
+#include "flipsim/simd/particle_kernels.h"
+#endif
 
 namespace flipsim {
 
@@ -44,8 +48,25 @@ void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double
     if (out.size() != g.n) out.resize(g.n);
     const float skip = float((kFar - 1.0) * g.dx);
     const Lattice cells = cell_lattice();
+#if FLIPSIM_HAVE_HWY
+    // Vectorized along the rows (float; the scalar reference below is double).
+    const bool vec = simd_enabled();
+    simd::G2PArgs a;
+    const int n[3] = {g.n.x, g.n.y, g.n.z};
+    for (int c = 0; c < 3; ++c) {
+        a.vel[c].data = vel[c].data();
+        for (int d = 0; d < 3; ++d) a.vel[c].n[d] = vel[c].size()[d];
+        a.origin[c] = float(g.origin[c]);
+    }
+    a.inv_dx = float(1.0 / g.dx);
+    a.dt = float(dt);
+#endif
     parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
-        for (int i = 0; i < g.n.x; ++i) {
+        int i0 = 0;
+#if FLIPSIM_HAVE_HWY
+        if (vec) i0 = int(simd::advect_surface_row(a, phi.data(), n, j, k, skip, out.data()));
+#endif
+        for (int i = i0; i < g.n.x; ++i) {
             const float v = phi(i, j, k);
             if (std::abs(v) >= skip) { out(i, j, k) = v; continue; }
             const Vec3d x = g.cell_center(i, j, k);
