@@ -1,12 +1,14 @@
 // Micro-benchmarks of the hot stages on the 64^3 dam break (one substep in, so the state is real).
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <memory>
 
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/simulation.h"
 #include "flipsim/stages/advect.h"
+#include "flipsim/stages/extrapolate.h"
 #include "flipsim/stages/g2p.h"
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/level_set.h"
@@ -26,7 +28,11 @@ Simulation& state(int res) {
         Scene s = default_dam_break(res);
         s.solver.fixed_dt = 1.0 / 200;
         sim = std::make_unique<Simulation>(s);
-        sim->substep(1.0 / 200);
+        // FLIPSIM_BENCH_WARMUP=N: N substeps in (default 1, the dam still a column; 150 is the
+        // splash, whose surface is many times larger).
+        const char* w = std::getenv("FLIPSIM_BENCH_WARMUP");
+        const int warmup = w ? std::max(1, std::atoi(w)) : 1;
+        for (int i = 0; i < warmup; ++i) sim->substep(1.0 / 200);
         built = res;
     }
     return *sim;
@@ -83,6 +89,25 @@ static void BM_LevelSetSubstep(benchmark::State& st) {
         build_liquid_phi(b.p, b.bins, b.labels, sim.grid(), LevelSetParams{}, 8, phi, nullptr, true);
 }
 BENCHMARK(BM_LevelSetSubstep)->Arg(64)->Unit(benchmark::kMillisecond);
+
+// Both extrapolations of a substep's velocity (after P2G and after the projection differ in
+// their valid faces; this is the first), from P2G's velocity and flags, restored each time.
+static void BM_Extrapolate(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    Binned b(sim);
+    MacVelocity vel0, vel;
+    FaceFlags valid0, valid;
+    Array3<uint8_t> scratch;
+    particles_to_grid(b.p, b.bins, sim.grid(), vel0, valid0);
+    const int layers = sim.scene().solver.resolved_extrapolation_layers();
+    for (auto _ : st) {
+        vel = vel0;
+        valid = valid0;
+        extrapolate_velocity(layers, sim.grid(), valid, vel, scratch);
+    }
+    st.counters["layers"] = layers;
+}
+BENCHMARK(BM_Extrapolate)->Arg(64)->Unit(benchmark::kMillisecond);
 
 static void BM_G2P(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
