@@ -13,7 +13,10 @@ namespace flipsim {
 namespace {
 template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
     v.resize(n);
-    parallel_for_each(n, [&](size_t c) { v[c] = value; }, 16384);
+    // Through a plain pointer: a byte store through v[c] may alias the vector's own pointer,
+    // which then is reloaded per element and the loop is not vectorized.
+    T* const p = v.data();
+    parallel_chunks(n, 16384, [p, value](size_t b, size_t e) { std::fill(p + b, p + e, value); });
 }
 
 // A level at least this large is stored colour-split and swept vectorized; smaller ones fit in
@@ -303,20 +306,30 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     fill_parallel(inv, slots, 1.0f);
     fill_parallel(L.links6, slots, uint8_t(0));
     const size_t sy = size_t(n.x), sz = sy * size_t(n.y);
+    // Plain pointers: the byte stores would otherwise make every vector's pointer a reload.
     const uint8_t* lk = L.links.data();
-    parallel_rows(n.y, n.z, [&](int j, int k) {
+    const uint8_t* unknown = L.unknown.data();
+    const float* nat_diag = L.diag.data();
+    const float* nat_inv = L.inv_diag.data();
+    float* sdiag = diag.data();
+    float* sinv = inv.data();
+    uint8_t* links6 = L.links6.data();
+    const size_t half = L.half, hx = L.hx;
+    parallel_rows(n.y, n.z, [&, lk, unknown, nat_diag, nat_inv, sdiag, sinv, links6](int j, int k) {
         const size_t row = size_t(j) + size_t(n.y) * size_t(k), base = row * sy;
+        const uint8_t* ly = j > 0 ? lk + base - sy : nullptr;
+        const uint8_t* lz = k > 0 ? lk + base - sz : nullptr;
         for (int i = 0; i < n.x; ++i) {
-            const size_t c = base + size_t(i), q = split_slot(L, i, j, k, row);
-            diag[q] = L.diag[c];
-            inv[q] = L.inv_diag[c];
+            const size_t c = base + size_t(i), q = size_t((i + j + k) & 1) * half + row * hx + size_t(i >> 1);
+            sdiag[q] = nat_diag[c];
+            sinv[q] = nat_inv[c];
             const uint8_t me = lk[c];
             uint8_t bits = uint8_t((me & 1) | ((me & 2) << 1) | ((me & 4) << 2));
             if (i > 0 && (lk[c - 1] & 1)) bits |= 2;
-            if (j > 0 && (lk[c - sy] & 2)) bits |= 8;
-            if (k > 0 && (lk[c - sz] & 4)) bits |= 32;
-            if (L.unknown[c]) bits |= 64;
-            L.links6[q] = bits;
+            if (ly && (ly[i] & 2)) bits |= 8;
+            if (lz && (lz[i] & 4)) bits |= 32;
+            if (unknown[c]) bits |= 64;
+            links6[q] = bits;
         }
     });
     L.diag.swap(diag);
@@ -326,10 +339,16 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     fill_parallel(L.b, slots, 0.0f);
     if (A) {
         L.unknown_slot.resize(A->size());
-        parallel_for_each(A->size(), [&](size_t u) {
-            const size_t c = A->cell_of_unknown[u], row = c / sy;
-            L.unknown_slot[u] = uint32_t(split_slot(L, int(c % sy), int(row % size_t(n.y)), int(row / size_t(n.y)), row));
-        }, 8192);
+        // Row by row through the cells (no divisions to find an unknown's cell coordinates).
+        const int32_t* uoc = A->unknown_of_cell.data();
+        uint32_t* slot = L.unknown_slot.data();
+        parallel_rows(n.y, n.z, [&, uoc, slot](int j, int k) {
+            const size_t row = size_t(j) + size_t(n.y) * size_t(k), base = row * sy;
+            for (int i = 0; i < n.x; ++i) {
+                const int32_t u = uoc[base + size_t(i)];
+                if (u >= 0) slot[u] = uint32_t(split_slot(L, i, j, k, row));
+            }
+        });
     } else {
         fill_parallel(L.x_natural, n.count(), 0.0f);  // cells off the spans stay 0
     }
@@ -383,17 +402,24 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
             for (int a = 0; a < 3; ++a) fill_parallel(L0.plus[a], cells, 0.0f);
             L0.links.clear();
         }
-        parallel_for_each(A.size(), [&](size_t u) {
-            const size_t c = A.cell_of_unknown[u];
-            L0.unknown[c] = 1;
-            L0.diag[c] = float(A.diag[u]);
-            if (uniform) {
+        // Plain pointers here and below: byte stores through a vector may alias its pointer.
+        uint8_t* unknown = L0.unknown.data();
+        float* diag = L0.diag.data();
+        uint8_t* links = uniform ? L0.links.data() : nullptr;
+        const uint32_t* cell_of = A.cell_of_unknown.data();
+        const double* adiag = A.diag.data();
+        const float* plus[3] = {A.plus[0].data(), A.plus[1].data(), A.plus[2].data()};
+        parallel_for_each(A.size(), [&, unknown, diag, links, cell_of, adiag](size_t u) {
+            const size_t c = cell_of[u];
+            unknown[c] = 1;
+            diag[c] = float(adiag[u]);
+            if (links) {
                 uint8_t bits = 0;
                 for (int a = 0; a < 3; ++a)
-                    if (A.plus[a][u] != 0.0) bits |= uint8_t(1 << a);
-                L0.links[c] = bits;
+                    if (plus[a][u] != 0.0f) bits |= uint8_t(1 << a);
+                links[c] = bits;
             } else {
-                for (int a = 0; a < 3; ++a) L0.plus[a][c] = float(A.plus[a][u]);
+                for (int a = 0; a < 3; ++a) L0.plus[a][c] = plus[a][u];
             }
         }, 8192);
     }
@@ -410,21 +436,33 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         C.unknown.resize(cc);
         C.diag.resize(cc);
         scale *= 0.25f;
-        parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
+        const uint8_t* fu = F.unknown.data();
+        uint8_t* cu = C.unknown.data();
+        float* cd = C.diag.data();
+        parallel_rows(C.n.y, C.n.z, [&, fu, cu, cd](int J, int K) {
+            // The (up to) four rows of children.
+            const uint8_t* rows[4];
+            int nrows = 0;
+            for (int dk = 0; dk < 2; ++dk)
+                for (int dj = 0; dj < 2; ++dj) {
+                    const int j = 2 * J + dj, k = 2 * K + dk;
+                    if (j < nf.y && k < nf.z) rows[nrows++] = fu + flat_index(nf, 0, j, k);
+                }
+            const size_t base = flat_index(C.n, 0, J, K);
+            const int yz_faces = (J > 0) + (J + 1 < C.n.y) + (K > 0) + (K + 1 < C.n.z);
             for (int I = 0; I < C.n.x; ++I) {
                 bool any_unknown = false, any_dirichlet = false;
-                for (int dk = 0; dk < 2; ++dk)
-                    for (int dj = 0; dj < 2; ++dj)
-                        for (int di = 0; di < 2; ++di) {
-                            const int i = 2 * I + di, j = 2 * J + dj, k = 2 * K + dk;
-                            if (i >= nf.x || j >= nf.y || k >= nf.z) continue;
-                            (F.unknown[flat_index(nf, i, j, k)] ? any_unknown : any_dirichlet) = true;
-                        }
-                const size_t c = flat_index(C.n, I, J, K);
-                C.unknown[c] = any_unknown && !any_dirichlet;
+                for (int r = 0; r < nrows; ++r)
+                    for (int di = 0; di < 2; ++di) {
+                        const int i = 2 * I + di;
+                        if (i >= nf.x) continue;
+                        (rows[r][i] ? any_unknown : any_dirichlet) = true;
+                    }
+                const bool unknown = any_unknown && !any_dirichlet;
+                cu[base + size_t(I)] = unknown;
                 // Diagonal: every in-domain neighbour counts (unknown: coupled; not: p = 0, as AIR).
-                const int faces = (I > 0) + (I + 1 < C.n.x) + (J > 0) + (J + 1 < C.n.y) + (K > 0) + (K + 1 < C.n.z);
-                C.diag[c] = C.unknown[c] ? scale * float(faces) : 1.0f;
+                const int faces = (I > 0) + (I + 1 < C.n.x) + yz_faces;
+                cd[base + size_t(I)] = unknown ? scale * float(faces) : 1.0f;
             }
         });
         // Couplings to the + neighbour: -scale between two unknowns, 0 otherwise (link bits).
