@@ -15,13 +15,17 @@ void axis_pass(const Array3<T>& in, int a, Array3<T>& out, Combine&& combine) {
     const Index3 n = in.size();
     if (out.size() != n) out.resize(n);
     const size_t stride = a == 0 ? 1 : a == 1 ? size_t(n.x) : size_t(n.x) * size_t(n.y);
-    parallel_rows(n.y, n.z, [&](int j, int k) {
+    // Plain pointers: a store of a byte type through out[c] may alias the arrays' own
+    // pointers, which the loop would then reload per cell.
+    const T* src = in.data();
+    T* dst = out.data();
+    parallel_rows(n.y, n.z, [&, src, dst](int j, int k) {
         const size_t base = flat_index(n, 0, j, k);
         const int idx[2] = {j, k};
         for (int i = 0; i < n.x; ++i) {
             const int pos = a == 0 ? i : idx[a - 1];
             const size_t c = base + size_t(i);
-            out[c] = combine(in[c], pos > 0 ? &in[c - stride] : nullptr, pos + 1 < n[a] ? &in[c + stride] : nullptr);
+            dst[c] = combine(src[c], pos > 0 ? src + c - stride : nullptr, pos + 1 < n[a] ? src + c + stride : nullptr);
         }
     });
 }

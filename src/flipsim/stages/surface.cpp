@@ -148,23 +148,37 @@ void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, con
     // near: a pressure FLUID cell in the 3x3x3 neighbourhood (diagonals too: beside an
     // obstacle the cell across a face is often solid). Three separable passes.
     if (near.size() != n) near.resize(n);
-    parallel_for_each(g.cell_count(), [&](size_t c) { near[c] = pressure[c] == kFluid; }, 16384);
+    {
+        const uint8_t* pl = pressure.data();
+        uint8_t* nr = near.data();
+        parallel_chunks(g.cell_count(), 16384, [pl, nr](size_t b, size_t e) {
+            for (size_t c = b; c < e; ++c) nr[c] = pl[c] == kFluid;
+        });
+    }
     axis_passes(near, tmp, [](uint8_t c, const uint8_t* lo, const uint8_t* hi) {
         return uint8_t(c | (lo ? *lo : 0) | (hi ? *hi : 0));
     });
     for (int a = 0; a < 3; ++a) {
         const Index3 s = g.face_size(a);
         parallel_rows(s.y, s.z, [&](int j, int k) {
+            // The cells below (lo) and above (hi) face i of the row along a: rows of near and
+            // occ, offset by one along x (null where outside the grid).
+            uint8_t* v = &valid[a](0, j, k);
+            const float* w = &weights[a](0, j, k);
+            const int jb = a == 1 ? j - 1 : j, kb = a == 2 ? k - 1 : k;
+            const bool row_lo = a == 0 || (a == 1 ? jb : kb) >= 0, row_hi = a == 0 || (a == 1 ? j : k) < n[a];
+            const uint8_t* near_lo = row_lo ? &near(0, jb, kb) : nullptr;
+            const uint8_t* near_hi = row_hi ? &near(0, j, k) : nullptr;
+            const uint8_t* occ_lo = row_lo ? &occ(0, jb, kb) : nullptr;
+            const uint8_t* occ_hi = row_hi ? &occ(0, j, k) : nullptr;
+            const int shift = a == 0 ? 1 : 0;
             for (int i = 0; i < s.x; ++i) {
-                if (valid[a](i, j, k) || weights[a](i, j, k) <= 0.0f) continue;
-                Index3 lo{i, j, k};
-                const Index3 hi{i, j, k};
-                lo[a] -= 1;
-                const bool in_lo = near.in_bounds(lo.x, lo.y, lo.z), in_hi = near.in_bounds(hi.x, hi.y, hi.z);
+                if (v[i] || w[i] <= 0.0f) continue;
+                const int il = i - shift;
+                const bool in_lo = near_lo && il >= 0, in_hi = near_hi && i < n.x;
                 // Neither side is the resolved liquid or beside it; one side holds particles.
-                if ((in_lo && near(lo.x, lo.y, lo.z)) || (in_hi && near(hi.x, hi.y, hi.z))) continue;
-                if ((in_lo && occ(lo.x, lo.y, lo.z) == kFluid) || (in_hi && occ(hi.x, hi.y, hi.z) == kFluid))
-                    valid[a](i, j, k) = 1;
+                if ((in_lo && near_lo[il]) || (in_hi && near_hi[i])) continue;
+                if ((in_lo && occ_lo[il] == kFluid) || (in_hi && occ_hi[i] == kFluid)) v[i] = 1;
             }
         });
     }
