@@ -78,10 +78,10 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
                 p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
                 if (p.affine_enabled()) {  // APIC: the grid's gradient there, as G2P would give it
                     const VelocityStencil vs = velocity_stencil(g, x);
-                    for (int a = 0; a < 3; ++a) {
+                    for (int comp = 0; comp < 3; ++comp) {
                         double grad[3];
-                        sample_component_gradient(vel[a], a, vs, grad);
-                        for (int d = 0; d < 3; ++d) p.affine[3 * a + d][o] = float(grad[d] / g.dx);
+                        sample_component_gradient(vel[comp], comp, vs, grad);
+                        for (int d = 0; d < 3; ++d) p.affine[3 * comp + d][o] = float(grad[d] / g.dx);
                     }
                 }
             }

@@ -124,10 +124,10 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     if (s.reach.size() != g.n) s.reach.resize(g.n);
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
-            const float m = std::max({std::abs(s.disp.u(i, j, k)), std::abs(s.disp.u(i + 1, j, k)),
-                                      std::abs(s.disp.v(i, j, k)), std::abs(s.disp.v(i, j + 1, k)),
-                                      std::abs(s.disp.w(i, j, k)), std::abs(s.disp.w(i, j, k + 1))});
-            s.reach(i, j, k) = m;
+            const float most = std::max({std::abs(s.disp.u(i, j, k)), std::abs(s.disp.u(i + 1, j, k)),
+                                         std::abs(s.disp.v(i, j, k)), std::abs(s.disp.v(i, j + 1, k)),
+                                         std::abs(s.disp.w(i, j, k)), std::abs(s.disp.w(i, j, k + 1))});
+            s.reach(i, j, k) = most;
         }
     });
     axis_passes(s.reach, s.tmp, [](float c, const float* lo, const float* hi) {
@@ -140,9 +140,9 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         const Vec3d x = p.position(q);
         Vec3d d = sample_velocity(s.disp, g, x);
         if (solids && solids->may_touch(x, x, 2 * g.dx) && solids->phi(x) < 2 * g.dx) {
-            const Vec3d n = solids->normal(x, 0.05 * g.dx);
-            const double dn = dot(d, n);
-            if (dn < 0) d -= n * dn;
+            const Vec3d nrm = solids->normal(x, 0.05 * g.dx);
+            const double dn = dot(d, nrm);
+            if (dn < 0) d -= nrm * dn;
         }
         const double len = length(d);
         if (len > dmax) d *= dmax / len;
