@@ -90,8 +90,9 @@ static void BM_LevelSetSubstep(benchmark::State& st) {
 }
 BENCHMARK(BM_LevelSetSubstep)->Arg(64)->Unit(benchmark::kMillisecond);
 
-// Both extrapolations of a substep's velocity (after P2G and after the projection differ in
-// their valid faces; this is the first), from P2G's velocity and flags, restored each time.
+// The substep's first extrapolation (after P2G; the one after the projection starts from other
+// valid faces), from P2G's velocity and flags, which each iteration restores (the copies are
+// timed too, about 3 MB at 64^3).
 static void BM_Extrapolate(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
     Binned b(sim);

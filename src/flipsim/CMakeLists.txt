@@ -37,6 +37,9 @@ add_library(flipsim
 )
 target_include_directories(flipsim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim PUBLIC TBB::tbb PRIVATE flipsim_warnings)
+# The surface meshes' scalar kernel sums (level_set.cpp's kernel_sums_at, used with the kernels
+# off) are a SIMD reduction; no OpenMP runtime is linked.
+set_source_files_properties(stages/level_set.cpp PROPERTIES COMPILE_OPTIONS -fopenmp-simd)
 # The vectorized particle kernels (simd/simd.h): Highway picks AVX-512, AVX2 or SSE4 at run time,
 # so the baseline build needs no -march flags.
 if(FLIPSIM_SIMD)

@@ -10,6 +10,9 @@
 #include "flipsim/particles/binning.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/simd/simd.h"
+#if FLIPSIM_HAVE_HWY
+#include "flipsim/simd/particle_kernels.h"
+#endif
 #include "flipsim/stages/g2p.h"
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/level_set.h"
@@ -262,9 +265,17 @@ TEST(Simd, SurfaceKernelSumsAgreeWithTheScalarReference) {
             SCOPED_TRACE("particles " + std::to_string(np) + ", scale " + std::to_string(s));
             double total = 0;
             for (int v = 0; v < nv; ++v) total += ref[size_t(4 * v)];
-            if (np >= 333) EXPECT_GT(total, 1.0);  // the points do see particles
+            if (np >= 333) {
+                EXPECT_GT(total, 1.0);  // the points do see particles
+            }
             for_each_target([&] {
                 kernel_sums_at(ex.data(), ey.data(), ez.data(), padded, o.data(), nv, inv_R2, vec.data());
+#if FLIPSIM_HAVE_HWY
+                // What ran is the kernel itself, not the scalar loop.
+                std::vector<float> direct(vec.size());
+                simd::kernel_sums_at(ex.data(), ey.data(), ez.data(), padded, o.data(), nv, inv_R2, direct.data());
+                for (size_t q = 0; q < vec.size(); ++q) ASSERT_EQ(vec[q], direct[q]);
+#endif
                 for (int v = 0; v < nv; ++v) {
                     const double w = ref[size_t(4 * v)];
                     EXPECT_NEAR(vec[size_t(4 * v)], w, 1e-5 * (w + 1.0)) << "point " << v;
@@ -299,6 +310,29 @@ TEST(Simd, SurfaceAdvectionAgreesWithTheScalarReference) {
         advect_surface_phi(phi, vel, 0.02, g, ref);
         for_each_target([&] {
             advect_surface_phi(phi, vel, 0.02, g, vec);
+            SCOPED_TRACE("nx " + std::to_string(nx));
+#if FLIPSIM_HAVE_HWY
+            {
+                // The kernel, called directly on a row through the sphere: it does whole
+                // vectors (all of a 32-cell row on any target up to 16 lanes), and the stage
+                // gave exactly its values there.
+                simd::G2PArgs a;
+                for (int comp = 0; comp < 3; ++comp) {
+                    a.vel[comp].data = vel[comp].data();
+                    for (int e = 0; e < 3; ++e) a.vel[comp].n[e] = vel[comp].size()[e];
+                    a.origin[comp] = float(g.origin[comp]);
+                }
+                a.inv_dx = float(1.0 / g.dx);
+                a.dt = 0.02f;
+                const int n[3] = {g.n.x, g.n.y, g.n.z};
+                Array3<float> direct(g.n, 0.0f);
+                const size_t done = simd::advect_surface_row(a, phi.data(), n, 6, 5, float((kFar - 1.0) * g.dx), direct.data());
+                if (nx == 32) {
+                    EXPECT_EQ(done, 32u);
+                }
+                for (size_t i = 0; i < done; ++i) ASSERT_EQ(direct(int(i), 6, 5), vec(int(i), 6, 5)) << "cell " << i;
+            }
+#endif
             double d = 0, moved = 0;
             size_t band = 0;
             for (size_t q = 0; q < phi.count(); ++q) {
@@ -307,10 +341,9 @@ TEST(Simd, SurfaceAdvectionAgreesWithTheScalarReference) {
                 if (std::abs(phi[q]) >= float((kFar - 1.0) * g.dx)) EXPECT_EQ(vec[q], phi[q]);
                 else ++band;
             }
-            SCOPED_TRACE("nx " + std::to_string(nx));
             EXPECT_GT(band, 300u);
             EXPECT_GT(moved, 0.5 * g.dx);   // 3 m/s over 0.02 s: cells far
-            EXPECT_LT(d, 2e-5 * g.dx * 10);  // float round-off of values of a few dx
+            EXPECT_LT(d, 2e-4 * g.dx);  // float round-off of values of a few dx
         });
     }
 }

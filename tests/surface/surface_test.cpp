@@ -10,6 +10,7 @@
 
 #include "flipsim/particles/binning.h"
 #include "flipsim/sim/simulation.h"
+#include "flipsim/simd/simd.h"
 #include "flipsim/stages/level_set.h"
 #include "io/scene_json.h"
 #include "surface/frame_outputs.h"
@@ -202,6 +203,10 @@ TEST(Surface, FloatKernelSumsAgreeWithTheSolversLevelSet) {
     const ParticlePhi kernel(g, s.solver.level_set, s.solver.particles_per_cell);
     size_t compared = 0;
     double worst = 0;
+    // The reference is the scalar double sum (visit(), mirror images one by one), not the
+    // vectorized one, which shares the mesher's way of reaching the images.
+    const bool was = simd_enabled();
+    set_simd_enabled(false);
     for (int k = 0; k < g.n.z; ++k)
         for (int j = 0; j < g.n.y; ++j)
             for (int i = 0; i < g.n.x; ++i) {
@@ -211,6 +216,7 @@ TEST(Surface, FloatKernelSumsAgreeWithTheSolversLevelSet) {
                 worst = std::max(worst, std::abs(ls.phi({x.x, x.y, x.z}) - ref));
                 ++compared;
             }
+    set_simd_enabled(was);
     std::printf("%zu cells compared: largest difference %.2e dx\n", compared, worst / g.dx);
     EXPECT_GT(compared, 800u);
     EXPECT_LT(worst, 1e-5 * g.dx);

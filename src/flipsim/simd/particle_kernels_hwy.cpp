@@ -325,7 +325,7 @@ size_t AdvectSurfaceRow(const G2PArgs& a, const float* phi, const int* n, int j,
     const VF Y = hn::Set(d, float(j) + 0.5f), Z = hn::Set(d, float(k) + 0.5f);
     for (size_t i = 0; i < done; i += N) {
         const VF ph = hn::LoadU(d, prow + i);
-        const auto band = hn::Lt(hn::Abs(ph), sk);
+        const auto band = hn::Not(hn::Ge(hn::Abs(ph), sk));  // NaN advected, as the scalar code does
         if (hn::AllFalse(d, band)) {
             hn::StoreU(ph, d, orow + i);
             continue;
@@ -363,23 +363,25 @@ size_t AdvectSurfaceRow(const G2PArgs& a, const float* phi, const int* n, int j,
 /// Two points per pass over the offsets, so each load feeds both (eight accumulators).
 void KernelSumsAt(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv, float inv_R2,
                   float* out) {
-    const DF d;
+    // At most 16 lanes: n is a multiple of kKernelSumPad (16), whatever the vector length.
+    const hn::CappedTag<float, 16> d;
+    using VK = hn::Vec<decltype(d)>;
     const size_t N = hn::Lanes(d);
-    const VF ir2 = hn::Set(d, inv_R2), one = hn::Set(d, 1.0f), zero = hn::Zero(d);
+    const VK ir2 = hn::Set(d, inv_R2), one = hn::Set(d, 1.0f), zero = hn::Zero(d);
     for (int v0 = 0; v0 < nv; v0 += 2) {
         const int v1 = std::min(v0 + 1, nv - 1);  // an odd count computes its last point twice
-        const VF ax = hn::Set(d, o[3 * v0]), ay = hn::Set(d, o[3 * v0 + 1]), az = hn::Set(d, o[3 * v0 + 2]);
-        const VF bx = hn::Set(d, o[3 * v1]), by = hn::Set(d, o[3 * v1 + 1]), bz = hn::Set(d, o[3 * v1 + 2]);
-        VF aw = zero, asx = zero, asy = zero, asz = zero, bw = zero, bsx = zero, bsy = zero, bsz = zero;
+        const VK ax = hn::Set(d, o[3 * v0]), ay = hn::Set(d, o[3 * v0 + 1]), az = hn::Set(d, o[3 * v0 + 2]);
+        const VK bx = hn::Set(d, o[3 * v1]), by = hn::Set(d, o[3 * v1 + 1]), bz = hn::Set(d, o[3 * v1 + 2]);
+        VK aw = zero, asx = zero, asy = zero, asz = zero, bw = zero, bsx = zero, bsy = zero, bsz = zero;
         for (size_t q = 0; q < n; q += N) {
-            const VF x = hn::LoadU(d, ex + q), y = hn::LoadU(d, ey + q), z = hn::LoadU(d, ez + q);
-            const VF adx = hn::Sub(x, ax), ady = hn::Sub(y, ay), adz = hn::Sub(z, az);
-            const VF bdx = hn::Sub(x, bx), bdy = hn::Sub(y, by), bdz = hn::Sub(z, bz);
-            const VF ad2 = hn::MulAdd(adz, adz, hn::MulAdd(ady, ady, hn::Mul(adx, adx)));
-            const VF bd2 = hn::MulAdd(bdz, bdz, hn::MulAdd(bdy, bdy, hn::Mul(bdx, bdx)));
-            const VF at = hn::Max(zero, hn::NegMulAdd(ad2, ir2, one));
-            const VF bt = hn::Max(zero, hn::NegMulAdd(bd2, ir2, one));
-            const VF awq = hn::Mul(hn::Mul(at, at), at), bwq = hn::Mul(hn::Mul(bt, bt), bt);
+            const VK x = hn::LoadU(d, ex + q), y = hn::LoadU(d, ey + q), z = hn::LoadU(d, ez + q);
+            const VK adx = hn::Sub(x, ax), ady = hn::Sub(y, ay), adz = hn::Sub(z, az);
+            const VK bdx = hn::Sub(x, bx), bdy = hn::Sub(y, by), bdz = hn::Sub(z, bz);
+            const VK ad2 = hn::MulAdd(adz, adz, hn::MulAdd(ady, ady, hn::Mul(adx, adx)));
+            const VK bd2 = hn::MulAdd(bdz, bdz, hn::MulAdd(bdy, bdy, hn::Mul(bdx, bdx)));
+            const VK at = hn::Max(zero, hn::NegMulAdd(ad2, ir2, one));
+            const VK bt = hn::Max(zero, hn::NegMulAdd(bd2, ir2, one));
+            const VK awq = hn::Mul(hn::Mul(at, at), at), bwq = hn::Mul(hn::Mul(bt, bt), bt);
             aw = hn::Add(aw, awq);
             asx = hn::MulAdd(awq, x, asx);
             asy = hn::MulAdd(awq, y, asy);

@@ -191,6 +191,8 @@ void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n,
     for (int v = 0; v < nv; ++v) {
         const float ox = o[3 * v], oy = o[3 * v + 1], oz = o[3 * v + 2];
         float sw = 0, sx = 0, sy = 0, sz = 0;
+        // A SIMD reduction (-fopenmp-simd, this file only): its order is fixed by the build.
+#pragma omp simd reduction(+ : sw, sx, sy, sz)
         for (size_t q = 0; q < n; ++q) {
             const float dx = ex[q] - ox, dy = ey[q] - oy, dz = ez[q] - oz;
             const float t = std::max(0.0f, 1.0f - (dx * dx + dy * dy + dz * dz) * inv_R2);
