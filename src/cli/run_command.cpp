@@ -324,14 +324,14 @@ int run_command(const RunOptions& o) {
         } catch (const WriteError& e) {
             // A full disk or a size limit: say what is complete and how to go on once there is room.
             bar.finish();
-            const std::vector<int> ck = io::checkpoint_frames(out);
+            const std::vector<int> saved = io::checkpoint_frames(out);
             std::fprintf(stderr, "flipsim: %s\nflipsim: stopped; ", e.what());
             if (written >= 0) std::fprintf(stderr, "frames up to %d are complete; ", written);
-            if (ck.empty())
+            if (saved.empty())
                 std::fprintf(stderr, "no checkpoint was written yet, so make room and run again\n");
             else
                 std::fprintf(stderr, "frame %d is the newest checkpoint. Make room and continue with\n  flipsim run --resume %s\n",
-                             ck.back(), out.c_str());
+                             saved.back(), out.c_str());
             return 1;
         }
         bar.finish();

@@ -317,13 +317,7 @@ TEST(Simd, SurfaceAdvectionAgreesWithTheScalarReference) {
                 // vectors (all of a 32-cell row on any target up to 16 lanes), and the stage
                 // gave exactly its values there.
                 simd::G2PArgs a;
-                for (int comp = 0; comp < 3; ++comp) {
-                    a.vel[comp].data = vel[comp].data();
-                    for (int e = 0; e < 3; ++e) a.vel[comp].n[e] = vel[comp].size()[e];
-                    a.origin[comp] = float(g.origin[comp]);
-                }
-                a.inv_dx = float(1.0 / g.dx);
-                a.dt = 0.02f;
+                simd::set_velocity(a, vel, g, 0.02);
                 const int n[3] = {g.n.x, g.n.y, g.n.z};
                 Array3<float> direct(g.n, 0.0f);
                 const size_t done = simd::advect_surface_row(a, phi.data(), n, 6, 5, float((kFar - 1.0) * g.dx), direct.data());

@@ -6,6 +6,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "flipsim/grid/mac_grid.h"
+
 namespace flipsim::simd {
 
 /// One MAC component's face array: data, sizes and strides (x fastest).
@@ -26,6 +28,17 @@ struct G2PArgs {
     float *sx = nullptr, *sy = nullptr, *sz = nullptr;  ///< start positions, if kept
     float* affine[9] = {};  ///< APIC: receives ∂u_a/∂x_d at [3a + d]; null for FLIP/PIC
 };
+/// The fields every G2PArgs user sets the same way: `vel` from a MAC velocity on grid g (the
+/// origin and 1/dx in float) and the time step.
+inline void set_velocity(G2PArgs& a, const MacVelocity& vel, const GridSpec& g, double dt) {
+    for (int c = 0; c < 3; ++c) {
+        a.vel[c].data = vel[c].data();
+        for (int d = 0; d < 3; ++d) a.vel[c].n[d] = vel[c].size()[d];
+        a.origin[c] = float(g.origin[c]);
+    }
+    a.inv_dx = float(1.0 / g.dx);
+    a.dt = float(dt);
+}
 /// Particles [begin, end).
 void g2p_advect(const G2PArgs& a, size_t begin, size_t end);
 

@@ -56,15 +56,12 @@ void grid_to_particles_and_advect(const MacVelocity& vnew, const MacVelocity& vo
 #if FLIPSIM_HAVE_HWY
     if (simd_enabled()) {
         simd::G2PArgs a;
+        simd::set_velocity(a, vnew, g, dt);
         for (int c = 0; c < 3; ++c) {
-            a.vel[c].data = vnew[c].data();
             a.old[c].data = vold[c].data();
-            for (int k = 0; k < 3; ++k) a.vel[c].n[k] = a.old[c].n[k] = vnew[c].size()[k];
-            a.origin[c] = float(g.origin[c]);
+            for (int k = 0; k < 3; ++k) a.old[c].n[k] = vold[c].size()[k];
         }
-        a.inv_dx = float(1.0 / g.dx);
         a.flip = float(flip_ratio);
-        a.dt = float(dt);
         a.scheme = int(scheme);
         a.x = p.x.data(); a.y = p.y.data(); a.z = p.z.data();
         a.vx = p.vx.data(); a.vy = p.vy.data(); a.vz = p.vz.data();

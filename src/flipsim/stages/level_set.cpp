@@ -26,16 +26,14 @@ ParticlePhi::ParticlePhi(const GridSpec& g, const LevelSetParams& prm, int parti
     // Kernel sum seen from a point on a flat bulk surface: half of ∫ k over the ball times density.
     k_surface_ = 0.5 * ppc * std::pow(prm.kernel_radius, 3) * 4.0 * kPi * 16.0 / 315.0;
     // rows()'s arithmetic for a centre at (0.5, 0.5, 0.5) cells, unclamped.
-    const double kr = kr_, xc = 0.5, kr2 = kr * kr;
-    const int lo = int(std::floor(xc - kr)), hi = int(std::ceil(xc + kr)) - 1;
+    const Vec3d xc(0.5, 0.5, 0.5);
+    const int lo = int(std::floor(xc.x - kr_)), hi = int(std::ceil(xc.x + kr_)) - 1;
     for (int dc = lo; dc <= hi; ++dc)
         for (int db = lo; db <= hi; ++db) {
-            const double ey = std::max({0.0, db - xc, xc - (db + 1)});
-            const double ez = std::max({0.0, dc - xc, xc - (dc + 1)});
-            const double left = kr2 - ey * ey - ez * ez;
-            if (left <= 0.0) continue;
-            const double w = std::sqrt(left);
-            const int dlo = std::max(lo, int(std::floor(xc - w))), dhi = std::min(hi, int(std::ceil(xc + w)) - 1);
+            int dlo, dhi;
+            if (!row_extent(xc, db, dc, kr_, dlo, dhi)) continue;
+            dlo = std::max(lo, dlo);
+            dhi = std::min(hi, dhi);
             if (dlo <= dhi) centre_rows_.push_back({db, dc, dlo, dhi});
         }
 }
@@ -96,13 +94,18 @@ KernelSum ParticlePhi::sum_cell(const Particles& p, const ParticleBins& bins, in
         }
     };
     if (vector_sum(p, x, spans_of, s)) return s;
-    return sum(p, bins, x);
+    return scalar_sum(p, bins, x);
 }
 
 KernelSum ParticlePhi::sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const {
-    const double R2 = R2_, inv_R2 = inv_R2_;
     KernelSum s;
     if (vector_sum(p, x, [&](const Vec3d& xm, auto&& emit) { rows(bins, xm, kr_, emit); }, s)) return s;
+    return scalar_sum(p, bins, x);
+}
+
+KernelSum ParticlePhi::scalar_sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const {
+    const double R2 = R2_, inv_R2 = inv_R2_;
+    KernelSum s;
     // Which cells are visited only decides what is skipped: every particle within R is visited,
     // in the same order, so the sums do not depend on the culling.
     visit(p, bins, x, kr_, [&](double px, double py, double pz) {

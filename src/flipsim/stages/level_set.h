@@ -51,9 +51,10 @@ class ParticlePhi {
     double phi(const KernelSum& s, const Vec3d& x, double* support = nullptr) const;
 
     /// Calls f(px, py, pz) for every particle that can lie within `reach` cells of x and, where x
-    /// is within reach of a wall, for every mirror image across it; rows of cells in order, then
-    /// the particles of a row in order, so sums over them have a fixed order. Candidates may
-    /// lie a little beyond reach: f tests the distance.
+    /// is within reach of a wall, for every mirror image across it: x's particles, then each
+    /// image's (mirrors()' order); rows of cells in order, then the particles of a row in order,
+    /// so sums over them have a fixed order. Candidates may lie a little beyond reach: f tests
+    /// the distance.
     template <class F>
     void visit(const Particles& p, const ParticleBins& bins, const Vec3d& x, double reach, F&& f) const;
     /// Away from the walls (no mirror image within reach): calls g(begin, end) for the particle
@@ -73,6 +74,8 @@ class ParticlePhi {
     void mirrors(const Vec3d& x, double reach, M&& m) const;
 
   private:
+    /// sum() without the vectorized kernel: visit() in double.
+    KernelSum scalar_sum(const Particles& p, const ParticleBins& bins, const Vec3d& x) const;
     /// One row of cells near a cell centre: the row (j + db, k + dc), cells i + dlo .. i + dhi.
     struct Row {
         int db, dc, dlo, dhi;
@@ -86,6 +89,21 @@ class ParticlePhi {
     double R_, R2_, inv_R2_, kr_, r_bulk_, r_sparse_, k_surface_;
     std::vector<Row> centre_rows_;  ///< rows() for a cell centre, as offsets from its cell
 };
+
+/// The cells ilo..ihi of the row (b, c) that can come within kr cells of xc (x in cell units
+/// from the origin), unclamped; false if none. The row is at least ey, ez cells away along y
+/// and z, which leaves sqrt(kr² - ey² - ez²) along x. rows() and ParticlePhi's table of a cell
+/// centre's rows share it.
+inline bool row_extent(const Vec3d& xc, int b, int c, double kr, int& ilo, int& ihi) {
+    const double ey = std::max({0.0, b - xc.y, xc.y - (b + 1)});
+    const double ez = std::max({0.0, c - xc.z, xc.z - (c + 1)});
+    const double left = kr * kr - ey * ey - ez * ez;
+    if (left <= 0.0) return false;
+    const double w = std::sqrt(left);
+    ilo = int(std::floor(xc.x - w));
+    ihi = int(std::ceil(xc.x + w)) - 1;
+    return true;
+}
 
 template <class G>
 bool ParticlePhi::spans(const ParticleBins& bins, const Vec3d& x, double kr, G&& g) const {
@@ -136,18 +154,13 @@ void ParticlePhi::rows(const ParticleBins& bins, const Vec3d& x, double kr, G&& 
         lo[a] = std::max(int(std::floor(xc[a] - kr)), 0);
         hi[a] = std::min(int(std::ceil(xc[a] + kr)) - 1, n[a] - 1);
     }
-    const double kr2 = kr * kr;
     for (int c = lo[2]; c <= hi[2]; ++c)
         for (int b = lo[1]; b <= hi[1]; ++b) {
-            // Skip the cells no particle of which can lie within reach: the row (b, c) is at
-            // least ey, ez cells away along y and z.
-            const double ey = std::max({0.0, b - xc.y, xc.y - (b + 1)});
-            const double ez = std::max({0.0, c - xc.z, xc.z - (c + 1)});
-            const double left = kr2 - ey * ey - ez * ez;
-            if (left <= 0.0) continue;
-            const double w = std::sqrt(left);
-            const int ilo = std::max(lo[0], int(std::floor(xc.x - w)));
-            const int ihi = std::min(hi[0], int(std::ceil(xc.x + w)) - 1);
+            // Skip the cells no particle of which can lie within reach.
+            int ilo, ihi;
+            if (!row_extent(xc, b, c, kr, ilo, ihi)) continue;
+            ilo = std::max(lo[0], ilo);
+            ihi = std::min(hi[0], ihi);
             if (ilo > ihi) continue;
             g(bins.begin(gs.cell_index(ilo, b, c)), bins.end(gs.cell_index(ihi, b, c)));
         }
@@ -155,38 +168,16 @@ void ParticlePhi::rows(const ParticleBins& bins, const Vec3d& x, double kr, G&& 
 
 template <class F>
 void ParticlePhi::visit(const Particles& p, const ParticleBins& bins, const Vec3d& x, double kr, F&& f) const {
-    if (spans(bins, x, kr, [&](uint32_t qb, uint32_t qe) {
-            for (uint32_t q = qb; q < qe; ++q) f(double(p.x[q]), double(p.y[q]), double(p.z[q]));
-        }))
-        return;
-    // Within reach of a wall: every cell in range, with the mirror images across the walls.
-    const GridSpec& g = g_;
-    const Index3 n = g.n;
-    const Vec3d xc = (x - g.origin) * (1.0 / g.dx);
-    int lo[3], hi[3];
-    double mirror[3][3];
-    int nm[3];
-    for (int a = 0; a < 3; ++a) {
-        lo[a] = std::max(int(std::floor(xc[a] - kr)), 0);
-        hi[a] = std::min(int(std::ceil(xc[a] + kr)) - 1, n[a] - 1);
-        nm[a] = 0;
-        mirror[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();  // identity
-        if (g.n[a] == 1) continue;
-        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
-        if (x[a] - wlo < kr * g.dx) mirror[a][nm[a]++] = wlo;
-        if (whi - x[a] < kr * g.dx) mirror[a][nm[a]++] = whi;
-    }
-    for (int c = lo[2]; c <= hi[2]; ++c)
-        for (int b = lo[1]; b <= hi[1]; ++b) {
-            const uint32_t qb = bins.begin(g.cell_index(lo[0], b, c));
-            const uint32_t qe = bins.end(g.cell_index(hi[0], b, c));
+    // A particle's image across a wall lies within reach of x exactly when the particle lies
+    // within reach of x's image x_m; along a mirrored axis the image is at 2·wall - p = x + x_m - p.
+    mirrors(x, kr, [&](const Vec3d& xm, const bool* flip) {
+        const Vec3d sum = x + xm;
+        rows(bins, xm, kr, [&](uint32_t qb, uint32_t qe) {
             for (uint32_t q = qb; q < qe; ++q)
-                for (int mx = 0; mx < nm[0]; ++mx)
-                    for (int my = 0; my < nm[1]; ++my)
-                        for (int mz = 0; mz < nm[2]; ++mz)
-                            f(mx ? 2 * mirror[0][mx] - p.x[q] : double(p.x[q]), my ? 2 * mirror[1][my] - p.y[q] : double(p.y[q]),
-                              mz ? 2 * mirror[2][mz] - p.z[q] : double(p.z[q]));
-        }
+                f(flip[0] ? sum.x - p.x[q] : double(p.x[q]), flip[1] ? sum.y - p.y[q] : double(p.y[q]),
+                  flip[2] ? sum.z - p.z[q] : double(p.z[q]));
+        });
+    });
 }
 
 /// Also fills `fraction` (if given) with each cell's liquid volume fraction: 1 / 0 away from the

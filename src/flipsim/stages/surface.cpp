@@ -52,14 +52,8 @@ void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double
     // Vectorized along the rows (float; the scalar reference below is double).
     const bool vec = simd_enabled();
     simd::G2PArgs a;
+    simd::set_velocity(a, vel, g, dt);
     const int n[3] = {g.n.x, g.n.y, g.n.z};
-    for (int c = 0; c < 3; ++c) {
-        a.vel[c].data = vel[c].data();
-        for (int d = 0; d < 3; ++d) a.vel[c].n[d] = vel[c].size()[d];
-        a.origin[c] = float(g.origin[c]);
-    }
-    a.inv_dx = float(1.0 / g.dx);
-    a.dt = float(dt);
 #endif
     parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
         int i0 = 0;
