@@ -22,9 +22,11 @@ template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
 // A level at least this large is stored colour-split and swept vectorized; smaller ones fit in
 // cache, where the layout's set-up would cost more than it saves.
 [[maybe_unused]] constexpr size_t kSplitCells = size_t(1) << 16;
-// Slots after each colour's cells (a colour's stride is its cells plus these): the sweep
-// kernel's last, masked vector loads up to a vector past the last row's slots, which must stay
-// inside the array and off the other colour's slots that another task writes.
+// Slots around each colour's cells, beyond a slab (one k layer) of slots: a stencil reaches a
+// slab and a slot before and after its cell, and the sweep kernel's last, masked vector loads
+// up to a vector past the last row's slots. So every row, also those on the domain's sides and
+// their end cells, takes the interior stencil: what it reads beyond the grid is padding (0,
+// with coupling 0), and it never reads slots that another task writes.
 constexpr size_t kSplitPad = 64;
 
 /// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
@@ -35,8 +37,9 @@ void for_level_rows(const MultigridLevel& L, F&& body) {
     const size_t rows = size_t(L.n.y) * size_t(L.n.z);
     const size_t grain = std::max<size_t>(1, 8192 / size_t(std::max(L.n.x, 1)));
     parallel_chunks(rows, grain, [&](size_t b, size_t e) {
-        for (size_t r = b; r < e; ++r) {
-            const int j = int(r % size_t(L.n.y)), k = int(r / size_t(L.n.y));
+        int j = int(b % size_t(L.n.y)), k = int(b / size_t(L.n.y));
+        for (size_t r = b; r < e; ++r, ++j) {
+            if (j == L.n.y) { j = 0; ++k; }
             // Interior rows have all six neighbours of every cell in memory; couplings to a
             // missing neighbour are 0 (plus[] is 0 at the domain's + side), so reading across
             // a row end is harmless and the stencil needs no bounds tests.
@@ -107,9 +110,12 @@ inline void dispatch(bool interior, bool uniform, F&& f) {
     }
 }
 
-/// Colour-split levels (MultigridLevel::split). The slot of cell (i, j, k) in row `row`.
+/// Colour-split levels (MultigridLevel::split). Slot 0 of row `row` of colour 0 (colour 1's
+/// is L.half further).
+inline size_t split_row(const MultigridLevel& L, size_t row) { return L.lead + row * L.hx; }
+/// The slot of cell (i, j, k) in row `row`.
 inline size_t split_slot(const MultigridLevel& L, int i, int j, int k, size_t row) {
-    return size_t((i + j + k) & 1) * L.half + row * L.hx + size_t(i >> 1);
+    return size_t((i + j + k) & 1) * L.half + split_row(L, row) + size_t(i >> 1);
 }
 /// x at natural cell index c (any cell in memory): for the stencils that reach across a row end.
 inline float split_value(const MultigridLevel& L, size_t c) {
@@ -129,7 +135,7 @@ inline float split_off_diagonal(const MultigridLevel& L, size_t own, size_t row,
     const int other = 1 - ((i + j + k) & 1);
     // The other colour's slot m of this row (pointer steps, signed: the -y and -z neighbours lie
     // before it in the array).
-    const float* xo = L.x.data() + size_t(other) * L.half + row * L.hx + size_t(i >> 1);
+    const float* xo = L.x.data() + size_t(other) * L.half + split_row(L, row) + size_t(i >> 1);
     const ptrdiff_t p = i & 1, hy = ptrdiff_t(L.hx), hz = ptrdiff_t(L.hx) * L.n.y;
     if constexpr (Interior) {
         const size_t c = row * size_t(L.n.x) + size_t(i);
@@ -162,19 +168,19 @@ void residual(const MultigridLevel& L, const std::vector<float>& x, std::vector<
             int i = L.row_begin[row];
             const int i1 = L.row_end[row];
 #if FLIPSIM_HAVE_HWY
-            // Whole pairs (2m, 2m + 1) of cells with both x neighbours in the row, vectorized.
-            const int first = std::max(i, 1), last = std::min(i1, L.n.x - 1);  // cells [first, last)
-            const size_t m0 = size_t(first + 1) / 2, m1 = size_t(std::max(last, 0)) / 2;
-            if (interior && simd_enabled() && m1 > m0) {
-                const size_t rb = row * L.hx, ce = size_t((j + k) & 1), co = 1 - ce;
+            // The pairs (2m, 2m + 1) over the span, vectorized, on any row (the padding): a
+            // pair's cell off the span gets r = 0, as it holds. A last odd cell of the grid's
+            // row (odd n.x) stays scalar: its pair would write the next row.
+            const size_t m0 = size_t(i) / 2, m1 = std::min(size_t(i1 + 1) / 2, size_t(L.n.x) / 2);
+            if (simd_enabled() && m1 > m0) {
+                const size_t rb = split_row(L, row), ce = size_t((j + k) & 1), co = 1 - ce;
                 auto rows = [&](size_t c) {
                     const size_t at = c * L.half + rb;
                     return simd::SplitRows{L.x.data() + at, L.b.data() + at, L.diag.data() + at, L.links6.data() + at};
                 };
-                for (; i < int(2 * m0); ++i) cell(i);
                 const size_t m = size_t(simd::residual_row_split(r.data() + base, rows(ce), rows(co), L.link_value, m0,
                                                                  m1, L.hx, L.hx * size_t(L.n.y)));
-                i = int(2 * m);
+                i = std::max(i, int(2 * m));
             }
 #endif
             for (; i < i1; ++i) cell(i);
@@ -230,50 +236,36 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
     });
 }
 
-/// color_row() on a split level: bitwise the same values. It writes one colour's array and
-/// reads only the other's, so rows run in any order at once; interior rows take the SIMD
-/// kernel between their row-end cells.
-inline void split_color_row(MultigridLevel& L, int j, int k, bool interior, int color, bool from_zero) {
+/// color_row() on a split level: the same values (up to the sign of a zero: the interior
+/// stencil adds the couplings a bounded one leaves out, all 0). It writes one colour's array and
+/// reads only the other's, so rows run in any order at once; every row takes the SIMD kernel
+/// (the padding around each colour, kSplitPad).
+inline void split_color_row(MultigridLevel& L, int j, int k, int color, bool from_zero) {
     const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
     int i = L.row_begin[row];
     if (((i + j + k) & 1) != color) ++i;
     const int i1 = L.row_end[row];
     if (i >= i1) return;
-    const size_t rb = row * L.hx, at = size_t(color) * L.half + rb;
+    const size_t rb = split_row(L, row), at = size_t(color) * L.half + rb;
     float* own = L.x.data() + at;
     const float* b = L.b.data() + at;
     const float* inv = L.inv_diag.data() + at;
+    const size_t m0 = size_t(i >> 1), m1 = m0 + size_t(i1 - i + 1) / 2;  // the slots of cells i, i + 2, ... < i1
     if (from_zero) {
-        for (; i < i1; i += 2) own[i >> 1] = b[i >> 1] * inv[i >> 1];
+        for (size_t m = m0; m < m1; ++m) own[m] = b[m] * inv[m];
         return;
     }
-    auto bounded = [&](int ic) {
-        const size_t m = size_t(ic >> 1);
-        own[m] = (b[m] - split_off_diagonal<false>(L, at + m, row, ic, j, k)) * inv[m];
-    };
-    if (!interior) {
-        for (; i < i1; i += 2) bounded(i);
-        return;
-    }
-    if (i == 0) {
-        bounded(0);
-        i = 2;
-    }
-    const int inner_end = std::min(i1, L.n.x - 1);  // cells below it have both x neighbours in the row
 #if FLIPSIM_HAVE_HWY
-    if (simd_enabled() && i < inner_end) {
-        const size_t p = size_t(i & 1), m0 = size_t(i >> 1), m1 = m0 + size_t(inner_end - i + 1) / 2;
-        const size_t m = size_t(simd::rb_row_split(own, L.x.data() + size_t(1 - color) * L.half + rb, b, inv,
-                                                   L.links6.data() + at, L.link_value, m0, m1, p, L.hx,
-                                                   L.hx * size_t(L.n.y)));
-        i = int(2 * m + p);
+    if (simd_enabled()) {
+        const size_t p = size_t(i & 1);
+        i = 2 * simd::rb_row_split(own, L.x.data() + size_t(1 - color) * L.half + rb, b, inv, L.links6.data() + at,
+                                   L.link_value, m0, m1, p, L.hx, L.hx * size_t(L.n.y)) + int(p);
     }
 #endif
-    for (; i < inner_end; i += 2) {
+    for (; i < i1; i += 2) {
         const size_t m = size_t(i >> 1);
-        own[m] = (b[m] - split_off_diagonal<true>(L, at + m, row, i, j, k)) * inv[m];
+        own[m] = (b[m] - split_off_diagonal<false>(L, at + m, row, i, j, k)) * inv[m];
     }
-    for (; i < i1; i += 2) bounded(i);
 }
 
 /// `sweeps` red-black sweeps: 2·sweeps half sweeps of colours first, 1 - first, first, ...
@@ -284,7 +276,7 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
         const int color = first ^ (st & 1);
         const bool zero = from_zero && st == 0;
         for_level_rows(L, [&](int j, int k, size_t, bool interior) {
-            if (L.split) split_color_row(L, j, k, interior, color, zero);
+            if (L.split) split_color_row(L, j, k, color, zero);
             else color_row(L, j, k, interior, color, zero);
         });
     }
@@ -296,8 +288,10 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     const Index3 n = L.n;
     L.split = true;
     L.hx = size_t(n.x + 1) / 2;
-    L.half = L.hx * size_t(n.y) * size_t(n.z) + kSplitPad;
-    const size_t slots = 2 * L.half;
+    const size_t slab = L.hx * size_t(n.y);
+    L.lead = slab + kSplitPad;
+    L.half = slab * size_t(n.z) + slab + kSplitPad;
+    const size_t slots = L.lead + 2 * L.half;
     // Padding slots (odd n.x, kSplitPad) keep A_ii = 1, b = x = 0 and no links, as cells off the
     // spans do; nothing writes them.
     std::vector<float>& diag = L.spare_diag;
@@ -314,13 +308,13 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     float* sdiag = diag.data();
     float* sinv = inv.data();
     uint8_t* links6 = L.links6.data();
-    const size_t half = L.half, hx = L.hx;
-    parallel_rows(n.y, n.z, [&, lk, unknown, nat_diag, nat_inv, sdiag, sinv, links6](int j, int k) {
+    const size_t half = L.half, hx = L.hx, lead = L.lead;
+    parallel_rows(n.y, n.z, [&, lk, unknown, nat_diag, nat_inv, sdiag, sinv, links6, lead](int j, int k) {
         const size_t row = size_t(j) + size_t(n.y) * size_t(k), base = row * sy;
         const uint8_t* ly = j > 0 ? lk + base - sy : nullptr;
         const uint8_t* lz = k > 0 ? lk + base - sz : nullptr;
         for (int i = 0; i < n.x; ++i) {
-            const size_t c = base + size_t(i), q = size_t((i + j + k) & 1) * half + row * hx + size_t(i >> 1);
+            const size_t c = base + size_t(i), q = size_t((i + j + k) & 1) * half + lead + row * hx + size_t(i >> 1);
             sdiag[q] = nat_diag[c];
             sinv[q] = nat_inv[c];
             const uint8_t me = lk[c];
@@ -587,10 +581,10 @@ void MultigridPreconditioner::vcycle(size_t l) {
                 wrow[4 * dk + dj] = in ? wt[dj] * wt[dk] * 0.125f : 0.0f;
             }
         const size_t base = size_t(C.n.x) * row;
-        for (int I = C.row_begin[row]; I < C.row_end[row]; ++I) {
+        auto cell = [&](int I) {
             const size_t cc = base + size_t(I);
             float& out = C.b[C.split ? split_slot(C, I, J, K, row) : cc];
-            if (!C.unknown[cc]) { out = 0; continue; }
+            if (!C.unknown[cc]) { out = 0; return; }
             const int i0 = 2 * I - 1;
             float s = 0;
             if (i0 >= 0 && i0 + 3 < nf.x) {
@@ -606,14 +600,50 @@ void MultigridPreconditioner::vcycle(size_t l) {
                     }
             }
             out = s;
+        };
+        int I = C.row_begin[row];
+        const int I1 = C.row_end[row];
+#if FLIPSIM_HAVE_HWY
+        // The cells whose fine cells all lie in the fine rows, vectorized (the kernels' bounds).
+        if (simd_enabled()) {
+            if (C.split) {
+                const size_t m0 = size_t(std::max(1, (I + 1) / 2));
+                const size_t m1 = size_t(std::max(0, std::min(I1 / 2, (nf.x - 1) / 4)));
+                if (m1 > m0) {
+                    for (; I < int(2 * m0); ++I) cell(I);
+                    const size_t rb = split_row(C, row), ce = size_t((J + K) & 1) * C.half + rb,
+                                 co = size_t(1 - ((J + K) & 1)) * C.half + rb;
+                    I = 2 * simd::restrict_row_split(rows, wrow, m0, m1, C.links6.data() + ce, C.links6.data() + co,
+                                                     C.b.data() + ce, C.b.data() + co);
+                }
+            } else {
+                const int i0 = std::max(I, 1), i1 = std::min(I1, (nf.x - 2) / 2);
+                if (i1 > i0) {
+                    for (; I < i0; ++I) cell(I);
+                    I = simd::restrict_row(rows, wrow, size_t(i0), size_t(i1), C.unknown.data() + base, C.b.data() + base);
+                }
+            }
         }
+#endif
+        for (; I < I1; ++I) cell(I);
     });
     vcycle(l + 1);
     if (C.split)  // the prolongation reads C's x in natural order
         for_level_rows(C, [&](int J, int K, size_t row, bool) {
-            const size_t base = size_t(C.n.x) * row;
-            for (int I = C.row_begin[row]; I < C.row_end[row]; ++I)
-                C.x_natural[base + size_t(I)] = C.x[split_slot(C, I, J, K, row)];
+            // The span's pairs (2m, 2m + 1) from the two colours' rows (a cell off the span
+            // holds 0 in both orders).
+            const int I0 = C.row_begin[row], I1 = C.row_end[row];
+            if (I0 >= I1) return;
+            float* xn = C.x_natural.data() + size_t(C.n.x) * row;
+            const size_t rb = split_row(C, row);
+            const float* xe = C.x.data() + size_t((J + K) & 1) * C.half + rb;
+            const float* xo = C.x.data() + size_t(1 - ((J + K) & 1)) * C.half + rb;
+            const size_t m0 = size_t(I0) / 2, m1 = size_t(I1) / 2;
+            for (size_t m = m0; m < m1; ++m) {
+                xn[2 * m] = xe[m];
+                xn[2 * m + 1] = xo[m];
+            }
+            if (I1 & 1) xn[I1 - 1] = xe[m1];
         });
     const std::vector<float>& cx = C.split ? C.x_natural : C.x;
     // Prolong (trilinear) and add. A fine centre sits at idx/2 - 1/4 in coarse index space: the
@@ -658,7 +688,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
         const size_t m0 = size_t(std::max(1, (i + 1) / 2)), m1 = size_t(std::max(0, std::min(i1 / 2, C.n.x - 1)));
         if (L.split && simd_enabled() && m1 > m0) {
             for (; i < int(2 * m0); ++i) cell(i);
-            const size_t rb = row * L.hx, ce = size_t((j + k) & 1) * L.half + rb, co = size_t(1 - ((j + k) & 1)) * L.half + rb;
+            const size_t rb = split_row(L, row), ce = size_t((j + k) & 1) * L.half + rb, co = size_t(1 - ((j + k) & 1)) * L.half + rb;
             const size_t m = size_t(simd::prolong_row_split(L.x.data() + ce, L.x.data() + co, L.links6.data() + ce,
                                                             L.links6.data() + co, crow, wcr, m0, m1));
             i = int(2 * m);

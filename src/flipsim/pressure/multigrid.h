@@ -39,13 +39,16 @@ struct MultigridLevel {
     /// Colour-split storage (each level but the coarsest, when its red-black sweeps are
     /// vectorized): x, b,
     /// diag and inv_diag hold cell (i, j, k) of colour c = (i + j + k) % 2 at
-    /// c·half + (j + ny·k)·hx + i/2 (half: a colour's slots and some padding), so a half sweep reads one colour's array and writes the
+    /// lead + c·half + (j + ny·k)·hx + i/2 (half: a colour's slots and the padding after them,
+    /// lead the padding before colour 0; each at least a slab, so any row's stencil stays on
+    /// padding or the other colour's slots), so a half sweep reads one colour's array and writes the
     /// other's with unit-stride vectors and no masks, half the memory traffic of a sweep over
     /// both colours. links6 (same slots) has bits +x, -x, +y, -y, +z, -z of its couplings
     /// (uniform levels only) and bit 6 set on unknowns; r, unknown and the spans stay in
     /// natural order.
     bool split = false;
     size_t hx = 0, half = 0;
+    size_t lead = 0;  ///< padding slots before colour 0 (a slab and a vector); the slots above start there
     std::vector<uint8_t> links6;
     std::vector<uint32_t> unknown_slot;  ///< the slot of each of A's unknowns (split level 0)
     /// A split level below the fine one: x in natural order, for the prolongation that reads it.

@@ -134,15 +134,18 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
 /// slot; `other` is the other colour's array, whose slots m + p and m + p - 1 are the ±x
 /// neighbours (p = the cells' parity along x), ±hy the ±y and ±hz the ±z ones. The last
 /// partial vector is stored masked; returns the first slot not done (m1, or m0 with one lane).
-/// An interior row and no row-end cell (all six neighbours in memory). Bitwise the scalar
-/// sweep (same products, same order, no FMA).
+/// Any row, its end cells included: the level's padding keeps every neighbour read in memory
+/// and off the slots being written. The scalar sweep's products in its order, no FMA (bitwise,
+/// up to the sign of a zero).
 int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
                  size_t m0, size_t m1, size_t p, size_t hy, size_t hz);
 
-/// The residual r = b - A x of an interior row of a colour-split level, in natural order: the
-/// cell pairs (2m, 2m + 1) for m in [m0, m1), whole vectors of pairs; returns the first m not
-/// done. `e` names the arrays (at the row's first slot) of the colour of the row's even cells,
-/// `o` those of its odd cells. No pair may hold a row-end cell. Bitwise the scalar residual.
+/// The residual r = b - A x of a row of a colour-split level, in natural order: the cell pairs
+/// (2m, 2m + 1) for m in [m0, m1), the last partial vector too (only its pairs are written);
+/// returns m1. `e` names the arrays (at the row's first slot) of the colour of the row's even
+/// cells, `o` those of its odd cells. The level's padding lets any row and its end cells take
+/// the full stencil (a coupling to a cell outside the grid is 0). The scalar residual's
+/// products in its order (bitwise, up to the sign of a zero).
 struct SplitRows {
     const float *x, *b, *diag;
     const uint8_t* links6;
@@ -157,5 +160,20 @@ int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v
 /// pair may reach past the coarse rows. Bitwise the scalar loop.
 int prolong_row_split(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, const float* const crow[4],
                       const float wc[4], size_t m0, size_t m1);
+
+/// The restriction into one coarse row (pressure/multigrid.cpp): coarse cell I gets
+/// Σ_q w[q]·(¼(f_q[2I-1] + f_q[2I+2]) + ¾(f_q[2I] + f_q[2I+1])) over the 16 fine rows f_q, or 0
+/// where it is not an unknown. Natural order: cells I in [i0, i1), whole vectors, unknown[I] the
+/// flags, out[I] the result; reads fine cells 2·i0-2 .. 2·i1+1, so i0 >= 1 and 2·i1+2 must not
+/// pass the fine rows' ends. Returns i1, or i0 for fewer cells than a vector (none done; the
+/// last vector may overlap the one before it). Bitwise the scalar loop.
+int restrict_row(const float* const rows[16], const float w[16], size_t i0, size_t i1, const uint8_t* unknown,
+                 float* out);
+/// restrict_row into a colour-split coarse row: the pairs (2m, 2m + 1) for m in [m0, m1), whole
+/// vectors; the even cell goes to out_e[m] (flags le[m], bit 6 the unknown), the odd one to
+/// out_o[m]. Reads fine cells 4·m0-1 .. 4·m1; m0 >= 1. Returns m1, or m0 for fewer pairs than
+/// a vector.
+int restrict_row_split(const float* const rows[16], const float w[16], size_t m0, size_t m1, const uint8_t* le,
+                       const uint8_t* lo, float* out_e, float* out_o);
 
 }  // namespace flipsim::simd

@@ -578,6 +578,14 @@ int ResidualRowSplit(float* r, const SplitRows& e, const SplitRows& o, float v, 
     size_t m = m0;
     for (; m + N <= m1; m += N)
         hn::StoreInterleaved2(one(e, o.x, m, 0), one(o, e.x, m, 1), d, r + 2 * m);
+    // The last, partial vector: its loads past m1 read the next row's slots or the padding
+    // (nothing writes them in this pass); only its first pairs are copied out.
+    if (m < m1) {
+        HWY_ALIGN float tmp[2 * HWY_MAX_BYTES / sizeof(float)];
+        hn::StoreInterleaved2(one(e, o.x, m, 0), one(o, e.x, m, 1), d, tmp);
+        std::copy(tmp, tmp + 2 * (m1 - m), r + 2 * m);
+        m = m1;
+    }
     return int(m);
 }
 
@@ -609,6 +617,76 @@ int ProlongRowSplit(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, 
     return int(m);
 }
 
+// The restriction's sum for one vector of coarse cells: Σ_q w[q]·(¼(f0 + f3) + ¾(f1 + f2)) over
+// the 16 fine rows, f0..f3 each cell's four fine cells along x (load(q, f0, f1, f2, f3)). The
+// scalar loop's products in its order, with no FMA.
+template <class Load>
+HWY_INLINE VF restrict_sum(DF d, const float w[16], Load&& load) {
+    const VF quarter = hn::Set(d, 0.25f), three = hn::Set(d, 0.75f);
+    VF s = hn::Zero(d);
+    for (int q = 0; q < 16; ++q) {
+        VF f0, f1, f2, f3;
+        load(q, f0, f1, f2, f3);
+        s = hn::Add(s, hn::Mul(hn::Set(d, w[q]), hn::Add(hn::Mul(quarter, hn::Add(f0, f3)), hn::Mul(three, hn::Add(f1, f2)))));
+    }
+    return s;
+}
+
+int RestrictRow(const float* const rows[16], const float w[16], size_t i0, size_t i1, const uint8_t* unknown,
+                float* out) {
+    const DF d;
+    const DI di;
+    const hn::Rebind<uint8_t, DI> d8;
+    const size_t N = hn::Lanes(d);
+    auto one = [&](size_t i) {
+        // Coarse cell I reads fine 2I-1 .. 2I+2: the odd lanes of the pairs from 2I-2, both
+        // lanes of those from 2I and the even lanes of those from 2I+2.
+        const VF s = restrict_sum(d, w, [&](int q, VF& f0, VF& f1, VF& f2, VF& f3) {
+            VF skip;
+            hn::LoadInterleaved2(d, rows[q] + 2 * i - 2, skip, f0);
+            hn::LoadInterleaved2(d, rows[q] + 2 * i, f1, f2);
+            hn::LoadInterleaved2(d, rows[q] + 2 * i + 2, f3, skip);
+        });
+        const auto mask = hn::RebindMask(d, hn::Ne(hn::PromoteTo(di, hn::LoadU(d8, unknown + i)), hn::Zero(di)));
+        hn::StoreU(hn::IfThenElseZero(mask, s), d, out + i);
+    };
+    if (i1 < i0 + N) return int(i0);
+    size_t i = i0;
+    for (; i + N <= i1; i += N) one(i);
+    // The rest as one more vector ending at i1, over cells already done: an output depends
+    // only on the fine residual, so the second write writes the same value.
+    if (i < i1) one(i1 - N);
+    return int(i1);
+}
+
+int RestrictRowSplit(const float* const rows[16], const float w[16], size_t m0, size_t m1, const uint8_t* le,
+                     const uint8_t* lo, float* out_e, float* out_o) {
+    const DF d;
+    const DI di;
+    const hn::Rebind<uint8_t, DI> d8;
+    const size_t N = hn::Lanes(d);
+    const VI unknown = hn::Set(di, 64);
+    auto store = [&](const uint8_t* l, size_t m, VF s, float* out) {
+        const auto mask = hn::RebindMask(d, hn::Ne(hn::And(hn::PromoteTo(di, hn::LoadU(d8, l + m)), unknown), hn::Zero(di)));
+        hn::StoreU(hn::IfThenElseZero(mask, s), d, out + m);
+    };
+    auto one = [&](size_t m) {
+        // The pair's even cell 2m reads fine 4m-1 .. 4m+2, its odd cell fine 4m+1 .. 4m+4.
+        for (size_t par = 0; par < 2; ++par) {
+            const VF s = restrict_sum(d, w, [&](int q, VF& f0, VF& f1, VF& f2, VF& f3) {
+                hn::LoadInterleaved4(d, rows[q] + 4 * m + 2 * par - 1, f0, f1, f2, f3);
+            });
+            if (par == 0) store(le, m, s, out_e);
+            else store(lo, m, s, out_o);
+        }
+    };
+    if (m1 < m0 + N) return int(m0);
+    size_t m = m0;
+    for (; m + N <= m1; m += N) one(m);
+    if (m < m1) one(m1 - N);  // as restrict_row
+    return int(m1);
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace flipsim::simd
 HWY_AFTER_NAMESPACE();
@@ -634,6 +712,16 @@ HWY_EXPORT(CellsOf);
 HWY_EXPORT(RbRowSplit);
 HWY_EXPORT(ResidualRowSplit);
 HWY_EXPORT(ProlongRowSplit);
+HWY_EXPORT(RestrictRow);
+HWY_EXPORT(RestrictRowSplit);
+int restrict_row(const float* const rows[16], const float w[16], size_t i0, size_t i1, const uint8_t* unknown,
+                 float* out) {
+    return HWY_DYNAMIC_DISPATCH(RestrictRow)(rows, w, i0, i1, unknown, out);
+}
+int restrict_row_split(const float* const rows[16], const float w[16], size_t m0, size_t m1, const uint8_t* le,
+                       const uint8_t* lo, float* out_e, float* out_o) {
+    return HWY_DYNAMIC_DISPATCH(RestrictRowSplit)(rows, w, m0, m1, le, lo, out_e, out_o);
+}
 
 int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v, size_t m0, size_t m1, size_t hy,
                        size_t hz) {
