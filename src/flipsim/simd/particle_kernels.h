@@ -156,8 +156,9 @@ int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v
 /// The prolongation's add into a row of a colour-split level: for m in [m0, m1), whole vectors,
 /// the even cell 2m (slot m of xe, flags le) gets Σ_q wc[q]·(¼ c_q[m-1] + ¾ c_q[m]) and the odd
 /// cell 2m + 1 (slot m of xo, flags lo) Σ_q wc[q]·(¾ c_q[m] + ¼ c_q[m+1]), c_q the four coarse
-/// rows, where bit 6 of the flags says the cell is an unknown. Returns the first m not done. No
-/// pair may reach past the coarse rows. Bitwise the scalar loop.
+/// rows, where bit 6 of the flags says the cell is an unknown; the last partial vector stored
+/// masked. Returns m1. No pair may reach past the coarse rows, but the loads of the last vector
+/// do: the coarse x (natural order) is padded by a vector. Bitwise the scalar loop.
 int prolong_row_split(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, const float* const crow[4],
                       const float wc[4], size_t m0, size_t m1);
 

@@ -597,13 +597,16 @@ int ProlongRowSplit(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, 
     const size_t N = hn::Lanes(d);
     const VF quarter = hn::Set(d, 0.25f), three = hn::Set(d, 0.75f);
     const VI unknown = hn::Set(di, 64);
-    auto add = [&](float* x, const uint8_t* l, size_t m, VF s) {
+    // count < N: the last, partial vector; its loads past m1 read the next slots or row (the
+    // levels are padded), and only its first lanes are stored.
+    auto add = [&](float* x, const uint8_t* l, size_t m, VF s, size_t count) {
         const auto mask = hn::RebindMask(d, hn::Ne(hn::And(hn::PromoteTo(di, hn::LoadU(d8, l + m)), unknown), hn::Zero(di)));
         const VF old = hn::LoadU(d, x + m);
-        hn::StoreU(hn::IfThenElse(mask, hn::Add(old, s), old), d, x + m);
+        const VF v = hn::IfThenElse(mask, hn::Add(old, s), old);
+        if (count == N) hn::StoreU(v, d, x + m);
+        else hn::BlendedStore(v, hn::FirstN(d, count), d, x + m);
     };
-    size_t m = m0;
-    for (; m + N <= m1; m += N) {
+    auto one = [&](size_t m, size_t count) {
         VF se = hn::Zero(d), so = hn::Zero(d);
         for (int q = 0; q < 4; ++q) {
             const VF w = hn::Set(d, wc[q]);
@@ -611,8 +614,14 @@ int ProlongRowSplit(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, 
             se = hn::Add(se, hn::Mul(w, hn::Add(hn::Mul(quarter, a), hn::Mul(three, b))));
             so = hn::Add(so, hn::Mul(w, hn::Add(hn::Mul(three, b), hn::Mul(quarter, c))));
         }
-        add(xe, le, m, se);
-        add(xo, lo, m, so);
+        add(xe, le, m, se, count);
+        add(xo, lo, m, so, count);
+    };
+    size_t m = m0;
+    for (; m + N <= m1; m += N) one(m, N);
+    if (m < m1) {
+        one(m, m1 - m);
+        m = m1;
     }
     return int(m);
 }
