@@ -61,66 +61,88 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
     std::vector<uint8_t>& touches_air = A.build_touches_air;
     touches_air.resize(m);
 
+    // The coefficients, row by row through plain pointers: each face's weight, label, unknown
+    // and phi from the rows around (j, k), not from three-index lookups.
     parallel_rows(n.y, n.z, [&](int j, int k) {
-      const size_t base = flat_index(n, 0, j, k);
-      for (int i = 0; i < n.x; ++i) {
-        const int32_t uu = A.unknown_of_cell[base + size_t(i)];
-        if (uu < 0) continue;
-        const size_t u = size_t(uu);
-        const Index3 me{i, j, k};
-        touches_air[u] = 0;
-        for (int a = 0; a < 3; ++a) {
-            A.plus[a][u] = 0.0f;
-            A.nbr_plus[a][u] = -1;
-            A.nbr_minus[a][u] = -1;
-        }
-        double phi_i = phi(i, j, k);
+        const size_t sy = size_t(n.x), sz = sy * size_t(n.y);
+        const size_t base = flat_index(n, 0, j, k);
+        const uint8_t* lab = labels.data();
+        const int32_t* uoc = A.unknown_of_cell.data();
+        const float* ph = phi.data();
+        // Face weights: x faces i and i + 1 of row (j, k); y faces of rows j and j + 1; z faces
+        // of slabs k and k + 1 (each component's array has one more face along its axis).
+        const float* wx = &weights[0](0, j, k);
+        const float* wym = &weights[1](0, j, k);
+        const float* wyp = &weights[1](0, j + 1, k);
+        const float* wzm = &weights[2](0, j, k);
+        const float* wzp = &weights[2](0, j, k + 1);
+        float* plus[3] = {A.plus[0].data(), A.plus[1].data(), A.plus[2].data()};
+        int32_t* nplus[3] = {A.nbr_plus[0].data(), A.nbr_plus[1].data(), A.nbr_plus[2].data()};
+        int32_t* nminus[3] = {A.nbr_minus[0].data(), A.nbr_minus[1].data(), A.nbr_minus[2].data()};
+        float* theta[3][2] = {{A.theta[0][0].data(), A.theta[0][1].data()},
+                              {A.theta[1][0].data(), A.theta[1][1].data()},
+                              {A.theta[2][0].data(), A.theta[2][1].data()}};
         const double phi_snap = opt.theta_min * opt.dx;  // 0 without dx
-        if (phi_i < 0.0) phi_i = std::min(phi_i, -phi_snap);
-        double d = 0.0;
-        for (int a = 0; a < 3; ++a)
-            for (int side = 0; side < 2; ++side) {
-                A.theta[a][side][u] = 0.0f;
-                Index3 face = me, nb = me;
-                if (side == 1) face[a] += 1;
-                nb[a] += side == 0 ? -1 : 1;
-                const double w = weights[a](face.x, face.y, face.z);
-                if (w <= 0.0) continue;
+        const bool ghost = opt.ghost_fluid;
+        const double theta_min = opt.theta_min;
+        for (int i = 0; i < n.x; ++i) {
+            const size_t c = base + size_t(i);
+            const int32_t uu = uoc[c];
+            if (uu < 0) continue;
+            const size_t u = size_t(uu);
+            bool air = false;
+            for (int a = 0; a < 3; ++a) {
+                plus[a][u] = 0.0f;
+                nplus[a][u] = -1;
+                nminus[a][u] = -1;
+            }
+            double phi_i = ph[c];
+            if (phi_i < 0.0) phi_i = std::min(phi_i, -phi_snap);
+            double d = 0.0;
+            // Face (a, side) with weight w to the neighbour cell nc (outside the domain: air).
+            auto face = [&](int a, int side, double w, bool outside, size_t nc) {
+                theta[a][side][u] = 0.0f;
+                if (w <= 0.0) return;
                 // An open face on the domain side leads to air outside (p = 0 beyond the side).
-                const bool outside = nb[a] < 0 || nb[a] >= n[a];
-                const size_t nc = outside ? 0 : flat_index(n, nb.x, nb.y, nb.z);
-                const uint8_t lab = outside ? uint8_t(kAir) : labels[nc];
-                if (lab == kFluid) {
+                const uint8_t lb = outside ? uint8_t(kAir) : lab[nc];
+                if (lb == kFluid) {
                     d += w;
-                    const int32_t v = A.unknown_of_cell[nc];
-                    if (side == 1) { A.plus[a][u] = -float(w); A.nbr_plus[a][u] = v; }
-                    else A.nbr_minus[a][u] = v;
-                } else if (lab == kAir) {
+                    const int32_t v = uoc[nc];
+                    if (side == 1) { plus[a][u] = -float(w); nplus[a][u] = v; }
+                    else nminus[a][u] = v;
+                } else if (lb == kAir) {
                     double th = 1.0;
-                    if (opt.ghost_fluid && !outside) {
-                        const double phi_j = phi_snap > 0.0 ? std::max(double(phi[nc]), phi_snap) : double(phi[nc]);
-                        if (phi_i >= 0.0) th = opt.theta_min;         // surface at the centre
-                        else if (phi_j < 0.0) th = 1.0;               // surface beyond the air centre
+                    if (ghost && !outside) {
+                        const double phi_j = phi_snap > 0.0 ? std::max(double(ph[nc]), phi_snap) : double(ph[nc]);
+                        if (phi_i >= 0.0) th = theta_min;         // surface at the centre
+                        else if (phi_j < 0.0) th = 1.0;           // surface beyond the air centre
                         else th = phi_i / (phi_i - phi_j);
-                        th = std::clamp(th, opt.theta_min, 1.0);
+                        th = std::clamp(th, theta_min, 1.0);
                     }
                     // Stored in single precision; the diagonal uses the stored value, so the
                     // matrix and the gradient update (which reads it back) stay consistent.
                     const float thf = float(th);
-                    A.theta[a][side][u] = thf;
+                    theta[a][side][u] = thf;
                     d += w / double(thf);
-                    touches_air[u] = 1;
+                    air = true;
                 }
+            };
+            face(0, 0, wx[i], i == 0, c - 1);
+            face(0, 1, wx[i + 1], i + 1 == n.x, c + 1);
+            face(1, 0, wym[i], j == 0, c - sy);
+            face(1, 1, wyp[i], j + 1 == n.y, c + sy);
+            face(2, 0, wzm[i], k == 0, c - sz);
+            face(2, 1, wzp[i], k + 1 == n.z, c + sz);
+            if (d == 0.0) {
+                // Solids close this cell on every side: no face uses its pressure. Decouple it
+                // (q = b) rather than count it as an air-free region, which would keep the
+                // multigrid from being used for the whole solve.
+                d = 1.0;
+                air = true;
             }
-        if (d == 0.0) {
-            // Solids close this cell on every side: no face uses its pressure. Decouple it
-            // (q = b) rather than count it as an air-free region, which would keep the
-            // multigrid from being used for the whole solve.
-            d = 1.0;
-            touches_air[u] = 1;
+            touches_air[u] = air ? 1 : 0;
+            A.diag[u] = d;
         }
-        A.diag[u] = d;
-      }
     });
 
     // Regions with no air cell are singular (pure Neumann). Pin each one's lowest unknown to
