@@ -1,6 +1,12 @@
 // Grid operators on analytic fields (STYLE.md §9): exact answers, no tolerance games.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "flipsim/core/float_box.h"
+
 #include "flipsim/grid/operators.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/particles/seeding.h"
@@ -75,4 +81,43 @@ TEST(Grid, MatrixFreeLaplacianMatchesHandStencil) {
                 const double want = diag * X(i, j, k) - off;
                 EXPECT_NEAR(y[size_t(A.unknown_of_cell[g.cell_index(i, j, k)])], want, 1e-12);
             }
+}
+
+// The guards' float box (core/float_box.h) must give the double comparison's answer for every
+// float, also for the floats next to a bound that float cannot represent, NaN and ±Inf.
+TEST(FloatBox, GivesTheDoubleComparisonForEveryFloatNearTheBounds) {
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> U(-3.0, 3.0);
+    const float inf = std::numeric_limits<float>::infinity();
+    for (int t = 0; t < 2000; ++t) {
+        // Bounds: random doubles (almost never floats), and every 4th an exact float.
+        Vec3d lo(U(rng), U(rng), U(rng)), hi = lo + Vec3d(std::abs(U(rng)), std::abs(U(rng)), std::abs(U(rng)));
+        if (t % 4 == 0)
+            for (int a = 0; a < 3; ++a) { lo[a] = double(float(lo[a])); hi[a] = double(float(hi[a])); }
+        const FloatBox box(lo, hi);
+        auto check = [&](float x, float y, float z) {
+            const bool want = double(x) >= lo.x && double(x) <= hi.x && double(y) >= lo.y && double(y) <= hi.y &&
+                              double(z) >= lo.z && double(z) <= hi.z;
+            ASSERT_EQ(box.contains(x, y, z) == 1u, want) << x << " " << y << " " << z;
+        };
+        const float mid[3] = {float(0.5 * (lo.x + hi.x)), float(0.5 * (lo.y + hi.y)), float(0.5 * (lo.z + hi.z))};
+        for (int a = 0; a < 3; ++a)
+            for (double bound : {lo[a], hi[a]}) {
+                float f = float(bound);
+                for (int s = 0; s < 3; ++s) f = std::nextafter(f, -inf);
+                for (int s = 0; s < 7; ++s, f = std::nextafter(f, inf)) {  // the floats around the bound
+                    float p[3] = {mid[0], mid[1], mid[2]};
+                    p[a] = f;
+                    check(p[0], p[1], p[2]);
+                }
+            }
+        check(std::numeric_limits<float>::quiet_NaN(), mid[1], mid[2]);
+        check(mid[0], inf, mid[2]);
+        check(mid[0], mid[1], -inf);
+    }
+    EXPECT_EQ(finite_bit(1.0f), 1u);
+    EXPECT_EQ(finite_bit(std::numeric_limits<float>::max()), 1u);
+    EXPECT_EQ(finite_bit(inf), 0u);
+    EXPECT_EQ(finite_bit(-inf), 0u);
+    EXPECT_EQ(finite_bit(std::numeric_limits<float>::quiet_NaN()), 0u);
 }

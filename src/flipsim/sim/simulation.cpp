@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "flipsim/core/error.h"
+#include "flipsim/core/float_box.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/diagnostics.h"
 #include "flipsim/stages/advect.h"
@@ -160,7 +162,41 @@ size_t Simulation::guard_escaped(double reach, double dt) {
         }
         return d;
     };
-    const double worst = parallel_max(particles_.size(), past);
+    // The farthest any particle lies past a closed side, from the extent of the positions: the
+    // distance lo - x grows as x falls (rounding keeps that order), so the largest is lo - min x.
+    // NaN positions count in neither, as in past().
+    struct Extent {
+        float lo[3], hi[3];
+    };
+    const float inf = std::numeric_limits<float>::infinity();
+    const Extent ext = parallel_reduce_chunks(
+        particles_.size(), 16384, Extent{{inf, inf, inf}, {-inf, -inf, -inf}},
+        [&](size_t b, size_t e) {
+            Extent c{{inf, inf, inf}, {-inf, -inf, -inf}};
+            for (int a = 0; a < 3; ++a) {
+                const float* v = pos[a];
+                float mn = inf, mx = -inf;
+                for (size_t i = b; i < e; ++i) {  // (x < mn ? x : mn) skips NaN and vectorizes
+                    mn = v[i] < mn ? v[i] : mn;
+                    mx = v[i] > mx ? v[i] : mx;
+                }
+                c.lo[a] = mn;
+                c.hi[a] = mx;
+            }
+            return c;
+        },
+        [](Extent a, const Extent& b) {
+            for (int k = 0; k < 3; ++k) {
+                a.lo[k] = std::min(a.lo[k], b.lo[k]);
+                a.hi[k] = std::max(a.hi[k], b.hi[k]);
+            }
+            return a;
+        });
+    double worst = 0;
+    for (int a = 0; a < 3; ++a) {
+        if (!sides.open[a][0]) worst = std::max(worst, lo[a] - ext.lo[a]);
+        if (!sides.open[a][1]) worst = std::max(worst, ext.hi[a] - hi[a]);
+    }
     if (!(worst > reach)) return 0;
     const SolverSettings& s = scene_.solver;
     std::vector<uint8_t> keep(particles_.size(), 1);
@@ -359,16 +395,29 @@ SubstepStats Simulation::substep(double dt, double reach) {
         struct Bad {
             size_t non_finite = 0, outside = 0;
         };
-        const Vec3d lo = grid_.origin, hi = grid_.max_corner();
+        const FloatBox box(grid_.origin, grid_.max_corner());
         const Particles& q = particles_;
         const Bad bad = parallel_reduce_chunks(
             q.size(), 16384, Bad{},
             [&](size_t b, size_t e) {
                 Bad c;
+                // One branch-free pass (it vectorizes): finite position and velocity, and
+                // inside the box; APIC's channels separately.
+                const float *x = q.x.data(), *y = q.y.data(), *z = q.z.data();
+                const float *vx = q.vx.data(), *vy = q.vy.data(), *vz = q.vz.data();
+                unsigned finite = 0, in = 0;  // counts of this chunk (at most 16384)
                 for (size_t i = b; i < e; ++i) {
-                    c.non_finite += !particle_is_finite(q, i);
-                    c.outside += !inside_box(q, i, lo, hi);
+                    finite += finite_bit(x[i]) & finite_bit(y[i]) & finite_bit(z[i]) & finite_bit(vx[i]) &
+                              finite_bit(vy[i]) & finite_bit(vz[i]);
+                    in += box.contains(x[i], y[i], z[i]);
                 }
+                c.non_finite = (e - b) - finite;
+                c.outside = (e - b) - in;
+                if (q.affine_enabled())
+                    for (size_t i = b; i < e; ++i)  // counted above unless only an affine channel is not finite
+                        if (std::isfinite(x[i]) && std::isfinite(y[i]) && std::isfinite(z[i]) && std::isfinite(vx[i]) &&
+                            std::isfinite(vy[i]) && std::isfinite(vz[i]) && !particle_is_finite(q, i))
+                            ++c.non_finite;
                 return c;
             },
             [](Bad a, Bad b) { return Bad{a.non_finite + b.non_finite, a.outside + b.outside}; });

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "flipsim/core/float_box.h"
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
@@ -121,7 +122,8 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
         }
         return moved;
     };
-    const double pushed = parallel_sum(p.size(), [&](size_t i) {
+    const FloatBox box(lo, hi);
+    auto one = [&](size_t i) {
         // Walls first: an obstacle standing on a wall must get the last word, or the wall
         // could put a particle from below the floor back up into the obstacle.
         bool moved = walls(i);
@@ -136,7 +138,24 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
             }
         }
         return moved ? 1.0 : 0.0;
-    }, 4096);
+    };
+    const double pushed = parallel_reduce_chunks(
+        p.size(), 4096, 0.0,
+        [&](size_t b, size_t e) {
+            if (!obstacles) {
+                // Without obstacles only the walls act, and not on a particle inside [lo, hi]
+                // (NaN is not): a chunk all inside is left as it is, tested in one pass that
+                // vectorizes.
+                const float *x = pos[0], *y = pos[1], *z = pos[2];
+                unsigned inside = 1;
+                for (size_t i = b; i < e; ++i) inside &= box.contains(x[i], y[i], z[i]);
+                if (inside) return 0.0;
+            }
+            double sum = 0.0;
+            for (size_t i = b; i < e; ++i) sum += one(i);
+            return sum;
+        },
+        [](double a, double b) { return a + b; });
     PushOutStats st{size_t(pushed), 0};
     if (open) {
         const size_t before = p.size();
