@@ -201,10 +201,43 @@ void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays
     const size_t m = A.size();
     const Index3 n = A.n;
     b.resize(m);
-    parallel_for_each(m, [&](size_t u) {
-        const auto [i, j, k] = unflat_index(n, A.cell_of_unknown[u]);
-        b[u] = -net_flux(vel, weights, solid, i, j, k);
-    }, 4096);
+    if (A.build_row_start.size() != size_t(n.y) * size_t(n.z) + 1) {  // A not from build_poisson
+        parallel_for_each(m, [&](size_t u) {
+            const auto [i, j, k] = unflat_index(n, A.cell_of_unknown[u]);
+            b[u] = -net_flux(vel, weights, solid, i, j, k);
+        }, 4096);
+    } else {
+        // Row by row: a row's unknowns are numbered consecutively, and its faces are rows of
+        // the face arrays (net_flux's terms in its order).
+        parallel_rows(n.y, n.z, [&](int j, int k) {
+            const size_t r = size_t(j) + size_t(n.y) * size_t(k);
+            uint32_t u = A.build_row_start[r];
+            if (u == A.build_row_start[r + 1]) return;
+            const int32_t* uoc = A.unknown_of_cell.data() + flat_index(n, 0, j, k);
+            const float* f[3][2] = {{&vel[0](0, j, k), &vel[0](1, j, k)},
+                                    {&vel[1](0, j, k), &vel[1](0, j + 1, k)},
+                                    {&vel[2](0, j, k), &vel[2](0, j, k + 1)}};
+            const float* w[3][2] = {{&weights[0](0, j, k), &weights[0](1, j, k)},
+                                    {&weights[1](0, j, k), &weights[1](0, j + 1, k)},
+                                    {&weights[2](0, j, k), &weights[2](0, j, k + 1)}};
+            const float* sv[3][2] = {};
+            if (solid)
+                for (int a = 0; a < 3; ++a) {
+                    sv[a][0] = &(*solid)[a](0, j, k);
+                    sv[a][1] = a == 0 ? &(*solid)[0](1, j, k) : a == 1 ? &(*solid)[1](0, j + 1, k) : &(*solid)[2](0, j, k + 1);
+                }
+            auto flux = [&](int a, int side, int i) {  // face_flux
+                const double v = f[a][side][i];
+                if (!solid) return v;
+                const double wf = w[a][side][i];
+                return wf * v + (1.0 - wf) * double(sv[a][side][i]);
+            };
+            for (int i = 0; i < n.x; ++i) {
+                if (uoc[i] < 0) continue;
+                b[u++] = -(flux(0, 1, i) - flux(0, 0, i) + flux(1, 1, i) - flux(1, 0, i) + flux(2, 1, i) - flux(2, 0, i));
+            }
+        });
+    }
     make_compatible(A, b);
 }
 
@@ -260,18 +293,36 @@ void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> 
             const size_t r = size_t(j) + size_t(n.y) * size_t(k);
             return A.build_row_start[r + 1] > A.build_row_start[r];
         };
+        const int32_t* uoc = A.unknown_of_cell.data();
         parallel_rows(fs.y, fs.z, [&](int j, int k) {
             // A face row beside no FLUID cell row has no face to update.
             if (counted && !row_has_fluid(j, k) && !(a == 1 && row_has_fluid(j - 1, k)) &&
                 !(a == 2 && row_has_fluid(j, k - 1)))
                 return;
+            // The cell rows below and above the face row (x faces: the one row, cells i - 1
+            // and i); null beyond the domain side, where air lies (build_poisson gave it a θ).
+            const int32_t* below = nullptr;
+            const int32_t* above = nullptr;
+            if (a == 0) {
+                below = above = uoc + flat_index(n, 0, j, k);
+            } else if (a == 1) {
+                if (j > 0) below = uoc + flat_index(n, 0, j - 1, k);
+                if (j < n.y) above = uoc + flat_index(n, 0, j, k);
+            } else {
+                if (k > 0) below = uoc + flat_index(n, 0, j, k - 1);
+                if (k < n.z) above = uoc + flat_index(n, 0, j, k);
+            }
+            const float* wr = &w(0, j, k);
             for (int i = 0; i < fs.x; ++i) {
-                if (w(i, j, k) <= 0.0f) continue;
-                Index3 lo{i, j, k}, hi{i, j, k};
-                lo[a] -= 1;
-                // Beyond an open domain side lies air (build_poisson gave it a θ).
-                const int32_t ul = lo[a] < 0 ? -1 : A.unknown_of_cell[flat_index(n, lo.x, lo.y, lo.z)];
-                const int32_t uh = hi[a] >= n[a] ? -1 : A.unknown_of_cell[flat_index(n, hi.x, hi.y, hi.z)];
+                if (wr[i] <= 0.0f) continue;
+                int32_t ul, uh;
+                if (a == 0) {
+                    ul = i > 0 ? below[i - 1] : -1;
+                    uh = i < n.x ? above[i] : -1;
+                } else {
+                    ul = below ? below[i] : -1;
+                    uh = above ? above[i] : -1;
+                }
                 if (ul < 0 && uh < 0) continue;
                 double grad;
                 if (ul >= 0 && uh >= 0) {
