@@ -32,11 +32,11 @@ constexpr size_t kSplitPad = 64;
 /// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
 /// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
 /// depend only on the level's size, never on the thread count.
+inline size_t level_grain(const MultigridLevel& L) { return std::max<size_t>(1, 8192 / size_t(std::max(L.n.x, 1))); }
 template <class F>
 void for_level_rows(const MultigridLevel& L, F&& body) {
     const size_t rows = size_t(L.n.y) * size_t(L.n.z);
-    const size_t grain = std::max<size_t>(1, 8192 / size_t(std::max(L.n.x, 1)));
-    parallel_chunks(rows, grain, [&](size_t b, size_t e) {
+    parallel_chunks(rows, level_grain(L), [&](size_t b, size_t e) {
         int j = int(b % size_t(L.n.y)), k = int(b / size_t(L.n.y));
         for (size_t r = b; r < e; ++r, ++j) {
             if (j == L.n.y) { j = 0; ++k; }
@@ -275,6 +275,15 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     for (int st = 0; st < 2 * sweeps; ++st) {
         const int color = first ^ (st & 1);
         const bool zero = from_zero && st == 0;
+#if FLIPSIM_HAVE_HWY
+        if (L.split && !zero && simd_enabled()) {  // a kernel call per chunk of rows
+            const simd::SplitSweep sw{L.x.data(), L.b.data(), L.inv_diag.data(), L.links6.data(), L.link_value,
+                                      L.lead, L.half, L.hx, L.n.y, color, L.row_begin.data(), L.row_end.data()};
+            parallel_chunks(size_t(L.n.y) * size_t(L.n.z), level_grain(L),
+                            [&](size_t b, size_t e) { simd::rb_rows_split(sw, b, e); });
+            continue;
+        }
+#endif
         for_level_rows(L, [&](int j, int k, size_t, bool interior) {
             if (L.split) split_color_row(L, j, k, color, zero);
             else color_row(L, j, k, interior, color, zero);

@@ -140,6 +140,20 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
 int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
                  size_t m0, size_t m1, size_t p, size_t hy, size_t hz);
 
+/// rb_row_split over the rows [r0, r1) of a colour-split level (r = j + ny·k): each row's cells
+/// of colour `color` in its span [row_begin[r], row_end[r]). The arrays are the level's, from
+/// their first slot; a row's slot 0 of colour c is at c·half + lead + r·hx.
+struct SplitSweep {
+    float* x;
+    const float *b, *inv;
+    const uint8_t* links6;
+    float v;
+    size_t lead, half, hx;
+    int ny, color;
+    const int32_t *row_begin, *row_end;
+};
+void rb_rows_split(const SplitSweep& s, size_t r0, size_t r1);
+
 /// The residual r = b - A x of a row of a colour-split level, in natural order: the cell pairs
 /// (2m, 2m + 1) for m in [m0, m1), the last partial vector too (only its pairs are written);
 /// returns m1. `e` names the arrays (at the row's first slot) of the colour of the row's even
@@ -156,9 +170,10 @@ int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v
 /// The prolongation's add into a row of a colour-split level: for m in [m0, m1), whole vectors,
 /// the even cell 2m (slot m of xe, flags le) gets Σ_q wc[q]·(¼ c_q[m-1] + ¾ c_q[m]) and the odd
 /// cell 2m + 1 (slot m of xo, flags lo) Σ_q wc[q]·(¾ c_q[m] + ¼ c_q[m+1]), c_q the four coarse
-/// rows, where bit 6 of the flags says the cell is an unknown; the last partial vector stored
-/// masked. Returns m1. No pair may reach past the coarse rows, but the loads of the last vector
-/// do: the coarse x (natural order) is padded by a vector. Bitwise the scalar loop.
+/// rows, where bit 6 of the flags says the cell is an unknown; the last partial vector through
+/// a buffer (no slot of xe, xo past m1 is read or written: another task may own it). Returns
+/// m1. No pair may reach past the coarse rows, but the coarse loads of the last vector do: the
+/// coarse x (natural order) is padded by a vector. Bitwise the scalar loop.
 int prolong_row_split(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, const float* const crow[4],
                       const float wc[4], size_t m0, size_t m1);
 

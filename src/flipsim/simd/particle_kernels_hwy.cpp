@@ -563,6 +563,27 @@ int RbRowSplit(float* own, const float* other, const float* b, const float* inv,
     return int(m);
 }
 
+void RbRowsSplit(const SplitSweep& s, size_t r0, size_t r1) {
+    // RbRowSplit over consecutive rows in one call: at 64³ a row's colour is four AVX2
+    // vectors, and a call per row cost as much as its sweep.
+    const size_t hy = s.hx, hz = s.hx * size_t(s.ny);
+    int j = int(r0 % size_t(s.ny)), k = int(r0 / size_t(s.ny));
+    for (size_t r = r0; r < r1; ++r, ++j) {
+        if (j == s.ny) {
+            j = 0;
+            ++k;
+        }
+        int i = s.row_begin[r];
+        const int i1 = s.row_end[r];
+        if (((i + j + k) & 1) != s.color) ++i;
+        if (i >= i1) continue;
+        const size_t rb = s.lead + r * s.hx, at = size_t(s.color) * s.half + rb;
+        const size_t m0 = size_t(i >> 1), m1 = m0 + size_t(i1 - i + 1) / 2;
+        RbRowSplit(s.x + at, s.x + size_t(1 - s.color) * s.half + rb, s.b + at, s.inv + at, s.links6 + at, s.v, m0, m1,
+                   size_t(i & 1), hy, hz);
+    }
+}
+
 int ResidualRowSplit(float* r, const SplitRows& e, const SplitRows& o, float v, size_t m0, size_t m1, size_t hy,
                      size_t hz) {
     const DF d;
@@ -597,14 +618,22 @@ int ProlongRowSplit(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, 
     const size_t N = hn::Lanes(d);
     const VF quarter = hn::Set(d, 0.25f), three = hn::Set(d, 0.75f);
     const VI unknown = hn::Set(di, 64);
-    // count < N: the last, partial vector; its loads past m1 read the next slots or row (the
-    // levels are padded), and only its first lanes are stored.
+    // count < N: the last, partial vector. Its coarse and flag loads past m1 read the next
+    // slots or row (read-only here; the levels are padded); the fine x past m1 may be another
+    // task's row, so its lanes go through a buffer and only the first `count` are read and
+    // written.
     auto add = [&](float* x, const uint8_t* l, size_t m, VF s, size_t count) {
         const auto mask = hn::RebindMask(d, hn::Ne(hn::And(hn::PromoteTo(di, hn::LoadU(d8, l + m)), unknown), hn::Zero(di)));
-        const VF old = hn::LoadU(d, x + m);
-        const VF v = hn::IfThenElse(mask, hn::Add(old, s), old);
-        if (count == N) hn::StoreU(v, d, x + m);
-        else hn::BlendedStore(v, hn::FirstN(d, count), d, x + m);
+        if (count == N) {
+            const VF old = hn::LoadU(d, x + m);
+            hn::StoreU(hn::IfThenElse(mask, hn::Add(old, s), old), d, x + m);
+            return;
+        }
+        HWY_ALIGN float buf[HWY_MAX_BYTES / sizeof(float)] = {};
+        std::copy(x + m, x + m + count, buf);
+        const VF old = hn::Load(d, buf);
+        hn::Store(hn::IfThenElse(mask, hn::Add(old, s), old), d, buf);
+        std::copy(buf, buf + count, x + m);
     };
     auto one = [&](size_t m, size_t count) {
         VF se = hn::Zero(d), so = hn::Zero(d);
@@ -721,6 +750,8 @@ HWY_EXPORT(CellsOf);
 HWY_EXPORT(RbRowSplit);
 HWY_EXPORT(ResidualRowSplit);
 HWY_EXPORT(ProlongRowSplit);
+HWY_EXPORT(RbRowsSplit);
+void rb_rows_split(const SplitSweep& s, size_t r0, size_t r1) { HWY_DYNAMIC_DISPATCH(RbRowsSplit)(s, r0, r1); }
 HWY_EXPORT(RestrictRow);
 HWY_EXPORT(RestrictRowSplit);
 int restrict_row(const float* const rows[16], const float w[16], size_t i0, size_t i1, const uint8_t* unknown,
