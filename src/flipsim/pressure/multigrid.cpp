@@ -236,10 +236,9 @@ inline void color_row(MultigridLevel& L, int j, int k, bool interior, int color,
     });
 }
 
-/// color_row() on a split level: the same values (up to the sign of a zero: the interior
-/// stencil adds the couplings a bounded one leaves out, all 0). It writes one colour's array and
-/// reads only the other's, so rows run in any order at once; every row takes the SIMD kernel
-/// (the padding around each colour, kSplitPad).
+/// color_row() on a split level, for the from-zero half sweep and without the SIMD kernels (the
+/// others go through simd::rb_rows_split, in rb_sweeps): the same values. It writes one
+/// colour's array and reads only the other's, so rows run in any order at once.
 inline void split_color_row(MultigridLevel& L, int j, int k, int color, bool from_zero) {
     const size_t row = size_t(j) + size_t(L.n.y) * size_t(k);
     int i = L.row_begin[row];
@@ -255,13 +254,6 @@ inline void split_color_row(MultigridLevel& L, int j, int k, int color, bool fro
         for (size_t m = m0; m < m1; ++m) own[m] = b[m] * inv[m];
         return;
     }
-#if FLIPSIM_HAVE_HWY
-    if (simd_enabled()) {
-        const size_t p = size_t(i & 1);
-        i = 2 * simd::rb_row_split(own, L.x.data() + size_t(1 - color) * L.half + rb, b, inv, L.links6.data() + at,
-                                   L.link_value, m0, m1, p, L.hx, L.hx * size_t(L.n.y)) + int(p);
-    }
-#endif
     for (; i < i1; i += 2) {
         const size_t m = size_t(i >> 1);
         own[m] = (b[m] - split_off_diagonal<false>(L, at + m, row, i, j, k)) * inv[m];
@@ -276,7 +268,10 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
         const int color = first ^ (st & 1);
         const bool zero = from_zero && st == 0;
 #if FLIPSIM_HAVE_HWY
-        if (L.split && !zero && simd_enabled()) {  // a kernel call per chunk of rows
+        // A kernel call per chunk of rows; every row takes it, end cells included (the padding
+        // around each colour, kSplitPad), with the bounded scalar stencil's values up to the
+        // sign of a zero (it adds the couplings the bounded one leaves out, all 0).
+        if (L.split && !zero && simd_enabled()) {
             const simd::SplitSweep sw{L.x.data(), L.b.data(), L.inv_diag.data(), L.links6.data(), L.link_value,
                                       L.lead, L.half, L.hx, L.n.y, color, L.row_begin.data(), L.row_end.data()};
             parallel_chunks(size_t(L.n.y) * size_t(L.n.z), level_grain(L),

@@ -402,7 +402,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
             [&](size_t b, size_t e) {
                 Bad c;
                 // One branch-free pass (it vectorizes): finite position and velocity, and
-                // inside the box; APIC's channels separately.
+                // inside the box.
                 const float *x = q.x.data(), *y = q.y.data(), *z = q.z.data();
                 const float *vx = q.vx.data(), *vy = q.vy.data(), *vz = q.vz.data();
                 unsigned finite = 0, in = 0;  // counts of this chunk (at most 16384)
@@ -413,11 +413,10 @@ SubstepStats Simulation::substep(double dt, double reach) {
                 }
                 c.non_finite = (e - b) - finite;
                 c.outside = (e - b) - in;
-                if (q.affine_enabled())
-                    for (size_t i = b; i < e; ++i)  // counted above unless only an affine channel is not finite
-                        if (std::isfinite(x[i]) && std::isfinite(y[i]) && std::isfinite(z[i]) && std::isfinite(vx[i]) &&
-                            std::isfinite(vy[i]) && std::isfinite(vz[i]) && !particle_is_finite(q, i))
-                            ++c.non_finite;
+                if (q.affine_enabled()) {  // APIC: recounted with the affine channels
+                    c.non_finite = 0;
+                    for (size_t i = b; i < e; ++i) c.non_finite += !particle_is_finite(q, i);
+                }
                 return c;
             },
             [](Bad a, Bad b) { return Bad{a.non_finite + b.non_finite, a.outside + b.outside}; });

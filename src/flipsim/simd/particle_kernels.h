@@ -128,20 +128,14 @@ void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end);
 void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
               double dx, const int n[3], uint32_t* out);
 
-/// One red-black Gauss-Seidel half sweep of part of a row of a colour-split multigrid level
-/// (MultigridLevel::split): slots [m0, m1) of one colour, own[m] = (b[m] - Σ couplings ·
-/// neighbours) · inv[m], couplings v or 0 by links6's bits. Every pointer is at the row's first
-/// slot; `other` is the other colour's array, whose slots m + p and m + p - 1 are the ±x
-/// neighbours (p = the cells' parity along x), ±hy the ±y and ±hz the ±z ones. The last
-/// partial vector is stored masked; returns the first slot not done (m1, or m0 with one lane).
-/// Any row, its end cells included: the level's padding keeps every neighbour read in memory
-/// and off the slots being written. The scalar sweep's products in its order, no FMA (bitwise,
-/// up to the sign of a zero).
-int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
-                 size_t m0, size_t m1, size_t p, size_t hy, size_t hz);
-
-/// rb_row_split over the rows [r0, r1) of a colour-split level (r = j + ny·k): each row's cells
-/// of colour `color` in its span [row_begin[r], row_end[r]). The arrays are the level's, from
+/// Red-black Gauss-Seidel half sweeps of the rows [r0, r1) of a colour-split multigrid level
+/// (MultigridLevel::split; r = j + ny·k): each row's cells of colour `color` in its span
+/// [row_begin[r], row_end[r]), own[m] = (b[m] - Σ couplings · neighbours) · inv[m], couplings v
+/// or 0 by links6's bits, the ±x neighbours the other colour's slots m + p - 1 and m + p (p the
+/// cells' parity along x), ±y and ±z slot m of the rows beside. A row's last partial vector is
+/// stored masked. Any row, its end cells included: the level's padding keeps every neighbour read
+/// in memory and off the slots being written. The scalar sweep's products in its order, no FMA
+/// (bitwise, up to the sign of a zero). The arrays are the level's, from
 /// their first slot; a row's slot 0 of colour c is at c·half + lead + r·hx.
 struct SplitSweep {
     float* x;

@@ -747,7 +747,6 @@ void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n,
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }
 
 HWY_EXPORT(CellsOf);
-HWY_EXPORT(RbRowSplit);
 HWY_EXPORT(ResidualRowSplit);
 HWY_EXPORT(ProlongRowSplit);
 HWY_EXPORT(RbRowsSplit);
@@ -770,10 +769,6 @@ int residual_row_split(float* r, const SplitRows& e, const SplitRows& o, float v
 int prolong_row_split(float* xe, float* xo, const uint8_t* le, const uint8_t* lo, const float* const crow[4],
                       const float wc[4], size_t m0, size_t m1) {
     return HWY_DYNAMIC_DISPATCH(ProlongRowSplit)(xe, xo, le, lo, crow, wc, m0, m1);
-}
-int rb_row_split(float* own, const float* other, const float* b, const float* inv, const uint8_t* links6, float v,
-                 size_t m0, size_t m1, size_t p, size_t hy, size_t hz) {
-    return HWY_DYNAMIC_DISPATCH(RbRowSplit)(own, other, b, inv, links6, v, m0, m1, p, hy, hz);
 }
 
 void cells_of(const float* x, const float* y, const float* z, size_t begin, size_t end, const double origin[3],
