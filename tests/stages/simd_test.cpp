@@ -3,16 +3,19 @@
 // (clamped sampling) and vector tails.
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <random>
 
+#include "flipsim/core/parallel.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/simd/simd.h"
 #if FLIPSIM_HAVE_HWY
 #include "flipsim/simd/particle_kernels.h"
 #endif
+#include "flipsim/stages/extrapolate.h"
 #include "flipsim/stages/g2p.h"
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/level_set.h"
@@ -340,4 +343,81 @@ TEST(Simd, SurfaceAdvectionAgreesWithTheScalarReference) {
             EXPECT_LT(d, 2e-4 * g.dx);  // float round-off of values of a few dx
         });
     }
+}
+
+// The extrapolation's row kernel against the scalar loop: the same bits for every face and
+// flag, with liquid blobs and isolated valid faces (candidates at the rows' ends, beside the
+// grid's sides and in rows shorter than a vector), NaN in the faces that are not valid (never
+// read), -0 among the valid values, any layer count and thread count.
+TEST(Simd, ExtrapolationIsBitwiseTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    struct Case {
+        int nx, ny, nz, layers;
+    };
+    for (const Case c : {Case{19, 21, 35, 5}, Case{3, 5, 4, 2}, Case{64, 9, 7, 3}, Case{33, 12, 10, 1}}) {
+        SCOPED_TRACE("grid " + std::to_string(c.nx) + " x " + std::to_string(c.ny) + " x " + std::to_string(c.nz));
+        std::mt19937 rng{unsigned(c.nx * 131 + c.nz)};
+        const GridSpec g = test::grid(c.nx, c.ny, c.nz, 0.1);
+        std::uniform_real_distribution<float> val(-2.0f, 2.0f), unit(0.0f, 1.0f);
+        MacVelocity vel0(g);
+        FaceFlags valid0;
+        valid0.resize(g);
+        const Vec3d blob[2] = {Vec3d(0.3 * c.nx, 0.4 * c.ny, 0.5 * c.nz), Vec3d(0.9 * c.nx, 0.8 * c.ny, 0.2 * c.nz)};
+        size_t valid_faces = 0;
+        for (int a = 0; a < 3; ++a) {
+            const Index3 s = g.face_size(a);
+            for (int k = 0; k < s.z; ++k)
+                for (int j = 0; j < s.y; ++j)
+                    for (int i = 0; i < s.x; ++i) {
+                        const Vec3d p(i, j, k);
+                        const bool in = length(p - blob[0]) < 0.25 * c.nx || length(p - blob[1]) < 2.5 || unit(rng) < 0.03f;
+                        valid0[a](i, j, k) = uint8_t(in);
+                        valid_faces += in;
+                        const float v = unit(rng) < 0.1f ? -0.0f : val(rng);
+                        vel0[a](i, j, k) = in ? v : std::numeric_limits<float>::quiet_NaN();
+                    }
+        }
+        MacVelocity ref = vel0, vec;
+        FaceFlags ref_valid = valid0, vec_valid;
+        Array3<uint8_t> scratch;
+        set_simd_enabled(false);
+        extrapolate_velocity(c.layers, g, ref_valid, ref, scratch);
+        size_t gained = 0;
+        for (int a = 0; a < 3; ++a)
+            for (size_t f = 0; f < ref[a].count(); ++f) gained += ref_valid[a][f] && !valid0[a][f];
+        EXPECT_GT(gained, valid_faces / 4);
+        for_each_target([&] {
+            for (const int threads : {1, 3}) {
+                ThreadLimit limit(threads);
+                vec = vel0;
+                vec_valid = valid0;
+                extrapolate_velocity(c.layers, g, vec_valid, vec, scratch);
+                for (int a = 0; a < 3; ++a)
+                    for (size_t f = 0; f < ref[a].count(); ++f) {
+                        ASSERT_EQ(ref_valid[a][f], vec_valid[a][f]) << "component " << a << ", face " << f;
+                        ASSERT_EQ(std::bit_cast<uint32_t>(ref[a][f]), std::bit_cast<uint32_t>(vec[a][f]))
+                            << "component " << a << ", face " << f << ": " << ref[a][f] << " vs " << vec[a][f];
+                    }
+            }
+        });
+    }
+#if FLIPSIM_HAVE_HWY
+    // The kernel itself takes a long range (so the stage above used it) and refuses a short one.
+    std::vector<uint8_t> f(40, 0), none(40, 0), out_flag(40, 0);
+    std::vector<float> u(40, 0.0f);
+    f[20] = 1;
+    u[20] = 3.0f;
+    out_flag = f;
+    const simd::ExtrapolateRow r{{f.data(), none.data(), none.data(), none.data(), none.data()},
+                                 {u.data(), u.data(), u.data(), u.data(), u.data()}, u.data(), out_flag.data()};
+    int got[2];
+    ASSERT_TRUE(simd::extrapolate_row(r, 1, 38, got));
+    EXPECT_EQ(got[0], 19);
+    EXPECT_EQ(got[1], 21);
+    EXPECT_EQ(u[19], 3.0f);
+    EXPECT_EQ(u[21], 3.0f);
+    EXPECT_EQ(out_flag[19] + out_flag[21], 2);
+    EXPECT_FALSE(simd::extrapolate_row(r, 5, 5, got));
+#endif
 }

@@ -186,4 +186,25 @@ int restrict_row(const float* const rows[16], const float w[16], size_t i0, size
 int restrict_row_split(const float* const rows[16], const float w[16], size_t m0, size_t m1, const uint8_t* le,
                        const uint8_t* lo, float* out_e, float* out_o);
 
+/// One row of a velocity-extrapolation layer (stages/extrapolate.cpp). `flag` are the
+/// layer's snapshot of the validity flags (0 or not): the row itself, then the rows at -y, +y,
+/// -z, +z (a row of zeros where the grid ends); `vel` the same rows' velocities (any row of the
+/// grid where it ends: only lanes whose flag is set are used). `out`, `out_flag` are the row's
+/// velocities and flags, updated in place; `out` may be vel[0] (a face that gains a value is not
+/// valid in the snapshot, so no face this row reads changes).
+struct ExtrapolateRow {
+    const uint8_t* flag[5];
+    const float* vel[5];
+    float* out;
+    uint8_t* out_flag;
+};
+/// The faces i in [i0, i1] of the row that are not valid but have a valid neighbour get the
+/// mean of their valid neighbours, summed in double in the order -x, +x, -y, +y, -z, +z, and
+/// become valid: bitwise the scalar loop. Reads faces i0 - 1 .. i1 + 1 of the row, so
+/// 1 <= i0 and i1 + 1 must be a face of the row. Returns false (none done) when the range is
+/// shorter than a vector; else true, with the first and the last face that gained a value in
+/// gained[0], gained[1] (gained[0] > gained[1]: none). The last vector may overlap the one
+/// before it (it computes the same values again).
+bool extrapolate_row(const ExtrapolateRow& r, int i0, int i1, int gained[2]);
+
 }  // namespace flipsim::simd
