@@ -12,7 +12,7 @@ MODE="${1:-run}"
 BUILD_DIR="${FLIPSIM_BUILD_DIR:-build}"
 PACKAGES=(cmake g++ make ninja-build pkg-config libtbb-dev nlohmann-json3-dev libcli11-dev
           libgtest-dev libgmock-dev libbenchmark-dev libopenvdb-dev libboost-iostreams-dev
-          libembree-dev libstb-dev libhwy-dev ffmpeg python3-matplotlib)
+          libembree-dev libstb-dev zlib1g-dev libhwy-dev ffmpeg python3-matplotlib)
 # The test suite also opens the outputs in the programs users load them in (ctest label "clients"),
 # and builds again with clang's sanitizers and libFuzzer (llvm: the symbolizer for their reports).
 if [ "$MODE" = test ]; then

@@ -1,6 +1,8 @@
 # Preview images, figures and movies: the presentation side (DESIGN.md §4). Embree 3 traces the
-# rays, stb writes and reads the PNGs. Deps: the core, src/io, src/surface (its mesh type).
+# rays, stb writes and reads the PNGs (zlib deflates them). Deps: the core, src/io, src/surface
+# (its mesh type).
 find_package(embree 3 REQUIRED)
+find_package(ZLIB REQUIRED)
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 add_library(flipsim_render STATIC
   camera.cpp
@@ -12,6 +14,6 @@ add_library(flipsim_render STATIC
 )
 target_include_directories(flipsim_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_include_directories(flipsim_render SYSTEM PRIVATE ${STB_INCLUDE_DIR})
-target_link_libraries(flipsim_render PUBLIC flipsim flipsim_io flipsim_surface PRIVATE embree TBB::tbb flipsim_warnings)
+target_link_libraries(flipsim_render PUBLIC flipsim flipsim_io flipsim_surface PRIVATE embree ZLIB::ZLIB TBB::tbb flipsim_warnings)
 # stb's own code is not held to this project's warnings.
 set_source_files_properties(stb_impl.cpp PROPERTIES COMPILE_OPTIONS "-w")
