@@ -52,11 +52,12 @@ bool ParticlePhi::vector_sum([[maybe_unused]] const Particles& p, [[maybe_unused
         uint32_t spans_buf[2 * 64];
         int count = 0;
         spans_of(xm, [&](uint32_t qb, uint32_t qe) {
-            if (qb == qe) return;
             if (count == 64) { fits = false; return; }
+            // Written always, kept only if not empty: no branch on what is in a cell, which in
+            // the splash is as often air as liquid.
             spans_buf[2 * count] = qb;
             spans_buf[2 * count + 1] = qe;
-            ++count;
+            count += int(qb != qe);
         });
         if (!fits || count == 0) return;
         const double c[3] = {xm.x, xm.y, xm.z};
