@@ -1,11 +1,14 @@
 /// @file cli/main.cpp
 /// The `flipsim` command line: flag parsing only; the commands live in commands.h.
 #include <csignal>
+#include <cstdio>
+#include <string>
 #include <malloc.h>
 
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
+#include "flipsim/simd/simd.h"
 
 int main(int argc, char** argv) {
     using namespace flipsim::cli;
@@ -18,6 +21,10 @@ int main(int argc, char** argv) {
     // A file size limit (ulimit -f) then fails the write with "File too large", reported with
     // the file's name, instead of killing the run with SIGXFSZ.
     std::signal(SIGXFSZ, SIG_IGN);
+    if (const std::string bad = flipsim::apply_simd_environment(); !bad.empty()) {
+        std::fprintf(stderr, "flipsim: %s\n", bad.c_str());
+        return 2;
+    }
     CLI::App app{"flipsim: a PIC/FLIP liquid simulator"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "flipsim 0.1.0");

@@ -6,13 +6,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <chrono>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
 #include <vector>
 
 #include "flipsim/core/sanitizers.h"
+#include "flipsim/simd/simd.h"
 #include "io/checkpoint.h"
 #include "io/ply.h"
 #include "../test_util.h"
@@ -342,4 +345,26 @@ TEST(Cli, ApicRunWritesTheAffineParticleAttributesOnRequest) {
                      "needs solver.transfer \"apic\"");
     expect_bad_input(d, R"({"solver": {"transfer": "apic"}, "output": {"particle_attributes": ["speed"]}})",
                      "/output/particle_attributes/0", "expected one of \"affine\"");
+}
+
+// FLIPSIM_SIMD takes on/off or an instruction set the processor runs, in any case; anything
+// else is refused before the command runs, with the names it would take.
+TEST(Cli, SimdEnvironmentTakesAnInstructionSetOrIsRefused) {
+    const std::string d = test::temp_dir("cli_simd_env");
+    setenv("FLIPSIM_SIMD", "avx9", 1);
+    const Result bad = run("run --dry-run --out " + d + "/out");
+    EXPECT_EQ(bad.code, 2) << bad.err;
+    EXPECT_NE(bad.err.find("FLIPSIM_SIMD=avx9: expected 0, off, 1, on"), std::string::npos) << bad.err;
+    EXPECT_EQ(std::count(bad.err.begin(), bad.err.end(), '\n'), 1) << "one message: " << bad.err;
+    for (const char* v : {"0", "OFF", "on"}) {
+        setenv("FLIPSIM_SIMD", v, 1);
+        EXPECT_EQ(run("run --dry-run --out " + d + "/out").code, 0) << v;
+    }
+    for (std::string t : simd_targets()) {
+        for (char& c : t) c = char(std::tolower(static_cast<unsigned char>(c)));
+        setenv("FLIPSIM_SIMD", t.c_str(), 1);
+        const Result r = run("run --dry-run --out " + d + "/out");
+        EXPECT_EQ(r.code, 0) << t << ": " << r.err;
+    }
+    unsetenv("FLIPSIM_SIMD");
 }

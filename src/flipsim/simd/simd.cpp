@@ -1,6 +1,7 @@
 #include "flipsim/simd/simd.h"
 
 #include <atomic>
+#include <cctype>
 #include <cstdlib>
 #include <cstring>
 
@@ -65,6 +66,30 @@ void select_simd_target(int k) {
 #else
     (void)k;
 #endif
+}
+
+std::string apply_simd_environment() {
+    const char* v = std::getenv("FLIPSIM_SIMD");
+    if (!v || !*v) return "";
+    auto same = [](const std::string& a, const char* b) {
+        if (a.size() != std::strlen(b)) return false;
+        for (size_t i = 0; i < a.size(); ++i)
+            if (std::tolower(static_cast<unsigned char>(a[i])) != std::tolower(static_cast<unsigned char>(b[i]))) return false;
+        return true;
+    };
+    for (const char* word : {"0", "off", "1", "on"})
+        if (same(word, v)) return "";
+    const std::vector<std::string> targets = simd_targets();
+    for (size_t k = 0; k < targets.size(); ++k)
+        if (same(targets[k], v)) {
+            select_simd_target(int(k));
+            return "";
+        }
+    std::string known;
+    for (const std::string& t : targets) known += ", " + t;
+    return std::string("FLIPSIM_SIMD=") + v + ": expected 0, off, 1, on" +
+           (targets.empty() ? std::string(" (this build has no vectorized kernels)")
+                            : " or an instruction set this processor runs" + known);
 }
 
 }  // namespace flipsim

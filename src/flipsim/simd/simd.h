@@ -25,5 +25,9 @@ const char* simd_target();
 std::vector<std::string> simd_targets();
 /// For tests: the kernels run with simd_targets()[k] from now on; k < 0 restores the best.
 void select_simd_target(int k);
+/// The command line's reading of FLIPSIM_SIMD beyond on and off: an instruction set's name, as
+/// simd_targets() lists them (any case, e.g. `AVX2` on a processor with AVX-512), selects that
+/// one. Returns a message for a name this build and processor do not run, else "".
+std::string apply_simd_environment();
 
 }  // namespace flipsim

@@ -29,6 +29,12 @@ void parallel_rows_of_parity(int ny, int nz, int parity, F&& body) {
     });
 }
 
+uint64_t word(const uint8_t* q) {
+    uint64_t w;
+    std::memcpy(&w, q, sizeof w);
+    return w;
+}
+
 }  // namespace
 
 void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVelocity& vel,
@@ -64,16 +70,21 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
         });
         parallel_for_each(rows, [&](size_t row) {
             const uint8_t* f = &old[row * nx];
+            // Eight flags at a time over the empty stretches at the row's ends.
             int b = 0, e = s.x - 1;
+            while (b + 8 <= s.x && !word(f + b)) b += 8;
             while (b < s.x && !f[b]) ++b;
+            while (e >= 7 && !word(f + e - 7)) e -= 8;
             while (e >= 0 && !f[e]) --e;
             first[row] = b;  // b > e: none in the row
             last[row] = e;
         }, 256);
         for (int layer = 0; layer < layers; ++layer) {
+            // The snapshot of a row changes only where the last layer gained faces.
             if (layer > 0)
                 parallel_for_each(rows, [&](size_t row) {
-                    if (first[row] <= last[row]) std::copy(&fl[row * nx], &fl[row * nx] + nx, &old[row * nx]);
+                    if (first[row] <= last[row])
+                        std::copy(&fl[row * nx] + first[row], &fl[row * nx] + last[row] + 1, &old[row * nx] + first[row]);
                 }, 256);
             const bool linear = layer == 0 && linear_first_layer;
             // In two halves, so that no row is written while a neighbour reads it: the kernel
@@ -156,11 +167,6 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
                         }
                     }
 #endif
-                    auto word = [](const uint8_t* q) {
-                        uint64_t w;
-                        std::memcpy(&w, q, sizeof w);
-                        return w;
-                    };
                     for (; i <= hi; ++i) {
                         // Eight faces at a time while no face of them can gain a value: flags
                         // are 0 or 1, so ~flag & (any neighbour's flag) is non-zero exactly at
