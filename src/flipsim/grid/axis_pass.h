@@ -22,11 +22,25 @@ void axis_pass(const Array3<T>& in, int a, Array3<T>& out, Combine&& combine) {
     parallel_rows(n.y, n.z, [&, src, dst](int j, int k) {
         const size_t base = flat_index(n, 0, j, k);
         const int idx[2] = {j, k};
-        for (int i = 0; i < n.x; ++i) {
+        auto one = [&](int i) {
             const int pos = a == 0 ? i : idx[a - 1];
             const size_t c = base + size_t(i);
             dst[c] = combine(src[c], pos > 0 ? src + c - stride : nullptr, pos + 1 < n[a] ? src + c + stride : nullptr);
+        };
+        // The cells with both neighbours in a loop of their own, without the tests, which the
+        // compiler vectorizes; the row's ends along x, and rows on a side along y or z, as above.
+        const bool inner = a == 0 || (idx[a - 1] > 0 && idx[a - 1] + 1 < n[a]);
+        if (!inner || n.x < 3) {
+            for (int i = 0; i < n.x; ++i) one(i);
+            return;
         }
+        const int i0 = a == 0 ? 1 : 0, i1 = a == 0 ? n.x - 1 : n.x;
+        if (a == 0) one(0);
+        for (int i = i0; i < i1; ++i) {
+            const size_t c = base + size_t(i);
+            dst[c] = combine(src[c], src + c - stride, src + c + stride);
+        }
+        if (a == 0) one(n.x - 1);
     });
 }
 

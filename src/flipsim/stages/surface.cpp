@@ -166,14 +166,30 @@ void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, con
             const uint8_t* occ_lo = row_lo ? &occ(0, jb, kb) : nullptr;
             const uint8_t* occ_hi = row_hi ? &occ(0, j, k) : nullptr;
             const int shift = a == 0 ? 1 : 0;
-            for (int i = 0; i < s.x; ++i) {
-                if (v[i] || w[i] <= 0.0f) continue;
+            auto face = [&](int i) {
+                if (v[i] || w[i] <= 0.0f) return;
                 const int il = i - shift;
                 const bool in_lo = near_lo && il >= 0, in_hi = near_hi && i < n.x;
                 // Neither side is the resolved liquid or beside it; one side holds particles.
-                if ((in_lo && near_lo[il]) || (in_hi && near_hi[i])) continue;
+                if ((in_lo && near_lo[il]) || (in_hi && near_hi[i])) return;
                 if ((in_lo && occ_lo[il] == kFluid) || (in_hi && occ_hi[i] == kFluid)) v[i] = 1;
+            };
+            // The faces with a cell on both sides, without a branch (the compiler vectorizes
+            // it); the row's end faces along x, and rows beside the grid's sides, as above.
+            if (!near_lo || !near_hi) {
+                for (int i = 0; i < s.x; ++i) face(i);
+                return;
             }
+            const int i1 = a == 0 ? n.x : s.x;
+            if (a == 0) face(0);
+            const uint8_t* nl = near_lo - shift;
+            const uint8_t* ol = occ_lo - shift;
+            for (int i = shift; i < i1; ++i) {
+                const bool open = !(w[i] <= 0.0f), beside = nl[i] | near_hi[i];
+                const bool held = (ol[i] == kFluid) | (occ_hi[i] == kFluid);
+                v[i] = uint8_t(v[i] | (open & !beside & held));
+            }
+            if (a == 0) face(n.x);
         });
     }
 }
