@@ -117,7 +117,9 @@ TEST(ResumeCli, SigkillMidFrameLeavesOnlyCompleteFilesAndResumes) {
     // Every file with its final name is whole: the frames written are the reference's own.
     for (int f = 0; f <= 10; ++f) {
         const std::string n = "/" + io::particle_frame_name(f);
-        if (fs::exists(d + "/o" + n)) EXPECT_TRUE(test::read_text(d + "/o" + n) == test::read_text(whole + n)) << n;
+        if (fs::exists(d + "/o" + n)) {
+            EXPECT_TRUE(test::read_text(d + "/o" + n) == test::read_text(whole + n)) << n;
+        }
     }
     const Result r = run("run --resume " + d + "/o -q");
     ASSERT_EQ(r.code, 0) << r.err;

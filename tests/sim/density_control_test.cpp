@@ -73,7 +73,9 @@ TEST(DensityControl, JetIntoACornerKeepsEveryCellWithinTheBounds) {
         thinned += st.thinned;
         const Bounds b = measure(sim);
         EXPECT_LE(b.most, uint32_t(hi)) << "frame " << st.frame;
-        if (b.interior_cells) EXPECT_GE(b.fewest_interior, uint32_t(lo)) << "frame " << st.frame;
+        if (b.interior_cells) {
+            EXPECT_GE(b.fewest_interior, uint32_t(lo)) << "frame " << st.frame;
+        }
         EXPECT_EQ(st.particles, sim.particles().size());
     }
     std::printf("jet into a corner, 20 frames: %zu particles reseeded, %zu thinned\n", reseeded, thinned);

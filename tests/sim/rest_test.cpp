@@ -55,9 +55,9 @@ TEST_P(StillTank, StaysStillAtAnyFillHeight) {
 
 INSTANTIATE_TEST_SUITE_P(FlipAndPic, StillTank,
                          ::testing::Combine(::testing::Values(0.95, 0.0), ::testing::Range(0, 8)),
-                         [](const auto& info) {
-                             return std::string(std::get<0>(info.param) > 0 ? "Flip" : "Pic") + "_h19_" +
-                                    std::to_string(std::get<1>(info.param)) + "of8";
+                         [](const auto& test_info) {
+                             return std::string(std::get<0>(test_info.param) > 0 ? "Flip" : "Pic") + "_h19_" +
+                                    std::to_string(std::get<1>(test_info.param)) + "of8";
                          });
 
 TEST(StillTankVariants, OtherSeedsJittersAndBlendsStayStill) {

@@ -116,7 +116,9 @@ TEST(LevelSet, RowWiseSurfaceBandMatchesTheCellTest) {
                     if (labels.in_bounds(a, b, c) && (labels(a, b, c) == kFluid) != f) diff = true;
                 }
                 ASSERT_EQ(bool(band[size_t(i)]), diff) << i << " " << j << " " << k;
-                if (diff) EXPECT_TRUE(at_liquid_surface(labels, i, j, k));
+                if (diff) {
+                    EXPECT_TRUE(at_liquid_surface(labels, i, j, k));
+                }
                 in_face_band += band[size_t(i)];
             }
         }
