@@ -727,7 +727,6 @@ int RestrictRowSplit(const float* const rows[16], const float w[16], size_t m0, 
     return int(m1);
 }
 
-
 bool ExtrapolateRowKernel(const ExtrapolateRow& a, int i0, int i1, int gained[2]) {
     // Double lanes, as the scalar mean sums in double; flags and floats at the same lane count.
     const hn::ScalableTag<double> dd;
@@ -738,41 +737,18 @@ bool ExtrapolateRowKernel(const ExtrapolateRow& a, int i0, int i1, int gained[2]
     if (i1 - i0 + 1 < N) return false;
     const auto zero = hn::Zero(di), one = hn::Set(di, 1);
     auto flags = [&](const uint8_t* p, int i) { return hn::Min(hn::PromoteTo(di, hn::LoadU(d8, p + i)), one); };
-    // Local copies: the byte stores below may alias the arguments, which would reload them.
-    const uint8_t* const fl0 = a.flag[0];
-    const uint8_t* const fl1 = a.flag[1];
-    const uint8_t* const fl2 = a.flag[2];
-    const uint8_t* const fl3 = a.flag[3];
-    const uint8_t* const fl4 = a.flag[4];
-    const float* const v0 = a.vel[0];
-    const float* const v1 = a.vel[1];
-    const float* const v2 = a.vel[2];
-    const float* const v3 = a.vel[3];
-    const float* const v4 = a.vel[4];
-    float* const out = a.out;
-    uint8_t* const out_flag = a.out_flag;
     int first = i1 + 1, last = i0 - 1;
-    // The last vector that gained faces, not yet stored.
-    bool pending = false;
-    int at = 0;
-    hn::Vec<decltype(df)> value = hn::Zero(df);
-    hn::Vec<decltype(d8)> flag = hn::Zero(d8);
-    auto flush = [&] {
-        if (!pending) return;
-        hn::StoreU(value, df, out + at);
-        hn::StoreU(flag, d8, out_flag + at);
-    };
     for (int i = i0; i <= i1; i += N) {
         const int s = std::min(i, i1 - N + 1);
-        const auto o = flags(fl0, s);
+        const auto o = flags(a.flag[0], s);
         const auto open = hn::Eq(o, zero);
         if (hn::AllFalse(di, open)) continue;  // inside the liquid: nothing to gain
-        const decltype(o) f[6] = {flags(fl0, s - 1), flags(fl0, s + 1), flags(fl1, s),
-                                  flags(fl2, s),     flags(fl3, s),     flags(fl4, s)};
+        const decltype(o) f[6] = {flags(a.flag[0], s - 1), flags(a.flag[0], s + 1), flags(a.flag[1], s),
+                                  flags(a.flag[2], s),     flags(a.flag[3], s),     flags(a.flag[4], s)};
         const auto any = hn::Or(hn::Or(hn::Or(f[0], f[1]), hn::Or(f[2], f[3])), hn::Or(f[4], f[5]));
         const auto cand = hn::And(open, hn::Ne(any, zero));
         if (hn::AllFalse(di, cand)) continue;
-        const float* u[6] = {v0 + s - 1, v0 + s + 1, v1 + s, v2 + s, v3 + s, v4 + s};
+        const float* u[6] = {a.vel[0] + s - 1, a.vel[0] + s + 1, a.vel[1] + s, a.vel[2] + s, a.vel[3] + s, a.vel[4] + s};
         // The scalar sum skips an invalid neighbour; here it adds +0, which leaves a sum that
         // starts at +0 unchanged bit for bit.
         auto sum = hn::Zero(dd);
@@ -783,14 +759,8 @@ bool ExtrapolateRowKernel(const ExtrapolateRow& a, int i0, int i1, int gained[2]
         const auto cnt = hn::Add(hn::Add(hn::Add(f[0], f[1]), hn::Add(f[2], f[3])), hn::Add(f[4], f[5]));
         const auto mean = hn::DemoteTo(df, hn::Div(sum, hn::PromoteTo(dd, cnt)));
         const auto cf = hn::RebindMask(df, cand);
-        const auto kept = hn::LoadU(df, out + s);
-        // This vector's loads are done: store the one before it now. (Stored at once, it
-        // would stall this vector's load of the faces at -x, which overlaps it by a lane.)
-        flush();
-        pending = true;
-        at = s;
-        value = hn::IfThenElse(cf, mean, kept);
-        flag = hn::DemoteTo(d8, hn::Or(o, hn::IfThenElseZero(cand, one)));
+        hn::StoreU(hn::IfThenElse(cf, mean, hn::LoadU(df, a.out + s)), df, a.out + s);
+        hn::StoreU(hn::DemoteTo(d8, hn::Or(o, hn::IfThenElseZero(cand, one))), d8, a.out_flag + s);
         uint8_t bits[8] = {};  // a vector of doubles has at most 8 lanes per 512 bits
         hn::StoreMaskBits(di, cand, bits);
         uint64_t b = 0;
@@ -798,7 +768,6 @@ bool ExtrapolateRowKernel(const ExtrapolateRow& a, int i0, int i1, int gained[2]
         first = std::min(first, s + std::countr_zero(b));
         last = std::max(last, s + int(std::bit_width(b)) - 1);
     }
-    flush();
     gained[0] = first;
     gained[1] = last;
     return true;
