@@ -360,11 +360,23 @@ TEST(Cli, SimdEnvironmentTakesAnInstructionSetOrIsRefused) {
         setenv("FLIPSIM_SIMD", v, 1);
         EXPECT_EQ(run("run --dry-run --out " + d + "/out").code, 0) << v;
     }
-    for (std::string t : simd_targets()) {
-        for (char& c : t) c = char(std::tolower(static_cast<unsigned char>(c)));
-        setenv("FLIPSIM_SIMD", t.c_str(), 1);
-        const Result r = run("run --dry-run --out " + d + "/out");
-        EXPECT_EQ(r.code, 0) << t << ": " << r.err;
+    // The kernels the bench names on its first line: the scalar reference for "Off", else the
+    // instruction set asked for.
+    auto kernels = [&](const char* v) {
+        setenv("FLIPSIM_SIMD", v, 1);
+        const std::string out = d + "/bench.txt";
+        const int status = std::system((std::string(FLIPSIM_BIN) + " bench --resolutions 8 --substeps 1 --warmup 0 --threads 1 > " +
+                                        out + " 2>&1").c_str());
+        EXPECT_EQ(WIFEXITED(status) ? WEXITSTATUS(status) : -1, 0) << v;
+        const std::string text = test::read_text(out);
+        const size_t at = text.find("particle kernels: ");
+        return at == std::string::npos ? text : text.substr(at + 18, text.find('\n', at) - at - 18);
+    };
+    EXPECT_EQ(kernels("Off"), "scalar");
+    for (const std::string& t : simd_targets()) {
+        std::string lower = t;
+        for (char& c : lower) c = char(std::tolower(static_cast<unsigned char>(c)));
+        EXPECT_EQ(kernels(lower.c_str()), t);
     }
     unsetenv("FLIPSIM_SIMD");
 }

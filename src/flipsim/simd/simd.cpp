@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cstdlib>
 #include <cstring>
+#include <string>
 
 #if FLIPSIM_HAVE_HWY
 #include <hwy/targets.h>
@@ -12,10 +13,17 @@
 namespace flipsim {
 
 namespace {
+/// a and b spell the same word, ignoring case.
+bool same_word(const std::string& a, const char* b) {
+    if (a.size() != std::strlen(b)) return false;
+    for (size_t i = 0; i < a.size(); ++i)
+        if (std::tolower(static_cast<unsigned char>(a[i])) != std::tolower(static_cast<unsigned char>(b[i]))) return false;
+    return true;
+}
 bool from_environment() {
 #if FLIPSIM_HAVE_HWY
     const char* v = std::getenv("FLIPSIM_SIMD");
-    return !(v && (std::strcmp(v, "0") == 0 || std::strcmp(v, "off") == 0 || std::strcmp(v, "OFF") == 0));
+    return !(v && (same_word("0", v) || same_word("off", v)));
 #else
     return false;
 #endif
@@ -71,17 +79,11 @@ void select_simd_target(int k) {
 std::string apply_simd_environment() {
     const char* v = std::getenv("FLIPSIM_SIMD");
     if (!v || !*v) return "";
-    auto same = [](const std::string& a, const char* b) {
-        if (a.size() != std::strlen(b)) return false;
-        for (size_t i = 0; i < a.size(); ++i)
-            if (std::tolower(static_cast<unsigned char>(a[i])) != std::tolower(static_cast<unsigned char>(b[i]))) return false;
-        return true;
-    };
     for (const char* word : {"0", "off", "1", "on"})
-        if (same(word, v)) return "";
+        if (same_word(word, v)) return "";  // from_environment() reads these
     const std::vector<std::string> targets = simd_targets();
     for (size_t k = 0; k < targets.size(); ++k)
-        if (same(targets[k], v)) {
+        if (same_word(targets[k], v)) {
             select_simd_target(int(k));
             return "";
         }
