@@ -186,8 +186,33 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const double R = ss.kernel_radius;                   // in cells
     const double e = 0.5 - 0.5 / s;                      // voxel centres lie within ±e of the cell's
     const float inv_R2 = float(1.0 / (R * R * g.dx * g.dx));
+    const double reach_cells = R + std::sqrt(3.0) * e;
+    const float reach2f = float(std::pow(reach_cells * g.dx, 2));
+    // The images of a point across the walls within reach along one axis, in
+    // ParticlePhi::mirrors()' order: the point itself, then the low wall's, then the high wall's.
+    struct Image {
+        double at;
+        bool flip;
+    };
+    auto images = [&](int a, double x, Image* out) {
+        int count = 0;
+        out[count++] = {x, false};
+        if (g.n[a] == 1) return count;
+        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
+        if (x - wlo < reach_cells * g.dx) out[count++] = {2 * wlo - x, true};
+        if (whi - x < reach_cells * g.dx) out[count++] = {2 * whi - x, true};
+        return count;
+    };
     parallel_rows(n.y, n.z, [&](int j, int k) {
         thread_local std::vector<float> gx, gy, gz, offsets, sums;
+        // The row's y and z images (its cells share them) and each pair's rows of cells,
+        // computed once for the row: ParticlePhi::mirrors() and rows() per cell, less the
+        // y and z part that is the same for every cell of the row.
+        thread_local RowsAlongX yz_rows[9];
+        const Vec3d r0 = g.cell_center(0, j, k);
+        Image ys[3], zs[3];
+        const int ny = images(1, double(float(r0.y)), ys), nz = images(2, double(float(r0.z)), zs);
+        bool row_set = false;
         for (int i = 0; i < n.x; ++i) {
             const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
             if (!near(i, j, k)) {
@@ -196,30 +221,38 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                         for (int a = i * s; a < (i + 1) * s; ++a) dense(a, b, c) = occ ? -band : band;
                 continue;
             }
+            if (!row_set) {
+                for (int my = 0; my < ny; ++my)
+                    for (int mz = 0; mz < nz; ++mz) yz_rows[my * nz + mz].set(g, ys[my].at, zs[mz].at, reach_cells);
+                row_set = true;
+            }
             // The particles that can reach any of the cell's voxels, relative to its centre, in
             // float, gathered once for the cell's s³ voxels (with their mirror images across a
             // wall nearby, as the solver's sum has them).
             const Vec3d c0 = g.cell_center(i, j, k);
             const float fx = float(c0.x), fy = float(c0.y), fz = float(c0.z);
             const Vec3d cc(fx, fy, fz);
-            const double reach_cells = R + std::sqrt(3.0) * e;
-            const float reach2f = float(std::pow(reach_cells * g.dx, 2));
             size_t np = 0;
             // Straight from the rows of cells, in float; near a wall once more from x's mirror
             // image, whose offsets are the particles' images' offsets with the mirrored axes
             // negated (ParticlePhi::mirrors).
-            kernel.mirrors(cc, reach_cells, [&](const Vec3d& xm, const bool* flip) {
-                const float mx = float(xm.x), my = float(xm.y), mz = float(xm.z);
-                const float fsx = flip[0] ? -1.0f : 1.0f, fsy = flip[1] ? -1.0f : 1.0f, fsz = flip[2] ? -1.0f : 1.0f;
-                kernel.rows(bins, xm, reach_cells, [&](uint32_t qb, uint32_t qe) {
-                    if (gx.size() < np + (qe - qb)) { gx.resize(2 * (np + (qe - qb))); gy.resize(gx.size()); gz.resize(gx.size()); }
-                    for (uint32_t q = qb; q < qe; ++q) {
-                        const float ex = p.x[q] - mx, ey = p.y[q] - my, ez = p.z[q] - mz;
-                        gx[np] = fsx * ex; gy[np] = fsy * ey; gz[np] = fsz * ez;
-                        np += ex * ex + ey * ey + ez * ez < reach2f;  // kept when within reach
+            Image xs[3];
+            const int nx = images(0, cc.x, xs);
+            for (int mx = 0; mx < nx; ++mx)
+                for (int my = 0; my < ny; ++my)
+                    for (int mz = 0; mz < nz; ++mz) {
+                        const float ix = float(xs[mx].at), iy = float(ys[my].at), iz = float(zs[mz].at);
+                        const float fsx = xs[mx].flip ? -1.0f : 1.0f, fsy = ys[my].flip ? -1.0f : 1.0f,
+                                    fsz = zs[mz].flip ? -1.0f : 1.0f;
+                        yz_rows[my * nz + mz].rows(bins, xs[mx].at, [&](uint32_t qb, uint32_t qe) {
+                            if (gx.size() < np + (qe - qb)) { gx.resize(2 * (np + (qe - qb))); gy.resize(gx.size()); gz.resize(gx.size()); }
+                            for (uint32_t q = qb; q < qe; ++q) {
+                                const float ex = p.x[q] - ix, ey = p.y[q] - iy, ez = p.z[q] - iz;
+                                gx[np] = fsx * ex; gy[np] = fsy * ey; gz[np] = fsz * ez;
+                                np += ex * ex + ey * ey + ez * ez < reach2f;  // kept when within reach
+                            }
+                        });
                     }
-                });
-            });
             // Padded with far-away entries (w = 0) to the kernel's multiple.
             const size_t padded = (np + kKernelSumPad - 1) / kKernelSumPad * kKernelSumPad;
             if (gx.size() < padded) { gx.resize(padded); gy.resize(padded); gz.resize(padded); }

@@ -4,6 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
+#include <utility>
+#include <vector>
 
 #include "flipsim/particles/binning.h"
 #include "flipsim/particles/seeding.h"
@@ -143,4 +146,48 @@ TEST(LevelSet, FaceBandGivesTheSamePhiWhereThePressureReadsIt) {
                 }
         }
     EXPECT_GT(checked, 100u);
+}
+
+TEST(LevelSet, RowsAlongXGiveParticlePhiRowsSpansForEveryPoint) {
+    // The surface mesher's per-row cache of rows(): for points inside, near the walls and
+    // outside the domain (mirror images), reaches that are and are not whole numbers, grids
+    // with one cell along an axis, and an origin away from 0, the same spans in the same order.
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (const Index3 n : {Index3{12, 9, 7}, Index3{1, 10, 6}, Index3{8, 1, 5}, Index3{5, 6, 1}, Index3{33, 17, 20}}) {
+        GridSpec g;
+        g.n = n;
+        g.dx = 0.037;
+        g.origin = {-0.31, 0.117, 2.9};
+        Particles p;
+        for (int q = 0; q < 6 * int(n.count()); ++q)
+            p.push_back({g.origin.x + u(rng) * n.x * g.dx, g.origin.y + u(rng) * n.y * g.dx, g.origin.z + u(rng) * n.z * g.dx},
+                        {0, 0, 0});
+        ParticleBins bins;
+        BinScratch scratch;
+        bin_particles(p, g, bins, scratch);
+        const ParticlePhi phi(g, LevelSetParams{}, 8);
+        size_t spans = 0;
+        for (const double kr : {1.0, 2.0, 2.4330127, 3.0, 0.7}) {
+            for (int t = 0; t < 300; ++t) {
+                // Cell centres (float-rounded, as the mesher has them) and arbitrary points, up
+                // to kr + 1 cells outside the domain.
+                Vec3d x;
+                for (int a = 0; a < 3; ++a) {
+                    const double span = n[a] + 2 * (kr + 1);
+                    double c = -(kr + 1) + u(rng) * span;
+                    if (t % 2 == 0) c = std::floor(c) + 0.5;
+                    x[a] = double(float(g.origin[a] + c * g.dx));
+                }
+                std::vector<std::pair<uint32_t, uint32_t>> want, got;
+                phi.rows(bins, x, kr, [&](uint32_t b, uint32_t e) { want.emplace_back(b, e); });
+                RowsAlongX cache;
+                cache.set(g, x.y, x.z, kr);
+                cache.rows(bins, x.x, [&](uint32_t b, uint32_t e) { got.emplace_back(b, e); });
+                ASSERT_EQ(got, want) << "n " << n.x << "x" << n.y << "x" << n.z << ", kr " << kr << ", x " << x.x << " " << x.y << " " << x.z;
+                spans += want.size();
+            }
+        }
+        EXPECT_GT(spans, 1000u);  // the points did reach particles
+    }
 }

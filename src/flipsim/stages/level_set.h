@@ -105,6 +105,65 @@ inline bool row_extent(const Vec3d& xc, int b, int c, double kr, int& ilo, int& 
     return true;
 }
 
+/// int(std::floor(v)) and int(std::ceil(v)) for |v| < 2^31, without the library's call (the
+/// baseline x86-64 build has no rounding instruction): the same integers.
+inline int floor_int(double v) {
+    const int i = int(v);
+    return i - (double(i) > v);
+}
+inline int ceil_int(double v) {
+    const int i = int(v);
+    return i + (double(i) < v);
+}
+
+/// ParticlePhi::rows() for points that share their y and z (the centres of a row of cells, or
+/// their mirror images across a y or z wall): which rows of cells come within reach, and the
+/// room sqrt(kr² - ey² - ez²) each leaves along x, computed once for all of them in rows()'
+/// order and arithmetic; only the x extent is left per point. rows(bins, x, g) calls g with
+/// exactly the spans ParticlePhi::rows(bins, {x, y, z}, kr, g) does.
+class RowsAlongX {
+  public:
+    void set(const GridSpec& gs, double y, double z, double kr) {
+        gs_ = gs;
+        kr_ = kr;
+        rows_.clear();
+        const Index3 n = gs.n;
+        const double inv = 1.0 / gs.dx;
+        const double yc = (y - gs.origin.y) * inv, zc = (z - gs.origin.z) * inv;
+        const int lo1 = std::max(int(std::floor(yc - kr)), 0), hi1 = std::min(int(std::ceil(yc + kr)) - 1, n.y - 1);
+        const int lo2 = std::max(int(std::floor(zc - kr)), 0), hi2 = std::min(int(std::ceil(zc + kr)) - 1, n.z - 1);
+        for (int c = lo2; c <= hi2; ++c)
+            for (int b = lo1; b <= hi1; ++b) {
+                // row_extent's y and z part.
+                const double ey = std::max({0.0, b - yc, yc - (b + 1)});
+                const double ez = std::max({0.0, c - zc, zc - (c + 1)});
+                const double left = kr * kr - ey * ey - ez * ez;
+                if (left <= 0.0) continue;
+                rows_.push_back({b, c, std::sqrt(left)});
+            }
+    }
+    template <class G>
+    void rows(const ParticleBins& bins, double x, G&& g) const {
+        const GridSpec& gs = gs_;
+        const double xc = (x - gs.origin.x) * (1.0 / gs.dx);
+        const int lo0 = std::max(floor_int(xc - kr_), 0), hi0 = std::min(ceil_int(xc + kr_) - 1, gs.n.x - 1);
+        for (const Row& r : rows_) {
+            const int ilo = std::max(lo0, floor_int(xc - r.w)), ihi = std::min(hi0, ceil_int(xc + r.w) - 1);
+            if (ilo > ihi) continue;
+            g(bins.begin(gs.cell_index(ilo, r.b, r.c)), bins.end(gs.cell_index(ihi, r.b, r.c)));
+        }
+    }
+
+  private:
+    struct Row {
+        int b, c;
+        double w;
+    };
+    GridSpec gs_;
+    double kr_ = 0;
+    std::vector<Row> rows_;
+};
+
 template <class G>
 bool ParticlePhi::spans(const ParticleBins& bins, const Vec3d& x, double kr, G&& g) const {
     const GridSpec& gs = g_;
