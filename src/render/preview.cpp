@@ -244,6 +244,9 @@ struct PreviewRenderer::Impl {
     std::vector<RenderMesh> obstacles;  ///< reference placement
     int floor_axis = 1;
     float floor_tile = 0.125f;
+    /// Camera rays per packet: the widest Embree traces natively on this processor (16 with
+    /// AVX-512, 8 with AVX2; a wider packet would be traced ray by ray), or 1.
+    int packet = 1;
     Vec3d lo, hi;
 
     /// One frame's Embree scene and its geometry IDs' materials and meshes.
@@ -364,15 +367,29 @@ struct PreviewRenderer::Impl {
         return mul(albedo, direct + ambient);
     }
 
-    /// The first hits of up to 16 camera rays from `o`, traced as one packet: adjacent pixels'
-    /// rays visit the same nodes, which a packet traverses once for all of them. Embree's
-    /// packet and single-ray triangle tests do the same arithmetic, so the hits are the ones
-    /// intersect() finds.
+    /// The first hits of n <= 16 camera rays from `o`, traced as packets of `packet` rays:
+    /// adjacent pixels' rays visit the same nodes, which a packet traverses once for all of
+    /// them (the frame 4 % faster than one by one, with AVX-512). Embree's packet and
+    /// single-ray triangle tests do the same arithmetic, so the hits are intersect()'s but for
+    /// ties between triangles (2 pixels in 7 million differ; 16, 8 and 4 wide agree exactly).
     void intersect_packet(const Frame& f, const V& o, const V* d, int n, Hit* out) const {
-        alignas(64) int valid[16];
-        alignas(64) RTCRayHit16 rh;
-        for (int l = 0; l < 16; ++l) {
-            const V& dl = d[l < n ? l : 0];
+        for (int b = 0; b < n; b += packet) {
+            const int m = std::min(packet, n - b);
+            switch (packet) {
+            case 16: intersect_k<16, RTCRayHit16, rtcIntersect16>(f, o, d + b, m, out + b); break;
+            case 8: intersect_k<8, RTCRayHit8, rtcIntersect8>(f, o, d + b, m, out + b); break;
+            case 4: intersect_k<4, RTCRayHit4, rtcIntersect4>(f, o, d + b, m, out + b); break;
+            default:
+                for (int l = 0; l < m; ++l) out[b + l] = intersect(f, o, d[b + l], 0.0f);
+            }
+        }
+    }
+    template <int K, class RayHitK, void (*Intersect)(const int*, RTCScene, RTCIntersectContext*, RayHitK*)>
+    void intersect_k(const Frame& f, const V& o, const V* d, int n, Hit* out) const {
+        alignas(64) int valid[K];
+        alignas(64) RayHitK rh;
+        for (int l = 0; l < K; ++l) {
+            const V& dl = d[l < n ? l : 0];  // unused lanes: a copy of lane 0, masked off
             valid[l] = l < n ? -1 : 0;
             rh.ray.org_x[l] = o.x; rh.ray.org_y[l] = o.y; rh.ray.org_z[l] = o.z;
             rh.ray.dir_x[l] = dl.x; rh.ray.dir_y[l] = dl.y; rh.ray.dir_z[l] = dl.z;
@@ -388,7 +405,7 @@ struct PreviewRenderer::Impl {
         RTCIntersectContext ctx;
         rtcInitIntersectContext(&ctx);
         ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-        rtcIntersect16(valid, f.rtc, &ctx, &rh);
+        Intersect(valid, f.rtc, &ctx, &rh);
         for (int l = 0; l < n; ++l) {
             Hit& h = out[l];
             h = Hit{};
@@ -475,6 +492,10 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     I.camera = Camera::for_scene(scene);
     I.device = rtcNewDevice(nullptr);
     if (!I.device) throw std::runtime_error("cannot start Embree (rtcNewDevice failed)");
+    I.packet = rtcGetDeviceProperty(I.device, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? 16
+               : rtcGetDeviceProperty(I.device, RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED) ? 8
+               : rtcGetDeviceProperty(I.device, RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED) ? 4
+                                                                                            : 1;
     I.lo = scene.domain_min;
     I.hi = scene.domain_max;
     const Vec3d ext = I.hi - I.lo;
@@ -579,8 +600,9 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
     f.rtc = rtcNewScene(I.device);
     check(f.rtc);
     // Built fresh every frame: Embree's Morton builder (low quality, scene and geometries
-    // alike) builds the liquid's 10^5-10^6 triangles 3x faster than its SAH builder, and its
-    // tree costs the frame's rays only a few per cent more (a 12 % shorter frame at 64³).
+    // alike; on the scene alone it keeps the SAH builder) builds the liquid's 10^5-10^6
+    // triangles 3x faster than its SAH builder, and its tree costs the frame's rays only a few
+    // per cent more (the splash's frames 13 % faster on one thread).
     rtcSetSceneBuildQuality(f.rtc, RTC_BUILD_QUALITY_LOW);
     f.liquid = content.liquid && !content.liquid->triangles.empty() ? content.liquid : nullptr;
     f.particles = f.liquid || !content.particles || content.particles->empty() ? nullptr : content.particles;
@@ -733,6 +755,9 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
             }
         }
     });
+    // A ray Embree refused (a packet width it was built without) would read as a miss: say so.
+    if (const RTCError e = rtcGetDeviceError(I.device); e != RTC_ERROR_NONE)
+        throw std::runtime_error("Embree failed to trace the preview (error " + std::to_string(int(e)) + ")");
     return img;
 }
 

@@ -168,20 +168,21 @@ TEST(LevelSet, RowsAlongXGiveParticlePhiRowsSpansForEveryPoint) {
         bin_particles(p, g, bins, scratch);
         const ParticlePhi phi(g, LevelSetParams{}, 8);
         size_t spans = 0;
+        RowsAlongX cache;  // set again for every point, as the mesher's per-thread ones are
         for (const double kr : {1.0, 2.0, 2.4330127, 3.0, 0.7}) {
             for (int t = 0; t < 300; ++t) {
-                // Cell centres (float-rounded, as the mesher has them) and arbitrary points, up
-                // to kr + 1 cells outside the domain.
+                // Cell centres (float-rounded, as the mesher has them), cell corners (the row
+                // extents' boundaries) and arbitrary points, up to kr + 1 cells outside the domain.
                 Vec3d x;
                 for (int a = 0; a < 3; ++a) {
                     const double span = n[a] + 2 * (kr + 1);
                     double c = -(kr + 1) + u(rng) * span;
-                    if (t % 2 == 0) c = std::floor(c) + 0.5;
-                    x[a] = double(float(g.origin[a] + c * g.dx));
+                    if (t % 3 == 0) c = std::floor(c) + 0.5;
+                    if (t % 3 == 1) c = std::floor(c);
+                    x[a] = t % 3 == 1 ? g.origin[a] + c * g.dx : double(float(g.origin[a] + c * g.dx));
                 }
                 std::vector<std::pair<uint32_t, uint32_t>> want, got;
                 phi.rows(bins, x, kr, [&](uint32_t b, uint32_t e) { want.emplace_back(b, e); });
-                RowsAlongX cache;
                 cache.set(g, x.y, x.z, kr);
                 cache.rows(bins, x.x, [&](uint32_t b, uint32_t e) { got.emplace_back(b, e); });
                 ASSERT_EQ(got, want) << "n " << n.x << "x" << n.y << "x" << n.z << ", kr " << kr << ", x " << x.x << " " << x.y << " " << x.z;
