@@ -590,6 +590,17 @@ PreviewRenderer::~PreviewRenderer() = default;
 
 const Camera& PreviewRenderer::camera() const { return impl_->camera; }
 
+int PreviewRenderer::packet_width() const { return impl_->packet; }
+
+void PreviewRenderer::set_packet_width(int width) {
+    const RTCDeviceProperty native = width == 16  ? RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED
+                                     : width == 8 ? RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED
+                                                  : RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED;
+    if (width != 1 && ((width != 16 && width != 8 && width != 4) || !rtcGetDeviceProperty(impl_->device, native)))
+        throw std::invalid_argument("packet width " + std::to_string(width) + " is not one Embree traces natively here");
+    impl_->packet = width;
+}
+
 Image PreviewRenderer::render(const PreviewContent& content, double time) const {
     const Impl& I = *impl_;
     Impl::Frame f;

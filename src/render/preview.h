@@ -40,6 +40,12 @@ class PreviewRenderer {
     /// The image of a frame at simulated time `time` (obstacles placed at that time).
     Image render(const PreviewContent& content, double time) const;
     const Camera& camera() const;
+    /// Camera rays per Embree packet: at construction the widest Embree traces natively on this
+    /// processor (16 with AVX-512, 8 with AVX2, else 4), or 1 (one ray at a time). Every width
+    /// gives the same hits but for ties between triangles, so tests compare them;
+    /// set_packet_width refuses (std::invalid_argument) a width Embree does not trace natively.
+    int packet_width() const;
+    void set_packet_width(int width);
 
   private:
     struct Impl;

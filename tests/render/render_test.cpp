@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
 
 #include "../test_util.h"
 #include <tbb/global_control.h>
@@ -131,6 +132,44 @@ TEST(Render, SameBitsTwiceAndAtOneTwoAndEightThreads) {
             arena.execute([&] { img = PreviewRenderer(s).render(c, 0.0); });
             EXPECT_EQ(differing(img, a), 0) << threads << " threads, " << (kind ? "particles" : "liquid");
         }
+    }
+}
+
+TEST(Render, EveryPacketWidthGivesTheSameImage) {
+    // The camera rays go through Embree as packets (16, 8 or 4 rays, whatever it traces
+    // natively here) or one by one. 120 pixels a row is no multiple of 16, and the adaptive
+    // second pass gathers each row's refined pixels: packets with idle lanes in both passes.
+    // Packets of any width find the same hits; single rays differ only at ties between
+    // triangles, a pixel or two.
+    Scene s = tank(120, 80);
+    s.output.preview.samples = 3;
+    const surface::SurfaceMesh ball = sphere({0.4, 0.3, 0.55}, 0.25);
+    Particles drops;
+    for (int k = 0; k < 400; ++k) drops.push_back({0.2 + 0.0015 * k, 0.6 + 0.3 * std::sin(0.1 * k), 0.5}, {0.01 * k, 0, 0});
+    for (int kind = 0; kind < 2; ++kind) {
+        PreviewContent c;
+        if (kind == 0) c.liquid = &ball;
+        else c.particles = &drops;
+        PreviewRenderer r(s);
+        EXPECT_TRUE(r.packet_width() == 16 || r.packet_width() == 8 || r.packet_width() == 4 || r.packet_width() == 1);
+        r.set_packet_width(1);
+        const Image one = r.render(c, 0.0);
+        int widths = 0;
+        Image widest;
+        for (int w : {16, 8, 4}) {
+            try {
+                r.set_packet_width(w);
+            } catch (const std::invalid_argument&) {
+                continue;  // not native on this processor
+            }
+            ++widths;
+            const Image img = r.render(c, 0.0);
+            EXPECT_LE(differing(img, one), 3) << w << " wide, " << (kind ? "particles" : "liquid");
+            if (widest.width == 0) widest = img;
+            else EXPECT_EQ(differing(img, widest), 0) << w << " wide against the widest, " << (kind ? "particles" : "liquid");
+        }
+        EXPECT_GE(widths, 1);  // every x86-64 processor has SSE, so Embree traces 4 wide at least
+        EXPECT_THROW(r.set_packet_width(5), std::invalid_argument);
     }
 }
 
