@@ -188,21 +188,6 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const float inv_R2 = float(1.0 / (R * R * g.dx * g.dx));
     const double reach_cells = R + std::sqrt(3.0) * e;
     const float reach2f = float(std::pow(reach_cells * g.dx, 2));
-    // The images of a point across the walls within reach along one axis, in
-    // ParticlePhi::mirrors()' order: the point itself, then the low wall's, then the high wall's.
-    struct Image {
-        double at;
-        bool flip;
-    };
-    auto images = [&](int a, double x, Image* out) {
-        int count = 0;
-        out[count++] = {x, false};
-        if (g.n[a] == 1) return count;
-        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
-        if (x - wlo < reach_cells * g.dx) out[count++] = {2 * wlo - x, true};
-        if (whi - x < reach_cells * g.dx) out[count++] = {2 * whi - x, true};
-        return count;
-    };
     parallel_rows(n.y, n.z, [&](int j, int k) {
         thread_local std::vector<float> gx, gy, gz, offsets, sums;
         // The row's y and z images (its cells share them) and each pair's rows of cells,
@@ -210,8 +195,9 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
         // y and z part that is the same for every cell of the row.
         thread_local RowsAlongX yz_rows[9];
         const Vec3d r0 = g.cell_center(0, j, k);
-        Image ys[3], zs[3];
-        const int ny = images(1, double(float(r0.y)), ys), nz = images(2, double(float(r0.z)), zs);
+        double ys[3], zs[3];  // ParticlePhi::mirrors()' images along y and z: image 0 is the row's own
+        const int ny = kernel.axis_images(1, double(float(r0.y)), reach_cells, ys),
+                  nz = kernel.axis_images(2, double(float(r0.z)), reach_cells, zs);
         bool row_set = false;
         for (int i = 0; i < n.x; ++i) {
             const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
@@ -223,7 +209,7 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
             }
             if (!row_set) {
                 for (int my = 0; my < ny; ++my)
-                    for (int mz = 0; mz < nz; ++mz) yz_rows[my * nz + mz].set(g, ys[my].at, zs[mz].at, reach_cells);
+                    for (int mz = 0; mz < nz; ++mz) yz_rows[my * nz + mz].set(g, ys[my], zs[mz], reach_cells);
                 row_set = true;
             }
             // The particles that can reach any of the cell's voxels, relative to its centre, in
@@ -236,15 +222,14 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
             // Straight from the rows of cells, in float; near a wall once more from x's mirror
             // image, whose offsets are the particles' images' offsets with the mirrored axes
             // negated (ParticlePhi::mirrors).
-            Image xs[3];
-            const int nx = images(0, cc.x, xs);
+            double xs[3];
+            const int nx = kernel.axis_images(0, cc.x, reach_cells, xs);
             for (int mx = 0; mx < nx; ++mx)
                 for (int my = 0; my < ny; ++my)
                     for (int mz = 0; mz < nz; ++mz) {
-                        const float ix = float(xs[mx].at), iy = float(ys[my].at), iz = float(zs[mz].at);
-                        const float fsx = xs[mx].flip ? -1.0f : 1.0f, fsy = ys[my].flip ? -1.0f : 1.0f,
-                                    fsz = zs[mz].flip ? -1.0f : 1.0f;
-                        yz_rows[my * nz + mz].rows(bins, xs[mx].at, [&](uint32_t qb, uint32_t qe) {
+                        const float ix = float(xs[mx]), iy = float(ys[my]), iz = float(zs[mz]);
+                        const float fsx = mx ? -1.0f : 1.0f, fsy = my ? -1.0f : 1.0f, fsz = mz ? -1.0f : 1.0f;
+                        yz_rows[my * nz + mz].rows(bins, xs[mx], [&](uint32_t qb, uint32_t qe) {
                             if (gx.size() < np + (qe - qb)) { gx.resize(2 * (np + (qe - qb))); gy.resize(gx.size()); gz.resize(gx.size()); }
                             for (uint32_t q = qb; q < qe; ++q) {
                                 const float ex = p.x[q] - ix, ey = p.y[q] - iy, ez = p.z[q] - iz;

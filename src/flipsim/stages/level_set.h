@@ -72,6 +72,10 @@ class ParticlePhi {
     /// image's offset from x is the particle's offset from x_m with the flipped axes negated.
     template <class M>
     void mirrors(const Vec3d& x, double reach, M&& m) const;
+    /// mirrors() along one axis: at[0] = x, then x's images across the low and the high wall
+    /// where each is within `reach` cells of x (2·wall - x), in mirrors()' order; returns
+    /// how many (1 to 3). Image n > 0 is mirrored.
+    int axis_images(int a, double x, double reach, double at[3]) const;
 
   private:
     /// sum() without the vectorized kernel: visit() in double.
@@ -175,29 +179,29 @@ bool ParticlePhi::spans(const ParticleBins& bins, const Vec3d& x, double kr, G&&
     return true;
 }
 
+inline int ParticlePhi::axis_images(int a, double x, double kr, double at[3]) const {
+    const GridSpec& g = g_;
+    int count = 0;
+    at[count++] = x;
+    if (g.n[a] == 1) return count;
+    const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
+    if (x - wlo < kr * g.dx) at[count++] = 2 * wlo - x;
+    if (whi - x < kr * g.dx) at[count++] = 2 * whi - x;
+    return count;
+}
+
 template <class M>
 void ParticlePhi::mirrors(const Vec3d& x, double kr, M&& m) const {
-    const GridSpec& g = g_;
-    double at[3][3];  // per axis: the identity (NaN), then the walls within reach
+    double at[3][3];  // per axis: x itself, then its images across the walls within reach
     int nm[3];
-    for (int a = 0; a < 3; ++a) {
-        nm[a] = 0;
-        at[a][nm[a]++] = std::numeric_limits<double>::quiet_NaN();
-        if (g.n[a] == 1) continue;
-        const double wlo = g.origin[a], whi = g.origin[a] + g.n[a] * g.dx;
-        if (x[a] - wlo < kr * g.dx) at[a][nm[a]++] = wlo;
-        if (whi - x[a] < kr * g.dx) at[a][nm[a]++] = whi;
-    }
+    for (int a = 0; a < 3; ++a) nm[a] = axis_images(a, x[a], kr, at[a]);
     for (int mx = 0; mx < nm[0]; ++mx)
         for (int my = 0; my < nm[1]; ++my)
             for (int mz = 0; mz < nm[2]; ++mz) {
                 const int sel[3] = {mx, my, mz};
-                Vec3d xm = x;
+                const Vec3d xm{at[0][mx], at[1][my], at[2][mz]};
                 bool flip[3];
-                for (int a = 0; a < 3; ++a) {
-                    flip[a] = sel[a] != 0;
-                    if (flip[a]) xm[a] = 2 * at[a][sel[a]] - x[a];
-                }
+                for (int a = 0; a < 3; ++a) flip[a] = sel[a] != 0;
                 m(xm, static_cast<const bool*>(flip));
             }
 }
