@@ -202,6 +202,15 @@ V speed_colour(float speed, float ref) {
     return mix(ramp[i], ramp[i + 1], t - float(i));
 }
 
+/// Whether Embree traces packets of `width` rays (4, 8 or 16) natively on this processor
+/// rather than ray by ray.
+bool traces_natively(RTCDevice device, int width) {
+    const RTCDeviceProperty p = width == 16  ? RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED
+                                : width == 8 ? RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED
+                                             : RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED;
+    return (width == 16 || width == 8 || width == 4) && rtcGetDeviceProperty(device, p) != 0;
+}
+
 struct Hit {
     bool hit = false;
     float t = kInf, u = 0, v = 0;
@@ -492,10 +501,11 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     I.camera = Camera::for_scene(scene);
     I.device = rtcNewDevice(nullptr);
     if (!I.device) throw std::runtime_error("cannot start Embree (rtcNewDevice failed)");
-    I.packet = rtcGetDeviceProperty(I.device, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? 16
-               : rtcGetDeviceProperty(I.device, RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED) ? 8
-               : rtcGetDeviceProperty(I.device, RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED) ? 4
-                                                                                            : 1;
+    for (const int w : {16, 8, 4})
+        if (traces_natively(I.device, w)) {
+            I.packet = w;
+            break;
+        }
     I.lo = scene.domain_min;
     I.hi = scene.domain_max;
     const Vec3d ext = I.hi - I.lo;
@@ -593,10 +603,7 @@ const Camera& PreviewRenderer::camera() const { return impl_->camera; }
 int PreviewRenderer::packet_width() const { return impl_->packet; }
 
 void PreviewRenderer::set_packet_width(int width) {
-    const RTCDeviceProperty native = width == 16  ? RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED
-                                     : width == 8 ? RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED
-                                                  : RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED;
-    if (width != 1 && ((width != 16 && width != 8 && width != 4) || !rtcGetDeviceProperty(impl_->device, native)))
+    if (width != 1 && !traces_natively(impl_->device, width))
         throw std::invalid_argument("packet width " + std::to_string(width) + " is not one Embree traces natively here");
     impl_->packet = width;
 }
