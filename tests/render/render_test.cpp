@@ -56,6 +56,23 @@ Scene tank(int w = 160, int h = 100) {
     return s;
 }
 
+/// The two contents the renderer draws, for tests that run both: a ball of liquid (kind 0)
+/// and, without a surface, 400 particles of different speeds (kind 1).
+struct BallOrDrops {
+    surface::SurfaceMesh ball = sphere({0.4, 0.3, 0.55}, 0.25);
+    Particles drops;
+    BallOrDrops() {
+        for (int k = 0; k < 400; ++k) drops.push_back({0.2 + 0.0015 * k, 0.6 + 0.3 * std::sin(0.1 * k), 0.5}, {0.01 * k, 0, 0});
+    }
+    PreviewContent content(int kind) const {
+        PreviewContent c;
+        if (kind == 0) c.liquid = &ball;
+        else c.particles = &drops;
+        return c;
+    }
+    static const char* name(int kind) { return kind ? "particles" : "liquid"; }
+};
+
 int differing(const Image& a, const Image& b) {
     int n = 0;
     for (int y = 0; y < a.height; ++y)
@@ -114,13 +131,9 @@ TEST(Render, SameBitsTwiceAndAtOneTwoAndEightThreads) {
     o.shape.placement.scale = {0.2, 0.3, 0.2};
     o.shape.placement.translate = {0.65, 0.0, 0.35};
     s.obstacles.push_back(o);
-    const surface::SurfaceMesh ball = sphere({0.4, 0.3, 0.55}, 0.25);
-    Particles drops;
-    for (int k = 0; k < 400; ++k) drops.push_back({0.2 + 0.0015 * k, 0.6 + 0.3 * std::sin(0.1 * k), 0.5}, {0.01 * k, 0, 0});
+    const BallOrDrops both;
     for (int kind = 0; kind < 2; ++kind) {
-        PreviewContent c;
-        if (kind == 0) c.liquid = &ball;
-        else c.particles = &drops;
+        const PreviewContent c = both.content(kind);
         const PreviewRenderer r(s);
         const Image a = r.render(c, 0.0), b = r.render(c, 0.0);
         EXPECT_EQ(a, b);
@@ -130,7 +143,7 @@ TEST(Render, SameBitsTwiceAndAtOneTwoAndEightThreads) {
             tbb::task_arena arena(threads);
             Image img;
             arena.execute([&] { img = PreviewRenderer(s).render(c, 0.0); });
-            EXPECT_EQ(differing(img, a), 0) << threads << " threads, " << (kind ? "particles" : "liquid");
+            EXPECT_EQ(differing(img, a), 0) << threads << " threads, " << BallOrDrops::name(kind);
         }
     }
 }
@@ -143,13 +156,9 @@ TEST(Render, EveryPacketWidthGivesTheSameImage) {
     // triangles, a pixel or two.
     Scene s = tank(120, 80);
     s.output.preview.samples = 3;
-    const surface::SurfaceMesh ball = sphere({0.4, 0.3, 0.55}, 0.25);
-    Particles drops;
-    for (int k = 0; k < 400; ++k) drops.push_back({0.2 + 0.0015 * k, 0.6 + 0.3 * std::sin(0.1 * k), 0.5}, {0.01 * k, 0, 0});
+    const BallOrDrops both;
     for (int kind = 0; kind < 2; ++kind) {
-        PreviewContent c;
-        if (kind == 0) c.liquid = &ball;
-        else c.particles = &drops;
+        const PreviewContent c = both.content(kind);
         PreviewRenderer r(s);
         EXPECT_TRUE(r.packet_width() == 16 || r.packet_width() == 8 || r.packet_width() == 4 || r.packet_width() == 1);
         r.set_packet_width(1);
@@ -164,9 +173,9 @@ TEST(Render, EveryPacketWidthGivesTheSameImage) {
             }
             ++widths;
             const Image img = r.render(c, 0.0);
-            EXPECT_LE(differing(img, one), 3) << w << " wide, " << (kind ? "particles" : "liquid");
+            EXPECT_LE(differing(img, one), 3) << w << " wide, " << BallOrDrops::name(kind);
             if (widest.width == 0) widest = img;
-            else EXPECT_EQ(differing(img, widest), 0) << w << " wide against the widest, " << (kind ? "particles" : "liquid");
+            else EXPECT_EQ(differing(img, widest), 0) << w << " wide against the widest, " << BallOrDrops::name(kind);
         }
         EXPECT_GE(widths, 1);  // every x86-64 processor has SSE, so Embree traces 4 wide at least
         EXPECT_THROW(r.set_packet_width(5), std::invalid_argument);
