@@ -106,6 +106,25 @@ HWY_INLINE void gather_corners(DF d, const float* data, const Corners& k, VF p[8
         }
         return;
     }
+#elif HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
+    // AVX-512: both corners of each x-edge by one 64-bit element per lane, two 8-lane gathers
+    // and two permutes instead of two 16-lane gathers: half the gathered elements, which is
+    // what a gather costs. The same values, so the same results.
+    if (k.di == 1 && hn::Lanes(d) == 16) {
+        const __m512i base = k.base.raw;
+        const __m256i lo = _mm512_castsi512_si256(base), hi = _mm512_extracti64x4_epi64(base, 1);
+        const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
+        const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
+        const float* rows[4] = {data, data + k.dj, data + k.dk, data + k.dj + k.dk};
+        for (int q = 0; q < 4; ++q) {
+            // Scale 4: lane l reads the 8 bytes at rows[q] + index[l] floats.
+            const __m512 g0 = _mm512_castpd_ps(_mm512_i32gather_pd(lo, rows[q], 4));
+            const __m512 g1 = _mm512_castpd_ps(_mm512_i32gather_pd(hi, rows[q], 4));
+            p[2 * q] = VF{_mm512_permutex2var_ps(g0, even, g1)};
+            p[2 * q + 1] = VF{_mm512_permutex2var_ps(g0, odd, g1)};
+        }
+        return;
+    }
 #endif
     const VI i000 = k.base, i010 = hn::Add(k.base, hn::Set(di, k.dj));
     const VI i001 = hn::Add(k.base, hn::Set(di, k.dk)), i011 = hn::Add(i010, hn::Set(di, k.dk));
