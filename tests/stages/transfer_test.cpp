@@ -1,7 +1,9 @@
 // Particle <-> grid transfers: P2G then G2P must return a uniform field unchanged.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
+#include <vector>
 
 #include "flipsim/particles/binning.h"
 #include "flipsim/particles/seeding.h"
@@ -55,6 +57,62 @@ TEST(Transfer, P2GOfUniformVelocityIsUniformOnEveryTouchedFace) {
             touched += 1;
         }
     EXPECT_GT(touched, 1000u);
+}
+
+// P2G works in tiles of face rows, each gathering the particles of its cells and a halo: on a
+// grid of several tiles (partial ones too), with random velocities and particles also just
+// outside the domain, every face gets what one pass over all particles with the trilinear hat
+// weights gives, and is valid exactly where its weight is not negligible.
+TEST(Transfer, P2GTilesGiveWhatOnePassOverAllParticlesGives) {
+    const GridSpec g = test::grid(37, 41, 45, 0.05, {0.2, -0.1, 0.3});
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(0.0, 1.0), vel(-2.0, 2.0);
+    Particles p;
+    for (int i = 0; i < 120000; ++i) {
+        Vec3d x;
+        for (int a = 0; a < 3; ++a) x[a] = g.origin[a] + (-0.8 + (g.n[a] + 1.6) * u(rng)) * g.dx;
+        p.push_back(x, {vel(rng), vel(rng), vel(rng)});
+    }
+    ParticleBins bins;
+    BinScratch scratch;
+    bin_particles(p, g, bins, scratch);
+    MacVelocity v;
+    FaceFlags valid;
+    particles_to_grid(p, bins, g, v, valid);
+    size_t checked = 0;
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = g.face_size(a);
+        std::vector<double> wv(v[a].count(), 0.0), w(v[a].count(), 0.0);
+        const float* vc = a == 0 ? p.vx.data() : a == 1 ? p.vy.data() : p.vz.data();
+        for (size_t q = 0; q < p.size(); ++q) {
+            // Grid units on component a's lattice: faces along a, cell centres along the others.
+            double X[3];
+            const float* pos[3] = {p.x.data(), p.y.data(), p.z.data()};
+            for (int d = 0; d < 3; ++d) X[d] = (pos[d][q] - g.origin[d]) / g.dx - (d == a ? 0.0 : 0.5);
+            int lo[3];
+            for (int d = 0; d < 3; ++d) lo[d] = int(std::floor(X[d]));
+            for (int dk = 0; dk < 2; ++dk)
+                for (int dj = 0; dj < 2; ++dj)
+                    for (int di = 0; di < 2; ++di) {
+                        const int f[3] = {lo[0] + di, lo[1] + dj, lo[2] + dk};
+                        if (f[0] < 0 || f[1] < 0 || f[2] < 0 || f[0] >= fs.x || f[1] >= fs.y || f[2] >= fs.z) continue;
+                        double wt = 1.0;
+                        for (int d = 0; d < 3; ++d) wt *= std::max(0.0, 1.0 - std::abs(X[d] - f[d]));
+                        const size_t c = size_t(f[0]) + size_t(fs.x) * (size_t(f[1]) + size_t(fs.y) * size_t(f[2]));
+                        wv[c] += wt * vc[q];
+                        w[c] += wt;
+                    }
+        }
+        for (size_t c = 0; c < w.size(); ++c) {
+            if (w[c] > 0.5e-6 && w[c] < 2e-6) continue;  // too near the validity threshold (1e-6) to call
+            ASSERT_EQ(bool(valid[a][c]), w[c] > 1e-6) << "component " << a << ", face " << c << ", weight " << w[c];
+            if (!valid[a][c]) continue;
+            ASSERT_NEAR(v[a][c], wv[c] / w[c], 2e-5 * (1.0 + std::abs(wv[c] / w[c])) / std::min(1.0, w[c]))
+                << "component " << a << ", face " << c;
+            ++checked;
+        }
+    }
+    EXPECT_GT(checked, 200000u);
 }
 
 TEST(Transfer, PicRoundTripReturnsUniformVelocity) {

@@ -3,6 +3,7 @@
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "flipsim/simd/particle_kernels_hwy.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/cache_control.h>
 #include <hwy/highway.h>
 
 #include <algorithm>
@@ -434,6 +435,9 @@ HWY_INLINE void lower_sample(DF d, VF X, int faces, int* b, float* f) {
     hn::Store(hn::Sub(X, hn::ConvertTo(d, bi)), d, f);
 }
 
+/// How far ahead of the particle being read P2G prefetches (particles; 1 KB per channel).
+constexpr size_t kPrefetchAhead = 256;
+
 void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
     const DF d;
     const size_t N = hn::Lanes(d);
@@ -446,6 +450,13 @@ void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
     const VF half = hn::Set(d, 0.5f), inv = hn::Set(d, t.inv_dx);
     for (size_t q0 = begin; q0 < end; q0 += N) {
         const size_t m = std::min(N, size_t(end) - q0);
+        // A tile reads the particles of its rows of cells as many short runs, which the
+        // hardware prefetcher does not follow far enough ahead: the loads of the positions and
+        // velocities were a sixth of the kernel's time.
+        for (int k = 0; k < 3; ++k) {
+            hwy::Prefetch(pos[k] + q0 + kPrefetchAhead);
+            hwy::Prefetch(vel[k] + q0 + kPrefetchAhead);
+        }
         // The stencils of N particles at once; then each particle's scatter, in order.
         for (int k = 0; k < 3; ++k) {
             // A tail from a padded copy (a masked load below AVX2 is a full aligned load).

@@ -11,7 +11,10 @@
 namespace flipsim {
 
 namespace {
-constexpr int kTileY = 8, kTileZ = 16;  // face rows per tile along y and z
+// Face rows per tile along y and z. A tile also reads a halo of one cell row on each side:
+// 16 x 16 reads 1.27 times the particles, 8 x 16 (before) 1.41 times; P2G 8 % faster in the
+// 64³ splash, and at 64³ still 25 tiles for the threads to share.
+constexpr int kTileY = 16, kTileZ = 16;
 
 /// Lower sample index and weight fraction along one axis of a particle at X (grid units on
 /// that lattice), clamped so that even a particle just outside the domain writes only into the
