@@ -49,15 +49,27 @@ void liquid_surface_row(const CellLabels& labels, int j, int k, uint8_t* band) {
 void liquid_face_band_row(const CellLabels& labels, int j, int k, uint8_t* band) {
     const Index3 n = labels.size();
     const uint8_t* me = &labels(0, j, k);
-    const uint8_t* nb[4] = {j > 0 ? &labels(0, j - 1, k) : nullptr, j + 1 < n.y ? &labels(0, j + 1, k) : nullptr,
-                            k > 0 ? &labels(0, j, k - 1) : nullptr, k + 1 < n.z ? &labels(0, j, k + 1) : nullptr};
-    for (int i = 0; i < n.x; ++i) {
-        const bool f = me[i] == kFluid;
-        bool diff = (i > 0 && (me[i - 1] == kFluid) != f) || (i + 1 < n.x && (me[i + 1] == kFluid) != f);
-        for (const uint8_t* r : nb)
-            if (r && (r[i] == kFluid) != f) diff = true;
-        band[i] = diff;
+    // A missing row beside the grid's side reads as the row itself (it then differs nowhere),
+    // so the loop has no branch and the compiler vectorizes it; the row's two end cells, which
+    // lack a neighbour along x, are done apart.
+    const uint8_t* nb[4] = {j > 0 ? &labels(0, j - 1, k) : me, j + 1 < n.y ? &labels(0, j + 1, k) : me,
+                            k > 0 ? &labels(0, j, k - 1) : me, k + 1 < n.z ? &labels(0, j, k + 1) : me};
+    const uint8_t *ym = nb[0], *yp = nb[1], *zm = nb[2], *zp = nb[3];
+    auto fluid = [](uint8_t l) { return uint8_t(l == kFluid); };
+    auto end_cell = [&](int i) {
+        const uint8_t f = fluid(me[i]);
+        uint8_t d = uint8_t((fluid(ym[i]) ^ f) | (fluid(yp[i]) ^ f) | (fluid(zm[i]) ^ f) | (fluid(zp[i]) ^ f));
+        if (i > 0) d |= fluid(me[i - 1]) ^ f;
+        if (i + 1 < n.x) d |= fluid(me[i + 1]) ^ f;
+        band[i] = d;
+    };
+    end_cell(0);
+    for (int i = 1; i + 1 < n.x; ++i) {
+        const uint8_t f = fluid(me[i]);
+        band[i] = uint8_t((fluid(me[i - 1]) ^ f) | (fluid(me[i + 1]) ^ f) | (fluid(ym[i]) ^ f) | (fluid(yp[i]) ^ f) |
+                          (fluid(zm[i]) ^ f) | (fluid(zp[i]) ^ f));
     }
+    if (n.x > 1) end_cell(n.x - 1);
 }
 
 void label_cells(const ParticleBins& bins, const GridSpec& g, CellLabels& labels,

@@ -85,7 +85,9 @@ KernelSum ParticlePhi::sum_cell(const Particles& p, const ParticleBins& bins, in
     // x_m is a cell centre, x's or a mirror image's (outside the domain): its cell's index.
     auto spans_of = [&](const Vec3d& xm, auto&& emit) {
         int I[3];
-        for (int a = 0; a < 3; ++a) I[a] = int(std::lround((xm[a] - g_.origin[a]) / g_.dx - 0.5));
+        // (xm - origin)/dx is a half-integer up to round-off, so its floor is the cell (std::lround
+        // of it less ½, as before, is a library call).
+        for (int a = 0; a < 3; ++a) I[a] = floor_int((xm[a] - g_.origin[a]) / g_.dx);
         for (const Row& r : centre_rows_) {
             const int b = I[1] + r.db, c = I[2] + r.dc;
             if (b < 0 || c < 0 || b >= n.y || c >= n.z) continue;
