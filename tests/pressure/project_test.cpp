@@ -237,6 +237,73 @@ TEST(Multigrid, IterationCountStaysFlatAsTheGridGrows) {
     EXPECT_LE(it[1], 1.5 * it[0]);
 }
 
+// Boundary smoothing (MultigridParams::boundary_sweeps): extra sweeps over the cells beside
+// the walls and the free surface. On a dam-break column and a ball on a floor layer, at two
+// resolutions, it cuts the MGPCG iterations to 1e-8 by at least a fifth (about two fifths on the
+// column, where the walls meet the surface) and reaches the same
+// solution; the V-cycle stays a symmetric preconditioner (z1·r2 = z2·r1), as CG needs.
+TEST(Multigrid, BoundarySmoothingCutsIterationsAndKeepsTheSolution) {
+    auto column = [](int n) {
+        Problem p = liquid_where(n, [](Vec3d x) { return std::max(x.x - 0.41, x.y - 0.77); });
+        PoissonSystem A;
+        build_poisson(p.labels, p.phi, p.weights, PoissonOptions{}, A);
+        return A;
+    };
+    struct Case {
+        const char* name;
+        PoissonSystem A;
+    };
+    const Case cases[] = {{"column 40", column(40)}, {"column 72", column(72)}, {"ball 40", ball_system(40)},
+                          {"ball 72", ball_system(72)}};
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.name);
+        const PoissonSystem& A = c.A;
+        ASSERT_TRUE(multigrid_applicable(A));
+        std::vector<double> b(A.size());
+        for (size_t u = 0; u < b.size(); ++u) b[u] = hash_uniform(9, u, 0) - 0.5;
+        int iterations[2];
+        std::vector<double> x[2];
+        for (int with = 0; with < 2; ++with) {
+            MultigridParams mp;
+            mp.boundary_sweeps = with ? 3 : 0;
+            MultigridPreconditioner mg;
+            mg.build(A, mp);
+            PcgScratch s;
+            x[with].assign(A.size(), 0.0);
+            const SolveResult r = solve_pcg(A, b, x[with], 1e-8, 5000, s,
+                                            [&](std::span<const double> rr, std::span<double> z) { return mg.apply(A, rr, z); });
+            ASSERT_TRUE(r.converged);
+            iterations[with] = r.iterations;
+            if (with) {  // symmetry: z_i = M r_i, then z1·r2 = z2·r1
+                std::vector<double> r1(A.size()), r2(A.size()), z1(A.size()), z2(A.size());
+                for (size_t u = 0; u < A.size(); ++u) {
+                    r1[u] = hash_uniform(10, u, 0) - 0.5;
+                    r2[u] = hash_uniform(11, u, 0) - 0.5;
+                }
+                mg.apply(A, r1, z1);
+                mg.apply(A, r2, z2);
+                double a12 = 0, a21 = 0, n1 = 0;
+                for (size_t u = 0; u < A.size(); ++u) {
+                    a12 += z1[u] * r2[u];
+                    a21 += z2[u] * r1[u];
+                    n1 += z1[u] * r1[u];
+                }
+                EXPECT_GT(n1, 0.0);
+                EXPECT_NEAR(a12, a21, 1e-4 * std::abs(n1));
+            }
+        }
+        std::printf("%s: MGPCG iterations to 1e-8 without / with boundary smoothing: %d / %d\n", c.name, iterations[0],
+                    iterations[1]);
+        EXPECT_LE(5 * iterations[1], 4 * iterations[0]);
+        double d = 0, m = 0;
+        for (size_t u = 0; u < A.size(); ++u) {
+            d = std::max(d, std::abs(x[0][u] - x[1][u]));
+            m = std::max(m, std::abs(x[0][u]));
+        }
+        EXPECT_LT(d, 1e-6 * m);
+    }
+}
+
 TEST(Multigrid, ProjectionWithMgpcgIsDivergenceFreeAndDeterministic) {
     std::vector<double> first;
     for (int threads : {1, 2, 4}) {

@@ -286,6 +286,96 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     }
 }
 
+/// One Gauss-Seidel half sweep of colour `color` over the level's boundary band only (the
+/// boundary smoothing of McAdams et al. 2010). Its cells read only the other colour, so they
+/// run in any order at once, and the result does not depend on the thread count.
+/// Lists this short take less time than handing them to the threads.
+constexpr size_t kSerialBoundary = 16384;
+
+void boundary_sweep(MultigridLevel& L, int color) {
+    const std::vector<uint32_t>& cells = L.boundary[color];
+    if (L.split) {
+        // Entries are slot·2 + (i & 1). The level's padding keeps every neighbour read in
+        // memory, and a coupling to a cell that is no neighbour (across a row end, outside the
+        // grid) is 0, so the stencil needs no bounds tests, as in simd::rb_rows_split.
+        float* x = L.x.data();
+        const float* b = L.b.data();
+        const float* inv = L.inv_diag.data();
+        const uint8_t* links = L.links6.data();
+        const float v = L.link_value;
+        const ptrdiff_t other = color ? -ptrdiff_t(L.half) : ptrdiff_t(L.half);
+        const ptrdiff_t hy = ptrdiff_t(L.hx), hz = ptrdiff_t(L.hx) * L.n.y;
+        auto run = [&, x, b, inv, links](size_t b0, size_t e0) {
+            for (size_t q = b0; q < e0; ++q) {
+                const size_t m = cells[q] >> 1;
+                const ptrdiff_t p = cells[q] & 1;
+                const float* xo = x + ptrdiff_t(m) + other;
+                const uint8_t l = links[m];
+                const float s = ((l & 1) ? v : 0.0f) * xo[p] + ((l & 2) ? v : 0.0f) * xo[p - 1] +
+                                ((l & 4) ? v : 0.0f) * xo[hy] + ((l & 8) ? v : 0.0f) * xo[-hy] +
+                                ((l & 16) ? v : 0.0f) * xo[hz] + ((l & 32) ? v : 0.0f) * xo[-hz];
+                x[m] = (b[m] - s) * inv[m];
+            }
+        };
+        if (cells.size() <= kSerialBoundary) run(0, cells.size());
+        else parallel_chunks(cells.size(), kSerialBoundary, run);
+        return;
+    }
+    const size_t nx = size_t(L.n.x), ny = size_t(L.n.y);
+    auto run = [&](size_t b0, size_t e0) {
+        for (size_t q = b0; q < e0; ++q) {
+            const size_t c = cells[q];
+            const size_t row = c / nx;
+            const int i = int(c - row * nx), j = int(row % ny), k = int(row / ny);
+            const float off = L.uniform_links ? off_diagonal<false, true>(L, L.x.data(), c, i, j, k)
+                                              : off_diagonal<false, false>(L, L.x.data(), c, i, j, k);
+            L.x[c] = (L.b[c] - off) * L.inv_diag[c];
+        }
+    };
+    if (cells.size() <= kSerialBoundary) run(0, cells.size());
+    else parallel_chunks(cells.size(), kSerialBoundary, run);
+}
+
+/// The boundary band of a level (MultigridLevel::boundary): its unknowns with a face
+/// neighbour that is no unknown (AIR, solid, or beyond the domain's side). Rows are counted,
+/// then each fills its own stretch of the lists, so they come out in cell order.
+void find_boundary(MultigridLevel& L) {
+    const Index3 n = L.n;
+    const size_t rows = size_t(n.y) * size_t(n.z), sy = size_t(n.x), sz = sy * size_t(n.y);
+    const uint8_t* u = L.unknown.data();
+    auto in_band = [&, u](size_t c, int i, int j, int k) {
+        if (!u[c]) return false;
+        if (i == 0 || j == 0 || k == 0 || i + 1 == n.x || j + 1 == n.y || k + 1 == n.z) return true;
+        return !(u[c - 1] & u[c + 1] & u[c - sy] & u[c + sy] & u[c - sz] & u[c + sz]);
+    };
+    std::vector<uint32_t>& count = L.boundary_count;
+    count.assign(2 * rows + 2, 0);
+    parallel_for_each(rows, [&](size_t row) {
+        const int j = int(row % size_t(n.y)), k = int(row / size_t(n.y));
+        uint32_t c2[2] = {0, 0};
+        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i)
+            c2[(i + j + k) & 1] += in_band(row * sy + size_t(i), i, j, k);
+        count[2 * (row + 1)] = c2[0];
+        count[2 * (row + 1) + 1] = c2[1];
+    }, 64);
+    for (size_t r = 0; r < rows; ++r) {
+        count[2 * (r + 1)] += count[2 * r];
+        count[2 * (r + 1) + 1] += count[2 * r + 1];
+    }
+    for (int c = 0; c < 2; ++c) L.boundary[c].resize(count[2 * rows + size_t(c)]);
+    parallel_for_each(rows, [&](size_t row) {
+        const int j = int(row % size_t(n.y)), k = int(row / size_t(n.y));
+        uint32_t at[2] = {count[2 * row], count[2 * row + 1]};
+        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
+            const size_t c = row * sy + size_t(i);
+            if (!in_band(c, i, j, k)) continue;
+            const int color = (i + j + k) & 1;
+            L.boundary[color][at[color]++] =
+                L.split ? uint32_t(2 * split_slot(L, i, j, k, row) + size_t(i & 1)) : uint32_t(c);
+        }
+    }, 64);
+}
+
 /// Stores a level colour-split (MultigridLevel::split) once it is built in natural order; A
 /// (level 0 only) gives the slots of its unknowns.
 [[maybe_unused]] void make_split(MultigridLevel& L, const PoissonSystem* A) {
@@ -317,7 +407,9 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
         const size_t row = size_t(j) + size_t(n.y) * size_t(k), base = row * sy;
         const uint8_t* ly = j > 0 ? lk + base - sy : nullptr;
         const uint8_t* lz = k > 0 ? lk + base - sz : nullptr;
-        for (int i = 0; i < n.x; ++i) {
+        // Only the row's span: off it no cell is an unknown and none is linked (links join two
+        // unknowns), so the fills above already hold its values (A_ii = 1, no link bits).
+        for (int i = L.row_begin[row]; i < L.row_end[row]; ++i) {
             const size_t c = base + size_t(i), q = size_t((i + j + k) & 1) * half + lead + row * hx + size_t(i >> 1);
             sdiag[q] = nat_diag[c];
             sinv[q] = nat_inv[c];
@@ -523,6 +615,13 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
             make_split(L, l == 0 ? &A : nullptr);
 #endif
     }
+    // The boundary band of every level that smooths (all but the coarsest).
+    for (size_t l = 0; l < levels_.size(); ++l) {
+        MultigridLevel& L = levels_[l];
+        L.boundary[0].clear();
+        L.boundary[1].clear();
+        if (p.red_black && p.boundary_sweeps > 0 && l + 1 < levels_.size()) find_boundary(L);
+    }
 }
 
 void MultigridPreconditioner::vcycle(size_t l) {
@@ -567,6 +666,10 @@ void MultigridPreconditioner::vcycle(size_t l) {
         }
     };
     pre();
+    for (int s = 0; s < params_.boundary_sweeps; ++s) {
+        boundary_sweep(L, 0);
+        boundary_sweep(L, 1);
+    }
     residual(L, L.x, L.r);
     // Restrict: coarse I gathers fine 2I-1 (¼), 2I (¾), 2I+1 (¾), 2I+2 (¼) per axis, over 8.
     // Per coarse row, the 16 fine rows it reads and their weights are set up once (a fine row
@@ -700,6 +803,10 @@ void MultigridPreconditioner::vcycle(size_t l) {
 #endif
         for (; i < i1; ++i) cell(i);
     });
+    for (int s = 0; s < params_.boundary_sweeps; ++s) {
+        boundary_sweep(L, 1);
+        boundary_sweep(L, 0);
+    }
     post();
 }
 

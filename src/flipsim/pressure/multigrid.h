@@ -5,7 +5,8 @@
 /// is an unknown if any child is (McAdams et al.), and its operator is the plain 7-point stencil at twice the spacing (1/4 per level in the dx²-scaled
 /// units of poisson.h) with AIR neighbours as p = 0 and domain sides closed. Smoothing is
 /// red-black Gauss-Seidel, red then black before the coarse correction and black then red
-/// after it (or damped Jacobi, each sweep one fused pass x' = x + ω (b - A x) / A_ii into a
+/// after it, with extra sweeps over the cells beside a non-unknown (boundary smoothing,
+/// MultigridParams::boundary_sweeps) (or damped Jacobi, each sweep one fused pass x' = x + ω (b - A x) / A_ii into a
 /// second buffer; the coarsest level always uses Jacobi), restriction is the
 /// transpose of trilinear prolongation over 8, so the V-cycle is a fixed symmetric positive
 /// definite operator, as CG needs. Every loop is a gather: the result does not depend on the
@@ -56,6 +57,11 @@ struct MultigridLevel {
     /// The natural-order arrays the split ones replaced, kept so that the next build (once per
     /// solve) allocates nothing.
     std::vector<float> spare_diag, spare_inv;
+    /// The boundary band's unknowns of each colour ((i + j + k) % 2) in cell order: those with
+    /// a face neighbour that is no unknown (or beyond the domain's side), which the boundary
+    /// sweeps visit. Natural cell indices, or on a split level slot·2 + (i & 1).
+    std::vector<uint32_t> boundary[2];
+    std::vector<uint32_t> boundary_count;  ///< find_boundary's per-row counts (kept: no allocation)
 };
 
 struct MultigridParams {
@@ -65,6 +71,13 @@ struct MultigridParams {
     bool red_black = true;
     double jacobi_omega = 0.8;
     int coarsest_sweeps = 30;
+    /// Extra red-black sweeps over each level's boundary band only (MultigridLevel::boundary),
+    /// after the pre-smoothing and, in the mirrored order, before the post-smoothing, so the
+    /// V-cycle stays symmetric: McAdams et al. 2010's boundary smoothing. The error the
+    /// interior sweeps leave is largest beside the walls and the free surface, and the band is
+    /// a small part of the unknowns (7 % in the 128³ dam break, 28 % in the 64³ splash). MGPCG
+    /// iterations in the 128³ column: 17 -> 9 (docs/performance.md).
+    int boundary_sweeps = 3;
     int coarsest_size = 4;      ///< stop coarsening when an axis would go below this
 };
 
