@@ -289,8 +289,10 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
 /// One Gauss-Seidel half sweep of colour `color` over the level's boundary band only (the
 /// boundary smoothing of McAdams et al. 2010). Its cells read only the other colour, so they
 /// run in any order at once, and the result does not depend on the thread count.
-/// Lists this short take less time than handing them to the threads.
-constexpr size_t kSerialBoundary = 16384;
+/// Lists this short take less time than handing them to the threads; longer ones go in chunks
+/// of this size (the 64³ splash's level 0 has 12k cells a colour: run on one thread, the
+/// sweeps cost more than the iterations they save).
+constexpr size_t kSerialBoundary = 2048;
 
 void boundary_sweep(MultigridLevel& L, int color) {
     const std::vector<uint32_t>& cells = L.boundary[color];
