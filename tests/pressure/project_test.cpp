@@ -268,6 +268,8 @@ TEST(Multigrid, BoundarySmoothingCutsIterationsAndKeepsTheSolution) {
             mp.boundary_sweeps = with ? 3 : 0;
             MultigridPreconditioner mg;
             mg.build(A, mp);
+            // 72³ has a colour-split level 0 where the kernels run (its boundary lists hold slots).
+            if (A.n.x == 72) EXPECT_EQ(mg.colour_split(), simd_enabled());
             PcgScratch s;
             x[with].assign(A.size(), 0.0);
             const SolveResult r = solve_pcg(A, b, x[with], 1e-8, 5000, s,

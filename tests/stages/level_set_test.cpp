@@ -129,6 +129,38 @@ TEST(LevelSet, RowWiseSurfaceBandMatchesTheCellTest) {
     EXPECT_LT(in_face_band, in_band);
 }
 
+// liquid_face_band_row on rows one, two and three cells long (its row ends are done apart from
+// the branch-free loop between them), against the per-cell definition.
+TEST(LevelSet, FaceBandRowMatchesTheCellTestOnShortRows) {
+    for (const Index3 n : {Index3{1, 5, 4}, Index3{2, 6, 3}, Index3{3, 4, 5}, Index3{17, 3, 2}}) {
+        CellLabels labels(n, uint8_t(kAir));
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const double r = hash_uniform(12, flat_index(n, i, j, k), uint64_t(n.x));
+                    labels(i, j, k) = r < 0.45 ? kFluid : (r > 0.9 ? kSolid : kAir);
+                }
+        std::vector<uint8_t> band(size_t(n.x));
+        size_t in_band = 0;
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j) {
+                liquid_face_band_row(labels, j, k, band.data());
+                for (int i = 0; i < n.x; ++i) {
+                    const bool f = labels(i, j, k) == kFluid;
+                    bool diff = false;
+                    const int d[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
+                    for (const auto& o : d) {
+                        const int a = i + o[0], b = j + o[1], c = k + o[2];
+                        if (labels.in_bounds(a, b, c) && (labels(a, b, c) == kFluid) != f) diff = true;
+                    }
+                    ASSERT_EQ(bool(band[size_t(i)]), diff) << n.x << "x" << n.y << "x" << n.z << ": " << i << " " << j << " " << k;
+                    in_band += diff;
+                }
+            }
+        EXPECT_GT(in_band, 0u);
+    }
+}
+
 TEST(LevelSet, FaceBandGivesTheSamePhiWhereThePressureReadsIt) {
     const GridSpec g = test::grid(16, 16, 16, 1.0 / 16);
     Built full = build({{Shape::sphere({0.5, 0.45, 0.5}, 0.3), {0, 0, 0}}}, g);

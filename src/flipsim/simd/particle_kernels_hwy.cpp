@@ -107,11 +107,11 @@ HWY_INLINE void gather_corners(DF d, const float* data, const Corners& k, VF p[8
         }
         return;
     }
-#elif HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
-    // AVX-512: both corners of each x-edge by one 64-bit element per lane, two 8-lane gathers
-    // and two permutes instead of two 16-lane gathers: half the gathered elements, which is
-    // what a gather costs. The same values, so the same results.
-    if (k.di == 1 && hn::Lanes(d) == 16) {
+#elif HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3 && HWY_MAX_BYTES == 64
+    // AVX-512 (512-bit vectors): both corners of each x-edge by one 64-bit element per lane,
+    // two 8-lane gathers and two permutes instead of two 16-lane gathers: half the gathered
+    // elements, which is what a gather costs. The same values, so the same results.
+    if (k.di == 1) {
         const __m512i base = k.base.raw;
         const __m256i lo = _mm512_castsi512_si256(base), hi = _mm512_extracti64x4_epi64(base, 1);
         const __m512i even = _mm512_set_epi32(30, 28, 26, 24, 22, 20, 18, 16, 14, 12, 10, 8, 6, 4, 2, 0);
@@ -437,6 +437,9 @@ HWY_INLINE void lower_sample(DF d, VF X, int faces, int* b, float* f) {
 
 /// How far ahead of the particle being read P2G prefetches (particles; 1 KB per channel).
 constexpr size_t kPrefetchAhead = 256;
+HWY_INLINE const float* ahead(const float* p) {
+    return reinterpret_cast<const float*>(reinterpret_cast<uintptr_t>(p) + kPrefetchAhead * sizeof(float));
+}
 
 void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
     const DF d;
@@ -450,12 +453,13 @@ void P2GScatter(const P2GTile& t, uint32_t begin, uint32_t end) {
     const VF half = hn::Set(d, 0.5f), inv = hn::Set(d, t.inv_dx);
     for (size_t q0 = begin; q0 < end; q0 += N) {
         const size_t m = std::min(N, size_t(end) - q0);
-        // A tile reads the particles of its rows of cells as many short runs, which the
-        // hardware prefetcher does not follow far enough ahead: the loads of the positions and
-        // velocities were a sixth of the kernel's time.
+        // A tile reads its particles as one run per slab of its rows of cells (18 runs), which
+        // the hardware prefetcher does not follow far enough ahead: the loads of the positions
+        // and velocities were a sixth of the kernel's time. The address is formed as an integer:
+        // near the arrays' end it lies past them (a prefetch never faults).
         for (int k = 0; k < 3; ++k) {
-            hwy::Prefetch(pos[k] + q0 + kPrefetchAhead);
-            hwy::Prefetch(vel[k] + q0 + kPrefetchAhead);
+            hwy::Prefetch(ahead(pos[k] + q0));
+            hwy::Prefetch(ahead(vel[k] + q0));
         }
         // The stencils of N particles at once; then each particle's scatter, in order.
         for (int k = 0; k < 3; ++k) {

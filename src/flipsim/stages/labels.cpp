@@ -48,6 +48,7 @@ void liquid_surface_row(const CellLabels& labels, int j, int k, uint8_t* band) {
 
 void liquid_face_band_row(const CellLabels& labels, int j, int k, uint8_t* band) {
     const Index3 n = labels.size();
+    if (n.x == 0) return;
     const uint8_t* me = &labels(0, j, k);
     // A missing row beside the grid's side reads as the row itself (it then differs nowhere),
     // so the loop has no branch and the compiler vectorizes it; the row's two end cells, which
