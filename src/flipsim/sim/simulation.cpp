@@ -367,9 +367,20 @@ SubstepStats Simulation::substep(double dt, double reach) {
                       st.pressure.residual, st.pressure.iterations, s.pressure_tolerance);
         fail("pressure", what);
     }
-    for (int a = 0; a < 3; ++a)
-        for (const float u : vel_[a].span())
-            if (!std::isfinite(u)) fail("pressure", "a grid velocity is not finite (NaN or Inf) after the projection");
+    // In parallel and without an early exit, so the loop vectorizes (a scalar pass over all
+    // faces took a few ms a substep at 128³): |u| <= FLT_MAX is false exactly for NaN and Inf.
+    for (int a = 0; a < 3; ++a) {
+        const float* u = vel_[a].data();
+        const bool finite = parallel_reduce_chunks(
+            vel_[a].count(), size_t(1) << 16, true,
+            [u](size_t b, size_t e) {
+                int bad = 0;
+                for (size_t f = b; f < e; ++f) bad |= !(std::abs(u[f]) <= std::numeric_limits<float>::max());
+                return bad == 0;
+            },
+            [](bool x, bool y) { return x && y; });
+        if (!finite) fail("pressure", "a grid velocity is not finite (NaN or Inf) after the projection");
+    }
     st.max_divergence = max_fluid_divergence(vel_, plabels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(plabels_, weights, grid_, valid_);

@@ -71,11 +71,22 @@ double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, co
             for (size_t r = b; r < e; ++r) {
                 const int j = int(r % size_t(n.y)), k = int(r / size_t(n.y));
                 const uint8_t* lab = &labels(0, j, k);
+                if (weights && solid) {
+                    for (int i = 0; i < n.x; ++i)
+                        if (lab[i] == kFluid) m = std::max(m, std::abs(net_flux(vel, *weights, solid, i, j, k)) / g.dx);
+                    continue;
+                }
+                // divergence()'s terms in its order (each weight 1: exact), from the row's faces.
+                const float* u = &vel.u(0, j, k);
+                const float* v0 = &vel.v(0, j, k);
+                const float* v1 = &vel.v(0, j + 1, k);
+                const float* w0 = &vel.w(0, j, k);
+                const float* w1 = &vel.w(0, j, k + 1);
                 for (int i = 0; i < n.x; ++i) {
                     if (lab[i] != kFluid) continue;
-                    const double d = weights && solid ? std::abs(net_flux(vel, *weights, solid, i, j, k)) / g.dx
-                                                      : std::abs(divergence(vel, g, i, j, k));
-                    m = std::max(m, d);
+                    const double d = double(u[i + 1]) - double(u[i]) + double(v1[i]) - double(v0[i]) + double(w1[i]) -
+                                     double(w0[i]);
+                    m = std::max(m, std::abs(d / g.dx));
                 }
             }
             return m;
