@@ -35,6 +35,18 @@ Built build(const std::vector<LiquidSource>& src, GridSpec g, uint64_t seed = 1)
     build_liquid_phi(b.p, b.bins, b.labels, g, LevelSetParams{}, 8, b.phi, &b.fraction);
     return b;
 }
+
+/// The face band's definition cell by cell: a face neighbour inside the grid differs from the
+/// cell in being FLUID.
+bool face_neighbour_differs(const CellLabels& labels, int i, int j, int k) {
+    const bool f = labels(i, j, k) == kFluid;
+    const int d[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
+    for (const auto& o : d) {
+        const int a = i + o[0], b = j + o[1], c = k + o[2];
+        if (labels.in_bounds(a, b, c) && (labels(a, b, c) == kFluid) != f) return true;
+    }
+    return false;
+}
 }  // namespace
 
 TEST(LevelSet, SlabSurfaceSitsAtTheSlabFace) {
@@ -111,13 +123,7 @@ TEST(LevelSet, RowWiseSurfaceBandMatchesTheCellTest) {
         for (int j = 0; j < n.y; ++j) {
             liquid_face_band_row(labels, j, k, band.data());
             for (int i = 0; i < n.x; ++i) {
-                const bool f = labels(i, j, k) == kFluid;
-                bool diff = false;
-                const int d[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
-                for (const auto& o : d) {
-                    const int a = i + o[0], b = j + o[1], c = k + o[2];
-                    if (labels.in_bounds(a, b, c) && (labels(a, b, c) == kFluid) != f) diff = true;
-                }
+                const bool diff = face_neighbour_differs(labels, i, j, k);
                 ASSERT_EQ(bool(band[size_t(i)]), diff) << i << " " << j << " " << k;
                 if (diff) {
                     EXPECT_TRUE(at_liquid_surface(labels, i, j, k));
@@ -146,13 +152,7 @@ TEST(LevelSet, FaceBandRowMatchesTheCellTestOnShortRows) {
             for (int j = 0; j < n.y; ++j) {
                 liquid_face_band_row(labels, j, k, band.data());
                 for (int i = 0; i < n.x; ++i) {
-                    const bool f = labels(i, j, k) == kFluid;
-                    bool diff = false;
-                    const int d[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
-                    for (const auto& o : d) {
-                        const int a = i + o[0], b = j + o[1], c = k + o[2];
-                        if (labels.in_bounds(a, b, c) && (labels(a, b, c) == kFluid) != f) diff = true;
-                    }
+                    const bool diff = face_neighbour_differs(labels, i, j, k);
                     ASSERT_EQ(bool(band[size_t(i)]), diff) << n.x << "x" << n.y << "x" << n.z << ": " << i << " " << j << " " << k;
                     in_band += diff;
                 }
