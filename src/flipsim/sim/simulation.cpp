@@ -368,15 +368,15 @@ SubstepStats Simulation::substep(double dt, double reach) {
         fail("pressure", what);
     }
     // In parallel and without an early exit, so the loop vectorizes (a scalar pass over all
-    // faces took a few ms a substep at 128³): |u| <= FLT_MAX is false exactly for NaN and Inf.
+    // faces took a few ms a substep at 128³).
     for (int a = 0; a < 3; ++a) {
         const float* u = vel_[a].data();
         const bool finite = parallel_reduce_chunks(
             vel_[a].count(), size_t(1) << 16, true,
             [u](size_t b, size_t e) {
-                int bad = 0;
-                for (size_t f = b; f < e; ++f) bad |= !(std::abs(u[f]) <= std::numeric_limits<float>::max());
-                return bad == 0;
+                unsigned all = 1;
+                for (size_t f = b; f < e; ++f) all &= finite_bit(u[f]);
+                return all == 1;
             },
             [](bool x, bool y) { return x && y; });
         if (!finite) fail("pressure", "a grid velocity is not finite (NaN or Inf) after the projection");
