@@ -286,16 +286,20 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
     }
 }
 
+/// Boundary lists this short take less time than handing them to the threads; longer ones go
+/// in chunks of this size (the 64³ splash's level 0 has 12k cells a colour: run on one thread,
+/// the sweeps cost more than the iterations they save).
+constexpr size_t kSerialBoundary = 2048;
+
 /// One Gauss-Seidel half sweep of colour `color` over the level's boundary band only (the
 /// boundary smoothing of McAdams et al. 2010). Its cells read only the other colour, so they
 /// run in any order at once, and the result does not depend on the thread count.
-/// Lists this short take less time than handing them to the threads; longer ones go in chunks
-/// of this size (the 64³ splash's level 0 has 12k cells a colour: run on one thread, the
-/// sweeps cost more than the iterations they save).
-constexpr size_t kSerialBoundary = 2048;
-
 void boundary_sweep(MultigridLevel& L, int color) {
     const std::vector<uint32_t>& cells = L.boundary[color];
+    auto chunked = [&](auto&& run) {
+        if (cells.size() <= kSerialBoundary) run(size_t(0), cells.size());
+        else parallel_chunks(cells.size(), kSerialBoundary, run);
+    };
     if (L.split) {
         // Entries are slot·2 + (i & 1). The level's padding keeps every neighbour read in
         // memory, and a coupling to a cell that is no neighbour (across a row end, outside the
@@ -307,7 +311,7 @@ void boundary_sweep(MultigridLevel& L, int color) {
         const float v = L.link_value;
         const ptrdiff_t other = color ? -ptrdiff_t(L.half) : ptrdiff_t(L.half);
         const ptrdiff_t hy = ptrdiff_t(L.hx), hz = ptrdiff_t(L.hx) * L.n.y;
-        auto run = [&, x, b, inv, links](size_t b0, size_t e0) {
+        chunked([&, x, b, inv, links](size_t b0, size_t e0) {
             for (size_t q = b0; q < e0; ++q) {
                 const size_t m = cells[q] >> 1;
                 const ptrdiff_t p = cells[q] & 1;
@@ -318,13 +322,11 @@ void boundary_sweep(MultigridLevel& L, int color) {
                                 ((l & 16) ? v : 0.0f) * xo[hz] + ((l & 32) ? v : 0.0f) * xo[-hz];
                 x[m] = (b[m] - s) * inv[m];
             }
-        };
-        if (cells.size() <= kSerialBoundary) run(0, cells.size());
-        else parallel_chunks(cells.size(), kSerialBoundary, run);
+        });
         return;
     }
     const size_t nx = size_t(L.n.x), ny = size_t(L.n.y);
-    auto run = [&](size_t b0, size_t e0) {
+    chunked([&](size_t b0, size_t e0) {
         for (size_t q = b0; q < e0; ++q) {
             const size_t c = cells[q];
             const size_t row = c / nx;
@@ -333,9 +335,13 @@ void boundary_sweep(MultigridLevel& L, int color) {
                                               : off_diagonal<false, false>(L, L.x.data(), c, i, j, k);
             L.x[c] = (L.b[c] - off) * L.inv_diag[c];
         }
-    };
-    if (cells.size() <= kSerialBoundary) run(0, cells.size());
-    else parallel_chunks(cells.size(), kSerialBoundary, run);
+    });
+}
+
+/// `sweeps` boundary sweeps: 2·sweeps half sweeps of colours first, 1 - first, first, ... (as
+/// rb_sweeps), so the post-smoothing's call with the other first colour mirrors the pre-smoothing's.
+void boundary_sweeps(MultigridLevel& L, int first, int sweeps) {
+    for (int st = 0; st < 2 * sweeps; ++st) boundary_sweep(L, first ^ (st & 1));
 }
 
 /// The boundary band of a level (MultigridLevel::boundary): its unknowns with a face
@@ -668,10 +674,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
         }
     };
     pre();
-    for (int s = 0; s < params_.boundary_sweeps; ++s) {
-        boundary_sweep(L, 0);
-        boundary_sweep(L, 1);
-    }
+    boundary_sweeps(L, 0, params_.boundary_sweeps);
     residual(L, L.x, L.r);
     // Restrict: coarse I gathers fine 2I-1 (¼), 2I (¾), 2I+1 (¾), 2I+2 (¼) per axis, over 8.
     // Per coarse row, the 16 fine rows it reads and their weights are set up once (a fine row
@@ -805,10 +808,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
 #endif
         for (; i < i1; ++i) cell(i);
     });
-    for (int s = 0; s < params_.boundary_sweeps; ++s) {
-        boundary_sweep(L, 1);
-        boundary_sweep(L, 0);
-    }
+    boundary_sweeps(L, 1, params_.boundary_sweeps);
     post();
 }
 
