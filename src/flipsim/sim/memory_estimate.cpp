@@ -16,9 +16,9 @@ double grid_bytes_per_cell(const Scene& s) {
     double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
                       (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
-    // The volume correction's own multigrid (it takes MGPCG whatever the pressure solver) goes
-    // colour-split too: its link bits and kept natural arrays.
-    if (s.solver.volume_correction) per_cell += 10;
+    // The volume correction's own multigrid (it takes MGPCG whatever the pressure solver): full
+    // levels as the pressure's, colour-split too.
+    if (s.solver.volume_correction) per_cell += 50;
     if (s.solver.pressure_warm_start) per_cell += 8;
     return per_cell;
 }
@@ -74,7 +74,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // constrain step's copy of the velocity (12 B) and, if they move, the node SDF (4 B).
     // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all,
     // and 10 B more where the fine level is stored colour-split: its link bits and the natural
-    // arrays kept for the next build);
+    // arrays kept for the next build), and the volume correction keeps a second one;
     // the warm start keeps the last two pressures per cell.
     const double per_cell = grid_bytes_per_cell(s);
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour
