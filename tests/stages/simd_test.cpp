@@ -15,6 +15,7 @@
 #if FLIPSIM_HAVE_HWY
 #include "flipsim/simd/particle_kernels.h"
 #endif
+#include "flipsim/stages/density_correction.h"
 #include "flipsim/stages/extrapolate.h"
 #include "flipsim/stages/g2p.h"
 #include "flipsim/stages/labels.h"
@@ -420,4 +421,53 @@ TEST(Simd, ExtrapolationIsBitwiseTheScalarReference) {
     EXPECT_EQ(out_flag[19] + out_flag[21], 2);
     EXPECT_FALSE(simd::extrapolate_row(r, 5, 5, got));
 #endif
+}
+
+TEST(Simd, VolumeCorrectionAgreesWithTheScalarReference) {
+    if (!have_kernels()) GTEST_SKIP() << "built without the vectorized kernels (FLIPSIM_SIMD=OFF)";
+    SimdSwitch keep;
+    std::mt19937 rng(20261218);
+    const GridSpec g = test::grid(21, 17, 13, 0.05, {0.1, -0.2, 0.3});
+    // Liquid in the lower 10 rows at 8 particles a cell on average, random (so some cells are
+    // beyond the dead zone either way), with a clump of 12 more a cell inside: a displacement
+    // both deep (the clump) and at the surface (the volume source).
+    Particles start;
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    auto add = [&](Vec3d lo, Vec3d hi, size_t n) {
+        for (size_t q = 0; q < n; ++q) {
+            Vec3d x;
+            for (int a = 0; a < 3; ++a) x[a] = g.origin[a] + (lo[a] + (hi[a] - lo[a]) * u(rng)) * g.dx;
+            start.push_back(x, {0, 0, 0});
+        }
+    };
+    add({0, 0, 0}, {21, 10, 13}, 8 * 21 * 10 * 13);
+    add({6, 2, 4}, {12, 6, 9}, 12 * 6 * 4 * 5);
+    ParticleBins bins;
+    BinScratch bs;
+    bin_particles(start, g, bins, bs);
+    const FaceWeights weights = domain_face_weights(g);
+    DensityCorrectionParams prm;
+    prm.volume_error = 0.02 * 21 * 13 * g.dx * g.dx * g.dx;  // a fiftieth of a cell layer
+    DensityScratch scratch;
+    Particles ref = start;
+    set_simd_enabled(false);
+    const DensityCorrectionStats st = correct_particle_density(g, weights, prm, bins, scratch, ref);
+    ASSERT_GT(st.iterations, 0);
+    double moved = 0;
+    for (size_t q = 0; q < start.size(); ++q)
+        for (int c = 0; c < 3; ++c) moved = std::max(moved, std::abs(double(ref.channel(c)[q]) - double(start.channel(c)[q])));
+    EXPECT_GT(moved, 0.05 * g.dx);
+    for_each_target([&] {
+        for (const int threads : {1, 3}) {
+            ThreadLimit limit(threads);
+            Particles vec = start;
+            correct_particle_density(g, weights, prm, bins, scratch, vec);
+            double dx = 0;
+            for (size_t q = 0; q < start.size(); ++q)
+                for (int c = 0; c < 3; ++c) dx = std::max(dx, std::abs(double(ref.channel(c)[q]) - double(vec.channel(c)[q])));
+            // Displacements of a quarter cell at most, sampled in float against double: round-off
+            // of the positions (a wrong stencil would be off by a good part of `moved`).
+            EXPECT_LT(dx, 1e-6) << threads << " threads";
+        }
+    });
 }

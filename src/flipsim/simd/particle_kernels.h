@@ -41,6 +41,9 @@ inline void set_velocity(G2PArgs& a, const MacVelocity& vel, const GridSpec& g, 
 }
 /// Particles [begin, end).
 void g2p_advect(const G2PArgs& a, size_t begin, size_t end);
+/// I(vel) at the particles [begin, end) of a.x, a.y, a.z, sampled as G2P samples (only a.vel,
+/// a.origin, a.inv_dx and the positions are read): component c of particle q to out[c][q - begin].
+void sample_mac(const G2PArgs& a, size_t begin, size_t end, float* const out[3]);
 
 /// Σw and Σw·(p - x) over the particles of the ranges [spans[2s], spans[2s+1]) that lie within
 /// R of x, w = (1 - d²/R²)³: the level set's kernel sum (stages/level_set.h). Returns

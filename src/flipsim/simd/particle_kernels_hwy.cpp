@@ -279,6 +279,36 @@ void G2PAdvect(const G2PArgs& a, size_t begin, size_t end) {
     }
 }
 
+/// I(vel) at the particles [begin, end): the trilinear samples G2P takes, without the blend or
+/// a step. Written to out[c][q - begin].
+void SampleMac(const G2PArgs& a, size_t begin, size_t end, float* const out[3]) {
+    const DF d;
+    const size_t N = hn::Lanes(d);
+    const VF ox = hn::Set(d, a.origin[0]), oy = hn::Set(d, a.origin[1]), oz = hn::Set(d, a.origin[2]);
+    const VF inv = hn::Set(d, a.inv_dx);
+    auto one = [&](const float* x, const float* y, const float* z, float* u0, float* u1, float* u2) {
+        const V3 P{hn::Mul(hn::Sub(hn::LoadU(d, x), ox), inv), hn::Mul(hn::Sub(hn::LoadU(d, y), oy), inv),
+                   hn::Mul(hn::Sub(hn::LoadU(d, z), oz), inv)};
+        const V3 u = velocity(d, a, P);
+        hn::StoreU(u.x, d, u0);
+        hn::StoreU(u.y, d, u1);
+        hn::StoreU(u.z, d, u2);
+    };
+    size_t i = begin;
+    for (; i + N <= end; i += N)
+        one(a.x + i, a.y + i, a.z + i, out[0] + (i - begin), out[1] + (i - begin), out[2] + (i - begin));
+    if (i == end) return;
+    // The tail: a full vector padded with copies of its first particle.
+    constexpr size_t kMax = HWY_MAX_BYTES / sizeof(float);
+    HWY_ALIGN float buf[6][kMax];
+    const float* const src[3] = {a.x, a.y, a.z};
+    const size_t m = end - i;
+    for (int c = 0; c < 3; ++c)
+        for (size_t l = 0; l < N; ++l) buf[c][l] = src[c][i + (l < m ? l : 0)];
+    one(buf[0], buf[1], buf[2], buf[3], buf[4], buf[5]);
+    for (int c = 0; c < 3; ++c) std::copy(buf[3 + c], buf[3 + c] + m, out[c] + (i - begin));
+}
+
 void KernelSum(const float* px, const float* py, const float* pz, size_t count, const uint32_t* spans, int nspans,
                const double x[3], double R2, double inv_R2, double out[4]) {
     const DF d;
@@ -814,6 +844,7 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace flipsim::simd {
 HWY_EXPORT(G2PAdvect);
+HWY_EXPORT(SampleMac);
 HWY_EXPORT(KernelSum);
 HWY_EXPORT(P2GScatter);
 HWY_EXPORT(KernelSumsAt);
@@ -864,6 +895,9 @@ void cells_of(const float* x, const float* y, const float* z, size_t begin, size
 
 
 void g2p_advect(const G2PArgs& a, size_t begin, size_t end) { HWY_DYNAMIC_DISPATCH(G2PAdvect)(a, begin, end); }
+void sample_mac(const G2PArgs& a, size_t begin, size_t end, float* const out[3]) {
+    HWY_DYNAMIC_DISPATCH(SampleMac)(a, begin, end, out);
+}
 
 void kernel_sum(const float* px, const float* py, const float* pz, size_t count, const uint32_t* spans, int nspans,
                 const double x[3], double R2, double inv_R2, double out[4]) {

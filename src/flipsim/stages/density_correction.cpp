@@ -6,6 +6,10 @@
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/axis_pass.h"
 #include "flipsim/grid/sample.h"
+#include "flipsim/simd/simd.h"
+#if FLIPSIM_HAVE_HWY
+#include "flipsim/simd/particle_kernels.h"
+#endif
 #include "flipsim/stages/level_set.h"
 
 namespace flipsim {
@@ -134,11 +138,9 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         return std::max({c, lo ? *lo : 0.0f, hi ? *hi : 0.0f});
     });
     const float still = float(1e-4 * g.dx);
-    parallel_for_each(g.cell_count(), [&](size_t c) {
-      if (bins.count(c) == 0 || s.reach[c] < still) return;
-      for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) {
+    // Particle q moves by d, less its part into a solid nearby, at most dmax.
+    auto move = [&](uint32_t q, Vec3d d) {
         const Vec3d x = p.position(q);
-        Vec3d d = sample_velocity(s.disp, g, x);
         if (solids && solids->may_touch(x, x, 2 * g.dx) && solids->phi(x) < 2 * g.dx) {
             const Vec3d nrm = solids->normal(x, 0.05 * g.dx);
             const double dn = dot(d, nrm);
@@ -149,7 +151,36 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         p.x[q] += float(d.x);
         p.y[q] += float(d.y);
         p.z[q] += float(d.z);
-      }
+    };
+    auto moves = [&](size_t c) { return bins.count(c) > 0 && s.reach[c] >= still; };
+#if FLIPSIM_HAVE_HWY
+    if (simd_enabled()) {
+        // The displacements of each run of moving cells' particles (consecutive in the arrays)
+        // sampled as G2P samples, vectorized, then moved one by one.
+        simd::G2PArgs a;
+        simd::set_velocity(a, s.disp, g, 0.0);
+        a.x = p.x.data(); a.y = p.y.data(); a.z = p.z.data();
+        parallel_chunks(g.cell_count(), 512, [&](size_t c0, size_t c1) {
+            thread_local std::vector<float> buf;
+            for (size_t c = c0; c < c1;) {
+                if (!moves(c)) { ++c; continue; }
+                size_t e = c + 1;
+                while (e < c1 && moves(e)) ++e;
+                const uint32_t qb = bins.begin(c), qe = bins.end(e - 1), count = qe - qb;
+                if (buf.size() < 3 * size_t(count)) buf.resize(3 * size_t(count));
+                float* const out[3] = {buf.data(), buf.data() + count, buf.data() + 2 * size_t(count)};
+                simd::sample_mac(a, qb, qe, out);
+                for (uint32_t q = qb; q < qe; ++q)
+                    move(q, Vec3d(out[0][q - qb], out[1][q - qb], out[2][q - qb]));
+                c = e;
+            }
+        });
+        return st;
+    }
+#endif
+    parallel_for_each(g.cell_count(), [&](size_t c) {
+        if (!moves(c)) return;
+        for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) move(q, sample_velocity(s.disp, g, p.position(q)));
     }, 512);
     return st;
 }
