@@ -98,7 +98,7 @@ static void BM_Extrapolate(benchmark::State& st) {
     Binned b(sim);
     MacVelocity vel0, vel;
     FaceFlags valid0, valid;
-    Array3<uint8_t> scratch;
+    FaceFlags scratch;
     particles_to_grid(b.p, b.bins, sim.grid(), vel0, valid0);
     const int layers = sim.scene().solver.resolved_extrapolation_layers();
     for (auto _ : st) {

@@ -381,7 +381,7 @@ TEST(Simd, ExtrapolationIsBitwiseTheScalarReference) {
         }
         MacVelocity ref = vel0, vec;
         FaceFlags ref_valid = valid0, vec_valid;
-        Array3<uint8_t> scratch;
+        FaceFlags scratch;
         set_simd_enabled(false);
         extrapolate_velocity(c.layers, g, ref_valid, ref, scratch);
         size_t gained = 0;

@@ -22,7 +22,7 @@ struct Fixture {
     BinScratch scratch;
     MacVelocity vel;
     FaceFlags valid;
-    Array3<uint8_t> tmp;
+    FaceFlags tmp;
     Vec3d u0{1.0, -2.0, 0.5};
 
     Fixture() {
@@ -221,7 +221,7 @@ TEST(Transfer, LinearFirstLayerExtendsALinearFieldExactly) {
                     }
         }
         const FaceFlags before = valid;
-        Array3<uint8_t> tmp;
+        FaceFlags tmp;
         extrapolate_velocity(2, g, valid, vel, tmp, linear);
         double first = 0, second = 0;
         size_t n1 = 0;

@@ -13,7 +13,7 @@ namespace {
 double grid_bytes_per_cell(const Scene& s) {
     const bool obstacles = !s.obstacles.empty();
     const bool moving = any_moving(s.obstacles);
-    double per_cell = 24 + 4 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
+    double per_cell = 24 + 6 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
                       (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
     // The volume correction's own multigrid (it takes MGPCG whatever the pressure solver): full
@@ -64,8 +64,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // obstacles (12 B); APIC's nine affine channels (36 B).
     const double affine = s.solver.apic() ? 36 : 0;
     const double per_particle = 24 + affine + 12 + (s.solver.density_control ? 1 : 0) + (obstacles ? 12 : 0);
-    // Per cell: velocity and saved velocity (24 B), valid flags and extrapolation scratch (4 B),
-    // labels (1 B), level set, volume fraction and fill (12 B), bin offsets (4 B), the solid
+    // Per cell: velocity and saved velocity (24 B), valid flags and the extrapolation's
+    // snapshots of them (6 B), labels (1 B), level set, volume fraction and fill (12 B), bin
+    // offsets (4 B), the solid
     // grid (face fractions 12 B, solid velocities 12 B, open volume, centre SDF, near flag 9 B),
     // both Poisson systems' cell-to-unknown maps (8 B), the volume correction's labels,
     // density, error, zero level set, room, scratch, surface flags and displacement (33 B); the

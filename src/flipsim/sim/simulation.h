@@ -139,7 +139,8 @@ class Simulation {
     BinScratch bin_scratch_;
     MacVelocity vel_, vel_old_;
     FaceFlags valid_;
-    Array3<uint8_t> flag_scratch_, near_scratch_, near_tmp_;
+    FaceFlags flag_scratch_;  ///< the extrapolation's snapshots of the flags
+    Array3<uint8_t> near_scratch_, near_tmp_;
     MacVelocity constrain_scratch_;
     SolidStep solids_;
     SolidGrid solid_;

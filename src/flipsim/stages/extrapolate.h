@@ -16,8 +16,9 @@ namespace flipsim {
 /// extended exactly by one face. APIC uses it after the projection, so the particles just above
 /// the resolved surface see the liquid's gradient (a rotating ball keeps its angular momentum:
 /// the constant layer cost it 0.07 % a substep at 32^3).
+/// `scratch` holds each component's snapshot of the flags (the components run at once).
 void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVelocity& vel,
-                          Array3<uint8_t>& scratch, bool linear_first_layer = false);
+                          FaceFlags& scratch, bool linear_first_layer = false);
 
 /// Flags the faces whose velocity the projection determined: open faces next to a FLUID cell,
 /// and closed faces (which hold the solid velocity).
