@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/operators.h"
@@ -131,6 +132,81 @@ TEST(Project, ClosedFullContainerIsSolvable) {
     const ProjectStats st = project(p.labels, p.phi, p.weights, p.g, params(1e-8), s, p.vel);
     EXPECT_TRUE(st.converged);
     EXPECT_LE(max_fluid_divergence(p.vel, p.labels, p.g), 1e-5 * before);
+}
+
+TEST(Project, AirFreeRegionsArePinnedAtTheirLowestUnknown) {
+    // Random FLUID, AIR and SOLID cells and random closed faces make many regions, some without
+    // air; build_poisson must find exactly those a flood fill over the open faces finds, and
+    // pin each at its lowest unknown.
+    for (const unsigned seed : {1u, 2u, 3u, 4u}) {
+        std::mt19937 rng(seed);
+        std::uniform_real_distribution<double> u01(0.0, 1.0);
+        const GridSpec g = test::grid(13, 11, 9, 0.1);
+        const Index3 n = g.n;
+        CellLabels labels(n, kSolid);
+        Array3<float> phi(n, -1.0f);
+        // Along x, runs of FLUID of 1 to 8 cells between gaps of SOLID (1 to 3), so runs in
+        // rows beside each other overlap in every way; a few AIR cells.
+        std::uniform_int_distribution<int> run(1, 8), gap(1, 2 + int(seed % 2));
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = int(u01(rng) * 3); i < n.x;) {
+                    for (int e = std::min(n.x, i + run(rng)); i < e; ++i)
+                        labels(i, j, k) = u01(rng) < 0.004 ? kAir : kFluid;
+                    i += gap(rng);
+                }
+        FaceWeights w = domain_face_weights(g);
+        for (int a = 0; a < 3; ++a)
+            for (float& f : w[a].span())
+                if (f > 0 && u01(rng) < 0.3) f = 0.0f;
+        PoissonSystem A;
+        build_poisson(labels, phi, w, PoissonOptions{}, A);
+        // The reference: regions of FLUID cells joined by open faces; a region has air when one
+        // of its cells has an open face to an AIR cell or the domain's side, or none to a FLUID
+        // or AIR cell (it is decoupled).
+        std::vector<int32_t> region(A.size(), -1);
+        std::vector<uint8_t> has_air;
+        std::vector<int32_t> lowest;
+        for (size_t s0 = 0; s0 < A.size(); ++s0) {
+            if (region[s0] >= 0) continue;
+            const int32_t id = int32_t(lowest.size());
+            lowest.push_back(int32_t(s0));
+            has_air.push_back(0);
+            std::vector<size_t> todo{s0};
+            region[s0] = id;
+            while (!todo.empty()) {
+                const size_t uu = todo.back();
+                todo.pop_back();
+                const auto [i, j, k] = unflat_index(n, A.cell_of_unknown[uu]);
+                bool open = false;
+                for (int a = 0; a < 3; ++a)
+                    for (const int side : {0, 1}) {
+                        Index3 f{i, j, k}, c{i, j, k};
+                        f[a] += side;
+                        c[a] += side ? 1 : -1;
+                        if (w[a](f.x, f.y, f.z) <= 0) continue;
+                        const bool outside = c[a] < 0 || c[a] >= n[a];
+                        if (outside || labels(c.x, c.y, c.z) == kAir) { has_air[size_t(id)] = 1; open = true; continue; }
+                        if (labels(c.x, c.y, c.z) != kFluid) continue;  // a SOLID-labelled cell couples nothing
+                        open = true;
+                        const int32_t v = A.unknown_of_cell[flat_index(n, c.x, c.y, c.z)];
+                        if (region[size_t(v)] < 0) { region[size_t(v)] = id; todo.push_back(size_t(v)); }
+                    }
+                if (!open) has_air[size_t(id)] = 1;
+            }
+        }
+        size_t pinned = 0, free_regions = 0;
+        for (size_t r = 0; r < lowest.size(); ++r) free_regions += !has_air[r];
+        for (size_t uu = 0; uu < A.size(); ++uu) {
+            const int32_t r = region[uu];
+            ASSERT_EQ(A.neumann_region[uu], has_air[size_t(r)] ? -1 : lowest[size_t(r)]) << "seed " << seed << ", unknown " << uu;
+            pinned += A.neumann_region[uu] == int32_t(uu);
+        }
+        std::printf("seed %u: %zu unknowns, %zu regions, %zu without air\n", seed, A.size(), lowest.size(), free_regions);
+        EXPECT_EQ(pinned, free_regions);
+        EXPECT_GE(free_regions, 2u) << "seed " << seed;  // the case is a test of the search
+        EXPECT_GE(lowest.size() - free_regions, 10u) << "seed " << seed;
+    }
 }
 
 TEST(Project, PressureIsBitwiseTheSameForAnyThreadCount) {

@@ -1,7 +1,6 @@
 #include "flipsim/pressure/poisson.h"
 
 #include <algorithm>
-#include <numeric>
 
 #include "flipsim/core/parallel.h"
 
@@ -148,16 +147,23 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
     // Regions with no air cell are singular (pure Neumann). Pin each one's lowest unknown to
     // p = 0 and decouple it; poisson_rhs removes the region's mean so the system is compatible.
     // The union-find runs serially in unknown order, so the choice is deterministic.
+    // Unknowns coupled along x are consecutive: each run of them starts as one set, its first
+    // unknown the parent of all. Along y and z, a coupling whose x-predecessor pair is coupled
+    // the same way joins sets already joined, so only the first of each run of them is tried.
     std::vector<int32_t>& parent = A.build_parent;
     parent.resize(m);
-    std::iota(parent.begin(), parent.end(), 0);
-    for (size_t u = 0; u < m; ++u)
-        for (int a = 0; a < 3; ++a) {
-            const int32_t v = A.nbr_plus[a][u];
+    const int32_t* xminus = A.nbr_minus[0].data();
+    for (size_t u = 0; u < m; ++u) parent[u] = u > 0 && xminus[u] == int32_t(u - 1) ? parent[u - 1] : int32_t(u);
+    for (int a = 1; a < 3; ++a) {
+        const int32_t* plus_nb = A.nbr_plus[a].data();
+        for (size_t u = 0; u < m; ++u) {
+            const int32_t v = plus_nb[u];
             if (v < 0) continue;
+            if (u > 0 && xminus[u] == int32_t(u - 1) && plus_nb[u - 1] == v - 1 && xminus[v] == v - 1) continue;
             const int ru = find_root(parent, int32_t(u)), rv = find_root(parent, v);
             if (ru != rv) parent[size_t(std::max(ru, rv))] = std::min(ru, rv);
         }
+    }
     // Unions always point the larger index at the smaller, so parent[u] <= u: one pass in
     // increasing order leaves every entry pointing at its root.
     for (size_t u = 0; u < m; ++u) parent[u] = parent[size_t(parent[u])];
