@@ -24,7 +24,8 @@
 namespace flipsim {
 
 namespace detail {
-/// chunk(c) for every c in [0, chunks) on the ThreadLimit's number of std::threads.
+/// chunk(c) for every c in [0, chunks) on the ThreadLimit's number of std::threads (a nested
+/// call, from inside a chunk, starts its own).
 void run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& chunk);
 }  // namespace detail
 

@@ -159,6 +159,8 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
         for (size_t u = 0; u < m; ++u) {
             const int32_t v = plus_nb[u];
             if (v < 0) continue;
+            // v > u (a +y or +z neighbour comes later in cell order), so v - 1 >= 0 and -1 (no
+            // neighbour) never matches it.
             if (u > 0 && xminus[u] == int32_t(u - 1) && plus_nb[u - 1] == v - 1 && xminus[v] == v - 1) continue;
             const int ru = find_root(parent, int32_t(u)), rv = find_root(parent, v);
             if (ru != rv) parent[size_t(std::max(ru, rv))] = std::min(ru, rv);

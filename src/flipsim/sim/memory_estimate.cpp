@@ -66,13 +66,13 @@ MemoryEstimate estimate_memory(const Scene& s) {
     const double per_particle = 24 + affine + 12 + (s.solver.density_control ? 1 : 0) + (obstacles ? 12 : 0);
     // Per cell: velocity and saved velocity (24 B), valid flags and the extrapolation's
     // snapshots of them (6 B), labels (1 B), level set, volume fraction and fill (12 B), bin
-    // offsets (4 B), the solid
-    // grid (face fractions 12 B, solid velocities 12 B, open volume, centre SDF, near flag 9 B),
-    // both Poisson systems' cell-to-unknown maps (8 B), the volume correction's labels,
-    // density, error, zero level set, room, scratch, surface flags and displacement (33 B); the
-    // tracked surface and its advection output (8 B), pressure and wet labels and the ballistic
-    // faces' scratch (4 B); density control's per-cell counts (12 B); with obstacles the
-    // constrain step's copy of the velocity (12 B) and, if they move, the node SDF (4 B).
+    // offsets (4 B), the solid grid (face fractions 12 B, solid velocities 12 B, open volume,
+    // centre SDF, near flag 9 B), both Poisson systems' cell-to-unknown maps (8 B), the volume
+    // correction's labels, density, error, zero level set, room, scratch, surface flags and
+    // displacement (33 B); the tracked surface and its advection output (8 B), pressure and
+    // wet labels and the ballistic faces' scratch (4 B); density control's per-cell counts
+    // (12 B); with obstacles the constrain step's copy of the velocity (12 B) and, if they
+    // move, the node SDF (4 B).
     // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all,
     // and 10 B more where the fine level is stored colour-split: its link bits and the natural
     // arrays kept for the next build), and the volume correction keeps a second one;

@@ -36,10 +36,6 @@ uint64_t word(const uint8_t* q) {
     return w;
 }
 
-}  // namespace
-
-namespace {
-
 /// Per row of one component: where the next layer's candidates may lie (the valid span before
 /// the first layer, then the span of the faces the last layer gained: a face that is still not
 /// valid after a layer has no neighbour that was valid before it), and the same for the layer
