@@ -288,8 +288,10 @@ void rb_sweeps(MultigridLevel& L, int first, int sweeps, bool from_zero) {
 
 /// Boundary lists this short take less time than handing them to the threads; longer ones go
 /// in chunks of this size (the 64³ splash's level 0 has 12k cells a colour: run on one thread,
-/// the sweeps cost more than the iterations they save).
-constexpr size_t kSerialBoundary = 2048;
+/// the sweeps cost more than the iterations they save). Chunks of 1024 rather than 2048 keep
+/// both threads busier on the short lists of the coarser levels: `BM_VCycle/64` 1.18–1.20 →
+/// 1.07–1.08 ms, `BM_MgpcgSolve/64` 15.2–15.5 → 13.2–13.3 ms (512: no better).
+constexpr size_t kSerialBoundary = 1024;
 
 /// One Gauss-Seidel half sweep of colour `color` over the level's boundary band only (the
 /// boundary smoothing of McAdams et al. 2010). Its cells read only the other colour, so they
