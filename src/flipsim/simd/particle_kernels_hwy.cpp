@@ -173,15 +173,21 @@ HWY_INLINE V3 velocity(DF d, const G2PArgs& a, const V3& P) {
             trilinear(d, a.vel[2].data, corners(di, a.vel[2], 2, s))};
 }
 
+/// World positions in grid units, where G2P samples.
+HWY_INLINE V3 grid_units(DF d, const G2PArgs& a, VF px, VF py, VF pz) {
+    const VF inv = hn::Set(d, a.inv_dx);
+    return {hn::Mul(hn::Sub(px, hn::Set(d, a.origin[0])), inv), hn::Mul(hn::Sub(py, hn::Set(d, a.origin[1])), inv),
+            hn::Mul(hn::Sub(pz, hn::Set(d, a.origin[2])), inv)};
+}
+
 /// G2P and advection of one vector of particles at ptr offset i of the given channels.
 HWY_INLINE void g2p_vector(DF d, const G2PArgs& a, float* x, float* y, float* z, float* vx, float* vy,
                            float* vz, float* sx, float* sy, float* sz, float* const* aff) {
     const DI di;
-    const VF ox = hn::Set(d, a.origin[0]), oy = hn::Set(d, a.origin[1]), oz = hn::Set(d, a.origin[2]);
     const VF inv = hn::Set(d, a.inv_dx);
     const VF px = hn::LoadU(d, x), py = hn::LoadU(d, y), pz = hn::LoadU(d, z);
     // Positions in grid units for the sampling; the step itself is taken in world units.
-    const V3 P{hn::Mul(hn::Sub(px, ox), inv), hn::Mul(hn::Sub(py, oy), inv), hn::Mul(hn::Sub(pz, oz), inv)};
+    const V3 P = grid_units(d, a, px, py, pz);
     const Stencils s = stencils(d, a, P.x, P.y, P.z);
     VF un[3], v[3];
     const VF vp[3] = {hn::LoadU(d, vx), hn::LoadU(d, vy), hn::LoadU(d, vz)};
@@ -284,12 +290,8 @@ void G2PAdvect(const G2PArgs& a, size_t begin, size_t end) {
 void SampleMac(const G2PArgs& a, size_t begin, size_t end, float* const out[3]) {
     const DF d;
     const size_t N = hn::Lanes(d);
-    const VF ox = hn::Set(d, a.origin[0]), oy = hn::Set(d, a.origin[1]), oz = hn::Set(d, a.origin[2]);
-    const VF inv = hn::Set(d, a.inv_dx);
     auto one = [&](const float* x, const float* y, const float* z, float* u0, float* u1, float* u2) {
-        const V3 P{hn::Mul(hn::Sub(hn::LoadU(d, x), ox), inv), hn::Mul(hn::Sub(hn::LoadU(d, y), oy), inv),
-                   hn::Mul(hn::Sub(hn::LoadU(d, z), oz), inv)};
-        const V3 u = velocity(d, a, P);
+        const V3 u = velocity(d, a, grid_units(d, a, hn::LoadU(d, x), hn::LoadU(d, y), hn::LoadU(d, z)));
         hn::StoreU(u.x, d, u0);
         hn::StoreU(u.y, d, u1);
         hn::StoreU(u.z, d, u2);
