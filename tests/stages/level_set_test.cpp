@@ -47,6 +47,22 @@ bool face_neighbour_differs(const CellLabels& labels, int i, int j, int k) {
     }
     return false;
 }
+
+/// liquid_face_band_row on every row of `labels` against face_neighbour_differs; adds the cells
+/// in the band to `in_band`.
+void check_face_band_rows(const CellLabels& labels, size_t& in_band) {
+    const Index3 n = labels.size();
+    std::vector<uint8_t> band(size_t(n.x));
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j) {
+            liquid_face_band_row(labels, j, k, band.data());
+            for (int i = 0; i < n.x; ++i) {
+                ASSERT_EQ(bool(band[size_t(i)]), face_neighbour_differs(labels, i, j, k))
+                    << n.x << "x" << n.y << "x" << n.z << ": " << i << " " << j << " " << k;
+                in_band += band[size_t(i)];
+            }
+        }
+}
 }  // namespace
 
 TEST(LevelSet, SlabSurfaceSitsAtTheSlabFace) {
@@ -119,18 +135,13 @@ TEST(LevelSet, RowWiseSurfaceBandMatchesTheCellTest) {
 
     // The face band: a face neighbour differs in being FLUID; it lies inside the full band.
     size_t in_face_band = 0;
+    ASSERT_NO_FATAL_FAILURE(check_face_band_rows(labels, in_face_band));
     for (int k = 0; k < n.z; ++k)
-        for (int j = 0; j < n.y; ++j) {
-            liquid_face_band_row(labels, j, k, band.data());
-            for (int i = 0; i < n.x; ++i) {
-                const bool diff = face_neighbour_differs(labels, i, j, k);
-                ASSERT_EQ(bool(band[size_t(i)]), diff) << i << " " << j << " " << k;
-                if (diff) {
-                    EXPECT_TRUE(at_liquid_surface(labels, i, j, k));
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i)
+                if (face_neighbour_differs(labels, i, j, k)) {
+                    EXPECT_TRUE(at_liquid_surface(labels, i, j, k)) << i << " " << j << " " << k;
                 }
-                in_face_band += band[size_t(i)];
-            }
-        }
     EXPECT_GT(in_face_band, 0u);
     EXPECT_LT(in_face_band, in_band);
 }
@@ -146,17 +157,8 @@ TEST(LevelSet, FaceBandRowMatchesTheCellTestOnShortRows) {
                     const double r = hash_uniform(12, flat_index(n, i, j, k), uint64_t(n.x));
                     labels(i, j, k) = r < 0.45 ? kFluid : (r > 0.9 ? kSolid : kAir);
                 }
-        std::vector<uint8_t> band(size_t(n.x));
         size_t in_band = 0;
-        for (int k = 0; k < n.z; ++k)
-            for (int j = 0; j < n.y; ++j) {
-                liquid_face_band_row(labels, j, k, band.data());
-                for (int i = 0; i < n.x; ++i) {
-                    const bool diff = face_neighbour_differs(labels, i, j, k);
-                    ASSERT_EQ(bool(band[size_t(i)]), diff) << n.x << "x" << n.y << "x" << n.z << ": " << i << " " << j << " " << k;
-                    in_band += diff;
-                }
-            }
+        ASSERT_NO_FATAL_FAILURE(check_face_band_rows(labels, in_band));
         EXPECT_GT(in_band, 0u);
     }
 }
