@@ -2,6 +2,7 @@ find_package(GTest 1.12 REQUIRED CONFIG)
 include(GoogleTest)
 
 add_executable(flipsim_tests
+  core/parallel_test.cpp
   grid/grid_test.cpp
   geometry/geometry_test.cpp
   stages/transfer_test.cpp

@@ -8,6 +8,11 @@
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 
 #include "flipsim/core/error.h"
 
@@ -58,6 +63,185 @@ void detail::run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& c
     for (std::thread& t : pool) t.join();
     if (failure) std::rethrow_exception(failure);
 }
+
+// ---- Teams (with_team) ------------------------------------------------------------------
+//
+// A phase is published by the leader as one atomic word, the phase number above the bits of the
+// parts claimed so far; every member claims parts by compare-and-swap on that word, its own
+// part first, and then any part still unclaimed. A part is only ever run by the member whose
+// swap claimed it, and the leader waits only for parts that are claimed or that it claims
+// itself, so no one waits for a member that has not arrived (TBB promises no thread will).
+// The phase's loop is read from relaxed atomics after the word: a member that reads them late,
+// after the leader has moved on, fails its swap (the word's phase differs) and reads again.
+
+namespace detail {
+
+namespace {
+thread_local Team* led_team = nullptr;  // the team this thread leads, outside its phases
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+    _mm_pause();
+#endif
+}
+
+/// The members a team may have: the threads TBB would use here (the arena and --threads).
+int team_members() {
+#if FLIPSIM_TSAN
+    int threads = tsan_threads.load();
+    if (threads <= 0) threads = default_thread_count();
+    return std::max(threads, 2);  // as run_chunks_tsan: even one core checks the parts
+#else
+    const int arena = tbb::this_task_arena::max_concurrency();
+    const int limit = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+    return std::max(1, std::min(arena, limit));
+#endif
+}
+}  // namespace
+
+class Team {
+  public:
+    static constexpr int kMaxMembers = 32;  // one claim bit per member in the phase word
+
+    explicit Team(int members) : members_(std::min(members, kMaxMembers)) {}
+    int members() const { return members_; }
+
+    void phase(size_t chunks, ChunkRange range) {
+        ++phase_;
+        chunks_.store(chunks, std::memory_order_relaxed);
+        run_.store(range.run, std::memory_order_relaxed);
+        ctx_.store(range.ctx, std::memory_order_relaxed);
+        done_.store(0, std::memory_order_relaxed);
+        word_.store(uint64_t(phase_) << 32, std::memory_order_release);
+        // The leader runs its parts with no team of its own: a loop nested in a chunk is a TBB loop.
+        led_team = nullptr;
+        run_parts(phase_, 0);
+        led_team = this;
+        const uint32_t parts = uint32_t(std::min<size_t>(chunks, size_t(members_)));
+        while (done_.load(std::memory_order_acquire) != parts) cpu_relax();
+        if (failed_.load(std::memory_order_acquire)) {
+            std::exception_ptr e;
+            {
+                std::lock_guard<std::mutex> lock(failure_mutex_);
+                e = failure_;
+                failure_ = nullptr;
+            }
+            failed_.store(false, std::memory_order_relaxed);
+            std::rethrow_exception(e);
+        }
+    }
+
+    /// A helper: joins each phase from the one it finds until the leader stops the team.
+    void help(int member) {
+        uint32_t seen = 0;
+        for (;;) {
+            uint32_t ph;
+            for (int spins = 0; (ph = uint32_t(word_.load(std::memory_order_acquire) >> 32)) == seen; ++spins) {
+                if (stop_.load(std::memory_order_acquire)) return;
+                // Short waits spin (the leader's serial steps between phases last microseconds);
+                // long ones give the core to any other thread that wants it.
+                if (spins < 4096) cpu_relax();
+                else std::this_thread::yield();
+            }
+            seen = ph;
+            run_parts(ph, member);
+        }
+    }
+
+    void stop() { stop_.store(true, std::memory_order_release); }
+
+  private:
+    /// Claims and runs parts of phase `ph` until none is left unclaimed (or the phase is over).
+    void run_parts(uint32_t ph, int member) {
+        uint64_t word = word_.load(std::memory_order_acquire);
+        for (;;) {
+            if (uint32_t(word >> 32) != ph) return;
+            const size_t chunks = chunks_.load(std::memory_order_relaxed);
+            const auto run = run_.load(std::memory_order_relaxed);
+            const void* ctx = ctx_.load(std::memory_order_relaxed);
+            const uint32_t parts = uint32_t(std::min<size_t>(chunks, size_t(members_)));
+            const uint32_t claimed = uint32_t(word);
+            // This member's part, else the first unclaimed one after it.
+            uint32_t q = parts;
+            for (uint32_t t = 0; t < parts; ++t) {
+                const uint32_t c = (uint32_t(member) + t) % parts;
+                if (!(claimed & (1u << c))) {
+                    q = c;
+                    break;
+                }
+            }
+            if (q == parts) return;
+            if (!word_.compare_exchange_weak(word, word | (uint64_t(1) << q), std::memory_order_acq_rel,
+                                             std::memory_order_acquire))
+                continue;  // word reloaded: another claim, or the next phase
+            try {
+                run(ctx, size_t(q) * chunks / parts, size_t(q + 1) * chunks / parts);
+            } catch (...) {
+                std::lock_guard<std::mutex> lock(failure_mutex_);
+                if (!failure_) failure_ = std::current_exception();
+                failed_.store(true, std::memory_order_release);
+            }
+            done_.fetch_add(1, std::memory_order_release);
+            word = word_.load(std::memory_order_acquire);
+        }
+    }
+
+    const int members_;
+    uint32_t phase_ = 0;  // the leader's
+    alignas(64) std::atomic<uint64_t> word_{0};
+    alignas(64) std::atomic<uint32_t> done_{0};
+    alignas(64) std::atomic<size_t> chunks_{0};
+    std::atomic<void (*)(const void*, size_t, size_t)> run_{nullptr};
+    std::atomic<const void*> ctx_{nullptr};
+    std::atomic<bool> stop_{false};
+    std::atomic<bool> failed_{false};
+    std::mutex failure_mutex_;
+    std::exception_ptr failure_;
+};
+
+Team* current_team() { return led_team; }
+
+void team_phase(Team& team, size_t chunks, ChunkRange range) { team.phase(chunks, range); }
+
+void run_team_region(const void* ctx, void (*body)(const void*)) {
+    const int members = team_members();
+    if (led_team || members < 2) {  // already leading one, or no thread to share with
+        body(ctx);
+        return;
+    }
+    Team team(members);
+    // The helpers are tasks (std::threads under TSan, which does not see TBB's hand-offs); one
+    // that starts only after the region has ended finds the team stopped and returns.
+#if FLIPSIM_TSAN
+    std::vector<std::thread> helpers;
+    for (int m = 1; m < team.members(); ++m) helpers.emplace_back([&team, m] { team.help(m); });
+#else
+    tbb::task_group helpers;
+    for (int m = 1; m < team.members(); ++m) helpers.run([&team, m] { team.help(m); });
+#endif
+    struct Finish {  // also when body() throws: the helpers reference the team
+        Team& team;
+#if FLIPSIM_TSAN
+        std::vector<std::thread>& helpers;
+        ~Finish() {
+            led_team = nullptr;
+            team.stop();
+            for (std::thread& t : helpers) t.join();
+        }
+#else
+        tbb::task_group& helpers;
+        ~Finish() {
+            led_team = nullptr;
+            team.stop();
+            helpers.wait();
+        }
+#endif
+    } finish{team, helpers};
+    led_team = &team;
+    body(ctx);
+}
+
+}  // namespace detail
 
 int default_thread_count() { return tbb::info::default_concurrency(); }
 

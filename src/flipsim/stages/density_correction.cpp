@@ -106,16 +106,19 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     if (s.zero_phi.size() != g.n) s.zero_phi.resize(g.n, 0.0f);
     PoissonOptions opt;
     opt.ghost_fluid = false;  // p = 0 at air centres is enough for a correction
-    build_poisson(s.labels, s.zero_phi, weights, opt, s.system);
-    const size_t m = s.system.size();
-    s.rhs.resize(m);
-    for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[s.system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
-    make_compatible(s.system, s.rhs);
-    s.lambda.resize(m);
-    // The pressure's multigrid-preconditioned CG where it applies (every region touches air).
-    const SolveResult r = multigrid_applicable(s.system)
-                              ? solve_mgpcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg, s.multigrid)
-                              : solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg);
+    SolveResult r;
+    with_team([&] {  // short loops one after another, as the pressure's (project.cpp)
+        build_poisson(s.labels, s.zero_phi, weights, opt, s.system);
+        const size_t m = s.system.size();
+        s.rhs.resize(m);
+        for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[s.system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
+        make_compatible(s.system, s.rhs);
+        s.lambda.resize(m);
+        // The pressure's multigrid-preconditioned CG where it applies (every region touches air).
+        r = multigrid_applicable(s.system)
+                ? solve_mgpcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg, s.multigrid)
+                : solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg);
+    });
     st.iterations = r.iterations;
     if (r.iterations == 0) return st;
     // d = -∇λ on faces (closed faces stay 0); subtract_pressure_gradient does exactly that.

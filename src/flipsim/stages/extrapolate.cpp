@@ -204,14 +204,14 @@ void extrapolate_velocity(int layers, const GridSpec& g, FaceFlags& valid, MacVe
 #if FLIPSIM_HAVE_HWY
     vectorized = simd_enabled();
 #endif
-    // The components are independent: three tasks at once, each with its own parallel loops
-    // over rows. A layer's loops are short (at 64³ a call is some 30 of about 70 µs), and one
-    // component at a time they mostly waited for each other: the call took as long on 2
-    // threads as on 1.
-    parallel_for_each(3, [&](size_t a) {
-        const int c = int(a);
-        extrapolate_component(c, layers, g, valid[c], vel[c], old[c], spans[a], vectorized, linear_first_layer);
-    }, 1);
+    // A layer's loops are short (at 64³ a call is some 90 of 10–70 µs): as TBB loops one
+    // component at a time they mostly waited for each other (2.17 ms on 2 threads, 2.29 on 1).
+    // The components as three concurrent tasks took 1.63 ms; one team for the whole call
+    // (with_team), its loops one after another, 1.15–1.16 against those tasks' 1.20 ms.
+    with_team([&] {
+        for (int c = 0; c < 3; ++c)
+            extrapolate_component(c, layers, g, valid[c], vel[c], old[c], spans[size_t(c)], vectorized, linear_first_layer);
+    });
 }
 
 void mark_fluid_faces(const CellLabels& labels, const FaceWeights& weights, const GridSpec& g,

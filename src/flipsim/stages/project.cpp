@@ -8,10 +8,27 @@
 
 namespace flipsim {
 
+namespace {
+ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_phi,
+                          const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
+                          ProjectScratch& s, MacVelocity& vel, const MacVelocity* solid_velocity);
+}  // namespace
+
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
                      ProjectScratch& s, MacVelocity& vel,
                      const MacVelocity* solid_velocity) {
+    // The build, the solve and the update are a few hundred short loops, one after another:
+    // one team for all of them (with_team, core/parallel.h).
+    ProjectStats st;
+    with_team([&] { st = project_body(labels, liquid_phi, weights, g, prm, s, vel, solid_velocity); });
+    return st;
+}
+
+namespace {
+ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_phi,
+                          const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
+                          ProjectScratch& s, MacVelocity& vel, const MacVelocity* solid_velocity) {
     PoissonOptions po = prm.poisson;
     po.dx = g.dx;
     build_poisson(labels, liquid_phi, weights, po, s.system);
@@ -58,6 +75,7 @@ ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
     st.unknowns = s.system.size();
     return st;
 }
+}  // namespace
 
 double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, const GridSpec& g,
                             const FaceWeights* weights, const MacVelocity* solid) {
