@@ -44,7 +44,12 @@ for step in "${STEPS[@]}"; do
         cmake --build build-tsan --parallel "$JOBS"
         # Every test that runs a stage at several thread counts, and the stage tests; the whole
         # core suite takes about 12 minutes under TSan (FLIPSIM_TSAN_FILTER='*' runs it).
-        build-tsan/tests/flipsim_tests --gtest_brief=1 --gtest_filter="${FLIPSIM_TSAN_FILTER:-$TSAN_TESTS}"
+        # Without address randomization (setarch -R): TSan's shadow mapping now and then
+        # collides with a randomized mapping on kernels with many random bits, and the binary
+        # dies with a SEGV before main (seen once in four starts on the development VM).
+        NORAND=()
+        setarch "$(uname -m)" -R true 2>/dev/null && NORAND=(setarch "$(uname -m)" -R)
+        "${NORAND[@]}" build-tsan/tests/flipsim_tests --gtest_brief=1 --gtest_filter="${FLIPSIM_TSAN_FILTER:-$TSAN_TESTS}"
         ;;
     *) echo "usage: scripts/sanitizers.sh [asan|fuzz|tsan|configure-asan ...]" >&2; exit 2 ;;
     esac
