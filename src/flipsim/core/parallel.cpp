@@ -97,6 +97,18 @@ int team_members() {
     return std::max(1, std::min(arena, limit));
 #endif
 }
+#if !FLIPSIM_TSAN
+/// The arena a team of `members` runs its helpers in: one slot for the leader, who only starts
+/// and waits for them there, and members - 1 for workers. Made once per size, kept to the end.
+tbb::task_arena& team_arena(int members) {
+    static std::mutex mutex;
+    static tbb::task_arena* arenas[33] = {};
+    std::lock_guard<std::mutex> lock(mutex);
+    tbb::task_arena*& a = arenas[std::clamp(members, 1, 32)];
+    if (!a) a = new tbb::task_arena(members, 1);
+    return *a;
+}
+#endif
 }  // namespace
 
 class Team {
@@ -118,7 +130,12 @@ class Team {
         run_parts(phase_, 0);
         led_team = this;
         const uint32_t parts = uint32_t(std::min<size_t>(chunks, size_t(members_)));
-        while (done_.load(std::memory_order_acquire) != parts) cpu_relax();
+        // A member that claimed a part may have lost its core (to the output thread, say):
+        // after a short spin, let it have this one.
+        for (int spins = 0; done_.load(std::memory_order_acquire) != parts; ++spins) {
+            if (spins < 4096) cpu_relax();
+            else std::this_thread::yield();
+        }
         if (failed_.load(std::memory_order_acquire)) {
             std::exception_ptr e;
             {
@@ -216,8 +233,14 @@ void run_team_region(const void* ctx, void (*body)(const void*)) {
     std::vector<std::thread> helpers;
     for (int m = 1; m < team.members(); ++m) helpers.emplace_back([&team, m] { team.help(m); });
 #else
+    // In an arena of their own, which only TBB's workers join: in the default arena a thread
+    // waiting in a loop of its own (the output thread's) would take a helper task and be stuck
+    // helping until the region ends.
+    tbb::task_arena& arena = team_arena(team.members());
     tbb::task_group helpers;
-    for (int m = 1; m < team.members(); ++m) helpers.run([&team, m] { team.help(m); });
+    arena.execute([&] {
+        for (int m = 1; m < team.members(); ++m) helpers.run([&team, m] { team.help(m); });
+    });
 #endif
     struct Finish {  // also when body() throws: the helpers reference the team
         Team& team;
@@ -229,14 +252,20 @@ void run_team_region(const void* ctx, void (*body)(const void*)) {
             for (std::thread& t : helpers) t.join();
         }
 #else
+        tbb::task_arena& arena;
         tbb::task_group& helpers;
         ~Finish() {
             led_team = nullptr;
             team.stop();
-            helpers.wait();
+            arena.execute([this] { helpers.wait(); });  // runs any helper not yet started: it returns at once
         }
 #endif
-    } finish{team, helpers};
+    }
+#if FLIPSIM_TSAN
+    finish{team, helpers};
+#else
+    finish{team, arena, helpers};
+#endif
     led_team = &team;
     body(ctx);
 }
