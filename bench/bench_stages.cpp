@@ -154,6 +154,20 @@ static void BM_VCycle(benchmark::State& st) {
 }
 BENCHMARK(BM_VCycle)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
+// As the pressure stage runs it: inside one team region (with_team), whose phases replace the
+// TBB loops' fork-joins.
+static void BM_VCycleInTeam(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    const PoissonSystem& A = sim.projection().system;
+    MultigridPreconditioner mg;
+    mg.build(A);
+    std::vector<double> r(A.size(), 1.0), z(A.size());
+    with_team([&] {
+        for (auto _ : st) mg.apply(A, r, z);
+    });
+}
+BENCHMARK(BM_VCycleInTeam)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
+
 static void BM_MultigridBuild(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
     const PoissonSystem& A = sim.projection().system;
@@ -186,6 +200,21 @@ static void BM_MgpcgSolve(benchmark::State& st) {
     st.counters["iterations"] = its;
 }
 BENCHMARK(BM_MgpcgSolve)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
+
+static void BM_MgpcgSolveInTeam(benchmark::State& st) {
+    Simulation& sim = state(int(st.range(0)));
+    const PoissonSystem& A = sim.projection().system;
+    const std::vector<double>& b = sim.projection().rhs;
+    std::vector<double> x(A.size());
+    PcgScratch sc;
+    MultigridPreconditioner mg;
+    int its = 0;
+    with_team([&] {
+        for (auto _ : st) its = solve_mgpcg(A, b, x, 1e-6, 1000, sc, mg).iterations;
+    });
+    st.counters["iterations"] = its;
+}
+BENCHMARK(BM_MgpcgSolveInTeam)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 static void BM_Substep(benchmark::State& st) {
     Simulation& sim = state(int(st.range(0)));
