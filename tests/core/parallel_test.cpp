@@ -4,6 +4,8 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 #include <stdexcept>
@@ -117,6 +119,36 @@ TEST(Team, FinishesWhenNoHelperComes) {
     // Milliseconds of work: a leader that waited for its helper would wait out the 5 s.
     EXPECT_LT(region_s, 2.5);
     EXPECT_EQ(bits(sum), bits(reference));
+}
+
+TEST(Team, ALoopNestedInAChunkFinishesWithTheRightResult) {
+    // A chunk's own loop is a TBB loop, and its wait may run other tasks: never a team's helper,
+    // which would wait there for phases that only the leader can publish. A hang fails the test
+    // after 30 s rather than at ctest's timeout.
+    std::atomic<bool> done{false};
+    std::thread watchdog([&] {
+        for (int i = 0; i < 600 && !done.load(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        if (!done.load()) {
+            std::fprintf(stderr, "Team.ALoopNestedInAChunkFinishesWithTheRightResult: hung\n");
+            std::abort();
+        }
+    });
+    std::vector<double> v(20000);
+    for (size_t i = 0; i < v.size(); ++i) v[i] = 1.0 / double(i + 1);
+    const double reference = chunked_sum(v);
+    for (int threads : {2, 3, 5}) {
+        ThreadLimit limit(threads);
+        tbb::task_arena arena(threads);
+        arena.execute([&] { with_team([&] {
+            for (int rep = 0; rep < 100; ++rep) {
+                std::vector<double> sums(8, 0.0);
+                parallel_chunks(sums.size(), 1, [&](size_t b, size_t) { sums[b] = chunked_sum(v); });
+                for (double s : sums) ASSERT_EQ(bits(s), bits(reference)) << threads << " threads, phase " << rep;
+            }
+        }); });
+    }
+    done.store(true);
+    watchdog.join();
 }
 
 TEST(Team, ARegionInsideARegionUsesTheOuterTeam) {

@@ -97,18 +97,6 @@ int team_members() {
     return std::max(1, std::min(arena, limit));
 #endif
 }
-#if !FLIPSIM_TSAN
-/// The arena a team of `members` runs its helpers in: one slot for the leader, who only starts
-/// and waits for them there, and members - 1 for workers. Made once per size, kept to the end.
-tbb::task_arena& team_arena(int members) {
-    static std::mutex mutex;
-    static tbb::task_arena* arenas[33] = {};
-    std::lock_guard<std::mutex> lock(mutex);
-    tbb::task_arena*& a = arenas[std::clamp(members, 1, 32)];
-    if (!a) a = new tbb::task_arena(members, 1);
-    return *a;
-}
-#endif
 }  // namespace
 
 class Team {
@@ -233,14 +221,13 @@ void run_team_region(const void* ctx, void (*body)(const void*)) {
     std::vector<std::thread> helpers;
     for (int m = 1; m < team.members(); ++m) helpers.emplace_back([&team, m] { team.help(m); });
 #else
-    // In an arena of their own, which only TBB's workers join: in the default arena a thread
-    // waiting in a loop of its own (the output thread's) would take a helper task and be stuck
-    // helping until the region ends.
-    tbb::task_arena& arena = team_arena(team.members());
+    // In the leader's own arena, where a TBB worker that has just finished the last loop is
+    // still looking for work: it takes a helper in ~2 µs, where a team arena of their own cost
+    // ~180 µs a region before a worker moved there. Each helper runs isolated, so that the wait
+    // of a loop nested in one of its parts never takes another member's helper task.
     tbb::task_group helpers;
-    arena.execute([&] {
-        for (int m = 1; m < team.members(); ++m) helpers.run([&team, m] { team.help(m); });
-    });
+    for (int m = 1; m < team.members(); ++m)
+        helpers.run([&team, m] { tbb::this_task_arena::isolate([&team, m] { team.help(m); }); });
 #endif
     struct Finish {  // also when body() throws: the helpers reference the team
         Team& team;
@@ -252,22 +239,23 @@ void run_team_region(const void* ctx, void (*body)(const void*)) {
             for (std::thread& t : helpers) t.join();
         }
 #else
-        tbb::task_arena& arena;
         tbb::task_group& helpers;
         ~Finish() {
             led_team = nullptr;
             team.stop();
-            arena.execute([this] { helpers.wait(); });  // runs any helper not yet started: it returns at once
+            helpers.wait();  // runs any helper not yet started: it returns at once
         }
 #endif
-    }
-#if FLIPSIM_TSAN
-    finish{team, helpers};
-#else
-    finish{team, arena, helpers};
-#endif
+    } finish{team, helpers};
     led_team = &team;
+#if FLIPSIM_TSAN
     body(ctx);
+#else
+    // Isolated too: a loop nested in one of the leader's parts waits for its own chunks only,
+    // never picking up a helper task of this team (which would wait for phases that only this
+    // thread can publish).
+    tbb::this_task_arena::isolate([ctx, body] { body(ctx); });
+#endif
 }
 
 }  // namespace detail
