@@ -19,7 +19,7 @@ COMMON=(-G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DFLIPSIM
         -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -gline-tables-only")
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0
-TSAN_TESTS='Team.*:Simd.*:Multigrid.VectorizedSmootherGivesBitwiseTheScalarProjection:*ThreadCount*:*Deterministic*:Checkpoint.*:Transfer.*:LevelSet.*:Surface.*:Project.DivergenceAfterProjectionIsAtSolverTolerance:Solids.MovingObstacleProjectionIsDivergenceFree:DensityControl.ThinsAndReseedsExactlyToTheBounds'
+TSAN_TESTS='Team.*:Simd.*:Multigrid.VectorizedSmootherGivesBitwiseTheScalarProjection:*ThreadCount*:*Deterministic*:Checkpoint.*:Transfer.*:LevelSet.*:Surface.*:Project.DivergenceAfterProjectionIsAtSolverTolerance:Project.AirFreeRegionsArePinnedAtTheirLowestUnknown:Solids.MovingObstacleProjectionIsDivergenceFree:DensityControl.ThinsAndReseedsExactlyToTheBounds'
 export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1
 
 for step in "${STEPS[@]}"; do

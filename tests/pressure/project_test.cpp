@@ -137,11 +137,15 @@ TEST(Project, ClosedFullContainerIsSolvable) {
 TEST(Project, AirFreeRegionsArePinnedAtTheirLowestUnknown) {
     // Random FLUID, AIR and SOLID cells and random closed faces make many regions, some without
     // air; build_poisson must find exactly those a flood fill over the open faces finds, and
-    // pin each at its lowest unknown.
-    for (const unsigned seed : {1u, 2u, 3u, 4u}) {
+    // pin each at its lowest unknown. The larger grids have unknowns for several of the
+    // search's parallel chunks (8192 each), with runs and regions across chunk ends.
+    struct Case { unsigned seed; int nx, ny, nz; };
+    for (const Case cs : {Case{1, 13, 11, 9}, Case{2, 13, 11, 9}, Case{3, 13, 11, 9}, Case{4, 13, 11, 9},
+                          Case{5, 47, 40, 36}, Case{6, 61, 29, 33}}) {
+        const unsigned seed = cs.seed;
         std::mt19937 rng(seed);
         std::uniform_real_distribution<double> u01(0.0, 1.0);
-        const GridSpec g = test::grid(13, 11, 9, 0.1);
+        const GridSpec g = test::grid(cs.nx, cs.ny, cs.nz, 0.1);
         const Index3 n = g.n;
         CellLabels labels(n, kSolid);
         Array3<float> phi(n, -1.0f);
@@ -159,8 +163,13 @@ TEST(Project, AirFreeRegionsArePinnedAtTheirLowestUnknown) {
         for (int a = 0; a < 3; ++a)
             for (float& f : w[a].span())
                 if (f > 0 && u01(rng) < 0.3) f = 0.0f;
-        PoissonSystem A;
+        PoissonSystem A, A1;
         build_poisson(labels, phi, w, PoissonOptions{}, A);
+        {
+            ThreadLimit one(1);
+            build_poisson(labels, phi, w, PoissonOptions{}, A1);
+        }
+        ASSERT_EQ(A1.neumann_region, A.neumann_region) << "seed " << seed << ": 1 thread against all";
         // The reference: regions of FLUID cells joined by open faces; a region has air when one
         // of its cells has an open face to an AIR cell or the domain's side, or none to a FLUID
         // or AIR cell (it is decoupled).
@@ -204,6 +213,7 @@ TEST(Project, AirFreeRegionsArePinnedAtTheirLowestUnknown) {
         }
         std::printf("seed %u: %zu unknowns, %zu regions, %zu without air\n", seed, A.size(), lowest.size(), free_regions);
         EXPECT_EQ(pinned, free_regions);
+        EXPECT_EQ(A.neumann_free, free_regions == 0);
         EXPECT_GE(free_regions, 2u) << "seed " << seed;  // the case is a test of the search
         EXPECT_GE(lowest.size() - free_regions, 10u) << "seed " << seed;
     }

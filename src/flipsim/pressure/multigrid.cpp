@@ -455,11 +455,7 @@ void find_boundary(MultigridLevel& L) {
 }
 }  // namespace
 
-bool multigrid_applicable(const PoissonSystem& A) {
-    for (int32_t r : A.neumann_region)
-        if (r >= 0) return false;
-    return true;
-}
+bool multigrid_applicable(const PoissonSystem& A) { return A.neumann_free; }
 
 
 void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParams& p) {

@@ -1,6 +1,7 @@
 #include "flipsim/pressure/poisson.h"
 
 #include <algorithm>
+#include <atomic>
 
 #include "flipsim/core/parallel.h"
 
@@ -146,38 +147,81 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
 
     // Regions with no air cell are singular (pure Neumann). Pin each one's lowest unknown to
     // p = 0 and decouple it; poisson_rhs removes the region's mean so the system is compatible.
-    // The union-find runs serially in unknown order, so the choice is deterministic.
+    // Every union points the larger root at the smaller, so each region's root is its lowest
+    // unknown whatever the order of the unions: the result does not depend on the threads.
     // Unknowns coupled along x are consecutive: each run of them starts as one set, its first
     // unknown the parent of all. Along y and z, a coupling whose x-predecessor pair is coupled
     // the same way joins sets already joined, so only the first of each run of them is tried.
+    constexpr size_t kGrain = 8192;
     std::vector<int32_t>& parent = A.build_parent;
     parent.resize(m);
     const int32_t* xminus = A.nbr_minus[0].data();
-    for (size_t u = 0; u < m; ++u) parent[u] = u > 0 && xminus[u] == int32_t(u - 1) ? parent[u - 1] : int32_t(u);
-    for (int a = 1; a < 3; ++a) {
-        const int32_t* plus_nb = A.nbr_plus[a].data();
-        for (size_t u = 0; u < m; ++u) {
-            const int32_t v = plus_nb[u];
-            if (v < 0) continue;
-            // v > u (a +y or +z neighbour comes later in cell order), so v - 1 >= 0 and -1 (no
-            // neighbour) never matches it.
-            if (u > 0 && xminus[u] == int32_t(u - 1) && plus_nb[u - 1] == v - 1 && xminus[v] == v - 1) continue;
-            const int ru = find_root(parent, int32_t(u)), rv = find_root(parent, v);
+    parallel_chunks(m, kGrain, [&](size_t b, size_t e) {
+        // The run that enters the chunk began before it (within one row of cells).
+        int32_t run = int32_t(b);
+        while (run > 0 && xminus[run] == run - 1) --run;
+        for (size_t u = b; u < e; ++u) {
+            if (!(u > 0 && xminus[u] == int32_t(u - 1))) run = int32_t(u);
+            parent[u] = run;
+        }
+    });
+    // The y and z couplings that may join two sets, found in parallel (in chunk order), then
+    // joined one after another: a few per run of cells, not one per unknown.
+    const int32_t* const plus_nb[2] = {A.nbr_plus[1].data(), A.nbr_plus[2].data()};
+    const size_t chunks = (m + kGrain - 1) / kGrain;
+    std::vector<std::vector<std::pair<int32_t, int32_t>>>& pairs = A.build_joins;
+    if (pairs.size() < chunks) pairs.resize(chunks);  // kept: their storage is reused
+    parallel_chunks(m, kGrain, [&](size_t b, size_t e) {
+        std::vector<std::pair<int32_t, int32_t>>& mine = pairs[b / kGrain];
+        mine.clear();
+        for (size_t u = b; u < e; ++u) {
+            const bool x_run = u > 0 && xminus[u] == int32_t(u - 1);
+            for (const int32_t* nb : plus_nb) {
+                const int32_t v = nb[u];
+                // v > u (a +y or +z neighbour comes later in cell order), so v - 1 >= 0 and -1
+                // (no neighbour) never matches it.
+                if (v >= 0 && !(x_run && nb[u - 1] == v - 1 && xminus[v] == v - 1)) mine.push_back({int32_t(u), v});
+            }
+        }
+    });
+    for (size_t c = 0; c < chunks; ++c)
+        for (const auto& [u, v] : pairs[c]) {
+            const int ru = find_root(parent, u), rv = find_root(parent, v);
             if (ru != rv) parent[size_t(std::max(ru, rv))] = std::min(ru, rv);
         }
-    }
-    // Unions always point the larger index at the smaller, so parent[u] <= u: one pass in
-    // increasing order leaves every entry pointing at its root.
-    for (size_t u = 0; u < m; ++u) parent[u] = parent[size_t(parent[u])];
+    // Each unknown's root (read-only walks of the finished forest) into neumann_region; then
+    // the roots of regions with an air face, and the regions without one.
     std::vector<uint8_t>& root_has_air = A.build_root_has_air;
-    root_has_air.assign(m, 0);
-    for (size_t u = 0; u < m; ++u)
-        if (touches_air[u]) root_has_air[size_t(parent[u])] = 1;
+    root_has_air.resize(m);
     A.neumann_region.resize(m);
-    parallel_for_each(m, [&](size_t u) {
-        const int32_t r = parent[u];
-        A.neumann_region[u] = root_has_air[size_t(r)] ? -1 : r;
-    }, 16384);
+    parallel_chunks(m, kGrain, [&](size_t b, size_t e) {
+        for (size_t u = b; u < e; ++u) {
+            // parent[u] <= u: one found in this chunk already holds its root.
+            int32_t r = parent[u];
+            if (size_t(r) >= b) r = r == int32_t(u) ? r : A.neumann_region[size_t(r)];
+            while (parent[size_t(r)] != r) r = parent[size_t(r)];
+            A.neumann_region[u] = r;
+            root_has_air[u] = 0;
+        }
+    });
+    parallel_chunks(m, kGrain, [&](size_t b, size_t e) {
+        for (size_t u = b; u < e; ++u)
+            if (touches_air[u]) std::atomic_ref<uint8_t>(root_has_air[size_t(A.neumann_region[u])]).store(1, std::memory_order_relaxed);
+    });
+    const size_t pinned = parallel_reduce_chunks(
+        m, kGrain, size_t(0),
+        [&](size_t b, size_t e) {
+            size_t count = 0;
+            for (size_t u = b; u < e; ++u) {
+                const int32_t r = A.neumann_region[u];
+                if (root_has_air[size_t(r)]) A.neumann_region[u] = -1;
+                else count += r == int32_t(u);
+            }
+            return count;
+        },
+        [](size_t x, size_t y) { return x + y; });
+    A.neumann_free = pinned == 0;
+    if (A.neumann_free) return;
     for (size_t u = 0; u < m; ++u) {
         if (A.neumann_region[u] != int32_t(u)) continue;
         A.diag[u] = 1.0;
@@ -252,8 +296,7 @@ void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays
 void make_compatible(const PoissonSystem& A, std::vector<double>& b) {
     // Air-free regions: remove the mean (serial sums, deterministic) and zero the pinned row.
     const size_t m = A.size();
-    if (std::all_of(A.neumann_region.begin(), A.neumann_region.end(), [](int32_t r) { return r < 0; }))
-        return;  // the usual case: every region touches air, nothing to allocate
+    if (A.neumann_free) return;  // the usual case: every region touches air, nothing to allocate
     std::vector<double> sum(m, 0.0);
     std::vector<uint32_t> cnt(m, 0);
     for (size_t u = 0; u < m; ++u) {

@@ -46,11 +46,13 @@ struct PoissonSystem {
     std::vector<int32_t> nbr_plus[3], nbr_minus[3];  ///< neighbour unknowns, -1 if none
     std::vector<float> theta[3][2];         ///< θ at the -/+ face along each axis; 0 if not AIR
     std::vector<int32_t> neumann_region;    ///< per unknown: its region's pinned unknown, or -1
+    bool neumann_free = true;               ///< no unknown has a region (every region touches air)
     size_t size() const { return cell_of_unknown.size(); }
     // build_poisson's scratch, kept so a rebuild allocates nothing once sizes are stable.
     std::vector<uint32_t> build_row_start;
     std::vector<uint8_t> build_touches_air, build_root_has_air;
     std::vector<int32_t> build_parent;
+    std::vector<std::vector<std::pair<int32_t, int32_t>>> build_joins;  // per chunk of unknowns
 };
 
 /// Builds A (and the unknown numbering) from the labels, the liquid level set and face weights.
