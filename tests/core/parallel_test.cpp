@@ -121,34 +121,69 @@ TEST(Team, FinishesWhenNoHelperComes) {
     EXPECT_EQ(bits(sum), bits(reference));
 }
 
-TEST(Team, ALoopNestedInAChunkFinishesWithTheRightResult) {
-    // A chunk's own loop is a TBB loop, and its wait may run other tasks: never a team's helper,
-    // which would wait there for phases that only the leader can publish. A hang fails the test
-    // after 30 s rather than at ctest's timeout.
+// Runs `body`, and ends the test binary after 30 s if it has not returned: a hung team fails
+// its test at once rather than at ctest's timeout.
+template <class F>
+void within_30s(const char* test, F&& body) {
     std::atomic<bool> done{false};
     std::thread watchdog([&] {
         for (int i = 0; i < 600 && !done.load(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
         if (!done.load()) {
-            std::fprintf(stderr, "Team.ALoopNestedInAChunkFinishesWithTheRightResult: hung\n");
+            std::fprintf(stderr, "%s: hung\n", test);
             std::abort();
         }
     });
-    std::vector<double> v(20000);
-    for (size_t i = 0; i < v.size(); ++i) v[i] = 1.0 / double(i + 1);
-    const double reference = chunked_sum(v);
-    for (int threads : {2, 3, 5}) {
-        ThreadLimit limit(threads);
-        tbb::task_arena arena(threads);
-        arena.execute([&] { with_team([&] {
-            for (int rep = 0; rep < 100; ++rep) {
-                std::vector<double> sums(8, 0.0);
-                parallel_chunks(sums.size(), 1, [&](size_t b, size_t) { sums[b] = chunked_sum(v); });
-                for (double s : sums) ASSERT_EQ(bits(s), bits(reference)) << threads << " threads, phase " << rep;
-            }
-        }); });
-    }
+    body();
     done.store(true);
     watchdog.join();
+}
+
+TEST(Team, NoChunkRunsAfterItsLoopReturned) {
+    // Loops of 2 to 6 chunks one after another, with teams of up to 5: a member that took the
+    // next loop's chunk count for this one's would claim parts this loop never had and run them
+    // on a dead loop (it did, under TSan, until the loops had a slot per phase parity).
+    within_30s("Team.NoChunkRunsAfterItsLoopReturned", [] {
+        for (int threads : {2, 3, 4, 5}) {
+            ThreadLimit limit(threads);
+            tbb::task_arena arena(threads);
+            std::atomic<long> current{-1}, late{0}, ran{0};
+            arena.execute([&] { with_team([&] {
+                for (long loop = 0; loop < 1000; ++loop) {
+                    const size_t chunks = size_t(2 + loop % 5);
+                    current.store(loop);
+                    parallel_chunks(chunks, 1, [&, loop](size_t, size_t) {
+                        for (int spin = 0; spin < int(loop % 7) * 50; ++spin) std::atomic_signal_fence(std::memory_order_seq_cst);
+                        if (current.load() != loop) late.fetch_add(1);
+                        ran.fetch_add(1);
+                    });
+                    current.store(-1);
+                }
+            }); });
+            EXPECT_EQ(late.load(), 0) << threads << " threads";
+            EXPECT_EQ(ran.load(), 1000 / 5 * (2 + 3 + 4 + 5 + 6)) << threads << " threads";
+        }
+    });
+}
+
+TEST(Team, ALoopNestedInAChunkFinishesWithTheRightResult) {
+    // A chunk's own loop is a TBB loop, and its wait may run other tasks: never a team's helper,
+    // which would wait there for phases that only the leader can publish.
+    within_30s("Team.ALoopNestedInAChunkFinishesWithTheRightResult", [] {
+        std::vector<double> v(20000);
+        for (size_t i = 0; i < v.size(); ++i) v[i] = 1.0 / double(i + 1);
+        const double reference = chunked_sum(v);
+        for (int threads : {2, 3, 5}) {
+            ThreadLimit limit(threads);
+            tbb::task_arena arena(threads);
+            arena.execute([&] { with_team([&] {
+                for (int rep = 0; rep < 100; ++rep) {
+                    std::vector<double> sums(8, 0.0);
+                    parallel_chunks(sums.size(), 1, [&](size_t b, size_t) { sums[b] = chunked_sum(v); });
+                    for (double s : sums) ASSERT_EQ(bits(s), bits(reference)) << threads << " threads, phase " << rep;
+                }
+            }); });
+        }
+    });
 }
 
 TEST(Team, ARegionInsideARegionUsesTheOuterTeam) {
@@ -165,3 +200,4 @@ TEST(Team, ARegionInsideARegionUsesTheOuterTeam) {
 
 }  // namespace
 }  // namespace flipsim
+

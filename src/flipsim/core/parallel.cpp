@@ -71,8 +71,9 @@ void detail::run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& c
 // part first, and then any part still unclaimed. A part is only ever run by the member whose
 // swap claimed it, and the leader waits only for parts that are claimed or that it claims
 // itself, so no one waits for a member that has not arrived (TBB promises no thread will).
-// The phase's loop is read from relaxed atomics after the word: a member that reads them late,
-// after the leader has moved on, fails its swap (the word's phase differs) and reads again.
+// The phase's loop is read from relaxed atomics after the word, in a slot of its own for each
+// parity of the phase number (Team::Loop): a member that reads them late, after the leader has
+// moved on, fails its swap (the word's phase differs) and reads again.
 
 namespace detail {
 
@@ -108,9 +109,10 @@ class Team {
 
     void phase(size_t chunks, ChunkRange range) {
         ++phase_;
-        chunks_.store(chunks, std::memory_order_relaxed);
-        run_.store(range.run, std::memory_order_relaxed);
-        ctx_.store(range.ctx, std::memory_order_relaxed);
+        Loop& loop = loops_[phase_ & 1];
+        loop.chunks.store(chunks, std::memory_order_relaxed);
+        loop.run.store(range.run, std::memory_order_relaxed);
+        loop.ctx.store(range.ctx, std::memory_order_relaxed);
         done_.store(0, std::memory_order_relaxed);
         word_.store(uint64_t(phase_) << 32, std::memory_order_release);
         // The leader runs its parts with no team of its own: a loop nested in a chunk is a TBB loop.
@@ -161,9 +163,10 @@ class Team {
         uint64_t word = word_.load(std::memory_order_acquire);
         for (;;) {
             if (uint32_t(word >> 32) != ph) return;
-            const size_t chunks = chunks_.load(std::memory_order_relaxed);
-            const auto run = run_.load(std::memory_order_relaxed);
-            const void* ctx = ctx_.load(std::memory_order_relaxed);
+            const Loop& loop = loops_[ph & 1];
+            const size_t chunks = loop.chunks.load(std::memory_order_relaxed);
+            const auto run = loop.run.load(std::memory_order_relaxed);
+            const void* ctx = loop.ctx.load(std::memory_order_relaxed);
             const uint32_t parts = uint32_t(std::min<size_t>(chunks, size_t(members_)));
             const uint32_t claimed = uint32_t(word);
             // This member's part, else the first unclaimed one after it.
@@ -195,9 +198,18 @@ class Team {
     uint32_t phase_ = 0;  // the leader's
     alignas(64) std::atomic<uint64_t> word_{0};
     alignas(64) std::atomic<uint32_t> done_{0};
-    alignas(64) std::atomic<size_t> chunks_{0};
-    std::atomic<void (*)(const void*, size_t, size_t)> run_{nullptr};
-    std::atomic<const void*> ctx_{nullptr};
+    /// The loop of each phase, in two slots by the phase's parity. The leader writes the next
+    /// phase's loop as soon as this one is done, before it publishes that phase: a member still
+    /// seeing this phase in the word must not read the next loop (with more chunks it would find
+    /// parts to claim that this phase never had, claim them on this phase's word and run them
+    /// on a dead loop). In its own slot it reads this phase's loop; the leader overwrites that
+    /// only for the phase after next, once the word has moved on and any claim on it fails.
+    struct Loop {
+        std::atomic<size_t> chunks{0};
+        std::atomic<void (*)(const void*, size_t, size_t)> run{nullptr};
+        std::atomic<const void*> ctx{nullptr};
+    };
+    alignas(64) Loop loops_[2];
     std::atomic<bool> stop_{false};
     std::atomic<bool> failed_{false};
     std::mutex failure_mutex_;
