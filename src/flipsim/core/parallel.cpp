@@ -71,9 +71,10 @@ void detail::run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& c
 // part first, and then any part still unclaimed. A part is only ever run by the member whose
 // swap claimed it, and the leader waits only for parts that are claimed or that it claims
 // itself, so no one waits for a member that has not arrived (TBB promises no thread will).
-// The phase's loop is read from relaxed atomics after the word, in a slot of its own for each
-// parity of the phase number (Team::Loop): a member that reads them late, after the leader has
-// moved on, fails its swap (the word's phase differs) and reads again.
+// The phase's loop is read after the word, in a slot of its own for each parity of the phase
+// number (Team::Loop): a member that reads it late, after the leader has moved on, fails its
+// swap (the word's phase differs) and reads again. Its fields are release/acquire (free on
+// x86), so that a read of a slot the leader rewrote is never followed by a swap that succeeds.
 
 namespace detail {
 
@@ -110,9 +111,9 @@ class Team {
     void phase(size_t chunks, ChunkRange range) {
         ++phase_;
         Loop& loop = loops_[phase_ & 1];
-        loop.chunks.store(chunks, std::memory_order_relaxed);
-        loop.run.store(range.run, std::memory_order_relaxed);
-        loop.ctx.store(range.ctx, std::memory_order_relaxed);
+        loop.chunks.store(chunks, std::memory_order_release);
+        loop.run.store(range.run, std::memory_order_release);
+        loop.ctx.store(range.ctx, std::memory_order_release);
         done_.store(0, std::memory_order_relaxed);
         word_.store(uint64_t(phase_) << 32, std::memory_order_release);
         // The leader runs its parts with no team of its own: a loop nested in a chunk is a TBB loop.
@@ -164,9 +165,9 @@ class Team {
         for (;;) {
             if (uint32_t(word >> 32) != ph) return;
             const Loop& loop = loops_[ph & 1];
-            const size_t chunks = loop.chunks.load(std::memory_order_relaxed);
-            const auto run = loop.run.load(std::memory_order_relaxed);
-            const void* ctx = loop.ctx.load(std::memory_order_relaxed);
+            const size_t chunks = loop.chunks.load(std::memory_order_acquire);
+            const auto run = loop.run.load(std::memory_order_acquire);
+            const void* ctx = loop.ctx.load(std::memory_order_acquire);
             const uint32_t parts = uint32_t(std::min<size_t>(chunks, size_t(members_)));
             const uint32_t claimed = uint32_t(word);
             // This member's part, else the first unclaimed one after it.
@@ -228,18 +229,12 @@ void run_team_region(const void* ctx, void (*body)(const void*)) {
     }
     Team team(members);
     // The helpers are tasks (std::threads under TSan, which does not see TBB's hand-offs); one
-    // that starts only after the region has ended finds the team stopped and returns.
+    // that starts only after the region has ended finds the team stopped and returns. Finish
+    // exists before the first starts, so a failure to start one still stops and waits for the rest.
 #if FLIPSIM_TSAN
     std::vector<std::thread> helpers;
-    for (int m = 1; m < team.members(); ++m) helpers.emplace_back([&team, m] { team.help(m); });
 #else
-    // In the leader's own arena, where a TBB worker that has just finished the last loop is
-    // still looking for work: it takes a helper in ~2 µs, where a team arena of their own cost
-    // ~180 µs a region before a worker moved there. Each helper runs isolated, so that the wait
-    // of a loop nested in one of its parts never takes another member's helper task.
     tbb::task_group helpers;
-    for (int m = 1; m < team.members(); ++m)
-        helpers.run([&team, m] { tbb::this_task_arena::isolate([&team, m] { team.help(m); }); });
 #endif
     struct Finish {  // also when body() throws: the helpers reference the team
         Team& team;
@@ -259,6 +254,16 @@ void run_team_region(const void* ctx, void (*body)(const void*)) {
         }
 #endif
     } finish{team, helpers};
+#if FLIPSIM_TSAN
+    for (int m = 1; m < team.members(); ++m) helpers.emplace_back([&team, m] { team.help(m); });
+#else
+    // In the leader's own arena, where a TBB worker that has just finished the last loop is
+    // still looking for work: it takes a helper in ~2 µs, where a team arena of their own cost
+    // ~180 µs a region before a worker moved there. Each helper runs isolated, so that the wait
+    // of a loop nested in one of its parts never takes another member's helper task.
+    for (int m = 1; m < team.members(); ++m)
+        helpers.run([&team, m] { tbb::this_task_arena::isolate([&team, m] { team.help(m); }); });
+#endif
     led_team = &team;
 #if FLIPSIM_TSAN
     body(ctx);
