@@ -141,31 +141,25 @@ static void BM_G2PAdvect(benchmark::State& st) {
 BENCHMARK(BM_G2PAdvect)->Arg(64)->Unit(benchmark::kMillisecond);
 
 // One multigrid V-cycle (the MGPCG preconditioner) on the substep's pressure system, and
-// building its hierarchy, which MGPCG does once per solve.
-static void BM_VCycle(benchmark::State& st) {
+// building its hierarchy, which MGPCG does once per solve. `in_team`: inside one team region
+// (with_team), as the pressure stage runs it, its phases in place of the TBB loops' fork-joins.
+static void vcycle_bench(benchmark::State& st, bool in_team) {
     Simulation& sim = state(int(st.range(0)));
     const PoissonSystem& A = sim.projection().system;
     MultigridPreconditioner mg;
     mg.build(A);
     std::vector<double> r(A.size(), 1.0), z(A.size());
-    for (auto _ : st) mg.apply(A, r, z);
+    auto run = [&] {
+        for (auto _ : st) mg.apply(A, r, z);
+    };
+    if (in_team) with_team(run);
+    else run();
     st.counters["unknowns"] = double(A.size());
     st.counters["levels"] = double(mg.levels());
 }
+static void BM_VCycle(benchmark::State& st) { vcycle_bench(st, false); }
+static void BM_VCycleInTeam(benchmark::State& st) { vcycle_bench(st, true); }
 BENCHMARK(BM_VCycle)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
-
-// As the pressure stage runs it: inside one team region (with_team), whose phases replace the
-// TBB loops' fork-joins.
-static void BM_VCycleInTeam(benchmark::State& st) {
-    Simulation& sim = state(int(st.range(0)));
-    const PoissonSystem& A = sim.projection().system;
-    MultigridPreconditioner mg;
-    mg.build(A);
-    std::vector<double> r(A.size(), 1.0), z(A.size());
-    with_team([&] {
-        for (auto _ : st) mg.apply(A, r, z);
-    });
-}
 BENCHMARK(BM_VCycleInTeam)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 static void BM_MultigridBuild(benchmark::State& st) {
@@ -188,7 +182,8 @@ static void BM_BuildPoisson(benchmark::State& st) {
 }
 BENCHMARK(BM_BuildPoisson)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
-static void BM_MgpcgSolve(benchmark::State& st) {
+// One whole MGPCG solve from zero; `in_team` as in vcycle_bench.
+static void mgpcg_bench(benchmark::State& st, bool in_team) {
     Simulation& sim = state(int(st.range(0)));
     const PoissonSystem& A = sim.projection().system;
     const std::vector<double>& b = sim.projection().rhs;
@@ -196,24 +191,16 @@ static void BM_MgpcgSolve(benchmark::State& st) {
     PcgScratch sc;
     MultigridPreconditioner mg;
     int its = 0;
-    for (auto _ : st) its = solve_mgpcg(A, b, x, 1e-6, 1000, sc, mg).iterations;
-    st.counters["iterations"] = its;
-}
-BENCHMARK(BM_MgpcgSolve)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
-
-static void BM_MgpcgSolveInTeam(benchmark::State& st) {
-    Simulation& sim = state(int(st.range(0)));
-    const PoissonSystem& A = sim.projection().system;
-    const std::vector<double>& b = sim.projection().rhs;
-    std::vector<double> x(A.size());
-    PcgScratch sc;
-    MultigridPreconditioner mg;
-    int its = 0;
-    with_team([&] {
+    auto run = [&] {
         for (auto _ : st) its = solve_mgpcg(A, b, x, 1e-6, 1000, sc, mg).iterations;
-    });
+    };
+    if (in_team) with_team(run);
+    else run();
     st.counters["iterations"] = its;
 }
+static void BM_MgpcgSolve(benchmark::State& st) { mgpcg_bench(st, false); }
+static void BM_MgpcgSolveInTeam(benchmark::State& st) { mgpcg_bench(st, true); }
+BENCHMARK(BM_MgpcgSolve)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MgpcgSolveInTeam)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond);
 
 static void BM_Substep(benchmark::State& st) {

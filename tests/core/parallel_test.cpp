@@ -201,4 +201,3 @@ TEST(Team, ARegionInsideARegionUsesTheOuterTeam) {
 
 }  // namespace
 }  // namespace flipsim
-

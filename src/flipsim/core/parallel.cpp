@@ -81,10 +81,17 @@ namespace detail {
 namespace {
 thread_local Team* led_team = nullptr;  // the team this thread leads, outside its phases
 
-inline void cpu_relax() {
+/// One step of a wait, the `spins`-th: short waits spin (the steps a team waits for last
+/// microseconds); long ones give the core to any other thread that wants it (a member that
+/// lost its core to the output thread, say).
+inline void wait_step(int spins) {
+    if (spins < 4096) {
 #if defined(__x86_64__) || defined(__i386__)
-    _mm_pause();
+        _mm_pause();
 #endif
+    } else {
+        std::this_thread::yield();
+    }
 }
 
 /// The members a team may have: the threads TBB would use here (the arena and --threads).
@@ -121,12 +128,7 @@ class Team {
         run_parts(phase_, 0);
         led_team = this;
         const uint32_t parts = uint32_t(std::min<size_t>(chunks, size_t(members_)));
-        // A member that claimed a part may have lost its core (to the output thread, say):
-        // after a short spin, let it have this one.
-        for (int spins = 0; done_.load(std::memory_order_acquire) != parts; ++spins) {
-            if (spins < 4096) cpu_relax();
-            else std::this_thread::yield();
-        }
+        for (int spins = 0; done_.load(std::memory_order_acquire) != parts; ++spins) wait_step(spins);
         if (failed_.load(std::memory_order_acquire)) {
             std::exception_ptr e;
             {
@@ -146,10 +148,7 @@ class Team {
             uint32_t ph;
             for (int spins = 0; (ph = uint32_t(word_.load(std::memory_order_acquire) >> 32)) == seen; ++spins) {
                 if (stop_.load(std::memory_order_acquire)) return;
-                // Short waits spin (the leader's serial steps between phases last microseconds);
-                // long ones give the core to any other thread that wants it.
-                if (spins < 4096) cpu_relax();
-                else std::this_thread::yield();
+                wait_step(spins);
             }
             seen = ph;
             run_parts(ph, member);

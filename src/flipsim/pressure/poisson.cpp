@@ -198,7 +198,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
         for (size_t u = b; u < e; ++u) {
             // parent[u] <= u: one found in this chunk already holds its root.
             int32_t r = parent[u];
-            if (size_t(r) >= b) r = r == int32_t(u) ? r : A.neumann_region[size_t(r)];
+            if (size_t(r) >= b && r != int32_t(u)) r = A.neumann_region[size_t(r)];
             while (parent[size_t(r)] != r) r = parent[size_t(r)];
             A.neumann_region[u] = r;
             root_has_air[u] = 0;
