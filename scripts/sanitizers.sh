@@ -3,8 +3,10 @@
 #   1. build-san/: the whole project and its tests with clang under AddressSanitizer and
 #      UndefinedBehaviorSanitizer, plus the libFuzzer binaries; runs the suite without the long
 #      "slow" and the "clients" labels. The fuzz corpora replay there too (ctest -R fuzz.replay).
-#   2. a short libFuzzer run of each target (FLIPSIM_FUZZ_SECONDS, default 30 s each, two at a
-#      time), from the committed seeds (scripts/fuzz.sh).
+#   2. a reproducible libFuzzer check of each target (two at a time): FLIPSIM_FUZZ_RUNS inputs
+#      (default 20000) from a fixed seed, starting from the committed seeds alone, so that a
+#      commit gets the same verdict on every run and machine (scripts/fuzz.sh --runs).
+#      FLIPSIM_FUZZ_SECONDS=S runs the open-ended, time-based campaign instead.
 #   3. build-tsan/: the solver core and its tests under ThreadSanitizer; runs the determinism
 #      and parallel-stage tests (FLIPSIM_TSAN_FILTER).
 # Usage: scripts/sanitizers.sh [asan|fuzz|tsan ...]   (default: all three, in that order;
@@ -36,7 +38,11 @@ for step in "${STEPS[@]}"; do
         ctest --test-dir build-san --output-on-failure --parallel "$JOBS" -LE "slow|clients|validation"
         ;;
     fuzz)
-        bash scripts/fuzz.sh "${FLIPSIM_FUZZ_SECONDS:-30}"
+        if [ -n "${FLIPSIM_FUZZ_SECONDS:-}" ]; then
+            bash scripts/fuzz.sh "$FLIPSIM_FUZZ_SECONDS"
+        else
+            bash scripts/fuzz.sh --runs "${FLIPSIM_FUZZ_RUNS:-20000}" --seed 1
+        fi
         ;;
     tsan)
         [ -f build-tsan/CMakeCache.txt ] || cmake -S . -B build-tsan "${COMMON[@]}" -DFLIPSIM_CORE_ONLY=ON \

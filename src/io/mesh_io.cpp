@@ -5,6 +5,7 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -40,8 +41,9 @@ struct Lines {
     size_t pos = 0, number = 0;
 };
 
-std::vector<std::string_view> tokens(std::string_view s) {
-    std::vector<std::string_view> out;
+/// The whitespace-separated tokens of `s`, into `out` (reused, so a row costs no allocation).
+void tokens(std::string_view s, std::vector<std::string_view>& out) {
+    out.clear();
     size_t i = 0;
     while (i < s.size()) {
         while (i < s.size() && std::isspace(static_cast<unsigned char>(s[i]))) ++i;
@@ -50,7 +52,6 @@ std::vector<std::string_view> tokens(std::string_view s) {
         if (j > i) out.push_back(s.substr(i, j - i));
         i = j;
     }
-    return out;
 }
 
 double parse_double(std::string_view t, const std::string& file, size_t line, const char* what) {
@@ -89,8 +90,9 @@ TriangleMesh read_obj(const std::string& file, const std::string& text) {
     std::vector<size_t> face_lines;
     Lines lines(text);
     std::string_view l;
+    std::vector<std::string_view> t;
     while (lines.next(l)) {
-        const auto t = tokens(l);
+        tokens(l, t);
         if (t.empty() || t[0][0] == '#') continue;
         if (t[0] == "v") {
             if (t.size() < 4) throw InputError(file, at_line(lines.number), "expected 'v x y z', got '" + std::string(l) + "'");
@@ -159,8 +161,52 @@ struct PlyProperty {
 struct PlyElement {
     std::string name;
     size_t count = 0;
+    size_t line = 0;  // where the header declares it
     std::vector<PlyProperty> props;
 };
+
+/// A header name as a message can show it: a corrupt header may hold any byte.
+std::string printable(std::string_view s) {
+    std::string out;
+    for (const unsigned char c : s) {
+        if (c >= 0x20 && c < 0x7f) {
+            out += char(c);
+        } else {
+            char b[8];
+            std::snprintf(b, sizeof b, "\\x%02x", unsigned(c));
+            out += b;
+        }
+    }
+    return out;
+}
+
+/// The fewest bytes one row of `e` can take: in binary its scalars and its lists' length
+/// fields; in ASCII one character and one separator a value (a list at least its length).
+size_t min_row_bytes(const PlyElement& e, bool ascii) {
+    size_t n = 0;
+    for (const PlyProperty& p : e.props) n += ascii ? 2 : size_t(ply_size(p.list ? p.count_type : p.type));
+    return n;
+}
+
+/// Refuses a header whose element counts cannot fit the `have` bytes after it, before a row
+/// is read: the reader's time and memory then follow the file's size, not the counts a
+/// (corrupt or hostile) header claims. A row with no properties holds nothing, so a count
+/// of them is refused too (it would cost time while reading no byte).
+void check_ply_counts(const std::vector<PlyElement>& elems, bool ascii, size_t have, const std::string& file) {
+    const size_t slack = ascii ? 1 : 0;  // an ASCII file's last value needs no separator
+    size_t need = 0;                     // at least this much data for the elements so far
+    for (const PlyElement& e : elems) {
+        if (e.count == 0) continue;
+        const size_t row = min_row_bytes(e, ascii);
+        const std::string what = std::to_string(e.count) + " rows of element '" + printable(e.name) + "'";
+        if (row == 0)
+            throw InputError(file, at_line(e.line), "the header declares " + what + " but no properties for them (a row would hold nothing)");
+        if (e.count > (have + slack - need) / row)
+            throw InputError(file, at_line(e.line), "the header declares " + what + " of at least " + std::to_string(row) + (row == 1 ? " byte" : " bytes") + " each, but only " +
+                                                       std::to_string(have - std::min(need, have)) + " bytes of data are left for them (a corrupt or truncated file)");
+        need += e.count * row;
+    }
+}
 
 TriangleMesh read_ply(const std::string& file, const std::string& text) {
     Lines lines(text);
@@ -169,52 +215,57 @@ TriangleMesh read_ply(const std::string& file, const std::string& text) {
     std::string format;
     std::vector<PlyElement> elems;
     size_t format_line = 0;
+    std::vector<std::string_view> tk;
     while (true) {
         if (!lines.next(l)) throw InputError(file, at_line(lines.number), "the PLY header has no 'end_header' line");
-        const auto t = tokens(l);
-        if (t.empty() || t[0] == "comment" || t[0] == "obj_info") continue;
-        if (t[0] == "end_header") break;
-        if (t[0] == "format") {
-            if (t.size() < 2) throw InputError(file, at_line(lines.number), "expected 'format <ascii|binary_little_endian|binary_big_endian> 1.0'");
-            format = std::string(t[1]);
+        tokens(l, tk);
+        if (tk.empty() || tk[0] == "comment" || tk[0] == "obj_info") continue;
+        if (tk[0] == "end_header") break;
+        if (tk[0] == "format") {
+            if (tk.size() < 2) throw InputError(file, at_line(lines.number), "expected 'format <ascii|binary_little_endian|binary_big_endian> 1.0'");
+            format = std::string(tk[1]);
             format_line = lines.number;
-        } else if (t[0] == "element") {
-            if (t.size() != 3) throw InputError(file, at_line(lines.number), "expected 'element <name> <count>'");
-            const long long c = parse_int(t[2], file, lines.number, "the element count");
+        } else if (tk[0] == "element") {
+            if (tk.size() != 3) throw InputError(file, at_line(lines.number), "expected 'element <name> <count>'");
+            const long long c = parse_int(tk[2], file, lines.number, "the element count");
             if (c < 0) throw InputError(file, at_line(lines.number), "element count must be >= 0");
-            elems.push_back({std::string(t[1]), size_t(c), {}});
-        } else if (t[0] == "property") {
+            elems.push_back({std::string(tk[1]), size_t(c), lines.number, {}});
+        } else if (tk[0] == "property") {
             if (elems.empty()) throw InputError(file, at_line(lines.number), "'property' before any 'element'");
             PlyProperty p;
-            if (t.size() == 5 && t[1] == "list") {
+            if (tk.size() == 5 && tk[1] == "list") {
                 p.list = true;
-                if (!ply_type(t[2], p.count_type) || !ply_type(t[3], p.type))
-                    throw InputError(file, at_line(lines.number), "unknown PLY property type in '" + std::string(l) + "'");
-                p.name = std::string(t[4]);
-            } else if (t.size() == 3) {
-                if (!ply_type(t[1], p.type)) throw InputError(file, at_line(lines.number), "unknown PLY property type '" + std::string(t[1]) + "'");
-                p.name = std::string(t[2]);
+                if (!ply_type(tk[2], p.count_type) || !ply_type(tk[3], p.type))
+                    throw InputError(file, at_line(lines.number), "unknown PLY property type in '" + printable(l) + "'");
+                p.name = std::string(tk[4]);
+            } else if (tk.size() == 3) {
+                if (!ply_type(tk[1], p.type)) throw InputError(file, at_line(lines.number), "unknown PLY property type '" + printable(tk[1]) + "'");
+                p.name = std::string(tk[2]);
             } else {
                 throw InputError(file, at_line(lines.number), "expected 'property <type> <name>' or 'property list <type> <type> <name>'");
             }
             elems.back().props.push_back(p);
         } else {
-            throw InputError(file, at_line(lines.number), "unexpected PLY header line '" + std::string(l) + "'");
+            throw InputError(file, at_line(lines.number), "unexpected PLY header line '" + printable(l) + "'");
         }
     }
     if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
-        throw InputError(file, at_line(format_line ? format_line : 2), "unsupported PLY format '" + format +
+        throw InputError(file, at_line(format_line ? format_line : 2), "unsupported PLY format '" + printable(format) +
                                                                             "' (expected ascii, binary_little_endian or binary_big_endian)");
     const bool ascii = format == "ascii";
     const bool swap = (format == "binary_big_endian") != (std::endian::native == std::endian::big);
-    size_t pos = lines.pos;  // binary data starts right after the header's last newline
+    size_t pos = std::min(lines.pos, text.size());  // binary data starts right after the header's last newline
+    check_ply_counts(elems, ascii, text.size() - pos, file);
 
-    auto read_binary = [&](PlyType t, const std::string& where) -> double {
-        const int n = ply_size(t);
-        if (pos + size_t(n) > text.size()) throw InputError(file, where, "the file ends early (truncated binary PLY data)");
+    // Where a value is, for a message: its line in ASCII, its element and row in binary.
+    auto where_of = [&](const PlyElement& e, size_t row, size_t line) {
+        return ascii ? at_line(line) : printable(e.name) + " " + std::to_string(row);
+    };
+    auto read_binary = [&](PlyType t) -> double {
+        const size_t n = size_t(ply_size(t));
         unsigned char b[8];
-        std::memcpy(b, text.data() + pos, size_t(n));
-        pos += size_t(n);
+        std::memcpy(b, text.data() + pos, n);
+        pos += n;
         if (swap) std::reverse(b, b + n);
         switch (t) {
         case PlyType::I8: { int8_t v; std::memcpy(&v, b, 1); return v; }
@@ -230,7 +281,10 @@ TriangleMesh read_ply(const std::string& file, const std::string& text) {
 
     TriangleMesh m;
     bool have_vertices = false;
-    std::vector<std::pair<std::vector<long long>, std::string>> faces;
+    // The faces' indices, flat: face q is face_idx[face_start[q] .. face_start[q + 1]).
+    std::vector<long long> face_idx;
+    std::vector<size_t> face_start{0}, face_row, face_line;
+    const PlyElement* face_elem = nullptr;
     for (const PlyElement& e : elems) {
         const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
         int ix = -1, iy = -1, iz = -1, iidx = -1;
@@ -244,50 +298,51 @@ TriangleMesh read_ply(const std::string& file, const std::string& text) {
         if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) throw InputError(file, "header", "element 'vertex' has no x, y and z properties");
         if (is_face && iidx < 0) throw InputError(file, "header", "element 'face' has no list property 'vertex_indices'");
         have_vertices = have_vertices || is_vertex;
-        std::vector<double> vals;
-        std::vector<long long> idx;
+        if (is_face) face_elem = &e;
+        if (is_vertex) m.vertices.reserve(m.vertices.size() + e.count);  // the count fits the file (check_ply_counts)
         for (size_t r = 0; r < e.count; ++r) {
             Vec3d v;
-            idx.clear();
-            std::string where;
-            std::vector<std::string_view> tk;
+            const size_t first_index = face_idx.size();
             size_t ti = 0;
             if (ascii) {
                 do {
                     if (!lines.next(l)) throw InputError(file, at_line(lines.number), "the file ends early: expected " + std::to_string(e.count) +
-                                                                                       " '" + e.name + "' lines");
-                    tk = tokens(l);
+                                                                                       " '" + printable(e.name) + "' lines");
+                    tokens(l, tk);
                 } while (tk.empty());
-                where = at_line(lines.number);
-            } else {
-                where = e.name + " " + std::to_string(r);
             }
+            auto fail = [&](const std::string& what) { throw InputError(file, where_of(e, r, lines.number), what); };
             auto next_value = [&](PlyType t) -> double {
-                const bool integral = t != PlyType::F32 && t != PlyType::F64;
-                double x;
                 if (!ascii) {
-                    x = read_binary(t, where);
-                } else {
-                    if (ti >= tk.size()) throw InputError(file, where, "too few values on this '" + e.name + "' line");
-                    x = integral ? double(parse_int(tk[ti++], file, lines.number, "an integer PLY value"))
-                                 : parse_double(tk[ti++], file, lines.number, "a PLY value");
+                    if (size_t(ply_size(t)) > text.size() - pos) fail("the file ends early (truncated binary PLY data)");
+                    return read_binary(t);
                 }
-                return x;
+                if (ti >= tk.size()) fail("too few values on this '" + printable(e.name) + "' line");
+                const bool integral = t != PlyType::F32 && t != PlyType::F64;
+                return integral ? double(parse_int(tk[ti++], file, lines.number, "an integer PLY value"))
+                                : parse_double(tk[ti++], file, lines.number, "a PLY value");
             };
             // List counts and vertex indices must be whole numbers, whatever type the header gave.
             auto whole = [&](double x, const char* what) {
                 if (!std::isfinite(x) || x != std::floor(x) || std::abs(x) > 4e9)
-                    throw InputError(file, where, std::string(what) + " must be a whole number, got " + std::to_string(x));
+                    fail(std::string(what) + " must be a whole number, got " + std::to_string(x));
                 return (long long)x;
             };
             for (size_t q = 0; q < e.props.size(); ++q) {
                 const PlyProperty& p = e.props[q];
                 if (p.list) {
                     const long long cnt = whole(next_value(p.count_type), "a list length");
-                    if (cnt < 0 || cnt > 1000000) throw InputError(file, where, "bad list length " + std::to_string(cnt));
+                    if (cnt < 0) fail("bad list length " + std::to_string(cnt));
+                    // A length the rest of the file cannot hold is refused before its values are read.
+                    const size_t left = ascii ? tk.size() - ti : (text.size() - pos) / size_t(ply_size(p.type));
+                    if (size_t(cnt) > left)
+                        fail(ascii ? "a list of " + std::to_string(cnt) + " values, but only " + std::to_string(left) + " follow on this line"
+                                   : "a list of " + std::to_string(cnt) + " values of " + std::to_string(ply_size(p.type)) +
+                                         " bytes each, but the file ends after " + std::to_string(text.size() - pos) +
+                                         " more bytes (truncated binary PLY data)");
                     for (long long c = 0; c < cnt; ++c) {
                         const double x = next_value(p.type);
-                        if (int(q) == iidx) idx.push_back(whole(x, "a vertex index"));
+                        if (is_face && int(q) == iidx) face_idx.push_back(whole(x, "a vertex index"));
                     }
                 } else {
                     const double x = next_value(p.type);
@@ -297,31 +352,36 @@ TriangleMesh read_ply(const std::string& file, const std::string& text) {
                 }
             }
             if (ascii && ti != tk.size())
-                throw InputError(file, where, "too many values on this '" + e.name + "' line (expected " +
-                                                  std::to_string(ti) + ", got " + std::to_string(tk.size()) + ")");
+                fail("too many values on this '" + printable(e.name) + "' line (expected " + std::to_string(ti) + ", got " +
+                     std::to_string(tk.size()) + ")");
             if (is_vertex) {
-                check_finite(v, file, where);
+                check_finite(v, file, where_of(e, r, lines.number));
                 m.vertices.push_back(v);
             } else if (is_face) {
-                if (idx.size() < 3) throw InputError(file, where, "a face needs at least 3 vertices, got " + std::to_string(idx.size()));
-                faces.emplace_back(idx, where);
+                const size_t corners = face_idx.size() - first_index;
+                if (corners < 3) fail("a face needs at least 3 vertices, got " + std::to_string(corners));
+                face_start.push_back(face_idx.size());
+                face_row.push_back(r);
+                face_line.push_back(lines.number);
             }
         }
     }
     if (!have_vertices) throw InputError(file, "header", "no 'vertex' element");
     if (ascii) {
         while (lines.next(l))
-            if (!tokens(l).empty()) throw InputError(file, at_line(lines.number), "unexpected data after the last element");
+            if (tokens(l, tk); !tk.empty()) throw InputError(file, at_line(lines.number), "unexpected data after the last element");
     } else if (pos != text.size()) {
         throw InputError(file, "", std::to_string(text.size() - pos) + " unexpected bytes after the last element");
     }
     std::vector<uint32_t> poly;
-    for (const auto& [f, where] : faces) {
+    for (size_t q = 0; q + 1 < face_start.size(); ++q) {
         poly.clear();
-        for (long long v : f) {
+        for (size_t c = face_start[q]; c < face_start[q + 1]; ++c) {
+            const long long v = face_idx[c];
             if (v < 0 || v >= (long long)m.vertices.size())
-                throw InputError(file, where, "vertex index " + std::to_string(v) + " is out of range (the file has " +
-                                                  std::to_string(m.vertices.size()) + " vertices, indices from 0)");
+                throw InputError(file, where_of(*face_elem, face_row[q], face_line[q]),
+                                 "vertex index " + std::to_string(v) + " is out of range (the file has " + std::to_string(m.vertices.size()) +
+                                     " vertices, indices from 0)");
             poly.push_back(uint32_t(v));
         }
         add_polygon(m, poly);
@@ -369,8 +429,9 @@ TriangleMesh read_stl(const std::string& file, const std::string& text) {
     std::vector<uint32_t> corners;
     bool in_loop = false;
     size_t loop_line = 0;
+    std::vector<std::string_view> t;
     while (lines.next(l)) {
-        const auto t = tokens(l);
+        tokens(l, t);
         if (t.empty()) continue;
         if (t[0] == "vertex") {
             if (!in_loop) throw InputError(file, at_line(lines.number), "'vertex' outside an 'outer loop'");

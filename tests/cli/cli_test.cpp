@@ -159,6 +159,28 @@ TEST(Cli, MeshThatIsNotOfItsFormatExitsWith2) {
     const std::string t = "v 0 0 0\n";
     expect_mesh_error("cli_mesh_empty", "bad.stl", &t, ": not an STL file");
 }
+// A mesh obstacle whose PLY header claims more rows or list values than the file holds is
+// refused in well under a second (the first took 40 s: a billion empty rows walked one by one),
+// with one message naming the file and the element or list that cannot fit.
+TEST(Cli, PlyWhoseCountsCannotFitIsRefusedAtOnce) {
+    const std::string d = test::temp_dir("cli_ply_counts");
+    const std::string corpus = std::string(FLIPSIM_SOURCE_DIR) + "/fuzz/corpus/mesh_ply/";
+    for (const auto& e : fs::directory_iterator(corpus)) {
+        const std::string name = e.path().filename().string();
+        if (name.rfind("regress_", 0) != 0) continue;
+        SCOPED_TRACE(name);
+        test::write_text(d + "/scene.json", R"({"obstacles": [{"shape": "mesh", "path": ")" + e.path().string() + R"("}]})");
+        const auto t0 = std::chrono::steady_clock::now();
+        const Result r = run("validate " + d + "/scene.json");
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        EXPECT_EQ(r.code, 2) << r.err;
+        EXPECT_LT(seconds, 1.0);
+        EXPECT_EQ(r.err.rfind("flipsim: " + e.path().string() + ":", 0), 0u) << r.err;
+        const bool element = r.err.find("rows of element '") != std::string::npos, list = r.err.find(": a list of ") != std::string::npos;
+        EXPECT_TRUE(element || list) << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+    }
+}
 TEST(Cli, OpenMeshWarnsButRuns) {
     const std::string d = test::temp_dir("cli_mesh_open");
     const std::string t = "v 0.2 0.2 0.2\nv 0.8 0.2 0.2\nv 0.2 0.8 0.2\nv 0.2 0.2 0.8\nf 1 3 2\nf 1 2 4\nf 1 4 3\n";  // one face missing

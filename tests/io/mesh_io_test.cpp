@@ -161,3 +161,50 @@ TEST(MeshIo, MalformedPlyAndStlStructureIsAnError) {
     EXPECT_NE(err("cut.stl", stl).find("the file ends inside this facet's loop"), std::string::npos);
     EXPECT_NE(err("loose.stl", "solid x\nvertex 0 0 0\n").find(":2: 'vertex' outside an 'outer loop'"), std::string::npos);
 }
+
+// A header's counts cannot make the reader work for longer than its file is long: each input
+// (fuzz/corpus/mesh_ply/regress_*, replayed with a 1 s limit as fuzz.replay.mesh_ply) is
+// refused with a message naming the file, the place and the element or list that cannot fit.
+TEST(MeshIo, PlyCountsTheFileCannotHoldAreRefusedAtOnce) {
+    const std::string dir = std::string(FLIPSIM_SOURCE_DIR) + "/fuzz/corpus/mesh_ply/";
+    const std::pair<const char*, const char*> cases[] = {
+        {"regress_ff_element_1222222222_empty_rows.ply",
+         ":3: the header declares 1222222222 rows of element 'vert\\xff\\xff\\xff\\xff\\xff\\xff\\xff\\xff\\xff\\xff5ex' but no properties"},
+        {"regress_binary_junk_2000000000_empty_rows.ply", ":3: the header declares 2000000000 rows of element 'junk' but no properties"},
+        {"regress_ascii_junk_2000000000_empty_rows.ply", ":3: the header declares 2000000000 rows of element 'junk' but no properties"},
+        {"regress_ascii_vertex_count_1e9.ply",
+         ":3: the header declares 1000000000 rows of element 'vertex' of at least 6 bytes each, but only 26 bytes of data are left"},
+        {"regress_binary_vertex_count_2e18.ply",
+         ":3: the header declares 2000000000000000000 rows of element 'vertex' of at least 13 bytes each, but only 100 bytes"},
+        {"regress_be_face_count_1500000000.ply",
+         ":7: the header declares 1500000000 rows of element 'face' of at least 1 byte each, but only 52 bytes of data are left"},
+        {"regress_binary_list_length_1e9.ply",
+         ":face 0: a list of 1000000000 values of 4 bytes each, but the file ends after 12 more bytes (truncated binary PLY data)"},
+        {"regress_ascii_list_length_255.ply", ":14: a list of 255 values, but only 3 follow on this line"},
+    };
+    for (const auto& [name, message] : cases) {
+        SCOPED_TRACE(name);
+        const std::string e = error_of(dir + name);
+        EXPECT_NE(e.find(dir + name + message), std::string::npos) << e;
+    }
+}
+
+// The same holds for valid files: a count that fits exactly still reads, whatever the layout.
+TEST(MeshIo, PlyWithElementsOfEveryShapeStillReads) {
+    const std::string d = test::temp_dir("mesh_ply_shapes");
+    // An unknown element before the vertices, with a list and a scalar, and zero rows of another.
+    std::string s = "ply\nformat binary_little_endian 1.0\nelement material 2\nproperty list uchar float k\nproperty uchar id\n"
+                    "element empty 0\nelement vertex 8\nproperty double x\nproperty double y\nproperty double z\n"
+                    "element face 6\nproperty list uchar uint vertex_indices\nend_header\n";
+    put(s, uint8_t(2), false), put(s, 1.0f, false), put(s, 2.0f, false), put(s, uint8_t(7), false);
+    put(s, uint8_t(0), false), put(s, uint8_t(8), false);
+    const std::string cube = cube_ply_binary(false);
+    s += cube.substr(cube.find("end_header\n") + 11);
+    test::write_text(d + "/cube.ply", s);
+    expect_closed_unit_cube(io::read_mesh(d + "/cube.ply"));
+    // The ASCII cube without its last newline: the last value needs no separator.
+    std::string a = cube_ply_ascii();
+    a.pop_back();
+    test::write_text(d + "/cube_ascii.ply", a);
+    expect_closed_unit_cube(io::read_mesh(d + "/cube_ascii.ply"));
+}
