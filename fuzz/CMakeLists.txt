@@ -1,14 +1,19 @@
 # Fuzz targets for the readers of user files (the scene with --set, OBJ/PLY/STL meshes,
-# particle frames, checkpoints). Every build replays the committed seed corpus through each
-# target as a test (label fast; under the sanitizer build, that is the corpus replayed under
-# ASan + UBSan). With -DFLIPSIM_FUZZ=ON and clang, the same targets are also built as libFuzzer
-# binaries fuzz_<target> (scripts/fuzz.sh runs them).
-set(FLIPSIM_FUZZ_TARGETS scene mesh_obj mesh_ply mesh_stl particles checkpoint)
+# particle frames, checkpoints, and the surface meshes `flipsim render` reads). Every build
+# replays the committed seed corpus through each target as a test (label fast; under the
+# sanitizer build, that is the corpus replayed under ASan + UBSan). With -DFLIPSIM_FUZZ=ON and
+# clang, the same targets are also built as libFuzzer binaries fuzz_<target> (scripts/fuzz.sh
+# runs them).
+set(FLIPSIM_FUZZ_TARGETS scene mesh_obj mesh_ply mesh_stl particles checkpoint surface_ply surface_obj)
 foreach(t ${FLIPSIM_FUZZ_TARGETS})
-  # The three mesh targets are one source, one reader each.
+  # The mesh targets are one source, one reader each, and so are the surface targets.
   set(src fuzz_${t}.cpp)
+  set(libs flipsim flipsim_io)
   if(t MATCHES "^mesh_(.*)$")
     set(src fuzz_mesh.cpp)
+  elseif(t MATCHES "^surface_(.*)$")
+    set(src fuzz_surface.cpp)
+    set(libs flipsim_surface)
   endif()
   set(exes replay_${t})
   add_executable(replay_${t} ${src} replay_main.cpp)
@@ -22,10 +27,10 @@ foreach(t ${FLIPSIM_FUZZ_TARGETS})
     target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
   endif()
   foreach(exe ${exes})
-    if(t MATCHES "^mesh_(.*)$")
-      target_compile_definitions(${exe} PRIVATE FLIPSIM_FUZZ_EXT=".${CMAKE_MATCH_1}")
+    if(t MATCHES "^(mesh|surface)_(.*)$")
+      target_compile_definitions(${exe} PRIVATE FLIPSIM_FUZZ_EXT=".${CMAKE_MATCH_2}")
     endif()
     target_include_directories(${exe} PRIVATE ${PROJECT_SOURCE_DIR})
-    target_link_libraries(${exe} PRIVATE flipsim flipsim_io flipsim_warnings)
+    target_link_libraries(${exe} PRIVATE ${libs} flipsim_warnings)
   endforeach()
 endforeach()

@@ -7,7 +7,8 @@
 #                                                its committed seeds alone, for N inputs from a
 #                                                fixed seed (default 1), so a commit gets the same
 #                                                verdict every time, on any machine
-# Targets: scene (JSON and --set), mesh_obj, mesh_ply, mesh_stl, particles, checkpoint.
+# Targets: scene (JSON and --set), mesh_obj, mesh_ply, mesh_stl, particles, checkpoint,
+# surface_ply, surface_obj (the surface meshes `flipsim render` reads).
 # Builds the fuzz binaries in build-san/ (the sanitizer build, scripts/sanitizers.sh). The
 # campaign starts from the committed seeds in fuzz/corpus/<target>/ and what earlier campaigns
 # found, and keeps what it finds in build-san/corpus/<target>/; the check starts from the seeds
@@ -27,7 +28,7 @@ while (($#)); do
     esac
 done
 TARGETS=("$@")
-((${#TARGETS[@]})) || TARGETS=(scene mesh_obj mesh_ply mesh_stl particles checkpoint)
+((${#TARGETS[@]})) || TARGETS=(scene mesh_obj mesh_ply mesh_stl particles checkpoint surface_ply surface_obj)
 B=build-san
 bash scripts/sanitizers.sh configure-asan
 cmake --build $B --target "${TARGETS[@]/#/fuzz_}"
@@ -38,11 +39,14 @@ fuzz_one() {  # target: runs it, prints one line, returns non-zero on a crash or
     local t="$1" log="$B/fuzz_$1.log" corpus budget
     if [ -n "$RUNS" ]; then
         # No time enters the check: a fixed seed and input count, a corpus that starts as the
-        # seeds, no reloading of it. The timeout only catches a hang (a reader slower than it
-        # should be shows up in the replay test, which holds every seed to 1 s).
+        # seeds, no reloading of it. Without comparison tracing (-use_cmp=0): the operands it
+        # records made two identical runs differ now and then when the machine was loaded
+        # (3 of 6 pairs of mesh_obj runs); without it, every pair of runs of every target
+        # gave the same inputs and coverage. The timeout only catches a hang (a reader slower
+        # than it should be shows up in the replay test, which holds every seed to 1 s).
         corpus="$B/fuzz-check/$t"
         rm -rf "$corpus" && mkdir -p "$corpus"
-        budget=(-seed="$SEED" -runs="$RUNS" -reload=0 -timeout=25)
+        budget=(-seed="$SEED" -runs="$RUNS" -reload=0 -use_cmp=0 -timeout=25)
     else
         corpus="$B/corpus/$t"
         mkdir -p "$corpus"

@@ -4,7 +4,7 @@
 #      UndefinedBehaviorSanitizer, plus the libFuzzer binaries; runs the suite without the long
 #      "slow" and the "clients" labels. The fuzz corpora replay there too (ctest -R fuzz.replay).
 #   2. a reproducible libFuzzer check of each target (two at a time): FLIPSIM_FUZZ_RUNS inputs
-#      (default 20000) from a fixed seed, starting from the committed seeds alone, so that a
+#      (default 60000) from a fixed seed, starting from the committed seeds alone, so that a
 #      commit gets the same verdict on every run and machine (scripts/fuzz.sh --runs).
 #      FLIPSIM_FUZZ_SECONDS=S runs the open-ended, time-based campaign instead.
 #   3. build-tsan/: the solver core and its tests under ThreadSanitizer; runs the determinism
@@ -41,7 +41,7 @@ for step in "${STEPS[@]}"; do
         if [ -n "${FLIPSIM_FUZZ_SECONDS:-}" ]; then
             bash scripts/fuzz.sh "$FLIPSIM_FUZZ_SECONDS"
         else
-            bash scripts/fuzz.sh --runs "${FLIPSIM_FUZZ_RUNS:-20000}" --seed 1
+            bash scripts/fuzz.sh --runs "${FLIPSIM_FUZZ_RUNS:-60000}" --seed 1
         fi
         ;;
     tsan)

@@ -132,7 +132,10 @@ Checkpoint read_checkpoint(const std::string& path) {
     if (!in) throw InputError(path, "", "cannot open checkpoint");
     std::ostringstream ss;
     ss << in.rdbuf();
-    const std::string bytes = ss.str();
+    return decode_checkpoint(ss.str(), path);
+}
+
+Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) {
     Reader r(bytes, path);
     if (bytes.compare(0, sizeof kMagic - 1, kMagic) != 0) r.fail("it does not start as a flipsim checkpoint");
     if (bytes.size() < sizeof kMagic - 1 + 4 + 8) r.fail("it ends early");

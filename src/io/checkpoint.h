@@ -35,6 +35,8 @@ std::string checkpoint_scene_key(const Scene& scene);
 std::string encode_checkpoint(const Checkpoint& c);
 /// Throws InputError naming the file: not a checkpoint, another version, cut short or altered.
 Checkpoint read_checkpoint(const std::string& path);
+/// The same for a checkpoint's bytes already in memory; `path` names it in messages.
+Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path);
 
 /// "checkpoint/frame_0012.ckpt"
 std::string checkpoint_name(int frame);

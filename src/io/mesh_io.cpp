@@ -459,15 +459,26 @@ TriangleMesh read_stl(const std::string& file, const std::string& text) {
 
 }  // namespace
 
-TriangleMesh read_mesh(const std::string& path) {
+namespace {
+std::string mesh_format(const std::string& path) {
     const std::string ext = lower(std::filesystem::path(path).extension().string());
     if (ext != ".obj" && ext != ".ply" && ext != ".stl")
         throw InputError(path, "", "unknown mesh format '" + ext + "' (expected .obj, .ply or .stl)");
-    const std::string text = read_input_file(path, "mesh");
+    return ext;
+}
+TriangleMesh parse_mesh_as(const std::string& ext, const std::string& path, const std::string& text) {
     TriangleMesh m = ext == ".obj" ? read_obj(path, text) : ext == ".ply" ? read_ply(path, text) : read_stl(path, text);
     if (m.triangles.empty()) throw InputError(path, "", "the mesh has no triangles");
     return m;
 }
+}  // namespace
+
+TriangleMesh read_mesh(const std::string& path) {
+    const std::string ext = mesh_format(path);  // before reading: an unknown format is refused unread
+    return parse_mesh_as(ext, path, read_input_file(path, "mesh"));
+}
+
+TriangleMesh parse_mesh(const std::string& path, const std::string& bytes) { return parse_mesh_as(mesh_format(path), path, bytes); }
 
 std::vector<std::string> mesh_warnings(const std::string& path, const MeshReport& r) {
     std::vector<std::string> w;

@@ -15,6 +15,9 @@
 namespace flipsim::io {
 
 TriangleMesh read_mesh(const std::string& path);
+/// The same for a file's bytes already in memory; `path` gives the format and names the file
+/// in messages.
+TriangleMesh parse_mesh(const std::string& path, const std::string& bytes);
 
 /// Human-readable warnings for a mesh that loads but is degenerate, open or non-manifold.
 std::vector<std::string> mesh_warnings(const std::string& path, const MeshReport& r);

@@ -40,6 +40,10 @@ std::string encode_particles_ply(const Particles& p, const std::string& comment,
 Particles read_particles_ply(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "", "cannot open PLY file");
+    return read_particles_ply(in, path);
+}
+
+Particles read_particles_ply(std::istream& in, const std::string& path) {
     std::string line;
     size_t count = 0;
     int props = 0, lineno = 0;

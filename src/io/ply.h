@@ -4,6 +4,7 @@
 /// cxx cxy cxz cyx cyy cyz czx czy czz, c_ad = ∂u_a/∂x_d in 1/s. The reader accepts exactly
 /// what the writer writes (for tests and tools).
 #pragma once
+#include <istream>
 #include <string>
 
 #include "flipsim/particles/particles.h"
@@ -14,5 +15,7 @@ namespace flipsim::io {
 std::string encode_particles_ply(const Particles& p, const std::string& comment = "", bool affine = false);
 /// Reads a file written by encode_particles_ply; throws InputError on anything else.
 Particles read_particles_ply(const std::string& path);
+/// The same from a seekable stream; `path` names it in messages.
+Particles read_particles_ply(std::istream& in, const std::string& path);
 
 }  // namespace flipsim::io

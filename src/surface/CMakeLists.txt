@@ -10,3 +10,8 @@ add_library(flipsim_surface STATIC
 )
 target_include_directories(flipsim_surface PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim_surface PUBLIC flipsim flipsim_io PRIVATE OpenVDB::openvdb flipsim_warnings)
+if(FLIPSIM_FUZZ)
+  # Coverage for libFuzzer on the surface-mesh readers (fuzz/fuzz_surface.cpp) only; the
+  # rest of this library (OpenVDB) stays uninstrumented.
+  set_source_files_properties(mesh_file.cpp PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+endif()

@@ -73,6 +73,10 @@ std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment) {
 SurfaceMesh read_mesh_ply(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "", "cannot open PLY file");
+    return read_mesh_ply(in, path);
+}
+
+SurfaceMesh read_mesh_ply(std::istream& in, const std::string& path) {
     std::string line;
     size_t nv = 0, nf = 0;
     int lineno = 0;
@@ -134,6 +138,10 @@ SurfaceMesh read_mesh_ply(const std::string& path) {
 SurfaceMesh read_mesh_obj(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "", "cannot open OBJ file");
+    return read_mesh_obj(in, path);
+}
+
+SurfaceMesh read_mesh_obj(std::istream& in, const std::string& path) {
     SurfaceMesh m;
     std::string line;
     int lineno = 0;

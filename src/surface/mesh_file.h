@@ -3,6 +3,7 @@
 /// `list uchar int vertex_indices` triangles) or Wavefront OBJ (v, vn, f a//a b//b c//c).
 /// The bytes depend only on the mesh, so a re-mesh of the same input gives the same file.
 #pragma once
+#include <istream>
 #include <string>
 
 #include "surface/surface.h"
@@ -16,5 +17,8 @@ SurfaceMesh read_mesh_ply(const std::string& path);
 /// Reads an OBJ written by encode_mesh_obj (v, vn, f a//a b//b c//c), giving back the exact
 /// floats (they are written in shortest round-trip form); throws InputError naming the line.
 SurfaceMesh read_mesh_obj(const std::string& path);
+/// The same from a seekable stream; `path` names it in messages.
+SurfaceMesh read_mesh_ply(std::istream& in, const std::string& path);
+SurfaceMesh read_mesh_obj(std::istream& in, const std::string& path);
 
 }  // namespace flipsim::surface
