@@ -400,6 +400,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         v.density = so.number("density", 1000.0, 0, 1e6, true);
         v.extrapolation_layers = int(so.integer("extrapolation_layers", 0, 0, 64));
         v.volume_correction = so.boolean("volume_correction", true);
+        v.upkeep_rate = so.number("upkeep_rate", 30.0, 0, 10000, true);
         {
             Obj dc = so.child("density_control");
             v.density_control = dc.boolean("enabled", true);
@@ -646,6 +647,7 @@ std::string scene_to_json(const Scene& s) {
                {"density", v.density},
                {"extrapolation_layers", v.resolved_extrapolation_layers()},
                {"volume_correction", v.volume_correction},
+               {"upkeep_rate", v.upkeep_rate},
                {"density_control", {{"enabled", v.density_control},
                                     {"min_particles_per_cell", v.resolved_min_particles()},
                                     {"max_particles_per_cell", v.resolved_max_particles()}}},

@@ -8,13 +8,16 @@
 
 using namespace flipsim;
 
-class SlowVolume : public ::testing::TestWithParam<int> {};
+// (fps, seed): the particle upkeep runs at fixed simulated times (solver.upkeep_rate), so the
+// volume must hold however often frames are written; seeds vary with the frame rate, so the
+// bound does not hinge on one lucky particle layout.
+class SlowVolume : public ::testing::TestWithParam<std::pair<double, int>> {};
 
-// Two seeds, so the bound does not hinge on one lucky particle layout.
 TEST_P(SlowVolume, DamBreak32HoldsItsVolumeWithinOnePercentFor10s) {
     Scene s = io::load_scene_file(std::string(FLIPSIM_SOURCE_DIR) + "/scenes/dam_break.json");
     s.resolution = {32, 32, 32};
-    s.solver.seed = uint64_t(GetParam());
+    s.output.fps = GetParam().first;
+    s.solver.seed = uint64_t(GetParam().second);
     Simulation sim(s);
     const FrameStats f0 = sim.measure();
     double worst = 0, worst_t = 0, density_ms = 0, total_ms = 0;
@@ -26,9 +29,14 @@ TEST_P(SlowVolume, DamBreak32HoldsItsVolumeWithinOnePercentFor10s) {
         total_ms += 1e3 * f.wall_seconds;
         ASSERT_TRUE(std::isfinite(f.kinetic_energy));
     }
-    std::printf("dam break 32^3, seed %d, 10 s: worst volume drift %.2f%% (at t = %.2f s); volume mechanism %.1f%% of the run\n",
-                GetParam(), 100 * worst, worst_t, 100 * density_ms / total_ms);
+    std::printf("dam break 32^3, %g fps, seed %d, 10 s: worst volume drift %.2f%% (at t = %.2f s); volume mechanism %.1f%% of the run\n",
+                GetParam().first, GetParam().second, 100 * worst, worst_t, 100 * density_ms / total_ms);
     EXPECT_LE(worst, 0.01);
 }
 
-INSTANTIATE_TEST_SUITE_P(Seeds, SlowVolume, ::testing::Values(1, 2));
+INSTANTIATE_TEST_SUITE_P(FrameRatesAndSeeds, SlowVolume,
+                         ::testing::Values(std::pair{30.0, 1}, std::pair{30.0, 2}, std::pair{10.0, 3}, std::pair{24.0, 4},
+                                           std::pair{60.0, 5}),
+                         [](const auto& info) {
+                             return std::to_string(int(info.param.first)) + "fps_seed" + std::to_string(info.param.second);
+                         });

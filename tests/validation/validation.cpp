@@ -305,6 +305,25 @@ Report dam_break_volume() {
     }
     for (size_t i = 0; i < runs[0].size(); ++i)
         r.row({runs[0][i], runs[1][i], runs[2][i], i < runs[3].size() ? runs[3][i] : NAN});
+    // The particle upkeep (the volume correction and the density control) runs at fixed
+    // simulated times, not per output frame: the same bound at other frame rates.
+    for (const double fps : {10.0, 24.0, 60.0}) {
+        Scene s = io::load_scene_file(scene_path("dam_break.json"));
+        s.resolution = {32, 32, 32};
+        s.output.fps = fps;
+        Simulation sim(s);
+        const double v0 = sim.measure().liquid_volume;
+        double worst = 0;
+        while (sim.time() < 10.0 - 1e-9) {
+            const double ratio = sim.advance_frame().liquid_volume / v0;
+            worst = std::isfinite(ratio) ? std::max(worst, std::abs(ratio - 1)) : INFINITY;
+        }
+        char what[96];
+        std::snprintf(what, sizeof what, "worst |V(t)/V(0) - 1| over 10 s, frames at %g fps", fps);
+        r.check(what, worst, "0", "≤ 0.01", worst <= 0.01);
+    }
+    r.notes.push_back("The volume correction and the density control run at the simulated times k / solver.upkeep_rate "
+                      "(30 per second), whatever the frame rate; the tracked surface moves with the correction's surface offset.");
     return r;
 }
 

@@ -41,8 +41,13 @@ struct SolverSettings {
     int extrapolation_layers = 0;  ///< 0 = automatic: ceil(cfl) + 2
     LevelSetParams level_set;
     bool volume_correction = true;  ///< density-based position correction (density_correction.h)
+    /// Particle upkeep (the volume correction and the density control) runs at the simulated
+    /// times k / upkeep_rate (1/s), at the end of the substep that reaches each: at the same
+    /// times whatever the frame rate, so the liquid does not depend on how often frames are
+    /// written.
+    double upkeep_rate = 30.0;
     /// Particle density control (density_control.h): reseed interior cells below the minimum,
-    /// thin cells above the maximum, once per frame. 0 = automatic: ppc / 2 and 2 ppc.
+    /// thin cells above the maximum, at each upkeep. 0 = automatic: ppc / 2 and 2 ppc.
     bool density_control = true;
     int min_particles_per_cell = 0;
     int max_particles_per_cell = 0;

@@ -485,6 +485,7 @@ FrameStats Simulation::advance_frame() {
         volume_target_ = liquid_volume(fraction_, grid_);
     }
     int count = 0;
+    bool ended = false;
     while (true) {
         const double remaining = t_end - time_;
         if (remaining <= 1e-9 * frame_dt) break;
@@ -507,9 +508,10 @@ FrameStats Simulation::advance_frame() {
             if (dt < remaining && dt > 0.5 * remaining && left > 1) dt = 0.5 * remaining;
             dt = std::min(dt, remaining);
         }
+        const uint64_t upkeeps_before = upkeep_count(time_);
         const SubstepStats st = substep(dt, escape_reach(umax, dt));
         ++count;
-        if (dt >= remaining) time_ = t_end;  // land exactly on the frame time
+        const bool last = dt >= remaining;
         f.ms += st.ms;
         f.pressure_iterations = std::max(f.pressure_iterations, st.pressure.iterations);
         f.pressure_residual = std::max(f.pressure_residual, st.pressure.residual);
@@ -518,18 +520,41 @@ FrameStats Simulation::advance_frame() {
         f.pushed += st.pushed;
         f.removed += st.removed;
         f.runaway += st.escaped;
-        if (dt >= remaining) break;
+        // Liquid that left through an open side no longer counts toward the volume to hold.
+        if (volume_target_ >= 0)
+            volume_target_ = std::max(0.0, volume_target_ - double(st.removed) * particle_volume());
+        if (last || t_end - time_ <= 1e-9 * frame_dt) {
+            time_ = t_end;  // land exactly on the frame time
+            ++frame_;
+            ended = true;
+        }
+        const uint64_t upkeeps = upkeep_count(time_);
+        if (upkeeps > upkeeps_before) upkeep(upkeeps, f);
+        if (ended) break;
     }
-    time_ = t_end;
-    ++frame_;
+    if (!ended) {  // no substep was needed: the frame was over within the tolerance
+        time_ = t_end;
+        ++frame_;
+    }
     f.substeps = count;
-    // Liquid that left through an open side no longer counts toward the volume to hold.
-    if (volume_target_ >= 0)
-        volume_target_ = std::max(0.0, volume_target_ - double(f.removed) * particle_volume());
-    // Particle upkeep, once per frame (density drift is slow), at the frame's end so that the
-    // frame's particles and stats row are the corrected ones: the volume correction, then the
-    // density control, last, so every frame ends within its bounds.
+    fill_state_stats(f);
+    f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return f;
+}
+
+uint64_t Simulation::upkeep_count(double t) const {
+    // The upkeep times k / rate that t has reached; the tolerance makes t = k / rate (a frame
+    // time at the same rate, computed the same way) count as reached.
+    return uint64_t(std::floor(t * scene_.solver.upkeep_rate + 1e-7));
+}
+
+void Simulation::upkeep(uint64_t index, FrameStats& f) {
+    // Particle upkeep at fixed simulated times (density drift is slow): the volume correction,
+    // then the density control, last, so that the particles the frame statistics see are within
+    // its bounds whenever the upkeep ran at the frame's end.
+    const SolverSettings& s = scene_.solver;
     const Array3<float>* open = solid_.has_obstacles ? &solid_.open : nullptr;
+    measured_ = false;  // both move or replace particles
     if (s.volume_correction) {
         StageClock clock(f.ms);
         // The measurement is part of the correction's cost: bins, labels and the volume
@@ -540,8 +565,14 @@ FrameStats Simulation::advance_frame() {
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_);
-        correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
-                                 solids_.empty() ? nullptr : &solids_);
+        const DensityCorrectionStats dc = correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_,
+                                                                   open, solids_.empty() ? nullptr : &solids_);
+        // The tracked surface moves out (or in) with the particles the even source moved: left
+        // where it was, the pressure's surface and the particles' disagree by that much, and
+        // the next substeps undo much of the correction (at 60 fps the volume swung by 0.3 %
+        // between upkeeps, and the worst drift of the 32³ dam break fell from 0.89 to 0.59 %).
+        if (s.level_set.surface_tolerance > 0 && dc.surface_offset != 0.0)
+            for (float& v : surface_.span()) v -= float(dc.surface_offset);
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;
@@ -556,17 +587,14 @@ FrameStats Simulation::advance_frame() {
         dc.min_particles = s.resolved_min_particles();
         dc.max_particles = s.resolved_max_particles();
         dc.seed = s.seed;
-        dc.step = uint64_t(frame_);
+        dc.step = index;  // the upkeep's own number, so its random draws differ from the last one's
         dc.interior_depth = 1.5 * grid_.dx;
         const DensityControlStats r =
             control_particle_density(grid_, dc, bins_, labels_, surface_, vel_, particles_, density_control_, open);
-        f.reseeded = r.reseeded;
-        f.thinned = r.thinned;
-        f.ms_density_control = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tc).count();
+        f.reseeded += r.reseeded;
+        f.thinned += r.thinned;
+        f.ms_density_control += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tc).count();
     }
-    fill_state_stats(f);
-    f.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return f;
 }
 
 }  // namespace flipsim

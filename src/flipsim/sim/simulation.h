@@ -129,6 +129,10 @@ class Simulation {
     /// `volume_fractions` the cells' liquid fractions (only the frame statistics read them).
     void classify(StageClock& clock, bool volume_fractions, bool constrain_surface = true);
     void fill_state_stats(FrameStats& f);
+    /// How many particle upkeep times (k / solver.upkeep_rate, k >= 1) time t has reached.
+    uint64_t upkeep_count(double t) const;
+    /// The volume correction and the density control (the upkeep numbered `index`), into f.
+    void upkeep(uint64_t index, FrameStats& f);
     /// Places the obstacles over [time_, time_ + dt] and rebuilds the solid grid if they move.
     void place_solids(double dt);
 
