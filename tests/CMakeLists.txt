@@ -18,6 +18,7 @@ add_executable(flipsim_tests
   sim/density_control_test.cpp
   sim/memory_test.cpp
   sim/checkpoint_test.cpp
+  sim/sources_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp

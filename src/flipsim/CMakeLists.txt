@@ -17,6 +17,7 @@ add_library(flipsim
   stages/labels.cpp
   stages/level_set.cpp
   stages/forces.cpp
+  stages/sources.cpp
   stages/boundary.cpp
   stages/extrapolate.cpp
   stages/project.cpp

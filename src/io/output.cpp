@@ -59,9 +59,12 @@ void rename_into_place(const std::string& tmp, const std::string& path) {
 std::string StatsCsv::header() {
     std::string h = "frame,time,substeps,particles,fluid_cells,liquid_volume,kinetic_energy,max_speed,"
                     "max_divergence,pressure_iterations,pressure_residual,wall_seconds";
-    for (int s = 0; s < kStageCount; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
-    h += ",pushed_particles,removed_particles,particles_in_solids,reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview,pressure_converged,runaway_particles\n";
-    return h;
+    for (int s = 0; s < kFirstStatsStages; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
+    h += ",pushed_particles,removed_particles,particles_in_solids,reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview,pressure_converged,runaway_particles";
+    // Added later, after every earlier column (scripts read columns by name or position).
+    h += ",emitted_particles,drained_particles,emitted_volume,drained_volume,inflow_volume,outflow_volume";
+    for (int s = kFirstStatsStages; s < kStageCount; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
+    return h + "\n";
 }
 
 StatsCsv::StatsCsv() : text_(header()) {}
@@ -78,8 +81,15 @@ void StatsCsv::add(const FrameStats& f) {
       << f.liquid_volume << ',' << f.kinetic_energy << ',' << f.max_speed << ',' << f.max_divergence << ','
       << f.pressure_iterations << ',' << f.pressure_residual << ',' << f.wall_seconds;
     o.precision(6);
-    for (int s = 0; s < kStageCount; ++s) o << ',' << f.ms.ms[size_t(s)];
-    o << ',' << f.pushed << ',' << f.removed << ',' << f.inside_solids << ',' << f.reseeded << ',' << f.thinned << ',' << f.ms_density_control << ',' << f.ms_surface << ',' << f.ms_preview << ',' << (f.pressure_converged ? 1 : 0) << ',' << f.runaway << '\n';
+    for (int s = 0; s < kFirstStatsStages; ++s) o << ',' << f.ms.ms[size_t(s)];
+    o << ',' << f.pushed << ',' << f.removed << ',' << f.inside_solids << ',' << f.reseeded << ',' << f.thinned << ',' << f.ms_density_control << ',' << f.ms_surface << ',' << f.ms_preview << ',' << (f.pressure_converged ? 1 : 0) << ',' << f.runaway;
+    const double pv = f.particle_volume;
+    o.precision(9);
+    o << ',' << f.emitted << ',' << f.drained << ',' << double(f.emitted) * pv << ',' << double(f.drained) * pv << ','
+      << double(f.inflow) * pv << ',' << double(f.removed) * pv;
+    o.precision(6);
+    for (int s = kFirstStatsStages; s < kStageCount; ++s) o << ',' << f.ms.ms[size_t(s)];
+    o << '\n';
     text_ += o.str();
 }
 

@@ -371,13 +371,46 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         if (d.has("sides")) {
             Obj sd = d.child("sides");
             for (int a = 0; a < 3; ++a)
-                for (int side = 0; side < 2; ++side)
-                    s.sides.open[a][side] = sd.choice(kSideKeys[a][side], "wall", {"wall", "open"}) == "open";
+                for (int side = 0; side < 2; ++side) {
+                    const char* key = kSideKeys[a][side];
+                    const json* v = sd.find(key);
+                    if (v && v->is_object()) {
+                        // {"type": "inflow", "velocity": [u, v, w], "level": h}; the level is
+                        // checked once gravity is known.
+                        Obj in = sd.child(key);
+                        if (!in.has("type")) in.fail(in.at("type"), "missing required key 'type' (\"inflow\")");
+                        in.choice("type", "inflow", {"inflow"});
+                        InflowSide& is = s.sides.inflow[a][side];
+                        is.on = true;
+                        if (!in.has("velocity")) in.fail(in.at("velocity"), "missing required key 'velocity' (m/s, an array of 3 numbers)");
+                        is.velocity = in.vec3("velocity", {}, -1e4, 1e4);
+                        if (in.has("level")) is.level = in.number("level", 0, 0, 1e9);
+                        in.finish();
+                    } else {
+                        s.sides.open[a][side] = sd.choice(key, "wall", {"wall", "open"}) == "open";
+                    }
+                }
             sd.finish();
         }
         d.finish();
     }
     s.gravity = top.vec3("gravity", {0, -9.81, 0}, -1e4, 1e4);
+    // An inflow's level is a height against gravity from the domain's lowest point.
+    {
+        const double glen = length(s.gravity);
+        double depth = 0;  // the domain's extent against gravity
+        for (int a = 0; a < 3; ++a) depth += glen > 0 ? std::abs(s.gravity[a]) / glen * (s.domain_max[a] - s.domain_min[a]) : 0;
+        for (int a = 0; a < 3; ++a)
+            for (int side = 0; side < 2; ++side) {
+                const InflowSide& is = s.sides.inflow[a][side];
+                if (!is.on || !is.level) continue;
+                const std::string where = std::string("/domain/sides/") + kSideKeys[a][side] + "/level";
+                if (!(glen > 0)) top.fail(where, "an inflow's level is measured against gravity, and gravity is zero; leave 'level' out to fill the whole side");
+                if (*is.level > depth * (1 + 1e-12))
+                    top.fail(where, "expected a level within the domain, at most " + fmt_num(depth) + " m above its lowest point, got " +
+                                        fmt_num(*is.level));
+            }
+    }
 
     // Solver
     {
@@ -468,6 +501,111 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             }
             o.finish();
             s.obstacles.push_back(std::move(obs));
+        }
+    }
+
+    // Sources and sinks (stages/sources.h)
+    auto time_window = [&](Obj& o, double& start, double& end) {
+        start = o.number("start", 0, 0, 1e9);
+        end = kForever;
+        if (o.has("end")) {
+            end = o.number("end", 0, 0, 1e9);
+            if (!(end > start)) o.fail(o.at("end"), "expected end > start (" + fmt_num(start) + " s), got " + fmt_num(end));
+        }
+    };
+    // A source or sink must reach into the domain (where its motion puts it at its start).
+    auto check_reaches_domain = [&](Obj& o, const Shape& shape, const Motion& motion, const Vec3d& pivot, double start,
+                                    const std::string& what) {
+        if (shape.kind == ShapeKind::Plane) o.fail(o.at("shape"), "a " + what + " cannot be a plane (it is unbounded); use a box");
+        Vec3d lo, hi;
+        shape.bounds(lo, hi);
+        const RigidTransform at = motion.at(start, pivot);
+        Vec3d wlo{1e300, 1e300, 1e300}, whi{-1e300, -1e300, -1e300};
+        for (int c = 0; c < 8; ++c) {
+            const Vec3d w = at.apply(Vec3d(c & 1 ? hi.x : lo.x, c & 2 ? hi.y : lo.y, c & 4 ? hi.z : lo.z));
+            for (int a = 0; a < 3; ++a) { wlo[a] = std::min(wlo[a], w[a]); whi[a] = std::max(whi[a], w[a]); }
+        }
+        for (int a = 0; a < 3; ++a)
+            if (!(whi[a] > s.domain_min[a] && wlo[a] < s.domain_max[a]))
+                o.fail(o.ptr(), "the " + what + " lies outside the domain (its bounds on axis " + std::to_string(a) + " are [" +
+                                    fmt_num(wlo[a]) + ", " + fmt_num(whi[a]) + "], the domain's [" + fmt_num(s.domain_min[a]) + ", " +
+                                    fmt_num(s.domain_max[a]) + "])");
+    };
+    auto motion_of = [&](Obj& o, const Shape& shape, Motion& motion, Vec3d& pivot) {
+        pivot = o.vec3("pivot", shape.center);
+        if (o.has("motion")) {
+            Obj m = o.child("motion");
+            motion = parse_motion(m);
+        }
+    };
+    if (const json* sr = top.find("sources")) {
+        if (!sr->is_array()) top.fail("/sources", "expected an array of sources, got " + describe(*sr));
+        for (size_t i = 0; i < sr->size(); ++i) {
+            Obj o((*sr)[i], "/sources/" + std::to_string(i), file);
+            Source src;
+            src.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
+            src.velocity = o.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
+            time_window(o, src.start, src.end);
+            motion_of(o, src.shape, src.motion, src.pivot);
+            src.add_motion_velocity = o.boolean("add_motion_velocity", false);
+            if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
+            check_reaches_domain(o, src.shape, src.motion, src.pivot, src.start, "source");
+            o.finish();
+            s.sources.push_back(std::move(src));
+        }
+    }
+    if (const json* sk = top.find("sinks")) {
+        if (!sk->is_array()) top.fail("/sinks", "expected an array of sinks, got " + describe(*sk));
+        for (size_t i = 0; i < sk->size(); ++i) {
+            Obj o((*sk)[i], "/sinks/" + std::to_string(i), file);
+            Sink sink;
+            sink.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
+            time_window(o, sink.start, sink.end);
+            motion_of(o, sink.shape, sink.motion, sink.pivot);
+            check_reaches_domain(o, sink.shape, sink.motion, sink.pivot, sink.start, "sink");
+            o.finish();
+            s.sinks.push_back(std::move(sink));
+        }
+    }
+
+    // Force fields (stages/forces.h)
+    if (const json* fs = top.find("forces")) {
+        if (!fs->is_array()) top.fail("/forces", "expected an array of force fields, got " + describe(*fs));
+        for (size_t i = 0; i < fs->size(); ++i) {
+            Obj o((*fs)[i], "/forces/" + std::to_string(i), file);
+            ForceField f;
+            if (!o.has("type")) o.fail(o.at("type"), "missing required key 'type' (\"point\", \"vortex\" or \"drag\")");
+            const std::string type = o.choice("type", "point", {"point", "vortex", "drag"});
+            auto required_number = [&](const char* key, double lo, double hi) {
+                if (!o.has(key)) o.fail(o.at(key), std::string("missing required key '") + key + "'");
+                return o.number(key, 0, lo, hi);
+            };
+            if (type == "drag") {
+                f.kind = ForceKind::Drag;
+                f.wind = o.vec3("wind", {0, 0, 0}, -1e4, 1e4);
+                f.rate = required_number("rate", 0, 1e6);
+            } else {
+                f.kind = type == "point" ? ForceKind::Point : ForceKind::Vortex;
+                f.center = o.required_vec3("center");
+                f.strength = required_number("strength", -1e6, 1e6);
+                f.falloff = o.number("falloff", 0, 0, 1e9);
+                if (f.kind == ForceKind::Vortex) {
+                    const Vec3d axis = o.vec3("axis", {0, 1, 0});
+                    if (!(length(axis) > 0)) o.fail(o.at("axis"), "expected a non-zero axis vector");
+                    f.axis = axis / length(axis);
+                    if (std::abs(length(axis) - 1.0) < 1e-12) f.axis = axis;  // kept as given, for the round trip
+                }
+            }
+            time_window(o, f.start, f.end);
+            if (o.has("region")) {
+                Obj r = o.child("region");
+                if (!r.has("shape")) r.fail(r.at("shape"), "missing required key 'shape' (\"box\" or \"sphere\")");
+                r.choice("shape", "box", {"box", "sphere"});
+                f.region = parse_shape(r, s.grid().dx, base_dir, s.warnings);
+                r.finish();
+            }
+            o.finish();
+            s.forces.push_back(std::move(f));
         }
     }
 
@@ -622,6 +760,17 @@ ojson shape_json(const Shape& sh) {
     }
     return {};
 }
+ojson motion_json(const Motion& m) {
+    if (m.kind == MotionKind::Constant)
+        return {{"type", "constant"}, {"velocity", vec(m.velocity)}, {"angular_velocity", vec(m.angular_velocity_degrees)}};
+    if (m.kind == MotionKind::Keyframes) {
+        ojson keys = ojson::array();
+        for (const Keyframe& k : m.keys)
+            keys.push_back({{"time", k.time}, {"translate", vec(k.translate)}, {"rotate", vec(k.rotate_degrees)}});
+        return {{"type", "keyframes"}, {"keys", keys}};
+    }
+    return {{"type", "static"}};
+}
 }  // namespace
 
 std::string scene_to_json(const Scene& s) {
@@ -631,7 +780,16 @@ std::string scene_to_json(const Scene& s) {
                    {"resolution", ojson::array({s.resolution.x, s.resolution.y, s.resolution.z})}};
     ojson sides;
     for (int a = 0; a < 3; ++a)
-        for (int side = 0; side < 2; ++side) sides[kSideKeys[a][side]] = s.sides.open[a][side] ? "open" : "wall";
+        for (int side = 0; side < 2; ++side) {
+            const InflowSide& in = s.sides.inflow[a][side];
+            if (in.on) {
+                ojson o = {{"type", "inflow"}, {"velocity", vec(in.velocity)}};
+                if (in.level) o["level"] = *in.level;
+                sides[kSideKeys[a][side]] = o;
+            } else {
+                sides[kSideKeys[a][side]] = s.sides.open[a][side] ? "open" : "wall";
+            }
+        }
     j["domain"]["sides"] = sides;
     j["gravity"] = vec(s.gravity);
     const SolverSettings& v = s.solver;
@@ -677,21 +835,57 @@ std::string scene_to_json(const Scene& s) {
     for (const Obstacle& obs : s.obstacles) {
         ojson o = shape_json(obs.shape);
         o["pivot"] = vec(obs.pivot);
-        const Motion& m = obs.motion;
-        if (m.kind == MotionKind::Constant) {
-            o["motion"] = {{"type", "constant"}, {"velocity", vec(m.velocity)},
-                           {"angular_velocity", vec(m.angular_velocity_degrees)}};
-        } else if (m.kind == MotionKind::Keyframes) {
-            ojson keys = ojson::array();
-            for (const Keyframe& k : m.keys)
-                keys.push_back({{"time", k.time}, {"translate", vec(k.translate)}, {"rotate", vec(k.rotate_degrees)}});
-            o["motion"] = {{"type", "keyframes"}, {"keys", keys}};
-        } else {
-            o["motion"] = {{"type", "static"}};
-        }
+        o["motion"] = motion_json(obs.motion);
         ob.push_back(o);
     }
     j["obstacles"] = ob;
+    // Written only when there are any, so the resolved scenes of runs without them read as before.
+    auto window = [](ojson& o, double start, double end) {
+        o["start"] = start;
+        if (end < kForever) o["end"] = end;
+    };
+    if (!s.sources.empty()) {
+        ojson sr = ojson::array();
+        for (const Source& src : s.sources) {
+            ojson o = shape_json(src.shape);
+            o["velocity"] = vec(src.velocity);
+            window(o, src.start, src.end);
+            o["pivot"] = vec(src.pivot);
+            o["motion"] = motion_json(src.motion);
+            o["add_motion_velocity"] = src.add_motion_velocity;
+            if (src.color) o["color"] = vec(*src.color);
+            sr.push_back(o);
+        }
+        j["sources"] = sr;
+    }
+    if (!s.sinks.empty()) {
+        ojson sk = ojson::array();
+        for (const Sink& sink : s.sinks) {
+            ojson o = shape_json(sink.shape);
+            window(o, sink.start, sink.end);
+            o["pivot"] = vec(sink.pivot);
+            o["motion"] = motion_json(sink.motion);
+            sk.push_back(o);
+        }
+        j["sinks"] = sk;
+    }
+    if (!s.forces.empty()) {
+        ojson fs = ojson::array();
+        for (const ForceField& f : s.forces) {
+            ojson o;
+            if (f.kind == ForceKind::Drag) {
+                o = {{"type", "drag"}, {"wind", vec(f.wind)}, {"rate", f.rate}};
+            } else {
+                o = {{"type", f.kind == ForceKind::Point ? "point" : "vortex"}, {"center", vec(f.center)}, {"strength", f.strength},
+                     {"falloff", f.falloff}};
+                if (f.kind == ForceKind::Vortex) o["axis"] = vec(f.axis);
+            }
+            window(o, f.start, f.end);
+            if (f.region) o["region"] = shape_json(*f.region);
+            fs.push_back(o);
+        }
+        j["forces"] = fs;
+    }
     const SurfaceSettings& su = s.output.surface;
     j["output"] = {{"fps", s.output.fps}, {"frames", s.output.frames}, {"particles", s.output.particles},
                    {"surface", {{"enabled", su.enabled}, {"format", std::string(to_string(su.format))},

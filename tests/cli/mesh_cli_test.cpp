@@ -36,7 +36,7 @@ TEST(MeshCli, RunWritesSurfacesAndMeshRebuildsThemByteForByte) {
         fs::copy_file(d + n, d + "/run_" + std::to_string(f) + ".ply");
     }
     const std::string csv = test::read_text(d + "/o/stats.csv");
-    EXPECT_NE(csv.find(",ms_surface,ms_preview,pressure_converged,runaway_particles\n"), std::string::npos);
+    EXPECT_NE(csv.find(",ms_surface,ms_preview,pressure_converged,runaway_particles,emitted_particles,"), std::string::npos);
     // Other settings change the files; the run's settings give them back exactly, at 1 thread.
     r = run("mesh " + d + "/o --set output.surface.resolution_scale=1 -q");
     ASSERT_EQ(r.code, 0) << r.err;

@@ -41,7 +41,7 @@ TEST(RenderCli, RunEndsWithPreviewsAndAMovieAndRenderReproducesThemByteForByte) 
         EXPECT_EQ(h, 54);
     }
     EXPECT_GT(fs::file_size(d + "/o/preview.mp4"), 1000u);
-    EXPECT_NE(test::read_text(d + "/o/stats.csv").find(",ms_preview,pressure_converged,runaway_particles\n"), std::string::npos);
+    EXPECT_NE(test::read_text(d + "/o/stats.csv").find(",ms_preview,pressure_converged,runaway_particles,emitted_particles,"), std::string::npos);
     fs::copy(d + "/o", d + "/ran", fs::copy_options::recursive);
     // Other settings give other images; the run's give its images back, at 1 thread too.
     r = run("render " + d + "/o --set output.preview.samples=3 --frames 2:2 -q");

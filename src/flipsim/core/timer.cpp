@@ -18,6 +18,7 @@ std::string_view stage_name(Stage s) {
         case Stage::PushOut: return "pushout";
         case Stage::Density: return "density";
         case Stage::Output: return "output";
+        case Stage::Sources: return "sources";
         case Stage::Count: break;
     }
     return "?";

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 
 namespace flipsim {
 
@@ -50,6 +51,9 @@ constexpr Index3 unflat_index(const Index3& n, size_t c) {
     return {int(c % size_t(n.x)), int((c / size_t(n.x)) % size_t(n.y)),
             int(c / (size_t(n.x) * size_t(n.y)))};
 }
+
+/// An end time that never comes (sources, sinks and force fields active for the whole run).
+inline constexpr double kForever = std::numeric_limits<double>::infinity();
 
 /// Half-open integer box [lo, hi) used for blocks of cells or faces.
 struct Box3i {

@@ -18,6 +18,30 @@ double hash_uniform(uint64_t seed, uint64_t a, uint64_t b) {
     return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
+int seed_strata(int particles_per_cell) {
+    const int s = int(std::lround(std::cbrt(double(particles_per_cell))));
+    return s * s * s == particles_per_cell ? s : 0;
+}
+
+Vec3d seed_candidate(const GridSpec& g, int i, int j, int k, int q, const SeedParams& prm, uint64_t seed) {
+    const int s = seed_strata(prm.particles_per_cell);
+    const uint64_t cell = g.cell_index(i, j, k);
+    // A particle jittered onto a cell face (u → 1) can round, in double or in the float it is
+    // stored as, into the next cell or out of a box that ends there; a full surface cell one
+    // particle short is read as part-filled and still water starts to move. Keep a margin.
+    const double jitter = prm.jitter * (1.0 - 1e-3);
+    const Vec3d u(hash_uniform(seed, cell, uint64_t(q) * 3 + 0), hash_uniform(seed, cell, uint64_t(q) * 3 + 1),
+                  hash_uniform(seed, cell, uint64_t(q) * 3 + 2));
+    Vec3d local;
+    if (s > 0) {
+        const Vec3d sub(q % s, (q / s) % s, q / (s * s));
+        local = (sub + Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * jitter) * (1.0 / s);
+    } else {
+        local = Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * jitter;
+    }
+    return g.origin + (Vec3d(i, j, k) + local) * g.dx;
+}
+
 namespace {
 /// Calls emit(i, j, k, position, source) for every seeding candidate inside a source and outside
 /// the obstacles, row by row (rows in parallel; candidates in cell order within a row).
@@ -25,28 +49,10 @@ template <class Emit>
 void for_each_seed(const std::vector<LiquidSource>& sources, const GridSpec& g, const SeedParams& prm,
                    const SolidStep* solids, Emit&& emit) {
     const int ppc = prm.particles_per_cell;
-    const int s = int(std::lround(std::cbrt(double(ppc))));
-    const bool stratified = s * s * s == ppc;
-    // A particle jittered onto a cell face (u → 1) can round, in double or in the float it is
-    // stored as, into the next cell or out of a box that ends there; a full surface cell one
-    // particle short is read as part-filled and still water starts to move. Keep a margin.
-    const double jitter = prm.jitter * (1.0 - 1e-3);
     parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
         for (int i = 0; i < g.n.x; ++i) {
-            const uint64_t cell = g.cell_index(i, j, k);
             for (int q = 0; q < ppc; ++q) {
-                Vec3d u(hash_uniform(prm.seed, cell, uint64_t(q) * 3 + 0),
-                        hash_uniform(prm.seed, cell, uint64_t(q) * 3 + 1),
-                        hash_uniform(prm.seed, cell, uint64_t(q) * 3 + 2));
-                Vec3d local;
-                if (stratified) {
-                    const Vec3d sub(q % s, (q / s) % s, q / (s * s));
-                    local = (sub + Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * jitter) *
-                            (1.0 / s);
-                } else {
-                    local = Vec3d(0.5, 0.5, 0.5) + (u - Vec3d(0.5, 0.5, 0.5)) * jitter;
-                }
-                const Vec3d p = g.origin + (Vec3d(i, j, k) + local) * g.dx;
+                const Vec3d p = seed_candidate(g, i, j, k, q, prm, prm.seed);
                 if (solids && solids->may_touch(p, p, 0.0) && !(solids->phi(p, 0) > 0.0)) continue;
                 for (const LiquidSource& src : sources) {
                     if (src.shape.contains(p)) {

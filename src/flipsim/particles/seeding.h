@@ -54,6 +54,14 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
 size_t count_seeded(const std::vector<LiquidSource>& sources, const GridSpec& g, const SeedParams& params,
                     const SolidStep* solids = nullptr);
 
+/// Sub-cells per axis of the stratified seeding rule: s when particles_per_cell = s³, else 0
+/// (particles uniform in the cell).
+int seed_strata(int particles_per_cell);
+
+/// The q-th seeding candidate of cell (i, j, k) by the rule above (q < particles_per_cell), its
+/// jitter drawn from `seed` (params.seed for the initial liquid; sources mix in the substep).
+Vec3d seed_candidate(const GridSpec& g, int i, int j, int k, int q, const SeedParams& params, uint64_t seed);
+
 /// Uniform double in [0,1) from a counter (splitmix64 finaliser).
 double hash_uniform(uint64_t seed, uint64_t a, uint64_t b);
 

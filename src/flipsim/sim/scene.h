@@ -12,9 +12,11 @@
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/stages/advect.h"
+#include "flipsim/stages/forces.h"
 #include "flipsim/stages/level_set.h"
 #include "flipsim/stages/project.h"
 #include "flipsim/stages/solids.h"
+#include "flipsim/stages/sources.h"
 
 namespace flipsim {
 
@@ -114,7 +116,10 @@ struct Scene {
     Vec3d gravity{0, -9.81, 0};
     SolverSettings solver;
     DomainSides sides;
-    std::vector<LiquidSource> liquids;
+    std::vector<LiquidSource> liquids;   ///< the liquid at t = 0
+    std::vector<Source> sources;         ///< liquid added during the run (stages/sources.h)
+    std::vector<Sink> sinks;             ///< liquid removed during the run
+    std::vector<ForceField> forces;      ///< besides gravity (stages/forces.h)
     std::vector<Obstacle> obstacles;
     OutputSettings output;
     std::vector<std::string> warnings;  ///< found while loading (e.g. an open mesh); not saved

@@ -26,6 +26,25 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     sp.jitter = scene_.solver.jitter;
     const double glen = length(scene_.gravity);
     up_ = glen > 0 ? scene_.gravity * (-1.0 / glen) : Vec3d();
+    // Each inflow side: a source over the cells along it, as deep as a substep carries the
+    // inflow (ceil(cfl) cells), below its level.
+    sources_ = scene_.sources;
+    inflow_from_ = sources_.size();
+    inflow_clips_ = inflow_clips(scene_.sides, scene_.gravity, scene_.domain_min, scene_.domain_max);
+    const double depth = std::max(1.0, std::ceil(scene_.solver.cfl)) * grid_.dx;
+    for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side) {
+            const InflowSide& in = scene_.sides.inflow[a][side];
+            if (!in.on) continue;
+            Vec3d lo = grid_.origin, hi = grid_.max_corner();
+            if (side == 0) hi[a] = std::min(hi[a], lo[a] + depth);
+            else lo[a] = std::max(lo[a], hi[a] - depth);
+            Source src;
+            src.shape = Shape::box(lo, hi);
+            src.velocity = in.velocity;
+            src.clip = inflow_clips_.side[a][side];
+            sources_.push_back(src);
+        }
     place_solids(0.0);
     // APIC's particles start with their source's velocity gradient (a rotation's), so the first
     // P2G already carries the rotation exactly.
@@ -64,6 +83,9 @@ double Simulation::cfl_dt(double umax) const {
         const double vs = max_obstacle_speed(scene_.obstacles, time_, std::min(dt, 1.0 / scene_.output.fps));
         if (vs > 0) dt = std::min(dt, grid_.dx / vs);
     }
+    // A source's liquid must not leave its shape within one substep, or the next substep's
+    // seeding leaves a gap behind it.
+    if (!sources_.empty()) dt = std::min(dt, source_dt_limit(place_sources(sources_, time_, dt, grid_)));
     return dt;
 }
 
@@ -71,7 +93,7 @@ void Simulation::place_solids(double dt) {
     const bool moving = any_moving(scene_.obstacles);
     if (solid_built_ && !moving) return;  // static solids: built once
     solids_ = SolidStep(scene_.obstacles, time_, dt);
-    build_solid_grid(solids_, scene_.sides, scene_.solver.cut_cells, grid_, solid_);
+    build_solid_grid(solids_, scene_.sides, scene_.solver.cut_cells, grid_, solid_, &inflow_clips_);
     solid_built_ = true;
     solids_t0_ = time_;
     solids_dt_ = dt;
@@ -328,6 +350,8 @@ void Simulation::classify(StageClock& clock, bool volume_fractions, bool constra
                                        (scene_.solver.level_set.kernel_radius + 1.0) * grid_.dx);
     else if (tol <= 0) surface_ = phi_;
     flipsim::pressure_labels(labels_, surface_, snap, &fill_, plabels_);
+    // Sinks are air for the pressure, with p = 0 on their surface: liquid flows into them.
+    if (!scene_.sinks.empty()) open_sinks(place_sinks(scene_.sinks, time_, grid_), grid_, {&phi_, &surface_}, plabels_);
     clock.lap(Stage::LevelSet);
 }
 
@@ -338,6 +362,21 @@ SubstepStats Simulation::substep(double dt, double reach) {
     const int layers = s.resolved_extrapolation_layers();
     StageClock clock(st.ms);
     place_solids(dt);                                                      clock.lap(Stage::Boundary);
+    // Sources seed their empty sub-cells and give the liquid inside them their velocity before
+    // the particles are binned, so the transfer sees them.
+    placed_sources_ = place_sources(sources_, time_, dt, grid_);
+    if (!placed_sources_.empty()) {
+        SeedParams sp;
+        sp.particles_per_cell = s.particles_per_cell;
+        sp.seed = s.seed;
+        sp.jitter = s.jitter;
+        const EmitCounts ec = emit_from_sources(placed_sources_, grid_, sp, solids_.empty() ? nullptr : &solids_, particles_,
+                                                emitted_from_, emit_scratch_);
+        for (size_t r = 0; r < placed_sources_.size(); ++r)
+            (placed_sources_[r].index >= inflow_from_ ? st.inflow : st.emitted) += ec.net[r];
+        measured_ = false;  // the bins are of the particles before
+    }
+    clock.lap(Stage::Sources);
     // Bins, labels, cell fill, level set and tracked surface (volume fractions: per frame).
     // Right after the frame statistics they are already those of these particles (the same
     // band, so the same bits), unless obstacles moved.
@@ -347,7 +386,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     if (!fresh) classify(clock, false);
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
     const FaceWeights& weights = solid_.weights;
-    const MacVelocity* solid_vel = solid_.has_obstacles ? &solid_.velocity : nullptr;
+    const MacVelocity* solid_vel = solid_.has_solid_velocity ? &solid_.velocity : nullptr;
     // The FLIP delta needs u_old wherever G2P will sample, so extrapolate before saving it.
     apply_solid_boundary(weights, vel_, &valid_, solid_vel);
     release_obstacle_faces(solid_, grid_, valid_);
@@ -356,7 +395,9 @@ SubstepStats Simulation::substep(double dt, double reach) {
                                                                            clock.lap(Stage::Extrapolate);
     vel_old_ = vel_;                                                       clock.lap(Stage::Save);
     wet_labels(labels_, plabels_, wet_);
-    add_body_force(scene_.gravity, dt, wet_, weights, grid_, vel_);      clock.lap(Stage::Forces);
+    add_body_force(scene_.gravity, dt, wet_, weights, grid_, vel_);
+    apply_force_fields(scene_.forces, time_, dt, wet_, weights, grid_, vel_);
+                                                                           clock.lap(Stage::Forces);
     apply_solid_boundary(weights, vel_, nullptr, solid_vel);               clock.lap(Stage::Boundary);
     st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel);
     if (!st.pressure.converged) {
@@ -387,20 +428,30 @@ SubstepStats Simulation::substep(double dt, double reach) {
     if (solid_.has_obstacles) release_cut_surface_faces(plabels_, weights, grid_, valid_);
     mark_ballistic_faces(labels_, plabels_, weights, grid_, valid_, near_scratch_, near_tmp_);
     release_obstacle_faces(solid_, grid_, valid_);
+    // The liquid inside a source moves with it: its faces keep the source's velocity.
+    impose_source_velocity(placed_sources_, grid_, weights, vel_, valid_);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_, s.apic());
     constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
                                                                            clock.lap(Stage::Extrapolate);
     // G2P and advection in one pass (the velocity G2P samples is the scheme's first stage);
     // with obstacles it also keeps the start positions for the sweep against tunnelling. The
     // pass is timed as G2P.
+    const bool keep_start = !solids_.empty() || !placed_sources_.empty();
     grid_to_particles_and_advect(vel_, vel_old_, s.effective_flip_ratio(), dt, s.advection, grid_,
-                                 particles_, solids_.empty() ? nullptr : &start_);
+                                 particles_, keep_start ? &start_ : nullptr);
                                                                            clock.lap(Stage::G2P);
+    // The liquid in a source moves with it exactly, so what leaves it is its velocity times
+    // its outflow area (the grid's velocity blends in the faster stream just outside).
+    if (!placed_sources_.empty()) {
+        move_with_sources(placed_sources_, start_, dt, particles_);
+        clock.lap(Stage::Sources);
+    }
     st.escaped = guard_escaped(reach, dt);
     const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides,
                                                &solids_, solids_.empty() ? nullptr : &start_);
     st.pushed = po.pushed;
     st.removed = po.removed;
+    if (!scene_.sinks.empty()) st.drained = drain_sinks(place_sinks(scene_.sinks, time_ + dt, grid_), particles_);
     {
         // Both guards in one parallel pass: particles not finite, and particles outside.
         struct Bad {
@@ -454,6 +505,7 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.frame = frame_;
     f.time = time_;
     f.particles = particles_.size();
+    f.particle_volume = particle_volume();
     f.fluid_cells = size_t(std::count(labels_.span().begin(), labels_.span().end(), uint8_t(kFluid)));
     f.liquid_volume = liquid_volume(fraction_, grid_);
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
@@ -520,9 +572,14 @@ FrameStats Simulation::advance_frame() {
         f.pushed += st.pushed;
         f.removed += st.removed;
         f.runaway += st.escaped;
-        // Liquid that left through an open side no longer counts toward the volume to hold.
+        f.emitted += st.emitted;
+        f.inflow += st.inflow;
+        f.drained += st.drained;
+        // The volume to hold follows the flow: what the sources and inflow sides added, less
+        // what the sinks and the open sides took.
         if (volume_target_ >= 0)
-            volume_target_ = std::max(0.0, volume_target_ - double(st.removed) * particle_volume());
+            volume_target_ = std::max(0.0, volume_target_ + (double(st.emitted + st.inflow) - double(st.removed + st.drained)) *
+                                                               particle_volume());
         if (last || t_end - time_ <= 1e-9 * frame_dt) {
             time_ = t_end;  // land exactly on the frame time
             ++frame_;

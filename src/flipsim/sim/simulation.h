@@ -23,6 +23,9 @@ struct SubstepStats {
     double max_divergence = 0;  ///< max |∇·u| over FLUID cells after projection (1/s)
     size_t pushed = 0;
     size_t removed = 0;  ///< left through an open side
+    int64_t emitted = 0;  ///< seeded by the sources, less what they thinned
+    int64_t inflow = 0;   ///< seeded by the inflow sides, less what they thinned
+    size_t drained = 0;  ///< removed by the sinks
     size_t escaped = 0;  ///< carried impossibly far past a closed side, clamped or removed (solver.runaway)
     StageTimes ms;
 };
@@ -47,6 +50,10 @@ struct FrameStats {
     size_t reseeded = 0;            ///< particles added by density control at the frame's end
     size_t thinned = 0;             ///< particles removed by density control at the frame's end
     size_t runaway = 0;             ///< particles clamped or removed as too fast (solver.runaway)
+    int64_t emitted = 0;            ///< particles the sources added during the frame (net of what they thinned)
+    int64_t inflow = 0;             ///< particles the inflow sides added during the frame (net)
+    size_t drained = 0;             ///< particles removed by the sinks during the frame
+    double particle_volume = 0;     ///< m³ one particle stands for (dx³ / particles_per_cell), for the volume columns
     double ms_density_control = 0;  ///< wall time of the density control (its own column, not a stage of ms)
     double ms_surface = 0;          ///< wall time of the surface mesh and VDB output (filled by the caller)
     double ms_preview = 0;          ///< wall time of the preview image (filled by the caller)
@@ -157,6 +164,14 @@ class Simulation {
     size_t guard_escaped(double reach, double dt);
     [[noreturn]] void fail(const std::string& stage, const std::string& what) const;
     Vec3d up_;         ///< against gravity, for extending the liquid into solids
+    /// The scene's sources, then one per inflow side (a source over its first cells, below
+    /// its level), in that order; inflow_from_ is the first inflow's position.
+    std::vector<Source> sources_;
+    size_t inflow_from_ = 0;
+    InflowClips inflow_clips_;
+    std::vector<PlacedRegion> placed_sources_;  ///< this substep's (the velocity they impose)
+    EmitScratch emit_scratch_;
+    std::vector<uint32_t> emitted_from_;
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
     CellLabels labels_;   ///< by particles: FLUID cells hold one
     CellLabels plabels_;  ///< by the tracked surface: the cells the pressure solves for

@@ -51,9 +51,10 @@ double open_area_fraction(double bl, double br, double tl, double tr) {
 }
 
 void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cut_cells,
-                      const GridSpec& g, SolidGrid& out) {
+                      const GridSpec& g, SolidGrid& out, const InflowClips* clips) {
     const Index3 n = g.n;
     out.has_obstacles = !solids.empty();
+    out.has_solid_velocity = out.has_obstacles || sides.any_inflow();
     if (out.weights.u.size() != g.face_size(0)) {
         out.weights = FaceWeights(g, 1.0f);
         out.velocity.resize(g);
@@ -148,8 +149,8 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
             });
         }
     }
-    // Domain sides: closed walls at rest, unless declared open.
-    close_domain_walls(sides, out.weights, &out.velocity);
+    // Domain sides: closed walls at rest (an inflow's with its velocity), unless declared open.
+    close_domain_walls(sides, out.weights, &out.velocity, &g, clips);
 }
 
 }  // namespace flipsim

@@ -27,6 +27,8 @@ struct SolidGrid {
     Array3<uint8_t> near;         ///< 1: part solid (open < 1) or (cut cells) centre within a cell of a solid
     Array3<float> node_phi;       ///< obstacle SDF at the grid nodes, (n+1)³ (+large where far)
     bool has_obstacles = false;
+    /// Some closed face moves: an obstacle's, or an inflow side's (`velocity` is then in use).
+    bool has_solid_velocity = false;
 };
 
 /// Face open fraction of a square from its corner SDF values (bottom-left, bottom-right,
@@ -34,7 +36,7 @@ struct SolidGrid {
 double open_area_fraction(double bl, double br, double tl, double tr);
 
 void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cut_cells,
-                      const GridSpec& g, SolidGrid& out);
+                      const GridSpec& g, SolidGrid& out, const InflowClips* clips = nullptr);
 
 }  // namespace flipsim
 
