@@ -22,14 +22,6 @@ namespace {
 
 constexpr char kMagic[] = "FLIPSIM CHECKPOINT\n";
 
-uint64_t fnv1a(const char* p, size_t n) {
-    uint64_t h = 1469598103934665603ull;
-    for (size_t i = 0; i < n; ++i) {
-        h ^= uint8_t(p[i]);
-        h *= 1099511628211ull;
-    }
-    return h;
-}
 
 class Writer {
   public:
@@ -88,6 +80,15 @@ class Reader {
 
 }  // namespace
 
+uint64_t checkpoint_checksum(const char* p, size_t n) {  // FNV-1a 64
+    uint64_t h = 1469598103934665603ull;
+    for (size_t i = 0; i < n; ++i) {
+        h ^= uint8_t(p[i]);
+        h *= 1099511628211ull;
+    }
+    return h;
+}
+
 std::string checkpoint_scene_key(const Scene& scene) {
     nlohmann::ordered_json j = nlohmann::ordered_json::parse(scene_to_json(scene));
     const double fps = j["output"]["fps"].get<double>();
@@ -122,7 +123,7 @@ std::string encode_checkpoint(const Checkpoint& c) {
     const int affine = s.particles.affine_enabled() ? Particles::kAffineChannels : 0;
     if (c.version >= 2) w.put(uint32_t(affine));
     for (int ch = 0; ch < affine; ++ch) w.array(s.particles.affine[ch].data(), s.particles.size());
-    const uint64_t sum = fnv1a(w.bytes().data(), w.bytes().size());
+    const uint64_t sum = checkpoint_checksum(w.bytes().data(), w.bytes().size());
     w.put(sum);
     return std::move(w.bytes());
 }
@@ -146,7 +147,7 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
     if (version != kCheckpointVersion && version != 1)
         throw InputError(path, "", "checkpoint format version " + std::to_string(version) + ", but this flipsim reads versions 1 to " +
                                        std::to_string(kCheckpointVersion) + "; resume it with the flipsim that wrote it, or run again");
-    if (fnv1a(bytes.data(), bytes.size() - 8) != stored) r.fail("its checksum does not match (cut short or altered)");
+    if (checkpoint_checksum(bytes.data(), bytes.size() - 8) != stored) r.fail("its checksum does not match (cut short or altered)");
     for (size_t i = 0; i < sizeof kMagic - 1; ++i) r.get<char>();
     r.get<uint32_t>();
     Checkpoint c;

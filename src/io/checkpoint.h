@@ -33,6 +33,8 @@ struct Checkpoint {
 std::string checkpoint_scene_key(const Scene& scene);
 
 std::string encode_checkpoint(const Checkpoint& c);
+/// The checksum a checkpoint ends with: FNV-1a 64 of all the bytes before it.
+uint64_t checkpoint_checksum(const char* bytes, size_t n);
 /// Throws InputError naming the file: not a checkpoint, another version, cut short or altered.
 Checkpoint read_checkpoint(const std::string& path);
 /// The same for a checkpoint's bytes already in memory; `path` names it in messages.
