@@ -37,7 +37,9 @@ int mesh_command(const MeshOptions& o) {
         // surface voxels); each frame's own stages are parallel too (TBB nests them).
         const MemoryEstimate est = estimate_memory(scene);
         // (A particle frame with APIC's affine properties holds 15 floats a particle, not 6.)
-        const double per_frame = est.surface_bytes + (scene.output.particle_affine ? 96.0 : 60.0) * double(est.particles);
+        const double per_frame =
+            est.surface_bytes + ((scene.output.particle_affine ? 96.0 : 60.0) + 2 * attribute_bytes(scene.output.particle_attributes, false)) *
+                                    double(est.particles);
         const int side_by_side = int(std::clamp(0.5 * available_memory() / std::max(per_frame, 1.0), 1.0, 1e6));
         return for_each_frame(first, last, side_by_side, o.quiet, "mesh " + o.out_dir, "rebuilt in " + o.out_dir, [&](int frame) {
             const std::string ply = (fs::path(o.out_dir) / io::particle_frame_name(frame)).string();

@@ -233,7 +233,8 @@ int run_command(const RunOptions& o) {
                     char comment[96];
                     std::snprintf(comment, sizeof comment, "flipsim frame %d time %.9g", f.frame, f.time);
                     io::write_file_atomic((fs::path(out) / io::particle_frame_name(f.frame)).string(),
-                                          io::encode_particles_ply(particles, comment, scene.output.particle_affine));
+                                          io::encode_particles_ply(particles, comment, scene.output.particle_affine,
+                                                                  scene.output.particle_attributes));
                 }
                 f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
                 surface::SurfaceMesh mesh;

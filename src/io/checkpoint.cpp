@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
@@ -101,8 +102,9 @@ std::string checkpoint_scene_key(const Scene& scene) {
 std::string encode_checkpoint(const Checkpoint& c) {
     Writer w;
     w.bytes().append(kMagic, sizeof kMagic - 1);
-    FLIPSIM_CHECK(c.version == kCheckpointVersion || (c.version == 1 && !c.state.particles.affine_enabled()),
-                  "checkpoint version 1 cannot hold APIC particles");
+    FLIPSIM_CHECK(c.version == kCheckpointVersion || (c.version == 2 && c.state.particles.attributes() == 0) ||
+                      (c.version == 1 && !c.state.particles.affine_enabled() && c.state.particles.attributes() == 0),
+                  "an older checkpoint version cannot hold these particles");
     w.put(c.version);
     w.text(c.scene_key);
     w.text(c.stats_csv);
@@ -123,6 +125,18 @@ std::string encode_checkpoint(const Checkpoint& c) {
     const int affine = s.particles.affine_enabled() ? Particles::kAffineChannels : 0;
     if (c.version >= 2) w.put(uint32_t(affine));
     for (int ch = 0; ch < affine; ++ch) w.array(s.particles.affine[ch].data(), s.particles.size());
+    if (c.version >= 3) {
+        // Version 3: the attributes (a mask, then each array in for_each_array's order) and the
+        // next particle id.
+        const Particles& p = s.particles;
+        w.put(p.attributes());
+        if (p.has(kAttrAge)) w.array(p.age.data(), p.size());
+        if (p.has(kAttrId)) w.array(p.id.data(), p.size());
+        if (p.has(kAttrSource)) w.array(p.source.data(), p.size());
+        if (p.has(kAttrColor))
+            for (const std::vector<float>& col : p.color) w.array(col.data(), p.size());
+        w.put(s.next_id);
+    }
     const uint64_t sum = checkpoint_checksum(w.bytes().data(), w.bytes().size());
     w.put(sum);
     return std::move(w.bytes());
@@ -144,7 +158,7 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
     std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
     uint32_t version = 0;
     std::memcpy(&version, bytes.data() + sizeof kMagic - 1, 4);
-    if (version != kCheckpointVersion && version != 1)
+    if (version < 1 || version > kCheckpointVersion)
         throw InputError(path, "", "checkpoint format version " + std::to_string(version) + ", but this flipsim reads versions 1 to " +
                                        std::to_string(kCheckpointVersion) + "; resume it with the flipsim that wrote it, or run again");
     if (checkpoint_checksum(bytes.data(), bytes.size() - 8) != stored) r.fail("its checksum does not match (cut short or altered)");
@@ -186,6 +200,23 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
                 s.particles.affine[ch] = std::move(v);
             }
         }
+    }
+    if (version >= 3) {
+        const uint32_t mask = r.get<uint32_t>();
+        if (mask & ~uint32_t(kAttrAge | kAttrId | kAttrSource | kAttrColor)) r.fail("its particles have unknown attributes");
+        Particles& p = s.particles;
+        p.set_attributes(mask);
+        auto read = [&](auto& a) {
+            auto v = r.array<typename std::decay_t<decltype(a)>::value_type>();
+            if (v.size() != np) r.fail("its particle attributes differ in length");
+            a = std::move(v);
+        };
+        if (p.has(kAttrAge)) read(p.age);
+        if (p.has(kAttrId)) read(p.id);
+        if (p.has(kAttrSource)) read(p.source);
+        if (p.has(kAttrColor))
+            for (std::vector<float>& col : p.color) read(col);
+        s.next_id = r.get<uint32_t>();
     }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;

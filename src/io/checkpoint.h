@@ -15,8 +15,9 @@
 namespace flipsim::io {
 
 /// Version 2 added the particles' APIC affine channels (a count, 0 or 9, then the arrays, after
-/// the pressure history); version 1 files, which have none, still read.
-inline constexpr uint32_t kCheckpointVersion = 2;
+/// the pressure history), version 3 their attributes (a mask, the arrays, the next id); files
+/// of versions 1 and 2, which have none, still read.
+inline constexpr uint32_t kCheckpointVersion = 3;
 
 struct Checkpoint {
     SimulationState state;

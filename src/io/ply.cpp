@@ -4,6 +4,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "flipsim/core/error.h"
 
@@ -11,28 +12,59 @@ namespace flipsim::io {
 
 static_assert(std::endian::native == std::endian::little, "PLY writer assumes a little-endian host");
 
-static const char* kProps[15] = {"x", "y", "z", "vx", "vy", "vz", "cxx", "cxy", "cxz",
-                                 "cyx", "cyy", "cyz", "czx", "czy", "czz"};
+namespace {
 
-std::string encode_particles_ply(const Particles& p, const std::string& comment, bool affine) {
+const char* kProps[15] = {"x", "y", "z", "vx", "vy", "vz", "cxx", "cxy", "cxz", "cyx", "cyy", "cyz", "czx", "czy", "czz"};
+
+/// One property of the cache's vertex: its PLY type, name and size in bytes.
+struct Prop {
+    const char* type;
+    const char* name;
+    size_t bytes;
+};
+
+/// The properties a cache with these channels has, in the order they are written.
+std::vector<Prop> cache_layout(bool affine, uint32_t attributes) {
+    std::vector<Prop> l;
+    for (int c = 0; c < (affine ? 15 : 6); ++c) l.push_back({"float", kProps[c], 4});
+    if (attributes & kAttrAge) l.push_back({"float", "age", 4});
+    if (attributes & kAttrSource) l.push_back({"int", "source", 4});
+    if (attributes & kAttrId) l.push_back({"uint", "id", 4});
+    if (attributes & kAttrColor)
+        for (const char* c : {"red", "green", "blue"}) l.push_back({"uchar", c, 1});
+    return l;
+}
+
+}  // namespace
+
+std::string encode_particles_ply(const Particles& p, const std::string& comment, bool affine, uint32_t attributes) {
     FLIPSIM_CHECK(!affine || p.affine_enabled(), "the particle cache's affine properties need APIC particles");
-    const int props = affine ? 15 : 6;
+    FLIPSIM_CHECK((p.attributes() & attributes) == attributes, "the particle cache's attributes must be the particles'");
+    const std::vector<Prop> layout = cache_layout(affine, attributes);
     std::ostringstream h;
     h << "ply\nformat binary_little_endian 1.0\n";
     if (!comment.empty()) h << "comment " << comment << "\n";
     h << "element vertex " << p.size() << "\n";
-    for (int c = 0; c < props; ++c) h << "property float " << kProps[c] << "\n";
+    size_t stride = 0;
+    for (const Prop& q : layout) {
+        h << "property " << q.type << " " << q.name << "\n";
+        stride += q.bytes;
+    }
     h << "end_header\n";
     std::string out = h.str();
     const size_t head = out.size();
-    out.resize(head + p.size() * size_t(props) * sizeof(float));
-    char* dst = out.data() + head;
+    out.resize(head + p.size() * stride);
+    const int floats = affine ? 15 : 6;
     const float* ch[15];
-    for (int c = 0; c < props; ++c) ch[c] = p.channel(c).data();
+    for (int c = 0; c < floats; ++c) ch[c] = p.channel(c).data();
     for (size_t i = 0; i < p.size(); ++i) {
-        float v[15];
-        for (int c = 0; c < props; ++c) v[c] = ch[c][i];
-        std::memcpy(dst + i * size_t(props) * sizeof(float), v, size_t(props) * sizeof(float));
+        char* dst = out.data() + head + i * stride;
+        for (int c = 0; c < floats; ++c, dst += 4) std::memcpy(dst, &ch[c][i], 4);
+        if (attributes & kAttrAge) std::memcpy(dst, &p.age[i], 4), dst += 4;
+        if (attributes & kAttrSource) std::memcpy(dst, &p.source[i], 4), dst += 4;
+        if (attributes & kAttrId) std::memcpy(dst, &p.id[i], 4), dst += 4;
+        if (attributes & kAttrColor)
+            for (int c = 0; c < 3; ++c) *dst++ = char(color_byte(p.color[c][i]));
     }
     return out;
 }
@@ -46,8 +78,10 @@ Particles read_particles_ply(const std::string& path) {
 Particles read_particles_ply(std::istream& in, const std::string& path) {
     std::string line;
     size_t count = 0;
-    int props = 0, lineno = 0;
+    int lineno = 0;
     bool binary = false, have_element = false;
+    std::vector<std::pair<std::string, std::string>> props;  // (type, name) in order
+    std::vector<int> prop_lines;
     while (std::getline(in, line)) {
         ++lineno;
         if (line == "end_header") break;
@@ -68,30 +102,59 @@ Particles read_particles_ply(std::istream& in, const std::string& path) {
         } else if (w == "property") {
             std::string t, n;
             ls >> t >> n;
-            if (t != "float" || props >= 15 || n != kProps[props])
-                throw InputError(path, std::to_string(lineno), "expected 'property float " +
-                                 std::string(props < 15 ? kProps[props] : "?") + "'");
-            ++props;
+            props.emplace_back(t, n);
+            prop_lines.push_back(lineno);
         }
     }
-    if (!binary || (props != 6 && props != 15)) throw InputError(path, "", "not a flipsim binary particle PLY");
+    // The layout: the 6 or 15 floats, then the attributes present, each in the writer's order
+    // and type (cache_layout); anything else names its line.
+    bool affine = props.size() >= 7 && props[6].second == "cxx";
+    uint32_t attributes = 0;
+    {
+        size_t q = affine ? 15 : 6;
+        for (const auto& [bit, name] : {std::pair{kAttrAge, "age"}, std::pair{kAttrSource, "source"}, std::pair{kAttrId, "id"},
+                                        std::pair{kAttrColor, "red"}})
+            if (q < props.size() && props[q].second == name) {
+                attributes |= bit;
+                q += bit == kAttrColor ? 3 : 1;
+            }
+    }
+    const std::vector<Prop> layout = cache_layout(affine, attributes);
+    for (size_t q = 0; q < std::max(layout.size(), props.size()); ++q) {
+        if (q < layout.size() && q < props.size() && props[q].first == layout[q].type && props[q].second == layout[q].name) continue;
+        const std::string where = q < prop_lines.size() ? std::to_string(prop_lines[q]) : "";
+        if (q >= layout.size())
+            throw InputError(path, where, "unexpected property '" + props[q].second + "' (a flipsim particle cache has x y z vx vy vz, "
+                                          "optionally cxx ... czz, then age, source, id, red green blue)");
+        throw InputError(path, where, std::string("expected 'property ") + layout[q].type + " " + layout[q].name + "'");
+    }
+    if (!binary || props.size() < 6) throw InputError(path, "", "not a flipsim binary particle PLY");
+    size_t stride = 0;
+    for (const Prop& q : layout) stride += q.bytes;
     // The count must fit in what the file holds, so a corrupt header cannot ask for terabytes.
     const std::streampos body = in.tellg();
     in.seekg(0, std::ios::end);
     const std::streamoff left = in.tellg() - body;
     in.seekg(body);
-    const size_t kVertexBytes = size_t(props) * sizeof(float);
-    if (left < 0 || count > size_t(left) / kVertexBytes)
-        throw InputError(path, "", "file ends after " + std::to_string(left < 0 ? 0 : size_t(left) / kVertexBytes) +
-                                   " of " + std::to_string(count) + " vertices");
+    if (left < 0 || count > size_t(left) / stride)
+        throw InputError(path, "", "file ends after " + std::to_string(left < 0 ? 0 : size_t(left) / stride) + " of " +
+                                       std::to_string(count) + " vertices");
     Particles p;
-    p.set_affine(props == 15);
-    p.reserve(count);
+    p.set_affine(affine);
+    p.set_attributes(attributes);
+    p.resize(count);
+    const int floats = affine ? 15 : 6;
+    std::vector<char> row(stride);
     for (size_t i = 0; i < count; ++i) {
-        float v[15];
-        if (!in.read(reinterpret_cast<char*>(v), std::streamsize(kVertexBytes)))
+        if (!in.read(row.data(), std::streamsize(stride)))
             throw InputError(path, "", "file ends after " + std::to_string(i) + " of " + std::to_string(count) + " vertices");
-        for (int c = 0; c < props; ++c) p.channel(c).push_back(v[c]);
+        const char* src = row.data();
+        for (int c = 0; c < floats; ++c, src += 4) std::memcpy(&p.channel(c)[i], src, 4);
+        if (attributes & kAttrAge) std::memcpy(&p.age[i], src, 4), src += 4;
+        if (attributes & kAttrSource) std::memcpy(&p.source[i], src, 4), src += 4;
+        if (attributes & kAttrId) std::memcpy(&p.id[i], src, 4), src += 4;
+        if (attributes & kAttrColor)
+            for (int c = 0; c < 3; ++c) p.color[c][i] = color_of_byte(uint8_t(*src++));
     }
     return p;
 }

@@ -466,6 +466,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             v.theta_min = pr.number("theta_min", 0.01, 0, 0.5, true);
             pr.finish();
         }
+        v.color_diffusion = so.number("color_diffusion", 0, 0, 10);
         so.finish();
     }
 
@@ -479,6 +480,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             src.velocity = o.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
             src.angular_velocity = o.vec3("angular_velocity", {0, 0, 0}, -1e5, 1e5);
             if (o.has("center")) src.center = o.vec3("center", {0, 0, 0});
+            if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
             o.finish();
             s.liquids.push_back(src);
         }
@@ -617,18 +619,36 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
         s.output.particles = out.boolean("particles", true);
         if (const json* pa = out.find("particle_attributes")) {
             const std::string where = out.at("particle_attributes");
-            if (!pa->is_array()) out.fail(where, "expected an array of attribute names (\"affine\"), got " + describe(*pa));
+            const char* names = "\"affine\", \"age\", \"source\", \"id\", \"color\"";
+            if (!pa->is_array()) out.fail(where, std::string("expected an array of attribute names (") + names + "), got " + describe(*pa));
             for (size_t i = 0; i < pa->size(); ++i) {
                 const json& a = (*pa)[i];
                 const std::string p = where + "/" + std::to_string(i);
-                if (!a.is_string() || a.get<std::string>() != "affine")
-                    out.fail(p, "expected one of \"affine\", got " + describe(a));
-                if (!s.solver.apic())
-                    out.fail(p, "\"affine\" is APIC's velocity gradient: it needs solver.transfer \"apic\", not \"" +
-                                    std::string(to_string(s.solver.transfer)) + "\"");
-                s.output.particle_affine = true;
+                const std::string name = a.is_string() ? a.get<std::string>() : "";
+                if (name == "affine") {
+                    if (!s.solver.apic())
+                        out.fail(p, "\"affine\" is APIC's velocity gradient: it needs solver.transfer \"apic\", not \"" +
+                                        std::string(to_string(s.solver.transfer)) + "\"");
+                    s.output.particle_affine = true;
+                } else if (name == "age") {
+                    s.output.particle_attributes |= kAttrAge;
+                } else if (name == "source") {
+                    s.output.particle_attributes |= kAttrSource;
+                } else if (name == "id") {
+                    s.output.particle_attributes |= kAttrId;
+                } else if (name == "color") {
+                    s.output.particle_attributes |= kAttrColor;
+                } else {
+                    out.fail(p, std::string("expected one of ") + names + ", got " + describe(a));
+                }
             }
         }
+        // Surfaces and previews are made from the particle frames: a colour given anywhere is
+        // carried and written.
+        bool coloured = false;
+        for (const LiquidSource& l : s.liquids) coloured = coloured || l.color;
+        for (const Source& src : s.sources) coloured = coloured || src.color;
+        if (coloured) s.output.particle_attributes |= kAttrColor;
         {
             Obj sf = out.child("surface");
             SurfaceSettings& su = s.output.surface;
@@ -818,6 +838,7 @@ std::string scene_to_json(const Scene& s) {
                              {"ghost_fluid", v.ghost_fluid},
                              {"theta_min", v.theta_min}}}};
     so["cut_cells"] = v.cut_cells;
+    if (v.color_diffusion > 0) so["color_diffusion"] = v.color_diffusion;
     so["fixed_dt"] = v.fixed_dt ? ojson(*v.fixed_dt) : ojson(nullptr);
     j["solver"] = so;
     ojson lq = ojson::array();
@@ -828,6 +849,7 @@ std::string scene_to_json(const Scene& s) {
         // rotation are the text they were before the key existed.
         if (l.angular_velocity != Vec3d()) o["angular_velocity"] = vec(l.angular_velocity);
         if (l.center) o["center"] = vec(*l.center);
+        if (l.color) o["color"] = vec(*l.color);
         lq.push_back(o);
     }
     j["liquids"] = lq;
@@ -894,7 +916,13 @@ std::string scene_to_json(const Scene& s) {
                                 {"preserve_volume", su.preserve_volume}}},
                    {"vdb", s.output.vdb}};
     j["output"]["checkpoint_every"] = s.output.checkpoint_every;
-    j["output"]["particle_attributes"] = s.output.particle_affine ? ojson::array({"affine"}) : ojson::array();
+    ojson attrs = ojson::array();
+    if (s.output.particle_affine) attrs.push_back("affine");
+    const uint32_t pa = s.output.particle_attributes;
+    for (const auto& [bit, name] : {std::pair{kAttrAge, "age"}, std::pair{kAttrSource, "source"}, std::pair{kAttrId, "id"},
+                                    std::pair{kAttrColor, "color"}})
+        if (pa & bit) attrs.push_back(name);
+    j["output"]["particle_attributes"] = attrs;
     const PreviewSettings& pr = s.output.preview;
     j["output"]["preview"] = {{"enabled", pr.enabled}, {"width", pr.width}, {"height", pr.height}, {"samples", pr.samples},
                               {"movie", pr.movie},

@@ -108,3 +108,40 @@ TEST(Ply, AffinePropertiesRoundTripExactly) {
     io::write_file_atomic(dir + "/b.ply", io::encode_particles_ply(p));
     EXPECT_FALSE(io::read_particles_ply(dir + "/b.ply").affine_enabled());
 }
+
+TEST(Ply, AttributesRoundTripExactlyInTheirOrderAndTypes) {
+    Particles p;
+    p.set_attributes(kAttrAge | kAttrId | kAttrSource | kAttrColor);
+    for (int i = 0; i < 257; ++i) {
+        p.push_back({hash_uniform(4, i, 0), hash_uniform(4, i, 1), hash_uniform(4, i, 2)}, {0.5 * i, 1.0, -1.0});
+        p.age.back() = float(hash_uniform(5, i, 0)) * 30.0f;
+        p.id.back() = uint32_t(4000000000u - uint32_t(i));
+        p.source.back() = uint32_t(i % 5);
+        for (int c = 0; c < 3; ++c) p.color[c].back() = color_of_byte(uint8_t((i * 7 + c * 50) % 256));
+    }
+    const std::string dir = test::temp_dir("ply_attributes");
+    io::write_file_atomic(dir + "/a.ply", io::encode_particles_ply(p, "", false, p.attributes()));
+    const std::string text = test::read_text(dir + "/a.ply");
+    EXPECT_NE(text.find("property float vz\nproperty float age\nproperty int source\nproperty uint id\n"
+                        "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"),
+              std::string::npos);
+    const Particles q = io::read_particles_ply(dir + "/a.ply");
+    ASSERT_EQ(q.attributes(), p.attributes());
+    EXPECT_EQ(q.age, p.age);
+    EXPECT_EQ(q.id, p.id);
+    EXPECT_EQ(q.source, p.source);
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(q.color[c], p.color[c]) << c;
+    // Only some of them, and a property out of order is refused with its line.
+    io::write_file_atomic(dir + "/b.ply", io::encode_particles_ply(p, "", false, kAttrId));
+    EXPECT_EQ(io::read_particles_ply(dir + "/b.ply").attributes(), uint32_t(kAttrId));
+    std::string swapped = text;
+    const std::string in_order = "property int source\nproperty uint id\n";
+    swapped.replace(swapped.find(in_order), in_order.size(), "property uint id\nproperty int source\n");
+    io::write_file_atomic(dir + "/c.ply", swapped);
+    try {
+        io::read_particles_ply(dir + "/c.ply");
+        ADD_FAILURE() << "accepted out-of-order properties";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find(dir + "/c.ply:12: unexpected property 'source'"), std::string::npos) << e.what();
+    }
+}

@@ -4,6 +4,7 @@
 // the shipped scenes, a river's steady volume) are in tests/slow and the validation suite.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -27,11 +28,18 @@ Source box_source(Vec3d lo, Vec3d hi, Vec3d v) {
     return s;
 }
 
+/// Every channel and attribute the same, bit for bit.
 bool same_bits(const Particles& a, const Particles& b) {
-    if (a.size() != b.size()) return false;
-    for (int c = 0; c < a.channel_count(); ++c)
-        if (std::memcmp(a.channel(c).data(), b.channel(c).data(), a.size() * sizeof(float)) != 0) return false;
-    return true;
+    if (a.size() != b.size() || a.attributes() != b.attributes()) return false;
+    std::vector<std::vector<char>> bytes_a, bytes_b;
+    auto bytes = [](std::vector<std::vector<char>>& out) {
+        return [&out](const auto& v) {
+            out.emplace_back(reinterpret_cast<const char*>(v.data()), reinterpret_cast<const char*>(v.data() + v.size()));
+        };
+    };
+    a.for_each_array(bytes(bytes_a));
+    b.for_each_array(bytes(bytes_b));
+    return bytes_a == bytes_b;
 }
 
 std::string error_of(const std::string& scene) {
@@ -236,7 +244,7 @@ const char* kComesAndGoes = R"({"name": "cg", "domain": {"resolution": 16,
   "sinks": [{"shape": "box", "min": [0.4, 0, 0.4], "max": [0.6, 0.1, 0.6], "start": 0.05}],
   "forces": [{"type": "vortex", "center": [0.5, 0, 0.5], "axis": [0, 1, 0], "strength": 2, "falloff": 0.5},
              {"type": "drag", "wind": [0, 0, 1], "rate": 0.5, "region": {"shape": "box", "min": [0, 0, 0], "max": [0.5, 1, 1]}}],
-  "output": {"fps": 30}})";
+  "output": {"fps": 30, "particle_attributes": ["age", "source", "id", "color"]}})";
 }  // namespace
 
 TEST(Sources, RunWithSourcesSinksInflowAndForcesIsTheSameForAnyThreadCount) {
@@ -268,6 +276,42 @@ TEST(Sources, RunWithSourcesResumesBitForBit) {
     for (int k = 3; k < 7; ++k) resumed.advance_frame();
     EXPECT_TRUE(same_bits(resumed.particles(), whole.particles()));
     EXPECT_EQ(resumed.volume_target(), whole.volume_target());
+    EXPECT_EQ(resumed.state().next_id, whole.state().next_id);
+}
+
+// Ages grow by each substep's dt from 0 at seeding; ids are unique for the run; a particle's
+// source is its liquid's index, or the number of liquids plus its source's (and inflow sides
+// after the sources); colours are their source's, or the default blue.
+TEST(Attributes, AgesIdsSourcesAndColoursFollowTheParticles) {
+    Scene s = io::parse_scene(kComesAndGoes, "cg.json", {});
+    s.sources[0].color = Vec3d(1, 0, 0);
+    Simulation sim(s);
+    for (int k = 0; k < 6; ++k) sim.advance_frame();
+    const Particles& p = sim.particles();
+    ASSERT_EQ(p.attributes(), uint32_t(kAttrAge | kAttrId | kAttrSource | kAttrColor));
+    std::vector<uint32_t> ids = p.id;
+    std::sort(ids.begin(), ids.end());
+    EXPECT_EQ(std::adjacent_find(ids.begin(), ids.end()), ids.end()) << "ids are unique";
+    size_t initial = 0, from_source = 0, from_inflow = 0;
+    for (size_t i = 0; i < p.size(); ++i) {
+        ASSERT_LE(p.age[i], sim.time() * (1 + 1e-6));
+        if (p.source[i] == 0) {
+            ++initial;
+            // Seeded at t = 0 (or reseeded from such a particle): as old as the run.
+            EXPECT_NEAR(p.age[i], sim.time(), 1e-5) << i;
+            EXPECT_FLOAT_EQ(p.color[2][i], 0.8f);
+        } else if (p.source[i] == 1) {
+            ++from_source;
+            EXPECT_FLOAT_EQ(p.color[0][i], 1.0f);
+            EXPECT_FLOAT_EQ(p.color[1][i], 0.0f);
+        } else {
+            ASSERT_EQ(p.source[i], 2u);  // the inflow side
+            ++from_inflow;
+        }
+    }
+    EXPECT_GT(initial, 1000u);
+    EXPECT_GT(from_source, 10u);
+    EXPECT_GT(from_inflow, 10u);
 }
 
 TEST(Sources, BadSourcesSinksForcesAndSidesNameTheKey) {

@@ -1,20 +1,44 @@
 #include "flipsim/particles/particles.h"
 
+#include <cstring>
+#include <type_traits>
+
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
 
 void Particles::clear() {
-    for (int c = 0; c < channel_count(); ++c) channel(c).clear();
+    for_each_array([](auto& a) { a.clear(); });
 }
 void Particles::reserve(size_t n) {
-    for (int c = 0; c < channel_count(); ++c) channel(c).reserve(n);
+    for_each_array([n](auto& a) { a.reserve(n); });
 }
+void Particles::resize(size_t n) {
+    for_each_array([n](auto& a) { a.resize(n); });
+}
+void Particles::append(const Particles& o) {
+    auto add = [](auto& to, const auto& from) { to.insert(to.end(), from.begin(), from.end()); };
+    for (int c = 0; c < channel_count(); ++c) add(channel(c), o.channel(c));
+    if (has(kAttrAge)) add(age, o.age);
+    if (has(kAttrId)) add(id, o.id);
+    if (has(kAttrSource)) add(source, o.source);
+    if (has(kAttrColor))
+        for (int c = 0; c < 3; ++c) add(color[c], o.color[c]);
+}
+
 void Particles::push_back(const Vec3d& p, const Vec3d& v) {
     x.push_back(float(p.x)); y.push_back(float(p.y)); z.push_back(float(p.z));
     vx.push_back(float(v.x)); vy.push_back(float(v.y)); vz.push_back(float(v.z));
     if (affine_on_)
         for (std::vector<float>& c : affine) c.push_back(0.0f);
+    if (attributes_) {
+        const size_t n = x.size();
+        if (has(kAttrAge)) age.resize(n, 0.0f);
+        if (has(kAttrId)) id.resize(n, 0u);
+        if (has(kAttrSource)) source.resize(n, 0u);
+        if (has(kAttrColor))
+            for (std::vector<float>& c : color) c.resize(n, 0.0f);
+    }
 }
 
 void Particles::set_affine(bool on) {
@@ -25,26 +49,51 @@ void Particles::set_affine(bool on) {
     }
 }
 
+void Particles::set_attributes(uint32_t mask) {
+    attributes_ = mask;
+    const size_t n = size();
+    auto keep = [&](auto& a, bool on) {
+        using T = typename std::decay_t<decltype(a)>::value_type;
+        if (on) a.resize(n, T{});
+        else std::decay_t<decltype(a)>().swap(a);
+    };
+    keep(age, has(kAttrAge));
+    keep(id, has(kAttrId));
+    keep(source, has(kAttrSource));
+    for (std::vector<float>& c : color) keep(c, has(kAttrColor));
+}
+
+void Particles::inherit(size_t to, size_t from) {
+    if (has(kAttrAge)) age[to] = age[from];
+    if (has(kAttrSource)) source[to] = source[from];
+    if (has(kAttrColor))
+        for (std::vector<float>& c : color) c[to] = c[from];
+}
+
 void Particles::permute(std::span<const uint32_t> order, std::vector<float>& scratch) {
     const size_t n = size();
     scratch.resize(n);
-    for (int c = 0; c < channel_count(); ++c) {
-        std::vector<float>& ch = channel(c);
-        const float* src = ch.data();
+    // Every array is 32 bits a particle: the float scratch serves the uint32 ones too.
+    for_each_array([&](auto& ch) {
+        static_assert(sizeof(ch[0]) == sizeof(float));
+        const auto* src = ch.data();
         float* dst = scratch.data();
-        parallel_for_each(n, [&](size_t i) { dst[i] = src[order[i]]; }, 16384);
-        ch.swap(scratch);
-    }
+        parallel_for_each(n, [&](size_t i) { std::memcpy(&dst[i], &src[order[i]], sizeof(float)); }, 16384);
+        if constexpr (std::is_same_v<std::decay_t<decltype(ch)>, std::vector<float>>) {
+            ch.swap(scratch);
+        } else {
+            std::memcpy(ch.data(), dst, n * sizeof(float));
+        }
+    });
 }
 
 void Particles::compact(std::span<const uint8_t> keep) {
-    for (int c = 0; c < channel_count(); ++c) {
-        std::vector<float>& ch = channel(c);
+    for_each_array([&](auto& ch) {
         size_t o = 0;
         for (size_t i = 0; i < ch.size(); ++i)
             if (keep[i]) ch[o++] = ch[i];
         ch.resize(o);
-    }
+    });
 }
 
 }  // namespace flipsim

@@ -69,11 +69,15 @@ void for_each_seed(const std::vector<LiquidSource>& sources, const GridSpec& g, 
 Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec& g,
                        const SeedParams& prm, const SolidStep* solids) {
     Particles out;
+    out.set_affine(prm.affine);
+    out.set_attributes(prm.attributes);
     if (sources.empty()) return out;
     // Per x-row buffers keep the cell order (and so the output) independent of scheduling.
     std::vector<Particles> row_out(size_t(g.n.y) * size_t(g.n.z));
-    out.set_affine(prm.affine);
-    for (Particles& r : row_out) r.set_affine(prm.affine);
+    for (Particles& r : row_out) {
+        r.set_affine(prm.affine);
+        r.set_attributes(prm.attributes);
+    }
     for_each_seed(sources, g, prm, solids, [&](int j, int k, const Vec3d& p, const LiquidSource& src) {
         Particles& row = row_out[size_t(j) + size_t(g.n.y) * size_t(k)];
         row.push_back(p, src.velocity_at(p));
@@ -82,13 +86,14 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
             src.velocity_gradient(grad);
             for (int c = 0; c < 9; ++c) row.affine[c].back() = grad[c];
         }
+        if (row.has(kAttrSource)) row.source.back() = uint32_t(&src - sources.data());
+        if (row.has(kAttrColor))
+            for (int c = 0; c < 3; ++c) row.color[c].back() = float(src.color ? (*src.color)[c] : kDefaultColor[c]);
     });
     size_t total = 0;
     for (const auto& r : row_out) total += r.size();
     out.reserve(total);
-    for (const auto& r : row_out)
-        for (int c = 0; c < out.channel_count(); ++c)
-            out.channel(c).insert(out.channel(c).end(), r.channel(c).begin(), r.channel(c).end());
+    for (const auto& r : row_out) out.append(r);
     return out;
 }
 

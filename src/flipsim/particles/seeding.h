@@ -21,6 +21,7 @@ struct LiquidSource {
     /// centre (box and sphere centre, a mesh's bounding-box centre, a plane's point).
     Vec3d angular_velocity{};
     std::optional<Vec3d> center{};
+    std::optional<Vec3d> color{};  ///< [0, 1]³; unset: kDefaultColor
 
     Vec3d rotation_center() const {
         return center ? *center : (shape.kind == ShapeKind::Plane ? shape.point : shape.center);
@@ -42,7 +43,13 @@ struct SeedParams {
     /// Give the particles APIC's affine channels, holding their source's velocity gradient
     /// (that of the rigid rotation ω × r: ∂u_a/∂x_d = ε_abd ω_b; 0 without one).
     bool affine = false;
+    /// ParticleAttribute bits to give the particles: age 0, source = the liquid's index, its
+    /// colour (ids are the simulation's to number).
+    uint32_t attributes = 0;
 };
+
+/// The colour of liquid that does not give one: a water blue.
+inline constexpr double kDefaultColor[3] = {0.1, 0.45, 0.8};
 
 /// Particles inside the union of the sources and outside every obstacle (`solids`, if given,
 /// at its first sub-time); a particle takes the velocity of the first source (in list order)

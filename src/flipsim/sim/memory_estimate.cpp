@@ -33,15 +33,24 @@ double memory_lower_bound(const Scene& s) {
     return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
 }
 
+double attribute_bytes(uint32_t attributes, bool in_file) {
+    double b = 0;
+    for (uint32_t bit : {uint32_t(kAttrAge), uint32_t(kAttrId), uint32_t(kAttrSource)}) b += (attributes & bit) ? 4 : 0;
+    if (attributes & kAttrColor) b += in_file ? 3 : 12;  // uchar red green blue in the file, 3 floats in memory
+    return b;
+}
+
 double estimate_output_bytes(const Scene& s, size_t particles, int frames) {
     const GridSpec g = s.grid();
     const double n = double(std::max({g.n.x, g.n.y, g.n.z})) * s.output.surface.resolution_scale;
     double per_frame = 0;
-    if (s.output.particles) per_frame += (s.output.particle_affine ? 60.0 : 24.0) * double(particles) + 512;
+    if (s.output.particles)
+        per_frame += ((s.output.particle_affine ? 60.0 : 24.0) + attribute_bytes(s.output.particle_attributes, true)) * double(particles) + 512;
     if (s.output.surface.enabled) per_frame += 400.0 * n * n;
     if (s.output.vdb) per_frame += 240.0 * n * n + 13.0 * double(g.cell_count());
     if (s.output.preview.enabled) per_frame += 1.5 * s.output.preview.width * s.output.preview.height;
-    const double checkpoints = 2.0 * ((s.solver.apic() ? 65.0 : 29.0) * double(particles) + 12.0 * double(g.cell_count()));
+    const double checkpoints = 2.0 * ((s.solver.apic() ? 65.0 : 29.0) + attribute_bytes(s.output.particle_attributes, false)) *
+                                   double(particles) + 2.0 * 12.0 * double(g.cell_count());
     return per_frame * double(frames + 1) + checkpoints + 1.0 * 1024 * 1024;
 }
 
@@ -61,9 +70,12 @@ MemoryEstimate estimate_memory(const Scene& s) {
 
     // Per particle: 6 float channels (24 B); binning's cell index, order and channel scratch
     // (12 B); density control's keep flags (1 B); start positions for the sweep against
-    // obstacles (12 B); APIC's nine affine channels (36 B).
+    // obstacles or through sources (12 B); APIC's nine affine channels (36 B); the attributes
+    // (age, id, source 4 B each, colour 12 B).
     const double affine = s.solver.apic() ? 36 : 0;
-    const double per_particle = 24 + affine + 12 + (s.solver.density_control ? 1 : 0) + (obstacles ? 12 : 0);
+    const double per_particle = 24 + affine + 12 + (s.solver.density_control ? 1 : 0) +
+                                (obstacles || !s.sources.empty() || s.sides.any_inflow() ? 12 : 0) +
+                                attribute_bytes(s.output.particle_attributes, false);
     // Per cell: velocity and saved velocity (24 B), valid flags and the extrapolation's
     // snapshots of them (6 B), labels (1 B), level set, volume fraction and fill (12 B), bin
     // offsets (4 B), the solid grid (face fractions 12 B, solid velocities 12 B, open volume,
@@ -87,7 +99,8 @@ MemoryEstimate estimate_memory(const Scene& s) {
 
     // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
     // file name list and stream buffers (about 4 B).
-    const double per_particle_out = s.output.particles ? (s.output.particle_affine ? 64 : 28) : 0;
+    const double per_particle_out =
+        s.output.particles ? (s.output.particle_affine ? 64 : 28) + attribute_bytes(s.output.particle_attributes, true) : 0;
 
     e.particle_bytes = (per_particle + per_particle_out) * double(e.particles);
     e.grid_bytes = per_cell * double(e.cells);

@@ -1,7 +1,8 @@
 /// @file sim/memory_estimate.h
 /// What a scene will need before it runs (`flipsim run --dry-run`), so a user is not surprised
 /// by running out of memory hours in. The particle count is exact (seeding is counted, not
-/// stored); the liquid cell count is estimated from it. The byte counts per particle, per cell
+/// stored); the liquid cell count is estimated from it. Both are those of the liquid at t = 0:
+/// what sources and inflow sides add later is not known before the run. The byte counts per particle, per cell
 /// and per liquid cell are those of the arrays the simulation allocates (listed in the .cpp),
 /// plus 15 % for allocator slack. It is meant as an upper bound: against the measured peak RSS
 /// of 64³ runs it reads 8-26 % high (tests/sim/memory_test.cpp checks a 48³ run).
@@ -31,6 +32,10 @@ MemoryEstimate estimate_memory(const Scene& scene);
 /// surface output and the program alone): instant at any size, so a scene that cannot fit is
 /// refused before the count, which takes a minute at 1024³.
 double memory_lower_bound(const Scene& scene);
+
+/// Bytes per particle of the attributes in `attributes` (ParticleAttribute bits): in memory, or
+/// in a particle cache file (`in_file`: the colour as 3 uchar).
+double attribute_bytes(uint32_t attributes, bool in_file);
 
 /// The bytes a run's files will take on disk for `frames` frames with `particles` particles
 /// (particle and surface frames, VDBs, previews, two checkpoints), an estimate fitted to the

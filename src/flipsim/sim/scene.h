@@ -63,6 +63,7 @@ struct SolverSettings {
     bool ghost_fluid = true;
     double theta_min = 0.01;
     bool cut_cells = true;  ///< false: staircase solids (a cell is solid if its centre is)
+    double color_diffusion = 0;  ///< m²/s: how fast colours mix (stages/color_diffusion.h)
 
     int resolved_extrapolation_layers() const;
     /// APIC carries no FLIP share: its particles take the grid velocity and gradient.
@@ -99,8 +100,12 @@ struct OutputSettings {
     int frames = 60;
     bool particles = true;
     /// Extra per-particle properties in the particle cache: "affine" (APIC's velocity gradient,
-    /// properties cxx ... czz; needs solver.transfer "apic"). io/ply.h.
+    /// properties cxx ... czz; needs solver.transfer "apic"), and the attributes "age", "id",
+    /// "source", "color" (ParticleAttribute bits), which the particles carry. The scene adds
+    /// "color" when a liquid or source gives one: surfaces and previews are made from the
+    /// particle frames, so those must hold it.
     bool particle_affine = false;
+    uint32_t particle_attributes = 0;
     SurfaceSettings surface;
     bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
     PreviewSettings preview;

@@ -49,7 +49,9 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     // APIC's particles start with their source's velocity gradient (a rotation's), so the first
     // P2G already carries the rotation exactly.
     sp.affine = scene_.solver.apic();
+    sp.attributes = scene_.output.particle_attributes;
     particles_ = seed_liquids(scene_.liquids, grid_, sp, &solids_);
+    number_new_particles(0);
     vel_.resize(grid_);
     vel_old_.resize(grid_);
     valid_.resize(grid_);
@@ -57,6 +59,11 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     phi_.resize(grid_.n);
     // The tracked surface starts exact: flat where the sources are flat, whatever the jitter.
     if (scene_.solver.level_set.surface_tolerance > 0) source_surface_phi(scene_.liquids, grid_, surface_);
+}
+
+void Simulation::number_new_particles(size_t first) {
+    if (!particles_.has(kAttrId)) return;
+    for (size_t i = first; i < particles_.size(); ++i) particles_.id[i] = next_id_++;
 }
 
 double Simulation::particle_volume() const {
@@ -256,6 +263,7 @@ SimulationState Simulation::state() const {
     s.solids_t0 = solids_t0_;
     s.solids_dt = solids_dt_;
     s.particles = particles_;
+    s.next_id = next_id_;
     s.surface = surface_;
     s.pressure_last = project_.last_q_per_dt;
     s.pressure_prev = project_.prev_q_per_dt;
@@ -271,6 +279,9 @@ void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_siz
     const Particles& p = s.particles;
     for (int c = 0; c < p.channel_count(); ++c)
         if (p.channel(c).size() != p.size()) refuse("its particle channels differ in length");
+    bool attributes_fit = true;
+    p.for_each_array([&](const auto& a) { attributes_fit = attributes_fit && a.size() == p.size(); });
+    if (!attributes_fit) refuse("its particle attributes differ in length");
     if (s.surface.size() != surface_size) refuse("its tracked surface is of another grid");
     if (s.pressure_history_n == g.n)
         for (const std::vector<float>* h : {&s.pressure_last, &s.pressure_prev})
@@ -291,7 +302,11 @@ void Simulation::restore(SimulationState s) {
         throw InputError("", "", std::string("cannot resume from this state: its particles ") +
                                      (scene_.solver.apic() ? "have no APIC affine velocities" : "carry APIC affine velocities") +
                                      ", but the scene's solver.transfer is '" + std::string(to_string(scene_.solver.transfer)) + "'");
+    if (s.particles.attributes() != scene_.output.particle_attributes)
+        throw InputError("", "", "cannot resume from this state: its particles carry other attributes than the scene's "
+                                 "output.particle_attributes");
     particles_ = std::move(s.particles);
+    next_id_ = s.next_id;
     frame_ = s.frame;
     time_ = s.time;
     volume_target_ = s.volume_target;
@@ -372,6 +387,21 @@ SubstepStats Simulation::substep(double dt, double reach) {
         sp.jitter = s.jitter;
         const EmitCounts ec = emit_from_sources(placed_sources_, grid_, sp, solids_.empty() ? nullptr : &solids_, particles_,
                                                 emitted_from_, emit_scratch_);
+        // The new particles (the last ones): their source's attributes, age 0, fresh ids.
+        const size_t first = particles_.size() - emitted_from_.size();
+        if (particles_.attributes() != 0) {
+            const uint32_t liquids = uint32_t(scene_.liquids.size());
+            for (size_t k = 0; k < emitted_from_.size(); ++k) {
+                const size_t i = first + k;
+                const uint32_t src = placed_sources_[emitted_from_[k]].index;
+                if (particles_.has(kAttrSource)) particles_.source[i] = liquids + src;
+                if (particles_.has(kAttrColor)) {
+                    const std::optional<Vec3d>& c = sources_[src].color;
+                    for (int a = 0; a < 3; ++a) particles_.color[a][i] = float(c ? (*c)[a] : kDefaultColor[a]);
+                }
+            }
+            number_new_particles(first);
+        }
         for (size_t r = 0; r < placed_sources_.size(); ++r)
             (placed_sources_[r].index >= inflow_from_ ? st.inflow : st.emitted) += ec.net[r];
         measured_ = false;  // the bins are of the particles before
@@ -493,6 +523,11 @@ SubstepStats Simulation::substep(double dt, double reach) {
         advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_);
         surface_.swap(surface_tmp_);
         clock.lap(Stage::LevelSet);
+    }
+    if (particles_.has(kAttrAge)) {
+        float* age = particles_.age.data();
+        const float step = float(dt);
+        parallel_for_each(particles_.size(), [&](size_t i) { age[i] += step; }, 1 << 16);
     }
     time_ += dt;
     return st;
@@ -648,6 +683,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         dc.interior_depth = 1.5 * grid_.dx;
         const DensityControlStats r =
             control_particle_density(grid_, dc, bins_, labels_, surface_, vel_, particles_, density_control_, open);
+        number_new_particles(particles_.size() - r.reseeded);
         f.reseeded += r.reseeded;
         f.thinned += r.thinned;
         f.ms_density_control += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tc).count();

@@ -70,6 +70,7 @@ struct SimulationState {
     double volume_target = -1;        ///< the volume the frame-end correction holds
     double solids_t0 = 0, solids_dt = 0;  ///< the obstacles' placement over the last substep
     Particles particles;              ///< in the order the solver keeps them (cell order)
+    uint32_t next_id = 0;             ///< the id the next new particle gets (with the id attribute)
     Array3<float> surface;            ///< the tracked surface (stages/surface.h)
     std::vector<float> pressure_last, pressure_prev;  ///< the pressure warm start's history
     Index3 pressure_history_n{};
@@ -182,6 +183,9 @@ class Simulation {
     DensityScratch density_;
     DensityControlScratch density_control_;
     double volume_target_ = -1.0;
+    uint32_t next_id_ = 0;
+    /// Numbers the particles from `first` on with fresh ids (with the id attribute).
+    void number_new_particles(size_t first);
     bool measured_ = false;  ///< bins_, labels_, fraction_ are of the current particles
     double time_ = 0;
     int frame_ = 0;

@@ -51,16 +51,49 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
         std::sort(idx.begin(), idx.end(), [&](uint32_t a, uint32_t b2) { return h[a] < h[b2] || (h[a] == h[b2] && a < b2); });
         for (uint32_t q = 0; q < drop; ++q) s.keep[b + idx[q]] = 0;
     }, 1024);
+    // With attributes, each reseeded particle carries on the liquid around it: it inherits a
+    // donor's (age, source, colour), the first particle kept in its cell or, in an empty one,
+    // in the first neighbour that has one (an interior cell's neighbours all hold particles).
+    const bool inherit = p.attributes() != 0;
+    if (inherit) {
+        s.donor.assign(cells, UINT32_MAX);
+        parallel_for_each(cells, [&](size_t c) {
+            if (!s.add[c]) return;
+            const auto [i, j, k] = unflat_index(n, c);
+            for (int q = 0; q < 27 && s.donor[c] == UINT32_MAX; ++q) {
+                const int o = (q + 13) % 27;  // the cell itself first
+                const int ni = i + o % 3 - 1, nj = j + (o / 3) % 3 - 1, nk = k + o / 9 - 1;
+                if (ni < 0 || nj < 0 || nk < 0 || ni >= n.x || nj >= n.y || nk >= n.z) continue;
+                const size_t c2 = g.cell_index(ni, nj, nk);
+                for (uint32_t idx = bins.begin(c2); idx < bins.end(c2); ++idx)
+                    if (s.keep[idx]) {
+                        s.donor[c] = idx;
+                        break;
+                    }
+            }
+        }, 1024);
+    }
     // Reseeding: offsets of each cell's new particles, in cell order.
     s.add_offset.resize(cells + 1);
     s.add_offset[0] = 0;
     for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
     const size_t added = s.add_offset[cells];
     for (size_t c = 0; c < cells; ++c) st.thinned += s.remove[c];
+    if (inherit && added && st.thinned) {
+        // Donors' indices after the compaction.
+        s.kept_before.resize(s.keep.size());
+        uint32_t k = 0;
+        for (size_t q = 0; q < s.keep.size(); ++q) {
+            s.kept_before[q] = k;
+            k += s.keep[q];
+        }
+        for (uint32_t& d : s.donor)
+            if (d != UINT32_MAX) d = s.kept_before[d];
+    }
     if (st.thinned) p.compact(s.keep);
     if (added) {
         const size_t base = p.size();
-        for (int ch = 0; ch < p.channel_count(); ++ch) p.channel(ch).resize(base + added);
+        p.resize(base + added);
         parallel_for_each(cells, [&](size_t c) {
             const uint32_t a = s.add[c];
             if (!a) return;
@@ -76,6 +109,7 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
                 const size_t o = base + s.add_offset[c] + q;
                 p.x[o] = float(x.x); p.y[o] = float(x.y); p.z[o] = float(x.z);
                 p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
+                if (inherit && s.donor[c] != UINT32_MAX) p.inherit(o, s.donor[c]);
                 if (p.affine_enabled()) {  // APIC: the grid's gradient there, as G2P would give it
                     const VelocityStencil vs = velocity_stencil(g, x);
                     for (int comp = 0; comp < 3; ++comp) {

@@ -42,6 +42,7 @@ struct DensityControlStats {
 struct DensityControlScratch {
     std::vector<uint32_t> add, remove, add_offset;
     std::vector<uint8_t> keep;
+    std::vector<uint32_t> donor, kept_before;  ///< reseeded cells' donor particles (with attributes)
 };
 
 /// `bins` and `labels` must describe `p` as it is (label_cells over `bins`); `phi` is the

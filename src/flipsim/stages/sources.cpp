@@ -222,6 +222,10 @@ EmitCounts emit_from_sources(const std::vector<PlacedRegion>& regions, const Gri
         // drawn afresh in fixed sub-cells each substep crowd the source: 14 % too much flux).
         // Rows of sub-cells in parallel, per-row buffers in row order.
         std::vector<Particles> rows(size_t(nu[1]) * size_t(nu[2]));
+        for (Particles& row : rows) {
+            row.set_affine(p.affine_enabled());
+            row.set_attributes(p.attributes());
+        }
         parallel_rows(int(nu[1]), int(nu[2]), [&](int bj, int bk) {
             Particles& row = rows[size_t(bj) + size_t(nu[1]) * size_t(bk)];
             for (int64_t bi = 0; bi < nu[0]; ++bi) {
@@ -246,14 +250,7 @@ EmitCounts emit_from_sources(const std::vector<PlacedRegion>& regions, const Gri
         size_t n = 0;
         for (const Particles& row : rows) n += row.size();
         if (n == 0) continue;
-        const size_t base = p.size();
-        for (int c = 0; c < Particles::kChannels; ++c) {
-            std::vector<float>& ch = p.channel(c);
-            ch.reserve(base + n);
-            for (const Particles& row : rows) ch.insert(ch.end(), row.channel(c).begin(), row.channel(c).end());
-        }
-        if (p.affine_enabled())
-            for (std::vector<float>& c : p.affine) c.resize(base + n, 0.0f);
+        for (const Particles& row : rows) p.append(row);
         from.resize(from.size() + n, uint32_t(ri));
         counts.net[ri] += int64_t(n);
     }

@@ -97,7 +97,8 @@ struct EmitCounts {
 /// sub-cells move with the source's liquid (PlacedRegion::offset) and each has its own jittered
 /// points, so liquid that moves through the source at its velocity fills it exactly once: it
 /// leaves at the density it was seeded with. The new particles are appended to `p`, in region
-/// then sub-cell order; `from[i]` is the region (its position in `regions`) of each.
+/// then sub-cell order, their attributes zero (the caller's to set); `from[i]` is the region
+/// (its position in `regions`) of each.
 EmitCounts emit_from_sources(const std::vector<PlacedRegion>& regions, const GridSpec& g, const SeedParams& params,
                              const SolidStep* solids, Particles& p, std::vector<uint32_t>& from, EmitScratch& scratch);
 
