@@ -33,6 +33,8 @@ int mesh_command(const MeshOptions& o) {
         ThreadLimit limit(o.threads);
         if (scene.output.surface.enabled) io::prepare_output_dir((fs::path(o.out_dir) / "surface").string());
         if (scene.output.vdb) io::prepare_output_dir((fs::path(o.out_dir) / "vdb").string());
+        // vtk/surface_NNNN.vtp are rebuilt with the meshes (vtk/surface.pvd, which lists them, stays).
+        if (scene.output.vtk && scene.output.surface.enabled) io::prepare_output_dir((fs::path(o.out_dir) / "vtk").string());
         // Frames run side by side as far as memory allows (each holds its particles and its
         // surface voxels); each frame's own stages are parallel too (TBB nests them).
         const MemoryEstimate est = estimate_memory(scene);

@@ -17,6 +17,7 @@
 #include "flipsim/sim/simulation.h"
 #include "io/output.h"
 #include "io/ply.h"
+#include "io/vtk.h"
 #include "io/scene_json.h"
 #include "render/preview_outputs.h"
 #include "surface/frame_outputs.h"
@@ -177,12 +178,14 @@ int run_command(const RunOptions& o) {
         std::error_code ec;
         if (!resume) {
             // Frames (and checkpoints) of an earlier, longer run in the same folder would pass for this run's.
-            for (const char* sub : {"particles", "surface", "vdb", "preview", "checkpoint"})
+            for (const char* sub : {"particles", "surface", "vdb", "preview", "checkpoint", "vtk"})
                 for (const auto& e : fs::directory_iterator(fs::path(out) / sub, ec)) {
                     const std::string name = e.path().filename().string();
                     const std::string ext = e.path().extension().string();
-                    if (name.rfind("frame_", 0) == 0 &&
-                        (ext == ".ply" || ext == ".obj" || ext == ".vdb" || ext == ".png" || ext == ".ckpt" || ext == ".tmp"))
+                    const bool frame = name.rfind("frame_", 0) == 0 || name.rfind("particles_", 0) == 0 || name.rfind("surface_", 0) == 0;
+                    if ((frame && (ext == ".ply" || ext == ".obj" || ext == ".vdb" || ext == ".png" || ext == ".ckpt" ||
+                                   ext == ".vtp" || ext == ".tmp")) ||
+                        ext == ".pvd")
                         fs::remove(e.path(), ec);
                 }
         }
@@ -193,6 +196,7 @@ int run_command(const RunOptions& o) {
         if (scene.output.surface.enabled) io::prepare_output_dir((fs::path(out) / "surface").string());
         if (scene.output.vdb) io::prepare_output_dir((fs::path(out) / "vdb").string());
         if (preview.enabled) io::prepare_output_dir((fs::path(out) / "preview").string());
+        if (scene.output.vtk) io::prepare_output_dir((fs::path(out) / "vtk").string());
         io::prepare_output_dir((fs::path(out) / "checkpoint").string());
         io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
 
@@ -236,6 +240,11 @@ int run_command(const RunOptions& o) {
                                           io::encode_particles_ply(particles, comment, scene.output.particle_affine,
                                                                   scene.output.particle_attributes));
                 }
+                if (scene.output.vtk) {
+                    io::write_file_atomic((fs::path(out) / io::vtk_frame_name("particles", f.frame)).string(),
+                                          io::encode_particles_vtp(particles, scene.output.particle_attributes));
+                    io::write_file_atomic((fs::path(out) / "vtk/particles.pvd").string(), io::encode_pvd("particles", f.frame, scene.output.fps));
+                }
                 f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
                 surface::SurfaceMesh mesh;
                 if (scene.output.surface.enabled || scene.output.vdb) {
@@ -244,6 +253,8 @@ int run_command(const RunOptions& o) {
                     if (scene.output.vdb && !vdb_velocity)
                         vdb_velocity = std::make_shared<surface::CellVelocity>(surface::cell_velocity_from_particles(particles, grid));
                     mesh = surface::write_surface_frame(out, particles, scene, f.frame, vdb_velocity.get());
+                    if (scene.output.vtk && scene.output.surface.enabled)
+                        io::write_file_atomic((fs::path(out) / "vtk/surface.pvd").string(), io::encode_pvd("surface", f.frame, scene.output.fps));
                     f.ms_surface = ms_velocity + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
                 }
                 if (renderer) {

@@ -7,6 +7,7 @@ add_library(flipsim_io
   output.cpp
   process.cpp
   checkpoint.cpp
+  vtk.cpp
 )
 target_include_directories(flipsim_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim_io PUBLIC flipsim PRIVATE nlohmann_json::nlohmann_json flipsim_warnings)

@@ -665,6 +665,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             sf.finish();
         }
         s.output.vdb = out.boolean("vdb", true);
+        s.output.vtk = out.boolean("vtk", false);
         s.output.checkpoint_every = int(out.integer("checkpoint_every", 10, 0, 1000000));
         {
             Obj pv = out.child("preview");
@@ -915,6 +916,7 @@ std::string scene_to_json(const Scene& s) {
                                 {"particle_radius", su.particle_radius}, {"smoothing", su.smoothing},
                                 {"preserve_volume", su.preserve_volume}}},
                    {"vdb", s.output.vdb}};
+    if (s.output.vtk) j["output"]["vtk"] = true;
     j["output"]["checkpoint_every"] = s.output.checkpoint_every;
     ojson attrs = ojson::array();
     if (s.output.particle_affine) attrs.push_back("affine");

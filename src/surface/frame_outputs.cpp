@@ -1,11 +1,13 @@
 #include "surface/frame_outputs.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 
 #include "flipsim/core/parallel.h"
 #include "io/output.h"
+#include "io/vtk.h"
 #include "surface/mesh_file.h"
 
 namespace flipsim::surface {
@@ -24,14 +26,22 @@ SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, 
     if (!o.surface.enabled && !o.vdb) return m;
     const double time = frame / o.fps;
     const LiquidSurface ls(p, scene, frame);
+    const bool colored = p.has(kAttrColor);
     if (o.surface.enabled) {
         m = ls.mesh();
+        if (colored) m.colors = surface_colors(m, p, scene.grid(), o.surface.kernel_radius * scene.grid().dx);
         char comment[96];
         std::snprintf(comment, sizeof comment, "flipsim surface frame %d time %.9g", frame, time);
         const std::string bytes = o.surface.format == MeshFormat::Obj ? encode_mesh_obj(m, comment) : encode_mesh_ply(m, comment);
         io::write_file_atomic((fs::path(out_dir) / surface_frame_name(frame, o.surface.format)).string(), bytes);
+        if (o.vtk)
+            io::write_file_atomic((fs::path(out_dir) / io::vtk_frame_name("surface", frame)).string(),
+                                  io::encode_mesh_vtp(m.positions, m.normals, m.triangles, m.colors));
     }
-    if (o.vdb) ls.write_vdb((fs::path(out_dir) / vdb_frame_name(frame)).string(), velocity, frame, time);
+    if (o.vdb) {
+        const CellVelocity color = colored ? cell_color_from_particles(p, scene.grid()) : CellVelocity{};
+        ls.write_vdb((fs::path(out_dir) / vdb_frame_name(frame)).string(), velocity, frame, time, colored ? &color : nullptr);
+    }
     return m;
 }
 
@@ -51,7 +61,10 @@ CellVelocity cell_velocity(const MacVelocity& u, const Array3<float>& liquid_phi
     return c;
 }
 
-CellVelocity cell_velocity_from_particles(const Particles& p, const GridSpec& g) {
+namespace {
+/// Trilinear averages of a per-particle vector (value(q, out[3])) at the cell centres.
+template <class Value>
+CellVelocity cell_average(const Particles& p, const GridSpec& g, Value&& value) {
     CellVelocity c;
     c.grid = g;
     std::vector<double> sum(g.cell_count() * 4, 0.0);
@@ -69,7 +82,9 @@ CellVelocity cell_velocity_from_particles(const Particles& p, const GridSpec& g)
                     if (i < 0 || j < 0 || k < 0 || i >= g.n.x || j >= g.n.y || k >= g.n.z) continue;
                     const double w = (di ? fx - i0 : 1 - (fx - i0)) * (dj ? fy - j0 : 1 - (fy - j0)) * (dk ? fz - k0 : 1 - (fz - k0));
                     double* s = &sum[g.cell_index(i, j, k) * 4];
-                    s[0] += w; s[1] += w * p.vx[q]; s[2] += w * p.vy[q]; s[3] += w * p.vz[q];
+                    double v[3];
+                    value(q, v);
+                    s[0] += w; s[1] += w * v[0]; s[2] += w * v[1]; s[3] += w * v[2];
                 }
     }
     c.v.resize(g.cell_count());
@@ -81,6 +96,66 @@ CellVelocity cell_velocity_from_particles(const Particles& p, const GridSpec& g)
                             : std::array<float, 3>{0, 0, 0};
     }
     return c;
+}
+}  // namespace
+
+CellVelocity cell_velocity_from_particles(const Particles& p, const GridSpec& g) {
+    return cell_average(p, g, [&](size_t q, double v[3]) { v[0] = p.vx[q], v[1] = p.vy[q], v[2] = p.vz[q]; });
+}
+
+CellVelocity cell_color_from_particles(const Particles& p, const GridSpec& g) {
+    return cell_average(p, g, [&](size_t q, double v[3]) {
+        for (int c = 0; c < 3; ++c) v[c] = color_of_byte(color_byte(p.color[c][q]));
+    });
+}
+
+std::vector<std::array<uint8_t, 3>> surface_colors(const SurfaceMesh& m, const Particles& p, const GridSpec& g, double radius) {
+    // The particles by cell (a stable counting sort), then for each vertex the cells its
+    // radius reaches, in a fixed order: the same colours at any thread count.
+    const size_t cells = g.cell_count();
+    std::vector<uint32_t> start(cells + 1, 0), order(p.size());
+    std::vector<uint32_t> cell_of(p.size());
+    for (size_t q = 0; q < p.size(); ++q) {
+        const Index3 c = g.cell_of(p.position(q));
+        cell_of[q] = uint32_t(g.cell_index(c.x, c.y, c.z));
+        ++start[cell_of[q] + 1];
+    }
+    for (size_t c = 0; c < cells; ++c) start[c + 1] += start[c];
+    {
+        std::vector<uint32_t> at(start.begin(), start.end() - 1);
+        for (size_t q = 0; q < p.size(); ++q) order[at[cell_of[q]]++] = uint32_t(q);
+    }
+    std::vector<std::array<float, 3>> rgb(p.size());
+    for (size_t q = 0; q < p.size(); ++q)
+        for (int c = 0; c < 3; ++c) rgb[q][size_t(c)] = color_of_byte(color_byte(p.color[c][q]));
+    const int reach = std::max(1, int(std::ceil(radius / g.dx)));
+    const double r2 = radius * radius;
+    std::vector<std::array<uint8_t, 3>> out(m.positions.size());
+    parallel_for_each(m.positions.size(), [&](size_t v) {
+        const Vec3d x(m.positions[v][0], m.positions[v][1], m.positions[v][2]);
+        const Index3 c0 = g.cell_of(x);
+        double sum[3] = {0, 0, 0}, wsum = 0, best = 1e300;
+        std::array<float, 3> nearest{float(kDefaultColor[0]), float(kDefaultColor[1]), float(kDefaultColor[2])};
+        for (int dk = -reach; dk <= reach; ++dk)
+            for (int dj = -reach; dj <= reach; ++dj)
+                for (int di = -reach; di <= reach; ++di) {
+                    const int i = c0.x + di, j = c0.y + dj, k = c0.z + dk;
+                    if (i < 0 || j < 0 || k < 0 || i >= g.n.x || j >= g.n.y || k >= g.n.z) continue;
+                    const size_t c = g.cell_index(i, j, k);
+                    for (uint32_t s = start[c]; s < start[c + 1]; ++s) {
+                        const uint32_t q = order[s];
+                        const Vec3d d = p.position(q) - x;
+                        const double d2 = dot(d, d);
+                        if (d2 < best) best = d2, nearest = rgb[q];
+                        if (d2 >= r2) continue;
+                        const double t = 1 - d2 / r2, w = t * t * t;
+                        wsum += w;
+                        for (int a = 0; a < 3; ++a) sum[a] += w * rgb[q][size_t(a)];
+                    }
+                }
+        for (int a = 0; a < 3; ++a) out[v][size_t(a)] = color_byte(wsum > 0 ? float(sum[a] / wsum) : nearest[size_t(a)]);
+    }, 1024);
+    return out;
 }
 
 }  // namespace flipsim::surface

@@ -13,9 +13,11 @@ std::string surface_frame_name(int frame, MeshFormat format);  ///< "surface/fra
 std::string vdb_frame_name(int frame);                          ///< "vdb/frame_0012.vdb"
 
 /// Writes what scene.output asks for (surface mesh if output.surface.enabled, VDB if
-/// output.vdb) into out_dir, whose surface/ and vdb/ folders must exist. `velocity` may be null
-/// (the VDB then has no "v" grid). Throws std::runtime_error on a write failure. Returns the
-/// mesh it wrote (empty when output.surface.enabled is false), for the preview.
+/// output.vdb, vtk/surface_NNNN.vtp with the mesh if output.vtk) into out_dir, whose surface/,
+/// vdb/ and vtk/ folders must exist. `velocity` may be null (the VDB then has no "v" grid).
+/// Particles with the colour attribute colour the mesh's vertices (surface_colors) and give
+/// the VDB a "color" grid. Throws std::runtime_error on a write failure. Returns the mesh it
+/// wrote (empty when output.surface.enabled is false), for the preview.
 SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
                          const CellVelocity* velocity);
 
@@ -25,5 +27,12 @@ CellVelocity cell_velocity(const MacVelocity& u, const Array3<float>& liquid_phi
 /// Without the simulation's grid: the particles' velocities averaged into cell centres with
 /// trilinear weights, active where a particle is within a cell.
 CellVelocity cell_velocity_from_particles(const Particles& p, const GridSpec& g);
+/// The same for the particles' colours (each as the particle cache stores it, color_byte),
+/// for the VDB's "color" grid.
+CellVelocity cell_color_from_particles(const Particles& p, const GridSpec& g);
+/// Each vertex's colour: the particles' colours (as the cache stores them) within `radius` of
+/// it, weighted by (1 - d²/radius²)³, or the nearest cell's particles' beyond; the default
+/// colour where there are none at all.
+std::vector<std::array<uint8_t, 3>> surface_colors(const SurfaceMesh& m, const Particles& p, const GridSpec& g, double radius);
 
 }  // namespace flipsim::surface

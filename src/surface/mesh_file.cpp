@@ -21,14 +21,18 @@ std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment) {
     if (!comment.empty()) h << "comment " << comment << "\n";
     h << "element vertex " << m.positions.size() << "\n";
     for (const char* p : kVertexProps) h << "property float " << p << "\n";
+    const bool colored = !m.colors.empty();
+    if (colored) h << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
     h << "element face " << m.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
     std::string out = h.str();
     size_t at = out.size();
-    out.resize(at + m.positions.size() * 24 + m.triangles.size() * 13);
+    const size_t stride = colored ? 27 : 24;
+    out.resize(at + m.positions.size() * stride + m.triangles.size() * 13);
     for (size_t i = 0; i < m.positions.size(); ++i) {
         std::memcpy(&out[at], m.positions[i].data(), 12);
         std::memcpy(&out[at + 12], m.normals[i].data(), 12);
-        at += 24;
+        if (colored) std::memcpy(&out[at + 24], m.colors[i].data(), 3);
+        at += stride;
     }
     for (const auto& t : m.triangles) {
         out[at] = char(3);
@@ -49,12 +53,16 @@ std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment) {
         auto r = std::to_chars(buf, buf + sizeof buf, v);
         out.append(buf, r.ptr);
     };
-    auto triple = [&](const char* tag, const std::array<float, 3>& v) {
+    auto triple = [&](const char* tag, const std::array<float, 3>& v, const std::array<uint8_t, 3>* rgb = nullptr) {
         out += tag;
         for (int a = 0; a < 3; ++a) { out += ' '; put(v[size_t(a)]); }
+        // Vertex colours as the common extension "v x y z r g b" (r, g, b in [0, 1]; Blender
+        // reads them), each the byte's exact float.
+        if (rgb)
+            for (int a = 0; a < 3; ++a) { out += ' '; put(color_of_byte((*rgb)[size_t(a)])); }
         out += '\n';
     };
-    for (const auto& p : m.positions) triple("v", p);
+    for (size_t i = 0; i < m.positions.size(); ++i) triple("v", m.positions[i], m.colors.empty() ? nullptr : &m.colors[i]);
     for (const auto& n : m.normals) triple("vn", n);
     for (const auto& t : m.triangles) {
         out += 'f';
@@ -101,23 +109,30 @@ SurfaceMesh read_mesh_ply(std::istream& in, const std::string& path) {
     if (!binary || !ended) throw InputError(path, "", "not a binary little-endian PLY surface mesh");
     std::vector<std::string> expected;
     for (const char* p : kVertexProps) expected.push_back(std::string("property float ") + p);
+    const bool colored = props.size() == expected.size() + 4;
+    if (colored)
+        for (const char* c : {"red", "green", "blue"}) expected.push_back(std::string("property uchar ") + c);
     expected.push_back("property list uchar int vertex_indices");
     if (props != expected)
-        throw InputError(path, "", "expected the properties a flipsim surface mesh has (float x y z nx ny nz, list uchar int vertex_indices)");
+        throw InputError(path, "", "expected the properties a flipsim surface mesh has (float x y z nx ny nz, optionally uchar red "
+                                   "green blue, list uchar int vertex_indices)");
+    const size_t stride = colored ? 27 : 24;
     // The counts must fit the bytes that follow, before anything is allocated for them.
     const std::streamoff body = in.tellg();
     in.seekg(0, std::ios::end);
     const double have = double(in.tellg() - body);
     in.seekg(body);
-    if (double(nv) * 24 + double(nf) * 13 > have)
+    if (double(nv) * double(stride) + double(nf) * 13 > have)
         throw InputError(path, "", "the header announces " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
                                        " triangles, more than the file holds");
     SurfaceMesh m;
     m.positions.resize(nv);
     m.normals.resize(nv);
+    if (colored) m.colors.resize(nv);
     for (size_t i = 0; i < nv; ++i) {
         in.read(reinterpret_cast<char*>(m.positions[i].data()), 12);
         in.read(reinterpret_cast<char*>(m.normals[i].data()), 12);
+        if (colored) in.read(reinterpret_cast<char*>(m.colors[i].data()), 3);
     }
     m.triangles.resize(nf);
     for (size_t i = 0; i < nf; ++i) {
@@ -164,6 +179,21 @@ SurfaceMesh read_mesh_obj(std::istream& in, const std::string& path) {
             std::array<float, 3> v{};
             for (float& c : v) number(c);
             skip();
+            if (!normal && p != end) {  // a vertex colour: r g b in [0, 1], each a byte's float
+                std::array<float, 3> rgb{};
+                for (float& c : rgb) number(c);
+                skip();
+                if (p != end) fail("expected 3 numbers, or 6 with a colour");
+                std::array<uint8_t, 3> b{};
+                for (int a = 0; a < 3; ++a) {
+                    b[size_t(a)] = color_byte(rgb[size_t(a)]);
+                    if (color_of_byte(b[size_t(a)]) != rgb[size_t(a)]) fail("expected a vertex colour of whole 255ths in [0, 1]");
+                }
+                if (m.colors.size() != m.positions.size()) fail("a vertex colour after vertices without one");
+                m.colors.push_back(b);
+            } else if (!normal && !m.colors.empty()) {
+                fail("a vertex without a colour after vertices with one");
+            }
             if (p != end) fail("expected 3 numbers");
             (normal ? m.normals : m.positions).push_back(v);
         } else if (line.rfind("f ", 0) == 0) {

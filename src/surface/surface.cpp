@@ -378,26 +378,30 @@ SurfaceMesh LiquidSurface::mesh() const {
     return out;
 }
 
-void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time) const {
+void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time,
+                              const CellVelocity* color) const {
     vdb::GridPtrVec grids;
     grids.push_back(impl_->grid);
-    if (velocity) {
-        const GridSpec& g = velocity->grid;
+    // A vec3s grid of one value per simulation cell (its active cells).
+    auto cell_grid = [](const CellVelocity& field, const char* name, vdb::VecType type) {
+        const GridSpec& g = field.grid;
         auto vg = vdb::Vec3SGrid::create(vdb::Vec3s(0.0f));
-        vg->setName("v");
+        vg->setName(name);
         vg->setTransform(cell_centred_transform(g));
-        vg->setVectorType(vdb::VEC_CONTRAVARIANT_RELATIVE);  // a velocity, in world units (m/s)
+        vg->setVectorType(type);
         auto acc = vg->getAccessor();
         for (int k = 0; k < g.n.z; ++k)
             for (int j = 0; j < g.n.y; ++j)
                 for (int i = 0; i < g.n.x; ++i) {
                     const size_t c = g.cell_index(i, j, k);
-                    if (!velocity->active[c]) continue;
-                    const auto& v = velocity->v[c];
+                    if (!field.active[c]) continue;
+                    const auto& v = field.v[c];
                     acc.setValue(vdb::Coord(i, j, k), vdb::Vec3s(v[0], v[1], v[2]));
                 }
-        grids.push_back(vg);
-    }
+        return vg;
+    };
+    if (velocity) grids.push_back(cell_grid(*velocity, "v", vdb::VEC_CONTRAVARIANT_RELATIVE));  // a velocity, in world units (m/s)
+    if (color) grids.push_back(cell_grid(*color, "color", vdb::VEC_INVARIANT));
     vdb::MetaMap meta;
     meta.insertMeta("creator", vdb::StringMetadata("flipsim"));
     meta.insertMeta("frame", vdb::Int32Metadata(frame));

@@ -32,6 +32,7 @@ namespace flipsim::surface {
 struct SurfaceMesh {
     std::vector<std::array<float, 3>> positions, normals;  ///< world space (m); unit normals
     std::vector<std::array<uint32_t, 3>> triangles;        ///< counter-clockwise seen from outside
+    std::vector<std::array<uint8_t, 3>> colors;            ///< per vertex, with the colour attribute (else empty)
 };
 
 /// A velocity field at the simulation's cell centres: the `v` grid of the .vdb.
@@ -58,7 +59,9 @@ class LiquidSurface {
     double voxel_size() const;
     /// Writes `path` (via path.tmp and a rename) with the grid "surface" and, given a velocity,
     /// the grid "v". Throws std::runtime_error on a write failure.
-    void write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time) const;
+    /// With `color`, also a vec3s grid "color" of the liquid's colour (r, g, b in [0, 1]).
+    void write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time,
+                   const CellVelocity* color = nullptr) const;
 
   private:
     struct Impl;

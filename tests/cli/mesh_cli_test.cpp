@@ -16,10 +16,13 @@ using namespace flipsim;
 namespace {
 using Result = test::CliResult;
 Result run(const std::string& args) { return test::run_flipsim(args); }
+// Coloured, with a source of another colour and the VTK files: `mesh` rebuilds the colours
+// (from the particle frames' bytes) and the .vtp surfaces as the run wrote them.
 const char* kScene = R"({"name": "small", "domain": {"resolution": 20},
-  "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.6, 1]}],
+  "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.6, 1], "color": [0.9, 0.3, 0.1]}],
+  "sources": [{"shape": "sphere", "center": [0.7, 0.75, 0.5], "radius": 0.1, "velocity": [0, -1, 0], "color": [0.1, 0.3, 0.9]}],
   "obstacles": [{"shape": "sphere", "center": [0.7, 0.15, 0.5], "radius": 0.15}],
-  "output": {"frames": 3}})";
+  "output": {"frames": 3, "vtk": true}})";
 }  // namespace
 
 TEST(MeshCli, RunWritesSurfacesAndMeshRebuildsThemByteForByte) {
@@ -33,7 +36,9 @@ TEST(MeshCli, RunWritesSurfacesAndMeshRebuildsThemByteForByte) {
         ASSERT_TRUE(fs::exists(d + "/o/vdb/frame_000" + std::to_string(f) + ".vdb"));
         const surface::SurfaceMesh m = surface::read_mesh_ply(d + n);
         EXPECT_GT(m.triangles.size(), 500u);
+        ASSERT_EQ(m.colors.size(), m.positions.size());
         fs::copy_file(d + n, d + "/run_" + std::to_string(f) + ".ply");
+        fs::copy_file(d + "/o/vtk/surface_000" + std::to_string(f) + ".vtp", d + "/run_" + std::to_string(f) + ".vtp");
     }
     const std::string csv = test::read_text(d + "/o/stats.csv");
     EXPECT_NE(csv.find(",ms_surface,ms_preview,pressure_converged,runaway_particles,emitted_particles,"), std::string::npos);
@@ -43,9 +48,12 @@ TEST(MeshCli, RunWritesSurfacesAndMeshRebuildsThemByteForByte) {
     EXPECT_NE(test::read_text(d + "/o/surface/frame_0002.ply"), test::read_text(d + "/run_2.ply"));
     r = run("mesh " + d + "/o --threads 1 -q");
     ASSERT_EQ(r.code, 0) << r.err;
-    for (int f = 0; f <= 3; ++f)
+    for (int f = 0; f <= 3; ++f) {
         EXPECT_EQ(test::read_text(d + "/o/surface/frame_000" + std::to_string(f) + ".ply"),
                   test::read_text(d + "/run_" + std::to_string(f) + ".ply")) << "frame " << f;
+        EXPECT_EQ(test::read_text(d + "/o/vtk/surface_000" + std::to_string(f) + ".vtp"),
+                  test::read_text(d + "/run_" + std::to_string(f) + ".vtp")) << "frame " << f;
+    }
     // OBJ instead, for two frames: the PLY of those frames goes, the others stay.
     r = run("mesh " + d + "/o --set output.surface.format=obj --frames 1:2 -q");
     ASSERT_EQ(r.code, 0) << r.err;

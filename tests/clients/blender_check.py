@@ -27,6 +27,16 @@ hi = [max(v.co[a] for v in me.vertices) for a in range(3)]
 print("blender: mesh bounds %s .. %s" % (lo, hi))
 for a in range(3):
     assert abs(lo[a] - expect["min"][a]) < 1e-5 and abs(hi[a] - expect["max"][a]) < 1e-5, "bounding box"
+scene = json.load(open(os.path.join(out, "scene.json")))
+colored = "color" in scene["output"]["particle_attributes"]
+if colored:
+    # The PLY's uchar red green blue arrive as the mesh's vertex colours.
+    attrs = {a.name: a for a in me.color_attributes} if hasattr(me, "color_attributes") else {}
+    assert attrs, "no vertex colours imported"
+    col = next(iter(attrs.values()))
+    rgb = [sum(c.color[k] for c in col.data) / len(col.data) for k in range(3)]
+    print("blender: vertex colours '%s' on %s, mean %s" % (col.name, col.domain, [round(x, 3) for x in rgb]))
+    assert len(col.data) in (len(me.vertices), len(me.loops)), "one colour a vertex (or corner)"
 
 bpy.ops.object.volume_import(filepath=vdb, align="WORLD", location=(0, 0, 0))
 vol = bpy.context.active_object
@@ -34,7 +44,7 @@ assert vol.type == "VOLUME", vol.type
 vol.data.grids.load()
 names = sorted(g.name for g in vol.data.grids)
 print("blender: volume %s grids %s" % (vol.name, names))
-assert names == ["surface", "v"], names
+assert names == (["color", "surface", "v"] if colored else ["surface", "v"]), names
 bpy.context.view_layer.update()
 corners = [vol.matrix_world @ __import__("mathutils").Vector(c) for c in vol.bound_box]
 vlo = [min(c[a] for c in corners) for a in range(3)]
@@ -42,7 +52,6 @@ vhi = [max(c[a] for c in corners) for a in range(3)]
 print("blender: volume bounds %s .. %s" % (vlo, vhi))
 # Blender bounds a volume by its grids' leaf nodes (8 voxels): the velocity grid's, of voxel dx,
 # reach furthest, so the bounds enclose the mesh and lie within one leaf and a voxel of it.
-scene = json.load(open(os.path.join(out, "scene.json")))
 dx = (scene["domain"]["max"][0] - scene["domain"]["min"][0]) / scene["domain"]["resolution"][0]
 for a in range(3):
     assert vlo[a] <= lo[a] + 1e-4 and vhi[a] >= hi[a] - 1e-4, "volume bounds enclose the mesh"

@@ -2,10 +2,12 @@
 checks compare the programs' answers with."""
 import struct
 
+SIZES = {"char": 1, "uchar": 1, "short": 2, "ushort": 2, "int": 4, "uint": 4, "float": 4, "double": 8}
+
 
 def ply_info(path):
     with open(path, "rb") as f:
-        counts, props, current = {}, {}, None
+        counts, props, sizes, current = {}, {}, {}, None
         while True:
             line = f.readline().decode("ascii").strip()
             if line == "end_header":
@@ -17,8 +19,9 @@ def ply_info(path):
                 props[current] = []
             elif w[0] == "property":
                 props[current].append(w[-1])
+                sizes.setdefault(current, []).append(SIZES[w[1]] if w[1] != "list" else 0)
         nv = counts["vertex"]
-        stride = 4 * len(props["vertex"])
+        stride = sum(sizes["vertex"])
         data = f.read(nv * stride)
     lo = [float("inf")] * 3
     hi = [float("-inf")] * 3

@@ -21,7 +21,9 @@ def check(ok, what):
     if not ok:
         fail.append(what)
 
-check(set(by_name) == {"surface", "v"}, "grids are 'surface' and 'v': %s" % sorted(by_name))
+colored = "color" in scene["output"]["particle_attributes"]
+check(set(by_name) == ({"surface", "v", "color"} if colored else {"surface", "v"}),
+      "grids are 'surface', 'v'%s: %s" % (" and 'color'" if colored else "", sorted(by_name)))
 s, v = by_name["surface"], by_name["v"]
 check(s.gridClass == vdb.GridClass.LEVEL_SET, "surface is a level set (%s)" % s.gridClass)
 check(s.valueTypeName == "float" and v.valueTypeName == "vec3s", "value types float, vec3s")
@@ -39,4 +41,11 @@ check(acc.getValue(inside) < 0, "phi < 0 in the liquid (%g)" % acc.getValue(insi
 check(acc.getValue(outside) > 0, "phi > 0 in the air (%g)" % acc.getValue(outside))
 check(s.activeVoxelCount() > 1000 and v.activeVoxelCount() > 100, "active voxels: surface %d, v %d" % (s.activeVoxelCount(), v.activeVoxelCount()))
 check(meta.get("creator") == "flipsim" and meta.get("frame") == 1, "file metadata %s" % meta)
+if colored:
+    # The liquid's colour (the scene's first liquid) where it has been from the start.
+    c = by_name["color"]
+    want = scene["liquids"][0]["color"]
+    got = c.getConstAccessor().getValue(c.transform.worldToIndexCellCentered((lo[0] + 2 * dx, lo[1] + 2 * dx, lo[2] + 2 * dx)))
+    check(c.valueTypeName == "vec3s" and all(abs(got[a] - want[a]) < 1.0 / 255 for a in range(3)),
+          "color in the liquid %s = its colour %s (to the cache's 1/255)" % (tuple(got), want))
 sys.exit(1 if fail else 0)

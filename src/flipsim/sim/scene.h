@@ -108,6 +108,7 @@ struct OutputSettings {
     uint32_t particle_attributes = 0;
     SurfaceSettings surface;
     bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
+    bool vtk = false; ///< vtk/particles_NNNN.vtp, vtk/surface_NNNN.vtp and their .pvd (io/vtk.h)
     PreviewSettings preview;
     /// checkpoint/frame_NNNN.ckpt every this many frames and at the end (0: only when
     /// interrupted); the last two are kept (io/checkpoint.h).
