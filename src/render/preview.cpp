@@ -232,8 +232,12 @@ struct PreviewRenderer::Impl {
     float size = 1;      ///< the domain's largest extent
     float eps = 1e-4f;   ///< ray offset
     float wall_tolerance = 1e-5f;  ///< how close to a tank face the liquid's closing face lies
-    V sigma;             ///< water absorption per metre
-    V water_glow{0.05f, 0.20f, 0.26f};  ///< light scattered by the water itself
+    /// What light meets inside the liquid: absorption per metre and the light it scatters
+    /// towards the eye.
+    struct Medium {
+        V sigma, glow;
+    };
+    Medium water{{0, 0, 0}, {0.05f, 0.20f, 0.26f}};  ///< the default colour's (sigma set from the domain's size)
     float speed_ref = 1;
     struct Static {
         RenderMesh mesh;
@@ -308,7 +312,30 @@ struct PreviewRenderer::Impl {
     /// What a ray that travelled inside the liquid brings back: the light behind, dimmed by
     /// the absorption `att`, plus the light the water scatters towards the eye (its own
     /// blue-green), so deep water reads as water rather than as black.
-    V through(const V& att, const V& behind) const { return mul(att, behind) + mul(V{1, 1, 1} - att, water_glow); }
+    V through(const V& att, const V& behind, const Medium& m) const { return mul(att, behind) + mul(V{1, 1, 1} - att, m.glow); }
+
+    /// The medium of liquid of colour c (the particles' colour attribute): a layer a quarter
+    /// of the domain's size deep lets c of the light through (σ = -ln c / (size / 4)), and it
+    /// glows 0.3 c. The default water blue then looks much as plain water (σ 9.2, 3.2, 0.9 per
+    /// domain size against 5, 1.5, 0.9), and an orange one lets red through and glows orange
+    /// (water's own absorption, scaled by colour, left shallow layers of any colour yellowish).
+    Medium coloured(const V& c) const {
+        Medium m;
+        for (int k = 0; k < 3; ++k) {
+            m.sigma[k] = -std::log(std::max(c[k], 0.02f)) * (4.0f / size);
+            m.glow[k] = 0.3f * c[k];
+        }
+        return m;
+    }
+    /// The medium behind a hit on the liquid's surface: its colour there, interpolated from the
+    /// mesh's vertex colours (plain water without them).
+    Medium medium_at(const Frame& f, const Hit& h) const {
+        if (!f.liquid || f.liquid->colors.empty()) return water;
+        const auto& tr = f.liquid->triangles[h.prim];
+        const auto& C = f.liquid->colors;
+        auto col = [&](uint32_t v) { return V{color_of_byte(C[v][0]), color_of_byte(C[v][1]), color_of_byte(C[v][2])}; };
+        return coloured(col(tr[0]) * (1 - h.u - h.v) + col(tr[1]) * h.u + col(tr[2]) * h.v);
+    }
 
     V sky(const V& d) const {
         const float h = dot(d, up);
@@ -343,8 +370,9 @@ struct PreviewRenderer::Impl {
     V transmission(const Frame& f, V o, const V& l) const {
         V T{1, 1, 1};
         float inside_from = 0;  // distance along the ray where the current inside stretch began
-        bool inside = false, first = true;
+        bool inside = false, first = true, entered = false;
         float travelled = 0;
+        Medium medium = water;
         for (int k = 0; k < 2; ++k) {
             const Hit h = intersect(f, o, l, eps);
             if (!h.hit) return T;
@@ -357,10 +385,13 @@ struct PreviewRenderer::Impl {
             if (entering) {
                 inside = true;
                 inside_from = travelled + h.t;
+                medium = medium_at(f, h);
             } else if (inside) {
-                T = mul(T, vexp(sigma * -(travelled + h.t - inside_from)));
+                if (!entered) medium = medium_at(f, h);  // the point lies in the liquid: its colour where the light leaves
+                T = mul(T, vexp(medium.sigma * -(travelled + h.t - inside_from)));
                 inside = false;
             }
+            entered = entered || entering;
             travelled += h.t;
             o = o + l * h.t;
         }
@@ -429,14 +460,16 @@ struct PreviewRenderer::Impl {
         }
     }
 
-    V radiance(const Frame& f, const V& o, const V& d, int depth, bool inside, bool shadows, Rng& rng) const {
-        return shade(f, o, d, intersect(f, o, d, 0.0f), depth, inside, shadows, rng);
+    /// `m`: the liquid the ray travels in when `inside`.
+    V radiance(const Frame& f, const V& o, const V& d, int depth, bool inside, bool shadows, Rng& rng, const Medium& m) const {
+        return shade(f, o, d, intersect(f, o, d, 0.0f), depth, inside, shadows, rng, m);
     }
 
     /// The light along the ray from o in direction d whose first hit is h.
-    V shade(const Frame& f, const V& o, const V& d, const Hit& h, int depth, bool inside, bool shadows, Rng& rng) const {
+    V shade(const Frame& f, const V& o, const V& d, const Hit& h, int depth, bool inside, bool shadows, Rng& rng,
+            const Medium& med) const {
         if (!h.hit) return inside ? V{0, 0, 0} : sky(d);
-        const V att = inside ? vexp(sigma * -h.t) : V{1, 1, 1};
+        const V att = inside ? vexp(med.sigma * -h.t) : V{1, 1, 1};
         const V p = o + d * h.t;
         const Material m = f.mat[h.geom];
         if (m == Material::Liquid && inside) {
@@ -445,7 +478,7 @@ struct PreviewRenderer::Impl {
             // not an interface to air that would refract or reflect it.
             for (const TankFace& w : tank_faces)
                 if (std::abs(p[w.axis] - w.plane) < wall_tolerance)
-                    return through(att, diffuse(f, p, w.inward, surface_albedo(w.mat, w.albedo, p), rng, shadows));
+                    return through(att, diffuse(f, p, w.inward, surface_albedo(w.mat, w.albedo, p), rng, shadows), med);
         }
         if (m == Material::Liquid) {
             V ns, ng;
@@ -468,15 +501,18 @@ struct PreviewRenderer::Impl {
                 F = 0.02f + 0.98f * q2 * q2 * q;
             }
             const V above = p + g * eps, below = p - g * eps;
+            // The liquid a ray entering here travels in: its colour at this point.
+            const Medium next = entering ? medium_at(f, h) : med;
             // A ray cut short inside the liquid shows the water's own light.
-            if (depth >= 5) return through(att, inside ? water_glow : sky(r) * F);
-            if (F >= 1) return through(att, radiance(f, above, r, depth + 1, inside, shadows, rng));  // total internal reflection
+            if (depth >= 5) return through(att, inside ? med.glow : sky(r) * F, med);
+            if (F >= 1) return through(att, radiance(f, above, r, depth + 1, inside, shadows, rng, med), med);  // total internal reflection
             // The first hit traces both rays where the reflection weighs (F > 10 %, towards
             // grazing); elsewhere, and deeper, the refraction is traced and the reflection taken
             // from the sky (or the water's own light inside). That bounds the rays per pixel and adds
             // no noise, as a random choice would. A traced reflection is shaded without shadows.
-            const V reflected = depth == 0 && F > 0.1f ? radiance(f, above, r, depth + 1, inside, false, rng) : (inside ? water_glow : sky(r));
-            return through(att, reflected * F + radiance(f, below, t, depth + 1, !inside, shadows, rng) * (1 - F));
+            const V reflected =
+                depth == 0 && F > 0.1f ? radiance(f, above, r, depth + 1, inside, false, rng, med) : (inside ? med.glow : sky(r));
+            return through(att, reflected * F + radiance(f, below, t, depth + 1, !inside, shadows, rng, next) * (1 - F), med);
         }
         V n, albedo = f.albedo[h.geom];
         if (m == Material::Particles) {
@@ -491,7 +527,7 @@ struct PreviewRenderer::Impl {
             albedo = surface_albedo(m, albedo, p);
         }
         if (dot(n, d) > 0) n = -n;  // planes and walls are seen from either side
-        return through(att, diffuse(f, p, n, albedo, rng, shadows));
+        return through(att, diffuse(f, p, n, albedo, rng, shadows), med);
     }
 };
 
@@ -514,7 +550,7 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
     I.wall_tolerance = float(1e-3 * scene.grid().dx);
     // Stronger than real water (about 0.45, 0.07, 0.02 per metre), scaled to the domain, so
     // that a shallow pool in a 1 m tank is visibly blue-green.
-    I.sigma = V{5.0f, 1.5f, 0.9f} / I.size;
+    I.water.sigma = V{5.0f, 1.5f, 0.9f} / I.size;
     const Vec3d up = scene_up(scene);
     I.up = to_v(up);
     Vec3d a, b;
@@ -719,7 +755,7 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
             const int n = int(std::min<size_t>(16, todo.size() - b));
             for (int l = 0; l < n; ++l) d[l] = camera_ray(todo[b + size_t(l)].x, y, todo[b + size_t(l)].s, rng[l]);
             I.intersect_packet(f, origin, d, n, h);
-            for (int l = 0; l < n; ++l) out[b + size_t(l)] = I.shade(f, origin, d[l], h[l], 0, false, true, rng[l]);
+            for (int l = 0; l < n; ++l) out[b + size_t(l)] = I.shade(f, origin, d[l], h[l], 0, false, true, rng[l], I.water);
         }
     };
     // Adaptive: one ray per pixel first; the other samples - 1 only where a pixel differs from
