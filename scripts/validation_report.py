@@ -16,7 +16,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume"]
+CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume", "source_flux",
+         "color_diffusion"]
 
 # What each case is, for the report (the numbers come from the run).
 ABOUT = {
@@ -55,7 +56,17 @@ ABOUT = {
                         "level set, as stats.csv's `liquid_volume`) against its value at t = 0, as users run it "
                         "(the frame-end volume correction on: it steers toward the start volume, so this holds "
                         "the whole mechanism) and, reported, without the correction: what the particles alone "
-                        "keep (docs/method.md explains why they lose volume).",
+                        "keep (docs/method.md explains why they lose volume). The volume correction and the "
+                        "density control run at fixed simulated times (`solver.upkeep_rate`), so the same bound "
+                        "is held at 10, 24 and 60 frames a second.",
+    "source_flux": "A source (`sources`): a cylinder of radius r = 0.08 m pointing down, its liquid leaving at "
+                   "v = 2 m/s, into an empty tank 0.5 m square, 24 x 48 x 24 cells, 3 s. The liquid outside the "
+                   "nozzle (the level set's volume, less the nozzle's own content π r² h) against the flux out of "
+                   "it, π r² v t.",
+    "color_diffusion": "Two liquids at rest side by side, red for x < 0.5 and blue beyond, with "
+                       "`solver.color_diffusion` D = 0.01 m²/s: the red channel, averaged over the particles in "
+                       "slabs one cell wide, against the solution of ∂c/∂t = D ∇²c for a step, "
+                       "c = ½ erfc((x - ½) / 2√(D t)), at 0.25, 0.5 and 1 s, at 24³ and 48³.",
 }
 
 MM_FRONT = {1: [(0.43, 1.11), (0.62, 1.22), (0.80, 1.44), (0.97, 1.67), (1.14, 1.89), (1.29, 2.11), (1.45, 2.33),
@@ -144,6 +155,19 @@ def plot(case, data, path):
             a.set_xlabel("t (s)")
             a.set_ylabel("V(t)/V(0) - 1 (%)")
         axs[0].legend()
+    elif case == "source_flux":
+        ax.plot(data["t"], data["volume_out"], label="liquid out of the nozzle")
+        ax.plot(data["t"], data["expected"], "k--", lw=0.9, label="π r² v t")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("volume (m³)")
+        ax.legend()
+    elif case == "color_diffusion":
+        ax.plot(data["x"], data["c_exact"], "k-", lw=1, label="½ erfc((x - ½) / 2√(Dt)), t = 1 s")
+        ax.plot(data["x"], data["c_24"], "o", ms=3, mfc="none", label="24³")
+        ax.plot(data["x"], data["c_48"], ".", ms=4, label="48³")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("red channel")
+        ax.legend()
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

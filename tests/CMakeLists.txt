@@ -96,13 +96,14 @@ set_tests_properties(clients.python_openvdb clients.ffprobe clients.blender clie
 add_executable(flipsim_validation validation/validation.cpp)
 target_link_libraries(flipsim_validation PRIVATE flipsim flipsim_io nlohmann_json::nlohmann_json flipsim_warnings)
 target_compile_definitions(flipsim_validation PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-foreach(case hydrostatic sloshing rotating_sphere poisson column_collapse dam_break_volume)
+foreach(case hydrostatic sloshing rotating_sphere poisson column_collapse dam_break_volume source_flux color_diffusion)
   add_test(NAME validation.${case} COMMAND flipsim_validation --out ${CMAKE_BINARY_DIR}/validation ${case})
   set_tests_properties(validation.${case} PROPERTIES LABELS validation TIMEOUT 900)
 endforeach()
 # The report generator reads what the cases wrote (into the build tree, not docs/).
 set_tests_properties(validation.hydrostatic validation.sloshing validation.rotating_sphere validation.poisson
-                     validation.column_collapse validation.dam_break_volume PROPERTIES FIXTURES_SETUP validation_results)
+                     validation.column_collapse validation.dam_break_volume validation.source_flux validation.color_diffusion
+                     PROPERTIES FIXTURES_SETUP validation_results)
 add_test(NAME validation.report
          COMMAND ${SYSTEM_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/validation_report.py
                  ${CMAKE_BINARY_DIR}/validation ${CMAKE_BINARY_DIR}/validation_report/validation.md)

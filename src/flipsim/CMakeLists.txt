@@ -18,6 +18,7 @@ add_library(flipsim
   stages/level_set.cpp
   stages/forces.cpp
   stages/sources.cpp
+  stages/color_diffusion.cpp
   stages/boundary.cpp
   stages/extrapolate.cpp
   stages/project.cpp

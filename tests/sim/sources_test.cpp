@@ -244,6 +244,7 @@ const char* kComesAndGoes = R"({"name": "cg", "domain": {"resolution": 16,
   "sinks": [{"shape": "box", "min": [0.4, 0, 0.4], "max": [0.6, 0.1, 0.6], "start": 0.05}],
   "forces": [{"type": "vortex", "center": [0.5, 0, 0.5], "axis": [0, 1, 0], "strength": 2, "falloff": 0.5},
              {"type": "drag", "wind": [0, 0, 1], "rate": 0.5, "region": {"shape": "box", "min": [0, 0, 0], "max": [0.5, 1, 1]}}],
+  "solver": {"color_diffusion": 0.002},
   "output": {"fps": 30, "particle_attributes": ["age", "source", "id", "color"]}})";
 }  // namespace
 
@@ -359,4 +360,34 @@ TEST(Sources, ResolvedSceneWithSourcesReadsBackToTheSameText) {
     EXPECT_NE(once.find("\"type\": \"inflow\""), std::string::npos);
     // Without them, no such keys: older resolved scenes read as they were.
     EXPECT_EQ(io::scene_to_json(io::default_scene()).find("\"sources\""), std::string::npos);
+}
+
+// Colour diffusion (stages/color_diffusion.h): nothing changes without it; the cell sums of a
+// channel are kept (the Laplacian has no flux out of the liquid); one very long step mixes a
+// connected body of liquid to its mean; liquid that touches no other keeps its colour.
+TEST(Attributes, ColorDiffusionKeepsTheCellSumsAndMixesTowardTheMean) {
+    const GridSpec g = test::grid(8, 1, 1, 0.125);
+    Particles p;
+    p.set_attributes(kAttrColor);
+    for (int i = 0; i < 8; ++i)
+        if (i != 6)  // cell 6 empty: cell 7 is on its own
+            for (int q = 0; q < 2; ++q) {
+                p.push_back({(i + 0.25 + 0.5 * q) * 0.125, 0.06, 0.06}, {0, 0, 0});
+                p.color[0].back() = i < 3 ? 1.0f : 0.0f;
+            }
+    ParticleBins bins;
+    BinScratch scratch;
+    bin_particles(p, g, bins, scratch);
+    ColorDiffusionScratch cs;
+    const Particles before = p;
+    EXPECT_EQ(diffuse_colors(g, 0.0, 0.1, bins, p, cs), 0);
+    EXPECT_EQ(p.color[0], before.color[0]);
+    diffuse_colors(g, 1e-3, 0.05, bins, p, cs);
+    double sum = 0;
+    for (float c : p.color[0]) sum += c;
+    EXPECT_NEAR(sum, 6.0, 1e-4) << "3 red cells of 2 particles";
+    EXPECT_GT(p.color[0][6], 0.0f) << "red has reached cell 3";
+    diffuse_colors(g, 1e6, 1.0, bins, p, cs);
+    for (size_t i = 0; i + 2 < p.size(); ++i) EXPECT_NEAR(p.color[0][i], 0.5, 1e-4) << i;  // 6 cells, 3 of them red
+    EXPECT_EQ(p.color[0][p.size() - 1], 0.0f);
 }

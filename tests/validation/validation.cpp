@@ -7,6 +7,7 @@
 //
 //   flipsim_validation [--out DIR] CASE...     CASE: hydrostatic sloshing rotating_sphere
 //                                              poisson column_collapse dam_break_volume, or all
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -416,14 +417,96 @@ Report column_collapse() {
     return r;
 }
 
+// ---------------------------------------------------------------------------------------------
+// A source's flux: a cylinder of radius r pointing down, its liquid leaving at speed v, into an
+// empty tank 0.5 m square: the liquid outside the nozzle at time t is π r² v t.
+
+Report source_flux() {
+    Report r("source_flux", "Source: the flux of a nozzle into an empty tank");
+    const double radius = 0.08, v = 2.0, h = 0.1;
+    r.columns = {"t", "volume_out", "expected"};
+    const Scene s = io::parse_scene(R"({"name": "flux", "domain": {"min": [0, 0, 0], "max": [0.5, 1, 0.5], "resolution": [24, 48, 24]},
+      "sources": [{"shape": "cylinder", "center": [0.25, 0.85, 0.25], "radius": 0.08, "height": 0.1, "axis": "y", "velocity": [0, -2, 0]}],
+      "output": {"fps": 30}})", "flux.json", {});
+    Simulation sim(s);
+    sim.measure();
+    r.row({0, 0, 0});
+    double worst = 0;
+    while (sim.time() < 3.0 - 1e-9) {
+        const FrameStats f = sim.advance_frame();
+        const double out = f.liquid_volume - kPi * radius * radius * h, expected = kPi * radius * radius * v * f.time;
+        r.row({f.time, out, expected});
+        if (std::abs(f.time - std::round(f.time)) < 1e-9) {
+            const double err = out / expected - 1;
+            worst = std::max(worst, std::abs(err));
+            r.check("t = " + num(f.time, "%.0f") + " s: volume out of the nozzle / (π r² v t) - 1", err, "0", "|·| ≤ 0.03",
+                    std::abs(err) <= 0.03);
+        }
+    }
+    r.notes.push_back("r = 0.08 m, v = 2 m/s, nozzle height 0.1 m (its own content π r² h is taken off), 24 x 48 x 24 cells");
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Colour diffusion: two liquids at rest side by side, red (c = 1) for x < 0.5 and blue (c = 0),
+// mix by ∂c/∂t = D ∇²c: across the interface c(x, t) = ½ erfc((x - 0.5) / (2 √(D t))) (the walls
+// at 0 and 1 are 5 diffusion lengths away). Red channel averaged over the particles in slabs of
+// one cell, against the erf profile at 0.25, 0.5 and 1 s, at two resolutions.
+
+Report color_diffusion() {
+    Report r("color_diffusion", "Colour diffusion: a step spreading as erf");
+    const double D = 0.01;
+    r.columns = {"x", "c_24", "c_48", "c_exact"};
+    std::vector<std::vector<double>> profiles;
+    std::vector<double> errors;
+    for (const int n : {24, 48}) {
+        char json[700];
+        std::snprintf(json, sizeof json, R"({"name": "mix", "domain": {"resolution": %d},
+          "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.5, 1], "color": [1, 0, 0]},
+                      {"shape": "box", "min": [0.5, 0, 0], "max": [1, 0.5, 1], "color": [0, 0, 1]}],
+          "solver": {"color_diffusion": %g}, "output": {"fps": 30}})", n, D);
+        Simulation sim(io::parse_scene(json, "mix.json", {}));
+        double worst = 0;
+        std::vector<double> last;
+        for (const double t_check : {0.25, 0.5, 1.0}) {
+            while (sim.time() < t_check - 1e-9) sim.advance_frame();
+            const Particles& p = sim.particles();
+            const double dx = sim.grid().dx;
+            std::vector<double> sum(size_t(n), 0.0), cnt(size_t(n), 0.0);
+            for (size_t i = 0; i < p.size(); ++i) {
+                const int slab = std::clamp(int(p.x[i] / dx), 0, n - 1);
+                sum[size_t(slab)] += p.color[0][i];
+                cnt[size_t(slab)] += 1;
+            }
+            last.assign(size_t(n), 0.0);
+            for (int k = 0; k < n; ++k) {
+                const double x = (k + 0.5) * dx, exact = 0.5 * std::erfc((x - 0.5) / (2 * std::sqrt(D * sim.time())));
+                last[size_t(k)] = cnt[size_t(k)] > 0 ? sum[size_t(k)] / cnt[size_t(k)] : NAN;
+                if (cnt[size_t(k)] > 0) worst = std::max(worst, std::abs(last[size_t(k)] - exact));
+            }
+        }
+        errors.push_back(worst);
+        r.check(std::to_string(n) + "³: max |c - ½ erfc((x - ½) / 2√(Dt))| at 0.25, 0.5, 1 s", worst, "0", "≤ 0.05", worst <= 0.05);
+        profiles.push_back(last);
+    }
+    r.report("error ratio 24³ / 48³ (2: first order, 4: second)", errors[0] / errors[1], "");
+    for (int k = 0; k < 48; ++k) {
+        const double x = (k + 0.5) / 48;
+        r.row({x, profiles[0][size_t(k / 2)], profiles[1][size_t(k)], 0.5 * std::erfc((x - 0.5) / (2 * std::sqrt(D * 1.0)))});
+    }
+    r.notes.push_back("D = 0.01 m²/s: the diffusion length √(D t) is 0.1 m at 1 s, 2.4 and 4.8 cells");
+    return r;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     const std::map<std::string, std::function<Report()>> cases = {
         {"hydrostatic", hydrostatic}, {"sloshing", sloshing}, {"rotating_sphere", rotating_sphere},
-        {"poisson", poisson},         {"dam_break_volume", dam_break_volume}, {"column_collapse", column_collapse}};
+        {"poisson", poisson},         {"dam_break_volume", dam_break_volume}, {"column_collapse", column_collapse},
+        {"source_flux", source_flux}, {"color_diffusion", color_diffusion}};
     const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse",
-                                            "dam_break_volume"};
+                                            "dam_break_volume", "source_flux", "color_diffusion"};
     fs::path out = "validation";
     std::vector<std::string> todo;
     for (int i = 1; i < argc; ++i) {

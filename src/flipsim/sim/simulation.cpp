@@ -414,6 +414,11 @@ SubstepStats Simulation::substep(double dt, double reach) {
                        scene_.solver.level_set.surface_tolerance > 0;
     measured_ = false;
     if (!fresh) classify(clock, false);
+    // Colours mix over the substep (the bins are of these particles).
+    if (s.color_diffusion > 0) {
+        diffuse_colors(grid_, s.color_diffusion, dt, bins_, particles_, color_scratch_);
+        clock.lap(Stage::Sources);
+    }
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
     const FaceWeights& weights = solid_.weights;
     const MacVelocity* solid_vel = solid_.has_solid_velocity ? &solid_.velocity : nullptr;

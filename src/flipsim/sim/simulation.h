@@ -9,6 +9,7 @@
 #include "flipsim/particles/binning.h"
 #include "flipsim/sim/scene.h"
 #include "flipsim/stages/boundary.h"
+#include "flipsim/stages/color_diffusion.h"
 #include "flipsim/stages/density_control.h"
 #include "flipsim/stages/density_correction.h"
 #include "flipsim/stages/labels.h"
@@ -172,6 +173,7 @@ class Simulation {
     InflowClips inflow_clips_;
     std::vector<PlacedRegion> placed_sources_;  ///< this substep's (the velocity they impose)
     EmitScratch emit_scratch_;
+    ColorDiffusionScratch color_scratch_;
     std::vector<uint32_t> emitted_from_;
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep
     CellLabels labels_;   ///< by particles: FLUID cells hold one
