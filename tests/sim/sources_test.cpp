@@ -42,6 +42,17 @@ bool same_bits(const Particles& a, const Particles& b) {
     return bytes_a == bytes_b;
 }
 
+/// What the substep does to the liquid in the sources between the transfers: it moves with
+/// them by v dt (the particles binned first, as the simulation's are).
+void move_in_sources(const std::vector<Source>& src, double t, double dt, const GridSpec& g, Particles& p) {
+    ParticleBins bins;
+    BinScratch scratch;
+    bin_particles(p, g, bins, scratch);
+    InSources in;
+    find_in_sources(place_sources(src, t, dt, g), bins, g, p, in);
+    move_with_sources(in, dt, p);
+}
+
 std::string error_of(const std::string& scene) {
     try {
         io::parse_scene(scene, "s.json", {});
@@ -95,8 +106,7 @@ TEST(Sources, WhatASourceAddsIsItsFluxTimesTheTime) {
     emit_from_sources(place_sources(src, 0.0, 0.01, g), g, sp, nullptr, p, from, scratch);
     double t = 0, added = 0;
     for (double dt : {0.003, 0.0117, 0.0071, 0.02, 0.0049, 0.013}) {
-        const Particles start = p;
-        move_with_sources(place_sources(src, t, dt, g), start, dt, p);
+        move_in_sources(src, t, dt, g, p);
         t += dt;
         added += double(emit_from_sources(place_sources(src, t, dt, g), g, sp, nullptr, p, from, scratch).net[0]);
     }
@@ -135,8 +145,7 @@ TEST(Sources, SeedingIsTheSameForAnyThreadCount) {
         EmitScratch scratch;
         SeedParams sp;
         for (double t : {0.0, 0.01, 0.025}) {
-            const Particles start = p;
-            move_with_sources(place_sources({cyl}, t, 0.01, g), start, 0.01, p);
+            move_in_sources({cyl}, t, 0.01, g, p);
             emit_from_sources(place_sources({cyl}, t, 0.01, g), g, sp, nullptr, p, from, scratch);
         }
         out.push_back(p);

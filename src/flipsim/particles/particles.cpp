@@ -1,6 +1,5 @@
 #include "flipsim/particles/particles.h"
 
-#include <cstring>
 #include <type_traits>
 
 #include "flipsim/core/parallel.h"
@@ -72,17 +71,22 @@ void Particles::inherit(size_t to, size_t from) {
 
 void Particles::permute(std::span<const uint32_t> order, std::vector<float>& scratch) {
     const size_t n = size();
+    // Typed gathers (dst[i] = src[order[i]]) so the compiler vectorizes them (a memcpy per
+    // element made binning 55 % slower at 64³); the float arrays swap with the scratch, the
+    // uint32 attributes (id, source: only when asked for) go through a buffer of their own.
+    auto gather = [&](const auto* src, auto* dst) {
+        parallel_for_each(n, [&](size_t i) { dst[i] = src[order[i]]; }, 16384);
+    };
     scratch.resize(n);
-    // Every array is 32 bits a particle: the float scratch serves the uint32 ones too.
+    std::vector<uint32_t> ints;
     for_each_array([&](auto& ch) {
-        static_assert(sizeof(ch[0]) == sizeof(float));
-        const auto* src = ch.data();
-        float* dst = scratch.data();
-        parallel_for_each(n, [&](size_t i) { std::memcpy(&dst[i], &src[order[i]], sizeof(float)); }, 16384);
         if constexpr (std::is_same_v<std::decay_t<decltype(ch)>, std::vector<float>>) {
+            gather(ch.data(), scratch.data());
             ch.swap(scratch);
         } else {
-            std::memcpy(ch.data(), dst, n * sizeof(float));
+            ints.resize(n);
+            gather(ch.data(), ints.data());
+            ch.swap(ints);
         }
     });
 }

@@ -414,6 +414,10 @@ SubstepStats Simulation::substep(double dt, double reach) {
                        scene_.solver.level_set.surface_tolerance > 0;
     measured_ = false;
     if (!fresh) classify(clock, false);
+    if (!placed_sources_.empty()) {  // the liquid in the sources, which moves with them this substep
+        find_in_sources(placed_sources_, bins_, grid_, particles_, in_sources_);
+        clock.lap(Stage::Sources);
+    }
     // Colours mix over the substep (the bins are of these particles).
     if (s.color_diffusion > 0) {
         diffuse_colors(grid_, s.color_diffusion, dt, bins_, particles_, color_scratch_);
@@ -471,14 +475,13 @@ SubstepStats Simulation::substep(double dt, double reach) {
     // G2P and advection in one pass (the velocity G2P samples is the scheme's first stage);
     // with obstacles it also keeps the start positions for the sweep against tunnelling. The
     // pass is timed as G2P.
-    const bool keep_start = !solids_.empty() || !placed_sources_.empty();
     grid_to_particles_and_advect(vel_, vel_old_, s.effective_flip_ratio(), dt, s.advection, grid_,
-                                 particles_, keep_start ? &start_ : nullptr);
+                                 particles_, solids_.empty() ? nullptr : &start_);
                                                                            clock.lap(Stage::G2P);
     // The liquid in a source moves with it exactly, so what leaves it is its velocity times
     // its outflow area (the grid's velocity blends in the faster stream just outside).
     if (!placed_sources_.empty()) {
-        move_with_sources(placed_sources_, start_, dt, particles_);
+        move_with_sources(in_sources_, dt, particles_);
         clock.lap(Stage::Sources);
     }
     st.escaped = guard_escaped(reach, dt);
@@ -486,7 +489,6 @@ SubstepStats Simulation::substep(double dt, double reach) {
                                                &solids_, solids_.empty() ? nullptr : &start_);
     st.pushed = po.pushed;
     st.removed = po.removed;
-    if (!scene_.sinks.empty()) st.drained = drain_sinks(place_sinks(scene_.sinks, time_ + dt, grid_), particles_);
     {
         // Both guards in one parallel pass: particles not finite, and particles outside.
         struct Bad {
@@ -523,6 +525,11 @@ SubstepStats Simulation::substep(double dt, double reach) {
         if (bad.outside > 0) fail("pushout", std::to_string(bad.outside) + " particles are outside the domain after the push-out");
     }
                                                                            clock.lap(Stage::PushOut);
+    // Sinks drain what reached them.
+    if (!scene_.sinks.empty()) {
+        st.drained = drain_sinks(place_sinks(scene_.sinks, time_ + dt, grid_), particles_);
+        clock.lap(Stage::Sources);
+    }
     // The tracked surface moves with the same divergence-free velocity as the particles.
     if (scene_.solver.level_set.surface_tolerance > 0) {
         advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_);

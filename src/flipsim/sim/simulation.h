@@ -173,6 +173,7 @@ class Simulation {
     InflowClips inflow_clips_;
     std::vector<PlacedRegion> placed_sources_;  ///< this substep's (the velocity they impose)
     EmitScratch emit_scratch_;
+    InSources in_sources_;  ///< this substep's particles inside the sources
     ColorDiffusionScratch color_scratch_;
     std::vector<uint32_t> emitted_from_;
     Particles start_;  ///< positions at the start of the advection (x, y, z), for the sweep

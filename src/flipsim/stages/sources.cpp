@@ -56,6 +56,26 @@ void cell_box(const PlacedRegion& r, const GridSpec& g, Index3& c0, Index3& c1) 
     }
 }
 
+/// A region's world bounds in float, for a pass over every particle that branches only where
+/// one is near (it vectorizes; the exact test follows for those).
+struct FloatBounds {
+    float lo[3], hi[3];
+    explicit FloatBounds(const PlacedRegion& r) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::nextafter(float(r.lo[a]), -INFINITY);
+            hi[a] = std::nextafter(float(r.hi[a]), INFINITY);
+        }
+    }
+    bool near(float x, float y, float z) const {
+        return x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1] && z >= lo[2] && z <= hi[2];
+    }
+};
+uint64_t mix64(uint64_t z) {
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
 }  // namespace
 
 bool PlacedRegion::contains(const Vec3d& p) const {
@@ -115,15 +135,6 @@ double source_dt_limit(const std::vector<PlacedRegion>& sources) {
     return limit;
 }
 
-namespace {
-uint64_t mix64(uint64_t z) {
-    z += 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-}  // namespace
-
 EmitCounts emit_from_sources(const std::vector<PlacedRegion>& regions, const GridSpec& g, const SeedParams& prm,
                              const SolidStep* solids, Particles& p, std::vector<uint32_t>& from, EmitScratch& scratch) {
     from.clear();
@@ -157,9 +168,11 @@ EmitCounts emit_from_sources(const std::vector<PlacedRegion>& regions, const Gri
         };
         const size_t np = p.size(), grain = 16384;
         std::vector<std::vector<Seen>> seen((np + grain - 1) / grain);
+        const FloatBounds near(r);
         parallel_chunks(np, grain, [&](size_t b, size_t e) {
             std::vector<Seen>& list = seen[b / grain];
             for (size_t i = b; i < e; ++i) {
+                if (!near.near(p.x[i], p.y[i], p.z[i])) continue;
                 const Vec3d x = p.position(i);
                 if (x.x < r.lo.x || x.x > r.hi.x || x.y < r.lo.y || x.y > r.hi.y || x.z < r.lo.z || x.z > r.hi.z) continue;
                 const Vec3d u = frame_of(x);
@@ -280,38 +293,79 @@ void impose_source_velocity(const std::vector<PlacedRegion>& sources, const Grid
     }
 }
 
-void move_with_sources(const std::vector<PlacedRegion>& sources, const Particles& start, double dt, Particles& p) {
-    parallel_for_each(p.size(), [&](size_t i) {
-        const Vec3d x0(start.x[i], start.y[i], start.z[i]);
-        for (const PlacedRegion& r : sources) {
-            if (!r.contains(x0)) continue;
-            const Vec3d v = r.velocity_at(x0);
-            const Vec3d x = x0 + v * dt;
-            p.x[i] = float(x.x);
-            p.y[i] = float(x.y);
-            p.z[i] = float(x.z);
-            p.vx[i] = float(v.x);
-            p.vy[i] = float(v.y);
-            p.vz[i] = float(v.z);
-            return;
+void find_in_sources(const std::vector<PlacedRegion>& sources, const ParticleBins& bins, const GridSpec& g, const Particles& p,
+                     InSources& out) {
+    out.index.clear();
+    out.x0.clear();
+    out.v.clear();
+    for (size_t ri = 0; ri < sources.size(); ++ri) {
+        const PlacedRegion& r = sources[ri];
+        Index3 c0, c1;
+        cell_box(r, g, c0, c1);
+        const int ny = c1.y - c0.y, nz = c1.z - c0.z;
+        if (c1.x <= c0.x || ny <= 0 || nz <= 0) continue;
+        // Rows of the box in parallel, each its own list, joined in row order.
+        std::vector<InSources> rows(size_t(ny) * size_t(nz));
+        parallel_rows(ny, nz, [&](int jj, int kk) {
+            InSources& row = rows[size_t(jj) + size_t(ny) * size_t(kk)];
+            for (int i = c0.x; i < c1.x; ++i) {
+                const size_t c = g.cell_index(i, c0.y + jj, c0.z + kk);
+                for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) {
+                    const Vec3d x = p.position(q);
+                    if (!r.contains(x)) continue;
+                    bool earlier = false;  // inside an earlier source: that one moves it
+                    for (size_t e = 0; e < ri && !earlier; ++e) earlier = sources[e].contains(x);
+                    if (earlier) continue;
+                    row.index.push_back(q);
+                    row.x0.push_back(x);
+                    row.v.push_back(r.velocity_at(x));
+                }
+            }
+        });
+        for (const InSources& row : rows) {
+            out.index.insert(out.index.end(), row.index.begin(), row.index.end());
+            out.x0.insert(out.x0.end(), row.x0.begin(), row.x0.end());
+            out.v.insert(out.v.end(), row.v.begin(), row.v.end());
         }
-    }, 16384);
+    }
+}
+
+void move_with_sources(const InSources& in, double dt, Particles& p) {
+    parallel_for_each(in.index.size(), [&](size_t k) {
+        const uint32_t i = in.index[k];
+        const Vec3d x = in.x0[k] + in.v[k] * dt;
+        p.x[i] = float(x.x);
+        p.y[i] = float(x.y);
+        p.z[i] = float(x.z);
+        p.vx[i] = float(in.v[k].x);
+        p.vy[i] = float(in.v[k].y);
+        p.vz[i] = float(in.v[k].z);
+    }, 4096);
 }
 
 size_t drain_sinks(const std::vector<PlacedRegion>& sinks, Particles& p) {
     if (sinks.empty() || p.empty()) return 0;
+    std::vector<FloatBounds> bounds;
+    for (const PlacedRegion& s : sinks) bounds.emplace_back(s);
+    // Each chunk lists the particles it drains; most chunks list none.
+    const size_t grain = 16384;
+    std::vector<std::vector<uint32_t>> gone((p.size() + grain - 1) / grain);
+    parallel_chunks(p.size(), grain, [&](size_t b, size_t e) {
+        for (size_t i = b; i < e; ++i)
+            for (size_t k = 0; k < sinks.size(); ++k)
+                if (bounds[k].near(p.x[i], p.y[i], p.z[i]) && sinks[k].contains(p.position(i))) {
+                    gone[b / grain].push_back(uint32_t(i));
+                    break;
+                }
+    });
+    size_t removed = 0;
+    for (const auto& g : gone) removed += g.size();
+    if (removed == 0) return 0;
     std::vector<uint8_t> keep(p.size(), 1);
-    const double removed = parallel_sum(p.size(), [&](size_t i) {
-        const Vec3d x = p.position(i);
-        for (const PlacedRegion& s : sinks)
-            if (s.contains(x)) {
-                keep[i] = 0;
-                return 1.0;
-            }
-        return 0.0;
-    }, 16384);
-    if (removed > 0) p.compact(keep);
-    return size_t(removed);
+    for (const auto& g : gone)
+        for (uint32_t i : g) keep[i] = 0;
+    p.compact(keep);
+    return removed;
 }
 
 void open_sinks(const std::vector<PlacedRegion>& sinks, const GridSpec& g, std::initializer_list<Array3<float>*> phis,

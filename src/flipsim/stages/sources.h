@@ -20,6 +20,7 @@
 
 #include "flipsim/geometry/obstacle.h"
 #include "flipsim/grid/mac_grid.h"
+#include "flipsim/particles/binning.h"
 #include "flipsim/particles/particles.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/stages/boundary.h"
@@ -107,9 +108,18 @@ EmitCounts emit_from_sources(const std::vector<PlacedRegion>& regions, const Gri
 void impose_source_velocity(const std::vector<PlacedRegion>& sources, const GridSpec& g,
                             const MacArrays<float>& weights, MacVelocity& vel, FaceFlags& valid);
 
-/// Particles that started the substep (`start`: positions x, y, z, in the order of `p`) inside
-/// a source move with its velocity there, x = start + v dt, and keep that velocity.
-void move_with_sources(const std::vector<PlacedRegion>& sources, const Particles& start, double dt, Particles& p);
+/// The particles inside the sources, found through the bins (only the sources' cells are
+/// visited), with where they are and the velocity they move with.
+struct InSources {
+    std::vector<uint32_t> index;
+    std::vector<Vec3d> x0, v;
+};
+/// `bins` must bin `p` as it is; a particle inside several sources counts for the first.
+void find_in_sources(const std::vector<PlacedRegion>& sources, const ParticleBins& bins, const GridSpec& g, const Particles& p,
+                     InSources& out);
+/// The particles `in` found (the same order of `p`, after the transfer and the advection) move
+/// with their source's velocity exactly, x = x0 + v dt, and keep it.
+void move_with_sources(const InSources& in, double dt, Particles& p);
 
 /// Removes the particles inside any sink; returns how many were.
 size_t drain_sinks(const std::vector<PlacedRegion>& sinks, Particles& p);
