@@ -343,6 +343,12 @@ TEST(Sources, BadSourcesSinksForcesAndSidesNameTheKey) {
          "s.json:/forces/0/axis: expected a non-zero axis vector"},
         {R"("forces": [{"type": "drag", "rate": 1, "region": {"shape": "cylinder"}}]})",
          "s.json:/forces/0/region/shape: expected one of \"box\", \"sphere\""},
+        {R"("output": {"particle_attributes": ["colour"]}})",
+         "s.json:/output/particle_attributes/0: expected one of \"affine\", \"age\", \"source\", \"id\", \"color\", got a string \"colour\""},
+        {R"("liquids": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.1, "color": [0, 0, -1]}]})",
+         "s.json:/liquids/0/color/2: expected a number in [0, 1], got -1"},
+        {R"("solver": {"color_diffusion": -1}})", "s.json:/solver/color_diffusion: expected a number in [0, 10], got -1"},
+        {R"("output": {"vtk": "yes"}})", "s.json:/output/vtk: expected true or false"},
     };
     for (const auto& [tail, message] : cases) {
         SCOPED_TRACE(tail);
