@@ -324,7 +324,7 @@ Report dam_break_volume() {
         r.check(what, worst, "0", "≤ 0.01", worst <= 0.01);
     }
     r.notes.push_back("The volume correction and the density control run at the simulated times k / solver.upkeep_rate "
-                      "(30 per second), whatever the frame rate; the tracked surface moves with the correction's surface offset.");
+                      "(30 per second), whatever the frame rate.");
     return r;
 }
 

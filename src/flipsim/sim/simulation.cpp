@@ -669,14 +669,8 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_);
-        const DensityCorrectionStats dc = correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_,
-                                                                   open, solids_.empty() ? nullptr : &solids_);
-        // The tracked surface moves out (or in) with the particles the even source moved: left
-        // where it was, the pressure's surface and the particles' disagree by that much, and
-        // the next substeps undo much of the correction (at 60 fps the volume swung by 0.3 %
-        // between upkeeps, and the worst drift of the 32³ dam break fell from 0.89 to 0.59 %).
-        if (s.level_set.surface_tolerance > 0 && dc.surface_offset != 0.0)
-            for (float& v : surface_.span()) v -= float(dc.surface_offset);
+        correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
+                                 solids_.empty() ? nullptr : &solids_);
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;

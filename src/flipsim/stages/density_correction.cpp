@@ -89,13 +89,11 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         s.error[c] = float(e);
         return std::abs(e);
     });
-    double offset = 0;  // the even source's mean surface displacement, once particles move
     if (prm.volume_error != 0.0) {
         const double cells = parallel_sum(g.cell_count(), [&](size_t c) { return double(s.surface[c]); });
         if (cells > 0) {
             // e is a density excess: +e·dx³ in a cell pushes that much volume out of it.
             const double add = prm.volume_gain * prm.volume_error / (cells * g.dx * g.dx * g.dx);
-            offset = std::clamp(add * g.dx, -prm.max_displacement * g.dx, prm.max_displacement * g.dx);
             maxerr = std::max(maxerr, parallel_max(g.cell_count(), [&](size_t c) {
                 if (!s.surface[c]) return 0.0;
                 s.error[c] = float(double(s.error[c]) + add);
@@ -123,7 +121,6 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     });
     st.iterations = r.iterations;
     if (r.iterations == 0) return st;
-    st.surface_offset = offset;
     // d = -∇λ on faces (closed faces stay 0); subtract_pressure_gradient does exactly that.
     if (s.disp.u.size() != g.face_size(0)) s.disp.resize(g);
     s.disp.fill(0.0f);

@@ -39,10 +39,6 @@ struct DensityCorrectionParams {
 struct DensityCorrectionStats {
     double max_error = 0;       ///< largest |ρ - 1| beyond the dead zone (0: nothing to do)
     int iterations = 0;
-    /// How far (m) the even source over the surface cells moves the surface out (negative: in),
-    /// on average: the volume it restores over the surface cells' area, at most the largest
-    /// displacement. A tracked surface (stages/surface.h) moves by as much.
-    double surface_offset = 0;
 };
 
 struct DensityScratch {
