@@ -20,27 +20,41 @@ int diffuse_colors(const GridSpec& g, double diffusion, double dt, const Particl
     const size_t cells = g.cell_count();
     const Index3 n = g.n;
     const double alpha = diffusion * dt / (g.dx * g.dx);
+    // Each wet cell's wet neighbours (the 6 faces): the Laplacian's couplings.
     s.wet.resize(cells);
+    s.neighbours.resize(cells);
     parallel_for_each(cells, [&](size_t c) { s.wet[c] = bins.count(c) > 0; }, 16384);
-    // A = I + α L, L the graph Laplacian over wet neighbours (SPD): A x = Σ-form, matrix-free.
+    auto for_each_wet_neighbour = [&](int i, int j, int k, auto&& f) {
+        const Index3 nb[6] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k}, {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
+        for (const Index3& q : nb)
+            if (q.x >= 0 && q.y >= 0 && q.z >= 0 && q.x < n.x && q.y < n.y && q.z < n.z) {
+                const size_t o = g.cell_index(q.x, q.y, q.z);
+                if (s.wet[o]) f(o);
+            }
+    };
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            uint8_t count = 0;
+            for_each_wet_neighbour(i, j, k, [&](size_t) { ++count; });
+            s.neighbours[g.cell_index(i, j, k)] = count;
+        }
+    });
+    // A = I + α L, L the graph Laplacian over wet neighbours (symmetric positive definite),
+    // applied without storing it.
     auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
         parallel_rows(n.y, n.z, [&](int j, int k) {
             for (int i = 0; i < n.x; ++i) {
                 const size_t c = g.cell_index(i, j, k);
                 if (!s.wet[c]) { y[c] = 0; continue; }
                 double sum = 0;
-                int nb = 0;
-                auto add = [&](int ii, int jj, int kk) {
-                    if (ii < 0 || jj < 0 || kk < 0 || ii >= n.x || jj >= n.y || kk >= n.z) return;
-                    const size_t o = g.cell_index(ii, jj, kk);
-                    if (!s.wet[o]) return;
-                    sum += x[o];
-                    ++nb;
-                };
-                add(i - 1, j, k), add(i + 1, j, k), add(i, j - 1, k), add(i, j + 1, k), add(i, j, k - 1), add(i, j, k + 1);
-                y[c] = (1 + alpha * nb) * x[c] - alpha * sum;
+                for_each_wet_neighbour(i, j, k, [&](size_t o) { sum += x[o]; });
+                y[c] = (1 + alpha * s.neighbours[c]) * x[c] - alpha * sum;
             }
         });
+    };
+    // The Jacobi preconditioner: A's diagonal, 1 + α (wet neighbours).
+    auto precondition = [&](const std::vector<double>& r, std::vector<double>& z) {
+        parallel_for_each(cells, [&](size_t c) { z[c] = s.wet[c] ? r[c] / (1 + alpha * s.neighbours[c]) : 0.0; }, 16384);
     };
     int most = 0;
     for (std::vector<double>* v : {&s.c, &s.rhs, &s.r, &s.z, &s.q, &s.d}) v->assign(cells, 0.0);
@@ -54,23 +68,10 @@ int diffuse_colors(const GridSpec& g, double diffusion, double dt, const Particl
             s.rhs[c] = e > b ? sum / double(e - b) : 0.0;
             s.c[c] = s.rhs[c];
         }, 4096);
-        // CG with a Jacobi preconditioner (diagonal 1 + α nb).
+        // Preconditioned CG from the cell averages.
         apply(s.c, s.q);
         parallel_for_each(cells, [&](size_t c) { s.r[c] = s.rhs[c] - s.q[c]; }, 16384);
         const double norm0 = std::sqrt(dot_product(s.rhs, s.rhs));
-        auto precondition = [&](const std::vector<double>& r, std::vector<double>& z) {
-            parallel_rows(n.y, n.z, [&](int j, int k) {
-                for (int i = 0; i < n.x; ++i) {
-                    const size_t c = g.cell_index(i, j, k);
-                    if (!s.wet[c]) { z[c] = 0; continue; }
-                    int nb = 0;
-                    for (const auto& [ii, jj, kk] : {Index3{i - 1, j, k}, Index3{i + 1, j, k}, Index3{i, j - 1, k}, Index3{i, j + 1, k},
-                                                     Index3{i, j, k - 1}, Index3{i, j, k + 1}})
-                        nb += ii >= 0 && jj >= 0 && kk >= 0 && ii < n.x && jj < n.y && kk < n.z && s.wet[g.cell_index(ii, jj, kk)];
-                    z[c] = r[c] / (1 + alpha * nb);
-                }
-            });
-        };
         precondition(s.r, s.z);
         s.d = s.z;
         double rz = dot_product(s.r, s.z);

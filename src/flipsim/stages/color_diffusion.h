@@ -19,7 +19,7 @@ namespace flipsim {
 
 struct ColorDiffusionScratch {
     std::vector<double> c, rhs, r, z, q, d;
-    std::vector<uint8_t> wet;
+    std::vector<uint8_t> wet, neighbours;
 };
 
 /// `bins` must bin `p` as it is. Returns the most conjugate-gradient iterations a channel took.
