@@ -15,6 +15,7 @@
 #include "../test_util.h"
 #include "io/ply.h"
 #include "io/output.h"
+#include "io/vtk.h"
 
 namespace fs = std::filesystem;
 using namespace flipsim;
@@ -281,4 +282,33 @@ TEST(ResumeCli, AnApicRunResumesBitForBitWithItsAffineVelocities) {
     ASSERT_EQ(r.code, 0) << r.err;
     expect_same_frames(d + "/whole", d + "/o", 6);
     EXPECT_TRUE(io::read_particles_ply(d + "/o/particles/frame_0006.ply").affine_enabled());
+}
+
+TEST(ResumeCli, ARunWithSourcesSinksAndAttributesResumesBitForBit) {
+    // Sources, a sink, an inflow side, forces, colour diffusion and every attribute: the
+    // particle caches (which hold the attributes) and the VTK files are the same bytes after a
+    // resume at another thread count (checkpoint version 3 carries the attributes and the next id).
+    const std::string d = test::temp_dir("resume_sources");
+    const std::string scene = std::string(FLIPSIM_SOURCE_DIR) + "/scenes/fountain.json";
+    const std::string opts = " -q --set domain.resolution=20 --set output.checkpoint_every=3 --set output.vdb=false"
+                             " --set output.surface.enabled=false --set output.preview.enabled=false --set output.vtk=true"
+                             " --set solver.color_diffusion=0.001"
+                             " --set 'output.particle_attributes=[\"age\",\"source\",\"id\",\"color\"]'"
+                             " --set 'forces=[{\"type\":\"vortex\",\"center\":[0.5,0,0.5],\"strength\":1}]'";
+    ASSERT_EQ(run("run " + scene + opts + " --frames 8 --threads 2 --out " + d + "/whole").code, 0);
+    Result r = run("run " + scene + opts + " --frames 5 --out " + d + "/o");
+    ASSERT_EQ(r.code, 0) << r.err;
+    fs::remove(d + "/o/checkpoint/frame_0005.ckpt");  // resume from frame 3
+    r = run("run --resume " + d + "/o --frames 8 --threads 1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_frames(d + "/whole", d + "/o", 8);
+    for (int f = 0; f <= 8; ++f) {
+        const std::string n = "/" + io::vtk_frame_name("particles", f);
+        EXPECT_TRUE(test::read_text(d + "/whole" + n) == test::read_text(d + "/o" + n)) << n << " differs";
+    }
+    EXPECT_EQ(test::read_text(d + "/whole/vtk/particles.pvd"), test::read_text(d + "/o/vtk/particles.pvd"));
+    const Particles p = io::read_particles_ply(d + "/o/particles/frame_0008.ply");
+    EXPECT_EQ(p.attributes(), uint32_t(kAttrAge | kAttrSource | kAttrId | kAttrColor));
+    const std::string csv = test::read_text(d + "/o/stats.csv");
+    EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 10);
 }
