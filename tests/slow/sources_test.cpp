@@ -43,37 +43,35 @@ TEST(SlowSources, FluxOfACylinderIntoAnEmptyTankIsPiR2VT) {
 
 // V(t) = V₀ + Σ emitted − Σ drained + Σ inflow − Σ outflow, every frame, from stats.csv's own
 // columns: the volume correction holds that target, so a leak in the bookkeeping would show.
-// The scenes at their own resolutions. V is the level set's estimate, which is a few per cent
-// off on liquid only a few cells thin: the faucet's falling stream (+2 %), the sheet it spreads
-// into when it first hits the floor (-4.6 % at 0.77 s) and the first slosh of the pool (+2 %
-// at 0.95 s). So the faucet is held to 1 % from 1.2 s (its pool 5 cells deep) and to 5 %
-// before; river and fountain to 1 % throughout.
+// The scenes at their own resolutions and two seeds. (V is the level set's estimate, which is
+// a few per cent off on liquid only a few cells thin: a stream falling into an empty tank
+// read +2 %, and the sheet it spread into -4.6 %; the faucet pours into 10 cm of water.)
 TEST(SlowSources, ShippedScenesKeepTheirBooks) {
     struct Case {
         const char* scene;
         int frames;
-        double resolved_from;  // s: 1 % from here on, 5 % before
     };
-    for (const Case& c : {Case{"faucet.json", 75, 1.2}, Case{"river.json", 90, 0.0}, Case{"fountain.json", 120, 0.0}}) {
-        SCOPED_TRACE(c.scene);
-        Simulation sim(io::load_scene_file(scene_path(c.scene)));
-        const FrameStats f0 = sim.measure();
-        double books = f0.liquid_volume, worst = 0, worst_early = 0, moved = 0;
-        for (int k = 1; k <= c.frames; ++k) {
-            const FrameStats f = sim.advance_frame();
-            const double pv = f.particle_volume;
-            books += (double(f.emitted) - double(f.drained) + double(f.inflow) - double(f.removed)) * pv;
-            moved += (std::abs(double(f.emitted)) + double(f.drained) + std::abs(double(f.inflow)) + double(f.removed)) * pv;
-            double& w = f.time >= c.resolved_from - 1e-9 ? worst : worst_early;
-            w = std::max(w, std::abs(f.liquid_volume / books - 1));
+    for (const Case& c : {Case{"faucet.json", 150}, Case{"river.json", 90}, Case{"fountain.json", 120}})
+        for (const int seed : {1, 2}) {
+            SCOPED_TRACE(std::string(c.scene) + " seed " + std::to_string(seed));
+            Scene s = io::load_scene_file(scene_path(c.scene));
+            s.solver.seed = uint64_t(seed);
+            Simulation sim(s);
+            const FrameStats f0 = sim.measure();
+            double books = f0.liquid_volume, worst = 0, moved = 0;
+            for (int k = 1; k <= c.frames; ++k) {
+                const FrameStats f = sim.advance_frame();
+                const double pv = f.particle_volume;
+                books += (double(f.emitted) - double(f.drained) + double(f.inflow) - double(f.removed)) * pv;
+                moved += (std::abs(double(f.emitted)) + double(f.drained) + std::abs(double(f.inflow)) + double(f.removed)) * pv;
+                worst = std::max(worst, std::abs(f.liquid_volume / books - 1));
+            }
+            std::printf("%s, seed %d: worst |V / (V0 + emitted - drained + inflow - outflow) - 1| = %.3f %% over %d frames "
+                        "(%.3g m³ in and out)\n",
+                        c.scene, seed, 100 * worst, c.frames, moved);
+            EXPECT_GT(moved, 0.02) << "liquid must come and go";
+            EXPECT_LE(worst, 0.01);
         }
-        std::printf("%s: worst |V / (V0 + emitted - drained + inflow - outflow) - 1| = %.3f %% (%.3f %% before t = %g s) over %d frames "
-                    "(%.3g m³ in and out)\n",
-                    c.scene, 100 * worst, 100 * worst_early, c.resolved_from, c.frames, moved);
-        EXPECT_GT(moved, 0.02) << "liquid must come and go";
-        EXPECT_LE(worst, 0.01);
-        EXPECT_LE(worst_early, 0.05);
-    }
 }
 
 // The river (inflow side, pier, open side) settles and then holds its volume: within ±2 % of
