@@ -6,7 +6,7 @@
 
 namespace flipsim {
 
-static uint64_t mix(uint64_t z) {
+uint64_t hash_mix(uint64_t z) {
     z += 0x9e3779b97f4a7c15ull;
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
     z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
@@ -14,7 +14,7 @@ static uint64_t mix(uint64_t z) {
 }
 
 double hash_uniform(uint64_t seed, uint64_t a, uint64_t b) {
-    const uint64_t h = mix(mix(mix(seed) ^ a) ^ b);
+    const uint64_t h = hash_mix(hash_mix(hash_mix(seed) ^ a) ^ b);
     return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 

@@ -69,6 +69,9 @@ int seed_strata(int particles_per_cell);
 /// jitter drawn from `seed` (params.seed for the initial liquid; sources mix in the substep).
 Vec3d seed_candidate(const GridSpec& g, int i, int j, int k, int q, const SeedParams& params, uint64_t seed);
 
+/// The splitmix64 finaliser: a 64-bit mix of a counter.
+uint64_t hash_mix(uint64_t z);
+
 /// Uniform double in [0,1) from a counter (splitmix64 finaliser).
 double hash_uniform(uint64_t seed, uint64_t a, uint64_t b);
 

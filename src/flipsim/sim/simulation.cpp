@@ -379,33 +379,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     place_solids(dt);                                                      clock.lap(Stage::Boundary);
     // Sources seed their empty sub-cells and give the liquid inside them their velocity before
     // the particles are binned, so the transfer sees them.
-    placed_sources_ = place_sources(sources_, time_, dt, grid_);
-    if (!placed_sources_.empty()) {
-        SeedParams sp;
-        sp.particles_per_cell = s.particles_per_cell;
-        sp.seed = s.seed;
-        sp.jitter = s.jitter;
-        const EmitCounts ec = emit_from_sources(placed_sources_, grid_, sp, solids_.empty() ? nullptr : &solids_, particles_,
-                                                emitted_from_, emit_scratch_);
-        // The new particles (the last ones): their source's attributes, age 0, fresh ids.
-        const size_t first = particles_.size() - emitted_from_.size();
-        if (particles_.attributes() != 0) {
-            const uint32_t liquids = uint32_t(scene_.liquids.size());
-            for (size_t k = 0; k < emitted_from_.size(); ++k) {
-                const size_t i = first + k;
-                const uint32_t src = placed_sources_[emitted_from_[k]].index;
-                if (particles_.has(kAttrSource)) particles_.source[i] = liquids + src;
-                if (particles_.has(kAttrColor)) {
-                    const std::optional<Vec3d>& c = sources_[src].color;
-                    for (int a = 0; a < 3; ++a) particles_.color[a][i] = float(c ? (*c)[a] : kDefaultColor[a]);
-                }
-            }
-            number_new_particles(first);
-        }
-        for (size_t r = 0; r < placed_sources_.size(); ++r)
-            (placed_sources_[r].index >= inflow_from_ ? st.inflow : st.emitted) += ec.net[r];
-        measured_ = false;  // the bins are of the particles before
-    }
+    emit(dt, st);
     clock.lap(Stage::Sources);
     // Bins, labels, cell fill, level set and tracked surface (volume fractions: per frame).
     // Right after the frame statistics they are already those of these particles (the same
@@ -543,6 +517,34 @@ SubstepStats Simulation::substep(double dt, double reach) {
     }
     time_ += dt;
     return st;
+}
+
+void Simulation::emit(double dt, SubstepStats& st) {
+    placed_sources_ = place_sources(sources_, time_, dt, grid_);
+    if (placed_sources_.empty()) return;
+    const SolverSettings& s = scene_.solver;
+    SeedParams sp;
+    sp.particles_per_cell = s.particles_per_cell;
+    sp.seed = s.seed;
+    sp.jitter = s.jitter;
+    const EmitCounts ec = emit_from_sources(placed_sources_, grid_, sp, solids_.empty() ? nullptr : &solids_, particles_,
+                                            emitted_from_, emit_scratch_);
+    // The new particles (the last ones): their source's index and colour, age 0, fresh ids.
+    const size_t first = particles_.size() - emitted_from_.size();
+    const uint32_t liquids = uint32_t(scene_.liquids.size());
+    for (size_t k = 0; k < emitted_from_.size() && particles_.attributes() != 0; ++k) {
+        const size_t i = first + k;
+        const uint32_t src = placed_sources_[emitted_from_[k]].index;
+        if (particles_.has(kAttrSource)) particles_.source[i] = liquids + src;
+        if (particles_.has(kAttrColor)) {
+            const std::optional<Vec3d>& c = sources_[src].color;
+            for (int a = 0; a < 3; ++a) particles_.color[a][i] = float(c ? (*c)[a] : kDefaultColor[a]);
+        }
+    }
+    number_new_particles(first);
+    for (size_t r = 0; r < placed_sources_.size(); ++r)
+        (placed_sources_[r].index >= inflow_from_ ? st.inflow : st.emitted) += ec.net[r];
+    measured_ = false;  // the bins are of the particles before
 }
 
 void Simulation::fill_state_stats(FrameStats& f) {

@@ -138,6 +138,9 @@ class Simulation {
     /// `volume_fractions` the cells' liquid fractions (only the frame statistics read them).
     void classify(StageClock& clock, bool volume_fractions, bool constrain_surface = true);
     void fill_state_stats(FrameStats& f);
+    /// The sources' part of a substep's start: their liquid seeded and given their velocity
+    /// (placed_sources_, the attributes of the new particles), counted into st.
+    void emit(double dt, SubstepStats& st);
     /// How many particle upkeep times (k / solver.upkeep_rate, k >= 1) time t has reached.
     uint64_t upkeep_count(double t) const;
     /// The volume correction and the density control (the upkeep numbered `index`), into f.

@@ -70,12 +70,6 @@ struct FloatBounds {
         return x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1] && z >= lo[2] && z <= hi[2];
     }
 };
-uint64_t mix64(uint64_t z) {
-    z += 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
 }  // namespace
 
 bool PlacedRegion::contains(const Vec3d& p) const {
@@ -246,8 +240,8 @@ EmitCounts emit_from_sources(const std::vector<PlacedRegion>& regions, const Gri
                 const int have = scratch.occupied[cell];
                 if (have >= slots) continue;
                 const int64_t U[3] = {u0[0] + bi, u0[1] + bj, u0[2] + bk};
-                const uint64_t key = mix64(uint64_t(U[0])) ^ mix64(uint64_t(U[1]) * 0x632be59bd9b4e019ull) ^
-                                     mix64(uint64_t(U[2]) * 0x8cb92ba72f3d8dd7ull);
+                const uint64_t key = hash_mix(uint64_t(U[0])) ^ hash_mix(uint64_t(U[1]) * 0x632be59bd9b4e019ull) ^
+                                     hash_mix(uint64_t(U[2]) * 0x8cb92ba72f3d8dd7ull);
                 for (int q = have; q < slots; ++q) {
                     Vec3d u;
                     for (int a = 0; a < 3; ++a)
