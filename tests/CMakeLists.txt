@@ -11,6 +11,7 @@ add_executable(flipsim_tests
   stages/simd_test.cpp
   stages/apic_test.cpp
   stages/surface_test.cpp
+  stages/viscosity_test.cpp
   pressure/project_test.cpp
   sim/simulation_test.cpp
   sim/solids_test.cpp

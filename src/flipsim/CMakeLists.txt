@@ -19,6 +19,7 @@ add_library(flipsim
   stages/forces.cpp
   stages/sources.cpp
   stages/color_diffusion.cpp
+  stages/viscosity.cpp
   stages/boundary.cpp
   stages/extrapolate.cpp
   stages/project.cpp

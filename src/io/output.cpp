@@ -64,6 +64,7 @@ std::string StatsCsv::header() {
     // Added later, after every earlier column (scripts read columns by name or position).
     h += ",emitted_particles,drained_particles,emitted_volume,drained_volume,inflow_volume,outflow_volume";
     for (int s = kFirstStatsStages; s < kStageCount; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
+    h += ",viscosity_iterations";
     return h + "\n";
 }
 
@@ -89,7 +90,7 @@ void StatsCsv::add(const FrameStats& f) {
       << double(f.inflow) * pv << ',' << double(f.removed) * pv;
     o.precision(6);
     for (int s = kFirstStatsStages; s < kStageCount; ++s) o << ',' << f.ms.ms[size_t(s)];
-    o << '\n';
+    o << ',' << f.viscosity_iterations << '\n';
     text_ += o.str();
 }
 

@@ -385,6 +385,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                         if (!in.has("velocity")) in.fail(in.at("velocity"), "missing required key 'velocity' (m/s, an array of 3 numbers)");
                         is.velocity = in.vec3("velocity", {}, -1e4, 1e4);
                         if (in.has("level")) is.level = in.number("level", 0, 0, 1e9);
+                        is.viscosity = in.number("viscosity", 0, 0, 1e7);
                         in.finish();
                     } else {
                         s.sides.open[a][side] = sd.choice(key, "wall", {"wall", "open"}) == "open";
@@ -467,6 +468,12 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             pr.finish();
         }
         v.color_diffusion = so.number("color_diffusion", 0, 0, 10);
+        {
+            Obj vs = so.child("viscosity");
+            v.viscosity_tolerance = vs.number("tolerance", 1e-6, 0, 0.1, true);
+            v.viscosity_max_iterations = int(vs.integer("max_iterations", 2000, 1, 1000000));
+            vs.finish();
+        }
         so.finish();
     }
 
@@ -481,6 +488,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             src.angular_velocity = o.vec3("angular_velocity", {0, 0, 0}, -1e5, 1e5);
             if (o.has("center")) src.center = o.vec3("center", {0, 0, 0});
             if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
+            src.viscosity = o.number("viscosity", 0, 0, 1e7);
             o.finish();
             s.liquids.push_back(src);
         }
@@ -551,6 +559,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             motion_of(o, src.shape, src.motion, src.pivot);
             src.add_motion_velocity = o.boolean("add_motion_velocity", false);
             if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
+            src.viscosity = o.number("viscosity", 0, 0, 1e7);
             check_reaches_domain(o, src.shape, src.motion, src.pivot, src.start, "source");
             o.finish();
             s.sources.push_back(std::move(src));
@@ -806,6 +815,7 @@ std::string scene_to_json(const Scene& s) {
             if (in.on) {
                 ojson o = {{"type", "inflow"}, {"velocity", vec(in.velocity)}};
                 if (in.level) o["level"] = *in.level;
+                if (in.viscosity > 0) o["viscosity"] = in.viscosity;
                 sides[kSideKeys[a][side]] = o;
             } else {
                 sides[kSideKeys[a][side]] = s.sides.open[a][side] ? "open" : "wall";
@@ -840,6 +850,9 @@ std::string scene_to_json(const Scene& s) {
                              {"theta_min", v.theta_min}}}};
     so["cut_cells"] = v.cut_cells;
     if (v.color_diffusion > 0) so["color_diffusion"] = v.color_diffusion;
+    // Written only when set, so checkpoints of runs from before the key still resume.
+    if (const SolverSettings d; v.viscosity_tolerance != d.viscosity_tolerance || v.viscosity_max_iterations != d.viscosity_max_iterations)
+        so["viscosity"] = {{"tolerance", v.viscosity_tolerance}, {"max_iterations", v.viscosity_max_iterations}};
     so["fixed_dt"] = v.fixed_dt ? ojson(*v.fixed_dt) : ojson(nullptr);
     j["solver"] = so;
     ojson lq = ojson::array();
@@ -851,6 +864,7 @@ std::string scene_to_json(const Scene& s) {
         if (l.angular_velocity != Vec3d()) o["angular_velocity"] = vec(l.angular_velocity);
         if (l.center) o["center"] = vec(*l.center);
         if (l.color) o["color"] = vec(*l.color);
+        if (l.viscosity > 0) o["viscosity"] = l.viscosity;
         lq.push_back(o);
     }
     j["liquids"] = lq;
@@ -877,6 +891,7 @@ std::string scene_to_json(const Scene& s) {
             o["motion"] = motion_json(src.motion);
             o["add_motion_velocity"] = src.add_motion_velocity;
             if (src.color) o["color"] = vec(*src.color);
+            if (src.viscosity > 0) o["viscosity"] = src.viscosity;
             sr.push_back(o);
         }
         j["sources"] = sr;

@@ -3,6 +3,9 @@
 // for byte as the uninterrupted run; a checkpoint of another scene or version is refused.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <sstream>
+
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -195,7 +198,17 @@ TEST(ResumeCli, AGuardStopsTheRunWithExitOneAndItsCheckpointResumesWithAnotherPo
     ASSERT_EQ(r.code, 0) << r.err;
     const std::string csv = test::read_text(d + "/o/stats.csv");
     const std::string row1 = csv.substr(csv.find("\n1,") + 1, csv.find('\n', csv.find("\n1,") + 1) - csv.find("\n1,") - 1);
-    EXPECT_NE(row1.substr(row1.rfind(',') + 1), "0") << "frame 1 clamped particles: " << row1;
+    // The runaway_particles column, found by name (columns are added after it).
+    auto fields = [](const std::string& line) {
+        std::vector<std::string> f;
+        std::stringstream ss(line);
+        for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+        return f;
+    };
+    const std::vector<std::string> names = fields(csv.substr(0, csv.find('\n'))), values = fields(row1);
+    const size_t col = size_t(std::find(names.begin(), names.end(), "runaway_particles") - names.begin());
+    ASSERT_LT(col, values.size());
+    EXPECT_NE(values[col], "0") << "frame 1 clamped particles: " << row1;
 }
 
 TEST(ResumeCli, AFullDiskStopsTheRunNamingTheFileAndItResumesOnceThereIsRoom) {

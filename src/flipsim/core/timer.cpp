@@ -19,6 +19,7 @@ std::string_view stage_name(Stage s) {
         case Stage::Density: return "density";
         case Stage::Output: return "output";
         case Stage::Sources: return "sources";
+        case Stage::Viscosity: return "viscosity";
         case Stage::Count: break;
     }
     return "?";

@@ -10,11 +10,11 @@ namespace flipsim {
 
 enum class Stage : int {
     Binning, P2G, Labels, LevelSet, Save, Forces, Boundary, Pressure, Extrapolate, G2P, Advect,
-    PushOut, Density, Output, Sources, Count
+    PushOut, Density, Output, Sources, Viscosity, Count
 };
 inline constexpr int kStageCount = int(Stage::Count);
 /// The stages stats.csv has had from the start, in its `ms_` block; later stages (Sources)
-/// have their columns after all the others, so that no column moves.
+/// and Viscosity) have their columns after all the others, so that no column moves.
 inline constexpr int kFirstStatsStages = int(Stage::Output) + 1;
 
 /// The stage's name as used in stats.csv (`ms_<name>`) and in the benchmark table.

@@ -22,6 +22,7 @@ struct LiquidSource {
     Vec3d angular_velocity{};
     std::optional<Vec3d> center{};
     std::optional<Vec3d> color{};  ///< [0, 1]³; unset: kDefaultColor
+    double viscosity = 0;          ///< dynamic viscosity, Pa·s (stages/viscosity.h); 0: inviscid
 
     Vec3d rotation_center() const {
         return center ? *center : (shape.kind == ShapeKind::Plane ? shape.point : shape.center);

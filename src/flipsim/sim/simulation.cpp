@@ -43,8 +43,18 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
             src.shape = Shape::box(lo, hi);
             src.velocity = in.velocity;
             src.clip = inflow_clips_.side[a][side];
+            src.viscosity = in.viscosity;
             sources_.push_back(src);
         }
+    // Viscosity: one value for all the liquid, or (where liquids differ) each particle's from
+    // its liquid or source, which its `source` attribute numbers.
+    for (const LiquidSource& l : scene_.liquids) viscosity_of_.push_back(l.viscosity);
+    for (const Source& src : sources_) viscosity_of_.push_back(src.viscosity);
+    for (double mu : viscosity_of_) {
+        viscous_ = viscous_ || mu > 0;
+        uniform_viscosity_ = uniform_viscosity_ && mu == viscosity_of_.front();
+    }
+    if (viscous_ && !uniform_viscosity_) scene_.output.particle_attributes |= kAttrSource;
     place_solids(0.0);
     // APIC's particles start with their source's velocity gradient (a rotation's), so the first
     // P2G already carries the rotation exactly.
@@ -412,14 +422,32 @@ SubstepStats Simulation::substep(double dt, double reach) {
     apply_force_fields(scene_.forces, time_, dt, wet_, weights, grid_, vel_);
                                                                            clock.lap(Stage::Forces);
     apply_solid_boundary(weights, vel_, nullptr, solid_vel);               clock.lap(Stage::Boundary);
-    st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel);
-    if (!st.pressure.converged) {
+    auto pressure_failed = [&](const ProjectStats& ps) {
         char what[320];
         std::snprintf(what, sizeof what,
                       "the pressure solve did not converge: relative residual %.3g after %d iterations, tolerance %.3g "
                       "(raise solver.pressure.max_iterations, or look for a flow that blows up)",
-                      st.pressure.residual, st.pressure.iterations, s.pressure_tolerance);
+                      ps.residual, ps.iterations, s.pressure_tolerance);
         fail("pressure", what);
+    };
+    st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel);
+    if (!st.pressure.converged) pressure_failed(st.pressure);
+    if (viscous_) {
+        // Viscosity acts on the projected field, whose gravity-driven pressure is already in
+        // place: before the projection it would see gravity's uniform push, which it cannot
+        // resist (no strain), and the projection after it would turn that into an inviscid
+        // collapse of ~g·dt every substep. A second projection then removes the little
+        // divergence the viscous step made (its pressure is a correction, so no warm start).
+        clock.lap(Stage::Pressure);
+        st.viscosity = apply_viscous_step(dt);
+        clock.lap(Stage::Viscosity);
+        apply_solid_boundary(weights, vel_, nullptr, solid_vel);
+        ProjectParams again = project_params(dt);
+        again.warm_start = false;
+        const ProjectStats p2 = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel);
+        if (!p2.converged) pressure_failed(p2);
+        st.pressure.iterations += p2.iterations;
+        st.pressure.residual = std::max(st.pressure.residual, p2.residual);
     }
     // In parallel and without an early exit, so the loop vectorizes (a scalar pass over all
     // faces took a few ms a substep at 128³).
@@ -519,6 +547,35 @@ SubstepStats Simulation::substep(double dt, double reach) {
     return st;
 }
 
+ViscosityStats Simulation::apply_viscous_step(double dt) {
+    const SolverSettings& s = scene_.solver;
+    if (uniform_viscosity_) {
+        if (mu_.size() != grid_.n) mu_.resize(grid_.n, float(viscosity_of_.front()));
+    } else {
+        flipsim::cell_viscosity(bins_, particles_, viscosity_of_, grid_, mu_, mu_tmp_);
+    }
+    ViscosityParams vp;
+    vp.dt = dt;
+    vp.density = s.density;
+    vp.tolerance = s.viscosity_tolerance;
+    vp.max_iterations = s.viscosity_max_iterations;
+    ViscosityStats vs;
+    // The solve is a few hundred short loops, as the pressure's: one team for them all.
+    with_team([&] {
+        vs = apply_viscosity(surface_, mu_, solid_.weights, solid_.has_obstacles ? &solid_.center_phi : nullptr, grid_, vp,
+                             viscosity_, vel_);
+    });
+    if (!vs.converged) {
+        char what[320];
+        std::snprintf(what, sizeof what,
+                      "the viscosity solve did not converge: relative residual %.3g after %d iterations, tolerance %.3g "
+                      "(raise solver.viscosity.max_iterations)",
+                      vs.residual, vs.iterations, s.viscosity_tolerance);
+        fail("viscosity", what);
+    }
+    return vs;
+}
+
 void Simulation::emit(double dt, SubstepStats& st) {
     placed_sources_ = place_sources(sources_, time_, dt, grid_);
     if (placed_sources_.empty()) return;
@@ -615,6 +672,7 @@ FrameStats Simulation::advance_frame() {
         const bool last = dt >= remaining;
         f.ms += st.ms;
         f.pressure_iterations = std::max(f.pressure_iterations, st.pressure.iterations);
+        f.viscosity_iterations = std::max(f.viscosity_iterations, st.viscosity.iterations);
         f.pressure_residual = std::max(f.pressure_residual, st.pressure.residual);
         f.pressure_converged = f.pressure_converged && st.pressure.converged;
         f.max_divergence = st.max_divergence;

@@ -15,12 +15,14 @@
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/project.h"
 #include "flipsim/stages/push_out.h"
+#include "flipsim/stages/viscosity.h"
 
 namespace flipsim {
 
 struct SubstepStats {
     double dt = 0;
     ProjectStats pressure;
+    ViscosityStats viscosity;
     double max_divergence = 0;  ///< max |∇·u| over FLUID cells after projection (1/s)
     size_t pushed = 0;
     size_t removed = 0;  ///< left through an open side
@@ -43,6 +45,7 @@ struct FrameStats {
     double max_speed = 0;           ///< m/s
     double max_divergence = 0;      ///< 1/s, after the frame's last projection
     int pressure_iterations = 0;    ///< largest among the frame's substeps
+    int viscosity_iterations = 0;   ///< the viscous solve's, largest among the frame's substeps (0: inviscid)
     double pressure_residual = 0;   ///< largest final relative residual among the substeps
     bool pressure_converged = true;
     size_t pushed = 0;              ///< particles pushed out of walls during the frame
@@ -132,6 +135,10 @@ class Simulation {
     const SolidStep& solids() const { return solids_; }
     const ProjectScratch& projection() const { return project_; }
     ProjectParams project_params(double dt) const;
+    /// Whether any liquid, source or inflow has a viscosity (the substep then solves for it).
+    bool viscous() const { return viscous_; }
+    /// Each cell's viscosity (Pa·s) at the last viscous solve.
+    const Array3<float>& cell_viscosity() const { return mu_; }
 
   private:
     /// Bins the particles and rebuilds labels, fill and level set from them, and with
@@ -141,6 +148,8 @@ class Simulation {
     /// The sources' part of a substep's start: their liquid seeded and given their velocity
     /// (placed_sources_, the attributes of the new particles), counted into st.
     void emit(double dt, SubstepStats& st);
+    /// The implicit viscosity over dt on vel_ (before the projection).
+    ViscosityStats apply_viscous_step(double dt);
     /// How many particle upkeep times (k / solver.upkeep_rate, k >= 1) time t has reached.
     uint64_t upkeep_count(double t) const;
     /// The volume correction and the density control (the upkeep numbered `index`), into f.
@@ -186,6 +195,12 @@ class Simulation {
     Array3<float> phi_, fraction_, fill_;
     Array3<float> surface_, surface_tmp_;  ///< the tracked surface; the advection's output
     ProjectScratch project_;
+    /// Viscosity by liquid (then source, then inflow side) index, as particles' `source` numbers
+    /// them; uniform: all the same, so no particle needs to carry its own.
+    std::vector<double> viscosity_of_;
+    bool viscous_ = false, uniform_viscosity_ = true;
+    Array3<float> mu_, mu_tmp_;
+    ViscosityScratch viscosity_;
     DensityScratch density_;
     DensityControlScratch density_control_;
     double volume_target_ = -1.0;

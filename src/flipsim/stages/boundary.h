@@ -19,6 +19,7 @@ struct InflowSide {
     bool on = false;
     Vec3d velocity;               ///< m/s
     std::optional<double> level;  ///< m above the domain's lowest point, against gravity; unset: the whole side
+    double viscosity = 0;         ///< Pa·s, of the liquid it brings
 };
 
 /// Which domain sides are open (liquid leaves through them: the outflow) or inflows; the rest

@@ -35,6 +35,7 @@ struct Source {
     Vec3d pivot;
     bool add_motion_velocity = false;
     std::optional<Vec3d> color;     ///< [0, 1]³; unset: the default water blue
+    double viscosity = 0;           ///< Pa·s, of the liquid it adds
     std::optional<LevelClip> clip;  ///< inflow sides only
     bool active(double t) const { return t >= start && t < end; }
 };

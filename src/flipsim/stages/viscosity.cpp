@@ -1,0 +1,299 @@
+#include "flipsim/stages/viscosity.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+
+namespace flipsim {
+
+namespace {
+
+constexpr double kMassFloor = 1e-6;  ///< of ρ, on solved faces whose control volume holds no liquid
+
+Index3 unit(int a) {
+    Index3 e{0, 0, 0};
+    e[a] = 1;
+    return e;
+}
+
+size_t stride(Index3 size, int a) { return a == 0 ? 1 : (a == 1 ? size_t(size.x) : size_t(size.x) * size_t(size.y)); }
+
+/// The edge array along axis c spans the cells' nodes on the other two axes.
+Index3 edge_size(Index3 n, int c) {
+    Index3 s = n;
+    for (int a = 0; a < 3; ++a)
+        if (a != c) s[a] += 1;
+    return s;
+}
+
+/// body(i, j, k) over every entry of an array of `size`, by rows in parallel.
+template <class F>
+void for_all(Index3 size, F&& body) {
+    parallel_rows(size.y, size.z, [&](int j, int k) {
+        for (int i = 0; i < size.x; ++i) body(i, j, k);
+    });
+}
+
+/// Σ over the three face arrays of f(a, flat index), in a fixed order (any thread count).
+template <class F>
+double face_sum(const MacArrays<double>& like, F&& f) {
+    double s = 0;
+    for (int a = 0; a < 3; ++a) s += parallel_sum(like[a].count(), [&](size_t i) { return f(a, i); });
+    return s;
+}
+
+/// Stresses W·D(x) at the cell centres and the interior edges.
+void stresses(const MacArrays<double>& x, const GridSpec& g, ViscosityScratch& sc) {
+    const Index3 n = g.n;
+    const double inv_dx = 1.0 / g.dx;
+    for (int a = 0; a < 3; ++a) {
+        const Array3<double>& xa = x[a];
+        const size_t sa = stride(xa.size(), a);
+        Array3<double>& s = sc.cell_s[a];
+        for_all(n, [&](int i, int j, int k) {
+            const float w = sc.cell_w(i, j, k);
+            const size_t f = xa.flat(i, j, k);
+            s(i, j, k) = w == 0.0f ? 0.0 : double(w) * (xa[f + sa] - xa[f]) * inv_dx;
+        });
+    }
+    for (int c = 0; c < 3; ++c) {
+        const int a = (c + 1) % 3, b = (c + 2) % 3;
+        const Array3<double>& xa = x[a];
+        const Array3<double>& xb = x[b];
+        const size_t sab = stride(xa.size(), b), sba = stride(xb.size(), a);
+        const Array3<float>& w = sc.edge_w[c];
+        Array3<double>& s = sc.edge_s[c];
+        for_all(w.size(), [&](int i, int j, int k) {
+            const float we = w(i, j, k);
+            if (we == 0.0f) {  // boundary edges hold 0 (their indices may lie off the face arrays)
+                s(i, j, k) = 0.0;
+                return;
+            }
+            const size_t fa = xa.flat(i, j, k), fb = xb.flat(i, j, k);
+            s(i, j, k) = double(we) * 0.5 * ((xa[fa] - xa[fa - sab]) + (xb[fb] - xb[fb - sba])) * inv_dx;
+        });
+    }
+}
+
+/// y = mass_factor·m·x + Δt GᵀWG x on the solved faces (0 elsewhere), from the stresses of x.
+void gather(const MacArrays<double>& x, double mass_factor, const GridSpec& g, double dt, ViscosityScratch& sc,
+            MacArrays<double>& y) {
+    const double k_s = dt / g.dx;
+    for (int a = 0; a < 3; ++a) {
+        const Array3<float>& m = sc.mass[a];
+        const Array3<double>& xa = x[a];
+        Array3<double>& ya = y[a];
+        const Array3<double>& cs = sc.cell_s[a];
+        const int na = g.n[a];
+        int others[2], oc[2];
+        for (int t = 0, b = 0; b < 3; ++b)
+            if (b != a) {
+                others[t] = b;
+                oc[t++] = 3 - a - b;
+            }
+        for_all(xa.size(), [&](int i, int j, int k) {
+            const size_t f = xa.flat(i, j, k);
+            const float mf = m[f];
+            if (mf == 0.0f) {
+                ya[f] = 0.0;
+                return;
+            }
+            const Index3 idx{i, j, k};
+            double div = 0.0;
+            if (idx[a] > 0) {  // the cell below the face
+                Index3 lo = idx;
+                lo[a] -= 1;
+                div += cs(lo.x, lo.y, lo.z);
+            }
+            if (idx[a] < na) div -= cs(i, j, k);
+            for (int t = 0; t < 2; ++t) {
+                const Array3<double>& es = sc.edge_s[oc[t]];
+                const size_t e = es.flat(i, j, k);
+                div += 0.5 * (es[e] - es[e + stride(es.size(), others[t])]);
+            }
+            ya[f] = mass_factor * double(mf) * xa[f] + k_s * div;
+        });
+    }
+}
+
+}  // namespace
+
+void cell_viscosity(const ParticleBins& bins, const Particles& particles, const std::vector<double>& table,
+                    const GridSpec& g, Array3<float>& mu, Array3<float>& tmp) {
+    mu.resize(g.n, 0.0f);
+    const bool tagged = particles.has(kAttrSource);
+    for_all(g.n, [&](int i, int j, int k) {
+        const size_t c = g.cell_index(i, j, k);
+        const uint32_t b = bins.begin(c), e = bins.end(c);
+        double s = 0;
+        for (uint32_t p = b; p < e; ++p) {
+            const uint32_t src = tagged ? particles.source[p] : 0;
+            s += src < table.size() ? table[src] : 0.0;
+        }
+        mu[c] = e > b ? float(s / double(e - b)) : -1.0f;
+    });
+    // Empty cells near the liquid take their neighbours' viscosity (the stress samples of the
+    // surface band lie partly in them).
+    for (int pass = 0; pass < 2; ++pass) {
+        tmp = mu;
+        for_all(g.n, [&](int i, int j, int k) {
+            if (tmp(i, j, k) >= 0.0f) return;
+            float m = -1.0f;
+            for (int a = 0; a < 3; ++a)
+                for (int d = -1; d <= 1; d += 2) {
+                    Index3 q{i, j, k};
+                    q[a] += d;
+                    if (q[a] >= 0 && q[a] < g.n[a]) m = std::max(m, tmp(q.x, q.y, q.z));
+                }
+            mu(i, j, k) = m;
+        });
+    }
+    for_all(g.n, [&](int i, int j, int k) { mu(i, j, k) = std::max(mu(i, j, k), 0.0f); });
+}
+
+ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu, const FaceWeights& weights,
+                               const Array3<float>* solid_phi, const GridSpec& g, const ViscosityParams& prm,
+                               ViscosityScratch& sc, MacVelocity& vel) {
+    ViscosityStats st;
+    const Index3 n = g.n;
+    const float dx = float(g.dx);
+    auto solid_at = [&](int i, int j, int k) { return solid_phi && (*solid_phi)(i, j, k) < 0.0f; };
+    // The stress weights: the liquid's fraction of each sample's control volume (from the mean
+    // of the level set over the cells around it) times its viscosity; none inside obstacles and
+    // none on the domain's sides (free slip).
+    sc.cell_w.resize(n);
+    for_all(n, [&](int i, int j, int k) {
+        sc.cell_w(i, j, k) = solid_at(i, j, k) ? 0.0f : 2.0f * mu(i, j, k) * liquid_fraction(phi(i, j, k), dx);
+    });
+    for (int c = 0; c < 3; ++c) {
+        const int a = (c + 1) % 3, b = (c + 2) % 3;
+        const Index3 ea = unit(a), eb = unit(b);
+        sc.edge_w[c].resize(edge_size(n, c));
+        for_all(sc.edge_w[c].size(), [&](int i, int j, int k) {
+            const Index3 e{i, j, k};
+            float w = 0.0f;
+            if (e[a] > 0 && e[a] < n[a] && e[b] > 0 && e[b] < n[b]) {
+                float ph = 0.0f, m = 0.0f;
+                bool solid = false;
+                for (int q = 0; q < 4; ++q) {
+                    const Index3 cell{i - (q & 1 ? ea.x : 0) - (q & 2 ? eb.x : 0), j - (q & 1 ? ea.y : 0) - (q & 2 ? eb.y : 0),
+                                      k - (q & 1 ? ea.z : 0) - (q & 2 ? eb.z : 0)};
+                    ph += phi(cell.x, cell.y, cell.z);
+                    m += mu(cell.x, cell.y, cell.z);
+                    solid = solid || solid_at(cell.x, cell.y, cell.z);
+                }
+                if (!solid) w = 4.0f * (0.25f * m) * liquid_fraction(0.25f * ph, dx);
+            }
+            sc.edge_w[c](i, j, k) = w;
+        });
+    }
+    // The faces solved for: open and holding liquid; their mass and the Jacobi preconditioner.
+    const double rho = prm.density, ks = prm.dt / (g.dx * g.dx);
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = g.face_size(a);
+        sc.mass[a].resize(fs);
+        sc.inv_diag[a].resize(fs);
+        for (MacArrays<double>* v : {&sc.x, &sc.r, &sc.p, &sc.q}) (*v)[a].resize(fs, 0.0);
+        sc.cell_s[a].resize(n);
+        sc.edge_s[a].resize(edge_size(n, a));
+    }
+    for (int a = 0; a < 3; ++a) {
+        const int na = n[a];
+        for_all(g.face_size(a), [&](int i, int j, int k) {
+            const Index3 f{i, j, k};
+            const float w = weights[a](i, j, k);
+            float ph = 0.0f, cells = 0.0f, diag_s = 0.0f;
+            if (f[a] > 0) {
+                Index3 lo = f;
+                lo[a] -= 1;
+                ph += phi(lo.x, lo.y, lo.z);
+                diag_s += sc.cell_w(lo.x, lo.y, lo.z);
+                cells += 1;
+            }
+            if (f[a] < na) {
+                ph += phi(i, j, k);
+                diag_s += sc.cell_w(i, j, k);
+                cells += 1;
+            }
+            for (int b = 0; b < 3; ++b) {
+                if (b == a) continue;
+                const Array3<float>& ew = sc.edge_w[3 - a - b];
+                Index3 up = f;
+                up[b] += 1;
+                diag_s += 0.25f * (ew(i, j, k) + ew(up.x, up.y, up.z));
+            }
+            // An open face next to a stress sample with liquid is solved for even when its own
+            // control volume holds none: fixed, it would hold the stress near the surface to its
+            // stale velocity (a Dirichlet condition where the surface is free). Its tiny mass
+            // keeps the system definite without pulling it toward u*.
+            float m = w > 0.0f ? float(rho) * w * liquid_fraction(ph / cells, dx) : 0.0f;
+            if (w > 0.0f && diag_s > 0.0f) m = std::max(m, float(kMassFloor * rho));
+            sc.mass[a](i, j, k) = m;
+            sc.inv_diag[a](i, j, k) = m > 0.0f ? float(1.0 / (double(m) + ks * double(diag_s))) : 0.0f;
+        });
+    }
+    st.unknowns = size_t(face_sum(sc.x, [&](int a, size_t f) { return sc.mass[a][f] > 0.0f ? 1.0 : 0.0; }));
+    if (st.unknowns == 0) return st;
+    // b = −Δt GᵀWG u* on the solved faces (r holds it), x = δ = 0: u = u* + δ.
+    for (int a = 0; a < 3; ++a) {
+        const float* u = vel[a].data();
+        double* p = sc.p[a].data();
+        parallel_for_each(vel[a].count(), [&](size_t f) { p[f] = u[f]; }, 16384);
+    }
+    stresses(sc.p, g, sc);
+    gather(sc.p, 0.0, g, prm.dt, sc, sc.r);
+    for (int a = 0; a < 3; ++a) {
+        double* r = sc.r[a].data();
+        double* x = sc.x[a].data();
+        parallel_for_each(sc.r[a].count(), [&](size_t f) {
+            r[f] = -r[f];
+            x[f] = 0.0;
+        }, 16384);
+    }
+    auto max_abs = [&](const MacArrays<double>& v) {
+        double m = 0;
+        for (int a = 0; a < 3; ++a)
+            m = std::max(m, parallel_max(v[a].count(), [&](size_t f) { return std::abs(v[a][f]); }));
+        return m;
+    };
+    const double bnorm = max_abs(sc.r);
+    if (bnorm == 0.0) return st;
+    // p = z = M⁻¹ r
+    for (int a = 0; a < 3; ++a)
+        parallel_for_each(sc.r[a].count(), [&](size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f]; }, 16384);
+    double sigma = face_sum(sc.r, [&](int a, size_t f) { return sc.p[a][f] * sc.r[a][f]; });
+    st.residual = 1.0;
+    st.converged = false;
+    for (int it = 1; it <= prm.max_iterations; ++it) {
+        stresses(sc.p, g, sc);
+        gather(sc.p, 1.0, g, prm.dt, sc, sc.q);
+        const double pq = face_sum(sc.p, [&](int a, size_t f) { return sc.p[a][f] * sc.q[a][f]; });
+        const double alpha = sigma / pq;
+        for (int a = 0; a < 3; ++a)
+            parallel_for_each(sc.x[a].count(), [&](size_t f) {
+                sc.x[a][f] += alpha * sc.p[a][f];
+                sc.r[a][f] -= alpha * sc.q[a][f];
+            }, 16384);
+        st.iterations = it;
+        st.residual = max_abs(sc.r) / bnorm;
+        if (st.residual <= prm.tolerance) {
+            st.converged = true;
+            break;
+        }
+        const double sigma_new = face_sum(sc.r, [&](int a, size_t f) { return double(sc.inv_diag[a][f]) * sc.r[a][f] * sc.r[a][f]; });
+        const double beta = sigma_new / sigma;
+        for (int a = 0; a < 3; ++a)
+            parallel_for_each(sc.p[a].count(), [&](size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f] + beta * sc.p[a][f]; },
+                              16384);
+        sigma = sigma_new;
+    }
+    for (int a = 0; a < 3; ++a) {
+        float* u = vel[a].data();
+        const double* x = sc.x[a].data();
+        parallel_for_each(vel[a].count(), [&](size_t f) { u[f] = float(double(u[f]) + x[f]); }, 16384);
+    }
+    return st;
+}
+
+}  // namespace flipsim
