@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume", "source_flux",
-         "color_diffusion"]
+         "color_diffusion", "viscous_sloshing", "taylor_green", "viscous_slump"]
 
 # What each case is, for the report (the numbers come from the run).
 ABOUT = {
@@ -67,6 +67,25 @@ ABOUT = {
                        "`solver.color_diffusion` D = 0.01 m²/s: the red channel, averaged over the particles in "
                        "slabs one cell wide, against the solution of ∂c/∂t = D ∇²c for a step, "
                        "c = ½ erfc((x - ½) / 2√(D t)), at 0.25, 0.5 and 1 s, at 24³ and 48³.",
+    "viscous_sloshing": "Viscosity (`liquids[].viscosity`, stages/viscosity.h) damping the sloshing tank's first "
+                        "mode: the tank of the sloshing case, 0.507 m deep (the surface inside a cell), started flat "
+                        "in the mode's potential flow (2 cm at the walls), APIC. Lamb (Hydrodynamics §348): only the "
+                        "surface dissipates a potential flow over free-slip walls, so the amplitude falls as "
+                        "exp(−2νk²t) at any depth. The solver damps the wave by itself too; the same run without "
+                        "viscosity measures that, and the viscous part (rate − inviscid rate) is held to 2νk² at "
+                        "ν = 1e-2 m²/s and reported at 1e-3 (where it is a tenth of the signal). Held with the "
+                        "particle level set as the surface (`solver.level_set.surface_tolerance` 0); the tracked "
+                        "surface, the default, damps this wave by itself about 20 times as fast (reported).",
+    "taylor_green": "The Taylor–Green cell u = A sin(πx/L) cos(πy/L), v = −A cos(πx/L) sin(πy/L) (A = 5 cm/s, "
+                    "L = 1 m) filling a closed free-slip box without gravity, 64 × 64 × 4 cells, APIC, 2 s at "
+                    "60 frames/s: an exact Navier–Stokes solution there, whose velocity decays as "
+                    "exp(−2νπ²t/L²). The rate is the least-squares slope of −ln A(t), A from the particles' "
+                    "kinetic energy, at three ν.",
+    "viscous_slump": "A 0.1 m cube (20 cells) released on the floor of a 0.3 × 0.15 × 0.3 m tank, APIC: the sag of "
+                     "its top (the 99th percentile of the particle heights within 1 cm of its axis) in 0.5 s at "
+                     "μ = 1000 Pa·s (a stiff paste: under 15 %), 10 Pa·s (honey: over 30 %) and water (μ = 0, "
+                     "reported: it collapses and sloshes). The Stokes estimate of the slump, a height falling as "
+                     "exp(−ρ g a t / (6 μ)), is quoted beside each.",
 }
 
 MM_FRONT = {1: [(0.43, 1.11), (0.62, 1.22), (0.80, 1.44), (0.97, 1.67), (1.14, 1.89), (1.29, 2.11), (1.45, 2.33),
@@ -103,7 +122,7 @@ def plot(case, data, path):
         ax.set_ylabel("centre of mass x - L/2 (mm)")
         ax.legend(ncol=3, fontsize=8)
     elif case == "rotating_sphere":
-        for k, label in (("L_apic", "APIC"), ("L_flip", "FLIP 0.95"), ("L_pic", "PIC")):
+        for k, label in (("L_apic", "APIC"), ("L_flip", "FLIP 0.95"), ("L_pic", "PIC"), ("L_apic_viscous", "APIC, μ = 10 Pa·s")):
             ax.plot(data["t"], data[k], label=label, marker="o", ms=3)
         ax.axhline(0.98, color="tab:red", ls="--", lw=0.8, label="APIC bounds")
         ax.axhline(1.02, color="tab:red", ls="--", lw=0.8)
@@ -160,6 +179,28 @@ def plot(case, data, path):
         ax.plot(data["t"], data["expected"], "k--", lw=0.9, label="π r² v t")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("volume (m³)")
+        ax.legend()
+    elif case == "viscous_sloshing":
+        for k in [k for k in data if k != "t"]:
+            label = k.replace("x_cm_nu", "ν = ").replace("_tracked", ", tracked surface")
+            ax.plot(data["t"], [1000 * (v - 0.5) for v in data[k]], label=label, lw=1.1)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("centre of mass x - L/2 (mm)")
+        ax.legend(fontsize=8)
+    elif case == "taylor_green":
+        import math
+        for k, nu in (("A_nu5e-3", 5e-3), ("A_nu2e-2", 2e-2), ("A_nu5e-2", 5e-2)):
+            line, = ax.plot(data["t"], data[k], lw=1.4, label=f"ν = {nu:g}")
+            a0 = data[k][0]
+            ax.plot(data["t"], [a0 * math.exp(-2 * nu * math.pi ** 2 * t) for t in data["t"]], "k:", lw=0.9)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("amplitude A (m/s); dotted: exp(−2νπ²t)")
+        ax.legend()
+    elif case == "viscous_slump":
+        for k, label in (("H_mu1000", "μ = 1000 Pa·s"), ("H_mu10", "μ = 10 Pa·s"), ("H_mu0", "water")):
+            ax.plot(data["t"], data[k], label=label, marker="o", ms=2)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("height of the top (m)")
         ax.legend()
     elif case == "color_diffusion":
         ax.plot(data["x"], data["c_exact"], "k-", lw=1, label="½ erfc((x - ½) / 2√(Dt)), t = 1 s")

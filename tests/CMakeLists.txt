@@ -20,6 +20,7 @@ add_executable(flipsim_tests
   sim/memory_test.cpp
   sim/checkpoint_test.cpp
   sim/sources_test.cpp
+  sim/viscosity_sim_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp
@@ -97,13 +98,15 @@ set_tests_properties(clients.python_openvdb clients.ffprobe clients.blender clie
 add_executable(flipsim_validation validation/validation.cpp)
 target_link_libraries(flipsim_validation PRIVATE flipsim flipsim_io nlohmann_json::nlohmann_json flipsim_warnings)
 target_compile_definitions(flipsim_validation PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-foreach(case hydrostatic sloshing rotating_sphere poisson column_collapse dam_break_volume source_flux color_diffusion)
+foreach(case hydrostatic sloshing rotating_sphere poisson column_collapse dam_break_volume source_flux color_diffusion
+             viscous_sloshing taylor_green viscous_slump)
   add_test(NAME validation.${case} COMMAND flipsim_validation --out ${CMAKE_BINARY_DIR}/validation ${case})
   set_tests_properties(validation.${case} PROPERTIES LABELS validation TIMEOUT 900)
 endforeach()
 # The report generator reads what the cases wrote (into the build tree, not docs/).
 set_tests_properties(validation.hydrostatic validation.sloshing validation.rotating_sphere validation.poisson
                      validation.column_collapse validation.dam_break_volume validation.source_flux validation.color_diffusion
+                     validation.viscous_sloshing validation.taylor_green validation.viscous_slump
                      PROPERTIES FIXTURES_SETUP validation_results)
 add_test(NAME validation.report
          COMMAND ${SYSTEM_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/validation_report.py

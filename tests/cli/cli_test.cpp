@@ -190,6 +190,14 @@ TEST(Cli, OpenMeshWarnsButRuns) {
     EXPECT_EQ(r.code, 0) << r.err;
     EXPECT_NE(r.err.find("tet.obj: warning: the mesh is open (3 boundary edges)"), std::string::npos) << r.err;
 }
+TEST(Cli, NegativeOrNonFiniteViscosityExitsWith2) {
+    const std::string d = test::temp_dir("cli_viscosity");
+    expect_bad_input(d, R"({"liquids": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "viscosity": -2}]})",
+                     "/liquids/0/viscosity", "expected a number in [0, 10000000], got -2");
+    expect_bad_input(d, R"({"liquids": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "viscosity": 1e999}]})",
+                     "", "viscosity");
+}
+
 TEST(Cli, ShippedObstacleScenesValidate) {
     for (const char* name : {"obstacle_sphere.json", "moving_paddle.json", "bunny_drop.json", "bunny_drop_64.json"}) {
         const std::string p = std::string(FLIPSIM_SOURCE_DIR) + "/scenes/" + name;

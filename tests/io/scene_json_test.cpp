@@ -101,6 +101,28 @@ TEST(SceneJson, OutOfRangeValueNamesTheRange) {
     EXPECT_NE(e4.find("expected one of \"euler\", \"rk2\", \"rk3\", \"rk4\""), std::string::npos) << e4;
 }
 
+TEST(SceneJson, ViscosityKeysAreCheckedAndRoundTrip) {
+    for (const char* where : {R"({"liquids": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "viscosity": -1}]})",
+                              R"({"sources": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "viscosity": -0.5}]})"}) {
+        const std::string e = error_of(where);
+        EXPECT_NE(e.find("/viscosity: expected a number in [0, 10000000], got -"), std::string::npos) << e;
+    }
+    const std::string e = error_of(R"({"liquids": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "viscosity": "honey"}]})");
+    EXPECT_NE(e.find("/liquids/0/viscosity: expected a number"), std::string::npos) << e;
+    const std::string e2 = error_of(R"({"solver": {"viscosity": {"tolerance": 0}}})");
+    EXPECT_NE(e2.find("/solver/viscosity/tolerance"), std::string::npos) << e2;
+    const Scene s = io::parse_scene(R"({"liquids": [{"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "viscosity": 3.5}],
+      "domain": {"sides": {"x_min": {"type": "inflow", "velocity": [1, 0, 0], "viscosity": 2}}},
+      "solver": {"viscosity": {"tolerance": 1e-5, "max_iterations": 300}}})", "v.json");
+    EXPECT_EQ(s.liquids[0].viscosity, 3.5);
+    EXPECT_EQ(s.sides.inflow[0][0].viscosity, 2.0);
+    EXPECT_EQ(s.solver.viscosity_tolerance, 1e-5);
+    EXPECT_EQ(s.solver.viscosity_max_iterations, 300);
+    const Scene back = io::parse_scene(io::scene_to_json(s), "back.json");
+    EXPECT_EQ(io::scene_to_json(back), io::scene_to_json(s));
+    EXPECT_EQ(back.liquids[0].viscosity, 3.5);
+}
+
 TEST(SceneJson, MissingFileIsAnInputError) {
     try {
         io::load_scene_file("/nonexistent/scene.json");

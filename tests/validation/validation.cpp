@@ -215,14 +215,17 @@ Report sloshing() {
 
 Report rotating_sphere() {
     Report r("rotating_sphere", "A rotating ball of liquid without gravity: angular momentum");
+    // The last: APIC with a viscosity of 10 Pa·s, which a rigid rotation (no strain) must not feel
+    // (Batty & Bridson's rotating-liquid test).
     const std::vector<std::pair<std::string, TransferKind>> kinds = {
-        {"APIC", TransferKind::Apic}, {"FLIP 0.95", TransferKind::Flip}, {"PIC", TransferKind::Pic}};
-    r.columns = {"t", "L_apic", "L_flip", "L_pic"};
+        {"APIC", TransferKind::Apic}, {"FLIP 0.95", TransferKind::Flip}, {"PIC", TransferKind::Pic}, {"APIC, μ = 10 Pa·s", TransferKind::Apic}};
+    r.columns = {"t", "L_apic", "L_flip", "L_pic", "L_apic_viscous"};
     std::vector<std::vector<double>> Ls(kinds.size());
     std::vector<double> ts;
     for (size_t q = 0; q < kinds.size(); ++q) {
         Scene s = io::load_scene_file(scene_path("rotating_sphere.json"));
         s.solver.transfer = kinds[q].second;
+        if (q == 3) s.liquids[0].viscosity = 10.0;
         Simulation sim(s);
         const Vec3d c = s.liquids[0].rotation_center();
         // With APIC, the part of L the affine velocities carry too (sim/diagnostics.h).
@@ -237,7 +240,11 @@ Report rotating_sphere() {
         }
         const double lo = *std::min_element(Ls[q].begin(), Ls[q].end());
         const double hi = *std::max_element(Ls[q].begin(), Ls[q].end());
-        if (kinds[q].second == TransferKind::Apic) {
+        if (q == 3) {
+            // A rigid rotation has no strain, so viscosity must not spin it down (PIC loses 15 %
+            // here); it does cost about 1 % over the inviscid run (docs/method.md).
+            r.check("APIC, μ = 10 Pa·s: min L(t)/L(0) over 0.5 s", lo, "1 (rigid rotation has no strain)", "≥ 0.98", lo >= 0.98);
+        } else if (kinds[q].second == TransferKind::Apic) {
             // The issue asks ≥ 0.98; held here to 1 % either way.
             r.check("APIC: min L(t)/L(0) over 0.5 s", lo, "1", "≥ 0.99", lo >= 0.99);
             r.check("APIC: max L(t)/L(0) over 0.5 s", hi, "1", "≤ 1.01", hi <= 1.01);
@@ -245,7 +252,7 @@ Report rotating_sphere() {
             r.report(kinds[q].first + ": min L(t)/L(0) over 0.5 s", lo, "1");
         }
     }
-    for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], Ls[0][i], Ls[1][i], Ls[2][i]});
+    for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], Ls[0][i], Ls[1][i], Ls[2][i], Ls[3][i]});
     return r;
 }
 
@@ -498,15 +505,214 @@ Report color_diffusion() {
     return r;
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Viscosity (stages/viscosity.h).
+
+/// Least-squares slope of y(t).
+double slope(const std::vector<double>& t, const std::vector<double>& y) {
+    const double n = double(t.size());
+    double st = 0, sy = 0, stt = 0, sty = 0;
+    for (size_t i = 0; i < t.size(); ++i) {
+        st += t[i]; sy += y[i]; stt += t[i] * t[i]; sty += t[i] * y[i];
+    }
+    return (n * sty - st * sy) / (n * stt - st * st);
+}
+
+/// The sloshing case's first mode damped by viscosity: the amplitude falls as exp(−2νk²t)
+/// (Lamb §348: only the surface dissipates a potential flow over free-slip walls, at any depth).
+/// The solver's own damping is measured by the same run without viscosity and taken off.
+Report viscous_sloshing() {
+    Report r("viscous_sloshing", "A standing wave damped by viscosity: decay rate against 2νk²");
+    // The surface lies inside a cell (24.3 cells deep), not on a face.
+    const double L = 1.0, h = 0.507, a = 0.02, gacc = 9.81, k = kPi / L, rho = 1000;
+    const double omega = std::sqrt(gacc * k * std::tanh(k * h)), T = 2 * kPi / omega;
+    const double duration = 3.2 * T;
+    // Held with the particle level set as the surface (surface_tolerance 0), whose own damping
+    // is small; the tracked surface's (the default) is reported: it damps this wave by itself
+    // about 20 times as fast.
+    struct Run { double nu, tolerance; };
+    const std::vector<Run> runs = {{0.0, 0.0}, {1e-3, 0.0}, {1e-2, 0.0}, {0.0, 0.5}, {1e-2, 0.5}};
+    r.columns = {"t", "x_cm_nu0", "x_cm_nu1e-3", "x_cm_nu1e-2", "x_cm_nu0_tracked", "x_cm_nu1e-2_tracked"};
+    std::vector<std::vector<double>> xs(runs.size());
+    std::vector<double> ts, rates;
+    for (size_t q = 0; q < runs.size(); ++q) {
+        const Run& run = runs[q];
+        // Started flat, moving in the first mode alone: the potential flow φ = B cos(kx) cosh(ky)
+        // (y from the floor) whose surface rises by a at the walls a quarter period later.
+        const std::string text = R"({"name": "sloshing", "domain": {"min": [0, 0, 0], "max": [1, 0.75, 0.0625], "resolution": [64, 48, 4]},
+          "solver": {"transfer": "apic", "level_set": {"surface_tolerance": )" + num(run.tolerance, "%g") + R"(}},
+          "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [1, )" + num(h, "%.17g") + R"(, 0.0625], "viscosity": )" +
+                                 num(run.nu * rho, "%.17g") + R"(}],
+          "output": {"fps": 60}})";
+        Simulation sim(io::parse_scene(text, "viscous_sloshing.json"));
+        {
+            const double B = a * omega / (k * std::sinh(k * h));
+            Particles& p = sim.particles();
+            for (size_t i = 0; i < p.size(); ++i) {
+                const double x = p.x[i], y = p.y[i];
+                const double c = std::cos(k * x), sn = std::sin(k * x), ch = std::cosh(k * y), sh = std::sinh(k * y);
+                p.vx[i] = float(-B * k * sn * ch);
+                p.vy[i] = float(B * k * c * sh);
+                if (p.affine_enabled()) {
+                    p.affine[0][i] = float(-B * k * k * c * ch);
+                    p.affine[1][i] = float(-B * k * k * sn * sh);
+                    p.affine[3][i] = float(-B * k * k * sn * sh);
+                    p.affine[4][i] = float(B * k * k * c * ch);
+                }
+            }
+        }
+        ts.clear();
+        auto sample = [&] {
+            const Particles& p = sim.particles();
+            double sx = 0;
+            for (size_t i = 0; i < p.size(); ++i) sx += p.x[i];
+            ts.push_back(sim.time());
+            xs[q].push_back(sx / double(p.size()));
+        };
+        sample();
+        while (sim.time() < duration) {
+            sim.advance_frame();
+            sample();
+        }
+        const Sloshing m = measure_sloshing(ts, xs[q]);
+        const double rate = -std::log(m.decay) / m.period;  // amplitude decay rate, 1/s
+        rates.push_back(rate);
+        const std::string label = "ν = " + num(run.nu, "%g") + " m²/s" + (run.tolerance > 0 ? ", tracked surface" : "");
+        r.report(label + ": amplitude decay rate", rate, run.nu == 0 ? "the solver's own" : num(2 * run.nu * k * k) + " + the solver's", "1/s");
+        r.report(label + ": period", m.period, num(T) + " s (inviscid)", "s");
+        if (run.nu == 0) continue;
+        const double own = run.tolerance > 0 ? rates[3] : rates[0];
+        const double viscous = rate - own, expected = 2 * run.nu * k * k;
+        if (run.nu >= 1e-2 && run.tolerance == 0)
+            r.check(label + ": viscous part (rate − inviscid rate)", viscous, num(expected) + " 1/s (2νk²)", "within 15 %",
+                    std::abs(viscous / expected - 1) <= 0.15, "1/s");
+        else
+            r.report(label + ": viscous part (rate − inviscid rate)", viscous, num(expected) + " 1/s (2νk²)", "1/s");
+    }
+    for (size_t i = 0; i < ts.size(); ++i) {
+        std::vector<double> row = {ts[i]};
+        for (const auto& x : xs) row.push_back(i < x.size() ? x[i] : NAN);
+        r.row(row);
+    }
+    r.notes.push_back("APIC, 64 × 48 × 4 cells, L = 1 m, h = 0.507 m, k = π/L, started flat in the first mode's potential flow "
+                      "(amplitude 2 cm at the walls); the rate is −ln(amplitude ratio per period) / period. Held with the particle "
+                      "level set as the surface; with the tracked surface (the default) the wave's own damping is far larger and "
+                      "the viscous part is only reported");
+    return r;
+}
+
+/// The Taylor–Green cell u = A sin(πx/L) cos(πy/L), v = −A cos(πx/L) sin(πy/L) fills a closed
+/// free-slip box without gravity: an exact Navier–Stokes solution there, whose velocity decays
+/// as exp(−2νπ²t/L²).
+Report taylor_green() {
+    Report r("taylor_green", "Viscous decay of a Taylor–Green cell in a closed box, against exp(−2νπ²t/L²)");
+    const double L = 1.0, A = 0.05, rho = 1000, duration = 2.0;
+    const std::vector<double> nus = {5e-3, 2e-2, 5e-2};
+    r.columns = {"t", "A_nu5e-3", "A_nu2e-2", "A_nu5e-2"};
+    std::vector<std::vector<double>> amps(nus.size());
+    std::vector<double> ts;
+    for (size_t q = 0; q < nus.size(); ++q) {
+        const std::string text = R"({"name": "taylor_green", "domain": {"min": [0, 0, 0], "max": [1, 1, 0.0625], "resolution": [64, 64, 4]},
+          "gravity": [0, 0, 0], "solver": {"transfer": "apic"},
+          "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [1, 1, 0.0625], "viscosity": )" + num(nus[q] * rho, "%.17g") + R"(}],
+          "output": {"fps": 60}})";
+        Scene s = io::parse_scene(text, "taylor_green.json");
+        Simulation sim(s);
+        Particles& p = sim.particles();
+        for (size_t i = 0; i < p.size(); ++i) {
+            const double x = p.x[i], y = p.y[i];
+            p.vx[i] = float(A * std::sin(kPi * x / L) * std::cos(kPi * y / L));
+            p.vy[i] = float(-A * std::cos(kPi * x / L) * std::sin(kPi * y / L));
+            // APIC: the affine part of the field, so the first transfer carries it exactly.
+            if (p.affine_enabled()) {
+                const double c = kPi / L;
+                p.affine[0][i] = float(A * c * std::cos(c * x) * std::cos(c * y));
+                p.affine[1][i] = float(-A * c * std::sin(c * x) * std::sin(c * y));
+                p.affine[3][i] = float(A * c * std::sin(c * x) * std::sin(c * y));
+                p.affine[4][i] = float(-A * c * std::cos(c * x) * std::cos(c * y));
+            }
+        }
+        // The amplitude from the kinetic energy: KE = ρ A² V / 4 for this field.
+        const double V = L * L * 0.0625;
+        auto amplitude = [&] { return std::sqrt(4 * kinetic_energy(sim.particles(), sim.particle_mass()) / (rho * V)); };
+        ts = {0.0};
+        amps[q] = {amplitude()};
+        std::vector<double> logs = {std::log(amps[q][0])};
+        while (sim.time() < duration - 1e-9) {
+            sim.advance_frame();
+            ts.push_back(sim.time());
+            amps[q].push_back(amplitude());
+            logs.push_back(std::log(amps[q].back()));
+        }
+        const double rate = -slope(ts, logs), expected = 2 * nus[q] * kPi * kPi / (L * L);
+        r.check("ν = " + num(nus[q], "%g") + " m²/s: decay rate of the velocity", rate, num(expected) + " 1/s (2νπ²/L²)",
+                "within 2 %", std::abs(rate / expected - 1) <= 0.02, "1/s");
+    }
+    for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], amps[0][i], amps[1][i], amps[2][i]});
+    r.notes.push_back("APIC, 64 × 64 × 4 cells, L = 1 m, A = 0.05 m/s, 2 s at 60 frames/s (one substep each: backward "
+                      "Euler's rate ln(1 + λΔt)/Δt is 0.8 % under λ at ν = 0.05); the rate is the least-squares slope of −ln A(t), "
+                      "A from the particles' kinetic energy (ρA²V/4)");
+    return r;
+}
+
+/// A 0.1 m cube of liquid (20 cells) released on the floor: how far its top sags in 0.5 s at
+/// three viscosities, against the Stokes estimate of the slump rate ρga/(6μ).
+Report viscous_slump() {
+    Report r("viscous_slump", "A cube slumping on the floor: sag in 0.5 s against the Stokes estimate");
+    const double a = 0.1, rho = 1000, gacc = 9.81, duration = 0.5;
+    const std::vector<double> mus = {1000, 10, 0};
+    r.columns = {"t", "H_mu1000", "H_mu10", "H_mu0"};
+    std::vector<std::vector<double>> hs(mus.size());
+    std::vector<double> ts;
+    for (size_t q = 0; q < mus.size(); ++q) {
+        const std::string text = R"({"name": "slump", "domain": {"min": [0, 0, 0], "max": [0.3, 0.15, 0.3], "resolution": [60, 30, 60]},
+          "solver": {"transfer": "apic"},
+          "liquids": [{"shape": "box", "min": [0.1, 0, 0.1], "max": [0.2, 0.1, 0.2], "viscosity": )" + num(mus[q], "%.17g") + R"(}],
+          "output": {"fps": 40}})";
+        Simulation sim(io::parse_scene(text, "viscous_slump.json"));
+        // The top: the 99th percentile of the heights of the particles over the cube's middle
+        // (a tenth of its width either way), robust to a stray particle.
+        auto top = [&] {
+            const Particles& p = sim.particles();
+            std::vector<float> y;
+            for (size_t i = 0; i < p.size(); ++i)
+                if (std::abs(p.x[i] - 0.15) < 0.01 && std::abs(p.z[i] - 0.15) < 0.01) y.push_back(p.y[i]);
+            if (y.empty()) return 0.0;
+            std::sort(y.begin(), y.end());
+            return double(y[size_t(0.99 * double(y.size() - 1))]);
+        };
+        ts = {0.0};
+        hs[q] = {top()};
+        while (sim.time() < duration - 1e-9) {
+            sim.advance_frame();
+            ts.push_back(sim.time());
+            hs[q].push_back(top());
+        }
+        const double sag = 1 - hs[q].back() / hs[q].front();
+        const std::string label = "μ = " + num(mus[q], "%g") + " Pa·s";
+        const double stokes = mus[q] > 0 ? 1 - std::exp(-rho * gacc * a / (6 * mus[q]) * duration) : 1.0;
+        const std::string estimate = mus[q] > 0 ? num(100 * stokes, "%.3g") + " % (Stokes)" : "flat";
+        if (mus[q] >= 1000) r.check(label + ": sag of the top in 0.5 s", 100 * sag, estimate, "< 15 %", sag < 0.15, "%");
+        else if (mus[q] > 0) r.check(label + ": sag of the top in 0.5 s", 100 * sag, estimate, "> 30 %", sag > 0.30, "%");
+        else r.report(label + ": sag of the top in 0.5 s (it collapses, reaches the walls and sloshes)", 100 * sag, estimate, "%");
+    }
+    for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], hs[0][i], hs[1][i], hs[2][i]});
+    r.notes.push_back("APIC, 60 × 30 × 60 cells (dx = 5 mm); the top is the 99th percentile of the particle heights within 1 cm of "
+                      "the cube's axis; Stokes: the height falls as exp(−ρga t / (6μ)), a = 0.1 m");
+    return r;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
     const std::map<std::string, std::function<Report()>> cases = {
         {"hydrostatic", hydrostatic}, {"sloshing", sloshing}, {"rotating_sphere", rotating_sphere},
         {"poisson", poisson},         {"dam_break_volume", dam_break_volume}, {"column_collapse", column_collapse},
-        {"source_flux", source_flux}, {"color_diffusion", color_diffusion}};
+        {"source_flux", source_flux}, {"color_diffusion", color_diffusion}, {"viscous_sloshing", viscous_sloshing},
+        {"taylor_green", taylor_green}, {"viscous_slump", viscous_slump}};
     const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse",
-                                            "dam_break_volume", "source_flux", "color_diffusion"};
+                                            "dam_break_volume", "source_flux", "color_diffusion", "viscous_sloshing",
+                                            "taylor_green", "viscous_slump"};
     fs::path out = "validation";
     std::vector<std::string> todo;
     for (int i = 1; i < argc; ++i) {
