@@ -139,13 +139,14 @@ int bench_command(const BenchOptions& o) {
                 for (int i = 0; i < o.warmup; ++i) sim.substep(dt);
                 std::vector<double> total, particle_stages;
                 std::vector<std::vector<double>> per(kStageCount);
-                std::vector<double> iters, unknowns;
+                std::vector<double> iters, unknowns, viscous_iters;
                 for (int i = 0; i < o.substeps; ++i) {
                     const SubstepStats st = sim.substep(dt);
                     total.push_back(st.ms.total());
                     particle_stages.push_back(st.ms[Stage::P2G] + st.ms[Stage::G2P] + st.ms[Stage::Advect]);
                     for (int k = 0; k < kStageCount; ++k) per[size_t(k)].push_back(st.ms.ms[size_t(k)]);
                     iters.push_back(st.pressure.iterations);
+                    viscous_iters.push_back(st.viscosity.iterations);
                     unknowns.push_back(double(st.pressure.unknowns));
                 }
                 Row row{res, threads, sim.particles().size(), sim.grid().cell_count(), median(total),
@@ -155,6 +156,8 @@ int bench_command(const BenchOptions& o) {
                 std::printf("\n%d^3, %d threads: %zu particles, %zu cells, %.0f fluid cells, pressure iterations %.0f (median), "
                             "peak RSS %.0f MiB (budget 120 B/particle + 120 B/cell: %.0f MiB)\n",
                             res, threads, row.particles, row.cells, median(unknowns), median(iters), row.rss, budget);
+                if (sim.viscous())
+                    std::printf("  viscosity iterations %.0f (median)\n", median(viscous_iters));
                 // Each stage against its memory floor: the bytes it must move at the triad's rate.
                 std::printf("  memory bandwidth (triad, %d threads): %.1f GB/s\n", threads, gbs);
                 const double bw = gbs > 0 ? gbs : 1e30;  // no floor without a measurement

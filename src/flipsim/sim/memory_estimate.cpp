@@ -20,6 +20,15 @@ double grid_bytes_per_cell(const Scene& s) {
     // levels as the pressure's, colour-split too.
     if (s.solver.volume_correction) per_cell += 50;
     if (s.solver.pressure_warm_start) per_cell += 8;
+    // Viscosity (stages/viscosity.h) on the whole grid: face mass and preconditioner (2 × 12),
+    // stress weights (4 + 12), the four CG vectors (4 × 24), the stresses (24 + 24), the cells'
+    // viscosity and its scratch (8).
+    bool viscous = false;
+    for (const LiquidSource& l : s.liquids) viscous = viscous || l.viscosity > 0;
+    for (const Source& src : s.sources) viscous = viscous || src.viscosity > 0;
+    for (const auto& axis : s.sides.inflow)
+        for (const InflowSide& in : axis) viscous = viscous || (in.on && in.viscosity > 0);
+    if (viscous) per_cell += 24 + 16 + 96 + 48 + 8;
     return per_cell;
 }
 

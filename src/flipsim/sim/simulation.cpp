@@ -437,13 +437,15 @@ SubstepStats Simulation::substep(double dt, double reach) {
         // place: before the projection it would see gravity's uniform push, which it cannot
         // resist (no strain), and the projection after it would turn that into an inviscid
         // collapse of ~g·dt every substep. A second projection then removes the little
-        // divergence the viscous step made (its pressure is a correction, so no warm start).
+        // divergence the viscous step made (its pressure is a correction, so no warm start), down
+        // to the divergence the first one left.
         clock.lap(Stage::Pressure);
         st.viscosity = apply_viscous_step(dt);
         clock.lap(Stage::Viscosity);
         apply_solid_boundary(weights, vel_, nullptr, solid_vel);
         ProjectParams again = project_params(dt);
         again.warm_start = false;
+        again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
         const ProjectStats p2 = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel);
         if (!p2.converged) pressure_failed(p2);
         st.pressure.iterations += p2.iterations;

@@ -53,9 +53,11 @@ ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_
             s.pressure[u] = q * prm.dt;
         }, 8192);
     const bool mg = prm.solver == PressureSolverKind::Mgpcg && multigrid_applicable(s.system);
-    const SolveResult r = mg ? solve_mgpcg(s.system, s.rhs, s.pressure, prm.tolerance,
+    const double bmax = max_abs(s.rhs);
+    const double tol = prm.residual_floor > 0 && bmax > 0 ? std::max(prm.tolerance, prm.residual_floor / bmax) : prm.tolerance;
+    const SolveResult r = mg ? solve_mgpcg(s.system, s.rhs, s.pressure, tol,
                                            prm.max_iterations, s.pcg, s.multigrid, guess)
-                             : solve_mic0_pcg(s.system, s.rhs, s.pressure, prm.tolerance,
+                             : solve_mic0_pcg(s.system, s.rhs, s.pressure, tol,
                                               prm.max_iterations, s.pcg, guess);
     subtract_pressure_gradient(s.system, s.pressure, weights, vel);
     if (prm.warm_start && prm.dt > 0) {
@@ -73,6 +75,7 @@ ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_
     st.residual = r.residual;
     st.converged = r.converged;
     st.unknowns = s.system.size();
+    st.rhs_max = bmax;
     return st;
 }
 }  // namespace

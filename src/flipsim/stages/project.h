@@ -29,6 +29,10 @@ struct ProjectParams {
     /// Start CG from the last projection's pressure (per cell, rescaled to this dt) instead of
     /// zero. Pressure changes little between substeps, so fewer iterations reach the tolerance.
     bool warm_start = true;
+    /// An absolute bound on max|r| (the rhs's units, dx·|∇·u|) that also ends the solve: a
+    /// correcting projection needs only the divergence an earlier one reached, not a relative
+    /// reduction of its own small right-hand side. 0: none.
+    double residual_floor = 0.0;
 };
 
 struct ProjectStats {
@@ -36,6 +40,7 @@ struct ProjectStats {
     double residual = 0.0;
     bool converged = true;
     size_t unknowns = 0;
+    double rhs_max = 0.0;  ///< max|b| of the solve
 };
 
 struct ProjectScratch {

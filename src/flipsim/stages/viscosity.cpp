@@ -19,6 +19,13 @@ Index3 unit(int a) {
 
 size_t stride(Index3 size, int a) { return a == 0 ? 1 : (a == 1 ? size_t(size.x) : size_t(size.x) * size_t(size.y)); }
 
+/// Sizes `a` without clearing it when it already has that size: every entry is written before
+/// it is read, and clearing the dozen arrays each substep cost more than a CG iteration.
+template <class T>
+void ensure(Array3<T>& a, Index3 size) {
+    if (a.size() != size) a.resize(size);
+}
+
 /// The edge array along axis c spans the cells' nodes on the other two axes.
 Index3 edge_size(Index3 n, int c) {
     Index3 s = n;
@@ -35,23 +42,54 @@ void for_all(Index3 size, F&& body) {
     });
 }
 
-/// Σ over the three face arrays of f(a, flat index), in a fixed order (any thread count).
+/// A box of array indices, [lo, hi) per axis.
+struct Range {
+    Index3 lo, hi;
+};
+
+/// body(i, j, k) over the box, by rows in fixed chunks (in parallel).
 template <class F>
-double face_sum(const MacArrays<double>& like, F&& f) {
-    double s = 0;
-    for (int a = 0; a < 3; ++a) s += parallel_sum(like[a].count(), [&](size_t i) { return f(a, i); });
-    return s;
+void for_range(const Range& r, F&& body) {
+    const int ny = r.hi.y - r.lo.y, nz = r.hi.z - r.lo.z;
+    if (ny <= 0 || nz <= 0 || r.hi.x <= r.lo.x) return;
+    parallel_rows(ny, nz, [&](int j, int k) {
+        for (int i = r.lo.x; i < r.hi.x; ++i) body(i, r.lo.y + j, r.lo.z + k);
+    });
 }
 
+/// Σ of f(i, j, k) over the box, by rows in fixed chunks combined in order (any thread count).
+template <class F>
+double range_sum(const Range& r, F&& f) {
+    const int ny = r.hi.y - r.lo.y, nz = r.hi.z - r.lo.z;
+    if (ny <= 0 || nz <= 0 || r.hi.x <= r.lo.x) return 0.0;
+    return parallel_reduce_chunks(
+        size_t(ny) * size_t(nz), 8, 0.0,
+        [&](size_t b, size_t e) {
+            double s = 0;
+            for (size_t row = b; row < e; ++row) {
+                const int j = r.lo.y + int(row % size_t(ny)), k = r.lo.z + int(row / size_t(ny));
+                for (int i = r.lo.x; i < r.hi.x; ++i) s += f(i, j, k);
+            }
+            return s;
+        },
+        [](double x, double y) { return x + y; });
+}
+
+/// The boxes the solve works in: everything with liquid lies inside; outside it all weights
+/// and masses are zero, so the solve never reads there (what the arrays hold there is stale).
+struct Boxes {
+    Range cells, edges[3], faces[3];
+};
+
 /// Stresses W·D(x) at the cell centres and the interior edges.
-void stresses(const MacArrays<double>& x, const GridSpec& g, ViscosityScratch& sc) {
+void stresses(const MacArrays<double>& x, const GridSpec& g, const Boxes& box, ViscosityScratch& sc) {
     const Index3 n = g.n;
     const double inv_dx = 1.0 / g.dx;
     for (int a = 0; a < 3; ++a) {
         const Array3<double>& xa = x[a];
         const size_t sa = stride(xa.size(), a);
         Array3<double>& s = sc.cell_s[a];
-        for_all(n, [&](int i, int j, int k) {
+        for_range(box.cells, [&](int i, int j, int k) {
             const float w = sc.cell_w(i, j, k);
             const size_t f = xa.flat(i, j, k);
             s(i, j, k) = w == 0.0f ? 0.0 : double(w) * (xa[f + sa] - xa[f]) * inv_dx;
@@ -64,7 +102,7 @@ void stresses(const MacArrays<double>& x, const GridSpec& g, ViscosityScratch& s
         const size_t sab = stride(xa.size(), b), sba = stride(xb.size(), a);
         const Array3<float>& w = sc.edge_w[c];
         Array3<double>& s = sc.edge_s[c];
-        for_all(w.size(), [&](int i, int j, int k) {
+        for_range(box.edges[c], [&](int i, int j, int k) {
             const float we = w(i, j, k);
             if (we == 0.0f) {  // boundary edges hold 0 (their indices may lie off the face arrays)
                 s(i, j, k) = 0.0;
@@ -77,8 +115,8 @@ void stresses(const MacArrays<double>& x, const GridSpec& g, ViscosityScratch& s
 }
 
 /// y = mass_factor·m·x + Δt GᵀWG x on the solved faces (0 elsewhere), from the stresses of x.
-void gather(const MacArrays<double>& x, double mass_factor, const GridSpec& g, double dt, ViscosityScratch& sc,
-            MacArrays<double>& y) {
+void gather(const MacArrays<double>& x, double mass_factor, const GridSpec& g, double dt, const Boxes& box,
+            ViscosityScratch& sc, MacArrays<double>& y) {
     const double k_s = dt / g.dx;
     for (int a = 0; a < 3; ++a) {
         const Array3<float>& m = sc.mass[a];
@@ -92,7 +130,7 @@ void gather(const MacArrays<double>& x, double mass_factor, const GridSpec& g, d
                 others[t] = b;
                 oc[t++] = 3 - a - b;
             }
-        for_all(xa.size(), [&](int i, int j, int k) {
+        for_range(box.faces[a], [&](int i, int j, int k) {
             const size_t f = xa.flat(i, j, k);
             const float mf = m[f];
             if (mf == 0.0f) {
@@ -159,18 +197,73 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
     const Index3 n = g.n;
     const float dx = float(g.dx);
     auto solid_at = [&](int i, int j, int k) { return solid_phi && (*solid_phi)(i, j, k) < 0.0f; };
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = g.face_size(a);
+        ensure(sc.mass[a], fs);
+        ensure(sc.inv_diag[a], fs);
+        for (MacArrays<double>* v : {&sc.x, &sc.r, &sc.p, &sc.q}) ensure((*v)[a], fs);
+        ensure(sc.cell_s[a], n);
+        ensure(sc.edge_s[a], edge_size(n, a));
+        ensure(sc.edge_w[a], edge_size(n, a));
+    }
+    ensure(sc.cell_w, n);
+    // The box of the cells with liquid in reach (φ < dx: any sample around them may hold some),
+    // grown by one cell: the solve works there only.
+    struct Extent {
+        int lo[3], hi[3];
+    };
+    const Extent ext = parallel_reduce_chunks(
+        size_t(n.y) * size_t(n.z), 8, Extent{{n.x, n.y, n.z}, {-1, -1, -1}},
+        [&](size_t b, size_t e) {
+            Extent x{{n.x, n.y, n.z}, {-1, -1, -1}};
+            for (size_t row = b; row < e; ++row) {
+                const int j = int(row % size_t(n.y)), k = int(row / size_t(n.y));
+                const float* ph = &phi(0, j, k);
+                for (int i = 0; i < n.x; ++i)
+                    if (ph[i] < dx) {
+                        const int c[3] = {i, j, k};
+                        for (int d = 0; d < 3; ++d) {
+                            x.lo[d] = std::min(x.lo[d], c[d]);
+                            x.hi[d] = std::max(x.hi[d], c[d]);
+                        }
+                    }
+            }
+            return x;
+        },
+        [](Extent x, const Extent& y) {
+            for (int d = 0; d < 3; ++d) {
+                x.lo[d] = std::min(x.lo[d], y.lo[d]);
+                x.hi[d] = std::max(x.hi[d], y.hi[d]);
+            }
+            return x;
+        });
+    if (ext.hi[0] < 0) return st;  // no liquid
+    Index3 lo, hi;  // cells, inclusive
+    for (int d = 0; d < 3; ++d) {
+        lo[d] = std::max(0, ext.lo[d] - 1);
+        hi[d] = std::min(n[d] - 1, ext.hi[d] + 1);
+    }
+    Boxes box;
+    box.cells = {lo, Index3{hi.x + 1, hi.y + 1, hi.z + 1}};
+    for (int c = 0; c < 3; ++c) {
+        box.edges[c] = box.cells;
+        for (int d = 0; d < 3; ++d)
+            if (d != c) box.edges[c].hi[d] = std::min(n[d] + 1, hi[d] + 2);
+        // Faces: those whose cells on both sides are in the box (or one, at the domain's sides).
+        box.faces[c] = box.cells;
+        box.faces[c].lo[c] = lo[c] + (lo[c] > 0);
+        box.faces[c].hi[c] = hi[c] + 1 + (hi[c] == n[c] - 1);
+    }
     // The stress weights: the liquid's fraction of each sample's control volume (from the mean
     // of the level set over the cells around it) times its viscosity; none inside obstacles and
     // none on the domain's sides (free slip).
-    sc.cell_w.resize(n);
-    for_all(n, [&](int i, int j, int k) {
+    for_range(box.cells, [&](int i, int j, int k) {
         sc.cell_w(i, j, k) = solid_at(i, j, k) ? 0.0f : 2.0f * mu(i, j, k) * liquid_fraction(phi(i, j, k), dx);
     });
     for (int c = 0; c < 3; ++c) {
         const int a = (c + 1) % 3, b = (c + 2) % 3;
         const Index3 ea = unit(a), eb = unit(b);
-        sc.edge_w[c].resize(edge_size(n, c));
-        for_all(sc.edge_w[c].size(), [&](int i, int j, int k) {
+        for_range(box.edges[c], [&](int i, int j, int k) {
             const Index3 e{i, j, k};
             float w = 0.0f;
             if (e[a] > 0 && e[a] < n[a] && e[b] > 0 && e[b] < n[b]) {
@@ -191,24 +284,16 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
     // The faces solved for: open and holding liquid; their mass and the Jacobi preconditioner.
     const double rho = prm.density, ks = prm.dt / (g.dx * g.dx);
     for (int a = 0; a < 3; ++a) {
-        const Index3 fs = g.face_size(a);
-        sc.mass[a].resize(fs);
-        sc.inv_diag[a].resize(fs);
-        for (MacArrays<double>* v : {&sc.x, &sc.r, &sc.p, &sc.q}) (*v)[a].resize(fs, 0.0);
-        sc.cell_s[a].resize(n);
-        sc.edge_s[a].resize(edge_size(n, a));
-    }
-    for (int a = 0; a < 3; ++a) {
         const int na = n[a];
-        for_all(g.face_size(a), [&](int i, int j, int k) {
+        for_range(box.faces[a], [&](int i, int j, int k) {
             const Index3 f{i, j, k};
             const float w = weights[a](i, j, k);
             float ph = 0.0f, cells = 0.0f, diag_s = 0.0f;
             if (f[a] > 0) {
-                Index3 lo = f;
-                lo[a] -= 1;
-                ph += phi(lo.x, lo.y, lo.z);
-                diag_s += sc.cell_w(lo.x, lo.y, lo.z);
+                Index3 below = f;
+                below[a] -= 1;
+                ph += phi(below.x, below.y, below.z);
+                diag_s += sc.cell_w(below.x, below.y, below.z);
                 cells += 1;
             }
             if (f[a] < na) {
@@ -233,66 +318,83 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
             sc.inv_diag[a](i, j, k) = m > 0.0f ? float(1.0 / (double(m) + ks * double(diag_s))) : 0.0f;
         });
     }
-    st.unknowns = size_t(face_sum(sc.x, [&](int a, size_t f) { return sc.mass[a][f] > 0.0f ? 1.0 : 0.0; }));
+    // Σ over the solved faces' boxes of f(a, flat index).
+    auto face_sum = [&](auto&& f) {
+        double total = 0;
+        for (int a = 0; a < 3; ++a) {
+            const Array3<float>& m = sc.mass[a];
+            total += range_sum(box.faces[a], [&](int i, int j, int k) { return f(a, m.flat(i, j, k)); });
+        }
+        return total;
+    };
+    auto for_faces = [&](auto&& f) {
+        for (int a = 0; a < 3; ++a) {
+            const Array3<float>& m = sc.mass[a];
+            for_range(box.faces[a], [&](int i, int j, int k) { f(a, m.flat(i, j, k)); });
+        }
+    };
+    st.unknowns = size_t(face_sum([&](int a, size_t f) { return sc.mass[a][f] > 0.0f ? 1.0 : 0.0; }));
     if (st.unknowns == 0) return st;
     // b = −Δt GᵀWG u* on the solved faces (r holds it), x = δ = 0: u = u* + δ.
-    for (int a = 0; a < 3; ++a) {
-        const float* u = vel[a].data();
-        double* p = sc.p[a].data();
-        parallel_for_each(vel[a].count(), [&](size_t f) { p[f] = u[f]; }, 16384);
-    }
-    stresses(sc.p, g, sc);
-    gather(sc.p, 0.0, g, prm.dt, sc, sc.r);
-    for (int a = 0; a < 3; ++a) {
-        double* r = sc.r[a].data();
-        double* x = sc.x[a].data();
-        parallel_for_each(sc.r[a].count(), [&](size_t f) {
-            r[f] = -r[f];
-            x[f] = 0.0;
-        }, 16384);
-    }
+    for_faces([&](int a, size_t f) { sc.p[a][f] = vel[a][f]; });
+    stresses(sc.p, g, box, sc);
+    gather(sc.p, 0.0, g, prm.dt, box, sc, sc.r);
+    for_faces([&](int a, size_t f) {
+        sc.r[a][f] = -sc.r[a][f];
+        sc.x[a][f] = 0.0;
+    });
     auto max_abs = [&](const MacArrays<double>& v) {
         double m = 0;
-        for (int a = 0; a < 3; ++a)
-            m = std::max(m, parallel_max(v[a].count(), [&](size_t f) { return std::abs(v[a][f]); }));
+        for (int a = 0; a < 3; ++a) {
+            const Range& r = box.faces[a];
+            const int ny = r.hi.y - r.lo.y, nz = r.hi.z - r.lo.z;
+            m = std::max(m, parallel_reduce_chunks(
+                                size_t(ny) * size_t(nz), 8, 0.0,
+                                [&](size_t b, size_t e) {
+                                    double mx = 0;
+                                    for (size_t row = b; row < e; ++row) {
+                                        const int j = r.lo.y + int(row % size_t(ny)), k = r.lo.z + int(row / size_t(ny));
+                                        for (int i = r.lo.x; i < r.hi.x; ++i) mx = std::max(mx, std::abs(v[a](i, j, k)));
+                                    }
+                                    return mx;
+                                },
+                                [](double x, double y) { return std::max(x, y); }));
+        }
         return m;
     };
-    const double bnorm = max_abs(sc.r);
-    if (bnorm == 0.0) return st;
+    // The stopping scale: max|b|, or where viscosity is weak beside inertia, ρ·max|u*|, so the
+    // velocities come out to the tolerance of the fastest one (a relative reduction of a tiny b
+    // is precision nobody sees: water took 4 iterations instead of 1-2).
+    const double bmax = max_abs(sc.r);
+    if (bmax == 0.0) return st;
+    const double bnorm = std::max(bmax, prm.density * max_abs(sc.p));
     // p = z = M⁻¹ r
-    for (int a = 0; a < 3; ++a)
-        parallel_for_each(sc.r[a].count(), [&](size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f]; }, 16384);
-    double sigma = face_sum(sc.r, [&](int a, size_t f) { return sc.p[a][f] * sc.r[a][f]; });
-    st.residual = 1.0;
+    for_faces([&](int a, size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f]; });
+    double sigma = face_sum([&](int a, size_t f) { return sc.p[a][f] * sc.r[a][f]; });
+    st.residual = bmax / bnorm;
+    if (st.residual <= prm.tolerance) return st;  // u* already solves it to the tolerance
     st.converged = false;
     for (int it = 1; it <= prm.max_iterations; ++it) {
-        stresses(sc.p, g, sc);
-        gather(sc.p, 1.0, g, prm.dt, sc, sc.q);
-        const double pq = face_sum(sc.p, [&](int a, size_t f) { return sc.p[a][f] * sc.q[a][f]; });
+        stresses(sc.p, g, box, sc);
+        gather(sc.p, 1.0, g, prm.dt, box, sc, sc.q);
+        const double pq = face_sum([&](int a, size_t f) { return sc.p[a][f] * sc.q[a][f]; });
         const double alpha = sigma / pq;
-        for (int a = 0; a < 3; ++a)
-            parallel_for_each(sc.x[a].count(), [&](size_t f) {
-                sc.x[a][f] += alpha * sc.p[a][f];
-                sc.r[a][f] -= alpha * sc.q[a][f];
-            }, 16384);
+        for_faces([&](int a, size_t f) {
+            sc.x[a][f] += alpha * sc.p[a][f];
+            sc.r[a][f] -= alpha * sc.q[a][f];
+        });
         st.iterations = it;
         st.residual = max_abs(sc.r) / bnorm;
         if (st.residual <= prm.tolerance) {
             st.converged = true;
             break;
         }
-        const double sigma_new = face_sum(sc.r, [&](int a, size_t f) { return double(sc.inv_diag[a][f]) * sc.r[a][f] * sc.r[a][f]; });
+        const double sigma_new = face_sum([&](int a, size_t f) { return double(sc.inv_diag[a][f]) * sc.r[a][f] * sc.r[a][f]; });
         const double beta = sigma_new / sigma;
-        for (int a = 0; a < 3; ++a)
-            parallel_for_each(sc.p[a].count(), [&](size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f] + beta * sc.p[a][f]; },
-                              16384);
+        for_faces([&](int a, size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f] + beta * sc.p[a][f]; });
         sigma = sigma_new;
     }
-    for (int a = 0; a < 3; ++a) {
-        float* u = vel[a].data();
-        const double* x = sc.x[a].data();
-        parallel_for_each(vel[a].count(), [&](size_t f) { u[f] = float(double(u[f]) + x[f]); }, 16384);
-    }
+    for_faces([&](int a, size_t f) { vel[a][f] = float(double(vel[a][f]) + sc.x[a][f]); });
     return st;
 }
 

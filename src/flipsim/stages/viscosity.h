@@ -26,7 +26,7 @@ namespace flipsim {
 struct ViscosityParams {
     double dt = 0;
     double density = 1000;    ///< kg/m³
-    double tolerance = 1e-6;  ///< on max|r| / max|b|
+    double tolerance = 1e-6;  ///< on max|r| / max(max|b|, ρ max|u*|)
     int max_iterations = 1000;
 };
 
