@@ -199,7 +199,8 @@ TEST(Cli, NegativeOrNonFiniteViscosityExitsWith2) {
 }
 
 TEST(Cli, ShippedObstacleScenesValidate) {
-    for (const char* name : {"obstacle_sphere.json", "moving_paddle.json", "bunny_drop.json", "bunny_drop_64.json"}) {
+    for (const char* name : {"obstacle_sphere.json", "moving_paddle.json", "bunny_drop.json", "bunny_drop_64.json", "honey_drop.json",
+                             "honey_coil.json"}) {
         const std::string p = std::string(FLIPSIM_SOURCE_DIR) + "/scenes/" + name;
         if (std::string(name).find("bunny") != std::string::npos &&
             !fs::exists(std::string(FLIPSIM_SOURCE_DIR) + "/scenes/meshes/bunny.obj")) {
