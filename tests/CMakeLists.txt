@@ -12,6 +12,7 @@ add_executable(flipsim_tests
   stages/apic_test.cpp
   stages/surface_test.cpp
   stages/viscosity_test.cpp
+  stages/surface_tension_test.cpp
   pressure/project_test.cpp
   sim/simulation_test.cpp
   sim/solids_test.cpp

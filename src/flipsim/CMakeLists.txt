@@ -20,6 +20,7 @@ add_library(flipsim
   stages/sources.cpp
   stages/color_diffusion.cpp
   stages/viscosity.cpp
+  stages/surface_tension.cpp
   stages/boundary.cpp
   stages/extrapolate.cpp
   stages/project.cpp

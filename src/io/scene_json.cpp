@@ -468,6 +468,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             pr.finish();
         }
         v.color_diffusion = so.number("color_diffusion", 0, 0, 10);
+        v.surface_tension = so.number("surface_tension", 0, 0, 100);
         {
             Obj vs = so.child("viscosity");
             v.viscosity_tolerance = vs.number("tolerance", 1e-6, 0, 0.1, true);
@@ -850,6 +851,7 @@ std::string scene_to_json(const Scene& s) {
                              {"theta_min", v.theta_min}}}};
     so["cut_cells"] = v.cut_cells;
     if (v.color_diffusion > 0) so["color_diffusion"] = v.color_diffusion;
+    if (v.surface_tension > 0) so["surface_tension"] = v.surface_tension;
     // Written only when set, so checkpoints of runs from before the key still resume.
     if (const SolverSettings d; v.viscosity_tolerance != d.viscosity_tolerance || v.viscosity_max_iterations != d.viscosity_max_iterations)
         so["viscosity"] = {{"tolerance", v.viscosity_tolerance}, {"max_iterations", v.viscosity_max_iterations}};

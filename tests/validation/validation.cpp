@@ -702,6 +702,80 @@ Report viscous_slump() {
                       "the cube's axis; Stokes: the height falls as exp(−ρga t / (6μ)), a = 0.1 m");
     return r;
 }
+
+// ---------------------------------------------------------------------------------------------
+// Surface tension (stages/surface_tension.h).
+
+/// A drop at rest without gravity: the pressure inside is the Laplace pressure 2σ/R, and what
+/// moves are only the parasitic currents of the discrete curvature.
+Report laplace_pressure() {
+    Report r("laplace_pressure", "A drop at rest: the Laplace pressure 2σ/R, and the parasitic currents");
+    const double R = 0.01, sigma = 0.0728, rho = 1000, duration = 0.2;
+    r.columns = {"t", "p_8", "p_16", "u_8", "u_16", "u_8_pic", "u_16_pic"};
+    const double expected = 2 * sigma / R, ucap = std::sqrt(sigma / (rho * R));
+    struct Run { int cells; const char* transfer; };
+    const std::vector<Run> runs = {{8, "flip"}, {16, "flip"}, {8, "pic"}, {16, "pic"}};
+    std::vector<std::vector<double>> ps(runs.size()), us(runs.size());
+    std::vector<double> ts;
+    for (size_t q = 0; q < runs.size(); ++q) {
+        const int cells = runs[q].cells;
+        const bool pic = std::string(runs[q].transfer) == "pic";
+        const double dx = R / cells;
+        const int n = 2 * cells + 16;
+        const double L = n * dx, c = L / 2 + 0.37 * dx;  // the centre off the lattice
+        char text[768];
+        std::snprintf(text, sizeof text, R"({"name": "laplace", "domain": {"min": [0, 0, 0], "max": [%.17g, %.17g, %.17g], "resolution": %d},
+          "gravity": [0, 0, 0], "solver": {"surface_tension": %.17g, "transfer": "%s"},
+          "liquids": [{"shape": "sphere", "center": [%.17g, %.17g, %.17g], "radius": %.17g}],
+          "output": {"fps": 100}})", L, L, L, n, sigma, runs[q].transfer, c, c, c, R);
+        Simulation sim(io::parse_scene(text, "laplace.json"));
+        ts = {0.0};
+        ps[q] = {0.0};
+        us[q] = {0.0};
+        double umax = 0;
+        std::vector<double> late;
+        while (sim.time() < duration - 1e-9) {
+            const FrameStats f = sim.advance_frame();
+            const Array3<float> p = pressure_field(sim.projection(), sim.grid(), sim.project_params(sim.last_dt()));
+            // The mean over the cells more than two cells inside the tracked surface.
+            double sum = 0;
+            size_t count = 0;
+            const Array3<float>& phi = sim.surface_phi();
+            for (size_t i = 0; i < p.count(); ++i)
+                if (phi[i] < -2 * dx) {
+                    sum += p[i];
+                    ++count;
+                }
+            const double mean = count ? sum / double(count) : 0.0;
+            ts.push_back(sim.time());
+            ps[q].push_back(mean);
+            us[q].push_back(f.max_speed);
+            umax = std::max(umax, f.max_speed);
+            if (sim.time() > duration / 2) late.push_back(mean);
+        }
+        double mean = 0;
+        for (double v : late) mean += v / double(late.size());
+        const std::string label = "R = " + std::to_string(cells) + " cells" + (pic ? ", PIC" : "");
+        if (!pic) {
+            r.check(label + ": mean pressure inside (second half)", mean, num(expected) + " Pa (2σ/R)", "within 5 %",
+                    std::abs(mean / expected - 1) <= 0.05, "Pa");
+            r.check(label + ": largest particle speed (parasitic)", umax, "0", "≤ 0.2 √(σ/ρR) = " + num(0.2 * ucap, "%.3g") + " m/s",
+                    umax <= 0.2 * ucap, "m/s");
+        } else {
+            r.report(label + ": mean pressure inside (second half)", mean, num(expected) + " Pa (2σ/R)", "Pa");
+            r.report(label + ": largest particle speed (parasitic)", umax, "0", "m/s");
+        }
+        r.report(label + ": that speed over √(σ/ρR)", umax / ucap, "0");
+        r.report(label + ": capillary number μ u / σ of that speed, for water (μ = 1e-3 Pa·s)", 1e-3 * umax / sigma, "0");
+    }
+    for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], ps[0][i], ps[1][i], us[0][i], us[1][i], us[2][i], us[3][i]});
+    r.notes.push_back("R = 1 cm, σ = 0.0728 N/m, ρ = 1000 kg/m³, no gravity, 0.2 s, FLIP 0.95 (held) and PIC (reported); the "
+                      "capillary velocity scale √(σ/ρR) = " + num(ucap, "%.3g") + " m/s. The bound on the parasitic speed: a drop "
+                      "wobbling in its l = 2 mode with amplitude δ moves at δ ω₂ = δ √8 √(σ/ρR) / R, so 0.2 √(σ/ρR) is a wobble "
+                      "of 7 % of R, under a cell at either resolution");
+    return r;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -709,10 +783,10 @@ int main(int argc, char** argv) {
         {"hydrostatic", hydrostatic}, {"sloshing", sloshing}, {"rotating_sphere", rotating_sphere},
         {"poisson", poisson},         {"dam_break_volume", dam_break_volume}, {"column_collapse", column_collapse},
         {"source_flux", source_flux}, {"color_diffusion", color_diffusion}, {"viscous_sloshing", viscous_sloshing},
-        {"taylor_green", taylor_green}, {"viscous_slump", viscous_slump}};
+        {"taylor_green", taylor_green}, {"viscous_slump", viscous_slump}, {"laplace_pressure", laplace_pressure}};
     const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse",
                                             "dam_break_volume", "source_flux", "color_diffusion", "viscous_sloshing",
-                                            "taylor_green", "viscous_slump"};
+                                            "taylor_green", "viscous_slump", "laplace_pressure"};
     fs::path out = "validation";
     std::vector<std::string> todo;
     for (int i = 1; i < argc; ++i) {

@@ -57,7 +57,14 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
         A.nbr_minus[a].resize(m);
         A.theta[a][0].resize(m);
         A.theta[a][1].resize(m);
+        for (int side = 0; side < 2; ++side) {
+            if (opt.curvature) A.jump[a][side].resize(m);
+            else A.jump[a][side].clear();
+        }
     }
+    if (opt.curvature) A.jump_rhs.resize(m);
+    else A.jump_rhs.clear();
+    const bool tension = opt.curvature != nullptr;
     std::vector<uint8_t>& touches_air = A.build_touches_air;
     touches_air.resize(m);
 
@@ -98,10 +105,11 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
             }
             double phi_i = ph[c];
             if (phi_i < 0.0) phi_i = std::min(phi_i, -phi_snap);
-            double d = 0.0;
+            double d = 0.0, jr = 0.0;
             // Face (a, side) with weight w to the neighbour cell nc (outside the domain: air).
             auto face = [&](int a, int side, double w, bool outside, size_t nc) {
                 theta[a][side][u] = 0.0f;
+                if (tension) A.jump[a][side][u] = 0.0f;
                 if (w <= 0.0) return;
                 // An open face on the domain side leads to air outside (p = 0 beyond the side).
                 const uint8_t lb = outside ? uint8_t(kAir) : lab[nc];
@@ -125,6 +133,15 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                     theta[a][side][u] = thf;
                     d += w / double(thf);
                     air = true;
+                    // The Laplace pressure where the surface crosses the face (not beyond the
+                    // domain's open sides, where the air is the outside's).
+                    if (tension && !outside) {
+                        const Array3<float>& kap = *opt.curvature;
+                        const double kg = (1.0 - double(thf)) * double(kap[c]) + double(thf) * double(kap[nc]);
+                        const float q = float(opt.jump_per_curvature * kg);
+                        A.jump[a][side][u] = q;
+                        jr += w * double(q) / double(thf);
+                    }
                 }
             };
             face(0, 0, wx[i], i == 0, c - 1);
@@ -142,6 +159,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
             }
             touches_air[u] = air ? 1 : 0;
             A.diag[u] = d;
+            if (tension) A.jump_rhs[u] = jr;
         }
     });
 
@@ -290,6 +308,8 @@ void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays
             }
         });
     }
+    // The surface's pressure q_Γ moves to the right-hand side: w (q_i − q_Γ) / θ across each air face.
+    if (!A.jump_rhs.empty()) parallel_for_each(m, [&](size_t u) { b[u] += A.jump_rhs[u]; }, 8192);
     make_compatible(A, b);
 }
 
@@ -345,6 +365,7 @@ void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> 
             return A.build_row_start[r + 1] > A.build_row_start[r];
         };
         const int32_t* uoc = A.unknown_of_cell.data();
+        const bool tension = !A.jump_rhs.empty();
         parallel_rows(fs.y, fs.z, [&](int j, int k) {
             // A face row beside no FLUID cell row has no face to update.
             if (counted && !row_has_fluid(j, k) && !(a == 1 && row_has_fluid(j - 1, k)) &&
@@ -381,11 +402,13 @@ void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> 
                 } else if (ul >= 0) {  // air (ghost pressure) or solid above
                     const double th = A.theta[a][1][size_t(ul)];
                     if (th <= 0.0) continue;
-                    grad = -p[size_t(ul)] / th;
+                    const double qg = tension ? double(A.jump[a][1][size_t(ul)]) : 0.0;
+                    grad = (qg - p[size_t(ul)]) / th;
                 } else {
                     const double th = A.theta[a][0][size_t(uh)];
                     if (th <= 0.0) continue;
-                    grad = p[size_t(uh)] / th;
+                    const double qg = tension ? double(A.jump[a][0][size_t(uh)]) : 0.0;
+                    grad = (p[size_t(uh)] - qg) / th;
                 }
                 u(i, j, k) -= float(grad);
             }

@@ -33,6 +33,11 @@ struct PoissonOptions {
     /// out θ_min/θ times too large, and its sideways faces, whose true θ is far larger, push the
     /// liquid sideways with up to the full weight of gravity.
     double dx = 0.0;
+    /// Surface tension (stages/surface_tension.h): the curvature at cell centres and σ·dt/(ρ·dx),
+    /// the jump in q per unit of curvature. With them, the free surface's pressure across each
+    /// FLUID/AIR face is q_Γ = jump_per_curvature · ((1 − θ) κ_i + θ κ_j) instead of 0.
+    const Array3<float>* curvature = nullptr;
+    double jump_per_curvature = 0.0;
 };
 
 struct PoissonSystem {
@@ -45,6 +50,10 @@ struct PoissonSystem {
     std::vector<float> plus[3];
     std::vector<int32_t> nbr_plus[3], nbr_minus[3];  ///< neighbour unknowns, -1 if none
     std::vector<float> theta[3][2];         ///< θ at the -/+ face along each axis; 0 if not AIR
+    /// With surface tension only (else empty): q_Γ at the -/+ face (0 if not AIR), and each
+    /// row's Σ w q_Γ / θ, which the right-hand side gains.
+    std::vector<float> jump[3][2];
+    std::vector<double> jump_rhs;
     std::vector<int32_t> neumann_region;    ///< per unknown: its region's pinned unknown, or -1
     bool neumann_free = true;               ///< no unknown has a region (every region touches air)
     size_t size() const { return cell_of_unknown.size(); }

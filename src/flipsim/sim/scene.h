@@ -64,6 +64,7 @@ struct SolverSettings {
     double theta_min = 0.01;
     bool cut_cells = true;  ///< false: staircase solids (a cell is solid if its centre is)
     double color_diffusion = 0;  ///< m²/s: how fast colours mix (stages/color_diffusion.h)
+    double surface_tension = 0;  ///< σ, N/m (stages/surface_tension.h); water against air 0.0728
     // viscosity (stages/viscosity.h): the implicit solve's stopping rule
     double viscosity_tolerance = 1e-6;
     int viscosity_max_iterations = 2000;

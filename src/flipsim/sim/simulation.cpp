@@ -16,6 +16,7 @@
 #include "flipsim/stages/level_set.h"
 #include "flipsim/stages/p2g.h"
 #include "flipsim/stages/surface.h"
+#include "flipsim/stages/surface_tension.h"
 
 namespace flipsim {
 
@@ -103,6 +104,9 @@ double Simulation::cfl_dt(double umax) const {
     // A source's liquid must not leave its shape within one substep, or the next substep's
     // seeding leaves a gap behind it.
     if (!sources_.empty()) dt = std::min(dt, source_dt_limit(place_sources(sources_, time_, dt, grid_)));
+    // Capillary waves: Brackbill, Kothe & Zemach's limit, with a safety factor.
+    if (scene_.solver.surface_tension > 0)
+        dt = std::min(dt, kCapillarySafety * capillary_dt(scene_.solver.density, grid_.dx, scene_.solver.surface_tension));
     return dt;
 }
 
@@ -350,6 +354,10 @@ ProjectParams Simulation::project_params(double dt) const {
     pp.poisson.theta_min = scene_.solver.theta_min;
     pp.dt = dt;
     pp.density = scene_.solver.density;
+    if (scene_.solver.surface_tension > 0) {
+        pp.poisson.curvature = &curvature_;
+        pp.poisson.jump_per_curvature = scene_.solver.surface_tension * dt / (scene_.solver.density * grid_.dx);
+    }
     return pp;
 }
 
@@ -430,6 +438,8 @@ SubstepStats Simulation::substep(double dt, double reach) {
                       ps.residual, ps.iterations, s.pressure_tolerance);
         fail("pressure", what);
     };
+    // Surface tension: the curvature of the surface the pressure reads, for its jump σκ.
+    if (s.surface_tension > 0) surface_curvature(surface_, grid_, curvature_, curvature_tmp_);
     st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel);
     if (!st.pressure.converged) pressure_failed(st.pressure);
     if (viscous_) {
@@ -445,6 +455,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         apply_solid_boundary(weights, vel_, nullptr, solid_vel);
         ProjectParams again = project_params(dt);
         again.warm_start = false;
+        again.poisson.curvature = nullptr;  // the surface's pressure acted in the first
         again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
         const ProjectStats p2 = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel);
         if (!p2.converged) pressure_failed(p2);
@@ -546,6 +557,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         parallel_for_each(particles_.size(), [&](size_t i) { age[i] += step; }, 1 << 16);
     }
     time_ += dt;
+    last_dt_ = dt;
     return st;
 }
 

@@ -135,6 +135,9 @@ class Simulation {
     const SolidStep& solids() const { return solids_; }
     const ProjectScratch& projection() const { return project_; }
     ProjectParams project_params(double dt) const;
+    /// The last substep's dt (0 before the first): project_params(last_dt()) scales the last
+    /// projection's pressure (pressure_field).
+    double last_dt() const { return last_dt_; }
     /// Whether any liquid, source or inflow has a viscosity (the substep then solves for it).
     bool viscous() const { return viscous_; }
     /// Each cell's viscosity (Pa·s) at the last viscous solve.
@@ -200,6 +203,7 @@ class Simulation {
     std::vector<double> viscosity_of_;
     bool viscous_ = false, uniform_viscosity_ = true;
     Array3<float> mu_, mu_tmp_;
+    Array3<float> curvature_, curvature_tmp_;  ///< surface tension's κ (stages/surface_tension.h)
     ViscosityScratch viscosity_;
     DensityScratch density_;
     DensityControlScratch density_control_;
@@ -209,6 +213,7 @@ class Simulation {
     void number_new_particles(size_t first);
     bool measured_ = false;  ///< bins_, labels_, fraction_ are of the current particles
     double time_ = 0;
+    double last_dt_ = 0;
     int frame_ = 0;
 };
 
