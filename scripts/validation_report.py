@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume", "source_flux",
-         "color_diffusion", "viscous_sloshing", "taylor_green", "viscous_slump"]
+         "color_diffusion", "viscous_sloshing", "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation"]
 
 # What each case is, for the report (the numbers come from the run).
 ABOUT = {
@@ -86,6 +86,17 @@ ABOUT = {
                      "μ = 1000 Pa·s (a stiff paste: under 15 %), 10 Pa·s (honey: over 30 %) and water (μ = 0, "
                      "reported: it collapses and sloshes). The Stokes estimate of the slump, a height falling as "
                      "exp(−ρ g a t / (6 μ)), is quoted beside each.",
+    "laplace_pressure": "Surface tension (`solver.surface_tension`, stages/surface_tension.h): a drop of radius "
+                        "R = 1 cm at rest without gravity, σ = 0.0728 N/m, resolved by 8 and 16 cells across its radius, "
+                        "0.2 s. The mean pressure over the cells more than two cells inside is held to the Laplace "
+                        "pressure 2σ/R, and the largest particle speed (the parasitic currents of the discrete curvature) "
+                        "to 0.2 √(σ/ρR): a wobble of the drop's l = 2 mode at that speed would be 7 % of R, under a cell. "
+                        "FLIP 0.95 is held; PIC, which damps them, is reported.",
+    "rayleigh_oscillation": "A drop of R = 1 cm started as an ellipsoid stretched by 8 % along y (its l = 2 mode), no "
+                            "gravity, σ = 0.0728 N/m: the period of its elongation ⟨y²⟩ − (⟨x²⟩ + ⟨z²⟩)/2 against "
+                            "Rayleigh's 2π √(ρR³ / (8σ)), at 8 and 12 cells across the radius. The error is not yet "
+                            "within 5 % at these sizes (the curvature's smoothing weakens the mode's restoring force, "
+                            "docs/method.md); what is held is that it falls at least as fast as first order.",
 }
 
 MM_FRONT = {1: [(0.43, 1.11), (0.62, 1.22), (0.80, 1.44), (0.97, 1.67), (1.14, 1.89), (1.29, 2.11), (1.45, 2.33),
@@ -202,6 +213,30 @@ def plot(case, data, path):
         ax.set_xlabel("t (s)")
         ax.set_ylabel("height of the top (m)")
         ax.legend()
+    elif case == "laplace_pressure":
+        fig.clf()
+        axs = fig.subplots(1, 2)
+        expected = 2 * 0.0728 / 0.01
+        axs[0].plot(data["t"][1:], data["p_8"][1:], label="R = 8 cells")
+        axs[0].plot(data["t"][1:], data["p_16"][1:], label="R = 16 cells")
+        axs[0].axhline(expected, color="k", ls="--", lw=0.8, label="2σ/R")
+        axs[0].set_ylabel("mean pressure inside (Pa)")
+        for k, label in (("u_8", "8 cells"), ("u_16", "16 cells"), ("u_8_pic", "8 cells, PIC"), ("u_16_pic", "16 cells, PIC")):
+            axs[1].plot(data["t"], data[k], label=label)
+        axs[1].set_ylabel("largest particle speed (m/s)")
+        for a in axs:
+            a.set_xlabel("t (s)")
+            a.legend(fontsize=8)
+    elif case == "rayleigh_oscillation":
+        import math
+        T = 2 * math.pi * math.sqrt(1000 * 0.01 ** 3 / (8 * 0.0728))
+        ax.plot(data["t"], [1e6 * v for v in data["elongation_8"]], label="R = 8 cells")
+        ax.plot(data["t"], [1e6 * v for v in data["elongation_12"]], label="R = 12 cells")
+        a0 = 1e6 * data["elongation_8"][0]
+        ax.plot(data["t"], [a0 * math.cos(2 * math.pi * t / T) for t in data["t"]], "k:", lw=0.9, label="Rayleigh's period")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("elongation (mm²)")
+        ax.legend(fontsize=8)
     elif case == "color_diffusion":
         ax.plot(data["x"], data["c_exact"], "k-", lw=1, label="½ erfc((x - ½) / 2√(Dt)), t = 1 s")
         ax.plot(data["x"], data["c_24"], "o", ms=3, mfc="none", label="24³")

@@ -1,5 +1,7 @@
 #include "io/scene_json.h"
 
+#include "flipsim/stages/surface_tension.h"
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -218,8 +220,9 @@ void apply_override(json& root, const Override& o, const std::string& file) {
 /// Reads a shape object's geometry keys (not "velocity"/"motion"): box, sphere, cylinder, plane
 /// or mesh. Mesh files are read relative to `base_dir` and turned into an SDF at spacing dx.
 Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<std::string>& warnings) {
-    static const std::vector<std::string> kinds = {"box", "sphere", "cylinder", "plane", "mesh"};
-    if (!o.has("shape")) o.fail(o.at("shape"), "missing required key 'shape' (\"box\", \"sphere\", \"cylinder\", \"plane\" or \"mesh\")");
+    static const std::vector<std::string> kinds = {"box", "sphere", "ellipsoid", "cylinder", "plane", "mesh"};
+    if (!o.has("shape"))
+        o.fail(o.at("shape"), "missing required key 'shape' (\"box\", \"sphere\", \"ellipsoid\", \"cylinder\", \"plane\" or \"mesh\")");
     const std::string kind = o.choice("shape", "box", kinds);
     auto positive = [&](const char* key) {
         if (!o.has(key)) o.fail(o.at(key), std::string("missing required key '") + key + "' (a number > 0)");
@@ -236,6 +239,13 @@ Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<st
     } else if (kind == "sphere") {
         const Vec3d c = o.required_vec3("center");
         sh = Shape::sphere(c, positive("radius"));
+    } else if (kind == "ellipsoid") {
+        const Vec3d c = o.required_vec3("center");
+        const Vec3d r = o.required_vec3("radii");
+        for (int a = 0; a < 3; ++a)
+            if (!(r[a] > 0 && r[a] <= 1e6)) o.fail(o.at("radii") + "/" + std::to_string(a), "expected a number in (0, 1e6], got " + fmt_num(r[a]));
+        sh = Shape::ellipsoid(c, r);
+        sh.set_rotation(o.vec3("rotate", {0, 0, 0}, -36000, 36000));
     } else if (kind == "cylinder") {
         const Vec3d c = o.required_vec3("center");
         const double r = positive("radius"), h = positive("height");
@@ -708,6 +718,17 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                                             " substeps per frame at " + fmt_num(s.output.fps) +
                                             " fps, more than max_substeps = " + std::to_string(s.solver.max_substeps));
     }
+    if (s.solver.surface_tension > 0) {
+        // The capillary limit (stages/surface_tension.h) must fit a frame in max_substeps.
+        const double limit = kCapillarySafety * capillary_dt(s.solver.density, s.grid().dx, s.solver.surface_tension);
+        const double per_frame = std::ceil((1.0 / s.output.fps) / limit - 1e-9);
+        if (per_frame > s.solver.max_substeps)
+            top.fail("/solver/surface_tension", "surface tension " + fmt_num(s.solver.surface_tension) + " N/m at dx " +
+                                                    fmt_num(s.grid().dx) + " m limits the substep to " + fmt_num(limit) + " s, so a frame at " +
+                                                    fmt_num(s.output.fps) + " fps needs " + fmt_num(per_frame) +
+                                                    " substeps, more than max_substeps = " + std::to_string(s.solver.max_substeps) +
+                                                    "; raise solver.max_substeps or output.fps");
+    }
     top.finish();
     return s;
 }
@@ -780,6 +801,8 @@ ojson shape_json(const Shape& sh) {
         return {{"shape", "box"}, {"min", vec(sh.min)}, {"max", vec(sh.max)}, {"rotate", vec(sh.rotate_degrees)}};
     case ShapeKind::Sphere:
         return {{"shape", "sphere"}, {"center", vec(sh.center)}, {"radius", sh.radius}};
+    case ShapeKind::Ellipsoid:
+        return {{"shape", "ellipsoid"}, {"center", vec(sh.center)}, {"radii", vec(sh.radii)}, {"rotate", vec(sh.rotate_degrees)}};
     case ShapeKind::Cylinder:
         return {{"shape", "cylinder"}, {"center", vec(sh.center)}, {"radius", sh.radius}, {"height", sh.height},
                 {"axis", std::string(1, char('x' + sh.axis))}, {"rotate", vec(sh.rotate_degrees)}};

@@ -83,6 +83,22 @@ RenderMesh sphere_mesh(const Shape& s) {
     return m;
 }
 
+/// The unit sphere's mesh stretched by the radii and turned; normals by the inverse transpose.
+RenderMesh ellipsoid_mesh(const Shape& s) {
+    Shape unit = Shape::sphere(Vec3d(), 1.0);
+    RenderMesh m = sphere_mesh(unit);
+    for (size_t i = 0; i < m.pos.size(); ++i) {
+        const Vec3d u(m.pos[i][0], m.pos[i][1], m.pos[i][2]);
+        const Vec3d local(u.x * s.radii.x, u.y * s.radii.y, u.z * s.radii.z);
+        const Vec3d nl(u.x / s.radii.x, u.y / s.radii.y, u.z / s.radii.z);
+        const Vec3d w = s.center + (s.rotated ? s.rotation * local : local);
+        const Vec3d nw = s.rotated ? s.rotation * nl : nl;
+        m.pos[i] = to_v(w);
+        m.nrm[i] = to_v(nw / length(nw));
+    }
+    return m;
+}
+
 RenderMesh cylinder_mesh(const Shape& s) {
     RenderMesh m;
     Vec3d ax{0, 0, 0}, e1{0, 0, 0}, e2;
@@ -625,6 +641,7 @@ PreviewRenderer::PreviewRenderer(const Scene& scene) : impl_(std::make_unique<Im
         switch (o.shape.kind) {
         case ShapeKind::Box: I.obstacles.push_back(box_mesh(o.shape)); break;
         case ShapeKind::Sphere: I.obstacles.push_back(sphere_mesh(o.shape)); break;
+        case ShapeKind::Ellipsoid: I.obstacles.push_back(ellipsoid_mesh(o.shape)); break;
         case ShapeKind::Cylinder: I.obstacles.push_back(cylinder_mesh(o.shape)); break;
         case ShapeKind::Plane: I.obstacles.push_back(plane_mesh(o.shape, I.lo, I.hi)); break;
         case ShapeKind::Mesh: I.obstacles.push_back(file_mesh(o.shape)); break;

@@ -198,6 +198,16 @@ TEST(Cli, NegativeOrNonFiniteViscosityExitsWith2) {
                      "", "viscosity");
 }
 
+TEST(Cli, NegativeSurfaceTensionExitsWith2) {
+    const std::string d = test::temp_dir("cli_sigma");
+    expect_bad_input(d, R"({"solver": {"surface_tension": -0.07}})", "/solver/surface_tension", "expected a number in [0, 100], got -0.07");
+    expect_bad_input(d, R"({"liquids": [{"shape": "ellipsoid", "center": [0.5, 0.5, 0.5], "radii": [0.2, 0, 0.1]}]})",
+                     "/liquids/0/radii/1", "expected a number in (0, 1e6], got 0");
+    // A capillary limit a frame cannot fit in max_substeps is refused before the run.
+    expect_bad_input(d, R"({"domain": {"max": [0.01, 0.01, 0.01], "resolution": 64}, "solver": {"surface_tension": 0.0728}})",
+                     "/solver/surface_tension", "raise solver.max_substeps or output.fps");
+}
+
 TEST(Cli, ShippedObstacleScenesValidate) {
     for (const char* name : {"obstacle_sphere.json", "moving_paddle.json", "bunny_drop.json", "bunny_drop_64.json", "honey_drop.json",
                              "honey_coil.json"}) {

@@ -39,6 +39,7 @@ TEST(Checkpoint, RestoredStateContinuesBitForBit) {
           "obstacles": [{"shape": "sphere", "center": [0.7, 0.2, 0.5], "radius": 0.15}])"},
         {"moving paddle", R"(, "obstacles": [{"shape": "box", "min": [0.55, 0, 0.3], "max": [0.62, 0.5, 0.7],
           "motion": {"type": "constant", "velocity": [-0.4, 0, 0]}}])"},
+        {"surface tension", R"(, "solver": {"surface_tension": 0.5})"},
         {"two viscosities meeting", R"(, "solver": {"transfer": "apic"},
           "sources": [{"shape": "sphere", "center": [0.75, 0.6, 0.5], "radius": 0.1, "velocity": [0, -1, 0], "viscosity": 5, "end": 0.1}])"},
     };

@@ -21,6 +21,14 @@ double Shape::sdf(const Vec3d& p_world) const {
         const Vec3d qp(std::max(q.x, 0.0), std::max(q.y, 0.0), std::max(q.z, 0.0));
         return length(qp) + std::min(std::max(q.x, std::max(q.y, q.z)), 0.0);
     }
+    if (kind == ShapeKind::Ellipsoid) {
+        const Vec3d d = p - center;
+        const Vec3d q0(d.x / radii.x, d.y / radii.y, d.z / radii.z);
+        const Vec3d q1(q0.x / radii.x, q0.y / radii.y, q0.z / radii.z);
+        const double k0 = length(q0), k1 = length(q1);
+        if (k1 == 0.0) return -std::min(radii.x, std::min(radii.y, radii.z));
+        return k0 * (k0 - 1.0) / k1;
+    }
     // Capped cylinder: a 2D box in (radial distance, axial distance).
     const Vec3d d = p - center;
     const double along = d[axis];
@@ -57,6 +65,8 @@ void Shape::bounds(Vec3d& lo, Vec3d& hi) const {
     Vec3d h;
     if (kind == ShapeKind::Box) {
         h = (max - min) * 0.5;
+    } else if (kind == ShapeKind::Ellipsoid) {
+        h = radii;  // its box, rotated below (a bound)
     } else {
         h = Vec3d(radius, radius, radius);
         h[axis] = 0.5 * height;

@@ -14,7 +14,7 @@
 
 namespace flipsim {
 
-enum class ShapeKind { Box, Sphere, Cylinder, Plane, Mesh };
+enum class ShapeKind { Box, Sphere, Cylinder, Plane, Mesh, Ellipsoid };
 
 /// Where a mesh shape came from, kept so the resolved scene can be written back.
 struct MeshPlacement {
@@ -29,6 +29,7 @@ struct Shape {
     Vec3d min, max;              ///< box corners (before rotation)
     Vec3d center;                ///< sphere / cylinder centre
     double radius = 0;           ///< sphere / cylinder radius
+    Vec3d radii;                 ///< ellipsoid semi-axes (before rotation)
     double height = 0;           ///< cylinder length along its axis
     int axis = 1;                ///< cylinder axis before rotation: 0 x, 1 y, 2 z
     Vec3d point, normal;         ///< plane through `point`; solid on the -normal side
@@ -40,6 +41,7 @@ struct Shape {
 
     static Shape box(Vec3d lo, Vec3d hi) { Shape s; s.kind = ShapeKind::Box; s.min = lo; s.max = hi; s.center = (lo + hi) * 0.5; return s; }
     static Shape sphere(Vec3d c, double r) { Shape s; s.kind = ShapeKind::Sphere; s.center = c; s.radius = r; return s; }
+    static Shape ellipsoid(Vec3d c, Vec3d r) { Shape s; s.kind = ShapeKind::Ellipsoid; s.center = c; s.radii = r; return s; }
     static Shape cylinder(Vec3d c, double r, double h, int axis) {
         Shape s; s.kind = ShapeKind::Cylinder; s.center = c; s.radius = r; s.height = h; s.axis = axis; return s;
     }
@@ -54,7 +56,7 @@ struct Shape {
     static Shape from_mesh(std::shared_ptr<const SdfGrid> sdf, MeshPlacement where) {
         Shape s; s.kind = ShapeKind::Mesh; s.mesh = std::move(sdf); s.placement = std::move(where); return s;
     }
-    /// Rotates a box or cylinder about its centre (Euler degrees, transform.h).
+    /// Rotates a box, cylinder or ellipsoid about its centre (Euler degrees, transform.h).
     void set_rotation(const Vec3d& degrees) {
         rotate_degrees = degrees;
         rotation = rotation_xyz_degrees(degrees);
@@ -62,7 +64,8 @@ struct Shape {
     }
 
     /// Signed distance to the surface, < 0 inside. Exact for sphere, plane, box and cylinder;
-    /// trilinear in the mesh's SDF grid for meshes.
+    /// for an ellipsoid k₀(k₀ − 1)/k₁ (k₀ = |d/r|, k₁ = |d/r²|), exact on the surface and within
+    /// the axis ratio of the distance near it; trilinear in the mesh's SDF grid for meshes.
     double sdf(const Vec3d& p) const;
     bool contains(const Vec3d& p) const;
     /// Axis-aligned world bounds (infinite for a plane).
