@@ -20,78 +20,127 @@ void surface_curvature(const Array3<float>& phi_in, const GridSpec& g, Array3<fl
     const double dx = g.dx, band = 3.0 * dx, kmax = 2.0 / dx;
     if (kappa.size() != n) kappa.resize(n);
     if (tmp.size() != n) tmp.resize(n);
+    kappa.fill(0.0f);
+    // The work is confined to the box of the cells near the surface (grown by what the smoothing
+    // and the stencils reach), a small part of the grid in most scenes.
+    const float reach = float(band + (smoothing + 2) * dx);
+    struct Extent {
+        int lo[3], hi[3];
+    };
+    const Extent ext = parallel_reduce_chunks(
+        size_t(n.y) * size_t(n.z), 8, Extent{{n.x, n.y, n.z}, {-1, -1, -1}},
+        [&](size_t b, size_t e) {
+            Extent x{{n.x, n.y, n.z}, {-1, -1, -1}};
+            for (size_t row = b; row < e; ++row) {
+                const int j = int(row % size_t(n.y)), k = int(row / size_t(n.y));
+                const float* ph = &phi_in(0, j, k);
+                for (int i = 0; i < n.x; ++i)
+                    if (std::abs(ph[i]) < reach) {
+                        const int c[3] = {i, j, k};
+                        for (int d = 0; d < 3; ++d) {
+                            x.lo[d] = std::min(x.lo[d], c[d]);
+                            x.hi[d] = std::max(x.hi[d], c[d]);
+                        }
+                    }
+            }
+            return x;
+        },
+        [](Extent x, const Extent& y) {
+            for (int d = 0; d < 3; ++d) {
+                x.lo[d] = std::min(x.lo[d], y.lo[d]);
+                x.hi[d] = std::max(x.hi[d], y.hi[d]);
+            }
+            return x;
+        });
+    if (ext.hi[0] < 0) return;  // no surface
+    const int m = smoothing + 2;
+    Index3 lo, hi;  // [lo, hi)
+    for (int d = 0; d < 3; ++d) {
+        lo[d] = std::max(0, ext.lo[d] - m);
+        hi[d] = std::min(n[d], ext.hi[d] + m + 1);
+    }
+    auto in_box = [&](auto&& body) {
+        parallel_rows(hi.y - lo.y, hi.z - lo.z, [&](int j, int k) {
+            for (int i = lo.x; i < hi.x; ++i) body(i, lo.y + j, lo.z + k);
+        });
+    };
     // The level set smoothed first: [1 2 1]/4 along each axis (mirrored at the sides), in
-    // `smoothing` passes. A pass moves a sphere's zero level out by dx²/(2R) (1.5 % of κ at 8
-    // cells for two) and damps a ripple three cells long, whose curvature rivals a drop's, 4³
-    // times: the particle-held surface has such ripples.
-    Array3<float> smooth = phi_in;
+    // `smoothing` passes, ping-ponging between tmp and kappa. A pass moves a sphere's zero level
+    // out by dx²/(2R) and damps a ripple three cells long, whose curvature rivals a drop's, 4³
+    // times: the particle-held surface has such ripples. Beyond the box φ is read as it is.
+    Array3<float>* src = &tmp;
+    Array3<float>* dst = &kappa;
+    in_box([&](int i, int j, int k) { tmp(i, j, k) = phi_in(i, j, k); });
     for (int pass = 0; pass < smoothing; ++pass)
         for (int a = 0; a < 3; ++a) {
-            kappa = smooth;  // scratch: the pass reads the old values
-            parallel_rows(n.y, n.z, [&](int j, int k) {
-                for (int i = 0; i < n.x; ++i) {
-                    Index3 lo{i, j, k}, hi{i, j, k};
-                    lo[a] = std::max(0, lo[a] - 1);
-                    hi[a] = std::min(n[a] - 1, hi[a] + 1);
-                    smooth(i, j, k) = 0.25f * (kappa(lo.x, lo.y, lo.z) + 2.0f * kappa(i, j, k) + kappa(hi.x, hi.y, hi.z));
-                }
+            const Array3<float>& from = *src;
+            Array3<float>& to = *dst;
+            in_box([&](int i, int j, int k) {
+                Index3 l{i, j, k}, h{i, j, k};
+                l[a] = std::max(lo[a], l[a] - 1);
+                h[a] = std::min(hi[a] - 1, h[a] + 1);
+                to(i, j, k) = 0.25f * (from(l.x, l.y, l.z) + 2.0f * from(i, j, k) + from(h.x, h.y, h.z));
             });
+            std::swap(src, dst);
         }
-    const Array3<float>& phi = smooth;
-    // φ with the sides mirrored: index -1 reads 0, n reads n - 1.
+    const Array3<float>& phi = *src;
+    Array3<float>& raw = *dst;  // the unsmoothed curvature, then smoothed into kappa
+    // φ with the box's sides mirrored (the domain's, where the box reaches them).
     auto at = [&](int i, int j, int k) {
-        i = i < 0 ? 0 : (i >= n.x ? n.x - 1 : i);
-        j = j < 0 ? 0 : (j >= n.y ? n.y - 1 : j);
-        k = k < 0 ? 0 : (k >= n.z ? n.z - 1 : k);
+        i = i < lo.x ? lo.x : (i >= hi.x ? hi.x - 1 : i);
+        j = j < lo.y ? lo.y : (j >= hi.y ? hi.y - 1 : j);
+        k = k < lo.z ? lo.z : (k >= hi.z ? hi.z - 1 : k);
         return double(phi(i, j, k));
     };
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        for (int i = 0; i < n.x; ++i) {
-            const double p = at(i, j, k);
-            if (!(std::abs(p) < band)) {
-                tmp(i, j, k) = 0.0f;
-                continue;
-            }
-            const double h = 1.0 / (2.0 * dx), h2 = 1.0 / (dx * dx), h4 = 1.0 / (4.0 * dx * dx);
-            const double px = (at(i + 1, j, k) - at(i - 1, j, k)) * h;
-            const double py = (at(i, j + 1, k) - at(i, j - 1, k)) * h;
-            const double pz = (at(i, j, k + 1) - at(i, j, k - 1)) * h;
-            const double pxx = (at(i + 1, j, k) - 2 * p + at(i - 1, j, k)) * h2;
-            const double pyy = (at(i, j + 1, k) - 2 * p + at(i, j - 1, k)) * h2;
-            const double pzz = (at(i, j, k + 1) - 2 * p + at(i, j, k - 1)) * h2;
-            const double pxy = (at(i + 1, j + 1, k) - at(i + 1, j - 1, k) - at(i - 1, j + 1, k) + at(i - 1, j - 1, k)) * h4;
-            const double pxz = (at(i + 1, j, k + 1) - at(i + 1, j, k - 1) - at(i - 1, j, k + 1) + at(i - 1, j, k - 1)) * h4;
-            const double pyz = (at(i, j + 1, k + 1) - at(i, j + 1, k - 1) - at(i, j - 1, k + 1) + at(i, j - 1, k - 1)) * h4;
-            const double g2 = px * px + py * py + pz * pz;
-            double kap = 0.0;
-            if (g2 > 1e-12) {
-                // ∇·(∇φ/|∇φ|) = (|∇φ|² tr H − ∇φᵀ H ∇φ) / |∇φ|³
-                const double num = px * px * (pyy + pzz) + py * py * (pxx + pzz) + pz * pz * (pxx + pyy) -
-                                   2.0 * (px * py * pxy + px * pz * pxz + py * pz * pyz);
-                kap = num / (g2 * std::sqrt(g2));
-            }
-            tmp(i, j, k) = float(std::clamp(kap, -kmax, kmax));
+    in_box([&](int i, int j, int k) {
+        const double p = at(i, j, k);
+        if (!(std::abs(p) < band)) {
+            raw(i, j, k) = 0.0f;
+            return;
         }
-    });
-    // One smoothing pass over the band: each cell with its six neighbours in the band.
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        for (int i = 0; i < n.x; ++i) {
-            if (!(std::abs(double(phi(i, j, k))) < band)) {
-                kappa(i, j, k) = 0.0f;
-                continue;
-            }
-            double s = 2.0 * tmp(i, j, k), w = 2.0;
-            for (int a = 0; a < 3; ++a)
-                for (int d = -1; d <= 1; d += 2) {
-                    Index3 q{i, j, k};
-                    q[a] += d;
-                    if (q[a] < 0 || q[a] >= n[a] || !(std::abs(double(phi(q.x, q.y, q.z))) < band)) continue;
-                    s += tmp(q.x, q.y, q.z);
-                    w += 1.0;
-                }
-            kappa(i, j, k) = float(s / w);
+        const double h = 1.0 / (2.0 * dx), h2 = 1.0 / (dx * dx), h4 = 1.0 / (4.0 * dx * dx);
+        const double px = (at(i + 1, j, k) - at(i - 1, j, k)) * h;
+        const double py = (at(i, j + 1, k) - at(i, j - 1, k)) * h;
+        const double pz = (at(i, j, k + 1) - at(i, j, k - 1)) * h;
+        const double pxx = (at(i + 1, j, k) - 2 * p + at(i - 1, j, k)) * h2;
+        const double pyy = (at(i, j + 1, k) - 2 * p + at(i, j - 1, k)) * h2;
+        const double pzz = (at(i, j, k + 1) - 2 * p + at(i, j, k - 1)) * h2;
+        const double pxy = (at(i + 1, j + 1, k) - at(i + 1, j - 1, k) - at(i - 1, j + 1, k) + at(i - 1, j - 1, k)) * h4;
+        const double pxz = (at(i + 1, j, k + 1) - at(i + 1, j, k - 1) - at(i - 1, j, k + 1) + at(i - 1, j, k - 1)) * h4;
+        const double pyz = (at(i, j + 1, k + 1) - at(i, j + 1, k - 1) - at(i, j - 1, k + 1) + at(i, j - 1, k - 1)) * h4;
+        const double g2 = px * px + py * py + pz * pz;
+        double kap = 0.0;
+        if (g2 > 1e-12) {
+            // ∇·(∇φ/|∇φ|) = (|∇φ|² tr H − ∇φᵀ H ∇φ) / |∇φ|³
+            const double num = px * px * (pyy + pzz) + py * py * (pxx + pzz) + pz * pz * (pxx + pyy) -
+                               2.0 * (px * py * pxy + px * pz * pxz + py * pz * pyz);
+            kap = num / (g2 * std::sqrt(g2));
         }
+        raw(i, j, k) = float(std::clamp(kap, -kmax, kmax));
     });
+    // One smoothing pass of κ over the band: each cell with its six neighbours in the band.
+    // kappa may be `raw` or the smoothed φ: write into the other buffer, then copy if needed.
+    Array3<float>& out = &raw == &kappa ? tmp : kappa;
+    in_box([&](int i, int j, int k) {
+        if (!(std::abs(double(phi_in(i, j, k))) < band)) {
+            out(i, j, k) = 0.0f;
+            return;
+        }
+        double s = 2.0 * raw(i, j, k), w = 2.0;
+        for (int a = 0; a < 3; ++a)
+            for (int d = -1; d <= 1; d += 2) {
+                Index3 q{i, j, k};
+                q[a] += d;
+                if (q[a] < lo[a] || q[a] >= hi[a] || !(std::abs(double(phi_in(q.x, q.y, q.z))) < band)) continue;
+                s += raw(q.x, q.y, q.z);
+                w += 1.0;
+            }
+        out(i, j, k) = float(s / w);
+    });
+    if (&out != &kappa) {
+        kappa.fill(0.0f);
+        in_box([&](int i, int j, int k) { kappa(i, j, k) = out(i, j, k); });
+    }
 }
 
 }  // namespace flipsim
