@@ -210,7 +210,7 @@ TEST(Cli, NegativeSurfaceTensionExitsWith2) {
 
 TEST(Cli, ShippedObstacleScenesValidate) {
     for (const char* name : {"obstacle_sphere.json", "moving_paddle.json", "bunny_drop.json", "bunny_drop_64.json", "honey_drop.json",
-                             "honey_coil.json"}) {
+                             "honey_coil.json", "droplet.json"}) {
         const std::string p = std::string(FLIPSIM_SOURCE_DIR) + "/scenes/" + name;
         if (std::string(name).find("bunny") != std::string::npos &&
             !fs::exists(std::string(FLIPSIM_SOURCE_DIR) + "/scenes/meshes/bunny.obj")) {
