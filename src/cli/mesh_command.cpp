@@ -52,13 +52,16 @@ int mesh_command(const MeshOptions& o) {
             const std::string vdb = (fs::path(o.out_dir) / surface::vdb_frame_name(frame)).string();
             if (scene.output.vdb && !surface::read_vdb_velocity(vdb, scene.grid(), v))
                 v = surface::cell_velocity_from_particles(p, scene.grid());
+            // And its pressure, which nothing but the simulation can give.
+            surface::CellScalar pressure;
+            const bool has_pressure = scene.output.vdb && scene.output.vdb_pressure && surface::read_vdb_pressure(vdb, scene.grid(), pressure);
             // A mesh of the other format would pass for this one's.
             if (scene.output.surface.enabled) {
                 const MeshFormat other = scene.output.surface.format == MeshFormat::Ply ? MeshFormat::Obj : MeshFormat::Ply;
                 std::error_code e2;
                 fs::remove(fs::path(o.out_dir) / surface::surface_frame_name(frame, other), e2);
             }
-            surface::write_surface_frame(o.out_dir, p, scene, frame, scene.output.vdb ? &v : nullptr);
+            surface::write_surface_frame(o.out_dir, p, scene, frame, scene.output.vdb ? &v : nullptr, has_pressure ? &pressure : nullptr);
             return p.size();
         });
     });

@@ -229,8 +229,8 @@ int run_command(const RunOptions& o) {
         // snapshot (on the output thread). vdb_velocity is the grid velocity the VDB holds,
         // taken before the next frame changes it.
         auto frame_job = [&](FrameStats f, Snapshot snap, std::shared_ptr<surface::CellVelocity> vdb_velocity, double ms_velocity,
-                             bool checkpoint) {
-            return [&, f, snap, vdb_velocity, ms_velocity, checkpoint]() mutable {
+                             bool checkpoint, std::shared_ptr<surface::CellScalar> vdb_pressure) {
+            return [&, f, snap, vdb_velocity, ms_velocity, checkpoint, vdb_pressure]() mutable {
                 const Particles& particles = snap->state.particles;
                 const auto t0 = std::chrono::steady_clock::now();
                 if (scene.output.particles) {
@@ -252,7 +252,7 @@ int run_command(const RunOptions& o) {
                     // Frame 0 has no grid velocity yet: its "v" comes from the particles.
                     if (scene.output.vdb && !vdb_velocity)
                         vdb_velocity = std::make_shared<surface::CellVelocity>(surface::cell_velocity_from_particles(particles, grid));
-                    mesh = surface::write_surface_frame(out, particles, scene, f.frame, vdb_velocity.get());
+                    mesh = surface::write_surface_frame(out, particles, scene, f.frame, vdb_velocity.get(), vdb_pressure.get());
                     if (scene.output.vtk && scene.output.surface.enabled)
                         io::write_file_atomic((fs::path(out) / "vtk/surface.pvd").string(), io::encode_pvd("surface", f.frame, scene.output.fps));
                     f.ms_surface = ms_velocity + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
@@ -282,7 +282,18 @@ int run_command(const RunOptions& o) {
                 v = std::make_shared<surface::CellVelocity>(surface::cell_velocity(sim.velocity(), sim.liquid_phi(), grid));
                 ms_velocity = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tv).count();
             }
-            queue.submit(frame_job(f, snap, std::move(v), ms_velocity, checkpoint));
+            // The last substep's pressure in the cells it solved for (frame 0 has none yet).
+            std::shared_ptr<surface::CellScalar> pressure;
+            if (scene.output.vdb && scene.output.vdb_pressure && f.frame > 0 && sim.last_dt() > 0) {
+                pressure = std::make_shared<surface::CellScalar>();
+                pressure->grid = grid;
+                const Array3<float> p = sim.pressure();
+                pressure->v.assign(p.data(), p.data() + p.count());
+                pressure->active.resize(p.count());
+                const std::vector<int32_t>& unknown = sim.projection().system.unknown_of_cell;
+                for (size_t c = 0; c < p.count() && c < unknown.size(); ++c) pressure->active[c] = unknown[c] >= 0;
+            }
+            queue.submit(frame_job(f, snap, std::move(v), ms_velocity, checkpoint, std::move(pressure)));
         };
         const int first = sim.frame();
         Progress bar(scene.output.frames, !o.quiet);

@@ -685,6 +685,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             sf.finish();
         }
         s.output.vdb = out.boolean("vdb", true);
+        s.output.vdb_pressure = out.boolean("vdb_pressure", false);
         s.output.vtk = out.boolean("vtk", false);
         s.output.checkpoint_every = int(out.integer("checkpoint_every", 10, 0, 1000000));
         {
@@ -957,6 +958,7 @@ std::string scene_to_json(const Scene& s) {
                                 {"preserve_volume", su.preserve_volume}}},
                    {"vdb", s.output.vdb}};
     if (s.output.vtk) j["output"]["vtk"] = true;
+    if (s.output.vdb_pressure) j["output"]["vdb_pressure"] = true;
     j["output"]["checkpoint_every"] = s.output.checkpoint_every;
     ojson attrs = ojson::array();
     if (s.output.particle_affine) attrs.push_back("affine");

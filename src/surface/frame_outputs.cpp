@@ -19,7 +19,7 @@ std::string surface_frame_name(int frame, MeshFormat format) {
 std::string vdb_frame_name(int frame) { return io::frame_file_name("vdb", frame, "vdb"); }
 
 SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
-                                const CellVelocity* velocity) {
+                                const CellVelocity* velocity, const CellScalar* pressure) {
     namespace fs = std::filesystem;
     const OutputSettings& o = scene.output;
     SurfaceMesh m;
@@ -40,7 +40,14 @@ SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, 
     }
     if (o.vdb) {
         const CellVelocity color = colored ? cell_color_from_particles(p, scene.grid()) : CellVelocity{};
-        ls.write_vdb((fs::path(out_dir) / vdb_frame_name(frame)).string(), velocity, frame, time, colored ? &color : nullptr);
+        CellScalar none;
+        if (o.vdb_pressure && !pressure) {
+            none.grid = scene.grid();
+            none.v.assign(none.grid.cell_count(), 0.0f);
+            none.active.assign(none.grid.cell_count(), 0);
+        }
+        ls.write_vdb((fs::path(out_dir) / vdb_frame_name(frame)).string(), velocity, frame, time, colored ? &color : nullptr,
+                     o.vdb_pressure ? (pressure ? pressure : &none) : nullptr);
     }
     return m;
 }

@@ -18,8 +18,10 @@ std::string vdb_frame_name(int frame);                          ///< "vdb/frame_
 /// Particles with the colour attribute colour the mesh's vertices (surface_colors) and give
 /// the VDB a "color" grid. Throws std::runtime_error on a write failure. Returns the mesh it
 /// wrote (empty when output.surface.enabled is false), for the preview.
+/// With output.vdb_pressure the VDB also gets the grid "p" from `pressure` (empty without one:
+/// frame 0 has had no projection).
 SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
-                         const CellVelocity* velocity);
+                         const CellVelocity* velocity, const CellScalar* pressure = nullptr);
 
 /// The simulation's grid velocity averaged from faces to cell centres, active in the cells
 /// with liquid_phi < dx (the liquid and the layer around it).

@@ -379,7 +379,7 @@ SurfaceMesh LiquidSurface::mesh() const {
 }
 
 void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time,
-                              const CellVelocity* color) const {
+                              const CellVelocity* color, const CellScalar* pressure) const {
     vdb::GridPtrVec grids;
     grids.push_back(impl_->grid);
     // A vec3s grid of one value per simulation cell (its active cells).
@@ -402,6 +402,20 @@ void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* veloc
     };
     if (velocity) grids.push_back(cell_grid(*velocity, "v", vdb::VEC_CONTRAVARIANT_RELATIVE));  // a velocity, in world units (m/s)
     if (color) grids.push_back(cell_grid(*color, "color", vdb::VEC_INVARIANT));
+    if (pressure) {
+        const GridSpec& g = pressure->grid;
+        auto pg = vdb::FloatGrid::create(0.0f);
+        pg->setName("p");
+        pg->setTransform(cell_centred_transform(g));
+        auto acc = pg->getAccessor();
+        for (int k = 0; k < g.n.z; ++k)
+            for (int j = 0; j < g.n.y; ++j)
+                for (int i = 0; i < g.n.x; ++i) {
+                    const size_t c = g.cell_index(i, j, k);
+                    if (pressure->active[c]) acc.setValue(vdb::Coord(i, j, k), pressure->v[c]);
+                }
+        grids.push_back(pg);
+    }
     vdb::MetaMap meta;
     meta.insertMeta("creator", vdb::StringMetadata("flipsim"));
     meta.insertMeta("frame", vdb::Int32Metadata(frame));
@@ -431,6 +445,38 @@ vdb::GridPtrVecPtr read_grids(const std::string& path) {
     return grids;
 }
 }  // namespace
+
+bool read_vdb_pressure(const std::string& path, const GridSpec& g, CellScalar& out) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) return false;
+    vdb::GridBase::Ptr base;
+    try {
+        init_vdb();
+        vdb::io::File file(path);
+        file.open();
+        if (file.hasGrid("p")) base = file.readGrid("p");
+        file.close();
+    } catch (const std::exception&) {
+        return false;
+    }
+    auto pg = base ? vdb::gridPtrCast<vdb::FloatGrid>(base) : nullptr;
+    if (!pg) return false;
+    const vdb::Vec3d o = pg->indexToWorld(vdb::Coord(0, 0, 0));
+    if (std::abs(pg->voxelSize()[0] - g.dx) > 1e-9 * g.dx || std::abs(o.x() - (g.origin.x + 0.5 * g.dx)) > 1e-6 * g.dx ||
+        std::abs(o.y() - (g.origin.y + 0.5 * g.dx)) > 1e-6 * g.dx || std::abs(o.z() - (g.origin.z + 0.5 * g.dx)) > 1e-6 * g.dx)
+        return false;
+    out.grid = g;
+    out.v.assign(g.cell_count(), 0.0f);
+    out.active.assign(g.cell_count(), 0);
+    for (auto it = pg->cbeginValueOn(); it; ++it) {
+        const vdb::Coord c = it.getCoord();
+        if (c.x() < 0 || c.y() < 0 || c.z() < 0 || c.x() >= g.n.x || c.y() >= g.n.y || c.z() >= g.n.z) continue;
+        const size_t idx = g.cell_index(c.x(), c.y(), c.z());
+        out.v[idx] = *it;
+        out.active[idx] = 1;
+    }
+    return true;
+}
 
 bool read_vdb_velocity(const std::string& path, const GridSpec& g, CellVelocity& out) {
     std::error_code ec;

@@ -42,6 +42,13 @@ struct CellVelocity {
     std::vector<uint8_t> active;          ///< cells written to the VDB (the liquid and one layer)
 };
 
+/// One value per simulation cell (the pressure in Pa), and which cells the VDB holds.
+struct CellScalar {
+    GridSpec grid;
+    std::vector<float> v;
+    std::vector<uint8_t> active;
+};
+
 /// Its voxel (I, J, K) has its centre at domain min + (I + ½, J + ½, K + ½)·h, h = dx / scale,
 /// for I in [-1, n.x·s] (one voxel outside the domain on each side, so the mesh closes there).
 class LiquidSurface {
@@ -60,8 +67,9 @@ class LiquidSurface {
     /// Writes `path` (via path.tmp and a rename) with the grid "surface" and, given a velocity,
     /// the grid "v". Throws std::runtime_error on a write failure.
     /// With `color`, also a vec3s grid "color" of the liquid's colour (r, g, b in [0, 1]).
+    /// With `pressure`, a float grid "p" (Pa, cell centres, its active cells).
     void write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time,
-                   const CellVelocity* color = nullptr) const;
+                   const CellVelocity* color = nullptr, const CellScalar* pressure = nullptr) const;
 
   private:
     struct Impl;
@@ -71,6 +79,8 @@ class LiquidSurface {
 /// The `v` grid of a .vdb written by write_vdb, if the file has one that matches `grid`.
 /// Used by `flipsim mesh`, which keeps the simulation's velocity when it rebuilds a VDB.
 bool read_vdb_velocity(const std::string& path, const GridSpec& grid, CellVelocity& out);
+/// The `p` grid of such a .vdb, the same way (what `flipsim mesh` keeps of the pressure).
+bool read_vdb_pressure(const std::string& path, const GridSpec& grid, CellScalar& out);
 
 /// Grid names, class, voxel size and voxel counts of a .vdb (for tests and tools).
 struct VdbGridInfo {

@@ -9,6 +9,7 @@
 
 #include "../test_util.h"
 #include "surface/mesh_file.h"
+#include "surface/surface.h"
 
 namespace fs = std::filesystem;
 using namespace flipsim;
@@ -107,4 +108,37 @@ TEST(MeshCli, BadRequestsExitWith2) {
     EXPECT_EQ(r.code, 2) << r.err;
     EXPECT_NE(r.err.find(d + "/o/surface"), std::string::npos) << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+}
+
+TEST(MeshCli, PressureGridHoldsTheHydrostaticPressureAndMeshKeepsIt) {
+    // A tank at rest, its surface inside a cell: p = ρ g (h − y) at the cell centres, in Pa.
+    const std::string d = test::temp_dir("mesh_cli_pressure");
+    test::write_text(d + "/s.json", R"({"name": "tank", "domain": {"resolution": 16},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [1, 0.55, 1]}],
+      "output": {"frames": 2, "vdb_pressure": true, "preview": {"enabled": false}}})");
+    Result r = run("run " + d + "/s.json --out " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const std::string vdb = d + "/o/vdb/frame_0002.vdb";
+    size_t active = 0;
+    for (const surface::VdbGridInfo& g : surface::inspect_vdb(vdb))
+        if (g.name == "p") {
+            EXPECT_EQ(g.value_type, "float");
+            EXPECT_NEAR(g.voxel_size, 1.0 / 16, 1e-12);
+            active = g.active_voxels;
+        }
+    EXPECT_GT(active, 16u * 16u * 8u);  // the liquid's cells
+    const double dx = 1.0 / 16, h = 0.55;
+    for (const int j : {0, 3, 6}) {
+        const double y = (j + 0.5) * dx;
+        const float p = surface::vdb_value(vdb, "p", 8, j, 8)[0];
+        EXPECT_NEAR(p / (1000 * 9.81 * (h - y)), 1.0, 0.02) << "cell row " << j;
+    }
+    // Frame 0 had no projection: its "p" grid is there, empty.
+    for (const surface::VdbGridInfo& g : surface::inspect_vdb(d + "/o/vdb/frame_0000.vdb"))
+        if (g.name == "p") EXPECT_EQ(g.active_voxels, 0u);
+    // `flipsim mesh` rebuilds the VDB and keeps the simulation's pressure.
+    const float before = surface::vdb_value(vdb, "p", 8, 3, 8)[0];
+    r = run("mesh " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(surface::vdb_value(vdb, "p", 8, 3, 8)[0], before);
 }

@@ -112,6 +112,7 @@ struct OutputSettings {
     uint32_t particle_attributes = 0;
     SurfaceSettings surface;
     bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
+    bool vdb_pressure = false;  ///< and the grid "p": the pressure (Pa) at the cell centres of the liquid
     bool vtk = false; ///< vtk/particles_NNNN.vtp, vtk/surface_NNNN.vtp and their .pvd (io/vtk.h)
     PreviewSettings preview;
     /// checkpoint/frame_NNNN.ckpt every this many frames and at the end (0: only when

@@ -457,8 +457,11 @@ SubstepStats Simulation::substep(double dt, double reach) {
         again.warm_start = false;
         again.poisson.curvature = nullptr;  // the surface's pressure acted in the first
         again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
+        pressure_first_ = project_.pressure;
         const ProjectStats p2 = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel);
         if (!p2.converged) pressure_failed(p2);
+        // The same cells (the same labels), so the pressure is the sum of the two.
+        for (size_t u = 0; u < project_.pressure.size(); ++u) project_.pressure[u] += pressure_first_[u];
         st.pressure.iterations += p2.iterations;
         st.pressure.residual = std::max(st.pressure.residual, p2.residual);
     }

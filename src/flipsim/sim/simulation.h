@@ -138,6 +138,9 @@ class Simulation {
     /// The last substep's dt (0 before the first): project_params(last_dt()) scales the last
     /// projection's pressure (pressure_field).
     double last_dt() const { return last_dt_; }
+    /// The pressure (Pa) of the last substep at the cell centres the pressure solved for (0
+    /// elsewhere; with viscosity the first projection's and the correction's together).
+    Array3<float> pressure() const { return pressure_field(project_, grid_, project_params(last_dt_)); }
     /// Whether any liquid, source or inflow has a viscosity (the substep then solves for it).
     bool viscous() const { return viscous_; }
     /// Each cell's viscosity (Pa·s) at the last viscous solve.
@@ -205,6 +208,7 @@ class Simulation {
     Array3<float> mu_, mu_tmp_;
     Array3<float> curvature_, curvature_tmp_;  ///< surface tension's κ (stages/surface_tension.h)
     ViscosityScratch viscosity_;
+    std::vector<double> pressure_first_;  ///< the first projection's, while the correcting one runs
     DensityScratch density_;
     DensityControlScratch density_control_;
     double volume_target_ = -1.0;
