@@ -242,7 +242,7 @@ Report rotating_sphere() {
         const double hi = *std::max_element(Ls[q].begin(), Ls[q].end());
         if (q == 3) {
             // A rigid rotation has no strain, so viscosity must not spin it down (PIC loses 15 %
-            // here); it does cost about 1 % over the inviscid run (docs/method.md).
+            // here); it still costs about 1 % over the inviscid run (docs/method.md).
             r.check("APIC, μ = 10 Pa·s: min L(t)/L(0) over 0.5 s", lo, "1 (rigid rotation has no strain)", "≥ 0.98", lo >= 0.98);
         } else if (kinds[q].second == TransferKind::Apic) {
             // The issue asks ≥ 0.98; held here to 1 % either way.
@@ -253,6 +253,32 @@ Report rotating_sphere() {
         }
     }
     for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], Ls[0][i], Ls[1][i], Ls[2][i], Ls[3][i]});
+    // APIC at other sizes: balls of 5, 8 and 12 cells in radius (0.25 m, the grid around them),
+    // and the 5.6-cell ball at 28³ with the volume correction on, whose position correction
+    // moves particles at the surface without changing their velocity (reported).
+    struct Size { int cells; bool correction; };
+    for (const Size& z : {Size{5, false}, Size{8, false}, Size{12, false}, Size{0, true}}) {
+        std::vector<io::Override> ov;
+        if (z.cells > 0) {
+            const int n = 2 * z.cells + 10;
+            ov = {{"domain.resolution", std::to_string(n)}, {"liquids.0.radius", num(double(z.cells) / n, "%.17g")}};
+        } else {
+            ov = {{"domain.resolution", "28"}, {"liquids.0.radius", "0.2"}, {"solver.volume_correction", "true"}};
+        }
+        Simulation sim(io::load_scene_file(scene_path("rotating_sphere.json"), ov));
+        const Vec3d c = sim.scene().liquids[0].rotation_center();
+        auto L = [&] { return angular_momentum(sim.particles(), sim.grid(), c, 1.0).z; };
+        const double L0 = L();
+        double lo = 1;
+        while (sim.time() < 0.5 - 1e-9) {
+            sim.advance_frame();
+            lo = std::min(lo, L() / L0);
+        }
+        if (z.cells > 0)
+            r.check("APIC, a ball of " + std::to_string(z.cells) + " cells in radius: min L(t)/L(0) over 0.5 s", lo, "1", "≥ 0.99", lo >= 0.99);
+        else
+            r.report("APIC, 5.6 cells at 28³, volume correction on: min L(t)/L(0) over 0.5 s", lo, "1");
+    }
     return r;
 }
 
