@@ -94,9 +94,8 @@ ABOUT = {
                         "FLIP 0.95 is held; PIC, which damps them, is reported.",
     "rayleigh_oscillation": "A drop of R = 1 cm started as an ellipsoid stretched by 8 % along y (its l = 2 mode), no "
                             "gravity, σ = 0.0728 N/m: the period of its elongation ⟨y²⟩ − (⟨x²⟩ + ⟨z²⟩)/2 against "
-                            "Rayleigh's 2π √(ρR³ / (8σ)), at 8 and 12 cells across the radius. The error is not yet "
-                            "within 5 % at these sizes (the curvature's smoothing weakens the mode's restoring force, "
-                            "docs/method.md); what is held is that it falls at least as fast as first order.",
+                            "Rayleigh's 2π √(ρR³ / (8σ)), held within 5 % at 12 cells across the radius and reported "
+                            "at 8.",
 }
 
 MM_FRONT = {1: [(0.43, 1.11), (0.62, 1.22), (0.80, 1.44), (0.97, 1.67), (1.14, 1.89), (1.29, 2.11), (1.45, 2.33),

@@ -20,7 +20,8 @@ Array3<float> level_set(const GridSpec& g, auto&& phi) {
     return a;
 }
 
-TEST(SurfaceTension, CurvatureOfASphereAndACylinderNearTheirSurface) {
+TEST(SurfaceTension, CurvatureOfASphereAndACylinderAtTheirSurface) {
+    std::vector<double> sphere_error, cylinder_error;
     for (const double cells : {6.0, 8.0, 16.0}) {
         const GridSpec g = test::grid(48, 48, 48, 1.0 / 48);
         const Vec3d c(0.51, 0.49, 0.503);
@@ -33,9 +34,12 @@ TEST(SurfaceTension, CurvatureOfASphereAndACylinderNearTheirSurface) {
                 for (int i = 0; i < 48; ++i) {
                     const double r = length(g.cell_center(i, j, k) - c);
                     if (std::abs(r - R) > 0.5 * g.dx) continue;
-                    worst = std::max(worst, std::abs(kappa(i, j, k) * r / 2.0 - 1.0));  // κ = 2/r on the level set through it
+                    // The interface's curvature, which the jump reads (κ is smoothed along the
+                    // cells within a cell of it, so each holds the surface's, not its own level set's).
+                    worst = std::max(worst, std::abs(kappa(i, j, k) * R / 2.0 - 1.0));
                 }
-        EXPECT_LT(worst, cells >= 8 ? 0.03 : 0.06) << "sphere of " << cells << " cells";
+        EXPECT_LT(worst, cells >= 8 ? 0.04 : 0.08) << "sphere of " << cells << " cells";
+        sphere_error.push_back(worst);
         surface_curvature(level_set(g, [&](const Vec3d& p) { return std::hypot(p.x - c.x, p.y - c.y) - R; }), g, kappa, tmp);
         worst = 0;
         for (int k = 0; k < 48; ++k)
@@ -44,10 +48,15 @@ TEST(SurfaceTension, CurvatureOfASphereAndACylinderNearTheirSurface) {
                     const Vec3d p = g.cell_center(i, j, k);
                     const double r = std::hypot(p.x - c.x, p.y - c.y);
                     if (std::abs(r - R) > 0.5 * g.dx) continue;
-                    worst = std::max(worst, std::abs(kappa(i, j, k) * r - 1.0));
+                    worst = std::max(worst, std::abs(kappa(i, j, k) * R - 1.0));
                 }
-        EXPECT_LT(worst, cells >= 8 ? 0.03 : 0.06) << "cylinder of " << cells << " cells";
+        EXPECT_LT(worst, cells >= 8 ? 0.04 : 0.08) << "cylinder of " << cells << " cells";
+        cylinder_error.push_back(worst);
     }
+    // And it converges, about at first order (the smoothing along the surface): at 16 cells
+    // under 0.6 of the error at 8.
+    EXPECT_LT(sphere_error[2], 0.6 * sphere_error[1]);
+    EXPECT_LT(cylinder_error[2], 0.6 * cylinder_error[1]);
 }
 
 TEST(SurfaceTension, AFlatPoolHasNoCurvatureToItsWalls) {

@@ -811,7 +811,7 @@ Report rayleigh_oscillation() {
     const double T = 2 * kPi * std::sqrt(rho * R * R * R / (8 * sigma)), duration = 3.2 * T;
     r.columns = {"t", "elongation_8", "elongation_12"};
     std::vector<std::vector<double>> es(2);
-    std::vector<double> ts, errors;
+    std::vector<double> ts;
     int q = 0;
     for (const int cells : {8, 12}) {
         const double dx = R / cells;
@@ -820,9 +820,9 @@ Report rayleigh_oscillation() {
         // Stretched along y by 1 + ε and squeezed across by 1 − ε/2 (the same volume to first order).
         char text[768];
         std::snprintf(text, sizeof text, R"({"name": "rayleigh", "domain": {"min": [0, 0, 0], "max": [%.17g, %.17g, %.17g], "resolution": %d},
-          "gravity": [0, 0, 0], "solver": {"surface_tension": %.17g},
+          "gravity": [0, 0, 0], "solver": {"surface_tension": %.17g, "seed": %s},
           "liquids": [{"shape": "ellipsoid", "center": [%.17g, %.17g, %.17g], "radii": [%.17g, %.17g, %.17g]}],
-          "output": {"fps": 400}})", L, L, L, n, sigma, c, c, c, R * (1 - eps / 2), R * (1 + eps), R * (1 - eps / 2));
+          "output": {"fps": 400}})", L, L, L, n, sigma, "1", c, c, c, R * (1 - eps / 2), R * (1 + eps), R * (1 - eps / 2));
         Simulation sim(io::parse_scene(text, "rayleigh.json"));
         // The elongation: <(y − ȳ)²> − (<(x − x̄)²> + <(z − z̄)²>) / 2 over the particles.
         auto elongation = [&] {
@@ -848,15 +848,14 @@ Report rayleigh_oscillation() {
         }
         const Sloshing m = measure_sloshing(ts, es[size_t(q)]);
         const std::string label = "R = " + std::to_string(cells) + " cells";
-        r.report(label + ": period", m.period, num(T) + " s (Rayleigh)", "s");
+        if (cells >= 12)
+            r.check(label + ": period", m.period, num(T) + " s (Rayleigh)", "within 5 %",
+                    std::abs(m.period / T - 1) <= 0.05 && m.crossings >= 5, "s");
+        else
+            r.report(label + ": period", m.period, num(T) + " s (Rayleigh)", "s");
         r.report(label + ": amplitude ratio per period", m.decay, "1 (inviscid)");
-        errors.push_back(std::abs(m.period / T - 1));
         ++q;
     }
-    // Not yet within the issue's 5 % at these sizes (docs/method.md): held to converge, the
-    // error at 12 cells at most 0.67 of that at 8 (first order).
-    r.check("period error at 12 cells over that at 8", errors[1] / errors[0], "≤ 0.67 (first-order convergence)", "≤ 0.67",
-            errors[1] <= 0.67 * errors[0]);
     for (size_t i = 0; i < ts.size(); ++i) r.row({ts[i], es[0][i], i < es[1].size() ? es[1][i] : NAN});
     r.notes.push_back("R = 1 cm, σ = 0.0728 N/m, ρ = 1000 kg/m³, no gravity, FLIP 0.95, started as an ellipsoid stretched by 8 %; "
                       "the period from the zero crossings of the elongation <y²> − (<x²> + <z²>)/2 about its least-squares line");

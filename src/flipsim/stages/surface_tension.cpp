@@ -118,28 +118,39 @@ void surface_curvature(const Array3<float>& phi_in, const GridSpec& g, Array3<fl
         }
         raw(i, j, k) = float(std::clamp(kap, -kmax, kmax));
     });
-    // One smoothing pass of κ over the band: each cell with its six neighbours in the band.
-    // kappa may be `raw` or the smoothed φ: write into the other buffer, then copy if needed.
-    Array3<float>& out = &raw == &kappa ? tmp : kappa;
-    in_box([&](int i, int j, int k) {
-        if (!(std::abs(double(phi_in(i, j, k))) < band)) {
-            out(i, j, k) = 0.0f;
-            return;
-        }
-        double s = 2.0 * raw(i, j, k), w = 2.0;
-        for (int a = 0; a < 3; ++a)
-            for (int d = -1; d <= 1; d += 2) {
-                Index3 q{i, j, k};
-                q[a] += d;
-                if (q[a] < lo[a] || q[a] >= hi[a] || !(std::abs(double(phi_in(q.x, q.y, q.z))) < band)) continue;
-                s += raw(q.x, q.y, q.z);
-                w += 1.0;
+    // Then κ smoothed over the cells within a cell of the surface only (each with its six
+    // neighbours there), kCurvatureSmoothingKappa passes: that averages along the surface, where
+    // the ripples are, and not across it, where the level sets of a moving surface carry less of
+    // its shape (smoothing over the whole 3-cell band made a drop's period 21 % long at 8 cells).
+    const int kappa_passes = kCurvatureSmoothingKappa;
+    const double sband = dx;
+    Array3<float>* from = &raw;
+    Array3<float>* to = &raw == &kappa ? &tmp : &kappa;
+    for (int pass = 0; pass < kappa_passes; ++pass) {
+        const Array3<float>& rr = *from;
+        Array3<float>& out = *to;
+        in_box([&](int i, int j, int k) {
+            if (!(std::abs(double(phi_in(i, j, k))) < sband)) {
+                out(i, j, k) = rr(i, j, k);
+                return;
             }
-        out(i, j, k) = float(s / w);
-    });
-    if (&out != &kappa) {
+            double s = 2.0 * rr(i, j, k), w = 2.0;
+            for (int a = 0; a < 3; ++a)
+                for (int d = -1; d <= 1; d += 2) {
+                    Index3 q{i, j, k};
+                    q[a] += d;
+                    if (q[a] < lo[a] || q[a] >= hi[a] || !(std::abs(double(phi_in(q.x, q.y, q.z))) < sband)) continue;
+                    s += rr(q.x, q.y, q.z);
+                    w += 1.0;
+                }
+            out(i, j, k) = float(s / w);
+        });
+        std::swap(from, to);
+    }
+    if (from != &kappa) {
         kappa.fill(0.0f);
-        in_box([&](int i, int j, int k) { kappa(i, j, k) = out(i, j, k); });
+        const Array3<float>& f = *from;
+        in_box([&](int i, int j, int k) { kappa(i, j, k) = f(i, j, k); });
     }
 }
 

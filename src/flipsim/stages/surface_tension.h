@@ -5,9 +5,10 @@
 /// centres, so a drop's pressure is not the centre value's (up to 12 % off at 8 cells across).
 ///
 /// κ = ∇·(∇φ/|∇φ|) of the tracked surface, from central differences (positive where the liquid
-/// is convex: 2/R inside a drop), on the cells within a few cells of the surface, then smoothed
-/// once over that band (each cell with its six neighbours, weights 2 : 1): the particle-held
-/// surface carries sub-cell ripples whose curvature would otherwise drive parasitic currents.
+/// is convex: 2/R inside a drop), on the cells within a few cells of the surface, from φ smoothed
+/// twice, then smoothed three times along the surface (the cells within a cell of it, each with
+/// its six neighbours, weights 2 : 1): the particle-held surface carries sub-cell ripples whose
+/// curvature would otherwise drive parasitic currents.
 /// At the domain's sides φ is mirrored (a 90° contact angle), so a flat pool has κ = 0 to its
 /// walls.
 #pragma once
@@ -17,7 +18,9 @@
 namespace flipsim {
 
 /// Passes of the level set's smoothing before its curvature is taken.
-inline constexpr int kCurvatureSmoothing = 3;
+inline constexpr int kCurvatureSmoothing = 2;
+/// Passes of the curvature's own smoothing along the surface afterwards.
+inline constexpr int kCurvatureSmoothingKappa = 3;
 
 /// κ (1/m) at every cell centre within 3 cells of the surface (|φ| < 3 dx), 0 elsewhere;
 /// clamped to |κ| ≤ 2/dx (a drop one cell in radius), what the grid can resolve.
