@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/grid/cell_box.h"
 
 namespace flipsim {
 
@@ -24,41 +25,9 @@ void surface_curvature(const Array3<float>& phi_in, const GridSpec& g, Array3<fl
     // The work is confined to the box of the cells near the surface (grown by what the smoothing
     // and the stencils reach), a small part of the grid in most scenes.
     const float reach = float(band + (smoothing + 2) * dx);
-    struct Extent {
-        int lo[3], hi[3];
-    };
-    const Extent ext = parallel_reduce_chunks(
-        size_t(n.y) * size_t(n.z), 8, Extent{{n.x, n.y, n.z}, {-1, -1, -1}},
-        [&](size_t b, size_t e) {
-            Extent x{{n.x, n.y, n.z}, {-1, -1, -1}};
-            for (size_t row = b; row < e; ++row) {
-                const int j = int(row % size_t(n.y)), k = int(row / size_t(n.y));
-                const float* ph = &phi_in(0, j, k);
-                for (int i = 0; i < n.x; ++i)
-                    if (std::abs(ph[i]) < reach) {
-                        const int c[3] = {i, j, k};
-                        for (int d = 0; d < 3; ++d) {
-                            x.lo[d] = std::min(x.lo[d], c[d]);
-                            x.hi[d] = std::max(x.hi[d], c[d]);
-                        }
-                    }
-            }
-            return x;
-        },
-        [](Extent x, const Extent& y) {
-            for (int d = 0; d < 3; ++d) {
-                x.lo[d] = std::min(x.lo[d], y.lo[d]);
-                x.hi[d] = std::max(x.hi[d], y.hi[d]);
-            }
-            return x;
-        });
-    if (ext.hi[0] < 0) return;  // no surface
-    const int m = smoothing + 2;
-    Index3 lo, hi;  // [lo, hi)
-    for (int d = 0; d < 3; ++d) {
-        lo[d] = std::max(0, ext.lo[d] - m);
-        hi[d] = std::min(n[d], ext.hi[d] + m + 1);
-    }
+    const CellBox near = cell_box(phi_in, [&](float v) { return std::abs(v) < reach; }, smoothing + 2);
+    if (near.empty()) return;  // no surface
+    const Index3 lo = near.lo, hi = near.hi;  // [lo, hi)
     auto in_box = [&](auto&& body) {
         parallel_rows(hi.y - lo.y, hi.z - lo.z, [&](int j, int k) {
             for (int i = lo.x; i < hi.x; ++i) body(i, lo.y + j, lo.z + k);

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/grid/cell_box.h"
 
 namespace flipsim {
 
@@ -209,40 +210,9 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
     ensure(sc.cell_w, n);
     // The box of the cells with liquid in reach (φ < dx: any sample around them may hold some),
     // grown by one cell: the solve works there only.
-    struct Extent {
-        int lo[3], hi[3];
-    };
-    const Extent ext = parallel_reduce_chunks(
-        size_t(n.y) * size_t(n.z), 8, Extent{{n.x, n.y, n.z}, {-1, -1, -1}},
-        [&](size_t b, size_t e) {
-            Extent x{{n.x, n.y, n.z}, {-1, -1, -1}};
-            for (size_t row = b; row < e; ++row) {
-                const int j = int(row % size_t(n.y)), k = int(row / size_t(n.y));
-                const float* ph = &phi(0, j, k);
-                for (int i = 0; i < n.x; ++i)
-                    if (ph[i] < dx) {
-                        const int c[3] = {i, j, k};
-                        for (int d = 0; d < 3; ++d) {
-                            x.lo[d] = std::min(x.lo[d], c[d]);
-                            x.hi[d] = std::max(x.hi[d], c[d]);
-                        }
-                    }
-            }
-            return x;
-        },
-        [](Extent x, const Extent& y) {
-            for (int d = 0; d < 3; ++d) {
-                x.lo[d] = std::min(x.lo[d], y.lo[d]);
-                x.hi[d] = std::max(x.hi[d], y.hi[d]);
-            }
-            return x;
-        });
-    if (ext.hi[0] < 0) return st;  // no liquid
-    Index3 lo, hi;  // cells, inclusive
-    for (int d = 0; d < 3; ++d) {
-        lo[d] = std::max(0, ext.lo[d] - 1);
-        hi[d] = std::min(n[d] - 1, ext.hi[d] + 1);
-    }
+    const CellBox liquid = cell_box(phi, [&](float v) { return v < dx; }, 1);
+    if (liquid.empty()) return st;  // no liquid
+    const Index3 lo = liquid.lo, hi{liquid.hi.x - 1, liquid.hi.y - 1, liquid.hi.z - 1};  // cells, inclusive
     Boxes box;
     box.cells = {lo, Index3{hi.x + 1, hi.y + 1, hi.z + 1}};
     for (int c = 0; c < 3; ++c) {
