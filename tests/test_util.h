@@ -39,6 +39,16 @@ MacVelocity fill_faces(const GridSpec& g, F&& f) {
     return v;
 }
 
+/// f(cell centre) at every cell, e.g. a level set.
+template <class F>
+Array3<float> cell_field(const GridSpec& g, F&& f) {
+    Array3<float> a(g.n);
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) a(i, j, k) = float(f(g.cell_center(i, j, k)));
+    return a;
+}
+
 /// A fresh empty folder under the system temp dir.
 inline std::string temp_dir(const std::string& name) {
     namespace fs = std::filesystem;

@@ -12,14 +12,6 @@
 namespace flipsim {
 namespace {
 
-Array3<float> level_set(const GridSpec& g, auto&& phi) {
-    Array3<float> a(g.n);
-    for (int k = 0; k < g.n.z; ++k)
-        for (int j = 0; j < g.n.y; ++j)
-            for (int i = 0; i < g.n.x; ++i) a(i, j, k) = float(phi(g.cell_center(i, j, k)));
-    return a;
-}
-
 TEST(SurfaceTension, CurvatureOfASphereAndACylinderAtTheirSurface) {
     std::vector<double> sphere_error, cylinder_error;
     for (const double cells : {6.0, 8.0, 16.0}) {
@@ -27,7 +19,7 @@ TEST(SurfaceTension, CurvatureOfASphereAndACylinderAtTheirSurface) {
         const Vec3d c(0.51, 0.49, 0.503);
         const double R = cells * g.dx;
         Array3<float> kappa, tmp;
-        surface_curvature(level_set(g, [&](const Vec3d& p) { return length(p - c) - R; }), g, kappa, tmp);
+        surface_curvature(test::cell_field(g, [&](const Vec3d& p) { return length(p - c) - R; }), g, kappa, tmp);
         double worst = 0;
         for (int k = 0; k < 48; ++k)
             for (int j = 0; j < 48; ++j)
@@ -40,7 +32,7 @@ TEST(SurfaceTension, CurvatureOfASphereAndACylinderAtTheirSurface) {
                 }
         EXPECT_LT(worst, cells >= 8 ? 0.04 : 0.08) << "sphere of " << cells << " cells";
         sphere_error.push_back(worst);
-        surface_curvature(level_set(g, [&](const Vec3d& p) { return std::hypot(p.x - c.x, p.y - c.y) - R; }), g, kappa, tmp);
+        surface_curvature(test::cell_field(g, [&](const Vec3d& p) { return std::hypot(p.x - c.x, p.y - c.y) - R; }), g, kappa, tmp);
         worst = 0;
         for (int k = 0; k < 48; ++k)
             for (int j = 0; j < 48; ++j)
@@ -62,7 +54,7 @@ TEST(SurfaceTension, CurvatureOfASphereAndACylinderAtTheirSurface) {
 TEST(SurfaceTension, AFlatPoolHasNoCurvatureToItsWalls) {
     const GridSpec g = test::grid(12, 16, 10, 0.1);
     Array3<float> kappa, tmp;
-    surface_curvature(level_set(g, [](const Vec3d& p) { return p.y - 0.737; }), g, kappa, tmp);
+    surface_curvature(test::cell_field(g, [](const Vec3d& p) { return p.y - 0.737; }), g, kappa, tmp);
     for (size_t i = 0; i < kappa.count(); ++i) ASSERT_NEAR(kappa[i], 0.0f, 1e-3f);
 }
 
@@ -72,7 +64,7 @@ TEST(SurfaceTension, ADropAtRestHoldsTheLaplacePressure) {
         const GridSpec g = test::grid(n, n, n, 1.0 / n);
         const Vec3d c = Vec3d(0.5, 0.5, 0.5) + Vec3d(0.31, 0.17, 0.23) * g.dx;
         const double R = cells * g.dx, sigma = 0.07, rho = 1000, dt = 1e-3;
-        const Array3<float> phi = level_set(g, [&](const Vec3d& p) { return length(p - c) - R; });
+        const Array3<float> phi = test::cell_field(g, [&](const Vec3d& p) { return length(p - c) - R; });
         CellLabels labels(g.n, uint8_t(kAir));
         for (size_t i = 0; i < phi.count(); ++i)
             if (phi[i] < -0.01 * g.dx) labels[i] = kFluid;

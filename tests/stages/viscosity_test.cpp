@@ -15,14 +15,6 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-Array3<float> level_set(const GridSpec& g, auto&& phi) {
-    Array3<float> a(g.n);
-    for (int k = 0; k < g.n.z; ++k)
-        for (int j = 0; j < g.n.y; ++j)
-            for (int i = 0; i < g.n.x; ++i) a(i, j, k) = float(phi(g.cell_center(i, j, k)));
-    return a;
-}
-
 /// The Taylor–Green cell in the plane of axes a and b = a + 1 (mod 3).
 MacVelocity taylor_green(const GridSpec& g, double L, double A, int a) {
     const int b = (a + 1) % 3;
@@ -42,7 +34,7 @@ TEST(Viscosity, TaylorGreenCellDecaysByTheDiscreteEigenvalueInOneStep) {
             Index3 cells{n, n, n};
             cells[(plane + 2) % 3] = 4;  // thin across the plane
             const GridSpec g = test::grid(cells.x, cells.y, cells.z, L / n);
-            const Array3<float> phi = level_set(g, [](const Vec3d&) { return -10.0; });  // full
+            const Array3<float> phi = test::cell_field(g, [](const Vec3d&) { return -10.0; });  // full
             const Array3<float> mus(g.n, float(mu));
             const FaceWeights w = domain_face_weights(g);
             MacVelocity vel = taylor_green(g, L, 1.0, plane);
@@ -75,7 +67,7 @@ TEST(Viscosity, RigidMotionsOfAFreeBallAreKept) {
     // D = 0, so no viscosity may change it (the traction-free surface).
     const GridSpec g = test::grid(24, 24, 24, 1.0 / 24);
     const Vec3d c(0.51, 0.47, 0.53);
-    const Array3<float> phi = level_set(g, [&](const Vec3d& p) { return length(p - c) - 0.27; });
+    const Array3<float> phi = test::cell_field(g, [&](const Vec3d& p) { return length(p - c) - 0.27; });
     const Vec3d omega(1.0, 2.0, -0.5), v0(0.3, -0.2, 0.1);
     auto rigid = [&](const Vec3d& p) { return v0 + cross(omega, p - c); };
     for (const double mu : {0.1, 100.0}) {
@@ -100,7 +92,7 @@ TEST(Viscosity, RigidMotionsOfAFreeBallAreKept) {
 TEST(Viscosity, ZeroViscosityChangesNothingAndTheResultIsTheSameAtAnyThreadCount) {
     const GridSpec g = test::grid(20, 18, 22, 0.05);
     const Vec3d c(0.5, 0.4, 0.55);
-    const Array3<float> phi = level_set(g, [&](const Vec3d& p) { return std::min(length(p - c) - 0.3, p.y - 0.2); });
+    const Array3<float> phi = test::cell_field(g, [&](const Vec3d& p) { return std::min(length(p - c) - 0.3, p.y - 0.2); });
     auto swirl = [&](const Vec3d& p) { return Vec3d(std::sin(7 * p.y) + p.z, std::cos(5 * p.x * p.z), p.x * p.y - 0.3); };
     const FaceWeights w = domain_face_weights(g);
     {
