@@ -446,25 +446,35 @@ vdb::GridPtrVecPtr read_grids(const std::string& path) {
 }
 }  // namespace
 
-bool read_vdb_pressure(const std::string& path, const GridSpec& g, CellScalar& out) {
+namespace {
+/// Grid `name` of a .vdb written by write_vdb, if the file has one on `g`'s cells (voxel size dx,
+/// voxel (0,0,0) at the first cell's centre); null otherwise, or when the file cannot be read.
+vdb::GridBase::Ptr read_cell_grid(const std::string& path, const char* name, const GridSpec& g) {
     std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) return false;
+    if (!std::filesystem::exists(path, ec)) return nullptr;
+    // Only this grid is read: the surface grid is the larger one and is rebuilt anyway.
     vdb::GridBase::Ptr base;
     try {
         init_vdb();
         vdb::io::File file(path);
         file.open();
-        if (file.hasGrid("p")) base = file.readGrid("p");
+        if (file.hasGrid(name)) base = file.readGrid(name);
         file.close();
     } catch (const std::exception&) {
-        return false;
+        return nullptr;  // unreadable: rebuilt from the particles instead
     }
-    auto pg = base ? vdb::gridPtrCast<vdb::FloatGrid>(base) : nullptr;
-    if (!pg) return false;
-    const vdb::Vec3d o = pg->indexToWorld(vdb::Coord(0, 0, 0));
-    if (std::abs(pg->voxelSize()[0] - g.dx) > 1e-9 * g.dx || std::abs(o.x() - (g.origin.x + 0.5 * g.dx)) > 1e-6 * g.dx ||
+    if (!base) return nullptr;
+    const vdb::Vec3d o = base->indexToWorld(vdb::Coord(0, 0, 0));
+    if (std::abs(base->voxelSize()[0] - g.dx) > 1e-9 * g.dx || std::abs(o.x() - (g.origin.x + 0.5 * g.dx)) > 1e-6 * g.dx ||
         std::abs(o.y() - (g.origin.y + 0.5 * g.dx)) > 1e-6 * g.dx || std::abs(o.z() - (g.origin.z + 0.5 * g.dx)) > 1e-6 * g.dx)
-        return false;
+        return nullptr;
+    return base;
+}
+}  // namespace
+
+bool read_vdb_pressure(const std::string& path, const GridSpec& g, CellScalar& out) {
+    auto pg = vdb::gridPtrCast<vdb::FloatGrid>(read_cell_grid(path, "p", g));
+    if (!pg) return false;
     out.grid = g;
     out.v.assign(g.cell_count(), 0.0f);
     out.active.assign(g.cell_count(), 0);
@@ -479,28 +489,10 @@ bool read_vdb_pressure(const std::string& path, const GridSpec& g, CellScalar& o
 }
 
 bool read_vdb_velocity(const std::string& path, const GridSpec& g, CellVelocity& out) {
-    std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) return false;
-    // Only the "v" grid is read: the surface grid is the larger one and is rebuilt anyway.
-    vdb::GridBase::Ptr base;
-    try {
-        init_vdb();
-        vdb::io::File file(path);
-        file.open();
-        if (file.hasGrid("v")) base = file.readGrid("v");
-        file.close();
-    } catch (const std::exception&) {
-        return false;  // unreadable: rebuilt from the particles instead
-    }
+    const vdb::GridBase::Ptr base = read_cell_grid(path, "v", g);
     if (base) {
         auto vg = vdb::gridPtrCast<vdb::Vec3SGrid>(base);
         if (!vg) return false;
-        const vdb::Vec3d o = vg->indexToWorld(vdb::Coord(0, 0, 0));
-        if (std::abs(vg->voxelSize()[0] - g.dx) > 1e-9 * g.dx ||
-            std::abs(o.x() - (g.origin.x + 0.5 * g.dx)) > 1e-6 * g.dx ||
-            std::abs(o.y() - (g.origin.y + 0.5 * g.dx)) > 1e-6 * g.dx ||
-            std::abs(o.z() - (g.origin.z + 0.5 * g.dx)) > 1e-6 * g.dx)
-            return false;
         out.grid = g;
         out.v.assign(g.cell_count(), {0, 0, 0});
         out.active.assign(g.cell_count(), 0);
