@@ -211,6 +211,12 @@ int run_command(const RunOptions& o) {
             }
         }
         const std::string stats_path = (fs::path(out) / "stats.csv").string();
+        // Rigid bodies: bodies.csv, a row per body per frame (kept in the checkpoints like stats.csv).
+        const bool has_bodies = !sim.bodies().empty();
+        const std::string bodies_path = (fs::path(out) / "bodies.csv").string();
+        std::string bodies_csv = resume ? ck.bodies_csv : std::string();
+        if (has_bodies && bodies_csv.empty()) bodies_csv = io::bodies_csv_header();
+        if (!resume) fs::remove(bodies_path, ec);
         const GridSpec grid = sim.grid();
         int written = resume ? sim.frame() : sim.frame() - 1;  // the last frame whose files are all written
         // The state after a frame, copied once: the particles its files are written from, its
@@ -221,6 +227,7 @@ int run_command(const RunOptions& o) {
         // The state after frame k, the scene it belongs to and stats.csv so far; the last two stay.
         auto write_checkpoint = [&](io::Checkpoint& c) {
             c.stats_csv = stats.text();
+            c.bodies_csv = bodies_csv;
             io::write_file_atomic((fs::path(out) / io::checkpoint_name(c.state.frame)).string(), io::encode_checkpoint(c));
             const std::vector<int> all = io::checkpoint_frames(out);
             for (size_t n = 0; n + 2 < all.size(); ++n) fs::remove(fs::path(out) / io::checkpoint_name(all[n]), ec);
@@ -265,6 +272,10 @@ int run_command(const RunOptions& o) {
                     else content.particles = &particles;
                     render::write_preview_frame(out, *renderer, content, f.frame, scene.output.fps);
                     f.ms_preview = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tp).count();
+                }
+                if (has_bodies) {
+                    bodies_csv += io::bodies_csv_rows(f.frame, f.time, snap->state.bodies);
+                    io::write_file_atomic(bodies_path, bodies_csv);
                 }
                 stats.add(f);
                 io::write_file_atomic(stats_path, stats.text());

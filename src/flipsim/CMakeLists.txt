@@ -10,6 +10,7 @@ add_library(flipsim
   geometry/mesh_sdf.cpp
   geometry/shapes.cpp
   geometry/obstacle.cpp
+  geometry/rigid_body.cpp
   particles/particles.cpp
   particles/binning.cpp
   particles/seeding.cpp
@@ -24,6 +25,7 @@ add_library(flipsim
   stages/boundary.cpp
   stages/extrapolate.cpp
   stages/project.cpp
+  stages/bodies.cpp
   stages/g2p.cpp
   stages/advect.cpp
   stages/push_out.cpp

@@ -102,7 +102,8 @@ std::string checkpoint_scene_key(const Scene& scene) {
 std::string encode_checkpoint(const Checkpoint& c) {
     Writer w;
     w.bytes().append(kMagic, sizeof kMagic - 1);
-    FLIPSIM_CHECK(c.version == kCheckpointVersion || (c.version == 2 && c.state.particles.attributes() == 0) ||
+    FLIPSIM_CHECK(c.version == kCheckpointVersion || c.state.bodies.empty(), "an older checkpoint version cannot hold rigid bodies");
+    FLIPSIM_CHECK(c.version >= 3 || (c.version == 2 && c.state.particles.attributes() == 0) ||
                       (c.version == 1 && !c.state.particles.affine_enabled() && c.state.particles.attributes() == 0),
                   "an older checkpoint version cannot hold these particles");
     w.put(c.version);
@@ -136,6 +137,16 @@ std::string encode_checkpoint(const Checkpoint& c) {
         if (p.has(kAttrColor))
             for (const std::vector<float>& col : p.color) w.array(col.data(), p.size());
         w.put(s.next_id);
+    }
+    if (c.version >= 4) {
+        // Version 4: the rigid bodies (obstacle index, then t0, x, q, v, w).
+        w.put(uint32_t(s.bodies.size()));
+        for (const BodyRow& b : s.bodies) {
+            w.put(uint32_t(b.obstacle));
+            const RigidBodyState& q = b.state;
+            for (double v : {q.t0, q.x.x, q.x.y, q.x.z, q.q.w, q.q.x, q.q.y, q.q.z, q.v.x, q.v.y, q.v.z, q.w.x, q.w.y, q.w.z}) w.put(v);
+        }
+        w.text(c.bodies_csv);
     }
     const uint64_t sum = checkpoint_checksum(w.bytes().data(), w.bytes().size());
     w.put(sum);
@@ -217,6 +228,19 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
         if (p.has(kAttrColor))
             for (std::vector<float>& col : p.color) read(col);
         s.next_id = r.get<uint32_t>();
+    }
+    if (version >= 4) {
+        const uint32_t count = r.get<uint32_t>();
+        if (size_t(count) * (4 + 14 * 8) > r.left()) r.fail("its body count does not fit its size");
+        for (uint32_t i = 0; i < count; ++i) {
+            BodyRow b;
+            b.obstacle = r.get<uint32_t>();
+            RigidBodyState& q = b.state;
+            for (double* v : {&q.t0, &q.x.x, &q.x.y, &q.x.z, &q.q.w, &q.q.x, &q.q.y, &q.q.z, &q.v.x, &q.v.y, &q.v.z, &q.w.x, &q.w.y, &q.w.z})
+                *v = r.get<double>();
+            s.bodies.push_back(b);
+        }
+        c.bodies_csv = r.text();
     }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;

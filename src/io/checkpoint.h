@@ -15,14 +15,16 @@
 namespace flipsim::io {
 
 /// Version 2 added the particles' APIC affine channels (a count, 0 or 9, then the arrays, after
-/// the pressure history), version 3 their attributes (a mask, the arrays, the next id); files
-/// of versions 1 and 2, which have none, still read.
-inline constexpr uint32_t kCheckpointVersion = 3;
+/// the pressure history), version 3 their attributes (a mask, the arrays, the next id), version
+/// 4 the rigid bodies (a count, then each body's obstacle index and state); files of versions 1
+/// to 3, which have none, still read.
+inline constexpr uint32_t kCheckpointVersion = 4;
 
 struct Checkpoint {
     SimulationState state;
     std::string scene_key;  ///< checkpoint_scene_key of the scene that wrote it
     std::string stats_csv;  ///< stats.csv as it was after this frame's row
+    std::string bodies_csv; ///< bodies.csv likewise (version 4; empty without rigid bodies)
     /// The format version read (a version 1 file writes back as version 1); new ones are current.
     uint32_t version = kCheckpointVersion;
 };

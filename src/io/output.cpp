@@ -102,4 +102,18 @@ std::string frame_file_name(const std::string& folder, int frame, const std::str
 
 std::string particle_frame_name(int frame) { return frame_file_name("particles", frame, "ply"); }
 
+std::string bodies_csv_header() { return "frame,time,body,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz\n"; }
+
+std::string bodies_csv_rows(int frame, double time, const std::vector<BodyRow>& bodies) {
+    std::string out;
+    char line[512];
+    for (const BodyRow& b : bodies) {
+        const RigidBodyState& s = b.state;
+        std::snprintf(line, sizeof line, "%d,%.9g,%zu,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", frame, time,
+                      b.obstacle, s.x.x, s.x.y, s.x.z, s.q.w, s.q.x, s.q.y, s.q.z, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y, s.w.z);
+        out += line;
+    }
+    return out;
+}
+
 }  // namespace flipsim::io

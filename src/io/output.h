@@ -33,6 +33,12 @@ class StatsCsv {
     std::string text_;
 };
 
+/// bodies.csv (rigid bodies, one row per body per frame): the header
+/// frame,time,body,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz (SI: m, m/s, rad/s; body = the obstacle's
+/// index), and a frame's rows.
+std::string bodies_csv_header();
+std::string bodies_csv_rows(int frame, double time, const std::vector<BodyRow>& bodies);
+
 /// "<folder>/frame_0012.<ext>": the name of every per-frame file.
 std::string frame_file_name(const std::string& folder, int frame, const std::string& ext);
 /// "particles/frame_0012.ply"

@@ -292,10 +292,42 @@ Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<st
     return sh;
 }
 
-Motion parse_motion(Obj& m) {
+/// `fixed_axes` / `fixed_rotation`: an array of "x", "y", "z" (fixed_rotation also true or false).
+void parse_axes(Obj& m, const std::string& key, bool allow_bool, bool out[3]) {
+    const json* v = m.find(key);
+    if (!v) return;
+    const std::string expected = std::string("expected ") + (allow_bool ? "true, false or " : "") +
+                                 "an array of axis names \"x\", \"y\", \"z\", got ";
+    if (allow_bool && v->is_boolean()) {
+        for (int a = 0; a < 3; ++a) out[a] = v->get<bool>();
+        return;
+    }
+    if (!v->is_array()) m.fail(m.at(key), expected + describe(*v));
+    for (size_t i = 0; i < v->size(); ++i) {
+        const json& e = (*v)[i];
+        const std::string name = e.is_string() ? e.get<std::string>() : "";
+        if (name != "x" && name != "y" && name != "z") m.fail(m.at(key) + "/" + std::to_string(i), expected + describe(e));
+        out[name[0] - 'x'] = true;
+    }
+}
+
+Motion parse_motion(Obj& m, bool allow_rigid = false) {
     Motion mo;
-    const std::string type = m.choice("type", "static", {"static", "constant", "keyframes"});
-    if (type == "constant") {
+    std::vector<std::string> types = {"static", "constant", "keyframes"};
+    if (allow_rigid) types.push_back("rigid");
+    const std::string type = m.choice("type", "static", types);
+    if (type == "rigid") {
+        mo.kind = MotionKind::Rigid;
+        RigidBodySpec& r = mo.rigid;
+        if (!m.has("density")) m.fail(m.at("density"), "missing required key 'density' (kg/m³, > 0) of a rigid body");
+        r.density = m.number("density", 0, 0, 1e6, true);
+        r.velocity = m.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
+        r.angular_velocity_degrees = m.vec3("angular_velocity", {0, 0, 0}, -1e6, 1e6);
+        parse_axes(m, "fixed_axes", false, r.fixed_axes);
+        parse_axes(m, "fixed_rotation", true, r.fixed_rotation);
+        r.restitution = m.number("restitution", r.restitution, 0, 1);
+        r.friction = m.number("friction", r.friction, 0, 1);
+    } else if (type == "constant") {
         mo.kind = MotionKind::Constant;
         mo.velocity = m.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
         mo.angular_velocity_degrees = m.vec3("angular_velocity", {0, 0, 0}, -1e6, 1e6);
@@ -516,9 +548,26 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             obs.pivot = o.vec3("pivot", obs.pivot);
             if (o.has("motion")) {
                 Obj m = o.child("motion");
-                obs.motion = parse_motion(m);
+                obs.motion = parse_motion(m, true);
                 if (obs.shape.kind == ShapeKind::Plane && obs.motion.kind != MotionKind::Static)
                     o.fail(o.at("motion"), "a plane obstacle cannot move (it is unbounded); use a box");
+            }
+            if (obs.rigid()) {
+                // A body turns about its centre of mass, from its shape (geometry/rigid_body.h).
+                if (o.has("pivot")) o.fail(o.at("pivot"), "a rigid body turns about its centre of mass; remove 'pivot'");
+                RigidBodySpec& r = obs.motion.rigid;
+                r.set_shape(obs.shape);
+                if (!(r.mass.volume > 0)) o.fail(o.at("motion"), "the rigid body's shape has no volume");
+                Vec3d lo, hi;
+                obs.shape.bounds(lo, hi);
+                for (int a = 0; a < 3; ++a)
+                    if (lo[a] < s.domain_min[a] || hi[a] > s.domain_max[a])
+                        o.fail(o.at("motion"), "a rigid body must start inside the domain; its bounds reach " +
+                                                   fmt_num(lo[a] < s.domain_min[a] ? lo[a] : hi[a]) + " m along " +
+                                                   std::string(1, char('x' + a)) + ", outside [" + fmt_num(s.domain_min[a]) +
+                                                   ", " + fmt_num(s.domain_max[a]) + "]");
+                obs.pivot = r.mass.center;
+                obs.motion.body = initial_state(r);
             }
             o.finish();
             s.obstacles.push_back(std::move(obs));
@@ -815,7 +864,20 @@ ojson shape_json(const Shape& sh) {
     }
     return {};
 }
+ojson axes_json(const bool fixed[3]) {
+    ojson a = ojson::array();
+    for (int i = 0; i < 3; ++i)
+        if (fixed[i]) a.push_back(std::string(1, char('x' + i)));
+    return a;
+}
+
 ojson motion_json(const Motion& m) {
+    if (m.kind == MotionKind::Rigid) {
+        const RigidBodySpec& r = m.rigid;
+        return {{"type", "rigid"}, {"density", r.density}, {"velocity", vec(r.velocity)},
+                {"angular_velocity", vec(r.angular_velocity_degrees)}, {"fixed_axes", axes_json(r.fixed_axes)},
+                {"fixed_rotation", axes_json(r.fixed_rotation)}, {"restitution", r.restitution}, {"friction", r.friction}};
+    }
     if (m.kind == MotionKind::Constant)
         return {{"type", "constant"}, {"velocity", vec(m.velocity)}, {"angular_velocity", vec(m.angular_velocity_degrees)}};
     if (m.kind == MotionKind::Keyframes) {
@@ -897,7 +959,7 @@ std::string scene_to_json(const Scene& s) {
     ojson ob = ojson::array();
     for (const Obstacle& obs : s.obstacles) {
         ojson o = shape_json(obs.shape);
-        o["pivot"] = vec(obs.pivot);
+        if (!obs.rigid()) o["pivot"] = vec(obs.pivot);  // a body turns about its centre of mass
         o["motion"] = motion_json(obs.motion);
         ob.push_back(o);
     }

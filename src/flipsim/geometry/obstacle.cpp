@@ -11,6 +11,11 @@ RigidTransform Motion::at(double t, const Vec3d& pivot) const {
     Mat3 R;
     switch (kind) {
     case MotionKind::Static: return {};
+    case MotionKind::Rigid: {
+        const double h = t - body.t0;
+        const Mat3 Rb = rotation_vector(body.w * h) * rotation_of(body.q);
+        return {Rb, body.x + body.v * h - Rb * pivot};
+    }
     case MotionKind::Constant:
         d = velocity * t;
         R = rotation_vector(angular_velocity_degrees * (t * 3.14159265358979323846 / 180.0));

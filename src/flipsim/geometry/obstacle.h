@@ -5,9 +5,13 @@
 ///   static     d = 0, R = I
 ///   constant   d = velocity·t, R = rotation by angular_velocity·t (degrees/s about `pivot`)
 ///   keyframes  d and the Euler angles interpolated linearly between keys, held outside them
+///   rigid      moved by gravity and the liquid (geometry/rigid_body.h): from its state at t0
+///              it goes on with its velocities, x_world = x + v (t − t0) + R(w (t − t0)) R(q)
+///              (x_ref − c), c its centre of mass at t = 0 (the pivot)
 #pragma once
 #include <vector>
 
+#include "flipsim/geometry/rigid_body.h"
 #include "flipsim/geometry/shapes.h"
 
 namespace flipsim {
@@ -18,13 +22,15 @@ struct Keyframe {
     Vec3d rotate_degrees;
 };
 
-enum class MotionKind { Static, Constant, Keyframes };
+enum class MotionKind { Static, Constant, Keyframes, Rigid };
 
 struct Motion {
     MotionKind kind = MotionKind::Static;
     Vec3d velocity;                  ///< m/s (constant)
     Vec3d angular_velocity_degrees;  ///< degrees/s about the pivot (constant)
     std::vector<Keyframe> keys;      ///< ascending times (keyframes)
+    RigidBodySpec rigid;             ///< rigid: what the scene gives
+    RigidBodyState body;             ///< rigid: where it is (the simulation updates it)
 
     RigidTransform at(double t, const Vec3d& pivot) const;
 };
@@ -32,7 +38,8 @@ struct Motion {
 struct Obstacle {
     Shape shape;
     Motion motion;
-    Vec3d pivot;  ///< rotation centre (the shape's centre unless the scene gives one)
+    Vec3d pivot;  ///< rotation centre (the shape's centre unless the scene gives one; a rigid body's centre of mass)
+    bool rigid() const { return motion.kind == MotionKind::Rigid; }
 };
 
 /// The obstacles placed over one substep [t0, t0 + dt]: transforms at kSamples + 1 evenly
@@ -59,6 +66,11 @@ class SolidStep {
     bool may_touch(const Vec3d& lo, const Vec3d& hi, double margin) const;
     /// Largest speed of any point of any obstacle's bounds over the step.
     double max_speed() const { return max_speed_; }
+    /// The index of the obstacle nearest to p (smallest SDF) at sub-time s; -1 with none.
+    int nearest_index(const Vec3d& p, int s = kSamples) const { return nearest(p, s); }
+    /// Obstacle i's SDF at sub-time s.
+    double phi_of(size_t i, const Vec3d& p, int s = kSamples) const { return phi_of(placed_[i], p, s); }
+    size_t size() const { return placed_.size(); }
 
   private:
     struct Placed {

@@ -101,11 +101,14 @@ SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::sp
     // the x, r updates with max|r|. Both reductions use dot()'s fixed chunks, so the result is
     // the same as separate passes.
     constexpr size_t kGrain = 8192;
+    BodyLoads loads;  // rigid bodies: K Jᵀs, needed by every chunk of A s
+    const BodyLoads* with_bodies = A.bodies.empty() ? nullptr : &loads;
     for (int it = 1; it <= max_it; ++it) {
+        if (with_bodies) body_loads(A, sc.s, loads);
         const double sz = parallel_reduce_chunks(
             m, kGrain, 0.0,
             [&](size_t b0, size_t e0) {
-                apply_poisson_range(A, sc.s, sc.z, b0, e0);
+                apply_poisson_range(A, sc.s, sc.z, b0, e0, with_bodies);
                 double acc = 0.0;
                 for (size_t i = b0; i < e0; ++i) acc += sc.z[i] * sc.s[i];
                 return acc;

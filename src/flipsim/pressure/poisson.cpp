@@ -21,6 +21,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
                    const MacArrays<float>& weights, const PoissonOptions& opt, PoissonSystem& A) {
     const Index3 n = labels.size();
     A.n = n;
+    A.bodies.clear();
     // Unknowns in cell order: count per x-row, prefix sums, then each row numbers its own.
     const size_t rows = size_t(n.y) * size_t(n.z);
     std::vector<uint32_t>& row_start = A.build_row_start;
@@ -332,8 +333,23 @@ void make_compatible(const PoissonSystem& A, std::vector<double>& b) {
     }
 }
 
+void body_loads(const PoissonSystem& A, std::span<const double> x, BodyLoads& out) {
+    out.resize(A.bodies.size());
+    for (size_t b = 0; b < A.bodies.size(); ++b) {
+        const BodyCoupling& c = A.bodies[b];
+        std::array<double, 6> g{};
+        for (size_t e = 0; e < c.unknowns.size(); ++e)
+            for (int d = 0; d < 6; ++d) g[size_t(d)] += c.j[e][size_t(d)] * x[size_t(c.unknowns[e])];
+        for (int r = 0; r < 6; ++r) {
+            double h = 0;
+            for (int d = 0; d < 6; ++d) h += c.K[r][d] * g[size_t(d)];
+            out[b][size_t(r)] = h;
+        }
+    }
+}
+
 void apply_poisson_range(const PoissonSystem& A, std::span<const double> x, std::span<double> y,
-                         size_t begin, size_t end) {
+                         size_t begin, size_t end, const BodyLoads* loads) {
     for (size_t u = begin; u < end; ++u) {
         double s = A.diag[u] * x[u];
         for (int a = 0; a < 3; ++a) {
@@ -344,10 +360,25 @@ void apply_poisson_range(const PoissonSystem& A, std::span<const double> x, std:
         }
         y[u] = s;
     }
+    if (!loads) return;
+    for (size_t b = 0; b < A.bodies.size(); ++b) {
+        const BodyCoupling& c = A.bodies[b];
+        const std::array<double, 6>& h = (*loads)[b];
+        auto e = std::lower_bound(c.unknowns.begin(), c.unknowns.end(), int32_t(begin));
+        for (; e != c.unknowns.end() && size_t(*e) < end; ++e) {
+            const std::array<double, 6>& j = c.j[size_t(e - c.unknowns.begin())];
+            double s = 0;
+            for (int d = 0; d < 6; ++d) s += j[size_t(d)] * h[size_t(d)];
+            y[size_t(*e)] += s;
+        }
+    }
 }
 
 void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y) {
-    parallel_chunks(A.size(), 4096, [&](size_t b, size_t e) { apply_poisson_range(A, x, y, b, e); });
+    BodyLoads loads;
+    if (!A.bodies.empty()) body_loads(A, x, loads);
+    const BodyLoads* l = A.bodies.empty() ? nullptr : &loads;
+    parallel_chunks(A.size(), 4096, [&](size_t b, size_t e) { apply_poisson_range(A, x, y, b, e, l); });
 }
 
 void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> p,

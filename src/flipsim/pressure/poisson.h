@@ -12,6 +12,7 @@
 /// mean, and one cell is pinned to p = 0. An open face on the domain side leads to air
 /// outside the domain (p = 0 there). A FLUID cell with no open face is its own air-free region.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -40,6 +41,20 @@ struct PoissonOptions {
     double jump_per_curvature = 0.0;
 };
 
+/// A rigid body coupled into the solve (Batty, Bertails & Bridson 2007). Its velocity
+/// y = (v, w) enters each cell's divergence as j_i·y, with j_i = Σ_f ±s_f (e_a, r_f × e_a) over
+/// the cell's faces (s_f the face's part solid by this body, r_f from the body's centre of mass
+/// to the face centre, + on the cell's upper faces). By the divergence theorem Σ_i p_i dx² j_i is
+/// the force and torque the pressure puts on the body, so after the solve y gains K Jᵀq with
+/// K = ρ dx³ M⁻¹, and eliminating y adds the symmetric low-rank J K Jᵀ to A.
+struct BodyCoupling {
+    std::vector<int32_t> unknowns;          ///< ascending
+    std::vector<std::array<double, 6>> j;   ///< per unknown
+    double K[6][6] = {};
+};
+/// Per body: K Jᵀx, the velocity change the pressure x gives it.
+using BodyLoads = std::vector<std::array<double, 6>>;
+
 struct PoissonSystem {
     Index3 n;                               ///< grid cells
     std::vector<int32_t> unknown_of_cell;   ///< cell -> unknown, -1 if not FLUID
@@ -56,6 +71,7 @@ struct PoissonSystem {
     std::vector<double> jump_rhs;
     std::vector<int32_t> neumann_region;    ///< per unknown: its region's pinned unknown, or -1
     bool neumann_free = true;               ///< no unknown has a region (every region touches air)
+    std::vector<BodyCoupling> bodies;       ///< rigid bodies in the solve (stages/bodies.h); build_poisson clears it
     size_t size() const { return cell_of_unknown.size(); }
     // build_poisson's scratch, kept so a rebuild allocates nothing once sizes are stable.
     std::vector<uint32_t> build_row_start;
@@ -91,11 +107,14 @@ void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays
 /// its pinned row. A no-op when every region touches air.
 void make_compatible(const PoissonSystem& A, std::vector<double>& b);
 
-/// y = A x (matrix-free stencil application).
+/// y = A x (matrix-free stencil application, plus the bodies' J K Jᵀ x).
 void apply_poisson(const PoissonSystem& A, std::span<const double> x, std::span<double> y);
-/// y_u = (A x)_u for the unknowns u in [begin, end) only (one chunk of apply_poisson).
+/// K Jᵀx for every body (serial sums in a fixed order, so the same bits for any thread count).
+void body_loads(const PoissonSystem& A, std::span<const double> x, BodyLoads& out);
+/// y_u = (A x)_u for the unknowns u in [begin, end) only (one chunk of apply_poisson); with
+/// bodies, `loads` must hold body_loads(A, x).
 void apply_poisson_range(const PoissonSystem& A, std::span<const double> x, std::span<double> y,
-                         size_t begin, size_t end);
+                         size_t begin, size_t end, const BodyLoads* loads = nullptr);
 
 /// u_f -= q_j - q_i on faces next to FLUID cells (ghost values across the free surface).
 void subtract_pressure_gradient(const PoissonSystem& A, std::span<const double> p,

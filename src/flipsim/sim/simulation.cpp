@@ -282,6 +282,7 @@ SimulationState Simulation::state() const {
     s.pressure_last = project_.last_q_per_dt;
     s.pressure_prev = project_.prev_q_per_dt;
     s.pressure_history_n = project_.history_n;
+    s.bodies = bodies();
     return s;
 }
 
@@ -328,6 +329,15 @@ void Simulation::restore(SimulationState s) {
     project_.last_q_per_dt = std::move(s.pressure_last);
     project_.prev_q_per_dt = std::move(s.pressure_prev);
     project_.history_n = s.pressure_history_n;
+    const std::vector<BodyRow> here = bodies();
+    if (s.bodies.size() != here.size())
+        throw InputError("", "", "cannot resume from this state: it has " + std::to_string(s.bodies.size()) +
+                                     " rigid bodies, the scene " + std::to_string(here.size()));
+    for (size_t b = 0; b < here.size(); ++b) {
+        if (s.bodies[b].obstacle != here[b].obstacle)
+            throw InputError("", "", "cannot resume from this state: its rigid bodies are other obstacles than the scene's");
+        scene_.obstacles[here[b].obstacle].motion.body = s.bodies[b].state;
+    }
     // Moving obstacles as the last substep placed them (static ones are as the constructor built them).
     if (any_moving(scene_.obstacles)) {
         const double t = time_;
@@ -394,6 +404,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     const SolverSettings& s = scene_.solver;
     const int layers = s.resolved_extrapolation_layers();
     StageClock clock(st.ms);
+    predict_bodies(dt);
     place_solids(dt);                                                      clock.lap(Stage::Boundary);
     // Sources seed their empty sub-cells and give the liquid inside them their velocity before
     // the particles are binned, so the transfer sees them.
@@ -440,8 +451,16 @@ SubstepStats Simulation::substep(double dt, double reach) {
     };
     // Surface tension: the curvature of the surface the pressure reads, for its jump σκ.
     if (s.surface_tension > 0) surface_curvature(surface_, grid_, curvature_, curvature_tmp_);
-    st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel);
+    // Rigid bodies take part in the solve: their velocity comes out with the pressure's.
+    ProjectBodies coupled;
+    if (!coupled_.empty()) {
+        coupled.bodies = &coupled_;
+        coupled.solids = &solids_;
+    }
+    ProjectBodies* with_bodies = coupled_.empty() ? nullptr : &coupled;
+    st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel, with_bodies);
     if (!st.pressure.converged) pressure_failed(st.pressure);
+    add_body_changes(coupled.changes);
     if (viscous_) {
         // Viscosity acts on the projected field, whose gravity-driven pressure is already in
         // place: before the projection it would see gravity's uniform push, which it cannot
@@ -458,8 +477,14 @@ SubstepStats Simulation::substep(double dt, double reach) {
         again.poisson.curvature = nullptr;  // the surface's pressure acted in the first
         again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
         pressure_first_ = project_.pressure;
-        const ProjectStats p2 = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel);
+        for (size_t b = 0; b < coupled_.size(); ++b) {  // the first projection moved the bodies
+            const RigidBodyState& now = scene_.obstacles[coupled_[b].obstacle].motion.body;
+            coupled_[b].dv = now.v - body_placed_[b].v;
+            coupled_[b].dw = now.w - body_placed_[b].w;
+        }
+        const ProjectStats p2 = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel, with_bodies);
         if (!p2.converged) pressure_failed(p2);
+        add_body_changes(coupled.changes);
         // The same cells (the same labels), so the pressure is the sum of the two.
         for (size_t u = 0; u < project_.pressure.size(); ++u) project_.pressure[u] += pressure_first_[u];
         st.pressure.iterations += p2.iterations;
@@ -480,6 +505,9 @@ SubstepStats Simulation::substep(double dt, double reach) {
         if (!finite) fail("pressure", "a grid velocity is not finite (NaN or Inf) after the projection");
     }
     st.max_divergence = max_fluid_divergence(vel_, plabels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
+    // The bodies' contacts, then their motion over the substep as it now is (for the
+    // extrapolation's solid velocities, the sweep and the push-out).
+    if (!coupled_.empty()) correct_bodies(dt);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(plabels_, weights, grid_, valid_);
     if (solid_.has_obstacles) release_cut_surface_faces(plabels_, weights, grid_, valid_);
@@ -561,7 +589,77 @@ SubstepStats Simulation::substep(double dt, double reach) {
     }
     time_ += dt;
     last_dt_ = dt;
+    if (!coupled_.empty()) finish_bodies();
     return st;
+}
+
+void Simulation::predict_bodies(double dt) {
+    coupled_.clear();
+    body_placed_.clear();
+    for (size_t o = 0; o < scene_.obstacles.size(); ++o) {
+        Obstacle& ob = scene_.obstacles[o];
+        if (!ob.rigid()) continue;
+        const RigidBodySpec& spec = ob.motion.rigid;
+        RigidBodyState& b = ob.motion.body;
+        // Gravity and the torque-free precession act before the pressure (which sees them).
+        b.t0 = time_;
+        b.v += scene_.gravity * dt;
+        b.w += gyroscopic_step(spec, b, dt);
+        constrain(spec, b.v, b.w);
+        CoupledBody c;
+        c.obstacle = o;
+        c.center = b.x + b.v * (0.5 * dt);  // where the solid grid places it
+        c.inverse = inverse_mass(spec, b.q);
+        coupled_.push_back(c);
+        body_placed_.push_back(b);
+    }
+}
+
+void Simulation::add_body_changes(const std::vector<std::array<double, 6>>& changes) {
+    for (size_t b = 0; b < changes.size() && b < coupled_.size(); ++b) {
+        Obstacle& ob = scene_.obstacles[coupled_[b].obstacle];
+        RigidBodyState& s = ob.motion.body;
+        s.v += Vec3d(changes[b][0], changes[b][1], changes[b][2]);
+        s.w += Vec3d(changes[b][3], changes[b][4], changes[b][5]);
+        constrain(ob.motion.rigid, s.v, s.w);
+    }
+}
+
+void Simulation::correct_bodies(double dt) {
+    for (const CoupledBody& c : coupled_) {
+        Obstacle& ob = scene_.obstacles[c.obstacle];
+        RigidBodyState& s = ob.motion.body;
+        // Where it ends the substep with its new velocity; a wall it would reach into pushes it
+        // back and takes its approach (geometry/rigid_body.h).
+        RigidBodyState end = s;
+        end.x = s.x + s.v * dt;
+        end.q = normalized(quat_from_rotation_vector(s.w * dt) * s.q);
+        collide_with_walls(ob.shape, ob.motion.rigid, grid_.origin, grid_.max_corner(), end);
+        s.w = end.w;
+        body_velocity_.push_back(end.v);
+        // Over this substep it moves from its start to that end (v includes the push back).
+        s.v = dt > 0 ? (end.x - s.x) / dt : end.v;
+    }
+    solids_ = SolidStep(scene_.obstacles, time_, dt);
+}
+
+void Simulation::finish_bodies() {
+    for (size_t b = 0; b < coupled_.size(); ++b) {
+        RigidBodyState& s = scene_.obstacles[coupled_[b].obstacle].motion.body;
+        const double h = time_ - s.t0;
+        s.x = s.x + s.v * h;
+        s.q = normalized(quat_from_rotation_vector(s.w * h) * s.q);
+        s.t0 = time_;
+        s.v = body_velocity_[b];
+    }
+    body_velocity_.clear();
+}
+
+std::vector<BodyRow> Simulation::bodies() const {
+    std::vector<BodyRow> rows;
+    for (size_t o = 0; o < scene_.obstacles.size(); ++o)
+        if (scene_.obstacles[o].rigid()) rows.push_back({o, scene_.obstacles[o].motion.body});
+    return rows;
 }
 
 ViscosityStats Simulation::apply_viscous_step(double dt) {

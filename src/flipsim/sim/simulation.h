@@ -65,6 +65,12 @@ struct FrameStats {
     StageTimes ms;
 };
 
+/// A rigid body's row (bodies.csv): its obstacle index and state.
+struct BodyRow {
+    size_t obstacle = 0;
+    RigidBodyState state;
+};
+
 /// Everything the next frame reads that the scene does not determine: a checkpoint
 /// (io/checkpoint.h). Restored at a frame's end into a Simulation of the same scene, the run
 /// goes on bit for bit as if it had never stopped.
@@ -78,6 +84,7 @@ struct SimulationState {
     Array3<float> surface;            ///< the tracked surface (stages/surface.h)
     std::vector<float> pressure_last, pressure_prev;  ///< the pressure warm start's history
     Index3 pressure_history_n{};
+    std::vector<BodyRow> bodies;      ///< the rigid bodies at the frame's end
 };
 
 class Simulation {
@@ -141,6 +148,8 @@ class Simulation {
     /// The pressure (Pa) of the last substep at the cell centres the pressure solved for (0
     /// elsewhere; with viscosity the first projection's and the correction's together).
     Array3<float> pressure() const { return pressure_field(project_, grid_, project_params(last_dt_)); }
+    /// The rigid bodies (obstacle index and state), in obstacle order.
+    std::vector<BodyRow> bodies() const;
     /// Whether any liquid, source or inflow has a viscosity (the substep then solves for it).
     bool viscous() const { return viscous_; }
     /// Each cell's viscosity (Pa·s) at the last viscous solve.
@@ -162,6 +171,16 @@ class Simulation {
     void upkeep(uint64_t index, FrameStats& f);
     /// Places the obstacles over [time_, time_ + dt] and rebuilds the solid grid if they move.
     void place_solids(double dt);
+    /// Rigid bodies over a substep: gravity before the placement (coupled_), the pressure's
+    /// change after each projection, the wall contacts and the substep's motion after the
+    /// last, and their state at the substep's end.
+    void predict_bodies(double dt);
+    void add_body_changes(const std::vector<std::array<double, 6>>& changes);
+    void correct_bodies(double dt);
+    void finish_bodies();
+    std::vector<CoupledBody> coupled_;
+    std::vector<RigidBodyState> body_placed_;  ///< each body as the solid grid placed it
+    std::vector<Vec3d> body_velocity_;         ///< each body's velocity after its contacts
 
     Scene scene_;
     GridSpec grid_;

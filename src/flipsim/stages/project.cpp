@@ -11,28 +11,34 @@ namespace flipsim {
 namespace {
 ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_phi,
                           const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
-                          ProjectScratch& s, MacVelocity& vel, const MacVelocity* solid_velocity);
+                          ProjectScratch& s, MacVelocity& vel, const MacVelocity* solid_velocity,
+                          ProjectBodies* bodies);
 }  // namespace
 
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
                      ProjectScratch& s, MacVelocity& vel,
-                     const MacVelocity* solid_velocity) {
+                     const MacVelocity* solid_velocity, ProjectBodies* bodies) {
     // The build, the solve and the update are a few hundred short loops, one after another:
     // one team for all of them (with_team, core/parallel.h).
     ProjectStats st;
-    with_team([&] { st = project_body(labels, liquid_phi, weights, g, prm, s, vel, solid_velocity); });
+    with_team([&] { st = project_body(labels, liquid_phi, weights, g, prm, s, vel, solid_velocity, bodies); });
     return st;
 }
 
 namespace {
 ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_phi,
                           const FaceWeights& weights, const GridSpec& g, const ProjectParams& prm,
-                          ProjectScratch& s, MacVelocity& vel, const MacVelocity* solid_velocity) {
+                          ProjectScratch& s, MacVelocity& vel, const MacVelocity* solid_velocity,
+                          ProjectBodies* bodies) {
     PoissonOptions po = prm.poisson;
     po.dx = g.dx;
     build_poisson(labels, liquid_phi, weights, po, s.system);
     poisson_rhs(s.system, vel, weights, s.rhs, solid_velocity);
+    if (bodies && bodies->bodies && !bodies->bodies->empty()) {
+        couple_bodies(*bodies->bodies, *bodies->solids, weights, g, prm.density, s.system, s.rhs);
+        make_compatible(s.system, s.rhs);
+    }
     const size_t m = s.system.size();
     s.pressure.resize(m);
     // q = p·dt/(ρ·dx) scales with dt, so the guess is stored as q/dt. Cells that were not FLUID
@@ -60,6 +66,7 @@ ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_
                              : solve_mic0_pcg(s.system, s.rhs, s.pressure, tol,
                                               prm.max_iterations, s.pcg, guess);
     subtract_pressure_gradient(s.system, s.pressure, weights, vel);
+    if (bodies) bodies->changes = body_velocity_changes(s.system, s.pressure);
     if (prm.warm_start && prm.dt > 0) {
         if (!s.last_q_per_dt.empty()) s.prev_q_per_dt.swap(s.last_q_per_dt);
         else s.prev_q_per_dt.clear();

@@ -11,6 +11,7 @@
 
 #include "flipsim/pressure/mic0_pcg.h"
 #include "flipsim/pressure/multigrid.h"
+#include "flipsim/stages/bodies.h"
 #include "flipsim/stages/boundary.h"
 
 namespace flipsim {
@@ -53,10 +54,18 @@ struct ProjectScratch {
     Index3 history_n{};  ///< the grid the history belongs to
 };
 
+/// Rigid bodies coupled into a projection (stages/bodies.h): in, the bodies and the placement
+/// the solid grid was built from; out, each body's velocity change (dv, dw).
+struct ProjectBodies {
+    const std::vector<CoupledBody>* bodies = nullptr;
+    const SolidStep* solids = nullptr;
+    std::vector<std::array<double, 6>> changes;
+};
+
 ProjectStats project(const CellLabels& labels, const Array3<float>& liquid_phi,
                      const FaceWeights& weights, const GridSpec& g, const ProjectParams& params,
                      ProjectScratch& scratch, MacVelocity& vel,
-                     const MacVelocity* solid_velocity = nullptr);
+                     const MacVelocity* solid_velocity = nullptr, ProjectBodies* bodies = nullptr);
 
 /// max |∇·u| (1/s) over FLUID cells; with weights and solid velocities, of the cut-cell flux
 /// (poisson.h face_flux), the quantity the projection makes zero.

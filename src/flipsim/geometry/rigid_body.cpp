@@ -1,0 +1,276 @@
+#include "flipsim/geometry/rigid_body.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace flipsim {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+Mat3 diagonal(double a, double b, double c) {
+    Mat3 m;
+    m.m[0][0] = a; m.m[1][1] = b; m.m[2][2] = c;
+    return m;
+}
+Mat3 zero3() { return diagonal(0, 0, 0); }
+Mat3 rotate_tensor(const Mat3& R, const Mat3& I) { return R * I * R.transposed(); }
+
+/// Inverse of a symmetric positive definite 3x3 matrix (the cofactor formula).
+Mat3 inverse(const Mat3& a) {
+    const auto& m = a.m;
+    Mat3 r;
+    r.m[0][0] = m[1][1] * m[2][2] - m[1][2] * m[2][1];
+    r.m[0][1] = m[0][2] * m[2][1] - m[0][1] * m[2][2];
+    r.m[0][2] = m[0][1] * m[1][2] - m[0][2] * m[1][1];
+    r.m[1][0] = m[1][2] * m[2][0] - m[1][0] * m[2][2];
+    r.m[1][1] = m[0][0] * m[2][2] - m[0][2] * m[2][0];
+    r.m[1][2] = m[0][2] * m[1][0] - m[0][0] * m[1][2];
+    r.m[2][0] = m[1][0] * m[2][1] - m[1][1] * m[2][0];
+    r.m[2][1] = m[0][1] * m[2][0] - m[0][0] * m[2][1];
+    r.m[2][2] = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    const double det = m[0][0] * r.m[0][0] + m[0][1] * r.m[1][0] + m[0][2] * r.m[2][0];
+    for (auto& row : r.m)
+        for (double& v : row) v /= det;
+    return r;
+}
+
+/// The shape's point farthest along d, in its t = 0 placement.
+Vec3d support_reference(const Shape& s, const std::vector<Vec3d>& hull, const Vec3d& d) {
+    const double len = length(d);
+    if (len == 0) return s.center;
+    const Vec3d local = s.rotated ? s.rotation.transposed() * d : d;
+    const auto place = [&](const Vec3d& p) { return s.center + (s.rotated ? s.rotation * p : p); };
+    switch (s.kind) {
+    case ShapeKind::Sphere: return s.center + d * (s.radius / len);
+    case ShapeKind::Box: {
+        const Vec3d h = (s.max - s.min) * 0.5;
+        return place({local.x >= 0 ? h.x : -h.x, local.y >= 0 ? h.y : -h.y, local.z >= 0 ? h.z : -h.z});
+    }
+    case ShapeKind::Ellipsoid: {
+        const Vec3d r = s.radii;
+        const Vec3d rd(r.x * local.x, r.y * local.y, r.z * local.z);
+        const double l = length(rd);
+        return place(Vec3d(r.x * rd.x, r.y * rd.y, r.z * rd.z) / l);
+    }
+    case ShapeKind::Cylinder: {
+        Vec3d p, radial = local;
+        radial[s.axis] = 0;
+        const double rl = length(radial);
+        if (rl > 0) p = radial * (s.radius / rl);
+        p[s.axis] = local[s.axis] >= 0 ? 0.5 * s.height : -0.5 * s.height;
+        return place(p);
+    }
+    case ShapeKind::Mesh: {
+        Vec3d best = s.center;
+        double bv = -1e300;
+        for (const Vec3d& p : hull) {
+            const double v = dot(p, d);
+            if (v > bv) { bv = v; best = p; }
+        }
+        return best;
+    }
+    case ShapeKind::Plane: break;
+    }
+    return s.center;
+}
+}  // namespace
+
+Quat quat_from_rotation_vector(const Vec3d& r) {
+    const double angle = length(r);
+    if (angle == 0) return {};
+    const double s = std::sin(0.5 * angle) / angle;
+    return {std::cos(0.5 * angle), r.x * s, r.y * s, r.z * s};
+}
+
+Quat normalized(const Quat& q) {
+    const double l = std::sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
+    return {q.w / l, q.x / l, q.y / l, q.z / l};
+}
+
+Mat3 rotation_of(const Quat& q) {
+    Mat3 R;
+    const double w = q.w, x = q.x, y = q.y, z = q.z;
+    R.m[0][0] = 1 - 2 * (y * y + z * z); R.m[0][1] = 2 * (x * y - w * z);     R.m[0][2] = 2 * (x * z + w * y);
+    R.m[1][0] = 2 * (x * y + w * z);     R.m[1][1] = 1 - 2 * (x * x + z * z); R.m[1][2] = 2 * (y * z - w * x);
+    R.m[2][0] = 2 * (x * z - w * y);     R.m[2][1] = 2 * (y * z + w * x);     R.m[2][2] = 1 - 2 * (x * x + y * y);
+    return R;
+}
+
+MassProperties mass_properties(const Shape& s, double density) {
+    MassProperties mp;
+    mp.center = s.center;
+    Mat3 local;  // per unit mass, in the shape's own axes
+    switch (s.kind) {
+    case ShapeKind::Sphere:
+        mp.volume = 4.0 / 3.0 * kPi * s.radius * s.radius * s.radius;
+        local = diagonal(0.4 * s.radius * s.radius, 0.4 * s.radius * s.radius, 0.4 * s.radius * s.radius);
+        break;
+    case ShapeKind::Box: {
+        const Vec3d e = s.max - s.min;
+        mp.volume = e.x * e.y * e.z;
+        local = diagonal((e.y * e.y + e.z * e.z) / 12, (e.x * e.x + e.z * e.z) / 12, (e.x * e.x + e.y * e.y) / 12);
+        break;
+    }
+    case ShapeKind::Ellipsoid: {
+        const Vec3d r = s.radii;
+        mp.volume = 4.0 / 3.0 * kPi * r.x * r.y * r.z;
+        local = diagonal((r.y * r.y + r.z * r.z) / 5, (r.x * r.x + r.z * r.z) / 5, (r.x * r.x + r.y * r.y) / 5);
+        break;
+    }
+    case ShapeKind::Cylinder: {
+        const double r2 = s.radius * s.radius, h2 = s.height * s.height;
+        mp.volume = kPi * r2 * s.height;
+        const double across = (3 * r2 + h2) / 12;
+        local = diagonal(across, across, across);
+        local.m[s.axis][s.axis] = 0.5 * r2;
+        break;
+    }
+    case ShapeKind::Mesh: {
+        // The smeared indicator clamp(1/2 − φ/h, 0, 1) at the SDF grid's nodes: the solid the
+        // grid describes, with its surface resolved to the node spacing.
+        const SdfGrid& g = *s.mesh;
+        const double h = g.dx, dv = h * h * h;
+        double m0 = 0;
+        Vec3d m1;
+        double sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+        for (int k = 0; k < g.n.z; ++k)
+            for (int j = 0; j < g.n.y; ++j)
+                for (int i = 0; i < g.n.x; ++i) {
+                    const double f = std::clamp(0.5 - g.at(i, j, k) / h, 0.0, 1.0) * dv;
+                    if (f == 0) continue;
+                    const Vec3d p = g.origin + Vec3d(i, j, k) * h;
+                    m0 += f;
+                    m1 += p * f;
+                    sxx += f * p.x * p.x; syy += f * p.y * p.y; szz += f * p.z * p.z;
+                    sxy += f * p.x * p.y; sxz += f * p.x * p.z; syz += f * p.y * p.z;
+                }
+        mp.volume = m0;
+        if (m0 > 0) mp.center = m1 / m0;
+        const Vec3d c = mp.center;
+        // Second moments about the centre, per unit volume.
+        const double cxx = sxx / m0 - c.x * c.x, cyy = syy / m0 - c.y * c.y, czz = szz / m0 - c.z * c.z;
+        const double cxy = sxy / m0 - c.x * c.y, cxz = sxz / m0 - c.x * c.z, cyz = syz / m0 - c.y * c.z;
+        local = diagonal(cyy + czz, cxx + czz, cxx + cyy);
+        local.m[0][1] = local.m[1][0] = -cxy;
+        local.m[0][2] = local.m[2][0] = -cxz;
+        local.m[1][2] = local.m[2][1] = -cyz;
+        break;
+    }
+    case ShapeKind::Plane: break;
+    }
+    mp.mass = density * mp.volume;
+    const Mat3 I = s.rotated && s.kind != ShapeKind::Mesh ? rotate_tensor(s.rotation, local) : local;
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) mp.inertia.m[a][b] = I.m[a][b] * mp.mass;
+    return mp;
+}
+
+void RigidBodySpec::set_shape(const Shape& shape) {
+    mass = mass_properties(shape, density);
+    hull.clear();
+    if (shape.kind != ShapeKind::Mesh) return;
+    const SdfGrid& g = *shape.mesh;
+    for (int k = 1; k + 1 < g.n.z; ++k)
+        for (int j = 1; j + 1 < g.n.y; ++j)
+            for (int i = 1; i + 1 < g.n.x; ++i) {
+                if (!(g.at(i, j, k) <= 0)) continue;
+                const bool edge = g.at(i - 1, j, k) > 0 || g.at(i + 1, j, k) > 0 || g.at(i, j - 1, k) > 0 ||
+                                  g.at(i, j + 1, k) > 0 || g.at(i, j, k - 1) > 0 || g.at(i, j, k + 1) > 0;
+                if (edge) hull.push_back(g.origin + Vec3d(i, j, k) * g.dx);
+            }
+}
+
+RigidBodyState initial_state(const RigidBodySpec& spec) {
+    RigidBodyState s;
+    s.x = spec.mass.center;
+    s.v = spec.velocity;
+    s.w = spec.angular_velocity_degrees * (kPi / 180.0);
+    constrain(spec, s.v, s.w);
+    return s;
+}
+
+InverseMass inverse_mass(const RigidBodySpec& spec, const Quat& q) {
+    InverseMass k;
+    k.linear = zero3();
+    for (int a = 0; a < 3; ++a)
+        if (!spec.fixed_axes[a]) k.linear.m[a][a] = 1.0 / spec.mass.mass;
+    // E (Eᵀ I E)⁻¹ Eᵀ for the free axes E: invert I with the fixed rows and columns made the
+    // identity's, then zero them.
+    Mat3 I = rotate_tensor(rotation_of(q), spec.mass.inertia);
+    bool any_free = false;
+    for (int a = 0; a < 3; ++a) {
+        any_free = any_free || !spec.fixed_rotation[a];
+        if (!spec.fixed_rotation[a]) continue;
+        for (int b = 0; b < 3; ++b) I.m[a][b] = I.m[b][a] = 0;
+        I.m[a][a] = 1;
+    }
+    k.angular = any_free ? inverse(I) : zero3();
+    for (int a = 0; a < 3; ++a)
+        if (spec.fixed_rotation[a])
+            for (int b = 0; b < 3; ++b) k.angular.m[a][b] = k.angular.m[b][a] = 0;
+    return k;
+}
+
+void constrain(const RigidBodySpec& spec, Vec3d& v, Vec3d& w) {
+    for (int a = 0; a < 3; ++a) {
+        if (spec.fixed_axes[a]) v[a] = 0;
+        if (spec.fixed_rotation[a]) w[a] = 0;
+    }
+}
+
+Vec3d gyroscopic_step(const RigidBodySpec& spec, const RigidBodyState& s, double dt) {
+    const Mat3 I = rotate_tensor(rotation_of(s.q), spec.mass.inertia);
+    const InverseMass k = inverse_mass(spec, s.q);
+    return k.angular * cross(I * s.w, s.w) * dt;
+}
+
+Vec3d support_point(const Shape& shape, const RigidBodySpec& spec, const RigidBodyState& s, const Vec3d& dir) {
+    const Mat3 R = rotation_of(s.q);
+    const Vec3d p = support_reference(shape, spec.hull, R.transposed() * dir);
+    return s.x + R * (p - spec.mass.center);
+}
+
+void apply_impulse(const RigidBodySpec& spec, RigidBodyState& s, const Vec3d& p, const Vec3d& P) {
+    const InverseMass k = inverse_mass(spec, s.q);
+    s.v += k.linear * P;
+    s.w += k.angular * cross(p - s.x, P);
+}
+
+bool collide_with_walls(const Shape& shape, const RigidBodySpec& spec, const Vec3d& lo, const Vec3d& hi,
+                        RigidBodyState& s) {
+    bool touched = false;
+    for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side) {
+            Vec3d n;  // into the domain
+            n[a] = side == 0 ? 1.0 : -1.0;
+            const Vec3d p = support_point(shape, spec, s, -n);
+            const double depth = side == 0 ? lo[a] - p[a] : p[a] - hi[a];
+            if (!(depth > 0)) continue;
+            touched = true;
+            if (!spec.fixed_axes[a]) s.x += n * depth;
+            const Vec3d c = p + n * depth;  // the contact point, on the wall
+            const InverseMass k = inverse_mass(spec, s.q);
+            const Vec3d r = c - s.x;
+            auto effective = [&](const Vec3d& d) { return dot(d, k.linear * d) + dot(d, cross(k.angular * cross(r, d), r)); };
+            const Vec3d vc = s.v + cross(s.w, r);
+            const double vn = dot(vc, n);
+            if (!(vn < 0)) continue;
+            const double kn = effective(n);
+            if (!(kn > 0)) continue;
+            const double jn = -(1.0 + spec.restitution) * vn / kn;
+            apply_impulse(spec, s, c, n * jn);
+            // Coulomb friction: stop the sliding, up to friction × the normal impulse.
+            const Vec3d v2 = s.v + cross(s.w, r);
+            const Vec3d vt = v2 - n * dot(v2, n);
+            const double st = length(vt);
+            if (st > 0 && spec.friction > 0) {
+                const Vec3d t = vt / st;
+                const double kt = effective(t);
+                if (kt > 0) apply_impulse(spec, s, c, t * -std::min(spec.friction * jn, st / kt));
+            }
+        }
+    return touched;
+}
+
+}  // namespace flipsim
