@@ -325,3 +325,24 @@ TEST(ResumeCli, ARunWithSourcesSinksAndAttributesResumesBitForBit) {
     const std::string csv = test::read_text(d + "/o/stats.csv");
     EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 10);
 }
+
+TEST(ResumeCli, ARunWithRigidBodiesResumesBitForBitAndKeepsBodiesCsv) {
+    // The bodies' state and bodies.csv travel in the checkpoint (format version 4).
+    const std::string d = test::temp_dir("resume_bodies");
+    test::write_text(d + "/s.json", R"({"name": "bodies", "domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 20},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.2, 0.4]}],
+      "obstacles": [{"shape": "sphere", "center": [0.2, 0.28, 0.2], "radius": 0.05, "motion": {"type": "rigid", "density": 500}},
+                    {"shape": "box", "min": [0.05, 0.22, 0.05], "max": [0.15, 0.26, 0.15], "motion": {"type": "rigid", "density": 800, "angular_velocity": [0, 30, 0]}}],
+      "output": {"frames": 6, "checkpoint_every": 3, "vdb": false, "surface": {"enabled": false}, "preview": {"enabled": false}}})");
+    ASSERT_EQ(run("run " + d + "/s.json --out " + d + "/whole -q").code, 0);
+    Result r = run("run " + d + "/s.json --out " + d + "/o --frames 4 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    fs::remove(d + "/o/checkpoint/frame_0004.ckpt");  // resume from frame 3
+    r = run("run --resume " + d + "/o --frames 6 --threads 1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_frames(d + "/whole", d + "/o", 6);
+    const std::string csv = test::read_text(d + "/o/bodies.csv");
+    EXPECT_EQ(csv, test::read_text(d + "/whole/bodies.csv"));
+    EXPECT_EQ(csv.substr(0, csv.find('\n')), "frame,time,body,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz");
+    EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 7 * 2);  // frames 0-6, two bodies
+}

@@ -253,20 +253,23 @@ bool collide_with_walls(const Shape& shape, const RigidBodySpec& spec, const Vec
             const InverseMass k = inverse_mass(spec, s.q);
             const Vec3d r = c - s.x;
             auto effective = [&](const Vec3d& d) { return dot(d, k.linear * d) + dot(d, cross(k.angular * cross(r, d), r)); };
-            const Vec3d vc = s.v + cross(s.w, r);
-            const double vn = dot(vc, n);
-            if (!(vn < 0)) continue;
-            const double kn = effective(n);
-            if (!(kn > 0)) continue;
-            const double jn = -(1.0 + spec.restitution) * vn / kn;
-            apply_impulse(spec, s, c, n * jn);
-            // Coulomb friction: stop the sliding, up to friction × the normal impulse.
-            const Vec3d v2 = s.v + cross(s.w, r);
-            const Vec3d vt = v2 - n * dot(v2, n);
-            const double st = length(vt);
-            if (st > 0 && spec.friction > 0) {
-                const Vec3d t = vt / st;
-                const double kt = effective(t);
+            // Sequential impulses at the one contact: the friction's change of spin can bring
+            // the point back toward the wall, so normal and friction alternate, the normal
+            // one last.
+            for (int it = 0; it < 4; ++it) {
+                const double vn = dot(s.v + cross(s.w, r), n);
+                if (!(vn < 0)) break;
+                const double kn = effective(n);
+                if (!(kn > 0)) break;
+                const double jn = -(it == 0 ? 1.0 + spec.restitution : 1.0) * vn / kn;
+                apply_impulse(spec, s, c, n * jn);
+                if (it == 3 || spec.friction <= 0) continue;
+                // Coulomb friction: stop the sliding, up to friction × the normal impulse.
+                const Vec3d v2 = s.v + cross(s.w, r);
+                const Vec3d vt = v2 - n * dot(v2, n);
+                const double st = length(vt);
+                const Vec3d t = st > 0 ? vt / st : Vec3d();
+                const double kt = st > 0 ? effective(t) : 0.0;
                 if (kt > 0) apply_impulse(spec, s, c, t * -std::min(spec.friction * jn, st / kt));
             }
         }

@@ -110,11 +110,21 @@ double Simulation::cfl_dt(double umax) const {
     return dt;
 }
 
+namespace {
+/// Faces beside a rigid body less open than this are closed (stages/bodies.h).
+constexpr double kMinBodyFaceOpen = 0.02;
+}  // namespace
+
 void Simulation::place_solids(double dt) {
     const bool moving = any_moving(scene_.obstacles);
     if (solid_built_ && !moving) return;  // static solids: built once
     solids_ = SolidStep(scene_.obstacles, time_, dt);
     build_solid_grid(solids_, scene_.sides, scene_.solver.cut_cells, grid_, solid_, &inflow_clips_);
+    if (std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(), [](const Obstacle& o) { return o.rigid(); })) {
+        std::vector<bool> rigid;
+        for (const Obstacle& o : scene_.obstacles) rigid.push_back(o.rigid());
+        close_small_body_faces(solids_, rigid, grid_, kMinBodyFaceOpen, solid_.weights);
+    }
     solid_built_ = true;
     solids_t0_ = time_;
     solids_dt_ = dt;
@@ -404,8 +414,9 @@ SubstepStats Simulation::substep(double dt, double reach) {
     const SolverSettings& s = scene_.solver;
     const int layers = s.resolved_extrapolation_layers();
     StageClock clock(st.ms);
-    predict_bodies(dt);
+    place_bodies();
     place_solids(dt);                                                      clock.lap(Stage::Boundary);
+    accelerate_bodies(dt);
     // Sources seed their empty sub-cells and give the liquid inside them their velocity before
     // the particles are binned, so the transfer sees them.
     emit(dt, st);
@@ -490,6 +501,33 @@ SubstepStats Simulation::substep(double dt, double reach) {
         st.pressure.iterations += p2.iterations;
         st.pressure.residual = std::max(st.pressure.residual, p2.residual);
     }
+    if (!coupled_.empty() && contact_bodies(dt)) {
+        // A contact changed a body's velocity after the liquid was made to fit the old one:
+        // fit the liquid to the new one (the body held, as the wall holds it), or the liquid
+        // beside a body resting on the floor is pushed away every substep.
+        std::vector<CoupledBody> held = coupled_;
+        for (size_t b = 0; b < held.size(); ++b) {
+            const RigidBodyState& now = scene_.obstacles[held[b].obstacle].motion.body;
+            held[b].inverse = InverseMass{Mat3{}, Mat3{}};
+            for (Mat3* m : {&held[b].inverse.linear, &held[b].inverse.angular})
+                for (auto& row : m->m) row[0] = row[1] = row[2] = 0.0;
+            held[b].dv = now.v - body_placed_[b].v;
+            held[b].dw = now.w - body_placed_[b].w;
+        }
+        ProjectBodies fit;
+        fit.bodies = &held;
+        fit.solids = &solids_;
+        ProjectParams again = project_params(dt);
+        again.warm_start = false;
+        again.poisson.curvature = nullptr;
+        again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
+        pressure_first_ = project_.pressure;
+        const ProjectStats pc = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel, &fit);
+        if (!pc.converged) pressure_failed(pc);
+        for (size_t u = 0; u < project_.pressure.size(); ++u) project_.pressure[u] += pressure_first_[u];
+        st.pressure.iterations += pc.iterations;
+        st.pressure.residual = std::max(st.pressure.residual, pc.residual);
+    }
     // In parallel and without an early exit, so the loop vectorizes (a scalar pass over all
     // faces took a few ms a substep at 128³).
     for (int a = 0; a < 3; ++a) {
@@ -507,7 +545,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     st.max_divergence = max_fluid_divergence(vel_, plabels_, grid_, solid_vel ? &weights : nullptr, solid_vel);
     // The bodies' contacts, then their motion over the substep as it now is (for the
     // extrapolation's solid velocities, the sweep and the push-out).
-    if (!coupled_.empty()) correct_bodies(dt);
+    if (!coupled_.empty()) move_bodies(dt);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(plabels_, weights, grid_, valid_);
     if (solid_.has_obstacles) release_cut_surface_faces(plabels_, weights, grid_, valid_);
@@ -593,25 +631,38 @@ SubstepStats Simulation::substep(double dt, double reach) {
     return st;
 }
 
-void Simulation::predict_bodies(double dt) {
+void Simulation::place_bodies() {
     coupled_.clear();
     body_placed_.clear();
     for (size_t o = 0; o < scene_.obstacles.size(); ++o) {
         Obstacle& ob = scene_.obstacles[o];
         if (!ob.rigid()) continue;
+        RigidBodyState& b = ob.motion.body;
+        b.t0 = time_;
+        CoupledBody c;
+        c.obstacle = o;
+        coupled_.push_back(c);
+        body_placed_.push_back(b);
+    }
+}
+
+void Simulation::accelerate_bodies(double dt) {
+    for (size_t i = 0; i < coupled_.size(); ++i) {
+        Obstacle& ob = scene_.obstacles[coupled_[i].obstacle];
         const RigidBodySpec& spec = ob.motion.rigid;
         RigidBodyState& b = ob.motion.body;
-        // Gravity and the torque-free precession act before the pressure (which sees them).
-        b.t0 = time_;
+        // The solid grid holds the body's velocity at the substep's start, as the liquid's
+        // saved velocity does (the FLIP change near it is then the body's change). Gravity and
+        // the torque-free precession act now, before the pressure, which corrects the
+        // right-hand side for them (CoupledBody::dv).
         b.v += scene_.gravity * dt;
         b.w += gyroscopic_step(spec, b, dt);
         constrain(spec, b.v, b.w);
-        CoupledBody c;
-        c.obstacle = o;
-        c.center = b.x + b.v * (0.5 * dt);  // where the solid grid places it
+        CoupledBody& c = coupled_[i];
+        c.center = b.x + body_placed_[i].v * (0.5 * dt);  // where the solid grid placed it
         c.inverse = inverse_mass(spec, b.q);
-        coupled_.push_back(c);
-        body_placed_.push_back(b);
+        c.dv = b.v - body_placed_[i].v;
+        c.dw = b.w - body_placed_[i].w;
     }
 }
 
@@ -625,7 +676,9 @@ void Simulation::add_body_changes(const std::vector<std::array<double, 6>>& chan
     }
 }
 
-void Simulation::correct_bodies(double dt) {
+bool Simulation::contact_bodies(double dt) {
+    bool changed = false;
+    body_end_.clear();
     for (const CoupledBody& c : coupled_) {
         Obstacle& ob = scene_.obstacles[c.obstacle];
         RigidBodyState& s = ob.motion.body;
@@ -633,12 +686,22 @@ void Simulation::correct_bodies(double dt) {
         // back and takes its approach (geometry/rigid_body.h).
         RigidBodyState end = s;
         end.x = s.x + s.v * dt;
-        end.q = normalized(quat_from_rotation_vector(s.w * dt) * s.q);
         collide_with_walls(ob.shape, ob.motion.rigid, grid_.origin, grid_.max_corner(), end);
+        changed = changed || end.v != s.v || end.w != s.w;
+        s.v = end.v;
         s.w = end.w;
-        body_velocity_.push_back(end.v);
-        // Over this substep it moves from its start to that end (v includes the push back).
-        s.v = dt > 0 ? (end.x - s.x) / dt : end.v;
+        body_end_.push_back(end.x);
+    }
+    return changed;
+}
+
+void Simulation::move_bodies(double dt) {
+    body_velocity_.clear();
+    for (size_t b = 0; b < coupled_.size(); ++b) {
+        RigidBodyState& s = scene_.obstacles[coupled_[b].obstacle].motion.body;
+        body_velocity_.push_back(s.v);
+        // Over this substep it moves from its start to its end (v includes the push back).
+        if (dt > 0) s.v = (body_end_[b] - s.x) / dt;
     }
     solids_ = SolidStep(scene_.obstacles, time_, dt);
 }

@@ -171,16 +171,19 @@ class Simulation {
     void upkeep(uint64_t index, FrameStats& f);
     /// Places the obstacles over [time_, time_ + dt] and rebuilds the solid grid if they move.
     void place_solids(double dt);
-    /// Rigid bodies over a substep: gravity before the placement (coupled_), the pressure's
-    /// change after each projection, the wall contacts and the substep's motion after the
-    /// last, and their state at the substep's end.
-    void predict_bodies(double dt);
+    /// Rigid bodies over a substep: placed with their velocity at its start (coupled_),
+    /// gravity after the placement, the pressure's change after each projection, the wall
+    /// contacts and the substep's motion after the last, and their state at its end.
+    void place_bodies();
+    void accelerate_bodies(double dt);
     void add_body_changes(const std::vector<std::array<double, 6>>& changes);
-    void correct_bodies(double dt);
+    bool contact_bodies(double dt);  ///< true when a contact changed a body's velocity
+    void move_bodies(double dt);
     void finish_bodies();
     std::vector<CoupledBody> coupled_;
     std::vector<RigidBodyState> body_placed_;  ///< each body as the solid grid placed it
     std::vector<Vec3d> body_velocity_;         ///< each body's velocity after its contacts
+    std::vector<Vec3d> body_end_;              ///< each body's centre at the substep's end
 
     Scene scene_;
     GridSpec grid_;

@@ -1,5 +1,7 @@
 #include "flipsim/stages/bodies.h"
 
+#include <algorithm>
+
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
@@ -50,7 +52,14 @@ void couple_bodies(const std::vector<CoupledBody>& bodies, const SolidStep& soli
                         if (count == 4) continue;  // more than four bodies at one cell: the rest count as static
                         here[count++] = Entry{bi, int32_t(u), {}};
                     }
-                    const double s = (side == 1 ? 1.0 : -1.0) * (1.0 - w);
+                    // Across the free surface (an AIR neighbour, the surface at θ) the face's
+                    // pressure is the ghost-fluid line's value there, q_i (1 − 1/(2θ)), not q_i:
+                    // 0 once the face is above the surface. The same factor in the divergence
+                    // keeps the coupling symmetric. Without it a body floats high by about half
+                    // a cell (a quarter-density ball 17 % of its radius).
+                    const float theta = A.theta[a][side][u];
+                    const double wet = theta > 0 ? std::max(0.0, 1.0 - 0.5 / double(theta)) : 1.0;
+                    const double s = (side == 1 ? 1.0 : -1.0) * (1.0 - w) * wet;
                     Vec3d axis;
                     axis[a] = 1.0;
                     const Vec3d t = cross(p - bodies[bi].center, axis);
@@ -83,6 +92,27 @@ void couple_bodies(const std::vector<CoupledBody>& bodies, const SolidStep& soli
             for (int d = 0; d < 6; ++d) s += c.j[e][size_t(d)] * dy[size_t(d)];
             b[size_t(c.unknowns[e])] -= s;
         }
+    }
+}
+
+void close_small_body_faces(const SolidStep& solids, const std::vector<bool>& rigid, const GridSpec& g,
+                            double min_open, FaceWeights& weights) {
+    const int mid = SolidStep::kSamples / 2;
+    for (int a = 0; a < 3; ++a) {
+        Array3<float>& w = weights[a];
+        const Index3 fs = w.size();
+        parallel_rows(fs.y, fs.z, [&](int j, int k) {
+            for (int i = 0; i < fs.x; ++i) {
+                float& f = w(i, j, k);
+                if (!(f > 0.0f && f < float(min_open))) continue;
+                const Index3 at{i, j, k};
+                if (at[a] == 0 || at[a] == fs[a] - 1) continue;  // a domain side
+                Vec3d p = g.origin + Vec3d(i + 0.5, j + 0.5, k + 0.5) * g.dx;
+                p[a] -= 0.5 * g.dx;
+                const int o = solids.nearest_index(p, mid);
+                if (o >= 0 && rigid[size_t(o)]) f = 0.0f;
+            }
+        });
     }
 }
 

@@ -27,6 +27,13 @@ struct CoupledBody {
     Vec3d dv, dw;
 };
 
+/// Closes the faces (w := 0) whose open fraction is below `min_open` and whose nearest obstacle
+/// is a rigid body (`rigid[o]`). A cell that a body nearly fills has its divergence fixed by
+/// the body's motion but only a sliver of face to let its liquid out, so the coupled solve
+/// drives that sliver's velocity without bound (and G2P hands it to the particles whole).
+void close_small_body_faces(const SolidStep& solids, const std::vector<bool>& rigid, const GridSpec& g,
+                            double min_open, FaceWeights& weights);
+
 /// Builds A.bodies (after build_poisson) and corrects b (after poisson_rhs) for these bodies.
 /// `density` is the liquid's. Pinned unknowns (air-free regions) take no part.
 void couple_bodies(const std::vector<CoupledBody>& bodies, const SolidStep& solids, const FaceWeights& weights,
