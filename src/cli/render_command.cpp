@@ -27,6 +27,14 @@ int render_command(const RenderOptions& o) {
         ThreadLimit limit(o.threads);
         io::prepare_output_dir((fs::path(o.out_dir) / "preview").string());
         const render::PreviewRenderer renderer(scene);
+        // Rigid bodies are drawn where bodies.csv has them.
+        std::map<int, std::vector<BodyRow>> bodies;
+        const std::string bodies_path = (fs::path(o.out_dir) / "bodies.csv").string();
+        if (std::any_of(scene.obstacles.begin(), scene.obstacles.end(), [](const Obstacle& b) { return b.rigid(); })) {
+            bodies = io::read_bodies_csv(bodies_path);
+            for (int k = first; k <= last; ++k)
+                if (!bodies.count(k)) throw InputError(bodies_path, "", "has no rows for frame " + std::to_string(k));
+        }
         // Frames side by side, two per thread (the PNG encoding of one overlaps the tracing of
         // another), as far as half the available memory allows: a frame holds its mesh (or
         // particles), Embree's copy and tree of it (about 6 times the file) and the image.
@@ -62,6 +70,7 @@ int render_command(const RenderOptions& o) {
                 throw InputError(ply.string(), "", "missing, and so is " + pts.string() +
                                                       ": nothing to render this frame from (the run saved neither a surface nor particles)");
             }
+            if (!bodies.empty()) content.bodies = &bodies.at(frame);
             render::write_preview_frame(o.out_dir, renderer, content, frame, scene.output.fps);
             return content.liquid ? mesh.positions.size() : particles.size();
         });

@@ -270,6 +270,7 @@ int run_command(const RunOptions& o) {
                     render::PreviewContent content;
                     if (scene.output.surface.enabled) content.liquid = &mesh;
                     else content.particles = &particles;
+                    content.bodies = &snap->state.bodies;
                     render::write_preview_frame(out, *renderer, content, f.frame, scene.output.fps);
                     f.ms_preview = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tp).count();
                 }

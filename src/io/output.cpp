@@ -1,6 +1,7 @@
 #include "io/output.h"
 
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -106,14 +107,50 @@ std::string bodies_csv_header() { return "frame,time,body,x,y,z,qw,qx,qy,qz,vx,v
 
 std::string bodies_csv_rows(int frame, double time, const std::vector<BodyRow>& bodies) {
     std::string out;
-    char line[512];
+    char line[640];
     for (const BodyRow& b : bodies) {
         const RigidBodyState& s = b.state;
-        std::snprintf(line, sizeof line, "%d,%.9g,%zu,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", frame, time,
-                      b.obstacle, s.x.x, s.x.y, s.x.z, s.q.w, s.q.x, s.q.y, s.q.z, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y, s.w.z);
+        // %.17g: the preview that `flipsim render` draws from this file is the run's, bit for bit.
+        std::snprintf(line, sizeof line,
+                      "%d,%.17g,%zu,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", frame,
+                      time, b.obstacle, s.x.x, s.x.y, s.x.z, s.q.w, s.q.x, s.q.y, s.q.z, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y,
+                      s.w.z);
         out += line;
     }
     return out;
+}
+
+std::map<int, std::vector<BodyRow>> read_bodies_csv(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw InputError(path, "", "missing or unreadable; expected the bodies.csv that flipsim run writes for rigid bodies");
+    std::string line;
+    std::getline(in, line);
+    if (line + "\n" != bodies_csv_header())
+        throw InputError(path, "1", "expected the header " + bodies_csv_header().substr(0, bodies_csv_header().size() - 1));
+    std::map<int, std::vector<BodyRow>> rows;
+    for (int n = 2; std::getline(in, line); ++n) {
+        if (line.empty()) continue;
+        double v[16];
+        int count = 0;
+        const char* c = line.c_str();
+        while (count < 16) {
+            char* end = nullptr;
+            errno = 0;
+            v[count] = std::strtod(c, &end);
+            if (end == c || !std::isfinite(v[count])) break;
+            ++count;
+            c = end;
+            if (*c != ',') break;
+            ++c;
+        }
+        if (count != 16 || *c != '\0')
+            throw InputError(path, std::to_string(n), "expected 16 comma-separated numbers (frame,time,body,x,...,wz)");
+        BodyRow b;
+        b.obstacle = size_t(v[2]);
+        b.state = {v[1], {v[3], v[4], v[5]}, {v[6], v[7], v[8], v[9]}, {v[10], v[11], v[12]}, {v[13], v[14], v[15]}};
+        rows[int(v[0])].push_back(b);
+    }
+    return rows;
 }
 
 }  // namespace flipsim::io

@@ -2,6 +2,7 @@
 /// Output folder handling: every file is written to `<name>.tmp` and renamed, so an interrupted
 /// run never leaves a half-written file; stats.csv is rewritten whole after each frame.
 #pragma once
+#include <map>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,9 @@ class StatsCsv {
 /// index), and a frame's rows.
 std::string bodies_csv_header();
 std::string bodies_csv_rows(int frame, double time, const std::vector<BodyRow>& bodies);
+/// Reads bodies.csv back: each frame's rows (exactly the states written: the values are printed
+/// to round-trip). Throws InputError naming the file and line unless it is one.
+std::map<int, std::vector<BodyRow>> read_bodies_csv(const std::string& path);
 
 /// "<folder>/frame_0012.<ext>": the name of every per-frame file.
 std::string frame_file_name(const std::string& folder, int frame, const std::string& ext);

@@ -732,7 +732,14 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
             add_mesh(I.obstacles[n], Material::Obstacle, obstacle_albedo);
             continue;
         }
-        const RigidTransform T = o.motion.at(time, o.pivot);
+        RigidTransform T = o.motion.at(time, o.pivot);
+        if (o.rigid() && content.bodies)
+            for (const BodyRow& b : *content.bodies)
+                if (b.obstacle == n) {
+                    Motion placed = o.motion;
+                    placed.body = b.state;
+                    T = placed.at(b.state.t0, o.pivot);
+                }
         RenderMesh m = I.obstacles[n];
         for (V& p : m.pos) p = to_v(T.apply(Vec3d(p)));
         for (V& q : m.nrm) q = to_v(T.R * Vec3d(q));

@@ -16,6 +16,7 @@
 
 #include "flipsim/particles/particles.h"
 #include "flipsim/sim/scene.h"
+#include "flipsim/sim/simulation.h"
 #include "render/camera.h"
 #include "render/image.h"
 #include "surface/surface.h"
@@ -26,6 +27,9 @@ namespace flipsim::render {
 struct PreviewContent {
     const surface::SurfaceMesh* liquid = nullptr;
     const Particles* particles = nullptr;  ///< drawn only when there is no liquid mesh
+    /// The rigid bodies where the frame has them (the state's or bodies.csv's rows); without
+    /// them a body is drawn where it started.
+    const std::vector<BodyRow>* bodies = nullptr;
 };
 
 class PreviewRenderer {

@@ -76,6 +76,29 @@ TEST(RenderCli, RenderReproducesRunsWithObjSurfacesAndWithParticlesOnly) {
     }
 }
 
+TEST(RenderCli, RigidBodiesAreDrawnWhereTheyAreAndRenderPlacesThemFromBodiesCsv) {
+    const std::string d = test::temp_dir("render_cli_bodies");
+    test::write_text(d + "/s.json", R"({"name": "bodies", "domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 16},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.15, 0.4]}],
+      "obstacles": [{"shape": "box", "min": [0.15, 0.3, 0.15], "max": [0.25, 0.35, 0.25], "motion": {"type": "rigid", "density": 500,
+                     "angular_velocity": [90, 0, 0]}}],
+      "output": {"frames": 3, "vdb": false, "preview": {"width": 96, "height": 54, "movie": false}}})");
+    Result r = run("run " + d + "/s.json --out " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    // The body falls: its frames differ from frame 0 (drawn where it is, not where it started).
+    EXPECT_NE(test::read_text(d + "/o/preview/frame_0000.png"), test::read_text(d + "/o/preview/frame_0003.png"));
+    fs::copy(d + "/o", d + "/ran", fs::copy_options::recursive);
+    fs::remove_all(d + "/o/preview");
+    r = run("render " + d + "/o -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_previews(d + "/o", d + "/ran", 3);
+    // Without bodies.csv it cannot place them.
+    fs::remove(d + "/o/bodies.csv");
+    r = run("render " + d + "/o -q");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find(d + "/o/bodies.csv"), std::string::npos) << r.err;
+}
+
 TEST(RenderCli, BadInputIsExitTwoWithTheFileNamed) {
     const std::string d = test::temp_dir("render_cli_bad");
     Result r = run("render " + d + "/none -q");
