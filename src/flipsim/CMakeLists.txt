@@ -26,6 +26,7 @@ add_library(flipsim
   stages/extrapolate.cpp
   stages/project.cpp
   stages/bodies.cpp
+  stages/friction.cpp
   stages/g2p.cpp
   stages/advect.cpp
   stages/push_out.cpp

@@ -435,6 +435,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                 }
             sd.finish();
         }
+        s.domain_friction = d.number("friction", 0, 0, 1);
         d.finish();
     }
     s.gravity = top.vec3("gravity", {0, -9.81, 0}, -1e4, 1e4);
@@ -546,6 +547,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             obs.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
             obs.pivot = obs.shape.kind == ShapeKind::Plane ? obs.shape.point : obs.shape.center;
             obs.pivot = o.vec3("pivot", obs.pivot);
+            obs.friction = o.number("friction", 0, 0, 1);
             if (o.has("motion")) {
                 Obj m = o.child("motion");
                 obs.motion = parse_motion(m, true);
@@ -909,6 +911,7 @@ std::string scene_to_json(const Scene& s) {
             }
         }
     j["domain"]["sides"] = sides;
+    if (s.domain_friction > 0) j["domain"]["friction"] = s.domain_friction;
     j["gravity"] = vec(s.gravity);
     const SolverSettings& v = s.solver;
     ojson so = {{"transfer", std::string(to_string(v.transfer))},
@@ -960,6 +963,7 @@ std::string scene_to_json(const Scene& s) {
     for (const Obstacle& obs : s.obstacles) {
         ojson o = shape_json(obs.shape);
         if (!obs.rigid()) o["pivot"] = vec(obs.pivot);  // a body turns about its centre of mass
+        if (obs.friction > 0) o["friction"] = obs.friction;  // only when set: older resolved scenes stay as they were
         o["motion"] = motion_json(obs.motion);
         ob.push_back(o);
     }

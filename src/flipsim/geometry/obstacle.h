@@ -39,6 +39,7 @@ struct Obstacle {
     Shape shape;
     Motion motion;
     Vec3d pivot;  ///< rotation centre (the shape's centre unless the scene gives one; a rigid body's centre of mass)
+    double friction = 0;  ///< of the liquid on it, [0, 1] (stages/friction.h)
     bool rigid() const { return motion.kind == MotionKind::Rigid; }
 };
 

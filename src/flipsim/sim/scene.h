@@ -127,6 +127,7 @@ struct Scene {
     Vec3d gravity{0, -9.81, 0};
     SolverSettings solver;
     DomainSides sides;
+    double domain_friction = 0;          ///< the closed sides' friction (stages/friction.h)
     std::vector<LiquidSource> liquids;   ///< the liquid at t = 0
     std::vector<Source> sources;         ///< liquid added during the run (stages/sources.h)
     std::vector<Sink> sinks;             ///< liquid removed during the run

@@ -57,6 +57,8 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     }
     if (viscous_ && !uniform_viscosity_) scene_.output.particle_attributes |= kAttrSource;
     place_solids(0.0);
+    friction_.domain = scene_.domain_friction;
+    for (const Obstacle& o : scene_.obstacles) friction_.obstacles.push_back(o.friction);
     // APIC's particles start with their source's velocity gradient (a rotation's), so the first
     // P2G already carries the rotation exactly.
     sp.affine = scene_.solver.apic();
@@ -548,6 +550,10 @@ SubstepStats Simulation::substep(double dt, double reach) {
     if (!coupled_.empty()) move_bodies(dt);
                                                                            clock.lap(Stage::Pressure);
     mark_fluid_faces(plabels_, weights, grid_, valid_);
+    if (friction_.any()) {
+        apply_friction(friction_, solids_, scene_.sides, weights, valid_, grid_, scene_.gravity, dt, vel_, constrain_scratch_);
+        clock.lap(Stage::Boundary);
+    }
     if (solid_.has_obstacles) release_cut_surface_faces(plabels_, weights, grid_, valid_);
     mark_ballistic_faces(labels_, plabels_, weights, grid_, valid_, near_scratch_, near_tmp_);
     release_obstacle_faces(solid_, grid_, valid_);

@@ -12,6 +12,7 @@
 #include "flipsim/stages/color_diffusion.h"
 #include "flipsim/stages/density_control.h"
 #include "flipsim/stages/density_correction.h"
+#include "flipsim/stages/friction.h"
 #include "flipsim/stages/labels.h"
 #include "flipsim/stages/project.h"
 #include "flipsim/stages/push_out.h"
@@ -180,6 +181,7 @@ class Simulation {
     bool contact_bodies(double dt);  ///< true when a contact changed a body's velocity
     void move_bodies(double dt);
     void finish_bodies();
+    FrictionParams friction_;
     std::vector<CoupledBody> coupled_;
     std::vector<RigidBodyState> body_placed_;  ///< each body as the solid grid placed it
     std::vector<Vec3d> body_velocity_;         ///< each body's velocity after its contacts
