@@ -240,3 +240,37 @@ TEST(RigidBody, TheSameBitsForAnyThreadCount) {
         for (size_t i = 0; i < ref.size(); ++i) ASSERT_EQ(sim.particles().vx[i], ref.vx[i]) << threads << " threads";
     }
 }
+
+TEST(RigidBody, BodiesDoNotPassThroughEachOtherOrObstacles) {
+    // A heavy box dropped onto a ball resting on the floor, beside a static sphere, in a little
+    // water: at no frame does a surface point of one lie more than a third of a cell inside
+    // another.
+    Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 24},
+        "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.03,0.4]}],
+        "obstacles": [{"shape": "sphere", "center": [0.2,0.05,0.2], "radius": 0.04, "motion": {"type": "rigid", "density": 2000}},
+                      {"shape": "box", "min": [0.18,0.2,0.18], "max": [0.24,0.23,0.24], "rotate": [10, 0, 0],
+                       "motion": {"type": "rigid", "density": 3000}},
+                      {"shape": "sphere", "center": [0.26,0.05,0.27], "radius": 0.04}],
+        "output": {"fps": 30, "frames": 20}})", "stack.json"));
+    const Scene& sc = sim.scene();
+    const double dx = sim.grid().dx;
+    double worst = 0;
+    for (int f = 0; f < 20; ++f) {
+        sim.advance_frame();
+        const std::vector<BodyRow> b = sim.bodies();
+        for (int i = 0; i < 2; ++i) {
+            const Obstacle& o = sc.obstacles[b[size_t(i)].obstacle];
+            const Obstacle& other = sc.obstacles[b[size_t(1 - i)].obstacle];
+            const Mat3 R = rotation_of(b[size_t(i)].state.q);
+            for (const Vec3d& h : o.motion.rigid.hull) {
+                const Vec3d p = b[size_t(i)].state.x + R * (h - o.motion.rigid.mass.center);
+                worst = std::min(worst, body_sdf(other.shape, other.motion.rigid, b[size_t(1 - i)].state, p));
+                worst = std::min(worst, sc.obstacles[2].shape.sdf(p));
+                worst = std::min(worst, p.y);
+            }
+        }
+    }
+    EXPECT_GT(worst, -dx / 3);
+    // The box did land on the ball and was thrown off it, not through it.
+    EXPECT_GT(sim.bodies()[1].state.x.y, 0.0);
+}

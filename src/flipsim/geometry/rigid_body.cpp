@@ -169,7 +169,20 @@ MassProperties mass_properties(const Shape& s, double density) {
 void RigidBodySpec::set_shape(const Shape& shape) {
     mass = mass_properties(shape, density);
     hull.clear();
-    if (shape.kind != ShapeKind::Mesh) return;
+    if (shape.kind != ShapeKind::Mesh) {
+        // Support points in 400 directions spread over the sphere (a Fibonacci lattice), and
+        // for a box its corners: the surface as contacts see it.
+        constexpr int kN = 400;
+        for (int i = 0; i < kN; ++i) {
+            const double y = 1.0 - 2.0 * (i + 0.5) / kN, r = std::sqrt(std::max(0.0, 1.0 - y * y));
+            const double phi = i * 2.399963229728653;
+            hull.push_back(support_reference(shape, {}, Vec3d(r * std::cos(phi), y, r * std::sin(phi))));
+        }
+        if (shape.kind == ShapeKind::Box)
+            for (int c = 0; c < 8; ++c)
+                hull.push_back(support_reference(shape, {}, Vec3d(c & 1 ? 1 : -1, c & 2 ? 1 : -1, c & 4 ? 1 : -1)));
+        return;
+    }
     const SdfGrid& g = *shape.mesh;
     for (int k = 1; k + 1 < g.n.z; ++k)
         for (int j = 1; j + 1 < g.n.y; ++j)
@@ -179,6 +192,12 @@ void RigidBodySpec::set_shape(const Shape& shape) {
                                   g.at(i, j + 1, k) > 0 || g.at(i, j, k - 1) > 0 || g.at(i, j, k + 1) > 0;
                 if (edge) hull.push_back(g.origin + Vec3d(i, j, k) * g.dx);
             }
+    if (hull.size() > 4000) {  // every k-th: contacts test them all each substep
+        const size_t k = (hull.size() + 3999) / 4000;
+        std::vector<Vec3d> kept;
+        for (size_t i = 0; i < hull.size(); i += k) kept.push_back(hull[i]);
+        hull.swap(kept);
+    }
 }
 
 RigidBodyState initial_state(const RigidBodySpec& spec) {
@@ -229,6 +248,107 @@ Vec3d support_point(const Shape& shape, const RigidBodySpec& spec, const RigidBo
     const Mat3 R = rotation_of(s.q);
     const Vec3d p = support_reference(shape, spec.hull, R.transposed() * dir);
     return s.x + R * (p - spec.mass.center);
+}
+
+double body_sdf(const Shape& shape, const RigidBodySpec& spec, const RigidBodyState& s, const Vec3d& p) {
+    return shape.sdf(spec.mass.center + rotation_of(s.q).transposed() * (p - s.x));
+}
+
+namespace {
+// The other solid's SDF and outward normal at p.
+double other_phi(const ContactOther& o, const Vec3d& p) {
+    return o.spec ? body_sdf(*o.shape, *o.spec, *o.state, p) : o.phi(o.ctx, p);
+}
+Vec3d other_normal(const ContactOther& o, const Vec3d& p, double h) {
+    Vec3d g;
+    for (int a = 0; a < 3; ++a) {
+        Vec3d q1 = p, q0 = p;
+        q1[a] += h;
+        q0[a] -= h;
+        g[a] = other_phi(o, q1) - other_phi(o, q0);
+    }
+    const double l = length(g);
+    return l > 0 ? g / l : Vec3d(0, 1, 0);
+}
+}  // namespace
+
+bool collide_with(const Shape& shape, const RigidBodySpec& spec, RigidBodyState& s, const ContactOther& other) {
+    // The deepest point: this body's surface points inside the other, or the other body's
+    // inside this one (then the normal is this body's, turned around).
+    const Mat3 R = rotation_of(s.q);
+    double depth = 0;
+    Vec3d at, n;
+    for (const Vec3d& h : spec.hull) {
+        const Vec3d p = s.x + R * (h - spec.mass.center);
+        const double d = -other_phi(other, p);
+        if (d > depth) { depth = d; at = p; n = {}; }
+    }
+    double size = 0;
+    {
+        Vec3d lo, hi;
+        shape.bounds(lo, hi);
+        size = length(hi - lo);
+    }
+    const double h = 1e-4 * size;
+    if (depth > 0) n = other_normal(other, at, h);
+    if (other.spec) {
+        const Mat3 Ro = rotation_of(other.state->q);
+        for (const Vec3d& hp : other.spec->hull) {
+            const Vec3d p = other.state->x + Ro * (hp - other.spec->mass.center);
+            const double d = -body_sdf(shape, spec, s, p);
+            if (d > depth) {
+                depth = d;
+                at = p;
+                // This body's outward normal there, turned to point from the other to it.
+                ContactOther self{&shape, &spec, &s};
+                n = -other_normal(self, p, h);
+            }
+        }
+    }
+    if (!(depth > 0)) return false;
+    // Push apart along n, shared by inverse mass (all to this body against an obstacle).
+    const double ma = spec.mass.mass, mb = other.spec ? other.spec->mass.mass : 0.0;
+    const double share = mb > 0 ? mb / (ma + mb) : 1.0;
+    s.x += n * (depth * share);
+    if (other.spec) other.state->x -= n * (depth * (1.0 - share));
+    const InverseMass ka = inverse_mass(spec, s.q);
+    const InverseMass kb = other.spec ? inverse_mass(*other.spec, other.state->q) : InverseMass{};
+    const Vec3d ra = at - s.x;
+    const Vec3d rb = other.spec ? at - other.state->x : Vec3d();
+    auto rel = [&] {
+        Vec3d vb = other.spec ? other.state->v + cross(other.state->w, rb) : (other.velocity ? other.velocity(other.ctx, at) : Vec3d());
+        return s.v + cross(s.w, ra) - vb;
+    };
+    auto effective = [&](const Vec3d& d) {
+        double k = dot(d, ka.linear * d) + dot(d, cross(ka.angular * cross(ra, d), ra));
+        if (other.spec) {
+            const Mat3 z = kb.linear;
+            k += dot(d, z * d) + dot(d, cross(kb.angular * cross(rb, d), rb));
+        }
+        return k;
+    };
+    auto push = [&](const Vec3d& P) {
+        apply_impulse(spec, s, at, P);
+        if (other.spec) apply_impulse(*other.spec, *other.state, at, -P);
+    };
+    const double e = other.spec ? std::max(spec.restitution, other.spec->restitution) : spec.restitution;
+    const double mu = other.spec ? std::min(spec.friction, other.spec->friction) : spec.friction;
+    for (int it = 0; it < 4; ++it) {
+        const double vn = dot(rel(), n);
+        if (!(vn < 0)) break;
+        const double kn = effective(n);
+        if (!(kn > 0)) break;
+        const double jn = -(it == 0 ? 1.0 + e : 1.0) * vn / kn;
+        push(n * jn);
+        if (it == 3 || mu <= 0) continue;
+        const Vec3d v2 = rel();
+        const Vec3d vt = v2 - n * dot(v2, n);
+        const double st = length(vt);
+        const Vec3d t = st > 0 ? vt / st : Vec3d();
+        const double kt = st > 0 ? effective(t) : 0.0;
+        if (kt > 0) push(t * -std::min(mu * jn, st / kt));
+    }
+    return true;
 }
 
 void apply_impulse(const RigidBodySpec& spec, RigidBodyState& s, const Vec3d& p, const Vec3d& P) {

@@ -49,8 +49,9 @@ struct RigidBodySpec {
     double restitution = 0.0;           ///< of its contacts: 0 stops, 1 bounces back fully
     double friction = 0.5;              ///< Coulomb coefficient of its contacts
     MassProperties mass;                ///< from its shape (set_shape)
-    /// A mesh's surface: its SDF grid's nodes inside with a neighbour outside (t = 0
-    /// placement), for the contacts. Empty for the analytic shapes.
+    /// Points on its surface (t = 0 placement) for the contacts between bodies: a mesh's SDF
+    /// grid nodes inside with a neighbour outside (at most about 4000), or a few hundred spread
+    /// over an analytic shape.
     std::vector<Vec3d> hull;
     /// Fills mass and hull from the obstacle's shape (and density).
     void set_shape(const Shape& shape);
@@ -92,6 +93,28 @@ Vec3d support_point(const Shape& shape, const RigidBodySpec& spec, const RigidBo
 /// with Coulomb friction along the wall. Returns whether it touched.
 bool collide_with_walls(const Shape& shape, const RigidBodySpec& spec, const Vec3d& lo, const Vec3d& hi,
                         RigidBodyState& s);
+
+/// The body's signed distance (< 0 inside) at world point p, with the body at state s.
+double body_sdf(const Shape& shape, const RigidBodySpec& spec, const RigidBodyState& s, const Vec3d& p);
+
+/// What a body can hit besides the walls: another body (spec and state given; it is pushed too)
+/// or an obstacle of infinite mass (spec null) moving with `velocity` at its surface.
+struct ContactOther {
+    const Shape* shape = nullptr;
+    const RigidBodySpec* spec = nullptr;  ///< null: an obstacle that does not give way
+    RigidBodyState* state = nullptr;      ///< the body's, or null
+    /// An obstacle's: its SDF at a world point and its velocity there.
+    double (*phi)(const void* ctx, const Vec3d& p) = nullptr;
+    Vec3d (*velocity)(const void* ctx, const Vec3d& p) = nullptr;
+    const void* ctx = nullptr;
+};
+
+/// A body against another solid: the deepest of its surface points inside the other (and, for
+/// two bodies, of the other's inside it) is pushed out along the other's SDF gradient (the push
+/// shared in inverse proportion to the masses), and the approach there is stopped (or reversed
+/// by the restitution, the larger of the two) with Coulomb friction (the smaller). Returns
+/// whether they touched.
+bool collide_with(const Shape& shape, const RigidBodySpec& spec, RigidBodyState& s, const ContactOther& other);
 
 /// An impulse P at world point p: v += P/m, w += I⁻¹ (p − x) × P (on the free directions).
 void apply_impulse(const RigidBodySpec& spec, RigidBodyState& s, const Vec3d& p, const Vec3d& P);

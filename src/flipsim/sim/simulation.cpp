@@ -682,21 +682,83 @@ void Simulation::add_body_changes(const std::vector<std::array<double, 6>>& chan
     }
 }
 
+namespace {
+// A static or prescribed obstacle as a contact partner: its SDF and velocity at the substep's end.
+struct ObstacleAt {
+    const Obstacle* o;
+    RigidTransform at, before;
+    double dt;
+};
+double obstacle_phi(const void* c, const Vec3d& p) {
+    const ObstacleAt& a = *static_cast<const ObstacleAt*>(c);
+    return a.o->shape.sdf(a.at.inverse_apply(p));
+}
+Vec3d obstacle_velocity(const void* c, const Vec3d& p) {
+    const ObstacleAt& a = *static_cast<const ObstacleAt*>(c);
+    if (a.o->motion.kind == MotionKind::Static || !(a.dt > 0)) return {};
+    return (p - a.before.apply(a.at.inverse_apply(p))) / a.dt;
+}
+}  // namespace
+
+constexpr int kContactSweeps = 6;
+
 bool Simulation::contact_bodies(double dt) {
+    // Each body where it ends the substep with its new velocity: the walls, the obstacles and
+    // the other bodies it would reach into push it back and take its approach
+    // (geometry/rigid_body.h).
+    std::vector<RigidBodyState> end;
+    for (const CoupledBody& c : coupled_) {
+        const RigidBodyState& s = scene_.obstacles[c.obstacle].motion.body;
+        RigidBodyState e = s;
+        e.x = s.x + s.v * dt;
+        e.q = normalized(quat_from_rotation_vector(s.w * dt) * s.q);
+        end.push_back(e);
+    }
+    std::vector<ObstacleAt> fixed;
+    for (const Obstacle& o : scene_.obstacles)
+        if (!o.rigid()) fixed.push_back({&o, o.motion.at(time_ + dt, o.pivot), o.motion.at(time_, o.pivot), dt});
+    // Gauss-Seidel over the contacts: a body pressed against another that rests on the floor
+    // needs the floor's answer passed on, so every contact is met again a few times.
+    for (int sweep = 0; sweep < kContactSweeps; ++sweep)
+    for (size_t b = 0; b < coupled_.size(); ++b) {
+        const Obstacle& ob = scene_.obstacles[coupled_[b].obstacle];
+        collide_with_walls(ob.shape, ob.motion.rigid, grid_.origin, grid_.max_corner(), end[b]);
+        for (const ObstacleAt& f : fixed) {
+            Vec3d lo, hi, blo, bhi;  // (a plane's bounds are infinite: always near)
+            f.o->shape.bounds(lo, hi);
+            ob.shape.bounds(blo, bhi);
+            // The obstacle's bounds over its motion, against a sphere about the body.
+            const double reach = 0.5 * length(bhi - blo) + length(end[b].x - scene_.obstacles[coupled_[b].obstacle].motion.body.x);
+            bool near = true;
+            if (f.o->motion.kind == MotionKind::Static)
+                for (int a = 0; a < 3; ++a) near = near && end[b].x[a] + reach >= lo[a] && end[b].x[a] - reach <= hi[a];
+            if (!near) continue;
+            ContactOther other{&f.o->shape, nullptr, nullptr, obstacle_phi, obstacle_velocity, &f};
+            collide_with(ob.shape, ob.motion.rigid, end[b], other);
+        }
+        for (size_t c = b + 1; c < coupled_.size(); ++c) {
+            const Obstacle& oc = scene_.obstacles[coupled_[c].obstacle];
+            Vec3d lo, hi, clo, chi;
+            ob.shape.bounds(lo, hi);
+            oc.shape.bounds(clo, chi);
+            if (length(end[b].x - end[c].x) > 0.5 * (length(hi - lo) + length(chi - clo))) continue;
+            ContactOther other{&oc.shape, &oc.motion.rigid, &end[c]};
+            collide_with(ob.shape, ob.motion.rigid, end[b], other);
+        }
+    }
+    // The walls last: nothing may leave the domain.
+    for (size_t b = 0; b < coupled_.size(); ++b) {
+        const Obstacle& ob = scene_.obstacles[coupled_[b].obstacle];
+        collide_with_walls(ob.shape, ob.motion.rigid, grid_.origin, grid_.max_corner(), end[b]);
+    }
     bool changed = false;
     body_end_.clear();
-    for (const CoupledBody& c : coupled_) {
-        Obstacle& ob = scene_.obstacles[c.obstacle];
-        RigidBodyState& s = ob.motion.body;
-        // Where it ends the substep with its new velocity; a wall it would reach into pushes it
-        // back and takes its approach (geometry/rigid_body.h).
-        RigidBodyState end = s;
-        end.x = s.x + s.v * dt;
-        collide_with_walls(ob.shape, ob.motion.rigid, grid_.origin, grid_.max_corner(), end);
-        changed = changed || end.v != s.v || end.w != s.w;
-        s.v = end.v;
-        s.w = end.w;
-        body_end_.push_back(end.x);
+    for (size_t b = 0; b < coupled_.size(); ++b) {
+        RigidBodyState& s = scene_.obstacles[coupled_[b].obstacle].motion.body;
+        changed = changed || end[b].v != s.v || end[b].w != s.w;
+        s.v = end[b].v;
+        s.w = end[b].w;
+        body_end_.push_back(end[b].x);
     }
     return changed;
 }
