@@ -24,6 +24,7 @@ add_executable(flipsim_tests
   sim/viscosity_sim_test.cpp
   sim/bodies_test.cpp
   sim/friction_test.cpp
+  sim/deforming_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp

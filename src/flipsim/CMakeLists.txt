@@ -11,6 +11,7 @@ add_library(flipsim
   geometry/shapes.cpp
   geometry/obstacle.cpp
   geometry/rigid_body.cpp
+  geometry/mesh_sequence.cpp
   particles/particles.cpp
   particles/binning.cpp
   particles/seeding.cpp

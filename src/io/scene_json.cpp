@@ -2,6 +2,7 @@
 
 #include "flipsim/stages/surface_tension.h"
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -217,6 +218,64 @@ void apply_override(json& root, const Override& o, const std::string& file) {
 }
 
 
+/// The pattern's path for frame k ({frame} or {frame:0Nd} replaced); empty when malformed.
+std::string frame_path(const std::string& pattern, int k) {
+    std::string out;
+    size_t at = 0;
+    while (true) {
+        const size_t b = pattern.find("{frame", at);
+        if (b == std::string::npos) break;
+        out += pattern.substr(at, b - at);
+        size_t e = b + 6;
+        int width = 0;
+        if (e < pattern.size() && pattern[e] == ':') {
+            if (e + 4 > pattern.size() || pattern[e + 1] != '0' || !std::isdigit((unsigned char)pattern[e + 2]) || pattern[e + 3] != 'd') return "";
+            width = pattern[e + 2] - '0';
+            e += 4;
+        }
+        if (e >= pattern.size() || pattern[e] != '}') return "";
+        std::string num = std::to_string(k);
+        if (int(num.size()) < width) num = std::string(size_t(width) - num.size(), '0') + num;
+        out += num;
+        at = e + 1;
+    }
+    return out + pattern.substr(at);
+}
+
+/// Reads every frame of a deforming mesh obstacle (frames 0 to `frames`), placed as its frame 0,
+/// and their distance grids. A missing frame or another topology is an InputError naming the file.
+std::shared_ptr<const MeshSequence> read_mesh_sequence(const MeshPlacement& where, int frames, double fps, double dx) {
+    auto seq = std::make_shared<MeshSequence>();
+    seq->fps = fps;
+    const double inf = std::numeric_limits<double>::infinity();
+    seq->lo = {inf, inf, inf};
+    seq->hi = {-inf, -inf, -inf};
+    const std::string first = frame_path(where.path, 0);
+    for (int k = 0; k <= frames; ++k) {
+        const std::string path = frame_path(where.path, k);
+        std::error_code ec;
+        if (!std::filesystem::exists(path, ec))
+            throw InputError(path, "", "missing: frame " + std::to_string(k) + " of the deforming obstacle " + where.path +
+                                           " (one mesh per output frame, 0 to " + std::to_string(frames) + ")");
+        TriangleMesh m = read_mesh(path);
+        if (k == 0) seq->triangles = m.triangles;
+        else if (m.vertices.size() != seq->vertices[0].size() || m.triangles != seq->triangles)
+            throw InputError(path, "", "has " + std::to_string(m.vertices.size()) + " vertices and " + std::to_string(m.triangles.size()) +
+                                           " triangles, frame 0 (" + first + ") " + std::to_string(seq->vertices[0].size()) + " and " +
+                                           std::to_string(seq->triangles.size()) + ": every frame of a deforming mesh has its topology");
+        transform_mesh(m, where.scale, rotation_xyz_degrees(where.rotate_degrees), where.translate);
+        Vec3d lo, hi;
+        mesh_bounds(m, lo, hi);
+        for (int a = 0; a < 3; ++a) { seq->lo[a] = std::min(seq->lo[a], lo[a]); seq->hi[a] = std::max(seq->hi[a], hi[a]); }
+        if (k > 0)
+            for (size_t i = 0; i < m.vertices.size(); ++i)
+                seq->max_speed = std::max(seq->max_speed, length(m.vertices[i] - seq->vertices.back()[i]) * fps);
+        seq->sdf.push_back(std::make_shared<SdfGrid>(mesh_sdf(m, dx)));
+        seq->vertices.push_back(std::move(m.vertices));
+    }
+    return seq;
+}
+
 /// Reads a shape object's geometry keys (not "velocity"/"motion"): box, sphere, cylinder, plane
 /// or mesh. Mesh files are read relative to `base_dir` and turned into an SDF at spacing dx.
 Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<std::string>& warnings) {
@@ -274,8 +333,17 @@ Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<st
         }
         where.rotate_degrees = o.vec3("rotate", {0, 0, 0}, -36000, 36000);
         where.translate = o.vec3("translate", {0, 0, 0});
-        TriangleMesh mesh = read_mesh(where.path);
-        for (auto& w : mesh_warnings(where.path, inspect_mesh(mesh))) warnings.push_back(w);
+        // A frame pattern (a deforming obstacle): its frame 0 here, the others once the frame
+        // count is known (scene_from_json).
+        const bool pattern = where.path.find("{frame") != std::string::npos;
+        std::string first = where.path;
+        if (pattern) {
+            first = frame_path(where.path, 0);
+            if (first.empty())
+                o.fail(o.at("path"), "expected a frame pattern {frame} or {frame:0Nd} (N a digit), as in \"blob_{frame:04d}.obj\"");
+        }
+        TriangleMesh mesh = read_mesh(first);
+        for (auto& w : mesh_warnings(first, inspect_mesh(mesh))) warnings.push_back(w);
         transform_mesh(mesh, where.scale, rotation_xyz_degrees(where.rotate_degrees), where.translate);
         Vec3d lo, hi;
         mesh_bounds(mesh, lo, hi);
@@ -780,6 +848,15 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                                                     fmt_num(s.output.fps) + " fps needs " + fmt_num(per_frame) +
                                                     " substeps, more than max_substeps = " + std::to_string(s.solver.max_substeps) +
                                                     "; raise solver.max_substeps or output.fps");
+    }
+    // Deforming obstacles: every frame's mesh, now that the frames are known.
+    for (size_t i = 0; i < s.obstacles.size(); ++i) {
+        Obstacle& o = s.obstacles[i];
+        if (o.shape.kind != ShapeKind::Mesh || o.shape.placement.path.find("{frame") == std::string::npos) continue;
+        const std::string where = "/obstacles/" + std::to_string(i);
+        if (o.motion.kind != MotionKind::Static)
+            top.fail(where + "/motion", "a deforming mesh (a frame pattern in 'path') moves by its frames; remove 'motion'");
+        o.shape.sequence = read_mesh_sequence(o.shape.placement, s.output.frames, s.output.fps, s.grid().dx);
     }
     top.finish();
     return s;

@@ -167,9 +167,21 @@ RenderMesh plane_mesh(const Shape& s, const Vec3d& lo, const Vec3d& hi) {
 
 /// A mesh file's triangles placed as the scene places them; smooth normals except across
 /// edges sharper than 40°, where each triangle keeps its own.
+RenderMesh render_mesh(const TriangleMesh& t);
+
 RenderMesh file_mesh(const Shape& s) {
+    if (s.sequence) {  // a deforming mesh: its first frame (each frame re-places the vertices)
+        TriangleMesh t;
+        t.vertices = s.sequence->vertices.front();
+        t.triangles = s.sequence->triangles;
+        return render_mesh(t);
+    }
     TriangleMesh t = io::read_mesh(s.placement.path);
     transform_mesh(t, s.placement.scale, rotation_xyz_degrees(s.placement.rotate_degrees), s.placement.translate);
+    return render_mesh(t);
+}
+
+RenderMesh render_mesh(const TriangleMesh& t) {
     std::vector<Vec3d> vn(t.vertices.size(), Vec3d{0, 0, 0}), fn(t.triangles.size());
     for (size_t f = 0; f < t.triangles.size(); ++f) {
         const auto& tr = t.triangles[f];
@@ -728,6 +740,14 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
     const V obstacle_albedo{0.72f, 0.36f, 0.22f};
     for (size_t n = 0; n < I.obstacles.size(); ++n) {
         const Obstacle& o = I.scene.obstacles[n];
+        if (o.deforming()) {
+            TriangleMesh t;
+            t.vertices = o.shape.sequence->vertices_at(time);
+            t.triangles = o.shape.sequence->triangles;
+            f.moved.push_back(render_mesh(t));
+            add_mesh(f.moved.back(), Material::Obstacle, obstacle_albedo);
+            continue;
+        }
         if (o.motion.kind == MotionKind::Static) {
             add_mesh(I.obstacles[n], Material::Obstacle, obstacle_albedo);
             continue;

@@ -46,7 +46,7 @@ void corners_of(const Vec3d& lo, const Vec3d& hi, Vec3d out[8]) {
 }
 }  // namespace
 
-SolidStep::SolidStep(const std::vector<Obstacle>& obstacles, double t0, double dt) : dt_(dt) {
+SolidStep::SolidStep(const std::vector<Obstacle>& obstacles, double t0, double dt) : t0_(t0), dt_(dt) {
     placed_.reserve(obstacles.size());
     for (const Obstacle& o : obstacles) {
         Placed p;
@@ -56,6 +56,14 @@ SolidStep::SolidStep(const std::vector<Obstacle>& obstacles, double t0, double d
         o.shape.bounds(lo, hi);
         p.lo = lo;
         p.hi = hi;
+        if (o.deforming()) {  // no rigid motion (the scene refuses one): its bounds over all frames
+            p.lo = o.shape.sequence->lo;
+            p.hi = o.shape.sequence->hi;
+            max_speed_ = std::max(max_speed_, o.shape.sequence->max_speed);
+            p.moving = true;
+            placed_.push_back(p);
+            continue;
+        }
         const bool finite = std::isfinite(lo.x) && std::isfinite(hi.x);
         if (p.moving) {
             Vec3d c[8];
@@ -79,7 +87,23 @@ SolidStep::SolidStep(const std::vector<Obstacle>& obstacles, double t0, double d
 }
 
 double SolidStep::phi_of(const Placed& o, const Vec3d& p, int s) const {
+    if (o.obstacle->deforming()) return o.obstacle->shape.sequence->phi(p, t0_ + dt_ * s / kSamples);
     return o.obstacle->shape.sdf(o.moving ? o.at[s].inverse_apply(p) : p);
+}
+
+Vec3d SolidStep::deforming_velocity(const Placed& o, const Vec3d& p) const {
+    // The surface's normal velocity −∂φ/∂t along the SDF's gradient (mesh_sequence.h).
+    const MeshSequence& q = *o.obstacle->shape.sequence;
+    const double t = t0_, h = 0.25 * q.sdf.front()->dx;
+    Vec3d g;
+    for (int a = 0; a < 3; ++a) {
+        Vec3d p1 = p, p0 = p;
+        p1[a] += h;
+        p0[a] -= h;
+        g[a] = q.phi(p1, t) - q.phi(p0, t);
+    }
+    const double l = length(g);
+    return l > 0 ? g * (-q.dphi_dt(p, t) / l) : Vec3d();
 }
 
 double SolidStep::phi(const Vec3d& p, int s) const {
@@ -115,6 +139,7 @@ Vec3d SolidStep::normal(const Vec3d& p, double h, int s) const {
 
 Vec3d SolidStep::velocity(const Vec3d& p) const {
     const int i = nearest(p, 0);
+    if (i >= 0 && placed_[size_t(i)].obstacle->deforming()) return deforming_velocity(placed_[size_t(i)], p);
     if (i < 0 || !placed_[size_t(i)].moving || dt_ <= 0) return {};
     const Placed& o = placed_[size_t(i)];
     return (o.at[kSamples].apply(o.at[0].inverse_apply(p)) - p) / dt_;
@@ -122,6 +147,8 @@ Vec3d SolidStep::velocity(const Vec3d& p) const {
 
 Vec3d SolidStep::carry_to_end(const Vec3d& p, int s) const {
     const int i = nearest(p, s);
+    if (i >= 0 && placed_[size_t(i)].obstacle->deforming())
+        return p + deforming_velocity(placed_[size_t(i)], p) * (dt_ * (kSamples - s) / kSamples);
     if (i < 0 || !placed_[size_t(i)].moving) return p;
     const Placed& o = placed_[size_t(i)];
     return o.at[kSamples].apply(o.at[s].inverse_apply(p));
@@ -137,9 +164,13 @@ bool SolidStep::may_touch(const Vec3d& lo, const Vec3d& hi, double margin) const
     return false;
 }
 
+bool SolidStep::any_deforming() const {
+    return std::any_of(placed_.begin(), placed_.end(), [](const Placed& p) { return p.obstacle->deforming(); });
+}
+
 bool any_moving(const std::vector<Obstacle>& obstacles) {
     return std::any_of(obstacles.begin(), obstacles.end(),
-                       [](const Obstacle& o) { return o.motion.kind != MotionKind::Static; });
+                       [](const Obstacle& o) { return o.moves(); });
 }
 
 double max_obstacle_speed(const std::vector<Obstacle>& obstacles, double t, double h) {

@@ -41,6 +41,8 @@ struct Obstacle {
     Vec3d pivot;  ///< rotation centre (the shape's centre unless the scene gives one; a rigid body's centre of mass)
     double friction = 0;  ///< of the liquid on it, [0, 1] (stages/friction.h)
     bool rigid() const { return motion.kind == MotionKind::Rigid; }
+    bool deforming() const { return shape.sequence != nullptr; }
+    bool moves() const { return motion.kind != MotionKind::Static || deforming(); }
 };
 
 /// The obstacles placed over one substep [t0, t0 + dt]: transforms at kSamples + 1 evenly
@@ -72,6 +74,9 @@ class SolidStep {
     /// Obstacle i's SDF at sub-time s.
     double phi_of(size_t i, const Vec3d& p, int s = kSamples) const { return phi_of(placed_[i], p, s); }
     size_t size() const { return placed_.size(); }
+    double dt() const { return dt_; }
+    const Obstacle& obstacle(size_t i) const { return *placed_[i].obstacle; }
+    bool any_deforming() const;
 
   private:
     struct Placed {
@@ -81,10 +86,11 @@ class SolidStep {
         Vec3d lo, hi;  ///< world bounds over the step
     };
     double phi_of(const Placed& o, const Vec3d& p, int s) const;
+    Vec3d deforming_velocity(const Placed& o, const Vec3d& p) const;
     int nearest(const Vec3d& p, int s) const;
 
     std::vector<Placed> placed_;
-    double dt_ = 0, max_speed_ = 0;
+    double t0_ = 0, dt_ = 0, max_speed_ = 0;
 };
 
 /// True when some obstacle has a motion (so the solid grid must be rebuilt every substep).

@@ -10,6 +10,7 @@
 
 #include "flipsim/core/types.h"
 #include "flipsim/geometry/mesh_sdf.h"
+#include "flipsim/geometry/mesh_sequence.h"
 #include "flipsim/geometry/transform.h"
 
 namespace flipsim {
@@ -36,7 +37,8 @@ struct Shape {
     Vec3d rotate_degrees;        ///< box / cylinder rotation about its centre
     Mat3 rotation;               ///< rotation_xyz_degrees(rotate_degrees)
     bool rotated = false;
-    std::shared_ptr<const SdfGrid> mesh;  ///< mesh kind: its SDF, already placed in the world
+    std::shared_ptr<const SdfGrid> mesh;  ///< mesh kind: its SDF, already placed in the world (a sequence's frame 0)
+    std::shared_ptr<const MeshSequence> sequence;  ///< a deforming mesh's frames (geometry/mesh_sequence.h), else null
     MeshPlacement placement;
 
     static Shape box(Vec3d lo, Vec3d hi) { Shape s; s.kind = ShapeKind::Box; s.min = lo; s.max = hi; s.center = (lo + hi) * 0.5; return s; }

@@ -471,7 +471,9 @@ SubstepStats Simulation::substep(double dt, double reach) {
         coupled.solids = &solids_;
     }
     ProjectBodies* with_bodies = coupled_.empty() ? nullptr : &coupled;
-    st.pressure = project(plabels_, surface_, weights, grid_, project_params(dt), project_, vel_, solid_vel, with_bodies);
+    ProjectParams first = project_params(dt);
+    if (solid_.source.size() == grid_.n) first.solid_source = &solid_.source;  // deforming obstacles
+    st.pressure = project(plabels_, surface_, weights, grid_, first, project_, vel_, solid_vel, with_bodies);
     if (!st.pressure.converged) pressure_failed(st.pressure);
     add_body_changes(coupled.changes);
     if (viscous_) {
@@ -486,6 +488,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         clock.lap(Stage::Viscosity);
         apply_solid_boundary(weights, vel_, nullptr, solid_vel);
         ProjectParams again = project_params(dt);
+        again.solid_source = first.solid_source;  // the liquid's divergence the first one set there
         again.warm_start = false;
         again.poisson.curvature = nullptr;  // the surface's pressure acted in the first
         again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
@@ -520,6 +523,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         fit.bodies = &held;
         fit.solids = &solids_;
         ProjectParams again = project_params(dt);
+        again.solid_source = first.solid_source;  // the liquid's divergence the first one set there
         again.warm_start = false;
         again.poisson.curvature = nullptr;
         again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
@@ -687,14 +691,28 @@ namespace {
 struct ObstacleAt {
     const Obstacle* o;
     RigidTransform at, before;
-    double dt;
+    double dt, t;  ///< the substep, and its end
 };
 double obstacle_phi(const void* c, const Vec3d& p) {
     const ObstacleAt& a = *static_cast<const ObstacleAt*>(c);
+    if (a.o->deforming()) return a.o->shape.sequence->phi(p, a.t);
     return a.o->shape.sdf(a.at.inverse_apply(p));
 }
 Vec3d obstacle_velocity(const void* c, const Vec3d& p) {
     const ObstacleAt& a = *static_cast<const ObstacleAt*>(c);
+    if (a.o->deforming()) {  // its surface's normal velocity
+        const MeshSequence& q = *a.o->shape.sequence;
+        const double h = 0.25 * q.sdf.front()->dx;
+        Vec3d g;
+        for (int k = 0; k < 3; ++k) {
+            Vec3d p1 = p, p0 = p;
+            p1[k] += h;
+            p0[k] -= h;
+            g[k] = q.phi(p1, a.t) - q.phi(p0, a.t);
+        }
+        const double l = length(g);
+        return l > 0 ? g * (-q.dphi_dt(p, a.t) / l) : Vec3d();
+    }
     if (a.o->motion.kind == MotionKind::Static || !(a.dt > 0)) return {};
     return (p - a.before.apply(a.at.inverse_apply(p))) / a.dt;
 }
@@ -716,7 +734,7 @@ bool Simulation::contact_bodies(double dt) {
     }
     std::vector<ObstacleAt> fixed;
     for (const Obstacle& o : scene_.obstacles)
-        if (!o.rigid()) fixed.push_back({&o, o.motion.at(time_ + dt, o.pivot), o.motion.at(time_, o.pivot), dt});
+        if (!o.rigid()) fixed.push_back({&o, o.motion.at(time_ + dt, o.pivot), o.motion.at(time_, o.pivot), dt, time_ + dt});
     // Gauss-Seidel over the contacts: a body pressed against another that rests on the floor
     // needs the floor's answer passed on, so every contact is met again a few times.
     for (int sweep = 0; sweep < kContactSweeps; ++sweep)
@@ -730,7 +748,8 @@ bool Simulation::contact_bodies(double dt) {
             // The obstacle's bounds over its motion, against a sphere about the body.
             const double reach = 0.5 * length(bhi - blo) + length(end[b].x - scene_.obstacles[coupled_[b].obstacle].motion.body.x);
             bool near = true;
-            if (f.o->motion.kind == MotionKind::Static)
+            if (f.o->deforming()) { lo = f.o->shape.sequence->lo; hi = f.o->shape.sequence->hi; }
+            if (!f.o->moves() || f.o->deforming())
                 for (int a = 0; a < 3; ++a) near = near && end[b].x[a] + reach >= lo[a] && end[b].x[a] - reach <= hi[a];
             if (!near) continue;
             ContactOther other{&f.o->shape, nullptr, nullptr, obstacle_phi, obstacle_velocity, &f};

@@ -35,6 +35,11 @@ ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_
     po.dx = g.dx;
     build_poisson(labels, liquid_phi, weights, po, s.system);
     poisson_rhs(s.system, vel, weights, s.rhs, solid_velocity);
+    if (prm.solid_source && prm.solid_source->size() == g.n) {
+        const float* src = prm.solid_source->data();
+        parallel_for_each(s.system.size(), [&](size_t u) { s.rhs[u] -= double(src[s.system.cell_of_unknown[u]]); }, 8192);
+        make_compatible(s.system, s.rhs);
+    }
     if (bodies && bodies->bodies && !bodies->bodies->empty()) {
         couple_bodies(*bodies->bodies, *bodies->solids, weights, g, prm.density, s.system, s.rhs);
         make_compatible(s.system, s.rhs);

@@ -34,6 +34,8 @@ struct ProjectParams {
     /// correcting projection needs only the divergence an earlier one reached, not a relative
     /// reduction of its own small right-hand side. 0: none.
     double residual_floor = 0.0;
+    /// Per cell, a source the right-hand side loses (SolidGrid::source: deforming obstacles).
+    const Array3<float>* solid_source = nullptr;
 };
 
 struct ProjectStats {

@@ -50,6 +50,40 @@ double open_area_fraction(double bl, double br, double tl, double tr) {
     return 1.0 - inside_2d(bl, br, tr, tl);
 }
 
+namespace {
+/// SolidGrid::source: each cell's open fraction at the substep's start and end from 4³
+/// samples of the union SDF, each smoothed over its own spacing (so the fraction changes
+/// smoothly as the surface passes), differenced.
+void deforming_source(const SolidStep& solids, const GridSpec& g, SolidGrid& out) {
+    if (!solids.any_deforming() || !(solids.dt() > 0)) {
+        out.source = Array3<float>();
+        return;
+    }
+    out.source.resize(g.n);
+    out.source.fill(0.0f);
+    const double h = g.dx / 4;
+    const double scale = g.dx / solids.dt();
+    parallel_for_each(g.n.count(), [&](size_t c) {
+        const Index3 ijk = unflat_index(g.n, c);
+        const Vec3d centre = g.cell_center(ijk.x, ijk.y, ijk.z);
+        if (!solids.may_touch(centre, centre, g.dx)) return;
+        const int o = solids.nearest_index(centre, 0);
+        if (o < 0 || !solids.obstacle(size_t(o)).deforming()) return;
+        double open[2] = {0, 0};
+        for (int e = 0; e < 2; ++e) {
+            const int at = e == 0 ? 0 : SolidStep::kSamples;
+            for (int sz = 0; sz < 4; ++sz)
+                for (int sy = 0; sy < 4; ++sy)
+                    for (int sx = 0; sx < 4; ++sx) {
+                        const Vec3d p = g.origin + Vec3d(ijk.x + (sx + 0.5) / 4, ijk.y + (sy + 0.5) / 4, ijk.z + (sz + 0.5) / 4) * g.dx;
+                        open[e] += std::clamp(0.5 + solids.phi(p, at) / h, 0.0, 1.0) / 64.0;
+                    }
+        }
+        out.source[c] = float(scale * (open[1] - open[0]));
+    }, 256);
+}
+}  // namespace
+
 void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cut_cells,
                       const GridSpec& g, SolidGrid& out, const InflowClips* clips) {
     const Index3 n = g.n;
@@ -145,9 +179,13 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
                     const Vec3d p = g.face_center(a, i, j, k);
                     if (!solids.may_touch(p, p, g.dx)) continue;
                     out.velocity[a](i, j, k) = float(solids.velocity(p)[a]);
+                    // A deforming obstacle's part of the flux is the cells' source below.
+                    const int o = solids.nearest_index(p, 0);
+                    if (o >= 0 && solids.obstacle(size_t(o)).deforming()) out.velocity[a](i, j, k) = 0.0f;
                 }
             });
         }
+        deforming_source(solids, g, out);
     }
     // Domain sides: closed walls at rest (an inflow's with its velocity), unless declared open.
     close_domain_walls(sides, out.weights, &out.velocity, &g, clips);

@@ -26,6 +26,12 @@ struct SolidGrid {
     Array3<float> center_phi;     ///< mean of the obstacle SDF at the cell's 8 corners (+large where far)
     Array3<uint8_t> near;         ///< 1: part solid (open < 1) or (cut cells) centre within a cell of a solid
     Array3<float> node_phi;       ///< obstacle SDF at the grid nodes, (n+1)³ (+large where far)
+    /// Deforming obstacles (geometry/mesh_sequence.h): per cell dx·Δopen/Δt over the substep,
+    /// the rate their solid takes the cell's room, which the pressure's right-hand side takes
+    /// in place of their faces' velocities (empty without one). A surface velocity on the cut
+    /// faces would not do: inside a growing solid it diverges, and a cell it nearly fills
+    /// would have to let that out through a sliver of face.
+    Array3<float> source;
     bool has_obstacles = false;
     /// Some closed face moves: an obstacle's, or an inflow side's (`velocity` is then in use).
     bool has_solid_velocity = false;

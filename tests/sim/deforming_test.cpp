@@ -1,0 +1,136 @@
+// Deforming obstacles (geometry/mesh_sequence.h): a submerged ball mesh that grows frame by
+// frame raises the tank's level by the volume it gains over the tank's area; a missing frame, a
+// changed topology or a motion on it is an error naming the file or key.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+
+#include "flipsim/core/error.h"
+#include "flipsim/sim/simulation.h"
+#include "io/scene_json.h"
+#include "../test_util.h"
+
+using namespace flipsim;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+// A UV sphere (the same topology at any radius) as OBJ text; its volume as a polyhedron.
+double write_ball(const std::string& path, double r, Vec3d c, int rings = 16, int segs = 32) {
+    std::vector<Vec3d> v{c + Vec3d(0, r, 0)};
+    std::vector<std::array<int, 3>> f;
+    for (int i = 1; i < rings; ++i)
+        for (int j = 0; j < segs; ++j) {
+            const double th = kPi * i / rings, ph = 2 * kPi * j / segs;
+            v.push_back(c + Vec3d(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)) * r);
+        }
+    v.push_back(c - Vec3d(0, r, 0));
+    const int last = int(v.size());
+    for (int j = 0; j < segs; ++j) f.push_back({1, 2 + (j + 1) % segs, 2 + j});
+    for (int i = 0; i < rings - 2; ++i)
+        for (int j = 0; j < segs; ++j) {
+            const int a = 2 + i * segs + j, b = 2 + i * segs + (j + 1) % segs;
+            f.push_back({a, b, b + segs});
+            f.push_back({a, b + segs, a + segs});
+        }
+    for (int j = 0; j < segs; ++j) f.push_back({2 + (rings - 2) * segs + j, 2 + (rings - 2) * segs + (j + 1) % segs, last});
+    std::string text;
+    char line[128];
+    for (const Vec3d& p : v) { std::snprintf(line, sizeof line, "v %.9f %.9f %.9f\n", p.x, p.y, p.z); text += line; }
+    double vol = 0;
+    for (const auto& t : f) {
+        std::snprintf(line, sizeof line, "f %d %d %d\n", t[0], t[1], t[2]);
+        text += line;
+        const Vec3d a = v[size_t(t[0] - 1)], b = v[size_t(t[1] - 1)], d = v[size_t(t[2] - 1)];
+        vol += dot(a, cross(b, d)) / 6;
+    }
+    std::filesystem::create_directories(std::filesystem::path(path).parent_path());
+    test::write_text(path, text);
+    return std::abs(vol);
+}
+
+std::string tank(double depth, int frames) {
+    return R"({"domain": {"min": [0,0,0], "max": [0.4,0.5,0.4], "resolution": 32},
+        "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,)" + std::to_string(depth) + R"(,0.4]}],
+        "obstacles": [{"shape": "mesh", "path": "meshes/ball_{frame:04d}.obj"}],
+        "solver": {"volume_correction": false},
+        "output": {"fps": 30, "frames": )" + std::to_string(frames) + "}}";
+}
+
+// The mean over the columns away from the ball of the tracked surface's height (its zero
+// crossing, interpolated between the cell centres).
+double level(const Simulation& sim) {
+    const Array3<float>& phi = sim.surface_phi();
+    const GridSpec& g = sim.grid();
+    double s = 0;
+    int n = 0;
+    for (int k = 0; k < g.n.z; ++k)
+        for (int i = 0; i < g.n.x; ++i) {
+            const Vec3d c = g.cell_center(i, 0, k);
+            if (std::hypot(c.x - 0.2, c.z - 0.2) < 0.12) continue;
+            for (int j = 0; j + 1 < g.n.y; ++j)
+                if (phi(i, j, k) < 0 && phi(i, j + 1, k) >= 0) {
+                    s += g.cell_center(i, j, k).y + g.dx * phi(i, j, k) / (phi(i, j, k) - phi(i, j + 1, k));
+                    ++n;
+                    break;
+                }
+        }
+    return s / n;
+}
+}  // namespace
+
+TEST(Deforming, AGrowingBallRaisesTheLevelByTheVolumeItGains) {
+    // Grows from r0 to r1 over 1 s, then holds; two depths, two sizes. Without the volume
+    // correction: its measure of the liquid's volume counts liquid beside a solid that grows
+    // (the level then comes out 2.6-5 % low at 32³, 8-9 % at 48³; docs/method.md).
+    for (const auto& [depth, r1] : {std::pair{0.3, 0.08}, std::pair{0.27, 0.07}}) {
+        const std::string d = test::temp_dir("deforming_" + std::to_string(int(r1 * 100)));
+        double v0 = 0, v1 = 0;
+        for (int k = 0; k <= 45; ++k) {
+            char name[64];
+            std::snprintf(name, sizeof name, "/meshes/ball_%04d.obj", k);
+            const double v = write_ball(d + name, 0.05 + (r1 - 0.05) * std::min(k, 30) / 30.0, {0.2, 0.15, 0.2});
+            if (k == 0) v0 = v;
+            v1 = v;
+        }
+        test::write_text(d + "/s.json", tank(depth, 45));
+        Simulation sim(io::load_scene_file(d + "/s.json"));
+        const double l0 = level(sim);
+        for (int f = 0; f < 45; ++f) sim.advance_frame();
+        const double rise = level(sim) - l0, expected = (v1 - v0) / (0.4 * 0.4);
+        EXPECT_NEAR(rise, expected, 0.03 * expected) << "depth " << depth << ", r1 " << r1;
+        EXPECT_LT(sim.measure().max_speed, 0.05);  // settled once it stops growing
+    }
+}
+
+TEST(Deforming, AMissingFrameOrAnotherTopologyIsAnErrorNamingTheFile) {
+    const std::string d = test::temp_dir("deforming_bad");
+    for (int k = 0; k <= 3; ++k) {
+        char name[64];
+        std::snprintf(name, sizeof name, "/meshes/ball_%04d.obj", k);
+        write_ball(d + name, 0.05, {0.2, 0.15, 0.2});
+    }
+    auto error_of = [&](const std::string& text) {
+        test::write_text(d + "/s.json", text);
+        try {
+            io::load_scene_file(d + "/s.json");
+        } catch (const InputError& e) {
+            return std::string(e.what());
+        }
+        return std::string("(no error)");
+    };
+    EXPECT_NE(error_of(tank(0.3, 5)).find(d + "/meshes/ball_0004.obj: missing: frame 4"), std::string::npos) << error_of(tank(0.3, 5));
+    write_ball(d + "/meshes/ball_0002.obj", 0.05, {0.2, 0.15, 0.2}, 12, 32);
+    EXPECT_NE(error_of(tank(0.3, 3)).find(d + "/meshes/ball_0002.obj: has "), std::string::npos) << error_of(tank(0.3, 3));
+    write_ball(d + "/meshes/ball_0002.obj", 0.05, {0.2, 0.15, 0.2});
+    std::string moving = tank(0.3, 3);
+    moving.replace(moving.find(R"(.obj"})"), 6, R"(.obj", "motion": {"type": "constant", "velocity": [0.1, 0, 0]}})");
+    EXPECT_NE(error_of(moving).find("/obstacles/0/motion"), std::string::npos) << error_of(moving);
+    std::string bad = tank(0.3, 3);
+    bad.replace(bad.find("{frame:04d}"), 11, "{frame:4}");
+    EXPECT_NE(error_of(bad).find("/obstacles/0/path"), std::string::npos) << error_of(bad);
+    EXPECT_EQ(error_of(tank(0.3, 3)), "(no error)");
+}
