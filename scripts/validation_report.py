@@ -17,7 +17,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume", "source_flux",
-         "color_diffusion", "viscous_sloshing", "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation"]
+         "color_diffusion", "viscous_sloshing", "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation",
+         "floating_bodies", "body_momentum", "friction_slope", "deforming_level"]
 
 # What each case is, for the report (the numbers come from the run).
 ABOUT = {
@@ -96,6 +97,26 @@ ABOUT = {
                             "gravity, σ = 0.0728 N/m: the period of its elongation ⟨y²⟩ − (⟨x²⟩ + ⟨z²⟩)/2 against "
                             "Rayleigh's 2π √(ρR³ / (8σ)), held within 5 % at 12 cells across the radius and reported "
                             "at 8.",
+    "floating_bodies": "Rigid bodies (`\"motion\": {\"type\": \"rigid\"}`, coupled in the pressure solve): balls of "
+                       "R = 5 cm (4 cells) at ρ_w/2 and ρ_w/4 and a flat box 12 × 6 × 12 cm at ρ_w/2, each released 1 cm "
+                       "above its draft in a 0.4 m tank filled to 0.2 m (32³), settle at Archimedes' heights: the half-density "
+                       "ball's centre at the level, the quarter-density one's 0.347 R above it (the cap that holds a quarter of "
+                       "its volume). A ball of 2 ρ_w dropped in sinks and rests on the floor. A cube of ρ_w/2 started 5° off "
+                       "upright rolls over to a tilted pose (upright is unstable for densities between 0.21 and 0.79 of the "
+                       "water's). The flat box's height is reported (a flat bottom between cell centres feels the pressure of "
+                       "the centre above it) and its uprightness held; balls dropped from 10 cm are reported.",
+    "body_momentum": "A neutrally buoyant ball (R = 4 cm) set moving at 4.1 cm/s inside a free ball of liquid (R = 12 cm), "
+                     "no gravity, no wall touched, APIC, 32³: the total momentum of liquid and body over 1 s. The sudden "
+                     "start (the body setting its added mass, half the liquid it displaces, moving) costs about 1 %; from "
+                     "then on it holds.",
+    "friction_slope": "Friction (`domain.friction`, `obstacles[i].friction`): a block of liquid released at the top of a "
+                      "30° slope (a plane in a 2 m channel, 160 × 56 × 8 cells): how far its front runs in 0.5 s at "
+                      "friction 0, 0.25, 0.5 and 1 (no slip), on the slope and the walls alike. Held: no slip runs out "
+                      "less than 70 % as far as free slip.",
+    "deforming_level": "A deforming obstacle (a mesh per frame, `\"path\": \"meshes/ball_{frame:04d}.obj\"`): a UV-sphere "
+                       "mesh growing from 5 to 8 cm in radius over 1 s, submerged in a 0.4 m square tank 0.3 m deep (32³), "
+                       "raises the level (the tracked surface away from the ball) by the volume it gains over the tank's "
+                       "area, held within 3 % with the volume correction off; with it on (the default) reported.",
 }
 
 MM_FRONT = {1: [(0.43, 1.11), (0.62, 1.22), (0.80, 1.44), (0.97, 1.67), (1.14, 1.89), (1.29, 2.11), (1.45, 2.33),
@@ -235,6 +256,33 @@ def plot(case, data, path):
         ax.plot(data["t"], [a0 * math.cos(2 * math.pi * t / T) for t in data["t"]], "k:", lw=0.9, label="Rayleigh's period")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("elongation (mm²)")
+        ax.legend(fontsize=8)
+    elif case == "floating_bodies":
+        for k, lab in [("ball_0.5", "ball, ρ_w/2"), ("ball_0.25", "ball, ρ_w/4"), ("ball_2", "ball, 2 ρ_w"), ("box_0.5", "flat box, ρ_w/2")]:
+            ax.plot(data["t"], data[k], label=lab)
+        ax2 = ax.twinx()
+        ax2.plot(data["t"], data["cube_tilt"], "k:", label="cube tilt (°, right)")
+        ax2.set_ylabel("cube tilt (°)")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("centre height (m)")
+        ax.legend(fontsize=8, loc="lower left")
+        ax2.legend(fontsize=8, loc="lower right")
+    elif case == "body_momentum":
+        for k, lab in [("P_total", "liquid + body"), ("P_liquid", "liquid"), ("P_body", "body")]:
+            ax.plot(data["t"], data[k], label=lab)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("|momentum| (kg·m/s)")
+        ax.legend(fontsize=8)
+    elif case == "friction_slope":
+        ax.plot(data["friction"], data["run_out"], "o-")
+        ax.set_xlabel("friction")
+        ax.set_ylabel("front run-out in 0.5 s (m)")
+    elif case == "deforming_level":
+        ax.plot(data["t"], [1000 * v for v in data["expected"]], "k-", lw=1, label="(V(t) − V₀)/A")
+        ax.plot(data["t"], [1000 * v for v in data["rise_no_correction"]], label="volume correction off")
+        ax.plot(data["t"], [1000 * v for v in data["rise_default"]], label="default")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("level rise (mm)")
         ax.legend(fontsize=8)
     elif case == "color_diffusion":
         ax.plot(data["x"], data["c_exact"], "k-", lw=1, label="½ erfc((x - ½) / 2√(Dt)), t = 1 s")

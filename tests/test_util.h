@@ -6,6 +6,9 @@
 #include <fstream>
 #include <map>
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
 #include <sstream>
 #include <string>
 
@@ -13,6 +16,7 @@
 #include <unistd.h>
 
 #include "flipsim/geometry/mesh.h"
+#include "flipsim/geometry/transform.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/grid/mac_grid.h"
 
@@ -121,6 +125,42 @@ inline TriangleMesh icosphere(Vec3d c, double r, int levels) {
     }
     for (auto& v : m.vertices) v = c + v * r;
     return m;
+}
+
+/// A UV sphere (the same topology at any radius) written as an OBJ file; returns its volume as a
+/// polyhedron (the deforming-obstacle tests).
+inline double write_ball_obj(const std::string& path, double r, Vec3d c, int rings = 16, int segs = 32) {
+    std::vector<Vec3d> v{c + Vec3d(0, r, 0)};
+    std::vector<std::array<int, 3>> f;
+    for (int i = 1; i < rings; ++i)
+        for (int j = 0; j < segs; ++j) {
+            constexpr double pi = 3.14159265358979323846;
+            const double th = pi * i / rings, ph = 2 * pi * j / segs;
+            v.push_back(c + Vec3d(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)) * r);
+        }
+    v.push_back(c - Vec3d(0, r, 0));
+    const int last = int(v.size());
+    for (int j = 0; j < segs; ++j) f.push_back({1, 2 + (j + 1) % segs, 2 + j});
+    for (int i = 0; i < rings - 2; ++i)
+        for (int j = 0; j < segs; ++j) {
+            const int a = 2 + i * segs + j, b = 2 + i * segs + (j + 1) % segs;
+            f.push_back({a, b, b + segs});
+            f.push_back({a, b + segs, a + segs});
+        }
+    for (int j = 0; j < segs; ++j) f.push_back({2 + (rings - 2) * segs + j, 2 + (rings - 2) * segs + (j + 1) % segs, last});
+    std::string text;
+    char line[128];
+    for (const Vec3d& p : v) { std::snprintf(line, sizeof line, "v %.9f %.9f %.9f\n", p.x, p.y, p.z); text += line; }
+    double vol = 0;
+    for (const auto& t : f) {
+        std::snprintf(line, sizeof line, "f %d %d %d\n", t[0], t[1], t[2]);
+        text += line;
+        const Vec3d a = v[size_t(t[0] - 1)], b = v[size_t(t[1] - 1)], d = v[size_t(t[2] - 1)];
+        vol += dot(a, cross(b, d)) / 6;
+    }
+    std::filesystem::create_directories(std::filesystem::path(path).parent_path());
+    test::write_text(path, text);
+    return std::abs(vol);
 }
 
 }  // namespace flipsim::test

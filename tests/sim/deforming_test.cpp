@@ -18,40 +18,6 @@ using namespace flipsim;
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 
-// A UV sphere (the same topology at any radius) as OBJ text; its volume as a polyhedron.
-double write_ball(const std::string& path, double r, Vec3d c, int rings = 16, int segs = 32) {
-    std::vector<Vec3d> v{c + Vec3d(0, r, 0)};
-    std::vector<std::array<int, 3>> f;
-    for (int i = 1; i < rings; ++i)
-        for (int j = 0; j < segs; ++j) {
-            const double th = kPi * i / rings, ph = 2 * kPi * j / segs;
-            v.push_back(c + Vec3d(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)) * r);
-        }
-    v.push_back(c - Vec3d(0, r, 0));
-    const int last = int(v.size());
-    for (int j = 0; j < segs; ++j) f.push_back({1, 2 + (j + 1) % segs, 2 + j});
-    for (int i = 0; i < rings - 2; ++i)
-        for (int j = 0; j < segs; ++j) {
-            const int a = 2 + i * segs + j, b = 2 + i * segs + (j + 1) % segs;
-            f.push_back({a, b, b + segs});
-            f.push_back({a, b + segs, a + segs});
-        }
-    for (int j = 0; j < segs; ++j) f.push_back({2 + (rings - 2) * segs + j, 2 + (rings - 2) * segs + (j + 1) % segs, last});
-    std::string text;
-    char line[128];
-    for (const Vec3d& p : v) { std::snprintf(line, sizeof line, "v %.9f %.9f %.9f\n", p.x, p.y, p.z); text += line; }
-    double vol = 0;
-    for (const auto& t : f) {
-        std::snprintf(line, sizeof line, "f %d %d %d\n", t[0], t[1], t[2]);
-        text += line;
-        const Vec3d a = v[size_t(t[0] - 1)], b = v[size_t(t[1] - 1)], d = v[size_t(t[2] - 1)];
-        vol += dot(a, cross(b, d)) / 6;
-    }
-    std::filesystem::create_directories(std::filesystem::path(path).parent_path());
-    test::write_text(path, text);
-    return std::abs(vol);
-}
-
 std::string tank(double depth, int frames) {
     return R"({"domain": {"min": [0,0,0], "max": [0.4,0.5,0.4], "resolution": 32},
         "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,)" + std::to_string(depth) + R"(,0.4]}],
@@ -92,7 +58,7 @@ TEST(Deforming, AGrowingBallRaisesTheLevelByTheVolumeItGains) {
         for (int k = 0; k <= 45; ++k) {
             char name[64];
             std::snprintf(name, sizeof name, "/meshes/ball_%04d.obj", k);
-            const double v = write_ball(d + name, 0.05 + (r1 - 0.05) * std::min(k, 30) / 30.0, {0.2, 0.15, 0.2});
+            const double v = test::write_ball_obj(d + name, 0.05 + (r1 - 0.05) * std::min(k, 30) / 30.0, {0.2, 0.15, 0.2});
             if (k == 0) v0 = v;
             v1 = v;
         }
@@ -111,7 +77,7 @@ TEST(Deforming, AMissingFrameOrAnotherTopologyIsAnErrorNamingTheFile) {
     for (int k = 0; k <= 3; ++k) {
         char name[64];
         std::snprintf(name, sizeof name, "/meshes/ball_%04d.obj", k);
-        write_ball(d + name, 0.05, {0.2, 0.15, 0.2});
+        test::write_ball_obj(d + name, 0.05, {0.2, 0.15, 0.2});
     }
     auto error_of = [&](const std::string& text) {
         test::write_text(d + "/s.json", text);
@@ -123,9 +89,9 @@ TEST(Deforming, AMissingFrameOrAnotherTopologyIsAnErrorNamingTheFile) {
         return std::string("(no error)");
     };
     EXPECT_NE(error_of(tank(0.3, 5)).find(d + "/meshes/ball_0004.obj: missing: frame 4"), std::string::npos) << error_of(tank(0.3, 5));
-    write_ball(d + "/meshes/ball_0002.obj", 0.05, {0.2, 0.15, 0.2}, 12, 32);
+    test::write_ball_obj(d + "/meshes/ball_0002.obj", 0.05, {0.2, 0.15, 0.2}, 12, 32);
     EXPECT_NE(error_of(tank(0.3, 3)).find(d + "/meshes/ball_0002.obj: has "), std::string::npos) << error_of(tank(0.3, 3));
-    write_ball(d + "/meshes/ball_0002.obj", 0.05, {0.2, 0.15, 0.2});
+    test::write_ball_obj(d + "/meshes/ball_0002.obj", 0.05, {0.2, 0.15, 0.2});
     std::string moving = tank(0.3, 3);
     moving.replace(moving.find(R"(.obj"})"), 6, R"(.obj", "motion": {"type": "constant", "velocity": [0.1, 0, 0]}})");
     EXPECT_NE(error_of(moving).find("/obstacles/0/motion"), std::string::npos) << error_of(moving);

@@ -23,6 +23,7 @@
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
 #include "../pressure/sphere_poisson.h"
+#include "../test_util.h"
 
 using namespace flipsim;
 using json = nlohmann::ordered_json;
@@ -861,6 +862,242 @@ Report rayleigh_oscillation() {
                       "the period from the zero crossings of the elongation <y²> − (<x²> + <z²>)/2 about its least-squares line");
     return r;
 }
+
+// ---------------------------------------------------------------------------------------------
+// Rigid bodies (geometry/rigid_body.h, stages/bodies.h): Archimedes in a 0.4 m tank at 32³.
+
+/// A cube's tilt: the angle (degrees) between the world's y axis and the nearest of the cube's
+/// own axes (a quarter turn is upright again).
+double tilt_degrees(const RigidBodyState& s) {
+    const Mat3 R = rotation_of(s.q);
+    const double c = std::max({std::abs(R.m[1][0]), std::abs(R.m[1][1]), std::abs(R.m[1][2])});
+    return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / kPi;
+}
+
+Report floating_bodies() {
+    Report r("floating_bodies", "Rigid bodies float at their Archimedes drafts");
+    r.columns = {"t", "ball_0.5", "ball_0.25", "ball_2", "box_0.5", "cube_tilt"};
+    const double L = 0.4, h0 = 0.2, A = L * L, R = 0.05;
+    // Each case: its obstacle, the centre height it should settle at, and the seconds it runs.
+    struct Body { std::string what, obstacle; double expect; };
+    const double Vb = 4.0 / 3.0 * kPi * R * R * R;
+    auto level = [&](double submerged) { return h0 + submerged / A; };
+    auto ball = [&](double rho, double y) {
+        return R"({"shape": "sphere", "center": [0.2, )" + num(y, "%.6g") + R"(, 0.2], "radius": 0.05, "motion": {"type": "rigid", "density": )" +
+               num(rho, "%g") + "}}";
+    };
+    // The cap of a quarter-density ball: its centre 0.347 R above the water (a quarter of its volume under).
+    const std::vector<Body> bodies = {
+        {"ball, ρ_w/2: centre at the level", ball(500, level(0.5 * Vb) + 0.01), level(0.5 * Vb)},
+        {"ball, ρ_w/4: centre 0.347 R above the level", ball(250, level(0.25 * Vb) + 0.347 * R + 0.01), level(0.25 * Vb) + 0.347 * R},
+        {"ball, 2 ρ_w, dropped: rests on the floor", ball(2000, 0.3), R},
+        {"flat box 2:1:2, ρ_w/2: centre at the level",
+         R"({"shape": "box", "min": [0.14, 0.1927, 0.14], "max": [0.26, 0.2527, 0.26], "motion": {"type": "rigid", "density": 500}})",
+         level(0.5 * 0.12 * 0.06 * 0.12)}};
+    // The liquid is seeded around the body's part below the still level, so the level it settles
+    // to is h0 + (V_sub − V_sub,0)/A, V_sub,0 that part (midpoint samples of the shape).
+    auto below = [&](const Scene& sc) {
+        const Shape& sh = sc.obstacles[0].shape;
+        Vec3d lo, hi;
+        sh.bounds(lo, hi);
+        const int n = 96;
+        const Vec3d d = (hi - lo) / double(n);
+        double v = 0;
+        for (int k = 0; k < n; ++k)
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < n; ++i) {
+                    const Vec3d p = lo + Vec3d((i + 0.5) * d.x, (j + 0.5) * d.y, (k + 0.5) * d.z);
+                    if (p.y < h0 && sh.contains(p)) v += d.x * d.y * d.z;
+                }
+        return v;
+    };
+    std::vector<std::vector<double>> ys(bodies.size() + 1);
+    std::vector<double> means;
+    for (size_t b = 0; b <= bodies.size(); ++b) {
+        const bool cube = b == bodies.size();
+        const std::string obstacle = cube ? std::string(R"({"shape": "box", "min": [0.16, 0.16, 0.16], "max": [0.24, 0.24, 0.24], "rotate": [0, 0, 5],
+                                                  "motion": {"type": "rigid", "density": 500}})")
+                                          : bodies[b].obstacle;
+        const Scene scene = io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 32},
+            "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.2,0.4]}], "obstacles": [)" + obstacle + R"(],
+            "output": {"fps": 30, "frames": 90}})", "bodies.json");
+        const double start_below = below(scene);
+        Simulation sim(scene);
+        double sum = 0;
+        int n = 0;
+        for (int f = 1; f <= 90; ++f) {
+            sim.advance_frame();
+            const RigidBodyState& st = sim.bodies()[0].state;
+            ys[b].push_back(cube ? tilt_degrees(st) : st.x.y);
+            if (f > 60) { sum += cube ? tilt_degrees(st) : st.x.y; ++n; }
+        }
+        means.push_back(sum / n);
+        if (cube) {
+            r.check("cube, ρ_w/2, started 5° off upright: its tilt, 2-3 s mean", means.back(), "> 20° (upright is unstable)", "> 20", means.back() > 20,
+                    "°");
+        } else {
+            const double expect = b == 2 ? bodies[b].expect : bodies[b].expect - start_below / A;
+            const double err = (means.back() - expect) / R;
+            if (b == 3) {
+                // A flat bottom between cell centres feels the pressure of the centre above it
+                // (first order in dx): reported, and held upright.
+                r.report(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)");
+                const double t = tilt_degrees(sim.bodies()[0].state);
+                r.check("flat box 2:1:2, ρ_w/2: its tilt at 3 s", t, "0 (upright is stable)", "< 5", t < 5, "°");
+            } else {
+                r.check(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)",
+                        "|·| ≤ 0.1", std::abs(err) <= 0.1);
+            }
+        }
+    }
+    // Dropped from 10 cm above the water (reported: the tank still sloshes at 3 s).
+    for (const double rho : {500.0, 250.0}) {
+        Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 32},
+            "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.2,0.4]}], "obstacles": [)" + ball(rho, 0.3) + R"(],
+            "output": {"fps": 30, "frames": 90}})", "drop.json"));
+        double sum = 0;
+        for (int f = 1; f <= 90; ++f) {
+            sim.advance_frame();
+            if (f > 60) sum += sim.bodies()[0].state.x.y;
+        }
+        const double expect = rho == 500 ? level(0.5 * Vb) : level(0.25 * Vb) + 0.347 * R;
+        r.report("ball, ρ_w" + std::string(rho == 500 ? "/2" : "/4") + ", dropped from 10 cm: (centre − expected)/R, 2-3 s mean",
+                 (sum / 30 - expect) / R, "0 (centre " + num(expect, "%.4f") + " m)");
+    }
+    for (int f = 0; f < 90; ++f) r.row({(f + 1) / 30.0, ys[0][size_t(f)], ys[1][size_t(f)], ys[2][size_t(f)], ys[3][size_t(f)], ys[4][size_t(f)]});
+    r.notes.push_back("0.4 m tank filled to 0.2 m, 32³ (a 5 cm ball is 4 cells in radius), FLIP 0.95; each body starts 1 cm above "
+                      "its draft (the heavy ball 10 cm above the water); the liquid is seeded around the part of it below 0.2 m, so the level "
+                      "rises by what it submerges beyond that, over the tank's area. R = 5 cm for all (the box is 6 cm tall).");
+    return r;
+}
+
+/// Momentum shared by a body and a free ball of liquid in zero gravity (APIC).
+Report body_momentum() {
+    Report r("body_momentum", "A body moving through a free ball of liquid: momentum is conserved");
+    r.columns = {"t", "P_total", "P_liquid", "P_body"};
+    Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 32},
+        "gravity": [0,0,0], "solver": {"transfer": "apic"},
+        "liquids": [{"shape": "sphere", "center": [0.2,0.2,0.2], "radius": 0.12}],
+        "obstacles": [{"shape": "sphere", "center": [0.15,0.2,0.2], "radius": 0.04,
+                       "motion": {"type": "rigid", "density": 1000, "velocity": [0.04, 0.01, 0]}}],
+        "output": {"fps": 30, "frames": 30}})", "momentum.json"));
+    const double m = sim.particle_mass(), mb = sim.scene().obstacles[0].motion.rigid.mass.mass;
+    auto liquid = [&] {
+        Vec3d s;
+        const Particles& p = sim.particles();
+        for (size_t i = 0; i < p.size(); ++i) s += Vec3d(p.vx[i], p.vy[i], p.vz[i]) * m;
+        return s;
+    };
+    const Vec3d p0 = liquid() + sim.bodies()[0].state.v * mb;
+    r.row({0, length(p0), 0, length(p0)});
+    Vec3d p1;
+    for (int f = 1; f <= 30; ++f) {
+        sim.advance_frame();
+        const Vec3d pl = liquid(), pb = sim.bodies()[0].state.v * mb;
+        if (f == 1) p1 = pl + pb;
+        r.row({f / 30.0, length(pl + pb), length(pl), length(pb)});
+        if (f == 30) {
+            r.check("|P(1 s) − P(0)| / |P(0)|", length(pl + pb - p0) / length(p0), "0", "≤ 0.02", length(pl + pb - p0) <= 0.02 * length(p0));
+            r.check("|P(1 s) − P(1/30 s)| / |P(1/30 s)| (after the sudden start)", length(pl + pb - p1) / length(p1), "0", "≤ 0.01",
+                    length(pl + pb - p1) <= 0.01 * length(p1));
+            r.report("the liquid's share of the momentum at 1 s", length(pl) / length(pl + pb), "1/3 (added mass ½ ρ V)");
+        }
+    }
+    r.notes.push_back("A neutrally buoyant 4 cm ball set moving at 4.1 cm/s inside a free 12 cm ball of liquid, zero gravity, APIC, 32³. "
+                      "With FLIP 0.95 the total loses 8 % in the second; a body entering the liquid from outside loses 24 % (docs/method.md).");
+    return r;
+}
+
+/// Friction on a 30° slope: how far a released block's front runs in 0.5 s.
+Report friction_slope() {
+    Report r("friction_slope", "Friction: a liquid block on a 30° slope");
+    r.columns = {"friction", "run_out"};
+    double free = 0;
+    for (const double f : {0.0, 0.25, 0.5, 1.0}) {
+        Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [2,0.7,0.1], "resolution": [160,56,8], "friction": )" + num(f, "%g") + R"(},
+            "liquids": [{"shape": "box", "min": [0,0.4,0], "max": [0.15,0.68,0.1]}],
+            "obstacles": [{"shape": "plane", "point": [0,0.6,0], "normal": [0.5,0.8660254,0], "friction": )" + num(f, "%g") + R"(}],
+            "output": {"fps": 30, "frames": 15}})", "slope.json"));
+        const double x0 = *std::max_element(sim.particles().x.begin(), sim.particles().x.end());
+        for (int k = 0; k < 15; ++k) sim.advance_frame();
+        const double run = *std::max_element(sim.particles().x.begin(), sim.particles().x.end()) - x0;
+        r.row({f, run});
+        if (f == 0) {
+            free = run;
+            r.report("free slip: the front's run-out in 0.5 s", run, "–", "m");
+        } else if (f == 1.0) {
+            r.check("friction 1: run-out / free-slip run-out", run / free, "< 0.7", "< 0.7", run / free < 0.7);
+        } else {
+            r.report("friction " + num(f, "%g") + " (Coulomb coefficient " + num(f / (1 - f), "%.3g") + "): run-out / free slip", run / free,
+                     f / (1 - f) > std::tan(kPi / 6) ? "small: a coefficient above tan 30° holds" : "between");
+        }
+    }
+    r.notes.push_back("A 15 cm wide block released at the top of a plane sloping at 30° (2 m channel, 160 × 56 × 8 cells), friction on the slope "
+                      "and the walls alike.");
+    return r;
+}
+
+/// A submerged ball mesh that grows frame by frame (a deforming obstacle) raises the level by the
+/// volume it gains over the tank's area.
+Report deforming_level() {
+    Report r("deforming_level", "A growing submerged mesh raises the level by the volume it gains");
+    r.columns = {"t", "rise_no_correction", "rise_default", "expected"};
+    const fs::path dir = fs::temp_directory_path() / "flipsim_validation_deforming";
+    double v0 = 0, v1 = 0;
+    std::vector<double> vol;
+    for (int k = 0; k <= 45; ++k) {
+        char name[64];
+        std::snprintf(name, sizeof name, "meshes/ball_%04d.obj", k);
+        vol.push_back(test::write_ball_obj((dir / name).string(), 0.05 + 0.03 * std::min(k, 30) / 30.0, {0.2, 0.15, 0.2}));
+    }
+    v0 = vol.front();
+    v1 = vol.back();
+    const double A = 0.4 * 0.4;
+    // The tracked surface's mean height over the columns away from the ball.
+    auto level = [](const Simulation& sim) {
+        const Array3<float>& phi = sim.surface_phi();
+        const GridSpec& g = sim.grid();
+        double sum = 0;
+        int n = 0;
+        for (int k = 0; k < g.n.z; ++k)
+            for (int i = 0; i < g.n.x; ++i) {
+                const Vec3d c = g.cell_center(i, 0, k);
+                if (std::hypot(c.x - 0.2, c.z - 0.2) < 0.12) continue;
+                for (int j = 0; j + 1 < g.n.y; ++j)
+                    if (phi(i, j, k) < 0 && phi(i, j + 1, k) >= 0) {
+                        sum += g.cell_center(i, j, k).y + g.dx * phi(i, j, k) / (phi(i, j, k) - phi(i, j + 1, k));
+                        ++n;
+                        break;
+                    }
+            }
+        return sum / n;
+    };
+    std::vector<std::vector<double>> rises(2);
+    for (int run = 0; run < 2; ++run) {
+        const std::string text = R"({"domain": {"min": [0,0,0], "max": [0.4,0.5,0.4], "resolution": 32},
+            "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.3,0.4]}],
+            "obstacles": [{"shape": "mesh", "path": "meshes/ball_{frame:04d}.obj"}],
+            "solver": {"volume_correction": )" + std::string(run == 0 ? "false" : "true") + R"(},
+            "output": {"fps": 30, "frames": 45}})";
+        std::ofstream((dir / "s.json").string()) << text;
+        Simulation sim(io::load_scene_file((dir / "s.json").string()));
+        const double l0 = level(sim);
+        for (int f = 1; f <= 45; ++f) {
+            sim.advance_frame();
+            rises[size_t(run)].push_back(level(sim) - l0);
+        }
+    }
+    const double expect = (v1 - v0) / A;
+    for (int f = 0; f < 45; ++f)
+        r.row({(f + 1) / 30.0, rises[0][size_t(f)], rises[1][size_t(f)], (vol[size_t(f + 1)] - v0) / A});
+    r.check("level rise at 1.5 s, volume correction off: (rise − expected)/expected", (rises[0].back() - expect) / expect,
+            "0 (" + num(expect * 1000, "%.3g") + " mm)", "|·| ≤ 0.03", std::abs(rises[0].back() - expect) <= 0.03 * expect);
+    r.report("the same with the default volume correction", (rises[1].back() - expect) / expect, "0");
+    r.notes.push_back("A UV-sphere mesh (16 × 32) growing from 5 to 8 cm in radius over 1 s, then held, centred 15 cm under a 0.3 m deep "
+                      "pool in a 0.4 m square tank, 32³; expected (V₁ − V₀)/A with the meshes' polyhedral volumes. The volume correction's "
+                      "measure counts liquid beside a growing solid, so holding it takes liquid away (docs/method.md).");
+    return r;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -869,10 +1106,12 @@ int main(int argc, char** argv) {
         {"poisson", poisson},         {"dam_break_volume", dam_break_volume}, {"column_collapse", column_collapse},
         {"source_flux", source_flux}, {"color_diffusion", color_diffusion}, {"viscous_sloshing", viscous_sloshing},
         {"taylor_green", taylor_green}, {"viscous_slump", viscous_slump}, {"laplace_pressure", laplace_pressure},
-        {"rayleigh_oscillation", rayleigh_oscillation}};
+        {"rayleigh_oscillation", rayleigh_oscillation}, {"floating_bodies", floating_bodies}, {"body_momentum", body_momentum},
+        {"friction_slope", friction_slope}, {"deforming_level", deforming_level}};
     const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse",
                                             "dam_break_volume", "source_flux", "color_diffusion", "viscous_sloshing",
-                                            "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation"};
+                                            "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation",
+                                            "floating_bodies", "body_momentum", "friction_slope", "deforming_level"};
     fs::path out = "validation";
     std::vector<std::string> todo;
     for (int i = 1; i < argc; ++i) {

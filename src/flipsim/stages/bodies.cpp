@@ -1,7 +1,5 @@
 #include "flipsim/stages/bodies.h"
 
-#include <algorithm>
-
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
@@ -52,14 +50,7 @@ void couple_bodies(const std::vector<CoupledBody>& bodies, const SolidStep& soli
                         if (count == 4) continue;  // more than four bodies at one cell: the rest count as static
                         here[count++] = Entry{bi, int32_t(u), {}};
                     }
-                    // Across the free surface (an AIR neighbour, the surface at θ) the face's
-                    // pressure is the ghost-fluid line's value there, q_i (1 − 1/(2θ)), not q_i:
-                    // 0 once the face is above the surface. The same factor in the divergence
-                    // keeps the coupling symmetric. Without it a body floats high by about half
-                    // a cell (a quarter-density ball 17 % of its radius).
-                    const float theta = A.theta[a][side][u];
-                    const double wet = theta > 0 ? std::max(0.0, 1.0 - 0.5 / double(theta)) : 1.0;
-                    const double s = (side == 1 ? 1.0 : -1.0) * (1.0 - w) * wet;
+                    const double s = (side == 1 ? 1.0 : -1.0) * (1.0 - w);
                     Vec3d axis;
                     axis[a] = 1.0;
                     const Vec3d t = cross(p - bodies[bi].center, axis);
