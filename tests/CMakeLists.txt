@@ -23,8 +23,6 @@ add_executable(flipsim_tests
   sim/sources_test.cpp
   sim/viscosity_sim_test.cpp
   sim/bodies_test.cpp
-  sim/friction_test.cpp
-  sim/deforming_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp
@@ -61,7 +59,8 @@ add_dependencies(flipsim_render_tests flipsim_cli)
 gtest_discover_tests(flipsim_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
 
 # Long runs, labelled "slow" (`ctest -LE slow` skips them; the default test command runs all).
-add_executable(flipsim_slow_tests slow/volume_test.cpp slow/sources_test.cpp)
+add_executable(flipsim_slow_tests slow/volume_test.cpp slow/sources_test.cpp slow/bodies_test.cpp slow/friction_test.cpp
+               slow/deforming_test.cpp)
 target_link_libraries(flipsim_slow_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_slow_tests PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(flipsim_slow_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS slow TIMEOUT 900)

@@ -1,7 +1,8 @@
 // Rigid bodies (geometry/rigid_body.h, stages/bodies.h): mass properties against their formulas,
 // the coupled operator symmetric and positive, wall contacts, a body held on every axis the same
-// bits as a static obstacle, a floating body at its draft staying put, momentum shared between
-// a body and a free ball of liquid, and the same bits for any thread count.
+// bits as a static obstacle, momentum shared between a body and a free ball of liquid, contacts
+// between bodies, and the same bits for any thread count (a body at its draft staying put:
+// tests/slow/bodies_test.cpp).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -167,30 +168,6 @@ TEST(RigidBody, ABodyHeldOnEveryAxisIsTheStaticObstacleBitForBit) {
         ASSERT_EQ(a.particles().vy[i], b.particles().vy[i]);
     }
     EXPECT_EQ(b.bodies()[0].state.v, Vec3d());
-}
-
-TEST(RigidBody, AFloatingBallAtItsDraftStaysPut) {
-    // Half-density balls whose centres start at the water line (the liquid is not seeded
-    // inside them, so the level stays), at two heights off the cell faces and two seeds.
-    for (const double level : {0.2, 0.2085})
-        for (const int seed : {1, 2}) {
-            const std::string ball = R"({"shape": "sphere", "center": [0.2,)" + std::to_string(level) +
-                                     R"(,0.2], "radius": 0.05, "motion": {"type": "rigid", "density": 500}})";
-            Simulation sim(io::parse_scene(tank(level, ball, R"("solver": {"seed": )" + std::to_string(seed) + "},"), "still.json"));
-            const Vec3d x0 = sim.bodies()[0].state.x;
-            for (int f = 0; f < 45; ++f) sim.advance_frame();
-            const Vec3d x45 = sim.bodies()[0].state.x;
-            for (int f = 45; f < 60; ++f) sim.advance_frame();  // 2 s
-            const RigidBodyState& s = sim.bodies()[0].state;
-            // It settles within a tenth of its radius of the exact draft (at 4 cells a radius the
-            // discrete one is about 1-3 mm deeper) and then stays: its vertical drift over the
-            // last half second below 1 mm/s. Sideways nothing holds a floating ball but the
-            // waves it would make: it wanders at up to 3 mm/s (docs/method.md), held here to 5.
-            EXPECT_LT(length(s.x - x0), 0.1 * 0.05) << "level " << level << " seed " << seed;
-            EXPECT_LT(std::abs(s.x.y - x45.y) / 0.5, 1e-3) << "level " << level << " seed " << seed;
-            EXPECT_LT(length(s.x - x45) / 0.5, 5e-3) << "level " << level << " seed " << seed;
-            EXPECT_LT(length(s.v), 5e-3) << "level " << level << " seed " << seed;
-        }
 }
 
 TEST(RigidBody, ABodyAndAFreeBallOfLiquidShareTheirMomentum) {
