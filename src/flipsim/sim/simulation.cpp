@@ -565,6 +565,10 @@ SubstepStats Simulation::substep(double dt, double reach) {
     impose_source_velocity(placed_sources_, grid_, weights, vel_, valid_);
     extrapolate_velocity(layers, grid_, valid_, vel_, flag_scratch_, s.apic());
     constrain_velocity_at_solids(solids_, solid_, grid_, vel_, constrain_scratch_);
+    // Inside a rigid body the closed faces hold its velocity; their FLIP change would hand the
+    // body's acceleration to the liquid beside it a second time (the pressure already moved the
+    // open faces with it), and momentum with it (8 % a second with FLIP 0.95): none there.
+    if (!coupled_.empty()) hold_body_faces(solids_, solid_.weights, grid_, vel_, vel_old_);
                                                                            clock.lap(Stage::Extrapolate);
     // G2P and advection in one pass (the velocity G2P samples is the scheme's first stage);
     // with obstacles it also keeps the start positions for the sweep against tunnelling. The
@@ -878,7 +882,7 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.particles = particles_.size();
     f.particle_volume = particle_volume();
     f.fluid_cells = size_t(std::count(labels_.span().begin(), labels_.span().end(), uint8_t(kFluid)));
-    f.liquid_volume = liquid_volume(fraction_, grid_);
+    f.liquid_volume = liquid_volume(fraction_, grid_, solid_.has_obstacles ? &solid_.open : nullptr);
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
     f.max_speed = max_speed(particles_);
     f.inside_solids = count_inside_solids(particles_, solids_);
@@ -905,7 +909,7 @@ FrameStats Simulation::advance_frame() {
         // The volume to hold: the liquid's at the start.
         StageClock clock(f.ms);
         if (!measured_) classify(clock, true);
-        volume_target_ = liquid_volume(fraction_, grid_);
+        volume_target_ = liquid_volume(fraction_, grid_, solid_.has_obstacles ? &solid_.open : nullptr);
     }
     int count = 0;
     bool ended = false;
@@ -993,7 +997,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, s.particles_per_cell, phi_, &fraction_);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
-        dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_);
+        dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_, solid_.has_obstacles ? &solid_.open : nullptr);
         correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
                                  solids_.empty() ? nullptr : &solids_);
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);

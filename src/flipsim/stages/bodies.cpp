@@ -107,6 +107,25 @@ void close_small_body_faces(const SolidStep& solids, const std::vector<bool>& ri
     }
 }
 
+void hold_body_faces(const SolidStep& solids, const FaceWeights& weights, const GridSpec& g, const MacVelocity& vel,
+                     MacVelocity& old) {
+    for (int a = 0; a < 3; ++a) {
+        const Index3 fs = g.face_size(a);
+        parallel_rows(fs.y, fs.z, [&](int j, int k) {
+            for (int i = 0; i < fs.x; ++i) {
+                if (weights[a](i, j, k) > 0.0f) continue;
+                const Index3 at{i, j, k};
+                if (at[a] == 0 || at[a] == fs[a] - 1) continue;  // a domain side
+                const Vec3d p = g.face_center(a, i, j, k);
+                if (!solids.may_touch(p, p, g.dx)) continue;
+                const int o = solids.nearest_index(p);
+                if (o >= 0 && solids.obstacle(size_t(o)).rigid() && solids.phi_of(size_t(o), p) < 0)
+                    old[a](i, j, k) = vel[a](i, j, k);
+            }
+        });
+    }
+}
+
 std::vector<std::array<double, 6>> body_velocity_changes(const PoissonSystem& A, std::span<const double> q) {
     BodyLoads loads;
     body_loads(A, q, loads);

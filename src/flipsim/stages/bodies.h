@@ -34,6 +34,11 @@ struct CoupledBody {
 void close_small_body_faces(const SolidStep& solids, const std::vector<bool>& rigid, const GridSpec& g,
                             double min_open, FaceWeights& weights);
 
+/// For G2P's FLIP change: the saved velocity on the closed faces inside rigid bodies takes the
+/// new one (no change there).
+void hold_body_faces(const SolidStep& solids, const FaceWeights& weights, const GridSpec& g, const MacVelocity& vel,
+                     MacVelocity& old);
+
 /// Builds A.bodies (after build_poisson) and corrects b (after poisson_rhs) for these bodies.
 /// `density` is the liquid's. Pinned unknowns (air-free regions) take no part.
 void couple_bodies(const std::vector<CoupledBody>& bodies, const SolidStep& solids, const FaceWeights& weights,

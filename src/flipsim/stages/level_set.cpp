@@ -209,7 +209,10 @@ void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n,
     }
 }
 
-double liquid_volume(const Array3<float>& fraction, const GridSpec& g) {
+double liquid_volume(const Array3<float>& fraction, const GridSpec& g, const Array3<float>* open) {
+    if (open && open->size() == fraction.size())
+        return g.dx * g.dx * g.dx *
+               parallel_sum(fraction.count(), [&](size_t c) { return double(std::min(fraction[c], (*open)[c])); });
     return g.dx * g.dx * g.dx * parallel_sum(fraction.count(), [&](size_t c) { return double(fraction[c]); });
 }
 

@@ -268,8 +268,12 @@ inline constexpr size_t kKernelSumPad = 16;
 void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
                     float inv_R2, float* out);
 
-/// Liquid volume (m³): Σ fraction · dx³ (fraction from build_liquid_phi).
-double liquid_volume(const Array3<float>& fraction, const GridSpec& g);
+/// Liquid volume (m³): Σ fraction · dx³ (fraction from build_liquid_phi). With `open` (each
+/// cell's open volume fraction beside obstacles, stages/solids.h) a cell holds at most its open
+/// part: the particle level set knows nothing of solids, so a cell a solid half fills would count
+/// whole, and a body that enters the liquid or a mesh that grows would count as liquid gained
+/// (the volume correction then took as much away).
+double liquid_volume(const Array3<float>& fraction, const GridSpec& g, const Array3<float>* open = nullptr);
 
 /// Expected Σ of trilinear weights at a cell centre for liquid filling the domain uniformly:
 /// a closed wall cuts 1/8 of the kernel off each wall-adjacent cell.
