@@ -17,6 +17,7 @@
 
 #include "flipsim/geometry/mesh.h"
 #include "flipsim/geometry/transform.h"
+#include "flipsim/grid/array3.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/grid/mac_grid.h"
 
@@ -161,6 +162,26 @@ inline double write_ball_obj(const std::string& path, double r, Vec3d c, int rin
     std::filesystem::create_directories(std::filesystem::path(path).parent_path());
     test::write_text(path, text);
     return std::abs(vol);
+}
+
+/// The mean height of a level set's surface (its lowest zero crossing upward in each column,
+/// interpolated between the cell centres) over the columns whose centres lie at least `radius`
+/// from the vertical line through `axis` (x, z): a tank's level away from what stands in it.
+inline double mean_surface_height(const Array3<float>& phi, const GridSpec& g, double axis_x, double axis_z, double radius) {
+    double s = 0;
+    int n = 0;
+    for (int k = 0; k < g.n.z; ++k)
+        for (int i = 0; i < g.n.x; ++i) {
+            const Vec3d c = g.cell_center(i, 0, k);
+            if (std::hypot(c.x - axis_x, c.z - axis_z) < radius) continue;
+            for (int j = 0; j + 1 < g.n.y; ++j)
+                if (phi(i, j, k) < 0 && phi(i, j + 1, k) >= 0) {
+                    s += g.cell_center(i, j, k).y + g.dx * phi(i, j, k) / (phi(i, j, k) - phi(i, j + 1, k));
+                    ++n;
+                    break;
+                }
+        }
+    return n > 0 ? s / n : 0.0;
 }
 
 }  // namespace flipsim::test

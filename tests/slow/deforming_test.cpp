@@ -26,26 +26,8 @@ std::string tank(double depth, int frames) {
         "output": {"fps": 30, "frames": )" + std::to_string(frames) + "}}";
 }
 
-// The mean over the columns away from the ball of the tracked surface's height (its zero
-// crossing, interpolated between the cell centres).
-double level(const Simulation& sim) {
-    const Array3<float>& phi = sim.surface_phi();
-    const GridSpec& g = sim.grid();
-    double s = 0;
-    int n = 0;
-    for (int k = 0; k < g.n.z; ++k)
-        for (int i = 0; i < g.n.x; ++i) {
-            const Vec3d c = g.cell_center(i, 0, k);
-            if (std::hypot(c.x - 0.2, c.z - 0.2) < 0.12) continue;
-            for (int j = 0; j + 1 < g.n.y; ++j)
-                if (phi(i, j, k) < 0 && phi(i, j + 1, k) >= 0) {
-                    s += g.cell_center(i, j, k).y + g.dx * phi(i, j, k) / (phi(i, j, k) - phi(i, j + 1, k));
-                    ++n;
-                    break;
-                }
-        }
-    return s / n;
-}
+// The tracked surface's level away from the ball.
+double level(const Simulation& sim) { return test::mean_surface_height(sim.surface_phi(), sim.grid(), 0.2, 0.2, 0.12); }
 }  // namespace
 
 TEST(Deforming, AGrowingBallRaisesTheLevelByTheVolumeItGains) {

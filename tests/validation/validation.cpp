@@ -1054,24 +1054,7 @@ Report deforming_level() {
     v1 = vol.back();
     const double A = 0.4 * 0.4;
     // The tracked surface's mean height over the columns away from the ball.
-    auto level = [](const Simulation& sim) {
-        const Array3<float>& phi = sim.surface_phi();
-        const GridSpec& g = sim.grid();
-        double sum = 0;
-        int n = 0;
-        for (int k = 0; k < g.n.z; ++k)
-            for (int i = 0; i < g.n.x; ++i) {
-                const Vec3d c = g.cell_center(i, 0, k);
-                if (std::hypot(c.x - 0.2, c.z - 0.2) < 0.12) continue;
-                for (int j = 0; j + 1 < g.n.y; ++j)
-                    if (phi(i, j, k) < 0 && phi(i, j + 1, k) >= 0) {
-                        sum += g.cell_center(i, j, k).y + g.dx * phi(i, j, k) / (phi(i, j, k) - phi(i, j + 1, k));
-                        ++n;
-                        break;
-                    }
-            }
-        return sum / n;
-    };
+    auto level = [](const Simulation& sim) { return test::mean_surface_height(sim.surface_phi(), sim.grid(), 0.2, 0.2, 0.12); };
     std::vector<std::vector<double>> rises(2);
     for (int run = 0; run < 2; ++run) {
         const std::string text = R"({"domain": {"min": [0,0,0], "max": [0.4,0.5,0.4], "resolution": 32},
