@@ -32,12 +32,10 @@ TEST(RigidBody, AFloatingBallAtItsDraftStaysPut) {
             for (int f = 45; f < 60; ++f) sim.advance_frame();  // 2 s
             const RigidBodyState& s = sim.bodies()[0].state;
             // It settles within a tenth of its radius of the exact draft (at 4 cells a radius the
-            // discrete one is about 1-3 mm deeper) and then stays: its vertical drift over the
-            // last half second below 1 mm/s. Sideways nothing holds a floating ball but the
-            // waves it would make: it wanders at up to 3 mm/s (docs/method.md), held here to 5.
+            // discrete one is about 1-3 mm deeper) and then stays: its drift over the last half
+            // second below 1 mm/s, and its speed at 2 s too.
             EXPECT_LT(length(s.x - x0), 0.1 * 0.05) << "level " << level << " seed " << seed;
-            EXPECT_LT(std::abs(s.x.y - x45.y) / 0.5, 1e-3) << "level " << level << " seed " << seed;
-            EXPECT_LT(length(s.x - x45) / 0.5, 5e-3) << "level " << level << " seed " << seed;
-            EXPECT_LT(length(s.v), 5e-3) << "level " << level << " seed " << seed;
+            EXPECT_LT(length(s.x - x45) / 0.5, 1e-3) << "level " << level << " seed " << seed;
+            EXPECT_LT(length(s.v), 1e-3) << "level " << level << " seed " << seed;
         }
 }
