@@ -32,8 +32,18 @@ int render_command(const RenderOptions& o) {
         const std::string bodies_path = (fs::path(o.out_dir) / "bodies.csv").string();
         if (std::any_of(scene.obstacles.begin(), scene.obstacles.end(), [](const Obstacle& b) { return b.rigid(); })) {
             bodies = io::read_bodies_csv(bodies_path);
-            for (int k = first; k <= last; ++k)
+            size_t rigid = 0;
+            for (const Obstacle& b : scene.obstacles) rigid += b.rigid();
+            for (int k = first; k <= last; ++k) {
                 if (!bodies.count(k)) throw InputError(bodies_path, "", "has no rows for frame " + std::to_string(k));
+                if (bodies[k].size() != rigid)
+                    throw InputError(bodies_path, "", "has " + std::to_string(bodies[k].size()) + " rows for frame " + std::to_string(k) +
+                                                          ", the scene " + std::to_string(rigid) + " rigid bodies");
+                for (const BodyRow& r : bodies[k])
+                    if (r.obstacle >= scene.obstacles.size() || !scene.obstacles[r.obstacle].rigid())
+                        throw InputError(bodies_path, "", "frame " + std::to_string(k) + " has a row for obstacle " +
+                                                              std::to_string(r.obstacle) + ", which is not a rigid body of the scene");
+            }
         }
         // Frames side by side, two per thread (the PNG encoding of one overlaps the tracing of
         // another), as far as half the available memory allows: a frame holds its mesh (or

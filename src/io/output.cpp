@@ -145,6 +145,8 @@ std::map<int, std::vector<BodyRow>> read_bodies_csv(const std::string& path) {
         }
         if (count != 16 || *c != '\0')
             throw InputError(path, std::to_string(n), "expected 16 comma-separated numbers (frame,time,body,x,...,wz)");
+        if (v[0] != std::floor(v[0]) || v[0] < 0 || v[0] > 1e9 || v[2] != std::floor(v[2]) || v[2] < 0 || v[2] > 1e9)
+            throw InputError(path, std::to_string(n), "expected whole numbers for frame and body, got " + line.substr(0, 40));
         BodyRow b;
         b.obstacle = size_t(v[2]);
         b.state = {v[1], {v[3], v[4], v[5]}, {v[6], v[7], v[8], v[9]}, {v[10], v[11], v[12]}, {v[13], v[14], v[15]}};

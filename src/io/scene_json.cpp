@@ -849,6 +849,14 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                                                     " substeps, more than max_substeps = " + std::to_string(s.solver.max_substeps) +
                                                     "; raise solver.max_substeps or output.fps");
     }
+    // A frame pattern is for obstacles only.
+    auto no_pattern = [&](const Shape& sh, const std::string& where) {
+        if (sh.kind == ShapeKind::Mesh && sh.placement.path.find("{frame") != std::string::npos)
+            top.fail(where + "/path", "a frame pattern (a deforming mesh) is for obstacles only; give one mesh file");
+    };
+    for (size_t i = 0; i < s.liquids.size(); ++i) no_pattern(s.liquids[i].shape, "/liquids/" + std::to_string(i));
+    for (size_t i = 0; i < s.sources.size(); ++i) no_pattern(s.sources[i].shape, "/sources/" + std::to_string(i));
+    for (size_t i = 0; i < s.sinks.size(); ++i) no_pattern(s.sinks[i].shape, "/sinks/" + std::to_string(i));
     // Deforming obstacles: every frame's mesh, now that the frames are known.
     for (size_t i = 0; i < s.obstacles.size(); ++i) {
         Obstacle& o = s.obstacles[i];

@@ -251,3 +251,19 @@ TEST(RigidBody, BodiesDoNotPassThroughEachOtherOrObstacles) {
     // The box did land on the ball and was thrown off it, not through it.
     EXPECT_GT(sim.bodies()[1].state.x.y, 0.0);
 }
+
+TEST(RigidBody, ABoxLandsFlatOnAStaticBallWithoutSwallowingIt) {
+    // The ball meets the middle of the box's bottom face, where no corner is.
+    Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 24},
+        "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.02,0.4]}],
+        "obstacles": [{"shape": "sphere", "center": [0.2,0.08,0.2], "radius": 0.04},
+                      {"shape": "box", "min": [0.12,0.2,0.12], "max": [0.28,0.23,0.28], "motion": {"type": "rigid", "density": 800}}],
+        "output": {"fps": 30, "frames": 12}})", "ledge.json"));
+    double lowest = 1;
+    for (int f = 0; f < 12; ++f) {
+        sim.advance_frame();
+        lowest = std::min(lowest, sim.bodies()[0].state.x.y);
+    }
+    // Its centre stays above the ball's top (0.12 m) by about its half height (0.015 m).
+    EXPECT_GT(lowest, 0.12 + 0.015 - sim.grid().dx / 3);
+}

@@ -178,9 +178,34 @@ void RigidBodySpec::set_shape(const Shape& shape) {
             const double phi = i * 2.399963229728653;
             hull.push_back(support_reference(shape, {}, Vec3d(r * std::cos(phi), y, r * std::sin(phi))));
         }
-        if (shape.kind == ShapeKind::Box)
-            for (int c = 0; c < 8; ++c)
-                hull.push_back(support_reference(shape, {}, Vec3d(c & 1 ? 1 : -1, c & 2 ? 1 : -1, c & 4 ? 1 : -1)));
+        // Support points of a box are its corners and of a cylinder its rims: add points over
+        // their faces and sides, or an obstacle pressing into a face's middle goes unseen.
+        const auto place = [&](const Vec3d& p) { return shape.center + (shape.rotated ? shape.rotation * p : p); };
+        if (shape.kind == ShapeKind::Box) {
+            const Vec3d h = (shape.max - shape.min) * 0.5;
+            constexpr int kFace = 7;
+            for (int a = 0; a < 3; ++a)
+                for (int side = 0; side < 2; ++side)
+                    for (int u = 0; u < kFace; ++u)
+                        for (int v = 0; v < kFace; ++v) {
+                            Vec3d p;
+                            p[a] = side ? h[a] : -h[a];
+                            p[(a + 1) % 3] = h[(a + 1) % 3] * (2.0 * u / (kFace - 1) - 1.0);
+                            p[(a + 2) % 3] = h[(a + 2) % 3] * (2.0 * v / (kFace - 1) - 1.0);
+                            hull.push_back(place(p));
+                        }
+        } else if (shape.kind == ShapeKind::Cylinder) {
+            constexpr int kRings = 9, kAround = 32;
+            for (int r = 0; r < kRings; ++r)
+                for (int k = 0; k < kAround; ++k) {
+                    const double ph = 2 * kPi * k / kAround;
+                    Vec3d p;
+                    p[(shape.axis + 1) % 3] = shape.radius * std::cos(ph);
+                    p[(shape.axis + 2) % 3] = shape.radius * std::sin(ph);
+                    p[shape.axis] = shape.height * (double(r) / (kRings - 1) - 0.5);
+                    hull.push_back(place(p));
+                }
+        }
         return;
     }
     const SdfGrid& g = *shape.mesh;
@@ -306,13 +331,16 @@ bool collide_with(const Shape& shape, const RigidBodySpec& spec, RigidBodyState&
         }
     }
     if (!(depth > 0)) return false;
-    // Push apart along n, shared by inverse mass (all to this body against an obstacle).
-    const double ma = spec.mass.mass, mb = other.spec ? other.spec->mass.mass : 0.0;
-    const double share = mb > 0 ? mb / (ma + mb) : 1.0;
-    s.x += n * (depth * share);
-    if (other.spec) other.state->x -= n * (depth * (1.0 - share));
+    // Push apart along n, shared by the inverse masses along n (a fixed axis takes none; all to
+    // this body against an obstacle).
     const InverseMass ka = inverse_mass(spec, s.q);
     const InverseMass kb = other.spec ? inverse_mass(*other.spec, other.state->q) : InverseMass{};
+    const Vec3d pa = ka.linear * n, pb = other.spec ? kb.linear * n : Vec3d();
+    const double sa = dot(pa, n), sb = dot(pb, n);
+    if (sa + sb > 0) {
+        s.x += pa * (depth / (sa + sb));
+        if (other.spec) other.state->x -= pb * (depth / (sa + sb));
+    }
     const Vec3d ra = at - s.x;
     const Vec3d rb = other.spec ? at - other.state->x : Vec3d();
     auto rel = [&] {

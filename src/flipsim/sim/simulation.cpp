@@ -74,6 +74,14 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     if (scene_.solver.level_set.surface_tolerance > 0) source_surface_phi(scene_.liquids, grid_, surface_);
 }
 
+const Array3<float>* Simulation::volume_open() const {
+    // Only where solids move or deform: a static obstacle's cells count as they always did (the
+    // same bits, and the checkpoints of older runs resume with the target they measured).
+    const bool moving = std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(),
+                                    [](const Obstacle& o) { return o.rigid() || o.deforming(); });
+    return moving && solid_.has_obstacles ? &solid_.open : nullptr;
+}
+
 void Simulation::number_new_particles(size_t first) {
     if (!particles_.has(kAttrId)) return;
     for (size_t i = first; i < particles_.size(); ++i) particles_.id[i] = next_id_++;
@@ -778,7 +786,8 @@ bool Simulation::contact_bodies(double dt) {
     body_end_.clear();
     for (size_t b = 0; b < coupled_.size(); ++b) {
         RigidBodyState& s = scene_.obstacles[coupled_[b].obstacle].motion.body;
-        changed = changed || end[b].v != s.v || end[b].w != s.w;
+        // A push back alone changes where the body goes, so it counts too.
+        changed = changed || end[b].v != s.v || end[b].w != s.w || end[b].x != s.x + s.v * dt;
         s.v = end[b].v;
         s.w = end[b].w;
         body_end_.push_back(end[b].x);
@@ -882,7 +891,7 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.particles = particles_.size();
     f.particle_volume = particle_volume();
     f.fluid_cells = size_t(std::count(labels_.span().begin(), labels_.span().end(), uint8_t(kFluid)));
-    f.liquid_volume = liquid_volume(fraction_, grid_, solid_.has_obstacles ? &solid_.open : nullptr);
+    f.liquid_volume = liquid_volume(fraction_, grid_, volume_open());
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
     f.max_speed = max_speed(particles_);
     f.inside_solids = count_inside_solids(particles_, solids_);
@@ -909,7 +918,7 @@ FrameStats Simulation::advance_frame() {
         // The volume to hold: the liquid's at the start.
         StageClock clock(f.ms);
         if (!measured_) classify(clock, true);
-        volume_target_ = liquid_volume(fraction_, grid_, solid_.has_obstacles ? &solid_.open : nullptr);
+        volume_target_ = liquid_volume(fraction_, grid_, volume_open());
     }
     int count = 0;
     bool ended = false;
@@ -997,7 +1006,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, s.particles_per_cell, phi_, &fraction_);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
-        dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_, solid_.has_obstacles ? &solid_.open : nullptr);
+        dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_, volume_open());
         correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
                                  solids_.empty() ? nullptr : &solids_);
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);

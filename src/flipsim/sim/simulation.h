@@ -181,6 +181,9 @@ class Simulation {
     bool contact_bodies(double dt);  ///< true when a contact changed a body's velocity
     void move_bodies(double dt);
     void finish_bodies();
+    /// The cells' open fractions the liquid volume is limited to (level_set.h liquid_volume):
+    /// with rigid bodies or deforming obstacles only.
+    const Array3<float>* volume_open() const;
     FrictionParams friction_;
     std::vector<CoupledBody> coupled_;
     std::vector<RigidBodyState> body_placed_;  ///< each body as the solid grid placed it

@@ -64,7 +64,7 @@ void apply_friction(const FrictionParams& f, const SolidStep& solids, const Doma
                 const double st = length(ut);
                 if (!(st > 0)) continue;
                 const double cut = coeff >= 1.0 ? std::numeric_limits<double>::infinity()
-                                                : coeff / (1.0 - coeff) * (std::abs(dot(gravity, n)) * dt + std::abs(un));
+                                                : coeff / (1.0 - coeff) * (std::max(0.0, -dot(gravity, n)) * dt + std::abs(un));
                 const double keep = std::max(0.0, 1.0 - cut / st);
                 u(i, j, k) = float(double(before[a](i, j, k)) - (1.0 - keep) * ut[a]);
             }

@@ -3,9 +3,9 @@
 /// `obstacles[i].friction`, in [0, 1]): after the projection, on each liquid face within a cell
 /// of a closed domain side or of an obstacle, the velocity relative to the solid loses
 /// tangential speed, as Coulomb friction would with a coefficient f/(1 − f):
-///     |u_t| -= f/(1 − f) · (|g·n| Δt + |u_n|),   at least to 0,
-/// the normal push of the wall over the substep (gravity's part into it and the approach the
-/// pressure removed) times the coefficient. f = 0 is free slip (the stage does nothing: the bits
+///     |u_t| -= f/(1 − f) · (max(0, −g·n) Δt + |u_n|),   at least to 0,
+/// the normal push of the wall over the substep (gravity's part into it, none under a ceiling,
+/// and the approach the pressure removed) times the coefficient. f = 0 is free slip (the stage does nothing: the bits
 /// of a run without friction), f = 1 stops the tangential motion (no slip).
 #pragma once
 #include <vector>
