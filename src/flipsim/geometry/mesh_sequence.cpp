@@ -33,6 +33,19 @@ double MeshSequence::dphi_dt(const Vec3d& p, double t) const {
     return (sdf[k + 1]->sample(p) - sdf[k]->sample(p)) * fps;
 }
 
+Vec3d MeshSequence::surface_velocity(const Vec3d& p, double t) const {
+    const double h = 0.25 * sdf.front()->dx;
+    Vec3d g;
+    for (int a = 0; a < 3; ++a) {
+        Vec3d p1 = p, p0 = p;
+        p1[a] += h;
+        p0[a] -= h;
+        g[a] = phi(p1, t) - phi(p0, t);
+    }
+    const double l = length(g);
+    return l > 0 ? g * (-dphi_dt(p, t) / l) : Vec3d();
+}
+
 std::vector<Vec3d> MeshSequence::vertices_at(double t) const {
     size_t k;
     double a;

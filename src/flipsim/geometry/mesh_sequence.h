@@ -27,6 +27,8 @@ struct MeshSequence {
     double phi(const Vec3d& p, double t) const;
     /// ∂φ/∂t at p over the frame interval holding t (0 past the last frame).
     double dphi_dt(const Vec3d& p, double t) const;
+    /// The surface's velocity at p: −∂φ/∂t along the blended SDF's gradient (normal only).
+    Vec3d surface_velocity(const Vec3d& p, double t) const;
     std::vector<Vec3d> vertices_at(double t) const;
 };
 

@@ -92,18 +92,7 @@ double SolidStep::phi_of(const Placed& o, const Vec3d& p, int s) const {
 }
 
 Vec3d SolidStep::deforming_velocity(const Placed& o, const Vec3d& p) const {
-    // The surface's normal velocity −∂φ/∂t along the SDF's gradient (mesh_sequence.h).
-    const MeshSequence& q = *o.obstacle->shape.sequence;
-    const double t = t0_, h = 0.25 * q.sdf.front()->dx;
-    Vec3d g;
-    for (int a = 0; a < 3; ++a) {
-        Vec3d p1 = p, p0 = p;
-        p1[a] += h;
-        p0[a] -= h;
-        g[a] = q.phi(p1, t) - q.phi(p0, t);
-    }
-    const double l = length(g);
-    return l > 0 ? g * (-q.dphi_dt(p, t) / l) : Vec3d();
+    return o.obstacle->shape.sequence->surface_velocity(p, t0_);
 }
 
 double SolidStep::phi(const Vec3d& p, int s) const {

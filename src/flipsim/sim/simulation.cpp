@@ -484,6 +484,22 @@ SubstepStats Simulation::substep(double dt, double reach) {
     st.pressure = project(plabels_, surface_, weights, grid_, first, project_, vel_, solid_vel, with_bodies);
     if (!st.pressure.converged) pressure_failed(st.pressure);
     add_body_changes(coupled.changes);
+    // A correcting projection (after the viscous step, after a contact): no warm start and no
+    // jump (the surface's pressure acted in the first), down to the divergence the first one
+    // left; the same cells (the same labels), so the pressure is the sum.
+    auto correct_projection = [&](ProjectBodies* bodies) {
+        ProjectParams again = project_params(dt);
+        again.solid_source = first.solid_source;  // the liquid's divergence the first one set there
+        again.warm_start = false;
+        again.poisson.curvature = nullptr;
+        again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
+        pressure_first_ = project_.pressure;
+        const ProjectStats pc = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel, bodies);
+        if (!pc.converged) pressure_failed(pc);
+        for (size_t u = 0; u < project_.pressure.size(); ++u) project_.pressure[u] += pressure_first_[u];
+        st.pressure.iterations += pc.iterations;
+        st.pressure.residual = std::max(st.pressure.residual, pc.residual);
+    };
     if (viscous_) {
         // Viscosity acts on the projected field, whose gravity-driven pressure is already in
         // place: before the projection it would see gravity's uniform push, which it cannot
@@ -495,24 +511,13 @@ SubstepStats Simulation::substep(double dt, double reach) {
         st.viscosity = apply_viscous_step(dt);
         clock.lap(Stage::Viscosity);
         apply_solid_boundary(weights, vel_, nullptr, solid_vel);
-        ProjectParams again = project_params(dt);
-        again.solid_source = first.solid_source;  // the liquid's divergence the first one set there
-        again.warm_start = false;
-        again.poisson.curvature = nullptr;  // the surface's pressure acted in the first
-        again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
-        pressure_first_ = project_.pressure;
         for (size_t b = 0; b < coupled_.size(); ++b) {  // the first projection moved the bodies
             const RigidBodyState& now = scene_.obstacles[coupled_[b].obstacle].motion.body;
             coupled_[b].dv = now.v - body_placed_[b].v;
             coupled_[b].dw = now.w - body_placed_[b].w;
         }
-        const ProjectStats p2 = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel, with_bodies);
-        if (!p2.converged) pressure_failed(p2);
+        correct_projection(with_bodies);
         add_body_changes(coupled.changes);
-        // The same cells (the same labels), so the pressure is the sum of the two.
-        for (size_t u = 0; u < project_.pressure.size(); ++u) project_.pressure[u] += pressure_first_[u];
-        st.pressure.iterations += p2.iterations;
-        st.pressure.residual = std::max(st.pressure.residual, p2.residual);
     }
     if (!coupled_.empty() && contact_bodies(dt)) {
         // A contact changed a body's velocity after the liquid was made to fit the old one:
@@ -521,8 +526,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         std::vector<CoupledBody> held = coupled_;
         for (size_t b = 0; b < held.size(); ++b) {
             const RigidBodyState& now = scene_.obstacles[held[b].obstacle].motion.body;
-            held[b].inverse = InverseMass{Mat3{}, Mat3{}};
-            for (Mat3* m : {&held[b].inverse.linear, &held[b].inverse.angular})
+            for (Mat3* m : {&held[b].inverse.linear, &held[b].inverse.angular})  // K = 0: held
                 for (auto& row : m->m) row[0] = row[1] = row[2] = 0.0;
             held[b].dv = now.v - body_placed_[b].v;
             held[b].dw = now.w - body_placed_[b].w;
@@ -530,17 +534,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         ProjectBodies fit;
         fit.bodies = &held;
         fit.solids = &solids_;
-        ProjectParams again = project_params(dt);
-        again.solid_source = first.solid_source;  // the liquid's divergence the first one set there
-        again.warm_start = false;
-        again.poisson.curvature = nullptr;
-        again.residual_floor = s.pressure_tolerance * st.pressure.rhs_max;
-        pressure_first_ = project_.pressure;
-        const ProjectStats pc = project(plabels_, surface_, weights, grid_, again, project_, vel_, solid_vel, &fit);
-        if (!pc.converged) pressure_failed(pc);
-        for (size_t u = 0; u < project_.pressure.size(); ++u) project_.pressure[u] += pressure_first_[u];
-        st.pressure.iterations += pc.iterations;
-        st.pressure.residual = std::max(st.pressure.residual, pc.residual);
+        correct_projection(&fit);
     }
     // In parallel and without an early exit, so the loop vectorizes (a scalar pass over all
     // faces took a few ms a substep at 128³).
@@ -712,19 +706,7 @@ double obstacle_phi(const void* c, const Vec3d& p) {
 }
 Vec3d obstacle_velocity(const void* c, const Vec3d& p) {
     const ObstacleAt& a = *static_cast<const ObstacleAt*>(c);
-    if (a.o->deforming()) {  // its surface's normal velocity
-        const MeshSequence& q = *a.o->shape.sequence;
-        const double h = 0.25 * q.sdf.front()->dx;
-        Vec3d g;
-        for (int k = 0; k < 3; ++k) {
-            Vec3d p1 = p, p0 = p;
-            p1[k] += h;
-            p0[k] -= h;
-            g[k] = q.phi(p1, a.t) - q.phi(p0, a.t);
-        }
-        const double l = length(g);
-        return l > 0 ? g * (-q.dphi_dt(p, a.t) / l) : Vec3d();
-    }
+    if (a.o->deforming()) return a.o->shape.sequence->surface_velocity(p, a.t);
     if (a.o->motion.kind == MotionKind::Static || !(a.dt > 0)) return {};
     return (p - a.before.apply(a.at.inverse_apply(p))) / a.dt;
 }
