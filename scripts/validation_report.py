@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume", "source_flux",
          "color_diffusion", "viscous_sloshing", "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation",
-         "floating_bodies", "body_momentum", "friction_slope", "deforming_level"]
+         "floating_bodies", "body_momentum", "friction_slope", "deforming_level", "viscous_body"]
 
 # What each case is, for the report (the numbers come from the run).
 ABOUT = {
@@ -113,6 +113,12 @@ ABOUT = {
                       "30° slope (a plane in a 2 m channel, 160 × 56 × 8 cells): how far its front runs in 0.5 s at "
                       "friction 0, 0.25, 0.5 and 1 (no slip), on the slope and the walls alike. Held: no slip runs out "
                       "less than 70 % as far as free slip.",
+    "viscous_body": "Rigid bodies in a viscous liquid: the body's velocity is solved for with the liquid's in the viscous "
+                    "step (no slip), so the viscous stress acts on it. A ball of 2 ρ_w (R = 2 cm, 3.2 cells) sinks through "
+                    "a 0.2 m tank (32³) at μ = 20 and 40 Pa·s (Re < 0.1): Stokes drag is linear in μU whatever the walls, "
+                    "so the speeds' ratio is held to 2 and each speed over the unbounded Stokes speed is reported. Then, "
+                    "in zero gravity, a ball set moving inside a free ball of liquid of μ = 20 Pa·s (APIC): the total "
+                    "momentum over 2 s, and the body's end velocity against P/(m_body + m_liquid).",
     "deforming_level": "A deforming obstacle (a mesh per frame, `\"path\": \"meshes/ball_{frame:04d}.obj\"`): a UV-sphere "
                        "mesh growing from 5 to 8 cm in radius over 1 s, submerged in a 0.4 m square tank 0.3 m deep (32³), "
                        "raises the level (the tracked surface away from the ball) by the volume it gains over the tank's "
@@ -273,6 +279,19 @@ def plot(case, data, path):
         ax.set_xlabel("t (s)")
         ax.set_ylabel("|momentum| (kg·m/s)")
         ax.legend(fontsize=8)
+    elif case == "viscous_body":
+        t = data["t"]
+        sink = [(a, b, c) for a, b, c in zip(t, data["v_mu20"], data["v_mu40"]) if b == b]
+        ax.plot([x[0] for x in sink], [x[1] for x in sink], "o-", label="sinking speed, μ = 20 (m/s)")
+        ax.plot([x[0] for x in sink], [x[2] for x in sink], "s-", label="sinking speed, μ = 40 (m/s)")
+        stokes = 2 / 9 * 1000 * 9.81 * 0.02 ** 2
+        ax.axhline(stokes / 20, color="C0", ls=":", lw=0.8, label="Stokes, μ = 20")
+        ax.axhline(stokes / 40, color="C1", ls=":", lw=0.8, label="Stokes, μ = 40")
+        ax.plot(t, data["v_body"], "C2-", label="free ball: body's speed (m/s)")
+        ax.plot(t, data["v_common"], "k--", lw=0.8, label="P(0)/(m_body + m_liquid)")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("speed (m/s)")
+        ax.legend(fontsize=7)
     elif case == "friction_slope":
         ax.plot(data["friction"], data["run_out"], "o-")
         ax.set_xlabel("friction")

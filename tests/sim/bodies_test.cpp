@@ -1,7 +1,7 @@
 // Rigid bodies (geometry/rigid_body.h, stages/bodies.h): mass properties against their formulas,
 // the coupled operator symmetric and positive, wall contacts, a body held on every axis the same
 // bits as a static obstacle, momentum shared between a body and a free ball of liquid, contacts
-// between bodies, and the same bits for any thread count (a body at its draft staying put:
+// between bodies, a body in a viscous liquid, and the same bits for any thread count (a body at its draft staying put:
 // tests/slow/bodies_test.cpp).
 #include <gtest/gtest.h>
 
@@ -195,6 +195,45 @@ TEST(RigidBody, ABodyAndAFreeBallOfLiquidShareTheirMomentum) {
         const Vec3d p30 = total();
         EXPECT_LT(length(p30 - p1), 0.01 * length(p1)) << v;
         EXPECT_LT(length(p30 - p0), 0.02 * length(p0)) << v;
+    }
+}
+
+TEST(RigidBody, AViscousLiquidCarriesABodyWithTheMomentumHeld) {
+    // Zero gravity, APIC, μ = 20 Pa·s: a ball set moving towards the centre of a free viscous
+    // ball of liquid. The body takes part in the viscous solve, so the stress on it is the
+    // liquid's reaction: the total holds (36 % gained in 1 s when the body did not feel it) and
+    // both end up moving together at P/(m_body + m_liquid).
+    Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 32},
+        "gravity": [0,0,0], "solver": {"transfer": "apic"},
+        "liquids": [{"shape": "sphere", "center": [0.2,0.2,0.2], "radius": 0.12, "viscosity": 20}],
+        "obstacles": [{"shape": "sphere", "center": [0.15,0.2,0.2], "radius": 0.04,
+                       "motion": {"type": "rigid", "density": 1000, "velocity": [0.04, 0, 0]}}],
+        "output": {"fps": 20, "frames": 30}})", "viscous_momentum.json"));
+    const double m = sim.particle_mass();
+    const double mb = sim.scene().obstacles[0].motion.rigid.mass.mass;
+    auto total = [&] { return momentum(sim.particles(), m) + sim.bodies()[0].state.v * mb; };
+    const Vec3d p0 = total();
+    const Vec3d common = p0 / (mb + m * double(sim.particles().size()));
+    for (int f = 0; f < 30; ++f) sim.advance_frame();
+    EXPECT_LT(length(total() - p0), 0.02 * length(p0));
+    EXPECT_LT(length(sim.bodies()[0].state.v - common), 0.05 * length(common));
+    EXPECT_LT(sim.bodies()[0].state.v.x, 0.1 * 0.04);  // it did slow down
+}
+
+TEST(RigidBody, AViscousSolveWithABodyHasTheSameBitsForAnyThreadCount) {
+    const std::string box = R"({"shape": "box", "min": [0.15,0.22,0.12], "max": [0.25,0.27,0.22], "rotate": [0, 0, 20],
+                                "motion": {"type": "rigid", "density": 600, "angular_velocity": [0, 40, 0]}})";
+    std::string scene = tank(0.2, box);
+    scene.replace(scene.find("0.4]}]"), 6, "0.4], \"viscosity\": 5}]");
+    RigidBodyState first;
+    for (const int threads : {1, 3}) {
+        ThreadLimit limit(threads);
+        Simulation sim(io::parse_scene(scene, "viscous_threads.json"));
+        ASSERT_TRUE(sim.viscous());
+        for (int f = 0; f < 4; ++f) sim.advance_frame();
+        if (threads == 1) first = sim.bodies()[0].state;
+        else EXPECT_EQ(sim.bodies()[0].state, first);
+        EXPECT_GT(length(sim.bodies()[0].state.v), 0.0);
     }
 }
 

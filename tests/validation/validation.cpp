@@ -1081,6 +1081,70 @@ Report deforming_level() {
                       "measure counts liquid beside a growing solid, so holding it takes liquid away (docs/method.md).");
     return r;
 }
+/// Viscous stress on rigid bodies: a ball sinking through a viscous liquid at its Stokes speed,
+/// and a body that a viscous free ball of liquid carries along with the total momentum held.
+Report viscous_body() {
+    Report r("viscous_body", "Viscous stress acts on rigid bodies: Stokes sinking, momentum shared");
+    r.columns = {"t", "v_mu20", "v_mu40", "P_total", "v_body", "v_common"};
+    const double R = 0.02, drho = 1000, g = 9.81;
+    std::vector<std::vector<double>> speeds;
+    std::vector<double> terminal;
+    for (const double mu : {20.0, 40.0}) {
+        Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.2,0.2,0.2], "resolution": 32},
+            "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.2,0.18,0.2], "viscosity": )" + num(mu, "%g") + R"(}],
+            "obstacles": [{"shape": "sphere", "center": [0.1,0.12,0.1], "radius": 0.02,
+                           "motion": {"type": "rigid", "density": 2000, "fixed_axes": ["x","z"], "fixed_rotation": true}}],
+            "output": {"fps": 20, "frames": 10}})", "stokes.json"));
+        std::vector<double> v{0.0};
+        double sum = 0;
+        for (int f = 1; f <= 10; ++f) {
+            sim.advance_frame();
+            v.push_back(-sim.bodies()[0].state.v.y);
+            if (f > 5) sum += v.back();
+        }
+        speeds.push_back(v);
+        terminal.push_back(sum / 5);
+        const double stokes = 2.0 / 9.0 * drho * g * R * R / mu;
+        r.report("sinking speed at μ = " + num(mu, "%g") + " Pa·s, 0.3-0.5 s mean, over Stokes' 2Δρ g R²/(9μ)", terminal.back() / stokes,
+                 "< 1 (the walls slow it)");
+    }
+    r.check("speed at μ = 20 over speed at μ = 40 (Stokes: drag ∝ μ U, whatever the walls)", terminal[0] / terminal[1], "2",
+            "within 10 %", std::abs(terminal[0] / terminal[1] - 2.0) <= 0.2);
+    // Zero gravity: a body set moving inside a free viscous ball of liquid ends up moving with it
+    // (towards the ball's centre, so with no angular momentum: the end state is a translation).
+    Simulation sim(io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 32},
+        "gravity": [0,0,0], "solver": {"transfer": "apic"},
+        "liquids": [{"shape": "sphere", "center": [0.2,0.2,0.2], "radius": 0.12, "viscosity": 20}],
+        "obstacles": [{"shape": "sphere", "center": [0.15,0.2,0.2], "radius": 0.04,
+                       "motion": {"type": "rigid", "density": 1000, "velocity": [0.04, 0, 0]}}],
+        "output": {"fps": 20, "frames": 40}})", "viscous_momentum.json"));
+    const double m = sim.particle_mass(), mb = sim.scene().obstacles[0].motion.rigid.mass.mass;
+    auto liquid = [&] {
+        Vec3d s;
+        const Particles& p = sim.particles();
+        for (size_t i = 0; i < p.size(); ++i) s += Vec3d(p.vx[i], p.vy[i], p.vz[i]) * m;
+        return s;
+    };
+    const Vec3d p0 = liquid() + sim.bodies()[0].state.v * mb;
+    const double total_mass = mb + m * double(sim.particles().size());
+    for (int f = 0; f <= 40; ++f) {
+        if (f > 0) sim.advance_frame();
+        const Vec3d pt = liquid() + sim.bodies()[0].state.v * mb;
+        r.row({f / 20.0, f <= 10 ? speeds[0][size_t(f)] : NAN, f <= 10 ? speeds[1][size_t(f)] : NAN, length(pt),
+               length(sim.bodies()[0].state.v), length(p0) / total_mass});
+        if (f == 40) {
+            r.check("viscous ball: |P(2 s) − P(0)| / |P(0)|", length(pt - p0) / length(p0), "0", "≤ 0.02", length(pt - p0) <= 0.02 * length(p0));
+            const Vec3d common = p0 / total_mass, vb = sim.bodies()[0].state.v;
+            r.check("viscous ball: body's velocity at 2 s against P(0)/(m_body + m_liquid)", length(vb - common) / length(common), "0",
+                    "≤ 0.05", length(vb - common) <= 0.05 * length(common));
+        }
+    }
+    r.notes.push_back("Sinking: a ball of 2 ρ_w, R = 2 cm (3.2 cells), in a 0.2 m tank (32³) of liquid at μ = 20 and 40 Pa·s (Re < 0.1). "
+                      "The bodies are no-slip to the viscous solve. The speed over the unbounded Stokes speed falls with resolution "
+                      "(1.17 at 28³, 1.03 at 40³, 0.90 at 56³), toward the wall-slowed value below 1. "
+                      "Free ball: μ = 20 Pa·s, zero gravity, APIC; before the bodies took part in the viscous solve the total gained 36 % in 1 s. The liquid takes the body's motion over its viscous time ρR²/μ = 0.7 s.");
+    return r;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -1090,11 +1154,13 @@ int main(int argc, char** argv) {
         {"source_flux", source_flux}, {"color_diffusion", color_diffusion}, {"viscous_sloshing", viscous_sloshing},
         {"taylor_green", taylor_green}, {"viscous_slump", viscous_slump}, {"laplace_pressure", laplace_pressure},
         {"rayleigh_oscillation", rayleigh_oscillation}, {"floating_bodies", floating_bodies}, {"body_momentum", body_momentum},
-        {"friction_slope", friction_slope}, {"deforming_level", deforming_level}};
+        {"friction_slope", friction_slope}, {"deforming_level", deforming_level},
+        {"viscous_body", viscous_body}};
     const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse",
                                             "dam_break_volume", "source_flux", "color_diffusion", "viscous_sloshing",
                                             "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation",
-                                            "floating_bodies", "body_momentum", "friction_slope", "deforming_level"};
+                                            "floating_bodies", "body_momentum", "friction_slope", "deforming_level",
+                                            "viscous_body"};
     fs::path out = "validation";
     std::vector<std::string> todo;
     for (int i = 1; i < argc; ++i) {

@@ -74,6 +74,11 @@ class SolidStep {
     /// Obstacle i's SDF at sub-time s.
     double phi_of(size_t i, const Vec3d& p, int s = kSamples) const { return phi_of(placed_[i], p, s); }
     size_t size() const { return placed_.size(); }
+    /// Obstacle i's world bounds over the whole step.
+    void bounds(size_t i, Vec3d& lo, Vec3d& hi) const {
+        lo = placed_[i].lo;
+        hi = placed_[i].hi;
+    }
     double dt() const { return dt_; }
     const Obstacle& obstacle(size_t i) const { return *placed_[i].obstacle; }
     bool any_deforming() const;

@@ -820,11 +820,65 @@ ViscosityStats Simulation::apply_viscous_step(double dt) {
     vp.tolerance = s.viscosity_tolerance;
     vp.max_iterations = s.viscosity_max_iterations;
     ViscosityStats vs;
+    // The rigid bodies' velocities are solved for with the liquid's (viscosity.h ViscousBody),
+    // from where the pressure left them.
+    ViscousBodies vb;
+    std::vector<int> body_of(scene_.obstacles.size(), -1);
+    for (size_t b = 0; b < coupled_.size(); ++b) {
+        const Obstacle& ob = scene_.obstacles[coupled_[b].obstacle];
+        const RigidBodySpec& spec = ob.motion.rigid;
+        ViscousBody body;
+        body.center = coupled_[b].center;
+        for (int a = 0; a < 3; ++a) body.mass_linear.m[a][a] = spec.mass.mass;  // the identity's off-diagonal zeros
+        const Mat3 R = rotation_of(ob.motion.body.q);
+        body.mass_angular = R * spec.mass.inertia * R.transposed();
+        for (int a = 0; a < 3; ++a) {
+            body.fixed[a] = spec.fixed_axes[a];
+            body.fixed[3 + a] = spec.fixed_rotation[a];
+        }
+        body.v = ob.motion.body.v;
+        body.w = ob.motion.body.w;
+        vb.bodies.push_back(body);
+        body_of[coupled_[b].obstacle] = int(b);
+    }
+    vb.owner = [&](const Vec3d& p) {
+        const int o = solids_.nearest_index(p, SolidStep::kSamples / 2);
+        return o < 0 ? -1 : body_of[size_t(o)];
+    };
+    // The bodies hold the liquid beside them (no slip: the shear acts on them; free slip let a
+    // ball sink at twice the Stokes speed, and not as 1/μ): the stress samples in their outer
+    // shell (cell centres less than 1.5 dx inside) are kept, with their closed faces moving
+    // with them. Static obstacles stay free slip (stages/friction.h holds the liquid there).
+    const Array3<float>* solid_phi = &solid_.center_phi;
+    if (!coupled_.empty()) {
+        viscous_solid_ = solid_.center_phi;
+        const float shell = float(1.5 * grid_.dx);
+        for (const CoupledBody& c : coupled_) {
+            Vec3d blo, bhi;
+            solids_.bounds(c.obstacle, blo, bhi);
+            const Index3 lo = grid_.cell_of(blo), hi = grid_.cell_of(bhi);
+            parallel_rows(hi.y - lo.y + 1, hi.z - lo.z + 1, [&](int jj, int kk) {
+                const int j = lo.y + jj, k = lo.z + kk;
+                for (int i = lo.x; i <= hi.x; ++i) {
+                    float& phi = viscous_solid_(i, j, k);
+                    if (!(phi < 0.0f) || phi <= -shell) continue;
+                    const Vec3d p = grid_.cell_center(i, j, k);
+                    if (solids_.nearest_index(p, SolidStep::kSamples / 2) == int(c.obstacle)) phi = shell;
+                }
+            });
+        }
+        solid_phi = &viscous_solid_;
+    }
     // The solve is a few hundred short loops, as the pressure's: one team for them all.
     with_team([&] {
-        vs = apply_viscosity(surface_, mu_, solid_.weights, solid_.has_obstacles ? &solid_.center_phi : nullptr, grid_, vp,
-                             viscosity_, vel_);
+        vs = apply_viscosity(surface_, mu_, solid_.weights, solid_.has_obstacles ? solid_phi : nullptr, grid_, vp, viscosity_,
+                             vel_, coupled_.empty() ? nullptr : &vb);
     });
+    if (!coupled_.empty()) {
+        std::vector<std::array<double, 6>> changes;
+        for (const ViscousBody& body : vb.bodies) changes.push_back({body.dv.x, body.dv.y, body.dv.z, body.dw.x, body.dw.y, body.dw.z});
+        add_body_changes(changes);
+    }
     if (!vs.converged) {
         char what[320];
         std::snprintf(what, sizeof what,

@@ -186,6 +186,7 @@ class Simulation {
     const Array3<float>* volume_open() const;
     FrictionParams friction_;
     std::vector<CoupledBody> coupled_;
+    Array3<float> viscous_solid_;  ///< the solids' SDF the viscous solve reads (the bodies' shells left out)
     std::vector<RigidBodyState> body_placed_;  ///< each body as the solid grid placed it
     std::vector<Vec3d> body_velocity_;         ///< each body's velocity after its contacts
     std::vector<Vec3d> body_end_;              ///< each body's centre at the substep's end

@@ -84,7 +84,6 @@ struct Boxes {
 
 /// Stresses W·D(x) at the cell centres and the interior edges.
 void stresses(const MacArrays<double>& x, const GridSpec& g, const Boxes& box, ViscosityScratch& sc) {
-    const Index3 n = g.n;
     const double inv_dx = 1.0 / g.dx;
     for (int a = 0; a < 3; ++a) {
         const Array3<double>& xa = x[a];
@@ -115,6 +114,37 @@ void stresses(const MacArrays<double>& x, const GridSpec& g, const Boxes& box, V
     }
 }
 
+/// The two other axes of a face's axis a, and the edge arrays (along the third) they pair with.
+struct AxisPlan {
+    int others[2], oc[2];
+    explicit AxisPlan(int a) {
+        for (int t = 0, b = 0; b < 3; ++b)
+            if (b != a) {
+                others[t] = b;
+                oc[t++] = 3 - a - b;
+            }
+    }
+};
+
+/// (GᵀW D) at face (a; i, j, k) times dx: the stresses of the samples around it, differenced.
+inline double face_div(const AxisPlan& plan, int a, int i, int j, int k, int na, const ViscosityScratch& sc) {
+    const Array3<double>& cs = sc.cell_s[a];
+    const Index3 idx{i, j, k};
+    double div = 0.0;
+    if (idx[a] > 0) {  // the cell below the face
+        Index3 lo = idx;
+        lo[a] -= 1;
+        div += cs(lo.x, lo.y, lo.z);
+    }
+    if (idx[a] < na) div -= cs(i, j, k);
+    for (int t = 0; t < 2; ++t) {
+        const Array3<double>& es = sc.edge_s[plan.oc[t]];
+        const size_t e = es.flat(i, j, k);
+        div += 0.5 * (es[e] - es[e + stride(es.size(), plan.others[t])]);
+    }
+    return div;
+}
+
 /// y = mass_factor·m·x + Δt GᵀWG x on the solved faces (0 elsewhere), from the stresses of x.
 void gather(const MacArrays<double>& x, double mass_factor, const GridSpec& g, double dt, const Boxes& box,
             ViscosityScratch& sc, MacArrays<double>& y) {
@@ -123,14 +153,8 @@ void gather(const MacArrays<double>& x, double mass_factor, const GridSpec& g, d
         const Array3<float>& m = sc.mass[a];
         const Array3<double>& xa = x[a];
         Array3<double>& ya = y[a];
-        const Array3<double>& cs = sc.cell_s[a];
         const int na = g.n[a];
-        int others[2], oc[2];
-        for (int t = 0, b = 0; b < 3; ++b)
-            if (b != a) {
-                others[t] = b;
-                oc[t++] = 3 - a - b;
-            }
+        const AxisPlan plan(a);
         for_range(box.faces[a], [&](int i, int j, int k) {
             const size_t f = xa.flat(i, j, k);
             const float mf = m[f];
@@ -138,22 +162,60 @@ void gather(const MacArrays<double>& x, double mass_factor, const GridSpec& g, d
                 ya[f] = 0.0;
                 return;
             }
-            const Index3 idx{i, j, k};
-            double div = 0.0;
-            if (idx[a] > 0) {  // the cell below the face
-                Index3 lo = idx;
-                lo[a] -= 1;
-                div += cs(lo.x, lo.y, lo.z);
-            }
-            if (idx[a] < na) div -= cs(i, j, k);
-            for (int t = 0; t < 2; ++t) {
-                const Array3<double>& es = sc.edge_s[oc[t]];
-                const size_t e = es.flat(i, j, k);
-                div += 0.5 * (es[e] - es[e + stride(es.size(), others[t])]);
-            }
-            ya[f] = mass_factor * double(mf) * xa[f] + k_s * div;
+            ya[f] = mass_factor * double(mf) * xa[f] + k_s * face_div(plan, a, i, j, k, na, sc);
         });
     }
+}
+
+/// A closed face a rigid body moves: u_f = j·(v, w).
+struct BodyFace {
+    int axis;
+    Index3 at;
+    size_t flat;
+    uint32_t body;
+    std::array<double, 6> j;
+};
+using Vec6 = std::array<double, 6>;
+
+double dot6(const Vec6& x, const Vec6& y) {
+    double s = 0;
+    for (int c = 0; c < 6; ++c) s += x[size_t(c)] * y[size_t(c)];
+    return s;
+}
+
+/// Inverts the symmetric 6x6 matrix m on the free components (Gauss-Jordan with partial
+/// pivoting), zero on the fixed ones.
+std::array<Vec6, 6> inverse_free(std::array<Vec6, 6> m, const bool fixed[6]) {
+    for (size_t r = 0; r < 6; ++r)
+        if (fixed[r])
+            for (size_t c = 0; c < 6; ++c) m[r][c] = m[c][r] = (r == c ? 1.0 : 0.0);
+    std::array<Vec6, 6> inv{};
+    for (size_t r = 0; r < 6; ++r) inv[r][r] = 1.0;
+    for (size_t c = 0; c < 6; ++c) {
+        size_t piv = c;
+        for (size_t r = c + 1; r < 6; ++r)
+            if (std::abs(m[r][c]) > std::abs(m[piv][c])) piv = r;
+        std::swap(m[c], m[piv]);
+        std::swap(inv[c], inv[piv]);
+        const double d = m[c][c];
+        if (d == 0.0) return {};  // singular: no preconditioning (the body keeps its velocity)
+        for (size_t k = 0; k < 6; ++k) {
+            m[c][k] /= d;
+            inv[c][k] /= d;
+        }
+        for (size_t r = 0; r < 6; ++r) {
+            if (r == c || m[r][c] == 0.0) continue;
+            const double f = m[r][c];
+            for (size_t k = 0; k < 6; ++k) {
+                m[r][k] -= f * m[c][k];
+                inv[r][k] -= f * inv[c][k];
+            }
+        }
+    }
+    for (size_t r = 0; r < 6; ++r)
+        if (fixed[r])
+            for (size_t c = 0; c < 6; ++c) inv[r][c] = inv[c][r] = 0.0;
+    return inv;
 }
 
 }  // namespace
@@ -193,7 +255,7 @@ void cell_viscosity(const ParticleBins& bins, const Particles& particles, const 
 
 ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu, const FaceWeights& weights,
                                const Array3<float>* solid_phi, const GridSpec& g, const ViscosityParams& prm,
-                               ViscosityScratch& sc, MacVelocity& vel) {
+                               ViscosityScratch& sc, MacVelocity& vel, ViscousBodies* bodies) {
     ViscosityStats st;
     const Index3 n = g.n;
     const float dx = float(g.dx);
@@ -253,36 +315,41 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
     }
     // The faces solved for: open and holding liquid; their mass and the Jacobi preconditioner.
     const double rho = prm.density, ks = prm.dt / (g.dx * g.dx);
+    // The mean level set over the face's cells, and its stress weights' share of the diagonal.
+    auto face_samples = [&](int a, const Index3& f, float& ph, float& diag_s) {
+        float cells = 0.0f;
+        ph = diag_s = 0.0f;
+        if (f[a] > 0) {
+            Index3 below = f;
+            below[a] -= 1;
+            ph += phi(below.x, below.y, below.z);
+            diag_s += sc.cell_w(below.x, below.y, below.z);
+            cells += 1;
+        }
+        if (f[a] < n[a]) {
+            ph += phi(f.x, f.y, f.z);
+            diag_s += sc.cell_w(f.x, f.y, f.z);
+            cells += 1;
+        }
+        for (int b = 0; b < 3; ++b) {
+            if (b == a) continue;
+            const Array3<float>& ew = sc.edge_w[3 - a - b];
+            Index3 up = f;
+            up[b] += 1;
+            diag_s += 0.25f * (ew(f.x, f.y, f.z) + ew(up.x, up.y, up.z));
+        }
+        ph /= cells;
+    };
     for (int a = 0; a < 3; ++a) {
-        const int na = n[a];
         for_range(box.faces[a], [&](int i, int j, int k) {
-            const Index3 f{i, j, k};
             const float w = weights[a](i, j, k);
-            float ph = 0.0f, cells = 0.0f, diag_s = 0.0f;
-            if (f[a] > 0) {
-                Index3 below = f;
-                below[a] -= 1;
-                ph += phi(below.x, below.y, below.z);
-                diag_s += sc.cell_w(below.x, below.y, below.z);
-                cells += 1;
-            }
-            if (f[a] < na) {
-                ph += phi(i, j, k);
-                diag_s += sc.cell_w(i, j, k);
-                cells += 1;
-            }
-            for (int b = 0; b < 3; ++b) {
-                if (b == a) continue;
-                const Array3<float>& ew = sc.edge_w[3 - a - b];
-                Index3 up = f;
-                up[b] += 1;
-                diag_s += 0.25f * (ew(i, j, k) + ew(up.x, up.y, up.z));
-            }
+            float ph, diag_s;
+            face_samples(a, Index3{i, j, k}, ph, diag_s);
             // An open face next to a stress sample with liquid is solved for even when its own
             // control volume holds none: fixed, it would hold the stress near the surface to its
             // stale velocity (a Dirichlet condition where the surface is free). Its tiny mass
             // keeps the system definite without pulling it toward u*.
-            float m = w > 0.0f ? float(rho) * w * liquid_fraction(ph / cells, dx) : 0.0f;
+            float m = w > 0.0f ? float(rho) * w * liquid_fraction(ph, dx) : 0.0f;
             if (w > 0.0f && diag_s > 0.0f) m = std::max(m, float(kMassFloor * rho));
             sc.mass[a](i, j, k) = m;
             sc.inv_diag[a](i, j, k) = m > 0.0f ? float(1.0 / (double(m) + ks * double(diag_s))) : 0.0f;
@@ -305,6 +372,95 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
     };
     st.unknowns = size_t(face_sum([&](int a, size_t f) { return sc.mass[a][f] > 0.0f ? 1.0 : 0.0; }));
     if (st.unknowns == 0) return st;
+    // The bodies' closed faces beside a stress sample (in grid order: the sums over them come
+    // out the same for any thread count), each body's generalised mass over dx³ (the faces'
+    // equations are per unit volume) with its faces' stress diagonal, for its preconditioner.
+    const size_t nb = bodies ? bodies->bodies.size() : 0;
+    std::vector<BodyFace> bfaces;
+    std::vector<std::array<Vec6, 6>> body_mass(nb), body_pre(nb);
+    std::vector<Vec6> xb(nb), rb(nb), pb(nb), qb(nb);
+    if (nb > 0) {
+        const double inv_dx3 = 1.0 / (g.dx * g.dx * g.dx);
+        std::vector<std::array<Vec6, 6>> diag(nb);
+        for (size_t b = 0; b < nb; ++b) {
+            const ViscousBody& body = bodies->bodies[b];
+            for (size_t r = 0; r < 3; ++r)
+                for (size_t c = 0; c < 3; ++c) {
+                    body_mass[b][r][c] = body.mass_linear.m[r][c] * inv_dx3;
+                    body_mass[b][3 + r][3 + c] = body.mass_angular.m[r][c] * inv_dx3;
+                }
+            diag[b] = body_mass[b];
+        }
+        for (int a = 0; a < 3; ++a) {
+            const Range& r = box.faces[a];
+            for (int k = r.lo.z; k < r.hi.z; ++k)
+                for (int j = r.lo.y; j < r.hi.y; ++j)
+                    for (int i = r.lo.x; i < r.hi.x; ++i) {
+                        const Index3 f{i, j, k};
+                        if (weights[a](i, j, k) != 0.0f || f[a] == 0 || f[a] == n[a]) continue;
+                        float ph, diag_s;
+                        face_samples(a, f, ph, diag_s);
+                        if (!(diag_s > 0.0f)) continue;
+                        const Vec3d p = g.face_center(a, i, j, k);
+                        const int o = bodies->owner(p);
+                        if (o < 0) continue;
+                        Vec3d axis;
+                        axis[a] = 1.0;
+                        const Vec3d t = cross(p - bodies->bodies[size_t(o)].center, axis);
+                        BodyFace bf{a, f, sc.mass[a].flat(i, j, k), uint32_t(o), {axis.x, axis.y, axis.z, t.x, t.y, t.z}};
+                        for (size_t rr = 0; rr < 6; ++rr)
+                            for (size_t c = 0; c < 6; ++c) diag[size_t(o)][rr][c] += ks * double(diag_s) * bf.j[rr] * bf.j[c];
+                        bfaces.push_back(bf);
+                    }
+        }
+        for (size_t b = 0; b < nb; ++b) body_pre[b] = inverse_free(diag[b], bodies->bodies[b].fixed);
+        // The closed faces take the body's velocity now (the solid grid holds its velocity at
+        // the substep's start; the pressure has changed it since).
+        for (const BodyFace& bf : bfaces) {
+            const ViscousBody& body = bodies->bodies[bf.body];
+            const Vec6 y{body.v.x, body.v.y, body.v.z, body.w.x, body.w.y, body.w.z};
+            vel[bf.axis][bf.flat] = float(dot6(bf.j, y));
+        }
+    }
+    const double k_s = prm.dt / g.dx;
+    // Per body: Σ over its faces of jᵀ Δt (GᵀWG x)_f (from the stresses of x), plus the mass
+    // term, with the constrained components zeroed.
+    auto body_gather = [&](double mass_factor, const std::vector<Vec6>& xs, std::vector<Vec6>& ys) {
+        for (size_t b = 0; b < nb; ++b) {
+            for (size_t r = 0; r < 6; ++r) {
+                ys[b][r] = 0.0;
+                for (size_t c = 0; c < 6; ++c) ys[b][r] += mass_factor * body_mass[b][r][c] * xs[b][c];
+            }
+        }
+        for (const BodyFace& bf : bfaces) {
+            const double d = k_s * face_div(AxisPlan(bf.axis), bf.axis, bf.at.x, bf.at.y, bf.at.z, n[bf.axis], sc);
+            for (size_t r = 0; r < 6; ++r) ys[bf.body][r] += bf.j[r] * d;
+        }
+        for (size_t b = 0; b < nb; ++b)
+            for (size_t r = 0; r < 6; ++r)
+                if (bodies->bodies[b].fixed[r]) ys[b][r] = 0.0;
+    };
+    // The closed faces of the bodies take their rigid motion from the bodies' part of x.
+    auto spread = [&](const std::vector<Vec6>& xs, MacArrays<double>& faces) {
+        for (const BodyFace& bf : bfaces) faces[bf.axis][bf.flat] = dot6(bf.j, xs[bf.body]);
+    };
+    auto precondition = [&](size_t b, const Vec6& r) {
+        Vec6 z{};
+        for (size_t i2 = 0; i2 < 6; ++i2)
+            for (size_t c = 0; c < 6; ++c) z[i2] += body_pre[b][i2][c] * r[c];
+        return z;
+    };
+    auto body_dot = [&](const std::vector<Vec6>& x1, const std::vector<Vec6>& x2) {
+        double t = 0;
+        for (size_t b = 0; b < nb; ++b) t += dot6(x1[b], x2[b]);
+        return t;
+    };
+    auto body_max = [&](const std::vector<Vec6>& v) {
+        double m = 0;
+        for (const Vec6& y : v)
+            for (double c : y) m = std::max(m, std::abs(c));
+        return m;
+    };
     // b = −Δt GᵀWG u* on the solved faces (r holds it), x = δ = 0: u = u* + δ.
     for_faces([&](int a, size_t f) { sc.p[a][f] = vel[a][f]; });
     stresses(sc.p, g, box, sc);
@@ -313,6 +469,11 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
         sc.r[a][f] = -sc.r[a][f];
         sc.x[a][f] = 0.0;
     });
+    if (nb > 0) {
+        body_gather(0.0, xb, rb);  // xb is 0: the stresses of u* alone
+        for (Vec6& r : rb)
+            for (double& c : r) c = -c;
+    }
     auto max_abs = [&](const MacArrays<double>& v) {
         double m = 0;
         for (int a = 0; a < 3; ++a) {
@@ -335,36 +496,57 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
     // The stopping scale: max|b|, or where viscosity is weak beside inertia, ρ·max|u*|, so the
     // velocities come out to the tolerance of the fastest one (a relative reduction of a tiny b
     // is precision nobody sees: water took 4 iterations instead of 1-2).
-    const double bmax = max_abs(sc.r);
+    const double bmax = std::max(max_abs(sc.r), body_max(rb));
     if (bmax == 0.0) return st;
     const double bnorm = std::max(bmax, prm.density * max_abs(sc.p));
     // p = z = M⁻¹ r
     for_faces([&](int a, size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f]; });
-    double sigma = face_sum([&](int a, size_t f) { return sc.p[a][f] * sc.r[a][f]; });
+    for (size_t b = 0; b < nb; ++b) pb[b] = precondition(b, rb[b]);
+    double sigma = face_sum([&](int a, size_t f) { return sc.p[a][f] * sc.r[a][f]; }) + body_dot(pb, rb);
     st.residual = bmax / bnorm;
     if (st.residual <= prm.tolerance) return st;  // u* already solves it to the tolerance
     st.converged = false;
     for (int it = 1; it <= prm.max_iterations; ++it) {
+        spread(pb, sc.p);
         stresses(sc.p, g, box, sc);
         gather(sc.p, 1.0, g, prm.dt, box, sc, sc.q);
-        const double pq = face_sum([&](int a, size_t f) { return sc.p[a][f] * sc.q[a][f]; });
+        body_gather(1.0, pb, qb);
+        const double pq = face_sum([&](int a, size_t f) { return sc.p[a][f] * sc.q[a][f]; }) + body_dot(pb, qb);
         const double alpha = sigma / pq;
         for_faces([&](int a, size_t f) {
             sc.x[a][f] += alpha * sc.p[a][f];
             sc.r[a][f] -= alpha * sc.q[a][f];
         });
+        for (size_t b = 0; b < nb; ++b)
+            for (size_t c = 0; c < 6; ++c) {
+                xb[b][c] += alpha * pb[b][c];
+                rb[b][c] -= alpha * qb[b][c];
+            }
         st.iterations = it;
-        st.residual = max_abs(sc.r) / bnorm;
+        st.residual = std::max(max_abs(sc.r), body_max(rb)) / bnorm;
         if (st.residual <= prm.tolerance) {
             st.converged = true;
             break;
         }
-        const double sigma_new = face_sum([&](int a, size_t f) { return double(sc.inv_diag[a][f]) * sc.r[a][f] * sc.r[a][f]; });
+        double sigma_new = face_sum([&](int a, size_t f) { return double(sc.inv_diag[a][f]) * sc.r[a][f] * sc.r[a][f]; });
+        std::vector<Vec6> zb(nb);
+        for (size_t b = 0; b < nb; ++b) {
+            zb[b] = precondition(b, rb[b]);
+            sigma_new += dot6(zb[b], rb[b]);
+        }
         const double beta = sigma_new / sigma;
         for_faces([&](int a, size_t f) { sc.p[a][f] = double(sc.inv_diag[a][f]) * sc.r[a][f] + beta * sc.p[a][f]; });
+        for (size_t b = 0; b < nb; ++b)
+            for (size_t c = 0; c < 6; ++c) pb[b][c] = zb[b][c] + beta * pb[b][c];
         sigma = sigma_new;
     }
+    spread(xb, sc.x);
     for_faces([&](int a, size_t f) { vel[a][f] = float(double(vel[a][f]) + sc.x[a][f]); });
+    for (size_t b = 0; b < nb; ++b) {
+        ViscousBody& body = bodies->bodies[b];
+        body.dv = Vec3d(xb[b][0], xb[b][1], xb[b][2]);
+        body.dw = Vec3d(xb[b][3], xb[b][4], xb[b][5]);
+    }
     return st;
 }
 

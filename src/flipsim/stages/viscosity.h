@@ -15,7 +15,11 @@
 /// the result is the same for any thread count. Walls stay free-slip: the edges on the domain's
 /// sides and in obstacles carry no shear stress, and closed faces keep their velocity.
 #pragma once
+#include <array>
+#include <functional>
 #include <vector>
+
+#include "flipsim/geometry/transform.h"
 
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/particles/binning.h"
@@ -47,6 +51,27 @@ struct ViscosityScratch {
     Array3<double> edge_s[3];   ///< and at the edges along each axis
 };
 
+/// A rigid body in the viscous solve (stages/bodies.h couples it in the pressure's). Its closed
+/// faces (those `ViscousBodies::owner` gives it) move with it rigidly, u_f = e_a·(v + w × r_f),
+/// so the stress samples beside them act on it and it on the liquid, in the same minimisation:
+/// its kinetic energy ½ yᵀ M y joins the liquid's and its velocity y is solved for with theirs.
+/// The system stays symmetric and the momentum it moves between the liquid and the body adds up
+/// to zero. Whether the shear acts on it is the caller's choice of `solid_phi`: samples in solid
+/// cells carry no stress (free slip); the simulation leaves a body's outer shell out of it, so
+/// the liquid sticks to the body.
+struct ViscousBody {
+    Vec3d center;                    ///< centre of mass (m)
+    Mat3 mass_linear, mass_angular;  ///< generalised mass blocks (kg; kg·m², world axes)
+    bool fixed[6] = {};              ///< constrained components: linear x y z, then angular
+    Vec3d v, w;                      ///< velocity at the solve's start (m/s, rad/s)
+    Vec3d dv, dw;                    ///< out: the viscous change
+};
+struct ViscousBodies {
+    std::vector<ViscousBody> bodies;
+    /// The body a closed face centred at p belongs to (an index into bodies), or -1.
+    std::function<int(const Vec3d&)> owner;
+};
+
 /// The liquid's fraction of a cell-sized control volume whose centre lies at level set φ:
 /// exact for a surface parallel to a cell face.
 inline float liquid_fraction(float phi, float dx) {
@@ -63,9 +88,10 @@ void cell_viscosity(const ParticleBins& bins, const Particles& particles, const 
 /// Applies viscosity over dt to `vel` (the liquid's faces). `phi` is the liquid level set at
 /// cell centres (< 0 inside; the tracked surface), `mu` the cells' viscosity, `weights` the open
 /// face fractions (closed faces keep their velocity), `solid_phi` (optional) the obstacles' SDF
-/// at cell centres (< 0 inside: no stress there).
+/// at cell centres (< 0 inside: no stress there). With `bodies`, their velocities are solved
+/// for with the liquid's (ViscousBody) and their changes come back in them.
 ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu, const FaceWeights& weights,
                                const Array3<float>* solid_phi, const GridSpec& g, const ViscosityParams& params,
-                               ViscosityScratch& scratch, MacVelocity& vel);
+                               ViscosityScratch& scratch, MacVelocity& vel, ViscousBodies* bodies = nullptr);
 
 }  // namespace flipsim
