@@ -144,10 +144,13 @@ int run_command(const RunOptions& o) {
             const double mib = 1.0 / (1024.0 * 1024.0);
             std::printf("%s: %dx%dx%d cells, %zu particles, about %zu liquid cells\n", scene.name.c_str(),
                         scene.resolution.x, scene.resolution.y, scene.resolution.z, m.particles, m.liquid_cells);
+            // The obstacle meshes' part only where there are meshes (the line is otherwise as it was).
+            char meshes[64] = "";
+            if (m.mesh_bytes > 0) std::snprintf(meshes, sizeof meshes, ", obstacle meshes %.0f MiB", m.mesh_bytes * mib);
             std::printf("estimated peak memory: %.0f MiB (particles %.0f, grids %.0f, pressure solve %.0f, surface output %.0f, "
-                        "frame state copies %.0f, program %.0f MiB)\n",
+                        "frame state copies %.0f, program %.0f MiB%s)\n",
                         m.peak_bytes * mib, m.particle_bytes * mib, m.grid_bytes * mib, m.solver_bytes * mib,
-                        m.surface_bytes * mib, m.snapshot_bytes * mib, m.fixed_bytes * mib);
+                        m.surface_bytes * mib, m.snapshot_bytes * mib, m.fixed_bytes * mib, meshes);
             return 0;
         }
         const std::string out = resume ? o.resume : o.out.empty() ? "out/" + scene.name : o.out;

@@ -4,10 +4,15 @@
 
 #include <sys/resource.h>
 
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
 #include "flipsim/core/sanitizers.h"
 #include "flipsim/sim/memory_estimate.h"
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
+#include "../test_util.h"
 
 using namespace flipsim;
 
@@ -34,4 +39,34 @@ TEST(Memory, EstimateBoundsThePeakOfARealRun) {
     const double simulation_alone = e.peak_bytes - 1.15 * e.snapshot_bytes - e.fixed_bytes;
     EXPECT_GE(simulation_alone + 8.0 * 1048576.0, 0.95 * measured);
     EXPECT_LE(simulation_alone + 8.0 * 1048576.0, 1.6 * measured);
+}
+
+TEST(Memory, ADeformingMeshCountsEveryFramesDistanceGrid) {
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::temp_directory_path() / "flipsim_memory_deforming";
+    for (int k = 0; k <= 20; ++k) {
+        char name[64];
+        std::snprintf(name, sizeof name, "meshes/ball_%04d.obj", k);
+        test::write_ball_obj((dir / name).string(), 0.05 + 0.002 * k, {0.2, 0.15, 0.2});
+    }
+    auto scene = [&](const std::string& path) {
+        std::ofstream((dir / "s.json").string()) << R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 32},
+            "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.3,0.4]}],
+            "obstacles": [{"shape": "mesh", "path": ")" + path + R"("}], "output": {"fps": 30, "frames": 20}})";
+        return io::load_scene_file((dir / "s.json").string());
+    };
+    const Scene still = scene("meshes/ball_0000.obj"), deforming = scene("meshes/ball_{frame:04d}.obj");
+    const MemoryEstimate a = estimate_memory(still), b = estimate_memory(deforming);
+    const SdfGrid& first = *still.obstacles[0].shape.mesh;
+    EXPECT_EQ(a.mesh_bytes, 4.0 * double(first.phi.size()));
+    // Every frame's grid (each as large as that frame alone makes it) and vertices.
+    double frames = 0;
+    for (int k = 0; k <= 20; ++k) {
+        char name[64];
+        std::snprintf(name, sizeof name, "meshes/ball_%04d.obj", k);
+        const Scene one = scene(name);
+        frames += estimate_memory(one).mesh_bytes + 24.0 * double(deforming.obstacles[0].shape.sequence->vertices[0].size());
+    }
+    EXPECT_NEAR(b.mesh_bytes, frames, 1e-6 * frames);
+    EXPECT_GE(b.peak_bytes - a.peak_bytes, b.mesh_bytes - a.mesh_bytes);  // and the moving solid's own grid
 }

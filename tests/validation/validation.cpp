@@ -1081,6 +1081,7 @@ Report deforming_level() {
                       "measure counts liquid beside a growing solid, so holding it takes liquid away (docs/method.md).");
     return r;
 }
+
 /// Viscous stress on rigid bodies: a ball sinking through a viscous liquid at its Stokes speed,
 /// and a body that a viscous free ball of liquid carries along with the total momentum held.
 Report viscous_body() {

@@ -134,11 +134,22 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // (--sync-output): 299 and 256 MiB on the default 64³ run, 116 and 99 MiB at 40³.
     const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
     e.snapshot_bytes = 4.0 * state + 12.0 * 1024 * 1024;
+    // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
+    // grid and vertices for every frame (kept for the run: frames × nodes × 4 B).
+    for (const Obstacle& o : s.obstacles) {
+        if (o.shape.sequence) {
+            for (const auto& sdf : o.shape.sequence->sdf) e.mesh_bytes += 4.0 * double(sdf->phi.size());
+            for (const auto& v : o.shape.sequence->vertices) e.mesh_bytes += 24.0 * double(v.size());
+        } else if (o.shape.mesh) {
+            e.mesh_bytes += 4.0 * double(o.shape.mesh->phi.size());
+        }
+    }
     // Allocator slack and vectors grown past their size: 15 % on top.
-    const double steady = 1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes);
+    const double steady =
+        1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes) + e.mesh_bytes;
     // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.
     const double seeding = (72.0 + 3 * affine) * double(e.particles) + (33.0 + 12.0) * double(e.cells);
-    e.peak_bytes = std::max(steady, seeding) + e.fixed_bytes;
+    e.peak_bytes = std::max(steady, seeding + e.mesh_bytes) + e.fixed_bytes;
     return e;
 }
 

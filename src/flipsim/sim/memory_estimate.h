@@ -23,6 +23,7 @@ struct MemoryEstimate {
     double surface_bytes = 0;    ///< a frame's surface output (dense fine level set, VDB tree, mesh)
     double snapshot_bytes = 0;   ///< `flipsim run`'s copies of a frame's state (guards, background writer, checkpoint)
     double fixed_bytes = 0;      ///< program and its libraries (OpenVDB, TBB), thread stacks
+    double mesh_bytes = 0;       ///< the mesh obstacles' distance grids (a deforming one's, every frame's) and vertices
     double peak_bytes = 0;       ///< the largest of seeding time and the steady state
 };
 
