@@ -60,7 +60,7 @@ gtest_discover_tests(flipsim_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS
 
 # Long runs, labelled "slow" (`ctest -LE slow` skips them; the default test command runs all).
 add_executable(flipsim_slow_tests slow/volume_test.cpp slow/sources_test.cpp slow/bodies_test.cpp slow/friction_test.cpp
-               slow/deforming_test.cpp)
+               slow/deforming_test.cpp slow/stop_test.cpp)
 target_link_libraries(flipsim_slow_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_slow_tests PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(flipsim_slow_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS slow TIMEOUT 900)

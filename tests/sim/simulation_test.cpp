@@ -2,9 +2,13 @@
 // bitwise reproducible, and hostile inputs neither crash nor lose particles.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <limits>
+#include <thread>
 
+#include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/diagnostics.h"
 #include "flipsim/sim/simulation.h"
@@ -246,4 +250,71 @@ TEST(Simulation, ARotatingBallKeepsItsAngularMomentumWithApic) {
     EXPECT_LE(hi[0], 1.02);  // kept, not made
     EXPECT_LT(lo[2], 0.9);   // PIC's averaging loses it
     EXPECT_LT(lo[2], lo[1]);
+}
+
+// Editing the particles between frames: the solver recomputes what it kept of the old ones.
+TEST(Simulation, ParticlesEditedBetweenFramesAreTakenAsTheyAre) {
+    Scene s = io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [1,1,1], "resolution": 24},
+        "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.6,1]}],
+        "output": {"fps": 30, "frames": 10, "particle_attributes": ["id", "age"]}})", "edit.json");
+    Simulation sim(s);
+    sim.advance_frame();
+    // Half of them gone (every other one), through the reference particles() hands out.
+    Particles& p = sim.particles();
+    std::vector<uint8_t> keep(p.size());
+    for (size_t i = 0; i < keep.size(); ++i) keep[i] = i % 2;
+    p.compact(keep);
+    const size_t half = p.size();
+    for (int f = 0; f < 3; ++f) sim.advance_frame();
+    EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
+    EXPECT_GE(sim.particles().size(), half);  // (the density control reseeds what is too thin)
+
+    // set_particles: new ones get the scene's attributes and fresh ids; bad ones are refused.
+    Particles q;
+    q.push_back({0.5, 0.5, 0.5}, {1, 0, 0});
+    q.push_back({0.52, 0.5, 0.5}, {1, 0, 0});
+    sim.set_particles(q);
+    ASSERT_EQ(sim.particles().size(), 2u);
+    EXPECT_TRUE(sim.particles().has(kAttrId));
+    EXPECT_NE(sim.particles().id[0], sim.particles().id[1]);
+    sim.advance_frame();
+    q.x[1] = std::numeric_limits<float>::quiet_NaN();
+    EXPECT_THROW(sim.set_particles(q), InputError);
+    q.x[1] = 1.5f;  // outside the domain
+    EXPECT_THROW(sim.set_particles(q), InputError);
+    sim.particles().vx.pop_back();  // channels of different lengths
+    EXPECT_THROW(sim.advance_frame(), InputError);
+}
+
+// request_stop() from another thread ends the frame within a substep of the request.
+TEST(Simulation, AStopRequestedFromAnotherThreadEndsTheFrameWithinASubstep) {
+    Scene s = io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [1,1,1], "resolution": 32},
+        "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,0.6,1]}],
+        "solver": {"fixed_dt": 0.0005, "max_substeps": 200}, "output": {"fps": 10, "frames": 1}})", "stop.json");
+    Simulation sim(s);
+    std::atomic<bool> requested{false};
+    std::chrono::steady_clock::time_point asked;
+    const auto start = std::chrono::steady_clock::now();
+    std::thread stopper([&] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        asked = std::chrono::steady_clock::now();
+        sim.request_stop();
+        requested = true;
+    });
+    EXPECT_THROW(sim.advance_frame(), StopRequested);
+    const auto caught = std::chrono::steady_clock::now();
+    stopper.join();
+    ASSERT_TRUE(requested);
+    // The frame is 200 substeps; it stopped partway, one substep at most after the request.
+    const double substeps = sim.time() / 0.0005;
+    EXPECT_LT(sim.time(), 0.1);
+    EXPECT_EQ(sim.frame(), 0);
+    const double per_substep = std::chrono::duration<double>(asked - start).count() / std::max(1.0, substeps - 1);
+    EXPECT_LT(std::chrono::duration<double>(caught - asked).count(), 2.0 * per_substep + 0.05);
+    // Asked again, it keeps stopping until cleared; then it finishes the frame.
+    EXPECT_THROW(sim.advance_frame(), StopRequested);
+    sim.clear_stop();
+    sim.advance_frame();
+    EXPECT_EQ(sim.frame(), 1);
+    EXPECT_NEAR(sim.time(), 0.1, 1e-12);
 }

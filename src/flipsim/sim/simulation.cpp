@@ -309,27 +309,53 @@ SimulationState Simulation::state() const {
 namespace {
 // A state that passed its checkpoint's checksum but does not fit this scene (a bug, or a file
 // made by hand) is refused here, before any stage indexes a grid with it.
-void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_size) {
-    auto refuse = [](const std::string& what) { throw InputError("", "", "cannot resume from this state: " + what); };
-    const Particles& p = s.particles;
+/// Particles the solver can take: channels and attributes of one length, positions finite and
+/// inside the domain. `refuse` throws; `its` starts its messages about all of them.
+template <class Refuse>
+void check_particles(const Particles& p, const GridSpec& g, const std::string& its, Refuse&& refuse) {
     for (int c = 0; c < p.channel_count(); ++c)
-        if (p.channel(c).size() != p.size()) refuse("its particle channels differ in length");
+        if (p.channel(c).size() != p.size()) refuse(its + "particle channels differ in length");
     bool attributes_fit = true;
     p.for_each_array([&](const auto& a) { attributes_fit = attributes_fit && a.size() == p.size(); });
-    if (!attributes_fit) refuse("its particle attributes differ in length");
-    if (s.surface.size() != surface_size) refuse("its tracked surface is of another grid");
-    if (s.pressure_history_n == g.n)
-        for (const std::vector<float>* h : {&s.pressure_last, &s.pressure_prev})
-            if (!h->empty() && h->size() != g.n.count()) refuse("its pressure history is of another grid");
-    if (s.frame < 0 || !std::isfinite(s.time) || s.time < 0 || !std::isfinite(s.solids_t0) || !std::isfinite(s.solids_dt))
-        refuse("its frame or time is not valid");
+    if (!attributes_fit) refuse(its + "particle attributes differ in length");
     const Vec3d lo = g.origin, hi = g.max_corner();
     for (size_t i = 0; i < p.size(); ++i) {
         if (!inside_box(p, i, lo, hi) || !particle_is_finite(p, i))
             refuse("particle " + std::to_string(i) + " is outside the domain or not finite");
     }
 }
+
+void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_size) {
+    auto refuse = [](const std::string& what) { throw InputError("", "", "cannot resume from this state: " + what); };
+    check_particles(s.particles, g, "its ", refuse);
+    if (s.surface.size() != surface_size) refuse("its tracked surface is of another grid");
+    if (s.pressure_history_n == g.n)
+        for (const std::vector<float>* h : {&s.pressure_last, &s.pressure_prev})
+            if (!h->empty() && h->size() != g.n.count()) refuse("its pressure history is of another grid");
+    if (s.frame < 0 || !std::isfinite(s.time) || s.time < 0 || !std::isfinite(s.solids_t0) || !std::isfinite(s.solids_dt))
+        refuse("its frame or time is not valid");
+}
 }  // namespace
+
+void Simulation::accept_particles(const char* where) {
+    check_particles(particles_, grid_, "the ", [&](const std::string& what) {
+        throw InputError(where, "", what + " (particles edited between frames)");
+    });
+    particles_edited_ = false;
+    measured_ = false;
+    // Liquid added or taken away: the volume the correction holds is what there is now.
+    if (particles_.size() != edited_count_ && volume_target_ >= 0) volume_target_ = -1.0;
+}
+
+void Simulation::set_particles(Particles p) {
+    p.set_affine(scene_.solver.apic());
+    const bool had_ids = p.has(kAttrId);
+    p.set_attributes(scene_.output.particle_attributes);
+    edited_count_ = particles_.size();
+    particles_ = std::move(p);
+    accept_particles("set_particles");
+    if (!had_ids && particles_.has(kAttrId)) number_new_particles(0);
+}
 
 void Simulation::restore(SimulationState s) {
     check_state(s, grid_, surface_.size());
@@ -419,6 +445,7 @@ void Simulation::classify(StageClock& clock, bool volume_fractions, bool constra
 }
 
 SubstepStats Simulation::substep(double dt, double reach) {
+    if (particles_edited_) accept_particles("particles()");
     SubstepStats st;
     st.dt = dt;
     const SolverSettings& s = scene_.solver;
@@ -945,6 +972,7 @@ FrameStats Simulation::measure() {
 
 FrameStats Simulation::advance_frame() {
     const auto t0 = std::chrono::steady_clock::now();
+    if (particles_edited_) accept_particles("particles()");
     FrameStats f;
     const double fps = scene_.output.fps;
     const double frame_dt = 1.0 / fps;
@@ -961,6 +989,7 @@ FrameStats Simulation::advance_frame() {
     while (true) {
         const double remaining = t_end - time_;
         if (remaining <= 1e-9 * frame_dt) break;
+        if (stop_requested()) throw StopRequested();
         substep_in_frame_ = count + 1;
         double dt;
         double umax = speed_bound();

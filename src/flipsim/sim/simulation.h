@@ -3,6 +3,8 @@
 /// It owns the state (particles, grids, scratch) but no algorithm: each stage is a free function
 /// in stages/ with its inputs and outputs visible here.
 #pragma once
+#include <atomic>
+#include <exception>
 #include <vector>
 
 #include "flipsim/core/timer.h"
@@ -88,6 +90,13 @@ struct SimulationState {
     std::vector<BodyRow> bodies;      ///< the rigid bodies at the frame's end
 };
 
+/// Thrown by advance_frame() when a stop was requested (Simulation::request_stop, or the flag
+/// given to stop_when): at most one substep after the request. The state is that of the last
+/// substep, inside the frame: a run keeps the last whole frame's state to checkpoint instead.
+struct StopRequested : std::exception {
+    const char* what() const noexcept override { return "a stop was requested"; }
+};
+
 class Simulation {
   public:
     explicit Simulation(const Scene& scene);
@@ -98,7 +107,18 @@ class Simulation {
     const Scene& scene() const { return scene_; }
     const GridSpec& grid() const { return grid_; }
     const Particles& particles() const { return particles_; }
-    Particles& particles() { return particles_; }
+    /// The particles to edit between frames: what the solver keeps of them (bins, labels, the
+    /// volume to hold) is recomputed before the next substep, which refuses (InputError) channels
+    /// of different lengths or positions that are not finite or lie outside the domain.
+    Particles& particles() {
+        if (!particles_edited_) edited_count_ = particles_.size();
+        particles_edited_ = true;
+        measured_ = false;
+        return particles_;
+    }
+    /// Replaces the particles (checked as above, at once); their attributes, affine channels
+    /// and ids are made what the scene asks, zero or fresh for particles that lack them.
+    void set_particles(Particles p);
     double time() const { return time_; }
     int frame() const { return frame_; }
     double particle_mass() const;
@@ -118,8 +138,18 @@ class Simulation {
     SubstepStats substep(double dt) { return substep(dt, escape_reach(speed_bound(), dt)); }
     /// How far past a closed side a particle may get in a substep of dt (the escape guard).
     double escape_reach(double umax, double dt) const;
-    /// Advances to the next frame time (frame + 1) / fps and returns its stats row.
+    /// Advances to the next frame time (frame + 1) / fps and returns its stats row. Throws
+    /// StopRequested when a stop was requested before one of its substeps.
     FrameStats advance_frame();
+    /// Asks advance_frame() to stop before its next substep (any thread, or a signal handler:
+    /// a lock-free atomic store). It stays asked until clear_stop().
+    void request_stop() { stop_.store(true, std::memory_order_relaxed); }
+    void clear_stop() { stop_.store(false, std::memory_order_relaxed); }
+    /// Also stop when *flag is true (a flag shared by many, e.g. a signal handler's); null: none.
+    void stop_when(const std::atomic<bool>* flag) { stop_flag_ = flag; }
+    bool stop_requested() const {
+        return stop_.load(std::memory_order_relaxed) || (stop_flag_ && stop_flag_->load(std::memory_order_relaxed));
+    }
     /// Stats of the current state without advancing (frame 0's row).
     FrameStats measure();
 
@@ -244,6 +274,13 @@ class Simulation {
     /// Numbers the particles from `first` on with fresh ids (with the id attribute).
     void number_new_particles(size_t first);
     bool measured_ = false;  ///< bins_, labels_, fraction_ are of the current particles
+    bool particles_edited_ = false;  ///< particles() was handed out for editing: check them first
+    size_t edited_count_ = 0;        ///< how many there were then
+    /// Checks the edited particles (InputError naming `where`) and forgets what was computed
+    /// from the old ones.
+    void accept_particles(const char* where);
+    std::atomic<bool> stop_{false};
+    const std::atomic<bool>* stop_flag_ = nullptr;
     double time_ = 0;
     double last_dt_ = 0;
     int frame_ = 0;
