@@ -310,14 +310,16 @@ namespace {
 // A state that passed its checkpoint's checksum but does not fit this scene (a bug, or a file
 // made by hand) is refused here, before any stage indexes a grid with it.
 /// Particles the solver can take: channels and attributes of one length, positions finite and
-/// inside the domain. `refuse` throws; `its` starts its messages about all of them.
+/// inside the domain (unless not `positions`: the guards take care of those in a run). `refuse`
+/// throws; `its` starts its messages about all of them.
 template <class Refuse>
-void check_particles(const Particles& p, const GridSpec& g, const std::string& its, Refuse&& refuse) {
+void check_particles(const Particles& p, const GridSpec& g, const std::string& its, Refuse&& refuse, bool positions = true) {
     for (int c = 0; c < p.channel_count(); ++c)
         if (p.channel(c).size() != p.size()) refuse(its + "particle channels differ in length");
     bool attributes_fit = true;
     p.for_each_array([&](const auto& a) { attributes_fit = attributes_fit && a.size() == p.size(); });
     if (!attributes_fit) refuse(its + "particle attributes differ in length");
+    if (!positions) return;
     const Vec3d lo = g.origin, hi = g.max_corner();
     for (size_t i = 0; i < p.size(); ++i) {
         if (!inside_box(p, i, lo, hi) || !particle_is_finite(p, i))
@@ -337,10 +339,12 @@ void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_siz
 }
 }  // namespace
 
-void Simulation::accept_particles(const char* where) {
-    check_particles(particles_, grid_, "the ", [&](const std::string& what) {
-        throw InputError(where, "", what + " (particles edited between frames)");
-    });
+void Simulation::accept_particles(const char* where, bool positions) {
+    // Edited in place, a particle out of the domain or not finite is the guards' to handle
+    // (solver.runaway), as one the flow put there; lengths that differ would be read past.
+    check_particles(
+        particles_, grid_, "the ", [&](const std::string& what) { throw InputError(where, "", what + " (particles edited between frames)"); },
+        positions);
     particles_edited_ = false;
     measured_ = false;
     // Liquid added or taken away: the volume the correction holds is what there is now.
@@ -353,7 +357,7 @@ void Simulation::set_particles(Particles p) {
     p.set_attributes(scene_.output.particle_attributes);
     edited_count_ = particles_.size();
     particles_ = std::move(p);
-    accept_particles("set_particles");
+    accept_particles("set_particles", true);
     if (!had_ids && particles_.has(kAttrId)) number_new_particles(0);
 }
 
@@ -445,7 +449,7 @@ void Simulation::classify(StageClock& clock, bool volume_fractions, bool constra
 }
 
 SubstepStats Simulation::substep(double dt, double reach) {
-    if (particles_edited_) accept_particles("particles()");
+    if (particles_edited_) accept_particles("particles()", false);
     SubstepStats st;
     st.dt = dt;
     const SolverSettings& s = scene_.solver;
@@ -972,7 +976,7 @@ FrameStats Simulation::measure() {
 
 FrameStats Simulation::advance_frame() {
     const auto t0 = std::chrono::steady_clock::now();
-    if (particles_edited_) accept_particles("particles()");
+    if (particles_edited_) accept_particles("particles()", false);
     FrameStats f;
     const double fps = scene_.output.fps;
     const double frame_dt = 1.0 / fps;

@@ -109,15 +109,17 @@ class Simulation {
     const Particles& particles() const { return particles_; }
     /// The particles to edit between frames: what the solver keeps of them (bins, labels, the
     /// volume to hold) is recomputed before the next substep, which refuses (InputError) channels
-    /// of different lengths or positions that are not finite or lie outside the domain.
+    /// of different lengths; positions not finite or outside the domain meet the guards
+    /// (solver.runaway), as those the flow puts there do.
     Particles& particles() {
         if (!particles_edited_) edited_count_ = particles_.size();
         particles_edited_ = true;
         measured_ = false;
         return particles_;
     }
-    /// Replaces the particles (checked as above, at once); their attributes, affine channels
-    /// and ids are made what the scene asks, zero or fresh for particles that lack them.
+    /// Replaces the particles, checked at once (InputError: lengths, and positions not finite
+    /// or outside the domain); their attributes, affine channels and ids are made what the scene
+    /// asks, zero or fresh for particles that lack them.
     void set_particles(Particles p);
     double time() const { return time_; }
     int frame() const { return frame_; }
@@ -276,9 +278,9 @@ class Simulation {
     bool measured_ = false;  ///< bins_, labels_, fraction_ are of the current particles
     bool particles_edited_ = false;  ///< particles() was handed out for editing: check them first
     size_t edited_count_ = 0;        ///< how many there were then
-    /// Checks the edited particles (InputError naming `where`) and forgets what was computed
-    /// from the old ones.
-    void accept_particles(const char* where);
+    /// Checks the edited particles (InputError naming `where`; their positions too with
+    /// `positions`) and forgets what was computed from the old ones.
+    void accept_particles(const char* where, bool positions);
     std::atomic<bool> stop_{false};
     const std::atomic<bool>* stop_flag_ = nullptr;
     double time_ = 0;
