@@ -1107,7 +1107,7 @@ Report viscous_body() {
         terminal.push_back(sum / 5);
         const double stokes = 2.0 / 9.0 * drho * g * R * R / mu;
         r.report("sinking speed at μ = " + num(mu, "%g") + " Pa·s, 0.3-0.5 s mean, over Stokes' 2Δρ g R²/(9μ)", terminal.back() / stokes,
-                 "< 1 (the walls slow it)");
+                 "1 unbounded; the walls lower it, first-order grid error raises it");
     }
     r.check("speed at μ = 20 over speed at μ = 40 (Stokes: drag ∝ μ U, whatever the walls)", terminal[0] / terminal[1], "2",
             "within 10 %", std::abs(terminal[0] / terminal[1] - 2.0) <= 0.2);
