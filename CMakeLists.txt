@@ -34,6 +34,7 @@ if(FLIPSIM_CORE_ONLY)
 endif()
 add_subdirectory(src/surface)
 add_subdirectory(src/render)
+add_subdirectory(src/runner)
 add_subdirectory(src/cli)
 
 if(FLIPSIM_BUILD_TESTS)

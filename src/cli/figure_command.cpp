@@ -11,8 +11,8 @@
 
 #include "cli/commands.h"
 #include "cli/guarded.h"
-#include "cli/progress.h"
-#include "cli/run_folder.h"
+#include "runner/progress.h"
+#include "runner/run_folder.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/memory_estimate.h"
@@ -24,6 +24,8 @@
 #include "surface/surface.h"
 
 namespace flipsim::cli {
+
+using namespace runner;  // the run-folder helpers, the progress bar
 
 namespace fs = std::filesystem;
 

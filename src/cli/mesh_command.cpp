@@ -6,7 +6,7 @@
 
 #include "cli/commands.h"
 #include "cli/guarded.h"
-#include "cli/run_folder.h"
+#include "runner/run_folder.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/memory_estimate.h"
@@ -16,6 +16,8 @@
 #include "surface/frame_outputs.h"
 
 namespace flipsim::cli {
+
+using namespace runner;  // the run-folder helpers, the progress bar
 
 namespace fs = std::filesystem;
 

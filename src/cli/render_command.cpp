@@ -7,7 +7,7 @@
 
 #include "cli/commands.h"
 #include "cli/guarded.h"
-#include "cli/run_folder.h"
+#include "runner/run_folder.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "io/output.h"
@@ -17,6 +17,8 @@
 #include "surface/mesh_file.h"
 
 namespace flipsim::cli {
+
+using namespace runner;  // the run-folder helpers, the progress bar
 
 namespace fs = std::filesystem;
 

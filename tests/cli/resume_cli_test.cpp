@@ -90,7 +90,7 @@ TEST(ResumeCli, FromAnEarlierCheckpointAtAnotherThreadCountTheFramesAreTheSame) 
     EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 12);
 }
 
-TEST(ResumeCli, SigintOrSigtermFinishesTheFrameExitsThreeAndResumes) {
+TEST(ResumeCli, SigintOrSigtermStopsWithinASubstepExitsThreeAndResumes) {
     for (const int sig : {SIGINT, SIGTERM}) {
         const std::string d = test::temp_dir("resume_signal_" + std::to_string(sig));
         const std::string whole = reference(d);

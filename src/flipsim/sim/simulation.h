@@ -147,10 +147,16 @@ class Simulation {
     /// a lock-free atomic store). It stays asked until clear_stop().
     void request_stop() { stop_.store(true, std::memory_order_relaxed); }
     void clear_stop() { stop_.store(false, std::memory_order_relaxed); }
-    /// Also stop when *flag is true (a flag shared by many, e.g. a signal handler's); null: none.
-    void stop_when(const std::atomic<bool>* flag) { stop_flag_ = flag; }
+    /// Also stop when *a or *b is true (flags shared with others: a signal handler's, a
+    /// caller's); null: none.
+    void stop_when(const std::atomic<bool>* a, const std::atomic<bool>* b = nullptr) {
+        stop_flags_[0] = a;
+        stop_flags_[1] = b;
+    }
     bool stop_requested() const {
-        return stop_.load(std::memory_order_relaxed) || (stop_flag_ && stop_flag_->load(std::memory_order_relaxed));
+        bool any = stop_.load(std::memory_order_relaxed);
+        for (const std::atomic<bool>* f : stop_flags_) any = any || (f && f->load(std::memory_order_relaxed));
+        return any;
     }
     /// Stats of the current state without advancing (frame 0's row).
     FrameStats measure();
@@ -282,7 +288,7 @@ class Simulation {
     /// `positions`) and forgets what was computed from the old ones.
     void accept_particles(const char* where, bool positions);
     std::atomic<bool> stop_{false};
-    const std::atomic<bool>* stop_flag_ = nullptr;
+    const std::atomic<bool>* stop_flags_[2] = {nullptr, nullptr};
     double time_ = 0;
     double last_dt_ = 0;
     int frame_ = 0;

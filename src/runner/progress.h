@@ -1,10 +1,10 @@
-/// @file cli/progress.h
+/// @file runner/progress.h
 /// A one-line progress bar on stderr; silent when stderr is not a terminal or with --quiet.
 #pragma once
 #include <chrono>
 #include <cstddef>
 
-namespace flipsim::cli {
+namespace flipsim::runner {
 
 class Progress {
   public:
@@ -19,4 +19,4 @@ class Progress {
     std::chrono::steady_clock::time_point start_;
 };
 
-}  // namespace flipsim::cli
+}  // namespace flipsim::runner

@@ -1,4 +1,4 @@
-/// @file cli/output_queue.h
+/// @file runner/output_queue.h
 /// A run's per-frame outputs (particle PLY, surface, VDB, preview, stats.csv, checkpoints)
 /// written by one background thread while the next frame simulates. Jobs run one at a time in
 /// the order given, so files are still complete (atomic renames) and in order; at most one job
@@ -8,7 +8,7 @@
 #include <functional>
 #include <future>
 
-namespace flipsim::cli {
+namespace flipsim::runner {
 
 class OutputQueue {
   public:
@@ -28,4 +28,4 @@ class OutputQueue {
     std::future<void> inflight_;
 };
 
-}  // namespace flipsim::cli
+}  // namespace flipsim::runner

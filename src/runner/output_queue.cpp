@@ -1,6 +1,6 @@
-#include "cli/output_queue.h"
+#include "runner/output_queue.h"
 
-namespace flipsim::cli {
+namespace flipsim::runner {
 
 OutputQueue::~OutputQueue() {
     // An error still pending here lost to another one already on its way out.
@@ -20,4 +20,4 @@ void OutputQueue::flush() {
     if (inflight_.valid()) inflight_.get();
 }
 
-}  // namespace flipsim::cli
+}  // namespace flipsim::runner

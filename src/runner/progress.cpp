@@ -1,11 +1,11 @@
-#include "cli/progress.h"
+#include "runner/progress.h"
 
 #include <cstdio>
 #include <string>
 
 #include <unistd.h>
 
-namespace flipsim::cli {
+namespace flipsim::runner {
 
 static std::string clock_text(double s) {
     if (!(s >= 0) || s > 1e7) return "--:--";
@@ -38,4 +38,4 @@ void Progress::finish() {
     if (enabled_) std::fprintf(stderr, "\n");
 }
 
-}  // namespace flipsim::cli
+}  // namespace flipsim::runner

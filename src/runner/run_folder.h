@@ -1,4 +1,4 @@
-/// @file cli/run_folder.h
+/// @file runner/run_folder.h
 /// What the commands that work on a finished run's folder share (`flipsim mesh`, `render`):
 /// its checks, its scene with a restricted set of overrides, --frames, and the loop over frames.
 #pragma once
@@ -10,7 +10,7 @@
 
 #include "flipsim/sim/scene.h"
 
-namespace flipsim::cli {
+namespace flipsim::runner {
 
 /// Throws InputError unless `dir` is a folder holding scene.json (`flipsim run` writes it).
 void check_run_folder(const std::string& dir);
@@ -31,4 +31,4 @@ int for_each_frame(int first, int last, int side_by_side, bool quiet, const std:
 /// MemAvailable from /proc/meminfo (bytes); 4 GiB where it cannot be read.
 double available_memory();
 
-}  // namespace flipsim::cli
+}  // namespace flipsim::runner

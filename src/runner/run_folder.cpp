@@ -1,4 +1,4 @@
-#include "cli/run_folder.h"
+#include "runner/run_folder.h"
 
 #include <algorithm>
 #include <atomic>
@@ -9,12 +9,12 @@
 
 #include <tbb/parallel_for.h>
 
-#include "cli/progress.h"
+#include "runner/progress.h"
 
 #include "flipsim/core/error.h"
 #include "io/scene_json.h"
 
-namespace flipsim::cli {
+namespace flipsim::runner {
 
 namespace fs = std::filesystem;
 
@@ -117,4 +117,4 @@ double available_memory() {
     return 4.0 * 1024 * 1024 * 1024;
 }
 
-}  // namespace flipsim::cli
+}  // namespace flipsim::runner
