@@ -1,4 +1,4 @@
-# The solver core: simulation stages only, no file formats (DESIGN.md §4). Deps: oneTBB.
+# The solver core: simulation stages only, no file formats (docs/architecture.md §4). Deps: oneTBB; Google Highway unless FLIPSIM_SIMD=OFF.
 add_library(flipsim
   core/parallel.cpp
   core/timer.cpp

@@ -5,7 +5,7 @@
 /// unreadable file, parse errors, indices out of range, NaN/Inf coordinates, no triangles.
 /// These readers are hand-written (each well under 150 lines) because the only OBJ library in
 /// Debian (tinyobjloader) accepts out-of-range indices with a warning and gives no line for bad
-/// coordinates, and Debian has no small PLY library (DEPENDENCIES.md §6).
+/// coordinates, and Debian has no small PLY library.
 #pragma once
 #include <string>
 #include <vector>

@@ -1,4 +1,4 @@
-# Preview images, figures and movies: the presentation side (DESIGN.md §4). Embree 3 traces the
+# Preview images, figures and movies: the presentation side (docs/architecture.md §4). Embree 3 traces the
 # rays, stb writes and reads the PNGs (zlib deflates them). Deps: the core, src/io, src/surface
 # (its mesh type).
 find_package(embree 3 REQUIRED)

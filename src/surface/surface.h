@@ -2,7 +2,7 @@
 /// The liquid's surface for output: a narrow-band level set at `resolution_scale` × the
 /// simulation resolution, built from the particles, and a closed triangle mesh of it.
 /// OpenVDB does the sparse storage, the smoothing, the meshing and the .vdb files; it stays in
-/// surface.cpp, so nothing else includes its headers (DESIGN.md §4: heavy headers off the core).
+/// surface.cpp, so nothing else includes its headers (docs/architecture.md §4: heavy headers off the core).
 ///
 /// The level set, at the centre x of each surface voxel:
 ///  1. the particle level set's formula (stages/level_set.h, Zhu & Bridson 2005) with the

@@ -1,4 +1,4 @@
-// Grid operators on analytic fields (STYLE.md §9): exact answers, no tolerance games.
+// Grid operators on analytic fields (docs/architecture.md §6): exact answers, no tolerance games.
 #include <gtest/gtest.h>
 
 #include <cmath>

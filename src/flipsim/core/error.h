@@ -1,5 +1,5 @@
 /// @file core/error.h
-/// Two kinds of failure (STYLE.md §7): InputError is the user's fault and names the file, the
+/// Two kinds of failure (docs/architecture.md §5): InputError is the user's fault and names the file, the
 /// place and what was expected; FLIPSIM_CHECK guards internal invariants and is always on.
 #pragma once
 #include <stdexcept>

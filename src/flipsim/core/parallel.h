@@ -1,5 +1,5 @@
 /// @file core/parallel.h
-/// The one parallel idiom of flipsim (DESIGN.md §3): loops over fixed-size chunks of an index
+/// The one parallel idiom of flipsim (docs/architecture.md §3): loops over fixed-size chunks of an index
 /// range or over k-slabs of a grid, via oneTBB. Chunk boundaries depend only on the range and the
 /// grain, never on the thread count, so per-chunk partial results combined in chunk order give
 /// bitwise identical answers for any number of threads.

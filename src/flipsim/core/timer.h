@@ -1,5 +1,5 @@
 /// @file core/timer.h
-/// Wall time per solver stage (DESIGN.md §3). Timings are data handed to the CLI and the
+/// Wall time per solver stage (docs/architecture.md §3). Timings are data handed to the CLI and the
 /// benchmark, never log lines.
 #pragma once
 #include <array>

@@ -1,5 +1,5 @@
 /// @file particles/binning.h
-/// Counting sort of particles by cell (DESIGN.md §1 step 1). After binning, the particles of cell
+/// Counting sort of particles by cell (docs/architecture.md §1 step 1). After binning, the particles of cell
 /// c are [cell_start[c], cell_start[c+1]) in every channel, in a stable order. Grid stages then
 /// gather from neighbouring bins, so their results do not depend on the thread count.
 #pragma once

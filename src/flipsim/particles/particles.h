@@ -1,5 +1,5 @@
 /// @file particles/particles.h
-/// Liquid particles as a struct of arrays (DESIGN.md §3): float storage, one array per channel.
+/// Liquid particles as a struct of arrays (docs/architecture.md §3): float storage, one array per channel.
 #pragma once
 #include <cstdint>
 #include <span>

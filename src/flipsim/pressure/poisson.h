@@ -1,5 +1,5 @@
 /// @file pressure/poisson.h
-/// The pressure Poisson system over FLUID cells (DESIGN.md §1 step 7; Bridson 2nd ed. §5),
+/// The pressure Poisson system over FLUID cells (docs/architecture.md §1 step 7; Bridson 2nd ed. §5),
 /// scaled so the coefficients are face open fractions:
 ///     A_ii = Σ_f w_f c_f,  A_ij = -w_f (j FLUID),   c_f = 1 (FLUID neighbour) or 1/θ (AIR),
 ///     b_i  = -Σ_f ±(w_f u_f + (1 - w_f) u_solid,f) = -dx (∇·u)_i,

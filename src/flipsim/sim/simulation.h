@@ -1,5 +1,5 @@
 /// @file sim/simulation.h
-/// Sequences the stages of one substep (DESIGN.md §1) and splits frames into CFL substeps.
+/// Sequences the stages of one substep (docs/architecture.md §1) and splits frames into CFL substeps.
 /// It owns the state (particles, grids, scratch) but no algorithm: each stage is a free function
 /// in stages/ with its inputs and outputs visible here.
 #pragma once

@@ -1,6 +1,6 @@
 /// @file stages/advect.h
 /// Particle advection through the (divergence-free, extrapolated) grid velocity
-/// (DESIGN.md §1 step 10): forward Euler, RK2 (midpoint), RK3 (Ralston) or RK4 (classic).
+/// (docs/architecture.md §1 step 10): forward Euler, RK2 (midpoint), RK3 (Ralston) or RK4 (classic).
 #pragma once
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/particles/particles.h"

@@ -1,5 +1,5 @@
 /// @file stages/boundary.h
-/// Solid boundary condition (DESIGN.md §1 step 6): on faces closed by a solid, u·n = u_solid·n.
+/// Solid boundary condition (docs/architecture.md §1 step 6): on faces closed by a solid, u·n = u_solid·n.
 /// Face weights are the open fraction of each face (1 open, 0 closed; fractional values are the
 /// cut-cell areas of Batty, Bertails & Bridson 2007). The six domain sides are closed, free-slip
 /// walls: only the normal component is constrained.

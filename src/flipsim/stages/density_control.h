@@ -1,15 +1,15 @@
 /// @file stages/density_control.h
-/// Particle density control (DESIGN.md §2): keeps every FLUID cell between a minimum and a
+/// Particle density control (docs/architecture.md §2): keeps every FLUID cell between a minimum and a
 /// maximum particle count. FLIP particles follow the flow, so some regions drain (a jet pulls
 /// particles out of a corner, leaving cells too sparse for P2G and the level set to see the
-/// liquid there) and others crowd. Once per frame:
+/// liquid there) and others crowd. At each particle upkeep time (k / solver.upkeep_rate):
 ///   - an under-filled *interior* cell (wholly open, at least `interior_depth` inside the liquid's
 ///     surface φ, and every cell of its 3x3x3 neighbourhood inside the domain holds particles)
 ///     gets new particles up to the minimum, at hashed
 ///     positions inside it and with the grid velocity there (the divergence-free field the
 ///     particles were last moved by), so it changes neither the flow nor where the surface is;
 ///   - an over-full cell (any FLUID cell) loses particles down to the maximum, those with the
-///     smallest hash of (seed, frame, cell, rank in the cell).
+///     smallest hash of (seed, upkeep number, cell, rank in the cell).
 /// Surface cells are legitimately part-filled and are never reseeded. Everything is decided per
 /// cell from the binned order (itself thread-count independent) and counter hashes, so the
 /// result is bitwise the same for any thread count.

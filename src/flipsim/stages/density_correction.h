@@ -9,8 +9,8 @@
 /// particles by d. Only positions change, so no kinetic energy is injected. Near the surface
 /// cells are legitimately part-filled, so there only compression (ρ > 1) is corrected, and the
 /// volume lost since the start is restored by an even source over the surface cells.
-/// The simulation runs it once per frame, on the state the frame statistics measured (their
-/// bins and volume): drift builds up over many substeps.
+/// The simulation runs it at each particle upkeep time (k / solver.upkeep_rate, docs/architecture.md
+/// §2), after binning and measuring the particles again: drift builds up over many substeps.
 #pragma once
 #include "flipsim/geometry/obstacle.h"
 #include "flipsim/particles/binning.h"

@@ -1,5 +1,5 @@
 /// @file stages/extrapolate.h
-/// Velocity extrapolation (DESIGN.md §1 step 8; Bridson 2nd ed. §4.4): breadth-first layers
+/// Velocity extrapolation (docs/architecture.md §1 step 8; Bridson 2nd ed. §4.4): breadth-first layers
 /// outward from valid faces; each new face takes the mean of its valid same-component
 /// neighbours. Each layer reads only the previous layer's flags (Jacobi style), so the result
 /// is independent of traversal order and thread count. Needed because G2P and advection

@@ -1,5 +1,5 @@
 /// @file stages/forces.h
-/// External forces (DESIGN.md §1 step 5), on the open faces next to at least one FLUID cell:
+/// External forces (docs/architecture.md §1 step 5), on the open faces next to at least one FLUID cell:
 /// gravity, u += dt·g, and the scene's force fields (docs/scene_format.md, "Force fields"):
 ///   point   a = strength · (centre - x) / |centre - x| · f(r), toward the centre (strength < 0:
 ///           away), r = |x - centre|

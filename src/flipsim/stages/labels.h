@@ -1,5 +1,5 @@
 /// @file stages/labels.h
-/// Cell classification (DESIGN.md §1 step 3): FLUID cells hold particles, SOLID cells are inside
+/// Cell classification (docs/architecture.md §1 step 3): FLUID cells hold particles, SOLID cells are inside
 /// an obstacle, AIR is the rest. The domain walls are closed faces, not solid cells.
 #pragma once
 #include <cstdint>

@@ -1,5 +1,5 @@
 /// @file stages/p2g.h
-/// Particle -> grid transfer (DESIGN.md §1 step 2; Bridson 2nd ed. §7.6): each face takes the
+/// Particle -> grid transfer (docs/architecture.md §1 step 2; Bridson 2nd ed. §7.6): each face takes the
 /// trilinear-kernel weighted average of nearby particle velocities,
 ///     u_f = sum_p w_fp v_p / sum_p w_fp,   w_fp = prod_a max(0, 1 - |x_p,a - x_f,a| / dx).
 /// Implemented as a gather over tiles of face rows: each tile reads the particles of its

@@ -1,6 +1,7 @@
 /// @file stages/project.h
-/// Pressure projection (DESIGN.md §1 step 7): solve A q = -dx·∇·u* over FLUID cells
-/// (pressure/poisson.h; q = p·dt/(ρ·dx)) with MIC(0)-PCG, then u = u* - (q_j - q_i) across each
+/// Pressure projection (docs/architecture.md §1 step 7): solve A q = -dx·∇·u* over FLUID cells
+/// (pressure/poisson.h; q = p·dt/(ρ·dx)) with PCG (multigrid-preconditioned by default, MIC(0) as the
+/// option and for regions without air), then u = u* - (q_j - q_i) across each
 /// face. The residual of the solve is exactly -dx·∇·u of the projected field, so max|∇·u| after
 /// projection is at solver tolerance.
 /// Preconditions: labels, liquid_phi and weights current; closed faces hold the solid velocity;

@@ -1,5 +1,5 @@
 /// @file stages/push_out.h
-/// Keeps particles out of solids (DESIGN.md §1 step 11).
+/// Keeps particles out of solids (docs/architecture.md §1 step 11).
 ///  1. Sweep (moving and thin obstacles): each particle's straight path from its start-of-step
 ///     position to its new one is checked against the obstacles at SolidStep::kSamples
 ///     sub-times; at the first sample inside a solid the particle is put back at the last free

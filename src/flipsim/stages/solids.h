@@ -1,5 +1,5 @@
 /// @file stages/solids.h
-/// Solid boundaries on the grid for one substep (DESIGN.md §1 step 6): the domain walls (or
+/// Solid boundaries on the grid for one substep (docs/architecture.md §1 step 6): the domain walls (or
 /// open sides) and the obstacles, as
 ///   - face open fractions w ∈ [0,1]: with cut cells (Batty, Bertails & Bridson 2007) the area
 ///     fraction of each face outside the solids, from the solid SDF at the face's four corner
