@@ -37,6 +37,15 @@ add_subdirectory(src/render)
 add_subdirectory(src/runner)
 add_subdirectory(src/cli)
 
+# The Blender add-on as Blender's add-on installer takes it: build/flipsim_blender.zip.
+file(GLOB FLIPSIM_BLENDER_FILES ${PROJECT_SOURCE_DIR}/blender/flipsim_blender/*.py)
+add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/flipsim_blender.zip
+                   COMMAND ${CMAKE_COMMAND} -E tar cf ${PROJECT_BINARY_DIR}/flipsim_blender.zip --format=zip flipsim_blender
+                   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/blender
+                   DEPENDS ${FLIPSIM_BLENDER_FILES}
+                   COMMENT "Zipping the Blender add-on")
+add_custom_target(flipsim_blender_zip ALL DEPENDS ${PROJECT_BINARY_DIR}/flipsim_blender.zip)
+
 if(FLIPSIM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

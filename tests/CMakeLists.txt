@@ -95,6 +95,14 @@ add_test(NAME clients.paraview
 set_tests_properties(clients.python_openvdb clients.ffprobe clients.blender clients.paraview PROPERTIES
                      FIXTURES_REQUIRED clients_out LABELS clients TIMEOUT 300
                      ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+# The Blender add-on (blender/flipsim_blender): enabled headless, it bakes a small dam break with
+# this build's flipsim, loads the surface and renders a frame with Cycles.
+add_test(NAME clients.blender_addon
+         COMMAND ${CMAKE_COMMAND} -E env FLIPSIM=$<TARGET_FILE:flipsim_cli>
+                 FLIPSIM_RENDER_OUT=${CMAKE_CURRENT_BINARY_DIR}/blender_addon_test.png PYTHONDONTWRITEBYTECODE=1
+                 ${BLENDER} -b --factory-startup --python-exit-code 1
+                 --python ${CMAKE_CURRENT_SOURCE_DIR}/clients/blender_addon_test.py)
+set_tests_properties(clients.blender_addon PROPERTIES LABELS clients TIMEOUT 300)
 
 # The validation suite (docs/validation.md): each case a ctest of its own, label "validation";
 # scripts/validation_report.sh runs them all and writes the report.

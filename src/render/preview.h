@@ -1,5 +1,5 @@
 /// @file render/preview.h
-/// Preview images of a frame, ray traced with Embree 3 (DESIGN.md §4: presentation side, never
+/// Preview images of a frame, ray traced with Embree 3 (docs/architecture.md §4: presentation side, never
 /// in the solver core). What it draws:
 ///  - the liquid's surface mesh as water: Fresnel-weighted (Schlick, n = 1.33) reflection of
 ///    the sky and the scene, refraction through the liquid with Beer–Lambert absorption by the
