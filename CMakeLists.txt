@@ -15,6 +15,10 @@ option(FLIPSIM_FUZZ "Also build the libFuzzer binaries (clang; scripts/fuzz.sh)"
 option(FLIPSIM_SIMD "Vectorized particle kernels with Google Highway (libhwy-dev); OFF: scalar code only" ON)
 option(FLIPSIM_CORE_ONLY "Only the solver core, io and their tests: no OpenVDB, Embree or CLI (the TSan build)" OFF)
 
+# Position-independent objects: the installed shared library and the Python module are made of
+# the same archives as the flipsim program.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
 include(cmake/warnings.cmake)
 
 find_package(TBB REQUIRED)

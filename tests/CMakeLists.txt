@@ -65,6 +65,14 @@ target_link_libraries(flipsim_slow_tests PRIVATE flipsim flipsim_io GTest::gtest
 target_compile_definitions(flipsim_slow_tests PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(flipsim_slow_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS slow TIMEOUT 900)
 
+# The installed package (cmake --install) from a program outside the source tree.
+if(NOT FLIPSIM_CORE_ONLY)
+  add_test(NAME install.find_package
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/install_check)
+  set_tests_properties(install.find_package PROPERTIES LABELS install TIMEOUT 600)
+endif()
+
 # Real clients read what a run writes (label "clients"): python3-openvdb, Blender and ParaView.
 # One small run is their fixture; a client that is not installed skips (scripts/setup.sh test
 # installs them).

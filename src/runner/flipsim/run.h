@@ -18,6 +18,9 @@
 
 namespace flipsim {
 
+/// The library's version ("0.1.0").
+const char* version();
+
 /// Reads a scene file (JSON: docs/scene_format.md). `overrides` are "KEY=VALUE" as `flipsim run
 /// --set` takes them ("solver.flip_ratio=0.6", "liquids.0.velocity=[1,0,0]"). Bad input throws
 /// InputError naming the file, the place in it and what was expected.
