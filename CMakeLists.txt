@@ -40,6 +40,7 @@ add_subdirectory(src/surface)
 add_subdirectory(src/render)
 add_subdirectory(src/runner)
 add_subdirectory(src/cli)
+add_subdirectory(src/python)
 
 # The Blender add-on as Blender's add-on installer takes it: build/flipsim_blender.zip.
 file(GLOB FLIPSIM_BLENDER_FILES ${PROJECT_SOURCE_DIR}/blender/flipsim_blender/*.py)

@@ -73,6 +73,18 @@ if(NOT FLIPSIM_CORE_ONLY)
   set_tests_properties(install.find_package PROPERTIES LABELS install TIMEOUT 600)
 endif()
 
+# The Python module (src/python) under pytest; without pybind11 or numpy the test fails saying so.
+if(FLIPSIM_PYTHON_MODULE)
+  add_test(NAME python.module
+           COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python FLIPSIM_BIN=$<TARGET_FILE:flipsim_cli>
+                   PYTHONDONTWRITEBYTECODE=1 ${FLIPSIM_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+elseif(NOT FLIPSIM_CORE_ONLY)
+  add_test(NAME python.module COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/clients/missing.sh "the Python module (python3-pybind11 pybind11-dev python3-numpy python3-dev)")
+endif()
+if(NOT FLIPSIM_CORE_ONLY)
+  set_tests_properties(python.module PROPERTIES LABELS python TIMEOUT 600)
+endif()
+
 # Real clients read what a run writes (label "clients"): python3-openvdb, Blender and ParaView.
 # One small run is their fixture; a client that is not installed skips (scripts/setup.sh test
 # installs them).

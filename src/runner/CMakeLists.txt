@@ -12,13 +12,13 @@ add_library(flipsim_runner
 # flipsim/run.h and flipsim/flipsim.h (public), runner/*.h (the CLI's too).
 target_include_directories(flipsim_runner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim_runner PUBLIC flipsim PRIVATE flipsim_io flipsim_surface flipsim_render flipsim_warnings)
+set_source_files_properties(api.cpp PROPERTIES COMPILE_DEFINITIONS FLIPSIM_VERSION="${PROJECT_VERSION}")
 
 # The installed library (`cmake --install build --prefix P`): one shared object holding the core,
 # io, surface, render and runner, so that a program links flipsim::flipsim alone and OpenVDB,
 # Embree and the others stay private to it. Only the public headers are installed: the core's
 # (flipsim/...) and flipsim/run.h, flipsim/flipsim.h; they need oneTBB's.
 add_library(flipsim_shared SHARED library.cpp)
-target_compile_definitions(flipsim_shared PRIVATE FLIPSIM_VERSION="${PROJECT_VERSION}")
 # The archives whole (every symbol, not only those library.cpp uses), then as plain link items
 # for what they link in turn (OpenVDB, Embree, ...). ($<LINK_LIBRARY:WHOLE_ARCHIVE> refuses an
 # archive that also comes in as another's dependency.)

@@ -4,7 +4,13 @@
 #include "flipsim/run.h"
 #include "io/scene_json.h"
 
+#ifndef FLIPSIM_VERSION
+#define FLIPSIM_VERSION "unknown"
+#endif
+
 namespace flipsim {
+
+const char* version() { return FLIPSIM_VERSION; }
 
 namespace {
 std::vector<io::Override> parse_overrides(const std::vector<std::string>& overrides) {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <thread>
+#include <utility>
 
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
@@ -268,6 +269,15 @@ TEST(Simulation, ParticlesEditedBetweenFramesAreTakenAsTheyAre) {
     for (int f = 0; f < 3; ++f) sim.advance_frame();
     EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
     EXPECT_GE(sim.particles().size(), half);  // (the density control reseeds what is too thin)
+    // The same through set_particles (what the Python module's does): every other one.
+    {
+        const Particles& now = std::as_const(sim).particles();
+        Particles every_other;
+        for (size_t i = 0; i < now.size(); i += 2) every_other.push_back(now.position(i), now.velocity(i));
+        sim.set_particles(every_other);
+        for (int f = 0; f < 3; ++f) sim.advance_frame();
+        EXPECT_TRUE(all_inside(sim.particles(), sim.grid()));
+    }
 
     // set_particles: new ones get the scene's attributes and fresh ids; bad ones are refused.
     Particles q;

@@ -117,6 +117,13 @@ class Simulation {
         measured_ = false;
         return particles_;
     }
+    /// Moves obstacle `index` to the pose (translate, then rotate_degrees about x, y, z, about
+    /// its pivot, as the scene's keyframes give it: relative to where the scene places it) by
+    /// the end of the next frame, linearly, so the liquid sees the velocity of the move; then it
+    /// stays there. The way a script animates an obstacle frame by frame. Static and keyframed
+    /// obstacles only (InputError for the others: rigid bodies, deforming meshes, constant
+    /// motion, an index out of range).
+    void set_obstacle_pose(size_t index, const Vec3d& translate, const Vec3d& rotate_degrees);
     /// Replaces the particles, checked at once (InputError: lengths, and positions not finite
     /// or outside the domain); their attributes, affine channels and ids are made what the scene
     /// asks, zero or fresh for particles that lack them.
