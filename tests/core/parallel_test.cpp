@@ -1,5 +1,6 @@
-// The parallel idiom (core/parallel.h): teams run the same chunks as the TBB loops, every chunk
-// exactly once, pass a chunk's exception to the caller, and finish without their helpers.
+// The parallel idiom (core/parallel.h): loops in a with_team region (split statically) run the
+// same chunks as the TBB loops, every chunk exactly once, pass a chunk's exception to the caller,
+// finish when no other thread is free, and nest.
 #include <gtest/gtest.h>
 
 #include <atomic>

@@ -4,8 +4,8 @@
 /// grain, never on the thread count, so per-chunk partial results combined in chunk order give
 /// bitwise identical answers for any number of threads.
 ///
-/// Inside a team region (with_team) the loops the region's thread calls run as the team's
-/// phases instead of TBB loops: the same chunks, grouped into one contiguous part per member.
+/// Inside with_team the loops the region's thread calls split their chunks evenly among the
+/// threads (tbb::static_partitioner): the same chunks, so the same results.
 ///
 /// Under ThreadSanitizer the chunks run on std::threads instead (detail::run_chunks_tsan):
 /// Debian's libtbb is not instrumented, so TSan cannot see its task hand-offs and would report
@@ -32,30 +32,32 @@ namespace detail {
 /// call, from inside a chunk, starts its own).
 void run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& chunk);
 
-/// Chunks [first, last) of a loop, type-erased without allocating.
-struct ChunkRange {
-    void (*run)(const void* ctx, size_t first, size_t last);
-    const void* ctx;
+/// Whether the calling thread is in a with_team region (its loops are split statically).
+bool static_loops();
+/// Sets it for the lifetime of the object (with_team).
+class StaticLoops {
+  public:
+    StaticLoops();
+    ~StaticLoops();
+    StaticLoops(const StaticLoops&) = delete;
+    StaticLoops& operator=(const StaticLoops&) = delete;
+
+  private:
+    bool previous_;
 };
-class Team;
-/// The team the calling thread leads, outside the team's phases; null otherwise.
-Team* current_team();
-/// Runs the loop's chunks [0, chunks) as one phase of `team` (parallel.cpp).
-void team_phase(Team& team, size_t chunks, ChunkRange range);
-void run_team_region(const void* ctx, void (*body)(const void*));
 }  // namespace detail
 
-/// Runs body() with the calling thread leading a team of the available threads. Every
-/// parallel loop body() calls itself (not those nested in a loop's body) is one phase of the
-/// team: each member takes its own contiguous part of the chunks, and takes over the parts of a
-/// member that has not yet arrived, so nothing waits for a thread that never comes. Where a
-/// stage is a long series of short dependent loops (the pressure solve at 64³: hundreds of
-/// loops of 5–40 µs), this costs a fraction of a TBB fork-join per loop, and each member
-/// keeps touching the same part of the arrays. The chunks, and so the results, are those of
-/// the TBB loops.
+/// Runs body() with every parallel loop it calls itself (not those nested in a loop's body)
+/// split evenly among the threads, one contiguous part each (tbb::static_partitioner), instead
+/// of handed out chunk by chunk. Where a stage is a long series of short dependent loops (the
+/// pressure solve at 64³: hundreds of loops of 5–40 µs) this halves what the hand-out costs,
+/// and each thread keeps touching the same part of the arrays. The chunks, and so the results,
+/// are the same. (It replaced a hand-written team scheduler that no sanitizer could check:
+/// 64³ substeps take 0.3-1.8 % longer with oneTBB's partitioner, 3-5 % with its default.)
 template <class F>
 void with_team(F&& body) {
-    detail::run_team_region(&body, [](const void* b) { (*static_cast<std::remove_reference_t<F>*>(const_cast<void*>(b)))(); });
+    detail::StaticLoops region;
+    body();
 }
 
 /// body(begin, end) over [0, n) in chunks of `grain`.
@@ -63,36 +65,21 @@ template <class F>
 void parallel_chunks(size_t n, size_t grain, F&& body) {
     if (n == 0) return;
     const size_t chunks = (n + grain - 1) / grain;
-    if (chunks > 1) {
-        if (detail::Team* team = detail::current_team()) {
-            auto range = [&](size_t first, size_t last) {
-                for (size_t c = first; c != last; ++c) {
-                    const size_t b = c * grain;
-                    body(b, b + grain < n ? b + grain : n);
-                }
-            };
-            detail::team_phase(*team, chunks, detail::ChunkRange{[](const void* r, size_t f, size_t l) {
-                                                                     (*static_cast<const decltype(range)*>(r))(f, l);
-                                                                 },
-                                                                 &range});
-            return;
-        }
-    }
 #if FLIPSIM_TSAN
     detail::run_chunks_tsan(chunks, [&](size_t c) {
         const size_t b = c * grain;
         body(b, b + grain < n ? b + grain : n);
     });
 #else
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1),
-                      [&](const tbb::blocked_range<size_t>& r) {
-                          for (size_t c = r.begin(); c != r.end(); ++c) {
-                              const size_t b = c * grain;
-                              const size_t e = b + grain < n ? b + grain : n;
-                              body(b, e);
-                          }
-                      },
-                      tbb::simple_partitioner());
+    auto loop = [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c != r.end(); ++c) {
+            const size_t b = c * grain;
+            const size_t e = b + grain < n ? b + grain : n;
+            body(b, e);
+        }
+    };
+    if (detail::static_loops()) tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), loop, tbb::static_partitioner());
+    else tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), loop, tbb::simple_partitioner());
 #endif
 }
 
