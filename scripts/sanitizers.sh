@@ -2,7 +2,10 @@
 # The sanitizer checks that `scripts/setup.sh test` (and so CI) runs after the release suite:
 #   1. build-san/: the whole project and its tests with clang under AddressSanitizer and
 #      UndefinedBehaviorSanitizer, plus the libFuzzer binaries; runs the suite without the long
-#      "slow" and the "clients" labels. The fuzz corpora replay there too (ctest -R fuzz.replay).
+#      "slow" and the "clients" labels, and without "python" and "install" (an uninstrumented
+#      python3 or g++ program cannot load the instrumented module or library; the C++ tests
+#      cover the paths they drive, e.g. set_particles). The fuzz corpora replay there too
+#      (ctest -R fuzz.replay).
 #   2. a reproducible libFuzzer check of each target (two at a time): FLIPSIM_FUZZ_RUNS inputs
 #      (default 60000) from a fixed seed, starting from the committed seeds alone, so that a
 #      commit gets the same verdict on every run and machine (scripts/fuzz.sh --runs).
@@ -35,7 +38,7 @@ for step in "${STEPS[@]}"; do
     asan)
         bash "$0" configure-asan
         cmake --build build-san --parallel "$JOBS"
-        ctest --test-dir build-san --output-on-failure --parallel "$JOBS" -LE "slow|clients|validation"
+        ctest --test-dir build-san --output-on-failure --parallel "$JOBS" -LE "slow|clients|validation|python|install"
         ;;
     fuzz)
         if [ -n "${FLIPSIM_FUZZ_SECONDS:-}" ]; then
