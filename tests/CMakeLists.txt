@@ -27,7 +27,7 @@ add_executable(flipsim_tests
   io/ply_test.cpp
   io/mesh_io_test.cpp
 )
-target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
+target_link_libraries(flipsim_tests PRIVATE flipsim flipsim_io nlohmann_json::nlohmann_json GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_tests PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(flipsim_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)
 if(FLIPSIM_CORE_ONLY)

@@ -276,6 +276,63 @@ std::shared_ptr<const MeshSequence> read_mesh_sequence(const MeshPlacement& wher
     return seq;
 }
 
+// The section parsers below fill default-constructed structs, and a key's default is the value
+// its field holds before the key is read: the member initializer (sim/scene.h and the headers
+// of its parts). So each default is written once, there; `flipsim validate` of `{}` prints them
+// and tests/io/scene_json_test.cpp checks them against docs/scene_format.md.
+
+std::string name_of(TransferKind k) { return std::string(to_string(k)); }
+std::string name_of(AdvectionScheme a) { return std::string(to_string(a)); }
+std::string name_of(RunawayPolicy p) { return std::string(to_string(p)); }
+std::string name_of(PressureSolverKind k) { return std::string(to_string(k)); }
+std::string name_of(MeshFormat f) { return std::string(to_string(f)); }
+
+/// A mesh shape's keys: the file (relative to `base_dir`; an obstacle's may be a frame
+/// pattern, whose frame 0 is read here), its placement, and its SDF at spacing dx.
+Shape parse_mesh_shape(Obj& o, double dx, const std::string& base_dir, std::vector<std::string>& warnings) {
+    if (!o.has("path")) o.fail(o.at("path"), "missing required key 'path' (a mesh file: .obj, .ply or .stl)");
+    const std::string rel = o.string("path", "");
+    if (rel.empty()) o.fail(o.at("path"), "expected a mesh file path, got an empty string");
+    MeshPlacement where;
+    where.path = std::filesystem::absolute(std::filesystem::path(base_dir) / rel).lexically_normal().string();
+    if (const json* sc = o.find("scale")) {
+        if (sc->is_number()) {
+            const double k = o.number_value(*sc, o.at("scale"), -1e9, 1e9, false);
+            where.scale = {k, k, k};
+        } else {
+            where.scale = o.vec3("scale", where.scale);
+        }
+        for (int a = 0; a < 3; ++a)
+            if (where.scale[a] == 0) o.fail(o.at("scale"), "expected a non-zero scale, got 0");
+    }
+    where.rotate_degrees = o.vec3("rotate", where.rotate_degrees, -36000, 36000);
+    where.translate = o.vec3("translate", where.translate);
+    // A frame pattern (a deforming obstacle): its frame 0 here, the others once the frame
+    // count is known (read_deforming_obstacles).
+    const bool pattern = where.path.find("{frame") != std::string::npos;
+    std::string first = where.path;
+    if (pattern) {
+        first = frame_path(where.path, 0);
+        if (first.empty())
+            o.fail(o.at("path"), "expected a frame pattern {frame} or {frame:0Nd} (N a digit), as in \"blob_{frame:04d}.obj\"");
+    }
+    TriangleMesh mesh = read_mesh(first);
+    for (auto& w : mesh_warnings(first, inspect_mesh(mesh))) warnings.push_back(w);
+    transform_mesh(mesh, where.scale, rotation_xyz_degrees(where.rotate_degrees), where.translate);
+    Vec3d lo, hi;
+    mesh_bounds(mesh, lo, hi);
+    // The SDF grid covers the placed mesh at the scene's cell size: refuse sizes that
+    // would exhaust memory rather than fail hours in (2^28 nodes is 1 GiB of floats).
+    double nodes = 1;
+    for (int a = 0; a < 3; ++a) nodes *= (hi[a] - lo[a]) / dx + 7;
+    if (!(nodes <= double(1 << 28)))
+        o.fail(o.at("scale"), "the placed mesh spans " + fmt_num((hi.x - lo.x) / dx) + " x " + fmt_num((hi.y - lo.y) / dx) +
+                                  " x " + fmt_num((hi.z - lo.z) / dx) + " cells; its distance field would need more than 2^28 samples (check 'scale')");
+    Shape sh = Shape::from_mesh(std::make_shared<SdfGrid>(mesh_sdf(mesh, dx)), where);
+    sh.center = (lo + hi) * 0.5;
+    return sh;
+}
+
 /// Reads a shape object's geometry keys (not "velocity"/"motion"): box, sphere, cylinder, plane
 /// or mesh. Mesh files are read relative to `base_dir` and turned into an SDF at spacing dx.
 Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<std::string>& warnings) {
@@ -287,6 +344,7 @@ Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<st
         if (!o.has(key)) o.fail(o.at(key), std::string("missing required key '") + key + "' (a number > 0)");
         return o.number(key, 0, 0, 1e6, true);
     };
+    const Shape fresh;  // the defaults of the optional keys (rotate, axis)
     Shape sh;
     if (kind == "box") {
         const Vec3d lo = o.required_vec3("min"), hi = o.required_vec3("max");
@@ -294,7 +352,7 @@ Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<st
             if (!(hi[a] > lo[a]))
                 o.fail(o.at("max") + "/" + std::to_string(a), "expected max > min, got " + fmt_num(hi[a]) + " <= " + fmt_num(lo[a]));
         sh = Shape::box(lo, hi);
-        sh.set_rotation(o.vec3("rotate", {0, 0, 0}, -36000, 36000));
+        sh.set_rotation(o.vec3("rotate", fresh.rotate_degrees, -36000, 36000));
     } else if (kind == "sphere") {
         const Vec3d c = o.required_vec3("center");
         sh = Shape::sphere(c, positive("radius"));
@@ -304,58 +362,19 @@ Shape parse_shape(Obj& o, double dx, const std::string& base_dir, std::vector<st
         for (int a = 0; a < 3; ++a)
             if (!(r[a] > 0 && r[a] <= 1e6)) o.fail(o.at("radii") + "/" + std::to_string(a), "expected a number in (0, 1e6], got " + fmt_num(r[a]));
         sh = Shape::ellipsoid(c, r);
-        sh.set_rotation(o.vec3("rotate", {0, 0, 0}, -36000, 36000));
+        sh.set_rotation(o.vec3("rotate", fresh.rotate_degrees, -36000, 36000));
     } else if (kind == "cylinder") {
         const Vec3d c = o.required_vec3("center");
         const double r = positive("radius"), h = positive("height");
-        const std::string axis = o.choice("axis", "y", {"x", "y", "z"});
+        const std::string axis = o.choice("axis", std::string(1, char('x' + fresh.axis)), {"x", "y", "z"});
         sh = Shape::cylinder(c, r, h, axis[0] - 'x');
-        sh.set_rotation(o.vec3("rotate", {0, 0, 0}, -36000, 36000));
+        sh.set_rotation(o.vec3("rotate", fresh.rotate_degrees, -36000, 36000));
     } else if (kind == "plane") {
         const Vec3d p = o.required_vec3("point"), n = o.required_vec3("normal");
         if (!(length(n) > 0)) o.fail(o.at("normal"), "expected a non-zero normal vector");
         sh = Shape::plane(p, n);
     } else {
-        if (!o.has("path")) o.fail(o.at("path"), "missing required key 'path' (a mesh file: .obj, .ply or .stl)");
-        const std::string rel = o.string("path", "");
-        if (rel.empty()) o.fail(o.at("path"), "expected a mesh file path, got an empty string");
-        MeshPlacement where;
-        where.path = std::filesystem::absolute(std::filesystem::path(base_dir) / rel).lexically_normal().string();
-        if (const json* sc = o.find("scale")) {
-            if (sc->is_number()) {
-                const double k = o.number_value(*sc, o.at("scale"), -1e9, 1e9, false);
-                where.scale = {k, k, k};
-            } else {
-                where.scale = o.vec3("scale", {1, 1, 1});
-            }
-            for (int a = 0; a < 3; ++a)
-                if (where.scale[a] == 0) o.fail(o.at("scale"), "expected a non-zero scale, got 0");
-        }
-        where.rotate_degrees = o.vec3("rotate", {0, 0, 0}, -36000, 36000);
-        where.translate = o.vec3("translate", {0, 0, 0});
-        // A frame pattern (a deforming obstacle): its frame 0 here, the others once the frame
-        // count is known (scene_from_json).
-        const bool pattern = where.path.find("{frame") != std::string::npos;
-        std::string first = where.path;
-        if (pattern) {
-            first = frame_path(where.path, 0);
-            if (first.empty())
-                o.fail(o.at("path"), "expected a frame pattern {frame} or {frame:0Nd} (N a digit), as in \"blob_{frame:04d}.obj\"");
-        }
-        TriangleMesh mesh = read_mesh(first);
-        for (auto& w : mesh_warnings(first, inspect_mesh(mesh))) warnings.push_back(w);
-        transform_mesh(mesh, where.scale, rotation_xyz_degrees(where.rotate_degrees), where.translate);
-        Vec3d lo, hi;
-        mesh_bounds(mesh, lo, hi);
-        // The SDF grid covers the placed mesh at the scene's cell size: refuse sizes that
-        // would exhaust memory rather than fail hours in (2^28 nodes is 1 GiB of floats).
-        double nodes = 1;
-        for (int a = 0; a < 3; ++a) nodes *= (hi[a] - lo[a]) / dx + 7;
-        if (!(nodes <= double(1 << 28)))
-            o.fail(o.at("scale"), "the placed mesh spans " + fmt_num((hi.x - lo.x) / dx) + " x " + fmt_num((hi.y - lo.y) / dx) +
-                                      " x " + fmt_num((hi.z - lo.z) / dx) + " cells; its distance field would need more than 2^28 samples (check 'scale')");
-        sh = Shape::from_mesh(std::make_shared<SdfGrid>(mesh_sdf(mesh, dx)), where);
-        sh.center = (lo + hi) * 0.5;
+        sh = parse_mesh_shape(o, dx, base_dir, warnings);
     }
     return sh;
 }
@@ -379,43 +398,61 @@ void parse_axes(Obj& m, const std::string& key, bool allow_bool, bool out[3]) {
     }
 }
 
+/// A rigid body's keys in its "motion" (geometry/rigid_body.h); its mass comes later, from
+/// its shape (setup_rigid_body).
+RigidBodySpec parse_rigid_body(Obj& m) {
+    RigidBodySpec r;
+    if (!m.has("density")) m.fail(m.at("density"), "missing required key 'density' (kg/m³, > 0) of a rigid body");
+    r.density = m.number("density", 0, 0, 1e6, true);
+    r.velocity = m.vec3("velocity", r.velocity, -1e4, 1e4);
+    r.angular_velocity_degrees = m.vec3("angular_velocity", r.angular_velocity_degrees, -1e6, 1e6);
+    parse_axes(m, "fixed_axes", false, r.fixed_axes);
+    parse_axes(m, "fixed_rotation", true, r.fixed_rotation);
+    r.restitution = m.number("restitution", r.restitution, 0, 1);
+    r.friction = m.number("friction", r.friction, 0, 1);
+    return r;
+}
+
+/// "keys" of a keyframed motion: a non-empty array with increasing times.
+std::vector<Keyframe> parse_keyframes(Obj& m) {
+    const json* keys = m.find("keys");
+    if (!keys || !keys->is_array() || keys->empty())
+        m.fail(m.at("keys"), "expected a non-empty array of keyframes {\"time\", \"translate\", \"rotate\"}");
+    std::vector<Keyframe> out;
+    for (size_t i = 0; i < keys->size(); ++i) {
+        Obj k((*keys)[i], m.at("keys") + "/" + std::to_string(i), m.file());
+        Keyframe kf;
+        if (!k.has("time")) k.fail(k.at("time"), "missing required key 'time' (seconds)");
+        kf.time = k.number("time", 0, 0, 1e9);
+        if (!out.empty() && !(kf.time > out.back().time))
+            k.fail(k.at("time"), "keyframe times must increase, got " + fmt_num(kf.time) + " after " + fmt_num(out.back().time));
+        kf.translate = k.vec3("translate", kf.translate);
+        kf.rotate_degrees = k.vec3("rotate", kf.rotate_degrees, -1e6, 1e6);
+        k.finish();
+        out.push_back(kf);
+    }
+    return out;
+}
+
+/// The names of "motion"'s "type", in the order of MotionKind.
+const char* const kMotionTypes[] = {"static", "constant", "keyframes", "rigid"};
+static_assert(int(MotionKind::Static) == 0 && int(MotionKind::Constant) == 1 && int(MotionKind::Keyframes) == 2 &&
+              int(MotionKind::Rigid) == 3);
+
 Motion parse_motion(Obj& m, bool allow_rigid = false) {
     Motion mo;
-    std::vector<std::string> types = {"static", "constant", "keyframes"};
-    if (allow_rigid) types.push_back("rigid");
-    const std::string type = m.choice("type", "static", types);
+    const std::vector<std::string> types(std::begin(kMotionTypes), std::end(kMotionTypes) - (allow_rigid ? 0 : 1));
+    const std::string type = m.choice("type", kMotionTypes[int(mo.kind)], types);
     if (type == "rigid") {
         mo.kind = MotionKind::Rigid;
-        RigidBodySpec& r = mo.rigid;
-        if (!m.has("density")) m.fail(m.at("density"), "missing required key 'density' (kg/m³, > 0) of a rigid body");
-        r.density = m.number("density", 0, 0, 1e6, true);
-        r.velocity = m.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
-        r.angular_velocity_degrees = m.vec3("angular_velocity", {0, 0, 0}, -1e6, 1e6);
-        parse_axes(m, "fixed_axes", false, r.fixed_axes);
-        parse_axes(m, "fixed_rotation", true, r.fixed_rotation);
-        r.restitution = m.number("restitution", r.restitution, 0, 1);
-        r.friction = m.number("friction", r.friction, 0, 1);
+        mo.rigid = parse_rigid_body(m);
     } else if (type == "constant") {
         mo.kind = MotionKind::Constant;
-        mo.velocity = m.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
-        mo.angular_velocity_degrees = m.vec3("angular_velocity", {0, 0, 0}, -1e6, 1e6);
+        mo.velocity = m.vec3("velocity", mo.velocity, -1e4, 1e4);
+        mo.angular_velocity_degrees = m.vec3("angular_velocity", mo.angular_velocity_degrees, -1e6, 1e6);
     } else if (type == "keyframes") {
         mo.kind = MotionKind::Keyframes;
-        const json* keys = m.find("keys");
-        if (!keys || !keys->is_array() || keys->empty())
-            m.fail(m.at("keys"), "expected a non-empty array of keyframes {\"time\", \"translate\", \"rotate\"}");
-        for (size_t i = 0; i < keys->size(); ++i) {
-            Obj k((*keys)[i], m.at("keys") + "/" + std::to_string(i), m.file());
-            Keyframe kf;
-            if (!k.has("time")) k.fail(k.at("time"), "missing required key 'time' (seconds)");
-            kf.time = k.number("time", 0, 0, 1e9);
-            if (!mo.keys.empty() && !(kf.time > mo.keys.back().time))
-                k.fail(k.at("time"), "keyframe times must increase, got " + fmt_num(kf.time) + " after " + fmt_num(mo.keys.back().time));
-            kf.translate = k.vec3("translate", {0, 0, 0});
-            kf.rotate_degrees = k.vec3("rotate", {0, 0, 0}, -1e6, 1e6);
-            k.finish();
-            mo.keys.push_back(kf);
-        }
+        mo.keys = parse_keyframes(m);
     }
     m.finish();
     return mo;
@@ -423,414 +460,459 @@ Motion parse_motion(Obj& m, bool allow_rigid = false) {
 
 const char* kSideKeys[3][2] = {{"x_min", "x_max"}, {"y_min", "y_max"}, {"z_min", "z_max"}};
 
-Scene scene_from_json(const json& root, const std::string& file, const std::string& default_name,
-                       const std::string& base_dir) {
-    Scene s;
-    Obj top(root, "", file);
-    s.name = top.string("name", default_name);
-    if (s.name.empty() || s.name.find('/') != std::string::npos || s.name == "." || s.name == "..")
-        top.fail("/name", "expected a non-empty name without '/', got \"" + s.name + "\"");
+// ---- domain ----------------------------------------------------------------------------------
 
-    // Domain
-    {
-        Obj d = top.child("domain");
-        s.domain_min = d.vec3("min", {0, 0, 0});
-        s.domain_max = d.vec3("max", {1, 1, 1});
-        for (int a = 0; a < 3; ++a)
-            if (!(s.domain_max[a] > s.domain_min[a]))
-                d.fail(d.at("max") + "/" + std::to_string(a),
-                       "expected max > min on every axis, got max " + fmt_num(s.domain_max[a]) + " <= min " + fmt_num(s.domain_min[a]));
-        const Vec3d L = s.domain_max - s.domain_min;
-        const bool has_res = d.has("resolution"), has_dx = d.has("dx");
-        if (has_res && has_dx) d.fail(d.at("dx"), "give either 'resolution' or 'dx', not both");
-        double dx = 0;
-        if (has_dx) {
-            dx = d.number("dx", 0, 0, 1e6, true);
-        } else if (has_res) {
-            const json& r = *d.find("resolution");
-            if (r.is_array()) {
-                if (r.size() != 3) d.fail(d.at("resolution"), "expected an integer or an array of 3 integers, got " + describe(r));
-                Index3 n;
-                for (int a = 0; a < 3; ++a)
-                    n[a] = int(d.integer_value(r[size_t(a)], d.at("resolution") + "/" + std::to_string(a), 1, 4096));
-                dx = L.x / n.x;
-                for (int a = 1; a < 3; ++a)
-                    if (std::abs(L[a] / n[a] - dx) > 1e-6 * dx)
-                        d.fail(d.at("resolution") + "/" + std::to_string(a),
-                               "cells must be cubes: (max - min) / resolution is " + fmt_num(L[a] / n[a]) +
-                               " on axis " + std::to_string(a) + " but " + fmt_num(dx) + " on axis 0");
+/// The cell size from "resolution" (an integer: cells along x, or [nx, ny, nz]) or "dx", for a
+/// box of size L; neither: L.x / default_cells_x.
+double parse_cell_size(Obj& d, const Vec3d& L, int default_cells_x) {
+    const bool has_res = d.has("resolution"), has_dx = d.has("dx");
+    if (has_res && has_dx) d.fail(d.at("dx"), "give either 'resolution' or 'dx', not both");
+    if (has_dx) return d.number("dx", 0, 0, 1e6, true);
+    if (!has_res) return L.x / default_cells_x;
+    const json& r = *d.find("resolution");
+    if (!r.is_array()) return L.x / double(d.integer_value(r, d.at("resolution"), 1, 4096));
+    if (r.size() != 3) d.fail(d.at("resolution"), "expected an integer or an array of 3 integers, got " + describe(r));
+    Index3 n;
+    for (int a = 0; a < 3; ++a)
+        n[a] = int(d.integer_value(r[size_t(a)], d.at("resolution") + "/" + std::to_string(a), 1, 4096));
+    const double dx = L.x / n.x;
+    for (int a = 1; a < 3; ++a)
+        if (std::abs(L[a] / n[a] - dx) > 1e-6 * dx)
+            d.fail(d.at("resolution") + "/" + std::to_string(a),
+                   "cells must be cubes: (max - min) / resolution is " + fmt_num(L[a] / n[a]) +
+                   " on axis " + std::to_string(a) + " but " + fmt_num(dx) + " on axis 0");
+    return dx;
+}
+
+/// s.resolution from the domain's cell size: a whole number of cubic cells on every axis.
+void parse_resolution(Obj& d, Scene& s) {
+    const Vec3d L = s.domain_max - s.domain_min;
+    const double dx = parse_cell_size(d, L, s.resolution.x);
+    const std::string where = d.has("dx") ? d.at("dx") : d.at("resolution");
+    for (int a = 0; a < 3; ++a) {
+        const double cells = L[a] / dx;
+        const long long n = std::llround(cells);
+        if (n < 1 || std::abs(cells - double(n)) > 1e-6 * std::max(1.0, cells))
+            d.fail(where, "the domain size " + fmt_num(L[a]) + " on axis " + std::to_string(a) +
+                              " is not a whole number of cells of size " + fmt_num(dx));
+        if (n > 4096) d.fail(where, "expected at most 4096 cells per axis, got " + std::to_string(n));
+        s.resolution[a] = int(n);
+    }
+    if (s.resolution.count() > size_t(std::numeric_limits<int32_t>::max()))
+        d.fail(d.at("resolution"), "expected fewer than 2^31 cells in all, got " + std::to_string(s.resolution.count()));
+}
+
+/// An inflow side, {"type": "inflow", "velocity": [u, v, w], "level": h, "viscosity": mu}; the
+/// level is checked once gravity is known (check_inflow_levels).
+InflowSide parse_inflow_side(Obj& in) {
+    if (!in.has("type")) in.fail(in.at("type"), "missing required key 'type' (\"inflow\")");
+    in.choice("type", "inflow", {"inflow"});
+    InflowSide is;
+    is.on = true;
+    if (!in.has("velocity")) in.fail(in.at("velocity"), "missing required key 'velocity' (m/s, an array of 3 numbers)");
+    is.velocity = in.vec3("velocity", {}, -1e4, 1e4);
+    if (in.has("level")) is.level = in.number("level", 0, 0, 1e9);
+    is.viscosity = in.number("viscosity", is.viscosity, 0, 1e7);
+    in.finish();
+    return is;
+}
+
+/// domain.sides: each side "wall", "open" or an inflow object.
+DomainSides parse_sides(Obj& d) {
+    DomainSides sides;
+    if (!d.has("sides")) return sides;
+    Obj sd = d.child("sides");
+    for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side) {
+            const char* key = kSideKeys[a][side];
+            const json* v = sd.find(key);
+            if (v && v->is_object()) {
+                Obj in = sd.child(key);
+                sides.inflow[a][side] = parse_inflow_side(in);
             } else {
-                dx = L.x / double(d.integer_value(r, d.at("resolution"), 1, 4096));
+                const std::string def = sides.open[a][side] ? "open" : "wall";
+                sides.open[a][side] = sd.choice(key, def, {"wall", "open"}) == "open";
             }
+        }
+    sd.finish();
+    return sides;
+}
+
+void parse_domain(Obj& top, Scene& s) {
+    Obj d = top.child("domain");
+    s.domain_min = d.vec3("min", s.domain_min);
+    s.domain_max = d.vec3("max", s.domain_max);
+    for (int a = 0; a < 3; ++a)
+        if (!(s.domain_max[a] > s.domain_min[a]))
+            d.fail(d.at("max") + "/" + std::to_string(a),
+                   "expected max > min on every axis, got max " + fmt_num(s.domain_max[a]) + " <= min " + fmt_num(s.domain_min[a]));
+    parse_resolution(d, s);
+    s.sides = parse_sides(d);
+    s.domain_friction = d.number("friction", s.domain_friction, 0, 1);
+    d.finish();
+}
+
+/// An inflow's level is a height against gravity from the domain's lowest point: it needs
+/// gravity and must lie within the domain.
+void check_inflow_levels(const Obj& top, const Scene& s) {
+    const double glen = length(s.gravity);
+    double depth = 0;  // the domain's extent against gravity
+    for (int a = 0; a < 3; ++a) depth += glen > 0 ? std::abs(s.gravity[a]) / glen * (s.domain_max[a] - s.domain_min[a]) : 0;
+    for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side) {
+            const InflowSide& is = s.sides.inflow[a][side];
+            if (!is.on || !is.level) continue;
+            const std::string where = std::string("/domain/sides/") + kSideKeys[a][side] + "/level";
+            if (!(glen > 0)) top.fail(where, "an inflow's level is measured against gravity, and gravity is zero; leave 'level' out to fill the whole side");
+            if (*is.level > depth * (1 + 1e-12))
+                top.fail(where, "expected a level within the domain, at most " + fmt_num(depth) + " m above its lowest point, got " +
+                                    fmt_num(*is.level));
+        }
+}
+
+// ---- solver ----------------------------------------------------------------------------------
+
+/// solver.density_control; its 0 bounds are derived from particles_per_cell (read before).
+void parse_density_control(Obj& so, SolverSettings& v) {
+    Obj dc = so.child("density_control");
+    v.density_control = dc.boolean("enabled", v.density_control);
+    v.min_particles_per_cell = int(dc.integer("min_particles_per_cell", v.min_particles_per_cell, 0, 4096));
+    v.max_particles_per_cell = int(dc.integer("max_particles_per_cell", v.max_particles_per_cell, 0, 4096));
+    if (v.resolved_min_particles() > v.resolved_max_particles())
+        dc.fail(dc.at("min_particles_per_cell"), "expected at most max_particles_per_cell (" +
+                                                     std::to_string(v.resolved_max_particles()) + "), got " +
+                                                     std::to_string(v.resolved_min_particles()));
+    dc.finish();
+}
+
+LevelSetParams parse_level_set(Obj& so) {
+    LevelSetParams p;
+    Obj ls = so.child("level_set");
+    p.kernel_radius = ls.number("kernel_radius", p.kernel_radius, 0.5, 4.0);
+    p.particle_radius = ls.number("particle_radius", p.particle_radius, 0, 2.0, true);
+    p.surface_tolerance = ls.number("surface_tolerance", p.surface_tolerance, 0, 2.0);
+    ls.finish();
+    return p;
+}
+
+/// solver.pressure, and solver.cut_cells (read between ghost_fluid and theta_min, the order in
+/// which their errors are reported).
+void parse_pressure(Obj& so, SolverSettings& v) {
+    Obj pr = so.child("pressure");
+    v.pressure_solver = pr.choice("solver", name_of(v.pressure_solver), {"mic0pcg", "mgpcg"}) == "mgpcg"
+                            ? PressureSolverKind::Mgpcg : PressureSolverKind::Mic0Pcg;
+    v.pressure_tolerance = pr.number("tolerance", v.pressure_tolerance, 0, 0.1, true);
+    v.pressure_max_iterations = int(pr.integer("max_iterations", v.pressure_max_iterations, 1, 1000000));
+    v.pressure_warm_start = pr.boolean("warm_start", v.pressure_warm_start);
+    v.ghost_fluid = pr.boolean("ghost_fluid", v.ghost_fluid);
+    v.cut_cells = so.boolean("cut_cells", v.cut_cells);
+    v.theta_min = pr.number("theta_min", v.theta_min, 0, 0.5, true);
+    pr.finish();
+}
+
+/// solver.viscosity: the implicit viscosity solve's stopping rule.
+void parse_viscosity_solve(Obj& so, SolverSettings& v) {
+    Obj vs = so.child("viscosity");
+    v.viscosity_tolerance = vs.number("tolerance", v.viscosity_tolerance, 0, 0.1, true);
+    v.viscosity_max_iterations = int(vs.integer("max_iterations", v.viscosity_max_iterations, 1, 1000000));
+    vs.finish();
+}
+
+SolverSettings parse_solver(Obj& top) {
+    SolverSettings v;
+    Obj so = top.child("solver");
+    const std::string transfer = so.choice("transfer", name_of(v.transfer), {"flip", "pic", "apic"});
+    v.transfer = transfer == "pic" ? TransferKind::Pic : (transfer == "apic" ? TransferKind::Apic : TransferKind::Flip);
+    v.flip_ratio = so.number("flip_ratio", v.flip_ratio, 0, 1);
+    const std::string adv = so.choice("advection", name_of(v.advection), {"euler", "rk2", "rk3", "rk4"});
+    v.advection = adv == "euler" ? AdvectionScheme::Euler : adv == "rk2" ? AdvectionScheme::RK2
+                : adv == "rk3" ? AdvectionScheme::RK3 : AdvectionScheme::RK4;
+    v.cfl = so.number("cfl", v.cfl, 0, 50, true);
+    v.max_substeps = int(so.integer("max_substeps", v.max_substeps, 1, 100000));
+    const std::string runaway = so.choice("runaway", name_of(v.runaway), {"stop", "clamp", "remove"});
+    v.runaway = runaway == "clamp" ? RunawayPolicy::Clamp : runaway == "remove" ? RunawayPolicy::Remove : RunawayPolicy::Stop;
+    if (so.has("fixed_dt")) v.fixed_dt = so.number("fixed_dt", 0, 0, 10, true);
+    v.particles_per_cell = int(so.integer("particles_per_cell", v.particles_per_cell, 1, 64));
+    v.seed = uint64_t(so.integer("seed", (long long)v.seed, 0, (1ll << 53)));
+    v.jitter = so.number("jitter", v.jitter, 0, 1);
+    v.density = so.number("density", v.density, 0, 1e6, true);
+    v.extrapolation_layers = int(so.integer("extrapolation_layers", v.extrapolation_layers, 0, 64));
+    v.volume_correction = so.boolean("volume_correction", v.volume_correction);
+    v.upkeep_rate = so.number("upkeep_rate", v.upkeep_rate, 0, 10000, true);
+    parse_density_control(so, v);
+    if (v.extrapolation_layers == 0) v.extrapolation_layers = v.resolved_extrapolation_layers();  // 0: from cfl
+    v.level_set = parse_level_set(so);
+    parse_pressure(so, v);
+    v.color_diffusion = so.number("color_diffusion", v.color_diffusion, 0, 10);
+    v.surface_tension = so.number("surface_tension", v.surface_tension, 0, 100);
+    parse_viscosity_solve(so, v);
+    so.finish();
+    return v;
+}
+
+// ---- liquids, obstacles, sources, sinks, forces ----------------------------------------------
+
+/// Calls parse(o) for the object o of each element of the top-level array `key`, an array of
+/// `what`; an absent key is an empty array.
+template <class F>
+void for_each_element(Obj& top, const std::string& key, const std::string& what, F&& parse) {
+    const json* arr = top.find(key);
+    if (!arr) return;
+    if (!arr->is_array()) top.fail(top.at(key), "expected an array of " + what + ", got " + describe(*arr));
+    for (size_t i = 0; i < arr->size(); ++i) {
+        Obj o((*arr)[i], top.at(key) + "/" + std::to_string(i), top.file());
+        parse(o);
+    }
+}
+
+LiquidSource parse_liquid(Obj& o, Scene& s, const std::string& base_dir) {
+    LiquidSource src;
+    src.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
+    src.velocity = o.vec3("velocity", src.velocity, -1e4, 1e4);
+    src.angular_velocity = o.vec3("angular_velocity", src.angular_velocity, -1e5, 1e5);
+    if (o.has("center")) src.center = o.vec3("center", {});
+    if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
+    src.viscosity = o.number("viscosity", src.viscosity, 0, 1e7);
+    o.finish();
+    return src;
+}
+
+/// A rigid body (geometry/rigid_body.h) turns about its centre of mass, from its shape, and
+/// must start inside the domain.
+void setup_rigid_body(Obj& o, Obstacle& obs, const Scene& s) {
+    if (o.has("pivot")) o.fail(o.at("pivot"), "a rigid body turns about its centre of mass; remove 'pivot'");
+    RigidBodySpec& r = obs.motion.rigid;
+    r.set_shape(obs.shape);
+    if (!(r.mass.volume > 0)) o.fail(o.at("motion"), "the rigid body's shape has no volume");
+    Vec3d lo, hi;
+    obs.shape.bounds(lo, hi);
+    for (int a = 0; a < 3; ++a)
+        if (lo[a] < s.domain_min[a] || hi[a] > s.domain_max[a])
+            o.fail(o.at("motion"), "a rigid body must start inside the domain; its bounds reach " +
+                                       fmt_num(lo[a] < s.domain_min[a] ? lo[a] : hi[a]) + " m along " +
+                                       std::string(1, char('x' + a)) + ", outside [" + fmt_num(s.domain_min[a]) +
+                                       ", " + fmt_num(s.domain_max[a]) + "]");
+    obs.pivot = r.mass.center;
+    obs.motion.body = initial_state(r);
+}
+
+Obstacle parse_obstacle(Obj& o, Scene& s, const std::string& base_dir) {
+    Obstacle obs;
+    obs.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
+    obs.pivot = o.vec3("pivot", obs.shape.kind == ShapeKind::Plane ? obs.shape.point : obs.shape.center);
+    obs.friction = o.number("friction", obs.friction, 0, 1);
+    if (o.has("motion")) {
+        Obj m = o.child("motion");
+        obs.motion = parse_motion(m, true);
+        if (obs.shape.kind == ShapeKind::Plane && obs.motion.kind != MotionKind::Static)
+            o.fail(o.at("motion"), "a plane obstacle cannot move (it is unbounded); use a box");
+    }
+    if (obs.rigid()) setup_rigid_body(o, obs, s);
+    o.finish();
+    return obs;
+}
+
+/// "start" and "end" of a source, sink or force field (stages/sources.h): active for
+/// start <= t < end. `start` and `end` hold the defaults on entry.
+void parse_time_window(Obj& o, double& start, double& end) {
+    start = o.number("start", start, 0, 1e9);
+    if (o.has("end")) {
+        end = o.number("end", 0, 0, 1e9);
+        if (!(end > start)) o.fail(o.at("end"), "expected end > start (" + fmt_num(start) + " s), got " + fmt_num(end));
+    }
+}
+
+/// A source's or sink's "pivot" (default: its shape's centre) and "motion".
+void parse_pivot_and_motion(Obj& o, const Shape& shape, Motion& motion, Vec3d& pivot) {
+    pivot = o.vec3("pivot", shape.center);
+    if (o.has("motion")) {
+        Obj m = o.child("motion");
+        motion = parse_motion(m);
+    }
+}
+
+/// A source or sink must reach into the domain (where its motion puts it at its start).
+void check_reaches_domain(Obj& o, const Scene& s, const Shape& shape, const Motion& motion, const Vec3d& pivot,
+                          double start, const std::string& what) {
+    if (shape.kind == ShapeKind::Plane) o.fail(o.at("shape"), "a " + what + " cannot be a plane (it is unbounded); use a box");
+    Vec3d lo, hi;
+    shape.bounds(lo, hi);
+    const RigidTransform at = motion.at(start, pivot);
+    Vec3d wlo{1e300, 1e300, 1e300}, whi{-1e300, -1e300, -1e300};
+    for (int c = 0; c < 8; ++c) {
+        const Vec3d w = at.apply(Vec3d(c & 1 ? hi.x : lo.x, c & 2 ? hi.y : lo.y, c & 4 ? hi.z : lo.z));
+        for (int a = 0; a < 3; ++a) { wlo[a] = std::min(wlo[a], w[a]); whi[a] = std::max(whi[a], w[a]); }
+    }
+    for (int a = 0; a < 3; ++a)
+        if (!(whi[a] > s.domain_min[a] && wlo[a] < s.domain_max[a]))
+            o.fail(o.ptr(), "the " + what + " lies outside the domain (its bounds on axis " + std::to_string(a) + " are [" +
+                                fmt_num(wlo[a]) + ", " + fmt_num(whi[a]) + "], the domain's [" + fmt_num(s.domain_min[a]) + ", " +
+                                fmt_num(s.domain_max[a]) + "])");
+}
+
+Source parse_source(Obj& o, Scene& s, const std::string& base_dir) {
+    Source src;
+    src.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
+    src.velocity = o.vec3("velocity", src.velocity, -1e4, 1e4);
+    parse_time_window(o, src.start, src.end);
+    parse_pivot_and_motion(o, src.shape, src.motion, src.pivot);
+    src.add_motion_velocity = o.boolean("add_motion_velocity", src.add_motion_velocity);
+    if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
+    src.viscosity = o.number("viscosity", src.viscosity, 0, 1e7);
+    check_reaches_domain(o, s, src.shape, src.motion, src.pivot, src.start, "source");
+    o.finish();
+    return src;
+}
+
+Sink parse_sink(Obj& o, Scene& s, const std::string& base_dir) {
+    Sink sink;
+    sink.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
+    parse_time_window(o, sink.start, sink.end);
+    parse_pivot_and_motion(o, sink.shape, sink.motion, sink.pivot);
+    check_reaches_domain(o, s, sink.shape, sink.motion, sink.pivot, sink.start, "sink");
+    o.finish();
+    return sink;
+}
+
+/// A force field (stages/forces.h): point, vortex or drag, its time window and region.
+ForceField parse_force(Obj& o, Scene& s, const std::string& base_dir) {
+    ForceField f;
+    if (!o.has("type")) o.fail(o.at("type"), "missing required key 'type' (\"point\", \"vortex\" or \"drag\")");
+    const std::string type = o.choice("type", "point", {"point", "vortex", "drag"});
+    auto required_number = [&](const char* key, double lo, double hi) {
+        if (!o.has(key)) o.fail(o.at(key), std::string("missing required key '") + key + "'");
+        return o.number(key, 0, lo, hi);
+    };
+    if (type == "drag") {
+        f.kind = ForceKind::Drag;
+        f.wind = o.vec3("wind", f.wind, -1e4, 1e4);
+        f.rate = required_number("rate", 0, 1e6);
+    } else {
+        f.kind = type == "point" ? ForceKind::Point : ForceKind::Vortex;
+        f.center = o.required_vec3("center");
+        f.strength = required_number("strength", -1e6, 1e6);
+        f.falloff = o.number("falloff", f.falloff, 0, 1e9);
+        if (f.kind == ForceKind::Vortex) {
+            const Vec3d axis = o.vec3("axis", f.axis);
+            if (!(length(axis) > 0)) o.fail(o.at("axis"), "expected a non-zero axis vector");
+            f.axis = axis / length(axis);
+            if (std::abs(length(axis) - 1.0) < 1e-12) f.axis = axis;  // kept as given, for the round trip
+        }
+    }
+    parse_time_window(o, f.start, f.end);
+    if (o.has("region")) {
+        Obj r = o.child("region");
+        if (!r.has("shape")) r.fail(r.at("shape"), "missing required key 'shape' (\"box\" or \"sphere\")");
+        r.choice("shape", "box", {"box", "sphere"});
+        f.region = parse_shape(r, s.grid().dx, base_dir, s.warnings);
+        r.finish();
+    }
+    o.finish();
+    return f;
+}
+
+// ---- output ----------------------------------------------------------------------------------
+
+/// output.particle_attributes: "affine" (APIC's velocity gradient) and the attribute bits.
+void parse_particle_attributes(Obj& out, const SolverSettings& solver, OutputSettings& o) {
+    const json* pa = out.find("particle_attributes");
+    if (!pa) return;
+    const std::string where = out.at("particle_attributes");
+    const char* names = "\"affine\", \"age\", \"source\", \"id\", \"color\"";
+    if (!pa->is_array()) out.fail(where, std::string("expected an array of attribute names (") + names + "), got " + describe(*pa));
+    for (size_t i = 0; i < pa->size(); ++i) {
+        const json& a = (*pa)[i];
+        const std::string p = where + "/" + std::to_string(i);
+        const std::string name = a.is_string() ? a.get<std::string>() : "";
+        if (name == "affine") {
+            if (!solver.apic())
+                out.fail(p, "\"affine\" is APIC's velocity gradient: it needs solver.transfer \"apic\", not \"" +
+                                name_of(solver.transfer) + "\"");
+            o.particle_affine = true;
+        } else if (name == "age") {
+            o.particle_attributes |= kAttrAge;
+        } else if (name == "source") {
+            o.particle_attributes |= kAttrSource;
+        } else if (name == "id") {
+            o.particle_attributes |= kAttrId;
+        } else if (name == "color") {
+            o.particle_attributes |= kAttrColor;
         } else {
-            s.resolution = {32, 32, 32};
-            dx = L.x / 32;
+            out.fail(p, std::string("expected one of ") + names + ", got " + describe(a));
         }
-        for (int a = 0; a < 3; ++a) {
-            const double cells = L[a] / dx;
-            const long long n = std::llround(cells);
-            const std::string where = has_dx ? d.at("dx") : d.at("resolution");
-            if (n < 1 || std::abs(cells - double(n)) > 1e-6 * std::max(1.0, cells))
-                d.fail(where, "the domain size " + fmt_num(L[a]) + " on axis " + std::to_string(a) +
-                                  " is not a whole number of cells of size " + fmt_num(dx));
-            if (n > 4096) d.fail(where, "expected at most 4096 cells per axis, got " + std::to_string(n));
-            s.resolution[a] = int(n);
-        }
-        if (s.resolution.count() > size_t(std::numeric_limits<int32_t>::max()))
-            d.fail(d.at("resolution"), "expected fewer than 2^31 cells in all, got " + std::to_string(s.resolution.count()));
-        if (d.has("sides")) {
-            Obj sd = d.child("sides");
-            for (int a = 0; a < 3; ++a)
-                for (int side = 0; side < 2; ++side) {
-                    const char* key = kSideKeys[a][side];
-                    const json* v = sd.find(key);
-                    if (v && v->is_object()) {
-                        // {"type": "inflow", "velocity": [u, v, w], "level": h}; the level is
-                        // checked once gravity is known.
-                        Obj in = sd.child(key);
-                        if (!in.has("type")) in.fail(in.at("type"), "missing required key 'type' (\"inflow\")");
-                        in.choice("type", "inflow", {"inflow"});
-                        InflowSide& is = s.sides.inflow[a][side];
-                        is.on = true;
-                        if (!in.has("velocity")) in.fail(in.at("velocity"), "missing required key 'velocity' (m/s, an array of 3 numbers)");
-                        is.velocity = in.vec3("velocity", {}, -1e4, 1e4);
-                        if (in.has("level")) is.level = in.number("level", 0, 0, 1e9);
-                        is.viscosity = in.number("viscosity", 0, 0, 1e7);
-                        in.finish();
-                    } else {
-                        s.sides.open[a][side] = sd.choice(key, "wall", {"wall", "open"}) == "open";
-                    }
-                }
-            sd.finish();
-        }
-        s.domain_friction = d.number("friction", 0, 0, 1);
-        d.finish();
     }
-    s.gravity = top.vec3("gravity", {0, -9.81, 0}, -1e4, 1e4);
-    // An inflow's level is a height against gravity from the domain's lowest point.
-    {
-        const double glen = length(s.gravity);
-        double depth = 0;  // the domain's extent against gravity
-        for (int a = 0; a < 3; ++a) depth += glen > 0 ? std::abs(s.gravity[a]) / glen * (s.domain_max[a] - s.domain_min[a]) : 0;
-        for (int a = 0; a < 3; ++a)
-            for (int side = 0; side < 2; ++side) {
-                const InflowSide& is = s.sides.inflow[a][side];
-                if (!is.on || !is.level) continue;
-                const std::string where = std::string("/domain/sides/") + kSideKeys[a][side] + "/level";
-                if (!(glen > 0)) top.fail(where, "an inflow's level is measured against gravity, and gravity is zero; leave 'level' out to fill the whole side");
-                if (*is.level > depth * (1 + 1e-12))
-                    top.fail(where, "expected a level within the domain, at most " + fmt_num(depth) + " m above its lowest point, got " +
-                                        fmt_num(*is.level));
-            }
-    }
+}
 
-    // Solver
-    {
-        SolverSettings& v = s.solver;
-        Obj so = top.child("solver");
-        const std::string transfer = so.choice("transfer", "flip", {"flip", "pic", "apic"});
-        v.transfer = transfer == "pic" ? TransferKind::Pic : (transfer == "apic" ? TransferKind::Apic : TransferKind::Flip);
-        v.flip_ratio = so.number("flip_ratio", 0.95, 0, 1);
-        const std::string adv = so.choice("advection", "rk2", {"euler", "rk2", "rk3", "rk4"});
-        v.advection = adv == "euler" ? AdvectionScheme::Euler : adv == "rk2" ? AdvectionScheme::RK2
-                    : adv == "rk3" ? AdvectionScheme::RK3 : AdvectionScheme::RK4;
-        v.cfl = so.number("cfl", 3.0, 0, 50, true);
-        v.max_substeps = int(so.integer("max_substeps", 64, 1, 100000));
-        const std::string runaway = so.choice("runaway", "stop", {"stop", "clamp", "remove"});
-        v.runaway = runaway == "clamp" ? RunawayPolicy::Clamp : runaway == "remove" ? RunawayPolicy::Remove : RunawayPolicy::Stop;
-        if (so.has("fixed_dt")) v.fixed_dt = so.number("fixed_dt", 0, 0, 10, true);
-        v.particles_per_cell = int(so.integer("particles_per_cell", 8, 1, 64));
-        v.seed = uint64_t(so.integer("seed", 1, 0, (1ll << 53)));
-        v.jitter = so.number("jitter", 1.0, 0, 1);
-        v.density = so.number("density", 1000.0, 0, 1e6, true);
-        v.extrapolation_layers = int(so.integer("extrapolation_layers", 0, 0, 64));
-        v.volume_correction = so.boolean("volume_correction", true);
-        v.upkeep_rate = so.number("upkeep_rate", 30.0, 0, 10000, true);
-        {
-            Obj dc = so.child("density_control");
-            v.density_control = dc.boolean("enabled", true);
-            // 0 or absent: derived from particles_per_cell where used.
-            v.min_particles_per_cell = int(dc.integer("min_particles_per_cell", 0, 0, 4096));
-            v.max_particles_per_cell = int(dc.integer("max_particles_per_cell", 0, 0, 4096));
-            if (v.resolved_min_particles() > v.resolved_max_particles())
-                dc.fail(dc.at("min_particles_per_cell"), "expected at most max_particles_per_cell (" +
-                                                             std::to_string(v.resolved_max_particles()) + "), got " +
-                                                             std::to_string(v.resolved_min_particles()));
-            dc.finish();
-        }
-        if (v.extrapolation_layers == 0) v.extrapolation_layers = v.resolved_extrapolation_layers();
-        {
-            Obj ls = so.child("level_set");
-            v.level_set.kernel_radius = ls.number("kernel_radius", 2.0, 0.5, 4.0);
-            v.level_set.particle_radius = ls.number("particle_radius", 0.6, 0, 2.0, true);
-            v.level_set.surface_tolerance = ls.number("surface_tolerance", 0.5, 0, 2.0);
-            ls.finish();
-        }
-        {
-            Obj pr = so.child("pressure");
-            v.pressure_solver = pr.choice("solver", "mgpcg", {"mic0pcg", "mgpcg"}) == "mgpcg"
-                                    ? PressureSolverKind::Mgpcg : PressureSolverKind::Mic0Pcg;
-            v.pressure_tolerance = pr.number("tolerance", 1e-6, 0, 0.1, true);
-            v.pressure_max_iterations = int(pr.integer("max_iterations", 2000, 1, 1000000));
-            v.pressure_warm_start = pr.boolean("warm_start", true);
-            v.ghost_fluid = pr.boolean("ghost_fluid", true);
-            v.cut_cells = so.boolean("cut_cells", true);
-            v.theta_min = pr.number("theta_min", 0.01, 0, 0.5, true);
-            pr.finish();
-        }
-        v.color_diffusion = so.number("color_diffusion", 0, 0, 10);
-        v.surface_tension = so.number("surface_tension", 0, 0, 100);
-        {
-            Obj vs = so.child("viscosity");
-            v.viscosity_tolerance = vs.number("tolerance", 1e-6, 0, 0.1, true);
-            v.viscosity_max_iterations = int(vs.integer("max_iterations", 2000, 1, 1000000));
-            vs.finish();
-        }
-        so.finish();
-    }
+SurfaceSettings parse_surface(Obj& out) {
+    SurfaceSettings su;
+    Obj sf = out.child("surface");
+    su.enabled = sf.boolean("enabled", su.enabled);
+    su.format = sf.choice("format", name_of(su.format), {"ply", "obj"}) == "obj" ? MeshFormat::Obj : MeshFormat::Ply;
+    su.resolution_scale = int(sf.integer("resolution_scale", su.resolution_scale, 1, 8));
+    su.kernel_radius = sf.number("kernel_radius", su.kernel_radius, 0.5, 4.0);
+    su.particle_radius = sf.number("particle_radius", su.particle_radius, 0.05, 2.0);
+    if (su.particle_radius >= su.kernel_radius)
+        sf.fail(sf.at("particle_radius"), "expected a particle_radius below kernel_radius (" +
+                                               fmt_num(su.kernel_radius) + "), got " + fmt_num(su.particle_radius));
+    su.smoothing = int(sf.integer("smoothing", su.smoothing, 0, 100));
+    su.preserve_volume = sf.boolean("preserve_volume", su.preserve_volume);
+    sf.finish();
+    return su;
+}
 
-    // Liquids
-    if (const json* lq = top.find("liquids")) {
-        if (!lq->is_array()) top.fail("/liquids", "expected an array of liquid shapes, got " + describe(*lq));
-        for (size_t i = 0; i < lq->size(); ++i) {
-            Obj o((*lq)[i], "/liquids/" + std::to_string(i), file);
-            LiquidSource src;
-            src.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
-            src.velocity = o.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
-            src.angular_velocity = o.vec3("angular_velocity", {0, 0, 0}, -1e5, 1e5);
-            if (o.has("center")) src.center = o.vec3("center", {0, 0, 0});
-            if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
-            src.viscosity = o.number("viscosity", 0, 0, 1e7);
-            o.finish();
-            s.liquids.push_back(src);
-        }
+/// output.preview and its camera; the camera's target defaults to the domain's centre.
+PreviewSettings parse_preview(Obj& out, const Scene& s) {
+    PreviewSettings pr;
+    Obj pv = out.child("preview");
+    pr.enabled = pv.boolean("enabled", pr.enabled);
+    pr.width = int(pv.integer("width", pr.width, 16, 8192));
+    pr.height = int(pv.integer("height", pr.height, 16, 8192));
+    pr.samples = int(pv.integer("samples", pr.samples, 1, 1024));
+    pr.movie = pv.boolean("movie", pr.movie);
+    Obj cam = pv.child("camera");
+    if (cam.has("position")) pr.camera_position = cam.vec3("position", {});
+    if (cam.has("target")) pr.camera_target = cam.vec3("target", {});
+    // The camera must look somewhere else than where it is.
+    if (pr.camera_position) {
+        const Vec3d target = pr.camera_target ? *pr.camera_target : (s.domain_min + s.domain_max) * 0.5;
+        if (!(length(*pr.camera_position - target) > 1e-9 * length(s.domain_max - s.domain_min)))
+            cam.fail(cam.at(pr.camera_target ? "target" : "position"),
+                     "expected the camera position and target (default: the domain's centre) to differ, got the same point");
     }
+    pr.fov = cam.number("fov", pr.fov, 1, 170);
+    cam.finish();
+    pv.finish();
+    return pr;
+}
 
-    // Obstacles
-    if (const json* ob = top.find("obstacles")) {
-        if (!ob->is_array()) top.fail("/obstacles", "expected an array of obstacle shapes, got " + describe(*ob));
-        for (size_t i = 0; i < ob->size(); ++i) {
-            Obj o((*ob)[i], "/obstacles/" + std::to_string(i), file);
-            Obstacle obs;
-            obs.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
-            obs.pivot = obs.shape.kind == ShapeKind::Plane ? obs.shape.point : obs.shape.center;
-            obs.pivot = o.vec3("pivot", obs.pivot);
-            obs.friction = o.number("friction", 0, 0, 1);
-            if (o.has("motion")) {
-                Obj m = o.child("motion");
-                obs.motion = parse_motion(m, true);
-                if (obs.shape.kind == ShapeKind::Plane && obs.motion.kind != MotionKind::Static)
-                    o.fail(o.at("motion"), "a plane obstacle cannot move (it is unbounded); use a box");
-            }
-            if (obs.rigid()) {
-                // A body turns about its centre of mass, from its shape (geometry/rigid_body.h).
-                if (o.has("pivot")) o.fail(o.at("pivot"), "a rigid body turns about its centre of mass; remove 'pivot'");
-                RigidBodySpec& r = obs.motion.rigid;
-                r.set_shape(obs.shape);
-                if (!(r.mass.volume > 0)) o.fail(o.at("motion"), "the rigid body's shape has no volume");
-                Vec3d lo, hi;
-                obs.shape.bounds(lo, hi);
-                for (int a = 0; a < 3; ++a)
-                    if (lo[a] < s.domain_min[a] || hi[a] > s.domain_max[a])
-                        o.fail(o.at("motion"), "a rigid body must start inside the domain; its bounds reach " +
-                                                   fmt_num(lo[a] < s.domain_min[a] ? lo[a] : hi[a]) + " m along " +
-                                                   std::string(1, char('x' + a)) + ", outside [" + fmt_num(s.domain_min[a]) +
-                                                   ", " + fmt_num(s.domain_max[a]) + "]");
-                obs.pivot = r.mass.center;
-                obs.motion.body = initial_state(r);
-            }
-            o.finish();
-            s.obstacles.push_back(std::move(obs));
-        }
-    }
+OutputSettings parse_output(Obj& top, const Scene& s) {
+    OutputSettings o;
+    Obj out = top.child("output");
+    o.fps = out.number("fps", o.fps, 0, 10000, true);
+    o.frames = int(out.integer("frames", o.frames, 0, 1000000));
+    o.particles = out.boolean("particles", o.particles);
+    parse_particle_attributes(out, s.solver, o);
+    // Surfaces and previews are made from the particle frames: a colour given anywhere is
+    // carried and written.
+    bool coloured = false;
+    for (const LiquidSource& l : s.liquids) coloured = coloured || l.color;
+    for (const Source& src : s.sources) coloured = coloured || src.color;
+    if (coloured) o.particle_attributes |= kAttrColor;
+    o.surface = parse_surface(out);
+    o.vdb = out.boolean("vdb", o.vdb);
+    o.vdb_pressure = out.boolean("vdb_pressure", o.vdb_pressure);
+    o.vtk = out.boolean("vtk", o.vtk);
+    o.checkpoint_every = int(out.integer("checkpoint_every", o.checkpoint_every, 0, 1000000));
+    o.preview = parse_preview(out, s);
+    out.finish();
+    return o;
+}
 
-    // Sources and sinks (stages/sources.h)
-    auto time_window = [&](Obj& o, double& start, double& end) {
-        start = o.number("start", 0, 0, 1e9);
-        end = kForever;
-        if (o.has("end")) {
-            end = o.number("end", 0, 0, 1e9);
-            if (!(end > start)) o.fail(o.at("end"), "expected end > start (" + fmt_num(start) + " s), got " + fmt_num(end));
-        }
-    };
-    // A source or sink must reach into the domain (where its motion puts it at its start).
-    auto check_reaches_domain = [&](Obj& o, const Shape& shape, const Motion& motion, const Vec3d& pivot, double start,
-                                    const std::string& what) {
-        if (shape.kind == ShapeKind::Plane) o.fail(o.at("shape"), "a " + what + " cannot be a plane (it is unbounded); use a box");
-        Vec3d lo, hi;
-        shape.bounds(lo, hi);
-        const RigidTransform at = motion.at(start, pivot);
-        Vec3d wlo{1e300, 1e300, 1e300}, whi{-1e300, -1e300, -1e300};
-        for (int c = 0; c < 8; ++c) {
-            const Vec3d w = at.apply(Vec3d(c & 1 ? hi.x : lo.x, c & 2 ? hi.y : lo.y, c & 4 ? hi.z : lo.z));
-            for (int a = 0; a < 3; ++a) { wlo[a] = std::min(wlo[a], w[a]); whi[a] = std::max(whi[a], w[a]); }
-        }
-        for (int a = 0; a < 3; ++a)
-            if (!(whi[a] > s.domain_min[a] && wlo[a] < s.domain_max[a]))
-                o.fail(o.ptr(), "the " + what + " lies outside the domain (its bounds on axis " + std::to_string(a) + " are [" +
-                                    fmt_num(wlo[a]) + ", " + fmt_num(whi[a]) + "], the domain's [" + fmt_num(s.domain_min[a]) + ", " +
-                                    fmt_num(s.domain_max[a]) + "])");
-    };
-    auto motion_of = [&](Obj& o, const Shape& shape, Motion& motion, Vec3d& pivot) {
-        pivot = o.vec3("pivot", shape.center);
-        if (o.has("motion")) {
-            Obj m = o.child("motion");
-            motion = parse_motion(m);
-        }
-    };
-    if (const json* sr = top.find("sources")) {
-        if (!sr->is_array()) top.fail("/sources", "expected an array of sources, got " + describe(*sr));
-        for (size_t i = 0; i < sr->size(); ++i) {
-            Obj o((*sr)[i], "/sources/" + std::to_string(i), file);
-            Source src;
-            src.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
-            src.velocity = o.vec3("velocity", {0, 0, 0}, -1e4, 1e4);
-            time_window(o, src.start, src.end);
-            motion_of(o, src.shape, src.motion, src.pivot);
-            src.add_motion_velocity = o.boolean("add_motion_velocity", false);
-            if (o.has("color")) src.color = o.vec3("color", {}, 0, 1);
-            src.viscosity = o.number("viscosity", 0, 0, 1e7);
-            check_reaches_domain(o, src.shape, src.motion, src.pivot, src.start, "source");
-            o.finish();
-            s.sources.push_back(std::move(src));
-        }
-    }
-    if (const json* sk = top.find("sinks")) {
-        if (!sk->is_array()) top.fail("/sinks", "expected an array of sinks, got " + describe(*sk));
-        for (size_t i = 0; i < sk->size(); ++i) {
-            Obj o((*sk)[i], "/sinks/" + std::to_string(i), file);
-            Sink sink;
-            sink.shape = parse_shape(o, s.grid().dx, base_dir, s.warnings);
-            time_window(o, sink.start, sink.end);
-            motion_of(o, sink.shape, sink.motion, sink.pivot);
-            check_reaches_domain(o, sink.shape, sink.motion, sink.pivot, sink.start, "sink");
-            o.finish();
-            s.sinks.push_back(std::move(sink));
-        }
-    }
+// ---- checks across sections ------------------------------------------------------------------
 
-    // Force fields (stages/forces.h)
-    if (const json* fs = top.find("forces")) {
-        if (!fs->is_array()) top.fail("/forces", "expected an array of force fields, got " + describe(*fs));
-        for (size_t i = 0; i < fs->size(); ++i) {
-            Obj o((*fs)[i], "/forces/" + std::to_string(i), file);
-            ForceField f;
-            if (!o.has("type")) o.fail(o.at("type"), "missing required key 'type' (\"point\", \"vortex\" or \"drag\")");
-            const std::string type = o.choice("type", "point", {"point", "vortex", "drag"});
-            auto required_number = [&](const char* key, double lo, double hi) {
-                if (!o.has(key)) o.fail(o.at(key), std::string("missing required key '") + key + "'");
-                return o.number(key, 0, lo, hi);
-            };
-            if (type == "drag") {
-                f.kind = ForceKind::Drag;
-                f.wind = o.vec3("wind", {0, 0, 0}, -1e4, 1e4);
-                f.rate = required_number("rate", 0, 1e6);
-            } else {
-                f.kind = type == "point" ? ForceKind::Point : ForceKind::Vortex;
-                f.center = o.required_vec3("center");
-                f.strength = required_number("strength", -1e6, 1e6);
-                f.falloff = o.number("falloff", 0, 0, 1e9);
-                if (f.kind == ForceKind::Vortex) {
-                    const Vec3d axis = o.vec3("axis", {0, 1, 0});
-                    if (!(length(axis) > 0)) o.fail(o.at("axis"), "expected a non-zero axis vector");
-                    f.axis = axis / length(axis);
-                    if (std::abs(length(axis) - 1.0) < 1e-12) f.axis = axis;  // kept as given, for the round trip
-                }
-            }
-            time_window(o, f.start, f.end);
-            if (o.has("region")) {
-                Obj r = o.child("region");
-                if (!r.has("shape")) r.fail(r.at("shape"), "missing required key 'shape' (\"box\" or \"sphere\")");
-                r.choice("shape", "box", {"box", "sphere"});
-                f.region = parse_shape(r, s.grid().dx, base_dir, s.warnings);
-                r.finish();
-            }
-            o.finish();
-            s.forces.push_back(std::move(f));
-        }
-    }
-
-    // Output
-    {
-        Obj out = top.child("output");
-        s.output.fps = out.number("fps", 30, 0, 10000, true);
-        s.output.frames = int(out.integer("frames", 60, 0, 1000000));
-        s.output.particles = out.boolean("particles", true);
-        if (const json* pa = out.find("particle_attributes")) {
-            const std::string where = out.at("particle_attributes");
-            const char* names = "\"affine\", \"age\", \"source\", \"id\", \"color\"";
-            if (!pa->is_array()) out.fail(where, std::string("expected an array of attribute names (") + names + "), got " + describe(*pa));
-            for (size_t i = 0; i < pa->size(); ++i) {
-                const json& a = (*pa)[i];
-                const std::string p = where + "/" + std::to_string(i);
-                const std::string name = a.is_string() ? a.get<std::string>() : "";
-                if (name == "affine") {
-                    if (!s.solver.apic())
-                        out.fail(p, "\"affine\" is APIC's velocity gradient: it needs solver.transfer \"apic\", not \"" +
-                                        std::string(to_string(s.solver.transfer)) + "\"");
-                    s.output.particle_affine = true;
-                } else if (name == "age") {
-                    s.output.particle_attributes |= kAttrAge;
-                } else if (name == "source") {
-                    s.output.particle_attributes |= kAttrSource;
-                } else if (name == "id") {
-                    s.output.particle_attributes |= kAttrId;
-                } else if (name == "color") {
-                    s.output.particle_attributes |= kAttrColor;
-                } else {
-                    out.fail(p, std::string("expected one of ") + names + ", got " + describe(a));
-                }
-            }
-        }
-        // Surfaces and previews are made from the particle frames: a colour given anywhere is
-        // carried and written.
-        bool coloured = false;
-        for (const LiquidSource& l : s.liquids) coloured = coloured || l.color;
-        for (const Source& src : s.sources) coloured = coloured || src.color;
-        if (coloured) s.output.particle_attributes |= kAttrColor;
-        {
-            Obj sf = out.child("surface");
-            SurfaceSettings& su = s.output.surface;
-            su.enabled = sf.boolean("enabled", true);
-            su.format = sf.choice("format", "ply", {"ply", "obj"}) == "obj" ? MeshFormat::Obj : MeshFormat::Ply;
-            su.resolution_scale = int(sf.integer("resolution_scale", 2, 1, 8));
-            su.kernel_radius = sf.number("kernel_radius", 2.0, 0.5, 4.0);
-            su.particle_radius = sf.number("particle_radius", 0.6, 0.05, 2.0);
-            if (su.particle_radius >= su.kernel_radius)
-                sf.fail(sf.at("particle_radius"), "expected a particle_radius below kernel_radius (" +
-                                                       fmt_num(su.kernel_radius) + "), got " + fmt_num(su.particle_radius));
-            su.smoothing = int(sf.integer("smoothing", 0, 0, 100));
-            su.preserve_volume = sf.boolean("preserve_volume", true);
-            sf.finish();
-        }
-        s.output.vdb = out.boolean("vdb", true);
-        s.output.vdb_pressure = out.boolean("vdb_pressure", false);
-        s.output.vtk = out.boolean("vtk", false);
-        s.output.checkpoint_every = int(out.integer("checkpoint_every", 10, 0, 1000000));
-        {
-            Obj pv = out.child("preview");
-            PreviewSettings& pr = s.output.preview;
-            pr.enabled = pv.boolean("enabled", true);
-            pr.width = int(pv.integer("width", 640, 16, 8192));
-            pr.height = int(pv.integer("height", 360, 16, 8192));
-            pr.samples = int(pv.integer("samples", 2, 1, 1024));
-            pr.movie = pv.boolean("movie", true);
-            Obj cam = pv.child("camera");
-            if (cam.has("position")) pr.camera_position = cam.vec3("position", {});
-            if (cam.has("target")) pr.camera_target = cam.vec3("target", {});
-            // The target defaults to the domain's centre: the camera must look somewhere else.
-            if (pr.camera_position) {
-                const Vec3d target = pr.camera_target ? *pr.camera_target : (s.domain_min + s.domain_max) * 0.5;
-                if (!(length(*pr.camera_position - target) > 1e-9 * length(s.domain_max - s.domain_min)))
-                    cam.fail(cam.at(pr.camera_target ? "target" : "position"),
-                             "expected the camera position and target (default: the domain's centre) to differ, got the same point");
-            }
-            pr.fov = cam.number("fov", 40, 1, 170);
-            cam.finish();
-            pv.finish();
-        }
-        out.finish();
-    }
+/// A fixed time step, and the capillary limit of surface tension, must let a frame at
+/// output.fps fit in solver.max_substeps.
+void check_substeps_per_frame(const Obj& top, const Scene& s) {
     if (s.solver.fixed_dt) {
         const double per_frame = std::ceil((1.0 / s.output.fps) / *s.solver.fixed_dt - 1e-9);
         if (per_frame > s.solver.max_substeps)
@@ -849,7 +931,11 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
                                                     " substeps, more than max_substeps = " + std::to_string(s.solver.max_substeps) +
                                                     "; raise solver.max_substeps or output.fps");
     }
-    // A frame pattern is for obstacles only.
+}
+
+/// A frame pattern in a mesh path (a deforming mesh) is for obstacles without a motion; their
+/// frames are read now that output.frames is known.
+void read_deforming_obstacles(const Obj& top, Scene& s) {
     auto no_pattern = [&](const Shape& sh, const std::string& where) {
         if (sh.kind == ShapeKind::Mesh && sh.placement.path.find("{frame") != std::string::npos)
             top.fail(where + "/path", "a frame pattern (a deforming mesh) is for obstacles only; give one mesh file");
@@ -857,7 +943,6 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
     for (size_t i = 0; i < s.liquids.size(); ++i) no_pattern(s.liquids[i].shape, "/liquids/" + std::to_string(i));
     for (size_t i = 0; i < s.sources.size(); ++i) no_pattern(s.sources[i].shape, "/sources/" + std::to_string(i));
     for (size_t i = 0; i < s.sinks.size(); ++i) no_pattern(s.sinks[i].shape, "/sinks/" + std::to_string(i));
-    // Deforming obstacles: every frame's mesh, now that the frames are known.
     for (size_t i = 0; i < s.obstacles.size(); ++i) {
         Obstacle& o = s.obstacles[i];
         if (o.shape.kind != ShapeKind::Mesh || o.shape.placement.path.find("{frame") == std::string::npos) continue;
@@ -866,6 +951,28 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
             top.fail(where + "/motion", "a deforming mesh (a frame pattern in 'path') moves by its frames; remove 'motion'");
         o.shape.sequence = read_mesh_sequence(o.shape.placement, s.output.frames, s.output.fps, s.grid().dx);
     }
+}
+
+/// The sections in the order their errors are reported; unknown top-level keys last.
+Scene scene_from_json(const json& root, const std::string& file, const std::string& default_name,
+                       const std::string& base_dir) {
+    Scene s;
+    Obj top(root, "", file);
+    s.name = top.string("name", default_name);
+    if (s.name.empty() || s.name.find('/') != std::string::npos || s.name == "." || s.name == "..")
+        top.fail("/name", "expected a non-empty name without '/', got \"" + s.name + "\"");
+    parse_domain(top, s);
+    s.gravity = top.vec3("gravity", s.gravity, -1e4, 1e4);
+    check_inflow_levels(top, s);
+    s.solver = parse_solver(top);
+    for_each_element(top, "liquids", "liquid shapes", [&](Obj& o) { s.liquids.push_back(parse_liquid(o, s, base_dir)); });
+    for_each_element(top, "obstacles", "obstacle shapes", [&](Obj& o) { s.obstacles.push_back(parse_obstacle(o, s, base_dir)); });
+    for_each_element(top, "sources", "sources", [&](Obj& o) { s.sources.push_back(parse_source(o, s, base_dir)); });
+    for_each_element(top, "sinks", "sinks", [&](Obj& o) { s.sinks.push_back(parse_sink(o, s, base_dir)); });
+    for_each_element(top, "forces", "force fields", [&](Obj& o) { s.forces.push_back(parse_force(o, s, base_dir)); });
+    s.output = parse_output(top, s);
+    check_substeps_per_frame(top, s);
+    read_deforming_obstacles(top, s);
     top.finish();
     return s;
 }

@@ -22,7 +22,7 @@ Scene load_scene_file(const std::string& path, const std::vector<Override>& over
 
 /// Parses scene JSON text (the built-in default uses "" as text and gets every default).
 Scene parse_scene(const std::string& text, const std::string& file,
-                  const std::vector<Override>& overrides = {}, const std::string& default_name = "scene");
+                  const std::vector<Override>& overrides = {}, const std::string& default_name = Scene::kDefaultName);
 
 /// The built-in default scene with overrides applied (validated like a file).
 Scene default_scene(const std::vector<Override>& overrides = {});

@@ -2,6 +2,14 @@
 // names the file and the place.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
 #include "flipsim/core/error.h"
 #include "flipsim/particles/seeding.h"
 #include "io/scene_json.h"
@@ -276,4 +284,249 @@ TEST(SceneJson, ApicAndRotatingLiquidsParseSeedAndRoundTrip) {
     EXPECT_NE(e.find("/liquids/0/angular_velocity"), std::string::npos) << e;
     const std::string e2 = error_of(R"({"solver": {"transfer": "affine"}})");
     EXPECT_NE(e2.find("expected one of \"flip\", \"pic\", \"apic\""), std::string::npos) << e2;
+}
+
+// ---- docs/scene_format.md's defaults ------------------------------------------------------------
+// Every table row of the scene format whose Default is a literal (a number, true/false, a quoted
+// string, an array) is checked against the parser: the resolved scene of a scene without the key
+// holds that value there, and giving the value explicitly resolves to the same scene (which also
+// covers keys the resolved scene writes only when they differ from their default). Rows whose
+// default is a phrase ("required", "0 (automatic)", "the shape's centre") are skipped.
+namespace {
+using nlohmann::json;
+
+std::string trim(const std::string& s) {
+    const size_t b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
+    return b == std::string::npos ? "" : s.substr(b, e - b + 1);
+}
+
+/// The cells of a Markdown table row ("\|" is a pipe inside a cell).
+std::vector<std::string> table_cells(const std::string& line) {
+    std::vector<std::string> cells;
+    std::string cur;
+    for (size_t i = 1; i < line.size(); ++i) {
+        if (line[i] == '\\' && i + 1 < line.size() && line[i + 1] == '|') {
+            cur += '|';
+            ++i;
+        } else if (line[i] == '|') {
+            cells.push_back(trim(cur));
+            cur.clear();
+        } else {
+            cur += line[i];
+        }
+    }
+    return cells;
+}
+
+/// The `quoted` parts of a cell: "`a`, `b`" -> {"a", "b"}.
+std::vector<std::string> code_spans(const std::string& cell) {
+    std::vector<std::string> out;
+    for (size_t b = cell.find('`'); b != std::string::npos; b = cell.find('`', b)) {
+        const size_t e = cell.find('`', b + 1);
+        if (e == std::string::npos) break;
+        out.push_back(cell.substr(b + 1, e - b - 1));
+        b = e + 1;
+    }
+    return out;
+}
+
+/// The documented default as JSON when the whole cell is one literal (in backticks or not).
+std::optional<json> literal_default(std::string cell) {
+    if (cell.size() >= 2 && cell.front() == '`' && cell.find('`', 1) == cell.size() - 1) cell = cell.substr(1, cell.size() - 2);
+    if (cell.empty()) return std::nullopt;
+    try {
+        return json::parse(cell);
+    } catch (const json::parse_error&) {
+        return std::nullopt;  // a phrase
+    }
+}
+
+struct DocRow {
+    int line = 0;
+    std::string section;  ///< the heading above the table
+    std::string shape;    ///< the Shapes table: its "Shape" column, else empty
+    std::string path;     ///< as documented: solver.pressure.tolerance, liquids[i].velocity, rotate
+    json value;           ///< the documented default
+};
+
+/// The rows with a literal default of the tables headed `| Path | Type | Default |` (and the
+/// Shapes table, `| Shape | Key | Type | Default |`); `skipped` counts the others.
+std::vector<DocRow> documented_defaults(const std::string& file, int& skipped) {
+    std::ifstream in(file);
+    EXPECT_TRUE(in) << "cannot read " << file;
+    std::vector<DocRow> rows;
+    std::string line, section;
+    int n = 0, path_col = -1, default_col = -1, shape_col = -1;
+    while (std::getline(in, line)) {
+        ++n;
+        if (line.rfind("#", 0) == 0) section = trim(line.substr(line.find_first_not_of('#')));
+        if (line.rfind("|", 0) != 0) {
+            path_col = default_col = -1;  // the table ended
+            continue;
+        }
+        const std::vector<std::string> cells = table_cells(line);
+        if (path_col < 0) {  // a header?
+            for (size_t c = 0; c < cells.size(); ++c) {
+                if (cells[c] == "Path" || cells[c] == "Key") path_col = int(c);
+                if (cells[c] == "Default") default_col = int(c);
+                if (cells[c] == "Shape") shape_col = int(c);
+            }
+            if (default_col < 0) path_col = -1;
+            if (path_col < 0 || cells[size_t(path_col)] == "Path") shape_col = -1;
+            continue;
+        }
+        if (cells.size() <= size_t(std::max(path_col, default_col)) || cells[0].rfind("---", 0) == 0) continue;
+        const std::optional<json> value = literal_default(cells[size_t(default_col)]);
+        if (!value) {
+            ++skipped;
+            continue;
+        }
+        const std::vector<std::string> paths = code_spans(cells[size_t(path_col)]);
+        EXPECT_FALSE(paths.empty()) << file << ":" << n << ": no `path` in the row";
+        for (const std::string& p : paths) {
+            DocRow r;
+            r.line = n;
+            r.section = section;
+            r.shape = shape_col >= 0 ? trim(code_spans(cells[size_t(shape_col)]).at(0)) : "";
+            r.path = p;
+            r.value = *value;
+            rows.push_back(r);
+        }
+    }
+    return rows;
+}
+
+json resolved(const json& scene) { return json::parse(io::scene_to_json(io::parse_scene(scene.dump(), "empty.json"))); }
+
+/// Equal, numbers within a relative 1e-9.
+bool near(const json& a, const json& b) {
+    if (a.is_number() && b.is_number()) {
+        const double x = a.get<double>(), y = b.get<double>();
+        return std::abs(x - y) <= 1e-9 * std::max(std::abs(x), std::abs(y));
+    }
+    if (a.is_array() && b.is_array()) {
+        if (a.size() != b.size()) return false;
+        for (size_t i = 0; i < a.size(); ++i)
+            if (!near(a[i], b[i])) return false;
+        return true;
+    }
+    if (a.is_object() && b.is_object()) {
+        if (a.size() != b.size()) return false;
+        for (auto it = a.begin(); it != a.end(); ++it)
+            if (!b.contains(it.key()) || !near(*it, b[it.key()])) return false;
+        return true;
+    }
+    return a == b;
+}
+
+/// Where a and b first differ (beyond near()): "/pointer: a against b"; empty if nowhere.
+std::string first_difference(const json& a, const json& b, const std::string& at = "") {
+    if (a.is_object() && b.is_object()) {
+        for (auto it = a.begin(); it != a.end(); ++it) {
+            if (!b.contains(it.key())) return at + "/" + it.key() + ": " + it->dump() + " against nothing";
+            const std::string d = first_difference(*it, b[it.key()], at + "/" + it.key());
+            if (!d.empty()) return d;
+        }
+        for (auto it = b.begin(); it != b.end(); ++it)
+            if (!a.contains(it.key())) return at + "/" + it.key() + ": nothing against " + it->dump();
+        return "";
+    }
+    if (a.is_array() && b.is_array() && a.size() == b.size()) {
+        for (size_t i = 0; i < a.size(); ++i) {
+            const std::string d = first_difference(a[i], b[i], at + "/" + std::to_string(i));
+            if (!d.empty()) return d;
+        }
+        return "";
+    }
+    return near(a, b) ? "" : (at.empty() ? "/" : at) + ": " + a.dump() + " against " + b.dump();
+}
+
+/// The scene a row is checked in: `{}`, or the least scene with the array element, inflow side,
+/// motion or shape the row is about. `at` is the row's place in it as a JSON pointer.
+json scene_for(const DocRow& r, std::string& at, const std::string& mesh_file) {
+    const json box = {{"shape", "box"}, {"min", {0.25, 0.25, 0.25}}, {"max", {0.75, 0.75, 0.75}}};
+    std::string p = r.path;
+    for (size_t i; (i = p.find("[i]")) != std::string::npos;) p.replace(i, 3, ".0");
+    for (size_t i; (i = p.find("<side>")) != std::string::npos;) p.replace(i, 6, "x_min");
+    if (!r.shape.empty()) p = "liquids.0." + p;  // the Shapes table: a liquid of that shape
+    at = "/" + p;
+    for (char& c : at) c = c == '.' ? '/' : c;
+    const std::string head = p.substr(0, p.find('.'));
+    json s = json::object();
+    if (!r.shape.empty()) {
+        json shape = {{"shape", json::parse(r.shape)}};
+        const std::string kind = shape["shape"];
+        if (kind == "box") shape.update(box);
+        if (kind == "sphere" || kind == "ellipsoid" || kind == "cylinder") shape["center"] = {0.5, 0.5, 0.5};
+        if (kind == "sphere" || kind == "cylinder") shape["radius"] = 0.2;
+        if (kind == "cylinder") shape["height"] = 0.4;
+        if (kind == "ellipsoid") shape["radii"] = {0.1, 0.2, 0.3};
+        if (kind == "plane") shape.update({{"point", {0, 0.2, 0}}, {"normal", {0, 1, 0}}});
+        if (kind == "mesh") shape["path"] = mesh_file;
+        s["liquids"] = {shape};
+    } else if (head == "liquids" || head == "sources" || head == "sinks" || head == "obstacles") {
+        s[head] = {box};
+        if (p.rfind("obstacles.0.motion.", 0) == 0 && p != "obstacles.0.motion.type")
+            s[head][0]["motion"] = r.section == "Rigid bodies" ? json{{"type", "rigid"}, {"density", 500}} : json{{"type", "constant"}};
+    } else if (head == "forces") {
+        s[head] = {p == "forces.0.wind" || p == "forces.0.rate"
+                       ? json{{"type", "drag"}, {"rate", 1}}
+                       : json{{"type", "vortex"}, {"center", {0.5, 0.5, 0.5}}, {"strength", 1}}};
+    } else if (p.rfind("domain.sides.x_min.", 0) == 0) {
+        s["domain"]["sides"]["x_min"] = {{"type", "inflow"}, {"velocity", {1, 0, 0}}};
+    }
+    return s;
+}
+}  // namespace
+
+TEST(SceneJson, EmptySceneHasTheDocumentedDefaults) {
+    const std::string doc = std::string(FLIPSIM_SOURCE_DIR) + "/docs/scene_format.md";
+    const std::filesystem::path mesh = std::filesystem::temp_directory_path() / ("flipsim_doc_defaults_" + std::to_string(getpid()) + ".obj");
+    {
+        std::ofstream m(mesh);  // a cube of 0.5 m about the origin (the Shapes table's "mesh" rows)
+        m << "v -.25 -.25 -.25\nv .25 -.25 -.25\nv .25 .25 -.25\nv -.25 .25 -.25\n"
+             "v -.25 -.25 .25\nv .25 -.25 .25\nv .25 .25 .25\nv -.25 .25 .25\n"
+             "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\nf 2 3 7 6\n";
+    }
+    int skipped = 0;
+    const std::vector<DocRow> rows = documented_defaults(doc, skipped);
+    int checked = 0, by_value = 0;
+    for (const DocRow& r : rows) {
+        std::string at;
+        const json scene = scene_for(r, at, mesh.string());
+        const std::string where = "docs/scene_format.md:" + std::to_string(r.line) + ": `" + r.path + "`" +
+                                  (r.shape.empty() ? "" : " of a " + r.shape) + " documented default " + r.value.dump();
+        if (at.find("/0/") != std::string::npos && !scene.contains(json::json_pointer(at.substr(0, at.find("/0/") + 2)))) {
+            ADD_FAILURE() << where << ": the test has no scene for this array (add it to scene_for)";
+            continue;
+        }
+        json base, given;
+        try {
+            base = resolved(scene);
+        } catch (const InputError& e) {
+            ADD_FAILURE() << where << ": the test's scene " << scene.dump() << " is invalid: " << e.what();
+            continue;
+        }
+        // The resolved scene holds the default where it writes the key (in the documented form).
+        const json::json_pointer ptr(at);
+        if (base.contains(ptr) && (base[ptr].type() == r.value.type() || (base[ptr].is_number() && r.value.is_number()))) {
+            EXPECT_TRUE(near(base[ptr], r.value)) << where << ", but a scene without it parses to " << base[ptr].dump();
+            ++by_value;
+        }
+        // Giving the default explicitly changes nothing.
+        json with = scene;
+        with[ptr] = r.value;
+        try {
+            given = resolved(with);
+            EXPECT_TRUE(near(given, base)) << where << ": giving it explicitly resolves to another scene than leaving it out, "
+                                           << first_difference(given, base);
+        } catch (const InputError& e) {
+            ADD_FAILURE() << where << ": giving it explicitly is an error: " << e.what();
+        }
+        ++checked;
+    }
+    std::filesystem::remove(mesh);
+    std::printf("docs/scene_format.md: checked %d documented defaults (%d read back from the resolved scene of a scene "
+                "without the key), skipped %d rows whose default is a phrase\n", checked, by_value, skipped);
+    EXPECT_GE(checked, 70) << "fewer literal defaults in docs/scene_format.md than expected: did its tables change form?";
 }

@@ -121,7 +121,10 @@ struct OutputSettings {
 };
 
 struct Scene {
-    std::string name = "scene";
+    /// The name of a scene read from text without a file name (io::parse_scene); a scene file's
+    /// name defaults to its file name without the extension.
+    static constexpr const char* kDefaultName = "scene";
+    std::string name = kDefaultName;
     Vec3d domain_min{0, 0, 0}, domain_max{1, 1, 1};
     Index3 resolution{32, 32, 32};
     Vec3d gravity{0, -9.81, 0};
