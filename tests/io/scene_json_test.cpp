@@ -463,15 +463,15 @@ json scene_for(const DocRow& r, std::string& at, const std::string& mesh_file) {
         if (kind == "ellipsoid") shape["radii"] = {0.1, 0.2, 0.3};
         if (kind == "plane") shape.update({{"point", {0, 0.2, 0}}, {"normal", {0, 1, 0}}});
         if (kind == "mesh") shape["path"] = mesh_file;
-        s["liquids"] = {shape};
+        s["liquids"] = json::array({shape});  // (not {shape}: clang and gcc read a one-element brace list differently)
     } else if (head == "liquids" || head == "sources" || head == "sinks" || head == "obstacles") {
-        s[head] = {box};
+        s[head] = json::array({box});
         if (p.rfind("obstacles.0.motion.", 0) == 0 && p != "obstacles.0.motion.type")
             s[head][0]["motion"] = r.section == "Rigid bodies" ? json{{"type", "rigid"}, {"density", 500}} : json{{"type", "constant"}};
     } else if (head == "forces") {
-        s[head] = {p == "forces.0.wind" || p == "forces.0.rate"
-                       ? json{{"type", "drag"}, {"rate", 1}}
-                       : json{{"type", "vortex"}, {"center", {0.5, 0.5, 0.5}}, {"strength", 1}}};
+        s[head] = json::array({p == "forces.0.wind" || p == "forces.0.rate"
+                                   ? json{{"type", "drag"}, {"rate", 1}}
+                                   : json{{"type", "vortex"}, {"center", {0.5, 0.5, 0.5}}, {"strength", 1}}});
     } else if (p.rfind("domain.sides.x_min.", 0) == 0) {
         s["domain"]["sides"]["x_min"] = {{"type", "inflow"}, {"velocity", {1, 0, 0}}};
     }
