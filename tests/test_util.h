@@ -20,6 +20,7 @@
 #include "flipsim/grid/array3.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/grid/mac_grid.h"
+#include "flipsim/particles/particles.h"
 
 namespace flipsim::test {
 
@@ -162,6 +163,13 @@ inline double write_ball_obj(const std::string& path, double r, Vec3d c, int rin
     std::filesystem::create_directories(std::filesystem::path(path).parent_path());
     test::write_text(path, text);
     return std::abs(vol);
+}
+
+/// Σ m v over the particles (each of mass m): the liquid's momentum.
+inline Vec3d momentum(const Particles& p, double m) {
+    Vec3d s;
+    for (size_t i = 0; i < p.size(); ++i) s += Vec3d(p.vx[i], p.vy[i], p.vz[i]) * m;
+    return s;
 }
 
 /// The mean height of a level set's surface (its lowest zero crossing upward in each column,

@@ -38,11 +38,7 @@ std::string tank(double level, const std::string& obstacle, const std::string& e
               "output": {"fps": 30, "frames": 60}})";
 }
 
-Vec3d momentum(const Particles& p, double m) {
-    Vec3d s;
-    for (size_t i = 0; i < p.size(); ++i) s += Vec3d(p.vx[i], p.vy[i], p.vz[i]) * m;
-    return s;
-}
+using test::momentum;
 }  // namespace
 
 TEST(RigidBody, MassPropertiesOfTheAnalyticShapesAreTheirFormulas) {

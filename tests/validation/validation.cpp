@@ -17,6 +17,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "flipsim/sim/diagnostics.h"
@@ -982,12 +983,7 @@ Report body_momentum() {
                        "motion": {"type": "rigid", "density": 1000, "velocity": [0.04, 0.01, 0]}}],
         "output": {"fps": 30, "frames": 30}})", "momentum.json"));
     const double m = sim.particle_mass(), mb = sim.scene().obstacles[0].motion.rigid.mass.mass;
-    auto liquid = [&] {
-        Vec3d s;
-        const Particles& p = sim.particles();
-        for (size_t i = 0; i < p.size(); ++i) s += Vec3d(p.vx[i], p.vy[i], p.vz[i]) * m;
-        return s;
-    };
+    auto liquid = [&] { return test::momentum(std::as_const(sim).particles(), m); };
     const Vec3d p0 = liquid() + sim.bodies()[0].state.v * mb;
     r.row({0, length(p0), 0, length(p0)});
     Vec3d p1;
@@ -1120,12 +1116,7 @@ Report viscous_body() {
                        "motion": {"type": "rigid", "density": 1000, "velocity": [0.04, 0, 0]}}],
         "output": {"fps": 20, "frames": 40}})", "viscous_momentum.json"));
     const double m = sim.particle_mass(), mb = sim.scene().obstacles[0].motion.rigid.mass.mass;
-    auto liquid = [&] {
-        Vec3d s;
-        const Particles& p = sim.particles();
-        for (size_t i = 0; i < p.size(); ++i) s += Vec3d(p.vx[i], p.vy[i], p.vz[i]) * m;
-        return s;
-    };
+    auto liquid = [&] { return test::momentum(std::as_const(sim).particles(), m); };
     const Vec3d p0 = liquid() + sim.bodies()[0].state.v * mb;
     const double total_mass = mb + m * double(sim.particles().size());
     for (int f = 0; f <= 40; ++f) {
