@@ -10,21 +10,14 @@
 #include "flipsim/sim/memory_estimate.h"
 #include "flipsim/run.h"
 #include "flipsim/sim/simulation.h"
-#include "io/scene_json.h"
 
 namespace flipsim::cli {
 
 namespace {
 
-std::vector<io::Override> parse_sets(const std::vector<std::string>& sets) {
-    std::vector<io::Override> o;
-    for (const auto& s : sets) o.push_back(io::parse_override(s));
-    return o;
-}
-
+/// The scene file (or the built-in dam break) with --set overrides, its warnings said.
 Scene load(const std::string& path, const std::vector<std::string>& sets) {
-    const auto ov = parse_sets(sets);
-    Scene s = path.empty() ? io::default_scene(ov) : io::load_scene_file(path, ov);
+    Scene s = path.empty() ? flipsim::default_scene(sets) : flipsim::load_scene(path, sets);
     for (const std::string& w : s.warnings) std::fprintf(stderr, "flipsim: %s\n", w.c_str());
     return s;
 }
@@ -73,7 +66,7 @@ int run_command(const RunOptions& o) {
 int validate_command(const ValidateOptions& o) {
     return guarded([&] {
         const Scene scene = load(o.scene, o.sets);
-        std::cout << io::scene_to_json(scene);
+        std::cout << flipsim::scene_to_json(scene);
         const GridSpec g = scene.grid();
         std::fprintf(stderr, "flipsim: %s is valid: %dx%dx%d cells of %.6g m\n",
                      o.scene.empty() ? "<built-in dam_break>" : o.scene.c_str(), g.n.x, g.n.y, g.n.z, g.dx);

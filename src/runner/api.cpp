@@ -27,7 +27,7 @@ Scene load_scene(const std::filesystem::path& path, const std::vector<std::strin
 Scene scene_from_json(const std::string& text, const std::string& name, const std::vector<std::string>& overrides) {
     // The scene's name is the file's stem, as for a file.
     const std::string stem = std::filesystem::path(name).stem().string();
-    return io::parse_scene(text, name, parse_overrides(overrides), stem.empty() ? "scene" : stem);
+    return io::parse_scene(text, name, parse_overrides(overrides), stem.empty() ? Scene::kDefaultName : stem);
 }
 
 Scene default_scene(const std::vector<std::string>& overrides) { return io::default_scene(parse_overrides(overrides)); }

@@ -367,7 +367,8 @@ class Run {
                 } catch (const GuardError& e) {
                     return stopped_by_guard(queue, bar, e, last_good);
                 } catch (const StopRequested&) {
-                    write_checkpoint_after(queue, *last_good);
+                    queue.flush();  // the files queued before the checkpoint
+                    write_checkpoint(*last_good);
                     return stopped_on_request(queue, bar, k, last_good->state.frame);
                 }
                 last_good = snapshot();
@@ -393,12 +394,6 @@ class Run {
         }
         if (!o_.quiet) std::fprintf(stderr, "flipsim: done: %s\n", out_.c_str());
         return kRunDone;
-    }
-
-    /// The last whole frame's checkpoint, after the files queued before it.
-    void write_checkpoint_after(runner::OutputQueue& queue, io::Checkpoint& c) {
-        queue.flush();
-        write_checkpoint(c);
     }
 
     Scene scene_;

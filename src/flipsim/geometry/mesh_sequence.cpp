@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flipsim/geometry/transform.h"
+
 namespace flipsim {
 
 void MeshSequence::frame_at(double t, size_t& k, double& a) const {
@@ -34,14 +36,7 @@ double MeshSequence::dphi_dt(const Vec3d& p, double t) const {
 }
 
 Vec3d MeshSequence::surface_velocity(const Vec3d& p, double t) const {
-    const double h = 0.25 * sdf.front()->dx;
-    Vec3d g;
-    for (int a = 0; a < 3; ++a) {
-        Vec3d p1 = p, p0 = p;
-        p1[a] += h;
-        p0[a] -= h;
-        g[a] = phi(p1, t) - phi(p0, t);
-    }
+    const Vec3d g = central_difference([&](const Vec3d& q) { return phi(q, t); }, p, 0.25 * sdf.front()->dx);
     const double l = length(g);
     return l > 0 ? g * (-dphi_dt(p, t) / l) : Vec3d();
 }

@@ -6,8 +6,19 @@
 
 namespace flipsim {
 
+Keyframe Motion::key_at(double t) const {
+    if (keys.empty()) return {t, {}, {}};
+    if (t <= keys.front().time) return {t, keys.front().translate, keys.front().rotate_degrees};
+    if (t >= keys.back().time) return {t, keys.back().translate, keys.back().rotate_degrees};
+    size_t i = 1;
+    while (keys[i].time < t) ++i;
+    const Keyframe &a = keys[i - 1], &b = keys[i];
+    const double f = (t - a.time) / (b.time - a.time);
+    return {t, a.translate + (b.translate - a.translate) * f, a.rotate_degrees + (b.rotate_degrees - a.rotate_degrees) * f};
+}
+
 RigidTransform Motion::at(double t, const Vec3d& pivot) const {
-    Vec3d d, euler;
+    Vec3d d;
     Mat3 R;
     switch (kind) {
     case MotionKind::Static: return {};
@@ -22,17 +33,9 @@ RigidTransform Motion::at(double t, const Vec3d& pivot) const {
         break;
     case MotionKind::Keyframes: {
         if (keys.empty()) return {};
-        if (t <= keys.front().time) { d = keys.front().translate; euler = keys.front().rotate_degrees; }
-        else if (t >= keys.back().time) { d = keys.back().translate; euler = keys.back().rotate_degrees; }
-        else {
-            size_t i = 1;
-            while (keys[i].time < t) ++i;
-            const Keyframe &a = keys[i - 1], &b = keys[i];
-            const double f = (t - a.time) / (b.time - a.time);
-            d = a.translate + (b.translate - a.translate) * f;
-            euler = a.rotate_degrees + (b.rotate_degrees - a.rotate_degrees) * f;
-        }
-        R = rotation_xyz_degrees(euler);
+        const Keyframe k = key_at(t);
+        d = k.translate;
+        R = rotation_xyz_degrees(k.rotate_degrees);
         break;
     }
     }
@@ -115,13 +118,7 @@ Vec3d SolidStep::normal(const Vec3d& p, double h, int s) const {
     const int i = nearest(p, s);
     if (i < 0) return {0, 1, 0};
     const Placed& o = placed_[size_t(i)];
-    Vec3d g;
-    for (int a = 0; a < 3; ++a) {
-        Vec3d q1 = p, q0 = p;
-        q1[a] += h;
-        q0[a] -= h;
-        g[a] = phi_of(o, q1, s) - phi_of(o, q0, s);
-    }
+    const Vec3d g = central_difference([&](const Vec3d& q) { return phi_of(o, q, s); }, p, h);
     const double len = length(g);
     return len > 0 ? g / len : Vec3d(0, 1, 0);
 }

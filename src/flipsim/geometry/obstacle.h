@@ -33,6 +33,9 @@ struct Motion {
     RigidBodyState body;             ///< rigid: where it is (the simulation updates it)
 
     RigidTransform at(double t, const Vec3d& pivot) const;
+    /// Keyframes: the translation and Euler angles at time t, linear between keys and held
+    /// before the first and after the last (at() places the obstacle from them).
+    Keyframe key_at(double t) const;
 };
 
 struct Obstacle {

@@ -285,13 +285,7 @@ double other_phi(const ContactOther& o, const Vec3d& p) {
     return o.spec ? body_sdf(*o.shape, *o.spec, *o.state, p) : o.phi(o.ctx, p);
 }
 Vec3d other_normal(const ContactOther& o, const Vec3d& p, double h) {
-    Vec3d g;
-    for (int a = 0; a < 3; ++a) {
-        Vec3d q1 = p, q0 = p;
-        q1[a] += h;
-        q0[a] -= h;
-        g[a] = other_phi(o, q1) - other_phi(o, q0);
-    }
+    const Vec3d g = central_difference([&](const Vec3d& q) { return other_phi(o, q); }, p, h);
     const double l = length(g);
     return l > 0 ? g / l : Vec3d(0, 1, 0);
 }

@@ -12,6 +12,20 @@ template <class T> constexpr Vec3<T> cross(const Vec3<T>& a, const Vec3<T>& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
 
+/// (f(p + h e_a) − f(p − h e_a)) along each axis a: 2h times the central-difference gradient of
+/// a scalar field (an SDF's, for its normal).
+template <class F>
+Vec3d central_difference(F&& f, const Vec3d& p, double h) {
+    Vec3d g;
+    for (int a = 0; a < 3; ++a) {
+        Vec3d q1 = p, q0 = p;
+        q1[a] += h;
+        q0[a] -= h;
+        g[a] = f(q1) - f(q0);
+    }
+    return g;
+}
+
 struct Mat3 {
     double m[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
 

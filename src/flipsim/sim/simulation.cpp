@@ -364,20 +364,8 @@ void Simulation::set_obstacle_pose(size_t index, const Vec3d& translate, const V
                              "; only static and keyframed obstacles take a pose");
     for (double c : {translate.x, translate.y, translate.z, rotate_degrees.x, rotate_degrees.y, rotate_degrees.z})
         if (!std::isfinite(c)) throw InputError("set_obstacle_pose", where, "the pose is not finite");
-    // Where it is now (a keyframed one between its keys: interpolated as Motion::at does).
-    Keyframe now{time_, {}, {}};
-    const std::vector<Keyframe>& keys = o.motion.keys;
-    if (o.motion.kind == MotionKind::Keyframes && !keys.empty()) {
-        if (time_ <= keys.front().time) now = {time_, keys.front().translate, keys.front().rotate_degrees};
-        else if (time_ >= keys.back().time) now = {time_, keys.back().translate, keys.back().rotate_degrees};
-        else {
-            size_t i = 1;
-            while (keys[i].time < time_) ++i;
-            const double f = (time_ - keys[i - 1].time) / (keys[i].time - keys[i - 1].time);
-            now.translate = keys[i - 1].translate + (keys[i].translate - keys[i - 1].translate) * f;
-            now.rotate_degrees = keys[i - 1].rotate_degrees + (keys[i].rotate_degrees - keys[i - 1].rotate_degrees) * f;
-        }
-    }
+    // Where it is now (a static one at its scene placement).
+    const Keyframe now = o.motion.kind == MotionKind::Keyframes ? o.motion.key_at(time_) : Keyframe{time_, {}, {}};
     o.motion.kind = MotionKind::Keyframes;
     o.motion.keys = {now, Keyframe{double(frame_ + 1) / scene_.output.fps, translate, rotate_degrees}};
     solid_built_ = false;  // it moves now: the solid grid follows it every substep

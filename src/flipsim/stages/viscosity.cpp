@@ -423,6 +423,7 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
         }
     }
     const double k_s = prm.dt / g.dx;
+    const AxisPlan plans[3] = {AxisPlan(0), AxisPlan(1), AxisPlan(2)};
     // Per body: Σ over its faces of jᵀ Δt (GᵀWG x)_f (from the stresses of x), plus the mass
     // term, with the constrained components zeroed.
     auto body_gather = [&](double mass_factor, const std::vector<Vec6>& xs, std::vector<Vec6>& ys) {
@@ -433,7 +434,7 @@ ViscosityStats apply_viscosity(const Array3<float>& phi, const Array3<float>& mu
             }
         }
         for (const BodyFace& bf : bfaces) {
-            const double d = k_s * face_div(AxisPlan(bf.axis), bf.axis, bf.at.x, bf.at.y, bf.at.z, n[bf.axis], sc);
+            const double d = k_s * face_div(plans[bf.axis], bf.axis, bf.at.x, bf.at.y, bf.at.z, n[bf.axis], sc);
             for (size_t r = 0; r < 6; ++r) ys[bf.body][r] += bf.j[r] * d;
         }
         for (size_t b = 0; b < nb; ++b)
