@@ -57,13 +57,21 @@ int mesh_command(const MeshOptions& o) {
             // And its pressure, which nothing but the simulation can give.
             surface::CellScalar pressure;
             const bool has_pressure = scene.output.vdb && scene.output.vdb_pressure && surface::read_vdb_pressure(vdb, scene.grid(), pressure);
+            // And the tracked surface the run's surface was blended with (in the VDB, or beside
+            // the mesh without one); a run that wrote none gets the particles' surface.
+            surface::TrackedSurface tracked;
+            const bool has_tracked =
+                scene.solver.level_set.surface_tolerance > 0 &&
+                (surface::read_vdb_tracked(vdb, scene.grid(), tracked) ||
+                 surface::read_vdb_tracked((fs::path(o.out_dir) / surface::tracked_frame_name(frame)).string(), scene.grid(), tracked));
             // A mesh of the other format would pass for this one's.
             if (scene.output.surface.enabled) {
                 const MeshFormat other = scene.output.surface.format == MeshFormat::Ply ? MeshFormat::Obj : MeshFormat::Ply;
                 std::error_code e2;
                 fs::remove(fs::path(o.out_dir) / surface::surface_frame_name(frame, other), e2);
             }
-            surface::write_surface_frame(o.out_dir, p, scene, frame, scene.output.vdb ? &v : nullptr, has_pressure ? &pressure : nullptr);
+            surface::write_surface_frame(o.out_dir, p, scene, frame, scene.output.vdb ? &v : nullptr, has_pressure ? &pressure : nullptr,
+                                         has_tracked ? &tracked : nullptr);
             return p.size();
         });
     });

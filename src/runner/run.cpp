@@ -243,7 +243,9 @@ class Run {
                 // Frame 0 has no grid velocity yet: its "v" comes from the particles.
                 if (output.vdb && !vdb_velocity)
                     vdb_velocity = std::make_shared<surface::CellVelocity>(surface::cell_velocity_from_particles(particles, sim_->grid()));
-                mesh = surface::write_surface_frame(out_, particles, scene_, f.frame, vdb_velocity.get(), vdb_pressure.get());
+                const auto tracked = surface::tracked_surface(snap->state.surface, scene_);
+                mesh = surface::write_surface_frame(out_, particles, scene_, f.frame, vdb_velocity.get(), vdb_pressure.get(),
+                                                    tracked.get());
                 if (output.vtk && output.surface.enabled)
                     io::write_file_atomic((fs::path(out_) / "vtk/surface.pvd").string(), io::encode_pvd("surface", f.frame, output.fps));
                 f.ms_surface = ms_velocity + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();

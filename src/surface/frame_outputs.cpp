@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/stages/level_set.h"
 #include "io/output.h"
 #include "io/vtk.h"
 #include "surface/mesh_file.h"
@@ -17,15 +18,31 @@ std::string surface_frame_name(int frame, MeshFormat format) {
 }
 
 std::string vdb_frame_name(int frame) { return io::frame_file_name("vdb", frame, "vdb"); }
+std::string tracked_frame_name(int frame) { return io::frame_file_name("surface", frame, "tracked.vdb"); }
+
+std::shared_ptr<TrackedSurface> tracked_surface(const Array3<float>& phi, const Scene& scene) {
+    const GridSpec g = scene.grid();
+    if (!(scene.solver.level_set.surface_tolerance > 0) || phi.size() != g.n) return nullptr;
+    auto t = std::make_shared<TrackedSurface>();
+    t->grid = g;
+    t->v.assign(phi.data(), phi.data() + phi.count());
+    t->active.resize(phi.count());
+    const float far = float((kFar - 1e-3) * g.dx);
+    for (size_t c = 0; c < phi.count(); ++c) {
+        t->active[c] = std::abs(t->v[c]) < far;
+        if (!t->active[c]) t->v[c] = std::copysign(float(kFar * g.dx), t->v[c]);  // as it reads back from the VDB
+    }
+    return t;
+}
 
 SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
-                                const CellVelocity* velocity, const CellScalar* pressure) {
+                                const CellVelocity* velocity, const CellScalar* pressure, const TrackedSurface* tracked) {
     namespace fs = std::filesystem;
     const OutputSettings& o = scene.output;
     SurfaceMesh m;
     if (!o.surface.enabled && !o.vdb) return m;
     const double time = frame / o.fps;
-    const LiquidSurface ls(p, scene, frame);
+    const LiquidSurface ls(p, scene, frame, tracked);
     const bool colored = p.has(kAttrColor);
     if (o.surface.enabled) {
         m = ls.mesh();
@@ -47,7 +64,9 @@ SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, 
             none.active.assign(none.grid.cell_count(), 0);
         }
         ls.write_vdb((fs::path(out_dir) / vdb_frame_name(frame)).string(), velocity, frame, time, colored ? &color : nullptr,
-                     o.vdb_pressure ? (pressure ? pressure : &none) : nullptr);
+                     o.vdb_pressure ? (pressure ? pressure : &none) : nullptr, tracked);
+    } else if (tracked) {
+        write_tracked_vdb((fs::path(out_dir) / tracked_frame_name(frame)).string(), *tracked, frame, time);
     }
     return m;
 }

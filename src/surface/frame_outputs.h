@@ -2,6 +2,7 @@
 /// One frame's surface outputs, the same for `flipsim run` and `flipsim mesh`:
 /// surface/frame_NNNN.{ply,obj} and vdb/frame_NNNN.vdb, each written atomically.
 #pragma once
+#include <memory>
 #include <string>
 
 #include "flipsim/grid/mac_grid.h"
@@ -20,8 +21,19 @@ std::string vdb_frame_name(int frame);                          ///< "vdb/frame_
 /// wrote (empty when output.surface.enabled is false), for the preview.
 /// With output.vdb_pressure the VDB also gets the grid "p" from `pressure` (empty without one:
 /// frame 0 has had no projection).
+/// With `tracked` (the solver's tracked surface, tracked_surface()), the surface takes it where
+/// the liquid is resolved (surface.h), and the VDB holds it as "surface_tracked"; without
+/// output.vdb it goes to surface/frame_NNNN.tracked.vdb, so `flipsim mesh` finds it either way.
 SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, const Scene& scene, int frame,
-                         const CellVelocity* velocity, const CellScalar* pressure = nullptr);
+                         const CellVelocity* velocity, const CellScalar* pressure = nullptr,
+                         const TrackedSurface* tracked = nullptr);
+
+std::string tracked_frame_name(int frame);  ///< "surface/frame_0012.tracked.vdb"
+
+/// The tracked surface for the outputs: `phi` (Simulation::surface_phi, SimulationState::surface)
+/// with its band (|φ| < kFar·dx) active. Null for a scene that does not track its surface
+/// (solver.level_set.surface_tolerance 0: the pressure's surface is the particles' then).
+std::shared_ptr<TrackedSurface> tracked_surface(const Array3<float>& phi, const Scene& scene);
 
 /// The simulation's grid velocity averaged from faces to cell centres, active in the cells
 /// with liquid_phi < dx (the liquid and the layer around it).

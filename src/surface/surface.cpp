@@ -122,6 +122,56 @@ GridSpec surface_grid(const Scene& scene) {
     return f;
 }
 
+/// Where the output takes the tracked surface (docs/method.md "The output surface"): 1 where it
+/// is resolved, 0 where the particles must say (drops, sheets and threads a few cells across,
+/// which a level set on the simulation's cells rounds off or loses), a ramp between. The
+/// measure is dx·|∇²φ| of the tracked field: 0 on a plane, 2 dx/R on a ball of radius R, of
+/// order 1 across the ridge of a sheet; each cell takes the worst of its 3³ neighbourhood, so a
+/// thin feature's own cells and their neighbours go to the particles.
+constexpr double kResolved = 0.15;    // R ≥ 13 cells: the tracked surface alone
+constexpr double kUnresolved = 0.4;   // R ≤ 5 cells: the particles alone
+
+Array3<float> resolved_weight(const Array3<float>& phi, const GridSpec& g) {
+    const Index3 n = g.n;
+    Array3<float> a(n, 1.0f), alpha(n);
+    const float close = float(2.0 * g.dx);
+    auto at = [&](int x, int y, int z) {
+        return double(phi(std::clamp(x, 0, n.x - 1), std::clamp(y, 0, n.y - 1), std::clamp(z, 0, n.z - 1)));
+    };
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const double c = phi(i, j, k);
+            if (!(std::abs(c) < close)) continue;
+            const double lap = at(i - 1, j, k) + at(i + 1, j, k) + at(i, j - 1, k) + at(i, j + 1, k) + at(i, j, k - 1) +
+                               at(i, j, k + 1) - 6.0 * c;
+            a(i, j, k) = float(std::clamp((kUnresolved - std::abs(lap) / g.dx) / (kUnresolved - kResolved), 0.0, 1.0));
+        }
+    });
+    const float far = float((kFar - 0.5) * g.dx);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            // Beyond the band nothing within a cell is near the surface (the field grows about
+            // a cell a cell), and the blend reads α only a cell around the surface.
+            if (!(std::abs(phi(i, j, k)) < far)) { alpha(i, j, k) = 1.0f; continue; }
+            float m = 1.0f;
+            for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
+                for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b)
+                    for (int q = std::max(i - 1, 0); q <= std::min(i + 1, n.x - 1); ++q) m = std::min(m, a(q, b, c));
+            alpha(i, j, k) = m;
+        }
+    });
+    return alpha;
+}
+
+/// Catmull-Rom weights of the four samples around t ∈ [0, 1): exact for quadratics, so a plane
+/// stays a plane and a ball's distance is interpolated without trilinear's bias toward outside.
+void catmull_rom_weights(double t, double w[4]) {
+    w[0] = 0.5 * t * (t * (2.0 - t) - 1.0);
+    w[1] = 0.5 * (t * t * (3.0 * t - 5.0) + 2.0);
+    w[2] = 0.5 * t * (t * (4.0 - 3.0 * t) + 1.0);
+    w[3] = 0.5 * t * t * (t - 1.0);
+}
+
 }  // namespace
 
 struct LiquidSurface::Impl {
@@ -140,7 +190,8 @@ struct LiquidSurface::Impl {
     Vec3d center(const vdb::Coord& c) const { return fine.cell_center(c.x(), c.y(), c.z()); }
 };
 
-LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int frame) : impl_(new Impl) {
+LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int frame, const TrackedSurface* tracked)
+    : impl_(new Impl) {
     init_vdb();
     Impl& m = *impl_;
     const GridSpec g = scene.grid();
@@ -272,6 +323,89 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
         }
     });
 
+    // 1b. Where the liquid is resolved, the tracked surface: φ = α φ_tracked + (1 − α) φ_particles
+    // (resolved_weight), in the cells the particles' band covers and those the tracked surface
+    // crosses.
+    if (tracked && tracked->grid.n == n && tracked->v.size() == g.cell_count()) {
+        Array3<float> tphi(n);
+        std::copy(tracked->v.begin(), tracked->v.end(), tphi.data());
+        const Array3<float> alpha = resolved_weight(tphi, g);
+        // The cells the tracked surface crosses or nearly does (within 1.25 dx of a centre, so
+        // its voxels' values near the zero are blended) and those the particles' band covers.
+        const float close = float(1.25 * g.dx);
+        // A voxel's place in its cell fixes its interpolation weights: sub-voxel q of s lies
+        // at δ = (q + ½)/s − ½ cells from the cell's centre, so between samples i + ⌊δ⌋ and the
+        // next, at t = δ − ⌊δ⌋. Computed once per sub-index.
+        std::vector<int> base(static_cast<size_t>(s));
+        std::vector<std::array<double, 4>> wc(static_cast<size_t>(s));
+        std::vector<double> wl(static_cast<size_t>(s));
+        for (int q = 0; q < s; ++q) {
+            const double d = (q + 0.5) / s - 0.5;
+            base[size_t(q)] = int(std::floor(d));
+            const double t = d - base[size_t(q)];
+            catmull_rom_weights(t, wc[size_t(q)].data());
+            wl[size_t(q)] = t;
+        }
+        parallel_rows(n.y, n.z, [&](int j, int k) {
+            for (int i = 0; i < n.x; ++i) {
+                if (!near(i, j, k) && !(std::abs(tphi(i, j, k)) < close)) continue;
+                // Nothing to blend where the cell and its neighbours are all unresolved.
+                float amax = 0.0f;
+                for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
+                    for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b)
+                        for (int a = std::max(i - 1, 0); a <= std::min(i + 1, n.x - 1); ++a) amax = std::max(amax, alpha(a, b, c));
+                if (amax <= 0.0f) continue;
+                // The 5³ samples around the cell (clamped at the sides), which every voxel's
+                // 4³ stencil lies in.
+                double blk[5][5][5], al[3][3][3];
+                if (i >= 2 && j >= 2 && k >= 2 && i + 2 < n.x && j + 2 < n.y && k + 2 < n.z) {
+                    for (int c = 0; c < 5; ++c)
+                        for (int b = 0; b < 5; ++b) {
+                            const float* row = &tphi(i - 2, j - 2 + b, k - 2 + c);
+                            for (int a = 0; a < 5; ++a) blk[c][b][a] = row[a];
+                        }
+                } else {
+                    for (int c = 0; c < 5; ++c)
+                        for (int b = 0; b < 5; ++b)
+                            for (int a = 0; a < 5; ++a)
+                                blk[c][b][a] = tphi(std::clamp(i - 2 + a, 0, n.x - 1), std::clamp(j - 2 + b, 0, n.y - 1),
+                                                    std::clamp(k - 2 + c, 0, n.z - 1));
+                }
+                for (int c = 0; c < 3; ++c)
+                    for (int b = 0; b < 3; ++b)
+                        for (int a = 0; a < 3; ++a)
+                            al[c][b][a] = alpha(std::clamp(i - 1 + a, 0, n.x - 1), std::clamp(j - 1 + b, 0, n.y - 1),
+                                                std::clamp(k - 1 + c, 0, n.z - 1));
+                for (int qz = 0; qz < s; ++qz)
+                    for (int qy = 0; qy < s; ++qy)
+                        for (int qx = 0; qx < s; ++qx) {
+                            const int oz = base[size_t(qz)] + 1, oy = base[size_t(qy)] + 1, ox = base[size_t(qx)] + 1;  // 0 or 1
+                            const double tz = wl[size_t(qz)], ty = wl[size_t(qy)], tx = wl[size_t(qx)];
+                            double w = 0;
+                            for (int c = 0; c < 2; ++c)
+                                for (int b = 0; b < 2; ++b)
+                                    for (int a = 0; a < 2; ++a)
+                                        w += (c ? tz : 1 - tz) * (b ? ty : 1 - ty) * (a ? tx : 1 - tx) * al[oz + c][oy + b][ox + a];
+                            if (w <= 0.0) continue;
+                            const auto& wx = wc[size_t(qx)];
+                            const auto& wy = wc[size_t(qy)];
+                            const auto& wz = wc[size_t(qz)];
+                            double sum = 0;
+                            for (int c = 0; c < 4; ++c) {
+                                double sy = 0;
+                                for (int b = 0; b < 4; ++b) {
+                                    const double* row = &blk[oz + c][oy + b][ox];
+                                    sy += wy[size_t(b)] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
+                                }
+                                sum += wz[size_t(c)] * sy;
+                            }
+                            float& d = dense(i * s + qx, j * s + qy, k * s + qz);
+                            d = float(std::clamp(w * sum + (1.0 - w) * double(d), -m.band, m.band));
+                        }
+            }
+        });
+    }
+
     // 2. Clip and store the narrow band, leaf node by leaf node (8³ voxels, filled in place
     // rather than voxel by voxel through an accessor), one tree per slab of leaves along z,
     // merged in slab order: the same tree at any thread count.
@@ -378,8 +512,57 @@ SurfaceMesh LiquidSurface::mesh() const {
     return out;
 }
 
+namespace {
+/// The tracked surface as a narrow-band level set on the cells: its band active, the rest
+/// ±kFar·dx by side, set explicitly (a flood fill guesses the side of liquid that touches the
+/// domain's sides, and `flipsim mesh` must read back exactly what the run had), then pruned to
+/// tiles; the active-mask compression stores such leaves as masks.
+vdb::FloatGrid::Ptr tracked_grid(const TrackedSurface& t) {
+    const GridSpec& g = t.grid;
+    auto tg = vdb::FloatGrid::create(float(kFar * g.dx));
+    tg->setName("surface_tracked");
+    tg->setTransform(cell_centred_transform(g));
+    tg->setGridClass(vdb::GRID_LEVEL_SET);
+    auto acc = tg->getAccessor();
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) {
+                const size_t c = g.cell_index(i, j, k);
+                if (t.active[c]) acc.setValue(vdb::Coord(i, j, k), t.v[c]);
+                else if (t.v[c] < 0) acc.setValueOff(vdb::Coord(i, j, k), -float(kFar * g.dx));
+            }
+    tg->tree().prune();
+    return tg;
+}
+
+void write_grids(const std::string& path, const vdb::GridPtrVec& grids, int frame, double time) {
+    vdb::MetaMap meta;
+    meta.insertMeta("creator", vdb::StringMetadata("flipsim"));
+    meta.insertMeta("frame", vdb::Int32Metadata(frame));
+    meta.insertMeta("time", vdb::DoubleMetadata(time));
+    const std::string tmp = path + ".tmp";
+    try {
+        vdb::io::File file(tmp);
+        // The active mask only: Blosc made a splashing frame's file 18 % smaller for about a
+        // quarter of the surfacing's time, and zip costs more than the surfacing itself.
+        file.setCompression(vdb::io::COMPRESS_ACTIVE_MASK);
+        file.write(grids, meta);
+        file.close();
+    } catch (const std::exception& e) {
+        std::filesystem::remove(tmp);
+        throw WriteError("cannot write '" + path + "': " + e.what());
+    }
+    io::rename_into_place(tmp, path);
+}
+}  // namespace
+
+void write_tracked_vdb(const std::string& path, const TrackedSurface& tracked, int frame, double time) {
+    init_vdb();
+    write_grids(path, vdb::GridPtrVec{tracked_grid(tracked)}, frame, time);
+}
+
 void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time,
-                              const CellVelocity* color, const CellScalar* pressure) const {
+                              const CellVelocity* color, const CellScalar* pressure, const TrackedSurface* tracked) const {
     vdb::GridPtrVec grids;
     grids.push_back(impl_->grid);
     // A vec3s grid of one value per simulation cell (its active cells).
@@ -416,23 +599,8 @@ void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* veloc
                 }
         grids.push_back(pg);
     }
-    vdb::MetaMap meta;
-    meta.insertMeta("creator", vdb::StringMetadata("flipsim"));
-    meta.insertMeta("frame", vdb::Int32Metadata(frame));
-    meta.insertMeta("time", vdb::DoubleMetadata(time));
-    const std::string tmp = path + ".tmp";
-    try {
-        vdb::io::File file(tmp);
-        // The active mask only: Blosc made a splashing frame's file 18 % smaller for about a
-        // quarter of the surfacing's time, and zip costs more than the surfacing itself.
-        file.setCompression(vdb::io::COMPRESS_ACTIVE_MASK);
-        file.write(grids, meta);
-        file.close();
-    } catch (const std::exception& e) {
-        std::filesystem::remove(tmp);
-        throw WriteError("cannot write '" + path + "': " + e.what());
-    }
-    io::rename_into_place(tmp, path);
+    if (tracked) grids.push_back(tracked_grid(*tracked));
+    write_grids(path, grids, frame, time);
 }
 
 namespace {
@@ -485,6 +653,24 @@ bool read_vdb_pressure(const std::string& path, const GridSpec& g, CellScalar& o
         out.v[idx] = *it;
         out.active[idx] = 1;
     }
+    return true;
+}
+
+bool read_vdb_tracked(const std::string& path, const GridSpec& g, TrackedSurface& out) {
+    auto tg = vdb::gridPtrCast<vdb::FloatGrid>(read_cell_grid(path, "surface_tracked", g));
+    if (!tg) return false;
+    out.grid = g;
+    out.v.assign(g.cell_count(), 0.0f);
+    out.active.assign(g.cell_count(), 0);
+    auto acc = tg->getConstAccessor();
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) {
+                const size_t c = g.cell_index(i, j, k);
+                const vdb::Coord ijk(i, j, k);
+                out.v[c] = acc.getValue(ijk);
+                out.active[c] = acc.isValueOn(ijk);
+            }
     return true;
 }
 

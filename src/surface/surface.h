@@ -7,8 +7,11 @@
 /// The level set, at the centre x of each surface voxel:
 ///  1. the particle level set's formula (stages/level_set.h, Zhu & Bridson 2005) with the
 ///     surface settings' R and r. It averages particle positions, so jittered particles at rest
-///     give a flat surface rather than one bump per particle; it is evaluated only in the cells
-///     around a change of particle occupancy, the rest is ±(band) by occupancy;
+///     give a smooth surface rather than one bump per particle; it is evaluated only in the cells
+///     around a change of particle occupancy, the rest is ±(band) by occupancy. Given the
+///     solver's tracked surface, blended with it where the liquid is resolved: jittered
+///     particles leave waves of about 0.3 dx on any kernel average, the tracked surface is flat
+///     where the liquid is (docs/method.md "The output surface");
 ///  2. clipped against the domain box and the obstacles at the frame's time t = frame / fps:
 ///     φ = max(φ, d_box(x), -φ_solid(x)), so the mesh closes on walls and never enters a solid;
 ///  3. `smoothing` iterations of mean-curvature flow, then (with preserve_volume) an offset
@@ -49,12 +52,18 @@ struct CellScalar {
     std::vector<uint8_t> active;
 };
 
+/// The solver's tracked surface (stages/surface.h) at the simulation's cell centres: the field
+/// that is exactly flat where the liquid is calm. `active` is its band (|φ| < kFar·dx); the
+/// other cells hold ±kFar·dx by their side.
+using TrackedSurface = CellScalar;
+
 /// Its voxel (I, J, K) has its centre at domain min + (I + ½, J + ½, K + ½)·h, h = dx / scale,
 /// for I in [-1, n.x·s] (one voxel outside the domain on each side, so the mesh closes there).
 class LiquidSurface {
   public:
-    /// Builds the level set of one frame (steps 1–3 above).
-    LiquidSurface(const Particles& p, const Scene& scene, int frame);
+    /// Builds the level set of one frame (steps 1–3 above). With `tracked` (the frame's tracked
+    /// surface, on the scene's grid), step 1 takes it where the liquid is resolved (blend()).
+    LiquidSurface(const Particles& p, const Scene& scene, int frame, const TrackedSurface* tracked = nullptr);
     ~LiquidSurface();
     LiquidSurface(const LiquidSurface&) = delete;
     LiquidSurface& operator=(const LiquidSurface&) = delete;
@@ -68,8 +77,10 @@ class LiquidSurface {
     /// the grid "v". Throws std::runtime_error on a write failure.
     /// With `color`, also a vec3s grid "color" of the liquid's colour (r, g, b in [0, 1]).
     /// With `pressure`, a float grid "p" (Pa, cell centres, its active cells).
+    /// With `tracked`, a float grid "surface_tracked" (m, cell centres, its band active).
     void write_vdb(const std::string& path, const CellVelocity* velocity, int frame, double time,
-                   const CellVelocity* color = nullptr, const CellScalar* pressure = nullptr) const;
+                   const CellVelocity* color = nullptr, const CellScalar* pressure = nullptr,
+                   const TrackedSurface* tracked = nullptr) const;
 
   private:
     struct Impl;
@@ -81,6 +92,13 @@ class LiquidSurface {
 bool read_vdb_velocity(const std::string& path, const GridSpec& grid, CellVelocity& out);
 /// The `p` grid of such a .vdb, the same way (what `flipsim mesh` keeps of the pressure).
 bool read_vdb_pressure(const std::string& path, const GridSpec& grid, CellScalar& out);
+
+/// The `surface_tracked` grid of such a .vdb (or of one write_tracked_vdb wrote): what
+/// `flipsim mesh` needs of the solver to rebuild the surface the run wrote.
+bool read_vdb_tracked(const std::string& path, const GridSpec& grid, TrackedSurface& out);
+/// A .vdb holding only the grid "surface_tracked" (atomically; runs without output.vdb keep it
+/// beside the mesh). Throws WriteError.
+void write_tracked_vdb(const std::string& path, const TrackedSurface& tracked, int frame, double time);
 
 /// Grid names, class, voxel size and voxel counts of a .vdb (for tests and tools).
 struct VdbGridInfo {

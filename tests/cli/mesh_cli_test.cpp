@@ -64,6 +64,25 @@ TEST(MeshCli, RunWritesSurfacesAndMeshRebuildsThemByteForByte) {
     EXPECT_EQ(test::read_text(d + "/o/surface/frame_0001.obj").rfind("# flipsim surface frame 1", 0), 0u);
 }
 
+// Without VDBs the tracked surface the meshes were blended with is kept beside them, and
+// `flipsim mesh` gives the same bytes from it; without it, the particles' surface (another one).
+TEST(MeshCli, WithoutVdbsTheTrackedSurfaceIsKeptAndMeshRebuildsTheSameBytes) {
+    const std::string d = test::temp_dir("mesh_cli_tracked");
+    test::write_text(d + "/s.json", kScene);
+    ASSERT_EQ(run("run " + d + "/s.json --out " + d + "/o -q --set output.vdb=false --set output.vtk=false").code, 0);
+    EXPECT_FALSE(fs::exists(d + "/o/vdb"));
+    std::vector<std::string> ran;
+    for (int f = 0; f <= 3; ++f) {
+        ASSERT_TRUE(fs::exists(d + "/o/surface/frame_000" + std::to_string(f) + ".tracked.vdb")) << f;
+        ran.push_back(test::read_text(d + "/o/surface/frame_000" + std::to_string(f) + ".ply"));
+    }
+    ASSERT_EQ(run("mesh " + d + "/o -q --threads 1").code, 0);
+    for (int f = 0; f <= 3; ++f) EXPECT_EQ(test::read_text(d + "/o/surface/frame_000" + std::to_string(f) + ".ply"), ran[size_t(f)]) << f;
+    fs::remove(d + "/o/surface/frame_0000.tracked.vdb");
+    ASSERT_EQ(run("mesh " + d + "/o -q --frames 0:0").code, 0);
+    EXPECT_NE(test::read_text(d + "/o/surface/frame_0000.ply"), ran[0]) << "the tracked surface changed nothing";
+}
+
 TEST(MeshCli, BrokenParticleFrameIsNamedAndTheOthersAreWritten) {
     const std::string d = test::temp_dir("mesh_cli_broken");
     test::write_text(d + "/s.json", kScene);

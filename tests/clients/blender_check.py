@@ -44,7 +44,7 @@ assert vol.type == "VOLUME", vol.type
 vol.data.grids.load()
 names = sorted(g.name for g in vol.data.grids)
 print("blender: volume %s grids %s" % (vol.name, names))
-assert names == (["color", "surface", "v"] if colored else ["surface", "v"]), names
+assert names == (["color", "surface", "surface_tracked", "v"] if colored else ["surface", "surface_tracked", "v"]), names
 bpy.context.view_layer.update()
 corners = [vol.matrix_world @ __import__("mathutils").Vector(c) for c in vol.bound_box]
 vlo = [min(c[a] for c in corners) for a in range(3)]

@@ -22,9 +22,17 @@ def check(ok, what):
         fail.append(what)
 
 colored = "color" in scene["output"]["particle_attributes"]
-check(set(by_name) == ({"surface", "v", "color"} if colored else {"surface", "v"}),
-      "grids are 'surface', 'v'%s: %s" % (" and 'color'" if colored else "", sorted(by_name)))
+want = {"surface", "surface_tracked", "v"} | ({"color"} if colored else set())
+check(set(by_name) == want, "grids are %s: %s" % (sorted(want), sorted(by_name)))
 s, v = by_name["surface"], by_name["v"]
+t = by_name.get("surface_tracked")
+if t is not None:
+    # The tracked surface: a level set on the simulation's cells, negative in the liquid.
+    check(t.gridClass == vdb.GridClass.LEVEL_SET and abs(t.transform.voxelSize()[0] - dx) < 1e-9,
+          "surface_tracked is a level set of voxel size dx (%s, %g)" % (t.gridClass, t.transform.voxelSize()[0]))
+    ta = t.getConstAccessor()
+    check(ta.getValue(t.transform.worldToIndexCellCentered((lo[0] + 2 * dx, lo[1] + 2 * dx, lo[2] + 2 * dx))) < 0,
+          "surface_tracked < 0 in the liquid")
 check(s.gridClass == vdb.GridClass.LEVEL_SET, "surface is a level set (%s)" % s.gridClass)
 check(s.valueTypeName == "float" and v.valueTypeName == "vec3s", "value types float, vec3s")
 check(abs(s.transform.voxelSize()[0] - h) < 1e-9, "surface voxel size %g = dx / scale" % s.transform.voxelSize()[0])

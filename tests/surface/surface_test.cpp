@@ -110,6 +110,81 @@ TEST(Surface, RestingPoolHasAFlatTopAtAnyFillHeight) {
     }
 }
 
+namespace {
+/// The top of a surface mesh away from the walls (where it turns down them), in cells.
+std::vector<double> top_heights(const SurfaceMesh& m, double dx, double below) {
+    std::vector<double> y;
+    for (const auto& p : m.positions) {
+        if (p[1] < below || p[0] < 2 * dx || p[0] > 1 - 2 * dx || p[2] < 2 * dx || p[2] > 1 - 2 * dx) continue;
+        y.push_back(p[1] / dx);
+    }
+    return y;
+}
+}  // namespace
+
+// The calm pool of the flatness requirement: after a few frames of a run, at fill heights on no
+// cell face, a hair above one (13.02), mid-cell (17.5) and elsewhere, two seeds, two
+// resolutions, the mesh blended with the tracked surface has a top flat to 0.05 dx (max − min);
+// the particles alone leave 0.2-0.3 dx (printed: the before).
+TEST(Surface, CalmPoolIsFlatWithTheTrackedSurface) {
+    for (const int res : {32, 48}) {
+        const double dx = 1.0 / res;
+        for (const double h_cells : {11.3, 13.02, 17.5, 20.71}) {
+            for (const uint64_t seed : {1u, 7u}) {
+                Scene s = scene_with(R"({"shape": "box", "min": [0, 0, 0], "max": [1, 0.5, 1]})",
+                                     R"(, "solver": {"seed": )" + std::to_string(seed) + R"(}, "output": {"fps": 30})");
+                s.resolution = Index3{res, res, res};
+                s.liquids[0].shape = Shape::box({0, 0, 0}, {1, h_cells * dx, 1});
+                Simulation sim(s);
+                for (int f = 0; f < 3; ++f) sim.advance_frame();
+                const auto tracked = surface::tracked_surface(sim.surface_phi(), s);
+                ASSERT_TRUE(tracked);
+                const SurfaceMesh m = surface::LiquidSurface(sim.particles(), s, 3, tracked.get()).mesh();
+                const std::vector<double> y = top_heights(m, dx, 0.5 * h_cells * dx);
+                ASSERT_GT(y.size(), 1000u);
+                const auto [lo, hi] = std::minmax_element(y.begin(), y.end());
+                const std::vector<double> before = top_heights(surface::LiquidSurface(sim.particles(), s, 3).mesh(), dx, 0.5 * h_cells * dx);
+                const auto [blo, bhi] = std::minmax_element(before.begin(), before.end());
+                std::printf("%d³, h = %.2f cells, seed %llu: top %.4f–%.4f cells, range %.4f dx (particles alone %.4f dx)\n", res,
+                            h_cells, (unsigned long long)seed, *lo, *hi, *hi - *lo, *bhi - *blo);
+                EXPECT_LE(*hi - *lo, 0.05);
+                EXPECT_NEAR(0.5 * (*lo + *hi), h_cells, 0.05) << "the top sits at the fill height";
+                EXPECT_TRUE(closed_and_consistent(m));
+            }
+        }
+    }
+}
+
+// Where the liquid is not resolved on the simulation's cells (a drop of 1.5 cells, a sheet one
+// cell thick) the surface is the particles' alone: the same mesh with or without the tracked
+// surface. A ball of 8 cells takes both, and keeps its volume.
+TEST(Surface, DropsAndSheetsKeepTheParticlesSurface) {
+    for (const char* liquid : {R"({"shape": "sphere", "center": [0.503, 0.49, 0.517], "radius": 0.047})",
+                               R"({"shape": "box", "min": [0.2, 0.5, 0.2], "max": [0.8, 0.53125, 0.8]})"}) {
+        Scene s = scene_with(liquid, R"(, "gravity": [0, 0, 0])");
+        Simulation sim(s);
+        const auto tracked = surface::tracked_surface(sim.surface_phi(), s);
+        ASSERT_TRUE(tracked);
+        const SurfaceMesh a = surface::LiquidSurface(sim.particles(), s, 0).mesh();
+        const SurfaceMesh b = surface::LiquidSurface(sim.particles(), s, 0, tracked.get()).mesh();
+        ASSERT_GT(a.triangles.size(), 50u) << liquid;
+        EXPECT_EQ(a.positions, b.positions) << liquid;
+        EXPECT_EQ(a.triangles, b.triangles) << liquid;
+    }
+    const double r = 0.25;
+    for (uint64_t seed : {1u, 2u, 3u}) {
+        Scene s = scene_with(R"({"shape": "sphere", "center": [0.503, 0.49, 0.517], "radius": 0.25})",
+                             R"(, "gravity": [0, 0, 0], "solver": {"seed": )" + std::to_string(seed) + "}");
+        Simulation sim(s);
+        const auto tracked = surface::tracked_surface(sim.surface_phi(), s);
+        const SurfaceMesh m = surface::LiquidSurface(sim.particles(), s, 0, tracked.get()).mesh();
+        const double v = surface::mesh_volume(m), exact = 4.0 / 3.0 * kPi * r * r * r;
+        std::printf("ball of 8 cells, seed %llu: volume error %+.3f %%\n", (unsigned long long)seed, 100 * (v / exact - 1));
+        EXPECT_NEAR(v / exact, 1.0, 0.003);
+        EXPECT_TRUE(closed_and_consistent(m));
+    }
+}
+
 TEST(Surface, NoLiquidInsideObstacles) {
     // A pool over a sphere sunk in it: the mesh passes around the solid, never through it.
     Scene s = scene_with(R"({"shape": "box", "min": [0, 0, 0], "max": [1, 0.5, 1]})",
@@ -184,6 +259,32 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
         if (v.active[c]) {
             ASSERT_EQ(back.v[c], v.v[c]);
         }
+    // The tracked surface reads back exactly, the sides of the cells off its band included:
+    // the ball's interior, and a pool's, whose deep part touches five domain sides (a flood
+    // fill could not tell its side).
+    for (const bool pool : {false, true}) {
+        Scene sp = scene_with(R"({"shape": "box", "min": [0, 0, 0], "max": [1, 0.6, 1]})");
+        Simulation pool_sim(sp);
+        const Scene& sc = pool ? sp : s;
+        const GridSpec gp = sc.grid();
+        const auto tracked = surface::tracked_surface(pool ? pool_sim.surface_phi() : sim.surface_phi(), sc);
+        ASSERT_TRUE(tracked);
+        const surface::LiquidSurface lp(pool ? pool_sim.particles() : sim.particles(), sc, 0, tracked.get());
+        lp.write_vdb(path, &v, 7, 0.25, nullptr, nullptr, tracked.get());
+        const auto with = surface::inspect_vdb(path);
+        ASSERT_EQ(with.size(), 3u);
+        const auto it = std::find_if(with.begin(), with.end(), [](const surface::VdbGridInfo& i) { return i.name == "surface_tracked"; });
+        ASSERT_NE(it, with.end());
+        EXPECT_EQ(it->grid_class, "level set");
+        EXPECT_DOUBLE_EQ(it->voxel_size, gp.dx);
+        surface::TrackedSurface t;
+        ASSERT_TRUE(surface::read_vdb_tracked(path, gp, t));
+        EXPECT_EQ(t.v, tracked->v);
+        EXPECT_EQ(t.active, tracked->active);
+        size_t deep = 0;
+        for (float x : t.v) deep += x <= -float(kFar * gp.dx);
+        EXPECT_GT(deep, pool ? 10000u : 100u) << "the liquid's interior is off the band";
+    }
 }
 
 TEST(Surface, FloatKernelSumsAgreeWithTheSolversLevelSet) {

@@ -124,7 +124,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // velocity (13 bytes per cell).
     if (s.output.surface.enabled || s.output.vdb) {
         const double voxels = std::pow(double(s.output.surface.resolution_scale), 3) * double(e.cells);
-        e.surface_bytes = 26.0 * voxels + 4.0 * double(e.particles) + 13.0 * double(e.cells);
+        // The tracked surface's blend: its copy (5 B), the curvature weights and their
+        // minimum (8 B) and the field again (4 B) per cell.
+        e.surface_bytes = 26.0 * voxels + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
     }
     // `flipsim run` copies each frame's state (particles, tracked surface, pressure history:
     // 24 B a particle, 12 B a cell): the last good frame for the guards, the one whose files the
