@@ -73,7 +73,8 @@ std::string encode_particles_vtp(const Particles& p, uint32_t attributes) {
 
 std::string encode_mesh_vtp(const std::vector<std::array<float, 3>>& positions, const std::vector<std::array<float, 3>>& normals,
                             const std::vector<std::array<uint32_t, 3>>& triangles,
-                            const std::vector<std::array<uint8_t, 3>>& colors) {
+                            const std::vector<std::array<uint8_t, 3>>& colors,
+                            const std::vector<std::array<float, 3>>& velocities) {
     VtpWriter w;
     const size_t nv = positions.size(), nt = triangles.size();
     std::vector<int64_t> conn(3 * nt), offs(nt);
@@ -86,6 +87,7 @@ std::string encode_mesh_vtp(const std::vector<std::array<float, 3>>& positions, 
       << "\">\n";
     s << "<PointData Normals=\"Normals\">\n" << w.array("Float32", "Normals", 3, normals.data()->data(), 3 * normals.size());
     if (!colors.empty()) s << w.array("UInt8", "color", 3, colors.data()->data(), 3 * colors.size());
+    if (!velocities.empty()) s << w.array("Float32", "velocity", 3, velocities.data()->data(), 3 * velocities.size());
     s << "</PointData>\n<Points>\n" << w.array("Float32", "Points", 3, positions.data()->data(), 3 * nv) << "</Points>\n";
     s << "<Polys>\n" << w.array("Int64", "connectivity", 1, conn.data(), conn.size())
       << w.array("Int64", "offsets", 1, offs.data(), offs.size()) << "</Polys>\n</Piece>\n";

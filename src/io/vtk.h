@@ -22,10 +22,12 @@ namespace flipsim::io {
 /// The .vtp bytes of the particles, with the attributes in `attributes` (ParticleAttribute bits).
 std::string encode_particles_vtp(const Particles& p, uint32_t attributes);
 
-/// The .vtp bytes of a triangle mesh (`colors` empty or one per vertex).
+/// The .vtp bytes of a triangle mesh (`colors` and `velocities` empty or one per vertex; the
+/// velocities as the point array "velocity").
 std::string encode_mesh_vtp(const std::vector<std::array<float, 3>>& positions, const std::vector<std::array<float, 3>>& normals,
                             const std::vector<std::array<uint32_t, 3>>& triangles,
-                            const std::vector<std::array<uint8_t, 3>>& colors);
+                            const std::vector<std::array<uint8_t, 3>>& colors,
+                            const std::vector<std::array<float, 3>>& velocities = {});
 
 /// The .pvd bytes listing `<prefix>_NNNN.vtp` for frames 0 .. last at times k / fps.
 std::string encode_pvd(const std::string& prefix, int last, double fps);

@@ -47,13 +47,17 @@ SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, 
     if (o.surface.enabled) {
         m = ls.mesh();
         if (colored) m.colors = surface_colors(m, p, scene.grid(), o.surface.kernel_radius * scene.grid().dx);
+        // The vertices' velocity for motion blur: the VDB's grid velocity where there is one
+        // (the simulation's, which `flipsim mesh` reads back), else the particles' averaged
+        // into the cells (what `flipsim mesh` computes again from the same bytes).
+        m.velocities = vertex_velocities(m, velocity ? *velocity : cell_velocity_from_particles(p, scene.grid()));
         char comment[96];
         std::snprintf(comment, sizeof comment, "flipsim surface frame %d time %.9g", frame, time);
         const std::string bytes = o.surface.format == MeshFormat::Obj ? encode_mesh_obj(m, comment) : encode_mesh_ply(m, comment);
         io::write_file_atomic((fs::path(out_dir) / surface_frame_name(frame, o.surface.format)).string(), bytes);
         if (o.vtk)
             io::write_file_atomic((fs::path(out_dir) / io::vtk_frame_name("surface", frame)).string(),
-                                  io::encode_mesh_vtp(m.positions, m.normals, m.triangles, m.colors));
+                                  io::encode_mesh_vtp(m.positions, m.normals, m.triangles, m.colors, m.velocities));
     }
     if (o.vdb) {
         const CellVelocity color = colored ? cell_color_from_particles(p, scene.grid()) : CellVelocity{};
@@ -181,6 +185,35 @@ std::vector<std::array<uint8_t, 3>> surface_colors(const SurfaceMesh& m, const P
                 }
         for (int a = 0; a < 3; ++a) out[v][size_t(a)] = color_byte(wsum > 0 ? float(sum[a] / wsum) : nearest[size_t(a)]);
     }, 1024);
+    return out;
+}
+
+std::vector<std::array<float, 3>> vertex_velocities(const SurfaceMesh& m, const CellVelocity& v) {
+    const GridSpec& g = v.grid;
+    std::vector<std::array<float, 3>> out(m.positions.size(), {0, 0, 0});
+    if (v.v.size() != g.cell_count() || v.active.size() != g.cell_count()) return out;
+    parallel_for_each(m.positions.size(), [&](size_t q) {
+        const auto& x = m.positions[q];
+        double f[3];
+        int b[3];
+        for (int a = 0; a < 3; ++a) {
+            f[a] = (double(x[size_t(a)]) - g.origin[a]) / g.dx - 0.5;
+            b[a] = int(std::floor(f[a]));
+            f[a] -= b[a];
+        }
+        double sum[3] = {0, 0, 0}, wsum = 0;
+        for (int c = 0; c < 8; ++c) {
+            const int i = b[0] + (c & 1), j = b[1] + ((c >> 1) & 1), k = b[2] + ((c >> 2) & 1);
+            if (i < 0 || j < 0 || k < 0 || i >= g.n.x || j >= g.n.y || k >= g.n.z) continue;
+            const size_t idx = g.cell_index(i, j, k);
+            if (!v.active[idx]) continue;
+            const double w = ((c & 1) ? f[0] : 1 - f[0]) * (((c >> 1) & 1) ? f[1] : 1 - f[1]) * (((c >> 2) & 1) ? f[2] : 1 - f[2]);
+            wsum += w;
+            for (int a = 0; a < 3; ++a) sum[a] += w * v.v[idx][size_t(a)];
+        }
+        if (wsum > 0)
+            for (int a = 0; a < 3; ++a) out[q][size_t(a)] = float(sum[a] / wsum);
+    }, 4096);
     return out;
 }
 

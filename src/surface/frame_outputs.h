@@ -44,6 +44,9 @@ CellVelocity cell_velocity_from_particles(const Particles& p, const GridSpec& g)
 /// The same for the particles' colours (each as the particle cache stores it, color_byte),
 /// for the VDB's "color" grid.
 CellVelocity cell_color_from_particles(const Particles& p, const GridSpec& g);
+/// Each vertex's velocity: `v` trilinear at the vertex over the active cells around it (the
+/// weights of the others dropped, the rest renormalised), 0 where none is active.
+std::vector<std::array<float, 3>> vertex_velocities(const SurfaceMesh& m, const CellVelocity& v);
 /// Each vertex's colour: the particles' colours (as the cache stores them) within `radius` of
 /// it, weighted by (1 - d²/radius²)³, or the nearest cell's particles' beyond; the default
 /// colour where there are none at all.

@@ -21,17 +21,20 @@ std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment) {
     if (!comment.empty()) h << "comment " << comment << "\n";
     h << "element vertex " << m.positions.size() << "\n";
     for (const char* p : kVertexProps) h << "property float " << p << "\n";
+    const bool moving = !m.velocities.empty();
+    if (moving) h << "property float vx\nproperty float vy\nproperty float vz\n";
     const bool colored = !m.colors.empty();
     if (colored) h << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
     h << "element face " << m.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
     std::string out = h.str();
     size_t at = out.size();
-    const size_t stride = colored ? 27 : 24;
+    const size_t stride = 24 + (moving ? 12 : 0) + (colored ? 3 : 0);
     out.resize(at + m.positions.size() * stride + m.triangles.size() * 13);
     for (size_t i = 0; i < m.positions.size(); ++i) {
         std::memcpy(&out[at], m.positions[i].data(), 12);
         std::memcpy(&out[at + 12], m.normals[i].data(), 12);
-        if (colored) std::memcpy(&out[at + 24], m.colors[i].data(), 3);
+        if (moving) std::memcpy(&out[at + 24], m.velocities[i].data(), 12);
+        if (colored) std::memcpy(&out[at + (moving ? 36 : 24)], m.colors[i].data(), 3);
         at += stride;
     }
     for (const auto& t : m.triangles) {
@@ -109,14 +112,17 @@ SurfaceMesh read_mesh_ply(std::istream& in, const std::string& path) {
     if (!binary || !ended) throw InputError(path, "", "not a binary little-endian PLY surface mesh");
     std::vector<std::string> expected;
     for (const char* p : kVertexProps) expected.push_back(std::string("property float ") + p);
+    const bool moving = props.size() > 6 && props[6] == "property float vx";
+    if (moving)
+        for (const char* c : {"vx", "vy", "vz"}) expected.push_back(std::string("property float ") + c);
     const bool colored = props.size() == expected.size() + 4;
     if (colored)
         for (const char* c : {"red", "green", "blue"}) expected.push_back(std::string("property uchar ") + c);
     expected.push_back("property list uchar int vertex_indices");
     if (props != expected)
-        throw InputError(path, "", "expected the properties a flipsim surface mesh has (float x y z nx ny nz, optionally uchar red "
-                                   "green blue, list uchar int vertex_indices)");
-    const size_t stride = colored ? 27 : 24;
+        throw InputError(path, "", "expected the properties a flipsim surface mesh has (float x y z nx ny nz, optionally float vx "
+                                   "vy vz, optionally uchar red green blue, list uchar int vertex_indices)");
+    const size_t stride = 24 + (moving ? 12 : 0) + (colored ? 3 : 0);
     // The counts must fit the bytes that follow, before anything is allocated for them.
     const std::streamoff body = in.tellg();
     in.seekg(0, std::ios::end);
@@ -129,9 +135,11 @@ SurfaceMesh read_mesh_ply(std::istream& in, const std::string& path) {
     m.positions.resize(nv);
     m.normals.resize(nv);
     if (colored) m.colors.resize(nv);
+    if (moving) m.velocities.resize(nv);
     for (size_t i = 0; i < nv; ++i) {
         in.read(reinterpret_cast<char*>(m.positions[i].data()), 12);
         in.read(reinterpret_cast<char*>(m.normals[i].data()), 12);
+        if (moving) in.read(reinterpret_cast<char*>(m.velocities[i].data()), 12);
         if (colored) in.read(reinterpret_cast<char*>(m.colors[i].data()), 3);
     }
     m.triangles.resize(nf);

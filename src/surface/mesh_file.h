@@ -1,6 +1,8 @@
 /// @file surface/mesh_file.h
-/// Surface meshes as files: binary little-endian PLY (vertex x y z nx ny nz as float, faces as
-/// `list uchar int vertex_indices` triangles) or Wavefront OBJ (v, vn, f a//a b//b c//c).
+/// Surface meshes as files: binary little-endian PLY (vertex x y z nx ny nz, then vx vy vz when
+/// the mesh has velocities, as float; uchar red green blue with colours; faces as
+/// `list uchar int vertex_indices` triangles) or Wavefront OBJ (v, vn, f a//a b//b c//c; no
+/// velocities: OBJ has no place for them).
 /// The bytes depend only on the mesh, so a re-mesh of the same input gives the same file.
 #pragma once
 #include <istream>

@@ -36,6 +36,7 @@ struct SurfaceMesh {
     std::vector<std::array<float, 3>> positions, normals;  ///< world space (m); unit normals
     std::vector<std::array<uint32_t, 3>> triangles;        ///< counter-clockwise seen from outside
     std::vector<std::array<uint8_t, 3>> colors;            ///< per vertex, with the colour attribute (else empty)
+    std::vector<std::array<float, 3>> velocities;          ///< per vertex (m/s), for motion blur (empty: none)
 };
 
 /// A velocity field at the simulation's cell centres: the `v` grid of the .vdb.

@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <algorithm>
 
@@ -24,6 +26,11 @@ using surface::SurfaceMesh;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+
+std::string test_read(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
 
 Scene scene_with(const std::string& liquids, const std::string& extra = "") {
     return io::parse_scene(R"({"domain": {"resolution": 32}, "liquids": [)" + liquids + "]" + extra + "}", "surface.json");
@@ -182,6 +189,33 @@ TEST(Surface, DropsAndSheetsKeepTheParticlesSurface) {
         std::printf("ball of 8 cells, seed %llu: volume error %+.3f %%\n", (unsigned long long)seed, 100 * (v / exact - 1));
         EXPECT_NEAR(v / exact, 1.0, 0.003);
         EXPECT_TRUE(closed_and_consistent(m));
+    }
+}
+
+// The mesh carries each vertex's velocity (PLY vx vy vz, after the normals) for motion blur:
+// a ball moving at (0.7, -0.2, 0.1) m/s has that velocity at every vertex, from the particles
+// at frame 0 and from the simulation's grid after a frame; it reads back as written.
+TEST(Surface, VerticesCarryTheLiquidsVelocity) {
+    const std::string dir = (std::filesystem::temp_directory_path() / "flipsim_vertex_velocity").string();
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir + "/surface");
+    std::filesystem::create_directories(dir + "/vdb");
+    Scene s = scene_with(R"({"shape": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.2, "velocity": [0.7, -0.2, 0.1]})",
+                         R"(, "gravity": [0, 0, 0])");
+    Simulation sim(s);
+    for (int frame = 0; frame < 2; ++frame) {
+        if (frame == 1) sim.advance_frame();
+        const surface::CellVelocity grid = surface::cell_velocity(sim.velocity(), sim.liquid_phi(), sim.grid());
+        const SurfaceMesh written = surface::write_surface_frame(dir, sim.particles(), s, frame, frame ? &grid : nullptr);
+        const std::string path = dir + "/surface/frame_000" + std::to_string(frame) + ".ply";
+        const SurfaceMesh m = surface::read_mesh_ply(path);
+        ASSERT_EQ(m.velocities.size(), m.positions.size());
+        EXPECT_EQ(m.velocities, written.velocities);
+        double worst = 0;
+        for (const auto& v : m.velocities)
+            worst = std::max({worst, std::abs(v[0] - 0.7), std::abs(v[1] + 0.2), std::abs(v[2] - 0.1)});
+        EXPECT_LT(worst, 1e-3) << "frame " << frame;
+        EXPECT_NE(test_read(path).find("property float nz\nproperty float vx\nproperty float vy\nproperty float vz\n"), std::string::npos);
     }
 }
 
