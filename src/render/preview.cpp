@@ -209,9 +209,16 @@ uint32_t hash32(uint32_t x) {  // lowbias32 (Wellons)
     return x;
 }
 
-/// Per-sample random numbers: a counter hashed, so every pixel's stream is its own.
+/// A camera sample's random numbers (a counter hashed, so every pixel's stream is its own),
+/// and what its shading passes back and forth about the sunlight on the surface the camera
+/// sees directly (PreviewRenderer::render).
 struct Rng {
     uint32_t state;
+    bool soft = false;      ///< in: sample the sun's disk there (sunlight()), not one ray
+    bool reuse = false;     ///< in: `sun` is the pixel's first sample's: use it on the same surface
+    float vis = -1.0f;      ///< out: the sunlight's share that reached that surface (−1: none seen)
+    V sun{0, 0, 0}, sun_n{0, 0, 0};  ///< out (in with reuse): the sunlight there and the normal
+    uint32_t sun_geom = ~0u;         ///< out (in with reuse): the geometry it lit
     float next() { state = hash32(state + 0x9e3779b9U); return float(state >> 8) * (1.0f / 16777216.0f); }
 };
 
@@ -372,10 +379,30 @@ struct PreviewRenderer::Impl {
         return c;
     }
 
-    V sample_sun(Rng& rng) const {
-        // A direction within the sun's 4° disk (uniform in the disk's tangent plane).
-        const float r = 0.0699f * std::sqrt(rng.next()), a = 6.2831853f * rng.next();
+    /// The direction to point (u1, u2) ∈ [0, 1)² of the sun's 4° disk (uniform in the disk's
+    /// tangent plane: radius √u1, angle 2π u2).
+    V sun_direction(float u1, float u2) const {
+        const float r = 0.0699f * std::sqrt(u1), a = 6.2831853f * u2;
         return unit(sun + sun_e1 * (r * std::cos(a)) + sun_e2 * (r * std::sin(a)));
+    }
+
+    /// Sunlight reaching p (normal n) through whatever lies toward the sun, over the sun's disk.
+    /// Two rays to opposite halves of the disk first; where they disagree (a penumbra, or light
+    /// through the liquid's edge) six more, spread over the disk by the R2 sequence. One ray a
+    /// point left penumbrae as grain: at two samples a pixel, three grey levels of noise.
+    V sunlight(const Frame& f, const V& p, const V& n, Rng& rng) const {
+        const float u1 = rng.next(), u2 = rng.next();
+        auto ray = [&](float a, float b) {
+            const V l = sun_direction(a - std::floor(a), b - std::floor(b));
+            const float ndl = dot(n, l);
+            return ndl > 0 ? transmission(f, p + n * eps, l) * ndl : V{0, 0, 0};
+        };
+        const V t0 = ray(u1, u2), t1 = ray(u1 + 0.5f, u2 + 0.5f);
+        const V d = t0 - t1;
+        if (std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}) < 0.05f) return (t0 + t1) * 0.5f;
+        V sum = t0 + t1;
+        for (int k = 1; k <= 4; ++k) sum += ray(u1 + 0.7548777f * float(k) + 0.25f, u2 + 0.5698403f * float(k));
+        return sum * (1.0f / 6.0f);
     }
 
     /// Liquid surface normal at a hit: interpolated (outward) and geometric (outward).
@@ -426,11 +453,33 @@ struct PreviewRenderer::Impl {
         return T;
     }
 
-    V diffuse(const Frame& f, const V& p, const V& n, const V& albedo, Rng& rng, bool shadows) const {
-        const V l = sample_sun(rng);
-        const float ndl = dot(n, l);
+    /// `seen`: the camera sees this point directly. There rng.soft asks for the sun's disk to
+    /// be sampled (sunlight()), and rng.vis gets the share of sunlight that arrived; elsewhere
+    /// (through the water, in a reflection) one ray, where refraction hides the grain.
+    /// A further sample of a pixel that lands on the surface its first sample lit (`geom`, the
+    /// same normal) takes that sample's sunlight (rng.reuse): the shadow varies little within a
+    /// pixel, and its penumbra was sampled already where it does.
+    V diffuse(const Frame& f, const V& p, const V& n, const V& albedo, Rng& rng, bool shadows, bool seen, uint32_t geom) const {
         V direct{0, 0, 0};
-        if (ndl > 0) direct = mul(V{1.55f, 1.5f, 1.4f} * ndl, shadows ? transmission(f, p + n * eps, l) : V{1, 1, 1});
+        if (shadows && seen && rng.reuse && rng.sun_geom == geom && dot(n, rng.sun_n) > 0.999f) {
+            direct = mul(V{1.55f, 1.5f, 1.4f}, rng.sun);
+        } else if (shadows && seen && rng.soft) {
+            const V sun = sunlight(f, p, n, rng);
+            direct = mul(V{1.55f, 1.5f, 1.4f}, sun);
+            rng.sun = sun, rng.sun_n = n, rng.sun_geom = geom;
+        } else if (shadows) {
+            const V l = sun_direction(rng.next(), rng.next());
+            const float ndl = dot(n, l);
+            const V T = ndl > 0 ? transmission(f, p + n * eps, l) : V{0, 0, 0};
+            if (ndl > 0) direct = mul(V{1.55f, 1.5f, 1.4f} * ndl, T);
+            if (seen) {
+                rng.vis = (T.x + T.y + T.z) * (1.0f / 3.0f);
+                rng.sun = T * std::max(ndl, 0.0f), rng.sun_n = n, rng.sun_geom = geom;
+            }
+        } else {
+            const float ndl = dot(n, sun_direction(rng.next(), rng.next()));
+            if (ndl > 0) direct = V{1.55f, 1.5f, 1.4f} * ndl;
+        }
         const V ambient = V{0.30f, 0.34f, 0.42f} * (0.6f + 0.4f * dot(n, up));
         return mul(albedo, direct + ambient);
     }
@@ -506,7 +555,7 @@ struct PreviewRenderer::Impl {
             // not an interface to air that would refract or reflect it.
             for (const TankFace& w : tank_faces)
                 if (std::abs(p[w.axis] - w.plane) < wall_tolerance)
-                    return through(att, diffuse(f, p, w.inward, surface_albedo(w.mat, w.albedo, p), rng, shadows), med);
+                    return through(att, diffuse(f, p, w.inward, surface_albedo(w.mat, w.albedo, p), rng, shadows, depth == 0, h.geom), med);
         }
         if (m == Material::Liquid) {
             V ns, ng;
@@ -555,7 +604,7 @@ struct PreviewRenderer::Impl {
             albedo = surface_albedo(m, albedo, p);
         }
         if (dot(n, d) > 0) n = -n;  // planes and walls are seen from either side
-        return through(att, diffuse(f, p, n, albedo, rng, shadows), med);
+        return through(att, diffuse(f, p, n, albedo, rng, shadows, depth == 0, h.geom), med);
     }
 };
 
@@ -789,17 +838,40 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
     };
     // The samples (x, y, s) of one row, up to 16 at a time: their first hits as a packet, then
     // each shaded on its own. out[n] gets sample n's light.
-    struct Sample { int x, s; };
-    auto trace_row = [&](int y, const std::vector<Sample>& todo, std::vector<V>& out) {
+    // What a pixel's first sample found of the sunlight on the surface it sees directly.
+    struct SunSeen {
+        V light{0, 0, 0}, n{0, 0, 0};
+        uint32_t geom = ~0u;
+    };
+    std::vector<SunSeen> suns(size_t(W) * size_t(H));
+    struct Sample { int x, s; bool soft = false; };
+    // `vis`: record each sample's rng.vis; `keep`: record its sunlight in suns; `reuse`: hand
+    // it the pixel's recorded sunlight.
+    auto trace_row = [&](int y, const std::vector<Sample>& todo, std::vector<V>& out, std::vector<float>* vis = nullptr,
+                         bool keep = false, bool reuse = false) {
         out.resize(todo.size());
+        if (vis) vis->resize(todo.size());
         V d[16];
         Rng rng[16];
         Hit h[16];
         for (size_t b = 0; b < todo.size(); b += 16) {
             const int n = int(std::min<size_t>(16, todo.size() - b));
-            for (int l = 0; l < n; ++l) d[l] = camera_ray(todo[b + size_t(l)].x, y, todo[b + size_t(l)].s, rng[l]);
+            for (int l = 0; l < n; ++l) {
+                const Sample& q = todo[b + size_t(l)];
+                d[l] = camera_ray(q.x, y, q.s, rng[l]);
+                rng[l].soft = q.soft;
+                if (reuse) {
+                    const SunSeen& sn = suns[size_t(y) * size_t(W) + size_t(q.x)];
+                    rng[l].reuse = true;
+                    rng[l].sun = sn.light, rng[l].sun_n = sn.n, rng[l].sun_geom = sn.geom;
+                }
+            }
             I.intersect_packet(f, origin, d, n, h);
-            for (int l = 0; l < n; ++l) out[b + size_t(l)] = I.shade(f, origin, d[l], h[l], 0, false, true, rng[l], I.water);
+            for (int l = 0; l < n; ++l) {
+                out[b + size_t(l)] = I.shade(f, origin, d[l], h[l], 0, false, true, rng[l], I.water);
+                if (vis) (*vis)[b + size_t(l)] = rng[l].vis;
+                if (keep) suns[size_t(y) * size_t(W) + size_t(todo[b + size_t(l)].x)] = {rng[l].sun, rng[l].sun_n, rng[l].sun_geom};
+            }
         }
     };
     // Adaptive: one ray per pixel first; the other samples - 1 only where a pixel differs from
@@ -807,16 +879,54 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
     // water), which is a third to a half of a typical frame. The second pass reads only the
     // first one's results, so the image stays the same at any thread count.
     std::vector<V> first(size_t(W) * size_t(H)), display(first.size());
+    std::vector<float> vis(first.size());
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 2), [&](const tbb::blocked_range<int>& rows) {
+        std::vector<Sample> todo;
+        std::vector<V> light;
+        std::vector<float> seen;
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            todo.clear();
+            for (int x = 0; x < W; ++x) todo.push_back({x, 0});
+            trace_row(y, todo, light, &seen, true);
+            for (int x = 0; x < W; ++x) {
+                const size_t p = size_t(y) * size_t(W) + size_t(x);
+                first[p] = light[size_t(x)];
+                vis[p] = seen[size_t(x)];
+            }
+        }
+    });
+    // Penumbrae: where the one sun ray of the first pass reached a directly seen surface in
+    // one pixel and not (or less) in another within two pixels, that pixel's sample is traced
+    // again with the sun's disk sampled (the same camera ray). One ray a point left the shadows'
+    // edges as grain; this costs the pixels near a shadow's edge only, and the refinement below
+    // then has less noise to chase.
+    std::vector<uint8_t> soft(first.size(), 0);
     tbb::parallel_for(tbb::blocked_range<int>(0, H, 2), [&](const tbb::blocked_range<int>& rows) {
         std::vector<Sample> todo;
         std::vector<V> light;
         for (int y = rows.begin(); y < rows.end(); ++y) {
             todo.clear();
-            for (int x = 0; x < W; ++x) todo.push_back({x, 0});
-            trace_row(y, todo, light);
+            for (int x = 0; x < W; ++x) {
+                const float v = vis[size_t(y) * size_t(W) + size_t(x)];
+                if (v < 0) continue;
+                bool edge = false;
+                for (int oy = -2; oy <= 2 && !edge; ++oy)
+                    for (int ox = -2; ox <= 2; ++ox) {
+                        const int nx = x + ox, ny = y + oy;
+                        if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+                        const float w = vis[size_t(ny) * size_t(W) + size_t(nx)];
+                        if (w >= 0 && std::abs(w - v) > 0.05f) { edge = true; break; }
+                    }
+                if (edge) todo.push_back({x, 0, true});
+            }
+            trace_row(y, todo, light, nullptr, true);
+            for (size_t q = 0; q < todo.size(); ++q) {
+                const size_t p = size_t(y) * size_t(W) + size_t(todo[q].x);
+                first[p] = light[q];
+                soft[p] = 1;
+            }
             for (int x = 0; x < W; ++x) {
                 const size_t p = size_t(y) * size_t(W) + size_t(x);
-                first[p] = light[size_t(x)];
                 display[p] = {aces(first[p].x), aces(first[p].y), aces(first[p].z)};
             }
         }
@@ -836,13 +946,13 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
                     const int nx = x + ox, ny = y + oy;
                     if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
                     const V d = display[p] - display[size_t(ny) * size_t(W) + size_t(nx)];
-                    refine = refine || std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}) > 0.02f;
+                    refine = refine || std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}) > 0.03f;
                 }
                 refined[size_t(x)] = refine && spp > 1;
                 if (refined[size_t(x)])
-                    for (int s = 1; s < spp; ++s) todo.push_back({x, s});
+                    for (int s = 1; s < spp; ++s) todo.push_back({x, s, soft[p] != 0});
             }
-            trace_row(y, todo, light);
+            trace_row(y, todo, light, nullptr, false, true);
             // Each pixel's samples summed in the order 0, 1, ..., spp - 1.
             for (int x = 0; x < W; ++x) sum[size_t(x)] = first[size_t(y) * size_t(W) + size_t(x)];
             for (size_t n = 0; n < todo.size(); ++n) sum[size_t(todo[n].x)] += light[n];

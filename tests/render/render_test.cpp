@@ -213,6 +213,31 @@ TEST(Render, EveryKindOfObstacleIsDrawn) {
     }
 }
 
+// The ground shadows' penumbrae at the default 2 samples a pixel are smooth: the grain (mean
+// |discrete Laplacian| of the grey level) on the ground right of the tank, where the walls'
+// shadow and its wide penumbra fall in the automatic view, is 6.4 grey levels (the lit ground
+// alone has about 4); one sun ray a sample left it at 10.2.
+TEST(Render, PenumbraeAreCleanAtTheDefaultSamples) {
+    Scene s;  // the default 640 x 360, 2 samples
+    const surface::SurfaceMesh ball = sphere({0.3, 0.25, 0.3}, 0.25);
+    PreviewContent c;
+    c.liquid = &ball;
+    const Image img = PreviewRenderer(s).render(c, 0.0);
+    auto grey = [&](int x, int y) { const Rgb8 p = img.at(x, y); return (int(p.r) + int(p.g) + int(p.b)) / 3.0; };
+    double sum = 0, lo = 255, hi = 0;
+    int n = 0;
+    for (int y = img.height / 2; y < img.height * 9 / 10; ++y)
+        for (int x = img.width * 72 / 100; x < img.width * 97 / 100; ++x) {
+            const double g = grey(x, y);
+            lo = std::min(lo, g), hi = std::max(hi, g);
+            sum += std::abs(4 * g - grey(x - 1, y) - grey(x + 1, y) - grey(x, y - 1) - grey(x, y + 1));
+            ++n;
+        }
+    std::printf("ground right of the tank: grey %.0f to %.0f, grain %.2f\n", lo, hi, sum / n);
+    EXPECT_GT(hi - lo, 60) << "the shadow falls there";
+    EXPECT_LT(sum / n, 8.0);
+}
+
 TEST(Render, AutomaticCameraFramesTheWholeDomainFromAThreeQuarterView) {
     for (const Vec3d& hi : {Vec3d{1, 1, 1}, Vec3d{3, 1, 1}, Vec3d{1, 2, 0.5}}) {
         Scene s;
