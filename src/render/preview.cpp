@@ -386,22 +386,21 @@ struct PreviewRenderer::Impl {
         return unit(sun + sun_e1 * (r * std::cos(a)) + sun_e2 * (r * std::sin(a)));
     }
 
-    /// Sunlight reaching p (normal n) through whatever lies toward the sun, over the sun's disk.
-    /// Two rays to opposite halves of the disk first; where they disagree (a penumbra, or light
-    /// through the liquid's edge) six more, spread over the disk by the R2 sequence. One ray a
-    /// point left penumbrae as grain: at two samples a pixel, three grey levels of noise.
-    V sunlight(const Frame& f, const V& p, const V& n, Rng& rng) const {
+    /// Sunlight reaching p (normal n) through whatever lies toward the sun, over the sun's disk:
+    /// six rays spread over it by the R2 sequence from a random start (no early exit when two
+    /// agree: at a penumbra's outer fringe, where a sliver of the disk is hidden, two rays
+    /// mostly agree, and such pixels stood out as specks).
+    /// `first`: the light of the first of them, known already (the pixel's first pass traced
+    /// that very ray: its random numbers start the same).
+    V sunlight(const Frame& f, const V& p, const V& n, Rng& rng, const V* first = nullptr) const {
         const float u1 = rng.next(), u2 = rng.next();
         auto ray = [&](float a, float b) {
             const V l = sun_direction(a - std::floor(a), b - std::floor(b));
             const float ndl = dot(n, l);
             return ndl > 0 ? transmission(f, p + n * eps, l) * ndl : V{0, 0, 0};
         };
-        const V t0 = ray(u1, u2), t1 = ray(u1 + 0.5f, u2 + 0.5f);
-        const V d = t0 - t1;
-        if (std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)}) < 0.05f) return (t0 + t1) * 0.5f;
-        V sum = t0 + t1;
-        for (int k = 1; k <= 4; ++k) sum += ray(u1 + 0.7548777f * float(k) + 0.25f, u2 + 0.5698403f * float(k));
+        V sum = first ? *first : ray(u1, u2);
+        for (int k = 1; k < 6; ++k) sum += ray(u1 + 0.7548777f * float(k), u2 + 0.5698403f * float(k));
         return sum * (1.0f / 6.0f);
     }
 
@@ -456,17 +455,19 @@ struct PreviewRenderer::Impl {
     /// `seen`: the camera sees this point directly. There rng.soft asks for the sun's disk to
     /// be sampled (sunlight()), and rng.vis gets the share of sunlight that arrived; elsewhere
     /// (through the water, in a reflection) one ray, where refraction hides the grain.
-    /// A further sample of a pixel that lands on the surface its first sample lit (`geom`, the
-    /// same normal) takes that sample's sunlight (rng.reuse): the shadow varies little within a
-    /// pixel, and its penumbra was sampled already where it does.
+    /// With rng.reuse, rng.sun is the pixel's first sample's sunlight on `geom` (the same
+    /// normal): a further sample that lands there takes it (the shadow varies little within a
+    /// pixel, and its penumbra was sampled already where it does), and a soft one counts it as
+    /// the first of its rays.
     V diffuse(const Frame& f, const V& p, const V& n, const V& albedo, Rng& rng, bool shadows, bool seen, uint32_t geom) const {
         V direct{0, 0, 0};
-        if (shadows && seen && rng.reuse && rng.sun_geom == geom && dot(n, rng.sun_n) > 0.999f) {
-            direct = mul(V{1.55f, 1.5f, 1.4f}, rng.sun);
-        } else if (shadows && seen && rng.soft) {
-            const V sun = sunlight(f, p, n, rng);
+        const bool same = rng.reuse && rng.sun_geom == geom && dot(n, rng.sun_n) > 0.999f;
+        if (shadows && seen && rng.soft) {
+            const V sun = sunlight(f, p, n, rng, same ? &rng.sun : nullptr);
             direct = mul(V{1.55f, 1.5f, 1.4f}, sun);
             rng.sun = sun, rng.sun_n = n, rng.sun_geom = geom;
+        } else if (shadows && seen && same) {
+            direct = mul(V{1.55f, 1.5f, 1.4f}, rng.sun);
         } else if (shadows) {
             const V l = sun_direction(rng.next(), rng.next());
             const float ndl = dot(n, l);
@@ -900,7 +901,6 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
     // again with the sun's disk sampled (the same camera ray). One ray a point left the shadows'
     // edges as grain; this costs the pixels near a shadow's edge only, and the refinement below
     // then has less noise to chase.
-    std::vector<uint8_t> soft(first.size(), 0);
     tbb::parallel_for(tbb::blocked_range<int>(0, H, 2), [&](const tbb::blocked_range<int>& rows) {
         std::vector<Sample> todo;
         std::vector<V> light;
@@ -910,8 +910,8 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
                 const float v = vis[size_t(y) * size_t(W) + size_t(x)];
                 if (v < 0) continue;
                 bool edge = false;
-                for (int oy = -2; oy <= 2 && !edge; ++oy)
-                    for (int ox = -2; ox <= 2; ++ox) {
+                for (int oy = -1; oy <= 1 && !edge; ++oy)
+                    for (int ox = -1; ox <= 1; ++ox) {
                         const int nx = x + ox, ny = y + oy;
                         if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
                         const float w = vis[size_t(ny) * size_t(W) + size_t(nx)];
@@ -919,11 +919,10 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
                     }
                 if (edge) todo.push_back({x, 0, true});
             }
-            trace_row(y, todo, light, nullptr, true);
+            trace_row(y, todo, light, nullptr, true, true);
             for (size_t q = 0; q < todo.size(); ++q) {
                 const size_t p = size_t(y) * size_t(W) + size_t(todo[q].x);
                 first[p] = light[q];
-                soft[p] = 1;
             }
             for (int x = 0; x < W; ++x) {
                 const size_t p = size_t(y) * size_t(W) + size_t(x);
@@ -950,7 +949,7 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
                 }
                 refined[size_t(x)] = refine && spp > 1;
                 if (refined[size_t(x)])
-                    for (int s = 1; s < spp; ++s) todo.push_back({x, s, soft[p] != 0});
+                    for (int s = 1; s < spp; ++s) todo.push_back({x, s});
             }
             trace_row(y, todo, light, nullptr, false, true);
             // Each pixel's samples summed in the order 0, 1, ..., spp - 1.

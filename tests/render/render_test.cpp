@@ -215,7 +215,7 @@ TEST(Render, EveryKindOfObstacleIsDrawn) {
 
 // The ground shadows' penumbrae at the default 2 samples a pixel are smooth: the grain (mean
 // |discrete Laplacian| of the grey level) on the ground right of the tank, where the walls'
-// shadow and its wide penumbra fall in the automatic view, is 6.4 grey levels (the lit ground
+// shadow and its wide penumbra fall in the automatic view, is 6.0 grey levels (the lit ground
 // alone has about 4); one sun ray a sample left it at 10.2.
 TEST(Render, PenumbraeAreCleanAtTheDefaultSamples) {
     Scene s;  // the default 640 x 360, 2 samples
