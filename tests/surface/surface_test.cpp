@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <set>
 #include <algorithm>
 
 #include "flipsim/particles/binning.h"
@@ -190,6 +191,55 @@ TEST(Surface, DropsAndSheetsKeepTheParticlesSurface) {
         EXPECT_NEAR(v / exact, 1.0, 0.003);
         EXPECT_TRUE(closed_and_consistent(m));
     }
+}
+
+namespace {
+/// Connected components of a mesh, and its genus summed over them (2C − χ)/2: the holes.
+std::pair<int, long> components_and_holes(const SurfaceMesh& m) {
+    std::vector<uint32_t> parent(m.positions.size());
+    for (uint32_t i = 0; i < parent.size(); ++i) parent[i] = i;
+    auto root = [&](uint32_t x) { while (parent[x] != x) x = parent[x] = parent[parent[x]]; return x; };
+    std::set<std::pair<uint32_t, uint32_t>> edges;
+    std::set<uint32_t> used;
+    for (const auto& t : m.triangles)
+        for (int k = 0; k < 3; ++k) {
+            const uint32_t a = t[size_t(k)], b = t[size_t((k + 1) % 3)];
+            edges.insert({std::min(a, b), std::max(a, b)});
+            used.insert(a);
+            parent[root(b)] = root(a);
+        }
+    int c = 0;
+    for (uint32_t v : used) c += root(v) == v;
+    const long chi = long(used.size()) - long(edges.size()) + long(m.triangles.size());
+    return {c, (2L * c - chi) / 2};
+}
+}  // namespace
+
+// Thin sheets stay whole: a sheet one particle layer thick (half a cell at 8 a cell) or two,
+// its particles spread sideways to 1.2 and 1.4 times the seeding's spacing (0.6 and 0.7 dx, as
+// a splash stretches it), meshes as one closed piece without holes, two seeds. (At 1.6 times,
+// 0.8 dx, it tears: 11 pieces and 3 holes for the single layer, seed 1.)
+TEST(Surface, ThinSheetsStayWhole) {
+    for (const double thick : {0.5, 1.0})
+        for (const double stretch : {1.0, 1.2, 1.4})
+            for (const int seed : {1, 2}) {
+                Scene s = scene_with(R"({"shape": "box", "min": [0.2, 0.5, 0.2], "max": [0.8, )" + std::to_string(0.5 + thick / 32) +
+                                         R"(, 0.8]})",
+                                     R"(, "gravity": [0, 0, 0], "solver": {"seed": )" + std::to_string(seed) + "}");
+                Simulation sim(s);
+                Particles& q = sim.particles();
+                for (size_t i = 0; i < q.size(); ++i) {
+                    q.x[i] = float(0.5 + (q.x[i] - 0.5) * stretch);
+                    q.z[i] = float(0.5 + (q.z[i] - 0.5) * stretch);
+                }
+                sim.measure();
+                const auto tracked = surface::tracked_surface(sim.surface_phi(), s);
+                const SurfaceMesh m = surface::LiquidSurface(sim.particles(), s, 0, tracked.get()).mesh();
+                const auto [pieces, holes] = components_and_holes(m);
+                EXPECT_EQ(pieces, 1) << thick << " cells, stretched " << stretch << ", seed " << seed;
+                EXPECT_EQ(holes, 0) << thick << " cells, stretched " << stretch << ", seed " << seed;
+                EXPECT_TRUE(closed_and_consistent(m));
+            }
 }
 
 // The mesh carries each vertex's velocity (PLY vx vy vz, after the normals) for motion blur:
