@@ -2,6 +2,7 @@ add_library(flipsim_app
   run_command.cpp
   bench_command.cpp
   mesh_command.cpp
+  whitewater_command.cpp
   render_command.cpp
   plot_command.cpp
   figure_command.cpp
@@ -14,7 +15,7 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS plot_stats.py)
 target_include_directories(flipsim_app PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 # The figure command's default scene (scenes/bunny_drop_64.json) when --scene is not given.
 target_compile_definitions(flipsim_app PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(flipsim_app PUBLIC flipsim flipsim_io flipsim_surface flipsim_render flipsim_runner PRIVATE flipsim_warnings)
+target_link_libraries(flipsim_app PUBLIC flipsim flipsim_io flipsim_surface flipsim_whitewater flipsim_render flipsim_runner PRIVATE flipsim_warnings)
 
 add_executable(flipsim_cli main.cpp)
 set_target_properties(flipsim_cli PROPERTIES OUTPUT_NAME flipsim RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -37,6 +37,15 @@ struct MeshOptions {
 /// Exit codes as run's; a frame that fails is reported and the others are still written.
 int mesh_command(const MeshOptions& o);
 
+struct WhitewaterOptions {
+    std::string out_dir;           ///< a finished run's output folder (with its VDBs)
+    std::vector<std::string> sets; ///< output.whitewater.KEY=VALUE overrides
+    std::string frames;            ///< "A:B" inclusive; empty: all (A > 0 goes on from frame A - 1's file)
+    bool quiet = false;
+};
+/// whitewater/frame_NNNN.ply of a finished run from its VDBs (exit 2: no VDBs, bad settings).
+int whitewater_command(const WhitewaterOptions& o);
+
 struct RenderOptions {
     std::string out_dir;           ///< a finished run's output folder
     std::vector<std::string> sets; ///< output.preview.KEY=VALUE overrides

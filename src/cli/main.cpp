@@ -55,6 +55,13 @@ int main(int argc, char** argv) {
     m->add_option("--threads", mesh.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     m->add_flag("--quiet,-q", mesh.quiet, "print nothing but errors");
 
+    WhitewaterOptions ww;
+    auto* wh = app.add_subcommand("whitewater", "make whitewater/ (spray, foam, bubbles) of a finished run from its VDBs");
+    wh->add_option("out_dir", ww.out_dir, "the run's output folder")->required();
+    wh->add_option("--set", ww.sets, "override an output.whitewater key, e.g. output.whitewater.lifetime=3")->allow_extra_args(false);
+    wh->add_option("--frames", ww.frames, "frames A:B (inclusive; default all; A > 0 goes on from frame A-1's whitewater)");
+    wh->add_flag("--quiet,-q", ww.quiet, "print nothing but errors");
+
     RenderOptions ren;
     auto* rn = app.add_subcommand("render", "render preview/ and preview.mp4 of a finished run from its surfaces (or particles)");
     rn->add_option("out_dir", ren.out_dir, "the run's output folder")->required();
@@ -105,6 +112,7 @@ int main(int argc, char** argv) {
     if (*b) return bench_command(bench);
     if (*m) return mesh_command(mesh);
     if (*rn) return render_command(ren);
+    if (*wh) return whitewater_command(ww);
     if (*pl) return plot_command(plot);
     if (*fg) return figure_command(fig);
     return 2;

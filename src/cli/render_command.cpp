@@ -14,6 +14,7 @@
 #include "io/ply.h"
 #include "render/preview_outputs.h"
 #include "surface/frame_outputs.h"
+#include "whitewater/whitewater_files.h"
 #include "surface/mesh_file.h"
 
 namespace flipsim::cli {
@@ -83,6 +84,18 @@ int render_command(const RenderOptions& o) {
                                                       ": nothing to render this frame from (the run saved neither a surface nor particles)");
             }
             if (!bodies.empty()) content.bodies = &bodies.at(frame);
+            // And its whitewater, where the run (or `flipsim whitewater`) made it.
+            std::vector<std::array<float, 3>> foam;
+            std::vector<uint8_t> foam_type;
+            const fs::path ww = fs::path(o.out_dir) / whitewater::frame_name(frame);
+            if (fs::exists(ww)) {
+                const whitewater::Diffuse d = whitewater::read_ply(ww.string());
+                foam.resize(d.size());
+                for (size_t q = 0; q < d.size(); ++q) foam[q] = {d.x[q], d.y[q], d.z[q]};
+                foam_type = d.type;
+                content.whitewater = &foam;
+                content.whitewater_type = &foam_type;
+            }
             render::write_preview_frame(o.out_dir, renderer, content, frame, scene.output.fps);
             return content.liquid ? mesh.positions.size() : particles.size();
         });

@@ -66,6 +66,7 @@ std::string StatsCsv::header() {
     h += ",emitted_particles,drained_particles,emitted_volume,drained_volume,inflow_volume,outflow_volume";
     for (int s = kFirstStatsStages; s < kStageCount; ++s) h += ",ms_" + std::string(stage_name(Stage(s)));
     h += ",viscosity_iterations";
+    h += ",whitewater_spray,whitewater_foam,whitewater_bubbles,ms_whitewater";
     return h + "\n";
 }
 
@@ -91,7 +92,8 @@ void StatsCsv::add(const FrameStats& f) {
       << double(f.inflow) * pv << ',' << double(f.removed) * pv;
     o.precision(6);
     for (int s = kFirstStatsStages; s < kStageCount; ++s) o << ',' << f.ms.ms[size_t(s)];
-    o << ',' << f.viscosity_iterations << '\n';
+    o << ',' << f.viscosity_iterations;
+    o << ',' << f.whitewater_spray << ',' << f.whitewater_foam << ',' << f.whitewater_bubbles << ',' << f.ms_whitewater << '\n';
     text_ += o.str();
 }
 

@@ -885,6 +885,30 @@ PreviewSettings parse_preview(Obj& out, const Scene& s) {
     return pr;
 }
 
+/// output.whitewater: rates and times not negative, each range's min below its max.
+WhitewaterSettings parse_whitewater(Obj& out) {
+    WhitewaterSettings w;
+    Obj o = out.child("whitewater");
+    w.enabled = o.boolean("enabled", w.enabled);
+    w.time_step = o.number("time_step", w.time_step, 0, 1, true);
+    w.max_particles = int(o.integer("max_particles", w.max_particles, 0, 1000000000));
+    w.lifetime = o.number("lifetime", w.lifetime, 0, 1e6);
+    w.trapped_air_rate = o.number("trapped_air_rate", w.trapped_air_rate, 0, 1e9);
+    w.wave_crest_rate = o.number("wave_crest_rate", w.wave_crest_rate, 0, 1e9);
+    auto range = [&](const char* lo_key, const char* hi_key, double& lo, double& hi) {
+        lo = o.number(lo_key, lo, 0, 1e9);
+        hi = o.number(hi_key, hi, 0, 1e9);
+        if (!(lo < hi)) o.fail(o.at(hi_key), std::string("expected ") + hi_key + " above " + lo_key + " (" + fmt_num(lo) + "), got " + fmt_num(hi));
+    };
+    range("vorticity_min", "vorticity_max", w.vorticity_min, w.vorticity_max);
+    range("curvature_min", "curvature_max", w.curvature_min, w.curvature_max);
+    range("energy_min", "energy_max", w.energy_min, w.energy_max);
+    w.buoyancy = o.number("buoyancy", w.buoyancy, 0, 1000);
+    w.drag = o.number("drag", w.drag, 0, 1);
+    o.finish();
+    return w;
+}
+
 OutputSettings parse_output(Obj& top, const Scene& s) {
     OutputSettings o;
     Obj out = top.child("output");
@@ -904,6 +928,10 @@ OutputSettings parse_output(Obj& top, const Scene& s) {
     o.vtk = out.boolean("vtk", o.vtk);
     o.checkpoint_every = int(out.integer("checkpoint_every", o.checkpoint_every, 0, 1000000));
     o.preview = parse_preview(out, s);
+    o.whitewater = parse_whitewater(out);
+    if (o.whitewater.enabled && !o.vdb)
+        out.fail(out.at("vdb"), "expected output.vdb true with output.whitewater.enabled: whitewater is computed from the "
+                                "VDB's velocity and surface");
     out.finish();
     return o;
 }
@@ -1231,6 +1259,13 @@ std::string scene_to_json(const Scene& s) {
                               {"camera", {{"position", pr.camera_position ? vec(*pr.camera_position) : ojson(nullptr)},
                                           {"target", pr.camera_target ? vec(*pr.camera_target) : ojson(nullptr)},
                                           {"fov", pr.fov}}}};
+    const WhitewaterSettings& w = s.output.whitewater;
+    j["output"]["whitewater"] = {{"enabled", w.enabled}, {"time_step", w.time_step}, {"max_particles", w.max_particles},
+                                 {"lifetime", w.lifetime}, {"trapped_air_rate", w.trapped_air_rate},
+                                 {"wave_crest_rate", w.wave_crest_rate}, {"vorticity_min", w.vorticity_min},
+                                 {"vorticity_max", w.vorticity_max}, {"curvature_min", w.curvature_min},
+                                 {"curvature_max", w.curvature_max}, {"energy_min", w.energy_min},
+                                 {"energy_max", w.energy_max}, {"buoyancy", w.buoyancy}, {"drag", w.drag}};
     return j.dump(2, ' ', false, ojson::error_handler_t::replace) + "\n";
 }
 

@@ -44,7 +44,7 @@ struct RenderMesh {
     }
 };
 
-enum class Material : uint8_t { Liquid, Particles, Floor, Wall, Ground, Obstacle };
+enum class Material : uint8_t { Liquid, Particles, Floor, Wall, Ground, Obstacle, Whitewater };
 
 /// Obstacle meshes at their reference placement (t = 0 without motion).
 RenderMesh box_mesh(const Shape& s) {
@@ -463,9 +463,9 @@ struct PreviewRenderer::Impl {
         V direct{0, 0, 0};
         const bool same = rng.reuse && rng.sun_geom == geom && dot(n, rng.sun_n) > 0.999f;
         if (shadows && seen && rng.soft) {
-            const V sun = sunlight(f, p, n, rng, same ? &rng.sun : nullptr);
-            direct = mul(V{1.55f, 1.5f, 1.4f}, sun);
-            rng.sun = sun, rng.sun_n = n, rng.sun_geom = geom;
+            const V light = sunlight(f, p, n, rng, same ? &rng.sun : nullptr);
+            direct = mul(V{1.55f, 1.5f, 1.4f}, light);
+            rng.sun = light, rng.sun_n = n, rng.sun_geom = geom;
         } else if (shadows && seen && same) {
             direct = mul(V{1.55f, 1.5f, 1.4f}, rng.sun);
         } else if (shadows) {
@@ -593,7 +593,9 @@ struct PreviewRenderer::Impl {
             return through(att, reflected * F + radiance(f, below, t, depth + 1, !inside, shadows, rng, next) * (1 - F), med);
         }
         V n, albedo = f.albedo[h.geom];
-        if (m == Material::Particles) {
+        if (m == Material::Whitewater) {
+            n = unit(h.ng);
+        } else if (m == Material::Particles) {
             n = unit(h.ng);
             const size_t q = h.prim;
             const Particles& P = *f.particles;
@@ -784,6 +786,29 @@ Image PreviewRenderer::render(const PreviewContent& content, double time) const 
             vb[4 * q] = P.x[q]; vb[4 * q + 1] = P.y[q]; vb[4 * q + 2] = P.z[q]; vb[4 * q + 3] = r;
         }
         add(g, Material::Particles, nullptr, {});
+    }
+    if (content.whitewater && content.whitewater_type && !content.whitewater->empty()) {
+        // Spray and foam as white spheres of 0.12 dx, bubbles as fainter ones of 0.08 dx.
+        const auto& W = *content.whitewater;
+        const auto& T = *content.whitewater_type;
+        for (const bool bubbles : {false, true}) {
+            size_t n = 0;
+            for (size_t q = 0; q < W.size() && q < T.size(); ++q) n += (T[q] == 2) == bubbles;
+            if (n == 0) continue;
+            RTCGeometry g = rtcNewGeometry(I.device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+            check(g);
+            auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), n));
+            if (!vb) rtcReleaseGeometry(g);
+            check(vb);
+            const float r = float((bubbles ? 0.08 : 0.12) * I.scene.grid().dx);
+            size_t m = 0;
+            for (size_t q = 0; q < W.size() && q < T.size(); ++q) {
+                if ((T[q] == 2) != bubbles) continue;
+                vb[4 * m] = W[q][0]; vb[4 * m + 1] = W[q][1]; vb[4 * m + 2] = W[q][2]; vb[4 * m + 3] = r;
+                ++m;
+            }
+            add(g, Material::Whitewater, nullptr, bubbles ? V{0.55f, 0.62f, 0.66f} : V{0.95f, 0.95f, 0.95f});
+        }
     }
     for (const Impl::Static& s : I.statics) add_mesh(s.mesh, s.mat, s.albedo);
     f.moved.reserve(I.obstacles.size());

@@ -30,6 +30,10 @@ struct PreviewContent {
     /// The rigid bodies where the frame has them (the state's or bodies.csv's rows); without
     /// them a body is drawn where it started.
     const std::vector<BodyRow>* bodies = nullptr;
+    /// Whitewater (whitewater/frame_NNNN.ply): positions and types (0 spray, 1 foam, 2 bubble),
+    /// drawn as small spheres: spray and foam white, bubbles faint.
+    const std::vector<std::array<float, 3>>* whitewater = nullptr;
+    const std::vector<uint8_t>* whitewater_type = nullptr;
 };
 
 class PreviewRenderer {

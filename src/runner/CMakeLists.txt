@@ -1,7 +1,7 @@
 # The run loop as a library (flipsim/run.h): scenes read by name, and flipsim::run with its
 # outputs, background writer, checkpoints, resume, guards and stop handling. The CLI, the
 # Python module and other programs drive flipsim through it. Deps: the core, src/io,
-# src/surface, src/render.
+# src/surface, src/whitewater, src/render.
 add_library(flipsim_runner
   api.cpp
   run.cpp
@@ -11,7 +11,7 @@ add_library(flipsim_runner
 )
 # flipsim/run.h and flipsim/flipsim.h (public), runner/*.h (the CLI's too).
 target_include_directories(flipsim_runner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(flipsim_runner PUBLIC flipsim PRIVATE flipsim_io flipsim_surface flipsim_render flipsim_warnings)
+target_link_libraries(flipsim_runner PUBLIC flipsim PRIVATE flipsim_io flipsim_surface flipsim_whitewater flipsim_render flipsim_warnings)
 set_source_files_properties(api.cpp PROPERTIES COMPILE_DEFINITIONS FLIPSIM_VERSION="${PROJECT_VERSION}")
 
 # The installed library (`cmake --install build --prefix P`): one shared object holding the core,
@@ -22,7 +22,7 @@ add_library(flipsim_shared SHARED library.cpp)
 # The archives whole (every symbol, not only those library.cpp uses), then as plain link items
 # for what they link in turn (OpenVDB, Embree, ...). ($<LINK_LIBRARY:WHOLE_ARCHIVE> refuses an
 # archive that also comes in as another's dependency.)
-set(FLIPSIM_ARCHIVES flipsim_runner flipsim_render flipsim_surface flipsim_io flipsim)
+set(FLIPSIM_ARCHIVES flipsim_runner flipsim_render flipsim_whitewater flipsim_surface flipsim_io flipsim)
 set(FLIPSIM_WHOLE -Wl,--whole-archive)
 foreach(a ${FLIPSIM_ARCHIVES})
   list(APPEND FLIPSIM_WHOLE $<TARGET_FILE:${a}>)

@@ -20,6 +20,7 @@
 #include "runner/progress.h"
 #include "runner/run_folder.h"
 #include "surface/frame_outputs.h"
+#include "whitewater/whitewater_files.h"
 
 namespace flipsim {
 
@@ -122,7 +123,7 @@ void prepare_folder(const Scene& scene, const std::string& out, bool resume) {
     io::prepare_output_dir(out);
     std::error_code ec;
     if (!resume) {
-        for (const char* sub : {"particles", "surface", "vdb", "preview", "checkpoint", "vtk"})
+        for (const char* sub : {"particles", "surface", "vdb", "preview", "checkpoint", "vtk", "whitewater"})
             for (const auto& e : fs::directory_iterator(fs::path(out) / sub, ec)) {
                 const std::string name = e.path().filename().string();
                 const std::string ext = e.path().extension().string();
@@ -139,6 +140,7 @@ void prepare_folder(const Scene& scene, const std::string& out, bool resume) {
     if (scene.output.vdb) io::prepare_output_dir((fs::path(out) / "vdb").string());
     if (scene.output.preview.enabled) io::prepare_output_dir((fs::path(out) / "preview").string());
     if (scene.output.vtk) io::prepare_output_dir((fs::path(out) / "vtk").string());
+    if (scene.output.whitewater.enabled) io::prepare_output_dir((fs::path(out) / "whitewater").string());
     io::prepare_output_dir((fs::path(out) / "checkpoint").string());
     io::write_file_atomic((fs::path(out) / "scene.json").string(), io::scene_to_json(scene));
 }
@@ -250,6 +252,19 @@ class Run {
                     io::write_file_atomic((fs::path(out_) / "vtk/surface.pvd").string(), io::encode_pvd("surface", f.frame, output.fps));
                 f.ms_surface = ms_velocity + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ts).count();
             }
+            if (output.whitewater.enabled) {
+                // From the frame's VDB just written and the previous frame's (whitewater/*.h);
+                // after a resume, from the resumed frame's files.
+                const auto tw = std::chrono::steady_clock::now();
+                whitewater::Counts c;
+                if (!whitewater_ || whitewater_->frame() != f.frame - 1) {
+                    whitewater_ = std::make_unique<whitewater::FrameStepper>(out_, scene_, std::max(f.frame - 1, 0));
+                    if (f.frame == 0) c = whitewater_->write_first();
+                }
+                if (f.frame > 0) c = whitewater_->step();
+                f.whitewater_spray = c.spray, f.whitewater_foam = c.foam, f.whitewater_bubbles = c.bubbles;
+                f.ms_whitewater = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tw).count();
+            }
             if (renderer_) {
                 // The same mesh (float, as the PLY holds it) or particles `flipsim render` reads back.
                 const auto tp = std::chrono::steady_clock::now();
@@ -257,6 +272,13 @@ class Run {
                 if (output.surface.enabled) content.liquid = &mesh;
                 else content.particles = &particles;
                 content.bodies = &snap->state.bodies;
+                std::vector<std::array<float, 3>> foam;
+                std::vector<uint8_t> foam_type;
+                if (whitewater_) {
+                    whitewater_->for_preview(foam, foam_type);
+                    content.whitewater = &foam;
+                    content.whitewater_type = &foam_type;
+                }
                 render::write_preview_frame(out_, *renderer_, content, f.frame, output.fps);
                 f.ms_preview = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tp).count();
             }
@@ -402,6 +424,7 @@ class Run {
     const RunOptions& o_;
     std::string out_;
     std::unique_ptr<render::PreviewRenderer> renderer_;
+    std::unique_ptr<whitewater::FrameStepper> whitewater_;  ///< on the output thread
     std::string scene_key_, ck_path_, bodies_path_;
     std::unique_ptr<Simulation> sim_;
     io::StatsCsv stats_;

@@ -674,6 +674,34 @@ bool read_vdb_tracked(const std::string& path, const GridSpec& g, TrackedSurface
     return true;
 }
 
+bool read_vdb_surface_at_cells(const std::string& path, const GridSpec& g, CellScalar& out) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) return false;
+    vdb::FloatGrid::Ptr sg;
+    try {
+        init_vdb();
+        vdb::io::File file(path);
+        file.open();
+        if (file.hasGrid("surface")) sg = vdb::gridPtrCast<vdb::FloatGrid>(file.readGrid("surface"));
+        file.close();
+    } catch (const std::exception&) {
+        return false;
+    }
+    if (!sg) return false;
+    out.grid = g;
+    out.v.assign(g.cell_count(), 0.0f);
+    out.active.assign(g.cell_count(), 1);
+    auto acc = sg->getConstAccessor();
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) {
+                const Vec3d x = g.cell_center(i, j, k);
+                const vdb::Vec3d ijk = sg->worldToIndex(vdb::Vec3d(x.x, x.y, x.z));
+                out.v[g.cell_index(i, j, k)] = float(vdb::tools::BoxSampler::sample(acc, ijk));
+            }
+    return true;
+}
+
 bool read_vdb_velocity(const std::string& path, const GridSpec& g, CellVelocity& out) {
     const vdb::GridBase::Ptr base = read_cell_grid(path, "v", g);
     if (base) {

@@ -97,6 +97,10 @@ bool read_vdb_pressure(const std::string& path, const GridSpec& grid, CellScalar
 /// The `surface_tracked` grid of such a .vdb (or of one write_tracked_vdb wrote): what
 /// `flipsim mesh` needs of the solver to rebuild the surface the run wrote.
 bool read_vdb_tracked(const std::string& path, const GridSpec& grid, TrackedSurface& out);
+/// The `surface` grid of such a .vdb sampled (trilinear) at `grid`'s cell centres, every cell
+/// (the background ± by side beyond its band): the level set on the simulation's cells when
+/// the file has no surface_tracked.
+bool read_vdb_surface_at_cells(const std::string& path, const GridSpec& grid, CellScalar& out);
 /// A .vdb holding only the grid "surface_tracked" (atomically; runs without output.vdb keep it
 /// beside the mesh). Throws WriteError.
 void write_tracked_vdb(const std::string& path, const TrackedSurface& tracked, int frame, double time);

@@ -44,7 +44,8 @@ TEST(StatsCsv, HeaderHasTheContractColumnsInOrder) {
     // Columns are only ever added at the end.
     EXPECT_NE(h.find(",ms_density,ms_output,pushed_particles,removed_particles,particles_in_solids,"
                      "reseeded_particles,thinned_particles,ms_density_control,ms_surface,ms_preview,pressure_converged,runaway_particles,"
-                     "emitted_particles,drained_particles,emitted_volume,drained_volume,inflow_volume,outflow_volume,ms_sources,ms_viscosity,viscosity_iterations\n"),
+                     "emitted_particles,drained_particles,emitted_volume,drained_volume,inflow_volume,outflow_volume,ms_sources,ms_viscosity,viscosity_iterations,"
+                     "whitewater_spray,whitewater_foam,whitewater_bubbles,ms_whitewater\n"),
               std::string::npos);
 }
 

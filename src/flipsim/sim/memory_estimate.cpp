@@ -128,6 +128,10 @@ MemoryEstimate estimate_memory(const Scene& s) {
         // minimum (8 B) and the field again (4 B) per cell.
         e.surface_bytes = 26.0 * voxels + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
     }
+    // Whitewater: two frames' fields read back (17 B a cell each), and its particles (29 B each
+    // in the file, 29 in memory, a keep flag and the rows' new ones: 64 B) up to the cap.
+    if (s.output.whitewater.enabled)
+        e.surface_bytes += 34.0 * double(e.cells) + 64.0 * double(s.output.whitewater.max_particles);
     // `flipsim run` copies each frame's state (particles, tracked surface, pressure history:
     // 24 B a particle, 12 B a cell): the last good frame for the guards, the one whose files the
     // background writer is still writing, and a checkpoint's encoding of it. The writer's

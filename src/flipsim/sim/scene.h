@@ -99,6 +99,23 @@ struct PreviewSettings {
     bool movie = true;                    ///< preview.mp4 from the frames when the run ends (ffmpeg)
 };
 
+/// Diffuse particles (spray, foam, bubbles; src/whitewater, Ihmsen et al. 2012) computed from
+/// what each frame wrote (the VDB's velocity and tracked surface), written to
+/// whitewater/frame_NNNN.ply. Rates are per cell and second, ranges the potentials' clamps.
+struct WhitewaterSettings {
+    bool enabled = false;
+    double time_step = 0.004;        ///< s: its own fixed step, the fields interpolated between frames
+    int max_particles = 500000;      ///< no emission beyond this many
+    double lifetime = 2.0;           ///< s: foam's (spray and bubbles keep theirs until they become foam)
+    double trapped_air_rate = 100;   ///< new particles per cell per s at full trapped-air and energy potentials
+    double wave_crest_rate = 100;    ///< the same for wave crests
+    double vorticity_min = 10, vorticity_max = 40;    ///< 1/s: the trapped-air potential's clamp (|∇×u|)
+    double curvature_min = 20, curvature_max = 80;   ///< 1/m: the wave-crest potential's (convex, moving out)
+    double energy_min = 1, energy_max = 8;         ///< J/kg: the kinetic-energy potential's (|u|²/2)
+    double buoyancy = 2.0;  ///< bubbles: upward push in units of gravity (Ihmsen's k_b)
+    double drag = 0.8;      ///< bubbles: share of the liquid's velocity taken per step (k_d)
+};
+
 struct OutputSettings {
     double fps = 30.0;
     int frames = 60;
@@ -115,6 +132,7 @@ struct OutputSettings {
     bool vdb_pressure = false;  ///< and the grid "p": the pressure (Pa) at the cell centres of the liquid
     bool vtk = false; ///< vtk/particles_NNNN.vtp, vtk/surface_NNNN.vtp and their .pvd (io/vtk.h)
     PreviewSettings preview;
+    WhitewaterSettings whitewater;
     /// checkpoint/frame_NNNN.ckpt every this many frames and at the end (0: only when
     /// interrupted); the last two are kept (io/checkpoint.h).
     int checkpoint_every = 10;

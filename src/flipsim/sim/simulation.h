@@ -64,6 +64,10 @@ struct FrameStats {
     double ms_density_control = 0;  ///< wall time of the density control (its own column, not a stage of ms)
     double ms_surface = 0;          ///< wall time of the surface mesh and VDB output (filled by the caller)
     double ms_preview = 0;          ///< wall time of the preview image (filled by the caller)
+    /// Whitewater (output.whitewater; src/whitewater): its particles of each kind at the frame's
+    /// end and the wall time of stepping them (filled by the caller).
+    size_t whitewater_spray = 0, whitewater_foam = 0, whitewater_bubbles = 0;
+    double ms_whitewater = 0;
     double wall_seconds = 0;
     StageTimes ms;
 };
