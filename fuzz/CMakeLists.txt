@@ -1,10 +1,10 @@
 # Fuzz targets for the readers of user files (the scene with --set, OBJ/PLY/STL meshes,
-# particle frames, checkpoints, and the surface meshes `flipsim render` reads). Every build
+# particle frames, checkpoints, the surface meshes `flipsim render` reads and the whitewater files). Every build
 # replays the committed seed corpus through each target as a test (label fast; under the
 # sanitizer build, that is the corpus replayed under ASan + UBSan). With -DFLIPSIM_FUZZ=ON and
 # clang, the same targets are also built as libFuzzer binaries fuzz_<target> (scripts/fuzz.sh
 # runs them).
-set(FLIPSIM_FUZZ_TARGETS scene mesh_obj mesh_ply mesh_stl particles checkpoint surface_ply surface_obj)
+set(FLIPSIM_FUZZ_TARGETS scene mesh_obj mesh_ply mesh_stl particles checkpoint surface_ply surface_obj whitewater)
 foreach(t ${FLIPSIM_FUZZ_TARGETS})
   # The mesh targets are one source, one reader each, and so are the surface targets.
   set(src fuzz_${t}.cpp)
@@ -14,6 +14,8 @@ foreach(t ${FLIPSIM_FUZZ_TARGETS})
   elseif(t MATCHES "^surface_(.*)$")
     set(src fuzz_surface.cpp)
     set(libs flipsim_surface)
+  elseif(t STREQUAL "whitewater")
+    set(libs flipsim_whitewater)
   endif()
   set(exes replay_${t})
   add_executable(replay_${t} ${src} replay_main.cpp)

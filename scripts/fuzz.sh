@@ -28,7 +28,7 @@ while (($#)); do
     esac
 done
 TARGETS=("$@")
-((${#TARGETS[@]})) || TARGETS=(scene mesh_obj mesh_ply mesh_stl particles checkpoint surface_ply surface_obj)
+((${#TARGETS[@]})) || TARGETS=(scene mesh_obj mesh_ply mesh_stl particles checkpoint surface_ply surface_obj whitewater)
 B=build-san
 bash scripts/sanitizers.sh configure-asan
 cmake --build $B --target "${TARGETS[@]/#/fuzz_}"
