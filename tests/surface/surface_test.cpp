@@ -216,15 +216,15 @@ std::pair<int, long> components_and_holes(const SurfaceMesh& m) {
 }  // namespace
 
 // Thin sheets stay whole: a sheet one particle layer thick (half a cell at 8 a cell) or two,
-// its particles spread sideways to 1.2 and 1.4 times the seeding's spacing (0.6 and 0.7 dx, as
-// a splash stretches it), meshes as one closed piece without holes, two seeds. (At 1.6 times,
-// 0.8 dx, it tears: 11 pieces and 3 holes for the single layer, seed 1.)
+// its particles spread sideways to 1.3 and 1.6 times the seeding's spacing (0.65 and 0.8 dx, as
+// a splash stretches it), meshes as one closed piece without holes, two seeds. (At 1.8 times,
+// 0.9 dx, the single layer tears: 19 holes, seed 1.)
 TEST(Surface, ThinSheetsStayWhole) {
     for (const double thick : {0.5, 1.0})
-        for (const double stretch : {1.0, 1.2, 1.4})
+        for (const double stretch : {1.0, 1.3, 1.6})
             for (const int seed : {1, 2}) {
-                Scene s = scene_with(R"({"shape": "box", "min": [0.2, 0.5, 0.2], "max": [0.8, )" + std::to_string(0.5 + thick / 32) +
-                                         R"(, 0.8]})",
+                Scene s = scene_with(R"({"shape": "box", "min": [0.3, 0.5, 0.3], "max": [0.7, )" + std::to_string(0.5 + thick / 32) +
+                                         R"(, 0.7]})",
                                      R"(, "gravity": [0, 0, 0], "solver": {"seed": )" + std::to_string(seed) + "}");
                 Simulation sim(s);
                 Particles& q = sim.particles();
