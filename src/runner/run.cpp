@@ -258,7 +258,8 @@ class Run {
                 const auto tw = std::chrono::steady_clock::now();
                 whitewater::Counts c;
                 if (!whitewater_ || whitewater_->frame() != f.frame - 1) {
-                    whitewater_ = std::make_unique<whitewater::FrameStepper>(out_, scene_, std::max(f.frame - 1, 0));
+                    // A resume of a run that had it off starts it at the resumed frame.
+                    whitewater_ = std::make_unique<whitewater::FrameStepper>(out_, scene_, std::max(f.frame - 1, 0), true);
                     if (f.frame == 0) c = whitewater_->write_first();
                 }
                 if (f.frame > 0) c = whitewater_->step();

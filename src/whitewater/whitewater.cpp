@@ -162,8 +162,10 @@ void emit(const Scene& scene, const Blend& f, int frame, int step, size_t room, 
             const double expected = pk * (w.trapped_air_rate * pta + w.wave_crest_rate * pwc) * dt;
             if (expected <= 0) continue;
             uint64_t h = mix64(mix64(mix64(uint64_t(frame) * 0x100000001b3ULL + uint64_t(step)) ^ g.cell_index(i, j, k)));
-            const int count = int(expected) + (uniform(h) < expected - std::floor(expected) ? 1 : 0);
-            for (int q = 0; q < count; ++q) {
+            // At most what is left of the cap (huge rates must not allocate before it applies).
+            const double whole = std::min(std::floor(expected), double(room));
+            const size_t count = size_t(whole) + (whole < double(room) && uniform(h) < expected - std::floor(expected) ? 1 : 0);
+            for (size_t q = 0; q < count; ++q) {
                 // A point of the cell in the liquid (Ihmsen emit around a liquid particle): up to
                 // four tries, else none (a cell the surface only grazes).
                 Vec3d x;

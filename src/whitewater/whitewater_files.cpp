@@ -108,12 +108,13 @@ Fields read_fields(const std::string& out_dir, const Scene& scene, int frame) {
     return f;
 }
 
-FrameStepper::FrameStepper(std::string out_dir, const Scene& scene, int frame)
+FrameStepper::FrameStepper(std::string out_dir, const Scene& scene, int frame, bool missing_is_empty)
     : out_(std::move(out_dir)), scene_(scene), frame_(frame) {
     fields_ = read_fields(out_, scene_, frame_);
     if (frame_ > 0) {
         const std::string path = (std::filesystem::path(out_) / frame_name(frame_)).string();
         std::error_code ec;
+        if (missing_is_empty && !std::filesystem::exists(path, ec)) return;
         if (!std::filesystem::exists(path, ec))
             throw InputError(path, "", "missing: whitewater of frame " + std::to_string(frame_ + 1) +
                                            " goes on from this frame's (start at frame 0 or 1 to make them all)");

@@ -26,8 +26,10 @@ Fields read_fields(const std::string& out_dir, const Scene& scene, int frame);
 class FrameStepper {
   public:
     /// Starts at frame `frame`, whose VDB must exist: from nothing at frame 0, else from
-    /// whitewater/frame_NNNN.ply of that frame (InputError when it is missing).
-    FrameStepper(std::string out_dir, const Scene& scene, int frame);
+    /// whitewater/frame_NNNN.ply of that frame (InputError when it is missing, unless
+    /// `missing_is_empty`: then from nothing there too, as a run resumed with whitewater newly
+    /// enabled starts it).
+    FrameStepper(std::string out_dir, const Scene& scene, int frame, bool missing_is_empty = false);
     /// Frame 0's file (no particles yet); only when starting at 0.
     Counts write_first() const;
     /// Advances to the next frame (its VDB written), writes its file and returns its counts.

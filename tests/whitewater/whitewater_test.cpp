@@ -125,6 +125,11 @@ TEST(Whitewater, FastLiquidEmitsAndAnyThreadCountGivesTheSameParticles) {
     Diffuse capped;
     whitewater::advance(s, a, a, 0, 1.0 / 30, 1, capped);
     EXPECT_EQ(capped.size(), 7u) << "no emission beyond max_particles";
+    s.output.whitewater.trapped_air_rate = 1e9;  // millions a cell per step: the cap, not memory, decides
+    s.output.whitewater.max_particles = 100;
+    Diffuse flood;
+    whitewater::advance(s, a, a, 0, 1.0 / 30, 1, flood);
+    EXPECT_EQ(flood.size(), 100u);
 }
 
 TEST(Whitewater, PlyRoundTripsExactlyAndBrokenFilesAreNamed) {

@@ -8,6 +8,7 @@
 
 #include <tbb/global_control.h>
 #include <tbb/info.h>
+#include <tbb/task_arena.h>
 
 #include "flipsim/core/error.h"
 
@@ -64,6 +65,7 @@ namespace {
 thread_local bool static_region = false;  // in a with_team region
 }  // namespace
 bool static_loops() { return static_region; }
+int arena_threads() { return std::max(1, tbb::this_task_arena::max_concurrency()); }
 StaticLoops::StaticLoops() : previous_(static_region) { static_region = true; }
 StaticLoops::~StaticLoops() { static_region = previous_; }
 }  // namespace detail

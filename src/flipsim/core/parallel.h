@@ -5,7 +5,7 @@
 /// bitwise identical answers for any number of threads.
 ///
 /// Inside with_team the loops the region's thread calls split their chunks evenly among the
-/// threads (tbb::static_partitioner): the same chunks, so the same results.
+/// threads, a contiguous part each: the same chunks, so the same results.
 ///
 /// Under ThreadSanitizer the chunks run on std::threads instead (detail::run_chunks_tsan):
 /// Debian's libtbb is not instrumented, so TSan cannot see its task hand-offs and would report
@@ -32,6 +32,8 @@ namespace detail {
 /// call, from inside a chunk, starts its own).
 void run_chunks_tsan(size_t chunks, const std::function<void(size_t)>& chunk);
 
+/// The threads of the calling thread's task arena.
+int arena_threads();
 /// Whether the calling thread is in a with_team region (its loops are split statically).
 bool static_loops();
 /// Sets it for the lifetime of the object (with_team).
@@ -48,8 +50,8 @@ class StaticLoops {
 }  // namespace detail
 
 /// Runs body() with every parallel loop it calls itself (not those nested in a loop's body)
-/// split evenly among the threads, one contiguous part each (tbb::static_partitioner), instead
-/// of handed out chunk by chunk. Where a stage is a long series of short dependent loops (the
+/// split evenly among the threads, one contiguous part each (a task per part, which any thread
+/// may take), instead of handed out chunk by chunk. Where a stage is a long series of short dependent loops (the
 /// pressure solve at 64³: hundreds of loops of 5–40 µs) this halves what the hand-out costs,
 /// and each thread keeps touching the same part of the arrays. The chunks, and so the results,
 /// are the same. (It replaced a hand-written team scheduler that no sanitizer could check:
@@ -78,8 +80,15 @@ void parallel_chunks(size_t n, size_t grain, F&& body) {
             body(b, e);
         }
     };
-    if (detail::static_loops()) tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), loop, tbb::static_partitioner());
-    else tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), loop, tbb::simple_partitioner());
+    if (detail::static_loops()) {
+        // One contiguous part per thread, as tasks any thread may take: oneTBB's
+        // static_partitioner pins each part to a thread, so a part whose thread was busy
+        // elsewhere (the output thread's work, another caller's loop) waited for it.
+        const size_t parts = size_t(detail::arena_threads());
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, (chunks + parts - 1) / parts), loop, tbb::simple_partitioner());
+    } else {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), loop, tbb::simple_partitioner());
+    }
 #endif
 }
 
