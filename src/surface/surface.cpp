@@ -615,12 +615,11 @@ vdb::GridPtrVecPtr read_grids(const std::string& path) {
 }  // namespace
 
 namespace {
-/// Grid `name` of a .vdb written by write_vdb, if the file has one on `g`'s cells (voxel size dx,
-/// voxel (0,0,0) at the first cell's centre); null otherwise, or when the file cannot be read.
-vdb::GridBase::Ptr read_cell_grid(const std::string& path, const char* name, const GridSpec& g) {
+/// Grid `name` of a .vdb, read alone (the surface grid is the larger one, and callers that
+/// rebuild it need only the others); null when the file, or the grid, cannot be read.
+vdb::GridBase::Ptr read_one_grid(const std::string& path, const char* name) {
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) return nullptr;
-    // Only this grid is read: the surface grid is the larger one and is rebuilt anyway.
     vdb::GridBase::Ptr base;
     try {
         init_vdb();
@@ -631,6 +630,13 @@ vdb::GridBase::Ptr read_cell_grid(const std::string& path, const char* name, con
     } catch (const std::exception&) {
         return nullptr;  // unreadable: rebuilt from the particles instead
     }
+    return base;
+}
+
+/// Grid `name` of a .vdb written by write_vdb, if the file has one on `g`'s cells (voxel size dx,
+/// voxel (0,0,0) at the first cell's centre); null otherwise, or when the file cannot be read.
+vdb::GridBase::Ptr read_cell_grid(const std::string& path, const char* name, const GridSpec& g) {
+    const vdb::GridBase::Ptr base = read_one_grid(path, name);
     if (!base) return nullptr;
     const vdb::Vec3d o = base->indexToWorld(vdb::Coord(0, 0, 0));
     if (std::abs(base->voxelSize()[0] - g.dx) > 1e-9 * g.dx || std::abs(o.x() - (g.origin.x + 0.5 * g.dx)) > 1e-6 * g.dx ||
@@ -675,18 +681,7 @@ bool read_vdb_tracked(const std::string& path, const GridSpec& g, TrackedSurface
 }
 
 bool read_vdb_surface_at_cells(const std::string& path, const GridSpec& g, CellScalar& out) {
-    std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) return false;
-    vdb::FloatGrid::Ptr sg;
-    try {
-        init_vdb();
-        vdb::io::File file(path);
-        file.open();
-        if (file.hasGrid("surface")) sg = vdb::gridPtrCast<vdb::FloatGrid>(file.readGrid("surface"));
-        file.close();
-    } catch (const std::exception&) {
-        return false;
-    }
+    const vdb::FloatGrid::Ptr sg = vdb::gridPtrCast<vdb::FloatGrid>(read_one_grid(path, "surface"));
     if (!sg) return false;
     out.grid = g;
     out.v.assign(g.cell_count(), 0.0f);
