@@ -8,6 +8,7 @@ add_library(flipsim
   geometry/transform.cpp
   geometry/mesh.cpp
   geometry/mesh_sdf.cpp
+  geometry/winding.cpp
   geometry/shapes.cpp
   geometry/obstacle.cpp
   geometry/rigid_body.cpp

@@ -6,6 +6,7 @@
 
 #include "flipsim/geometry/mesh_sdf.h"
 #include "flipsim/geometry/obstacle.h"
+#include "flipsim/geometry/winding.h"
 #include "flipsim/stages/solids.h"
 #include "../test_util.h"
 
@@ -29,6 +30,41 @@ TEST(Geometry, WindingNumberIsOneInsideAClosedMeshAndZeroOutside) {
     EXPECT_EQ(r.boundary_edges, 0u);
     EXPECT_EQ(r.nonmanifold_edges, 0u);
     EXPECT_EQ(r.degenerate_triangles, 0u);
+}
+
+TEST(Geometry, FastWindingNumberAgreesWithTheExactSumOnClosedOpenAndSoupMeshes) {
+    // A closed sphere, the same with its top cap cut away (open: the winding number takes every
+    // value between 0 and 1 near the hole), and two spheres overlapping as one soup (2 inside
+    // both). Points from far away to a hair off the surface, in the hole too.
+    const Vec3d c(0.5, 0.5, 0.5);
+    TriangleMesh closed = test::icosphere(c, 0.3, 5);  // 20,480 triangles
+    TriangleMesh open = closed;
+    std::erase_if(open.triangles, [&](const auto& t) { return open.vertices[t[0]].y > 0.72; });
+    TriangleMesh soup = test::icosphere(c, 0.3, 4);
+    const TriangleMesh other = test::icosphere(c + Vec3d(0.2, 0.05, 0), 0.25, 4);
+    const uint32_t base = uint32_t(soup.vertices.size());
+    soup.vertices.insert(soup.vertices.end(), other.vertices.begin(), other.vertices.end());
+    for (auto t : other.triangles) soup.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+    uint64_t state = 12345;
+    auto uniform = [&] { state = state * 6364136223846793005ull + 1442695040888963407ull; return double(state >> 11) * 0x1.0p-53; };
+    for (const TriangleMesh* m : {&closed, &open, &soup}) {
+        const FastWindingNumber fast(*m);
+        double worst = 0;
+        int wrong_side = 0;
+        for (int s = 0; s < 1200; ++s) {
+            // Radii spread so that a third lie within 1 % of the sphere's radius.
+            Vec3d dir(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5);
+            dir = dir * (1.0 / length(dir));
+            const double r = s % 3 == 0 ? 0.3 * (1 + 0.02 * (uniform() - 0.5)) : 1.2 * uniform();
+            const Vec3d p = c + dir * r;
+            const double exact = winding_number(*m, p), got = fast(p);
+            worst = std::max(worst, std::abs(got - exact));
+            if ((std::abs(got) > 0.5) != (std::abs(exact) > 0.5) && std::abs(std::abs(exact) - 0.5) > 0.01) ++wrong_side;
+        }
+        std::printf("fast winding number (%zu triangles): max |fast - exact| %.2e over 1200 points\n", m->triangles.size(), worst);
+        EXPECT_LT(worst, 5e-3);
+        EXPECT_EQ(wrong_side, 0);
+    }
 }
 
 namespace {

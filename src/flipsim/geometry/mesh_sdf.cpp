@@ -6,6 +6,7 @@
 
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
+#include "flipsim/geometry/winding.h"
 
 namespace flipsim {
 
@@ -103,13 +104,14 @@ SdfGrid mesh_sdf(const TriangleMesh& mesh, double dx, int padding) {
         }
     }
 
-    // 3. Sign from the winding number.
+    // 3. Sign from the winding number (fast: far triangles as their clusters' dipoles).
+    const FastWindingNumber winding(mesh);
     std::vector<int8_t> inside(count, -1);  // -1 unknown, 0 outside, 1 inside
     const double near = dx;  // a 6-neighbour step (length dx) that crosses the surface has an end within dx/2
     parallel_for_each(count, [&](size_t c) {
         if (dist[c] < near) {
             const Index3 q = unflat_index(n, c);
-            inside[c] = std::abs(winding_number(mesh, node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
+            inside[c] = std::abs(winding(node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
         }
     }, 64);
     std::vector<int32_t> queue;
@@ -136,7 +138,7 @@ SdfGrid mesh_sdf(const TriangleMesh& mesh, double dx, int padding) {
         int votes_in = 0;
         for (size_t s = 0; s < samples; ++s) {
             const Index3 q = unflat_index(n, size_t(queue[s * queue.size() / samples]));
-            votes_in += std::abs(winding_number(mesh, node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
+            votes_in += std::abs(winding(node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
         }
         if (votes_in == 0 || votes_in == int(samples)) {
             const int8_t v = votes_in ? 1 : 0;
@@ -144,7 +146,7 @@ SdfGrid mesh_sdf(const TriangleMesh& mesh, double dx, int padding) {
         } else {  // the region passes through a hole: evaluate every node
             parallel_for_each(queue.size(), [&](size_t h) {
                 const Index3 q = unflat_index(n, size_t(queue[h]));
-                inside[size_t(queue[h])] = std::abs(winding_number(mesh, node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
+                inside[size_t(queue[h])] = std::abs(winding(node(q.x, q.y, q.z))) > 0.5 ? 1 : 0;
             }, 64);
         }
     }
