@@ -14,10 +14,11 @@ PACKAGES=(cmake g++ make ninja-build pkg-config libtbb-dev nlohmann-json3-dev li
           libgtest-dev libgmock-dev libbenchmark-dev libopenvdb-dev libboost-iostreams-dev
           libembree-dev libstb-dev zlib1g-dev libhwy-dev ffmpeg python3-matplotlib
           python3-dev python3-pybind11 pybind11-dev python3-numpy)
-# The test suite also opens the outputs in the programs users load them in (ctest label "clients"),
+# The test suite also opens the outputs in the programs users load them in (ctest label "clients";
+# vdb_print lists the OpenVDB Points particle caches),
 # and builds again with clang's sanitizers and libFuzzer (llvm: the symbolizer for their reports).
 if [ "$MODE" = test ]; then
-    PACKAGES+=(python3-openvdb blender paraview python3-paraview clang libclang-rt-14-dev llvm python3-pytest)
+    PACKAGES+=(python3-openvdb libopenvdb-tools blender paraview python3-paraview clang libclang-rt-14-dev llvm python3-pytest)
 fi
 
 missing=()

@@ -45,8 +45,13 @@ gtest_discover_tests(flipsim_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fa
 
 # The surface outputs (src/surface, OpenVDB) in their own binary: the solver core's tests above
 # build and run without OpenVDB.
-add_executable(flipsim_surface_tests surface/surface_test.cpp cli/mesh_cli_test.cpp whitewater/whitewater_test.cpp)
-target_link_libraries(flipsim_surface_tests PRIVATE flipsim flipsim_io flipsim_surface flipsim_whitewater GTest::gtest_main flipsim_warnings)
+add_executable(flipsim_surface_tests surface/surface_test.cpp surface/particle_vdb_test.cpp cli/mesh_cli_test.cpp
+               whitewater/whitewater_test.cpp)
+# OpenVDB itself too: the particle cache test reads the files through OpenVDB's own API.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+target_link_libraries(flipsim_surface_tests PRIVATE flipsim flipsim_io flipsim_surface flipsim_whitewater OpenVDB::openvdb GTest::gtest_main
+                      flipsim_warnings)
 target_compile_definitions(flipsim_surface_tests PRIVATE FLIPSIM_BIN="$<TARGET_FILE:flipsim_cli>")
 add_dependencies(flipsim_surface_tests flipsim_cli)
 gtest_discover_tests(flipsim_surface_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast)

@@ -11,9 +11,9 @@
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/memory_estimate.h"
 #include "io/output.h"
-#include "io/ply.h"
 #include "io/scene_json.h"
 #include "surface/frame_outputs.h"
+#include "surface/particle_vdb.h"
 
 namespace flipsim::cli {
 
@@ -46,9 +46,7 @@ int mesh_command(const MeshOptions& o) {
                                     double(est.particles);
         const int side_by_side = int(std::clamp(0.5 * available_memory() / std::max(per_frame, 1.0), 1.0, 1e6));
         return for_each_frame(first, last, side_by_side, o.quiet, "mesh " + o.out_dir, "rebuilt in " + o.out_dir, [&](int frame) {
-            const std::string ply = (fs::path(o.out_dir) / io::particle_frame_name(frame)).string();
-            if (!fs::exists(ply)) throw InputError(ply, "", "missing particle frame");
-            const Particles p = io::read_particles_ply(ply);
+            const Particles p = surface::read_particle_frame(o.out_dir, frame, scene.output.particle_format);
             // Keep the simulation's velocity when the old VDB has it; else average the particles'.
             surface::CellVelocity v;
             const std::string vdb = (fs::path(o.out_dir) / surface::vdb_frame_name(frame)).string();

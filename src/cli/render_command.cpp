@@ -16,6 +16,7 @@
 #include "surface/frame_outputs.h"
 #include "whitewater/whitewater_files.h"
 #include "surface/mesh_file.h"
+#include "surface/particle_vdb.h"
 
 namespace flipsim::cli {
 
@@ -54,7 +55,7 @@ int render_command(const RenderOptions& o) {
         double largest = 0;
         for (int k = first; k <= last; ++k)
             for (const std::string& name : {surface::surface_frame_name(k, MeshFormat::Ply), surface::surface_frame_name(k, MeshFormat::Obj),
-                                            io::particle_frame_name(k)}) {
+                                            io::particle_frame_name(k, scene.output.particle_format)}) {
                 std::error_code ec;
                 const auto bytes = fs::file_size(fs::path(o.out_dir) / name, ec);
                 if (!ec) largest = std::max(largest, double(bytes));
@@ -69,7 +70,7 @@ int render_command(const RenderOptions& o) {
             Particles particles;
             const fs::path ply = fs::path(o.out_dir) / surface::surface_frame_name(frame, MeshFormat::Ply);
             const fs::path obj = fs::path(o.out_dir) / surface::surface_frame_name(frame, MeshFormat::Obj);
-            const fs::path pts = fs::path(o.out_dir) / io::particle_frame_name(frame);
+            const fs::path pts = fs::path(o.out_dir) / io::particle_frame_name(frame, scene.output.particle_format);
             if (fs::exists(ply)) {
                 mesh = surface::read_mesh_ply(ply.string());
                 content.liquid = &mesh;
@@ -77,7 +78,7 @@ int render_command(const RenderOptions& o) {
                 mesh = surface::read_mesh_obj(obj.string());
                 content.liquid = &mesh;
             } else if (fs::exists(pts)) {
-                particles = io::read_particles_ply(pts.string());
+                particles = surface::read_particle_frame(o.out_dir, frame, scene.output.particle_format);
                 content.particles = &particles;
             } else {
                 throw InputError(ply.string(), "", "missing, and so is " + pts.string() +

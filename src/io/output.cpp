@@ -104,6 +104,9 @@ std::string frame_file_name(const std::string& folder, int frame, const std::str
 }
 
 std::string particle_frame_name(int frame) { return frame_file_name("particles", frame, "ply"); }
+std::string particle_frame_name(int frame, ParticleFormat format) {
+    return frame_file_name("particles", frame, std::string(to_string(format)));
+}
 
 std::string bodies_csv_header() { return "frame,time,body,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz\n"; }
 

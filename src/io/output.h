@@ -47,5 +47,7 @@ std::map<int, std::vector<BodyRow>> read_bodies_csv(const std::string& path);
 std::string frame_file_name(const std::string& folder, int frame, const std::string& ext);
 /// "particles/frame_0012.ply"
 std::string particle_frame_name(int frame);
+/// "particles/frame_0012.ply" or "particles/frame_0012.vdb"
+std::string particle_frame_name(int frame, ParticleFormat format);
 
 }  // namespace flipsim::io

@@ -286,6 +286,7 @@ std::string name_of(AdvectionScheme a) { return std::string(to_string(a)); }
 std::string name_of(RunawayPolicy p) { return std::string(to_string(p)); }
 std::string name_of(PressureSolverKind k) { return std::string(to_string(k)); }
 std::string name_of(MeshFormat f) { return std::string(to_string(f)); }
+std::string name_of(ParticleFormat f) { return std::string(to_string(f)); }
 
 /// A mesh shape's keys: the file (relative to `base_dir`; an obstacle's may be a frame
 /// pattern, whose frame 0 is read here), its placement, and its SDF at spacing dx.
@@ -916,6 +917,11 @@ OutputSettings parse_output(Obj& top, const Scene& s) {
     o.frames = int(out.integer("frames", o.frames, 0, 1000000));
     o.particles = out.boolean("particles", o.particles);
     parse_particle_attributes(out, s.solver, o);
+    o.particle_format = out.choice("particle_format", name_of(o.particle_format), {"ply", "vdb"}) == "vdb" ? ParticleFormat::Vdb : ParticleFormat::Ply;
+    o.particle_half_velocity = out.choice("particle_velocity", o.particle_half_velocity ? "half" : "float", {"float", "half"}) == "half";
+    if (o.particle_half_velocity && o.particle_format != ParticleFormat::Vdb)
+        out.fail(out.at("particle_velocity"), "expected output.particle_format \"vdb\" with output.particle_velocity \"half\" "
+                                              "(PLY has no half floats: its velocities are float)");
     // Surfaces and previews are made from the particle frames: a colour given anywhere is
     // carried and written.
     bool coloured = false;
@@ -1244,6 +1250,8 @@ std::string scene_to_json(const Scene& s) {
                                 {"preserve_volume", su.preserve_volume}}},
                    {"vdb", s.output.vdb}};
     if (s.output.vtk) j["output"]["vtk"] = true;
+    if (s.output.particle_format != ParticleFormat::Ply) j["output"]["particle_format"] = name_of(s.output.particle_format);
+    if (s.output.particle_half_velocity) j["output"]["particle_velocity"] = "half";
     if (s.output.vdb_pressure) j["output"]["vdb_pressure"] = true;
     j["output"]["checkpoint_every"] = s.output.checkpoint_every;
     ojson attrs = ojson::array();

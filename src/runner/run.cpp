@@ -20,6 +20,7 @@
 #include "runner/progress.h"
 #include "runner/run_folder.h"
 #include "surface/frame_outputs.h"
+#include "surface/particle_vdb.h"
 #include "whitewater/whitewater_files.h"
 
 namespace flipsim {
@@ -225,17 +226,27 @@ class Run {
                                     double ms_velocity, bool checkpoint, std::shared_ptr<surface::CellScalar> vdb_pressure) {
         return [this, f, snap, vdb_velocity, ms_velocity, checkpoint, vdb_pressure]() mutable {
             const OutputSettings& output = scene_.output;
-            const Particles& particles = snap->state.particles;
+            const Particles& state_particles = snap->state.particles;
+            // What the surface and the preview are made from: the particles as their file holds
+            // them, so `flipsim mesh` and `flipsim render` reading it give the same bytes.
+            Particles from_file;
+            const Particles* drawn = &state_particles;
             const auto t0 = std::chrono::steady_clock::now();
-            if (output.particles) {
+            if (output.particles && output.particle_format == ParticleFormat::Vdb) {
+                from_file = surface::write_particles_vdb((fs::path(out_) / io::particle_frame_name(f.frame, ParticleFormat::Vdb)).string(),
+                                                         state_particles, sim_->grid(), output.particle_half_velocity,
+                                                         output.particle_affine, output.particle_attributes, f.frame, f.time);
+                drawn = &from_file;
+            } else if (output.particles) {
                 char comment[96];
                 std::snprintf(comment, sizeof comment, "flipsim frame %d time %.9g", f.frame, f.time);
                 io::write_file_atomic((fs::path(out_) / io::particle_frame_name(f.frame)).string(),
-                                      io::encode_particles_ply(particles, comment, output.particle_affine, output.particle_attributes));
+                                      io::encode_particles_ply(state_particles, comment, output.particle_affine, output.particle_attributes));
             }
+            const Particles& particles = *drawn;
             if (output.vtk) {
                 io::write_file_atomic((fs::path(out_) / io::vtk_frame_name("particles", f.frame)).string(),
-                                      io::encode_particles_vtp(particles, output.particle_attributes));
+                                      io::encode_particles_vtp(state_particles, output.particle_attributes));
                 io::write_file_atomic((fs::path(out_) / "vtk/particles.pvd").string(), io::encode_pvd("particles", f.frame, output.fps));
             }
             f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

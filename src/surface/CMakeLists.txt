@@ -7,6 +7,7 @@ add_library(flipsim_surface STATIC
   mesh_file.cpp
   mesh_normals.cpp
   frame_outputs.cpp
+  particle_vdb.cpp
 )
 target_include_directories(flipsim_surface PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(flipsim_surface PUBLIC flipsim flipsim_io PRIVATE OpenVDB::openvdb flipsim_warnings)

@@ -1,5 +1,5 @@
 // `flipsim run` ends with previews and a movie; `flipsim render` rebuilds them byte for byte
-// from the saved surfaces or particles; `flipsim plot` draws stats.csv and names a bad line.
+// from the saved surfaces or particles (PLY or OpenVDB Points); `flipsim plot` draws stats.csv and names a bad line.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -62,8 +62,11 @@ TEST(RenderCli, RunEndsWithPreviewsAndAMovieAndRenderReproducesThemByteForByte) 
 }
 
 TEST(RenderCli, RenderReproducesRunsWithObjSurfacesAndWithParticlesOnly) {
-    for (const std::string& set : {std::string("output.surface.format=obj"), std::string("output.surface.enabled=false")}) {
-        const std::string d = test::temp_dir("render_cli_" + set.substr(15, 6));
+    // The last: particles drawn from an OpenVDB Points cache (output.particle_format "vdb").
+    int variant = 0;
+    for (const std::string& set : {std::string("output.surface.format=obj"), std::string("output.surface.enabled=false"),
+                                   std::string("output.surface.enabled=false --set output.particle_format=vdb")}) {
+        const std::string d = test::temp_dir("render_cli_variant" + std::to_string(variant++));
         test::write_text(d + "/s.json", kScene);
         Result r = run("run " + d + "/s.json --out " + d + "/o --set " + set + " --set output.preview.movie=false -q");
         ASSERT_EQ(r.code, 0) << r.err;

@@ -53,7 +53,13 @@ double estimate_output_bytes(const Scene& s, size_t particles, int frames) {
     const GridSpec g = s.grid();
     const double n = double(std::max({g.n.x, g.n.y, g.n.z})) * s.output.surface.resolution_scale;
     double per_frame = 0;
-    if (s.output.particles)
+    // An OpenVDB Points file holds at most 6 B of position, 12 (or 6) of velocity, 36 of affine and
+    // the attributes (id as 8 B, colour as 12) before its compression, and about 1.2 KiB a leaf.
+    if (s.output.particles && s.output.particle_format == ParticleFormat::Vdb)
+        per_frame += ((s.output.particle_half_velocity ? 12.0 : 18.0) + (s.output.particle_affine ? 36.0 : 0.0) +
+                      attribute_bytes(s.output.particle_attributes, false) + ((s.output.particle_attributes & kAttrId) ? 4.0 : 0.0)) *
+                         double(particles) + 1200.0 * double(g.cell_count()) / 512.0 + 4096;
+    else if (s.output.particles)
         per_frame += ((s.output.particle_affine ? 60.0 : 24.0) + attribute_bytes(s.output.particle_attributes, true)) * double(particles) + 512;
     if (s.output.surface.enabled) per_frame += 400.0 * n * n;
     if (s.output.vdb) per_frame += 240.0 * n * n + 13.0 * double(g.cell_count());
@@ -107,9 +113,15 @@ MemoryEstimate estimate_memory(const Scene& s) {
                               (s.solver.pressure_solver == PressureSolverKind::Mgpcg ? 4 : 0);
 
     // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
-    // file name list and stream buffers (about 4 B).
+    // file name list and stream buffers (about 4 B). OpenVDB Points hold a sort slot and a
+    // voxel offset (28 B), the grid's arrays (18 B, or 12 with half velocity; 36 B of affine,
+    // 4 to 12 B per attribute) and the particles decoded back (24 B and the attributes).
+    const bool vdb_points = s.output.particle_format == ParticleFormat::Vdb;
     const double per_particle_out =
-        s.output.particles ? (s.output.particle_affine ? 64 : 28) + attribute_bytes(s.output.particle_attributes, true) : 0;
+        !s.output.particles ? 0
+        : vdb_points        ? 28 + (s.output.particle_half_velocity ? 12 : 18) + (s.output.particle_affine ? 72 : 24) +
+                           2 * attribute_bytes(s.output.particle_attributes, false) + 4
+                            : (s.output.particle_affine ? 64 : 28) + attribute_bytes(s.output.particle_attributes, true);
 
     e.particle_bytes = (per_particle + per_particle_out) * double(e.particles);
     e.grid_bytes = per_cell * double(e.cells);

@@ -31,6 +31,7 @@ std::string_view to_string(RunawayPolicy p) {
     return p == RunawayPolicy::Clamp ? "clamp" : p == RunawayPolicy::Remove ? "remove" : "stop";
 }
 std::string_view to_string(MeshFormat f) { return f == MeshFormat::Obj ? "obj" : "ply"; }
+std::string_view to_string(ParticleFormat f) { return f == ParticleFormat::Vdb ? "vdb" : "ply"; }
 std::string_view to_string(AdvectionScheme s) {
     switch (s) {
         case AdvectionScheme::Euler: return "euler";

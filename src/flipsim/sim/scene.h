@@ -76,6 +76,8 @@ struct SolverSettings {
 };
 
 enum class MeshFormat { Ply, Obj };
+/// The particle cache's file format: binary PLY (io/ply.h) or OpenVDB Points (surface/particle_vdb.h).
+enum class ParticleFormat { Ply, Vdb };
 
 /// The liquid surface written with each frame (src/surface, docs/outputs.md).
 struct SurfaceSettings {
@@ -127,6 +129,8 @@ struct OutputSettings {
     /// particle frames, so those must hold it.
     bool particle_affine = false;
     uint32_t particle_attributes = 0;
+    ParticleFormat particle_format = ParticleFormat::Ply;  ///< particles/frame_NNNN.ply or .vdb
+    bool particle_half_velocity = false;  ///< "vdb" only: velocity as half floats (output.particle_velocity "half")
     SurfaceSettings surface;
     bool vdb = true;  ///< vdb/frame_NNNN.vdb: grids "surface" (level set) and "v" (velocity)
     bool vdb_pressure = false;  ///< and the grid "p": the pressure (Pa) at the cell centres of the liquid
@@ -166,6 +170,7 @@ Scene default_dam_break(int resolution = 64);
 std::string_view to_string(TransferKind k);
 std::string_view to_string(RunawayPolicy p);
 std::string_view to_string(MeshFormat f);
+std::string_view to_string(ParticleFormat f);
 std::string_view to_string(AdvectionScheme s);
 std::string_view to_string(PressureSolverKind s);
 
