@@ -13,7 +13,7 @@ BUILD_DIR="${FLIPSIM_BUILD_DIR:-build}"
 PACKAGES=(cmake g++ make ninja-build pkg-config libtbb-dev nlohmann-json3-dev libcli11-dev
           libgtest-dev libgmock-dev libbenchmark-dev libopenvdb-dev libboost-iostreams-dev
           libembree-dev libstb-dev zlib1g-dev libhwy-dev ffmpeg python3-matplotlib
-          python3-dev python3-pybind11 pybind11-dev python3-numpy)
+          python3-dev python3-pybind11 pybind11-dev python3-numpy parallel)
 # The test suite also opens the outputs in the programs users load them in (ctest label "clients";
 # vdb_print lists the OpenVDB Points particle caches),
 # and builds again with clang's sanitizers and libFuzzer (llvm: the symbolizer for their reports).

@@ -35,8 +35,8 @@ if(FLIPSIM_CORE_ONLY)
 endif()
 
 # The command line, run as a program.
-add_executable(flipsim_cli_tests cli/cli_test.cpp cli/resume_cli_test.cpp)
-target_link_libraries(flipsim_cli_tests PRIVATE flipsim flipsim_io GTest::gtest_main flipsim_warnings)
+add_executable(flipsim_cli_tests cli/cli_test.cpp cli/resume_cli_test.cpp cli/sweep_cli_test.cpp)
+target_link_libraries(flipsim_cli_tests PRIVATE flipsim flipsim_io flipsim_runner GTest::gtest_main flipsim_warnings)
 target_compile_definitions(flipsim_cli_tests PRIVATE
   FLIPSIM_BIN="$<TARGET_FILE:flipsim_cli>"
   FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

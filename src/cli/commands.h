@@ -75,6 +75,25 @@ struct FigureOptions {
 };
 int figure_command(const FigureOptions& o);
 
+struct SweepOptions {
+    std::string scene;                ///< the scene every run varies
+    std::vector<std::string> vary;    ///< KEY=V1,V2,...
+    std::vector<std::string> sets;    ///< KEY=VALUE for every run
+    std::string out;                  ///< the sweep's folder
+    bool force = false;               ///< replace another sweep's manifest in `out`
+    bool run = false;                 ///< run the pending and interrupted runs (GNU parallel)
+    int jobs = 0;                     ///< at once; 0: as the cores and memory allow
+    bool slurm = false;               ///< write out/sweep.sbatch
+    std::string partition, time;      ///< its #SBATCH --partition and --time
+    int cpus = 2;                     ///< its #SBATCH --cpus-per-task
+    std::string collect;              ///< a sweep folder: write its summary.csv
+    bool plot = false;                ///< and its plots
+    bool quiet = false;
+};
+/// Exit codes: 0 (every run done with --run), 2 bad input (nothing written), 1 a run failed or a
+/// program is missing, 3 stopped by a signal (runs checkpointed; --run again goes on).
+int sweep_command(const SweepOptions& o);
+
 struct BenchOptions {
     std::vector<int> resolutions{64, 128};
     int substeps = 10;

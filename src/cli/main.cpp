@@ -87,6 +87,25 @@ int main(int argc, char** argv) {
     fg->add_option("--threads", fig.threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     fg->add_flag("--quiet,-q", fig.quiet, "print nothing but errors");
 
+    SweepOptions sw;
+    auto* sp = app.add_subcommand("sweep", "a parameter sweep: one run per combination of --vary values (jobs.txt, manifest.csv), "
+                                           "run with --run (GNU parallel) or --slurm; --collect DIR merges the results");
+    sp->add_option("scene", sw.scene, "scene file (JSON) every run varies");
+    sp->add_option("--vary", sw.vary, "KEY=V1,V2,... (values split at top-level commas, each as --set takes it); repeat for more keys")
+        ->allow_extra_args(false);
+    sp->add_option("--set", sw.sets, "override a scene key in every run, as for run")->allow_extra_args(false);
+    sp->add_option("--out,-o", sw.out, "the sweep's folder (one run folder per combination in it)");
+    sp->add_flag("--force", sw.force, "replace the manifest of another sweep in --out");
+    sp->add_flag("--run", sw.run, "run the pending and interrupted runs with GNU parallel; again after a stop goes on");
+    sp->add_option("--jobs,-j", sw.jobs, "runs at once (default: as the cores and the runs' memory estimates allow)")->check(CLI::Range(1, 4096));
+    sp->add_flag("--slurm", sw.slurm, "write OUT/sweep.sbatch, a Slurm job array over jobs.txt, and print its sbatch command");
+    sp->add_option("--partition", sw.partition, "--slurm: the partition");
+    sp->add_option("--time", sw.time, "--slurm: the time limit per run (e.g. 2:00:00)");
+    sp->add_option("--cpus", sw.cpus, "--slurm: CPUs per run (default 2)")->check(CLI::Range(1, 4096));
+    sp->add_option("--collect", sw.collect, "a sweep's folder: write its summary.csv (each run's last stats.csv row)");
+    sp->add_flag("--plot", sw.plot, "with --collect: plots per varied key in DIR/plots/ (matplotlib)");
+    sp->add_flag("--quiet,-q", sw.quiet, "print nothing but errors");
+
     BenchOptions bench;
     auto* b = app.add_subcommand("bench", "time the dam break per substep and per stage");
     b->add_option("--resolutions", bench.resolutions, "cubic resolutions, e.g. 64,128")->delimiter(',')->check(CLI::Range(4, 1024));
@@ -115,5 +134,6 @@ int main(int argc, char** argv) {
     if (*wh) return whitewater_command(ww);
     if (*pl) return plot_command(plot);
     if (*fg) return figure_command(fig);
+    if (*sp) return sweep_command(sw);
     return 2;
 }

@@ -20,6 +20,8 @@
 #include "flipsim/flipsim.h"
 #include "io/output.h"
 #include "io/ply.h"
+#include "io/process.h"
+#include "runner/sweep.h"
 
 namespace py = pybind11;
 using namespace flipsim;
@@ -234,6 +236,53 @@ PYBIND11_MODULE(flipsim, m) {
                 if (!f) throw py::value_error(path.string() + ": cannot write");
             },
             py::arg("path"));
+
+    m.def(
+        "sweep",
+        [](const std::filesystem::path& scene, const py::dict& vary, const std::filesystem::path& out, std::optional<int> jobs,
+           const py::object& overrides, bool run, bool force, std::string program, bool quiet) {
+            if (vary.empty()) throw py::value_error("vary: expected {key: [values]} with at least one key");
+            sweep::Definition d;
+            d.scene = std::filesystem::absolute(scene).lexically_normal().string();
+            const py::object dumps = py::module_::import("json").attr("dumps");
+            for (const auto& [k, values] : vary) {
+                sweep::Vary v;
+                v.key = py::str(k);
+                if (py::isinstance<py::str>(values) || !py::isinstance<py::sequence>(values))
+                    throw py::value_error("vary['" + v.key + "']: expected a list of values");
+                for (const py::handle x : values.cast<py::sequence>())
+                    v.values.push_back(py::isinstance<py::str>(x) ? x.cast<std::string>() : dumps(x).cast<std::string>());
+                if (v.values.empty()) throw py::value_error("vary['" + v.key + "']: expected at least one value, got an empty list");
+                d.vary.push_back(v);
+            }
+            d.sets = override_strings(overrides);
+            // The program each job runs: given, $FLIPSIM_BIN, `flipsim` on PATH.
+            if (program.empty())
+                if (const char* env = std::getenv("FLIPSIM_BIN"); env && *env) program = env;
+            if (program.empty()) program = io::find_program("flipsim");
+            if (program.empty()) throw py::value_error("flipsim: no flipsim program given, in $FLIPSIM_BIN or on PATH");
+            d.flipsim = std::filesystem::absolute(program).lexically_normal().string();
+            sweep::Sweep s = sweep::prepare(d, out.string(), force);
+            if (run) {
+                py::gil_scoped_release free;
+                sweep::run(s, jobs.value_or(0), quiet);
+            }
+            py::list rows;
+            for (const sweep::Run& r : s.runs) {
+                py::dict row;
+                row["run"] = r.name;
+                for (size_t k = 0; k < d.vary.size(); ++k) row[py::str(d.vary[k].key)] = r.values[k];
+                row["status"] = sweep::to_string(r.status);
+                row["exit_code"] = r.exit_code;
+                rows.append(row);
+            }
+            return rows;
+        },
+        py::arg("scene"), py::arg("vary"), py::arg("out"), py::arg("jobs") = py::none(), py::arg("overrides") = py::none(),
+        py::arg("run") = true, py::arg("force") = false, py::arg("flipsim") = "", py::arg("quiet") = true,
+        "A parameter sweep as `flipsim sweep` makes it: one run folder per combination of vary's values ({\"solver.seed\": [1, 2]}) "
+        "under `out`, jobs.txt and manifest.csv; with run, the pending and interrupted runs on GNU parallel (`jobs` at once). "
+        "Returns the manifest's rows as dicts (run, each key's value, status, exit_code).");
 
     m.def("run", &py_run, py::arg("scene"), py::arg("out"), py::arg("frames") = py::none(), py::arg("threads") = py::none(),
           py::arg("on_frame") = py::none(), py::arg("resume") = false, py::arg("quiet") = true,

@@ -8,10 +8,11 @@ add_library(flipsim_runner
   output_queue.cpp
   progress.cpp
   run_folder.cpp
+  sweep.cpp
 )
 # flipsim/run.h and flipsim/flipsim.h (public), runner/*.h (the CLI's too).
 target_include_directories(flipsim_runner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(flipsim_runner PUBLIC flipsim PRIVATE flipsim_io flipsim_surface flipsim_whitewater flipsim_render flipsim_warnings)
+target_link_libraries(flipsim_runner PUBLIC flipsim PRIVATE nlohmann_json::nlohmann_json flipsim_io flipsim_surface flipsim_whitewater flipsim_render flipsim_warnings)
 set_source_files_properties(api.cpp PROPERTIES COMPILE_DEFINITIONS FLIPSIM_VERSION="${PROJECT_VERSION}")
 
 # The installed library (`cmake --install build --prefix P`): one shared object holding the core,

@@ -154,3 +154,17 @@ def test_an_exception_in_on_frame_stops_the_run_and_is_raised(tmp_path):
     with pytest.raises(KeyError, match="from on_frame"):
         flipsim.run(flipsim.Scene.from_file(write_scene(tmp_path)), str(tmp_path / "o"), frames=3, on_frame=on_frame)
     assert (tmp_path / "o" / "checkpoint" / "frame_0001.ckpt").exists()
+
+
+def test_sweep_runs_each_combination_as_flipsim_run_does(tmp_path):
+    scene = dict(SCENE, output=dict(SCENE["output"], frames=2))
+    path = write_scene(tmp_path, scene)
+    rows = flipsim.sweep(path, vary={"solver.seed": [1, 2]}, out=tmp_path / "sw", jobs=2, flipsim=FLIPSIM_BIN)
+    assert [r["status"] for r in rows] == ["done", "done"]
+    assert [r["run"] for r in rows] == ["seed=1", "seed=2"]
+    assert rows[1]["solver.seed"] == "2"
+    assert (tmp_path / "sw" / "jobs.txt").read_text().count(" run ") == 2
+    flipsim.run(flipsim.Scene.from_file(path, {"solver.seed": 2}), tmp_path / "by_hand")
+    assert particle_files(tmp_path / "sw" / "seed=2", 2) == particle_files(tmp_path / "by_hand", 2)
+    with pytest.raises(ValueError, match="did you mean"):
+        flipsim.sweep(path, vary={"solver.sed": [1, 2]}, out=tmp_path / "bad", flipsim=FLIPSIM_BIN)
