@@ -1,31 +1,28 @@
 /// `flipsim figure bunny-blend`: the report's Figure 1. The Stanford bunny of water dropped into
 /// a pool, simulated with RK2 advection at flip_ratio 0 (PIC), 0.3, 0.6 and 1 (FLIP), each
-/// rendered at the same simulated times from the same camera and composed side by side.
+/// rendered at the same simulated times from the same camera and composed side by side. The
+/// runs are a sweep (runner/sweep.h) in OUT/runs.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <mutex>
 
 #include <tbb/parallel_for.h>
 
 #include "cli/commands.h"
 #include "cli/guarded.h"
-#include "runner/progress.h"
 #include "runner/run_folder.h"
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
-#include "flipsim/sim/memory_estimate.h"
-#include "flipsim/sim/simulation.h"
 #include "io/output.h"
 #include "io/scene_json.h"
 #include "render/figure.h"
 #include "render/preview.h"
+#include "runner/sweep.h"
+#include "io/ply.h"
 #include "surface/surface.h"
 
 namespace flipsim::cli {
-
-using namespace runner;  // the run-folder helpers, the progress bar
 
 namespace fs = std::filesystem;
 
@@ -67,42 +64,52 @@ int figure_command(const FigureOptions& o) {
         io::prepare_output_dir((fs::path(out) / "panels").string());
         // The four runs side by side as far as memory allows; each is deterministic at any
         // thread count, so the figure is too.
-        const MemoryEstimate est = estimate_memory(base);
-        const int side_by_side = int(std::clamp(0.5 * available_memory() / std::max(est.peak_bytes, 1.0), 1.0, 4.0));
+        // The four runs are a sweep over solver.flip_ratio (runner/sweep.h) in OUT/runs: each a
+        // `flipsim run` process writing its particle frames, as many at once as the cores and
+        // memory allow, interruptible and resumed as any sweep. Each is deterministic at any
+        // thread count, so the figure is too.
+        sweep::Definition d;
+        d.scene = fs::absolute(scene_file).lexically_normal().string();
+        sweep::Vary ratio{"solver.flip_ratio", {}};
+        for (double r : ratios) ratio.values.push_back(ratio_text(r));
+        d.vary = {ratio};
+        d.sets = {"solver.transfer=flip", "solver.advection=rk2", "output.preview.samples=" + std::to_string(o.samples),
+                  "output.frames=" + std::to_string(last), "output.particles=true", "output.particle_format=ply",
+                  "output.particle_attributes=[]", "output.surface.enabled=false", "output.vdb=false", "output.vtk=false",
+                  "output.preview.enabled=false", "output.whitewater.enabled=false"};
+        std::error_code ec;
+        d.flipsim = fs::read_symlink("/proc/self/exe", ec).string();
+        if (ec || d.flipsim.empty()) throw std::runtime_error("cannot find the flipsim program (/proc/self/exe)");
+        // Another figure's runs (other --times, --scene or --samples) are replaced.
+        sweep::Sweep sw = sweep::prepare(d, (fs::path(out) / "runs").string(), true);
+        // A run done for another figure's rows lacks these rows' frames (only those drawn stay).
+        for (sweep::Run& r : sw.runs)
+            for (int f : frames)
+                if (!fs::exists(fs::path(sw.dir) / r.name / io::particle_frame_name(f))) r.status = sweep::Status::Pending;
+        const int code = sweep::run(sw, 0, o.quiet);
+        if (code != 0) return code;
+        // The panels: each run's surface at each row's frame, from its particle frame (the
+        // particles-only surface, as the figure has always drawn it), from the same camera.
         std::vector<std::vector<render::Image>> panels(frames.size(), std::vector<render::Image>(ratios.size()));
-        Progress bar(int(ratios.size()) * last, !o.quiet);
-        if (!o.quiet && !bar.enabled())
-            std::fprintf(stderr, "flipsim: figure bunny-blend: 4 runs of %s to frame %d -> %s\n", scene_file.c_str(), last, out.c_str());
-        std::mutex m;
-        int done = 0;
-        auto one_run = [&](size_t n) {
+        tbb::parallel_for(size_t(0), ratios.size() * frames.size(), size_t(1), [&](size_t job) {
+            const size_t n = job % ratios.size(), row = job / ratios.size();
             const Scene& s = scenes[n];
-            Simulation sim(s);
-            const render::PreviewRenderer renderer(s);
-            auto shoot = [&](int frame) {
-                for (size_t row = 0; row < frames.size(); ++row)
-                    if (frames[row] == frame) {
-                        const surface::LiquidSurface ls(sim.particles(), s, frame);
-                        const surface::SurfaceMesh mesh = ls.mesh();
-                        render::PreviewContent c;
-                        c.liquid = &mesh;
-                        panels[row][n] = renderer.render(c, frame / s.output.fps);
-                        char name[96];
-                        std::snprintf(name, sizeof name, "panels/flip_ratio_%s_frame_%04d.png", ratio_text(ratios[n]).c_str(), frame);
-                        io::write_file_atomic((fs::path(out) / name).string(), render::encode_png(panels[row][n]));
-                    }
-            };
-            shoot(0);
-            for (int k = 1; k <= last; ++k) {
-                const FrameStats f = sim.advance_frame();
-                shoot(k);
-                std::lock_guard<std::mutex> lock(m);
-                bar.update(++done, -1, f.particles);
-            }
-        };
-        for (size_t b = 0; b < ratios.size(); b += size_t(side_by_side))
-            tbb::parallel_for(b, std::min(ratios.size(), b + size_t(side_by_side)), size_t(1), one_run);
-        bar.finish();
+            const int frame = frames[row];
+            const Particles p = io::read_particles_ply((fs::path(sw.dir) / sw.runs[n].name / io::particle_frame_name(frame)).string());
+            const surface::LiquidSurface ls(p, s, frame);
+            const surface::SurfaceMesh mesh = ls.mesh();
+            render::PreviewContent c;
+            c.liquid = &mesh;
+            panels[row][n] = render::PreviewRenderer(s).render(c, frame / s.output.fps);
+            char name[96];
+            std::snprintf(name, sizeof name, "panels/flip_ratio_%s_frame_%04d.png", ratio_text(ratios[n]).c_str(), frame);
+            io::write_file_atomic((fs::path(out) / name).string(), render::encode_png(panels[row][n]));
+        });
+        // Only the frames drawn are kept of the particle caches (a 64³ run writes 5 MB a frame).
+        for (const sweep::Run& r : sw.runs)
+            for (int k = 0; k <= last; ++k)
+                if (!std::binary_search(frames.begin(), frames.end(), k))
+                    fs::remove(fs::path(sw.dir) / r.name / io::particle_frame_name(k), ec);
         std::vector<std::string> cols, rows;
         for (double r : ratios)
             cols.push_back("flip_ratio " + ratio_text(r) + (r == 0 ? " (PIC)" : r == 1 ? " (FLIP)" : ""));

@@ -165,6 +165,11 @@ TEST(FigureCli, SmallBlendGivesFourColumnsAndItsRowsAndBadInputIsExitTwo) {
     // while at t = 0 all four are.
     EXPECT_TRUE(test::read_text(d + "/f/panels/flip_ratio_0.0_frame_0015.png") != test::read_text(d + "/f/panels/flip_ratio_1.0_frame_0015.png"));
     EXPECT_TRUE(test::read_text(d + "/f/panels/flip_ratio_0.0_frame_0000.png") == test::read_text(d + "/f/panels/flip_ratio_1.0_frame_0000.png"));
+    // The four runs were a sweep over solver.flip_ratio in f/runs, which keeps the frames drawn.
+    EXPECT_EQ(test::read_text(d + "/f/runs/manifest.csv"), "run,solver.flip_ratio,status,exit_code\nflip_ratio=0.0,0.0,done,\n"
+                                                          "flip_ratio=0.3,0.3,done,\nflip_ratio=0.6,0.6,done,\nflip_ratio=1.0,1.0,done,\n");
+    EXPECT_TRUE(fs::exists(d + "/f/runs/flip_ratio=0.3/particles/frame_0015.ply"));
+    EXPECT_FALSE(fs::exists(d + "/f/runs/flip_ratio=0.3/particles/frame_0014.ply"));
     r = run("figure bunny-splash --out " + d + "/g -q");
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.err.find("unknown figure 'bunny-splash'; expected bunny-blend"), std::string::npos) << r.err;
