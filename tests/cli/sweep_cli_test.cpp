@@ -128,6 +128,15 @@ TEST(SweepCli, AFailingRunIsMarkedWithItsExitCodeAndTheOthersFinish) {
     ASSERT_EQ(m.size(), 3u);
     EXPECT_EQ(m[1], "max_iterations=1,1,failed,1");
     EXPECT_EQ(m[2], "max_iterations=2000,2000,done,");
+    // A second --run retries the guard's failure (exit 1), not bad input's (exit 2).
+    test::write_text(d + "/sw/manifest.csv", "run,solver.pressure.max_iterations,status,exit_code\n"
+                                             "max_iterations=1,1,failed,2\nmax_iterations=2000,2000,pending,\n");
+    fs::remove_all(d + "/sw/max_iterations=1");
+    r = run("sweep " + d + "/s.json --vary solver.pressure.max_iterations=1,2000 --set output.frames=2 --out " + d + "/sw --run");
+    EXPECT_EQ(r.code, 1) << r.err;
+    EXPECT_NE(r.err.find("1 of 2 runs to go"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d + "/sw/max_iterations=1"));
+    EXPECT_EQ(lines(d + "/sw/manifest.csv")[1], "max_iterations=1,1,failed,2");
 }
 
 TEST(SweepCli, BadInputIsExitTwoAndWritesNothing) {

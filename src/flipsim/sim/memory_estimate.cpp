@@ -37,8 +37,12 @@ double grid_bytes_per_cell(const Scene& s) {
 double memory_lower_bound(const Scene& s) {
     const double cells = double(s.grid().cell_count());
     double surface = 0;
-    if (s.output.surface.enabled || s.output.vdb)
-        surface = 26.0 * std::pow(double(s.output.surface.resolution_scale), 3) * cells + 13.0 * cells;
+    if (s.output.surface.enabled || s.output.vdb) {  // estimate_memory's surface terms that need no particle count
+        const double scale = double(s.output.surface.resolution_scale);
+        const Index3 n = s.grid().n;
+        const double side = double(std::max({n.x, n.y, n.z})) * scale;
+        surface = 4.0 * std::pow(scale, 3) * cells + 3500.0 * side * side + 13.0 * cells;
+    }
     return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
 }
 
@@ -129,17 +133,28 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // The binary links OpenVDB: about 35 MiB resident before the scene is read.
     e.fixed_bytes = 36.0 * 1024 * 1024;
     // Surfacing (src/surface) holds, while a frame is written: a float per surface voxel (the
-    // dense level set), and near the surface the sparse tree, the mesher's buffers, the mesh and
-    // its file bytes, which glibc keeps in the heap between frames (cli/main.cpp); fitted to a
-    // splashing 64³ dam break as 26 bytes per voxel in all (measured: 230 MiB peak RSS over 35
-    // frames, 186 MiB without surfaces); plus a cell index per particle and the cell-centred
-    // velocity (13 bytes per cell).
+    // dense level set, 4 B), and near the surface the sparse tree, the mesher's buffers, the
+    // mesh and its file bytes, which glibc keeps in the heap between frames (cli/main.cpp):
+    // these grow with the surface's area, not the volume. Fitted to the default dam break over
+    // 40 frames (its splash), the surface and VDB's part of the peak RSS: 62 MiB at 64³ and
+    // 136 MiB at 96³ (scale 2), as 3.5 kB per (n·scale)² beside the dense floats, n the
+    // largest resolution (a bound for both; 26 B a voxel, fitted at 64³ alone, was 1.8 times the
+    // 96³ measurement). Plus a cell index per particle and the cell-centred velocity (13 B per
+    // cell).
     if (s.output.surface.enabled || s.output.vdb) {
-        const double voxels = std::pow(double(s.output.surface.resolution_scale), 3) * double(e.cells);
+        const double scale = double(s.output.surface.resolution_scale);
+        const double voxels = std::pow(scale, 3) * double(e.cells);
+        const double side = double(std::max({g.n.x, g.n.y, g.n.z})) * scale;
         // The tracked surface's blend: its copy (5 B), the curvature weights and their
         // minimum (8 B) and the field again (4 B) per cell.
-        e.surface_bytes = 26.0 * voxels + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
+        e.surface_bytes = 4.0 * voxels + 3500.0 * side * side + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
     }
+    // The preview (src/render): the image and its samples (40 B a pixel), Embree's device and
+    // its scene of the mesh (or of the particles, 8 B each, when there is no surface): measured
+    // 37 to 45 MiB on the dam break at 64³ and 96³, with a mesh or with particles.
+    if (s.output.preview.enabled)
+        e.surface_bytes += 32.0 * 1024 * 1024 + 40.0 * double(s.output.preview.width) * double(s.output.preview.height) +
+                           (s.output.surface.enabled ? 0.0 : 8.0 * double(e.particles));
     // Whitewater: two frames' fields read back (17 B a cell each), and its particles (29 B each
     // in the file, 29 in memory, a keep flag and the rows' new ones: 64 B) up to the cap.
     if (s.output.whitewater.enabled)

@@ -20,7 +20,7 @@ struct MemoryEstimate {
     double particle_bytes = 0;   ///< per-particle arrays (positions, velocities, sort scratch, output)
     double grid_bytes = 0;       ///< per-cell arrays (velocities, labels, level set, solids)
     double solver_bytes = 0;     ///< per-liquid-cell arrays (the Poisson systems, CG vectors)
-    double surface_bytes = 0;    ///< a frame's surface output (dense fine level set, VDB tree, mesh)
+    double surface_bytes = 0;    ///< a frame's surface output (dense fine level set, VDB tree, mesh) and preview
     double snapshot_bytes = 0;   ///< `flipsim run`'s copies of a frame's state (guards, background writer, checkpoint)
     double fixed_bytes = 0;      ///< program and its libraries (OpenVDB, TBB), thread stacks
     double mesh_bytes = 0;       ///< the mesh obstacles' distance grids (a deforming one's, every frame's) and vertices
