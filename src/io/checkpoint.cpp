@@ -22,25 +22,70 @@ static_assert(std::endian::native == std::endian::little, "checkpoints assume a 
 namespace {
 
 constexpr char kMagic[] = "FLIPSIM CHECKPOINT\n";
+constexpr uint64_t kFnvBasis = 1469598103934665603ull;
+
+/// FNV-1a 64 of n more bytes, from the hash of those before.
+uint64_t checkpoint_checksum_continue(uint64_t h, const char* p, size_t n) {
+    for (size_t i = 0; i < n; ++i) {
+        h ^= uint8_t(p[i]);
+        h *= 1099511628211ull;
+    }
+    return h;
+}
 
 
+/// The checkpoint's bytes, with their FNV-1a checksum kept as they go, into a string or
+/// (given a file) out to it in pieces: large arrays straight from the state, the small fields
+/// through a 1 MiB buffer.
 class Writer {
   public:
+    explicit Writer(AtomicFile* file = nullptr) : file_(file) {}
     template <class T>
     void put(const T& v) {
         static_assert(std::is_trivially_copyable_v<T>);
-        out_.append(reinterpret_cast<const char*>(&v), sizeof v);
+        emit(reinterpret_cast<const char*>(&v), sizeof v);
     }
     template <class T>
     void array(const T* data, size_t n) {
         put(uint64_t(n));
-        if (n > 0) out_.append(reinterpret_cast<const char*>(data), n * sizeof(T));
+        if (n > 0) emit(reinterpret_cast<const char*>(data), n * sizeof(T));
     }
     void text(const std::string& s) { array(s.data(), s.size()); }
+    void literal(const char* p, size_t n) { emit(p, n); }
+    /// The checksum of everything so far, itself not summed, and the last bytes out.
+    void finish() {
+        const uint64_t sum = hash_;
+        raw(reinterpret_cast<const char*>(&sum), sizeof sum);
+        flush();
+    }
     std::string& bytes() { return out_; }
 
   private:
+    static constexpr size_t kDirect = size_t(1) << 20;
+    void emit(const char* p, size_t n) {
+        hash_ = checkpoint_checksum_continue(hash_, p, n);
+        raw(p, n);
+    }
+    void raw(const char* p, size_t n) {
+        if (!file_) {
+            out_.append(p, n);
+        } else if (n >= kDirect) {
+            flush();
+            file_->write(p, n);
+        } else {
+            out_.append(p, n);
+            if (out_.size() >= kDirect) flush();
+        }
+    }
+    void flush() {
+        if (file_ && !out_.empty()) {
+            file_->write(out_.data(), out_.size());
+            out_.clear();
+        }
+    }
+    AtomicFile* file_;
     std::string out_;
+    uint64_t hash_ = kFnvBasis;
 };
 
 class Reader {
@@ -81,14 +126,7 @@ class Reader {
 
 }  // namespace
 
-uint64_t checkpoint_checksum(const char* p, size_t n) {  // FNV-1a 64
-    uint64_t h = 1469598103934665603ull;
-    for (size_t i = 0; i < n; ++i) {
-        h ^= uint8_t(p[i]);
-        h *= 1099511628211ull;
-    }
-    return h;
-}
+uint64_t checkpoint_checksum(const char* p, size_t n) { return checkpoint_checksum_continue(kFnvBasis, p, n); }
 
 std::string checkpoint_scene_key(const Scene& scene) {
     nlohmann::ordered_json j = nlohmann::ordered_json::parse(scene_to_json(scene));
@@ -99,9 +137,10 @@ std::string checkpoint_scene_key(const Scene& scene) {
     return j.dump(1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
-std::string encode_checkpoint(const Checkpoint& c) {
-    Writer w;
-    w.bytes().append(kMagic, sizeof kMagic - 1);
+namespace {
+
+void encode_into(Writer& w, const Checkpoint& c) {
+    w.literal(kMagic, sizeof kMagic - 1);
     FLIPSIM_CHECK(c.version == kCheckpointVersion || c.state.bodies.empty(), "an older checkpoint version cannot hold rigid bodies");
     FLIPSIM_CHECK(c.version >= 3 || (c.version == 2 && c.state.particles.attributes() == 0) ||
                       (c.version == 1 && !c.state.particles.affine_enabled() && c.state.particles.attributes() == 0),
@@ -148,9 +187,22 @@ std::string encode_checkpoint(const Checkpoint& c) {
         }
         w.text(c.bodies_csv);
     }
-    const uint64_t sum = checkpoint_checksum(w.bytes().data(), w.bytes().size());
-    w.put(sum);
+    w.finish();
+}
+
+}  // namespace
+
+std::string encode_checkpoint(const Checkpoint& c) {
+    Writer w;
+    encode_into(w, c);
     return std::move(w.bytes());
+}
+
+void write_checkpoint_file(const std::string& path, const Checkpoint& c) {
+    AtomicFile f(path);
+    Writer w(&f);
+    encode_into(w, c);
+    f.commit();
 }
 
 Checkpoint read_checkpoint(const std::string& path) {

@@ -36,6 +36,9 @@ struct Checkpoint {
 std::string checkpoint_scene_key(const Scene& scene);
 
 std::string encode_checkpoint(const Checkpoint& c);
+/// The same bytes written to `path` as they are encoded (atomically, as write_file_atomic;
+/// WriteError on failure), without a copy of the whole state in memory.
+void write_checkpoint_file(const std::string& path, const Checkpoint& c);
 /// The checksum a checkpoint ends with: FNV-1a 64 of all the bytes before it.
 uint64_t checkpoint_checksum(const char* bytes, size_t n);
 /// Throws InputError naming the file: not a checkpoint, another version, cut short or altered.

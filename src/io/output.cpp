@@ -30,22 +30,48 @@ void prepare_output_dir(const std::string& dir) {
 }
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
-    const std::string tmp = path + ".tmp";
+    AtomicFile f(path);
+    f.write(bytes.data(), bytes.size());
+    f.commit();
+}
+
+AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp") {
     // stdio rather than iostreams: errno then says why a write failed (a full disk, a limit).
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) {
+    f_ = std::fopen(tmp_.c_str(), "wb");
+    if (!f_) {
         const int why = errno;  // before any allocation below may change it
-        throw WriteError("cannot write '" + path + "': " + std::strerror(why));
+        throw WriteError("cannot write '" + path_ + "': " + std::strerror(why));
     }
-    const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size() && std::fflush(f) == 0;
-    const int why = errno;
-    const bool closed = std::fclose(f) == 0;
-    if (!written || !closed) {
-        const int reason = written ? errno : why;
-        std::remove(tmp.c_str());
-        throw WriteError("cannot write '" + path + "': " + std::strerror(reason));
+}
+
+AtomicFile::~AtomicFile() {
+    if (f_) {
+        std::fclose(f_);
+        std::remove(tmp_.c_str());
     }
-    rename_into_place(tmp, path);
+}
+
+void AtomicFile::fail(int why) {
+    std::fclose(f_);
+    f_ = nullptr;
+    std::remove(tmp_.c_str());
+    throw WriteError("cannot write '" + path_ + "': " + std::strerror(why));
+}
+
+void AtomicFile::write(const char* data, size_t n) {
+    if (n > 0 && std::fwrite(data, 1, n, f_) != n) fail(errno);
+}
+
+void AtomicFile::commit() {
+    if (std::fflush(f_) != 0) fail(errno);
+    std::FILE* f = f_;
+    f_ = nullptr;
+    if (std::fclose(f) != 0) {
+        const int why = errno;
+        std::remove(tmp_.c_str());
+        throw WriteError("cannot write '" + path_ + "': " + std::strerror(why));
+    }
+    rename_into_place(tmp_, path_);
 }
 
 void rename_into_place(const std::string& tmp, const std::string& path) {

@@ -2,6 +2,7 @@
 /// Output folder handling: every file is written to `<name>.tmp` and renamed, so an interrupted
 /// run never leaves a half-written file; stats.csv is rewritten whole after each frame.
 #pragma once
+#include <cstdio>
 #include <map>
 #include <string>
 #include <vector>
@@ -15,6 +16,25 @@ void prepare_output_dir(const std::string& dir);
 
 /// Writes bytes to path atomically (temporary file + rename); throws std::runtime_error.
 void write_file_atomic(const std::string& path, const std::string& bytes);
+
+/// A file written in pieces and put in place as write_file_atomic does (`path.tmp`, renamed by
+/// commit()), so a large output streams from its source instead of being encoded whole in
+/// memory first. Without commit() (an exception on the way) the .tmp is removed. Failures
+/// throw WriteError naming `path` and the reason (a full disk, a size limit).
+class AtomicFile {
+  public:
+    explicit AtomicFile(std::string path);
+    ~AtomicFile();
+    AtomicFile(const AtomicFile&) = delete;
+    AtomicFile& operator=(const AtomicFile&) = delete;
+    void write(const char* data, size_t n);
+    void commit();
+
+  private:
+    [[noreturn]] void fail(int why);
+    std::string path_, tmp_;
+    std::FILE* f_ = nullptr;
+};
 /// The second half of an atomic write whose bytes some library wrote to `tmp`: renames it to
 /// `path`, or removes it and throws std::runtime_error.
 void rename_into_place(const std::string& tmp, const std::string& path);

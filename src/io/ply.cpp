@@ -1,5 +1,6 @@
 #include "io/ply.h"
 
+#include <algorithm>
 #include <bit>
 #include <cstring>
 #include <fstream>
@@ -7,6 +8,7 @@
 #include <vector>
 
 #include "flipsim/core/error.h"
+#include "io/output.h"
 
 namespace flipsim::io {
 
@@ -37,28 +39,31 @@ std::vector<Prop> cache_layout(bool affine, uint32_t attributes) {
 
 }  // namespace
 
-std::string encode_particles_ply(const Particles& p, const std::string& comment, bool affine, uint32_t attributes) {
+namespace {
+
+/// The header, and the bytes per record, of a cache with these channels.
+std::string cache_header(const Particles& p, const std::string& comment, bool affine, uint32_t attributes, size_t& stride) {
     FLIPSIM_CHECK(!affine || p.affine_enabled(), "the particle cache's affine properties need APIC particles");
     FLIPSIM_CHECK((p.attributes() & attributes) == attributes, "the particle cache's attributes must be the particles'");
-    const std::vector<Prop> layout = cache_layout(affine, attributes);
     std::ostringstream h;
     h << "ply\nformat binary_little_endian 1.0\n";
     if (!comment.empty()) h << "comment " << comment << "\n";
     h << "element vertex " << p.size() << "\n";
-    size_t stride = 0;
-    for (const Prop& q : layout) {
+    stride = 0;
+    for (const Prop& q : cache_layout(affine, attributes)) {
         h << "property " << q.type << " " << q.name << "\n";
         stride += q.bytes;
     }
     h << "end_header\n";
-    std::string out = h.str();
-    const size_t head = out.size();
-    out.resize(head + p.size() * stride);
+    return h.str();
+}
+
+/// Records [first, first + count) into dst (count · stride bytes).
+void encode_records(const Particles& p, bool affine, uint32_t attributes, size_t first, size_t count, char* dst) {
     const int floats = affine ? 15 : 6;
     const float* ch[15];
     for (int c = 0; c < floats; ++c) ch[c] = p.channel(c).data();
-    for (size_t i = 0; i < p.size(); ++i) {
-        char* dst = out.data() + head + i * stride;
+    for (size_t i = first; i < first + count; ++i) {
         for (int c = 0; c < floats; ++c, dst += 4) std::memcpy(dst, &ch[c][i], 4);
         if (attributes & kAttrAge) std::memcpy(dst, &p.age[i], 4), dst += 4;
         if (attributes & kAttrSource) std::memcpy(dst, &p.source[i], 4), dst += 4;
@@ -66,7 +71,33 @@ std::string encode_particles_ply(const Particles& p, const std::string& comment,
         if (attributes & kAttrColor)
             for (int c = 0; c < 3; ++c) *dst++ = char(color_byte(p.color[c][i]));
     }
+}
+
+}  // namespace
+
+std::string encode_particles_ply(const Particles& p, const std::string& comment, bool affine, uint32_t attributes) {
+    size_t stride = 0;
+    std::string out = cache_header(p, comment, affine, attributes, stride);
+    const size_t head = out.size();
+    out.resize(head + p.size() * stride);
+    encode_records(p, affine, attributes, 0, p.size(), out.data() + head);
     return out;
+}
+
+void write_particles_ply(const std::string& path, const Particles& p, const std::string& comment, bool affine, uint32_t attributes) {
+    size_t stride = 0;
+    const std::string header = cache_header(p, comment, affine, attributes, stride);
+    AtomicFile f(path);
+    f.write(header.data(), header.size());
+    // 64 Ki particles at a time: a 1.5–4 MB buffer however large the frame.
+    constexpr size_t kChunk = size_t(1) << 16;
+    std::vector<char> buf(std::min(p.size(), kChunk) * stride);
+    for (size_t first = 0; first < p.size(); first += kChunk) {
+        const size_t count = std::min(kChunk, p.size() - first);
+        encode_records(p, affine, attributes, first, count, buf.data());
+        f.write(buf.data(), count * stride);
+    }
+    f.commit();
 }
 
 Particles read_particles_ply(const std::string& path) {

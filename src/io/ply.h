@@ -16,6 +16,10 @@ namespace flipsim::io {
 /// PLY file bytes for the particles; `comment` lines go into the header.
 std::string encode_particles_ply(const Particles& p, const std::string& comment = "", bool affine = false,
                                  uint32_t attributes = 0);
+/// The same bytes written to `path` as they are encoded, a chunk at a time (atomically, as
+/// write_file_atomic; WriteError on failure): no copy of the whole frame in memory.
+void write_particles_ply(const std::string& path, const Particles& p, const std::string& comment = "", bool affine = false,
+                         uint32_t attributes = 0);
 /// Reads a file written by encode_particles_ply; throws InputError on anything else.
 Particles read_particles_ply(const std::string& path);
 /// The same from a seekable stream; `path` names it in messages.

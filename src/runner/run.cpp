@@ -213,7 +213,7 @@ class Run {
     void write_checkpoint(io::Checkpoint& c) {
         c.stats_csv = stats_.text();
         c.bodies_csv = bodies_csv_;
-        io::write_file_atomic((fs::path(out_) / io::checkpoint_name(c.state.frame)).string(), io::encode_checkpoint(c));
+        io::write_checkpoint_file((fs::path(out_) / io::checkpoint_name(c.state.frame)).string(), c);
         const std::vector<int> all = io::checkpoint_frames(out_);
         std::error_code ec;
         for (size_t n = 0; n + 2 < all.size(); ++n) fs::remove(fs::path(out_) / io::checkpoint_name(all[n]), ec);
@@ -240,8 +240,8 @@ class Run {
             } else if (output.particles) {
                 char comment[96];
                 std::snprintf(comment, sizeof comment, "flipsim frame %d time %.9g", f.frame, f.time);
-                io::write_file_atomic((fs::path(out_) / io::particle_frame_name(f.frame)).string(),
-                                      io::encode_particles_ply(state_particles, comment, output.particle_affine, output.particle_attributes));
+                io::write_particles_ply((fs::path(out_) / io::particle_frame_name(f.frame)).string(), state_particles, comment,
+                                        output.particle_affine, output.particle_attributes);
             }
             const Particles& particles = *drawn;
             if (output.vtk) {

@@ -456,11 +456,12 @@ int run(Sweep& s, int jobs, bool quiet) {
             runtime_sum += e.runtime;
             if (quiet || e.seq == 0 || e.seq > todo.size()) continue;
             const Run& r = s.runs[todo[e.seq - 1]];
-            const char* what = e.exitval == 0 ? "done" : e.exitval == 3 || e.signal ? "interrupted" : "failed";
+            const char* what = e.signal ? "killed" : e.exitval == 0 ? "done" : e.exitval == 3 ? "interrupted" : "failed";
             const size_t left = todo.size() - finished;
             const double eta = left ? runtime_sum / double(finished) * std::ceil(double(left) / n) : 0;
-            std::fprintf(stderr, "flipsim sweep: [%zu/%zu] %s: %s (exit %d) in %s%s\n", finished, todo.size(), r.name.c_str(), what,
-                         e.exitval, seconds_text(e.runtime).c_str(), left ? (", ETA " + seconds_text(eta)).c_str() : "");
+            const std::string how = e.signal ? "signal " + std::to_string(e.signal) : "exit " + std::to_string(e.exitval);
+            std::fprintf(stderr, "flipsim sweep: [%zu/%zu] %s: %s (%s) in %s%s\n", finished, todo.size(), r.name.c_str(), what,
+                         how.c_str(), seconds_text(e.runtime).c_str(), left ? (", ETA " + seconds_text(eta)).c_str() : "");
         }
         if (w == pid) break;
         const int sig = g_signals.load();

@@ -95,11 +95,13 @@ TEST(SweepCli, FourRunsAreFlipsimRunsByteForByteAndCollectGivesARowEach) {
 TEST(SweepCli, AnInterruptedRunGoesOnWhereItStoppedWithTheSameBits) {
     const std::string d = test::temp_dir("sweep_interrupt");
     test::write_text(d + "/s.json", kScene);
-    // One run at a time; SIGINT once the first has finished, during the second.
+    // One run at a time; SIGINT once the first has finished and the second has written its
+    // frame 0 (so it is simulating, its signal handlers in place).
     const std::string script = "cd " + d + " && (" + FLIPSIM_BIN + " sweep s.json" + kVary +
                                " --out sw --run --jobs 1 2> first.txt & P=$!; "
-                               "until [ -f sw/joblog.txt ] && [ $(wc -l < sw/joblog.txt) -ge 2 ]; do sleep 0.02; done; "
-                               "sleep 0.15; kill -INT $P; wait $P; echo $? > code.txt)";
+                               "until [ -f sw/joblog.txt ] && [ $(wc -l < sw/joblog.txt) -ge 2 ] && "
+                               "[ -f \"sw/" + kRuns[1] + "/stats.csv\" ]; do sleep 0.02; done; "
+                               "kill -INT $P; wait $P; echo $? > code.txt)";
     ASSERT_EQ(std::system(("bash -c '" + script + "'").c_str()), 0);
     EXPECT_EQ(test::read_text(d + "/code.txt"), "3\n") << test::read_text(d + "/first.txt");
     std::vector<std::string> m = lines(d + "/sw/manifest.csv");

@@ -28,6 +28,31 @@ TEST(Ply, WriteThenReadIsExact) {
     EXPECT_FALSE(std::filesystem::exists(dir + "/f.ply.tmp"));
 }
 
+TEST(Ply, AStreamedFileHasTheEncodedBytes) {
+    // More than two of the writer's 64 Ki-particle chunks, with every kind of property.
+    Particles p;
+    for (int i = 0; i < 150000; ++i)
+        p.push_back({hash_uniform(2, i, 0), hash_uniform(2, i, 1), hash_uniform(2, i, 2)}, {hash_uniform(2, i, 3), -1.0 * i, 0.5});
+    p.set_affine(true);
+    p.set_attributes(kAttrAge | kAttrId | kAttrSource | kAttrColor);
+    for (size_t i = 0; i < p.size(); ++i) {
+        p.affine[4][i] = float(i);
+        p.age[i] = 0.25f * float(i);
+        p.id[i] = uint32_t(7 * i);
+        p.source[i] = uint32_t(i % 5);
+        p.color[1][i] = hash_uniform(3, int(i), 0);
+    }
+    const std::string dir = test::temp_dir("ply_stream");
+    for (const Particles* q : std::initializer_list<const Particles*>{&p, nullptr}) {
+        const Particles& x = q ? *q : Particles{};
+        const bool affine = q != nullptr;
+        const uint32_t attrs = q ? q->attributes() : 0;
+        io::write_particles_ply(dir + "/s.ply", x, "flipsim frame 1 time 0.5", affine, attrs);
+        EXPECT_TRUE(test::read_text(dir + "/s.ply") == io::encode_particles_ply(x, "flipsim frame 1 time 0.5", affine, attrs));
+        EXPECT_FALSE(std::filesystem::exists(dir + "/s.ply.tmp"));
+    }
+}
+
 TEST(Ply, EmptyCloudIsValid) {
     const std::string dir = test::temp_dir("ply_empty");
     io::write_file_atomic(dir + "/e.ply", io::encode_particles_ply(Particles{}));

@@ -10,7 +10,9 @@
 #include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/simulation.h"
+#include "io/checkpoint.h"
 #include "io/scene_json.h"
+#include "../test_util.h"
 
 using namespace flipsim;
 
@@ -104,4 +106,17 @@ TEST(Checkpoint, AStateThatDoesNotFitTheSceneIsRefused) {
               }).find("pressure history is of another grid"),
               std::string::npos);
     EXPECT_NE(refused([](SimulationState& st) { st.time = std::nan(""); }).find("frame or time"), std::string::npos);
+}
+
+TEST(Checkpoint, AStreamedFileHasTheEncodedBytesAndReadsBack) {
+    Simulation sim(small(R"(, "solver": {"transfer": "apic"})"));
+    sim.advance_frame();
+    io::Checkpoint c{sim.state(), "key", std::string(3 << 20, 'x'), "", io::kCheckpointVersion};  // past the 1 MiB buffer
+    const std::string dir = test::temp_dir("checkpoint_stream");
+    io::write_checkpoint_file(dir + "/c.ckpt", c);
+    const std::string bytes = test::read_text(dir + "/c.ckpt");
+    EXPECT_TRUE(bytes == io::encode_checkpoint(c));
+    const io::Checkpoint back = io::read_checkpoint(dir + "/c.ckpt");
+    EXPECT_TRUE(same_bits(back.state.particles, c.state.particles));
+    EXPECT_EQ(back.stats_csv, c.stats_csv);
 }

@@ -110,16 +110,17 @@ TEST(ParticleVdb, ReadThroughOpenVdbWithinTheQuantizationBoundAndVelocitiesExact
     for (const double dx : {1.0 / 64, 0.37}) {
         const GridSpec g = box(24, dx);
         const Particles p = random_particles(20000, g, 11);
-        for (const bool half : {false, true}) {
+        for (const bool half_v : {false, true}) {
             const std::string d = test::temp_dir("particle_vdb_rt");
             const std::string path = d + "/frame_0007.vdb";
-            const Particles back = surface::write_particles_vdb(path, p, g, half, true, p.attributes(), 7, 0.25);
+            const Particles back = surface::write_particles_vdb(path, p, g, half_v, true, p.attributes(), 7, 0.25);
             size_t meta = 0;
             const auto seen = read_with_openvdb(path, meta);
             ASSERT_EQ(seen.size(), p.size());
             EXPECT_EQ(meta, p.size());
-            // 16 bits across a voxel, rounded: half a step, dx / 2¹⁷; the float position adds its own ulp.
-            const double bound = dx / 131072.0 * 1.0001;
+            // 16 bits across a voxel, rounded: half a step, dx / 2¹⁷. The codec's float arithmetic
+            // (65535·(v + ½) in float) adds up to about 1e-7 dx, the float positions their ulp.
+            const double bound = dx / 131072.0 + 2e-7 * dx;
             double worst = 0, worst_v = 0;
             for (size_t i = 0; i < p.size(); ++i) {
                 const Read& r = seen.at(int64_t(p.id[i]));
@@ -130,7 +131,7 @@ TEST(ParticleVdb, ReadThroughOpenVdbWithinTheQuantizationBoundAndVelocitiesExact
                 }
                 const float v[3] = {p.vx[i], p.vy[i], p.vz[i]};
                 for (int a = 0; a < 3; ++a) {
-                    if (half) worst_v = std::max(worst_v, std::abs(double(r.v[a]) - v[a]) / std::max(std::abs(double(v[a])), 6.2e-5));
+                    if (half_v) worst_v = std::max(worst_v, std::abs(double(r.v[a]) - v[a]) / std::max(std::abs(double(v[a])), 6.2e-5));
                     else ASSERT_EQ(r.v[a], v[a]);
                     ASSERT_EQ(r.cd[a], p.color[a][i]);
                 }
@@ -140,9 +141,11 @@ TEST(ParticleVdb, ReadThroughOpenVdbWithinTheQuantizationBoundAndVelocitiesExact
                     for (int e = 0; e < 3; ++e) ASSERT_EQ(r.affine(a, e), p.affine[3 * a + e][i]);
             }
             std::printf("dx %.4g, %s velocity: position error %.3g dx (bound %.3g), velocity %.3g relative\n", dx,
-                        half ? "half" : "float", worst / dx, bound / dx, worst_v);
+                        half_v ? "half" : "float", worst / dx, bound / dx, worst_v);
             EXPECT_LE(worst, bound);
-            if (half) EXPECT_LE(worst_v, 1.0 / 2048);  // half's 11 significant bits, rounded
+            if (half_v) {
+                EXPECT_LE(worst_v, 1.0 / 2048);  // half's 11 significant bits, rounded
+            }
             // flipsim's reader gives what the writer returned: the file's particles, bit for bit.
             const Particles again = surface::read_particles_vdb(path);
             ASSERT_EQ(again.size(), back.size());

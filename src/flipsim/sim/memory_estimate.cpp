@@ -116,8 +116,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 92 : 0) +
                               (s.solver.pressure_solver == PressureSolverKind::Mgpcg ? 4 : 0);
 
-    // Writing a particle frame encodes the whole PLY in memory first (24 B) and keeps the
-    // file name list and stream buffers (about 4 B). OpenVDB Points hold a sort slot and a
+    // Writing a particle frame streams the PLY 64 Ki particles at a time (io::write_particles_ply:
+    // a few MB, whatever the count) beside the file name list and stream buffers (about 4 B a
+    // particle; the whole PLY in memory, 24 B more, before). OpenVDB Points hold a sort slot and a
     // voxel offset (28 B), the grid's arrays (18 B, or 12 with half velocity; 36 B of affine,
     // 4 to 12 B per attribute) and the particles decoded back (24 B and the attributes).
     const bool vdb_points = s.output.particle_format == ParticleFormat::Vdb;
@@ -125,7 +126,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
         !s.output.particles ? 0
         : vdb_points        ? 28 + (s.output.particle_half_velocity ? 12 : 18) + (s.output.particle_affine ? 72 : 24) +
                            2 * attribute_bytes(s.output.particle_attributes, false) + 4
-                            : (s.output.particle_affine ? 64 : 28) + attribute_bytes(s.output.particle_attributes, true);
+                            : 4.0;
 
     e.particle_bytes = (per_particle + per_particle_out) * double(e.particles);
     e.grid_bytes = per_cell * double(e.cells);
@@ -160,13 +161,14 @@ MemoryEstimate estimate_memory(const Scene& s) {
     if (s.output.whitewater.enabled)
         e.surface_bytes += 34.0 * double(e.cells) + 64.0 * double(s.output.whitewater.max_particles);
     // `flipsim run` copies each frame's state (particles, tracked surface, pressure history:
-    // 24 B a particle, 12 B a cell): the last good frame for the guards, the one whose files the
-    // background writer is still writing, and a checkpoint's encoding of it. The writer's
+    // 24 B a particle, 12 B a cell): the last good frame for the guards and the one whose files
+    // the background writer is still writing (checkpoints stream from it: io::write_checkpoint_file,
+    // no third copy as their whole encoding was before). The writer's
     // thread allocates from its own malloc arena, which the simulation's freed memory does not
     // serve: about one more state and 12 MiB. Measured peak RSS with and without the writer
     // (--sync-output): 299 and 256 MiB on the default 64³ run, 116 and 99 MiB at 40³.
     const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
-    e.snapshot_bytes = 4.0 * state + 12.0 * 1024 * 1024;
+    e.snapshot_bytes = 3.0 * state + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
     // grid and vertices for every frame (kept for the run: frames × nodes × 4 B).
     for (const Obstacle& o : s.obstacles) {
