@@ -7,6 +7,7 @@ add_library(flipsim_app
   plot_command.cpp
   figure_command.cpp
   sweep_command.cpp
+  python_script.cpp
 )
 target_include_directories(flipsim_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 # `flipsim plot` runs this Python script, built into the binary so it works from anywhere.

@@ -1,12 +1,10 @@
 /// `flipsim plot OUT_DIR`: PNG plots of a run's stats.csv in OUT_DIR/plots/, drawn by
 /// matplotlib through a Python script built into the binary (cli/plot_stats.py). The CSV is
 /// checked here first, so a malformed one gets one message naming the file and the line.
-#include <unistd.h>
 
 #include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -14,9 +12,9 @@
 #include "cli/commands.h"
 #include "cli/guarded.h"
 #include "cli/plot_script.h"
+#include "cli/python_script.h"
 #include "flipsim/core/error.h"
 #include "io/output.h"
-#include "io/process.h"
 
 namespace flipsim::cli {
 
@@ -81,21 +79,8 @@ int plot_command(const PlotOptions& o) {
         check_stats_csv(stats);
         const std::string plots = (fs::path(o.out_dir) / "plots").string();
         io::prepare_output_dir(plots);
-        // Debian's Python has Debian's matplotlib; FLIPSIM_PYTHON picks another (a path, or a
-        // name looked up on PATH).
-        std::string python;
-        if (const char* env = std::getenv("FLIPSIM_PYTHON"); env && *env)
-            python = std::string(env).find('/') == std::string::npos ? io::find_program(env) : env;
-        else if (::access("/usr/bin/python3", X_OK) == 0) python = "/usr/bin/python3";
-        else python = io::find_program("python3");
-        const std::string hint = "flipsim plot needs Python 3 with matplotlib (Debian: apt install python3-matplotlib; "
-                                 "or set FLIPSIM_PYTHON to a python3 that has it)";
-        if (python.empty()) throw MissingProgram("no python3 found: " + hint);
-        std::string out, err;
-        const int status = io::run_program({python, "-c", kPlotScript, stats, plots, std::to_string(o.width), std::to_string(o.height)}, &out, &err);
-        if (status == 127) throw MissingProgram("cannot start " + python + ": " + hint);
-        if (status == 3) throw MissingProgram(python + " has no matplotlib (" + err.substr(0, err.find('\n')) + "): " + hint);
-        if (status != 0) throw std::runtime_error("the plot script failed (exit status " + std::to_string(status) + "): " + err);
+        const std::string out = run_python_script(kPlotScript, {stats, plots, std::to_string(o.width), std::to_string(o.height)},
+                                                  "flipsim plot", "the plot script");
         if (!o.quiet) std::fprintf(stderr, "flipsim: plots of %s:\n%s", stats.c_str(), out.c_str());
         return 0;
     });

@@ -1,18 +1,16 @@
 /// `flipsim sweep`: a parameter sweep's folders, jobs.txt and manifest.csv (runner/sweep.h), and
 /// with --run its runs on GNU parallel, with --slurm a Slurm job array, with --collect the
 /// summary of a sweep's runs (and --plot its plots).
-#include <unistd.h>
 
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 
 #include "cli/commands.h"
 #include "cli/guarded.h"
 #include "cli/plot_script.h"
+#include "cli/python_script.h"
 #include "flipsim/core/error.h"
 #include "io/output.h"
-#include "io/process.h"
 #include "runner/sweep.h"
 
 namespace flipsim::cli {
@@ -25,21 +23,9 @@ namespace {
 void plot_summary(const sweep::Sweep& s, const std::string& summary, bool quiet) {
     const std::string plots = (fs::path(s.dir) / "plots").string();
     io::prepare_output_dir(plots);
-    std::string python;
-    if (const char* env = std::getenv("FLIPSIM_PYTHON"); env && *env)
-        python = std::string(env).find('/') == std::string::npos ? io::find_program(env) : env;
-    else if (::access("/usr/bin/python3", X_OK) == 0) python = "/usr/bin/python3";
-    else python = io::find_program("python3");
-    const std::string hint = "flipsim sweep --plot needs Python 3 with matplotlib (Debian: apt install python3-matplotlib; "
-                             "or set FLIPSIM_PYTHON to a python3 that has it)";
-    if (python.empty()) throw MissingProgram("no python3 found: " + hint);
-    std::vector<std::string> argv = {python, "-c", kSweepPlotScript, summary, plots};
-    for (const sweep::Vary& v : s.def.vary) argv.push_back(v.key);
-    std::string out, err;
-    const int status = io::run_program(argv, &out, &err);
-    if (status == 127) throw MissingProgram("cannot start " + python + ": " + hint);
-    if (status == 3) throw MissingProgram(python + " has no matplotlib (" + err.substr(0, err.find('\n')) + "): " + hint);
-    if (status != 0) throw std::runtime_error("the sweep plot script failed (exit status " + std::to_string(status) + "): " + err);
+    std::vector<std::string> args = {summary, plots};
+    for (const sweep::Vary& v : s.def.vary) args.push_back(v.key);
+    const std::string out = run_python_script(kSweepPlotScript, args, "flipsim sweep --plot", "the sweep plot script");
     if (!quiet) std::fprintf(stderr, "flipsim sweep: plots of %s:\n%s", summary.c_str(), out.c_str());
 }
 

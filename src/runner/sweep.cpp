@@ -61,6 +61,12 @@ std::string csv_field(const std::string& s) {
     return q + "\"";
 }
 
+/// t += "," + field, CSV-quoted (written as two appends: GCC 12 warns, wrongly, of the sum).
+void add_field(std::string& t, const std::string& field) {
+    t += ',';
+    t += csv_field(field);
+}
+
 std::vector<std::string> csv_split(const std::string& line) {
     std::vector<std::string> f(1);
     bool in = false;
@@ -278,17 +284,11 @@ Vary parse_vary(const std::string& arg) {
 
 void write_manifest(const Sweep& s) {
     std::string t = "run";
-    for (const Vary& v : s.def.vary) {
-        t += ',';
-        t += csv_field(v.key);
-    }
+    for (const Vary& v : s.def.vary) add_field(t, v.key);
     t += ",status,exit_code\n";
     for (const Run& r : s.runs) {
         t += csv_field(r.name);
-        for (const std::string& v : r.values) {
-        t += ',';
-        t += csv_field(v);
-    }
+        for (const std::string& v : r.values) add_field(t, v);
         t += std::string(",") + to_string(r.status) + "," + (r.status == Status::Failed ? std::to_string(r.exit_code) : "") + "\n";
     }
     io::write_file_atomic((fs::path(s.dir) / "manifest.csv").string(), t);
@@ -569,51 +569,38 @@ std::string collect(Sweep& s) {
     write_manifest(s);
     std::string header, body;
     for (const Run& r : s.runs) {
-        const fs::path stats = fs::path(s.dir) / r.name / "stats.csv";
-        std::istringstream in(read_file(stats));
-        std::string head, first, line, last;
-        std::getline(in, head);
-        std::getline(in, first);
-        last = first;
-        while (std::getline(in, line))
-            if (!line.empty()) last = line;
-        if (!head.empty() && header.empty()) header = head;
+        // The run's stats.csv once: its header, frame 0's row and the last.
+        std::vector<std::string> lines;
+        std::istringstream in(read_file(fs::path(s.dir) / r.name / "stats.csv"));
+        for (std::string l; std::getline(in, l);)
+            if (!l.empty()) lines.push_back(l);
         std::string row = csv_field(r.name);
-        for (const std::string& v : r.values) {
-        row += ',';
-        row += csv_field(v);
-    }
+        for (const std::string& v : r.values) add_field(row, v);
         row += std::string(",") + to_string(r.status) + ",";
-        if (!head.empty() && !last.empty()) {
-            const std::vector<std::string> h = csv_split(head), f0 = csv_split(first), fl = csv_split(last);
-            const auto at = std::find(h.begin(), h.end(), "liquid_volume") - h.begin();
+        if (lines.size() >= 2) {
+            if (header.empty()) header = lines[0];
+            const std::vector<std::string> h = csv_split(lines[0]), f0 = csv_split(lines[1]), fl = csv_split(lines.back());
+            const size_t vol = size_t(std::find(h.begin(), h.end(), "liquid_volume") - h.begin());
+            const size_t wall_at = size_t(std::find(h.begin(), h.end(), "wall_seconds") - h.begin());
             double wall = 0;
-            const auto w = std::find(h.begin(), h.end(), "wall_seconds") - h.begin();
-            std::istringstream again(read_file(stats));
-            std::getline(again, line);
-            while (std::getline(again, line))
-                if (size_t(w) < h.size() && !line.empty()) wall += std::atof(csv_split(line)[size_t(w)].c_str());
-            char b[64];
-            if (size_t(at) < h.size() && size_t(at) < f0.size() && size_t(at) < fl.size() && std::atof(f0[size_t(at)].c_str()) > 0)
-                std::snprintf(b, sizeof b, "%.9g", std::atof(fl[size_t(at)].c_str()) / std::atof(f0[size_t(at)].c_str()) - 1.0);
-            else b[0] = 0;
+            for (size_t k = 1; k < lines.size() && wall_at < h.size(); ++k) wall += std::atof(csv_split(lines[k])[wall_at].c_str());
+            char b[64] = "";
+            if (vol < f0.size() && vol < fl.size() && std::atof(f0[vol].c_str()) > 0)
+                std::snprintf(b, sizeof b, "%.9g", std::atof(fl[vol].c_str()) / std::atof(f0[vol].c_str()) - 1.0);
             row += std::string(b) + ",";
             std::snprintf(b, sizeof b, "%.6g", wall);
-            row += std::string(b) + "," + last;
+            row += std::string(b) + "," + lines.back();
         } else {
             row += ",";
         }
         body += row + "\n";
     }
     std::string t = "run";
-    for (const Vary& v : s.def.vary) {
-        t += ',';
-        t += csv_field(v.key);
-    }
+    for (const Vary& v : s.def.vary) add_field(t, v.key);
     t += ",status,volume_drift,total_wall_seconds";
     if (!header.empty()) {
         t += ',';
-        t += header;
+        t += header;  // already CSV
     }
     t += "\n" + body;
     const std::string path = (fs::path(s.dir) / "summary.csv").string();

@@ -1,9 +1,9 @@
 #include "surface/particle_vdb.h"
+#include "surface/vdb_files.h"
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <mutex>
 
 #include <openvdb/openvdb.h>
 #include <openvdb/points/PointAttribute.h>
@@ -24,18 +24,6 @@ namespace pts = openvdb::points;
 using Leaf = pts::PointDataTree::LeafNodeType;
 using PositionArray = pts::TypedAttributeArray<vdb::Vec3f, pts::FixedPointCodec<false, pts::PositionRange>>;
 constexpr const char* kGridName = "particles";
-
-void init_vdb() {
-    static std::once_flag once;
-    std::call_once(once, [] { vdb::initialize(); });
-}
-
-/// Voxel (i, j, k) centred at the simulation cell (i, j, k)'s centre, as the other grids.
-vdb::math::Transform::Ptr cell_transform(const GridSpec& g) {
-    auto t = vdb::math::Transform::createLinearTransform(g.dx);
-    t->postTranslate(vdb::Vec3d(g.origin.x + 0.5 * g.dx, g.origin.y + 0.5 * g.dx, g.origin.z + 0.5 * g.dx));
-    return t;
-}
 
 /// A particle's place in the grid: its leaf (packed), its voxel's offset in the leaf, its index.
 /// Sorted, each leaf's points come voxel by voxel, in the same order on any thread count.
@@ -209,7 +197,7 @@ pts::PointDataGrid::Ptr encode(const Particles& p, const GridSpec& g, bool half_
     }, 4);
     auto grid = pts::PointDataGrid::create(tree);
     grid->setName(kGridName);
-    grid->setTransform(cell_transform(g));
+    grid->setTransform(cell_centred_transform(g));
     // The count, where tools listing the file's metadata (vdb_print -l) show it.
     grid->insertMeta("point_count", vdb::Int64Metadata(int64_t(n)));
     return grid;
@@ -223,23 +211,9 @@ Particles write_particles_vdb(const std::string& path, const Particles& p, const
     FLIPSIM_CHECK((p.attributes() & attributes) == attributes, "the particle cache's attributes must be the particles'");
     init_vdb();
     const pts::PointDataGrid::Ptr g = encode(p, grid, half_velocity, affine, attributes);
-    vdb::MetaMap meta;
-    meta.insertMeta("creator", vdb::StringMetadata("flipsim"));
-    meta.insertMeta("frame", vdb::Int32Metadata(frame));
-    meta.insertMeta("time", vdb::DoubleMetadata(time));
-    const std::string tmp = path + ".tmp";
-    try {
-        vdb::io::File file(tmp);
-        file.setCompression((vdb::io::Archive::hasBloscCompression() ? vdb::io::COMPRESS_BLOSC : vdb::io::COMPRESS_ZIP) |
-                            vdb::io::COMPRESS_ACTIVE_MASK);
-        file.write(vdb::GridPtrVec{g}, meta);
-        file.close();
-    } catch (const std::exception& e) {
-        std::error_code ec;
-        std::filesystem::remove(tmp, ec);
-        throw WriteError("cannot write '" + path + "': " + e.what());
-    }
-    io::rename_into_place(tmp, path);
+    write_vdb_file(path, vdb::GridPtrVec{g}, frame, time,
+                   (vdb::io::Archive::hasBloscCompression() ? vdb::io::COMPRESS_BLOSC : vdb::io::COMPRESS_ZIP) |
+                       vdb::io::COMPRESS_ACTIVE_MASK);
     Particles back = decode(*g, path);
     if (back.empty()) {  // no leaves to say which channels the file has: the ones asked for
         back.set_affine(affine);

@@ -1,11 +1,11 @@
 #include "surface/surface.h"
 #include "surface/mesh_normals.h"
+#include "surface/vdb_files.h"
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <filesystem>
-#include <mutex>
 #include <stdexcept>
 
 #include <openvdb/openvdb.h>
@@ -28,18 +28,6 @@ namespace {
 
 namespace vdb = openvdb;
 constexpr double kBandVoxels = 3.0;  // OpenVDB's usual narrow band: ±3 voxels
-
-void init_vdb() {
-    static std::once_flag once;
-    std::call_once(once, [] { vdb::initialize(); });
-}
-
-/// Index space of a cell-centred grid: voxel (i, j, k) has its centre at origin + (i + ½)·dx.
-vdb::math::Transform::Ptr cell_centred_transform(const GridSpec& g) {
-    auto t = vdb::math::Transform::createLinearTransform(g.dx);
-    t->postTranslate(vdb::Vec3d(g.origin.x + 0.5 * g.dx, g.origin.y + 0.5 * g.dx, g.origin.z + 0.5 * g.dx));
-    return t;
-}
 
 /// Signed distance to the domain box, positive outside.
 double box_distance(const Vec3d& x, const Vec3d& lo, const Vec3d& hi) {
@@ -536,23 +524,9 @@ vdb::FloatGrid::Ptr tracked_grid(const TrackedSurface& t) {
 }
 
 void write_grids(const std::string& path, const vdb::GridPtrVec& grids, int frame, double time) {
-    vdb::MetaMap meta;
-    meta.insertMeta("creator", vdb::StringMetadata("flipsim"));
-    meta.insertMeta("frame", vdb::Int32Metadata(frame));
-    meta.insertMeta("time", vdb::DoubleMetadata(time));
-    const std::string tmp = path + ".tmp";
-    try {
-        vdb::io::File file(tmp);
-        // The active mask only: Blosc made a splashing frame's file 18 % smaller for about a
-        // quarter of the surfacing's time, and zip costs more than the surfacing itself.
-        file.setCompression(vdb::io::COMPRESS_ACTIVE_MASK);
-        file.write(grids, meta);
-        file.close();
-    } catch (const std::exception& e) {
-        std::filesystem::remove(tmp);
-        throw WriteError("cannot write '" + path + "': " + e.what());
-    }
-    io::rename_into_place(tmp, path);
+    // The active mask only: Blosc made a splashing frame's file 18 % smaller for about a
+    // quarter of the surfacing's time, and zip costs more than the surfacing itself.
+    write_vdb_file(path, grids, frame, time, vdb::io::COMPRESS_ACTIVE_MASK);
 }
 }  // namespace
 
