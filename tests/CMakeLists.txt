@@ -23,6 +23,7 @@ add_executable(flipsim_tests
   sim/sources_test.cpp
   sim/viscosity_sim_test.cpp
   sim/bodies_test.cpp
+  sim/narrow_band_test.cpp
   io/scene_json_test.cpp
   io/ply_test.cpp
   io/mesh_io_test.cpp

@@ -36,6 +36,7 @@ add_library(flipsim
   stages/density_correction.cpp
   stages/surface.cpp
   stages/density_control.cpp
+  stages/narrow_band.cpp
   pressure/poisson.cpp
   pressure/mic0_pcg.cpp
   pressure/multigrid.cpp

@@ -141,7 +141,7 @@ namespace {
 
 void encode_into(Writer& w, const Checkpoint& c) {
     w.literal(kMagic, sizeof kMagic - 1);
-    FLIPSIM_CHECK(c.version == kCheckpointVersion || c.state.bodies.empty(), "an older checkpoint version cannot hold rigid bodies");
+    FLIPSIM_CHECK(c.version >= 4 || c.state.bodies.empty(), "an older checkpoint version cannot hold rigid bodies");
     FLIPSIM_CHECK(c.version >= 3 || (c.version == 2 && c.state.particles.attributes() == 0) ||
                       (c.version == 1 && !c.state.particles.affine_enabled() && c.state.particles.attributes() == 0),
                   "an older checkpoint version cannot hold these particles");
@@ -186,6 +186,16 @@ void encode_into(Writer& w, const Checkpoint& c) {
             for (double v : {q.t0, q.x.x, q.x.y, q.x.z, q.q.w, q.q.x, q.q.y, q.q.z, q.v.x, q.v.y, q.v.z, q.w.x, q.w.y, q.w.z}) w.put(v);
         }
         w.text(c.bodies_csv);
+    }
+    FLIPSIM_CHECK(c.version >= 5 || s.band.count() == 0, "an older checkpoint version cannot hold a narrow band");
+    if (c.version >= 5) {
+        // Version 5: the narrow band (0, or 1 then each cell's band bits and the carried u, v, w).
+        const bool band = s.band.count() != 0;
+        w.put(uint32_t(band));
+        if (band) {
+            w.array(s.band.data(), s.band.count());
+            for (int a = 0; a < 3; ++a) w.array(s.carried[a].data(), s.carried[a].count());
+        }
     }
     w.finish();
 }
@@ -293,6 +303,20 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
             s.bodies.push_back(b);
         }
         c.bodies_csv = r.text();
+    }
+    if (version >= 5 && r.get<uint32_t>() != 0) {
+        std::vector<uint8_t> band = r.array<uint8_t>();
+        if (band.size() != n.count()) r.fail("its narrow band does not match its grid");
+        s.band.resize(n);
+        std::copy(band.begin(), band.end(), s.band.data());
+        s.carried.u.resize({n.x + 1, n.y, n.z});
+        s.carried.v.resize({n.x, n.y + 1, n.z});
+        s.carried.w.resize({n.x, n.y, n.z + 1});
+        for (int a = 0; a < 3; ++a) {
+            std::vector<float> v = r.array<float>();
+            if (v.size() != s.carried[a].count()) r.fail("its carried velocity does not match its grid");
+            std::copy(v.begin(), v.end(), s.carried[a].data());
+        }
     }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;

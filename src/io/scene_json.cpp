@@ -596,6 +596,17 @@ LevelSetParams parse_level_set(Obj& so) {
     return p;
 }
 
+/// solver.narrow_band (after solver.level_set: the band needs the tracked surface).
+void parse_narrow_band(Obj& so, SolverSettings& v) {
+    Obj nb = so.child("narrow_band");
+    v.narrow_band = nb.boolean("enabled", v.narrow_band);
+    v.narrow_band_width = nb.number("width", v.narrow_band_width, 3.0, 64.0);
+    if (v.narrow_band && v.level_set.surface_tolerance <= 0)
+        nb.fail(nb.at("enabled"), "the narrow band needs the tracked surface (solver.level_set.surface_tolerance > 0), "
+                                  "which carries the deep liquid's surface");
+    nb.finish();
+}
+
 /// solver.pressure, and solver.cut_cells (read between ghost_fluid and theta_min, the order in
 /// which their errors are reported).
 void parse_pressure(Obj& so, SolverSettings& v) {
@@ -643,6 +654,7 @@ SolverSettings parse_solver(Obj& top) {
     parse_density_control(so, v);
     if (v.extrapolation_layers == 0) v.extrapolation_layers = v.resolved_extrapolation_layers();  // 0: from cfl
     v.level_set = parse_level_set(so);
+    parse_narrow_band(so, v);
     parse_pressure(so, v);
     v.color_diffusion = so.number("color_diffusion", v.color_diffusion, 0, 10);
     v.surface_tension = so.number("surface_tension", v.surface_tension, 0, 100);
@@ -1165,6 +1177,9 @@ std::string scene_to_json(const Scene& s) {
                              {"ghost_fluid", v.ghost_fluid},
                              {"theta_min", v.theta_min}}}};
     so["cut_cells"] = v.cut_cells;
+    // Written only when on, so the resolved scenes (and checkpoint keys) of runs without it are
+    // the text they were before the key existed.
+    if (v.narrow_band) so["narrow_band"] = {{"enabled", true}, {"width", v.narrow_band_width}};
     if (v.color_diffusion > 0) so["color_diffusion"] = v.color_diffusion;
     if (v.surface_tension > 0) so["surface_tension"] = v.surface_tension;
     // Written only when set, so checkpoints of runs from before the key still resume.

@@ -20,6 +20,7 @@
 #include "flipsim/grid/array3.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/stages/level_set.h"
+#include "flipsim/stages/narrow_band.h"
 #include "io/output.h"
 
 namespace flipsim::surface {
@@ -201,6 +202,11 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const Particles& p = sorted.particles();
     const ParticleBins& bins = sorted.bins();
     const Index3 n = g.n;
+    // Narrow band (stages/narrow_band.h): the deep liquid has no particles, and the tracked
+    // surface says where it is (φ ≤ -2 dx: liquid by the grid, exactly as the solver counts it).
+    const bool grid_liquid = scene.solver.narrow_band && tracked && tracked->v.size() == g.cell_count();
+    const float grid_depth = float(-kGridLiquidDepth * g.dx);
+    auto occupied = [&](size_t c) { return bins.count(c) > 0 || (grid_liquid && tracked->v[c] <= grid_depth); };
     Array3<uint8_t> near(n);
     // Cells on either side of a change of occupancy: about ±1 cell around the surface, which
     // covers what the mesher reads (|φ| up to 2 voxels at scale 2); beyond it φ is ±band by
@@ -208,12 +214,12 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const int dilate = s == 1 ? 2 : 1;
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
-            const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
+            const bool occ = occupied(g.cell_index(i, j, k));
             uint8_t e = 0;
             for (int c = std::max(k - dilate, 0); c <= std::min(k + dilate, n.z - 1) && !e; ++c)
                 for (int b = std::max(j - dilate, 0); b <= std::min(j + dilate, n.y - 1) && !e; ++b)
                     for (int a = std::max(i - dilate, 0); a <= std::min(i + dilate, n.x - 1); ++a)
-                        if ((bins.count(g.cell_index(a, b, c)) > 0) != occ) { e = 1; break; }
+                        if (occupied(g.cell_index(a, b, c)) != occ) { e = 1; break; }
             near(i, j, k) = e;
         }
     });
@@ -239,7 +245,7 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                   nz = kernel.axis_images(2, double(float(r0.z)), reach_cells, zs);
         bool row_set = false;
         for (int i = 0; i < n.x; ++i) {
-            const bool occ = bins.count(g.cell_index(i, j, k)) > 0;
+            const bool occ = occupied(g.cell_index(i, j, k));
             if (!near(i, j, k)) {
                 for (int c = k * s; c < (k + 1) * s; ++c)
                     for (int b = j * s; b < (j + 1) * s; ++b)

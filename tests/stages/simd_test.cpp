@@ -324,7 +324,7 @@ TEST(Simd, SurfaceAdvectionAgreesWithTheScalarReference) {
                 simd::set_velocity(a, vel, g, 0.02);
                 const int n[3] = {g.n.x, g.n.y, g.n.z};
                 Array3<float> direct(g.n, 0.0f);
-                const size_t done = simd::advect_surface_row(a, phi.data(), n, 6, 5, float((kFar - 1.0) * g.dx), direct.data());
+                const size_t done = simd::advect_surface_row(a, phi.data(), n, 6, 5, float((kFar - 1.0) * g.dx), false, direct.data());
                 if (nx == 32) {
                     EXPECT_EQ(done, 32u);
                 }

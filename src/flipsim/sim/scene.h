@@ -53,6 +53,11 @@ struct SolverSettings {
     bool density_control = true;
     int min_particles_per_cell = 0;
     int max_particles_per_cell = 0;
+    /// Narrow-band FLIP (stages/narrow_band.h): particles only within `narrow_band_width`
+    /// cells of the surface, the deep interior carried by the grid. Off by default
+    /// (docs/method.md "Narrow-band FLIP" says why).
+    bool narrow_band = false;
+    double narrow_band_width = 4.0;
     int resolved_min_particles() const { return min_particles_per_cell > 0 ? min_particles_per_cell : std::max(1, particles_per_cell / 2); }
     int resolved_max_particles() const { return max_particles_per_cell > 0 ? max_particles_per_cell : 2 * particles_per_cell; }
     // pressure

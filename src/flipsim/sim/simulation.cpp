@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "flipsim/core/error.h"
@@ -72,6 +73,38 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     phi_.resize(grid_.n);
     // The tracked surface starts exact: flat where the sources are flat, whatever the jitter.
     if (scene_.solver.level_set.surface_tolerance > 0) source_surface_phi(scene_.liquids, grid_, surface_);
+    if (narrow_band()) {
+        // The deep interior starts carried by the grid with the velocity its particles give it;
+        // then only the band keeps particles.
+        update_band();
+        bin_particles(particles_, grid_, bins_, bin_scratch_, BinMode::Full);
+        particles_to_grid(particles_, bins_, grid_, vel_, valid_);
+        carried_speed_ = carry_grid_velocity(vel_, 0.0, band_, grid_, carried_);
+        maintain_band_particles();
+    }
+}
+
+void Simulation::update_band() {
+    std::vector<BandKeep> keep;
+    for (const PlacedRegion& r : placed_sources_) keep.push_back({r.lo, r.hi});
+    if (!scene_.sinks.empty())
+        for (const PlacedRegion& r : place_sinks(scene_.sinks, time_, grid_)) keep.push_back({r.lo, r.hi});
+    band_cells(surface_, grid_, scene_.solver.narrow_band_width, solid_.has_obstacles ? &solid_.center_phi : nullptr, keep,
+               band_, band_tmp_, band_near_);
+}
+
+bool Simulation::maintain_band_particles() {
+    const SolverSettings& s = scene_.solver;
+    // New hashes at every time (the time is part of the state, so a resumed run draws the same).
+    uint64_t tbits = 0;
+    std::memcpy(&tbits, &time_, sizeof tbits);
+    const uint64_t key = s.seed * 0x9e3779b97f4a7c15ull ^ (tbits + 0x6e61727277ull) * 0xbf58476d1ce4e5b9ull;
+    const BandStats st = maintain_band(grid_, band_, bins_, vel_, s.particles_per_cell, s.resolved_min_particles(), key,
+                                       particles_, band_scratch_, solid_.has_obstacles ? &solid_.open : nullptr);
+    if (!st.removed && !st.seeded) return false;
+    number_new_particles(particles_.size() - st.seeded);
+    bin_particles(particles_, grid_, bins_, bin_scratch_, BinMode::Full);
+    return true;
 }
 
 const Array3<float>* Simulation::volume_open() const {
@@ -99,7 +132,9 @@ double Simulation::particle_mass() const {
 double Simulation::speed_bound() const {
     // Bridson 2nd ed. §3.3: add sqrt(5 dx |g|) so gravity cannot push a particle past the CFL
     // distance within the step.
-    return max_speed(particles_) + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
+    // The deep liquid the grid carries moves no particle, but the CFL condition holds for it too.
+    const double v = narrow_band() ? std::max(max_speed(particles_), length(carried_speed_)) : max_speed(particles_);
+    return v + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
 }
 
 double Simulation::cfl_dt(double umax) const {
@@ -303,6 +338,10 @@ SimulationState Simulation::state() const {
     s.pressure_prev = project_.prev_q_per_dt;
     s.pressure_history_n = project_.history_n;
     s.bodies = bodies();
+    if (narrow_band()) {
+        s.band = band_;
+        s.carried = carried_;
+    }
     return s;
 }
 
@@ -397,6 +436,15 @@ void Simulation::restore(SimulationState s) {
     time_ = s.time;
     volume_target_ = s.volume_target;
     surface_ = std::move(s.surface);
+    if (narrow_band()) {
+        if (s.band.size() != grid_.n || s.carried.u.size() != grid_.face_size(0) || s.carried.v.size() != grid_.face_size(1) ||
+            s.carried.w.size() != grid_.face_size(2))
+            throw InputError("", "", "cannot resume from this state: it has no narrow band of this grid, and the scene's "
+                                     "solver.narrow_band is on");
+        band_ = std::move(s.band);
+        carried_ = std::move(s.carried);
+        carried_speed_ = carried_speed(carried_);
+    }
     project_.last_q_per_dt = std::move(s.pressure_last);
     project_.prev_q_per_dt = std::move(s.pressure_prev);
     project_.history_n = s.pressure_history_n;
@@ -444,9 +492,12 @@ ProjectParams Simulation::project_params(double dt) const {
 
 void Simulation::classify(StageClock& clock, bool volume_fractions, bool constrain_surface) {
     bin_particles(particles_, grid_, bins_, bin_scratch_);
+    // Narrow band: no particles deep down, enough in the band (it moves with the surface).
+    if (narrow_band()) maintain_band_particles();
     clock.lap(Stage::Binning);
     label_cells(bins_, grid_, labels_, &fill_, scene_.solver.particles_per_cell,
                 solid_.has_obstacles ? &solid_.open : nullptr);
+    if (narrow_band()) label_grid_liquid(band_, labels_);
     clock.lap(Stage::Labels);
     const double tol = scene_.solver.level_set.surface_tolerance;
     build_liquid_phi(particles_, bins_, labels_, grid_, scene_.solver.level_set,
@@ -499,7 +550,10 @@ SubstepStats Simulation::substep(double dt, double reach) {
         diffuse_colors(grid_, s.color_diffusion, dt, bins_, particles_, color_scratch_);
         clock.lap(Stage::Sources);
     }
-    particles_to_grid(particles_, bins_, grid_, vel_, valid_);             clock.lap(Stage::P2G);
+    particles_to_grid(particles_, bins_, grid_, vel_, valid_);
+    // Narrow band: the deep faces take the velocity the grid carried there.
+    if (narrow_band()) use_carried_velocity(band_, carried_, grid_, vel_, valid_);
+                                                                           clock.lap(Stage::P2G);
     const FaceWeights& weights = solid_.weights;
     const MacVelocity* solid_vel = solid_.has_solid_velocity ? &solid_.velocity : nullptr;
     // The FLIP delta needs u_old wherever G2P will sample, so extrapolate before saving it.
@@ -684,9 +738,16 @@ SubstepStats Simulation::substep(double dt, double reach) {
     }
     // The tracked surface moves with the same divergence-free velocity as the particles.
     if (scene_.solver.level_set.surface_tolerance > 0) {
-        advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_);
+        advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_, narrow_band());
         surface_.swap(surface_tmp_);
         clock.lap(Stage::LevelSet);
+    }
+    // Narrow band: the band where the surface now is, and the deep liquid's velocity carried
+    // through itself for the next substep.
+    if (narrow_band()) {
+        update_band();
+        carried_speed_ = carry_grid_velocity(vel_, dt, band_, grid_, carried_);
+        clock.lap(Stage::Advect);
     }
     if (particles_.has(kAttrAge)) {
         float* age = particles_.age.data();
@@ -981,6 +1042,7 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.fluid_cells = size_t(std::count(labels_.span().begin(), labels_.span().end(), uint8_t(kFluid)));
     f.liquid_volume = liquid_volume(fraction_, grid_, volume_open());
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
+    if (narrow_band()) f.kinetic_energy += deep_kinetic_energy(band_, vel_, grid_, scene_.solver.density);
     f.max_speed = max_speed(particles_);
     f.inside_solids = count_inside_solids(particles_, solids_);
     if (count_non_finite(particles_) > 0)
@@ -1093,12 +1155,13 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         // fractions only (the frame statistics redo the rest after the correction).
         bin_particles(particles_, grid_, bins_, bin_scratch_);
         label_cells(bins_, grid_, labels_, &fill_, s.particles_per_cell, open);
+        if (narrow_band()) label_grid_liquid(band_, labels_);
         build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, s.particles_per_cell, phi_, &fraction_);
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_, volume_open());
         correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
-                                 solids_.empty() ? nullptr : &solids_);
+                                 solids_.empty() ? nullptr : &solids_, narrow_band() ? &band_ : nullptr);
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;

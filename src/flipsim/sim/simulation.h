@@ -16,6 +16,7 @@
 #include "flipsim/stages/density_correction.h"
 #include "flipsim/stages/friction.h"
 #include "flipsim/stages/labels.h"
+#include "flipsim/stages/narrow_band.h"
 #include "flipsim/stages/project.h"
 #include "flipsim/stages/push_out.h"
 #include "flipsim/stages/viscosity.h"
@@ -92,6 +93,10 @@ struct SimulationState {
     std::vector<float> pressure_last, pressure_prev;  ///< the pressure warm start's history
     Index3 pressure_history_n{};
     std::vector<BodyRow> bodies;      ///< the rigid bodies at the frame's end
+    /// Narrow band (solver.narrow_band; empty without): each cell's band bits
+    /// (stages/narrow_band.h) and the deep faces' carried velocity.
+    Array3<uint8_t> band;
+    MacVelocity carried;
 };
 
 /// Thrown by advance_frame() when a stop was requested (Simulation::request_stop, or the flag
@@ -204,6 +209,8 @@ class Simulation {
     bool viscous() const { return viscous_; }
     /// Each cell's viscosity (Pa·s) at the last viscous solve.
     const Array3<float>& cell_viscosity() const { return mu_; }
+    /// Narrow band: each cell's band bits (stages/narrow_band.h; empty when it is off).
+    const Array3<uint8_t>& band() const { return band_; }
 
   private:
     /// Bins the particles and rebuilds labels, fill and level set from them, and with
@@ -233,6 +240,17 @@ class Simulation {
     /// The cells' open fractions the liquid volume is limited to (level_set.h liquid_volume):
     /// with rigid bodies or deforming obstacles only.
     const Array3<float>* volume_open() const;
+    /// Narrow band: the band bits from the tracked surface as it is (with the obstacles, the
+    /// sources and sinks of this substep).
+    void update_band();
+    /// Narrow band: the particles of deep cells removed, the band's empty grid-liquid cells
+    /// filled, binned again (into bins_); returns whether any changed.
+    bool maintain_band_particles();
+    bool narrow_band() const { return scene_.solver.narrow_band; }
+    Array3<uint8_t> band_, band_tmp_, band_near_;
+    MacVelocity carried_;  ///< the deep faces' velocity for the next substep (NaN: not carried)
+    Vec3d carried_speed_;  ///< its largest |component| per axis
+    BandScratch band_scratch_;
     FrictionParams friction_;
     std::vector<CoupledBody> coupled_;
     Array3<float> viscous_solid_;  ///< the solids' SDF the viscous solve reads (the bodies' shells left out)

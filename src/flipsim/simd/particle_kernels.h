@@ -56,7 +56,7 @@ void kernel_sum(const float* px, const float* py, const float* pz, size_t count,
 /// whole vectors from its first cell: out = phi at the RK2 departure point of each cell centre
 /// through a.vel in a.dt (grid units by a.inv_dx) where |phi| < skip, phi elsewhere. Returns
 /// the cells done; the caller does the rest of the row.
-size_t advect_surface_row(const G2PArgs& a, const float* phi, const int n[3], int j, int k, float skip, float* out);
+size_t advect_surface_row(const G2PArgs& a, const float* phi, const int n[3], int j, int k, float skip, bool inside, float* out);
 
 /// stages/level_set.h's kernel_sums_at: nv points, n (a multiple of 16) particle offsets.
 void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,

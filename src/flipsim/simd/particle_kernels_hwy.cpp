@@ -360,7 +360,7 @@ void KernelSum(const float* px, const float* py, const float* pz, size_t count, 
 /// The tracked surface's RK2 step along one row: the first velocity at the cell centres is the
 /// mean of each axis's two faces (unit-stride loads), the second the trilinear one at the
 /// midpoints, and phi is sampled trilinearly on the cell lattice at the departure points.
-size_t AdvectSurfaceRow(const G2PArgs& a, const float* phi, const int* n, int j, int k, float skip, float* out) {
+size_t AdvectSurfaceRow(const G2PArgs& a, const float* phi, const int* n, int j, int k, float skip, bool inside, float* out) {
     const DF d;
     const DI di;
     const size_t N = hn::Lanes(d);
@@ -379,7 +379,8 @@ size_t AdvectSurfaceRow(const G2PArgs& a, const float* phi, const int* n, int j,
     const VF Y = hn::Set(d, float(j) + 0.5f), Z = hn::Set(d, float(k) + 0.5f);
     for (size_t i = 0; i < done; i += N) {
         const VF ph = hn::LoadU(d, prow + i);
-        const auto band = hn::Not(hn::Ge(hn::Abs(ph), sk));  // NaN advected, as the scalar code does
+        // NaN advected, as the scalar code does; with `inside` the liquid side is advected all through.
+        const auto band = hn::Not(hn::Ge(inside ? ph : hn::Abs(ph), sk));
         if (hn::AllFalse(d, band)) {
             hn::StoreU(ph, d, orow + i);
             continue;
@@ -851,8 +852,8 @@ HWY_EXPORT(KernelSum);
 HWY_EXPORT(P2GScatter);
 HWY_EXPORT(KernelSumsAt);
 HWY_EXPORT(AdvectSurfaceRow);
-size_t advect_surface_row(const G2PArgs& a, const float* phi, const int n[3], int j, int k, float skip, float* out) {
-    return HWY_DYNAMIC_DISPATCH(AdvectSurfaceRow)(a, phi, n, j, k, skip, out);
+size_t advect_surface_row(const G2PArgs& a, const float* phi, const int n[3], int j, int k, float skip, bool inside, float* out) {
+    return HWY_DYNAMIC_DISPATCH(AdvectSurfaceRow)(a, phi, n, j, k, skip, inside, out);
 }
 void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
                     float inv_R2, float* out) {

@@ -11,18 +11,25 @@
 #include "flipsim/simd/particle_kernels.h"
 #endif
 #include "flipsim/stages/level_set.h"
+#include "flipsim/stages/narrow_band.h"
 
 namespace flipsim {
 
 void particle_density(const ParticleBins& bins, const GridSpec& g, int ppc, Array3<float>& rho,
-                      const Array3<float>* open, Array3<float>* room_scratch, Array3<float>* tmp_scratch) {
+                      const Array3<float>* open, Array3<float>* room_scratch, Array3<float>* tmp_scratch,
+                      const Array3<uint8_t>* band) {
     Array3<float> own_room, own_tmp;
     Array3<float>& room = room_scratch ? *room_scratch : own_room;
     Array3<float>& tmp = tmp_scratch ? *tmp_scratch : own_tmp;
     if (rho.size() != g.n) rho.resize(g.n);
     if (room.size() != g.n) room.resize(g.n);
+    // Narrow band: the deep cells, and the band's grid-liquid cells it has not filled yet, count
+    // as seeded, so the band's particles beside them read the density they have.
+    auto as_seeded = [&](size_t c) {
+        return band && (((*band)[c] & kBandDeep) || (((*band)[c] & kBandGridLiquid) && bins.count(c) == 0));
+    };
     parallel_for_each(g.cell_count(), [&](size_t c) {
-        rho[c] = float(bins.count(c));
+        rho[c] = as_seeded(c) ? float(ppc) : float(bins.count(c));
         room[c] = open ? (*open)[c] : 1.0f;
     }, 16384);
     // The trilinear kernel's weights at the cell centres around: (⅛, ¾, ⅛) per axis.
@@ -36,14 +43,15 @@ void particle_density(const ParticleBins& bins, const GridSpec& g, int ppc, Arra
     axis_passes(room, tmp, smooth);
     const float inv = 1.0f / float(std::max(ppc, 1));
     parallel_for_each(g.cell_count(), [&](size_t c) {
-        rho[c] = bins.count(c) == 0 ? 0.0f : rho[c] * inv / std::max(room[c], 0.1f);
+        rho[c] = bins.count(c) == 0 && !as_seeded(c) ? 0.0f : rho[c] * inv / std::max(room[c], 0.1f);
     }, 16384);
 }
 
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& prm,
                                                 const ParticleBins& bins, DensityScratch& s, Particles& p,
-                                                const Array3<float>* open, const SolidStep* solids) {
+                                                const Array3<float>* open, const SolidStep* solids,
+                                                const Array3<uint8_t>* band) {
     DensityCorrectionStats st;
     if (p.empty()) return st;
     label_cells(bins, g, s.labels);
@@ -54,7 +62,13 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
             if (s.labels[c] == kAir && (*open)[c] < 1.0f) s.labels[c] = kSolid;
         }, 16384);
     }
-    particle_density(bins, g, prm.particles_per_cell, s.density, open, &s.room, &s.tmp);
+    if (band) {
+        // The grid's liquid is liquid (λ is not 0 there, and the band's lower edge is no surface).
+        parallel_for_each(g.cell_count(), [&](size_t c) {
+            if (((*band)[c] & kBandGridLiquid) && s.labels[c] != kSolid) s.labels[c] = kFluid;
+        }, 16384);
+    }
+    particle_density(bins, g, prm.particles_per_cell, s.density, open, &s.room, &s.tmp, band);
     // Density error per FLUID cell, on the grid first: most calls find none beyond the dead
     // zone, and then no system needs building.
     const Index3 n = g.n;
@@ -82,6 +96,8 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
                             by_solid = true;
         double e = rho - 1.0;
         if (!deep || by_solid) e = std::max(e, 0.0);
+        // The narrow band's deep cells are the grid's: nothing to correct there.
+        if (band && ((*band)[c] & kBandDeep)) e = 0.0;
         if (by_solid) e = std::max(0.0, e - 0.1);
         // Errors inside the dead zone are the sampling noise of jittered particles, not drift:
         // leaving them alone keeps resting liquid at rest.

@@ -56,9 +56,12 @@ struct DensityScratch {
 /// kernel's cell weights (⅛, ¾, ⅛) per axis, over the room that kernel sees (cells inside the
 /// domain, times their open fraction `open` if given). Three separable passes over the grid:
 /// it reads the bins, not the particles, so it costs a few grid sweeps however many particles.
+/// `band` (narrow band): its deep cells, and its grid-liquid cells with no particle, count as
+/// seeded.
 void particle_density(const ParticleBins& bins, const GridSpec& g, int particles_per_cell,
                       Array3<float>& density, const Array3<float>* open = nullptr,
-                      Array3<float>* room_scratch = nullptr, Array3<float>* tmp_scratch = nullptr);
+                      Array3<float>* room_scratch = nullptr, Array3<float>* tmp_scratch = nullptr,
+                      const Array3<uint8_t>* band = nullptr);
 
 /// `bins` must bin `p` as it is (the simulation passes the frame statistics' bins).
 /// `open` (optional, solids.h) is each cell's open volume fraction: next to an obstacle only
@@ -66,10 +69,13 @@ void particle_density(const ParticleBins& bins, const GridSpec& g, int particles
 /// `solids`, a particle near an obstacle is not moved toward it: the displacement's component
 /// into the obstacle is dropped, since particles held back at the wall while the liquid behind
 /// them moves on would pile up there.
+/// `band` (narrow band, stages/narrow_band.h): its grid-liquid cells are liquid as seeded
+/// whether they hold particles or not, so the band's lower edge is no surface.
 DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWeights& weights,
                                                 const DensityCorrectionParams& params,
                                                 const ParticleBins& bins, DensityScratch& s, Particles& p,
                                                 const Array3<float>* open = nullptr,
-                                                const SolidStep* solids = nullptr);
+                                                const SolidStep* solids = nullptr,
+                                                const Array3<uint8_t>* band = nullptr);
 
 }  // namespace flipsim

@@ -44,7 +44,7 @@ void source_surface_phi(const std::vector<LiquidSource>& sources, const GridSpec
 }
 
 void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double dt, const GridSpec& g,
-                        Array3<float>& out) {
+                        Array3<float>& out, bool inside) {
     if (out.size() != g.n) out.resize(g.n);
     const float skip = float((kFar - 1.0) * g.dx);
     const Lattice cells = cell_lattice();
@@ -58,11 +58,11 @@ void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double
     parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
         int i0 = 0;
 #if FLIPSIM_HAVE_HWY
-        if (vec) i0 = int(simd::advect_surface_row(a, phi.data(), n, j, k, skip, out.data()));
+        if (vec) i0 = int(simd::advect_surface_row(a, phi.data(), n, j, k, skip, inside, out.data()));
 #endif
         for (int i = i0; i < g.n.x; ++i) {
             const float v = phi(i, j, k);
-            if (std::abs(v) >= skip) { out(i, j, k) = v; continue; }
+            if ((inside ? v : std::abs(v)) >= skip) { out(i, j, k) = v; continue; }
             const Vec3d x = g.cell_center(i, j, k);
             // The trilinear velocity at a cell centre is the mean of the cell's two faces along
             // each axis (the other axes' weights are 0 and 1): no stencil to build.

@@ -34,9 +34,10 @@ void source_surface_phi(const std::vector<LiquidSource>& sources, const GridSpec
 
 /// Semi-Lagrangian advection of φ (cell centres) over dt through `vel`, midpoint back-trace:
 /// out(x) = φ(x - dt·u(x - ½dt·u(x))). Cells with |φ| >= kFar·dx - dx (far from any surface)
-/// are copied. `out` must not alias `phi`.
+/// are copied; with `inside` only those on the air side: the narrow band's deep liquid moves
+/// with the flow (stages/narrow_band.h). `out` must not alias `phi`.
 void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double dt, const GridSpec& g,
-                        Array3<float>& out);
+                        Array3<float>& out, bool inside = false);
 
 /// φ = φ_p where |φ - φ_p| > τ and the particle level set φ_p was evaluated (τ =
 /// tolerance_cells·dx); off its band (φ_p = ∓kFar·dx) only φ's sign is made φ_p's, with |φ| at

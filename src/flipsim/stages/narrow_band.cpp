@@ -1,0 +1,241 @@
+#include "flipsim/stages/narrow_band.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/sample.h"
+#include "flipsim/particles/seeding.h"
+#include "flipsim/stages/labels.h"
+
+namespace flipsim {
+
+namespace {
+/// One axis of a chessboard dilation by r cells: out(c) = max of in over c ± r along `axis`.
+void dilate_axis(const Array3<uint8_t>& in, int axis, int r, Array3<uint8_t>& out) {
+    const Index3 n = in.size();
+    out.resize(n);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) {
+            const int at[3] = {i, j, k};
+            const int lo = std::max(at[axis] - r, 0), hi = std::min(at[axis] + r, n[axis] - 1);
+            uint8_t v = 0;
+            int idx[3] = {i, j, k};
+            for (int q = lo; q <= hi && !v; ++q) {
+                idx[axis] = q;
+                v = in(idx[0], idx[1], idx[2]);
+            }
+            out(i, j, k) = v;
+        }
+    });
+}
+}  // namespace
+
+void band_cells(const Array3<float>& surface, const GridSpec& g, double width, const Array3<float>* solid_phi,
+                const std::vector<BandKeep>& keep, Array3<uint8_t>& band, Array3<uint8_t>& tmp, Array3<uint8_t>& near) {
+    const Index3 n = g.n;
+    const bool had = band.size() == n;  // the last call's deep cells become kBandWasDeep
+    if (!had) band.resize(n);
+    near.resize(n);
+    const float liquid = float(-kGridLiquidDepth * g.dx), near_solid = float(2.0 * g.dx);
+    // 1. The cells whose particles the band starts from: those not grid liquid, and those
+    //    near an obstacle.
+    parallel_for_each(g.cell_count(), [&](size_t c) {
+        const bool solid = solid_phi && (*solid_phi)[c] < 0.0f;
+        const bool grid = surface[c] <= liquid && !solid;
+        near[c] = !grid || (solid_phi && (*solid_phi)[c] < near_solid);
+    }, 16384);
+    for (const BandKeep& b : keep) {
+        const Index3 lo = g.cell_of(b.lo), hi = g.cell_of(b.hi);
+        for (int k = lo.z; k <= hi.z; ++k)
+            for (int j = lo.y; j <= hi.y; ++j)
+                for (int i = lo.x; i <= hi.x; ++i) near(i, j, k) = 1;
+    }
+    // 2. Dilated by width - 2 cells (chessboard: one axis after the other).
+    const int r = std::max(1, int(std::lround(width - kGridLiquidDepth)));
+    dilate_axis(near, 0, r, tmp);
+    dilate_axis(tmp, 1, r, near);
+    dilate_axis(near, 2, r, tmp);
+    // 3. The bits.
+    parallel_for_each(g.cell_count(), [&](size_t c) {
+        const bool solid = solid_phi && (*solid_phi)[c] < 0.0f;
+        const bool grid = surface[c] <= liquid && !solid;
+        const bool was = had && (band[c] & kBandDeep);
+        band[c] = uint8_t((grid ? kBandGridLiquid : 0) | (grid && !tmp[c] ? kBandDeep : 0) | (was ? kBandWasDeep : 0));
+    }, 16384);
+}
+
+BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const ParticleBins& bins, const MacVelocity& vel,
+                        int ppc, int min_particles, uint64_t key, Particles& p, BandScratch& s, const Array3<float>* open) {
+    BandStats st;
+    const size_t cells = g.cell_count();
+    const Index3 n = g.n;
+    s.add.assign(cells, 0);
+    // Per cell: how many to add; removal is every particle of a deep cell.
+    parallel_for_each(cells, [&](size_t c) {
+        const uint8_t b = band[c];
+        if (!(b & kBandGridLiquid) || (b & kBandDeep)) return;
+        if (open && (*open)[c] < 1.0f) return;
+        const uint32_t count = bins.count(c);
+        // Where the band moved into the grid's liquid, as densely as seeded; elsewhere (a hole the
+        // flow opened in the band) to the minimum, as density control fills the interior.
+        const uint32_t target = (b & kBandWasDeep) ? uint32_t(ppc) : uint32_t(min_particles);
+        if (count < uint32_t(min_particles)) s.add[c] = target - std::min(count, target);
+    }, 16384);
+    s.keep.assign(p.size(), 1);
+    for (size_t c = 0; c < cells; ++c)
+        if (band[c] & kBandDeep)
+            for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) {
+                s.keep[q] = 0;
+                ++st.removed;
+            }
+    s.add_offset.resize(cells + 1);
+    s.add_offset[0] = 0;
+    for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
+    const size_t added = s.add_offset[cells];
+    if (!added && !st.removed) return st;
+    // A new particle carries on the liquid around it: the attributes of the first kept particle
+    // in its cell or its 3x3x3 neighbourhood (the band above it), as density control does.
+    const bool inherit = p.attributes() != 0;
+    if (inherit && added) {
+        s.donor.assign(cells, UINT32_MAX);
+        parallel_for_each(cells, [&](size_t c) {
+            if (!s.add[c]) return;
+            const auto [i, j, k] = unflat_index(n, c);
+            for (int q = 0; q < 27 && s.donor[c] == UINT32_MAX; ++q) {
+                const int o = (q + 13) % 27;  // the cell itself first
+                const int ni = i + o % 3 - 1, nj = j + (o / 3) % 3 - 1, nk = k + o / 9 - 1;
+                if (ni < 0 || nj < 0 || nk < 0 || ni >= n.x || nj >= n.y || nk >= n.z) continue;
+                const size_t c2 = g.cell_index(ni, nj, nk);
+                for (uint32_t idx = bins.begin(c2); idx < bins.end(c2); ++idx)
+                    if (s.keep[idx]) {
+                        s.donor[c] = idx;
+                        break;
+                    }
+            }
+        }, 1024);
+        if (st.removed) {
+            s.kept_before.resize(s.keep.size());
+            uint32_t k = 0;
+            for (size_t q = 0; q < s.keep.size(); ++q) {
+                s.kept_before[q] = k;
+                k += s.keep[q];
+            }
+            for (uint32_t& d : s.donor)
+                if (d != UINT32_MAX) d = s.kept_before[d];
+        }
+    }
+    if (st.removed) p.compact(s.keep);
+    if (added) {
+        const size_t base = p.size();
+        p.resize(base + added);
+        parallel_for_each(cells, [&](size_t c) {
+            const uint32_t a = s.add[c];
+            if (!a) return;
+            const auto [i, j, k] = unflat_index(n, c);
+            for (uint32_t q = 0; q < a; ++q) {
+                const uint64_t id = 3 * uint64_t(q);
+                // Kept a little inside the cell, so no new particle starts on a face.
+                const Vec3d u(0.02 + 0.96 * hash_uniform(key, c, id), 0.02 + 0.96 * hash_uniform(key, c, id + 1),
+                              0.02 + 0.96 * hash_uniform(key, c, id + 2));
+                const Vec3d x = g.origin + (Vec3d(i, j, k) + u) * g.dx;
+                const Vec3d v = sample_velocity(vel, g, x);
+                const size_t o = base + s.add_offset[c] + q;
+                p.x[o] = float(x.x); p.y[o] = float(x.y); p.z[o] = float(x.z);
+                p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
+                if (inherit && s.donor[c] != UINT32_MAX) p.inherit(o, s.donor[c]);
+                if (p.affine_enabled()) {  // APIC: the grid's gradient there, as G2P would give it
+                    const VelocityStencil vs = velocity_stencil(g, x);
+                    for (int comp = 0; comp < 3; ++comp) {
+                        double grad[3];
+                        sample_component_gradient(vel[comp], comp, vs, grad);
+                        for (int d = 0; d < 3; ++d) p.affine[3 * comp + d][o] = float(grad[d] / g.dx);
+                    }
+                }
+            }
+        }, 1024);
+    }
+    st.seeded = added;
+    return st;
+}
+
+void label_grid_liquid(const Array3<uint8_t>& band, Array3<uint8_t>& labels) {
+    parallel_for_each(labels.count(), [&](size_t c) {
+        if ((band[c] & kBandGridLiquid) && labels[c] != kSolid) labels[c] = kFluid;
+    }, 16384);
+}
+
+namespace {
+/// Calls f(axis, i, j, k, face index) for every interior face of `axis` between two deep cells.
+template <class F>
+void for_deep_faces(const Array3<uint8_t>& band, const GridSpec& g, int axis, F&& f) {
+    const Index3 s = g.face_size(axis);
+    parallel_rows(s.y, s.z, [&](int j, int k) {
+        for (int i = 0; i < s.x; ++i) {
+            int lo[3] = {i, j, k};
+            const int at = lo[axis];
+            if (at == 0 || at == g.n[axis]) continue;  // the domain's sides
+            --lo[axis];
+            const bool a = band(lo[0], lo[1], lo[2]) & kBandDeep;
+            const bool b = band(i, j, k) & kBandDeep;
+            if (a && b) f(i, j, k, flat_index(s, i, j, k));
+        }
+    });
+}
+}  // namespace
+
+Vec3d carry_grid_velocity(const MacVelocity& vel, double dt, const Array3<uint8_t>& band, const GridSpec& g,
+                          MacVelocity& carried) {
+    if (carried.u.size() != g.face_size(0)) carried.resize(g);
+    carried.fill(std::numeric_limits<float>::quiet_NaN());
+    for (int a = 0; a < 3; ++a) {
+        Array3<float>& out = carried[a];
+        for_deep_faces(band, g, a, [&](int i, int j, int k, size_t f) {
+            const Vec3d x = g.face_center(a, i, j, k);
+            const Vec3d mid = x - sample_velocity(vel, g, x) * (0.5 * dt);
+            const Vec3d from = x - sample_velocity(vel, g, mid) * dt;
+            out[f] = float(sample_component(vel[a], a, velocity_stencil(g, from)));
+        });
+    }
+    return carried_speed(carried);
+}
+
+void use_carried_velocity(const Array3<uint8_t>& band, const MacVelocity& carried, const GridSpec& g, MacVelocity& vel,
+                          FaceFlags& valid) {
+    if (carried.u.size() != g.face_size(0)) return;
+    for (int a = 0; a < 3; ++a)
+        for_deep_faces(band, g, a, [&](int, int, int, size_t f) {
+            const float v = carried[a][f];
+            if (v != v) return;  // not carried (NaN)
+            vel[a][f] = v;
+            valid[a][f] = 1;
+        });
+}
+
+Vec3d carried_speed(const MacVelocity& carried) {
+    Vec3d m;
+    for (int a = 0; a < 3; ++a) {
+        const Array3<float>& c = carried[a];
+        m[a] = parallel_max(c.count(), [&](size_t f) {
+            const float v = std::abs(c[f]);
+            return v == v ? double(v) : 0.0;
+        });
+    }
+    return m;
+}
+
+double deep_kinetic_energy(const Array3<uint8_t>& band, const MacVelocity& vel, const GridSpec& g, double density) {
+    const Index3 n = g.n;
+    const double sum = parallel_sum(g.cell_count(), [&](size_t c) {
+        if (!(band[c] & kBandDeep)) return 0.0;
+        const auto [i, j, k] = unflat_index(n, c);
+        const double u = 0.5 * (double(vel.u(i, j, k)) + vel.u(i + 1, j, k));
+        const double v = 0.5 * (double(vel.v(i, j, k)) + vel.v(i, j + 1, k));
+        const double w = 0.5 * (double(vel.w(i, j, k)) + vel.w(i, j, k + 1));
+        return u * u + v * v + w * w;
+    });
+    return 0.5 * density * g.dx * g.dx * g.dx * sum;
+}
+
+}  // namespace flipsim
