@@ -137,7 +137,7 @@ target_link_libraries(flipsim_validation PRIVATE flipsim flipsim_io nlohmann_jso
 target_compile_definitions(flipsim_validation PRIVATE FLIPSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 foreach(case hydrostatic sloshing rotating_sphere poisson column_collapse dam_break_volume source_flux color_diffusion
              viscous_sloshing taylor_green viscous_slump laplace_pressure rayleigh_oscillation
-             floating_bodies body_momentum friction_slope deforming_level viscous_body)
+             floating_bodies body_momentum friction_slope deforming_level viscous_body narrow_band)
   add_test(NAME validation.${case} COMMAND flipsim_validation --out ${CMAKE_BINARY_DIR}/validation ${case})
   set_tests_properties(validation.${case} PROPERTIES LABELS validation TIMEOUT 900)
 endforeach()
@@ -147,7 +147,7 @@ set_tests_properties(validation.hydrostatic validation.sloshing validation.rotat
                      validation.viscous_sloshing validation.taylor_green validation.viscous_slump
                      validation.laplace_pressure validation.rayleigh_oscillation
                      validation.floating_bodies validation.body_momentum validation.friction_slope validation.deforming_level
-                     validation.viscous_body PROPERTIES FIXTURES_SETUP validation_results)
+                     validation.viscous_body validation.narrow_band PROPERTIES FIXTURES_SETUP validation_results)
 add_test(NAME validation.report
          COMMAND ${SYSTEM_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/validation_report.py
                  ${CMAKE_BINARY_DIR}/validation ${CMAKE_BINARY_DIR}/validation_report/validation.md)

@@ -189,12 +189,14 @@ void encode_into(Writer& w, const Checkpoint& c) {
     }
     FLIPSIM_CHECK(c.version >= 5 || s.band.count() == 0, "an older checkpoint version cannot hold a narrow band");
     if (c.version >= 5) {
-        // Version 5: the narrow band (0, or 1 then each cell's band bits and the carried u, v, w).
+        // Version 5: the narrow band (0, or 1 then each cell's band bits, the carried u, v, w and
+        // the band's interior surface).
         const bool band = s.band.count() != 0;
         w.put(uint32_t(band));
         if (band) {
             w.array(s.band.data(), s.band.count());
             for (int a = 0; a < 3; ++a) w.array(s.carried[a].data(), s.carried[a].count());
+            w.array(s.deep_phi.data(), s.deep_phi.count());
         }
     }
     w.finish();
@@ -317,6 +319,10 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
             if (v.size() != s.carried[a].count()) r.fail("its carried velocity does not match its grid");
             std::copy(v.begin(), v.end(), s.carried[a].data());
         }
+        const std::vector<float> deep = r.array<float>();
+        if (deep.size() != n.count()) r.fail("its narrow band does not match its grid");
+        s.deep_phi.resize(n);
+        std::copy(deep.begin(), deep.end(), s.deep_phi.data());
     }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;

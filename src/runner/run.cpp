@@ -256,7 +256,10 @@ class Run {
                 // Frame 0 has no grid velocity yet: its "v" comes from the particles.
                 if (output.vdb && !vdb_velocity)
                     vdb_velocity = std::make_shared<surface::CellVelocity>(surface::cell_velocity_from_particles(particles, sim_->grid()));
-                const auto tracked = surface::tracked_surface(snap->state.surface, scene_);
+                // Narrow band: the deep liquid's surface below the tracked surface's band.
+                Array3<float> banded;
+                if (snap->state.deep_phi.count() != 0) band_surface(snap->state.surface, snap->state.deep_phi, sim_->grid(), banded);
+                const auto tracked = surface::tracked_surface(banded.count() != 0 ? banded : snap->state.surface, scene_);
                 mesh = surface::write_surface_frame(out_, particles, scene_, f.frame, vdb_velocity.get(), vdb_pressure.get(),
                                                     tracked.get());
                 if (output.vtk && output.surface.enabled)

@@ -19,6 +19,7 @@
 #include "io/ply.h"
 #include "io/output.h"
 #include "io/vtk.h"
+#include "surface/mesh_file.h"
 
 namespace fs = std::filesystem;
 using namespace flipsim;
@@ -345,4 +346,32 @@ TEST(ResumeCli, ARunWithRigidBodiesResumesBitForBitAndKeepsBodiesCsv) {
     EXPECT_EQ(csv, test::read_text(d + "/whole/bodies.csv"));
     EXPECT_EQ(csv.substr(0, csv.find('\n')), "frame,time,body,x,y,z,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz");
     EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 7 * 2);  // frames 0-6, two bodies
+}
+
+TEST(ResumeCli, ANarrowBandRunResumesBitForBitAndMeshRebuildsItsSurfaces) {
+    // The band's cells and the velocity the grid carries travel in the checkpoint (format
+    // version 5); `flipsim mesh` takes the deep liquid from the tracked surface the VDB holds, so
+    // it rebuilds the run's meshes byte for byte (and they have no inner surface at the band).
+    const std::string d = test::temp_dir("resume_band");
+    test::write_text(d + "/s.json", kScene);
+    const std::string opts = " -q --set solver.narrow_band.enabled=true --set output.surface.enabled=true --set output.vdb=true";
+    ASSERT_EQ(run("run " + d + "/s.json --out " + d + "/whole --frames 8 --threads 2" + opts).code, 0);
+    Result r = run("run " + d + "/s.json --out " + d + "/o --frames 4" + opts);
+    ASSERT_EQ(r.code, 0) << r.err;
+    fs::remove(d + "/o/checkpoint/frame_0004.ckpt");  // resume from frame 3
+    r = run("run --resume " + d + "/o --frames 8 --threads 1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    expect_same_frames(d + "/whole", d + "/o", 8);
+    const std::string first = test::read_text(d + "/whole/surface/frame_0000.ply");
+    ASSERT_EQ(run("mesh " + d + "/whole --threads 1 -q --frames 0:2").code, 0);
+    EXPECT_TRUE(test::read_text(d + "/whole/surface/frame_0000.ply") == first);
+    // Fewer particles than the liquid holds without the band, yet the frame-0 surface is the
+    // box's alone: only vertices on its faces (none inside, where the band ends).
+    const auto p = io::read_particles_ply(d + "/whole/particles/frame_0000.ply");
+    EXPECT_LT(p.size(), size_t(24 * 24 * 24 * 0.45 * 0.7 * 8 * 0.8));
+    const surface::SurfaceMesh m = surface::read_mesh_ply(d + "/whole/surface/frame_0000.ply");
+    size_t inside = 0;
+    for (const auto& v : m.positions) inside += v[0] > 0.05 && v[0] < 0.4 && v[1] > 0.05 && v[1] < 0.65 && v[2] > 0.05 && v[2] < 0.95;
+    EXPECT_GT(m.positions.size(), 1000u);
+    EXPECT_EQ(inside, 0u) << "an inner surface where the band ends";
 }

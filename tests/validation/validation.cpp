@@ -1137,6 +1137,122 @@ Report viscous_body() {
                       "Free ball: μ = 20 Pa·s, zero gravity, APIC; before the bodies took part in the viscous solve the total gained 36 % in 1 s. The liquid takes the body's motion over its viscous time ρR²/μ = 0.7 s.");
     return r;
 }
+
+// ---------------------------------------------------------------------------------------------
+// Narrow-band FLIP (stages/narrow_band.h) against the full particle set: the Martin & Moyce
+// column (n² = 2) with the band on and off (front and volume), the sloshing period with the band,
+// and the dam break's 10 s volume with it.
+
+Report narrow_band() {
+    Report r("narrow_band", "Narrow-band FLIP against all particles: front, period and volume");
+    const double a = 0.05715, gacc = 9.81;
+    const int cells = 20;
+    const double dx = a / cells, n = std::sqrt(2.0), t_end = 3.4 / (n * std::sqrt(gacc / a));
+    r.columns = {"T", "Z_all", "Z_band", "volume_all", "volume_band", "particle_share"};
+    std::vector<double> T, Z[2], V[2], share;
+    for (const bool band : {false, true}) {
+        char text[1024];
+        std::snprintf(text, sizeof text, R"({"name": "column", "domain": {"min": [0, 0, 0], "max": [%.17g, %.17g, %.17g],
+          "resolution": [%d, %d, 4]}, "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [%.17g, %.17g, 1]}],
+          "solver": {"narrow_band": {"enabled": %s}}, "output": {"fps": %.17g}})", 5.5 * a, 2.4 * a, 4 * dx,
+                      int(5.5 * cells), int(2.4 * cells), a, 2 * a, band ? "true" : "false", 40 / t_end);
+        Simulation sim(io::parse_scene(text, "column.json"));
+        const FrameStats f0 = sim.measure();
+        const double all = 8.0 * cells * 2 * cells * 4;
+        while (sim.time() < t_end) {
+            const FrameStats f = sim.advance_frame();
+            const Particles& p = sim.particles();
+            double front = 0;
+            for (size_t i = 0; i < p.size(); ++i) front = std::max(front, double(p.x[i]));
+            if (!band) T.push_back(n * sim.time() * std::sqrt(gacc / a));
+            Z[band].push_back(front / a);
+            V[band].push_back(f.liquid_volume / f0.liquid_volume);
+            if (band) share.push_back(double(f.particles) / all);
+        }
+    }
+    double worst = 0, vworst = 0;
+    for (size_t i = 0; i < T.size() && i < Z[1].size(); ++i) {
+        worst = std::max(worst, std::abs(Z[1][i] / Z[0][i] - 1));
+        vworst = std::max(vworst, std::abs(V[1][i] - 1));
+        r.row({T[i], Z[0][i], Z[1][i], V[0][i], V[1][i], share[i]});
+    }
+    const double front_shifted = rms_against(kFront2, T, Z[1], 0.25);
+    r.check("column n² = 2: front with the band against without, max |Z_band / Z_all - 1|", worst, "0", "≤ 0.02",
+            worst <= 0.02);
+    r.check("column n² = 2 with the band: front, RMS error in Z against Martin & Moyce, T shifted by 0.25", front_shifted,
+            "0", "≤ 0.15", front_shifted <= 0.15);
+    r.check("column n² = 2 with the band: max |V / V0 - 1|", vworst, "0", "≤ 0.01", vworst <= 0.01);
+    r.report("column n² = 2 with the band: particles at the start, share of all", share.empty() ? NAN : share.front(), "–");
+    // The sloshing tank (the sloshing case's, FLIP 0.95), with the band and without.
+    {
+        const double L = 1.0, h = 0.5, amp = 0.01, k = kPi / L;
+        const double Tslosh = 2 * kPi / std::sqrt(gacc * k * std::tanh(k * h));
+        for (const bool band : {false, true}) {
+        const std::string text = R"({"name": "sloshing", "domain": {"min": [0, 0, 0], "max": [1, 0.75, 0.0625], "resolution": [64, 48, 4]},
+          "solver": {"narrow_band": {"enabled": )" + std::string(band ? "true" : "false") + (std::getenv("NB_WIDTH") ? std::string(", \"width\": ") + std::getenv("NB_WIDTH") : std::string()) + R"(})" + (std::getenv("NB_NOVC") ? ", \"volume_correction\": false" : "") + R"(},
+          "liquids": [{"shape": "plane", "point": [0.5, 0.5, 0], "normal": [)" + num(-2 * amp / L, "%.17g") + R"(, 1, 0]}],
+          "output": {"fps": 60}})";
+        Simulation sim(io::parse_scene(text, "sloshing.json"));
+        sim.measure();  // the fractions of frame 0
+        std::vector<double> ts, xs;
+        size_t fewest = SIZE_MAX;
+        // The surface's height at the two walls from the tracked surface (the zero of φ up the
+        // first and the last column of cells): their difference swings with the mode.
+        auto height = [&](int i) {
+            const Array3<float>& phi = sim.surface_phi();
+            const GridSpec g = sim.grid();
+            double sum = 0;
+            for (int kk = 0; kk < g.n.z; ++kk)
+                for (int j = 0; j + 1 < g.n.y; ++j) {
+                    const double p0 = phi(i, j, kk), p1 = phi(i, j + 1, kk);
+                    if (p0 < 0 && p1 >= 0) {
+                        sum += g.cell_center(i, j, kk).y + g.dx * p0 / (p0 - p1);
+                        break;
+                    }
+                }
+            return sum / g.n.z;
+        };
+        auto sample = [&] {
+            ts.push_back(sim.time());
+            xs.push_back(height(0) - height(sim.grid().n.x - 1));
+            fewest = std::min(fewest, sim.particles().size());
+        };
+        sample();
+        while (sim.time() < 3.2 * Tslosh) {
+            sim.advance_frame();
+            sample();
+        }
+        const Sloshing m = measure_sloshing(ts, xs);
+        if (std::getenv("NB_DUMP")) { FILE* fd = std::fopen(band ? "/tmp/nb/on.txt" : "/tmp/nb/off.txt", "w"); for (size_t q = 0; q < ts.size(); ++q) std::fprintf(fd, "%g %g\n", ts[q], xs[q]); std::fclose(fd); }
+        if (!band) {
+            r.report("sloshing without the band, FLIP 0.95: period", m.period, num(Tslosh) + " s", "s");
+            continue;
+        }
+        r.check("sloshing with the band, FLIP 0.95: period", m.period, num(Tslosh) + " s", "within 1 %",
+                std::abs(m.period / Tslosh - 1) <= 0.01 && m.crossings >= 5, "s");
+        r.report("sloshing with the band: fewest particles, share of all", double(fewest) / (8.0 * 64 * 32 * 4), "–");
+        }
+    }
+    // The dam break over 10 s at 32³, the volume correction on (dam_break_volume's run).
+    {
+        Scene s = io::load_scene_file(scene_path("dam_break.json"));
+        s.resolution = {32, 32, 32};
+        s.solver.narrow_band = true;
+        Simulation sim(s);
+        const FrameStats f0 = sim.measure();
+        double worst10 = 0;
+        while (sim.time() < 10.0 - 1e-9) {
+            const FrameStats f = sim.advance_frame();
+            const double ratio = f.liquid_volume / f0.liquid_volume;
+            worst10 = std::isfinite(ratio) ? std::max(worst10, std::abs(ratio - 1)) : INFINITY;
+            if (std::getenv("NB_DUMP")) std::fprintf(stderr, "t %.3f V %.5f n %zu\n", sim.time(), ratio, f.particles);
+        }
+        r.check("dam break 32³ with the band: max |V / V0 - 1| over 10 s", worst10, "0", "≤ 0.01", worst10 <= 0.01);
+    }
+    r.notes.push_back("band width 4 cells (the default); front: max x of the particles; the column's particle share is of "
+                      "the 8 per cell the liquid holds without the band");
+    return r;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -1147,12 +1263,12 @@ int main(int argc, char** argv) {
         {"taylor_green", taylor_green}, {"viscous_slump", viscous_slump}, {"laplace_pressure", laplace_pressure},
         {"rayleigh_oscillation", rayleigh_oscillation}, {"floating_bodies", floating_bodies}, {"body_momentum", body_momentum},
         {"friction_slope", friction_slope}, {"deforming_level", deforming_level},
-        {"viscous_body", viscous_body}};
+        {"viscous_body", viscous_body}, {"narrow_band", narrow_band}};
     const std::vector<std::string> order = {"hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse",
                                             "dam_break_volume", "source_flux", "color_diffusion", "viscous_sloshing",
                                             "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation",
                                             "floating_bodies", "body_momentum", "friction_slope", "deforming_level",
-                                            "viscous_body"};
+                                            "viscous_body", "narrow_band"};
     fs::path out = "validation";
     std::vector<std::string> todo;
     for (int i = 1; i < argc; ++i) {

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <cstdlib>
+#include <cstdio>
 #include <limits>
 
 #include "flipsim/core/error.h"
@@ -76,6 +78,7 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     if (narrow_band()) {
         // The deep interior starts carried by the grid with the velocity its particles give it;
         // then only the band keeps particles.
+        deep_phi_ = surface_;
         update_band();
         bin_particles(particles_, grid_, bins_, bin_scratch_, BinMode::Full);
         particles_to_grid(particles_, bins_, grid_, vel_, valid_);
@@ -89,7 +92,8 @@ void Simulation::update_band() {
     for (const PlacedRegion& r : placed_sources_) keep.push_back({r.lo, r.hi});
     if (!scene_.sinks.empty())
         for (const PlacedRegion& r : place_sinks(scene_.sinks, time_, grid_)) keep.push_back({r.lo, r.hi});
-    band_cells(surface_, grid_, scene_.solver.narrow_band_width, solid_.has_obstacles ? &solid_.center_phi : nullptr, keep,
+    band_surface(surface_, deep_phi_, grid_, deep_tmp_);
+    band_cells(deep_tmp_, grid_, scene_.solver.narrow_band_width, solid_.has_obstacles ? &solid_.center_phi : nullptr, keep,
                band_, band_tmp_, band_near_);
 }
 
@@ -105,6 +109,13 @@ bool Simulation::maintain_band_particles() {
     number_new_particles(particles_.size() - st.seeded);
     bin_particles(particles_, grid_, bins_, bin_scratch_, BinMode::Full);
     return true;
+}
+
+Array3<float> Simulation::output_surface() const {
+    if (!narrow_band()) return surface_;
+    Array3<float> out;
+    band_surface(surface_, deep_phi_, grid_, out);
+    return out;
 }
 
 const Array3<float>* Simulation::volume_open() const {
@@ -133,7 +144,7 @@ double Simulation::speed_bound() const {
     // Bridson 2nd ed. §3.3: add sqrt(5 dx |g|) so gravity cannot push a particle past the CFL
     // distance within the step.
     // The deep liquid the grid carries moves no particle, but the CFL condition holds for it too.
-    const double v = narrow_band() ? std::max(max_speed(particles_), length(carried_speed_)) : max_speed(particles_);
+    const double v = narrow_band() && !std::getenv("NB_NOSPEED") ? std::max(max_speed(particles_), length(carried_speed_)) : max_speed(particles_);
     return v + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
 }
 
@@ -341,6 +352,7 @@ SimulationState Simulation::state() const {
     if (narrow_band()) {
         s.band = band_;
         s.carried = carried_;
+        s.deep_phi = deep_phi_;
     }
     return s;
 }
@@ -437,12 +449,13 @@ void Simulation::restore(SimulationState s) {
     volume_target_ = s.volume_target;
     surface_ = std::move(s.surface);
     if (narrow_band()) {
-        if (s.band.size() != grid_.n || s.carried.u.size() != grid_.face_size(0) || s.carried.v.size() != grid_.face_size(1) ||
+        if (s.band.size() != grid_.n || s.deep_phi.size() != grid_.n || s.carried.u.size() != grid_.face_size(0) || s.carried.v.size() != grid_.face_size(1) ||
             s.carried.w.size() != grid_.face_size(2))
             throw InputError("", "", "cannot resume from this state: it has no narrow band of this grid, and the scene's "
                                      "solver.narrow_band is on");
         band_ = std::move(s.band);
         carried_ = std::move(s.carried);
+        deep_phi_ = std::move(s.deep_phi);
         carried_speed_ = carried_speed(carried_);
     }
     project_.last_q_per_dt = std::move(s.pressure_last);
@@ -738,7 +751,12 @@ SubstepStats Simulation::substep(double dt, double reach) {
     }
     // The tracked surface moves with the same divergence-free velocity as the particles.
     if (scene_.solver.level_set.surface_tolerance > 0) {
-        advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_, narrow_band());
+        // Narrow band: its interior first, from the surface as it was (band_surface).
+        if (narrow_band()) {
+            band_surface(surface_, deep_phi_, grid_, surface_tmp_);
+            advect_surface_phi(surface_tmp_, vel_, dt, grid_, deep_phi_, /*inside=*/true);
+        }
+        advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_);
         surface_.swap(surface_tmp_);
         clock.lap(Stage::LevelSet);
     }
@@ -746,7 +764,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     // through itself for the next substep.
     if (narrow_band()) {
         update_band();
-        carried_speed_ = carry_grid_velocity(vel_, dt, band_, grid_, carried_);
+        carried_speed_ = carry_grid_velocity(vel_, std::getenv("NB_NOADV") ? 0.0 : dt, band_, grid_, carried_);
         clock.lap(Stage::Advect);
     }
     if (particles_.has(kAttrAge)) {
@@ -1043,6 +1061,15 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.liquid_volume = liquid_volume(fraction_, grid_, volume_open());
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
     if (narrow_band()) f.kinetic_energy += deep_kinetic_energy(band_, vel_, grid_, scene_.solver.density);
+    if (narrow_band() && std::getenv("NB_HOLES")) {
+        size_t holes = 0, deep = 0, grid = 0;
+        for (size_t c = 0; c < grid_.cell_count(); ++c) {
+            grid += (band_[c] & kBandGridLiquid) != 0;
+            deep += (band_[c] & kBandDeep) != 0;
+            holes += (band_[c] & kBandGridLiquid) && !(band_[c] & kBandDeep) && bins_.count(c) == 0;
+        }
+        std::fprintf(stderr, "frame %d grid %zu deep %zu holes %zu particles %zu\n", frame_, grid, deep, holes, particles_.size());
+    }
     f.max_speed = max_speed(particles_);
     f.inside_solids = count_inside_solids(particles_, solids_);
     if (count_non_finite(particles_) > 0)

@@ -97,6 +97,7 @@ struct SimulationState {
     /// (stages/narrow_band.h) and the deep faces' carried velocity.
     Array3<uint8_t> band;
     MacVelocity carried;
+    Array3<float> deep_phi;  ///< the tracked surface advected all through the liquid (band_surface)
 };
 
 /// Thrown by advance_frame() when a stop was requested (Simulation::request_stop, or the flag
@@ -211,6 +212,9 @@ class Simulation {
     const Array3<float>& cell_viscosity() const { return mu_; }
     /// Narrow band: each cell's band bits (stages/narrow_band.h; empty when it is off).
     const Array3<uint8_t>& band() const { return band_; }
+    /// The surface the outputs take (src/surface): the tracked surface, with the narrow band's
+    /// interior below its band (band_surface).
+    Array3<float> output_surface() const;
 
   private:
     /// Bins the particles and rebuilds labels, fill and level set from them, and with
@@ -248,6 +252,7 @@ class Simulation {
     bool maintain_band_particles();
     bool narrow_band() const { return scene_.solver.narrow_band; }
     Array3<uint8_t> band_, band_tmp_, band_near_;
+    Array3<float> deep_phi_, deep_tmp_;  ///< the band's interior surface (band_surface), advected all through
     MacVelocity carried_;  ///< the deep faces' velocity for the next substep (NaN: not carried)
     Vec3d carried_speed_;  ///< its largest |component| per axis
     BandScratch band_scratch_;

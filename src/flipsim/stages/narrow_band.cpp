@@ -57,13 +57,27 @@ void band_cells(const Array3<float>& surface, const GridSpec& g, double width, c
     dilate_axis(near, 0, r, tmp);
     dilate_axis(tmp, 1, r, near);
     dilate_axis(near, 2, r, tmp);
-    // 3. The bits.
+    // 3. The bits; then the grid liquid next to a deep cell (its faces' kernels reach into the
+    //    deep cells, where no particle is).
     parallel_for_each(g.cell_count(), [&](size_t c) {
         const bool solid = solid_phi && (*solid_phi)[c] < 0.0f;
         const bool grid = surface[c] <= liquid && !solid;
         const bool was = had && (band[c] & kBandDeep);
         band[c] = uint8_t((grid ? kBandGridLiquid : 0) | (grid && !tmp[c] ? kBandDeep : 0) | (was ? kBandWasDeep : 0));
+        near[c] = band[c] & kBandDeep;
     }, 16384);
+    dilate_axis(near, 0, 1, tmp);
+    dilate_axis(tmp, 1, 1, near);
+    dilate_axis(near, 2, 1, tmp);
+    parallel_for_each(g.cell_count(), [&](size_t c) {
+        if (tmp[c] && (band[c] & kBandGridLiquid)) band[c] |= kBandCarried;
+    }, 16384);
+}
+
+void band_surface(const Array3<float>& surface, const Array3<float>& deep, const GridSpec& g, Array3<float>& out) {
+    if (out.size() != g.n) out.resize(g.n);
+    const float liquid = float(-kGridLiquidDepth * g.dx);
+    parallel_for_each(g.cell_count(), [&](size_t c) { out[c] = surface[c] > liquid ? surface[c] : deep[c]; }, 16384);
 }
 
 BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const ParticleBins& bins, const MacVelocity& vel,
@@ -167,7 +181,9 @@ void label_grid_liquid(const Array3<uint8_t>& band, Array3<uint8_t>& labels) {
 }
 
 namespace {
-/// Calls f(axis, i, j, k, face index) for every interior face of `axis` between two deep cells.
+/// Calls f(i, j, k, face index, replace) for every interior face of `axis` between two grid-liquid
+/// cells; `replace`: one of them is deep or next to one (kBandCarried), so the grid's velocity
+/// replaces P2G's there (elsewhere it only fills a face P2G found no particle for).
 template <class F>
 void for_deep_faces(const Array3<uint8_t>& band, const GridSpec& g, int axis, F&& f) {
     const Index3 s = g.face_size(axis);
@@ -177,9 +193,8 @@ void for_deep_faces(const Array3<uint8_t>& band, const GridSpec& g, int axis, F&
             const int at = lo[axis];
             if (at == 0 || at == g.n[axis]) continue;  // the domain's sides
             --lo[axis];
-            const bool a = band(lo[0], lo[1], lo[2]) & kBandDeep;
-            const bool b = band(i, j, k) & kBandDeep;
-            if (a && b) f(i, j, k, flat_index(s, i, j, k));
+            const uint8_t a = band(lo[0], lo[1], lo[2]), b = band(i, j, k);
+            if (a & b & kBandGridLiquid) f(i, j, k, flat_index(s, i, j, k), bool((a | b) & kBandCarried));
         }
     });
 }
@@ -191,7 +206,7 @@ Vec3d carry_grid_velocity(const MacVelocity& vel, double dt, const Array3<uint8_
     carried.fill(std::numeric_limits<float>::quiet_NaN());
     for (int a = 0; a < 3; ++a) {
         Array3<float>& out = carried[a];
-        for_deep_faces(band, g, a, [&](int i, int j, int k, size_t f) {
+        for_deep_faces(band, g, a, [&](int i, int j, int k, size_t f, bool) {
             const Vec3d x = g.face_center(a, i, j, k);
             const Vec3d mid = x - sample_velocity(vel, g, x) * (0.5 * dt);
             const Vec3d from = x - sample_velocity(vel, g, mid) * dt;
@@ -205,9 +220,9 @@ void use_carried_velocity(const Array3<uint8_t>& band, const MacVelocity& carrie
                           FaceFlags& valid) {
     if (carried.u.size() != g.face_size(0)) return;
     for (int a = 0; a < 3; ++a)
-        for_deep_faces(band, g, a, [&](int, int, int, size_t f) {
+        for_deep_faces(band, g, a, [&](int, int, int, size_t f, bool replace) {
             const float v = carried[a][f];
-            if (v != v) return;  // not carried (NaN)
+            if (v != v || (!replace && valid[a][f])) return;  // not carried (NaN), or P2G's
             vel[a][f] = v;
             valid[a][f] = 1;
         });

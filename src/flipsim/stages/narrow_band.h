@@ -32,11 +32,19 @@ namespace flipsim {
 /// hole in the particles, not air.
 inline constexpr double kGridLiquidDepth = 2.0;
 
+/// The narrow band's view of the liquid: the tracked surface `surface` where it is above
+/// -kGridLiquidDepth·dx (near the surface, where the pressure reads it), `deep` (a copy of it
+/// advected all through the liquid, so the grid's liquid moves with the flow) below. The tracked
+/// surface itself keeps its interior as it always has (stages/surface.h), so the band changes
+/// nothing the pressure sees near the surface.
+void band_surface(const Array3<float>& surface, const Array3<float>& deep, const GridSpec& g, Array3<float>& out);
+
 /// Bits of band_cells' output per cell.
 enum BandBits : uint8_t {
     kBandGridLiquid = 1,  ///< liquid by the grid (φ ≤ -2 dx, not solid)
     kBandDeep = 2,        ///< carried by the grid alone: no particles
     kBandWasDeep = 4,     ///< deep at the call before: where the band has moved to, the cells to fill
+    kBandCarried = 8,     ///< deep, or grid liquid next to a deep cell: its faces' velocity is the grid's
 };
 
 /// A box (world, m) whose cells keep their particles (a source, a sink).
@@ -73,13 +81,13 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
 /// Marks FLUID every grid-liquid cell of `labels` that is not SOLID.
 void label_grid_liquid(const Array3<uint8_t>& band, Array3<uint8_t>& labels);
 
-/// carried = vel(x - dt·vel(x - ½dt·vel(x))) at every face between two deep cells, NaN at the
-/// others (not carried). Also returns the largest |component| over the carried faces per axis.
+/// carried = vel(x - dt·vel(x - ½dt·vel(x))) at every face between two grid-liquid cells of which
+/// one is kBandCarried (deep, or next to a deep cell: P2G would see particles on one side of its
+/// kernel only, a first-order bias at the band's lower edge), NaN at the others (not carried). Also returns the largest |component| over the carried faces per axis.
 Vec3d carry_grid_velocity(const MacVelocity& vel, double dt, const Array3<uint8_t>& band, const GridSpec& g,
                           MacVelocity& carried);
 
-/// Sets vel to `carried` and flags it valid on every face between two deep cells where carried
-/// is a number (what P2G made of the few particles in deep cells, if any, is replaced).
+/// Sets vel to `carried` and flags it valid on every such face where carried is a number (what P2G made of the few particles in deep cells, if any, is replaced).
 void use_carried_velocity(const Array3<uint8_t>& band, const MacVelocity& carried, const GridSpec& g, MacVelocity& vel,
                           FaceFlags& valid);
 
