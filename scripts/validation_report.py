@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 CASES = ["hydrostatic", "sloshing", "rotating_sphere", "poisson", "column_collapse", "dam_break_volume", "source_flux",
          "color_diffusion", "viscous_sloshing", "taylor_green", "viscous_slump", "laplace_pressure", "rayleigh_oscillation",
-         "floating_bodies", "body_momentum", "friction_slope", "deforming_level", "viscous_body"]
+         "floating_bodies", "body_momentum", "friction_slope", "deforming_level", "viscous_body", "narrow_band"]
 
 # What each case is, for the report (the numbers come from the run).
 ABOUT = {
@@ -119,6 +119,14 @@ ABOUT = {
                     "so the speeds' ratio is held to 2 and each speed over the unbounded Stokes speed is reported. Then, "
                     "in zero gravity, a ball set moving inside a free ball of liquid of μ = 20 Pa·s (APIC): the total "
                     "momentum over 2 s, and the body's end velocity against P/(m_body + m_liquid).",
+    "narrow_band": "Narrow-band FLIP (`solver.narrow_band`, docs/method.md): particles only within 4 cells of the "
+                   "surface, the deep liquid carried by the grid, against the same runs with every particle. The Martin "
+                   "& Moyce column (n² = 2, the column_collapse case's): its front with the band against without, and "
+                   "against their data; its volume. A dam break down a 6 m channel (0.6 m column, 192 × 32 × 4 cells): "
+                   "the front over 1 s, band against no band. The sloshing tank (the sloshing case's, FLIP 0.95): the "
+                   "period of the surface's height difference between the two walls (the deep liquid has no particles "
+                   "to average), held within 1 % of theory with the band. The dam break at 32³ over 10 s with the band: "
+                   "the volume, held to 1 % as without.",
     "deforming_level": "A deforming obstacle (a mesh per frame, `\"path\": \"meshes/ball_{frame:04d}.obj\"`): a UV-sphere "
                        "mesh growing from 5 to 8 cm in radius over 1 s, submerged in a 0.4 m square tank 0.3 m deep (32³), "
                        "raises the level (the tracked surface away from the ball) by the volume it gains over the tank's "
@@ -292,6 +300,19 @@ def plot(case, data, path):
         ax.set_xlabel("t (s)")
         ax.set_ylabel("speed (m/s)")
         ax.legend(fontsize=7)
+    elif case == "narrow_band":
+        ax.plot(data["T"], data["Z_all"], "k-", lw=1.2, label="front, every particle")
+        ax.plot(data["T"], data["Z_band"], "C1--", lw=1.4, label="front, narrow band")
+        ax.plot(*zip(*MM_FRONT[2]), "o", color="tab:blue", ms=4, mfc="none", label="Martin & Moyce (n² = 2)")
+        ax.set_xlabel("T = n t √(g/a)")
+        ax.set_ylabel("front Z = z/a")
+        ax2 = ax.twinx()
+        ax2.plot(data["T"], data["particle_share"], "C2:", label="particles kept (share)")
+        ax2.set_ylabel("particles kept, share of all")
+        ax2.set_ylim(0, 1)
+        lines = ax.get_legend_handles_labels()
+        lines2 = ax2.get_legend_handles_labels()
+        ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=7, loc="upper left")
     elif case == "friction_slope":
         ax.plot(data["friction"], data["run_out"], "o-")
         ax.set_xlabel("friction")

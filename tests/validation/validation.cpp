@@ -1181,23 +1181,22 @@ Report narrow_band() {
             worst <= 0.02);
     r.check("column n² = 2 with the band: front, RMS error in Z against Martin & Moyce, T shifted by 0.25", front_shifted,
             "0", "≤ 0.15", front_shifted <= 0.15);
+    double vall = 0;
+    for (double v : V[0]) vall = std::max(vall, std::abs(v - 1));
     r.check("column n² = 2 with the band: max |V / V0 - 1|", vworst, "0", "≤ 0.01", vworst <= 0.01);
+    r.report("column n² = 2 without the band: max |V / V0 - 1|", vall, "0");
     r.report("column n² = 2 with the band: particles at the start, share of all", share.empty() ? NAN : share.front(), "–");
-    // The sloshing tank (the sloshing case's, FLIP 0.95), with the band and without.
-    {
-        const double L = 1.0, h = 0.5, amp = 0.01, k = kPi / L;
-        const double Tslosh = 2 * kPi / std::sqrt(gacc * k * std::tanh(k * h));
-        for (const bool band : {false, true}) {
+    // The sloshing tank (the sloshing case's, FLIP 0.95), with the band and without. Its measure
+    // is the surface's height at the two walls from the tracked surface (the zero of φ up the
+    // first and the last column of cells): the deep liquid has no particles to average.
+    const double L = 1.0, h = 0.5, amp = 0.01, k = kPi / L;
+    const double Tslosh = 2 * kPi / std::sqrt(gacc * k * std::tanh(k * h));
+    auto slosh = [&](bool band, size_t& fewest) {
         const std::string text = R"({"name": "sloshing", "domain": {"min": [0, 0, 0], "max": [1, 0.75, 0.0625], "resolution": [64, 48, 4]},
-          "solver": {"narrow_band": {"enabled": )" + std::string(band ? "true" : "false") + (std::getenv("NB_WIDTH") ? std::string(", \"width\": ") + std::getenv("NB_WIDTH") : std::string()) + R"(})" + (std::getenv("NB_NOVC") ? ", \"volume_correction\": false" : "") + R"(},
+          "solver": {"narrow_band": {"enabled": )" + std::string(band ? "true" : "false") + R"(}},
           "liquids": [{"shape": "plane", "point": [0.5, 0.5, 0], "normal": [)" + num(-2 * amp / L, "%.17g") + R"(, 1, 0]}],
           "output": {"fps": 60}})";
         Simulation sim(io::parse_scene(text, "sloshing.json"));
-        sim.measure();  // the fractions of frame 0
-        std::vector<double> ts, xs;
-        size_t fewest = SIZE_MAX;
-        // The surface's height at the two walls from the tracked surface (the zero of φ up the
-        // first and the last column of cells): their difference swings with the mode.
         auto height = [&](int i) {
             const Array3<float>& phi = sim.surface_phi();
             const GridSpec g = sim.grid();
@@ -1212,6 +1211,8 @@ Report narrow_band() {
                 }
             return sum / g.n.z;
         };
+        std::vector<double> ts, xs;
+        fewest = SIZE_MAX;
         auto sample = [&] {
             ts.push_back(sim.time());
             xs.push_back(height(0) - height(sim.grid().n.x - 1));
@@ -1222,16 +1223,37 @@ Report narrow_band() {
             sim.advance_frame();
             sample();
         }
-        const Sloshing m = measure_sloshing(ts, xs);
-        if (std::getenv("NB_DUMP")) { FILE* fd = std::fopen(band ? "/tmp/nb/on.txt" : "/tmp/nb/off.txt", "w"); for (size_t q = 0; q < ts.size(); ++q) std::fprintf(fd, "%g %g\n", ts[q], xs[q]); std::fclose(fd); }
-        if (!band) {
-            r.report("sloshing without the band, FLIP 0.95: period", m.period, num(Tslosh) + " s", "s");
-            continue;
+        return measure_sloshing(ts, xs);
+    };
+    size_t fewest = 0;
+    r.report("sloshing without the band, FLIP 0.95: period", slosh(false, fewest).period, num(Tslosh) + " s", "s");
+    const Sloshing m = slosh(true, fewest);
+    r.check("sloshing with the band, FLIP 0.95: period", m.period, num(Tslosh) + " s", "within 1 %",
+            std::abs(m.period / Tslosh - 1) <= 0.01 && m.crossings >= 5, "s");
+    r.report("sloshing with the band: fewest particles, share of all", double(fewest) / (8.0 * 64 * 32 * 4), "–");
+    // A dam break down a 6 m channel (a 0.6 m column, 32 cells a metre, a 4-cell slab), its
+    // front over 1 s with the band and without: it never reaches the far wall.
+    {
+        std::vector<double> front[2];
+        for (const bool band : {false, true}) {
+            const std::string text = R"({"name": "channel", "domain": {"min": [0, 0, 0], "max": [6, 1, 0.125], "resolution": [192, 32, 4]},
+              "solver": {"narrow_band": {"enabled": )" + std::string(band ? "true" : "false") + R"(}},
+              "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.6, 0.6, 1]}], "output": {"fps": 20}})";
+            Simulation sim(io::parse_scene(text, "channel.json"));
+            while (sim.time() < 1.0 - 1e-9) {
+                sim.advance_frame();
+                const Particles& p = sim.particles();
+                double x = 0;
+                for (size_t i = 0; i < p.size(); ++i) x = std::max(x, double(p.x[i]));
+                front[band].push_back(x);
+            }
         }
-        r.check("sloshing with the band, FLIP 0.95: period", m.period, num(Tslosh) + " s", "within 1 %",
-                std::abs(m.period / Tslosh - 1) <= 0.01 && m.crossings >= 5, "s");
-        r.report("sloshing with the band: fewest particles, share of all", double(fewest) / (8.0 * 64 * 32 * 4), "–");
-        }
+        double worst_front = 0;
+        for (size_t i = 0; i < front[0].size() && i < front[1].size(); ++i)
+            worst_front = std::max(worst_front, std::abs(front[1][i] / front[0][i] - 1));
+        r.check("dam break down a 6 m channel: front with the band against without over 1 s, max relative difference",
+                worst_front, "0", "≤ 0.02", worst_front <= 0.02);
+        r.report("dam break down a 6 m channel: front at 1 s without the band", front[0].empty() ? NAN : front[0].back(), "–", "m");
     }
     // The dam break over 10 s at 32³, the volume correction on (dam_break_volume's run).
     {
@@ -1245,7 +1267,6 @@ Report narrow_band() {
             const FrameStats f = sim.advance_frame();
             const double ratio = f.liquid_volume / f0.liquid_volume;
             worst10 = std::isfinite(ratio) ? std::max(worst10, std::abs(ratio - 1)) : INFINITY;
-            if (std::getenv("NB_DUMP")) std::fprintf(stderr, "t %.3f V %.5f n %zu\n", sim.time(), ratio, f.particles);
         }
         r.check("dam break 32³ with the band: max |V / V0 - 1| over 10 s", worst10, "0", "≤ 0.01", worst10 <= 0.01);
     }

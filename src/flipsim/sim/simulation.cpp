@@ -4,8 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <cstdlib>
-#include <cstdio>
 #include <limits>
 
 #include "flipsim/core/error.h"
@@ -144,7 +142,7 @@ double Simulation::speed_bound() const {
     // Bridson 2nd ed. §3.3: add sqrt(5 dx |g|) so gravity cannot push a particle past the CFL
     // distance within the step.
     // The deep liquid the grid carries moves no particle, but the CFL condition holds for it too.
-    const double v = narrow_band() && !std::getenv("NB_NOSPEED") ? std::max(max_speed(particles_), length(carried_speed_)) : max_speed(particles_);
+    const double v = narrow_band() ? std::max(max_speed(particles_), length(carried_speed_)) : max_speed(particles_);
     return v + std::sqrt(5.0 * grid_.dx * length(scene_.gravity));
 }
 
@@ -764,7 +762,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     // through itself for the next substep.
     if (narrow_band()) {
         update_band();
-        carried_speed_ = carry_grid_velocity(vel_, std::getenv("NB_NOADV") ? 0.0 : dt, band_, grid_, carried_);
+        carried_speed_ = carry_grid_velocity(vel_, dt, band_, grid_, carried_);
         clock.lap(Stage::Advect);
     }
     if (particles_.has(kAttrAge)) {
@@ -1061,15 +1059,6 @@ void Simulation::fill_state_stats(FrameStats& f) {
     f.liquid_volume = liquid_volume(fraction_, grid_, volume_open());
     f.kinetic_energy = kinetic_energy(particles_, particle_mass());
     if (narrow_band()) f.kinetic_energy += deep_kinetic_energy(band_, vel_, grid_, scene_.solver.density);
-    if (narrow_band() && std::getenv("NB_HOLES")) {
-        size_t holes = 0, deep = 0, grid = 0;
-        for (size_t c = 0; c < grid_.cell_count(); ++c) {
-            grid += (band_[c] & kBandGridLiquid) != 0;
-            deep += (band_[c] & kBandDeep) != 0;
-            holes += (band_[c] & kBandGridLiquid) && !(band_[c] & kBandDeep) && bins_.count(c) == 0;
-        }
-        std::fprintf(stderr, "frame %d grid %zu deep %zu holes %zu particles %zu\n", frame_, grid, deep, holes, particles_.size());
-    }
     f.max_speed = max_speed(particles_);
     f.inside_solids = count_inside_solids(particles_, solids_);
     if (count_non_finite(particles_) > 0)
@@ -1181,6 +1170,8 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         // The measurement is part of the correction's cost: bins, labels and the volume
         // fractions only (the frame statistics redo the rest after the correction).
         bin_particles(particles_, grid_, bins_, bin_scratch_);
+        // The band where the last substep left it, filled before it is measured.
+        if (narrow_band()) maintain_band_particles();
         label_cells(bins_, grid_, labels_, &fill_, s.particles_per_cell, open);
         if (narrow_band()) label_grid_liquid(band_, labels_);
         build_liquid_phi(particles_, bins_, labels_, grid_, s.level_set, s.particles_per_cell, phi_, &fraction_);
