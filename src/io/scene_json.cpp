@@ -607,6 +607,21 @@ void parse_narrow_band(Obj& so, SolverSettings& v) {
     nb.finish();
 }
 
+/// The narrow band's deep liquid has no particles to say which liquid it is: one viscosity for all.
+void check_narrow_band(Obj& top, const Scene& s) {
+    if (!s.solver.narrow_band) return;
+    std::vector<double> mu;
+    for (const LiquidSource& l : s.liquids) mu.push_back(l.viscosity);
+    for (const Source& src : s.sources) mu.push_back(src.viscosity);
+    for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side)
+            if (s.sides.inflow[a][side].on) mu.push_back(s.sides.inflow[a][side].viscosity);
+    for (double m : mu)
+        if (m != mu.front())
+            top.fail("/solver/narrow_band/enabled", "the narrow band's deep liquid carries one viscosity, and the liquids, sources "
+                                                    "and inflow sides have several; give them one, or turn the band off");
+}
+
 /// solver.pressure, and solver.cut_cells (read between ghost_fluid and theta_min, the order in
 /// which their errors are reported).
 void parse_pressure(Obj& so, SolverSettings& v) {
@@ -1017,6 +1032,7 @@ Scene scene_from_json(const json& root, const std::string& file, const std::stri
     for_each_element(top, "sinks", "sinks", [&](Obj& o) { s.sinks.push_back(parse_sink(o, s, base_dir)); });
     for_each_element(top, "forces", "force fields", [&](Obj& o) { s.forces.push_back(parse_force(o, s, base_dir)); });
     s.output = parse_output(top, s);
+    check_narrow_band(top, s);
     check_substeps_per_frame(top, s);
     read_deforming_obstacles(top, s);
     top.finish();

@@ -193,6 +193,15 @@ TEST(NarrowBand, BadKeysAreRefusedWithThePlace) {
     EXPECT_NE(error(R"({"narrow_band": {"enabled": 1}})").find("/solver/narrow_band/enabled: expected true or false"),
               std::string::npos);
     EXPECT_NE(error(R"({"narrow_band": {"wdith": 4}})").find("unknown key 'wdith'"), std::string::npos);
+    try {
+        io::parse_scene(R"({"domain": {"resolution": 16}, "solver": {"narrow_band": {"enabled": true}},
+          "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [1, 0.3, 1], "viscosity": 2},
+                      {"shape": "box", "min": [0, 0.3, 0], "max": [1, 0.5, 1]}]})", "nb.json");
+        ADD_FAILURE() << "two viscosities accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("nb.json:/solver/narrow_band/enabled: the narrow band's deep liquid carries one viscosity"),
+                  std::string::npos) << e.what();
+    }
     const std::string no_tracking = error(R"({"narrow_band": {"enabled": true}, "level_set": {"surface_tolerance": 0}})");
     EXPECT_NE(no_tracking.find("/solver/narrow_band/enabled: the narrow band needs the tracked surface"), std::string::npos)
         << no_tracking;

@@ -7,26 +7,39 @@
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/particles/seeding.h"
+#include "flipsim/simd/simd.h"
 #include "flipsim/stages/labels.h"
+#if FLIPSIM_HAVE_HWY
+#include "flipsim/simd/particle_kernels.h"
+#endif
 
 namespace flipsim {
 
 namespace {
-/// One axis of a chessboard dilation by r cells: out(c) = max of in over c ± r along `axis`.
+/// One axis of a chessboard dilation by r cells: out(c) = max of in over c ± r along `axis`,
+/// as whole rows of bytes (the inner loops are contiguous and vectorize).
 void dilate_axis(const Array3<uint8_t>& in, int axis, int r, Array3<uint8_t>& out) {
     const Index3 n = in.size();
     out.resize(n);
+    const size_t nx = size_t(n.x);
     parallel_rows(n.y, n.z, [&](int j, int k) {
-        for (int i = 0; i < n.x; ++i) {
-            const int at[3] = {i, j, k};
-            const int lo = std::max(at[axis] - r, 0), hi = std::min(at[axis] + r, n[axis] - 1);
-            uint8_t v = 0;
-            int idx[3] = {i, j, k};
-            for (int q = lo; q <= hi && !v; ++q) {
-                idx[axis] = q;
-                v = in(idx[0], idx[1], idx[2]);
+        uint8_t* o = &out(0, j, k);
+        if (axis == 0) {
+            const uint8_t* row = &in(0, j, k);
+            for (size_t i = 0; i < nx; ++i) o[i] = row[i];
+            for (int d = 1; d <= r; ++d) {
+                const size_t s = size_t(d);
+                for (size_t i = s; i < nx; ++i) o[i] |= row[i - s];
+                for (size_t i = 0; i + s < nx; ++i) o[i] |= row[i + s];
             }
-            out(i, j, k) = v;
+            return;
+        }
+        const int at = axis == 1 ? j : k;
+        const int lo = std::max(at - r, 0), hi = std::min(at + r, n[axis] - 1);
+        for (size_t i = 0; i < nx; ++i) o[i] = 0;
+        for (int q = lo; q <= hi; ++q) {
+            const uint8_t* row = axis == 1 ? &in(0, q, k) : &in(0, j, q);
+            for (size_t i = 0; i < nx; ++i) o[i] |= row[i];
         }
     });
 }
@@ -181,6 +194,23 @@ void label_grid_liquid(const Array3<uint8_t>& band, Array3<uint8_t>& labels) {
 }
 
 namespace {
+/// The two cells' rows of bytes on either side of the faces of row (j, k) of `axis`: face i lies
+/// between lo[i - shift] and hi[i], for i in [i0, i1). Null when the row is a domain side.
+struct FaceRowCells {
+    const uint8_t *lo = nullptr, *hi = nullptr;
+    int shift = 0, i0 = 0, i1 = 0;
+};
+FaceRowCells face_row_cells(const Array3<uint8_t>& band, const GridSpec& g, int axis, int j, int k) {
+    if (axis == 0) {
+        const uint8_t* row = &band(0, j, k);
+        return {row, row, 1, 1, g.n.x};  // face i: cells i - 1 and i, not the sides
+    }
+    const int at = axis == 1 ? j : k;
+    if (at == 0 || at == g.n[axis]) return {};
+    const uint8_t* lo = axis == 1 ? &band(0, j - 1, k) : &band(0, j, k - 1);
+    return {lo, &band(0, j, k), 0, 0, g.n.x};
+}
+
 /// Calls f(i, j, k, face index, replace) for every interior face of `axis` between two grid-liquid
 /// cells; `replace`: one of them is deep or next to one (kBandCarried), so the grid's velocity
 /// replaces P2G's there (elsewhere it only fills a face P2G found no particle for).
@@ -188,15 +218,37 @@ template <class F>
 void for_deep_faces(const Array3<uint8_t>& band, const GridSpec& g, int axis, F&& f) {
     const Index3 s = g.face_size(axis);
     parallel_rows(s.y, s.z, [&](int j, int k) {
-        for (int i = 0; i < s.x; ++i) {
-            int lo[3] = {i, j, k};
-            const int at = lo[axis];
-            if (at == 0 || at == g.n[axis]) continue;  // the domain's sides
-            --lo[axis];
-            const uint8_t a = band(lo[0], lo[1], lo[2]), b = band(i, j, k);
-            if (a & b & kBandGridLiquid) f(i, j, k, flat_index(s, i, j, k), bool((a | b) & kBandCarried));
+        const FaceRowCells r = face_row_cells(band, g, axis, j, k);
+        if (!r.hi) return;
+        const size_t row = flat_index(s, 0, j, k);
+        for (int i = r.i0; i < r.i1; ++i) {
+            const uint8_t a = r.lo[i - r.shift], b = r.hi[i];
+            if (a & b & kBandGridLiquid) f(i, j, k, row + size_t(i), bool((a | b) & kBandCarried));
         }
     });
+}
+}  // namespace
+
+namespace {
+/// The velocity at face (i, j, k) of `axis`, between two cells inside the grid: its own
+/// component, and the others' four faces around it (what trilinear sampling gives there).
+Vec3d face_velocity(const MacVelocity& vel, int axis, int i, int j, int k) {
+    Vec3d u;
+    u[axis] = vel[axis](i, j, k);
+    for (const int b : {(axis + 1) % 3, (axis + 2) % 3}) {
+        int lo[3] = {i, j, k};
+        lo[axis] -= 1;  // the cell on the face's low side
+        double sum = 0;
+        for (int da = 0; da < 2; ++da)
+            for (int db = 0; db < 2; ++db) {
+                int q[3] = {lo[0], lo[1], lo[2]};
+                q[axis] += da;
+                q[b] += db;
+                sum += vel[b](q[0], q[1], q[2]);
+            }
+        u[b] = 0.25 * sum;
+    }
+    return u;
 }
 }  // namespace
 
@@ -204,11 +256,54 @@ Vec3d carry_grid_velocity(const MacVelocity& vel, double dt, const Array3<uint8_
                           MacVelocity& carried) {
     if (carried.u.size() != g.face_size(0)) carried.resize(g);
     carried.fill(std::numeric_limits<float>::quiet_NaN());
+#if FLIPSIM_HAVE_HWY
+    if (simd_enabled()) {
+        // A row's carried faces at once: the midpoint and the back-traced point sampled as G2P
+        // samples (vectorized, float).
+        simd::G2PArgs base;
+        simd::set_velocity(base, vel, g, dt);
+        for (int a = 0; a < 3; ++a) {
+            const Index3 s = g.face_size(a);
+            Array3<float>& out = carried[a];
+            parallel_rows(s.y, s.z, [&](int j, int k) {
+                thread_local std::vector<int> at;
+                thread_local std::vector<float> buf;
+                at.clear();
+                const FaceRowCells r = face_row_cells(band, g, a, j, k);
+                if (!r.hi) return;
+                for (int i = r.i0; i < r.i1; ++i)
+                    if (r.lo[i - r.shift] & r.hi[i] & kBandGridLiquid) at.push_back(i);
+                if (at.empty()) return;
+                const size_t m = at.size();
+                buf.resize(9 * m);
+                float* const x[3] = {buf.data(), buf.data() + m, buf.data() + 2 * m};
+                float* const u[3] = {buf.data() + 3 * m, buf.data() + 4 * m, buf.data() + 5 * m};
+                float* const p[3] = {buf.data() + 6 * m, buf.data() + 7 * m, buf.data() + 8 * m};
+                for (size_t q = 0; q < m; ++q) {
+                    const Vec3d xf = g.face_center(a, at[q], j, k);
+                    for (int c = 0; c < 3; ++c) x[c][q] = float(xf[c]);
+                }
+                simd::G2PArgs args = base;
+                args.x = x[0]; args.y = x[1]; args.z = x[2];
+                simd::sample_mac(args, 0, m, u);
+                for (size_t q = 0; q < m; ++q)
+                    for (int c = 0; c < 3; ++c) p[c][q] = x[c][q] - float(0.5 * dt) * u[c][q];
+                args.x = p[0]; args.y = p[1]; args.z = p[2];
+                simd::sample_mac(args, 0, m, u);
+                for (size_t q = 0; q < m; ++q)
+                    for (int c = 0; c < 3; ++c) p[c][q] = x[c][q] - float(dt) * u[c][q];
+                simd::sample_mac(args, 0, m, u);
+                for (size_t q = 0; q < m; ++q) out(at[q], j, k) = u[a][q];
+            });
+        }
+        return carried_speed(carried);
+    }
+#endif
     for (int a = 0; a < 3; ++a) {
         Array3<float>& out = carried[a];
         for_deep_faces(band, g, a, [&](int i, int j, int k, size_t f, bool) {
             const Vec3d x = g.face_center(a, i, j, k);
-            const Vec3d mid = x - sample_velocity(vel, g, x) * (0.5 * dt);
+            const Vec3d mid = x - face_velocity(vel, a, i, j, k) * (0.5 * dt);
             const Vec3d from = x - sample_velocity(vel, g, mid) * dt;
             out[f] = float(sample_component(vel[a], a, velocity_stencil(g, from)));
         });
