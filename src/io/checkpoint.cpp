@@ -189,14 +189,16 @@ void encode_into(Writer& w, const Checkpoint& c) {
     }
     FLIPSIM_CHECK(c.version >= 5 || s.band.count() == 0, "an older checkpoint version cannot hold a narrow band");
     if (c.version >= 5) {
-        // Version 5: the narrow band (0, or 1 then each cell's band bits, the carried u, v, w and
-        // the band's interior surface).
+        // Version 5: the narrow band (0, or 1 then each cell's band bits, the carried u, v, w,
+        // the band's interior surface and its attribute fields: a count, then each).
         const bool band = s.band.count() != 0;
         w.put(uint32_t(band));
         if (band) {
             w.array(s.band.data(), s.band.count());
             for (int a = 0; a < 3; ++a) w.array(s.carried[a].data(), s.carried[a].count());
             w.array(s.deep_phi.data(), s.deep_phi.count());
+            w.put(uint32_t(s.band_attributes.size()));
+            for (const Array3<float>& f : s.band_attributes) w.array(f.data(), f.count());
         }
     }
     w.finish();
@@ -323,6 +325,14 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
         if (deep.size() != n.count()) r.fail("its narrow band does not match its grid");
         s.deep_phi.resize(n);
         std::copy(deep.begin(), deep.end(), s.deep_phi.data());
+        const uint32_t fields = r.get<uint32_t>();
+        if (fields > 5) r.fail("its narrow band carries " + std::to_string(fields) + " attribute fields, at most 5");
+        for (uint32_t q = 0; q < fields; ++q) {
+            const std::vector<float> v = r.array<float>();
+            if (v.size() != n.count()) r.fail("its narrow band does not match its grid");
+            s.band_attributes.emplace_back(n);
+            std::copy(v.begin(), v.end(), s.band_attributes.back().data());
+        }
     }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;

@@ -206,3 +206,47 @@ TEST(NarrowBand, BadKeysAreRefusedWithThePlace) {
     EXPECT_NE(no_tracking.find("/solver/narrow_band/enabled: the narrow band needs the tracked surface"), std::string::npos)
         << no_tracking;
 }
+
+TEST(NarrowBand, TwoColouredLiquidsKeepTheirColoursThroughTheDeepLiquid) {
+    // A column whose blue core lies deeper than the band (no particle there at the start) under
+    // a red skin: as it collapses down a channel the core's liquid comes up into the band, and
+    // its new particles must be blue (the grid carried the colour), as the run with every
+    // particle has it, and no colour in between.
+    const char* text = R"({"domain": {"min": [0, 0, 0], "max": [2, 1, 0.25], "resolution": [64, 32, 8]},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.3, 0.5, 1], "color": [0, 0, 1]},
+                  {"shape": "box", "min": [0.3, 0, 0], "max": [0.5, 0.8, 1], "color": [1, 0, 0]},
+                  {"shape": "box", "min": [0, 0.5, 0], "max": [0.3, 0.8, 1], "color": [1, 0, 0]}],
+      "output": {"fps": 20, "particle_attributes": ["color"]}})";
+    std::vector<double> blue[2];
+    for (const bool band : {false, true}) {
+        Scene s = io::parse_scene(text, "colours.json");
+        s.solver.narrow_band = band;
+        Simulation sim(s);
+        const Particles& p0 = sim.particles();
+        if (band) {  // the core is deep: no blue particle at the start
+            size_t b = 0;
+            for (size_t i = 0; i < p0.size(); ++i) b += p0.color[2][i] > 0.5f;
+            EXPECT_EQ(b, 0u);
+        }
+        for (int f = 1; f <= 30; ++f) {
+            sim.advance_frame();
+            if (f % 10) continue;
+            const Particles& p = sim.particles();
+            size_t n = 0, b = 0, mixed = 0;
+            for (size_t i = 0; i < p.size(); ++i) {
+                if (p.x[i] < 0.8f) continue;
+                ++n;
+                b += p.color[2][i] > 0.5f;
+                mixed += std::abs(p.color[2][i] - 0.5f) < 0.45f || std::abs(p.color[0][i] + p.color[2][i] - 1.0f) > 0.05f;
+            }
+            EXPECT_EQ(mixed, 0u) << "frame " << f;
+            blue[band].push_back(double(b) / double(std::max<size_t>(n, 1)));
+        }
+    }
+    for (size_t q = 0; q < blue[0].size(); ++q) {
+        std::printf("t = %.1f s: blue share downstream %.3f with every particle, %.3f with the band\n", 0.5 * double(q + 1), blue[0][q],
+                    blue[1][q]);
+        EXPECT_NEAR(blue[1][q], blue[0][q], 0.05);
+    }
+    EXPECT_GT(blue[1].back(), 0.25);
+}

@@ -77,6 +77,8 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
         // The deep interior starts carried by the grid with the velocity its particles give it;
         // then only the band keeps particles.
         deep_phi_ = surface_;
+        band_attr_.mask = particles_.attributes() & (kAttrAge | kAttrSource | kAttrColor);
+        band_attr_.field.assign(size_t(band_attr_.channels()), Array3<float>(grid_.n, std::numeric_limits<float>::quiet_NaN()));
         update_band();
         bin_particles(particles_, grid_, bins_, bin_scratch_, BinMode::Full);
         particles_to_grid(particles_, bins_, grid_, vel_, valid_);
@@ -102,7 +104,8 @@ bool Simulation::maintain_band_particles() {
     std::memcpy(&tbits, &time_, sizeof tbits);
     const uint64_t key = s.seed * 0x9e3779b97f4a7c15ull ^ (tbits + 0x6e61727277ull) * 0xbf58476d1ce4e5b9ull;
     const BandStats st = maintain_band(grid_, band_, bins_, vel_, s.particles_per_cell, s.resolved_min_particles(), key,
-                                       particles_, band_scratch_, solid_.has_obstacles ? &solid_.open : nullptr);
+                                       particles_, band_scratch_, solid_.has_obstacles ? &solid_.open : nullptr,
+                                       band_attr_.mask ? &band_attr_ : nullptr);
     if (!st.removed && !st.seeded) return false;
     number_new_particles(particles_.size() - st.seeded);
     bin_particles(particles_, grid_, bins_, bin_scratch_, BinMode::Full);
@@ -351,6 +354,7 @@ SimulationState Simulation::state() const {
         s.band = band_;
         s.carried = carried_;
         s.deep_phi = deep_phi_;
+        s.band_attributes = band_attr_.field;
     }
     return s;
 }
@@ -454,6 +458,11 @@ void Simulation::restore(SimulationState s) {
         band_ = std::move(s.band);
         carried_ = std::move(s.carried);
         deep_phi_ = std::move(s.deep_phi);
+        if (s.band_attributes.size() != band_attr_.field.size())
+            throw InputError("", "", "cannot resume from this state: its narrow band carries other particle attributes than the scene's");
+        for (const Array3<float>& f : s.band_attributes)
+            if (f.size() != grid_.n) throw InputError("", "", "cannot resume from this state: its narrow band's attributes are of another grid");
+        band_attr_.field = std::move(s.band_attributes);
         carried_speed_ = carried_speed(carried_);
     }
     project_.last_q_per_dt = std::move(s.pressure_last);
@@ -763,6 +772,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     if (narrow_band()) {
         update_band();
         carried_speed_ = carry_grid_velocity(vel_, dt, band_, grid_, carried_);
+        if (band_attr_.mask) carry_band_attributes(band_attr_, vel_, dt, band_, grid_, band_attr_tmp_);
         clock.lap(Stage::Advect);
     }
     if (particles_.has(kAttrAge)) {

@@ -98,6 +98,7 @@ struct SimulationState {
     Array3<uint8_t> band;
     MacVelocity carried;
     Array3<float> deep_phi;  ///< the tracked surface advected all through the liquid (band_surface)
+    std::vector<Array3<float>> band_attributes;  ///< the deep liquid's particle attributes (BandAttributes)
 };
 
 /// Thrown by advance_frame() when a stop was requested (Simulation::request_stop, or the flag
@@ -253,6 +254,8 @@ class Simulation {
     bool narrow_band() const { return scene_.solver.narrow_band; }
     Array3<uint8_t> band_, band_tmp_, band_near_;
     Array3<float> deep_phi_, deep_tmp_;  ///< the band's interior surface (band_surface), advected all through
+    BandAttributes band_attr_;           ///< the deep liquid's particle attributes (with attributes only)
+    Array3<float> band_attr_tmp_;
     MacVelocity carried_;  ///< the deep faces' velocity for the next substep (NaN: not carried)
     Vec3d carried_speed_;  ///< its largest |component| per axis
     BandScratch band_scratch_;

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/grid/operators.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/simd/simd.h"
@@ -15,35 +16,6 @@
 
 namespace flipsim {
 
-namespace {
-/// One axis of a chessboard dilation by r cells: out(c) = max of in over c ± r along `axis`,
-/// as whole rows of bytes (the inner loops are contiguous and vectorize).
-void dilate_axis(const Array3<uint8_t>& in, int axis, int r, Array3<uint8_t>& out) {
-    const Index3 n = in.size();
-    out.resize(n);
-    const size_t nx = size_t(n.x);
-    parallel_rows(n.y, n.z, [&](int j, int k) {
-        uint8_t* o = &out(0, j, k);
-        if (axis == 0) {
-            const uint8_t* row = &in(0, j, k);
-            for (size_t i = 0; i < nx; ++i) o[i] = row[i];
-            for (int d = 1; d <= r; ++d) {
-                const size_t s = size_t(d);
-                for (size_t i = s; i < nx; ++i) o[i] |= row[i - s];
-                for (size_t i = 0; i + s < nx; ++i) o[i] |= row[i + s];
-            }
-            return;
-        }
-        const int at = axis == 1 ? j : k;
-        const int lo = std::max(at - r, 0), hi = std::min(at + r, n[axis] - 1);
-        for (size_t i = 0; i < nx; ++i) o[i] = 0;
-        for (int q = lo; q <= hi; ++q) {
-            const uint8_t* row = axis == 1 ? &in(0, q, k) : &in(0, j, q);
-            for (size_t i = 0; i < nx; ++i) o[i] |= row[i];
-        }
-    });
-}
-}  // namespace
 
 void band_cells(const Array3<float>& surface, const GridSpec& g, double width, const Array3<float>* solid_phi,
                 const std::vector<BandKeep>& keep, Array3<uint8_t>& band, Array3<uint8_t>& tmp, Array3<uint8_t>& near) {
@@ -67,9 +39,7 @@ void band_cells(const Array3<float>& surface, const GridSpec& g, double width, c
     }
     // 2. Dilated by width - 2 cells (chessboard: one axis after the other).
     const int r = std::max(1, int(std::lround(width - kGridLiquidDepth)));
-    dilate_axis(near, 0, r, tmp);
-    dilate_axis(tmp, 1, r, near);
-    dilate_axis(near, 2, r, tmp);
+    dilate_chessboard(near, r, tmp, near);
     // 3. The bits; then the grid liquid next to a deep cell (its faces' kernels reach into the
     //    deep cells, where no particle is).
     parallel_for_each(g.cell_count(), [&](size_t c) {
@@ -79,9 +49,7 @@ void band_cells(const Array3<float>& surface, const GridSpec& g, double width, c
         band[c] = uint8_t((grid ? kBandGridLiquid : 0) | (grid && !tmp[c] ? kBandDeep : 0) | (was ? kBandWasDeep : 0));
         near[c] = band[c] & kBandDeep;
     }, 16384);
-    dilate_axis(near, 0, 1, tmp);
-    dilate_axis(tmp, 1, 1, near);
-    dilate_axis(near, 2, 1, tmp);
+    dilate_chessboard(near, 1, tmp, near);
     parallel_for_each(g.cell_count(), [&](size_t c) {
         if (tmp[c] && (band[c] & kBandGridLiquid)) band[c] |= kBandCarried;
     }, 16384);
@@ -93,8 +61,33 @@ void band_surface(const Array3<float>& surface, const Array3<float>& deep, const
     parallel_for_each(g.cell_count(), [&](size_t c) { out[c] = surface[c] > liquid ? surface[c] : deep[c]; }, 16384);
 }
 
+int BandAttributes::channels() const {
+    return ((mask & kAttrAge) ? 1 : 0) + ((mask & kAttrSource) ? 1 : 0) + ((mask & kAttrColor) ? 3 : 0);
+}
+
+namespace {
+/// The attribute channels of particle q, in BandAttributes' order.
+int particle_attributes(const Particles& p, uint32_t mask, size_t q, float* out) {
+    int n = 0;
+    if (mask & kAttrAge) out[n++] = p.age[q];
+    if (mask & kAttrSource) out[n++] = float(p.source[q]);
+    if (mask & kAttrColor)
+        for (int c = 0; c < 3; ++c) out[n++] = p.color[c][q];
+    return n;
+}
+void set_particle_attributes(Particles& p, uint32_t mask, size_t q, const float* in) {
+    int n = 0;
+    if (mask & kAttrAge) p.age[q] = in[n++];
+    if (mask & kAttrSource) p.source[q] = uint32_t(in[n++]);
+    if (mask & kAttrColor)
+        for (int c = 0; c < 3; ++c) p.color[c][q] = in[n++];
+}
+}  // namespace
+
 BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const ParticleBins& bins, const MacVelocity& vel,
-                        int ppc, int min_particles, uint64_t key, Particles& p, BandScratch& s, const Array3<float>* open) {
+                        int ppc, int min_particles, uint64_t key, Particles& p, BandScratch& s, const Array3<float>* open,
+                        BandAttributes* attr) {
+    if (attr && (attr->mask == 0 || int(attr->field.size()) != attr->channels())) attr = nullptr;
     BandStats st;
     const size_t cells = g.cell_count();
     const Index3 n = g.n;
@@ -112,11 +105,18 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
     }, 16384);
     s.keep.assign(p.size(), 1);
     for (size_t c = 0; c < cells; ++c)
-        if (band[c] & kBandDeep)
+        if ((band[c] & kBandDeep) && bins.count(c) > 0) {
             for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) {
                 s.keep[q] = 0;
                 ++st.removed;
             }
+            if (!attr) continue;
+            // The cell's field takes its first particle's: values are not blended, so two
+            // coloured liquids stay two colours and a source a whole number.
+            float one[5];
+            const int nch = particle_attributes(p, attr->mask, bins.begin(c), one);
+            for (int ch = 0; ch < nch; ++ch) attr->field[size_t(ch)][c] = one[ch];
+        }
     s.add_offset.resize(cells + 1);
     s.add_offset[0] = 0;
     for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
@@ -171,7 +171,14 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
                 const size_t o = base + s.add_offset[c] + q;
                 p.x[o] = float(x.x); p.y[o] = float(x.y); p.z[o] = float(x.z);
                 p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
-                if (inherit && s.donor[c] != UINT32_MAX) p.inherit(o, s.donor[c]);
+                const bool carried = attr && attr->field[0][c] == attr->field[0][c];  // not NaN
+                if (carried) {
+                    float in[5];
+                    for (int ch = 0; ch < attr->channels(); ++ch) in[ch] = attr->field[size_t(ch)][c];
+                    set_particle_attributes(p, attr->mask, o, in);
+                } else if (inherit && s.donor[c] != UINT32_MAX) {
+                    p.inherit(o, s.donor[c]);
+                }
                 if (p.affine_enabled()) {  // APIC: the grid's gradient there, as G2P would give it
                     const VelocityStencil vs = velocity_stencil(g, x);
                     for (int comp = 0; comp < 3; ++comp) {
@@ -185,6 +192,35 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
     }
     st.seeded = added;
     return st;
+}
+
+void carry_band_attributes(BandAttributes& attr, const MacVelocity& vel, double dt, const Array3<uint8_t>& band,
+                           const GridSpec& g, Array3<float>& tmp) {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const bool aged = attr.mask & kAttrAge;
+    for (size_t ch = 0; ch < attr.field.size(); ++ch) {
+        Array3<float>& f = attr.field[ch];
+        if (f.size() != g.n) f.resize(g.n, nan);
+        tmp.resize(g.n);
+        parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
+            for (int i = 0; i < g.n.x; ++i) {
+                const size_t c = g.cell_index(i, j, k);
+                if (!(band[c] & (kBandGridLiquid | kBandWasDeep))) {
+                    tmp[c] = nan;
+                    continue;
+                }
+                // The cell-centre velocity is the mean of the cell's faces along each axis.
+                const Vec3d uc(0.5 * (double(vel.u(i, j, k)) + vel.u(i + 1, j, k)), 0.5 * (double(vel.v(i, j, k)) + vel.v(i, j + 1, k)),
+                               0.5 * (double(vel.w(i, j, k)) + vel.w(i, j, k + 1)));
+                const Vec3d x = g.cell_center(i, j, k);
+                const Vec3d from = x - sample_velocity(vel, g, x - uc * (0.5 * dt)) * dt;
+                const Index3 q = g.cell_of(from);
+                const float v = f(q.x, q.y, q.z);
+                tmp[c] = ch == 0 && aged && v == v ? v + float(dt) : v;
+            }
+        });
+        f.swap(tmp);
+    }
 }
 
 void label_grid_liquid(const Array3<uint8_t>& band, Array3<uint8_t>& labels) {

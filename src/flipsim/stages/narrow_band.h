@@ -69,14 +69,33 @@ struct BandScratch {
     std::vector<uint8_t> keep;
 };
 
+/// The particle attributes the deep liquid carries on the grid, so they survive a plunge: per
+/// cell, the age (s), the source (as a float: exact below 2^24) and the colour of the first
+/// particle removed there, moved with the flow (nearest-cell semi-Lagrangian, so values do not blend
+/// and a source stays a whole number) and handed to the particles seeded where the band moves
+/// back. NaN where a cell has none. Ids are not carried: a particle seeded there gets a new one.
+struct BandAttributes {
+    uint32_t mask = 0;                ///< which of kAttrAge, kAttrSource, kAttrColor (particles.h)
+    std::vector<Array3<float>> field;  ///< age, source, r, g, b: those in mask, in that order
+    int channels() const;
+};
+
 /// `bins` must bin `p` as it is. Grid-liquid band cells (not deep) that were deep at the band's
 /// last update (the band moved there: the grid carried that liquid), wholly open (`open`,
 /// optional), with fewer than `min_particles` get `particles_per_cell` - count new particles at
 /// hashed positions (hash key `key`), with `vel`'s velocity there. New particles are appended
 /// after the kept ones (the caller bins again and numbers their ids).
+/// With `attributes` (the particles carry some), the removed particles leave theirs in their
+/// cells' fields, and new particles take the field's where it has them (else a neighbour's).
 BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const ParticleBins& bins, const MacVelocity& vel,
                         int particles_per_cell, int min_particles, uint64_t key, Particles& p, BandScratch& s,
-                        const Array3<float>* open = nullptr);
+                        const Array3<float>* open = nullptr, BandAttributes* attributes = nullptr);
+
+/// Moves the attribute fields with the flow over dt (out(x) = in(cell of x - dt·u(x - ½dt·u(x))))
+/// in the grid-liquid cells and those deep at the last update (kBandWasDeep), ages them by dt,
+/// and clears the others. `tmp` is scratch.
+void carry_band_attributes(BandAttributes& attributes, const MacVelocity& vel, double dt, const Array3<uint8_t>& band,
+                           const GridSpec& g, Array3<float>& tmp);
 
 /// Marks FLUID every grid-liquid cell of `labels` that is not SOLID.
 void label_grid_liquid(const Array3<uint8_t>& band, Array3<uint8_t>& labels);

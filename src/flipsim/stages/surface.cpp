@@ -5,6 +5,7 @@
 
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/axis_pass.h"
+#include "flipsim/grid/operators.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/simd/simd.h"
 #include "flipsim/stages/level_set.h"
@@ -41,6 +42,25 @@ void source_surface_phi(const std::vector<LiquidSource>& sources, const GridSpec
             phi(i, j, k) = float(std::clamp(d, -far, far));
         }
     });
+    if (shapes.size() < 2) return;
+    // Inside a union the minimum of the shapes' distances is too shallow where two shapes touch
+    // or overlap: on a face they share it is 0, a surface inside the liquid (in the VDBs'
+    // surface_tracked, to the pressure's labels of a cell centred on it, and to the narrow band,
+    // which kept particles all along it). A cell centre k cells (chessboard) from the nearest
+    // centre outside every shape is at least (k - √3/2)·dx deep, so the depth is that at least;
+    // near the real surface the minimum is deeper and stays.
+    Array3<uint8_t> reach(g.n), grown(g.n);
+    for (size_t c = 0; c < g.cell_count(); ++c) reach[c] = phi[c] >= 0.0f;
+    Array3<float> bound(g.n, -float(far));
+    for (int r = 1; r <= int(kFar) + 1; ++r) {
+        dilate_chessboard(reach, 1, grown, reach);  // within r cells of a centre outside
+        for (size_t c = 0; c < g.cell_count(); ++c)
+            if (phi[c] < 0.0f && grown[c] && bound[c] == -float(far))
+                bound[c] = -float(std::min(far, (r - 0.8660254037844386) * g.dx));
+        reach.swap(grown);
+    }
+    for (size_t c = 0; c < g.cell_count(); ++c)
+        if (phi[c] < 0.0f) phi[c] = std::min(phi[c], bound[c]);
 }
 
 void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double dt, const GridSpec& g,
