@@ -6,6 +6,7 @@
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/particles/seeding.h"
+#include "flipsim/stages/reseed.h"
 
 namespace flipsim {
 
@@ -55,69 +56,24 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
     // donor's (age, source, colour), the first particle kept in its cell or, in an empty one,
     // in the first neighbour that has one (an interior cell's neighbours all hold particles).
     const bool inherit = p.attributes() != 0;
-    if (inherit) {
-        s.donor.assign(cells, UINT32_MAX);
-        parallel_for_each(cells, [&](size_t c) {
-            if (!s.add[c]) return;
-            const auto [i, j, k] = unflat_index(n, c);
-            for (int q = 0; q < 27 && s.donor[c] == UINT32_MAX; ++q) {
-                const int o = (q + 13) % 27;  // the cell itself first
-                const int ni = i + o % 3 - 1, nj = j + (o / 3) % 3 - 1, nk = k + o / 9 - 1;
-                if (ni < 0 || nj < 0 || nk < 0 || ni >= n.x || nj >= n.y || nk >= n.z) continue;
-                const size_t c2 = g.cell_index(ni, nj, nk);
-                for (uint32_t idx = bins.begin(c2); idx < bins.end(c2); ++idx)
-                    if (s.keep[idx]) {
-                        s.donor[c] = idx;
-                        break;
-                    }
-            }
-        }, 1024);
-    }
+    if (inherit) find_donors(g, bins, s.add, s.keep, s.donor);
     // Reseeding: offsets of each cell's new particles, in cell order.
     s.add_offset.resize(cells + 1);
     s.add_offset[0] = 0;
     for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
     const size_t added = s.add_offset[cells];
     for (size_t c = 0; c < cells; ++c) st.thinned += s.remove[c];
-    if (inherit && added && st.thinned) {
-        // Donors' indices after the compaction.
-        s.kept_before.resize(s.keep.size());
-        uint32_t k = 0;
-        for (size_t q = 0; q < s.keep.size(); ++q) {
-            s.kept_before[q] = k;
-            k += s.keep[q];
-        }
-        for (uint32_t& d : s.donor)
-            if (d != UINT32_MAX) d = s.kept_before[d];
-    }
+    if (inherit && added && st.thinned) remap_donors(s.keep, s.kept_before, s.donor);  // after the compaction
     if (st.thinned) p.compact(s.keep);
     if (added) {
         const size_t base = p.size();
         p.resize(base + added);
         parallel_for_each(cells, [&](size_t c) {
-            const uint32_t a = s.add[c];
-            if (!a) return;
-            const auto [i, j, k] = unflat_index(n, c);
-            for (uint32_t q = 0; q < a; ++q) {
+            for (uint32_t q = 0; q < s.add[c]; ++q) {
                 // Stream 1 << 32 onward keeps these hashes apart from the thinning's.
-                const uint64_t id = (uint64_t(1) << 32) + 3 * uint64_t(q);
-                // Kept a little inside the cell, so no new particle starts on a face.
-                const Vec3d u(0.02 + 0.96 * hash_uniform(key, c, id), 0.02 + 0.96 * hash_uniform(key, c, id + 1),
-                              0.02 + 0.96 * hash_uniform(key, c, id + 2));
-                const Vec3d x = g.origin + (Vec3d(i, j, k) + u) * g.dx;
-                const Vec3d v = sample_velocity(vel, g, x);
                 const size_t o = base + s.add_offset[c] + q;
-                p.x[o] = float(x.x); p.y[o] = float(x.y); p.z[o] = float(x.z);
-                p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
+                place_new_particle(g, vel, key, c, uint64_t(1) << 32, q, o, p);
                 if (inherit && s.donor[c] != UINT32_MAX) p.inherit(o, s.donor[c]);
-                if (p.affine_enabled()) {  // APIC: the grid's gradient there, as G2P would give it
-                    const VelocityStencil vs = velocity_stencil(g, x);
-                    for (int comp = 0; comp < 3; ++comp) {
-                        double grad[3];
-                        sample_component_gradient(vel[comp], comp, vs, grad);
-                        for (int d = 0; d < 3; ++d) p.affine[3 * comp + d][o] = float(grad[d] / g.dx);
-                    }
-                }
             }
         }, 1024);
     }

@@ -10,6 +10,7 @@
 #include "flipsim/particles/seeding.h"
 #include "flipsim/simd/simd.h"
 #include "flipsim/stages/labels.h"
+#include "flipsim/stages/reseed.h"
 #if FLIPSIM_HAVE_HWY
 #include "flipsim/simd/particle_kernels.h"
 #endif
@@ -126,66 +127,23 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
     // in its cell or its 3x3x3 neighbourhood (the band above it), as density control does.
     const bool inherit = p.attributes() != 0;
     if (inherit && added) {
-        s.donor.assign(cells, UINT32_MAX);
-        parallel_for_each(cells, [&](size_t c) {
-            if (!s.add[c]) return;
-            const auto [i, j, k] = unflat_index(n, c);
-            for (int q = 0; q < 27 && s.donor[c] == UINT32_MAX; ++q) {
-                const int o = (q + 13) % 27;  // the cell itself first
-                const int ni = i + o % 3 - 1, nj = j + (o / 3) % 3 - 1, nk = k + o / 9 - 1;
-                if (ni < 0 || nj < 0 || nk < 0 || ni >= n.x || nj >= n.y || nk >= n.z) continue;
-                const size_t c2 = g.cell_index(ni, nj, nk);
-                for (uint32_t idx = bins.begin(c2); idx < bins.end(c2); ++idx)
-                    if (s.keep[idx]) {
-                        s.donor[c] = idx;
-                        break;
-                    }
-            }
-        }, 1024);
-        if (st.removed) {
-            s.kept_before.resize(s.keep.size());
-            uint32_t k = 0;
-            for (size_t q = 0; q < s.keep.size(); ++q) {
-                s.kept_before[q] = k;
-                k += s.keep[q];
-            }
-            for (uint32_t& d : s.donor)
-                if (d != UINT32_MAX) d = s.kept_before[d];
-        }
+        find_donors(g, bins, s.add, s.keep, s.donor);
+        if (st.removed) remap_donors(s.keep, s.kept_before, s.donor);  // after the compaction
     }
     if (st.removed) p.compact(s.keep);
     if (added) {
         const size_t base = p.size();
         p.resize(base + added);
         parallel_for_each(cells, [&](size_t c) {
-            const uint32_t a = s.add[c];
-            if (!a) return;
-            const auto [i, j, k] = unflat_index(n, c);
-            for (uint32_t q = 0; q < a; ++q) {
-                const uint64_t id = 3 * uint64_t(q);
-                // Kept a little inside the cell, so no new particle starts on a face.
-                const Vec3d u(0.02 + 0.96 * hash_uniform(key, c, id), 0.02 + 0.96 * hash_uniform(key, c, id + 1),
-                              0.02 + 0.96 * hash_uniform(key, c, id + 2));
-                const Vec3d x = g.origin + (Vec3d(i, j, k) + u) * g.dx;
-                const Vec3d v = sample_velocity(vel, g, x);
+            for (uint32_t q = 0; q < s.add[c]; ++q) {
                 const size_t o = base + s.add_offset[c] + q;
-                p.x[o] = float(x.x); p.y[o] = float(x.y); p.z[o] = float(x.z);
-                p.vx[o] = float(v.x); p.vy[o] = float(v.y); p.vz[o] = float(v.z);
-                const bool carried = attr && attr->field[0][c] == attr->field[0][c];  // not NaN
-                if (carried) {
+                place_new_particle(g, vel, key, c, 0, q, o, p);
+                if (attr && attr->field[0][c] == attr->field[0][c]) {  // the grid carried its attributes (not NaN)
                     float in[5];
                     for (int ch = 0; ch < attr->channels(); ++ch) in[ch] = attr->field[size_t(ch)][c];
                     set_particle_attributes(p, attr->mask, o, in);
                 } else if (inherit && s.donor[c] != UINT32_MAX) {
                     p.inherit(o, s.donor[c]);
-                }
-                if (p.affine_enabled()) {  // APIC: the grid's gradient there, as G2P would give it
-                    const VelocityStencil vs = velocity_stencil(g, x);
-                    for (int comp = 0; comp < 3; ++comp) {
-                        double grad[3];
-                        sample_component_gradient(vel[comp], comp, vs, grad);
-                        for (int d = 0; d < 3; ++d) p.affine[3 * comp + d][o] = float(grad[d] / g.dx);
-                    }
                 }
             }
         }, 1024);
