@@ -108,6 +108,14 @@ class Reader {
         at_ += n * sizeof(T);
         return v;
     }
+    /// An array that must hold exactly the cells of an n grid, into `a`; `what` names it.
+    template <class T>
+    void grid(Array3<T>& a, Index3 n, const std::string& what) {
+        const std::vector<T> v = array<T>();
+        if (v.size() != n.count()) fail(what + " does not match its grid");
+        a.resize(n);
+        std::copy(v.begin(), v.end(), a.data());
+    }
     std::string text() {
         const std::vector<char> c = array<char>();
         return std::string(c.begin(), c.end());
@@ -309,30 +317,17 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
         c.bodies_csv = r.text();
     }
     if (version >= 5 && r.get<uint32_t>() != 0) {
-        std::vector<uint8_t> band = r.array<uint8_t>();
-        if (band.size() != n.count()) r.fail("its narrow band does not match its grid");
-        s.band.resize(n);
-        std::copy(band.begin(), band.end(), s.band.data());
-        s.carried.u.resize({n.x + 1, n.y, n.z});
-        s.carried.v.resize({n.x, n.y + 1, n.z});
-        s.carried.w.resize({n.x, n.y, n.z + 1});
+        r.grid(s.band, n, "its narrow band");
         for (int a = 0; a < 3; ++a) {
-            std::vector<float> v = r.array<float>();
-            if (v.size() != s.carried[a].count()) r.fail("its carried velocity does not match its grid");
-            std::copy(v.begin(), v.end(), s.carried[a].data());
+            Index3 faces = n;
+            faces[a] += 1;
+            r.grid(s.carried[a], faces, "its carried velocity");
         }
-        const std::vector<float> deep = r.array<float>();
-        if (deep.size() != n.count()) r.fail("its narrow band does not match its grid");
-        s.deep_phi.resize(n);
-        std::copy(deep.begin(), deep.end(), s.deep_phi.data());
+        r.grid(s.deep_phi, n, "its narrow band");
         const uint32_t fields = r.get<uint32_t>();
         if (fields > 5) r.fail("its narrow band carries " + std::to_string(fields) + " attribute fields, at most 5");
-        for (uint32_t q = 0; q < fields; ++q) {
-            const std::vector<float> v = r.array<float>();
-            if (v.size() != n.count()) r.fail("its narrow band does not match its grid");
-            s.band_attributes.emplace_back(n);
-            std::copy(v.begin(), v.end(), s.band_attributes.back().data());
-        }
+        s.band_attributes.resize(fields);
+        for (Array3<float>& f : s.band_attributes) r.grid(f, n, "its narrow band");
     }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;

@@ -112,13 +112,6 @@ bool Simulation::maintain_band_particles() {
     return true;
 }
 
-Array3<float> Simulation::output_surface() const {
-    if (!narrow_band()) return surface_;
-    Array3<float> out;
-    band_surface(surface_, deep_phi_, grid_, out);
-    return out;
-}
-
 const Array3<float>* Simulation::volume_open() const {
     // Only where solids move or deform: a static obstacle's cells count as they always did (the
     // same bits, and the checkpoints of older runs resume with the target they measured).

@@ -213,9 +213,6 @@ class Simulation {
     const Array3<float>& cell_viscosity() const { return mu_; }
     /// Narrow band: each cell's band bits (stages/narrow_band.h; empty when it is off).
     const Array3<uint8_t>& band() const { return band_; }
-    /// The surface the outputs take (src/surface): the tracked surface, with the narrow band's
-    /// interior below its band (band_surface).
-    Array3<float> output_surface() const;
 
   private:
     /// Bins the particles and rebuilds labels, fill and level set from them, and with

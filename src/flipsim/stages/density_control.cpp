@@ -4,7 +4,6 @@
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
-#include "flipsim/grid/sample.h"
 #include "flipsim/particles/seeding.h"
 #include "flipsim/stages/reseed.h"
 
@@ -58,10 +57,7 @@ DensityControlStats control_particle_density(const GridSpec& g, const DensityCon
     const bool inherit = p.attributes() != 0;
     if (inherit) find_donors(g, bins, s.add, s.keep, s.donor);
     // Reseeding: offsets of each cell's new particles, in cell order.
-    s.add_offset.resize(cells + 1);
-    s.add_offset[0] = 0;
-    for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
-    const size_t added = s.add_offset[cells];
+    const size_t added = new_particle_offsets(s.add, s.add_offset);
     for (size_t c = 0; c < cells; ++c) st.thinned += s.remove[c];
     if (inherit && added && st.thinned) remap_donors(s.keep, s.kept_before, s.donor);  // after the compaction
     if (st.thinned) p.compact(s.keep);

@@ -62,12 +62,8 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
             if (s.labels[c] == kAir && (*open)[c] < 1.0f) s.labels[c] = kSolid;
         }, 16384);
     }
-    if (band) {
-        // The grid's liquid is liquid (λ is not 0 there, and the band's lower edge is no surface).
-        parallel_for_each(g.cell_count(), [&](size_t c) {
-            if (((*band)[c] & kBandGridLiquid) && s.labels[c] != kSolid) s.labels[c] = kFluid;
-        }, 16384);
-    }
+    // The grid's liquid is liquid (λ is not 0 there, and the band's lower edge is no surface).
+    if (band) label_grid_liquid(*band, s.labels);
     particle_density(bins, g, prm.particles_per_cell, s.density, open, &s.room, &s.tmp, band);
     // Density error per FLUID cell, on the grid first: most calls find none beyond the dead
     // zone, and then no system needs building.

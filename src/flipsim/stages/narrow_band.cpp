@@ -91,7 +91,6 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
     if (attr && (attr->mask == 0 || int(attr->field.size()) != attr->channels())) attr = nullptr;
     BandStats st;
     const size_t cells = g.cell_count();
-    const Index3 n = g.n;
     s.add.assign(cells, 0);
     // Per cell: how many to add; removal is every particle of a deep cell.
     parallel_for_each(cells, [&](size_t c) {
@@ -118,10 +117,7 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
             const int nch = particle_attributes(p, attr->mask, bins.begin(c), one);
             for (int ch = 0; ch < nch; ++ch) attr->field[size_t(ch)][c] = one[ch];
         }
-    s.add_offset.resize(cells + 1);
-    s.add_offset[0] = 0;
-    for (size_t c = 0; c < cells; ++c) s.add_offset[c + 1] = s.add_offset[c] + s.add[c];
-    const size_t added = s.add_offset[cells];
+    const size_t added = new_particle_offsets(s.add, s.add_offset);
     if (!added && !st.removed) return st;
     // A new particle carries on the liquid around it: the attributes of the first kept particle
     // in its cell or its 3x3x3 neighbourhood (the band above it), as density control does.

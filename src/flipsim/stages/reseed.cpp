@@ -38,6 +38,13 @@ void remap_donors(const std::vector<uint8_t>& keep, std::vector<uint32_t>& kept_
         if (d != UINT32_MAX) d = kept_before[d];
 }
 
+size_t new_particle_offsets(const std::vector<uint32_t>& add, std::vector<uint32_t>& offset) {
+    offset.resize(add.size() + 1);
+    offset[0] = 0;
+    for (size_t c = 0; c < add.size(); ++c) offset[c + 1] = offset[c] + add[c];
+    return offset.back();
+}
+
 void place_new_particle(const GridSpec& g, const MacVelocity& vel, uint64_t key, size_t c, uint64_t stream, uint32_t q,
                         size_t o, Particles& p) {
     const auto [i, j, k] = unflat_index(g.n, c);

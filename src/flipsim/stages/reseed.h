@@ -21,6 +21,10 @@ void find_donors(const GridSpec& g, const ParticleBins& bins, const std::vector<
 /// The donors' indices after Particles::compact(keep). `scratch` is reused.
 void remap_donors(const std::vector<uint8_t>& keep, std::vector<uint32_t>& scratch, std::vector<uint32_t>& donor);
 
+/// offset[c] = where cell c's new particles start among all the new ones (add[c] each, in cell
+/// order); offset has one entry more, the total, which it returns.
+size_t new_particle_offsets(const std::vector<uint32_t>& add, std::vector<uint32_t>& offset);
+
 /// Makes particle o new particle q of cell c: at the hashed position (key, c, stream + 3q ..
 /// stream + 3q + 2), kept 2 % of a cell inside it so that none starts on a face, with `vel`'s
 /// velocity there and, with APIC, its gradient (as G2P would give it).
