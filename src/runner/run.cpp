@@ -209,6 +209,20 @@ class Run {
     /// stops, the last whole frame.
     Snapshot snapshot() const { return std::make_shared<io::Checkpoint>(io::Checkpoint{sim_->state(), scene_key_, "", "", io::kCheckpointVersion}); }
 
+    /// The next frame's snapshot in the last one's buffers: the output thread is waited for
+    /// first (it was to be at the next submit anyway), so the run holds one frame's copy of
+    /// the state, not two while the new one is taken.
+    void refresh(Snapshot& snap, runner::OutputQueue& queue) const {
+        queue.flush();
+        if (snap.use_count() != 1) {
+            snap = snapshot();
+            return;
+        }
+        sim_->copy_state(snap->state);
+        snap->stats_csv.clear();
+        snap->bodies_csv.clear();
+    }
+
     /// The state after frame k, the scene it belongs to and stats.csv so far; the last two stay.
     void write_checkpoint(io::Checkpoint& c) {
         c.stats_csv = stats_.text();
@@ -305,6 +319,7 @@ class Run {
             io::write_file_atomic((fs::path(out_) / "stats.csv").string(), stats_.text());
             written_ = f.frame;
             if (checkpoint) write_checkpoint(*snap);
+            snap.reset();  // done with it: the next frame's snapshot reuses its buffers (refresh)
         };
     }
 
@@ -410,7 +425,7 @@ class Run {
                     write_checkpoint(*last_good);
                     return stopped_on_request(queue, bar, k, last_good->state.frame);
                 }
-                last_good = snapshot();
+                refresh(last_good, queue);
                 const bool go_on = !o_.on_frame || o_.on_frame(k, row);
                 const bool stop = !go_on || sim.stop_requested();
                 submit_frame(queue, row, last_good, stop || (every > 0 && (k % every == 0 || k == last)));

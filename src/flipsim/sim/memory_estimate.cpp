@@ -161,14 +161,15 @@ MemoryEstimate estimate_memory(const Scene& s) {
     if (s.output.whitewater.enabled)
         e.surface_bytes += 34.0 * double(e.cells) + 64.0 * double(s.output.whitewater.max_particles);
     // `flipsim run` copies each frame's state (particles, tracked surface, pressure history:
-    // 24 B a particle, 12 B a cell): the last good frame for the guards and the one whose files
-    // the background writer is still writing (checkpoints stream from it: io::write_checkpoint_file,
-    // no third copy as their whole encoding was before). The writer's
-    // thread allocates from its own malloc arena, which the simulation's freed memory does not
-    // serve: about one more state and 12 MiB. Measured peak RSS with and without the writer
-    // (--sync-output): 299 and 256 MiB on the default 64³ run, 116 and 99 MiB at 40³.
+    // 24 B a particle, 12 B a cell) once: the last good frame for the guards, which the
+    // background writer writes the files of (checkpoints stream from it:
+    // io::write_checkpoint_file). The next frame's copy goes into the same buffers once the
+    // writer is done with them (runner/run.cpp refresh), so no second copy is taken beside it.
+    // The writer's thread allocates from its own malloc arena, which the simulation's freed
+    // memory does not serve: about one more state and 12 MiB. Measured on the default dam break
+    // at 128³, 6 frames: 1738 MiB with a new copy each frame, 1596 MiB (a state less) in place.
     const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
-    e.snapshot_bytes = 3.0 * state + 12.0 * 1024 * 1024;
+    e.snapshot_bytes = 2.0 * state + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
     // grid and vertices for every frame (kept for the run: frames × nodes × 4 B).
     for (const Obstacle& o : s.obstacles) {

@@ -331,12 +331,17 @@ size_t Simulation::guard_escaped(double reach, double dt) {
 
 SimulationState Simulation::state() const {
     SimulationState s;
+    copy_state(s);
+    return s;
+}
+
+void Simulation::copy_state(SimulationState& s) const {
     s.frame = frame_;
     s.time = time_;
     s.volume_target = volume_target_;
     s.solids_t0 = solids_t0_;
     s.solids_dt = solids_dt_;
-    s.particles = particles_;
+    s.particles = particles_;  // copy assignments: each vector reuses its capacity
     s.next_id = next_id_;
     s.surface = surface_;
     s.pressure_last = project_.last_q_per_dt;
@@ -348,8 +353,12 @@ SimulationState Simulation::state() const {
         s.carried = carried_;
         s.deep_phi = deep_phi_;
         s.band_attributes = band_attr_.field;
+    } else {
+        s.band = {};
+        s.carried = {};
+        s.deep_phi = {};
+        s.band_attributes.clear();
     }
-    return s;
 }
 
 namespace {

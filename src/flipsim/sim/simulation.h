@@ -181,6 +181,9 @@ class Simulation {
 
     /// The state at the end of the current frame (after measure() or advance_frame()).
     SimulationState state() const;
+    /// The same into `s`, whose arrays keep their memory where it is large enough (a run copies
+    /// each frame's state into the last one's buffers instead of allocating a second state).
+    void copy_state(SimulationState& s) const;
     /// Continues from a state taken by state() from a Simulation of the same scene.
     void restore(SimulationState s);
 
