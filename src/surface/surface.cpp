@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <numeric>
 #include <stdexcept>
 
 #include <openvdb/openvdb.h>
@@ -227,13 +228,48 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     prm.kernel_radius = ss.kernel_radius;
     prm.particle_radius = ss.particle_radius;
     const ParticlePhi kernel(g, prm, scene.solver.particles_per_cell);
-    Array3<float> dense(f.n);
     const double R = ss.kernel_radius;                   // in cells
     const double e = 0.5 - 0.5 / s;                      // voxel centres lie within ±e of the cell's
     const float inv_R2 = float(1.0 / (R * R * g.dx * g.dx));
     const double reach_cells = R + std::sqrt(3.0) * e;
     const float reach2f = float(std::pow(reach_cells * g.dx, 2));
-    parallel_rows(n.y, n.z, [&](int j, int k) {
+    // Where the liquid is resolved the voxels blend in the tracked surface (1b below): φ =
+    // α φ_tracked + (1 − α) φ_particles (resolved_weight), in the cells the particles' band
+    // covers and those the tracked surface crosses.
+    const bool blend = tracked && tracked->grid.n == n && tracked->v.size() == g.cell_count();
+    Array3<float> tphi, alpha;
+    if (blend) {
+        tphi = Array3<float>(n);
+        std::copy(tracked->v.begin(), tracked->v.end(), tphi.data());
+        alpha = resolved_weight(tphi, g);
+    }
+    // The cells the tracked surface crosses or nearly does (within 1.25 dx of a centre, so
+    // its voxels' values near the zero are blended) and those the particles' band covers.
+    const float close = float(1.25 * g.dx);
+    // A voxel's place in its cell fixes its interpolation weights: sub-voxel q of s lies
+    // at δ = (q + ½)/s − ½ cells from the cell's centre, so between samples i + ⌊δ⌋ and the
+    // next, at t = δ − ⌊δ⌋. Computed once per sub-index.
+    std::vector<int> base(static_cast<size_t>(s));
+    std::vector<std::array<double, 4>> wc(static_cast<size_t>(s));
+    std::vector<double> wl(static_cast<size_t>(s));
+    for (int q = 0; q < s; ++q) {
+        const double d = (q + 0.5) / s - 0.5;
+        base[size_t(q)] = int(std::floor(d));
+        const double t = d - base[size_t(q)];
+        catmull_rom_weights(t, wc[size_t(q)].data());
+        wl[size_t(q)] = t;
+    }
+
+    // The voxels of a slab of cells along z, held only while its leaves are built: each voxel
+    // depends on its own cell's particles and on coarse grids alone, so the run never holds the
+    // whole fine grid (4 B a surface voxel, 512 MiB at 256³ and scale 2).
+    struct VoxelSlab {
+        int z0 = 0, nx = 0, ny = 0;
+        std::vector<float> v;
+        float& at(int a, int b, int c) { return v[(size_t(c - z0) * size_t(ny) + size_t(b)) * size_t(nx) + size_t(a)]; }
+    };
+    // 1. The particles' φ at a row of cells' voxels.
+    auto particle_row = [&](int j, int k, VoxelSlab& dense) {
         thread_local std::vector<float> gx, gy, gz, offsets, sums;
         // The row's y and z images (its cells share them) and each pair's rows of cells,
         // computed once for the row: ParticlePhi::mirrors() and rows() per cell, less the
@@ -249,7 +285,7 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
             if (!near(i, j, k)) {
                 for (int c = k * s; c < (k + 1) * s; ++c)
                     for (int b = j * s; b < (j + 1) * s; ++b)
-                        for (int a = i * s; a < (i + 1) * s; ++a) dense(a, b, c) = occ ? -band : band;
+                        for (int a = i * s; a < (i + 1) * s; ++a) dense.at(a, b, c) = occ ? -band : band;
                 continue;
             }
             if (!row_set) {
@@ -312,93 +348,69 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                         const double sx = sums[size_t(4 * v + 1)], sy = sums[size_t(4 * v + 2)], sz = sums[size_t(4 * v + 3)];
                         // Σk·x = Σk·(centre + d)
                         ks.x = cc.x * ks.w + sx; ks.y = cc.y * ks.w + sy; ks.z = cc.z * ks.w + sz;
-                        dense(a, b, c) = float(std::clamp(kernel.phi(ks, x), -m.band, m.band));
+                        dense.at(a, b, c) = float(std::clamp(kernel.phi(ks, x), -m.band, m.band));
                     }
         }
-    });
-
-    // 1b. Where the liquid is resolved, the tracked surface: φ = α φ_tracked + (1 − α) φ_particles
-    // (resolved_weight), in the cells the particles' band covers and those the tracked surface
-    // crosses.
-    if (tracked && tracked->grid.n == n && tracked->v.size() == g.cell_count()) {
-        Array3<float> tphi(n);
-        std::copy(tracked->v.begin(), tracked->v.end(), tphi.data());
-        const Array3<float> alpha = resolved_weight(tphi, g);
-        // The cells the tracked surface crosses or nearly does (within 1.25 dx of a centre, so
-        // its voxels' values near the zero are blended) and those the particles' band covers.
-        const float close = float(1.25 * g.dx);
-        // A voxel's place in its cell fixes its interpolation weights: sub-voxel q of s lies
-        // at δ = (q + ½)/s − ½ cells from the cell's centre, so between samples i + ⌊δ⌋ and the
-        // next, at t = δ − ⌊δ⌋. Computed once per sub-index.
-        std::vector<int> base(static_cast<size_t>(s));
-        std::vector<std::array<double, 4>> wc(static_cast<size_t>(s));
-        std::vector<double> wl(static_cast<size_t>(s));
-        for (int q = 0; q < s; ++q) {
-            const double d = (q + 0.5) / s - 0.5;
-            base[size_t(q)] = int(std::floor(d));
-            const double t = d - base[size_t(q)];
-            catmull_rom_weights(t, wc[size_t(q)].data());
-            wl[size_t(q)] = t;
-        }
-        parallel_rows(n.y, n.z, [&](int j, int k) {
-            for (int i = 0; i < n.x; ++i) {
-                if (!near(i, j, k) && !(std::abs(tphi(i, j, k)) < close)) continue;
-                // Nothing to blend where the cell and its neighbours are all unresolved.
-                float amax = 0.0f;
-                for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
-                    for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b)
-                        for (int a = std::max(i - 1, 0); a <= std::min(i + 1, n.x - 1); ++a) amax = std::max(amax, alpha(a, b, c));
-                if (amax <= 0.0f) continue;
-                // The 5³ samples around the cell (clamped at the sides), which every voxel's
-                // 4³ stencil lies in.
-                double blk[5][5][5], al[3][3][3];
-                if (i >= 2 && j >= 2 && k >= 2 && i + 2 < n.x && j + 2 < n.y && k + 2 < n.z) {
-                    for (int c = 0; c < 5; ++c)
-                        for (int b = 0; b < 5; ++b) {
-                            const float* row = &tphi(i - 2, j - 2 + b, k - 2 + c);
-                            for (int a = 0; a < 5; ++a) blk[c][b][a] = row[a];
-                        }
-                } else {
-                    for (int c = 0; c < 5; ++c)
-                        for (int b = 0; b < 5; ++b)
-                            for (int a = 0; a < 5; ++a)
-                                blk[c][b][a] = tphi(std::clamp(i - 2 + a, 0, n.x - 1), std::clamp(j - 2 + b, 0, n.y - 1),
-                                                    std::clamp(k - 2 + c, 0, n.z - 1));
-                }
-                for (int c = 0; c < 3; ++c)
-                    for (int b = 0; b < 3; ++b)
-                        for (int a = 0; a < 3; ++a)
-                            al[c][b][a] = alpha(std::clamp(i - 1 + a, 0, n.x - 1), std::clamp(j - 1 + b, 0, n.y - 1),
-                                                std::clamp(k - 1 + c, 0, n.z - 1));
-                for (int qz = 0; qz < s; ++qz)
-                    for (int qy = 0; qy < s; ++qy)
-                        for (int qx = 0; qx < s; ++qx) {
-                            const int oz = base[size_t(qz)] + 1, oy = base[size_t(qy)] + 1, ox = base[size_t(qx)] + 1;  // 0 or 1
-                            const double tz = wl[size_t(qz)], ty = wl[size_t(qy)], tx = wl[size_t(qx)];
-                            double w = 0;
-                            for (int c = 0; c < 2; ++c)
-                                for (int b = 0; b < 2; ++b)
-                                    for (int a = 0; a < 2; ++a)
-                                        w += (c ? tz : 1 - tz) * (b ? ty : 1 - ty) * (a ? tx : 1 - tx) * al[oz + c][oy + b][ox + a];
-                            if (w <= 0.0) continue;
-                            const auto& wx = wc[size_t(qx)];
-                            const auto& wy = wc[size_t(qy)];
-                            const auto& wz = wc[size_t(qz)];
-                            double sum = 0;
-                            for (int c = 0; c < 4; ++c) {
-                                double sy = 0;
-                                for (int b = 0; b < 4; ++b) {
-                                    const double* row = &blk[oz + c][oy + b][ox];
-                                    sy += wy[size_t(b)] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
-                                }
-                                sum += wz[size_t(c)] * sy;
-                            }
-                            float& d = dense(i * s + qx, j * s + qy, k * s + qz);
-                            d = float(std::clamp(w * sum + (1.0 - w) * double(d), -m.band, m.band));
-                        }
+    };
+    // 1b. The blend with the tracked surface at a row of cells' voxels.
+    auto blend_row = [&](int j, int k, VoxelSlab& dense) {
+        for (int i = 0; i < n.x; ++i) {
+            if (!near(i, j, k) && !(std::abs(tphi(i, j, k)) < close)) continue;
+            // Nothing to blend where the cell and its neighbours are all unresolved.
+            float amax = 0.0f;
+            for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
+                for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b)
+                    for (int a = std::max(i - 1, 0); a <= std::min(i + 1, n.x - 1); ++a) amax = std::max(amax, alpha(a, b, c));
+            if (amax <= 0.0f) continue;
+            // The 5³ samples around the cell (clamped at the sides), which every voxel's
+            // 4³ stencil lies in.
+            double blk[5][5][5], al[3][3][3];
+            if (i >= 2 && j >= 2 && k >= 2 && i + 2 < n.x && j + 2 < n.y && k + 2 < n.z) {
+                for (int c = 0; c < 5; ++c)
+                    for (int b = 0; b < 5; ++b) {
+                        const float* row = &tphi(i - 2, j - 2 + b, k - 2 + c);
+                        for (int a = 0; a < 5; ++a) blk[c][b][a] = row[a];
+                    }
+            } else {
+                for (int c = 0; c < 5; ++c)
+                    for (int b = 0; b < 5; ++b)
+                        for (int a = 0; a < 5; ++a)
+                            blk[c][b][a] = tphi(std::clamp(i - 2 + a, 0, n.x - 1), std::clamp(j - 2 + b, 0, n.y - 1),
+                                                std::clamp(k - 2 + c, 0, n.z - 1));
             }
-        });
-    }
+            for (int c = 0; c < 3; ++c)
+                for (int b = 0; b < 3; ++b)
+                    for (int a = 0; a < 3; ++a)
+                        al[c][b][a] = alpha(std::clamp(i - 1 + a, 0, n.x - 1), std::clamp(j - 1 + b, 0, n.y - 1),
+                                            std::clamp(k - 1 + c, 0, n.z - 1));
+            for (int qz = 0; qz < s; ++qz)
+                for (int qy = 0; qy < s; ++qy)
+                    for (int qx = 0; qx < s; ++qx) {
+                        const int oz = base[size_t(qz)] + 1, oy = base[size_t(qy)] + 1, ox = base[size_t(qx)] + 1;  // 0 or 1
+                        const double tz = wl[size_t(qz)], ty = wl[size_t(qy)], tx = wl[size_t(qx)];
+                        double w = 0;
+                        for (int c = 0; c < 2; ++c)
+                            for (int b = 0; b < 2; ++b)
+                                for (int a = 0; a < 2; ++a)
+                                    w += (c ? tz : 1 - tz) * (b ? ty : 1 - ty) * (a ? tx : 1 - tx) * al[oz + c][oy + b][ox + a];
+                        if (w <= 0.0) continue;
+                        const auto& wx = wc[size_t(qx)];
+                        const auto& wy = wc[size_t(qy)];
+                        const auto& wz = wc[size_t(qz)];
+                        double sum = 0;
+                        for (int c = 0; c < 4; ++c) {
+                            double sy = 0;
+                            for (int b = 0; b < 4; ++b) {
+                                const double* row = &blk[oz + c][oy + b][ox];
+                                sy += wy[size_t(b)] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
+                            }
+                            sum += wz[size_t(c)] * sy;
+                        }
+                        float& d = dense.at(i * s + qx, j * s + qy, k * s + qz);
+                        d = float(std::clamp(w * sum + (1.0 - w) * double(d), -m.band, m.band));
+                    }
+        }
+    };
 
     // 2. Clip and store the narrow band, leaf node by leaf node (8³ voxels, filled in place
     // rather than voxel by voxel through an accessor), one tree per slab of leaves along z,
@@ -411,35 +423,54 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const int by0 = int(std::floor(-1 / 8.0)), by1 = int(std::floor(f.n.y / 8.0));
     const int bx0 = int(std::floor(-1 / 8.0)), bx1 = int(std::floor(f.n.x / 8.0));
     const bool no_solids = m.solids.empty();
+    // Slabs of C cells, C·s voxels: whole leaves along z (C = 8 / gcd(8, s)).
+    const int C = 8 / std::gcd(8, s);
+    const int groups = (n.z + C - 1) / C;
     std::vector<std::unique_ptr<Tree>> slabs(size_t(slab1 - slab0 + 1));
-    parallel_for_each(slabs.size(), [&](size_t sl) {
-        auto tree = std::make_unique<Tree>(band);
-        const int bz = slab0 + int(sl);
-        for (int by = by0; by <= by1; ++by)
-            for (int bx = bx0; bx <= bx1; ++bx) {
-                Leaf* leaf = nullptr;
-                for (int c = std::max(K0, bz * 8); c <= std::min(K1, bz * 8 + 7); ++c)
-                    for (int b = std::max(-1, by * 8); b <= std::min(f.n.y, by * 8 + 7); ++b)
-                        for (int a = std::max(-1, bx * 8); a <= std::min(f.n.x, bx * 8 + 7); ++a) {
-                            // Outside the domain the liquid's φ is its mirror image (the kernel
-                            // mirrors particles at the walls), so the box clip puts the zero at
-                            // the wall itself.
-                            const float base = dense(std::clamp(a, 0, f.n.x - 1), std::clamp(b, 0, f.n.y - 1),
-                                                     std::clamp(c, 0, f.n.z - 1));
-                            if (base >= band) continue;  // air: the background
-                            // Deep liquid away from walls and solids stays -band: inactive, flood-filled.
-                            if (base <= -band && no_solids && a >= 3 && b >= 3 && c >= 3 && a < f.n.x - 3 &&
-                                b < f.n.y - 3 && c < f.n.z - 3)
-                                continue;
-                            const vdb::Coord ijk(a, b, c);
-                            const float v = m.clip(m.center(ijk), base);
-                            if (!(v > -band && v < band)) continue;
-                            if (!leaf) leaf = new Leaf(vdb::Coord(bx * 8, by * 8, bz * 8), band, false);
-                            leaf->setValueOn(Leaf::coordToOffset(ijk), v);
-                        }
-                if (leaf) tree->addLeaf(leaf);  // the tree owns it
-            }
-        slabs[sl] = std::move(tree);
+    parallel_for_each(size_t(groups), [&](size_t gi) {
+        const int k0 = int(gi) * C, k1 = std::min(n.z, k0 + C);
+        VoxelSlab dense;
+        dense.z0 = k0 * s;
+        dense.nx = f.n.x;
+        dense.ny = f.n.y;
+        dense.v.resize(size_t(f.n.x) * size_t(f.n.y) * size_t((k1 - k0) * s));
+        for (int k = k0; k < k1; ++k)
+            for (int j = 0; j < n.y; ++j) particle_row(j, k, dense);
+        if (blend)
+            for (int k = k0; k < k1; ++k)
+                for (int j = 0; j < n.y; ++j) blend_row(j, k, dense);
+        // The leaf slabs of these voxels; the first group's also the one below the domain, the
+        // last group's the one above it (their voxels read the nearest layer, clamped).
+        const int bz_lo = gi == 0 ? slab0 : k0 * s / 8;
+        const int bz_hi = gi + 1 == size_t(groups) ? slab1 : k1 * s / 8 - 1;
+        for (int bz = bz_lo; bz <= bz_hi; ++bz) {
+            auto tree = std::make_unique<Tree>(band);
+            for (int by = by0; by <= by1; ++by)
+                for (int bx = bx0; bx <= bx1; ++bx) {
+                    Leaf* leaf = nullptr;
+                    for (int c = std::max(K0, bz * 8); c <= std::min(K1, bz * 8 + 7); ++c)
+                        for (int b = std::max(-1, by * 8); b <= std::min(f.n.y, by * 8 + 7); ++b)
+                            for (int a = std::max(-1, bx * 8); a <= std::min(f.n.x, bx * 8 + 7); ++a) {
+                                // Outside the domain the liquid's φ is its mirror image (the kernel
+                                // mirrors particles at the walls), so the box clip puts the zero at
+                                // the wall itself.
+                                const float here = dense.at(std::clamp(a, 0, f.n.x - 1), std::clamp(b, 0, f.n.y - 1),
+                                                            std::clamp(c, 0, f.n.z - 1));
+                                if (here >= band) continue;  // air: the background
+                                // Deep liquid away from walls and solids stays -band: inactive, flood-filled.
+                                if (here <= -band && no_solids && a >= 3 && b >= 3 && c >= 3 && a < f.n.x - 3 &&
+                                    b < f.n.y - 3 && c < f.n.z - 3)
+                                    continue;
+                                const vdb::Coord ijk(a, b, c);
+                                const float v = m.clip(m.center(ijk), here);
+                                if (!(v > -band && v < band)) continue;
+                                if (!leaf) leaf = new Leaf(vdb::Coord(bx * 8, by * 8, bz * 8), band, false);
+                                leaf->setValueOn(Leaf::coordToOffset(ijk), v);
+                            }
+                    if (leaf) tree->addLeaf(leaf);  // the tree owns it
+                }
+            slabs[size_t(bz - slab0)] = std::move(tree);
+        }
     }, 1);
     m.grid = vdb::FloatGrid::create(band);
     for (auto& t : slabs) m.grid->tree().merge(*t);

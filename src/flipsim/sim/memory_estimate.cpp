@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
+
+#include "flipsim/core/parallel.h"
 
 #include "flipsim/particles/seeding.h"
 
@@ -32,6 +35,16 @@ double grid_bytes_per_cell(const Scene& s) {
     return per_cell;
 }
 
+/// The surface builder's voxels of a slab of cells (surface/surface.cpp): a float a voxel for
+/// 8 / gcd(8, s) cells along z, one slab a thread at a time (as many as there are slabs).
+double surface_slab_bytes(const Scene& s) {
+    const int scale = s.output.surface.resolution_scale;
+    const Index3 n = s.grid().n;
+    const int cells = 8 / std::gcd(8, scale);
+    const double slabs = std::min(double(detail::arena_threads()), std::ceil(double(n.z) / cells));
+    return 4.0 * slabs * double(n.x * scale) * double(n.y * scale) * double(cells * scale);
+}
+
 }  // namespace
 
 double memory_lower_bound(const Scene& s) {
@@ -41,7 +54,7 @@ double memory_lower_bound(const Scene& s) {
         const double scale = double(s.output.surface.resolution_scale);
         const Index3 n = s.grid().n;
         const double side = double(std::max({n.x, n.y, n.z})) * scale;
-        surface = 4.0 * std::pow(scale, 3) * cells + 3500.0 * side * side + 13.0 * cells;
+        surface = surface_slab_bytes(s) + 3500.0 * side * side + 13.0 * cells;
     }
     return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
 }
@@ -133,8 +146,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     e.solver_bytes = per_liquid * double(e.liquid_cells);
     // The binary links OpenVDB: about 35 MiB resident before the scene is read.
     e.fixed_bytes = 36.0 * 1024 * 1024;
-    // Surfacing (src/surface) holds, while a frame is written: a float per surface voxel (the
-    // dense level set, 4 B), and near the surface the sparse tree, the mesher's buffers, the
+    // Surfacing (src/surface) holds, while a frame is written: a float per voxel of the slabs of
+    // cells being built (surface_slab_bytes; a float per surface voxel of the whole grid before
+    // it was built slab by slab), and near the surface the sparse tree, the mesher's buffers, the
     // mesh and its file bytes, which glibc keeps in the heap between frames (cli/main.cpp):
     // these grow with the surface's area, not the volume. Fitted to the default dam break over
     // 40 frames (its splash), the surface and VDB's part of the peak RSS: 62 MiB at 64³ and
@@ -144,11 +158,10 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // cell).
     if (s.output.surface.enabled || s.output.vdb) {
         const double scale = double(s.output.surface.resolution_scale);
-        const double voxels = std::pow(scale, 3) * double(e.cells);
         const double side = double(std::max({g.n.x, g.n.y, g.n.z})) * scale;
         // The tracked surface's blend: its copy (5 B), the curvature weights and their
         // minimum (8 B) and the field again (4 B) per cell.
-        e.surface_bytes = 4.0 * voxels + 3500.0 * side * side + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
+        e.surface_bytes = surface_slab_bytes(s) + 3500.0 * side * side + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
     }
     // The preview (src/render): the image and its samples (40 B a pixel), Embree's device and
     // its scene of the mesh (or of the particles, 8 B each, when there is no surface): measured
