@@ -19,9 +19,10 @@ double grid_bytes_per_cell(const Scene& s) {
     double per_cell = 24 + 6 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
                       (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
-    // The volume correction's own multigrid (it takes MGPCG whatever the pressure solver): full
-    // levels as the pressure's, colour-split too.
-    if (s.solver.volume_correction) per_cell += 50;
+    // The volume correction solves with the pressure's multigrid (DensityScratch::shared_multigrid);
+    // with MIC(0) for the pressure it builds that hierarchy alone (it takes MGPCG whatever the
+    // pressure solver).
+    if (s.solver.volume_correction && s.solver.pressure_solver != PressureSolverKind::Mgpcg) per_cell += 50;
     if (s.solver.pressure_warm_start) per_cell += 8;
     // Viscosity (stages/viscosity.h) on the whole grid: face mass and preconditioner (2 × 12),
     // stress weights (4 + 12), the four CG vectors (4 × 24), the stresses (24 + 24), the cells'
@@ -119,7 +120,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // move, the node SDF (4 B).
     // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all,
     // and 10 B more where the fine level is stored colour-split: its link bits and the natural
-    // arrays kept for the next build), and the volume correction keeps a second one;
+    // arrays kept for the next build), which the volume correction shares;
     // the warm start keeps the last two pressures per cell.
     const double per_cell = grid_bytes_per_cell(s);
     // Per liquid cell: a Poisson system (unknown map, diagonal, 3 float couplings, 6 neighbour

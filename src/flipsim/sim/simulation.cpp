@@ -22,6 +22,9 @@
 namespace flipsim {
 
 Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) {
+    // The volume correction solves with the pressure's CG vectors and multigrid (idle then).
+    density_.shared_pcg = &project_.pcg;
+    density_.shared_multigrid = &project_.multigrid;
     SeedParams sp;
     sp.particles_per_cell = scene_.solver.particles_per_cell;
     sp.seed = scene_.solver.seed;

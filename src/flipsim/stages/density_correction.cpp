@@ -127,9 +127,11 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         make_compatible(s.system, s.rhs);
         s.lambda.resize(m);
         // The pressure's multigrid-preconditioned CG where it applies (every region touches air).
+        PcgScratch& pcg = s.shared_pcg ? *s.shared_pcg : s.pcg;
+        MultigridPreconditioner& mg = s.shared_multigrid ? *s.shared_multigrid : s.multigrid;
         r = multigrid_applicable(s.system)
-                ? solve_mgpcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg, s.multigrid)
-                : solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, s.pcg);
+                ? solve_mgpcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, pcg, mg)
+                : solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, pcg);
     });
     st.iterations = r.iterations;
     if (r.iterations == 0) return st;

@@ -50,6 +50,11 @@ struct DensityScratch {
     PcgScratch pcg;
     MultigridPreconditioner multigrid;
     MacVelocity disp;
+    /// When set, the solve's CG vectors and multigrid hierarchy are these instead of pcg and
+    /// multigrid: the simulation lends the pressure projection's, idle at upkeep time (both are
+    /// rebuilt every solve), so that a run holds one hierarchy (about 50 B a cell), not two.
+    PcgScratch* shared_pcg = nullptr;
+    MultigridPreconditioner* shared_multigrid = nullptr;
 };
 
 /// Per-cell particle density (1 = as seeded): the particle counts smoothed by the trilinear
