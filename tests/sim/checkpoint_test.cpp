@@ -120,3 +120,28 @@ TEST(Checkpoint, AStreamedFileHasTheEncodedBytesAndReadsBack) {
     EXPECT_TRUE(same_bits(back.state.particles, c.state.particles));
     EXPECT_EQ(back.stats_csv, c.stats_csv);
 }
+
+// `flipsim run` copies each frame's state into the last frame's buffers (runner/run.cpp
+// refresh): the copy must be the fresh state's bytes, band and attributes included, and keep
+// the memory it had where it is large enough.
+TEST(Checkpoint, AStateCopiedIntoTheLastFramesBuffersIsTheFreshState) {
+    for (const std::string extra : {std::string(R"(, "solver": {"transfer": "apic"})"),
+                                    std::string(R"(, "solver": {"narrow_band": {"enabled": true}})")}) {
+        Scene scene = small(extra);
+        scene.output.particle_attributes = kAttrAge | kAttrId | kAttrColor;
+        Simulation sim(scene);
+        sim.advance_frame();
+        SimulationState kept = sim.state();
+        kept.particles.x.reserve(2 * kept.particles.size());  // room for the next frame's count
+        const float* x = kept.particles.x.data();
+        const float* phi = kept.surface.data();
+        for (int k = 0; k < 3; ++k) sim.advance_frame();
+        sim.copy_state(kept);
+        const SimulationState fresh = sim.state();
+        ASSERT_EQ(fresh.frame, 4);
+        const auto bytes = [](const SimulationState& s) { return io::encode_checkpoint({s, "key", "", "", io::kCheckpointVersion}); };
+        EXPECT_TRUE(bytes(kept) == bytes(fresh)) << extra;
+        EXPECT_EQ(kept.particles.x.data(), x) << extra;
+        EXPECT_EQ(kept.surface.data(), phi) << extra;
+    }
+}

@@ -15,9 +15,8 @@ namespace {
 /// Bytes per cell of the solver's grids (see the list in estimate_memory).
 double grid_bytes_per_cell(const Scene& s) {
     const bool obstacles = !s.obstacles.empty();
-    const bool moving = any_moving(s.obstacles);
-    double per_cell = 24 + 6 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
-                      (s.solver.density_control ? 12 : 0) + (obstacles ? 12 : 0) + (moving ? 4 : 0);
+    double per_cell = 24 + 8 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
+                      (s.solver.density_control ? 12 : 0) + (obstacles ? 12 + 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
     // The volume correction solves with the pressure's multigrid (DensityScratch::shared_multigrid);
     // with MIC(0) for the pressure it builds that hierarchy alone (it takes MGPCG whatever the
@@ -110,14 +109,14 @@ MemoryEstimate estimate_memory(const Scene& s) {
                                 (obstacles || !s.sources.empty() || s.sides.any_inflow() ? 12 : 0) +
                                 attribute_bytes(s.output.particle_attributes, false);
     // Per cell: velocity and saved velocity (24 B), valid flags and the extrapolation's
-    // snapshots of them (6 B), labels (1 B), level set, volume fraction and fill (12 B), bin
+    // snapshots of them (6 B) and its near-solid scratch (2 B), labels (1 B), level set, volume fraction and fill (12 B), bin
     // offsets (4 B), the solid grid (face fractions 12 B, solid velocities 12 B, open volume,
     // centre SDF, near flag 9 B), both Poisson systems' cell-to-unknown maps (8 B), the volume
     // correction's labels, density, error, zero level set, room, scratch, surface flags and
     // displacement (33 B); the tracked surface and its advection output (8 B), pressure and
     // wet labels and the ballistic faces' scratch (4 B); density control's per-cell counts
-    // (12 B); with obstacles the constrain step's copy of the velocity (12 B) and, if they
-    // move, the node SDF (4 B).
+    // (12 B); with obstacles the constrain step's copy of the velocity (12 B) and the node SDF
+    // (4 B: built for static obstacles too, once).
     // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all,
     // and 10 B more where the fine level is stored colour-split: its link bits and the natural
     // arrays kept for the next build), which the volume correction shares;
