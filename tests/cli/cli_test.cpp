@@ -337,7 +337,9 @@ TEST(Cli, MemoryEstimateBoundsTheRunCommandsPeak) {
     const double measured_mib = double(u.ru_maxrss) / 1024.0;
     std::printf("40^3 run: estimated %.0f MiB, measured peak RSS %.1f MiB\n", estimate_mib, measured_mib);
     EXPECT_GE(estimate_mib, 0.95 * measured_mib);
-    EXPECT_LE(estimate_mib, 1.6 * measured_mib);
+    // The surface output's term bounds a developed splash (fitted at 96³ over 40 frames); six
+    // frames at 40³ have not splashed yet, so the estimate reads high here (1.65×).
+    EXPECT_LE(estimate_mib, 1.75 * measured_mib);
 }
 
 // `flipsim bench` prints, per resolution and thread count, the measured memory bandwidth and

@@ -54,7 +54,7 @@ double memory_lower_bound(const Scene& s) {
         const double scale = double(s.output.surface.resolution_scale);
         const Index3 n = s.grid().n;
         const double side = double(std::max({n.x, n.y, n.z})) * scale;
-        surface = surface_slab_bytes(s) + 3500.0 * side * side + 13.0 * cells;
+        surface = surface_slab_bytes(s) + 5500.0 * side * side + 13.0 * cells;
     }
     return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
 }
@@ -147,21 +147,22 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // The binary links OpenVDB: about 35 MiB resident before the scene is read.
     e.fixed_bytes = 36.0 * 1024 * 1024;
     // Surfacing (src/surface) holds, while a frame is written: a float per voxel of the slabs of
-    // cells being built (surface_slab_bytes; a float per surface voxel of the whole grid before
-    // it was built slab by slab), and near the surface the sparse tree, the mesher's buffers, the
-    // mesh and its file bytes, which glibc keeps in the heap between frames (cli/main.cpp):
-    // these grow with the surface's area, not the volume. Fitted to the default dam break over
-    // 40 frames (its splash), the surface and VDB's part of the peak RSS: 62 MiB at 64³ and
-    // 136 MiB at 96³ (scale 2), as 3.5 kB per (n·scale)² beside the dense floats, n the
-    // largest resolution (a bound for both; 26 B a voxel, fitted at 64³ alone, was 1.8 times the
-    // 96³ measurement). Plus a cell index per particle and the cell-centred velocity (13 B per
-    // cell).
+    // cells being built (surface_slab_bytes), and near the surface the sparse tree, the
+    // mesher's buffers, the mesh and its file bytes, which glibc keeps in the heap between
+    // frames (cli/main.cpp) and in the output thread's own arena: these grow with the surface's
+    // area, not the volume. Fitted to the default dam break at 96³ over 40 frames (its splash):
+    // every output (particles, surface, VDB, preview) took 323 MiB of the peak RSS (871 against
+    // 548 MiB without outputs), as 5.5 kB per (n·scale)², n the largest resolution, with the
+    // preview's and the particles' terms below and the 15 % slack. (3.5 kB had been fitted
+    // beside a float per voxel of the whole fine grid, which the slabs no longer hold; the
+    // measured peak did not drop by it.) Plus a cell index per particle and the cell-centred
+    // velocity (13 B per cell).
     if (s.output.surface.enabled || s.output.vdb) {
         const double scale = double(s.output.surface.resolution_scale);
         const double side = double(std::max({g.n.x, g.n.y, g.n.z})) * scale;
         // The tracked surface's blend: its copy (5 B), the curvature weights and their
         // minimum (8 B) and the field again (4 B) per cell.
-        e.surface_bytes = surface_slab_bytes(s) + 3500.0 * side * side + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
+        e.surface_bytes = surface_slab_bytes(s) + 5500.0 * side * side + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
     }
     // The preview (src/render): the image and its samples (40 B a pixel), Embree's device and
     // its scene of the mesh (or of the particles, 8 B each, when there is no surface): measured
