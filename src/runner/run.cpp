@@ -341,9 +341,8 @@ class Run {
             pressure->grid = sim_->grid();
             const Array3<float> p = sim_->pressure();
             pressure->v.assign(p.data(), p.data() + p.count());
-            pressure->active.resize(p.count());
-            const std::vector<int32_t>& unknown = sim_->projection().system.unknown_of_cell;
-            for (size_t c = 0; c < p.count() && c < unknown.size(); ++c) pressure->active[c] = unknown[c] >= 0;
+            pressure->active.assign(p.count(), 0);
+            for (const uint32_t c : sim_->pressure_cells()) pressure->active[c] = 1;
         }
         queue.submit(frame_job(f, snap, std::move(v), ms_velocity, checkpoint, std::move(pressure)));
     }

@@ -764,7 +764,7 @@ Report laplace_pressure() {
         std::vector<double> late;
         while (sim.time() < duration - 1e-9) {
             const FrameStats f = sim.advance_frame();
-            const Array3<float> p = pressure_field(sim.projection(), sim.grid(), sim.project_params(sim.last_dt()));
+            const Array3<float> p = sim.pressure();
             // The mean over the cells more than two cells inside the tracked surface.
             double sum = 0;
             size_t count = 0;

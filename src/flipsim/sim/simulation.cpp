@@ -25,6 +25,7 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     // The volume correction solves with the pressure's CG vectors and multigrid (idle then).
     density_.shared_pcg = &project_.pcg;
     density_.shared_multigrid = &project_.multigrid;
+    density_.shared_system = &project_.system;  // the pressure is kept aside first (hold_pressure)
     SeedParams sp;
     sp.particles_per_cell = scene_.solver.particles_per_cell;
     sp.seed = scene_.solver.seed;
@@ -442,6 +443,10 @@ void Simulation::set_particles(Particles p) {
 
 void Simulation::restore(SimulationState s) {
     check_state(s, grid_, surface_.size());
+    // No projection of the restored state yet: its pressure is 0 until the next substep.
+    held_pressure_cells_.clear();
+    held_pressure_.clear();
+    pressure_held_ = true;
     if (s.particles.affine_enabled() != scene_.solver.apic())
         throw InputError("", "", std::string("cannot resume from this state: its particles ") +
                                      (scene_.solver.apic() ? "have no APIC affine velocities" : "carry APIC affine velocities") +
@@ -612,6 +617,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     ProjectBodies* with_bodies = coupled_.empty() ? nullptr : &coupled;
     ProjectParams first = project_params(dt);
     if (solid_.source.size() == grid_.n) first.solid_source = &solid_.source;  // deforming obstacles
+    pressure_held_ = false;  // the projection's system is the pressure's again
     st.pressure = project(plabels_, surface_, weights, grid_, first, project_, vel_, solid_vel, with_bodies);
     if (!st.pressure.converged) pressure_failed(st.pressure);
     add_body_changes(coupled.changes);
@@ -1167,6 +1173,30 @@ FrameStats Simulation::advance_frame() {
     return f;
 }
 
+void Simulation::hold_pressure() {
+    if (pressure_held_) return;
+    // As pressure_field scales it: the system solves for p·dt/(ρ·dx).
+    const ProjectParams prm = project_params(last_dt_);
+    const double scale = prm.dt > 0 ? prm.density * grid_.dx / prm.dt : 0.0;
+    const size_t m = project_.system.size();
+    held_pressure_cells_.assign(project_.system.cell_of_unknown.begin(), project_.system.cell_of_unknown.begin() + ptrdiff_t(m));
+    held_pressure_.resize(m);
+    for (size_t u = 0; u < m; ++u) held_pressure_[u] = float(project_.pressure[u] * scale);
+    pressure_held_ = true;
+}
+
+Array3<float> Simulation::pressure() const {
+    if (!pressure_held_) return pressure_field(project_, grid_, project_params(last_dt_));
+    Array3<float> p(grid_.n, 0.0f);
+    for (size_t u = 0; u < held_pressure_cells_.size(); ++u) p[held_pressure_cells_[u]] = held_pressure_[u];
+    return p;
+}
+
+std::vector<uint32_t> Simulation::pressure_cells() const {
+    if (pressure_held_) return held_pressure_cells_;
+    return {project_.system.cell_of_unknown.begin(), project_.system.cell_of_unknown.begin() + ptrdiff_t(project_.system.size())};
+}
+
 uint64_t Simulation::upkeep_count(double t) const {
     // The upkeep times k / rate that t has reached; the tolerance makes t = k / rate (a frame
     // time at the same rate, computed the same way) count as reached.
@@ -1193,6 +1223,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         DensityCorrectionParams dp;
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_, volume_open());
+        hold_pressure();  // the correction solves in the projection's system
         correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
                                  solids_.empty() ? nullptr : &solids_, narrow_band() ? &band_ : nullptr);
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);

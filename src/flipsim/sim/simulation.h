@@ -207,7 +207,9 @@ class Simulation {
     double last_dt() const { return last_dt_; }
     /// The pressure (Pa) of the last substep at the cell centres the pressure solved for (0
     /// elsewhere; with viscosity the first projection's and the correction's together).
-    Array3<float> pressure() const { return pressure_field(project_, grid_, project_params(last_dt_)); }
+    Array3<float> pressure() const;
+    /// The cells the last substep's pressure solved for, in cell order.
+    std::vector<uint32_t> pressure_cells() const;
     /// The rigid bodies (obstacle index and state), in obstacle order.
     std::vector<BodyRow> bodies() const;
     /// Whether any liquid, source or inflow has a viscosity (the substep then solves for it).
@@ -312,6 +314,13 @@ class Simulation {
     Array3<float> curvature_, curvature_tmp_;  ///< surface tension's κ (stages/surface_tension.h)
     ViscosityScratch viscosity_;
     std::vector<double> pressure_first_;  ///< the first projection's, while the correcting one runs
+    /// The last projection's pressure (Pa) and its cells, kept aside when the volume correction
+    /// borrows the projection's Poisson system (DensityScratch::shared_system); pressure() reads
+    /// them while pressure_held_.
+    std::vector<uint32_t> held_pressure_cells_;
+    std::vector<float> held_pressure_;
+    bool pressure_held_ = false;
+    void hold_pressure();
     DensityScratch density_;
     DensityControlScratch density_control_;
     double volume_target_ = -1.0;

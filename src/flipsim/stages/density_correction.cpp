@@ -119,26 +119,27 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     PoissonOptions opt;
     opt.ghost_fluid = false;  // p = 0 at air centres is enough for a correction
     SolveResult r;
+    PoissonSystem& system = s.shared_system ? *s.shared_system : s.system;
     with_team([&] {  // short loops one after another, as the pressure's (project.cpp)
-        build_poisson(s.labels, s.zero_phi, weights, opt, s.system);
-        const size_t m = s.system.size();
+        build_poisson(s.labels, s.zero_phi, weights, opt, system);
+        const size_t m = system.size();
         s.rhs.resize(m);
-        for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[s.system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
-        make_compatible(s.system, s.rhs);
+        for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
+        make_compatible(system, s.rhs);
         s.lambda.resize(m);
         // The pressure's multigrid-preconditioned CG where it applies (every region touches air).
         PcgScratch& pcg = s.shared_pcg ? *s.shared_pcg : s.pcg;
         MultigridPreconditioner& mg = s.shared_multigrid ? *s.shared_multigrid : s.multigrid;
-        r = multigrid_applicable(s.system)
-                ? solve_mgpcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, pcg, mg)
-                : solve_mic0_pcg(s.system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, pcg);
+        r = multigrid_applicable(system)
+                ? solve_mgpcg(system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, pcg, mg)
+                : solve_mic0_pcg(system, s.rhs, s.lambda, prm.tolerance, prm.max_iterations, pcg);
     });
     st.iterations = r.iterations;
     if (r.iterations == 0) return st;
     // d = -∇λ on faces (closed faces stay 0); subtract_pressure_gradient does exactly that.
     if (s.disp.u.size() != g.face_size(0)) s.disp.resize(g);
     s.disp.fill(0.0f);
-    subtract_pressure_gradient(s.system, s.lambda, weights, s.disp);
+    subtract_pressure_gradient(system, s.lambda, weights, s.disp);
     const double dmax = prm.max_displacement * g.dx;
     // Deep in the liquid the displacement is a smooth, nearly uniform drift with no divergence:
     // particles in cells whose whole trilinear stencil moves less than 1e-4 dx stay put.

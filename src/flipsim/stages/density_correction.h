@@ -55,6 +55,9 @@ struct DensityScratch {
     /// rebuilt every solve), so that a run holds one hierarchy (about 50 B a cell), not two.
     PcgScratch* shared_pcg = nullptr;
     MultigridPreconditioner* shared_multigrid = nullptr;
+    /// Likewise the Poisson system (the pressure's: its last solution is then gone, so the
+    /// simulation keeps the pressure aside first, Simulation::pressure()).
+    PoissonSystem* shared_system = nullptr;
 };
 
 /// Per-cell particle density (1 = as seeded): the particle counts smoothed by the trilinear
