@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <thread>
 #include <utility>
@@ -327,4 +328,26 @@ TEST(Simulation, AStopRequestedFromAnotherThreadEndsTheFrameWithinASubstep) {
     sim.advance_frame();
     EXPECT_EQ(sim.frame(), 1);
     EXPECT_NEAR(sim.time(), 0.1, 1e-12);
+}
+
+// The volume correction builds its Poisson system in the pressure's (DensityScratch::
+// shared_system) at each frame's end; pressure() must still give the frame's last projection:
+// the same as a run without the correction, whose frame 1 takes the same substeps.
+TEST(Simulation, ThePressureIsTheLastProjectionsAfterTheVolumeCorrectionBorrowedItsSystem) {
+    Scene s = io::default_scene();
+    s.resolution = {20, 20, 20};
+    Scene off = s;
+    off.solver.volume_correction = false;
+    Simulation a(s), b(off);
+    a.advance_frame();
+    b.advance_frame();
+    ASSERT_GT(a.last_dt(), 0.0);
+    const Array3<float> pa = a.pressure(), pb = b.pressure();
+    ASSERT_EQ(pa.count(), pb.count());
+    double largest = 0;
+    for (size_t c = 0; c < pa.count(); ++c) largest = std::max(largest, double(std::abs(pb[c])));
+    EXPECT_GT(largest, 100.0);  // Pa: a column 0.8 m high presses about 7.8 kPa at its foot
+    EXPECT_TRUE(std::memcmp(pa.data(), pb.data(), pa.count() * sizeof(float)) == 0);
+    EXPECT_EQ(a.pressure_cells(), b.pressure_cells());
+    EXPECT_FALSE(a.pressure_cells().empty());
 }
