@@ -45,16 +45,21 @@ double surface_slab_bytes(const Scene& s) {
     return 4.0 * slabs * double(n.x * scale) * double(n.y * scale) * double(cells * scale);
 }
 
+/// The surface output's structures that grow with the surface's area (its tree, the mesher's
+/// buffers, the mesh and its file bytes): fitted in estimate_memory's comment.
+double surface_area_bytes(const Scene& s) {
+    const Index3 n = s.grid().n;
+    const double side = double(std::max({n.x, n.y, n.z})) * double(s.output.surface.resolution_scale);
+    return 5500.0 * side * side;
+}
+
 }  // namespace
 
 double memory_lower_bound(const Scene& s) {
     const double cells = double(s.grid().cell_count());
     double surface = 0;
     if (s.output.surface.enabled || s.output.vdb) {  // estimate_memory's surface terms that need no particle count
-        const double scale = double(s.output.surface.resolution_scale);
-        const Index3 n = s.grid().n;
-        const double side = double(std::max({n.x, n.y, n.z})) * scale;
-        surface = surface_slab_bytes(s) + 5500.0 * side * side + 13.0 * cells;
+        surface = surface_slab_bytes(s) + surface_area_bytes(s) + 13.0 * cells;
     }
     return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
 }
@@ -109,11 +114,10 @@ MemoryEstimate estimate_memory(const Scene& s) {
                                 (obstacles || !s.sources.empty() || s.sides.any_inflow() ? 12 : 0) +
                                 attribute_bytes(s.output.particle_attributes, false);
     // Per cell: velocity and saved velocity (24 B), valid flags and the extrapolation's
-    // snapshots of them (6 B) and its near-solid scratch (2 B), labels (1 B), level set, volume fraction and fill (12 B), bin
-    // offsets (4 B), the solid grid (face fractions 12 B, solid velocities 12 B, open volume,
+    // snapshots of them (6 B) and its near-solid scratch (2 B), labels (1 B), level set, volume
+    // fraction and fill (12 B), bin offsets (4 B), the solid grid (face fractions 12 B, solid velocities 12 B, open volume,
     // centre SDF, near flag 9 B), the Poisson systems' cell-to-unknown maps (8 B; see the volume
-    // correction's system below), the volume
-    // correction's labels, density, error, zero level set, room, scratch, surface flags and
+    // correction's system below), the volume correction's labels, density, error, zero level set, room, scratch, surface flags and
     // displacement (33 B); the tracked surface and its advection output (8 B), pressure and
     // wet labels and the ballistic faces' scratch (4 B); density control's per-cell counts
     // (12 B); with obstacles the constrain step's copy of the velocity (12 B) and the node SDF
@@ -165,11 +169,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // measured peak did not drop by it.) Plus a cell index per particle and the cell-centred
     // velocity (13 B per cell).
     if (s.output.surface.enabled || s.output.vdb) {
-        const double scale = double(s.output.surface.resolution_scale);
-        const double side = double(std::max({g.n.x, g.n.y, g.n.z})) * scale;
         // The tracked surface's blend: its copy (5 B), the curvature weights and their
         // minimum (8 B) and the field again (4 B) per cell.
-        e.surface_bytes = surface_slab_bytes(s) + 5500.0 * side * side + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
+        e.surface_bytes = surface_slab_bytes(s) + surface_area_bytes(s) + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
     }
     // The preview (src/render): the image and its samples (40 B a pixel), Embree's device and
     // its scene of the mesh (or of the particles, 8 B each, when there is no surface): measured

@@ -1175,9 +1175,7 @@ FrameStats Simulation::advance_frame() {
 
 void Simulation::hold_pressure() {
     if (pressure_held_) return;
-    // As pressure_field scales it: the system solves for p·dt/(ρ·dx).
-    const ProjectParams prm = project_params(last_dt_);
-    const double scale = prm.dt > 0 ? prm.density * grid_.dx / prm.dt : 0.0;
+    const double scale = pressure_scale(grid_, project_params(last_dt_));  // as pressure_field scales it
     const size_t m = project_.system.size();
     held_pressure_cells_.assign(project_.system.cell_of_unknown.begin(), project_.system.cell_of_unknown.begin() + ptrdiff_t(m));
     held_pressure_.resize(m);

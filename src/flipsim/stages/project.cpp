@@ -127,10 +127,13 @@ double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, co
         [](double a, double b2) { return a > b2 ? a : b2; });
 }
 
+double pressure_scale(const GridSpec& g, const ProjectParams& prm) {
+    return prm.dt > 0 ? prm.density * g.dx / prm.dt : 0.0;
+}
+
 Array3<float> pressure_field(const ProjectScratch& s, const GridSpec& g, const ProjectParams& prm) {
     Array3<float> p(g.n, 0.0f);
-    // The dx²-scaled system solves for p·dt/(ρ·dx) (poisson.h), so undo that scaling.
-    const double scale = prm.dt > 0 ? prm.density * g.dx / prm.dt : 0.0;
+    const double scale = pressure_scale(g, prm);
     for (size_t u = 0; u < s.system.size(); ++u)
         p[s.system.cell_of_unknown[u]] = float(s.pressure[u] * scale);
     return p;

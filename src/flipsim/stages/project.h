@@ -78,5 +78,8 @@ double max_fluid_divergence(const MacVelocity& vel, const CellLabels& labels, co
 
 /// Pressure in Pa at every cell (0 outside FLUID) from the last projection.
 Array3<float> pressure_field(const ProjectScratch& s, const GridSpec& g, const ProjectParams& prm);
+/// Pa per unit of the solution: the dx²-scaled system solves for p·dt/(ρ·dx) (poisson.h); 0
+/// before any projection (dt 0).
+double pressure_scale(const GridSpec& g, const ProjectParams& prm);
 
 }  // namespace flipsim
