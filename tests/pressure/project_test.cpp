@@ -418,17 +418,20 @@ TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
     // 48³ and 49³ cells: level 0 takes the vectorized sweep; an odd row length leaves a padding
     // slot in one colour's rows. 82³, a fine level past the size of a cache and a split level 1.
     // 10 x 128 x 96: rows of five slots per colour, shorter than an AVX2 vector, whose masked
-    // loads reach past the last row (the padding after each colour); two levels.
+    // loads reach past the last row (the padding after each colour); two levels. Its floor
+    // layer is deep (the ball lies beyond its x side), so that the unknowns' box the levels
+    // hold (MultigridParams::crop) is past the colour-split size too.
     struct Case {
         Index3 n;
         double dx;
+        double floor;
     };
-    const Case cases[] = {{{48, 48, 48}, 1.0 / 48}, {{49, 49, 49}, 1.0 / 49}, {{82, 82, 82}, 1.0 / 82},
-                          {{10, 128, 96}, 1.0 / 128}};
+    const Case cases[] = {{{48, 48, 48}, 1.0 / 48, 0.15}, {{49, 49, 49}, 1.0 / 49, 0.15}, {{82, 82, 82}, 1.0 / 82, 0.15},
+                          {{10, 128, 96}, 1.0 / 128, 0.7}};
     for (const Case& cs : cases) {
         SCOPED_TRACE("n = " + std::to_string(cs.n.x) + " x " + std::to_string(cs.n.y) + " x " + std::to_string(cs.n.z));
-        Problem p = liquid_where(cs.n, cs.dx, [](Vec3d x) {
-            return std::min(length(x - Vec3d(0.5, 0.55, 0.45)) - 0.3, x.y - 0.15);
+        Problem p = liquid_where(cs.n, cs.dx, [&](Vec3d x) {
+            return std::min(length(x - Vec3d(0.5, 0.55, 0.45)) - 0.3, x.y - cs.floor);
         });
         for (int a = 0; a < 3; ++a)
             for (size_t f = 0; f < p.vel[a].count(); ++f) p.vel[a][f] = float(2 * hash_uniform(5, f, a) - 1);
@@ -471,6 +474,75 @@ TEST(Multigrid, VectorizedSmootherGivesBitwiseTheScalarProjection) {
         check("reused, split", s3, true);
         check("reused, natural", s3, false);
         check("reused, split again", s3, true);
+    }
+    set_simd_enabled(was);
+}
+
+// The levels stored over the unknowns' bounding box (MultigridParams::crop) against the whole
+// grid: the same V-cycle and the same solve, bit for bit, with the vectorized sweeps (colour-split
+// levels) and without, while holding only the box. Boxes away from every side (a drop high in a
+// large domain, odd sizes), one against the - sides (a dam-break column, the box's + sides in
+// the air), one with part-solid faces (level 0 not uniform) and a box the size of the grid.
+TEST(Multigrid, TheUnknownsBoxGivesTheWholeGridsBitsAndHoldsOnlyTheBox) {
+    const bool was = simd_enabled();
+    struct Case {
+        const char* name;
+        Index3 n;
+        int part_solid;  // 1: faces near the ball's centre half open
+        double (*phi)(Vec3d);
+        double most;  // the box's stored cells at most this share of the grid's
+    };
+    const Case cases[] = {
+        {"drop in 72³", {72, 72, 72}, 0, [](Vec3d x) { return length(x - Vec3d(0.37, 0.61, 0.55)) - 0.12; }, 0.25},
+        {"drop in 49 x 57 x 65", {49, 57, 65}, 0, [](Vec3d x) { return length(x - Vec3d(0.52, 0.71, 0.33)) - 0.17; }, 0.5},
+        {"column in 64³", {64, 64, 64}, 0, [](Vec3d x) { return std::max(x.x - 0.41, x.y - 0.57); }, 0.6},
+        {"drop beside a solid in 60³", {60, 60, 60}, 1, [](Vec3d x) { return length(x - Vec3d(0.45, 0.5, 0.5)) - 0.2; }, 0.5},
+        {"ball on a floor in 40³", {40, 40, 40}, 0,
+         [](Vec3d x) { return std::min(length(x - Vec3d(0.5, 0.55, 0.45)) - 0.3, x.y - 0.15); }, 1.01},
+    };
+    for (const Case& cs : cases) {
+        SCOPED_TRACE(cs.name);
+        Problem p = liquid_where(cs.n, 1.0 / cs.n.y, cs.phi);
+        if (cs.part_solid)
+            for (int a = 0; a < 3; ++a)
+                for (int k = 0; k < p.weights[a].size().z; ++k)
+                    for (int j = 0; j < p.weights[a].size().y; ++j)
+                        for (int i = 0; i < p.weights[a].size().x; ++i)
+                            if (length(Vec3d(i, j, k) * p.g.dx - Vec3d(0.45, 0.5, 0.5)) < 0.08)
+                                p.weights[a](i, j, k) *= 0.5f;
+        PoissonSystem A;
+        build_poisson(p.labels, p.phi, p.weights, PoissonOptions{}, A);
+        ASSERT_TRUE(multigrid_applicable(A));
+        std::vector<double> r(A.size());
+        for (size_t u = 0; u < r.size(); ++u) r[u] = hash_uniform(21, u, 0) - 0.5;
+        for (bool simd : {false, true}) {
+            set_simd_enabled(simd);
+            SCOPED_TRACE(simd_enabled() ? "vectorized" : "scalar");
+            std::vector<double> z[2], x[2];
+            int iterations[2];
+            size_t stored[2];
+            for (int crop = 0; crop < 2; ++crop) {
+                MultigridParams mp;
+                mp.crop = crop == 1;
+                MultigridPreconditioner mg;
+                mg.build(A, mp);
+                stored[crop] = mg.stored_cells();
+                z[crop].assign(A.size(), 0.0);
+                mg.apply(A, r, z[crop]);
+                PcgScratch s;
+                x[crop].assign(A.size(), 0.0);
+                const SolveResult res = solve_pcg(A, r, x[crop], 1e-8, 5000, s,
+                                                  [&](std::span<const double> rr, std::span<double> zz) { return mg.apply(A, rr, zz); });
+                ASSERT_TRUE(res.converged);
+                iterations[crop] = res.iterations;
+            }
+            EXPECT_EQ(z[0], z[1]);
+            EXPECT_EQ(x[0], x[1]);
+            EXPECT_EQ(iterations[0], iterations[1]);
+            EXPECT_LE(double(stored[1]), cs.most * double(stored[0]));
+            std::printf("%s, %s: %zu of %zu cells stored, %d iterations\n", cs.name, simd_enabled() ? "vectorized" : "scalar",
+                        stored[1], stored[0], iterations[1]);
+        }
     }
     set_simd_enabled(was);
 }

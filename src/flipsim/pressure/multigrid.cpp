@@ -388,7 +388,7 @@ void find_boundary(MultigridLevel& L) {
 
 /// Stores a level colour-split (MultigridLevel::split) once it is built in natural order; A
 /// (level 0 only) gives the slots of its unknowns.
-[[maybe_unused]] void make_split(MultigridLevel& L, const PoissonSystem* A) {
+[[maybe_unused]] void make_split(MultigridLevel& L, const PoissonSystem* A, Index3 origin) {
     const Index3 n = L.n;
     L.split = true;
     L.hx = size_t(n.x + 1) / 2;
@@ -439,11 +439,13 @@ void find_boundary(MultigridLevel& L) {
     fill_parallel(L.b, slots, 0.0f);
     if (A) {
         L.unknown_slot.resize(A->size());
-        // Row by row through the cells (no divisions to find an unknown's cell coordinates).
+        // Row by row through the box's cells (no divisions to find an unknown's cell
+        // coordinates), each row read from A's grid.
         const int32_t* uoc = A->unknown_of_cell.data();
         uint32_t* slot = L.unknown_slot.data();
         parallel_rows(n.y, n.z, [&, uoc, slot](int j, int k) {
-            const size_t row = size_t(j) + size_t(n.y) * size_t(k), base = row * sy;
+            const size_t row = size_t(j) + size_t(n.y) * size_t(k);
+            const size_t base = flat_index(A->n, origin.x, origin.y + j, origin.z + k);
             for (int i = 0; i < n.x; ++i) {
                 const int32_t u = uoc[base + size_t(i)];
                 if (u >= 0) slot[u] = uint32_t(split_slot(L, i, j, k, row));
@@ -453,9 +455,57 @@ void find_boundary(MultigridLevel& L) {
         fill_parallel(L.x_natural, n.count(), 0.0f);  // cells off the spans stay 0
     }
 }
+/// The unknowns' bounding box (inclusive cell coordinates), from A's ascending cells: a cell's
+/// row takes a division only where the cells leave the last one's row.
+struct UnknownBox {
+    int lo[3], hi[3];
+};
+UnknownBox unknown_box(const PoissonSystem& A) {
+    const size_t nx = size_t(A.n.x), ny = size_t(A.n.y);
+    const uint32_t* cell_of = A.cell_of_unknown.data();
+    const UnknownBox none{{A.n.x, A.n.y, A.n.z}, {-1, -1, -1}};
+    return parallel_reduce_chunks(
+        A.size(), 65536, none,
+        [&, cell_of](size_t b, size_t e) {
+            UnknownBox box = none;
+            size_t row_start = 0, row_end = 0;
+            int j = 0, k = 0;
+            for (size_t u = b; u < e; ++u) {
+                const size_t c = cell_of[u];
+                if (c >= row_end) {
+                    const size_t row = c / nx;
+                    row_start = row * nx;
+                    row_end = row_start + nx;
+                    j = int(row % ny);
+                    k = int(row / ny);
+                    box.lo[1] = std::min(box.lo[1], j);
+                    box.hi[1] = std::max(box.hi[1], j);
+                    box.lo[2] = std::min(box.lo[2], k);
+                    box.hi[2] = std::max(box.hi[2], k);
+                }
+                const int i = int(c - row_start);
+                box.lo[0] = std::min(box.lo[0], i);
+                box.hi[0] = std::max(box.hi[0], i);
+            }
+            return box;
+        },
+        [](UnknownBox a, const UnknownBox& b) {
+            for (int d = 0; d < 3; ++d) {
+                a.lo[d] = std::min(a.lo[d], b.lo[d]);
+                a.hi[d] = std::max(a.hi[d], b.hi[d]);
+            }
+            return a;
+        });
+}
 }  // namespace
 
 bool multigrid_applicable(const PoissonSystem& A) { return A.neumann_free; }
+
+size_t MultigridPreconditioner::stored_cells() const {
+    size_t c = 0;
+    for (const MultigridLevel& L : levels_) c += L.n.count();
+    return c;
+}
 
 
 void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParams& p) {
@@ -471,11 +521,61 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         sizes.push_back({(nf.x + 1) / 2, (nf.y + 1) / 2, (nf.z + 1) / 2});
     }
     levels_.resize(sizes.size());
-    // Level 0: the fine operator on the full grid.
+    // The levels hold the unknowns' bounding box, not the whole grid, with the V-cycle's bits:
+    // a cell a side of non-unknowns around it (unless the box reaches the domain's side), so on
+    // every level the box's outer layer is no unknown (a coarse cell with a non-unknown child is
+    // none) and no unknown's stencil, restriction or prolongation reaches past the box (where
+    // the whole grid holds non-unknowns, with x = 0); its lower corner a multiple of the
+    // coarsest cell, so each level's box starts on a coarse cell's first child and on an even
+    // cell (the red-black colours stay the grid's). The levels' count and the unknowns' order
+    // are the grid's; the box's sizes halve as the grid's do.
+    origin_ = {0, 0, 0};
+    cropped_ = false;
+    if (p.crop && A.size() > 0) {
+        const UnknownBox box = unknown_box(A);
+        const int align = 1 << (sizes.size() - 1);
+        Index3 lo, hi;
+        for (int d = 0; d < 3; ++d) {
+            lo[d] = std::max(0, box.lo[d] - 1) / align * align;
+            hi[d] = std::min(A.n[d], box.hi[d] + 2);
+        }
+        origin_ = lo;
+        const Index3 n0{hi.x - lo.x, hi.y - lo.y, hi.z - lo.z};
+        cropped_ = n0.x != A.n.x || n0.y != A.n.y || n0.z != A.n.z;
+        if (cropped_) {
+            sizes[0] = n0;
+            for (size_t l = 1; l < sizes.size(); ++l)
+                sizes[l] = {(sizes[l - 1].x + 1) / 2, (sizes[l - 1].y + 1) / 2, (sizes[l - 1].z + 1) / 2};
+        }
+    }
+    if (cropped_) {
+        // Each unknown's cell in the box, in A's order (rows found as in unknown_box).
+        box_cell_.resize(A.size());
+        const size_t nx = size_t(A.n.x), ny = size_t(A.n.y);
+        const Index3 n0 = sizes[0], o = origin_;
+        const uint32_t* cell_of = A.cell_of_unknown.data();
+        uint32_t* out = box_cell_.data();
+        parallel_chunks(A.size(), 65536, [&, cell_of, out](size_t b, size_t e) {
+            size_t row_start = 0, row_end = 0, box_row = 0;
+            for (size_t u = b; u < e; ++u) {
+                const size_t c = cell_of[u];
+                if (c >= row_end) {
+                    const size_t row = c / nx;
+                    row_start = row * nx;
+                    row_end = row_start + nx;
+                    box_row = flat_index(n0, 0, int(row % ny) - o.y, int(row / ny) - o.z);
+                }
+                out[u] = uint32_t(box_row + (c - row_start) - size_t(o.x));
+            }
+        });
+    } else {
+        box_cell_.clear();
+    }
+    // Level 0: the fine operator over the box.
     {
         MultigridLevel& L0 = levels_[0];
-        L0.n = A.n;
-        const size_t cells = A.n.count();
+        L0.n = sizes[0];
+        const size_t cells = L0.n.count();
         fill_parallel(L0.unknown, cells, uint8_t(0));
         fill_parallel(L0.diag, cells, 1.0f);
         // Uniform when every coupling is 0 or -1 (no part-solid face): the usual case without
@@ -502,7 +602,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         uint8_t* unknown = L0.unknown.data();
         float* diag = L0.diag.data();
         uint8_t* links = uniform ? L0.links.data() : nullptr;
-        const uint32_t* cell_of = A.cell_of_unknown.data();
+        const uint32_t* cell_of = cropped_ ? box_cell_.data() : A.cell_of_unknown.data();
         const double* adiag = A.diag.data();
         const float* plus[3] = {A.plus[0].data(), A.plus[1].data(), A.plus[2].data()};
         parallel_for_each(A.size(), [&, unknown, diag, links, cell_of, adiag](size_t u) {
@@ -618,7 +718,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         L.unknown_slot.clear();
 #if FLIPSIM_HAVE_HWY
         if (p.red_black && L.uniform_links && l + 1 < levels_.size() && simd_enabled() && L.n.count() >= kSplitCells)
-            make_split(L, l == 0 ? &A : nullptr);
+            make_split(L, l == 0 ? &A : nullptr, origin_);
 #endif
     }
     // The boundary band of every level that smooths (all but the coarsest).
@@ -813,7 +913,7 @@ void MultigridPreconditioner::vcycle(size_t l) {
 double MultigridPreconditioner::apply(const PoissonSystem& A, std::span<const double> r, std::span<double> z) {
     MultigridLevel& L0 = levels_[0];
     // b is 0 off the unknowns since build(), and only the unknowns are written here.
-    const uint32_t* at = L0.split ? L0.unknown_slot.data() : A.cell_of_unknown.data();
+    const uint32_t* at = L0.split ? L0.unknown_slot.data() : cropped_ ? box_cell_.data() : A.cell_of_unknown.data();
     parallel_for_each(A.size(), [&](size_t u) { L0.b[at[u]] = float(r[u]); }, 8192);
     vcycle(0);
     // Gather z and sum z·r in the same pass, in dot()'s chunks and order (bitwise the same).

@@ -1,6 +1,8 @@
 /// @file pressure/multigrid.h
 /// Geometric multigrid V-cycle as a CG preconditioner (MGPCG; McAdams, Sifakis & Teran 2010).
-/// Level 0 is the exact fine operator (ghost-fluid and face-weight terms included); coarser
+/// Level 0 is the exact fine operator (ghost-fluid and face-weight terms included), stored over
+/// the unknowns' bounding box (MultigridParams::crop: a drop in a large domain pays for the
+/// drop's box, not for the air around it); coarser
 /// levels halve the grid: a coarse cell with any non-unknown (AIR) child is p = 0, otherwise it
 /// is an unknown if any child is (McAdams et al.), and its operator is the plain 7-point stencil at twice the spacing (1/4 per level in the dx²-scaled
 /// units of poisson.h) with AIR neighbours as p = 0 and domain sides closed. Smoothing is
@@ -79,6 +81,10 @@ struct MultigridParams {
     /// iterations in the 128³ column: 17 -> 9 (docs/performance.md).
     int boundary_sweeps = 3;
     int coarsest_size = 4;      ///< stop coarsening when an axis would go below this
+    /// Store the levels over the unknowns' bounding box only (MultigridPreconditioner::build):
+    /// the same V-cycle, bit for bit, as over the whole grid (false: the whole grid, the
+    /// reference the tests compare with).
+    bool crop = true;
 };
 
 class MultigridPreconditioner {
@@ -90,12 +96,21 @@ class MultigridPreconditioner {
     size_t levels() const { return levels_.size(); }
     /// Whether the fine level is stored colour-split (MultigridLevel::split).
     bool colour_split() const { return !levels_.empty() && levels_[0].split; }
+    /// The cells the levels store, finest first (what they cost: about 40 B a level-0 cell).
+    size_t stored_cells() const;
+    /// The fine cell the level-0 box starts at (0 without MultigridParams::crop).
+    Index3 origin() const { return origin_; }
 
   private:
     void vcycle(size_t l);
     std::vector<MultigridLevel> levels_;
     std::vector<Index3> sizes_;  // build scratch
     MultigridParams params_;
+    Index3 origin_{};
+    /// With a box smaller than the grid: each unknown's cell in level 0's box (else A's own
+    /// cell_of_unknown serves).
+    std::vector<uint32_t> box_cell_;
+    bool cropped_ = false;
 };
 
 /// True when MGPCG handles A (it needs at least one AIR cell in every region; regions without
