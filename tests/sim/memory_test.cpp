@@ -71,3 +71,32 @@ TEST(Memory, ADeformingMeshCountsEveryFramesDistanceGrid) {
     EXPECT_NEAR(b.mesh_bytes, frames, 1e-6 * frames);
     EXPECT_GE(b.peak_bytes - a.peak_bytes, b.mesh_bytes - a.mesh_bytes);  // and the moving solid's own grid
 }
+
+// A small drop high in a large domain: the pressure's multigrid levels hold the drop's box (its
+// unknowns' bounding box, a cell around it, its corner on a coarsest cell), not the domain's
+// air. Three drop sizes and two domain sizes: the stored cells follow the drop, not the domain.
+TEST(Memory, TheMultigridHoldsTheDropsBoxNotTheDomain) {
+    for (int n : {64, 96}) {
+        for (double radius : {0.05, 0.08, 0.12}) {
+            SCOPED_TRACE("domain " + std::to_string(n) + "³, drop radius " + std::to_string(radius));
+            Scene s = io::parse_scene(R"({"domain": {"resolution": )" + std::to_string(n) + R"(},
+              "liquids": [{"shape": "sphere", "center": [0.43, 0.62, 0.37], "radius": )" + std::to_string(radius) + R"(}],
+              "output": {"particles": false, "surface": {"enabled": false}, "vdb": false}})", "drop.json");
+            Simulation sim(s);
+            sim.substep(0.002);
+            const MultigridPreconditioner& mg = sim.projection().multigrid;
+            ASSERT_GT(mg.levels(), 2u);
+            // Per axis at most the drop's cells, a cell each side, and the corner's rounding
+            // down to a coarsest cell (2^(levels - 1) fine cells); the coarser levels add an
+            // eighth each.
+            const double align = double(1 << (mg.levels() - 1));
+            const double side = 2 * radius * n + 2 + 2 + align;
+            const double bound = side * side * side * 8.0 / 7.0;
+            const double domain = double(n) * n * n * 8.0 / 7.0;
+            EXPECT_LE(double(mg.stored_cells()), bound);
+            EXPECT_LE(double(mg.stored_cells()), 0.2 * domain);
+            std::printf("%d³, radius %.2f: %zu multigrid cells stored (the domain's levels: %.0f)\n", n, radius,
+                        mg.stored_cells(), domain);
+        }
+    }
+}

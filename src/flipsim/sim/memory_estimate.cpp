@@ -122,7 +122,8 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // wet labels and the ballistic faces' scratch (4 B); density control's per-cell counts
     // (12 B); with obstacles the constrain step's copy of the velocity (12 B) and the node SDF
     // (4 B: built for static obstacles too, once).
-    // The multigrid preconditioner keeps full-grid levels (about 40 B per finest cell in all,
+    // The multigrid preconditioner keeps levels over the unknowns' bounding box, which a splash
+    // stretches to the whole grid, so they count as full-grid levels (about 40 B per finest cell in all,
     // and 10 B more where the fine level is stored colour-split: its link bits and the natural
     // arrays kept for the next build), which the volume correction shares;
     // the warm start keeps the last two pressures per cell.
