@@ -470,4 +470,21 @@ TEST(Simd, VolumeCorrectionAgreesWithTheScalarReference) {
             EXPECT_LT(dx, 1e-6) << threads << " threads";
         }
     });
+    // The displacement's faces lent by the caller (DensityScratch::shared_disp: the simulation's
+    // saved velocity, left holding the last substep's), here full of other values: the same bits
+    // as the correction's own faces, scalar and vectorized.
+    for (bool simd : {false, true}) {
+        set_simd_enabled(simd);
+        DensityScratch own, lent;
+        MacVelocity faces;
+        faces.resize(g);
+        for (int a = 0; a < 3; ++a)
+            for (size_t f = 0; f < faces[a].count(); ++f) faces[a][f] = float(7.0 * u(rng) - 3.0);
+        lent.shared_disp = &faces;
+        Particles a = start, b = start;
+        correct_particle_density(g, weights, prm, bins, own, a);
+        correct_particle_density(g, weights, prm, bins, lent, b);
+        EXPECT_EQ(lent.disp.u.count(), 0u);  // its own faces never allocated
+        for (int c = 0; c < 3; ++c) EXPECT_EQ(a.channel(c), b.channel(c)) << (simd ? "vectorized" : "scalar");
+    }
 }

@@ -15,7 +15,7 @@ namespace {
 /// Bytes per cell of the solver's grids (see the list in estimate_memory).
 double grid_bytes_per_cell(const Scene& s) {
     const bool obstacles = !s.obstacles.empty();
-    double per_cell = 24 + 8 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 33 : 0) +
+    double per_cell = 24 + 8 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 21 : 0) +
                       (s.solver.density_control ? 12 : 0) + (obstacles ? 12 + 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
     // The volume correction solves with the pressure's multigrid (DensityScratch::shared_multigrid);
@@ -117,8 +117,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // snapshots of them (6 B) and its near-solid scratch (2 B), labels (1 B), level set, volume
     // fraction and fill (12 B), bin offsets (4 B), the solid grid (face fractions 12 B, solid velocities 12 B, open volume,
     // centre SDF, near flag 9 B), the Poisson systems' cell-to-unknown maps (8 B; see the volume
-    // correction's system below), the volume correction's labels, density, error, zero level set, room, scratch, surface flags and
-    // displacement (33 B); the tracked surface and its advection output (8 B), pressure and
+    // correction's system below), the volume correction's labels, density, error, zero level
+    // set, room, scratch and surface flags (21 B; its displacement's faces are the saved
+    // velocity's, DensityScratch::shared_disp); the tracked surface and its advection output (8 B), pressure and
     // wet labels and the ballistic faces' scratch (4 B); density control's per-cell counts
     // (12 B); with obstacles the constrain step's copy of the velocity (12 B) and the node SDF
     // (4 B: built for static obstacles too, once).

@@ -26,6 +26,7 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     density_.shared_pcg = &project_.pcg;
     density_.shared_multigrid = &project_.multigrid;
     density_.shared_system = &project_.system;  // the pressure is kept aside first (hold_pressure)
+    density_.shared_disp = &vel_old_;            // dead between substeps (written whole at Save)
     SeedParams sp;
     sp.particles_per_cell = scene_.solver.particles_per_cell;
     sp.seed = scene_.solver.seed;

@@ -137,18 +137,19 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     st.iterations = r.iterations;
     if (r.iterations == 0) return st;
     // d = -∇λ on faces (closed faces stay 0); subtract_pressure_gradient does exactly that.
-    if (s.disp.u.size() != g.face_size(0)) s.disp.resize(g);
-    s.disp.fill(0.0f);
-    subtract_pressure_gradient(system, s.lambda, weights, s.disp);
+    MacVelocity& disp = s.shared_disp ? *s.shared_disp : s.disp;
+    if (disp.u.size() != g.face_size(0)) disp.resize(g);
+    disp.fill(0.0f);
+    subtract_pressure_gradient(system, s.lambda, weights, disp);
     const double dmax = prm.max_displacement * g.dx;
     // Deep in the liquid the displacement is a smooth, nearly uniform drift with no divergence:
     // particles in cells whose whole trilinear stencil moves less than 1e-4 dx stay put.
     if (s.reach.size() != g.n) s.reach.resize(g.n);
     parallel_rows(n.y, n.z, [&](int j, int k) {
         for (int i = 0; i < n.x; ++i) {
-            const float most = std::max({std::abs(s.disp.u(i, j, k)), std::abs(s.disp.u(i + 1, j, k)),
-                                         std::abs(s.disp.v(i, j, k)), std::abs(s.disp.v(i, j + 1, k)),
-                                         std::abs(s.disp.w(i, j, k)), std::abs(s.disp.w(i, j, k + 1))});
+            const float most = std::max({std::abs(disp.u(i, j, k)), std::abs(disp.u(i + 1, j, k)),
+                                         std::abs(disp.v(i, j, k)), std::abs(disp.v(i, j + 1, k)),
+                                         std::abs(disp.w(i, j, k)), std::abs(disp.w(i, j, k + 1))});
             s.reach(i, j, k) = most;
         }
     });
@@ -176,7 +177,7 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
         // The displacements of each run of moving cells' particles (consecutive in the arrays)
         // sampled as G2P samples, vectorized, then moved one by one.
         simd::G2PArgs a;
-        simd::set_velocity(a, s.disp, g, 0.0);
+        simd::set_velocity(a, disp, g, 0.0);
         a.x = p.x.data(); a.y = p.y.data(); a.z = p.z.data();
         parallel_chunks(g.cell_count(), 512, [&](size_t c0, size_t c1) {
             thread_local std::vector<float> buf;
@@ -198,7 +199,7 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
 #endif
     parallel_for_each(g.cell_count(), [&](size_t c) {
         if (!moves(c)) return;
-        for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) move(q, sample_velocity(s.disp, g, p.position(q)));
+        for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) move(q, sample_velocity(disp, g, p.position(q)));
     }, 512);
     return st;
 }

@@ -58,6 +58,9 @@ struct DensityScratch {
     /// Likewise the Poisson system (the pressure's: its last solution is then gone, so the
     /// simulation keeps the pressure aside first, Simulation::pressure()).
     PoissonSystem* shared_system = nullptr;
+    /// Likewise the displacement's faces, instead of disp: the simulation lends its saved
+    /// velocity (Simulation's vel_old_, written whole before each substep reads it, 12 B a cell).
+    MacVelocity* shared_disp = nullptr;
 };
 
 /// Per-cell particle density (1 = as seeded): the particle counts smoothed by the trilinear
