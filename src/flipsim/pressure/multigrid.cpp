@@ -28,6 +28,11 @@ template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
 // their end cells, takes the interior stencil: what it reads beyond the grid is padding (0,
 // with coupling 0), and it never reads slots that another task writes.
 constexpr size_t kSplitPad = 64;
+// Floats after a level's natural-order x (and x2, which Jacobi swaps with it, and x_natural):
+// the prolongation kernel's last, partial vector loads a whole vector of the coarse row from
+// slot m + 1 (simd::prolong_row_split), which past the level's last row would read beyond the
+// array. They hold 0 and nothing writes them.
+constexpr size_t kVectorPad = 64;
 
 /// Rows of a level in chunks of about 8k cells: coarse levels run in one task, and the fine
 /// level in a few dozen, so scheduling costs little next to the sweeps themselves. The chunks
@@ -452,7 +457,7 @@ void find_boundary(MultigridLevel& L) {
             }
         });
     } else {
-        fill_parallel(L.x_natural, n.count(), 0.0f);  // cells off the spans stay 0
+        fill_parallel(L.x_natural, n.count() + kVectorPad, 0.0f);  // cells off the spans stay 0
     }
 }
 /// The unknowns' bounding box (inclusive cell coordinates), from A's ascending cells: a cell's
@@ -528,7 +533,9 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
     // the whole grid holds non-unknowns, with x = 0); its lower corner a multiple of the
     // coarsest cell, so each level's box starts on a coarse cell's first child and on an even
     // cell (the red-black colours stay the grid's). The levels' count and the unknowns' order
-    // are the grid's; the box's sizes halve as the grid's do.
+    // are the grid's; the box's sizes halve as the grid's do. (A level may be colour-split over
+    // the grid and not over a smaller box, kSplitCells: the two layouts agree up to the sign of
+    // a zero, as the vectorized sweeps and the scalar ones do.)
     origin_ = {0, 0, 0};
     cropped_ = false;
     if (p.crop && A.size() > 0) {
@@ -700,9 +707,9 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         // Cells off the spans must read 0 in x, b and r (the stencils and the restriction reach
         // them); x2 serves only Jacobi (the coarsest level, or every level without red-black)
         // and r only levels with a coarser one.
-        fill_parallel(L.x, c, 0.0f);
+        fill_parallel(L.x, c + kVectorPad, 0.0f);
         fill_parallel(L.b, c, 0.0f);
-        if (coarsest || !p.red_black) fill_parallel(L.x2, c, 0.0f);
+        if (coarsest || !p.red_black) fill_parallel(L.x2, c + kVectorPad, 0.0f);
         else L.x2.clear();
         if (!coarsest) fill_parallel(L.r, c, 0.0f);
         else L.r.clear();
