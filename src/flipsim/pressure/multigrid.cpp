@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "flipsim/core/parallel.h"
+#include "flipsim/grid/cell_box.h"
 #include "flipsim/simd/simd.h"
 #if FLIPSIM_HAVE_HWY
 #include "flipsim/simd/particle_kernels.h"
@@ -460,46 +461,49 @@ void find_boundary(MultigridLevel& L) {
         fill_parallel(L.x_natural, n.count() + kVectorPad, 0.0f);  // cells off the spans stay 0
     }
 }
-/// The unknowns' bounding box (inclusive cell coordinates), from A's ascending cells: a cell's
-/// row takes a division only where the cells leave the last one's row.
-struct UnknownBox {
-    int lo[3], hi[3];
-};
-UnknownBox unknown_box(const PoissonSystem& A) {
+/// f(u, i, j, k) for A's unknowns u in [b, e) and their cells' coordinates: the cells ascend,
+/// so a cell's row takes a division only where they leave the last one's row.
+template <class F>
+void for_unknown_cells(const PoissonSystem& A, size_t b, size_t e, F&& f) {
     const size_t nx = size_t(A.n.x), ny = size_t(A.n.y);
     const uint32_t* cell_of = A.cell_of_unknown.data();
-    const UnknownBox none{{A.n.x, A.n.y, A.n.z}, {-1, -1, -1}};
+    size_t row_start = 0, row_end = 0;
+    int j = 0, k = 0;
+    for (size_t u = b; u < e; ++u) {
+        const size_t c = cell_of[u];
+        if (c >= row_end) {
+            const size_t row = c / nx;
+            row_start = row * nx;
+            row_end = row_start + nx;
+            j = int(row % ny);
+            k = int(row / ny);
+        }
+        f(u, int(c - row_start), j, k);
+    }
+}
+
+/// The unknowns' bounding box (empty without unknowns).
+CellBox unknown_box(const PoissonSystem& A) {
+    const CellBox none{A.n, {0, 0, 0}};
     return parallel_reduce_chunks(
         A.size(), 65536, none,
-        [&, cell_of](size_t b, size_t e) {
-            UnknownBox box = none;
-            size_t row_start = 0, row_end = 0;
-            int j = 0, k = 0;
-            for (size_t u = b; u < e; ++u) {
-                const size_t c = cell_of[u];
-                if (c >= row_end) {
-                    const size_t row = c / nx;
-                    row_start = row * nx;
-                    row_end = row_start + nx;
-                    j = int(row % ny);
-                    k = int(row / ny);
-                    box.lo[1] = std::min(box.lo[1], j);
-                    box.hi[1] = std::max(box.hi[1], j);
-                    box.lo[2] = std::min(box.lo[2], k);
-                    box.hi[2] = std::max(box.hi[2], k);
+        [&](size_t b, size_t e) {
+            CellBox box = none;
+            for_unknown_cells(A, b, e, [&](size_t, int i, int j, int k) {
+                const int c[3] = {i, j, k};
+                for (int d = 0; d < 3; ++d) {
+                    box.lo[d] = std::min(box.lo[d], c[d]);
+                    box.hi[d] = std::max(box.hi[d], c[d] + 1);
                 }
-                const int i = int(c - row_start);
-                box.lo[0] = std::min(box.lo[0], i);
-                box.hi[0] = std::max(box.hi[0], i);
-            }
+            });
             return box;
         },
-        [](UnknownBox a, const UnknownBox& b) {
+        [](CellBox x, const CellBox& y) {
             for (int d = 0; d < 3; ++d) {
-                a.lo[d] = std::min(a.lo[d], b.lo[d]);
-                a.hi[d] = std::max(a.hi[d], b.hi[d]);
+                x.lo[d] = std::min(x.lo[d], y.lo[d]);
+                x.hi[d] = std::max(x.hi[d], y.hi[d]);
             }
-            return a;
+            return x;
         });
 }
 }  // namespace
@@ -516,16 +520,13 @@ size_t MultigridPreconditioner::stored_cells() const {
 void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParams& p) {
     // Runs once per solve, so every pass is parallel and the levels' storage is reused.
     params_ = p;
-    // Level sizes: halve until an axis would drop below coarsest_size.
-    std::vector<Index3>& sizes = sizes_;
-    sizes.assign(1, A.n);
-    while (true) {
-        const Index3 nf = sizes.back();
-        if (std::min({nf.x, nf.y, nf.z}) / 2 < p.coarsest_size && sizes.size() > 1) break;
+    // Level count: halve the grid until an axis would drop below coarsest_size.
+    size_t levels = 1;
+    for (Index3 nf = A.n;; ++levels) {
+        if (std::min({nf.x, nf.y, nf.z}) / 2 < p.coarsest_size && levels > 1) break;
         if (std::min({nf.x, nf.y, nf.z}) < 2 * p.coarsest_size) break;
-        sizes.push_back({(nf.x + 1) / 2, (nf.y + 1) / 2, (nf.z + 1) / 2});
+        nf = {(nf.x + 1) / 2, (nf.y + 1) / 2, (nf.z + 1) / 2};
     }
-    levels_.resize(sizes.size());
     // The levels hold the unknowns' bounding box, not the whole grid, with the V-cycle's bits:
     // a cell a side of non-unknowns around it (unless the box reaches the domain's side), so on
     // every level the box's outer layer is no unknown (a coarse cell with a non-unknown child is
@@ -537,43 +538,32 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
     // the grid and not over a smaller box, kSplitCells: the two layouts agree up to the sign of
     // a zero, as the vectorized sweeps and the scalar ones do.)
     origin_ = {0, 0, 0};
-    cropped_ = false;
+    Index3 n0 = A.n;
     if (p.crop && A.size() > 0) {
-        const UnknownBox box = unknown_box(A);
-        const int align = 1 << (sizes.size() - 1);
-        Index3 lo, hi;
+        const CellBox box = unknown_box(A);
+        const int align = 1 << (levels - 1);
         for (int d = 0; d < 3; ++d) {
-            lo[d] = std::max(0, box.lo[d] - 1) / align * align;
-            hi[d] = std::min(A.n[d], box.hi[d] + 2);
-        }
-        origin_ = lo;
-        const Index3 n0{hi.x - lo.x, hi.y - lo.y, hi.z - lo.z};
-        cropped_ = n0.x != A.n.x || n0.y != A.n.y || n0.z != A.n.z;
-        if (cropped_) {
-            sizes[0] = n0;
-            for (size_t l = 1; l < sizes.size(); ++l)
-                sizes[l] = {(sizes[l - 1].x + 1) / 2, (sizes[l - 1].y + 1) / 2, (sizes[l - 1].z + 1) / 2};
+            origin_[d] = std::max(0, box.lo[d] - 1) / align * align;
+            n0[d] = std::min(A.n[d], box.hi[d] + 1) - origin_[d];
         }
     }
+    cropped_ = !(n0 == A.n);
+    std::vector<Index3>& sizes = sizes_;
+    sizes.assign(1, n0);
+    while (sizes.size() < levels) {
+        const Index3 nf = sizes.back();
+        sizes.push_back({(nf.x + 1) / 2, (nf.y + 1) / 2, (nf.z + 1) / 2});
+    }
+    levels_.resize(levels);
     if (cropped_) {
-        // Each unknown's cell in the box, in A's order (rows found as in unknown_box).
+        // Each unknown's cell in the box, in A's order.
         box_cell_.resize(A.size());
-        const size_t nx = size_t(A.n.x), ny = size_t(A.n.y);
-        const Index3 n0 = sizes[0], o = origin_;
-        const uint32_t* cell_of = A.cell_of_unknown.data();
+        const Index3 o = origin_;
         uint32_t* out = box_cell_.data();
-        parallel_chunks(A.size(), 65536, [&, cell_of, out](size_t b, size_t e) {
-            size_t row_start = 0, row_end = 0, box_row = 0;
-            for (size_t u = b; u < e; ++u) {
-                const size_t c = cell_of[u];
-                if (c >= row_end) {
-                    const size_t row = c / nx;
-                    row_start = row * nx;
-                    row_end = row_start + nx;
-                    box_row = flat_index(n0, 0, int(row % ny) - o.y, int(row / ny) - o.z);
-                }
-                out[u] = uint32_t(box_row + (c - row_start) - size_t(o.x));
-            }
+        parallel_chunks(A.size(), 65536, [&, out](size_t b, size_t e) {
+            for_unknown_cells(A, b, e, [&](size_t u, int i, int j, int k) {
+                out[u] = uint32_t(flat_index(n0, i - o.x, j - o.y, k - o.z));
+            });
         });
     } else {
         box_cell_.clear();
