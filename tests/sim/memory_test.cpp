@@ -100,3 +100,49 @@ TEST(Memory, TheMultigridHoldsTheDropsBoxNotTheDomain) {
         }
     }
 }
+
+// The solid grid stores what the scene's solids need: walls alone need the face fractions only
+// (no solid velocities, open fractions or distances: 21 B a cell), an inflow side adds the
+// faces' velocities, an obstacle all of it; and a run without them gives the same velocities
+// at the walls as one with a far-away obstacle (zero normal velocity at every closed face).
+TEST(Memory, TheSolidGridHoldsOnlyWhatTheSolidsNeed) {
+    auto make = [](const std::string& extra) {
+        return io::parse_scene(R"({"domain": {"resolution": 24)" + extra + R"(,
+          "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.5, 1]}],
+          "output": {"particles": false, "surface": {"enabled": false}, "vdb": false}})", "solids.json");
+    };
+    Simulation walls(make("}"));
+    walls.substep(0.004);
+    const SolidGrid& w = walls.solid_grid();
+    EXPECT_FALSE(w.has_obstacles);
+    EXPECT_FALSE(w.has_solid_velocity);
+    EXPECT_EQ(w.velocity.u.count() + w.velocity.v.count() + w.velocity.w.count(), 0u);
+    EXPECT_EQ(w.open.count() + w.center_phi.count() + w.node_phi.count(), 0u);
+    EXPECT_EQ(w.weights.u.size(), walls.grid().face_size(0));
+    // Closed walls: zero normal velocity on every wall face.
+    const MacVelocity& v = walls.velocity();
+    for (int k = 0; k < 24; ++k)
+        for (int j = 0; j < 24; ++j) {
+            EXPECT_EQ(v.u(0, j, k), 0.0f);
+            EXPECT_EQ(v.u(24, j, k), 0.0f);
+        }
+
+    Simulation inflow(make(R"(, "sides": {"x_min": {"type": "inflow", "velocity": [0.5, 0, 0], "level": 0.3}, "x_max": "open"}})"));
+    inflow.substep(0.004);
+    const SolidGrid& i = inflow.solid_grid();
+    EXPECT_TRUE(i.has_solid_velocity);
+    EXPECT_EQ(i.velocity.u.size(), inflow.grid().face_size(0));
+    EXPECT_EQ(i.open.count() + i.center_phi.count(), 0u);
+    EXPECT_EQ(i.velocity.u(0, 2, 5), 0.5f);  // below the inflow's level
+
+    Scene with_ball = make("}");
+    with_ball.obstacles = io::parse_scene(R"({"obstacles": [{"shape": "sphere", "center": [0.7, 0.3, 0.5], "radius": 0.1}]})",
+                                          "ball.json").obstacles;
+    Simulation ball(with_ball);
+    ball.substep(0.004);
+    const SolidGrid& b = ball.solid_grid();
+    EXPECT_TRUE(b.has_obstacles);
+    EXPECT_EQ(b.open.size(), ball.grid().n);
+    EXPECT_EQ(b.center_phi.size(), ball.grid().n);
+    EXPECT_EQ(b.velocity.v.size(), ball.grid().face_size(1));
+}

@@ -14,9 +14,9 @@ namespace {
 
 /// Bytes per cell of the solver's grids (see the list in estimate_memory).
 double grid_bytes_per_cell(const Scene& s) {
-    const bool obstacles = !s.obstacles.empty();
-    double per_cell = 24 + 8 + 1 + 12 + 4 + 33 + 8 + 12 + (s.solver.volume_correction ? 21 : 0) +
-                      (s.solver.density_control ? 12 : 0) + (obstacles ? 12 + 4 : 0);
+    const bool obstacles = !s.obstacles.empty(), solid_velocity = obstacles || s.sides.any_inflow();
+    double per_cell = 24 + 8 + 1 + 12 + 4 + 12 + (solid_velocity ? 12 : 0) + (obstacles ? 8 : 0) + 8 + 12 +
+                      (s.solver.volume_correction ? 21 : 0) + (s.solver.density_control ? 12 : 0) + (obstacles ? 12 + 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
     // The volume correction solves with the pressure's multigrid (DensityScratch::shared_multigrid);
     // with MIC(0) for the pressure it builds that hierarchy alone (it takes MGPCG whatever the
@@ -115,8 +115,8 @@ MemoryEstimate estimate_memory(const Scene& s) {
                                 attribute_bytes(s.output.particle_attributes, false);
     // Per cell: velocity and saved velocity (24 B), valid flags and the extrapolation's
     // snapshots of them (6 B) and its near-solid scratch (2 B), labels (1 B), level set, volume
-    // fraction and fill (12 B), bin offsets (4 B), the solid grid (face fractions 12 B, solid velocities 12 B, open volume,
-    // centre SDF, near flag 9 B), the Poisson systems' cell-to-unknown maps (8 B; see the volume
+    // fraction and fill (12 B), bin offsets (4 B), the solid grid (face fractions 12 B; solid velocities 12 B with obstacles or an
+    // inflow side; open volume and centre SDF 8 B with obstacles), the Poisson systems' cell-to-unknown maps (8 B; see the volume
     // correction's system below), the volume correction's labels, density, error, zero level
     // set, room, scratch and surface flags (21 B; its displacement's faces are the saved
     // velocity's, DensityScratch::shared_disp); the tracked surface and its advection output (8 B), pressure and

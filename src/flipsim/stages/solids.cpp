@@ -89,21 +89,27 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
     const Index3 n = g.n;
     out.has_obstacles = !solids.empty();
     out.has_solid_velocity = out.has_obstacles || sides.any_inflow();
-    if (out.weights.u.size() != g.face_size(0)) {
-        out.weights = FaceWeights(g, 1.0f);
-        out.velocity.resize(g);
+    if (out.weights.u.size() != g.face_size(0)) out.weights = FaceWeights(g, 1.0f);
+    // Without obstacles or inflow sides every closed face is a wall at rest: no solid
+    // velocities, open fractions or distances are stored (21 B a cell), and every reader
+    // goes by has_obstacles / has_solid_velocity.
+    if (out.has_solid_velocity) {
+        if (out.velocity.u.size() != g.face_size(0)) out.velocity.resize(g);
+        out.velocity.fill(0.0f);
+    } else {
+        out.velocity = MacVelocity{};
     }
-    if (out.open.size() != n) { out.open.resize(n); out.center_phi.resize(n); out.near.resize(n); }
-    out.velocity.fill(0.0f);
     constexpr float kFar = 1e30f;
     const int mid = SolidStep::kSamples / 2;
 
     if (!out.has_obstacles) {
         for (int a = 0; a < 3; ++a) out.weights[a].fill(1.0f);
-        out.open.fill(1.0f);
-        out.center_phi.fill(kFar);
-        out.near.fill(0);
+        out.open = {};
+        out.center_phi = {};
+        out.node_phi = {};
+        out.source = {};
     } else {
+        if (out.open.size() != n) { out.open.resize(n); out.center_phi.resize(n); }
         // Solid SDF at the grid nodes, evaluated only near an obstacle.
         const Index3 nn{n.x + 1, n.y + 1, n.z + 1};
         Array3<float>& node = out.node_phi;  // kept: moving obstacles rebuild it every substep
@@ -166,10 +172,6 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
                     }
             out.open[cc] = std::max(float(outside) / 64.0f, 1e-3f);
         }, 1024);
-        parallel_for_each(n.count(), [&](size_t c) {
-            // The staircase knows only which cells are solid: no sub-cell distances.
-            out.near[c] = out.open[c] < 1.0f || (cut_cells && out.center_phi[c] < g.dx);
-        }, 16384);
         // Solid velocity on faces that are not fully open.
             for (int a = 0; a < 3; ++a) {
             const Index3 fs = g.face_size(a);
@@ -188,7 +190,7 @@ void build_solid_grid(const SolidStep& solids, const DomainSides& sides, bool cu
         deforming_source(solids, g, out);
     }
     // Domain sides: closed walls at rest (an inflow's with its velocity), unless declared open.
-    close_domain_walls(sides, out.weights, &out.velocity, &g, clips);
+    close_domain_walls(sides, out.weights, out.has_solid_velocity ? &out.velocity : nullptr, &g, clips);
 }
 
 }  // namespace flipsim

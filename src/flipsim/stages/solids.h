@@ -21,11 +21,10 @@ namespace flipsim {
 
 struct SolidGrid {
     FaceWeights weights;          ///< open fraction per face, walls included
-    MacVelocity velocity;         ///< solid velocity component normal to each face
-    Array3<float> open;           ///< open volume fraction per cell (obstacles only, not walls)
-    Array3<float> center_phi;     ///< mean of the obstacle SDF at the cell's 8 corners (+large where far)
-    Array3<uint8_t> near;         ///< 1: part solid (open < 1) or (cut cells) centre within a cell of a solid
-    Array3<float> node_phi;       ///< obstacle SDF at the grid nodes, (n+1)³ (+large where far)
+    MacVelocity velocity;         ///< solid velocity component normal to each face (empty without has_solid_velocity)
+    Array3<float> open;           ///< open volume fraction per cell (obstacles only, not walls; empty without)
+    Array3<float> center_phi;     ///< mean of the obstacle SDF at the cell's 8 corners (+large where far; empty without obstacles)
+    Array3<float> node_phi;       ///< obstacle SDF at the grid nodes, (n+1)³ (+large where far; empty without obstacles)
     /// Deforming obstacles (geometry/mesh_sequence.h): per cell dx·Δopen/Δt over the substep,
     /// the rate their solid takes the cell's room, which the pressure's right-hand side takes
     /// in place of their faces' velocities (empty without one). A surface velocity on the cut
