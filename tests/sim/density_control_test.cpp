@@ -195,3 +195,35 @@ TEST(DensityControl, AHugePileIsThinnedToTheMaximumExactly) {
     EXPECT_EQ(st.thinned, 284u);
     EXPECT_EQ(p.size(), 16u);
 }
+
+// The cells density control and the narrow band fill or thin are gathered as lists
+// (stages/reseed.h gather_cells): in cell order, exactly the cells a serial scan finds, the same
+// for any thread count, on grids whose row count is not a multiple of a task's rows.
+TEST(DensityControl, GatheredCellListsAreInCellOrderForAnyThreadCount) {
+    for (const Index3 n : {Index3{7, 5, 3}, Index3{33, 17, 9}, Index3{1, 1, 1}}) {
+        auto pick = [&](size_t c) { return uint32_t((c * 2654435761u) % 7 == 0 ? 1 + c % 5 : 0); };
+        std::vector<CellCount> serial_a, serial_b;
+        for (size_t c = 0; c < n.count(); ++c) {
+            if (pick(c)) serial_a.push_back({uint32_t(c), pick(c)});
+            if (c % 11 == 3) serial_b.push_back({uint32_t(c), 2});
+        }
+        for (int threads : {1, 2, 3}) {
+            ThreadLimit limit(threads);
+            std::vector<CellCount> a{{99, 99}}, b;  // stale entries are cleared
+            gather_cells<2>(n, [&](int i, int j, int k, size_t c, std::array<std::vector<CellCount>, 2>& lists) {
+                EXPECT_EQ(c, size_t(i) + size_t(n.x) * (size_t(j) + size_t(n.y) * size_t(k)));
+                if (pick(c)) lists[0].push_back({uint32_t(c), pick(c)});
+                if (c % 11 == 3) lists[1].push_back({uint32_t(c), 2});
+            }, {&a, &b});
+            ASSERT_EQ(a.size(), serial_a.size());
+            ASSERT_EQ(b.size(), serial_b.size());
+            for (size_t e = 0; e < a.size(); ++e) EXPECT_TRUE(a[e].cell == serial_a[e].cell && a[e].count == serial_a[e].count);
+            for (size_t e = 0; e < b.size(); ++e) EXPECT_EQ(b[e].cell, serial_b[e].cell);
+            std::vector<uint32_t> offset;
+            size_t total = 0;
+            for (const CellCount& x : serial_a) total += x.count;
+            EXPECT_EQ(new_particle_offsets(a, offset), total);
+            EXPECT_EQ(offset.size(), a.size() + 1);
+        }
+    }
+}

@@ -16,7 +16,7 @@ namespace {
 double grid_bytes_per_cell(const Scene& s) {
     const bool obstacles = !s.obstacles.empty(), solid_velocity = obstacles || s.sides.any_inflow();
     double per_cell = 24 + 8 + 1 + 12 + 4 + 12 + (solid_velocity ? 12 : 0) + (obstacles ? 8 : 0) + 8 + 12 +
-                      (s.solver.volume_correction ? 21 : 0) + (s.solver.density_control ? 12 : 0) + (obstacles ? 12 + 4 : 0);
+                      (s.solver.volume_correction ? 21 : 0) + (obstacles ? 12 + 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
     // The volume correction solves with the pressure's multigrid (DensityScratch::shared_multigrid);
     // with MIC(0) for the pressure it builds that hierarchy alone (it takes MGPCG whatever the
@@ -120,8 +120,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // correction's system below), the volume correction's labels, density, error, zero level
     // set, room, scratch and surface flags (21 B; its displacement's faces are the saved
     // velocity's, DensityScratch::shared_disp); the tracked surface and its advection output (8 B), pressure and
-    // wet labels and the ballistic faces' scratch (4 B); density control's per-cell counts
-    // (12 B); with obstacles the constrain step's copy of the velocity (12 B) and the node SDF
+    // wet labels and the ballistic faces' scratch (4 B); with obstacles the constrain step's copy of the velocity (12 B) and the node SDF
     // (4 B: built for static obstacles too, once).
     // The multigrid preconditioner keeps levels over the unknowns' bounding box, which a splash
     // stretches to the whole grid, so they count as full-grid levels (about 40 B per finest cell in all,
@@ -139,7 +138,10 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // holds about as much again that no term here names (a heap profile shows the per-particle
     // arrays at twice their size once the count first grows, only partly resident), and
     // without it the estimate fell below the measured peak.
-    const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 24 + 76 : 0) +
+    // Density control lists the cells it fills or thins (stages/reseed.h CellCount), with an
+    // offset and a donor: 16 B a listed cell. At most 736 of some 84,000 liquid cells were
+    // listed at once over the 64³ dam break's 60 frames; counted as a sixteenth of them (1 B).
+    const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 24 + 76 : 0) + (s.solver.density_control ? 1 : 0) +
                               (s.solver.pressure_solver == PressureSolverKind::Mgpcg ? 4 : 0);
 
     // Writing a particle frame streams the PLY 64 Ki particles at a time (io::write_particles_ply:

@@ -21,6 +21,7 @@
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/stages/labels.h"
+#include "flipsim/stages/reseed.h"
 
 namespace flipsim {
 
@@ -40,9 +41,10 @@ struct DensityControlStats {
 };
 
 struct DensityControlScratch {
-    std::vector<uint32_t> add, remove, add_offset;
+    std::vector<CellCount> add, remove;  ///< the cells to fill and to thin, in cell order
+    std::vector<uint32_t> add_offset;    ///< per entry of add: where its new particles start
     std::vector<uint8_t> keep;
-    std::vector<uint32_t> donor, kept_before;  ///< reseeded cells' donor particles (with attributes)
+    std::vector<uint32_t> donor, kept_before;  ///< per entry of add: its donor particle (with attributes)
 };
 
 /// `bins` and `labels` must describe `p` as it is (label_cells over `bins`); `phi` is the

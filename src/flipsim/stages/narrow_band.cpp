@@ -91,9 +91,9 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
     if (attr && (attr->mask == 0 || int(attr->field.size()) != attr->channels())) attr = nullptr;
     BandStats st;
     const size_t cells = g.cell_count();
-    s.add.assign(cells, 0);
-    // Per cell: how many to add; removal is every particle of a deep cell.
-    parallel_for_each(cells, [&](size_t c) {
+    // Per cell: how many to add (the cells that need some, in cell order); removal is every
+    // particle of a deep cell.
+    gather_cells<1>(g.n, [&](int, int, int, size_t c, std::array<std::vector<CellCount>, 1>& lists) {
         const uint8_t b = band[c];
         if (!(b & kBandGridLiquid) || (b & kBandDeep)) return;
         if (open && (*open)[c] < 1.0f) return;
@@ -101,8 +101,8 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
         // Where the band moved into the grid's liquid, as densely as seeded; elsewhere (a hole the
         // flow opened in the band) to the minimum, as density control fills the interior.
         const uint32_t target = (b & kBandWasDeep) ? uint32_t(ppc) : uint32_t(min_particles);
-        if (count < uint32_t(min_particles)) s.add[c] = target - std::min(count, target);
-    }, 16384);
+        if (count < uint32_t(min_particles) && target > count) lists[0].push_back({uint32_t(c), target - count});
+    }, {&s.add});
     s.keep.assign(p.size(), 1);
     for (size_t c = 0; c < cells; ++c)
         if ((band[c] & kBandDeep) && bins.count(c) > 0) {
@@ -130,19 +130,20 @@ BandStats maintain_band(const GridSpec& g, const Array3<uint8_t>& band, const Pa
     if (added) {
         const size_t base = p.size();
         p.resize(base + added);
-        parallel_for_each(cells, [&](size_t c) {
-            for (uint32_t q = 0; q < s.add[c]; ++q) {
-                const size_t o = base + s.add_offset[c] + q;
+        parallel_for_each(s.add.size(), [&](size_t e) {
+            const size_t c = s.add[e].cell;
+            for (uint32_t q = 0; q < s.add[e].count; ++q) {
+                const size_t o = base + s.add_offset[e] + q;
                 place_new_particle(g, vel, key, c, 0, q, o, p);
                 if (attr && attr->field[0][c] == attr->field[0][c]) {  // the grid carried its attributes (not NaN)
                     float in[5];
                     for (int ch = 0; ch < attr->channels(); ++ch) in[ch] = attr->field[size_t(ch)][c];
                     set_particle_attributes(p, attr->mask, o, in);
-                } else if (inherit && s.donor[c] != UINT32_MAX) {
-                    p.inherit(o, s.donor[c]);
+                } else if (inherit && s.donor[e] != UINT32_MAX) {
+                    p.inherit(o, s.donor[e]);
                 }
             }
-        }, 1024);
+        }, 16);
     }
     st.seeded = added;
     return st;

@@ -23,6 +23,7 @@
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/stages/p2g.h"
+#include "flipsim/stages/reseed.h"
 
 namespace flipsim {
 
@@ -65,7 +66,8 @@ struct BandStats {
 };
 
 struct BandScratch {
-    std::vector<uint32_t> add, add_offset, donor, kept_before;
+    std::vector<CellCount> add;  ///< the band's cells to fill, in cell order (stages/reseed.h)
+    std::vector<uint32_t> add_offset, donor, kept_before;  ///< per entry of add (kept_before: per particle)
     std::vector<uint8_t> keep;
 };
 

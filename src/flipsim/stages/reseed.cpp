@@ -6,25 +6,25 @@
 
 namespace flipsim {
 
-void find_donors(const GridSpec& g, const ParticleBins& bins, const std::vector<uint32_t>& add,
+void find_donors(const GridSpec& g, const ParticleBins& bins, const std::vector<CellCount>& add,
                  const std::vector<uint8_t>& keep, std::vector<uint32_t>& donor) {
     const Index3 n = g.n;
-    donor.assign(g.cell_count(), UINT32_MAX);
-    parallel_for_each(g.cell_count(), [&](size_t c) {
-        if (!add[c]) return;
+    donor.assign(add.size(), UINT32_MAX);
+    parallel_for_each(add.size(), [&](size_t e) {
+        const size_t c = add[e].cell;
         const auto [i, j, k] = unflat_index(n, c);
-        for (int q = 0; q < 27 && donor[c] == UINT32_MAX; ++q) {
+        for (int q = 0; q < 27 && donor[e] == UINT32_MAX; ++q) {
             const int o = (q + 13) % 27;  // the cell itself first
             const int ni = i + o % 3 - 1, nj = j + (o / 3) % 3 - 1, nk = k + o / 9 - 1;
             if (ni < 0 || nj < 0 || nk < 0 || ni >= n.x || nj >= n.y || nk >= n.z) continue;
             const size_t c2 = g.cell_index(ni, nj, nk);
             for (uint32_t idx = bins.begin(c2); idx < bins.end(c2); ++idx)
                 if (keep[idx]) {
-                    donor[c] = idx;
+                    donor[e] = idx;
                     break;
                 }
         }
-    }, 1024);
+    }, 64);
 }
 
 void remap_donors(const std::vector<uint8_t>& keep, std::vector<uint32_t>& kept_before, std::vector<uint32_t>& donor) {
@@ -38,10 +38,10 @@ void remap_donors(const std::vector<uint8_t>& keep, std::vector<uint32_t>& kept_
         if (d != UINT32_MAX) d = kept_before[d];
 }
 
-size_t new_particle_offsets(const std::vector<uint32_t>& add, std::vector<uint32_t>& offset) {
+size_t new_particle_offsets(const std::vector<CellCount>& add, std::vector<uint32_t>& offset) {
     offset.resize(add.size() + 1);
     offset[0] = 0;
-    for (size_t c = 0; c < add.size(); ++c) offset[c + 1] = offset[c] + add[c];
+    for (size_t e = 0; e < add.size(); ++e) offset[e + 1] = offset[e] + add[e].count;
     return offset.back();
 }
 
