@@ -250,3 +250,60 @@ TEST(NarrowBand, TwoColouredLiquidsKeepTheirColoursThroughTheDeepLiquid) {
     }
     EXPECT_GT(blue[1].back(), 0.25);
 }
+
+// With the band the deep cells are never seeded (SeedParams::skip): the simulation starts with
+// exactly the particles of the full seeding outside the deep cells, in the same order and with
+// the same bits, and the deep liquid's faces carry the liquid's own velocity (a rotation's,
+// which varies across the pool) and the liquid's colour waits in its deep cells.
+TEST(NarrowBand, TheDeepCellsAreNeverSeeded) {
+    for (const double h : {40.3, 47.5}) {
+        Scene s = pool(h, {16, 64, 16}, true);
+        s.liquids[0].velocity = {0.05, 0, -0.02};
+        s.liquids[0].angular_velocity = {0, 0.4, 0};
+        s.liquids[0].color = Vec3d(0.9, 0.2, 0.1);
+        s.output.particle_attributes = kAttrColor;
+        const Simulation sim(s);
+        const Particles& p = sim.particles();
+        const Array3<uint8_t>& band = sim.band();
+        const GridSpec g = sim.grid();
+        // The full seeding, filtered by the band's deep cells.
+        SeedParams sp;
+        sp.particles_per_cell = s.solver.particles_per_cell;
+        sp.seed = s.solver.seed;
+        sp.jitter = s.solver.jitter;
+        sp.attributes = kAttrColor;
+        const Particles all = seed_liquids(s.liquids, g, sp, nullptr);
+        std::vector<size_t> kept;
+        for (size_t q = 0; q < all.size(); ++q) {
+            const Index3 c = g.cell_of(all.position(q));
+            if (!(band(c.x, c.y, c.z) & kBandDeep)) kept.push_back(q);
+        }
+        ASSERT_LT(kept.size(), all.size() / 2);  // the pool is mostly deep
+        ASSERT_EQ(p.size(), kept.size());
+        for (size_t q = 0; q < kept.size(); ++q) {
+            ASSERT_EQ(p.x[q], all.x[kept[q]]);
+            ASSERT_EQ(p.y[q], all.y[kept[q]]);
+            ASSERT_EQ(p.z[q], all.z[kept[q]]);
+            ASSERT_EQ(p.vx[q], all.vx[kept[q]]);
+            ASSERT_EQ(p.vz[q], all.vz[kept[q]]);
+        }
+        // Every face between two deep cells: the liquid's velocity there.
+        const MacVelocity& v = sim.velocity();
+        int faces = 0;
+        for (int k = 1; k < g.n.z; ++k)
+            for (int j = 0; j < g.n.y; ++j)
+                for (int i = 0; i < g.n.x; ++i) {
+                    if (!((band(i, j, k) & band(i, j, k - 1)) & kBandDeep)) continue;
+                    const Vec3d x = g.face_center(2, i, j, k);
+                    EXPECT_NEAR(v.w(i, j, k), s.liquids[0].velocity_at(x).z, 1e-6);
+                    ++faces;
+                }
+        EXPECT_GT(faces, 1000);
+        // The colour the deep cells hand to the particles seeded there when the band moves down.
+        const SimulationState st = sim.state();
+        ASSERT_EQ(st.band_attributes.size(), 3u);
+        ASSERT_TRUE(band(8, 10, 8) & kBandDeep);
+        EXPECT_EQ(st.band_attributes[0](8, 10, 8), 0.9f);
+        EXPECT_EQ(st.band_attributes[2](8, 10, 8), 0.1f);
+    }
+}

@@ -51,6 +51,7 @@ void for_each_seed(const std::vector<LiquidSource>& sources, const GridSpec& g, 
     const int ppc = prm.particles_per_cell;
     parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
         for (int i = 0; i < g.n.x; ++i) {
+            if (prm.skip && ((*prm.skip)(i, j, k) & prm.skip_bits)) continue;
             for (int q = 0; q < ppc; ++q) {
                 const Vec3d p = seed_candidate(g, i, j, k, q, prm, prm.seed);
                 if (solids && solids->may_touch(p, p, 0.0) && !(solids->phi(p, 0) > 0.0)) continue;

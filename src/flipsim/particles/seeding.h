@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "flipsim/geometry/obstacle.h"
+#include "flipsim/grid/array3.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/particles/particles.h"
 
@@ -47,6 +48,10 @@ struct SeedParams {
     /// ParticleAttribute bits to give the particles: age 0, source = the liquid's index, its
     /// colour (ids are the simulation's to number).
     uint32_t attributes = 0;
+    /// Cells to leave without particles: those whose `skip` byte has a bit of `skip_bits`
+    /// (the narrow band's deep cells, kBandDeep). The other cells' particles are the same.
+    const Array3<uint8_t>* skip = nullptr;
+    uint8_t skip_bits = 0xff;
 };
 
 /// The colour of liquid that does not give one: a water blue.

@@ -69,6 +69,17 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     // P2G already carries the rotation exactly.
     sp.affine = scene_.solver.apic();
     sp.attributes = scene_.output.particle_attributes;
+    // The tracked surface starts exact: flat where the sources are flat, whatever the jitter.
+    if (scene_.solver.level_set.surface_tolerance > 0) source_surface_phi(scene_.liquids, grid_, surface_);
+    if (narrow_band()) {
+        // The band from the sources' exact surface, before any particle: the deep cells get
+        // none (seeding them all and removing most held the whole liquid's particles at once:
+        // 43 M of them for 2.7 M kept in the 256³ dam break).
+        deep_phi_ = surface_;
+        update_band();
+        sp.skip = &band_;
+        sp.skip_bits = kBandDeep;
+    }
     particles_ = seed_liquids(scene_.liquids, grid_, sp, &solids_);
     number_new_particles(0);
     vel_.resize(grid_);
@@ -76,17 +87,15 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     valid_.resize(grid_);
     labels_.resize(grid_.n);
     phi_.resize(grid_.n);
-    // The tracked surface starts exact: flat where the sources are flat, whatever the jitter.
-    if (scene_.solver.level_set.surface_tolerance > 0) source_surface_phi(scene_.liquids, grid_, surface_);
     if (narrow_band()) {
-        // The deep interior starts carried by the grid with the velocity its particles give it;
-        // then only the band keeps particles.
-        deep_phi_ = surface_;
+        // The deep interior starts carried by the grid with the liquids' own velocity (what its
+        // particles' P2G would have given it); the band's particles give theirs.
         band_attr_.mask = particles_.attributes() & (kAttrAge | kAttrSource | kAttrColor);
         band_attr_.field.assign(size_t(band_attr_.channels()), Array3<float>(grid_.n, std::numeric_limits<float>::quiet_NaN()));
-        update_band();
         bin_particles(particles_, grid_, bins_, bin_scratch_, BinMode::Full);
         particles_to_grid(particles_, bins_, grid_, vel_, valid_);
+        liquid_velocity_on_grid_faces(scene_.liquids, band_, grid_, vel_, valid_);
+        liquid_attributes_in_deep_cells(scene_.liquids, band_, grid_, band_attr_);
         carried_speed_ = carry_grid_velocity(vel_, 0.0, band_, grid_, carried_);
         maintain_band_particles();
     }

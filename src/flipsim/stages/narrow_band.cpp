@@ -302,6 +302,45 @@ Vec3d carry_grid_velocity(const MacVelocity& vel, double dt, const Array3<uint8_
     return carried_speed(carried);
 }
 
+void liquid_velocity_on_grid_faces(const std::vector<LiquidSource>& liquids, const Array3<uint8_t>& band,
+                                   const GridSpec& g, MacVelocity& vel, FaceFlags& valid) {
+    for (int a = 0; a < 3; ++a)
+        for_deep_faces(band, g, a, [&](int i, int j, int k, size_t f, bool replace) {
+            if (!replace && valid[a][f]) return;
+            const Vec3d x = g.face_center(a, i, j, k);
+            for (const LiquidSource& src : liquids)
+                if (src.shape.contains(x)) {
+                    vel[a][f] = float(src.velocity_at(x)[a]);
+                    valid[a][f] = 1;
+                    return;
+                }
+        });
+}
+
+void liquid_attributes_in_deep_cells(const std::vector<LiquidSource>& liquids, const Array3<uint8_t>& band,
+                                     const GridSpec& g, BandAttributes& attr) {
+    if (!attr.mask || int(attr.field.size()) != attr.channels()) return;
+    parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
+        for (int i = 0; i < g.n.x; ++i) {
+            const size_t c = g.cell_index(i, j, k);
+            if (!(band[c] & kBandDeep)) continue;
+            const Vec3d x = g.cell_center(i, j, k);
+            for (size_t l = 0; l < liquids.size(); ++l) {
+                if (!liquids[l].shape.contains(x)) continue;
+                float v[5];
+                int n = 0;
+                if (attr.mask & kAttrAge) v[n++] = 0.0f;
+                if (attr.mask & kAttrSource) v[n++] = float(l);
+                if (attr.mask & kAttrColor)
+                    for (int ch = 0; ch < 3; ++ch)
+                        v[n++] = float(liquids[l].color ? (*liquids[l].color)[ch] : kDefaultColor[ch]);
+                for (int ch = 0; ch < n; ++ch) attr.field[size_t(ch)][c] = v[ch];
+                break;
+            }
+        }
+    });
+}
+
 void use_carried_velocity(const Array3<uint8_t>& band, const MacVelocity& carried, const GridSpec& g, MacVelocity& vel,
                           FaceFlags& valid) {
     if (carried.u.size() != g.face_size(0)) return;

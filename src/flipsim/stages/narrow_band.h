@@ -22,6 +22,7 @@
 #include "flipsim/grid/array3.h"
 #include "flipsim/grid/mac_grid.h"
 #include "flipsim/particles/binning.h"
+#include "flipsim/particles/seeding.h"
 #include "flipsim/stages/p2g.h"
 #include "flipsim/stages/reseed.h"
 
@@ -107,6 +108,19 @@ void label_grid_liquid(const Array3<uint8_t>& band, Array3<uint8_t>& labels);
 /// kernel only, a first-order bias at the band's lower edge), NaN at the others (not carried). Also returns the largest |component| over the carried faces per axis.
 Vec3d carry_grid_velocity(const MacVelocity& vel, double dt, const Array3<uint8_t>& band, const GridSpec& g,
                           MacVelocity& carried);
+
+/// The liquids' own velocity (LiquidSource::velocity_at of the first one holding the face's
+/// centre) on every face between two grid-liquid cells that is kBandCarried on a side or that
+/// P2G found no particle for (valid 0): what P2G of the particles the band did not seed there
+/// (SeedParams::skip) would have made of them, as the run starts.
+void liquid_velocity_on_grid_faces(const std::vector<LiquidSource>& liquids, const Array3<uint8_t>& band,
+                                   const GridSpec& g, MacVelocity& vel, FaceFlags& valid);
+
+/// The attributes the deep cells' particles would have had as the run starts, had the band
+/// seeded them (SeedParams::skip): age 0, the index and colour of the first liquid holding the
+/// cell's centre; for the particles seeded when the band moves there.
+void liquid_attributes_in_deep_cells(const std::vector<LiquidSource>& liquids, const Array3<uint8_t>& band,
+                                     const GridSpec& g, BandAttributes& attributes);
 
 /// Sets vel to `carried` and flags it valid on every such face where carried is a number (what P2G made of the few particles in deep cells, if any, is replaced).
 void use_carried_velocity(const Array3<uint8_t>& band, const MacVelocity& carried, const GridSpec& g, MacVelocity& vel,
