@@ -323,7 +323,7 @@ TEST(Cli, MemoryEstimateBoundsTheRunCommandsPeak) {
     const std::string d = test::temp_dir("cli_memory");
     test::write_text(d + "/s.json", R"({"name": "memory", "domain": {"resolution": 40},
       "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}],
-      "output": {"frames": 6, "checkpoint_every": 3, "preview": {"width": 160, "height": 90, "movie": false}}})");
+      "output": {"frames": 30, "checkpoint_every": 3, "preview": {"width": 160, "height": 90, "movie": false}}})");
     const std::string text_file = d + "/dry.txt";
     ASSERT_EQ(std::system((std::string(FLIPSIM_BIN) + " run " + d + "/s.json --dry-run > " + text_file).c_str()), 0);
     const std::string text = test::read_text(text_file);
@@ -337,8 +337,9 @@ TEST(Cli, MemoryEstimateBoundsTheRunCommandsPeak) {
     const double measured_mib = double(u.ru_maxrss) / 1024.0;
     std::printf("40^3 run: estimated %.0f MiB, measured peak RSS %.1f MiB\n", estimate_mib, measured_mib);
     EXPECT_GE(estimate_mib, 0.95 * measured_mib);
-    // The surface output's term bounds a developed splash (fitted at 96³ over 40 frames); six
-    // frames at 40³ have not splashed yet, so the estimate reads high here (1.65×).
+    // The surface output's term bounds a developed splash (fitted at 96³ over 40 frames); at
+    // 40³ the fixed parts weigh more and the splash is smaller, so the estimate reads high here
+    // (1.56× over 30 frames; 1.74× over 6, before the splash).
     EXPECT_LE(estimate_mib, 1.75 * measured_mib);
 }
 

@@ -50,7 +50,7 @@ double surface_slab_bytes(const Scene& s) {
 double surface_area_bytes(const Scene& s) {
     const Index3 n = s.grid().n;
     const double side = double(std::max({n.x, n.y, n.z})) * double(s.output.surface.resolution_scale);
-    return 5500.0 * side * side;
+    return 4500.0 * side * side;
 }
 
 }  // namespace
@@ -164,14 +164,14 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // Surfacing (src/surface) holds, while a frame is written: a float per voxel of the slabs of
     // cells being built (surface_slab_bytes), and near the surface the sparse tree, the
     // mesher's buffers, the mesh and its file bytes, which glibc keeps in the heap between
-    // frames (cli/main.cpp) and in the output thread's own arena: these grow with the surface's
-    // area, not the volume. Fitted to the default dam break at 96³ over 40 frames (its splash):
-    // every output (particles, surface, VDB, preview) took 323 MiB of the peak RSS (871 against
-    // 548 MiB without outputs), as 5.5 kB per (n·scale)², n the largest resolution, with the
-    // preview's and the particles' terms below and the 15 % slack. (3.5 kB had been fitted
-    // beside a float per voxel of the whole fine grid, which the slabs no longer hold; the
-    // measured peak did not drop by it.) Plus a cell index per particle and the cell-centred
-    // velocity (13 B per cell).
+    // frames (cli/main.cpp): these grow with the surface's area, not the volume. Fitted to the
+    // default dam break at 96³ over 40 frames (its splash): every output (particles, surface,
+    // VDB, preview) took 216 MiB of the peak RSS (717 against 501 MiB without outputs, with
+    // one malloc arena; 323 MiB, 871 against 548, with the output thread's own), as 4.5 kB per
+    // (n·scale)², n the largest resolution, with the preview's, the particles' and the state
+    // copy's terms and the 15 % slack: 759 MiB estimated, 6 % over. (5.5 kB before the single
+    // arena; 3.5 kB beside a float per voxel of the whole fine grid, which the slabs no longer
+    // hold.) Plus a cell index per particle and the cell-centred velocity (13 B per cell).
     if (s.output.surface.enabled || s.output.vdb) {
         // The tracked surface's blend: its copy (5 B), the curvature weights and their
         // minimum (8 B) and the field again (4 B) per cell.
@@ -192,11 +192,13 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // background writer writes the files of (checkpoints stream from it:
     // io::write_checkpoint_file). The next frame's copy goes into the same buffers once the
     // writer is done with them (runner/run.cpp refresh), so no second copy is taken beside it.
-    // The writer's thread allocates from its own malloc arena, which the simulation's freed
-    // memory does not serve: about one more state and 12 MiB. Measured on the default dam break
-    // at 128³, 6 frames: 1738 MiB with a new copy each frame, 1596 MiB (a state less) in place.
+    // A second state was counted while the writer's thread allocated from a malloc arena of its
+    // own, which the simulation's freed memory did not serve; the program now has one arena
+    // (cli/main.cpp), which took 30 MiB off the 64³ dam break's peak (a state is 19) and 544 MiB
+    // off the 256³ one's (a state is 1,181). Measured with it, every output: 274 MiB at 64³
+    // over 40 frames, 717 MiB at 96³ over 40 frames, 8,372 MiB at 256³ over 2 frames.
     const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
-    e.snapshot_bytes = 2.0 * state + 12.0 * 1024 * 1024;
+    e.snapshot_bytes = state + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
     // grid and vertices for every frame (kept for the run: frames × nodes × 4 B).
     for (const Obstacle& o : s.obstacles) {
