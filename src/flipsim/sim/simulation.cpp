@@ -1234,6 +1234,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         hold_pressure();  // the correction solves in the projection's system
         correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
                                  solids_.empty() ? nullptr : &solids_, narrow_band() ? &band_ : nullptr);
+        density_.release();
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;

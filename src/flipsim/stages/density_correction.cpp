@@ -15,6 +15,20 @@
 
 namespace flipsim {
 
+void DensityScratch::release() {
+    labels = {};
+    density = {};
+    error = {};
+    zero_phi = {};
+    room = {};
+    tmp = {};
+    reach = {};
+    surface = {};
+    rhs = {};
+    lambda = {};
+}
+
+
 void particle_density(const ParticleBins& bins, const GridSpec& g, int ppc, Array3<float>& rho,
                       const Array3<float>* open, Array3<float>* room_scratch, Array3<float>* tmp_scratch,
                       const Array3<uint8_t>* band) {

@@ -61,6 +61,10 @@ struct DensityScratch {
     /// Likewise the displacement's faces, instead of disp: the simulation lends its saved
     /// velocity (Simulation's vel_old_, written whole before each substep reads it, 12 B a cell).
     MacVelocity* shared_disp = nullptr;
+    /// Frees the per-cell and per-unknown arrays (not the lent ones): the correction runs once
+    /// a frame, and between its calls their memory serves the rest of the run (the output
+    /// thread's surfaces, in the same malloc arena). Each call sizes and fills them anew.
+    void release();
 };
 
 /// Per-cell particle density (1 = as seeded): the particle counts smoothed by the trilinear
