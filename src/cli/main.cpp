@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
+#include "flipsim/core/heap.h"
 #include "flipsim/simd/simd.h"
 
 int main(int argc, char** argv) {
@@ -18,14 +19,13 @@ int main(int argc, char** argv) {
     // profile); kept in the heap they are reused. Costs a few % of peak RSS.
     mallopt(M_MMAP_THRESHOLD, 1 << 30);
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
-    // One heap for every thread. glibc gives each thread that allocates an arena of its own,
-    // and memory freed in one arena serves no other: the output thread's surface, mesh and
-    // file buffers sat beside the simulation's freed scratch instead of in it. Measured on
-    // the default dam break: 64³ over 20 frames 274, 277 → 245, 242 MiB peak RSS at the same
-    // wall time (9.7–9.9 s); 256³ over 2 frames 9,390 → 8,846 MiB. The stages barely allocate
-    // in their loops (buffers are kept between substeps), so the lock costs them nothing
-    // measurable; the output thread's surfacing about 5 %, off the critical path.
-    mallopt(M_ARENA_MAX, 1);
+    // One heap for every thread (core/heap.h): the output thread's surface, mesh and file
+    // buffers then reuse the simulation's freed scratch. Measured on the default dam break:
+    // 64³ over 20 frames 274, 277 → 245, 242 MiB peak RSS at the same wall time (9.7–9.9 s);
+    // 256³ over 2 frames 9,390 → 8,846 MiB. The stages barely allocate in their loops
+    // (buffers are kept between substeps), so the lock costs them nothing measurable; the
+    // output thread's surfacing about 5 %, off the critical path.
+    flipsim::use_one_heap_arena();
     // A file size limit (ulimit -f) then fails the write with "File too large", reported with
     // the file's name, instead of killing the run with SIGXFSZ.
     std::signal(SIGXFSZ, SIG_IGN);

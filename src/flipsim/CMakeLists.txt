@@ -1,5 +1,6 @@
 # The solver core: simulation stages only, no file formats (docs/architecture.md §4). Deps: oneTBB; Google Highway unless FLIPSIM_SIMD=OFF.
 add_library(flipsim
+  core/heap.cpp
   core/parallel.cpp
   core/timer.cpp
   simd/simd.cpp

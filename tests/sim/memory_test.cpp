@@ -5,9 +5,11 @@
 #include <sys/resource.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/sanitizers.h"
 #include "flipsim/sim/memory_estimate.h"
 #include "flipsim/sim/simulation.h"
@@ -145,4 +147,24 @@ TEST(Memory, TheSolidGridHoldsOnlyWhatTheSolidsNeed) {
     EXPECT_EQ(b.open.size(), ball.grid().n);
     EXPECT_EQ(b.center_phi.size(), ball.grid().n);
     EXPECT_EQ(b.velocity.v.size(), ball.grid().face_size(1));
+}
+
+// With one malloc arena (core/heap.h, as the CLI runs) the background writer's buffers reuse
+// the simulation's freed memory, and the estimate counts one copy of a frame's state instead of
+// two. (Changes this test process's malloc settings: ctest runs each test in its own.)
+TEST(Memory, OneHeapArenaCountsOneStateCopy) {
+#if FLIPSIM_ASAN || FLIPSIM_TSAN
+    GTEST_SKIP() << "a sanitizer's allocator is not glibc's";
+#endif
+    if (std::getenv("MALLOC_ARENA_MAX")) GTEST_SKIP() << "MALLOC_ARENA_MAX is set: the user's choice stands";
+    const Scene s = io::parse_scene(R"({"domain": {"resolution": 32},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}]})", "arena.json");
+    ASSERT_FALSE(one_heap_arena());
+    const MemoryEstimate two = estimate_memory(s);
+    ASSERT_TRUE(use_one_heap_arena());
+    EXPECT_TRUE(one_heap_arena());
+    const MemoryEstimate one = estimate_memory(s);
+    const double state = 24.0 * double(two.particles) + 12.0 * double(two.cells);
+    EXPECT_DOUBLE_EQ(two.snapshot_bytes - one.snapshot_bytes, state);
+    EXPECT_LT(one.peak_bytes, two.peak_bytes);
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 
 #include "flipsim/particles/seeding.h"
@@ -12,11 +13,21 @@ namespace flipsim {
 
 namespace {
 
+/// Bytes per cell of the solid grid (stages/solids.h): the face fractions; solid velocities
+/// with an obstacle or an inflow side; open fractions and centre distances with an obstacle.
+double solid_bytes_per_cell(const Scene& s) {
+    const bool obstacles = !s.obstacles.empty(), solid_velocity = obstacles || s.sides.any_inflow();
+    return 12 + (solid_velocity ? 12 : 0) + (obstacles ? 8 : 0);
+}
+
 /// Bytes per cell of the solver's grids (see the list in estimate_memory).
 double grid_bytes_per_cell(const Scene& s) {
-    const bool obstacles = !s.obstacles.empty(), solid_velocity = obstacles || s.sides.any_inflow();
-    double per_cell = 24 + 8 + 1 + 12 + 4 + 12 + (solid_velocity ? 12 : 0) + (obstacles ? 8 : 0) + 8 + 12 +
-                      (s.solver.volume_correction ? 21 : 0) + (obstacles ? 12 + 4 : 0);
+    const bool obstacles = !s.obstacles.empty();
+    // The constrain step's and friction's copy of the velocity: with obstacles, or friction on
+    // the domain's sides.
+    const bool velocity_copy = obstacles || s.domain_friction > 0;
+    double per_cell = 24 + 8 + 1 + 12 + 4 + solid_bytes_per_cell(s) + 8 + 12 + (s.solver.volume_correction ? 26 : 0) +
+                      (velocity_copy ? 12 : 0) + (obstacles ? 4 : 0);
     if (s.solver.pressure_solver == PressureSolverKind::Mgpcg) per_cell += 50;
     // The volume correction solves with the pressure's multigrid (DensityScratch::shared_multigrid);
     // with MIC(0) for the pressure it builds that hierarchy alone (it takes MGPCG whatever the
@@ -118,10 +129,12 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // fraction and fill (12 B), bin offsets (4 B), the solid grid (face fractions 12 B; solid velocities 12 B with obstacles or an
     // inflow side; open volume and centre SDF 8 B with obstacles), the Poisson systems' cell-to-unknown maps (8 B; see the volume
     // correction's system below), the volume correction's labels, density, error, zero level
-    // set, room, scratch and surface flags (21 B; its displacement's faces are the saved
-    // velocity's, DensityScratch::shared_disp); the tracked surface and its advection output (8 B), pressure and
-    // wet labels and the ballistic faces' scratch (4 B); with obstacles the constrain step's copy of the velocity (12 B) and the node SDF
-    // (4 B: built for static obstacles too, once).
+    // set, room, scratch, reach and surface flags (26 B, held during its call and freed after,
+    // DensityScratch::release; its displacement's faces are the saved velocity's,
+    // DensityScratch::shared_disp); the tracked surface and its advection output (8 B), pressure
+    // and wet labels and the ballistic faces' scratch (4 B); with obstacles or domain friction the
+    // constrain step's copy of the velocity (12 B); with obstacles the node SDF (4 B: built for
+    // static obstacles too, once).
     // The multigrid preconditioner keeps levels over the unknowns' bounding box, which a splash
     // stretches to the whole grid, so they count as full-grid levels (about 40 B per finest cell in all,
     // and 10 B more where the fine level is stored colour-split: its link bits and the natural
@@ -139,8 +152,10 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // arrays at twice their size once the count first grows, only partly resident), and
     // without it the estimate fell below the measured peak.
     // Density control lists the cells it fills or thins (stages/reseed.h CellCount), with an
-    // offset and a donor: 16 B a listed cell. At most 736 of some 84,000 liquid cells were
-    // listed at once over the 64³ dam break's 60 frames; counted as a sixteenth of them (1 B).
+    // offset and a donor: 16 B a listed cell, and 8 B more while its blocks' lists are joined.
+    // At most 736 of some 84,000 liquid cells were listed at once over the 64³ dam break's 60
+    // frames; counted as a sixteenth of them (1 B). A run that thins most of its liquid at
+    // once (a violent impact) would hold more, 24 B a listed cell at most.
     const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 24 + 76 : 0) + (s.solver.density_control ? 1 : 0) +
                               (s.solver.pressure_solver == PressureSolverKind::Mgpcg ? 4 : 0);
 
@@ -169,7 +184,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // VDB, preview) took 216 MiB of the peak RSS (717 against 501 MiB without outputs, with
     // one malloc arena; 323 MiB, 871 against 548, with the output thread's own), as 4.5 kB per
     // (n·scale)², n the largest resolution, with the preview's, the particles' and the state
-    // copy's terms and the 15 % slack: 759 MiB estimated, 6 % over. (5.5 kB before the single
+    // copy's terms and the 15 % slack: 759 MiB estimated, 6 % over (764 with the correction's 26 B a cell). (5.5 kB before the single
     // arena; 3.5 kB beside a float per voxel of the whole fine grid, which the slabs no longer
     // hold.) Plus a cell index per particle and the cell-centred velocity (13 B per cell).
     if (s.output.surface.enabled || s.output.vdb) {
@@ -192,13 +207,14 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // background writer writes the files of (checkpoints stream from it:
     // io::write_checkpoint_file). The next frame's copy goes into the same buffers once the
     // writer is done with them (runner/run.cpp refresh), so no second copy is taken beside it.
-    // A second state was counted while the writer's thread allocated from a malloc arena of its
-    // own, which the simulation's freed memory did not serve; the program now has one arena
-    // (cli/main.cpp), which took 30 MiB off the 64³ dam break's peak (a state is 19) and 544 MiB
-    // off the 256³ one's (a state is 1,181). Measured with it, every output: 274 MiB at 64³
-    // over 40 frames, 717 MiB at 96³ over 40 frames, 8,372 MiB at 256³ over 2 frames.
+    // Where the writer's thread allocates from a malloc arena of its own (glibc's default),
+    // the simulation's freed memory does not serve it: about one more state. With one arena
+    // (core/heap.h: the CLI asks for it) that went: 30 MiB off the 64³ dam break's peak (a
+    // state is 19) and 544 MiB off the 256³ one's (a state is 1,181). Measured with it, every
+    // output: 274 MiB at 64³ over 40 frames, 717 MiB at 96³ over 40 frames, 7,902 MiB at 256³
+    // over 2 frames.
     const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
-    e.snapshot_bytes = state + 12.0 * 1024 * 1024;
+    e.snapshot_bytes = (one_heap_arena() ? 1.0 : 2.0) * state + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
     // grid and vertices for every frame (kept for the run: frames × nodes × 4 B).
     for (const Obstacle& o : s.obstacles) {
@@ -213,7 +229,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     const double steady =
         1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes) + e.mesh_bytes;
     // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.
-    const double seeding = (72.0 + 3 * affine) * double(e.particles) + (33.0 + 12.0) * double(e.cells);
+    const double seeding = (72.0 + 3 * affine) * double(e.particles) + (solid_bytes_per_cell(s) + 12.0) * double(e.cells);
     e.peak_bytes = std::max(steady, seeding + e.mesh_bytes) + e.fixed_bytes;
     return e;
 }

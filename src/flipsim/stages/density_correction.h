@@ -61,9 +61,11 @@ struct DensityScratch {
     /// Likewise the displacement's faces, instead of disp: the simulation lends its saved
     /// velocity (Simulation's vel_old_, written whole before each substep reads it, 12 B a cell).
     MacVelocity* shared_disp = nullptr;
-    /// Frees the per-cell and per-unknown arrays (not the lent ones): the correction runs once
-    /// a frame, and between its calls their memory serves the rest of the run (the output
-    /// thread's surfaces, in the same malloc arena). Each call sizes and fills them anew.
+    /// Frees the per-cell arrays (labels to surface) and the right-hand side and solution (not
+    /// system, pcg, multigrid and disp, which the simulation lends from elsewhere): the
+    /// correction runs once a frame, and between its calls their memory serves the rest of the
+    /// run (the output thread's surfaces, in the same malloc arena). Each call sizes and fills
+    /// them anew.
     void release();
 };
 

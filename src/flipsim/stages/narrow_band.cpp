@@ -308,12 +308,18 @@ void liquid_velocity_on_grid_faces(const std::vector<LiquidSource>& liquids, con
         for_deep_faces(band, g, a, [&](int i, int j, int k, size_t f, bool replace) {
             if (!replace && valid[a][f]) return;
             const Vec3d x = g.face_center(a, i, j, k);
-            for (const LiquidSource& src : liquids)
-                if (src.shape.contains(x)) {
-                    vel[a][f] = float(src.velocity_at(x)[a]);
-                    valid[a][f] = 1;
-                    return;
-                }
+            // The liquid holding the face's centre or, where a shape's inside test and its
+            // distance disagree there (a mesh's), one of the two cells' centres.
+            Vec3d at[3] = {x, x, x};
+            at[1][a] -= 0.5 * g.dx;
+            at[2][a] += 0.5 * g.dx;
+            for (const Vec3d& p : at)
+                for (const LiquidSource& src : liquids)
+                    if (src.shape.contains(p)) {
+                        vel[a][f] = float(src.velocity_at(x)[a]);
+                        valid[a][f] = 1;
+                        return;
+                    }
         });
 }
 
