@@ -55,12 +55,7 @@ void for_each_seed(const std::vector<LiquidSource>& sources, const GridSpec& g, 
             for (int q = 0; q < ppc; ++q) {
                 const Vec3d p = seed_candidate(g, i, j, k, q, prm, prm.seed);
                 if (solids && solids->may_touch(p, p, 0.0) && !(solids->phi(p, 0) > 0.0)) continue;
-                for (const LiquidSource& src : sources) {
-                    if (src.shape.contains(p)) {
-                        emit(j, k, p, src);
-                        break;
-                    }
-                }
+                if (const LiquidSource* src = liquid_at(sources, p)) emit(j, k, p, *src);
             }
         }
     });
@@ -89,7 +84,7 @@ Particles seed_liquids(const std::vector<LiquidSource>& sources, const GridSpec&
         }
         if (row.has(kAttrSource)) row.source.back() = uint32_t(&src - sources.data());
         if (row.has(kAttrColor))
-            for (int c = 0; c < 3; ++c) row.color[c].back() = float(src.color ? (*src.color)[c] : kDefaultColor[c]);
+            for (int c = 0; c < 3; ++c) row.color[c].back() = liquid_color(src, c);
     });
     size_t total = 0;
     for (const auto& r : row_out) total += r.size();

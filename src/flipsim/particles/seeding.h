@@ -57,6 +57,17 @@ struct SeedParams {
 /// The colour of liquid that does not give one: a water blue.
 inline constexpr double kDefaultColor[3] = {0.1, 0.45, 0.8};
 
+/// Channel c (0 red, 1 green, 2 blue) of the colour a liquid gives its particles.
+inline float liquid_color(const LiquidSource& l, int c) { return float(l.color ? (*l.color)[c] : kDefaultColor[c]); }
+
+/// The liquid a point belongs to: the first of `liquids` (in list order) whose shape holds it,
+/// as seeding gives a particle there its velocity and source; null where none does.
+inline const LiquidSource* liquid_at(const std::vector<LiquidSource>& liquids, const Vec3d& p) {
+    for (const LiquidSource& l : liquids)
+        if (l.shape.contains(p)) return &l;
+    return nullptr;
+}
+
 /// Particles inside the union of the sources and outside every obstacle (`solids`, if given,
 /// at its first sub-time); a particle takes the velocity of the first source (in list order)
 /// that contains it.

@@ -314,12 +314,11 @@ void liquid_velocity_on_grid_faces(const std::vector<LiquidSource>& liquids, con
             at[1][a] -= 0.5 * g.dx;
             at[2][a] += 0.5 * g.dx;
             for (const Vec3d& p : at)
-                for (const LiquidSource& src : liquids)
-                    if (src.shape.contains(p)) {
-                        vel[a][f] = float(src.velocity_at(x)[a]);
-                        valid[a][f] = 1;
-                        return;
-                    }
+                if (const LiquidSource* src = liquid_at(liquids, p)) {
+                    vel[a][f] = float(src->velocity_at(x)[a]);
+                    valid[a][f] = 1;
+                    return;
+                }
         });
 }
 
@@ -330,19 +329,15 @@ void liquid_attributes_in_deep_cells(const std::vector<LiquidSource>& liquids, c
         for (int i = 0; i < g.n.x; ++i) {
             const size_t c = g.cell_index(i, j, k);
             if (!(band[c] & kBandDeep)) continue;
-            const Vec3d x = g.cell_center(i, j, k);
-            for (size_t l = 0; l < liquids.size(); ++l) {
-                if (!liquids[l].shape.contains(x)) continue;
-                float v[5];
-                int n = 0;
-                if (attr.mask & kAttrAge) v[n++] = 0.0f;
-                if (attr.mask & kAttrSource) v[n++] = float(l);
-                if (attr.mask & kAttrColor)
-                    for (int ch = 0; ch < 3; ++ch)
-                        v[n++] = float(liquids[l].color ? (*liquids[l].color)[ch] : kDefaultColor[ch]);
-                for (int ch = 0; ch < n; ++ch) attr.field[size_t(ch)][c] = v[ch];
-                break;
-            }
+            const LiquidSource* l = liquid_at(liquids, g.cell_center(i, j, k));
+            if (!l) continue;
+            float v[5];
+            int n = 0;
+            if (attr.mask & kAttrAge) v[n++] = 0.0f;
+            if (attr.mask & kAttrSource) v[n++] = float(l - liquids.data());
+            if (attr.mask & kAttrColor)
+                for (int ch = 0; ch < 3; ++ch) v[n++] = liquid_color(*l, ch);
+            for (int ch = 0; ch < n; ++ch) attr.field[size_t(ch)][c] = v[ch];
         }
     });
 }
