@@ -17,7 +17,7 @@ int main(int argc, char** argv) {
     // file bytes). By default glibc maps each afresh and unmaps it on free, so every frame
     // pays page faults and zeroing for all of them again (a fifth of the surfacing's time in a
     // profile); kept in the heap they are reused. Costs a few % of peak RSS.
-    mallopt(M_MMAP_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
     // One heap for every thread (core/heap.h): the output thread's surface, mesh and file
     // buffers then reuse the simulation's freed scratch. Measured on the default dam break:

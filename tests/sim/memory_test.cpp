@@ -168,3 +168,41 @@ TEST(Memory, OneHeapArenaCountsOneStateCopy) {
     EXPECT_DOUBLE_EQ(two.snapshot_bytes - one.snapshot_bytes, state);
     EXPECT_LT(one.peak_bytes, two.peak_bytes);
 }
+
+// Arrays that grow with the particles or the pressure's unknowns grow by a sixteenth, not to
+// twice their size (std::vector's growth): a source adding a few percent, or density control
+// filling a few cells, had left a second copy's worth of every particle channel unused (a GiB
+// at 256³). A faucet pours into a tank, so both counts grow every substep; read after each.
+TEST(Memory, GrowingArraysKeepASixteenthSpareNotDouble) {
+    std::vector<float> v(1000);
+    resize_tight(v, 1001);
+    EXPECT_EQ(v.size(), 1001u);
+    EXPECT_EQ(v.capacity(), 1001u + 1001u / 16);
+    resize_tight(v, 1010, 2.0f);
+    EXPECT_EQ(v.capacity(), 1001u + 1001u / 16);  // room left: no reallocation
+    EXPECT_EQ(v[1009], 2.0f);
+
+    const Scene s = io::parse_scene(R"({"domain": {"min": [0, 0, 0], "max": [0.5, 1, 0.5], "resolution": [16, 32, 16]},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.5, 0.15, 0.5]}],
+      "sources": [{"shape": "cylinder", "center": [0.2, 0.6, 0.25], "radius": 0.08, "height": 0.1, "axis": "y",
+                   "velocity": [0, -1.5, 0]}],
+      "output": {"particles": false, "surface": {"enabled": false}, "vdb": false}})", "faucet.json");
+    Simulation sim(s);
+    const size_t start = sim.particles().size();
+    size_t unknowns_first = 0;
+    for (int step = 0; step < 40; ++step) {
+        sim.substep(0.004);
+        const Particles& p = sim.particles();
+        const double bound = double(p.size()) * 17.0 / 16.0 + 16.0;
+        for (const std::vector<float>* c : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz})
+            ASSERT_LE(double(c->capacity()), bound) << "substep " << step << ", " << p.size() << " particles";
+        const PoissonSystem& A = sim.projection().system;
+        if (step == 0) unknowns_first = A.size();
+        const double per_unknown = double(A.size()) * 17.0 / 16.0 + 16.0;
+        ASSERT_LE(double(A.diag.capacity()), per_unknown) << "substep " << step;
+        ASSERT_LE(double(A.cell_of_unknown.capacity()), per_unknown) << "substep " << step;
+        ASSERT_LE(double(A.theta[1][0].capacity()), per_unknown) << "substep " << step;
+    }
+    EXPECT_GT(sim.particles().size(), start + start / 20);  // the case grew by more than 5 %
+    EXPECT_GT(sim.projection().system.size(), unknowns_first);
+}

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/simd/simd.h"
 #if FLIPSIM_HAVE_HWY
@@ -16,7 +17,7 @@ constexpr size_t kGrain = 16384;   // particles per chunk of the parallel passes
 constexpr size_t kMoverShare = 32; // more than 1 in 32 particles changed cells: the full sort
 
 void cells_of(const Particles& p, const GridSpec& g, std::vector<uint32_t>& cell_of) {
-    cell_of.resize(p.size());
+    resize_tight(cell_of, p.size());
 #if FLIPSIM_HAVE_HWY
     if (simd_enabled()) {
         const double origin[3] = {g.origin.x, g.origin.y, g.origin.z};
@@ -40,7 +41,7 @@ void full_sort(size_t cells, ParticleBins& bins, BinScratch& s) {
     bins.cell_start.assign(cells + 1, 0);
     for (size_t i = 0; i < n; ++i) ++bins.cell_start[s.cell_of[i] + 1];
     for (size_t c = 0; c < cells; ++c) bins.cell_start[c + 1] += bins.cell_start[c];
-    s.order.resize(n);
+    resize_tight(s.order, n);
     std::vector<uint32_t>& offset = s.offset;
     offset.assign(bins.cell_start.begin(), bins.cell_start.end() - 1);
     for (size_t i = 0; i < n; ++i) s.order[offset[s.cell_of[i]]++] = uint32_t(i);
@@ -126,7 +127,7 @@ long incremental_sort(size_t cells, ParticleBins& bins, BinScratch& s) {
         for (const uint32_t i : s.movers) s.sorted_movers[next[cell[i]]++] = i;
     }
 
-    s.order.resize(n);
+    resize_tight(s.order, n);
     // Untouched cells: their particles keep their run, shifted.
     parallel_chunks(n, kGrain, [&](size_t b, size_t e) {
         uint32_t c = slot_cell(b);
@@ -152,6 +153,12 @@ long incremental_sort(size_t cells, ParticleBins& bins, BinScratch& s) {
     return long(m);
 }
 }  // namespace
+
+void BinScratch::release() {
+    const long movers = last_movers;
+    *this = BinScratch{};
+    last_movers = movers;
+}
 
 void bin_particles(Particles& p, const GridSpec& g, ParticleBins& bins, BinScratch& s, BinMode mode) {
     const size_t n = p.size();

@@ -29,6 +29,9 @@ struct BinScratch {
     std::vector<uint8_t> touched;
     std::vector<int32_t> delta;
     long last_movers = -1;  ///< what the last call did: particles re-sorted incrementally, or -1 for a full sort
+    /// Frees every buffer (12 B a particle and 13 B a cell): no call reads what the last one
+    /// left here, only `bins`, so a caller idle between bins may hand the memory to others.
+    void release();
 };
 
 enum class BinMode {

@@ -2,6 +2,7 @@
 
 #include <type_traits>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
@@ -13,10 +14,13 @@ void Particles::reserve(size_t n) {
     for_each_array([n](auto& a) { a.reserve(n); });
 }
 void Particles::resize(size_t n) {
-    for_each_array([n](auto& a) { a.resize(n); });
+    for_each_array([n](auto& a) { resize_tight(a, n); });
 }
 void Particles::append(const Particles& o) {
-    auto add = [](auto& to, const auto& from) { to.insert(to.end(), from.begin(), from.end()); };
+    auto add = [](auto& to, const auto& from) {
+        if (to.size() + from.size() > to.capacity()) to.reserve((to.size() + from.size()) * 17 / 16);
+        to.insert(to.end(), from.begin(), from.end());
+    };
     for (int c = 0; c < channel_count(); ++c) add(channel(c), o.channel(c));
     if (has(kAttrAge)) add(age, o.age);
     if (has(kAttrId)) add(id, o.id);
@@ -77,7 +81,8 @@ void Particles::permute(std::span<const uint32_t> order, std::vector<float>& scr
     auto gather = [&](const auto* src, auto* dst) {
         parallel_for_each(n, [&](size_t i) { dst[i] = src[order[i]]; }, 16384);
     };
-    scratch.resize(n);
+    // Tight: the scratch swaps into a channel, so a doubled one would spread to all of them.
+    resize_tight(scratch, n);
     std::vector<uint32_t> ints;
     for_each_array([&](auto& ch) {
         if constexpr (std::is_same_v<std::decay_t<decltype(ch)>, std::vector<float>>) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
@@ -13,7 +14,7 @@ constexpr double kTau = 0.97, kSigma = 0.25;
 void apply_mic0(const PoissonSystem& A, const std::vector<double>& precon,
                 std::span<const double> r, std::span<double> z, std::vector<double>& q) {
     const size_t m = A.size();
-    q.resize(m);
+    resize_tight(q, m);
     // Forward: L q = r, where L's strictly lower part is A's lower part times precon.
     for (size_t u = 0; u < m; ++u) {
         double t = r[u];
@@ -82,9 +83,9 @@ SolveResult solve_pcg(const PoissonSystem& A, std::span<const double> b, std::sp
         std::fill(x.begin(), x.end(), 0.0);
         return res;
     }
-    sc.z.resize(m);
-    sc.s.resize(m);
-    sc.r.resize(m);
+    resize_tight(sc.z, m);
+    resize_tight(sc.s, m);
+    resize_tight(sc.r, m);
     if (use_guess) {
         apply_poisson(A, x, sc.z);
         parallel_for_each(m, [&](size_t i) { sc.r[i] = b[i] - sc.z[i]; });

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/cell_box.h"
 #include "flipsim/simd/simd.h"
@@ -13,7 +14,7 @@ namespace flipsim {
 
 namespace {
 template <class T> void fill_parallel(std::vector<T>& v, size_t n, T value) {
-    v.resize(n);
+    resize_tight(v, n);
     // Through a plain pointer: a byte store through v[c] may alias the vector's own pointer,
     // which then is reloaded per element and the loop is not vectorized.
     T* const p = v.data();
@@ -444,7 +445,7 @@ void find_boundary(MultigridLevel& L) {
     fill_parallel(L.x, slots, 0.0f);
     fill_parallel(L.b, slots, 0.0f);
     if (A) {
-        L.unknown_slot.resize(A->size());
+        resize_tight(L.unknown_slot, A->size());
         // Row by row through the box's cells (no divisions to find an unknown's cell
         // coordinates), each row read from A's grid.
         const int32_t* uoc = A->unknown_of_cell.data();
@@ -557,7 +558,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
     levels_.resize(levels);
     if (cropped_) {
         // Each unknown's cell in the box, in A's order.
-        box_cell_.resize(A.size());
+        resize_tight(box_cell_, A.size());
         const Index3 o = origin_;
         uint32_t* out = box_cell_.data();
         parallel_chunks(A.size(), 65536, [&, out](size_t b, size_t e) {
@@ -626,8 +627,8 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         const Index3 nf = F.n;
         C.n = sizes[l];
         const size_t cc = C.n.count();
-        C.unknown.resize(cc);
-        C.diag.resize(cc);
+        resize_tight(C.unknown, cc);
+        resize_tight(C.diag, cc);
         scale *= 0.25f;
         const uint8_t* fu = F.unknown.data();
         uint8_t* cu = C.unknown.data();
@@ -663,7 +664,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         C.uniform_links = true;
         C.link_value = -scale;
         for (int a = 0; a < 3; ++a) C.plus[a].clear();
-        C.links.resize(cc);
+        resize_tight(C.links, cc);
         parallel_rows(C.n.y, C.n.z, [&](int J, int K) {
             const int idx[3] = {0, J, K};
             for (int I = 0; I < C.n.x; ++I) {
@@ -682,8 +683,8 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
         const bool coarsest = l + 1 == levels_.size();
         const size_t c = L.n.count();
         const size_t rows = size_t(L.n.y) * size_t(L.n.z);
-        L.row_begin.resize(rows);
-        L.row_end.resize(rows);
+        resize_tight(L.row_begin, rows);
+        resize_tight(L.row_end, rows);
         parallel_for_each(rows, [&](size_t row) {
             const size_t base = row * size_t(L.n.x);
             int b = 0, e = L.n.x;
@@ -692,7 +693,7 @@ void MultigridPreconditioner::build(const PoissonSystem& A, const MultigridParam
             L.row_begin[row] = b;
             L.row_end[row] = e;
         }, 256);
-        L.inv_diag.resize(c);
+        resize_tight(L.inv_diag, c);
         parallel_for_each(c, [&](size_t q) { L.inv_diag[q] = 1.0f / L.diag[q]; }, 16384);
         // Cells off the spans must read 0 in x, b and r (the stencils and the restriction reach
         // them); x2 serves only Jacobi (the coarsest level, or every level without red-black)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 
 namespace flipsim {
@@ -36,7 +37,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
     row_start[0] = 0;
     for (size_t r = 0; r < rows; ++r) row_start[r + 1] += row_start[r];
     const size_t m = row_start[rows];
-    A.cell_of_unknown.resize(m);
+    resize_tight(A.cell_of_unknown, m);
     parallel_for_each(rows, [&](size_t r) {
         const size_t base = r * size_t(n.x);
         uint32_t u = row_start[r];
@@ -51,23 +52,23 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
         }
     }, 64);
     // Every entry below is written by the coefficient pass, so the arrays are only resized.
-    A.diag.resize(m);
+    resize_tight(A.diag, m);
     for (int a = 0; a < 3; ++a) {
-        A.plus[a].resize(m);
-        A.nbr_plus[a].resize(m);
-        A.nbr_minus[a].resize(m);
-        A.theta[a][0].resize(m);
-        A.theta[a][1].resize(m);
+        resize_tight(A.plus[a], m);
+        resize_tight(A.nbr_plus[a], m);
+        resize_tight(A.nbr_minus[a], m);
+        resize_tight(A.theta[a][0], m);
+        resize_tight(A.theta[a][1], m);
         for (int side = 0; side < 2; ++side) {
-            if (opt.curvature) A.jump[a][side].resize(m);
+            if (opt.curvature) resize_tight(A.jump[a][side], m);
             else A.jump[a][side].clear();
         }
     }
-    if (opt.curvature) A.jump_rhs.resize(m);
+    if (opt.curvature) resize_tight(A.jump_rhs, m);
     else A.jump_rhs.clear();
     const bool tension = opt.curvature != nullptr;
     std::vector<uint8_t>& touches_air = A.build_touches_air;
-    touches_air.resize(m);
+    resize_tight(touches_air, m);
 
     // The coefficients, row by row through plain pointers: each face's weight, label, unknown
     // and phi from the rows around (j, k), not from three-index lookups.
@@ -173,7 +174,7 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
     // the same way joins sets already joined, so only the first of each run of them is tried.
     constexpr size_t kGrain = 8192;
     std::vector<int32_t>& parent = A.build_parent;
-    parent.resize(m);
+    resize_tight(parent, m);
     const int32_t* xminus = A.nbr_minus[0].data();
     parallel_chunks(m, kGrain, [&](size_t b, size_t e) {
         // The run that enters the chunk began before it (within one row of cells).
@@ -211,8 +212,8 @@ void build_poisson(const CellLabels& labels, const Array3<float>& phi,
     // Each unknown's root (read-only walks of the finished forest) into neumann_region; then
     // the roots of regions with an air face, and the regions without one.
     std::vector<uint8_t>& root_has_air = A.build_root_has_air;
-    root_has_air.resize(m);
-    A.neumann_region.resize(m);
+    resize_tight(root_has_air, m);
+    resize_tight(A.neumann_region, m);
     parallel_chunks(m, kGrain, [&](size_t b, size_t e) {
         for (size_t u = b; u < e; ++u) {
             // parent[u] <= u: one found in this chunk already holds its root.
@@ -271,7 +272,7 @@ void poisson_rhs(const PoissonSystem& A, const MacVelocity& vel, const MacArrays
                  std::vector<double>& b, const MacVelocity* solid) {
     const size_t m = A.size();
     const Index3 n = A.n;
-    b.resize(m);
+    resize_tight(b, m);
     if (A.build_row_start.size() != size_t(n.y) * size_t(n.z) + 1) {  // A not from build_poisson
         parallel_for_each(m, [&](size_t u) {
             const auto [i, j, k] = unflat_index(n, A.cell_of_unknown[u]);

@@ -8,6 +8,7 @@
 
 #include "flipsim/core/error.h"
 #include "flipsim/core/float_box.h"
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/sim/diagnostics.h"
 #include "flipsim/stages/advect.h"
@@ -1188,7 +1189,7 @@ void Simulation::hold_pressure() {
     const double scale = pressure_scale(grid_, project_params(last_dt_));  // as pressure_field scales it
     const size_t m = project_.system.size();
     held_pressure_cells_.assign(project_.system.cell_of_unknown.begin(), project_.system.cell_of_unknown.begin() + ptrdiff_t(m));
-    held_pressure_.resize(m);
+    resize_tight(held_pressure_, m);
     for (size_t u = 0; u < m; ++u) held_pressure_[u] = float(project_.pressure[u] * scale);
     pressure_held_ = true;
 }
@@ -1232,6 +1233,9 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_, volume_open());
         hold_pressure();  // the correction solves in the projection's system
+        // Binning's scratch is idle until the next bin: its 12 B a particle serve the
+        // correction (the run's peak) instead; the next bin allocates it again, once a frame.
+        bin_scratch_.release();
         correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
                                  solids_.empty() ? nullptr : &solids_, narrow_band() ? &band_ : nullptr);
         density_.release();
@@ -1244,6 +1248,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
     if (s.density_control) {
         const auto tc = std::chrono::steady_clock::now();
         bin_particles(particles_, grid_, bins_, bin_scratch_);
+        bin_scratch_.release();  // as above: the particles it adds take the room
         label_cells(bins_, grid_, labels_, nullptr, s.particles_per_cell, open);
         DensityControlParams dc;
         dc.min_particles = s.resolved_min_particles();

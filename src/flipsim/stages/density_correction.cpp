@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/axis_pass.h"
 #include "flipsim/grid/sample.h"
@@ -137,10 +138,10 @@ DensityCorrectionStats correct_particle_density(const GridSpec& g, const FaceWei
     with_team([&] {  // short loops one after another, as the pressure's (project.cpp)
         build_poisson(s.labels, s.zero_phi, weights, opt, system);
         const size_t m = system.size();
-        s.rhs.resize(m);
+        resize_tight(s.rhs, m);
         for (size_t u = 0; u < m; ++u) s.rhs[u] = double(s.error[system.cell_of_unknown[u]]) * g.dx;  // Σ±d = dx ∇·d
         make_compatible(system, s.rhs);
-        s.lambda.resize(m);
+        resize_tight(s.lambda, m);
         // The pressure's multigrid-preconditioned CG where it applies (every region touches air).
         PcgScratch& pcg = s.shared_pcg ? *s.shared_pcg : s.pcg;
         MultigridPreconditioner& mg = s.shared_multigrid ? *s.shared_multigrid : s.multigrid;

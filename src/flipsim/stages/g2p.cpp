@@ -1,5 +1,6 @@
 #include "flipsim/stages/g2p.h"
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/simd/simd.h"
@@ -49,9 +50,9 @@ void grid_to_particles_and_advect(const MacVelocity& vnew, const MacVelocity& vo
                                   double dt, AdvectionScheme scheme, const GridSpec& g, Particles& p,
                                   Particles* start) {
     if (start) {
-        start->x.resize(p.size());
-        start->y.resize(p.size());
-        start->z.resize(p.size());
+        resize_tight(start->x, p.size());
+        resize_tight(start->y, p.size());
+        resize_tight(start->z, p.size());
     }
 #if FLIPSIM_HAVE_HWY
     if (simd_enabled()) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/operators.h"
 
@@ -45,7 +46,7 @@ ProjectStats project_body(const CellLabels& labels, const Array3<float>& liquid_
         make_compatible(s.system, s.rhs);
     }
     const size_t m = s.system.size();
-    s.pressure.resize(m);
+    resize_tight(s.pressure, m);
     // q = p·dt/(ρ·dx) scales with dt, so the guess is stored as q/dt. Cells that were not FLUID
     // last time hold 0. Where a cell was FLUID in the last two solves, the guess extrapolates
     // linearly in time (one iteration fewer on the dam break than the last value alone).

@@ -1,5 +1,6 @@
 #include "flipsim/stages/reseed.h"
 
+#include "flipsim/core/heap.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/grid/sample.h"
 #include "flipsim/particles/seeding.h"
@@ -28,7 +29,7 @@ void find_donors(const GridSpec& g, const ParticleBins& bins, const std::vector<
 }
 
 void remap_donors(const std::vector<uint8_t>& keep, std::vector<uint32_t>& kept_before, std::vector<uint32_t>& donor) {
-    kept_before.resize(keep.size());
+    resize_tight(kept_before, keep.size());
     uint32_t k = 0;
     for (size_t q = 0; q < keep.size(); ++q) {
         kept_before[q] = k;
