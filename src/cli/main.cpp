@@ -14,9 +14,12 @@
 int main(int argc, char** argv) {
     using namespace flipsim::cli;
     // Every frame allocates and frees the same large buffers (surface voxels, trees, meshes,
-    // file bytes). By default glibc maps each afresh and unmaps it on free, so every frame
-    // pays page faults and zeroing for all of them again (a fifth of the surfacing's time in a
-    // profile); kept in the heap they are reused. Costs a few % of peak RSS.
+    // file bytes). glibc's threshold adapts to what is freed, so buffers of a few MB were
+    // mapped afresh and unmapped on free, every frame paying page faults and zeroing for them
+    // again (a fifth of the surfacing's time in a profile); kept in the heap they are reused.
+    // Above 32 MiB (glibc's own largest threshold) they are mapped: a heap never returns the
+    // holes between them, which held 0.7–1 GiB of the 256³ dam break's peak (6.6–6.9 → 5.9
+    // GiB RSS), and the surfacing of such grids, on the output thread, takes 1.5× as long.
     mallopt(M_MMAP_THRESHOLD, 32 << 20);
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
     // One heap for every thread (core/heap.h): the output thread's surface, mesh and file

@@ -145,18 +145,16 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // indices, 6 float θ, region: 76 B), right-hand side and solution (16 B), CG vectors and the
     // MIC(0) factor (40 B); the volume correction's right-hand side and solution (16 B) and the
     // pressure kept aside while it borrows the pressure's system (8 B); a colour-split multigrid
-    // keeps each unknown's slot (4 B). The correction's own system (76 B, and its 4 B map a
-    // cell) is gone since it builds in the pressure's (DensityScratch::shared_system: 45 MiB at
-    // 128³), but it stays counted: at 48³ (Memory.EstimateBoundsThePeakOfARealRun) the peak
-    // holds about as much again that no term here names (a heap profile shows the per-particle
-    // arrays at twice their size once the count first grows, only partly resident), and
-    // without it the estimate fell below the measured peak.
+    // keeps each unknown's slot (4 B). The correction builds in the pressure's system
+    // (DensityScratch::shared_system), so it has none of its own. (It stayed counted, 76 B, while
+    // the per-particle and per-unknown arrays grew to twice their size once their count first
+    // grew: core/heap.h resize_tight keeps them within a sixteenth.)
     // Density control lists the cells it fills or thins (stages/reseed.h CellCount), with an
     // offset and a donor: 16 B a listed cell, and 8 B more while its blocks' lists are joined.
     // At most 736 of some 84,000 liquid cells were listed at once over the 64³ dam break's 60
     // frames; counted as a sixteenth of them (1 B). A run that thins most of its liquid at
     // once (a violent impact) would hold more, 24 B a listed cell at most.
-    const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 24 + 76 : 0) + (s.solver.density_control ? 1 : 0) +
+    const double per_liquid = 76 + 16 + 40 + (s.solver.volume_correction ? 24 : 0) + (s.solver.density_control ? 1 : 0) +
                               (s.solver.pressure_solver == PressureSolverKind::Mgpcg ? 4 : 0);
 
     // Writing a particle frame streams the PLY 64 Ki particles at a time (io::write_particles_ply:
@@ -179,7 +177,7 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // Surfacing (src/surface) holds, while a frame is written: a float per voxel of the slabs of
     // cells being built (surface_slab_bytes), and near the surface the sparse tree, the
     // mesher's buffers, the mesh and its file bytes, which glibc keeps in the heap between
-    // frames (cli/main.cpp): these grow with the surface's area, not the volume. Fitted to the
+    // frames up to 32 MiB each (cli/main.cpp): these grow with the surface's area, not the volume. Fitted to the
     // default dam break at 96³ over 40 frames (its splash): every output (particles, surface,
     // VDB, preview) took 216 MiB of the peak RSS (717 against 501 MiB without outputs, with
     // one malloc arena; 323 MiB, 871 against 548, with the output thread's own), as 4.5 kB per
