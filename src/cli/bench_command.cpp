@@ -54,8 +54,8 @@ namespace {
 /// write-allocate read of a is not counted).
 double triad_gbs() {
     const size_t n = size_t(1) << 24;
-    // Mapped and unmapped here: the heap keeps what it frees (main.cpp's mallopt), and the
-    // arrays would then count in the simulation's peak RSS.
+    // Mapped and unmapped here, whatever the heap's threshold (main.cpp's mallopt): a heap
+    // that kept them would count them in the simulation's peak RSS.
     const size_t bytes = 3 * n * sizeof(float);
     void* mem = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (mem == MAP_FAILED) return 0.0;

@@ -4,10 +4,12 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <string>
 
 #include "flipsim/core/heap.h"
 #include "flipsim/core/sanitizers.h"
@@ -189,20 +191,31 @@ TEST(Memory, GrowingArraysKeepASixteenthSpareNotDouble) {
       "output": {"particles": false, "surface": {"enabled": false}, "vdb": false}})", "faucet.json");
     Simulation sim(s);
     const size_t start = sim.particles().size();
-    size_t unknowns_first = 0;
+    size_t unknowns_first = 0, most_particles = 0, most_unknowns = 0;
+    // Capacities against the most seen so far (a count that falls keeps its buffer).
+    auto check = [&](const std::string& when) {
+        const Particles& p = sim.particles();
+        most_particles = std::max(most_particles, p.size());
+        const double bound = double(most_particles) * 17.0 / 16.0 + 16.0;
+        for (const std::vector<float>* c : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz})
+            ASSERT_LE(double(c->capacity()), bound) << when << ", " << p.size() << " particles";
+        const PoissonSystem& A = sim.projection().system;
+        most_unknowns = std::max(most_unknowns, A.size());
+        const double per_unknown = double(most_unknowns) * 17.0 / 16.0 + 16.0;
+        ASSERT_LE(double(A.diag.capacity()), per_unknown) << when;
+        ASSERT_LE(double(A.cell_of_unknown.capacity()), per_unknown) << when;
+        ASSERT_LE(double(A.theta[1][0].capacity()), per_unknown) << when;
+        ASSERT_LE(double(sim.projection().pressure.capacity()), per_unknown) << when;
+    };
     for (int step = 0; step < 40; ++step) {
         sim.substep(0.004);
-        const Particles& p = sim.particles();
-        const double bound = double(p.size()) * 17.0 / 16.0 + 16.0;
-        for (const std::vector<float>* c : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz})
-            ASSERT_LE(double(c->capacity()), bound) << "substep " << step << ", " << p.size() << " particles";
-        const PoissonSystem& A = sim.projection().system;
-        if (step == 0) unknowns_first = A.size();
-        const double per_unknown = double(A.size()) * 17.0 / 16.0 + 16.0;
-        ASSERT_LE(double(A.diag.capacity()), per_unknown) << "substep " << step;
-        ASSERT_LE(double(A.cell_of_unknown.capacity()), per_unknown) << "substep " << step;
-        ASSERT_LE(double(A.theta[1][0].capacity()), per_unknown) << "substep " << step;
+        if (step == 0) unknowns_first = sim.projection().system.size();
+        check("substep " + std::to_string(step));
     }
+    // And a whole frame: its upkeep (the volume correction in the pressure's system, density
+    // control adding particles, the binning's scratch freed and allocated again).
+    sim.advance_frame();
+    check("after a frame");
     EXPECT_GT(sim.particles().size(), start + start / 20);  // the case grew by more than 5 %
     EXPECT_GT(sim.projection().system.size(), unknowns_first);
 }

@@ -5,6 +5,7 @@
 /// the memory estimate (sim/memory_estimate.h) reads whether it did.
 #pragma once
 #include <cstddef>
+#include <type_traits>
 #include <vector>
 
 namespace flipsim {
@@ -19,7 +20,7 @@ void resize_tight(std::vector<T, A>& v, size_t n) {
     v.resize(n);
 }
 template <class T, class A>
-void resize_tight(std::vector<T, A>& v, size_t n, const T& value) {
+void resize_tight(std::vector<T, A>& v, size_t n, const std::type_identity_t<T>& value) {
     if (n > v.capacity()) v.reserve(n + n / 16);
     v.resize(n, value);
 }

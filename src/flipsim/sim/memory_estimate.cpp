@@ -184,7 +184,8 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // (n·scale)², n the largest resolution, with the preview's, the particles' and the state
     // copy's terms and the 15 % slack: 759 MiB estimated, 6 % over (764 with the correction's 26 B a cell). (5.5 kB before the single
     // arena; 3.5 kB beside a float per voxel of the whole fine grid, which the slabs no longer
-    // hold.) Plus a cell index per particle and the cell-centred velocity (13 B per cell).
+    // hold.) Since the arrays grow tight (core/heap.h) that run peaks at 617 MiB against 728
+    // estimated (+18 %); the fit was left as it was. Plus a cell index per particle and the cell-centred velocity (13 B per cell).
     if (s.output.surface.enabled || s.output.vdb) {
         // The tracked surface's blend: its copy (5 B), the curvature weights and their
         // minimum (8 B) and the field again (4 B) per cell.
@@ -209,8 +210,8 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // the simulation's freed memory does not serve it: about one more state. With one arena
     // (core/heap.h: the CLI asks for it) that went: 30 MiB off the 64³ dam break's peak (a
     // state is 19) and 544 MiB off the 256³ one's (a state is 1,181). Measured with it, every
-    // output: 274 MiB at 64³ over 40 frames, 717 MiB at 96³ over 40 frames, 7,902 MiB at 256³
-    // over 2 frames.
+    // output, and the arrays grown tight: 248 MiB at 64³ over 60 frames, 617 MiB at 96³ over 40
+    // frames, 5,932 MiB at 256³ over 2 frames.
     const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
     e.snapshot_bytes = (one_heap_arena() ? 1.0 : 2.0) * state + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
@@ -223,7 +224,8 @@ MemoryEstimate estimate_memory(const Scene& s) {
             e.mesh_bytes += 4.0 * double(o.shape.mesh->phi.size());
         }
     }
-    // Allocator slack and vectors grown past their size: 15 % on top.
+    // Allocator slack (the holes a heap keeps between blocks under 32 MiB) and the sixteenth
+    // growing arrays keep spare (core/heap.h resize_tight): 15 % on top.
     const double steady =
         1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes) + e.mesh_bytes;
     // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.

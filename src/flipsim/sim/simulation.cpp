@@ -1233,8 +1233,9 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         dp.particles_per_cell = s.particles_per_cell;
         dp.volume_error = volume_target_ - liquid_volume(fraction_, grid_, volume_open());
         hold_pressure();  // the correction solves in the projection's system
-        // Binning's scratch is idle until the next bin: its 12 B a particle serve the
-        // correction (the run's peak) instead; the next bin allocates it again, once a frame.
+        // Binning's scratch is idle until the next bin: its 12 B a particle and 13 B a cell
+        // serve the correction (the run's peak) instead. The next bin allocates and fills it
+        // again, twice an upkeep (0.7 GB at 256³, mapped afresh: a few % of a frame's time).
         bin_scratch_.release();
         correct_particle_density(grid_, solid_.weights, dp, bins_, density_, particles_, open,
                                  solids_.empty() ? nullptr : &solids_, narrow_band() ? &band_ : nullptr);
