@@ -1,7 +1,7 @@
 /// @file core/heap.h
-/// How buffers grow (resize_tight), and the process's malloc arenas. glibc gives each thread that allocates an arena of its own,
-/// and memory freed in one serves no other: a background writer's buffers then sit beside the
-/// simulation's freed scratch instead of in it. A program (the CLI) may ask for one arena;
+/// How buffers grow (reserve_tight, resize_tight), and the process's malloc arenas. glibc gives
+/// each thread that allocates an arena of its own, and memory freed in one serves no other: a
+/// background writer's buffers then sit beside the simulation's freed scratch instead of in it. A program (the CLI) may ask for one arena;
 /// the memory estimate (sim/memory_estimate.h) reads whether it did.
 #pragma once
 #include <cstddef>
@@ -10,18 +10,24 @@
 
 namespace flipsim {
 
-/// v.resize(n), growing the buffer to n and a 1/16 more, not to twice the old size as
-/// std::vector does: per-particle arrays grow by a few percent when sources or density control
-/// add particles, and doubling left a second copy's worth of every channel unused (at 256³ a
-/// GiB). The headroom keeps a slowly growing count from reallocating every call.
+/// Room for n elements: a buffer too small grows to n and a 1/16 more, not to twice the old
+/// size as std::vector's resize and insert do. Per-particle arrays grow by a few percent when
+/// sources or density control add particles, and doubling left a second copy's worth of every
+/// channel unused (at 256³ a GiB). The headroom keeps a slowly growing count from reallocating
+/// every call.
+template <class T, class A>
+void reserve_tight(std::vector<T, A>& v, size_t n) {
+    if (n > v.capacity()) v.reserve(n + n / 16);
+}
+/// v.resize(n) in a buffer grown by reserve_tight.
 template <class T, class A>
 void resize_tight(std::vector<T, A>& v, size_t n) {
-    if (n > v.capacity()) v.reserve(n + n / 16);
+    reserve_tight(v, n);
     v.resize(n);
 }
 template <class T, class A>
 void resize_tight(std::vector<T, A>& v, size_t n, const std::type_identity_t<T>& value) {
-    if (n > v.capacity()) v.reserve(n + n / 16);
+    reserve_tight(v, n);
     v.resize(n, value);
 }
 

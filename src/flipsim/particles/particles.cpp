@@ -18,7 +18,7 @@ void Particles::resize(size_t n) {
 }
 void Particles::append(const Particles& o) {
     auto add = [](auto& to, const auto& from) {
-        if (to.size() + from.size() > to.capacity()) to.reserve((to.size() + from.size()) * 17 / 16);
+        reserve_tight(to, to.size() + from.size());
         to.insert(to.end(), from.begin(), from.end());
     };
     for (int c = 0; c < channel_count(); ++c) add(channel(c), o.channel(c));
