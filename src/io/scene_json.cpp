@@ -884,6 +884,7 @@ SurfaceSettings parse_surface(Obj& out) {
                                                fmt_num(su.kernel_radius) + "), got " + fmt_num(su.particle_radius));
     su.smoothing = int(sf.integer("smoothing", su.smoothing, 0, 100));
     su.preserve_volume = sf.boolean("preserve_volume", su.preserve_volume);
+    su.thin_sheets = sf.boolean("thin_sheets", su.thin_sheets);
     sf.finish();
     return su;
 }
@@ -1278,7 +1279,7 @@ std::string scene_to_json(const Scene& s) {
                    {"surface", {{"enabled", su.enabled}, {"format", std::string(to_string(su.format))},
                                 {"resolution_scale", su.resolution_scale}, {"kernel_radius", su.kernel_radius},
                                 {"particle_radius", su.particle_radius}, {"smoothing", su.smoothing},
-                                {"preserve_volume", su.preserve_volume}}},
+                                {"preserve_volume", su.preserve_volume}, {"thin_sheets", su.thin_sheets}}},
                    {"vdb", s.output.vdb}};
     if (s.output.vtk) j["output"]["vtk"] = true;
     if (s.output.particle_format != ParticleFormat::Ply) j["output"]["particle_format"] = name_of(s.output.particle_format);

@@ -47,6 +47,9 @@ TEST(MeshCli, RunWritesSurfacesAndMeshRebuildsThemByteForByte) {
     r = run("mesh " + d + "/o --set output.surface.resolution_scale=1 -q");
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_NE(test::read_text(d + "/o/surface/frame_0002.ply"), test::read_text(d + "/run_2.ply"));
+    r = run("mesh " + d + "/o --set output.surface.thin_sheets=false -q");  // Zhu & Bridson's isotropic φ
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(test::read_text(d + "/o/surface/frame_0002.ply"), test::read_text(d + "/run_2.ply"));
     r = run("mesh " + d + "/o --threads 1 -q");
     ASSERT_EQ(r.code, 0) << r.err;
     for (int f = 0; f <= 3; ++f) {
@@ -117,6 +120,9 @@ TEST(MeshCli, BadRequestsExitWith2) {
     r = run("mesh " + d + "/o --set output.surface.resolution_scale=0");
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.err.find("/output/surface/resolution_scale"), std::string::npos) << r.err;
+    r = run("mesh " + d + "/o --set output.surface.thin_sheets=3");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find("/output/surface/thin_sheets: expected true or false"), std::string::npos) << r.err;
     r = run("mesh " + d + "/o --frames 0:7");
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.err.find("--frames"), std::string::npos) << r.err;

@@ -215,30 +215,57 @@ std::pair<int, long> components_and_holes(const SurfaceMesh& m) {
 }
 }  // namespace
 
+namespace {
+/// A 0.4 m square sheet `thick` cells thick (one particle layer at 0.5, two at 1), its particles
+/// spread sideways to `stretch` times the seeding's spacing, as a splash stretches it: its mesh's
+/// pieces and holes, and its volume over the particles' own.
+struct SheetMeasure {
+    int pieces;
+    long holes;
+    double volume_ratio;
+    bool closed;
+};
+SheetMeasure measure_sheet(double thick, double stretch, int seed, bool thin_sheets) {
+    Scene s = scene_with(R"({"shape": "box", "min": [0.3, 0.5, 0.3], "max": [0.7, )" + std::to_string(0.5 + thick / 32) + R"(, 0.7]})",
+                         R"(, "gravity": [0, 0, 0], "solver": {"seed": )" + std::to_string(seed) + "}");
+    s.output.surface.thin_sheets = thin_sheets;
+    Simulation sim(s);
+    Particles& q = sim.particles();
+    for (size_t i = 0; i < q.size(); ++i) {
+        q.x[i] = float(0.5 + (q.x[i] - 0.5) * stretch);
+        q.z[i] = float(0.5 + (q.z[i] - 0.5) * stretch);
+    }
+    sim.measure();
+    const auto tracked = surface::tracked_surface(sim.surface_phi(), s);
+    const SurfaceMesh m = surface::LiquidSurface(sim.particles(), s, 0, tracked.get()).mesh();
+    const auto [pieces, holes] = components_and_holes(m);
+    const double dx = 1.0 / 32, particle_volume = dx * dx * dx / 8;
+    return {pieces, holes, surface::mesh_volume(m) / (double(q.size()) * particle_volume), closed_and_consistent(m)};
+}
+}  // namespace
+
 // Thin sheets stay whole: a sheet one particle layer thick (half a cell at 8 a cell) or two,
-// its particles spread sideways to 1.3 and 1.6 times the seeding's spacing (0.65 and 0.8 dx, as
-// a splash stretches it), meshes as one closed piece without holes, two seeds. (At 1.8 times,
-// 0.9 dx, the single layer tears: 19 holes, seed 1.)
+// spread sideways up to twice the seeding's spacing (1 dx between particles), meshes as one
+// closed piece, two seeds. The single layer has no hole up to 2 times; two layers none up to 1.6
+// times and at most a few from 1.8 (against 15 at 2 times with isotropic kernels). With
+// output.surface.thin_sheets off (Zhu & Bridson's isotropic φ) the single layer tears at 1.8
+// times: the measure before and after.
 TEST(Surface, ThinSheetsStayWhole) {
     for (const double thick : {0.5, 1.0})
-        for (const double stretch : {1.0, 1.3, 1.6})
+        for (const double stretch : {1.0, 1.3, 1.6, 1.8, 2.0})
             for (const int seed : {1, 2}) {
-                Scene s = scene_with(R"({"shape": "box", "min": [0.3, 0.5, 0.3], "max": [0.7, )" + std::to_string(0.5 + thick / 32) +
-                                         R"(, 0.7]})",
-                                     R"(, "gravity": [0, 0, 0], "solver": {"seed": )" + std::to_string(seed) + "}");
-                Simulation sim(s);
-                Particles& q = sim.particles();
-                for (size_t i = 0; i < q.size(); ++i) {
-                    q.x[i] = float(0.5 + (q.x[i] - 0.5) * stretch);
-                    q.z[i] = float(0.5 + (q.z[i] - 0.5) * stretch);
+                const SheetMeasure on = measure_sheet(thick, stretch, seed, true);
+                std::printf("sheet %.1f cells, stretched %.1f, seed %d: %d pieces, %ld holes, volume %.2f × the particles'\n", thick,
+                            stretch, seed, on.pieces, on.holes, on.volume_ratio);
+                const std::string what = std::to_string(thick) + " cells, stretched " + std::to_string(stretch) + ", seed " + std::to_string(seed);
+                EXPECT_TRUE(on.closed) << what;
+                EXPECT_LE(on.pieces, thick < 0.75 || stretch < 1.9 ? 1 : 2) << what;
+                EXPECT_LE(on.holes, thick < 0.75 || stretch < 1.7 ? 0 : stretch < 1.9 ? 2 : 10) << what;
+                if (stretch > 1.7 && thick < 0.75) {
+                    const SheetMeasure off = measure_sheet(thick, stretch, seed, false);
+                    std::printf("  isotropic: %d pieces, %ld holes, volume %.2f\n", off.pieces, off.holes, off.volume_ratio);
+                    EXPECT_GT(off.holes, 5) << what << ": the case tests what thin_sheets changes";
                 }
-                sim.measure();
-                const auto tracked = surface::tracked_surface(sim.surface_phi(), s);
-                const SurfaceMesh m = surface::LiquidSurface(sim.particles(), s, 0, tracked.get()).mesh();
-                const auto [pieces, holes] = components_and_holes(m);
-                EXPECT_EQ(pieces, 1) << thick << " cells, stretched " << stretch << ", seed " << seed;
-                EXPECT_EQ(holes, 0) << thick << " cells, stretched " << stretch << ", seed " << seed;
-                EXPECT_TRUE(closed_and_consistent(m));
             }
 }
 
@@ -374,10 +401,11 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
 TEST(Surface, FloatKernelSumsAgreeWithTheSolversLevelSet) {
     // At resolution_scale 1 the surface voxels are the cell centres: its gathered float sums
     // must give the solver's particle level set (double, ParticlePhi::sum) to float round-off,
-    // beside walls (mirror images) too.
+    // beside walls (mirror images) too. Without the sheets' anisotropy, which the solver's
+    // level set does not have.
     Scene s = scene_with(R"({"shape": "box", "min": [0, 0, 0], "max": [0.45, 0.3, 1]},
                             {"shape": "sphere", "center": [0.7, 0.7, 0.4], "radius": 0.15})",
-                         R"(, "gravity": [0, 0, 0], "output": {"surface": {"resolution_scale": 1}})");
+                         R"(, "gravity": [0, 0, 0], "output": {"surface": {"resolution_scale": 1, "thin_sheets": false}})");
     Simulation sim(s);
     const surface::LiquidSurface ls(sim.particles(), s, 0);
     Particles p = sim.particles();

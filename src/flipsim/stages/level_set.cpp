@@ -127,8 +127,7 @@ double ParticlePhi::phi(const KernelSum& s, const Vec3d& x, double* support) con
     if (s.w > 0) {
         const Vec3d mean(s.x / s.w, s.y / s.w, s.z / s.w);
         t = std::min(1.0, s.w / k_surface_);
-        const double r = r_sparse_ + (r_bulk_ - r_sparse_) * t * t;
-        v = std::min(length(x - mean) - r, kFar * g_.dx);
+        v = std::min(length(x - mean) - radius(t), kFar * g_.dx);
     }
     if (support) *support = t;
     return v;

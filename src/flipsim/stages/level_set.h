@@ -49,6 +49,10 @@ class ParticlePhi {
     KernelSum sum_cell(const Particles& p, const ParticleBins& bins, int i, int j, int k) const;
     /// phi at x from its kernel sum, at most kFar·dx; `support` gets t = min(1, Σk / Σk_bulk-surface).
     double phi(const KernelSum& s, const Vec3d& x, double* support = nullptr) const;
+    /// r̄ at support t (phi()'s radius): the bulk radius at t = 1, the sparse one at t = 0.
+    double radius(double t) const { return r_sparse_ + (r_bulk_ - r_sparse_) * t * t; }
+    /// Σk seen from a point on a flat bulk surface, where phi()'s support t reaches 1.
+    double bulk_surface_sum() const { return k_surface_; }
 
     /// Calls f(px, py, pz) for every particle that can lie within `reach` cells of x and, where x
     /// is within reach of a wall, for every mirror image across it: x's particles, then each
