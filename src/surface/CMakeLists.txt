@@ -4,6 +4,7 @@ list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 add_library(flipsim_surface STATIC
   surface.cpp
+  sheets.cpp
   mesh_file.cpp
   mesh_normals.cpp
   frame_outputs.cpp

@@ -1,5 +1,6 @@
 #include "surface/surface.h"
 #include "surface/mesh_normals.h"
+#include "surface/sheets.h"
 #include "surface/vdb_files.h"
 
 #include <algorithm>
@@ -40,95 +41,6 @@ double box_distance(const Vec3d& x, const Vec3d& lo, const Vec3d& hi) {
         in = std::max(in, q);
     }
     return out2 > 0 ? std::sqrt(out2) : in;
-}
-
-Vec3d cross(const Vec3d& a, const Vec3d& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
-
-/// The smallest eigenvalue of the symmetric 3×3 matrix (a00 a11 a22 a01 a02 a12), the middle one,
-/// and the smallest's unit eigenvector (Smith 1961's closed form; false where the matrix is a
-/// multiple of the identity, which has no preferred direction).
-bool smallest_eigen(const double a[6], double& lo, double& mid, Vec3d& v) {
-    const double p1 = a[3] * a[3] + a[4] * a[4] + a[5] * a[5];
-    const double q = (a[0] + a[1] + a[2]) / 3.0;
-    const double d0 = a[0] - q, d1 = a[1] - q, d2 = a[2] - q;
-    const double p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1;
-    if (!(p2 > 1e-30 * q * q) || p2 <= 0.0) return false;
-    const double p = std::sqrt(p2 / 6.0);
-    // B = (A - qI) / p; r = det(B) / 2, in [-1, 1].
-    const double b0 = d0 / p, b1 = d1 / p, b2 = d2 / p, b01 = a[3] / p, b02 = a[4] / p, b12 = a[5] / p;
-    const double det = b0 * (b1 * b2 - b12 * b12) - b01 * (b01 * b2 - b12 * b02) + b02 * (b01 * b12 - b1 * b02);
-    const double r = std::clamp(0.5 * det, -1.0, 1.0);
-    const double phi = std::acos(r) / 3.0, kPi = 3.14159265358979323846;
-    const double hi = q + 2.0 * p * std::cos(phi);
-    lo = q + 2.0 * p * std::cos(phi + 2.0 * kPi / 3.0);
-    mid = 3.0 * q - hi - lo;
-    // The eigenvector: the largest cross product of two rows of A - lo I.
-    const Vec3d r0(a[0] - lo, a[3], a[4]), r1(a[3], a[1] - lo, a[5]), r2(a[4], a[5], a[2] - lo);
-    const Vec3d c[3] = {cross(r0, r1), cross(r0, r2), cross(r1, r2)};
-    int best = 0;
-    double len2 = dot(c[0], c[0]);
-    for (int m = 1; m < 3; ++m)
-        if (const double l = dot(c[m], c[m]); l > len2) { len2 = l; best = m; }
-    if (!(len2 > 0.0)) return false;
-    v = c[best] * (1.0 / std::sqrt(len2));
-    return true;
-}
-
-/// Zhu & Bridson's φ where the particles around a point lie in a plane: a sheet a layer or two
-/// thick, as a splash stretches it. Across a sheet the particles' mean sits in the sheet, but
-/// along it the mean wanders by a fraction of the spacing between its particles, and where that
-/// offset passes r̄ the isotropic φ opens a hole (ThinSheetsStayWhole: 19 holes at 0.9 dx
-/// spacing). So the offset along the sheet counts β times, up to kSheetSlack·r_sparse and in
-/// full beyond it (the mean leaves the particles sideways at a sheet's edge, which so stays
-/// put). β = 1 where the neighbourhood is round or a half-space (a drop, a bulk surface: the
-/// kernel-weighted covariance's smallest eigenvalue a third of the middle one), falling to
-/// kSheetBeta as that ratio falls from kSheetHi to kSheetLo (a plane: a single layer reads
-/// about 0.05, two layers half a cell apart 0.16). The covariance is the cell centre's, shared
-/// by the cell's voxels; cells whose voxels all see a bulk surface's support (t = 1) skip it.
-/// Outside a bulk surface the kernel sees a cap, planar enough to count, but there x − x̄
-/// points along the normal, so drops and bulk surfaces move by float noise (docs/method.md).
-constexpr double kSheetBeta = 0.35, kSheetSlack = 1.0, kSheetLo = 0.15, kSheetHi = 0.28;
-struct SheetFrame {
-    Vec3d normal;
-    double beta = 1.0;  ///< 1: round, Zhu & Bridson's own φ
-};
-/// The sheet frame of the particles at offsets (gx, gy, gz) from a cell centre.
-SheetFrame sheet_frame(const float* gx, const float* gy, const float* gz, size_t np, float inv_R2) {
-    SheetFrame f;
-    if (np < 3) return f;
-    double w = 0, m[3] = {0, 0, 0}, c[6] = {0, 0, 0, 0, 0, 0};
-    for (size_t q = 0; q < np; ++q) {
-        const float ex = gx[q], ey = gy[q], ez = gz[q];
-        const float u = 1.0f - (ex * ex + ey * ey + ez * ez) * inv_R2;
-        if (!(u > 0.0f)) continue;
-        const double k = double(u) * u * u, dx = ex, dy = ey, dz = ez;
-        w += k;
-        m[0] += k * dx; m[1] += k * dy; m[2] += k * dz;
-        c[0] += k * dx * dx; c[1] += k * dy * dy; c[2] += k * dz * dz;
-        c[3] += k * dx * dy; c[4] += k * dx * dz; c[5] += k * dy * dz;
-    }
-    if (!(w > 0.0)) return f;
-    for (double& v : m) v /= w;
-    const double cov[6] = {c[0] / w - m[0] * m[0], c[1] / w - m[1] * m[1], c[2] / w - m[2] * m[2],
-                           c[3] / w - m[0] * m[1], c[4] / w - m[0] * m[2], c[5] / w - m[1] * m[2]};
-    double lo = 0, mid = 0;
-    if (!smallest_eigen(cov, lo, mid, f.normal) || !(mid > 0.0)) return f;
-    const double ratio = std::max(lo, 0.0) / mid;
-    const double s = std::clamp((kSheetHi - ratio) / (kSheetHi - kSheetLo), 0.0, 1.0);
-    f.beta = 1.0 - s * (1.0 - kSheetBeta);
-    return f;
-}
-/// φ at x from its kernel sum in the frame of its cell's sheet.
-double sheet_phi(const ParticlePhi& kernel, const KernelSum& ks, const Vec3d& x, const SheetFrame& f, double far) {
-    double t = 0.0;
-    const double iso = kernel.phi(ks, x, &t);
-    if (f.beta >= 1.0 || !(t < 1.0) || !(ks.w > 0.0)) return iso;
-    const Vec3d d(ks.x / ks.w - x.x, ks.y / ks.w - x.y, ks.z / ks.w - x.z);  // x̄ - x
-    const double along = dot(d, f.normal), all2 = dot(d, d);
-    const double tang = std::sqrt(std::max(all2 - along * along, 0.0));
-    const double slack = kSheetSlack * kernel.radius(0.0);
-    const double eff = tang <= slack ? f.beta * tang : tang - (1.0 - f.beta) * slack;
-    return std::min(std::sqrt(along * along + eff * eff) - kernel.radius(t), far);
 }
 
 /// Volume and area of φ < 0 with a smeared Heaviside of half-width 1.5 h, summed in the tree's
@@ -429,7 +341,8 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
             sums.resize(offsets.size() / 3 * 4);
             kernel_sums_at(gx.data(), gy.data(), gz.data(), padded, offsets.data(), int(offsets.size() / 3), inv_R2,
                            sums.data());
-            // A sheet's frame where any voxel sees less than a bulk surface's support.
+            // A sheet's frame (surface/sheets.h) where any voxel sees less than a bulk surface's
+            // kernel sum: one covariance per cell, at its centre, shared by its voxels.
             SheetFrame sheet;
             if (ss.thin_sheets) {
                 bool sparse = false;

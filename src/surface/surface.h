@@ -11,7 +11,9 @@
 ///     around a change of particle occupancy, the rest is ±(band) by occupancy. Given the
 ///     solver's tracked surface, blended with it where the liquid is resolved: jittered
 ///     particles leave waves of about 0.3 dx on any kernel average, the tracked surface is flat
-///     where the liquid is (docs/method.md "The output surface");
+///     where the liquid is (docs/method.md "The output surface"). Where the particles lie in a
+///     plane (a sheet a layer or two thick) the mean's offset along it counts less, so the
+///     sheet does not tear into beads (surface/sheets.h, output.surface.thin_sheets);
 ///  2. clipped against the domain box and the obstacles at the frame's time t = frame / fps:
 ///     φ = max(φ, d_box(x), -φ_solid(x)), so the mesh closes on walls and never enters a solid;
 ///  3. `smoothing` iterations of mean-curvature flow, then (with preserve_volume) an offset

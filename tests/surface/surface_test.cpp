@@ -19,6 +19,7 @@
 #include "surface/frame_outputs.h"
 #include "surface/mesh_file.h"
 #include "surface/mesh_normals.h"
+#include "surface/sheets.h"
 #include "surface/surface.h"
 
 using namespace flipsim;
@@ -259,6 +260,7 @@ TEST(Surface, ThinSheetsStayWhole) {
                             stretch, seed, on.pieces, on.holes, on.volume_ratio);
                 const std::string what = std::to_string(thick) + " cells, stretched " + std::to_string(stretch) + ", seed " + std::to_string(seed);
                 EXPECT_TRUE(on.closed) << what;
+                EXPECT_LT(on.volume_ratio, 5.0) << what << ": a whole sheet is a thickened one, not a slab";
                 EXPECT_LE(on.pieces, thick < 0.75 || stretch < 1.9 ? 1 : 2) << what;
                 EXPECT_LE(on.holes, thick < 0.75 || stretch < 1.7 ? 0 : stretch < 1.9 ? 2 : 10) << what;
                 if (stretch > 1.7 && thick < 0.75) {
@@ -267,6 +269,101 @@ TEST(Surface, ThinSheetsStayWhole) {
                     EXPECT_GT(off.holes, 5) << what << ": the case tests what thin_sheets changes";
                 }
             }
+}
+
+// The sheets' anisotropy leaves what is not a sheet alone: a drop of 1.5 cells, a ball of 8
+// cells and a pool's bulk surface (seeds 1 and 2) enclose the same volume with it as without
+// it, to 0.05 %.
+TEST(Surface, ThinSheetsLeaveDropsBallsAndPoolsAlone) {
+    for (const char* liquid : {R"({"shape": "sphere", "center": [0.503, 0.49, 0.517], "radius": 0.047})",
+                               R"({"shape": "sphere", "center": [0.503, 0.49, 0.517], "radius": 0.25})",
+                               R"({"shape": "box", "min": [0, 0, 0], "max": [1, 0.41, 1]})"})
+        for (const int seed : {1, 2}) {
+            Scene s = scene_with(liquid, R"(, "gravity": [0, 0, 0], "solver": {"seed": )" + std::to_string(seed) + "}");
+            Simulation sim(s);
+            const double on = surface::mesh_volume(surface::LiquidSurface(sim.particles(), s, 0).mesh());
+            s.output.surface.thin_sheets = false;
+            const double off = surface::mesh_volume(surface::LiquidSurface(sim.particles(), s, 0).mesh());
+            std::printf("%s, seed %d: volume with thin_sheets / without %.6f\n", liquid, seed, on / off);
+            EXPECT_NEAR(on / off, 1.0, 5e-4) << liquid << ", seed " << seed;
+        }
+}
+
+// The closed-form eigenvalues of a symmetric 3×3 matrix: R diag(l) Rᵀ for rotations R gives l
+// back, sorted, and lo's eigenvector; where lo is not simple there is no answer.
+TEST(Surface, SmallestEigenOfSymmetricMatrices) {
+    auto rotated = [](const std::array<double, 3>& l, double ax, double ay, std::array<Vec3d, 3>& basis) {
+        // An orthonormal basis from two rotations; A = Σ l_i b_i b_iᵀ.
+        const Vec3d e0(std::cos(ax), std::sin(ax) * std::cos(ay), std::sin(ax) * std::sin(ay));
+        const Vec3d e1(-std::sin(ax), std::cos(ax) * std::cos(ay), std::cos(ax) * std::sin(ay));
+        const Vec3d e2(0, -std::sin(ay), std::cos(ay));
+        basis = {e0, e1, e2};
+        std::array<double, 6> a{};
+        for (int i = 0; i < 3; ++i) {
+            const Vec3d& b = basis[size_t(i)];
+            a[0] += l[size_t(i)] * b.x * b.x; a[1] += l[size_t(i)] * b.y * b.y; a[2] += l[size_t(i)] * b.z * b.z;
+            a[3] += l[size_t(i)] * b.x * b.y; a[4] += l[size_t(i)] * b.x * b.z; a[5] += l[size_t(i)] * b.y * b.z;
+        }
+        return a;
+    };
+    for (const std::array<double, 3> l : {std::array<double, 3>{0.1, 2, 5}, {5, 0.1, 2}, {3, 3, 0.01}, {1e-3, 0.4, 0.4}, {-1, 2, 7}})
+        for (const double ax : {0.0, 0.3, 1.1, 2.9})
+            for (const double ay : {0.0, 0.7, 2.0}) {
+                std::array<Vec3d, 3> basis;
+                const std::array<double, 6> a = rotated(l, ax, ay, basis);
+                double lo, mid, hi;
+                Vec3d v;
+                ASSERT_TRUE(surface::smallest_eigen(a.data(), lo, mid, hi, v));
+                std::array<double, 3> sorted = l;
+                std::sort(sorted.begin(), sorted.end());
+                // lo to round-off; a repeated mid and hi to √ε (acos near its end).
+                EXPECT_NEAR(lo, sorted[0], 1e-12 * sorted[2]);
+                EXPECT_NEAR(mid, sorted[1], 1e-7 * sorted[2]);
+                EXPECT_NEAR(hi, sorted[2], 1e-7 * sorted[2]);
+                const size_t which = size_t(std::min_element(l.begin(), l.end()) - l.begin());
+                EXPECT_NEAR(std::abs(dot(v, basis[which])), 1.0, 1e-9);
+            }
+    double lo, mid, hi;
+    Vec3d v;
+    std::array<Vec3d, 3> basis;
+    EXPECT_FALSE(surface::smallest_eigen(rotated({2, 2, 2}, 0.3, 0.7, basis).data(), lo, mid, hi, v)) << "a multiple of I";
+    EXPECT_FALSE(surface::smallest_eigen(rotated({1, 1, 4}, 0.3, 0.7, basis).data(), lo, mid, hi, v)) << "lo repeated";
+    EXPECT_FALSE(surface::smallest_eigen(rotated({0, 0, 4}, 0.3, 0.7, basis).data(), lo, mid, hi, v)) << "rank 1: a line";
+    const double zero[6] = {0, 0, 0, 0, 0, 0};
+    EXPECT_FALSE(surface::smallest_eigen(zero, lo, mid, hi, v));
+}
+
+// A cell's sheet frame: particles on a plane (jittered across it by a tenth of R) are a sheet,
+// with the plane's normal; a line, a ball, a half-space and three particles are not.
+TEST(Surface, SheetFrameFindsPlanesOnly) {
+    const float R = 2.0f, inv_R2 = 1.0f / (R * R);
+    std::vector<float> x, y, z;
+    auto frame = [&]() { return surface::sheet_frame(x.data(), y.data(), z.data(), x.size(), inv_R2); };
+    auto fill = [&](auto&& keep) {
+        x.clear(), y.clear(), z.clear();
+        uint64_t h = 12345;
+        auto jitter = [&]() { h = h * 6364136223846793005ull + 1442695040888963407ull; return float((h >> 40) & 0xffff) / 65536.0f - 0.5f; };
+        for (float a = -2; a <= 2; a += 0.5f)
+            for (float b = -2; b <= 2; b += 0.5f)
+                for (float c = -2; c <= 2; c += 0.5f) {
+                    const float px = a + 0.2f * jitter(), py = b + 0.2f * jitter(), pz = c + 0.2f * jitter();
+                    if (keep(px, py, pz)) { x.push_back(px); y.push_back(py); z.push_back(pz); }
+                }
+    };
+    // A plane tilted about x: normal (0, -sin θ, cos θ); its layer of points within 0.2 of it.
+    const float th = 0.4f, ny = -std::sin(th), nz = std::cos(th);
+    fill([&](float, float py, float pz) { return std::abs(ny * py + nz * pz) < 0.2f; });
+    surface::SheetFrame f = frame();
+    EXPECT_NEAR(f.beta, surface::kSheetBeta, 1e-12) << "a plane";
+    EXPECT_NEAR(std::abs(f.normal.y * ny + f.normal.z * nz), 1.0, 0.02);
+    fill([](float, float, float) { return true; });
+    EXPECT_EQ(frame().beta, 1.0) << "a ball";
+    fill([](float, float py, float) { return py < 0.0f; });
+    EXPECT_EQ(frame().beta, 1.0) << "a half-space";
+    x = {0, 0.5f, 1.0f, 1.5f, -0.5f}, y = {0, 0, 0, 0, 0}, z = {0, 0, 0, 0, 0};
+    EXPECT_EQ(frame().beta, 1.0) << "a line";
+    x = {0, 0.5f, 0}, y = {0, 0, 0.5f}, z = {0, 0, 0};
+    EXPECT_EQ(frame().beta, 1.0) << "three particles";
 }
 
 // The mesh carries each vertex's velocity (PLY vx vy vz, after the normals) for motion blur:

@@ -1,0 +1,83 @@
+#include "surface/sheets.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace flipsim::surface {
+
+namespace {
+Vec3d cross(const Vec3d& a, const Vec3d& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+}  // namespace
+
+bool smallest_eigen(const double a[6], double& lo, double& mid, double& hi, Vec3d& v) {
+    const double p1 = a[3] * a[3] + a[4] * a[4] + a[5] * a[5];
+    const double q = (a[0] + a[1] + a[2]) / 3.0;
+    const double d0 = a[0] - q, d1 = a[1] - q, d2 = a[2] - q;
+    const double p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1;
+    if (!(p2 > 1e-30 * q * q) || !(p2 > 0.0)) return false;
+    const double p = std::sqrt(p2 / 6.0);
+    // B = (A − qI) / p has eigenvalues 2cos(φ + 2πk/3), φ = acos(det(B) / 2) / 3 in [0, π/3].
+    const double b0 = d0 / p, b1 = d1 / p, b2 = d2 / p, b01 = a[3] / p, b02 = a[4] / p, b12 = a[5] / p;
+    const double det = b0 * (b1 * b2 - b12 * b12) - b01 * (b01 * b2 - b12 * b02) + b02 * (b01 * b12 - b1 * b02);
+    const double phi = std::acos(std::clamp(0.5 * det, -1.0, 1.0)) / 3.0, kPi = 3.14159265358979323846;
+    hi = q + 2.0 * p * std::cos(phi);
+    lo = q + 2.0 * p * std::cos(phi + 2.0 * kPi / 3.0);
+    mid = 3.0 * q - hi - lo;
+    // Near a repeated eigenvalue acos loses half the digits (√ε relative), so lo counts as
+    // simple only clear of that. Its eigenvector is then the largest cross product of two rows
+    // of A − lo I, which has rank 2.
+    if (!(mid - lo > 1e-6 * std::max(std::abs(hi), std::abs(lo)))) return false;
+    const Vec3d r0(a[0] - lo, a[3], a[4]), r1(a[3], a[1] - lo, a[5]), r2(a[4], a[5], a[2] - lo);
+    const Vec3d c[3] = {cross(r0, r1), cross(r0, r2), cross(r1, r2)};
+    int best = 0;
+    double len2 = dot(c[0], c[0]);
+    for (int m = 1; m < 3; ++m)
+        if (const double l = dot(c[m], c[m]); l > len2) { len2 = l; best = m; }
+    if (!(len2 > 0.0)) return false;
+    v = c[best] * (1.0 / std::sqrt(len2));
+    return true;
+}
+
+SheetFrame sheet_frame(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2) {
+    SheetFrame f;
+    double w = 0, m[3] = {0, 0, 0}, c[6] = {0, 0, 0, 0, 0, 0};
+    int seen = 0;
+    for (size_t q = 0; q < n; ++q) {
+        const float x = ex[q], y = ey[q], z = ez[q];
+        const float u = 1.0f - (x * x + y * y + z * z) * inv_R2;
+        if (!(u > 0.0f)) continue;
+        const double k = double(u) * u * u, dx = x, dy = y, dz = z;
+        ++seen;
+        w += k;
+        m[0] += k * dx; m[1] += k * dy; m[2] += k * dz;
+        c[0] += k * dx * dx; c[1] += k * dy * dy; c[2] += k * dz * dz;
+        c[3] += k * dx * dy; c[4] += k * dx * dz; c[5] += k * dy * dz;
+    }
+    if (seen < kSheetMinParticles || !(w > 0.0)) return f;
+    for (double& v : m) v /= w;
+    const double cov[6] = {c[0] / w - m[0] * m[0], c[1] / w - m[1] * m[1], c[2] / w - m[2] * m[2],
+                           c[3] / w - m[0] * m[1], c[4] / w - m[0] * m[2], c[5] / w - m[1] * m[2]};
+    double lo = 0, mid = 0, hi = 0;
+    Vec3d normal;
+    if (!smallest_eigen(cov, lo, mid, hi, normal) || !(mid > 0.0) || mid < kSheetMid * hi) return f;
+    const double s = std::clamp((kSheetHi - std::max(lo, 0.0) / mid) / (kSheetHi - kSheetLo), 0.0, 1.0);
+    f.normal = normal;
+    f.beta = 1.0 - s * (1.0 - kSheetBeta);
+    return f;
+}
+
+double sheet_phi(const ParticlePhi& kernel, const KernelSum& ks, const Vec3d& x, const SheetFrame& f, double far) {
+    double t = 0.0;
+    const double iso = kernel.phi(ks, x, &t);
+    if (f.beta >= 1.0 || !(t < 1.0) || !(ks.w > 0.0)) return iso;
+    const double fade = std::clamp((1.0 - t) / 0.4, 0.0, 1.0);  // 1 up to t = 0.6, 0 at t = 1
+    const double beta = 1.0 - fade * (1.0 - f.beta);
+    const Vec3d d(ks.x / ks.w - x.x, ks.y / ks.w - x.y, ks.z / ks.w - x.z);  // x̄ − x
+    const double along = dot(d, f.normal);
+    const double tang = std::sqrt(std::max(dot(d, d) - along * along, 0.0));
+    const double slack = kernel.radius(0.0);
+    const double eff = tang <= slack ? beta * tang : tang - (1.0 - beta) * slack;
+    return std::min(std::sqrt(along * along + eff * eff) - kernel.radius(t), far);
+}
+
+}  // namespace flipsim::surface
