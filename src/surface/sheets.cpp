@@ -39,30 +39,24 @@ bool smallest_eigen(const double a[6], double& lo, double& mid, double& hi, Vec3
 }
 
 SheetFrame sheet_frame(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2) {
+    float moments[11];
+    kernel_moments_at(ex, ey, ez, n, inv_R2, moments);
+    return sheet_frame(moments);
+}
+
+SheetFrame sheet_frame(const float s[11]) {
     SheetFrame f;
-    double w = 0, m[3] = {0, 0, 0}, c[6] = {0, 0, 0, 0, 0, 0};
-    int seen = 0;
-    for (size_t q = 0; q < n; ++q) {
-        const float x = ex[q], y = ey[q], z = ez[q];
-        const float u = 1.0f - (x * x + y * y + z * z) * inv_R2;
-        if (!(u > 0.0f)) continue;
-        const double k = double(u) * u * u, dx = x, dy = y, dz = z;
-        ++seen;
-        w += k;
-        m[0] += k * dx; m[1] += k * dy; m[2] += k * dz;
-        c[0] += k * dx * dx; c[1] += k * dy * dy; c[2] += k * dz * dz;
-        c[3] += k * dx * dy; c[4] += k * dx * dz; c[5] += k * dy * dz;
-    }
-    if (seen < kSheetMinParticles || !(w > 0.0)) return f;
-    for (double& v : m) v /= w;
-    const double cov[6] = {c[0] / w - m[0] * m[0], c[1] / w - m[1] * m[1], c[2] / w - m[2] * m[2],
-                           c[3] / w - m[0] * m[1], c[4] / w - m[0] * m[2], c[5] / w - m[1] * m[2]};
+    const double w = s[0];
+    if (s[10] < float(kSheetMinParticles) || !(w > 0.0)) return f;
+    const double m[3] = {s[1] / w, s[2] / w, s[3] / w};
+    const double cov[6] = {s[4] / w - m[0] * m[0], s[5] / w - m[1] * m[1], s[6] / w - m[2] * m[2],
+                           s[7] / w - m[0] * m[1], s[8] / w - m[0] * m[2], s[9] / w - m[1] * m[2]};
     double lo = 0, mid = 0, hi = 0;
     Vec3d normal;
     if (!smallest_eigen(cov, lo, mid, hi, normal) || !(mid > 0.0) || mid < kSheetMid * hi) return f;
-    const double s = std::clamp((kSheetHi - std::max(lo, 0.0) / mid) / (kSheetHi - kSheetLo), 0.0, 1.0);
+    const double r = std::clamp((kSheetHi - std::max(lo, 0.0) / mid) / (kSheetHi - kSheetLo), 0.0, 1.0);
     f.normal = normal;
-    f.beta = 1.0 - s * (1.0 - kSheetBeta);
+    f.beta = 1.0 - r * (1.0 - kSheetBeta);
     return f;
 }
 

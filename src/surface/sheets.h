@@ -35,8 +35,11 @@ inline constexpr double kSheetBeta = 0.35, kSheetLo = 0.15, kSheetHi = 0.28, kSh
 inline constexpr int kSheetMinParticles = 4;
 
 /// The frame of the particles at offsets (ex, ey, ez) from a cell's centre (mirror images
-/// included), weighted by the level set's kernel k = max(0, 1 − |e|²/R²)³, inv_R2 = 1/R².
+/// included), weighted by the level set's kernel k = max(0, 1 − |e|²/R²)³, inv_R2 = 1/R²: from
+/// their moments (stages/level_set.h kernel_moments_at; n padded as kernel_sums_at's lists).
 SheetFrame sheet_frame(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2);
+/// The same from the moments themselves.
+SheetFrame sheet_frame(const float moments[11]);
 
 /// φ at x from its kernel sum, with the frame of x's cell. Offsets of x̄ along the sheet count
 /// β times up to r_sparse and in full beyond it, so a sheet's edge moves out by at most

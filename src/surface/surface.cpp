@@ -291,6 +291,8 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                         for (int a = i * s; a < (i + 1) * s; ++a) dense.at(a, b, c) = occ ? -band : band;
                 continue;
             }
+            // Where the blend (1b) takes the tracked surface alone (α = 1 around the cell and
+            // the trilinear weights summing to exactly 1) the particles' φ is never read.
             if (!row_set) {
                 for (int my = 0; my < ny; ++my)
                     for (int mz = 0; mz < nz; ++mz) yz_rows[my * nz + mz].set(g, ys[my], zs[mz], reach_cells);
@@ -347,7 +349,7 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
             if (ss.thin_sheets) {
                 bool sparse = false;
                 for (size_t q = 0; q < offsets.size() / 3 && !sparse; ++q) sparse = sums[4 * q] < k_bulk;
-                if (sparse) sheet = sheet_frame(gx.data(), gy.data(), gz.data(), np, inv_R2);
+                if (sparse) sheet = sheet_frame(gx.data(), gy.data(), gz.data(), padded, inv_R2);
             }
             int v = 0;
             for (int c = k * s; c < (k + 1) * s; ++c)
@@ -364,6 +366,8 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
         }
     };
     // 1b. The blend with the tracked surface at a row of cells' voxels.
+    constexpr int kMaxScale = 8;  // output.surface.resolution_scale's largest
+    if (s > kMaxScale) throw std::logic_error("resolution_scale above " + std::to_string(kMaxScale));
     auto blend_row = [&](int j, int k, VoxelSlab& dense) {
         for (int i = 0; i < n.x; ++i) {
             if (!near(i, j, k) && !(std::abs(tphi(i, j, k)) < close)) continue;
@@ -394,6 +398,28 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                     for (int a = 0; a < 3; ++a)
                         al[c][b][a] = alpha(std::clamp(i - 1 + a, 0, n.x - 1), std::clamp(j - 1 + b, 0, n.y - 1),
                                             std::clamp(k - 1 + c, 0, n.z - 1));
+            // The tricubic sum, one axis at a time and shared by the voxels that share a
+            // sub-index: each row's x sum per qx, then each column's y sum per (qx, qy), then
+            // z per voxel, in the order of the nested sum (the same bits), a third of its work.
+            double xs[kMaxScale][5][5], ys[kMaxScale][kMaxScale][5];
+            for (int qx = 0; qx < s; ++qx) {
+                const int ox = base[size_t(qx)] + 1;
+                const auto& wx = wc[size_t(qx)];
+                for (int c = 0; c < 5; ++c)
+                    for (int b = 0; b < 5; ++b) {
+                        const double* row = &blk[c][b][ox];
+                        xs[qx][c][b] = wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3];
+                    }
+                for (int qy = 0; qy < s; ++qy) {
+                    const int oy = base[size_t(qy)] + 1;
+                    const auto& wy = wc[size_t(qy)];
+                    for (int c = 0; c < 5; ++c) {
+                        double sy = 0;
+                        for (int b = 0; b < 4; ++b) sy += wy[size_t(b)] * xs[qx][c][oy + b];
+                        ys[qx][qy][c] = sy;
+                    }
+                }
+            }
             for (int qz = 0; qz < s; ++qz)
                 for (int qy = 0; qy < s; ++qy)
                     for (int qx = 0; qx < s; ++qx) {
@@ -405,18 +431,9 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                                 for (int a = 0; a < 2; ++a)
                                     w += (c ? tz : 1 - tz) * (b ? ty : 1 - ty) * (a ? tx : 1 - tx) * al[oz + c][oy + b][ox + a];
                         if (w <= 0.0) continue;
-                        const auto& wx = wc[size_t(qx)];
-                        const auto& wy = wc[size_t(qy)];
                         const auto& wz = wc[size_t(qz)];
                         double sum = 0;
-                        for (int c = 0; c < 4; ++c) {
-                            double sy = 0;
-                            for (int b = 0; b < 4; ++b) {
-                                const double* row = &blk[oz + c][oy + b][ox];
-                                sy += wy[size_t(b)] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
-                            }
-                            sum += wz[size_t(c)] * sy;
-                        }
+                        for (int c = 0; c < 4; ++c) sum += wz[size_t(c)] * ys[qx][qy][oz + c];
                         float& d = dense.at(i * s + qx, j * s + qy, k * s + qz);
                         d = float(std::clamp(w * sum + (1.0 - w) * double(d), -m.band, m.band));
                     }

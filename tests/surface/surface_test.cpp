@@ -338,7 +338,11 @@ TEST(Surface, SmallestEigenOfSymmetricMatrices) {
 TEST(Surface, SheetFrameFindsPlanesOnly) {
     const float R = 2.0f, inv_R2 = 1.0f / (R * R);
     std::vector<float> x, y, z;
-    auto frame = [&]() { return surface::sheet_frame(x.data(), y.data(), z.data(), x.size(), inv_R2); };
+    auto frame = [&]() {  // the list padded as the mesher's, with far-away entries
+        std::vector<float> px = x, py = y, pz = z;
+        while (px.size() % kKernelSumPad) { px.push_back(1e12f); py.push_back(1e12f); pz.push_back(1e12f); }
+        return surface::sheet_frame(px.data(), py.data(), pz.data(), px.size(), inv_R2);
+    };
     auto fill = [&](auto&& keep) {
         x.clear(), y.clear(), z.clear();
         uint64_t h = 12345;

@@ -61,6 +61,8 @@ size_t advect_surface_row(const G2PArgs& a, const float* phi, const int n[3], in
 /// stages/level_set.h's kernel_sums_at: nv points, n (a multiple of 16) particle offsets.
 void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
                     float inv_R2, float* out);
+/// stages/level_set.h's kernel_moments_at.
+void kernel_moments_at(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2, float* out);
 
 /// P2G's scatter into one tile's padded buffers (stages/p2g.cpp): component a's faces
 /// [y0, ya[a]) x [z0, za[a]) of rows px[a] faces long (interleaved w·v, w), py[a] rows per slab.

@@ -459,6 +459,35 @@ void KernelSumsAt(const float* ex, const float* ey, const float* ez, size_t n, c
     }
 }
 
+/// The kernel's ten moments at the offsets' origin and the count of w > 0 (one point: eleven
+/// accumulators).
+void KernelMomentsAt(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2, float* out) {
+    const hn::CappedTag<float, 16> d;
+    using VK = hn::Vec<decltype(d)>;
+    const size_t N = hn::Lanes(d);
+    const VK ir2 = hn::Set(d, inv_R2), one = hn::Set(d, 1.0f), zero = hn::Zero(d);
+    VK s[11] = {zero, zero, zero, zero, zero, zero, zero, zero, zero, zero, zero};
+    for (size_t q = 0; q < n; q += N) {
+        const VK x = hn::LoadU(d, ex + q), y = hn::LoadU(d, ey + q), z = hn::LoadU(d, ez + q);
+        const VK d2 = hn::MulAdd(z, z, hn::MulAdd(y, y, hn::Mul(x, x)));
+        const VK t = hn::Max(zero, hn::NegMulAdd(d2, ir2, one));
+        const VK w = hn::Mul(hn::Mul(t, t), t);
+        const VK wx = hn::Mul(w, x), wy = hn::Mul(w, y), wz = hn::Mul(w, z);
+        s[0] = hn::Add(s[0], w);
+        s[1] = hn::Add(s[1], wx);
+        s[2] = hn::Add(s[2], wy);
+        s[3] = hn::Add(s[3], wz);
+        s[4] = hn::MulAdd(wx, x, s[4]);
+        s[5] = hn::MulAdd(wy, y, s[5]);
+        s[6] = hn::MulAdd(wz, z, s[6]);
+        s[7] = hn::MulAdd(wx, y, s[7]);
+        s[8] = hn::MulAdd(wx, z, s[8]);
+        s[9] = hn::MulAdd(wy, z, s[9]);
+        s[10] = hn::Add(s[10], hn::IfThenElseZero(hn::Gt(t, zero), one));
+    }
+    for (int m = 0; m < 11; ++m) out[m] = hn::GetLane(hn::SumOfLanes(d, s[m]));
+}
+
 /// P2G's lower sample along one axis, vectorized: bitwise stages/p2g.cpp's lower_sample.
 HWY_INLINE void lower_sample(DF d, VF X, int faces, int* b, float* f) {
     const DI di;
@@ -858,6 +887,11 @@ size_t advect_surface_row(const G2PArgs& a, const float* phi, const int n[3], in
 void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
                     float inv_R2, float* out) {
     HWY_DYNAMIC_DISPATCH(KernelSumsAt)(ex, ey, ez, n, o, nv, inv_R2, out);
+}
+
+HWY_EXPORT(KernelMomentsAt);
+void kernel_moments_at(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2, float* out) {
+    HWY_DYNAMIC_DISPATCH(KernelMomentsAt)(ex, ey, ez, n, inv_R2, out);
 }
 
 void p2g_scatter(const P2GTile& t, uint32_t begin, uint32_t end) { HWY_DYNAMIC_DISPATCH(P2GScatter)(t, begin, end); }

@@ -208,6 +208,28 @@ void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n,
     }
 }
 
+void kernel_moments_at(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2, float out[11]) {
+#if FLIPSIM_HAVE_HWY
+    if (simd_enabled()) {
+        simd::kernel_moments_at(ex, ey, ez, n, inv_R2, out);
+        return;
+    }
+#endif
+    float s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, s5 = 0, s6 = 0, s7 = 0, s8 = 0, s9 = 0, s10 = 0;
+#pragma omp simd reduction(+ : s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10)
+    for (size_t q = 0; q < n; ++q) {
+        const float x = ex[q], y = ey[q], z = ez[q];
+        const float t = std::max(0.0f, 1.0f - (x * x + y * y + z * z) * inv_R2);
+        const float w = t * t * t;
+        s0 += w; s1 += w * x; s2 += w * y; s3 += w * z;
+        s4 += w * x * x; s5 += w * y * y; s6 += w * z * z;
+        s7 += w * x * y; s8 += w * x * z; s9 += w * y * z;
+        s10 += t > 0.0f ? 1.0f : 0.0f;
+    }
+    const float s[11] = {s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10};
+    std::copy(s, s + 11, out);
+}
+
 double liquid_volume(const Array3<float>& fraction, const GridSpec& g, const Array3<float>* open) {
     if (open && open->size() == fraction.size())
         return g.dx * g.dx * g.dx *

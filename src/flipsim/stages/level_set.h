@@ -272,6 +272,12 @@ inline constexpr size_t kKernelSumPad = 16;
 void kernel_sums_at(const float* ex, const float* ey, const float* ez, size_t n, const float* o, int nv,
                     float inv_R2, float* out);
 
+/// The kernel's moments at the offsets' origin, over the same padded list: out[0..10] = {Σw,
+/// Σw·ex, Σw·ey, Σw·ez, Σw·ex², Σw·ey², Σw·ez², Σw·ex·ey, Σw·ex·ez, Σw·ey·ez, the count of w > 0},
+/// w = max(0, 1 − |e|²·inv_R2)³ (a sheet's covariance, src/surface/sheets.h). Vectorized as
+/// kernel_sums_at.
+void kernel_moments_at(const float* ex, const float* ey, const float* ez, size_t n, float inv_R2, float out[11]);
+
 /// Liquid volume (m³): Σ fraction · dx³ (fraction from build_liquid_phi). With `open` (each
 /// cell's open volume fraction beside obstacles, stages/solids.h) a cell holds at most its open
 /// part: the particle level set knows nothing of solids, so a cell a solid half fills would count
