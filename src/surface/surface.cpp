@@ -140,14 +140,20 @@ Array3<float> resolved_weight(const Array3<float>& phi, const GridSpec& g) {
     });
     const float far = float((kFar - 0.5) * g.dx);
     parallel_rows(n.y, n.z, [&](int j, int k) {
+        // The smallest a of the (clamped) 3³ box: over its nine rows first, then along x.
+        thread_local std::vector<float> rows;
+        rows.assign(size_t(n.x), 1.0f);
+        for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
+            for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b) {
+                const float* row = &a(0, b, c);
+                for (int i = 0; i < n.x; ++i) rows[size_t(i)] = std::min(rows[size_t(i)], row[i]);
+            }
         for (int i = 0; i < n.x; ++i) {
             // Beyond the band nothing within a cell is near the surface (the field grows about
             // a cell a cell), and the blend reads α only a cell around the surface.
             if (!(std::abs(phi(i, j, k)) < far)) { alpha(i, j, k) = 1.0f; continue; }
             float m = 1.0f;
-            for (int c = std::max(k - 1, 0); c <= std::min(k + 1, n.z - 1); ++c)
-                for (int b = std::max(j - 1, 0); b <= std::min(j + 1, n.y - 1); ++b)
-                    for (int q = std::max(i - 1, 0); q <= std::min(i + 1, n.x - 1); ++q) m = std::min(m, a(q, b, c));
+            for (int q = std::max(i - 1, 0); q <= std::min(i + 1, n.x - 1); ++q) m = std::min(m, rows[size_t(q)]);
             alpha(i, j, k) = m;
         }
     });
@@ -213,18 +219,37 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     // Cells on either side of a change of occupancy: about ±1 cell around the surface, which
     // covers what the mesher reads (|φ| up to 2 voxels at scale 2); beyond it φ is ±band by
     // occupancy. At scale 1 the band is 3 cells wide, and one more layer is evaluated.
+    // A cell is near when its (clamped) box of ±dilate cells holds both occupied and empty
+    // cells: the box's OR and AND differ. Both are taken over the box's rows first (one pass
+    // over its (2·dilate + 1)² rows of bytes), then along x.
     const int dilate = s == 1 ? 2 : 1;
     parallel_rows(n.y, n.z, [&](int j, int k) {
+        for (int i = 0; i < n.x; ++i) near(i, j, k) = occupied(g.cell_index(i, j, k));
+    });
+    Array3<uint8_t> occupancy = std::move(near);
+    near = Array3<uint8_t>(n);
+    parallel_rows(n.y, n.z, [&](int j, int k) {
+        thread_local std::vector<uint8_t> any, all;
+        any.assign(size_t(n.x), 0);
+        all.assign(size_t(n.x), 1);
+        for (int c = std::max(k - dilate, 0); c <= std::min(k + dilate, n.z - 1); ++c)
+            for (int b = std::max(j - dilate, 0); b <= std::min(j + dilate, n.y - 1); ++b) {
+                const uint8_t* row = &occupancy(0, b, c);
+                for (int i = 0; i < n.x; ++i) {
+                    any[size_t(i)] |= row[i];
+                    all[size_t(i)] &= row[i];
+                }
+            }
         for (int i = 0; i < n.x; ++i) {
-            const bool occ = occupied(g.cell_index(i, j, k));
-            uint8_t e = 0;
-            for (int c = std::max(k - dilate, 0); c <= std::min(k + dilate, n.z - 1) && !e; ++c)
-                for (int b = std::max(j - dilate, 0); b <= std::min(j + dilate, n.y - 1) && !e; ++b)
-                    for (int a = std::max(i - dilate, 0); a <= std::min(i + dilate, n.x - 1); ++a)
-                        if (occupied(g.cell_index(a, b, c)) != occ) { e = 1; break; }
-            near(i, j, k) = e;
+            uint8_t o = 0, a = 1;
+            for (int q = std::max(i - dilate, 0); q <= std::min(i + dilate, n.x - 1); ++q) {
+                o |= any[size_t(q)];
+                a &= all[size_t(q)];
+            }
+            near(i, j, k) = o != a;
         }
     });
+    occupancy = Array3<uint8_t>();
     LevelSetParams prm;
     prm.kernel_radius = ss.kernel_radius;
     prm.particle_radius = ss.particle_radius;
