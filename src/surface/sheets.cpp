@@ -3,11 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
-namespace flipsim::surface {
+#include "flipsim/geometry/transform.h"
 
-namespace {
-Vec3d cross(const Vec3d& a, const Vec3d& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
-}  // namespace
+namespace flipsim::surface {
 
 bool smallest_eigen(const double a[6], double& lo, double& mid, double& hi, Vec3d& v) {
     const double p1 = a[3] * a[3] + a[4] * a[4] + a[5] * a[5];

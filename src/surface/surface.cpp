@@ -223,11 +223,10 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     // cells: the box's OR and AND differ. Both are taken over the box's rows first (one pass
     // over its (2·dilate + 1)² rows of bytes), then along x.
     const int dilate = s == 1 ? 2 : 1;
+    Array3<uint8_t> occupancy(n);
     parallel_rows(n.y, n.z, [&](int j, int k) {
-        for (int i = 0; i < n.x; ++i) near(i, j, k) = occupied(g.cell_index(i, j, k));
+        for (int i = 0; i < n.x; ++i) occupancy(i, j, k) = occupied(g.cell_index(i, j, k));
     });
-    Array3<uint8_t> occupancy = std::move(near);
-    near = Array3<uint8_t>(n);
     parallel_rows(n.y, n.z, [&](int j, int k) {
         thread_local std::vector<uint8_t> any, all;
         any.assign(size_t(n.x), 0);
@@ -316,8 +315,6 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
                         for (int a = i * s; a < (i + 1) * s; ++a) dense.at(a, b, c) = occ ? -band : band;
                 continue;
             }
-            // Where the blend (1b) takes the tracked surface alone (α = 1 around the cell and
-            // the trilinear weights summing to exactly 1) the particles' φ is never read.
             if (!row_set) {
                 for (int my = 0; my < ny; ++my)
                     for (int mz = 0; mz < nz; ++mz) yz_rows[my * nz + mz].set(g, ys[my], zs[mz], reach_cells);

@@ -93,7 +93,7 @@ struct SurfaceSettings {
     double particle_radius = 0.6;  ///< bulk particle radius r, in simulation cells
     int smoothing = 0;             ///< mean-curvature flow iterations (OpenVDB LevelSetFilter), each about as costly as the rasterization
     bool preserve_volume = true;   ///< undo the smoothing's volume change by an offset
-    bool thin_sheets = true;       ///< sheets a particle layer or two thick mesh whole (surface.cpp sheet_phi)
+    bool thin_sheets = true;       ///< sheets a particle layer or two thick mesh whole (src/surface/sheets.h)
 };
 
 /// Preview images of each frame and a movie of them (src/render, docs/outputs.md).
