@@ -25,13 +25,10 @@ std::shared_ptr<TrackedSurface> tracked_surface(const Array3<float>& phi, const 
     if (!(scene.solver.level_set.surface_tolerance > 0) || phi.size() != g.n) return nullptr;
     auto t = std::make_shared<TrackedSurface>();
     t->grid = g;
-    t->v.assign(phi.data(), phi.data() + phi.count());
-    t->active.resize(phi.count());
-    const float far = float((kFar - 1e-3) * g.dx);
-    for (size_t c = 0; c < phi.count(); ++c) {
-        t->active[c] = std::abs(t->v[c]) < far;
-        if (!t->active[c]) t->v[c] = std::copysign(float(kFar * g.dx), t->v[c]);  // as it reads back from the VDB
-    }
+    t->phi = phi;
+    const float far = t->band_edge();
+    for (size_t c = 0; c < phi.count(); ++c)
+        if (!(std::abs(t->phi[c]) < far)) t->phi[c] = std::copysign(float(kFar * g.dx), t->phi[c]);  // as it reads back from the VDB
     return t;
 }
 
@@ -53,8 +50,7 @@ SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, 
         m.velocities = vertex_velocities(m, velocity ? *velocity : cell_velocity_from_particles(p, scene.grid()));
         char comment[96];
         std::snprintf(comment, sizeof comment, "flipsim surface frame %d time %.9g", frame, time);
-        const std::string bytes = o.surface.format == MeshFormat::Obj ? encode_mesh_obj(m, comment) : encode_mesh_ply(m, comment);
-        io::write_file_atomic((fs::path(out_dir) / surface_frame_name(frame, o.surface.format)).string(), bytes);
+        write_mesh_file((fs::path(out_dir) / surface_frame_name(frame, o.surface.format)).string(), m, o.surface.format, comment);
         if (o.vtk)
             io::write_file_atomic((fs::path(out_dir) / io::vtk_frame_name("surface", frame)).string(),
                                   io::encode_mesh_vtp(m.positions, m.normals, m.triangles, m.colors, m.velocities));
@@ -76,27 +72,18 @@ SurfaceMesh write_surface_frame(const std::string& out_dir, const Particles& p, 
 }
 
 CellVelocity cell_velocity(const MacVelocity& u, const Array3<float>& liquid_phi, const GridSpec& g) {
-    CellVelocity c;
-    c.grid = g;
-    c.v.resize(g.cell_count());
-    c.active.resize(g.cell_count());
-    parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
-        for (int i = 0; i < g.n.x; ++i) {
-            const size_t idx = g.cell_index(i, j, k);
-            c.v[idx] = {0.5f * (u.u(i, j, k) + u.u(i + 1, j, k)), 0.5f * (u.v(i, j, k) + u.v(i, j + 1, k)),
-                        0.5f * (u.w(i, j, k) + u.w(i, j, k + 1))};
-            c.active[idx] = liquid_phi(i, j, k) < float(g.dx);
-        }
+    return CellVelocity::gather(g, [&](int i, int j, int k, std::array<float, 3>& v) {
+        if (!(liquid_phi(i, j, k) < float(g.dx))) return false;
+        v = {0.5f * (u.u(i, j, k) + u.u(i + 1, j, k)), 0.5f * (u.v(i, j, k) + u.v(i, j + 1, k)),
+             0.5f * (u.w(i, j, k) + u.w(i, j, k + 1))};
+        return true;
     });
-    return c;
 }
 
 namespace {
 /// Trilinear averages of a per-particle vector (value(q, out[3])) at the cell centres.
 template <class Value>
 CellVelocity cell_average(const Particles& p, const GridSpec& g, Value&& value) {
-    CellVelocity c;
-    c.grid = g;
     std::vector<double> sum(g.cell_count() * 4, 0.0);
     for (size_t q = 0; q < p.size(); ++q) {
         // Trilinear weights to the 8 cell centres around the particle (serial: the order of the
@@ -117,15 +104,12 @@ CellVelocity cell_average(const Particles& p, const GridSpec& g, Value&& value) 
                     s[0] += w; s[1] += w * v[0]; s[2] += w * v[1]; s[3] += w * v[2];
                 }
     }
-    c.v.resize(g.cell_count());
-    c.active.resize(g.cell_count());
-    for (size_t idx = 0; idx < g.cell_count(); ++idx) {
-        const double* s = &sum[idx * 4];
-        c.active[idx] = s[0] > 0;
-        c.v[idx] = s[0] > 0 ? std::array<float, 3>{float(s[1] / s[0]), float(s[2] / s[0]), float(s[3] / s[0])}
-                            : std::array<float, 3>{0, 0, 0};
-    }
-    return c;
+    return CellVelocity::gather(g, [&](int i, int j, int k, std::array<float, 3>& v) {
+        const double* s = &sum[g.cell_index(i, j, k) * 4];
+        if (!(s[0] > 0)) return false;
+        v = {float(s[1] / s[0]), float(s[2] / s[0]), float(s[3] / s[0])};
+        return true;
+    });
 }
 }  // namespace
 
@@ -191,7 +175,7 @@ std::vector<std::array<uint8_t, 3>> surface_colors(const SurfaceMesh& m, const P
 std::vector<std::array<float, 3>> vertex_velocities(const SurfaceMesh& m, const CellVelocity& v) {
     const GridSpec& g = v.grid;
     std::vector<std::array<float, 3>> out(m.positions.size(), {0, 0, 0});
-    if (v.v.size() != g.cell_count() || v.active.size() != g.cell_count()) return out;
+    if (!v.valid()) return out;
     parallel_for_each(m.positions.size(), [&](size_t q) {
         const auto& x = m.positions[q];
         double f[3];
@@ -205,11 +189,11 @@ std::vector<std::array<float, 3>> vertex_velocities(const SurfaceMesh& m, const 
         for (int c = 0; c < 8; ++c) {
             const int i = b[0] + (c & 1), j = b[1] + ((c >> 1) & 1), k = b[2] + ((c >> 2) & 1);
             if (i < 0 || j < 0 || k < 0 || i >= g.n.x || j >= g.n.y || k >= g.n.z) continue;
-            const size_t idx = g.cell_index(i, j, k);
-            if (!v.active[idx]) continue;
+            const std::array<float, 3>* value = v.find(i, j, k);
+            if (!value) continue;
             const double w = ((c & 1) ? f[0] : 1 - f[0]) * (((c >> 1) & 1) ? f[1] : 1 - f[1]) * (((c >> 2) & 1) ? f[2] : 1 - f[2]);
             wsum += w;
-            for (int a = 0; a < 3; ++a) sum[a] += w * v.v[idx][size_t(a)];
+            for (int a = 0; a < 3; ++a) sum[a] += w * (*value)[size_t(a)];
         }
         if (wsum > 0)
             for (int a = 0; a < 3; ++a) out[q][size_t(a)] = float(sum[a] / wsum);

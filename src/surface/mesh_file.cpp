@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "flipsim/core/error.h"
+#include "io/output.h"
 
 namespace flipsim::surface {
 
@@ -15,7 +16,38 @@ static_assert(std::endian::native == std::endian::little, "PLY writer assumes a 
 
 static const char* kVertexProps[6] = {"x", "y", "z", "nx", "ny", "nz"};
 
-std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment) {
+namespace {
+
+/// Bytes handed to a sink in pieces of about 1 MiB, so a file streams from the mesh instead of
+/// being encoded whole first (a 256³ frame's surface PLY is hundreds of MB).
+template <class Sink>
+class Chunked {
+  public:
+    explicit Chunked(Sink& sink) : sink_(sink) { buf_.reserve(kSize + 4096); }
+    ~Chunked() = default;
+    /// Room for n more bytes at the end, flushing first when the piece is full.
+    char* grow(size_t n) {
+        if (buf_.size() + n > kSize) flush();
+        const size_t at = buf_.size();
+        buf_.resize(at + n);
+        return &buf_[at];
+    }
+    void append(const char* d, size_t n) { std::memcpy(grow(n), d, n); }
+    void append(const std::string& t) { append(t.data(), t.size()); }
+    void append(char c) { *grow(1) = c; }
+    void flush() {
+        if (!buf_.empty()) sink_(buf_.data(), buf_.size());
+        buf_.clear();
+    }
+
+  private:
+    static constexpr size_t kSize = size_t(1) << 20;
+    Sink& sink_;
+    std::string buf_;
+};
+
+template <class Sink>
+void emit_mesh_ply(const SurfaceMesh& m, const std::string& comment, Sink& sink) {
     std::ostringstream h;
     h << "ply\nformat binary_little_endian 1.0\n";
     if (!comment.empty()) h << "comment " << comment << "\n";
@@ -26,59 +58,82 @@ std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment) {
     const bool colored = !m.colors.empty();
     if (colored) h << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
     h << "element face " << m.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
-    std::string out = h.str();
-    size_t at = out.size();
+    Chunked<Sink> out(sink);
+    out.append(h.str());
     const size_t stride = 24 + (moving ? 12 : 0) + (colored ? 3 : 0);
-    out.resize(at + m.positions.size() * stride + m.triangles.size() * 13);
     for (size_t i = 0; i < m.positions.size(); ++i) {
-        std::memcpy(&out[at], m.positions[i].data(), 12);
-        std::memcpy(&out[at + 12], m.normals[i].data(), 12);
-        if (moving) std::memcpy(&out[at + 24], m.velocities[i].data(), 12);
-        if (colored) std::memcpy(&out[at + (moving ? 36 : 24)], m.colors[i].data(), 3);
-        at += stride;
+        char* at = out.grow(stride);
+        std::memcpy(at, m.positions[i].data(), 12);
+        std::memcpy(at + 12, m.normals[i].data(), 12);
+        if (moving) std::memcpy(at + 24, m.velocities[i].data(), 12);
+        if (colored) std::memcpy(at + (moving ? 36 : 24), m.colors[i].data(), 3);
     }
     for (const auto& t : m.triangles) {
-        out[at] = char(3);
+        char* at = out.grow(13);
+        at[0] = char(3);
         const int32_t idx[3] = {int32_t(t[0]), int32_t(t[1]), int32_t(t[2])};
-        std::memcpy(&out[at + 1], idx, 12);
-        at += 13;
+        std::memcpy(at + 1, idx, 12);
     }
-    return out;
+    out.flush();
 }
 
-std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment) {
-    std::string out;
-    out.reserve(m.positions.size() * 70 + m.triangles.size() * 30);
-    if (!comment.empty()) out += "# " + comment + "\n";
+template <class Sink>
+void emit_mesh_obj(const SurfaceMesh& m, const std::string& comment, Sink& sink) {
+    Chunked<Sink> out(sink);
+    if (!comment.empty()) out.append("# " + comment + "\n");
     char buf[32];
     auto put = [&](float v) {
         // Shortest round-trip form: a reader gets the same float back.
         auto r = std::to_chars(buf, buf + sizeof buf, v);
-        out.append(buf, r.ptr);
+        out.append(buf, size_t(r.ptr - buf));
     };
     auto triple = [&](const char* tag, const std::array<float, 3>& v, const std::array<uint8_t, 3>* rgb = nullptr) {
-        out += tag;
-        for (int a = 0; a < 3; ++a) { out += ' '; put(v[size_t(a)]); }
+        out.append(tag, std::strlen(tag));
+        for (int a = 0; a < 3; ++a) { out.append(' '); put(v[size_t(a)]); }
         // Vertex colours as the common extension "v x y z r g b" (r, g, b in [0, 1]; Blender
         // reads them), each the byte's exact float.
         if (rgb)
-            for (int a = 0; a < 3; ++a) { out += ' '; put(color_of_byte((*rgb)[size_t(a)])); }
-        out += '\n';
+            for (int a = 0; a < 3; ++a) { out.append(' '); put(color_of_byte((*rgb)[size_t(a)])); }
+        out.append('\n');
     };
     for (size_t i = 0; i < m.positions.size(); ++i) triple("v", m.positions[i], m.colors.empty() ? nullptr : &m.colors[i]);
     for (const auto& n : m.normals) triple("vn", n);
     for (const auto& t : m.triangles) {
-        out += 'f';
+        out.append('f');
         for (uint32_t v : t) {
             const std::string s = std::to_string(v + 1);
-            out += ' ';
-            out += s;
-            out += "//";
-            out += s;
+            out.append(' ');
+            out.append(s);
+            out.append("//", 2);
+            out.append(s);
         }
-        out += '\n';
+        out.append('\n');
     }
-    return out;
+    out.flush();
+}
+
+}  // namespace
+
+std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment) {
+    std::string bytes;
+    auto sink = [&](const char* d, size_t n) { bytes.append(d, n); };
+    emit_mesh_ply(m, comment, sink);
+    return bytes;
+}
+
+std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment) {
+    std::string bytes;
+    auto sink = [&](const char* d, size_t n) { bytes.append(d, n); };
+    emit_mesh_obj(m, comment, sink);
+    return bytes;
+}
+
+void write_mesh_file(const std::string& path, const SurfaceMesh& m, MeshFormat format, const std::string& comment) {
+    io::AtomicFile f(path);
+    auto sink = [&](const char* d, size_t n) { f.write(d, n); };
+    if (format == MeshFormat::Obj) emit_mesh_obj(m, comment, sink);
+    else emit_mesh_ply(m, comment, sink);
+    f.commit();
 }
 
 SurfaceMesh read_mesh_ply(const std::string& path) {

@@ -14,6 +14,9 @@ namespace flipsim::surface {
 
 std::string encode_mesh_ply(const SurfaceMesh& m, const std::string& comment = "");
 std::string encode_mesh_obj(const SurfaceMesh& m, const std::string& comment = "");
+/// The same bytes written to `path` as they are encoded, in pieces of about 1 MiB (atomically:
+/// io::AtomicFile), so the run never holds a whole encoded mesh; throws WriteError.
+void write_mesh_file(const std::string& path, const SurfaceMesh& m, MeshFormat format, const std::string& comment = "");
 /// Reads a PLY written by encode_mesh_ply (tests and tools); throws InputError on anything else.
 SurfaceMesh read_mesh_ply(const std::string& path);
 /// Reads an OBJ written by encode_mesh_obj (v, vn, f a//a b//b c//c), giving back the exact
