@@ -187,6 +187,15 @@ struct LiquidSurface::Impl {
     Vec3d center(const vdb::Coord& c) const { return fine.cell_center(c.x(), c.y(), c.z()); }
 };
 
+const std::array<float, 3>* CellVelocity::find(int ci, int cj, int ck) const {
+    const size_t r = size_t(cj) + size_t(grid.n.y) * size_t(ck);
+    const auto first = i.begin() + std::ptrdiff_t(row_start[r]), last = i.begin() + std::ptrdiff_t(row_start[r + 1]);
+    const auto at = std::lower_bound(first, last, uint32_t(ci));
+    return at != last && *at == uint32_t(ci) ? &v[size_t(at - i.begin())] : nullptr;
+}
+
+float TrackedSurface::band_edge() const { return float((kFar - 1e-3) * grid.dx); }
+
 LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int frame, const TrackedSurface* tracked)
     : impl_(new Impl) {
     init_vdb();
@@ -212,9 +221,9 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     const Index3 n = g.n;
     // Narrow band (stages/narrow_band.h): the deep liquid has no particles, and the tracked
     // surface says where it is (φ ≤ -2 dx: liquid by the grid, exactly as the solver counts it).
-    const bool grid_liquid = scene.solver.narrow_band && tracked && tracked->v.size() == g.cell_count();
+    const bool grid_liquid = scene.solver.narrow_band && tracked && tracked->phi.size() == n;
     const float grid_depth = float(-kGridLiquidDepth * g.dx);
-    auto occupied = [&](size_t c) { return bins.count(c) > 0 || (grid_liquid && tracked->v[c] <= grid_depth); };
+    auto occupied = [&](size_t c) { return bins.count(c) > 0 || (grid_liquid && tracked->phi[c] <= grid_depth); };
     Array3<uint8_t> near(n);
     // Cells on either side of a change of occupancy: about ±1 cell around the surface, which
     // covers what the mesher reads (|φ| up to 2 voxels at scale 2); beyond it φ is ±band by
@@ -263,13 +272,11 @@ LiquidSurface::LiquidSurface(const Particles& particles, const Scene& scene, int
     // Where the liquid is resolved the voxels blend in the tracked surface (1b below): φ =
     // α φ_tracked + (1 − α) φ_particles (resolved_weight), in the cells the particles' band
     // covers and those the tracked surface crosses.
-    const bool blend = tracked && tracked->grid.n == n && tracked->v.size() == g.cell_count();
-    Array3<float> tphi, alpha;
-    if (blend) {
-        tphi = Array3<float>(n);
-        std::copy(tracked->v.begin(), tracked->v.end(), tphi.data());
-        alpha = resolved_weight(tphi, g);
-    }
+    const bool blend = tracked && tracked->grid.n == n && tracked->phi.size() == n;
+    const Array3<float> no_tracked;
+    const Array3<float>& tphi = blend ? tracked->phi : no_tracked;  // read in place, not copied
+    Array3<float> alpha;
+    if (blend) alpha = resolved_weight(tphi, g);
     // The cells the tracked surface crosses or nearly does (within 1.25 dx of a centre, so
     // its voxels' values near the zero are blended) and those the particles' band covers.
     const float close = float(1.25 * g.dx);
@@ -603,8 +610,8 @@ vdb::FloatGrid::Ptr tracked_grid(const TrackedSurface& t) {
         for (int j = 0; j < g.n.y; ++j)
             for (int i = 0; i < g.n.x; ++i) {
                 const size_t c = g.cell_index(i, j, k);
-                if (t.active[c]) acc.setValue(vdb::Coord(i, j, k), t.v[c]);
-                else if (t.v[c] < 0) acc.setValueOff(vdb::Coord(i, j, k), -float(kFar * g.dx));
+                if (t.active(c)) acc.setValue(vdb::Coord(i, j, k), t.phi[c]);
+                else if (t.phi[c] < 0) acc.setValueOff(vdb::Coord(i, j, k), -float(kFar * g.dx));
             }
     tg->tree().prune();
     return tg;
@@ -634,14 +641,10 @@ void LiquidSurface::write_vdb(const std::string& path, const CellVelocity* veloc
         vg->setTransform(cell_centred_transform(g));
         vg->setVectorType(type);
         auto acc = vg->getAccessor();
-        for (int k = 0; k < g.n.z; ++k)
-            for (int j = 0; j < g.n.y; ++j)
-                for (int i = 0; i < g.n.x; ++i) {
-                    const size_t c = g.cell_index(i, j, k);
-                    if (!field.active[c]) continue;
-                    const auto& v = field.v[c];
-                    acc.setValue(vdb::Coord(i, j, k), vdb::Vec3s(v[0], v[1], v[2]));
-                }
+        if (field.valid())
+            field.for_each([&](int i, int j, int k, const std::array<float, 3>& v) {
+                acc.setValue(vdb::Coord(i, j, k), vdb::Vec3s(v[0], v[1], v[2]));
+            });
         return vg;
     };
     if (velocity) grids.push_back(cell_grid(*velocity, "v", vdb::VEC_CONTRAVARIANT_RELATIVE));  // a velocity, in world units (m/s)
@@ -727,17 +730,13 @@ bool read_vdb_tracked(const std::string& path, const GridSpec& g, TrackedSurface
     auto tg = vdb::gridPtrCast<vdb::FloatGrid>(read_cell_grid(path, "surface_tracked", g));
     if (!tg) return false;
     out.grid = g;
-    out.v.assign(g.cell_count(), 0.0f);
-    out.active.assign(g.cell_count(), 0);
+    out.phi = Array3<float>(g.n);
+    // The band is what the file holds active; active() finds it again from the values, since
+    // the cells off it hold ±kFar·dx exactly.
     auto acc = tg->getConstAccessor();
     for (int k = 0; k < g.n.z; ++k)
         for (int j = 0; j < g.n.y; ++j)
-            for (int i = 0; i < g.n.x; ++i) {
-                const size_t c = g.cell_index(i, j, k);
-                const vdb::Coord ijk(i, j, k);
-                out.v[c] = acc.getValue(ijk);
-                out.active[c] = acc.isValueOn(ijk);
-            }
+            for (int i = 0; i < g.n.x; ++i) out.phi(i, j, k) = acc.getValue(vdb::Coord(i, j, k));
     return true;
 }
 
@@ -763,16 +762,28 @@ bool read_vdb_velocity(const std::string& path, const GridSpec& g, CellVelocity&
     if (base) {
         auto vg = vdb::gridPtrCast<vdb::Vec3SGrid>(base);
         if (!vg) return false;
-        out.grid = g;
-        out.v.assign(g.cell_count(), {0, 0, 0});
-        out.active.assign(g.cell_count(), 0);
+        // The tree's order is not the cells': the active cells by cell index first.
+        std::vector<std::pair<uint64_t, std::array<float, 3>>> cells;
+        cells.reserve(size_t(vg->activeVoxelCount()));
         for (auto it = vg->cbeginValueOn(); it; ++it) {
             const vdb::Coord c = it.getCoord();
             if (c.x() < 0 || c.y() < 0 || c.z() < 0 || c.x() >= g.n.x || c.y() >= g.n.y || c.z() >= g.n.z) continue;
-            const size_t idx = g.cell_index(c.x(), c.y(), c.z());
-            out.v[idx] = {(*it).x(), (*it).y(), (*it).z()};
-            out.active[idx] = 1;
+            cells.push_back({uint64_t(g.cell_index(c.x(), c.y(), c.z())), {(*it).x(), (*it).y(), (*it).z()}});
         }
+        std::sort(cells.begin(), cells.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+        out = CellVelocity{};
+        out.grid = g;
+        const size_t rows = size_t(g.n.y) * size_t(g.n.z);
+        out.row_start.assign(rows + 1, 0);
+        out.i.resize(cells.size());
+        out.v.resize(cells.size());
+        for (size_t e = 0; e < cells.size(); ++e) {
+            const uint64_t c = cells[e].first;
+            out.i[e] = uint32_t(c % uint64_t(g.n.x));
+            out.v[e] = cells[e].second;
+            ++out.row_start[size_t(c / uint64_t(g.n.x)) + 1];
+        }
+        for (size_t r = 0; r < rows; ++r) out.row_start[r + 1] += out.row_start[r];
         return true;
     }
     return false;

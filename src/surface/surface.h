@@ -24,10 +24,14 @@
 /// scene, so `flipsim mesh` rebuilds exactly what the run wrote, at any thread count.
 #pragma once
 #include <array>
+#include <cmath>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "flipsim/core/parallel.h"
+#include "flipsim/grid/array3.h"
 #include "flipsim/grid/grid_spec.h"
 #include "flipsim/particles/particles.h"
 #include "flipsim/sim/scene.h"
@@ -41,11 +45,34 @@ struct SurfaceMesh {
     std::vector<std::array<float, 3>> velocities;          ///< per vertex (m/s), for motion blur (empty: none)
 };
 
-/// A velocity field at the simulation's cell centres: the `v` grid of the .vdb.
+/// A vector field at the simulation's cell centres, held at its active cells only: the `v`
+/// (and `color`) grid of the .vdb, the liquid and one layer around it, a third of a splash's
+/// cells. 16 B an active cell, where a dense field cost 13 B every cell (217 MB at 256³).
+/// Row (j, k)'s active cells are entries [row_start[r], row_start[r + 1]) with r = j + n.y·k,
+/// ascending in i: the order of cell_index, so a walk over the entries is one over the cells.
 struct CellVelocity {
     GridSpec grid;
-    std::vector<std::array<float, 3>> v;  ///< one per cell, x fastest
-    std::vector<uint8_t> active;          ///< cells written to the VDB (the liquid and one layer)
+    std::vector<uint32_t> i;                ///< each active cell's x index
+    std::vector<std::array<float, 3>> v;    ///< its value
+    std::vector<uint64_t> row_start;        ///< n.y·n.z + 1 entries; empty: no field at all
+
+    bool valid() const { return row_start.size() == size_t(grid.n.y) * size_t(grid.n.z) + 1; }
+    size_t active_count() const { return v.size(); }
+    /// The value at cell (i, j, k) (in the grid), null where the cell is not active.
+    const std::array<float, 3>* find(int ci, int cj, int ck) const;
+    /// Calls f(i, j, k, value) for each active cell, in cell_index order.
+    template <class F>
+    void for_each(F&& f) const {
+        for (int k = 0; k < grid.n.z; ++k)
+            for (int j = 0; j < grid.n.y; ++j) {
+                const size_t r = size_t(j) + size_t(grid.n.y) * size_t(k);
+                for (uint64_t e = row_start[r]; e < row_start[r + 1]; ++e) f(int(i[e]), j, k, v[e]);
+            }
+    }
+    /// The field of the cells where value(i, j, k, out) returns true (called twice a cell, from
+    /// any thread: it must be a pure function of the cell); the same field at any thread count.
+    template <class F>
+    static CellVelocity gather(const GridSpec& g, F&& value);
 };
 
 /// One value per simulation cell (the pressure in Pa), and which cells the VDB holds.
@@ -56,9 +83,41 @@ struct CellScalar {
 };
 
 /// The solver's tracked surface (stages/surface.h) at the simulation's cell centres: the field
-/// that is exactly flat where the liquid is calm. `active` is its band (|φ| < kFar·dx); the
-/// other cells hold ±kFar·dx by their side.
-using TrackedSurface = CellScalar;
+/// that is exactly flat where the liquid is calm. Its band (|φ| < kFar·dx) is what the VDB
+/// holds active; the other cells hold ±kFar·dx by their side, exactly.
+struct TrackedSurface {
+    GridSpec grid;
+    Array3<float> phi;
+    /// Whether cell c (cell_index) is on the band.
+    bool active(size_t c) const { return std::abs(phi[c]) < band_edge(); }
+    /// Below this |φ| a cell is on the band: kFar·dx less a margin (the off-band value is kFar·dx).
+    float band_edge() const;
+};
+
+template <class F>
+CellVelocity CellVelocity::gather(const GridSpec& g, F&& value) {
+    CellVelocity c;
+    c.grid = g;
+    const size_t rows = size_t(g.n.y) * size_t(g.n.z);
+    c.row_start.assign(rows + 1, 0);
+    // Count each row's active cells, then fill each row's entries in place.
+    parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
+        std::array<float, 3> x;
+        uint64_t count = 0;
+        for (int i = 0; i < g.n.x; ++i) count += value(i, j, k, x) ? 1 : 0;
+        c.row_start[size_t(j) + size_t(g.n.y) * size_t(k) + 1] = count;
+    });
+    for (size_t r = 0; r < rows; ++r) c.row_start[r + 1] += c.row_start[r];
+    c.i.resize(c.row_start[rows]);
+    c.v.resize(c.row_start[rows]);
+    parallel_rows(g.n.y, g.n.z, [&](int j, int k) {
+        uint64_t e = c.row_start[size_t(j) + size_t(g.n.y) * size_t(k)];
+        std::array<float, 3> x;
+        for (int i = 0; i < g.n.x; ++i)
+            if (value(i, j, k, x)) c.i[e] = uint32_t(i), c.v[e] = x, ++e;
+    });
+    return c;
+}
 
 /// Its voxel (I, J, K) has its centre at domain min + (I + ½, J + ½, K + ½)·h, h = dx / scale,
 /// for I in [-1, n.x·s] (one voxel outside the domain on each side, so the mesh closes there).

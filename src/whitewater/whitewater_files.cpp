@@ -99,12 +99,21 @@ Fields read_fields(const std::string& out_dir, const Scene& scene, int frame) {
     surface::CellVelocity v;
     if (!surface::read_vdb_velocity(path, g, v))
         throw InputError(path, "", "has no velocity grid \"v\" on the scene's cells: whitewater needs it");
-    f.v = std::move(v.v);
-    f.active = std::move(v.active);
+    // Stepping reads the fields at any cell: dense here (17 B a cell, two frames at a time).
+    f.v.assign(g.cell_count(), {0, 0, 0});
+    f.active.assign(g.cell_count(), 0);
+    v.for_each([&](int i, int j, int k, const std::array<float, 3>& value) {
+        f.v[g.cell_index(i, j, k)] = value;
+        f.active[g.cell_index(i, j, k)] = 1;
+    });
+    surface::TrackedSurface tracked;
     surface::CellScalar phi;
-    if (!surface::read_vdb_tracked(path, g, phi) && !surface::read_vdb_surface_at_cells(path, g, phi))
+    if (surface::read_vdb_tracked(path, g, tracked))
+        f.phi.assign(tracked.phi.data(), tracked.phi.data() + tracked.phi.count());
+    else if (surface::read_vdb_surface_at_cells(path, g, phi))
+        f.phi = std::move(phi.v);
+    else
         throw InputError(path, "", "has no level set \"surface_tracked\" or \"surface\": whitewater needs the liquid's surface");
-    f.phi = std::move(phi.v);
     return f;
 }
 

@@ -428,16 +428,21 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
     Simulation sim(s);
     const surface::LiquidSurface ls(sim.particles(), s, 0);
     const GridSpec g = s.grid();
-    surface::CellVelocity v;
-    v.grid = g;
-    v.v.resize(g.cell_count());
-    v.active.assign(g.cell_count(), 0);
+    const surface::CellVelocity v = surface::CellVelocity::gather(g, [](int i, int j, int k, std::array<float, 3>& x) {
+        x = {float(i), float(j) * 0.5f, -float(k)};
+        return (i + j + k) % 3 == 0;
+    });
+    // The sparse field finds each cell's value, and none where the cell is off.
+    size_t expected = 0;
     for (int k = 0; k < g.n.z; ++k)
         for (int j = 0; j < g.n.y; ++j)
             for (int i = 0; i < g.n.x; ++i) {
-                v.v[g.cell_index(i, j, k)] = {float(i), float(j) * 0.5f, -float(k)};
-                v.active[g.cell_index(i, j, k)] = (i + j + k) % 3 == 0;
+                const std::array<float, 3>* x = v.find(i, j, k);
+                ASSERT_EQ(x != nullptr, (i + j + k) % 3 == 0) << i << " " << j << " " << k;
+                if (x) EXPECT_EQ(*x, (std::array<float, 3>{float(i), float(j) * 0.5f, -float(k)}));
+                expected += (i + j + k) % 3 == 0;
             }
+    ASSERT_EQ(v.active_count(), expected);
     const std::string path = dir + "/f.vdb";
     ls.write_vdb(path, &v, 7, 0.25);
     EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
@@ -453,9 +458,7 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
     EXPECT_EQ(grids[1].value_type, "vec3s");
     EXPECT_DOUBLE_EQ(grids[1].voxel_size, g.dx);
     for (int a = 0; a < 3; ++a) EXPECT_NEAR(grids[1].origin[size_t(a)], s.domain_min[a] + 0.5 * g.dx, 1e-12);
-    size_t active = 0;
-    for (uint8_t a : v.active) active += a;
-    EXPECT_EQ(grids[1].active_voxels, active);
+    EXPECT_EQ(grids[1].active_voxels, v.active_count());
     // Values: φ at voxel centres as the surface reports it, the velocity as given.
     for (auto [i, j, k] : {std::array<int, 3>{32, 32, 32}, {32, 48, 32}, {20, 31, 40}, {0, 0, 0}}) {
         const float phi = surface::vdb_value(path, "surface", i, j, k)[0];
@@ -466,11 +469,9 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
     EXPECT_EQ(surface::vdb_value(path, "v", 3, 3, 3), (std::array<float, 3>{3, 1.5f, -3}));
     surface::CellVelocity back;
     ASSERT_TRUE(surface::read_vdb_velocity(path, g, back));
-    EXPECT_EQ(back.active, v.active);
-    for (size_t c = 0; c < g.cell_count(); ++c)
-        if (v.active[c]) {
-            ASSERT_EQ(back.v[c], v.v[c]);
-        }
+    EXPECT_EQ(back.row_start, v.row_start);
+    EXPECT_EQ(back.i, v.i);
+    EXPECT_EQ(back.v, v.v);
     // The tracked surface reads back exactly, the sides of the cells off its band included:
     // the ball's interior, and a pool's, whose deep part touches five domain sides (a flood
     // fill could not tell its side).
@@ -491,10 +492,14 @@ TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
         EXPECT_DOUBLE_EQ(it->voxel_size, gp.dx);
         surface::TrackedSurface t;
         ASSERT_TRUE(surface::read_vdb_tracked(path, gp, t));
-        EXPECT_EQ(t.v, tracked->v);
-        EXPECT_EQ(t.active, tracked->active);
-        size_t deep = 0;
-        for (float x : t.v) deep += x <= -float(kFar * gp.dx);
+        ASSERT_EQ(t.phi.size(), tracked->phi.size());
+        size_t deep = 0, band = 0;
+        for (size_t c = 0; c < t.phi.count(); ++c) {
+            ASSERT_EQ(t.phi[c], tracked->phi[c]) << c;
+            band += t.active(c);
+            deep += t.phi[c] <= -float(kFar * gp.dx);
+        }
+        EXPECT_EQ(it->active_voxels, band) << "the band the file holds active is the one active() finds";
         EXPECT_GT(deep, pool ? 10000u : 100u) << "the liquid's interior is off the band";
     }
 }

@@ -70,7 +70,7 @@ double memory_lower_bound(const Scene& s) {
     const double cells = double(s.grid().cell_count());
     double surface = 0;
     if (s.output.surface.enabled || s.output.vdb) {  // estimate_memory's surface terms that need no particle count
-        surface = surface_slab_bytes(s) + surface_area_bytes(s) + 13.0 * cells;
+        surface = surface_slab_bytes(s) + surface_area_bytes(s);
     }
     return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
 }
@@ -185,11 +185,15 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // copy's terms and the 15 % slack: 759 MiB estimated, 6 % over (764 with the correction's 26 B a cell). (5.5 kB before the single
     // arena; 3.5 kB beside a float per voxel of the whole fine grid, which the slabs no longer
     // hold.) Since the arrays grow tight (core/heap.h) that run peaks at 617 MiB against 728
-    // estimated (+18 %); the fit was left as it was. Plus a cell index per particle and the cell-centred velocity (13 B per cell).
+    // estimated (+18 %); the fit was left as it was. Plus a cell index per particle and the cell-centred velocity
+    // at its active cells (surface::CellVelocity: 16 B each, the liquid and a layer around it,
+    // counted as twice the liquid cells; it was 13 B every cell, dense).
     if (s.output.surface.enabled || s.output.vdb) {
-        // The tracked surface's blend: its copy (5 B), the curvature weights and their
-        // minimum (8 B) and the field again (4 B) per cell.
-        e.surface_bytes = surface_slab_bytes(s) + surface_area_bytes(s) + 4.0 * double(e.particles) + (13.0 + 17.0) * double(e.cells);
+        // The tracked surface's blend: its copy (4 B; the blend reads it in place), the
+        // curvature weights and their minimum (8 B) per cell.
+        const double velocity_cells = std::min(double(e.cells), 2.0 * double(e.liquid_cells));
+        e.surface_bytes = surface_slab_bytes(s) + surface_area_bytes(s) + 4.0 * double(e.particles) + 16.0 * velocity_cells +
+                          12.0 * double(e.cells) + 8.0 * double(s.grid().n.y) * double(s.grid().n.z);
     }
     // The preview (src/render): the image and its samples (40 B a pixel), Embree's device and
     // its scene of the mesh (or of the particles, 8 B each, when there is no surface): measured
