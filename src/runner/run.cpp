@@ -264,6 +264,16 @@ class Run {
                 io::write_file_atomic((fs::path(out_) / "vtk/particles.pvd").string(), io::encode_pvd("particles", f.frame, output.fps));
             }
             f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            if (velocities_leave_copy(f.frame, checkpoint, vdb_velocity != nullptr)) {
+                // The file holds them exactly and nothing below reads them: they leave the copy
+                // while the surface is built (12 B a particle, 0.55 GB at 256³), and a guard or
+                // a stop that checkpoints this frame reads them back (restore_velocities).
+                Particles& kept = snap->state.particles;
+                std::vector<float>().swap(kept.vx);
+                std::vector<float>().swap(kept.vy);
+                std::vector<float>().swap(kept.vz);
+                velocities_in_file_ = f.frame;
+            }
             surface::SurfaceMesh mesh;
             if (output.surface.enabled || output.vdb) {
                 const auto ts = std::chrono::steady_clock::now();
@@ -323,6 +333,30 @@ class Run {
         };
     }
 
+    /// Whether frame `frame`'s copy may drop its velocities once its particle file is written:
+    /// the PLY holds them as the floats they are, and no later part of the frame's job reads
+    /// them (its checkpoint, the VDB's velocity of frame 0, the vertex velocities without a
+    /// VDB, the preview of particles coloured by speed, the VTK particles before them all).
+    bool velocities_leave_copy(int frame, bool checkpoint, bool grid_velocity) const {
+        const OutputSettings& o = scene_.output;
+        return o.particles && o.particle_format == ParticleFormat::Ply && !checkpoint && frame > 0 &&
+               (grid_velocity || !(o.surface.enabled || o.vdb)) && !(renderer_ && !o.surface.enabled);
+    }
+
+    /// The last good frame's velocities, back from its particle file when its copy dropped them
+    /// (the output queue flushed first: the job that dropped them is done).
+    void restore_velocities(io::Checkpoint& c) {
+        if (velocities_in_file_ != c.state.frame || !c.state.particles.vx.empty() || c.state.particles.empty()) return;
+        const std::string path = (fs::path(out_) / io::particle_frame_name(c.state.frame)).string();
+        Particles back = io::read_particles_ply(path);
+        if (back.size() != c.state.particles.size())
+            throw InputError(path, "", "holds " + std::to_string(back.size()) + " particles, not the frame's " +
+                                           std::to_string(c.state.particles.size()) + ": changed during the run");
+        c.state.particles.vx = std::move(back.vx);
+        c.state.particles.vy = std::move(back.vy);
+        c.state.particles.vz = std::move(back.vz);
+    }
+
     /// Queues frame f's files (and its checkpoint), with the grid quantities the VDB needs
     /// taken now, before the next frame changes them.
     void submit_frame(runner::OutputQueue& queue, const FrameStats& f, const Snapshot& snap, bool checkpoint) {
@@ -353,6 +387,7 @@ class Run {
         // Said first: finishing the last frame's files may still fail (a full disk).
         std::fprintf(stderr, "flipsim: %s\n", e.what());
         queue.flush();
+        restore_velocities(*last_good);
         write_checkpoint(*last_good);
         std::fprintf(stderr, "flipsim: stopped; frame %d, the last good one, is checkpointed. Change what caused it "
                              "(solver.runaway may change in %s) and continue with\n  flipsim run --resume %s\n",
@@ -421,6 +456,7 @@ class Run {
                     return stopped_by_guard(queue, bar, e, last_good);
                 } catch (const StopRequested&) {
                     queue.flush();  // the files queued before the checkpoint
+                    restore_velocities(*last_good);
                     write_checkpoint(*last_good);
                     return stopped_on_request(queue, bar, k, last_good->state.frame);
                 }
@@ -459,6 +495,7 @@ class Run {
     io::StatsCsv stats_;
     std::string bodies_csv_;  ///< bodies.csv so far (kept in the checkpoints like stats.csv); empty: no bodies
     int written_ = -1;        ///< the last frame whose files are all written
+    int velocities_in_file_ = -1;  ///< the frame whose copy left its velocities in its particle file
 };
 
 }  // namespace

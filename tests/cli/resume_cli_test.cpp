@@ -212,6 +212,35 @@ TEST(ResumeCli, AGuardStopsTheRunWithExitOneAndItsCheckpointResumesWithAnotherPo
     EXPECT_NE(values[col], "0") << "frame 1 clamped particles: " << row1;
 }
 
+// Frame 1's copy leaves its velocities in frame 1's particle file (no surface, VDB or
+// preview reads them, and it is no checkpoint frame); the guard that stops frame 2 checkpoints
+// frame 1 with them read back, and the run resumed from it is the one resumed from a checkpoint
+// that kept them all along (a run of 1 frame), bit for bit.
+TEST(ResumeCli, AGuardAfterAFrameWhoseCopyLeftItsVelocitiesInItsFileResumesBitForBit) {
+    const std::string d = test::temp_dir("resume_guard_velocities");
+    // Gravity at 60 m/s² takes the falling ball past what 3 substeps a frame allow in frame 2.
+    test::write_text(d + "/s.json", R"({"name": "fast", "domain": {"resolution": 16}, "gravity": [0, -60, 0],
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.45, 0.3, 1]},
+                  {"shape": "sphere", "center": [0.7, 0.8, 0.5], "radius": 0.1, "velocity": [0, -10, 0]}],
+      "solver": {"max_substeps": 3},
+      "output": {"frames": 6, "vdb": false, "surface": {"enabled": false}, "preview": {"enabled": false}}})");
+    Result r = run("run " + d + "/s.json --out " + d + "/o -q");
+    ASSERT_EQ(r.code, 1) << r.err;
+    ASSERT_NE(r.err.find("frame 1, the last good one, is checkpointed"), std::string::npos) << r.err;
+    r = run("run " + d + "/s.json --out " + d + "/ref --frames 1 -q");
+    ASSERT_EQ(r.code, 0) << r.err;
+    for (const char* o : {"/o", "/ref"}) {
+        std::string scene = test::read_text(d + o + "/scene.json");
+        const size_t at = scene.find("\"runaway\": \"stop\"");
+        ASSERT_NE(at, std::string::npos);
+        scene.replace(at, 17, "\"runaway\": \"clamp\"");
+        test::write_text(d + o + "/scene.json", scene);
+        r = run("run --resume " + d + o + " --frames 6 -q");
+        ASSERT_EQ(r.code, 0) << r.err;
+    }
+    expect_same_frames(d + "/ref", d + "/o", 6);
+}
+
 TEST(ResumeCli, AFullDiskStopsTheRunNamingTheFileAndItResumesOnceThereIsRoom) {
     const std::string d = test::temp_dir("resume_full");
     const std::string whole = reference(d);

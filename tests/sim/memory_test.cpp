@@ -166,9 +166,31 @@ TEST(Memory, OneHeapArenaCountsOneStateCopy) {
     ASSERT_TRUE(use_one_heap_arena());
     EXPECT_TRUE(one_heap_arena());
     const MemoryEstimate one = estimate_memory(s);
-    const double state = 24.0 * double(two.particles) + 12.0 * double(two.cells);
+    // The copy's velocities leave it once the particle PLY holds them (runner/run.cpp): 12 B a
+    // particle and the grids' 12 B a cell stay.
+    const double state = 12.0 * double(two.particles) + 12.0 * double(two.cells);
     EXPECT_DOUBLE_EQ(two.snapshot_bytes - one.snapshot_bytes, state);
     EXPECT_LT(one.peak_bytes, two.peak_bytes);
+}
+
+// The frame's copy keeps its velocities where a later part of the frame's job reads them: the
+// preview of particles coloured by speed (no surface), and a VDB particle cache (its file
+// holds the velocities in half precision where asked, and is read back for the surface).
+TEST(Memory, TheCopyKeepsItsVelocitiesWhereTheWriterReadsThem) {
+    const char* base = R"({"domain": {"resolution": 32},
+      "liquids": [{"shape": "box", "min": [0, 0, 0], "max": [0.4, 0.8, 1]}], "output": %s})";
+    auto estimate = [&](const char* output) {
+        char text[512];
+        std::snprintf(text, sizeof text, base, output);
+        return estimate_memory(io::parse_scene(text, "copy.json"));
+    };
+    const MemoryEstimate ply = estimate("{}");
+    const MemoryEstimate drawn = estimate(R"({"surface": {"enabled": false}})");
+    const MemoryEstimate points = estimate(R"({"particle_format": "vdb"})");
+    const double copy = (one_heap_arena() ? 1.0 : 2.0) * 12.0 * double(ply.particles);
+    EXPECT_DOUBLE_EQ(drawn.snapshot_bytes - ply.snapshot_bytes, copy);
+    EXPECT_DOUBLE_EQ(points.snapshot_bytes - ply.snapshot_bytes, copy);
+    EXPECT_GE(ply.surface_bytes, 12.0 * double(ply.particles)) << "the surface is built beside the whole copy's velocities' room";
 }
 
 // Arrays that grow with the particles or the pressure's unknowns grow by a sixteenth, not to

@@ -216,7 +216,16 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // state is 19) and 544 MiB off the 256³ one's (a state is 1,181). Measured with it, every
     // output, and the arrays grown tight: 248 MiB at 64³ over 60 frames, 617 MiB at 96³ over 40
     // frames, 5,932 MiB at 256³ over 2 frames.
-    const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
+    // Where the particle PLY holds the velocities and nothing later in the frame's job reads
+    // them, they leave the copy once that file is written (runner/run.cpp velocities_leave_copy):
+    // the writer then holds 12 B a particle less while it builds the surface, which is counted
+    // as max(12 B a particle, the surface's bytes) beside the rest of the copy.
+    const bool drop_velocities = s.output.particles && s.output.particle_format == ParticleFormat::Ply &&
+                                 (s.output.vdb || !s.output.surface.enabled) &&
+                                 !(s.output.preview.enabled && !s.output.surface.enabled);
+    const double dropped = drop_velocities ? 12.0 * double(e.particles) : 0.0;
+    if (drop_velocities) e.surface_bytes = std::max(e.surface_bytes, dropped);
+    const double state = (24.0 + affine) * double(e.particles) - dropped + 12.0 * double(e.cells);
     e.snapshot_bytes = (one_heap_arena() ? 1.0 : 2.0) * state + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
     // grid and vertices for every frame (kept for the run: frames × nodes × 4 B).
