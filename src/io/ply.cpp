@@ -106,7 +106,18 @@ Particles read_particles_ply(const std::string& path) {
     return read_particles_ply(in, path);
 }
 
-Particles read_particles_ply(std::istream& in, const std::string& path) {
+namespace {
+
+/// What a particle cache's header says: its count, channels and bytes per record, checked
+/// against the writer's layout (cache_layout) and against what the file holds; the stream is
+/// left at the first record.
+struct CacheHeader {
+    size_t count = 0, stride = 0;
+    bool affine = false;
+    uint32_t attributes = 0;
+};
+
+CacheHeader read_cache_header(std::istream& in, const std::string& path) {
     std::string line;
     size_t count = 0;
     int lineno = 0;
@@ -139,7 +150,7 @@ Particles read_particles_ply(std::istream& in, const std::string& path) {
     }
     // The layout: the 6 or 15 floats, then the attributes present, each in the writer's order
     // and type (cache_layout); anything else names its line.
-    bool affine = props.size() >= 7 && props[6].second == "cxx";
+    const bool affine = props.size() >= 7 && props[6].second == "cxx";
     uint32_t attributes = 0;
     {
         size_t q = affine ? 15 : 6;
@@ -170,6 +181,16 @@ Particles read_particles_ply(std::istream& in, const std::string& path) {
     if (left < 0 || count > size_t(left) / stride)
         throw InputError(path, "", "file ends after " + std::to_string(left < 0 ? 0 : size_t(left) / stride) + " of " +
                                        std::to_string(count) + " vertices");
+    return {count, stride, affine, attributes};
+}
+
+}  // namespace
+
+Particles read_particles_ply(std::istream& in, const std::string& path) {
+    const CacheHeader h = read_cache_header(in, path);
+    const size_t count = h.count, stride = h.stride;
+    const bool affine = h.affine;
+    const uint32_t attributes = h.attributes;
     Particles p;
     p.set_affine(affine);
     p.set_attributes(attributes);
@@ -188,6 +209,31 @@ Particles read_particles_ply(std::istream& in, const std::string& path) {
             for (int c = 0; c < 3; ++c) p.color[c][i] = color_of_byte(uint8_t(*src++));
     }
     return p;
+}
+
+void read_particle_velocities(const std::string& path, Particles& p) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, "", "cannot open PLY file");
+    const CacheHeader h = read_cache_header(in, path);
+    if (h.count != p.size())
+        throw InputError(path, "", "holds " + std::to_string(h.count) + " particles, not the frame's " + std::to_string(p.size()) +
+                                       ": changed during the run");
+    for (std::vector<float>* v : {&p.vx, &p.vy, &p.vz}) v->resize(h.count);
+    // vx vy vz are the 4th to 6th floats of each record (cache_layout); 64 Ki records at a time.
+    constexpr size_t kChunk = size_t(1) << 16;
+    std::vector<char> buf(std::min(h.count, kChunk) * h.stride);
+    for (size_t first = 0; first < h.count; first += kChunk) {
+        const size_t n = std::min(kChunk, h.count - first);
+        if (!in.read(buf.data(), std::streamsize(n * h.stride)))
+            throw InputError(path, "", "file ends within its first " + std::to_string(first + n) + " of " + std::to_string(h.count) +
+                                           " vertices");
+        for (size_t i = 0; i < n; ++i) {
+            const char* src = buf.data() + i * h.stride + 12;
+            std::memcpy(&p.vx[first + i], src, 4);
+            std::memcpy(&p.vy[first + i], src + 4, 4);
+            std::memcpy(&p.vz[first + i], src + 8, 4);
+        }
+    }
 }
 
 }  // namespace flipsim::io

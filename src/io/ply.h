@@ -24,5 +24,9 @@ void write_particles_ply(const std::string& path, const Particles& p, const std:
 Particles read_particles_ply(const std::string& path);
 /// The same from a seekable stream; `path` names it in messages.
 Particles read_particles_ply(std::istream& in, const std::string& path);
+/// The velocities (vx vy vz) of a file write_particles_ply wrote, into p's velocity channels,
+/// read 64 Ki particles at a time (the run's frame copy gets back the velocities it left in its
+/// file, runner/run.cpp); throws InputError unless the file holds p.size() particles.
+void read_particle_velocities(const std::string& path, Particles& p);
 
 }  // namespace flipsim::io

@@ -264,10 +264,11 @@ class Run {
                 io::write_file_atomic((fs::path(out_) / "vtk/particles.pvd").string(), io::encode_pvd("particles", f.frame, output.fps));
             }
             f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-            if (velocities_leave_copy(f.frame, checkpoint, vdb_velocity != nullptr)) {
+            if (velocities_leave_copy(f.frame, vdb_velocity != nullptr)) {
                 // The file holds them exactly and nothing below reads them: they leave the copy
-                // while the surface is built (12 B a particle, 0.55 GB at 256³), and a guard or
-                // a stop that checkpoints this frame reads them back (restore_velocities).
+                // while the surface is built (12 B a particle, 0.55 GB at 256³), and this frame's
+                // checkpoint, or a guard or stop that checkpoints it, reads them back
+                // (restore_velocities).
                 Particles& kept = snap->state.particles;
                 std::vector<float>().swap(kept.vx);
                 std::vector<float>().swap(kept.vy);
@@ -328,33 +329,31 @@ class Run {
             stats_.add(f);
             io::write_file_atomic((fs::path(out_) / "stats.csv").string(), stats_.text());
             written_ = f.frame;
-            if (checkpoint) write_checkpoint(*snap);
+            if (checkpoint) {
+                restore_velocities(*snap);
+                write_checkpoint(*snap);
+            }
             snap.reset();  // done with it: the next frame's snapshot reuses its buffers (refresh)
         };
     }
 
     /// Whether frame `frame`'s copy may drop its velocities once its particle file is written:
-    /// the PLY holds them as the floats they are, and no later part of the frame's job reads
-    /// them (its checkpoint, the VDB's velocity of frame 0, the vertex velocities without a
-    /// VDB, the preview of particles coloured by speed, the VTK particles before them all).
-    bool velocities_leave_copy(int frame, bool checkpoint, bool grid_velocity) const {
+    /// the PLY holds them as the floats they are, and nothing in the frame's job reads them
+    /// before its checkpoint, which reads them back (the VDB's velocity of frame 0, the vertex
+    /// velocities without a VDB and the preview of particles coloured by speed would; the VTK
+    /// particles are written before).
+    bool velocities_leave_copy(int frame, bool grid_velocity) const {
         const OutputSettings& o = scene_.output;
-        return o.particles && o.particle_format == ParticleFormat::Ply && !checkpoint && frame > 0 &&
+        return o.particles && o.particle_format == ParticleFormat::Ply && frame > 0 &&
                (grid_velocity || !(o.surface.enabled || o.vdb)) && !(renderer_ && !o.surface.enabled);
     }
 
-    /// The last good frame's velocities, back from its particle file when its copy dropped them
-    /// (the output queue flushed first: the job that dropped them is done).
+    /// A frame's velocities, back from its particle file when its copy dropped them: for its
+    /// checkpoint (on the output thread), or for a guard's or a stop's (after the output queue
+    /// flushed: the job that dropped them is done).
     void restore_velocities(io::Checkpoint& c) {
         if (velocities_in_file_ != c.state.frame || !c.state.particles.vx.empty() || c.state.particles.empty()) return;
-        const std::string path = (fs::path(out_) / io::particle_frame_name(c.state.frame)).string();
-        Particles back = io::read_particles_ply(path);
-        if (back.size() != c.state.particles.size())
-            throw InputError(path, "", "holds " + std::to_string(back.size()) + " particles, not the frame's " +
-                                           std::to_string(c.state.particles.size()) + ": changed during the run");
-        c.state.particles.vx = std::move(back.vx);
-        c.state.particles.vy = std::move(back.vy);
-        c.state.particles.vz = std::move(back.vz);
+        io::read_particle_velocities((fs::path(out_) / io::particle_frame_name(c.state.frame)).string(), c.state.particles);
     }
 
     /// Queues frame f's files (and its checkpoint), with the grid quantities the VDB needs
