@@ -163,6 +163,8 @@ void encode_into(Writer& w, const Checkpoint& c) {
     w.put(s.solids_t0);
     w.put(s.solids_dt);
     w.put(uint64_t(s.particles.size()));
+    for (int ch = 0; ch < Particles::kChannels; ++ch)
+        FLIPSIM_CHECK(s.particles.channel(ch).size() == s.particles.size(), "a checkpoint of particles with a channel missing");
     for (int ch = 0; ch < Particles::kChannels; ++ch) w.array(s.particles.channel(ch).data(), s.particles.size());
     const Index3 n = s.surface.size();
     w.put(int32_t(n.x)); w.put(int32_t(n.y)); w.put(int32_t(n.z));

@@ -3,10 +3,13 @@
 // snapshot; the snapshot of the last whole frame is also what a guard or a stop checkpoints.
 #include <atomic>
 #include <chrono>
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 
+#include "flipsim/core/error.h"
 #include "flipsim/core/parallel.h"
 #include "flipsim/run.h"
 #include "flipsim/sim/memory_estimate.h"
@@ -264,7 +267,14 @@ class Run {
                 io::write_file_atomic((fs::path(out_) / "vtk/particles.pvd").string(), io::encode_pvd("particles", f.frame, output.fps));
             }
             f.ms[Stage::Output] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-            if (velocities_leave_copy(f.frame, vdb_velocity != nullptr)) {
+            if (output.vdb && !vdb_velocity) {
+                // Frame 0 has no grid velocity yet: its "v" comes from the particles (counted
+                // with the surface's time, as the grid's is).
+                const auto tv = std::chrono::steady_clock::now();
+                vdb_velocity = std::make_shared<surface::CellVelocity>(surface::cell_velocity_from_particles(particles, sim_->grid()));
+                ms_velocity += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tv).count();
+            }
+            if (velocities_leave_copy(vdb_velocity != nullptr)) {
                 // The file holds them exactly and nothing below reads them: they leave the copy
                 // while the surface is built (12 B a particle, 0.55 GB at 256³), and this frame's
                 // checkpoint, or a guard or stop that checkpoints it, reads them back
@@ -278,9 +288,6 @@ class Run {
             surface::SurfaceMesh mesh;
             if (output.surface.enabled || output.vdb) {
                 const auto ts = std::chrono::steady_clock::now();
-                // Frame 0 has no grid velocity yet: its "v" comes from the particles.
-                if (output.vdb && !vdb_velocity)
-                    vdb_velocity = std::make_shared<surface::CellVelocity>(surface::cell_velocity_from_particles(particles, sim_->grid()));
                 // Narrow band: the deep liquid's surface below the tracked surface's band.
                 Array3<float> banded;
                 if (snap->state.deep_phi.count() != 0) band_surface(snap->state.surface, snap->state.deep_phi, sim_->grid(), banded);
@@ -330,6 +337,11 @@ class Run {
             io::write_file_atomic((fs::path(out_) / "stats.csv").string(), stats_.text());
             written_ = f.frame;
             if (checkpoint) {
+                // The surface's memory goes before the velocities come back (the estimate
+                // counts one or the other beside the copy).
+                mesh = surface::SurfaceMesh{};
+                vdb_velocity.reset();
+                vdb_pressure.reset();
                 restore_velocities(*snap);
                 write_checkpoint(*snap);
             }
@@ -337,14 +349,14 @@ class Run {
         };
     }
 
-    /// Whether frame `frame`'s copy may drop its velocities once its particle file is written:
-    /// the PLY holds them as the floats they are, and nothing in the frame's job reads them
-    /// before its checkpoint, which reads them back (the VDB's velocity of frame 0, the vertex
-    /// velocities without a VDB and the preview of particles coloured by speed would; the VTK
-    /// particles are written before).
-    bool velocities_leave_copy(int frame, bool grid_velocity) const {
+    /// Whether a frame's copy may drop its velocities once its particle file is written: the
+    /// PLY holds them as the floats they are, and nothing in the frame's job reads them before
+    /// its checkpoint, which reads them back (the vertex velocities without a VDB and the
+    /// preview of particles coloured by speed would; the VTK particles and frame 0's VDB
+    /// velocity are made before).
+    bool velocities_leave_copy(bool grid_velocity) const {
         const OutputSettings& o = scene_.output;
-        return o.particles && o.particle_format == ParticleFormat::Ply && frame > 0 &&
+        return o.particles && o.particle_format == ParticleFormat::Ply &&
                (grid_velocity || !(o.surface.enabled || o.vdb)) && !(renderer_ && !o.surface.enabled);
     }
 
@@ -352,8 +364,20 @@ class Run {
     /// checkpoint (on the output thread), or for a guard's or a stop's (after the output queue
     /// flushed: the job that dropped them is done).
     void restore_velocities(io::Checkpoint& c) {
-        if (velocities_in_file_ != c.state.frame || !c.state.particles.vx.empty() || c.state.particles.empty()) return;
-        io::read_particle_velocities((fs::path(out_) / io::particle_frame_name(c.state.frame)).string(), c.state.particles);
+        if (c.state.particles.vx.size() == c.state.particles.size()) return;
+        FLIPSIM_CHECK(velocities_in_file_ == c.state.frame, "a frame copy without velocities that its particle file does not hold");
+        // A file gone or changed under the run (its folder pulled away, a disk fault) leaves the
+        // frame without a checkpoint: the run stops as for a failed write (stopped_by_write).
+        const std::string path = (fs::path(out_) / io::particle_frame_name(c.state.frame)).string();
+        if (std::FILE* f = std::fopen(path.c_str(), "rb")) std::fclose(f);
+        else throw WriteError("cannot read '" + path + "': " + std::strerror(errno) + " (frame " + std::to_string(c.state.frame) +
+                              "'s velocities, for its checkpoint)");
+        try {
+            io::read_particle_velocities(path, c.state.particles);
+        } catch (const InputError& e) {
+            throw WriteError(std::string("cannot read back frame ") + std::to_string(c.state.frame) + "'s velocities for its checkpoint: " +
+                             e.what());
+        }
     }
 
     /// Queues frame f's files (and its checkpoint), with the grid quantities the VDB needs

@@ -606,11 +606,12 @@ vdb::FloatGrid::Ptr tracked_grid(const TrackedSurface& t) {
     tg->setTransform(cell_centred_transform(g));
     tg->setGridClass(vdb::GRID_LEVEL_SET);
     auto acc = tg->getAccessor();
+    const float edge = t.band_edge();
     for (int k = 0; k < g.n.z; ++k)
         for (int j = 0; j < g.n.y; ++j)
             for (int i = 0; i < g.n.x; ++i) {
                 const size_t c = g.cell_index(i, j, k);
-                if (t.active(c)) acc.setValue(vdb::Coord(i, j, k), t.phi[c]);
+                if (std::abs(t.phi[c]) < edge) acc.setValue(vdb::Coord(i, j, k), t.phi[c]);
                 else if (t.phi[c] < 0) acc.setValueOff(vdb::Coord(i, j, k), -float(kFar * g.dx));
             }
     tg->tree().prune();

@@ -213,9 +213,9 @@ TEST(ResumeCli, AGuardStopsTheRunWithExitOneAndItsCheckpointResumesWithAnotherPo
 }
 
 // Frame 1's copy leaves its velocities in frame 1's particle file (no surface, VDB or
-// preview reads them, and it is no checkpoint frame); the guard that stops frame 2 checkpoints
-// frame 1 with them read back, and the run resumed from it is the one resumed from a checkpoint
-// that kept them all along (a run of 1 frame), bit for bit.
+// preview reads them); the guard that stops frame 2 checkpoints frame 1 with them read back,
+// and the run resumed from it is the one resumed from a checkpoint that kept them all along (a
+// run of 1 frame with a surface, which reads them), bit for bit.
 TEST(ResumeCli, AGuardAfterAFrameWhoseCopyLeftItsVelocitiesInItsFileResumesBitForBit) {
     const std::string d = test::temp_dir("resume_guard_velocities");
     // Gravity at 60 m/s² takes the falling ball past what 3 substeps a frame allow in frame 2.
@@ -227,7 +227,9 @@ TEST(ResumeCli, AGuardAfterAFrameWhoseCopyLeftItsVelocitiesInItsFileResumesBitFo
     Result r = run("run " + d + "/s.json --out " + d + "/o -q");
     ASSERT_EQ(r.code, 1) << r.err;
     ASSERT_NE(r.err.find("frame 1, the last good one, is checkpointed"), std::string::npos) << r.err;
-    r = run("run " + d + "/s.json --out " + d + "/ref --frames 1 -q");
+    // The reference builds a surface without a VDB, whose vertex velocities are the particles':
+    // its copy keeps them, so its checkpoint is the simulation's own.
+    r = run("run " + d + "/s.json --out " + d + "/ref --frames 1 -q --set output.surface.enabled=true");
     ASSERT_EQ(r.code, 0) << r.err;
     for (const char* o : {"/o", "/ref"}) {
         std::string scene = test::read_text(d + o + "/scene.json");

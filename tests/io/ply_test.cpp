@@ -171,3 +171,45 @@ TEST(Ply, AttributesRoundTripExactlyInTheirOrderAndTypes) {
         EXPECT_NE(std::string(e.what()).find(dir + "/c.ply:12: unexpected property 'source'"), std::string::npos) << e.what();
     }
 }
+
+// A frame's copy gets its velocities back from its particle file (runner/run.cpp), 64 Ki
+// particles at a time: exact across the chunk boundary, with affine properties and attributes
+// between the records' velocities, and refused, naming the file, when the count differs.
+TEST(Ply, VelocitiesReadBackExactlyIntoAFramesCopy) {
+    const std::string dir = test::temp_dir("ply_velocities");
+    for (const bool rich : {false, true}) {
+        Particles p;
+        p.set_affine(rich);
+        if (rich) p.set_attributes(kAttrAge | kAttrId | kAttrColor);
+        const size_t n = (size_t(1) << 16) + 1234;
+        for (size_t i = 0; i < n; ++i) {
+            p.push_back({hash_uniform(6, i, 0), hash_uniform(6, i, 1), hash_uniform(6, i, 2)},
+                        {hash_uniform(7, i, 0) - 0.5, 1e-30 * double(i), -3.5e7 * hash_uniform(7, i, 1)});
+            if (rich) {
+                for (int c = 0; c < Particles::kAffineChannels; ++c) p.affine[c].back() = float(c) + 0.25f;
+                p.age.back() = 2.0f;
+                p.id.back() = uint32_t(i);
+            }
+        }
+        const std::string path = dir + (rich ? "/rich.ply" : "/plain.ply");
+        io::write_particles_ply(path, p, "", rich, p.attributes());
+        Particles copy = p;
+        std::vector<float>().swap(copy.vx);
+        std::vector<float>().swap(copy.vy);
+        std::vector<float>().swap(copy.vz);
+        io::read_particle_velocities(path, copy);
+        EXPECT_EQ(copy.vx, p.vx) << rich;
+        EXPECT_EQ(copy.vy, p.vy) << rich;
+        EXPECT_EQ(copy.vz, p.vz) << rich;
+        EXPECT_EQ(copy.x, p.x) << "the positions are not touched";
+    }
+    Particles fewer;
+    fewer.push_back({0.5, 0.5, 0.5}, {1, 2, 3});
+    try {
+        io::read_particle_velocities(dir + "/plain.ply", fewer);
+        FAIL() << "a count that differs is refused";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("plain.ply"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("not the frame's 1"), std::string::npos) << e.what();
+    }
+}

@@ -166,9 +166,7 @@ TEST(Memory, OneHeapArenaCountsOneStateCopy) {
     ASSERT_TRUE(use_one_heap_arena());
     EXPECT_TRUE(one_heap_arena());
     const MemoryEstimate one = estimate_memory(s);
-    // The copy's velocities leave it once the particle PLY holds them (runner/run.cpp): 12 B a
-    // particle and the grids' 12 B a cell stay.
-    const double state = 12.0 * double(two.particles) + 12.0 * double(two.cells);
+    const double state = 24.0 * double(two.particles) + 12.0 * double(two.cells);
     EXPECT_DOUBLE_EQ(two.snapshot_bytes - one.snapshot_bytes, state);
     EXPECT_LT(one.peak_bytes, two.peak_bytes);
 }
@@ -187,10 +185,11 @@ TEST(Memory, TheCopyKeepsItsVelocitiesWhereTheWriterReadsThem) {
     const MemoryEstimate ply = estimate("{}");
     const MemoryEstimate drawn = estimate(R"({"surface": {"enabled": false}})");
     const MemoryEstimate points = estimate(R"({"particle_format": "vdb"})");
-    const double copy = (one_heap_arena() ? 1.0 : 2.0) * 12.0 * double(ply.particles);
-    EXPECT_DOUBLE_EQ(drawn.snapshot_bytes - ply.snapshot_bytes, copy);
-    EXPECT_DOUBLE_EQ(points.snapshot_bytes - ply.snapshot_bytes, copy);
-    EXPECT_GE(ply.surface_bytes, 12.0 * double(ply.particles)) << "the surface is built beside the whole copy's velocities' room";
+    const MemoryEstimate no_vdb = estimate(R"({"vdb": false})");  // the vertex velocities are the particles'
+    const double velocities = 12.0 * double(ply.particles);
+    EXPECT_DOUBLE_EQ(drawn.snapshot_bytes - ply.snapshot_bytes, velocities);
+    EXPECT_DOUBLE_EQ(points.snapshot_bytes - ply.snapshot_bytes, velocities);
+    EXPECT_DOUBLE_EQ(no_vdb.snapshot_bytes - ply.snapshot_bytes, velocities);
 }
 
 // Arrays that grow with the particles or the pressure's unknowns grow by a sixteenth, not to

@@ -418,6 +418,40 @@ TEST(Surface, NoLiquidInsideObstacles) {
     EXPECT_LT(ls.phi({0.1, 0.2, 0.1}), 0.0);
 }
 
+// The VDB's cell velocity is held at its active cells by rows (j + n.y·k): on a grid with a
+// different count along each axis every active cell is found with its value, no other, and a
+// walk over them is one over the cells in cell_index order.
+TEST(Surface, CellVelocityFindsEachActiveCellOnAnyGridShape) {
+    GridSpec g;
+    g.n = {7, 5, 3};
+    g.dx = 0.1;
+    auto on = [](int i, int j, int k) { return (i * 3 + j * 5 + k * 7) % 4 == 1 || (i == 6 && j == 4 && k == 2); };
+    const surface::CellVelocity v = surface::CellVelocity::gather(g, [&](int i, int j, int k, std::array<float, 3>& x) {
+        x = {float(i), float(j), float(k)};
+        return on(i, j, k);
+    });
+    ASSERT_TRUE(v.valid());
+    size_t count = 0;
+    for (int k = 0; k < g.n.z; ++k)
+        for (int j = 0; j < g.n.y; ++j)
+            for (int i = 0; i < g.n.x; ++i) {
+                const std::array<float, 3>* x = v.find(i, j, k);
+                ASSERT_EQ(x != nullptr, on(i, j, k)) << i << " " << j << " " << k;
+                if (x) EXPECT_EQ(*x, (std::array<float, 3>{float(i), float(j), float(k)}));
+                count += on(i, j, k);
+            }
+    EXPECT_EQ(v.active_count(), count);
+    size_t last = 0, walked = 0;
+    v.for_each([&](int i, int j, int k, const std::array<float, 3>& x) {
+        const size_t c = g.cell_index(i, j, k);
+        EXPECT_TRUE(walked == 0 || c > last);
+        EXPECT_EQ(x, (std::array<float, 3>{float(i), float(j), float(k)}));
+        last = c;
+        ++walked;
+    });
+    EXPECT_EQ(walked, count);
+}
+
 TEST(Surface, VdbRoundTripHasTheGridsClassVoxelSizeTransformAndValues) {
     const std::string dir = (std::filesystem::temp_directory_path() / "flipsim_vdb_roundtrip").string();
     std::filesystem::create_directories(dir);

@@ -223,10 +223,12 @@ MemoryEstimate estimate_memory(const Scene& s) {
     const bool drop_velocities = s.output.particles && s.output.particle_format == ParticleFormat::Ply &&
                                  (s.output.vdb || !s.output.surface.enabled) &&
                                  !(s.output.preview.enabled && !s.output.surface.enabled);
+    // (With a malloc arena of the writer's own, the second state is the heap's artefact; the
+    // dropped velocities, mapped buffers at the sizes that matter, leave it once.)
     const double dropped = drop_velocities ? 12.0 * double(e.particles) : 0.0;
     if (drop_velocities) e.surface_bytes = std::max(e.surface_bytes, dropped);
-    const double state = (24.0 + affine) * double(e.particles) - dropped + 12.0 * double(e.cells);
-    e.snapshot_bytes = (one_heap_arena() ? 1.0 : 2.0) * state + 12.0 * 1024 * 1024;
+    const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
+    e.snapshot_bytes = (one_heap_arena() ? 1.0 : 2.0) * state - dropped + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
     // grid and vertices for every frame (kept for the run: frames × nodes × 4 B).
     for (const Obstacle& o : s.obstacles) {
