@@ -16,6 +16,9 @@ static_assert(std::endian::native == std::endian::little, "PLY writer assumes a 
 
 namespace {
 
+/// Records a streamed write or read-back handles at a time (64 Ki: a few MB of buffer).
+constexpr size_t kChunk = size_t(1) << 16;
+
 const char* kProps[15] = {"x", "y", "z", "vx", "vy", "vz", "cxx", "cxy", "cxz", "cyx", "cyy", "cyz", "czx", "czy", "czz"};
 
 /// One property of the cache's vertex: its PLY type, name and size in bytes.
@@ -90,7 +93,6 @@ void write_particles_ply(const std::string& path, const Particles& p, const std:
     AtomicFile f(path);
     f.write(header.data(), header.size());
     // 64 Ki particles at a time: a 1.5–4 MB buffer however large the frame.
-    constexpr size_t kChunk = size_t(1) << 16;
     std::vector<char> buf(std::min(p.size(), kChunk) * stride);
     for (size_t first = 0; first < p.size(); first += kChunk) {
         const size_t count = std::min(kChunk, p.size() - first);
@@ -219,8 +221,7 @@ void read_particle_velocities(const std::string& path, Particles& p) {
         throw InputError(path, "", "holds " + std::to_string(h.count) + " particles, not the frame's " + std::to_string(p.size()) +
                                        ": changed during the run");
     for (std::vector<float>* v : {&p.vx, &p.vy, &p.vz}) v->resize(h.count);
-    // vx vy vz are the 4th to 6th floats of each record (cache_layout); 64 Ki records at a time.
-    constexpr size_t kChunk = size_t(1) << 16;
+    // vx vy vz are the 4th to 6th floats of each record (cache_layout), read kChunk records at a time.
     std::vector<char> buf(std::min(h.count, kChunk) * h.stride);
     for (size_t first = 0; first < h.count; first += kChunk) {
         const size_t n = std::min(kChunk, h.count - first);

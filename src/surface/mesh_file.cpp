@@ -24,7 +24,6 @@ template <class Sink>
 class Chunked {
   public:
     explicit Chunked(Sink& sink) : sink_(sink) { buf_.reserve(kSize + 4096); }
-    ~Chunked() = default;
     /// Room for n more bytes at the end, flushing first when the piece is full.
     char* grow(size_t n) {
         if (buf_.size() + n > kSize) flush();
