@@ -211,6 +211,8 @@ void encode_into(Writer& w, const Checkpoint& c) {
             for (const Array3<float>& f : s.band_attributes) w.array(f.data(), f.count());
         }
     }
+    // Version 6: the volume the tracked surface holds (an older one measures it on resume).
+    if (c.version >= 6) w.put(s.tracked_target);
     w.finish();
 }
 
@@ -331,6 +333,7 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
         s.band_attributes.resize(fields);
         for (Array3<float>& f : s.band_attributes) r.grid(f, n, "its narrow band");
     }
+    if (version >= 6) s.tracked_target = r.get<double>();
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;
 }

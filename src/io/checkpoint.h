@@ -17,9 +17,10 @@ namespace flipsim::io {
 /// Version 2 added the particles' APIC affine channels (a count, 0 or 9, then the arrays, after
 /// the pressure history), version 3 their attributes (a mask, the arrays, the next id), version
 /// 4 the rigid bodies (a count, then each body's obstacle index and state), version 5 the narrow
-/// band (a flag, then the cells' band bits and the carried face velocity); files of older
+/// band (a flag, then the cells' band bits and the carried face velocity), version 6 the volume
+/// the tracked surface holds (a double, last); files of older
 /// versions, which have none, still read.
-inline constexpr uint32_t kCheckpointVersion = 5;
+inline constexpr uint32_t kCheckpointVersion = 6;
 
 struct Checkpoint {
     SimulationState state;

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <tuple>
 
 #include "flipsim/core/error.h"
 #include "flipsim/sim/simulation.h"
@@ -18,11 +19,11 @@ using namespace flipsim;
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 
-std::string tank(double depth, int frames) {
+std::string tank(double depth, int frames, bool correction = false) {
     return R"({"domain": {"min": [0,0,0], "max": [0.4,0.5,0.4], "resolution": 32},
         "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,)" + std::to_string(depth) + R"(,0.4]}],
         "obstacles": [{"shape": "mesh", "path": "meshes/ball_{frame:04d}.obj"}],
-        "solver": {"volume_correction": false},
+        "solver": {"volume_correction": )" + std::string(correction ? "true" : "false") + R"(},
         "output": {"fps": 30, "frames": )" + std::to_string(frames) + "}}";
 }
 
@@ -31,10 +32,12 @@ double level(const Simulation& sim) { return test::mean_surface_height(sim.surfa
 }  // namespace
 
 TEST(Deforming, AGrowingBallRaisesTheLevelByTheVolumeItGains) {
-    // Grows from r0 to r1 over 1 s, then holds; two depths, two sizes. Without the volume
-    // correction: its measure of the liquid's volume counts liquid beside a solid that grows
-    // (the level then comes out 2.6-5 % low at 32³, 8-9 % at 48³; docs/method.md).
-    for (const auto& [depth, r1] : {std::pair{0.3, 0.08}, std::pair{0.27, 0.07}}) {
+    // Grows from r0 to r1 over 1 s, then holds; two depths, two sizes, with the volume
+    // correction (the default) and without. With it, the level came out 4.5 % low until the
+    // tracked surface held its own volume (surface.h hold_tracked_volume): the advection's
+    // smoothing took what the correction, which holds the particles' volume, never saw.
+    for (const auto& [depth, r1, correction] : {std::tuple{0.3, 0.08, true}, std::tuple{0.27, 0.07, true}, std::tuple{0.3, 0.08, false},
+                                                std::tuple{0.27, 0.07, false}}) {
         const std::string d = test::temp_dir("deforming_" + std::to_string(int(r1 * 100)));
         double v0 = 0, v1 = 0;
         for (int k = 0; k <= 45; ++k) {
@@ -44,12 +47,14 @@ TEST(Deforming, AGrowingBallRaisesTheLevelByTheVolumeItGains) {
             if (k == 0) v0 = v;
             v1 = v;
         }
-        test::write_text(d + "/s.json", tank(depth, 45));
+        test::write_text(d + "/s.json", tank(depth, 45, correction));
         Simulation sim(io::load_scene_file(d + "/s.json"));
         const double l0 = level(sim);
         for (int f = 0; f < 45; ++f) sim.advance_frame();
         const double rise = level(sim) - l0, expected = (v1 - v0) / (0.4 * 0.4);
-        EXPECT_NEAR(rise, expected, 0.03 * expected) << "depth " << depth << ", r1 " << r1;
+        std::printf("depth %.2f m, r1 %.2f m, volume correction %d: rise %.3f mm against %.3f (%+.2f %%)\n", depth, r1, int(correction), rise * 1e3,
+                    expected * 1e3, 100 * (rise / expected - 1));
+        EXPECT_NEAR(rise, expected, 0.03 * expected) << "depth " << depth << ", r1 " << r1 << ", correction " << correction;
         EXPECT_LT(sim.measure().max_speed, 0.05);  // settled once it stops growing
     }
 }

@@ -40,3 +40,40 @@ INSTANTIATE_TEST_SUITE_P(FrameRatesAndSeeds, SlowVolume,
                          [](const auto& info) {
                              return std::to_string(int(info.param.first)) + "fps_seed" + std::to_string(info.param.second);
                          });
+
+// The tracked surface (which the pressure reads) keeps its volume too: a sloshing tank's mean
+// level after 3 s. Before surface.h hold_tracked_volume it fell 0.27-0.38 dx (the advection's
+// smoothing; the particles' volume correction held theirs, and τ = ½ dx let the two part).
+TEST(SlowVolume, ASloshingTanksTrackedLevelHoldsItsHeight) {
+    for (const double depth : {0.3, 0.2931, 0.2547}) {
+        const Scene s = io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.5,0.4], "resolution": 32},
+            "liquids": [{"shape": "box", "min": [0,0,0], "max": [0.4,)" + std::to_string(depth) + R"(,0.4], "velocity": [0.4, 0, 0.2]}],
+            "output": {"fps": 30}})", "slosh.json", {});
+        Simulation sim(s);
+        const GridSpec& g = sim.grid();
+        // The mean height of the tracked surface's first crossing, over every column.
+        auto level = [&] {
+            double sum = 0;
+            int n = 0;
+            const Array3<float>& phi = sim.surface_phi();
+            for (int k = 0; k < g.n.z; ++k)
+                for (int i = 0; i < g.n.x; ++i)
+                    for (int j = 0; j + 1 < g.n.y; ++j)
+                        if (phi(i, j, k) < 0 && phi(i, j + 1, k) >= 0) {
+                            sum += g.cell_center(i, j, k).y + g.dx * phi(i, j, k) / (phi(i, j, k) - phi(i, j + 1, k));
+                            ++n;
+                            break;
+                        }
+            return sum / n;
+        };
+        const double l0 = level();
+        EXPECT_NEAR(l0, depth, 1e-6);
+        double worst = 0;
+        for (int f = 1; f <= 90; ++f) {
+            sim.advance_frame();
+            if (f % 15 == 0) worst = std::max(worst, std::abs(level() - l0));
+        }
+        EXPECT_LT(worst, 0.08 * g.dx) << "depth " << depth;
+        std::printf("sloshing tank, depth %.4f m: worst |level − start| %.3f dx\n", depth, worst / g.dx);
+    }
+}

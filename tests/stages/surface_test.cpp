@@ -104,3 +104,42 @@ TEST(Surface, OnlyDropletsAwayFromTheLiquidMoveBallistically) {
     EXPECT_EQ(valid.u(6, 0, 0), 1);
     EXPECT_EQ(valid.u(7, 0, 0), 1);
 }
+
+TEST(Surface, HoldingTheVolumeMovesTheSurfaceAlongItsNormalOnly) {
+    const GridSpec g = test::grid(16, 16, 16, 1.0 / 16);
+    // A tilted plane and a ball, each given a target 0.23 dx of surface away from what it holds.
+    const auto plane = [](const Vec3d& x, double c) { return 0.6 * x.x + 0.8 * x.y - c; };
+    const auto ball = [](const Vec3d& x, double r) { return length(x - Vec3d(0.5, 0.45, 0.5)) - r; };
+    for (int shape = 0; shape < 2; ++shape) {
+        const double c0 = shape == 0 ? 0.53 : 0.3, dc = 0.23 / 16;
+        auto field = [&](double c) {
+            Array3<float> phi(g.n);
+            for (int k = 0; k < 16; ++k)
+                for (int j = 0; j < 16; ++j)
+                    for (int i = 0; i < 16; ++i) {
+                        const Vec3d x = g.cell_center(i, j, k);
+                        phi(i, j, k) = float(std::clamp(shape == 0 ? plane(x, c) : ball(x, c), -kFar / 16, kFar / 16));
+                    }
+            return phi;
+        };
+        Array3<float> phi = field(c0);
+        const double target = tracked_volume(field(c0 + dc), g);
+        ASSERT_GT(std::abs(target - tracked_volume(phi, g)), 1e-4);
+        double moved = 0;
+        for (int it = 0; it < 3; ++it) moved += hold_tracked_volume(phi, target, g);
+        EXPECT_NEAR(tracked_volume(phi, g) / target, 1.0, 1e-5) << shape;
+        // The surface moved by the shift, and the cells off the band kept ±kFar·dx exactly.
+        EXPECT_NEAR(moved, dc, (shape == 0 ? 0.005 : 0.05) * dc) << shape;
+        const Array3<float> start = field(c0);
+        for (size_t c = 0; c < phi.count(); ++c) {
+            if (std::abs(start[c]) >= float(kFar / 16)) ASSERT_EQ(phi[c], start[c]);
+            else ASSERT_LT(std::abs(phi[c]), float(kFar / 16));
+        }
+    }
+    // At its volume, not a bit changes.
+    Array3<float> phi(g.n);
+    for (size_t c = 0; c < phi.count(); ++c) phi[c] = float(std::clamp(plane(g.cell_center(int(c % 16), int(c / 16 % 16), int(c / 256)), 0.41), -kFar / 16, kFar / 16));
+    const Array3<float> before = phi;
+    EXPECT_EQ(hold_tracked_volume(phi, tracked_volume(phi, g), g), 0.0);
+    for (size_t c = 0; c < phi.count(); ++c) ASSERT_EQ(phi[c], before[c]);
+}

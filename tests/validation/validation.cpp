@@ -939,15 +939,11 @@ Report floating_bodies() {
         } else {
             const double expect = b == 2 ? bodies[b].expect : bodies[b].expect - start_below / A;
             const double err = (means.back() - expect) / R;
+            r.check(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)",
+                    "|·| ≤ 0.1", std::abs(err) <= 0.1);
             if (b == 3) {
-                // A flat bottom between cell centres feels the pressure of the centre above it
-                // (first order in dx): reported, and held upright.
-                r.report(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)");
                 const double t = tilt_degrees(sim.bodies()[0].state);
                 r.check("flat box 2:1:2, ρ_w/2: its tilt at 3 s", t, "0 (upright is stable)", "< 5", t < 5, "°");
-            } else {
-                r.check(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)",
-                        "|·| ≤ 0.1", std::abs(err) <= 0.1);
             }
         }
     }
@@ -1071,7 +1067,8 @@ Report deforming_level() {
         r.row({(f + 1) / 30.0, rises[0][size_t(f)], rises[1][size_t(f)], (vol[size_t(f + 1)] - v0) / A});
     r.check("level rise at 1.5 s, volume correction off: (rise − expected)/expected", (rises[0].back() - expect) / expect,
             "0 (" + num(expect * 1000, "%.3g") + " mm)", "|·| ≤ 0.03", std::abs(rises[0].back() - expect) <= 0.03 * expect);
-    r.report("the same with the default volume correction", (rises[1].back() - expect) / expect, "0");
+    r.check("the same with the default volume correction", (rises[1].back() - expect) / expect, "0", "|·| ≤ 0.03",
+            std::abs(rises[1].back() - expect) <= 0.03 * expect);
     r.notes.push_back("A UV-sphere mesh (16 × 32) growing from 5 to 8 cm in radius over 1 s, then held, centred 15 cm under a 0.3 m deep "
                       "pool in a 0.4 m square tank, 32³; expected (V₁ − V₀)/A with the meshes' polyhedral volumes. The volume correction's "
                       "measure counts liquid beside a growing solid, so holding it takes liquid away (docs/method.md).");

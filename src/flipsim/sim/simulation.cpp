@@ -71,7 +71,10 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     sp.affine = scene_.solver.apic();
     sp.attributes = scene_.output.particle_attributes;
     // The tracked surface starts exact: flat where the sources are flat, whatever the jitter.
-    if (scene_.solver.level_set.surface_tolerance > 0) source_surface_phi(scene_.liquids, grid_, surface_);
+    if (scene_.solver.level_set.surface_tolerance > 0) {
+        source_surface_phi(scene_.liquids, grid_, surface_);
+        surface_seeded_ = true;
+    }
     if (narrow_band()) {
         // The band from the sources' exact surface, before any particle: the deep cells get
         // none (seeding them all and removing most held the whole liquid's particles at once:
@@ -133,6 +136,34 @@ const Array3<float>* Simulation::volume_open() const {
     const bool moving = std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(),
                                     [](const Obstacle& o) { return o.rigid() || o.deforming(); });
     return moving && solid_.has_obstacles ? &solid_.open : nullptr;
+}
+
+void Simulation::measure_volume_targets(StageClock& clock) {
+    // The volumes to hold: the liquid's at the start (or where an edit or an older checkpoint
+    // leaves it). The particles' through their level set's estimate, the tracked surface's
+    // through its own: each holds what it measured, so the estimates' different biases (the
+    // seeded lattice reads 0.05 dx low on a face-aligned surface) never move the liquid.
+    if (volume_target_ < 0) {
+        if (!measured_) classify(clock, true);
+        volume_target_ = liquid_volume(fraction_, grid_, volume_open());
+    }
+    if (tracked_target_ < 0 && tracking()) tracked_target_ = tracked_volume(surface_, grid_, tracked_open());
+}
+
+void Simulation::add_to_volume_targets(double particles) {
+    if (particles == 0) return;
+    const double v = particles * particle_volume();
+    if (volume_target_ >= 0) volume_target_ = std::max(0.0, volume_target_ + v);
+    if (tracked_target_ >= 0) tracked_target_ = std::max(0.0, tracked_target_ + v);
+}
+
+const Array3<float>* Simulation::tracked_open() const {
+    // Where a mesh grows or shrinks, the tracked field does not know it (inside the solid it
+    // keeps whatever it was), so there the volume counts the open part only. A rigid body keeps
+    // its volume and the field inside it moves with it; clipping at its cut cells instead made
+    // the estimate change as it turned (a cube that must roll over stayed upright).
+    const bool deforming = std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(), [](const Obstacle& o) { return o.deforming(); });
+    return deforming && solid_.has_obstacles ? &solid_.open : nullptr;
 }
 
 void Simulation::number_new_particles(size_t first) {
@@ -354,6 +385,7 @@ void Simulation::copy_state(SimulationState& s) const {
     s.frame = frame_;
     s.time = time_;
     s.volume_target = volume_target_;
+    s.tracked_target = tracked_target_;
     s.solids_t0 = solids_t0_;
     s.solids_dt = solids_dt_;
     s.particles = particles_;  // copy assignments: each vector reuses its capacity
@@ -417,8 +449,9 @@ void Simulation::accept_particles(const char* where, bool positions) {
         positions);
     particles_edited_ = false;
     measured_ = false;
+    surface_seeded_ = false;  // they are not as seeding left them
     // Liquid added or taken away: the volume the correction holds is what there is now.
-    if (particles_.size() != edited_count_ && volume_target_ >= 0) volume_target_ = -1.0;
+    if (particles_.size() != edited_count_ && volume_target_ >= 0) volume_target_ = tracked_target_ = -1.0;
 }
 
 void Simulation::set_obstacle_pose(size_t index, const Vec3d& translate, const Vec3d& rotate_degrees) {
@@ -470,7 +503,9 @@ void Simulation::restore(SimulationState s) {
     frame_ = s.frame;
     time_ = s.time;
     volume_target_ = s.volume_target;
+    tracked_target_ = s.tracked_target;
     surface_ = std::move(s.surface);
+    surface_seeded_ = false;
     if (narrow_band()) {
         if (s.band.size() != grid_.n || s.deep_phi.size() != grid_.n || s.carried.u.size() != grid_.face_size(0) || s.carried.v.size() != grid_.face_size(1) ||
             s.carried.w.size() != grid_.face_size(2))
@@ -550,11 +585,14 @@ void Simulation::classify(StageClock& clock, bool volume_fractions, bool constra
     extend_liquid_into_solids(solid_, up_, grid_.dx, labels_, phi_);
     // Without the ghost fluid the surface is at air cell centres: any φ < 0 is FLUID.
     const double snap = scene_.solver.ghost_fluid ? scene_.solver.theta_min * grid_.dx : 0.0;
-    if (tol > 0 && constrain_surface)
+    if (tol > 0 && constrain_surface) {
         constrain_surface_to_particles(phi_, tol, 2 * snap + 0.05 * grid_.dx, grid_, surface_,
                                        solid_.has_obstacles ? &solid_.center_phi : nullptr,
-                                       (scene_.solver.level_set.kernel_radius + 1.0) * grid_.dx);
-    else if (tol <= 0) surface_ = phi_;
+                                       (scene_.solver.level_set.kernel_radius + 1.0) * grid_.dx, surface_seeded_);
+        surface_seeded_ = false;
+    } else if (tol <= 0) {
+        surface_ = phi_;
+    }
     flipsim::pressure_labels(labels_, surface_, snap, &fill_, plabels_);
     // Sinks are air for the pressure, with p = 0 on their surface: liquid flows into them.
     if (!scene_.sinks.empty()) open_sinks(place_sinks(scene_.sinks, time_, grid_), grid_, {&phi_, &surface_}, plabels_);
@@ -787,6 +825,8 @@ SubstepStats Simulation::substep(double dt, double reach) {
         }
         advect_surface_phi(surface_, vel_, dt, grid_, surface_tmp_);
         surface_.swap(surface_tmp_);
+        // The advection's smoothing takes volume; the surface gives it back along its normal.
+        if (tracked_target_ >= 0) hold_tracked_volume(surface_, tracked_target_, grid_, tracked_open());
         clock.lap(Stage::LevelSet);
     }
     // Narrow band: the band where the surface now is, and the deep liquid's velocity carried
@@ -1113,11 +1153,9 @@ FrameStats Simulation::advance_frame() {
     const double frame_dt = 1.0 / fps;
     const double t_end = double(frame_ + 1) / fps;
     const SolverSettings& s = scene_.solver;
-    if (s.volume_correction && volume_target_ < 0) {
-        // The volume to hold: the liquid's at the start.
+    if (s.volume_correction && (volume_target_ < 0 || (tracked_target_ < 0 && tracking()))) {
         StageClock clock(f.ms);
-        if (!measured_) classify(clock, true);
-        volume_target_ = liquid_volume(fraction_, grid_, volume_open());
+        measure_volume_targets(clock);
     }
     int count = 0;
     bool ended = false;
@@ -1162,9 +1200,7 @@ FrameStats Simulation::advance_frame() {
         f.drained += st.drained;
         // The volume to hold follows the flow: what the sources and inflow sides added, less
         // what the sinks and the open sides took.
-        if (volume_target_ >= 0)
-            volume_target_ = std::max(0.0, volume_target_ + (double(st.emitted + st.inflow) - double(st.removed + st.drained)) *
-                                                               particle_volume());
+        add_to_volume_targets(double(st.emitted + st.inflow) - double(st.removed + st.drained));
         if (last || t_end - time_ <= 1e-9 * frame_dt) {
             time_ = t_end;  // land exactly on the frame time
             ++frame_;
@@ -1243,7 +1279,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;
-        volume_target_ = std::max(0.0, volume_target_ - double(po.removed) * particle_volume());
+        add_to_volume_targets(-double(po.removed));
         clock.lap(Stage::Density);
     }
     if (s.density_control) {

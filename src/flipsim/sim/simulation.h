@@ -86,6 +86,7 @@ struct SimulationState {
     int frame = 0;
     double time = 0;
     double volume_target = -1;        ///< the volume the frame-end correction holds
+    double tracked_target = -1;       ///< the volume the tracked surface holds (< 0: none yet)
     double solids_t0 = 0, solids_dt = 0;  ///< the obstacles' placement over the last substep
     Particles particles;              ///< in the order the solver keeps them (cell order)
     uint32_t next_id = 0;             ///< the id the next new particle gets (with the id attribute)
@@ -145,6 +146,9 @@ class Simulation {
     double particle_volume() const;  ///< dx³ / particles_per_cell
     /// The liquid volume the frame-end correction holds (m³; < 0 until the first frame).
     double volume_target() const { return volume_target_; }
+    /// The volume the tracked surface holds (m³, hold_tracked_volume; < 0 until the first frame,
+    /// and without the volume correction or the tracked surface).
+    double tracked_target() const { return tracked_target_; }
 
     /// The fastest particle's speed plus gravity's allowance (Bridson §3.3), in m/s.
     double speed_bound() const;
@@ -247,6 +251,8 @@ class Simulation {
     /// The cells' open fractions the liquid volume is limited to (level_set.h liquid_volume):
     /// with rigid bodies or deforming obstacles only.
     const Array3<float>* volume_open() const;
+    /// The open fractions the tracked surface's volume is limited to: with deforming obstacles only.
+    const Array3<float>* tracked_open() const;
     /// Narrow band: the band bits from the tracked surface as it is (with the obstacles, the
     /// sources and sinks of this substep).
     void update_band();
@@ -254,6 +260,8 @@ class Simulation {
     /// filled, binned again (into bins_); returns whether any changed.
     bool maintain_band_particles();
     bool narrow_band() const { return scene_.solver.narrow_band; }
+    /// Whether there is a tracked surface (solver.level_set.surface_tolerance > 0).
+    bool tracking() const { return scene_.solver.level_set.surface_tolerance > 0 && surface_.size() == grid_.n; }
     Array3<uint8_t> band_, band_tmp_, band_near_;
     Array3<float> deep_phi_, deep_tmp_;  ///< the band's interior surface (band_surface), advected all through
     BandAttributes band_attr_;           ///< the deep liquid's particle attributes (with attributes only)
@@ -305,6 +313,7 @@ class Simulation {
     CellLabels wet_;      ///< FLUID in either: the cells gravity acts on
     Array3<float> phi_, fraction_, fill_;
     Array3<float> surface_, surface_tmp_;  ///< the tracked surface; the advection's output
+    bool surface_seeded_ = false;  ///< surface_ is the sources' and the particles are as seeded (no constraint yet)
     ProjectScratch project_;
     /// Viscosity by liquid (then source, then inflow side) index, as particles' `source` numbers
     /// them; uniform: all the same, so no particle needs to carry its own.
@@ -324,6 +333,12 @@ class Simulation {
     DensityScratch density_;
     DensityControlScratch density_control_;
     double volume_target_ = -1.0;
+    double tracked_target_ = -1.0;
+    /// Both volumes to hold, from the state as it is (a first frame, particles edited, an older
+    /// checkpoint without the tracked one).
+    void measure_volume_targets(StageClock& clock);
+    /// Both targets follow what the sources and inflow sides added and what left (particles).
+    void add_to_volume_targets(double particles);
     uint32_t next_id_ = 0;
     /// Numbers the particles from `first` on with fresh ids (with the id attribute).
     void number_new_particles(size_t first);

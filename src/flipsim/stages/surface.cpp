@@ -98,7 +98,7 @@ void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double
 
 size_t constrain_surface_to_particles(const Array3<float>& pphi, double tol_cells, double depth,
                                       const GridSpec& g, Array3<float>& phi, const Array3<float>* solid_phi,
-                                      double solid_reach) {
+                                      double solid_reach, bool seeded) {
     if (phi.size() != g.n) {  // nothing tracked yet: start from the particles
         phi = pphi;
         return 0;
@@ -114,7 +114,14 @@ size_t constrain_surface_to_particles(const Array3<float>& pphi, double tol_cell
         float w;
         if (p <= -far) w = std::clamp(v, -far, -margin);
         else if (p >= far) w = std::clamp(v, margin, far);
-        else w = std::abs(v - p) <= (solid_phi && (*solid_phi)[c] < solid_reach ? tau_solid : tau) ? v : p;
+        else if (solid_phi && (*solid_phi)[c] < solid_reach)
+            // Freshly seeded, the particles keep off the solids (seeding fills the open samples
+            // only), so beside a submerged solid φ_p reads a surface that is not there: a deep
+            // tracked value stays while they say liquid (reset, a submerged ball's neighbours held
+            // 1.3e-5 m³ too little, the first substeps gave it back and hold_tracked_volume took
+            // it from the level).
+            w = (seeded && v <= -far && p < -margin) || std::abs(v - p) <= tau_solid ? v : p;
+        else w = std::abs(v - p) <= tau ? v : p;
         phi[c] = w;
         return w != v ? 1.0 : 0.0;
     }));
@@ -212,6 +219,57 @@ void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, con
             if (a == 0) face(n.x);
         });
     }
+}
+
+namespace {
+/// One cell's share of tracked_volume, and whether a move of the surface changes it (on the
+/// ramp and below the cell's open fraction).
+struct CellVolume {
+    double v = 0, ramp = 0;
+};
+CellVolume cell_volume(float phi, double inv_dx, const Array3<float>* open, size_t c) {
+    const double f = 0.5 - double(phi) * inv_dx;
+    const double cap = open ? double((*open)[c]) : 1.0;
+    CellVolume r;
+    r.v = std::min(std::clamp(f, 0.0, 1.0), cap);
+    r.ramp = (f > 0.0 && f < 1.0 && f < cap) ? 1.0 : 0.0;
+    return r;
+}
+CellVolume sum_volume(const Array3<float>& phi, const GridSpec& g, const Array3<float>* open) {
+    if (open && open->size() != phi.size()) open = nullptr;
+    const double inv_dx = 1.0 / g.dx;
+    return parallel_reduce_chunks(
+        phi.count(), 8192, CellVolume{},
+        [&](size_t b, size_t e) {
+            CellVolume s;
+            for (size_t c = b; c < e; ++c) {
+                const CellVolume one = cell_volume(phi[c], inv_dx, open, c);
+                s.v += one.v;
+                s.ramp += one.ramp;
+            }
+            return s;
+        },
+        [](CellVolume a, CellVolume b) { return CellVolume{a.v + b.v, a.ramp + b.ramp}; });
+}
+}  // namespace
+
+double tracked_volume(const Array3<float>& phi, const GridSpec& g, const Array3<float>* open) {
+    return sum_volume(phi, g, open).v * g.dx * g.dx * g.dx;
+}
+
+double hold_tracked_volume(Array3<float>& phi, double target, const GridSpec& g, const Array3<float>* open) {
+    const CellVolume s = sum_volume(phi, g, open);
+    const double error = target - s.v * g.dx * g.dx * g.dx;
+    if (error == 0.0 || s.ramp <= 0.0) return 0.0;
+    const double shift = error / (s.ramp * g.dx * g.dx);
+    // Within the band only, and never onto ±kFar·dx, which marks the cells off it
+    // (surface::TrackedSurface finds the band from those values).
+    const float far = float(kFar * g.dx), edge = std::nextafter(far, 0.0f);
+    parallel_for_each(phi.count(), [&](size_t c) {
+        const float p = phi[c];
+        if (std::abs(p) < far) phi[c] = std::clamp(float(double(p) - shift), -edge, edge);
+    }, 8192);
+    return shift;
 }
 
 }  // namespace flipsim

@@ -12,7 +12,9 @@
 ///   3. each substep, where it is more than `tolerance` τ (default ½ dx, the particle spacing at 8
 ///      per cell) from the particle level set φ_p, it is reset to φ_p. The particles stay the
 ///      truth about where the liquid is; the tracked field only refines it below their sampling
-///      resolution, and it cannot drift or lose volume by more than τ.
+///      resolution, and it cannot drift from them by more than τ;
+///   4. with the volume correction, each substep it is moved along its normal to hold its own
+///      volume (hold_tracked_volume): within τ it would otherwise lose what the advection smooths.
 /// This is the particle-level-set idea (Enright et al. 2002) turned around: the grid level set
 /// carries the sub-particle detail, the particles correct it when they disagree by more than
 /// their spacing. The pressure's FLUID cells are then the cells with φ < -θ_min·dx, and those
@@ -45,10 +47,31 @@ void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double
 /// `phi` still empty it becomes φ_p. Returns how many cells changed (a resting pool: none).
 /// `solid_phi` (optional: the obstacles' SDF at cell centres, solids.h): within `solid_reach` of
 /// an obstacle the particle level set reads the liquid as thinner than it is (its kernel sees
-/// the solid as empty, by up to about a cell), so there the tolerance is τ + dx.
+/// the solid as empty, by up to about a cell), so there the tolerance is τ + dx; `seeded` (the
+/// particles as seeding left them, φ the sources' own): there a deep φ (−kFar·dx) stays where
+/// φ_p says liquid, since seeding keeps the particles off the solids.
 size_t constrain_surface_to_particles(const Array3<float>& particle_phi, double tolerance_cells,
                                       double depth, const GridSpec& g, Array3<float>& phi,
-                                      const Array3<float>* solid_phi = nullptr, double solid_reach = 0.0);
+                                      const Array3<float>* solid_phi = nullptr, double solid_reach = 0.0,
+                                      bool seeded = false);
+
+/// The liquid volume φ encloses (m³): Σ clamp(½ − φ/dx, 0, 1)·dx³, the particle level set's
+/// estimator (level_set.h liquid_volume) on the tracked field; with `open`, at most each cell's
+/// open fraction (a moving or growing solid takes its room).
+double tracked_volume(const Array3<float>& phi, const GridSpec& g, const Array3<float>* open = nullptr);
+
+/// Moves φ's surface along its normal by one uniform distance s (φ −= s in the band, |φ| <
+/// kFar·dx; the far values stay exactly ±kFar·dx) so that tracked_volume(φ) becomes `target`:
+/// s = (target − V) / (dx² · the cells whose estimate is on its ramp), one Newton step of a
+/// piecewise-linear sum, so exact for a plane and within a ramp cell's change elsewhere; what is
+/// left is taken at the next call. Returns s (m); φ keeps its bits when V is the target.
+///
+/// Why: semi-Lagrangian advection with trilinear interpolation smooths crests and troughs, and
+/// a field it smooths loses volume: a 32³ tank sloshing for 3 s at 0.45 m/s lowered the tracked
+/// level by 0.27-0.38 dx while the particles' volume correction held theirs (τ keeps the two
+/// within ½ dx, so nothing reset it). The pressure reads this field, so that was liquid lost
+/// to the flow (docs/method.md "Volume").
+double hold_tracked_volume(Array3<float>& phi, double target, const GridSpec& g, const Array3<float>* open = nullptr);
 
 /// The cells the pressure solves for: FLUID where φ < -snap and the cell is not SOLID (whether
 /// it holds particles or not), AIR elsewhere; SOLID stays SOLID. `snap` = θ_min·dx: a surface
