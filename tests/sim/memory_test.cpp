@@ -190,6 +190,11 @@ TEST(Memory, TheCopyKeepsItsVelocitiesWhereTheWriterReadsThem) {
     EXPECT_DOUBLE_EQ(drawn.snapshot_bytes - ply.snapshot_bytes, velocities);
     EXPECT_DOUBLE_EQ(points.snapshot_bytes - ply.snapshot_bytes, velocities);
     EXPECT_DOUBLE_EQ(no_vdb.snapshot_bytes - ply.snapshot_bytes, velocities);
+    // Particles alone: the room the velocities leave has nothing to serve, so it stays with the
+    // copy (it was shown as surface output, which there is none of).
+    const MemoryEstimate alone = estimate(R"({"surface": {"enabled": false}, "vdb": false, "preview": {"enabled": false}})");
+    EXPECT_EQ(alone.surface_bytes, 0.0);
+    EXPECT_DOUBLE_EQ(alone.snapshot_bytes - ply.snapshot_bytes, velocities);
 }
 
 // Arrays that grow with the particles or the pressure's unknowns grow by a sixteenth, not to

@@ -219,14 +219,15 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // Where the particle PLY holds the velocities and nothing later in the frame's job reads
     // them, they leave the copy once that file is written (runner/run.cpp velocities_leave_copy):
     // the writer then holds 12 B a particle less while it builds the surface, which is counted
-    // as max(12 B a particle, the surface's bytes) beside the rest of the copy.
+    // as max(12 B a particle, the surface's bytes) beside the rest of the copy: the copy loses
+    // as much as the surface output takes of that room, and keeps the rest (all of it when
+    // there is no surface, so the label says where the bytes are).
     const bool drop_velocities = s.output.particles && s.output.particle_format == ParticleFormat::Ply &&
                                  (s.output.vdb || !s.output.surface.enabled) &&
                                  !(s.output.preview.enabled && !s.output.surface.enabled);
     // (With a malloc arena of the writer's own, the second state is the heap's artefact; the
     // dropped velocities, mapped buffers at the sizes that matter, leave it once.)
-    const double dropped = drop_velocities ? 12.0 * double(e.particles) : 0.0;
-    if (drop_velocities) e.surface_bytes = std::max(e.surface_bytes, dropped);
+    const double dropped = drop_velocities ? std::min(12.0 * double(e.particles), e.surface_bytes) : 0.0;
     const double state = (24.0 + affine) * double(e.particles) + 12.0 * double(e.cells);
     e.snapshot_bytes = (one_heap_arena() ? 1.0 : 2.0) * state - dropped + 12.0 * 1024 * 1024;
     // The mesh obstacles, already read: a float per distance grid node, and a deforming mesh's
