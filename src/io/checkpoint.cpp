@@ -211,8 +211,12 @@ void encode_into(Writer& w, const Checkpoint& c) {
             for (const Array3<float>& f : s.band_attributes) w.array(f.data(), f.count());
         }
     }
-    // Version 6: the volume the tracked surface holds (an older one measures it on resume).
-    if (c.version >= 6) w.put(s.tracked_target);
+    // Version 6: the volume the tracked surface holds (an older one measures it on resume) and
+    // whether it is still the sources' own, not yet held to the seeded particles.
+    if (c.version >= 6) {
+        w.put(s.tracked_target);
+        w.put(uint8_t(s.surface_seeded));
+    }
     w.finish();
 }
 
@@ -333,7 +337,12 @@ Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) 
         s.band_attributes.resize(fields);
         for (Array3<float>& f : s.band_attributes) r.grid(f, n, "its narrow band");
     }
-    if (version >= 6) s.tracked_target = r.get<double>();
+    if (version >= 6) {
+        s.tracked_target = r.get<double>();
+        const uint8_t seeded = r.get<uint8_t>();
+        if (seeded > 1) r.fail("its tracked surface's seeding flag is " + std::to_string(seeded) + ", expected 0 or 1");
+        s.surface_seeded = seeded != 0;
+    }
     if (r.left() != 8) r.fail("it has bytes after its last section");
     return c;
 }

@@ -18,7 +18,8 @@ namespace flipsim::io {
 /// the pressure history), version 3 their attributes (a mask, the arrays, the next id), version
 /// 4 the rigid bodies (a count, then each body's obstacle index and state), version 5 the narrow
 /// band (a flag, then the cells' band bits and the carried face velocity), version 6 the volume
-/// the tracked surface holds (a double, last); files of older
+/// the tracked surface holds and whether it is still the sources' own (a double and a byte,
+/// last); files of older
 /// versions, which have none, still read.
 inline constexpr uint32_t kCheckpointVersion = 6;
 

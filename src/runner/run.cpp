@@ -458,7 +458,7 @@ class Run {
         runner::Progress bar(last, !o_.quiet);
         if (!o_.quiet && !bar.enabled())
             std::fprintf(stderr, "flipsim: %s: %zu particles, %dx%dx%d cells, frames %d to %d -> %s\n", scene_.name.c_str(),
-                         sim.particles().size(), scene_.resolution.x, scene_.resolution.y, scene_.resolution.z, first, last,
+                         std::as_const(sim).particles().size(), scene_.resolution.x, scene_.resolution.y, scene_.resolution.z, first, last,
                          out_.c_str());
         StopSignals signals(o_.handle_signals);
         sim.stop_when(&g_stop_requested, o_.stop);

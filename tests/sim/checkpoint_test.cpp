@@ -145,3 +145,33 @@ TEST(Checkpoint, AStateCopiedIntoTheLastFramesBuffersIsTheFreshState) {
         EXPECT_EQ(kept.surface.data(), phi) << extra;
     }
 }
+
+// Version 6 carries the tracked surface's volume target and whether it is still the sources'
+// own; a version 5 file has neither, and its resume measures the target afresh.
+TEST(Checkpoint, TheTrackedSurfacesTargetAndSeedingFlagRoundTrip) {
+    const Scene scene = small("");
+    Simulation fresh(scene);  // not yet constrained: the sources' own surface
+    const SimulationState s0 = fresh.state();
+    EXPECT_TRUE(s0.surface_seeded);
+    const io::Checkpoint c0 = io::decode_checkpoint(io::encode_checkpoint({s0, "key", "", "", io::kCheckpointVersion}), "c0");
+    EXPECT_TRUE(c0.state.surface_seeded);
+    Simulation sim(scene);
+    sim.advance_frame();
+    const SimulationState s = sim.state();
+    ASSERT_GT(s.tracked_target, 0.0);
+    EXPECT_FALSE(s.surface_seeded);
+    const io::Checkpoint now = io::decode_checkpoint(io::encode_checkpoint({s, "key", "", "", io::kCheckpointVersion}), "now");
+    EXPECT_EQ(now.state.tracked_target, s.tracked_target);
+    const io::Checkpoint old = io::decode_checkpoint(io::encode_checkpoint({s, "key", "", "", 5}), "old");
+    EXPECT_EQ(old.state.tracked_target, -1.0);
+    EXPECT_FALSE(old.state.surface_seeded);
+    // A state taken before the first constraint resumes as the run it came from.
+    Simulation whole(scene), resumed(scene);
+    resumed.restore(c0.state);
+    for (int k = 0; k < 3; ++k) {
+        whole.advance_frame();
+        resumed.advance_frame();
+    }
+    EXPECT_TRUE(same_bits(whole.particles(), resumed.particles()));
+    EXPECT_EQ(whole.tracked_target(), resumed.tracked_target());
+}

@@ -286,6 +286,8 @@ TEST(Sources, RunWithSourcesResumesBitForBit) {
     for (int k = 3; k < 7; ++k) resumed.advance_frame();
     EXPECT_TRUE(same_bits(resumed.particles(), whole.particles()));
     EXPECT_EQ(resumed.volume_target(), whole.volume_target());
+    EXPECT_EQ(resumed.tracked_target(), whole.tracked_target());
+    EXPECT_GT(whole.tracked_target(), 0.0);
     EXPECT_EQ(resumed.state().next_id, whole.state().next_id);
 }
 

@@ -143,3 +143,22 @@ TEST(Surface, HoldingTheVolumeMovesTheSurfaceAlongItsNormalOnly) {
     EXPECT_EQ(hold_tracked_volume(phi, tracked_volume(phi, g), g), 0.0);
     for (size_t c = 0; c < phi.count(); ++c) ASSERT_EQ(phi[c], before[c]);
 }
+
+TEST(Surface, HoldingTheVolumeOfASurfaceOnACellFaceMovesItAtMostAQuarterCell) {
+    // A pool whose surface lies on a cell face: its cells' estimates are exactly 0 and 1, so
+    // only the side the surface moves to counts; and a target far off moves it ¼ dx at most.
+    const double dx = 1.0 / 16;
+    const GridSpec g = test::grid(16, 16, 16, dx);
+    Array3<float> phi(g.n);
+    for (size_t c = 0; c < phi.count(); ++c) phi[c] = float(std::clamp((int(c / 16 % 16) + 0.5) * dx - 0.5, -kFar * dx, kFar * dx));
+    const double v0 = tracked_volume(phi, g), area = 1.0;
+    EXPECT_NEAR(v0, 0.5, 1e-6);
+    Array3<float> up = phi;
+    EXPECT_NEAR(hold_tracked_volume(up, v0 + 0.1 * dx * area, g), 0.1 * dx, 1e-6);
+    EXPECT_NEAR(tracked_volume(up, g), v0 + 0.1 * dx * area, 1e-6);
+    Array3<float> down = phi;
+    EXPECT_NEAR(hold_tracked_volume(down, v0 - 0.1 * dx * area, g), -0.1 * dx, 1e-6);
+    EXPECT_NEAR(tracked_volume(down, g), v0 - 0.1 * dx * area, 1e-6);
+    Array3<float> far = phi;
+    EXPECT_NEAR(hold_tracked_volume(far, v0 + 2 * dx * area, g), 0.25 * dx, 1e-9);
+}

@@ -1070,8 +1070,9 @@ Report deforming_level() {
     r.check("the same with the default volume correction", (rises[1].back() - expect) / expect, "0", "|·| ≤ 0.03",
             std::abs(rises[1].back() - expect) <= 0.03 * expect);
     r.notes.push_back("A UV-sphere mesh (16 × 32) growing from 5 to 8 cm in radius over 1 s, then held, centred 15 cm under a 0.3 m deep "
-                      "pool in a 0.4 m square tank, 32³; expected (V₁ − V₀)/A with the meshes' polyhedral volumes. The volume correction's "
-                      "measure counts liquid beside a growing solid, so holding it takes liquid away (docs/method.md).");
+                      "pool in a 0.4 m square tank, 32³; expected (V₁ − V₀)/A with the meshes' polyhedral volumes. The solver's solid grows "
+                      "0.6 % less (the 4³ samples of the mesh's distance grid); with the correction the tracked surface holds its own "
+                      "volume, which its advection took before (docs/method.md).");
     return r;
 }
 

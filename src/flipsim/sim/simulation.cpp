@@ -130,29 +130,33 @@ bool Simulation::maintain_band_particles() {
     return true;
 }
 
+bool Simulation::any_obstacle(bool (*which)(const Obstacle&)) const {
+    return std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(), which);
+}
+
 const Array3<float>* Simulation::volume_open() const {
     // Only where solids move or deform: a static obstacle's cells count as they always did (the
     // same bits, and the checkpoints of older runs resume with the target they measured).
-    const bool moving = std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(),
-                                    [](const Obstacle& o) { return o.rigid() || o.deforming(); });
+    const bool moving = any_obstacle([](const Obstacle& o) { return o.rigid() || o.deforming(); });
     return moving && solid_.has_obstacles ? &solid_.open : nullptr;
 }
 
-void Simulation::measure_volume_targets(StageClock& clock) {
+void Simulation::measure_volume_targets(FrameStats& f) {
     // The volumes to hold: the liquid's at the start (or where an edit or an older checkpoint
     // leaves it). The particles' through their level set's estimate, the tracked surface's
     // through its own: each holds what it measured, so the estimates' different biases (the
     // seeded lattice reads 0.05 dx low on a face-aligned surface) never move the liquid.
     if (volume_target_ < 0) {
+        StageClock clock(f.ms);
         if (!measured_) classify(clock, true);
         volume_target_ = liquid_volume(fraction_, grid_, volume_open());
     }
     if (tracked_target_ < 0 && tracking()) tracked_target_ = tracked_volume(surface_, grid_, tracked_open());
 }
 
-void Simulation::add_to_volume_targets(double particles) {
-    if (particles == 0) return;
-    const double v = particles * particle_volume();
+void Simulation::add_to_volume_targets(int64_t net_particles) {
+    if (net_particles == 0) return;
+    const double v = double(net_particles) * particle_volume();
     if (volume_target_ >= 0) volume_target_ = std::max(0.0, volume_target_ + v);
     if (tracked_target_ >= 0) tracked_target_ = std::max(0.0, tracked_target_ + v);
 }
@@ -162,7 +166,7 @@ const Array3<float>* Simulation::tracked_open() const {
     // keeps whatever it was), so there the volume counts the open part only. A rigid body keeps
     // its volume and the field inside it moves with it; clipping at its cut cells instead made
     // the estimate change as it turned (a cube that must roll over stayed upright).
-    const bool deforming = std::any_of(scene_.obstacles.begin(), scene_.obstacles.end(), [](const Obstacle& o) { return o.deforming(); });
+    const bool deforming = any_obstacle([](const Obstacle& o) { return o.deforming(); });
     return deforming && solid_.has_obstacles ? &solid_.open : nullptr;
 }
 
@@ -386,6 +390,7 @@ void Simulation::copy_state(SimulationState& s) const {
     s.time = time_;
     s.volume_target = volume_target_;
     s.tracked_target = tracked_target_;
+    s.surface_seeded = surface_seeded_;
     s.solids_t0 = solids_t0_;
     s.solids_dt = solids_dt_;
     s.particles = particles_;  // copy assignments: each vector reuses its capacity
@@ -438,6 +443,7 @@ void check_state(const SimulationState& s, const GridSpec& g, Index3 surface_siz
             if (!h->empty() && h->size() != g.n.count()) refuse("its pressure history is of another grid");
     if (s.frame < 0 || !std::isfinite(s.time) || s.time < 0 || !std::isfinite(s.solids_t0) || !std::isfinite(s.solids_dt))
         refuse("its frame or time is not valid");
+    if (!std::isfinite(s.volume_target) || !std::isfinite(s.tracked_target)) refuse("its volume targets are not finite");
 }
 }  // namespace
 
@@ -505,7 +511,7 @@ void Simulation::restore(SimulationState s) {
     volume_target_ = s.volume_target;
     tracked_target_ = s.tracked_target;
     surface_ = std::move(s.surface);
-    surface_seeded_ = false;
+    surface_seeded_ = s.surface_seeded;
     if (narrow_band()) {
         if (s.band.size() != grid_.n || s.deep_phi.size() != grid_.n || s.carried.u.size() != grid_.face_size(0) || s.carried.v.size() != grid_.face_size(1) ||
             s.carried.w.size() != grid_.face_size(2))
@@ -1153,10 +1159,7 @@ FrameStats Simulation::advance_frame() {
     const double frame_dt = 1.0 / fps;
     const double t_end = double(frame_ + 1) / fps;
     const SolverSettings& s = scene_.solver;
-    if (s.volume_correction && (volume_target_ < 0 || (tracked_target_ < 0 && tracking()))) {
-        StageClock clock(f.ms);
-        measure_volume_targets(clock);
-    }
+    if (s.volume_correction) measure_volume_targets(f);
     int count = 0;
     bool ended = false;
     while (true) {
@@ -1200,7 +1203,7 @@ FrameStats Simulation::advance_frame() {
         f.drained += st.drained;
         // The volume to hold follows the flow: what the sources and inflow sides added, less
         // what the sinks and the open sides took.
-        add_to_volume_targets(double(st.emitted + st.inflow) - double(st.removed + st.drained));
+        add_to_volume_targets(st.emitted + st.inflow - int64_t(st.removed + st.drained));
         if (last || t_end - time_ <= 1e-9 * frame_dt) {
             time_ = t_end;  // land exactly on the frame time
             ++frame_;
@@ -1279,7 +1282,7 @@ void Simulation::upkeep(uint64_t index, FrameStats& f) {
         const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides, &solids_);
         f.pushed += po.pushed;
         f.removed += po.removed;
-        add_to_volume_targets(-double(po.removed));
+        add_to_volume_targets(-int64_t(po.removed));
         clock.lap(Stage::Density);
     }
     if (s.density_control) {

@@ -87,6 +87,7 @@ struct SimulationState {
     double time = 0;
     double volume_target = -1;        ///< the volume the frame-end correction holds
     double tracked_target = -1;       ///< the volume the tracked surface holds (< 0: none yet)
+    bool surface_seeded = false;      ///< not constrained to the particles since seeding (constrain_surface_to_particles)
     double solids_t0 = 0, solids_dt = 0;  ///< the obstacles' placement over the last substep
     Particles particles;              ///< in the order the solver keeps them (cell order)
     uint32_t next_id = 0;             ///< the id the next new particle gets (with the id attribute)
@@ -336,9 +337,12 @@ class Simulation {
     double tracked_target_ = -1.0;
     /// Both volumes to hold, from the state as it is (a first frame, particles edited, an older
     /// checkpoint without the tracked one).
-    void measure_volume_targets(StageClock& clock);
-    /// Both targets follow what the sources and inflow sides added and what left (particles).
-    void add_to_volume_targets(double particles);
+    void measure_volume_targets(FrameStats& f);
+    /// Both targets follow what the sources and inflow sides added and what left, as a net
+    /// count of particles.
+    void add_to_volume_targets(int64_t net_particles);
+    /// Whether any obstacle is `which`.
+    bool any_obstacle(bool (*which)(const Obstacle&)) const;
     uint32_t next_id_ = 0;
     /// Numbers the particles from `first` on with fresh ids (with the id attribute).
     void number_new_particles(size_t first);

@@ -116,10 +116,11 @@ size_t constrain_surface_to_particles(const Array3<float>& pphi, double tol_cell
         else if (p >= far) w = std::clamp(v, margin, far);
         else if (solid_phi && (*solid_phi)[c] < solid_reach)
             // Freshly seeded, the particles keep off the solids (seeding fills the open samples
-            // only), so beside a submerged solid φ_p reads a surface that is not there: a deep
-            // tracked value stays while they say liquid (reset, a submerged ball's neighbours held
-            // 1.3e-5 m³ too little, the first substeps gave it back and hold_tracked_volume took
-            // it from the level).
+            // only), so beside a submerged solid φ_p reads a surface that is not there. The
+            // first constraint, which the volume targets are measured after, keeps a deep tracked
+            // value there while they say liquid; later ones reset it as before until the
+            // particles fill in. (Reset at once, the cells beside a submerged ball held 1.3e-5 m³
+            // less in the target than the liquid has, and the level lost it once they healed.)
             w = (seeded && v <= -far && p < -margin) || std::abs(v - p) <= tau_solid ? v : p;
         else w = std::abs(v - p) <= tau ? v : p;
         phi[c] = w;
@@ -222,34 +223,29 @@ void mark_ballistic_faces(const CellLabels& occ, const CellLabels& pressure, con
 }
 
 namespace {
-/// One cell's share of tracked_volume, and whether a move of the surface changes it (on the
-/// ramp and below the cell's open fraction).
-struct CellVolume {
-    double v = 0, ramp = 0;
+/// tracked_volume's sum, and how many cells a move of the surface changes, growing (their
+/// estimate in [0, 1), below the open fraction) and shrinking (in (0, 1]): a surface on a cell
+/// face has its cells at exactly 0 and 1.
+struct VolumeSum {
+    double v = 0, grow = 0, shrink = 0;
 };
-CellVolume cell_volume(float phi, double inv_dx, const Array3<float>* open, size_t c) {
-    const double f = 0.5 - double(phi) * inv_dx;
-    const double cap = open ? double((*open)[c]) : 1.0;
-    CellVolume r;
-    r.v = std::min(std::clamp(f, 0.0, 1.0), cap);
-    r.ramp = (f > 0.0 && f < 1.0 && f < cap) ? 1.0 : 0.0;
-    return r;
-}
-CellVolume sum_volume(const Array3<float>& phi, const GridSpec& g, const Array3<float>* open) {
+VolumeSum sum_volume(const Array3<float>& phi, const GridSpec& g, const Array3<float>* open) {
     if (open && open->size() != phi.size()) open = nullptr;
     const double inv_dx = 1.0 / g.dx;
     return parallel_reduce_chunks(
-        phi.count(), 8192, CellVolume{},
+        phi.count(), 8192, VolumeSum{},
         [&](size_t b, size_t e) {
-            CellVolume s;
+            VolumeSum s;
             for (size_t c = b; c < e; ++c) {
-                const CellVolume one = cell_volume(phi[c], inv_dx, open, c);
-                s.v += one.v;
-                s.ramp += one.ramp;
+                const double f = 0.5 - double(phi[c]) * inv_dx;
+                const double cap = open ? double((*open)[c]) : 1.0;
+                s.v += std::min(std::clamp(f, 0.0, 1.0), cap);
+                s.grow += (f >= 0.0 && f < 1.0 && f < cap) ? 1.0 : 0.0;
+                s.shrink += (f > 0.0 && f <= 1.0 && f <= cap) ? 1.0 : 0.0;
             }
             return s;
         },
-        [](CellVolume a, CellVolume b) { return CellVolume{a.v + b.v, a.ramp + b.ramp}; });
+        [](VolumeSum a, VolumeSum b) { return VolumeSum{a.v + b.v, a.grow + b.grow, a.shrink + b.shrink}; });
 }
 }  // namespace
 
@@ -258,10 +254,13 @@ double tracked_volume(const Array3<float>& phi, const GridSpec& g, const Array3<
 }
 
 double hold_tracked_volume(Array3<float>& phi, double target, const GridSpec& g, const Array3<float>* open) {
-    const CellVolume s = sum_volume(phi, g, open);
+    const VolumeSum s = sum_volume(phi, g, open);
     const double error = target - s.v * g.dx * g.dx * g.dx;
-    if (error == 0.0 || s.ramp <= 0.0) return 0.0;
-    const double shift = error / (s.ramp * g.dx * g.dx);
+    const double ramp = error > 0 ? s.grow : s.shrink;
+    if (error == 0.0 || ramp <= 0.0) return 0.0;
+    // At most a quarter cell a call (as the particles' correction): a few cells on the ramp
+    // (a small drop, a source's first liquid) must not throw the whole surface across the band.
+    const double shift = std::clamp(error / (ramp * g.dx * g.dx), -0.25 * g.dx, 0.25 * g.dx);
     // Within the band only, and never onto ±kFar·dx, which marks the cells off it
     // (surface::TrackedSurface finds the band from those values).
     const float far = float(kFar * g.dx), edge = std::nextafter(far, 0.0f);

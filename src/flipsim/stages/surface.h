@@ -48,8 +48,9 @@ void advect_surface_phi(const Array3<float>& phi, const MacVelocity& vel, double
 /// `solid_phi` (optional: the obstacles' SDF at cell centres, solids.h): within `solid_reach` of
 /// an obstacle the particle level set reads the liquid as thinner than it is (its kernel sees
 /// the solid as empty, by up to about a cell), so there the tolerance is τ + dx; `seeded` (the
-/// particles as seeding left them, φ the sources' own): there a deep φ (−kFar·dx) stays where
-/// φ_p says liquid, since seeding keeps the particles off the solids.
+/// particles as seeding left them, φ the sources' own): there a deep φ (−kFar·dx) is kept where
+/// φ_p says liquid, since seeding keeps the particles off the solids (later calls reset it as
+/// usual; this only keeps the first, which the volume targets are measured after, exact).
 size_t constrain_surface_to_particles(const Array3<float>& particle_phi, double tolerance_cells,
                                       double depth, const GridSpec& g, Array3<float>& phi,
                                       const Array3<float>* solid_phi = nullptr, double solid_reach = 0.0,
@@ -62,9 +63,11 @@ double tracked_volume(const Array3<float>& phi, const GridSpec& g, const Array3<
 
 /// Moves φ's surface along its normal by one uniform distance s (φ −= s in the band, |φ| <
 /// kFar·dx; the far values stay exactly ±kFar·dx) so that tracked_volume(φ) becomes `target`:
-/// s = (target − V) / (dx² · the cells whose estimate is on its ramp), one Newton step of a
-/// piecewise-linear sum, so exact for a plane and within a ramp cell's change elsewhere; what is
-/// left is taken at the next call. Returns s (m); φ keeps its bits when V is the target.
+/// s = (target − V) / (dx² · the cells whose estimate the move changes), one Newton step of a
+/// piecewise-linear sum, so exact for a plane and within a ramp cell's change elsewhere, and at
+/// most ¼ dx; what is left is taken at the next call. Returns s (m); φ keeps its bits when V is
+/// the target. The estimate is the geometric half of level_set.h's (there blended with the
+/// particles' mass where their kernel is short of a bulk surface's).
 ///
 /// Why: semi-Lagrangian advection with trilinear interpolation smooths crests and troughs, and
 /// a field it smooths loses volume: a 32³ tank sloshing for 3 s at 0.45 m/s lowered the tracked
