@@ -297,10 +297,13 @@ TEST(ResumeCli, AFolderThatBecomesUnwritableStopsTheRunNamingTheFile) {
     EXPECT_EQ(test::read_text(d + "/m.rc"), "1\n");
     const std::string err = test::read_text(d + "/m.err");
     // "cannot write '.../particles/frame_N.ply': Not a directory" (or, if the folder went while
-    // a file was open in it, "cannot rename '...tmp' to '.../frame_N.ply': Not a directory").
+    // a file was open in it, "cannot rename '...tmp' to '.../frame_N.ply': Not a directory"; or,
+    // if a checkpoint read its frame's velocities back between the folder's going and the file's
+    // coming, "cannot read '.../frame_N.ply': No such file or directory").
     EXPECT_EQ(err.find("flipsim: cannot "), 0u) << err;
     EXPECT_NE(err.find(d + "/m/particles/frame_"), std::string::npos) << err;
-    EXPECT_NE(err.find(".ply': Not a directory"), std::string::npos) << err;
+    EXPECT_TRUE(err.find(".ply': Not a directory") != std::string::npos || err.find(".ply': No such file or directory") != std::string::npos)
+        << err;
     EXPECT_NE(err.find("flipsim run --resume " + d + "/m"), std::string::npos) << err;
     EXPECT_EQ(err.find("internal error"), std::string::npos) << err;
 
