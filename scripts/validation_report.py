@@ -104,7 +104,8 @@ ABOUT = {
                        "its volume). A ball of 2 ρ_w dropped in sinks and rests on the floor. A cube of ρ_w/2 started 5° off "
                        "upright rolls over to a tilted pose (upright is unstable for densities between 0.21 and 0.79 of the "
                        "water's). The flat box's height is reported (a flat bottom between cell centres feels the pressure of "
-                       "the centre above it) and its uprightness held; balls dropped from 10 cm are reported.",
+                       "the centre above it: first order, up to half a cell with other offsets) and its uprightness held; balls "
+                       "dropped from 10 cm are reported.",
     "body_momentum": "A neutrally buoyant ball (R = 4 cm) set moving at 4.1 cm/s inside a free ball of liquid (R = 12 cm), "
                      "no gravity, no wall touched, APIC, 32³: the total momentum of liquid and body over 1 s. The sudden "
                      "start (the body setting its added mass, half the liquid it displaces, moving) costs about 1 %; from "

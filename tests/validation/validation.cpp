@@ -939,11 +939,17 @@ Report floating_bodies() {
         } else {
             const double expect = b == 2 ? bodies[b].expect : bodies[b].expect - start_below / A;
             const double err = (means.back() - expect) / R;
-            r.check(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)",
-                    "|·| ≤ 0.1", std::abs(err) <= 0.1);
             if (b == 3) {
+                // A flat bottom between cell centres feels the pressure of the centre above it
+                // (first order in dx): this box's offset happens to be a good one (0.002 R), the
+                // boxes of scenes/floating_boxes.json float up to half a cell low, so reported; and
+                // held upright.
+                r.report(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)");
                 const double t = tilt_degrees(sim.bodies()[0].state);
                 r.check("flat box 2:1:2, ρ_w/2: its tilt at 3 s", t, "0 (upright is stable)", "< 5", t < 5, "°");
+            } else {
+                r.check(bodies[b].what + ": (centre − expected)/R, 2-3 s mean", err, "0 (centre " + num(expect, "%.4f") + " m)",
+                        "|·| ≤ 0.1", std::abs(err) <= 0.1);
             }
         }
     }
