@@ -6,7 +6,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <type_traits>
 
 #include <nlohmann/json.hpp>
@@ -236,11 +235,18 @@ void write_checkpoint_file(const std::string& path, const Checkpoint& c) {
 }
 
 Checkpoint read_checkpoint(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
     if (!in) throw InputError(path, "", "cannot open checkpoint");
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return decode_checkpoint(ss.str(), path);
+    // Read straight into one buffer of the file's size: through a string stream the bytes were
+    // held up to three times (its doubling buffer and the copy str() returns) beside the state
+    // decoded from them (1.2 GB of file at 256³; a resume's peak there is still the scene's
+    // seeding, 3.9 GB, before the state replaces it).
+    const std::streamoff size = in.tellg();
+    if (size < 0) throw InputError(path, "", "cannot read checkpoint");
+    std::string bytes(size_t(size), '\0');
+    in.seekg(0);
+    if (!in.read(bytes.data(), size)) throw InputError(path, "", "cannot read checkpoint: it ends after " + std::to_string(in.gcount()) + " of " + std::to_string(size) + " bytes");
+    return decode_checkpoint(bytes, path);
 }
 
 Checkpoint decode_checkpoint(const std::string& bytes, const std::string& path) {
