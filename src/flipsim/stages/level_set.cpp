@@ -177,7 +177,7 @@ void build_liquid_phi(const Particles& p, const ParticleBins& bins, const CellLa
                     }
             }
             if (fraction) {
-                const double geometric = std::clamp(0.5 - v * inv_dx, 0.0, 1.0);
+                const double geometric = geometric_fraction(v, inv_dx);
                 const double mass = std::min(1.0, tri / (ppc * wall_kernel_factor(g, i, j, k)));
                 (*fraction)(i, j, k) = float(t * geometric + (1.0 - t) * mass);
             }

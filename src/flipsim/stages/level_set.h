@@ -247,9 +247,14 @@ void ParticlePhi::visit(const Particles& p, const ParticleBins& bins, const Vec3
     });
 }
 
+/// A cell's liquid fraction from φ at its centre alone: clamp(½ − φ/dx, 0, 1), exact on average
+/// for a plane. The geometric half of build_liquid_phi's fraction, and the tracked surface's
+/// whole volume estimate (surface.h tracked_volume), so the two read a plane alike.
+inline double geometric_fraction(double phi, double inv_dx) { return std::clamp(0.5 - phi * inv_dx, 0.0, 1.0); }
+
 /// Also fills `fraction` (if given) with each cell's liquid volume fraction: 1 / 0 away from the
 /// band; in the band a blend, by the kernel support t = min(1, Σk / Σk_bulk-surface), of the
-/// geometric estimate clamp(½ - φ/dx, 0, 1) (exact for a plane, used where the liquid is bulk)
+/// geometric estimate (geometric_fraction: exact for a plane, used where the liquid is bulk)
 /// and the mass estimate min(1, ρ) with ρ the trilinear particle density (exact for droplets and
 /// thin sheets, where one sample of φ per cell cannot resolve the shape).
 /// `particles_per_cell` is the seeding density (it sets the sparse radius and the bulk kernel sum).

@@ -237,9 +237,9 @@ VolumeSum sum_volume(const Array3<float>& phi, const GridSpec& g, const Array3<f
         [&](size_t b, size_t e) {
             VolumeSum s;
             for (size_t c = b; c < e; ++c) {
-                const double f = 0.5 - double(phi[c]) * inv_dx;
+                const double f = 0.5 - double(phi[c]) * inv_dx;  // unclamped: the ramp's ends count below
                 const double cap = open ? double((*open)[c]) : 1.0;
-                s.v += std::min(std::clamp(f, 0.0, 1.0), cap);
+                s.v += std::min(geometric_fraction(phi[c], inv_dx), cap);
                 s.grow += (f >= 0.0 && f < 1.0 && f < cap) ? 1.0 : 0.0;
                 s.shrink += (f > 0.0 && f <= 1.0 && f <= cap) ? 1.0 : 0.0;
             }

@@ -56,9 +56,10 @@ size_t constrain_surface_to_particles(const Array3<float>& particle_phi, double 
                                       const Array3<float>* solid_phi = nullptr, double solid_reach = 0.0,
                                       bool seeded = false);
 
-/// The liquid volume φ encloses (m³): Σ clamp(½ − φ/dx, 0, 1)·dx³, the particle level set's
-/// estimator (level_set.h liquid_volume) on the tracked field; with `open`, at most each cell's
-/// open fraction (a moving or growing solid takes its room).
+/// The liquid volume φ encloses (m³): Σ geometric_fraction(φ)·dx³ (level_set.h: the geometric
+/// half of the particles' estimate, which blends in their mass where their kernel is short of a
+/// bulk surface's); with `open`, at most each cell's open fraction (a growing solid takes its
+/// room).
 double tracked_volume(const Array3<float>& phi, const GridSpec& g, const Array3<float>* open = nullptr);
 
 /// Moves φ's surface along its normal by one uniform distance s (φ −= s in the band, |φ| <
@@ -66,8 +67,7 @@ double tracked_volume(const Array3<float>& phi, const GridSpec& g, const Array3<
 /// s = (target − V) / (dx² · the cells whose estimate the move changes), one Newton step of a
 /// piecewise-linear sum, so exact for a plane and within a ramp cell's change elsewhere, and at
 /// most ¼ dx; what is left is taken at the next call. Returns s (m); φ keeps its bits when V is
-/// the target. The estimate is the geometric half of level_set.h's (there blended with the
-/// particles' mass where their kernel is short of a bulk surface's).
+/// the target.
 ///
 /// Why: semi-Lagrangian advection with trilinear interpolation smooths crests and troughs, and
 /// a field it smooths loses volume: a 32³ tank sloshing for 3 s at 0.45 m/s lowered the tracked
