@@ -107,9 +107,10 @@ ABOUT = {
                        "the centre above it: first order, up to half a cell with other offsets) and its uprightness held; balls "
                        "dropped from 10 cm are reported.",
     "body_momentum": "A neutrally buoyant ball (R = 4 cm) set moving at 4.1 cm/s inside a free ball of liquid (R = 12 cm), "
-                     "no gravity, no wall touched, APIC, 32³: the total momentum of liquid and body over 1 s. The sudden "
-                     "start (the body setting its added mass, half the liquid it displaces, moving) costs about 1 %; from "
-                     "then on it holds.",
+                     "no gravity, no wall touched, APIC, 32³: the total momentum of liquid and body over 1 s, through the "
+                     "sudden start (the body setting its added mass, half the liquid it displaces, moving). The body pays "
+                     "what the particles beside it received (docs/method.md, \"The body pays what the particles "
+                     "received\"); without that the start lost 1.3 %.",
     "friction_slope": "Friction (`domain.friction`, `obstacles[i].friction`): a block of liquid released at the top of a "
                       "30° slope (a plane in a 2 m channel, 160 × 56 × 8 cells): how far its front runs in 0.5 s at "
                       "friction 0, 0.25, 0.5 and 1 (no slip), on the slope and the walls alike. Held: no slip runs out "

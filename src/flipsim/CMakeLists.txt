@@ -38,6 +38,7 @@ add_library(flipsim
   stages/surface.cpp
   stages/density_control.cpp
   stages/narrow_band.cpp
+  stages/body_ledger.cpp
   stages/reseed.cpp
   pressure/poisson.cpp
   pressure/mic0_pcg.cpp

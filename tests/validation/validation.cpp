@@ -995,7 +995,7 @@ Report body_momentum() {
         if (f == 1) p1 = pl + pb;
         r.row({f / 30.0, length(pl + pb), length(pl), length(pb)});
         if (f == 30) {
-            r.check("|P(1 s) − P(0)| / |P(0)|", length(pl + pb - p0) / length(p0), "0", "≤ 0.02", length(pl + pb - p0) <= 0.02 * length(p0));
+            r.check("|P(1 s) − P(0)| / |P(0)|", length(pl + pb - p0) / length(p0), "0", "≤ 0.01", length(pl + pb - p0) <= 0.01 * length(p0));
             r.check("|P(1 s) − P(1/30 s)| / |P(1/30 s)| (after the sudden start)", length(pl + pb - p1) / length(p1), "0", "≤ 0.01",
                     length(pl + pb - p1) <= 0.01 * length(p1));
             r.report("the liquid's share of the momentum at 1 s", length(pl) / length(pl + pb), "1/3 (added mass ½ ρ V)");

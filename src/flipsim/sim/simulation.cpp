@@ -14,6 +14,7 @@
 #include "flipsim/stages/advect.h"
 #include "flipsim/stages/extrapolate.h"
 #include "flipsim/stages/forces.h"
+#include "flipsim/stages/body_ledger.h"
 #include "flipsim/stages/g2p.h"
 #include "flipsim/stages/level_set.h"
 #include "flipsim/stages/p2g.h"
@@ -637,6 +638,16 @@ SubstepStats Simulation::substep(double dt, double reach) {
     }
     particles_to_grid(particles_, bins_, grid_, vel_, valid_);
     // Narrow band: the deep faces take the velocity the grid carried there.
+    // The faces beside each body, for what its particles will really receive (body_ledger.h).
+    if (!coupled_.empty()) {
+        std::vector<size_t> ids;
+        std::vector<Vec3d> centers;
+        for (const CoupledBody& c : coupled_) {
+            ids.push_back(c.obstacle);
+            centers.push_back(c.center);
+        }
+        open_body_ledger(solids_, ids, centers, grid_, vel_, particles_, bins_, particle_mass(), ledger_);
+    }
     if (narrow_band()) use_carried_velocity(band_, carried_, grid_, vel_, valid_);
                                                                            clock.lap(Stage::P2G);
     const FaceWeights& weights = solid_.weights;
@@ -752,6 +763,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         apply_friction(friction_, solids_, scene_.sides, weights, valid_, grid_, scene_.gravity, dt, vel_, constrain_scratch_);
         clock.lap(Stage::Boundary);
     }
+    if (!coupled_.empty()) charge_projection(weights, plabels_, project_.system, vel_, vel_old_, grid_, s.density, ledger_);
     if (solid_.has_obstacles) release_cut_surface_faces(plabels_, weights, grid_, valid_);
     mark_ballistic_faces(labels_, plabels_, weights, grid_, valid_, near_scratch_, near_tmp_);
     release_obstacle_faces(solid_, grid_, valid_);
@@ -767,6 +779,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     // G2P and advection in one pass (the velocity G2P samples is the scheme's first stage);
     // with obstacles it also keeps the start positions for the sweep against tunnelling. The
     // pass is timed as G2P.
+    if (!coupled_.empty()) charge_transfer(vel_, vel_old_, s.effective_flip_ratio(), grid_, ledger_);
     grid_to_particles_and_advect(vel_, vel_old_, s.effective_flip_ratio(), dt, s.advection, grid_,
                                  particles_, solids_.empty() ? nullptr : &start_);
                                                                            clock.lap(Stage::G2P);
@@ -778,7 +791,13 @@ SubstepStats Simulation::substep(double dt, double reach) {
     }
     st.escaped = guard_escaped(reach, dt);
     const PushOutStats po = push_out_of_solids(grid_, 1e-3 * grid_.dx, particles_, scene_.sides,
-                                               &solids_, solids_.empty() ? nullptr : &start_);
+                                               &solids_, solids_.empty() ? nullptr : &start_,
+                                               coupled_.empty() ? nullptr : &push_impulses_);
+    if (!coupled_.empty()) {
+        for (auto& j : push_impulses_)
+            for (double& x : j) x *= particle_mass();
+        charge_push_out(push_impulses_, ledger_);
+    }
     st.pushed = po.pushed;
     st.removed = po.removed;
     {
@@ -1003,6 +1022,13 @@ void Simulation::finish_bodies() {
         s.q = normalized(quat_from_rotation_vector(s.w * h) * s.q);
         s.t0 = time_;
         s.v = body_velocity_[b];
+        // What the particles beside it really received, taken from it (body_ledger.h).
+        if (b < ledger_.owed.size()) {
+            const std::array<double, 6>& J = ledger_.owed[b];
+            s.v += coupled_[b].inverse.linear * Vec3d(J[0], J[1], J[2]);
+            s.w += coupled_[b].inverse.angular * Vec3d(J[3], J[4], J[5]);
+            constrain(scene_.obstacles[coupled_[b].obstacle].motion.rigid, s.v, s.w);
+        }
     }
     body_velocity_.clear();
 }

@@ -10,6 +10,7 @@
 #include "flipsim/core/timer.h"
 #include "flipsim/particles/binning.h"
 #include "flipsim/sim/scene.h"
+#include "flipsim/stages/body_ledger.h"
 #include "flipsim/stages/boundary.h"
 #include "flipsim/stages/color_diffusion.h"
 #include "flipsim/stages/density_control.h"
@@ -275,6 +276,8 @@ class Simulation {
     Array3<float> viscous_solid_;  ///< the solids' SDF the viscous solve reads (the bodies' shells left out)
     std::vector<RigidBodyState> body_placed_;  ///< each body as the solid grid placed it
     std::vector<Vec3d> body_velocity_;         ///< each body's velocity after its contacts
+    BodyLedger ledger_;                        ///< what each body's particles received this substep
+    std::vector<std::array<double, 6>> push_impulses_;  ///< the push-out's, per obstacle
     std::vector<Vec3d> body_end_;              ///< each body's centre at the substep's end
 
     Scene scene_;

@@ -82,7 +82,7 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
 
 PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                                 const DomainSides& sides, const SolidStep* solids,
-                                const Particles* start) {
+                                const Particles* start, std::vector<std::array<double, 6>>* impulses) {
     const Vec3d lo = g.origin + Vec3d(margin, margin, margin);
     const Vec3d hi = g.max_corner() - Vec3d(margin, margin, margin);
     const Vec3d dlo = g.origin, dhi = g.max_corner();
@@ -123,7 +123,9 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
         return moved;
     };
     const FloatBox box(lo, hi);
-    auto one = [&](size_t i) {
+    using Impulses = std::vector<std::array<double, 6>>;
+    const size_t n_obstacles = obstacles ? solids->size() : 0;
+    auto one = [&](size_t i, Impulses* J) {
         // Walls first: an obstacle standing on a wall must get the last word, or the wall
         // could put a particle from below the floor back up into the obstacle.
         bool moved = walls(i);
@@ -132,6 +134,17 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
             const Vec3d from = start ? start->position(i) : Vec3d();
             if (keep_out_of_obstacles(*solids, margin, h, start ? &from : nullptr, wall_lo, wall_hi,
                                       g.dx, x, v)) {
+                if (J) {  // what the obstacle gave it, at the velocity it is stored with
+                    const int o = solids->nearest_index(x);
+                    if (o >= 0) {
+                        const Vec3d dv = Vec3d(float(v.x), float(v.y), float(v.z)) - p.velocity(i);
+                        const Vec3d m = cross(x, dv);
+                        for (int d = 0; d < 3; ++d) {
+                            (*J)[size_t(o)][size_t(d)] += dv[d];
+                            (*J)[size_t(o)][size_t(3 + d)] += m[d];
+                        }
+                    }
+                }
                 for (int a = 0; a < 3; ++a) { pos[a][i] = float(x[a]); vel[a][i] = float(v[a]); }
                 walls(i);  // only acts when no exit within the walls was found
                 moved = true;
@@ -139,23 +152,47 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
         }
         return moved ? 1.0 : 0.0;
     };
-    const double pushed = parallel_reduce_chunks(
-        p.size(), 4096, 0.0,
-        [&](size_t b, size_t e) {
-            if (!obstacles) {
-                // Without obstacles only the walls act, and not on a particle inside [lo, hi]
-                // (NaN is not): a chunk all inside is left as it is, tested in one pass that
-                // vectorizes.
-                const float *x = pos[0], *y = pos[1], *z = pos[2];
-                unsigned inside = 1;
-                for (size_t i = b; i < e; ++i) inside &= box.contains(x[i], y[i], z[i]);
-                if (inside) return 0.0;
-            }
-            double sum = 0.0;
-            for (size_t i = b; i < e; ++i) sum += one(i);
-            return sum;
-        },
-        [](double a, double b) { return a + b; });
+    auto chunk = [&](size_t b, size_t e, Impulses* J) {
+        if (!obstacles) {
+            // Without obstacles only the walls act, and not on a particle inside [lo, hi]
+            // (NaN is not): a chunk all inside is left as it is, tested in one pass that
+            // vectorizes.
+            const float *x = pos[0], *y = pos[1], *z = pos[2];
+            unsigned inside = 1;
+            for (size_t i = b; i < e; ++i) inside &= box.contains(x[i], y[i], z[i]);
+            if (inside) return 0.0;
+        }
+        double sum = 0.0;
+        for (size_t i = b; i < e; ++i) sum += one(i, J);
+        return sum;
+    };
+    double pushed = 0.0;
+    if (impulses) {
+        // Per chunk, combined in chunk order: the same sums for any thread count.
+        struct Partial {
+            double pushed = 0.0;
+            Impulses j;
+        };
+        Partial all = parallel_reduce_chunks(
+            p.size(), 4096, Partial{0.0, Impulses(n_obstacles, std::array<double, 6>{})},
+            [&](size_t b, size_t e) {
+                Partial c{0.0, Impulses(n_obstacles, std::array<double, 6>{})};
+                c.pushed = chunk(b, e, &c.j);
+                return c;
+            },
+            [](Partial a, const Partial& b) {
+                a.pushed += b.pushed;
+                for (size_t o = 0; o < a.j.size(); ++o)
+                    for (size_t d = 0; d < 6; ++d) a.j[o][d] += b.j[o][d];
+                return a;
+            });
+        pushed = all.pushed;
+        *impulses = std::move(all.j);
+    } else {
+        pushed = parallel_reduce_chunks(
+            p.size(), 4096, 0.0, [&](size_t b, size_t e) { return chunk(b, e, nullptr); },
+            [](double a, double b) { return a + b; });
+    }
     PushOutStats st{size_t(pushed), 0};
     if (open) {
         const size_t before = p.size();

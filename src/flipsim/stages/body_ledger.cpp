@@ -1,0 +1,153 @@
+#include "flipsim/stages/body_ledger.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flipsim/core/parallel.h"
+#include "flipsim/geometry/transform.h"
+
+namespace flipsim {
+
+namespace {
+Vec3d axis_vector(int a, double x) {
+    Vec3d v;
+    v[a] = x;
+    return v;
+}
+
+/// Adds an impulse along axis a at x to `owed` (with its moment about c).
+void add(std::array<double, 6>& owed, int a, double impulse, const Vec3d& x, const Vec3d& c) {
+    const Vec3d j = axis_vector(a, impulse);
+    const Vec3d m = cross(x - c, j);
+    for (int d = 0; d < 3; ++d) {
+        owed[size_t(d)] += j[d];
+        owed[size_t(3 + d)] += m[d];
+    }
+}
+
+/// m·Σ_p w_fp at face (a; i, j, k): the P2G kernel's weights, gathered from the bins around it.
+double face_mass(const GridSpec& g, const Particles& p, const ParticleBins& bins, int a, const Index3& f,
+                 double particle_mass) {
+    const Vec3d xf = g.face_center(a, f.x, f.y, f.z);
+    const double inv_dx = 1.0 / g.dx;
+    Index3 lo, hi;
+    for (int d = 0; d < 3; ++d) {
+        lo[d] = std::max(0, f[d] - 1);
+        hi[d] = std::min(g.n[d] - 1, d == a ? f[d] : f[d] + 1);
+    }
+    double sum = 0.0;
+    for (int k = lo.z; k <= hi.z; ++k)
+        for (int j = lo.y; j <= hi.y; ++j)
+            for (int i = lo.x; i <= hi.x; ++i) {
+                const size_t c = g.cell_index(i, j, k);
+                for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) {
+                    const double wx = 1.0 - std::abs(double(p.x[q]) - xf.x) * inv_dx;
+                    const double wy = 1.0 - std::abs(double(p.y[q]) - xf.y) * inv_dx;
+                    const double wz = 1.0 - std::abs(double(p.z[q]) - xf.z) * inv_dx;
+                    if (wx > 0.0 && wy > 0.0 && wz > 0.0) sum += wx * wy * wz;
+                }
+            }
+    return sum * particle_mass;
+}
+}  // namespace
+
+void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const std::vector<Vec3d>& centers,
+                      const GridSpec& g, const MacVelocity& p2g, const Particles& p, const ParticleBins& bins,
+                      double particle_mass, BodyLedger& L) {
+    L.bodies = bodies;
+    L.centers = centers;
+    L.faces.clear();
+    L.owed.assign(bodies.size(), {});
+    const double reach = kLedgerReach * g.dx;
+    // The body nearest to x within reach (the lowest index on a tie), or -1.
+    auto nearest = [&](const Vec3d& x) {
+        int best = -1;
+        double best_phi = reach;
+        for (size_t b = 0; b < bodies.size(); ++b) {
+            const double phi = solids.phi_of(bodies[b], x);
+            if (phi < best_phi) {
+                best_phi = phi;
+                best = int(b);
+            }
+        }
+        return best;
+    };
+    for (size_t b = 0; b < bodies.size(); ++b) {
+        Vec3d lo, hi;
+        solids.bounds(bodies[b], lo, hi);
+        for (int a = 0; a < 3; ++a) {
+            const Index3 fs = g.face_size(a);
+            Index3 first, last;
+            for (int d = 0; d < 3; ++d) {
+                const double off = d == a ? 0.0 : 0.5;
+                first[d] = std::clamp(int(std::floor((lo[d] - reach - g.origin[d]) / g.dx - off)), 0, fs[d] - 1);
+                last[d] = std::clamp(int(std::ceil((hi[d] + reach - g.origin[d]) / g.dx - off)), 0, fs[d] - 1);
+            }
+            const int ny = last.y - first.y + 1, nz = last.z - first.z + 1;
+            std::vector<std::vector<BodyLedger::Face>> rows(size_t(ny) * size_t(nz));
+            parallel_rows(ny, nz, [&](int jj, int kk) {
+                const int j = first.y + jj, k = first.z + kk;
+                auto& row = rows[size_t(kk) * size_t(ny) + size_t(jj)];
+                for (int i = first.x; i <= last.x; ++i) {
+                    if (nearest(g.face_center(a, i, j, k)) != int(b)) continue;
+                    const Index3 f{i, j, k};
+                    const double m = face_mass(g, p, bins, a, f, particle_mass);
+                    if (m <= 0.0) continue;  // no particle reaches it: G2P hands nothing through it
+                    row.push_back({flat_index(fs, i, j, k), uint32_t(b), uint8_t(a), p2g[a](i, j, k), m});
+                }
+            });
+            for (const auto& row : rows) L.faces.insert(L.faces.end(), row.begin(), row.end());
+        }
+    }
+}
+
+void charge_projection(const FaceWeights& weights, const CellLabels& labels, const PoissonSystem& A,
+                       const MacVelocity& vel, const MacVelocity& saved, const GridSpec& g, double density,
+                       BodyLedger& L) {
+    const double dx3 = g.dx * g.dx * g.dx;
+    for (const BodyLedger::Face& f : L.faces) {
+        const int a = f.axis;
+        const double w = weights[a][f.index];
+        if (w <= 0.0) continue;
+        const Index3 at = unflat_index(g.face_size(a), f.index);
+        Index3 c0 = at;
+        c0[a] -= 1;
+        if (c0[a] < 0 || at[a] >= g.n[a]) continue;  // a domain side
+        const uint8_t l0 = labels(c0.x, c0.y, c0.z), l1 = labels(at.x, at.y, at.z);
+        // The projection's mass of the face: θ = 1 between two FLUID cells, the ghost fluid's
+        // liquid fraction at the surface (the value its gradient update read), none elsewhere.
+        double theta = 0.0;
+        if (l0 == kFluid && l1 == kFluid) theta = 1.0;
+        else if (l0 == kFluid && l1 == kAir) theta = A.theta[a][1][size_t(A.unknown_of_cell[g.cell_index(c0.x, c0.y, c0.z)])];
+        else if (l0 == kAir && l1 == kFluid) theta = A.theta[a][0][size_t(A.unknown_of_cell[g.cell_index(at.x, at.y, at.z)])];
+        if (theta <= 0.0) continue;
+        const double change = double(vel[a][f.index]) - double(saved[a][f.index]);
+        add(L.owed[f.body], a, density * w * theta * dx3 * change, g.face_center(a, at.x, at.y, at.z), L.centers[f.body]);
+    }
+}
+
+void charge_transfer(const MacVelocity& vel, const MacVelocity& saved, double flip_ratio, const GridSpec& g,
+                     BodyLedger& L) {
+    for (const BodyLedger::Face& f : L.faces) {
+        const int a = f.axis;
+        const double given = double(vel[a][f.index]) - flip_ratio * double(saved[a][f.index]) -
+                             (1.0 - flip_ratio) * double(f.p2g);
+        const Index3 at = unflat_index(g.face_size(a), f.index);
+        add(L.owed[f.body], a, -f.mass * given, g.face_center(a, at.x, at.y, at.z), L.centers[f.body]);
+    }
+}
+
+void charge_push_out(const std::vector<std::array<double, 6>>& impulses, BodyLedger& L) {
+    for (size_t b = 0; b < L.bodies.size(); ++b) {
+        if (L.bodies[b] >= impulses.size()) continue;
+        const std::array<double, 6>& J = impulses[L.bodies[b]];
+        const Vec3d j(J[0], J[1], J[2]), about_origin(J[3], J[4], J[5]);
+        const Vec3d m = about_origin - cross(L.centers[b], j);  // Σ (x − c) × j
+        for (int d = 0; d < 3; ++d) {
+            L.owed[b][size_t(d)] -= j[d];
+            L.owed[b][size_t(3 + d)] -= m[d];
+        }
+    }
+}
+
+}  // namespace flipsim
