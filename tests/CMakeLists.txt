@@ -13,6 +13,7 @@ add_executable(flipsim_tests
   stages/surface_test.cpp
   stages/viscosity_test.cpp
   stages/surface_tension_test.cpp
+  stages/body_ledger_test.cpp
   pressure/project_test.cpp
   sim/simulation_test.cpp
   sim/solids_test.cpp

@@ -37,5 +37,7 @@ TEST(RigidBody, AFloatingBallAtItsDraftStaysPut) {
             EXPECT_LT(length(s.x - x0), 0.1 * 0.05) << "level " << level << " seed " << seed;
             EXPECT_LT(length(s.x - x45) / 0.5, 1e-3) << "level " << level << " seed " << seed;
             EXPECT_LT(length(s.v), 1e-3) << "level " << level << " seed " << seed;
+            std::printf("level %.4f m, seed %d: settled %.2f mm from its start, drift over the last 0.5 s %.3f mm/s, speed at 2 s %.3f mm/s\n",
+                        level, seed, 1e3 * length(s.x - x0), 1e3 * length(s.x - x45) / 0.5, 1e3 * length(s.v));
         }
 }

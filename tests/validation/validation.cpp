@@ -1001,8 +1001,32 @@ Report body_momentum() {
             r.report("the liquid's share of the momentum at 1 s", length(pl) / length(pl + pb), "1/3 (added mass ½ ρ V)");
         }
     }
+    // Two variants, reported: the same with FLIP 0.95, and a smaller ball entering the liquid
+    // from outside at 10 cm/s (through the free surface, where the ghost fluid's surface faces
+    // hold only θ of a face's liquid).
+    struct Variant {
+        const char* what;
+        const char* solver;
+        const char* body;
+    };
+    for (const Variant& v : {Variant{"the same with FLIP 0.95", R"("transfer": "flip", "flip_ratio": 0.95)",
+                                     R"("center": [0.15,0.2,0.2], "radius": 0.04, "motion": {"type": "rigid", "density": 1000, "velocity": [0.04, 0.01, 0]})"},
+                             Variant{"a 3 cm ball entering the liquid from outside at 10 cm/s (APIC)", R"("transfer": "apic")",
+                                     R"("center": [0.04,0.2,0.2], "radius": 0.03, "motion": {"type": "rigid", "density": 1000, "velocity": [0.1, 0, 0]})"}}) {
+        Simulation other(io::parse_scene(std::string(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 32},
+            "gravity": [0,0,0], "solver": {)") + v.solver + R"(},
+            "liquids": [{"shape": "sphere", "center": [0.2,0.2,0.2], "radius": 0.12}],
+            "obstacles": [{"shape": "sphere", )" + v.body + R"(}],
+            "output": {"fps": 30, "frames": 30}})", "momentum_variant.json"));
+        const double mo = other.scene().obstacles[0].motion.rigid.mass.mass;
+        auto total = [&] { return test::momentum(std::as_const(other).particles(), m) + other.bodies()[0].state.v * mo; };
+        const Vec3d q0 = total();
+        for (int f = 0; f < 30; ++f) other.advance_frame();
+        r.report(std::string(v.what) + ": |P(1 s) − P(0)| / |P(0)|", length(total() - q0) / length(q0), "0");
+    }
     r.notes.push_back("A neutrally buoyant 4 cm ball set moving at 4.1 cm/s inside a free 12 cm ball of liquid, zero gravity, APIC, 32³. "
-                      "With FLIP 0.95 the total loses 8 % in the second; a body entering the liquid from outside loses 24 % (docs/method.md).");
+                      "Each body pays what the particles beside it received (docs/method.md): before that, the sudden start lost 1.3 %, "
+                      "the FLIP 0.95 run 5.7 % over the second and a body entering the liquid from outside about 25 %.");
     return r;
 }
 

@@ -43,6 +43,10 @@ double grid_bytes_per_cell(const Scene& s) {
     for (const auto& axis : s.sides.inflow)
         for (const InflowSide& in : axis) viscous = viscous || (in.on && in.viscosity > 0);
     if (viscous) per_cell += 24 + 16 + 96 + 48 + 8;
+    // Rigid bodies: P2G's weight sums for the bodies' ledger (stages/body_ledger.h).
+    bool rigid = false;
+    for (const Obstacle& o : s.obstacles) rigid = rigid || o.rigid();
+    if (rigid) per_cell += 12;
     return per_cell;
 }
 

@@ -636,8 +636,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
         diffuse_colors(grid_, s.color_diffusion, dt, bins_, particles_, color_scratch_);
         clock.lap(Stage::Sources);
     }
-    particles_to_grid(particles_, bins_, grid_, vel_, valid_);
-    // Narrow band: the deep faces take the velocity the grid carried there.
+    particles_to_grid(particles_, bins_, grid_, vel_, valid_, coupled_.empty() ? nullptr : &p2g_weights_);
     // The faces beside each body, for what its particles will really receive (body_ledger.h).
     if (!coupled_.empty()) {
         std::vector<size_t> ids;
@@ -646,8 +645,9 @@ SubstepStats Simulation::substep(double dt, double reach) {
             ids.push_back(c.obstacle);
             centers.push_back(c.center);
         }
-        open_body_ledger(solids_, ids, centers, grid_, vel_, particles_, bins_, particle_mass(), ledger_);
+        open_body_ledger(solids_, ids, centers, grid_, vel_, p2g_weights_, particle_mass(), ledger_);
     }
+    // Narrow band: the deep faces take the velocity the grid carried there.
     if (narrow_band()) use_carried_velocity(band_, carried_, grid_, vel_, valid_);
                                                                            clock.lap(Stage::P2G);
     const FaceWeights& weights = solid_.weights;

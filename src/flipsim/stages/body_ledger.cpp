@@ -25,75 +25,54 @@ void add(std::array<double, 6>& owed, int a, double impulse, const Vec3d& x, con
     }
 }
 
-/// m·Σ_p w_fp at face (a; i, j, k): the P2G kernel's weights, gathered from the bins around it.
-double face_mass(const GridSpec& g, const Particles& p, const ParticleBins& bins, int a, const Index3& f,
-                 double particle_mass) {
-    const Vec3d xf = g.face_center(a, f.x, f.y, f.z);
-    const double inv_dx = 1.0 / g.dx;
-    Index3 lo, hi;
-    for (int d = 0; d < 3; ++d) {
-        lo[d] = std::max(0, f[d] - 1);
-        hi[d] = std::min(g.n[d] - 1, d == a ? f[d] : f[d] + 1);
-    }
-    double sum = 0.0;
-    for (int k = lo.z; k <= hi.z; ++k)
-        for (int j = lo.y; j <= hi.y; ++j)
-            for (int i = lo.x; i <= hi.x; ++i) {
-                const size_t c = g.cell_index(i, j, k);
-                for (uint32_t q = bins.begin(c); q < bins.end(c); ++q) {
-                    const double wx = 1.0 - std::abs(double(p.x[q]) - xf.x) * inv_dx;
-                    const double wy = 1.0 - std::abs(double(p.y[q]) - xf.y) * inv_dx;
-                    const double wz = 1.0 - std::abs(double(p.z[q]) - xf.z) * inv_dx;
-                    if (wx > 0.0 && wy > 0.0 && wz > 0.0) sum += wx * wy * wz;
-                }
-            }
-    return sum * particle_mass;
-}
 }  // namespace
 
 void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const std::vector<Vec3d>& centers,
-                      const GridSpec& g, const MacVelocity& p2g, const Particles& p, const ParticleBins& bins,
+                      const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
                       double particle_mass, BodyLedger& L) {
     L.bodies = bodies;
     L.centers = centers;
     L.faces.clear();
     L.owed.assign(bodies.size(), {});
-    const double reach = kLedgerReach * g.dx;
-    // The body nearest to x within reach (the lowest index on a tie), or -1.
-    auto nearest = [&](const Vec3d& x) {
-        int best = -1;
-        double best_phi = reach;
-        for (size_t b = 0; b < bodies.size(); ++b) {
-            const double phi = solids.phi_of(bodies[b], x);
-            if (phi < best_phi) {
-                best_phi = phi;
-                best = int(b);
-            }
+    const double reach = kLedgerReach * g.dx, inv_dx = 1.0 / g.dx;
+    std::vector<Vec3d> lo(bodies.size()), hi(bodies.size());
+    for (size_t b = 0; b < bodies.size(); ++b) solids.bounds(bodies[b], lo[b], hi[b]);
+    // Whether body b is the nearest to x within reach (the lowest index on a tie).
+    auto nearest_is = [&](size_t b, const Vec3d& x) {
+        const double mine = solids.phi_of(bodies[b], x);
+        if (!(mine < reach)) return false;
+        for (size_t o = 0; o < bodies.size(); ++o) {
+            if (o == b) continue;
+            bool near = true;
+            for (int d = 0; d < 3; ++d) near = near && x[d] > lo[o][d] - reach && x[d] < hi[o][d] + reach;
+            if (!near) continue;
+            const double other = solids.phi_of(bodies[o], x);
+            if (other < mine || (other == mine && o < b)) return false;
         }
-        return best;
+        return true;
     };
+    // Per body and axis, rows of its box in parallel, each row's faces in order: the same list
+    // for any thread count.
     for (size_t b = 0; b < bodies.size(); ++b) {
-        Vec3d lo, hi;
-        solids.bounds(bodies[b], lo, hi);
         for (int a = 0; a < 3; ++a) {
             const Index3 fs = g.face_size(a);
             Index3 first, last;
             for (int d = 0; d < 3; ++d) {
                 const double off = d == a ? 0.0 : 0.5;
-                first[d] = std::clamp(int(std::floor((lo[d] - reach - g.origin[d]) / g.dx - off)), 0, fs[d] - 1);
-                last[d] = std::clamp(int(std::ceil((hi[d] + reach - g.origin[d]) / g.dx - off)), 0, fs[d] - 1);
+                first[d] = std::clamp(int(std::floor((lo[b][d] - reach - g.origin[d]) * inv_dx - off)), 0, fs[d] - 1);
+                last[d] = std::clamp(int(std::ceil((hi[b][d] + reach - g.origin[d]) * inv_dx - off)), 0, fs[d] - 1);
             }
             const int ny = last.y - first.y + 1, nz = last.z - first.z + 1;
             std::vector<std::vector<BodyLedger::Face>> rows(size_t(ny) * size_t(nz));
             parallel_rows(ny, nz, [&](int jj, int kk) {
                 const int j = first.y + jj, k = first.z + kk;
                 auto& row = rows[size_t(kk) * size_t(ny) + size_t(jj)];
+                const float* w = &weight_sums[a](0, j, k);
                 for (int i = first.x; i <= last.x; ++i) {
-                    if (nearest(g.face_center(a, i, j, k)) != int(b)) continue;
-                    const Index3 f{i, j, k};
-                    const double m = face_mass(g, p, bins, a, f, particle_mass);
-                    if (m <= 0.0) continue;  // no particle reaches it: G2P hands nothing through it
-                    row.push_back({flat_index(fs, i, j, k), uint32_t(b), uint8_t(a), p2g[a](i, j, k), m});
+                    if (!(w[i] > 0.0f)) continue;  // no particle reaches it: G2P hands nothing through it
+                    if (!nearest_is(b, g.face_center(a, i, j, k))) continue;
+                    row.push_back({flat_index(fs, i, j, k), uint32_t(b), uint8_t(a), p2g[a](i, j, k),
+                                   double(w[i]) * particle_mass});
                 }
             });
             for (const auto& row : rows) L.faces.insert(L.faces.end(), row.begin(), row.end());

@@ -22,7 +22,6 @@
 
 #include "flipsim/geometry/obstacle.h"
 #include "flipsim/grid/mac_grid.h"
-#include "flipsim/particles/binning.h"
 #include "flipsim/pressure/poisson.h"
 #include "flipsim/stages/boundary.h"
 #include "flipsim/stages/labels.h"
@@ -47,10 +46,11 @@ struct BodyLedger {
     std::vector<std::array<double, 6>> owed;
 };
 
-/// After P2G: the faces within reach of each rigid body (each face to its nearest body), their
-/// P2G velocity and particle mass (a gather over the bins: the same sums for any thread count).
+/// After P2G: the faces within reach of each rigid body (each face to its nearest body) that
+/// some particle reaches, with their P2G velocity and mass (`weight_sums` from P2G, times the
+/// particle mass).
 void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const std::vector<Vec3d>& centers,
-                      const GridSpec& g, const MacVelocity& p2g, const Particles& p, const ParticleBins& bins,
+                      const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
                       double particle_mass, BodyLedger& L);
 
 /// After the projections: adds what they charged the liquid on the ledger's faces.

@@ -67,8 +67,9 @@ void scatter_scalar(const simd::P2GTile& t, uint32_t b, uint32_t e) {
 // (cell, then bin) order whatever the tiling, so the result does not depend on the thread
 // count. Sums are single precision: a face gathers a few dozen weights at most.
 void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridSpec& g,
-                       MacVelocity& vel, FaceFlags& valid) {
+                       MacVelocity& vel, FaceFlags& valid, MacArrays<float>* weight_sums) {
     if (vel.u.size() != g.face_size(0)) vel.resize(g);
+    if (weight_sums && weight_sums->u.size() != g.face_size(0)) weight_sums->resize(g);
     if (valid.u.size() != g.face_size(0)) valid.resize(g);
     const Index3 n = g.n;
     const int tiles_y = (n.y + 1 + kTileY - 1) / kTileY, tiles_z = (n.z + 1 + kTileZ - 1) / kTileZ;
@@ -135,6 +136,10 @@ void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridS
                         const bool ok = w > 1e-6f;
                         vel[a](i, j, k) = ok ? row[2 * i] / w : 0.0f;
                         valid[a](i, j, k) = ok ? 1 : 0;
+                    }
+                    if (weight_sums) {
+                        float* out = &(*weight_sums)[a](0, j, k);
+                        for (int i = 0; i < fx[a]; ++i) out[i] = row[2 * i + 1];
                     }
                 }
     }, 1);

@@ -18,7 +18,9 @@ namespace flipsim {
 
 using FaceFlags = MacArrays<uint8_t>;
 
+/// With `weight_sums`, each face's Σ_p w_fp goes there too (times the particle mass, the
+/// face's P2G mass: stages/body_ledger.h).
 void particles_to_grid(const Particles& p, const ParticleBins& bins, const GridSpec& g,
-                       MacVelocity& vel, FaceFlags& valid);
+                       MacVelocity& vel, FaceFlags& valid, MacArrays<float>* weight_sums = nullptr);
 
 }  // namespace flipsim
