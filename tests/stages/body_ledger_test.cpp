@@ -59,8 +59,7 @@ TEST(BodyLedger, WhatItTakesBeforeG2PIsWhatG2PHandsTheParticles) {
             MacArrays<float> weights;
             particles_to_grid(p, bins, g, p2g, valid, &weights);
             BodyLedger L;
-            const Vec3d c(0.19, 0.2, 0.2);
-            open_body_ledger(solids, {0}, {c}, g, p2g, weights, 1.0, L);
+            open_body_ledger(solids, {0}, g, p2g, weights, 1.0, L);
             ASSERT_GT(L.faces.size(), 1000u);
             // The grid changes on the ledger's faces only (elsewhere G2P hands nothing on): a
             // new velocity and a saved one that is not P2G's (as the boundary stages make it).
@@ -70,10 +69,10 @@ TEST(BodyLedger, WhatItTakesBeforeG2PIsWhatG2PHandsTheParticles) {
                 saved[f.axis][f.index] += 0.5f * u(rng);
             }
             const Vec3d before = total_momentum(p);
-            charge_transfer(vel, saved, flip, g, L);
+            charge_transfer(vel, saved, flip, L);
             grid_to_particles(vel, saved, flip, g, p);
             const Vec3d handed = total_momentum(p) - before;
-            const Vec3d taken(L.owed[0][0], L.owed[0][1], L.owed[0][2]);
+            const Vec3d taken = L.owed[0];
             // Against a change of some hundreds: float velocities, double sums.
             EXPECT_GT(length(handed), 10.0);
             EXPECT_LT(length(handed + taken), 1e-4 * length(handed));
@@ -93,19 +92,15 @@ TEST(BodyLedger, ThePushOutReportsTheImpulseItGaveEachObstacle) {
     p.push_back({0.399, 0.5, 0.5}, {-2.0, 0.5, 0.0});
     p.push_back({0.601, 0.5, 0.5}, {3.0, 1.0, 0.0});
     p.push_back({0.5, 0.2, 0.5}, {1.0, 1.0, 1.0});
-    std::vector<std::array<double, 6>> J;
+    std::vector<Vec3d> J;
     push_out_of_solids(g, 1e-3 * g.dx, p, {}, &solids, nullptr, &J);
     ASSERT_EQ(J.size(), 2u);
     // The sphere took the particle's −2 m/s into it (its tangential 0.5 m/s stays), the box its
     // 3 m/s; the one in the open nothing.
-    EXPECT_NEAR(J[0][0], 2.0, 1e-3);
-    EXPECT_NEAR(J[0][1], 0.0, 1e-3);
-    EXPECT_NEAR(J[1][0], -3.0, 1e-3);
-    EXPECT_NEAR(J[1][1], 0.0, 1e-3);
+    EXPECT_NEAR(J[0].x, 2.0, 1e-3);
+    EXPECT_NEAR(J[0].y, 0.0, 1e-3);
+    EXPECT_NEAR(J[1].x, -3.0, 1e-3);
+    EXPECT_NEAR(J[1].y, 0.0, 1e-3);
     EXPECT_NEAR(p.vy[0], 0.5f, 1e-6);
     EXPECT_NEAR(p.vx[2], 1.0f, 1e-6);
-    // Moments about the origin: x × Δv at the particle's new place (y, z = 0.5).
-    EXPECT_NEAR(J[0][4], 0.5 * 2.0, 1e-3);   // (z Δvx − x Δvz)
-    EXPECT_NEAR(J[0][5], -0.5 * 2.0, 1e-3);  // (x Δvy − y Δvx)
-    EXPECT_NEAR(J[1][5], 0.5 * 3.0, 1e-3);
 }

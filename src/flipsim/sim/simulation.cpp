@@ -640,12 +640,8 @@ SubstepStats Simulation::substep(double dt, double reach) {
     // The faces beside each body, for what its particles will really receive (body_ledger.h).
     if (!coupled_.empty()) {
         std::vector<size_t> ids;
-        std::vector<Vec3d> centers;
-        for (const CoupledBody& c : coupled_) {
-            ids.push_back(c.obstacle);
-            centers.push_back(c.center);
-        }
-        open_body_ledger(solids_, ids, centers, grid_, vel_, p2g_weights_, particle_mass(), ledger_);
+        for (const CoupledBody& c : coupled_) ids.push_back(c.obstacle);
+        open_body_ledger(solids_, ids, grid_, vel_, p2g_weights_, particle_mass(), ledger_);
     }
     // Narrow band: the deep faces take the velocity the grid carried there.
     if (narrow_band()) use_carried_velocity(band_, carried_, grid_, vel_, valid_);
@@ -779,7 +775,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
     // G2P and advection in one pass (the velocity G2P samples is the scheme's first stage);
     // with obstacles it also keeps the start positions for the sweep against tunnelling. The
     // pass is timed as G2P.
-    if (!coupled_.empty()) charge_transfer(vel_, vel_old_, s.effective_flip_ratio(), grid_, ledger_);
+    if (!coupled_.empty()) charge_transfer(vel_, vel_old_, s.effective_flip_ratio(), ledger_);
     grid_to_particles_and_advect(vel_, vel_old_, s.effective_flip_ratio(), dt, s.advection, grid_,
                                  particles_, solids_.empty() ? nullptr : &start_);
                                                                            clock.lap(Stage::G2P);
@@ -794,8 +790,7 @@ SubstepStats Simulation::substep(double dt, double reach) {
                                                &solids_, solids_.empty() ? nullptr : &start_,
                                                coupled_.empty() ? nullptr : &push_impulses_);
     if (!coupled_.empty()) {
-        for (auto& j : push_impulses_)
-            for (double& x : j) x *= particle_mass();
+        for (Vec3d& j : push_impulses_) j *= particle_mass();
         charge_push_out(push_impulses_, ledger_);
     }
     st.pushed = po.pushed;
@@ -1022,11 +1017,9 @@ void Simulation::finish_bodies() {
         s.q = normalized(quat_from_rotation_vector(s.w * h) * s.q);
         s.t0 = time_;
         s.v = body_velocity_[b];
-        // What the particles beside it really received, taken from it (body_ledger.h).
+        // What the particles beside it did not receive, or received from it (body_ledger.h).
         if (b < ledger_.owed.size()) {
-            const std::array<double, 6>& J = ledger_.owed[b];
-            s.v += coupled_[b].inverse.linear * Vec3d(J[0], J[1], J[2]);
-            s.w += coupled_[b].inverse.angular * Vec3d(J[3], J[4], J[5]);
+            s.v += coupled_[b].inverse.linear * ledger_.owed[b];
             constrain(scene_.obstacles[coupled_[b].obstacle].motion.rigid, s.v, s.w);
         }
     }

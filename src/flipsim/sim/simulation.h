@@ -278,7 +278,7 @@ class Simulation {
     std::vector<Vec3d> body_velocity_;         ///< each body's velocity after its contacts
     BodyLedger ledger_;                        ///< what each body's particles received this substep
     MacArrays<float> p2g_weights_;             ///< P2G's Σ w per face, with rigid bodies only (the ledger's masses)
-    std::vector<std::array<double, 6>> push_impulses_;  ///< the push-out's, per obstacle
+    std::vector<Vec3d> push_impulses_;         ///< the push-out's, per obstacle
     std::vector<Vec3d> body_end_;              ///< each body's centre at the substep's end
 
     Scene scene_;

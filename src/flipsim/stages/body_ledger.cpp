@@ -4,36 +4,15 @@
 #include <cmath>
 
 #include "flipsim/core/parallel.h"
-#include "flipsim/geometry/transform.h"
 
 namespace flipsim {
 
-namespace {
-Vec3d axis_vector(int a, double x) {
-    Vec3d v;
-    v[a] = x;
-    return v;
-}
 
-/// Adds an impulse along axis a at x to `owed` (with its moment about c).
-void add(std::array<double, 6>& owed, int a, double impulse, const Vec3d& x, const Vec3d& c) {
-    const Vec3d j = axis_vector(a, impulse);
-    const Vec3d m = cross(x - c, j);
-    for (int d = 0; d < 3; ++d) {
-        owed[size_t(d)] += j[d];
-        owed[size_t(3 + d)] += m[d];
-    }
-}
-
-}  // namespace
-
-void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const std::vector<Vec3d>& centers,
-                      const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
+void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
                       double particle_mass, BodyLedger& L) {
     L.bodies = bodies;
-    L.centers = centers;
     L.faces.clear();
-    L.owed.assign(bodies.size(), {});
+    L.owed.assign(bodies.size(), Vec3d());
     const double reach = kLedgerReach * g.dx, inv_dx = 1.0 / g.dx;
     std::vector<Vec3d> lo(bodies.size()), hi(bodies.size());
     for (size_t b = 0; b < bodies.size(); ++b) solids.bounds(bodies[b], lo[b], hi[b]);
@@ -101,32 +80,22 @@ void charge_projection(const FaceWeights& weights, const CellLabels& labels, con
         else if (l0 == kAir && l1 == kFluid) theta = A.theta[a][0][size_t(A.unknown_of_cell[g.cell_index(at.x, at.y, at.z)])];
         if (theta <= 0.0) continue;
         const double change = double(vel[a][f.index]) - double(saved[a][f.index]);
-        add(L.owed[f.body], a, density * w * theta * dx3 * change, g.face_center(a, at.x, at.y, at.z), L.centers[f.body]);
+        L.owed[f.body][a] += density * w * theta * dx3 * change;
     }
 }
 
-void charge_transfer(const MacVelocity& vel, const MacVelocity& saved, double flip_ratio, const GridSpec& g,
-                     BodyLedger& L) {
+void charge_transfer(const MacVelocity& vel, const MacVelocity& saved, double flip_ratio, BodyLedger& L) {
     for (const BodyLedger::Face& f : L.faces) {
         const int a = f.axis;
         const double given = double(vel[a][f.index]) - flip_ratio * double(saved[a][f.index]) -
                              (1.0 - flip_ratio) * double(f.p2g);
-        const Index3 at = unflat_index(g.face_size(a), f.index);
-        add(L.owed[f.body], a, -f.mass * given, g.face_center(a, at.x, at.y, at.z), L.centers[f.body]);
+        L.owed[f.body][a] -= f.mass * given;
     }
 }
 
-void charge_push_out(const std::vector<std::array<double, 6>>& impulses, BodyLedger& L) {
-    for (size_t b = 0; b < L.bodies.size(); ++b) {
-        if (L.bodies[b] >= impulses.size()) continue;
-        const std::array<double, 6>& J = impulses[L.bodies[b]];
-        const Vec3d j(J[0], J[1], J[2]), about_origin(J[3], J[4], J[5]);
-        const Vec3d m = about_origin - cross(L.centers[b], j);  // Σ (x − c) × j
-        for (int d = 0; d < 3; ++d) {
-            L.owed[b][size_t(d)] -= j[d];
-            L.owed[b][size_t(3 + d)] -= m[d];
-        }
-    }
+void charge_push_out(const std::vector<Vec3d>& impulses, BodyLedger& L) {
+    for (size_t b = 0; b < L.bodies.size(); ++b)
+        if (L.bodies[b] < impulses.size()) L.owed[b] -= impulses[L.bodies[b]];
 }
 
 }  // namespace flipsim

@@ -13,10 +13,10 @@
 ///       − Σ_f m_f (u_f^G2P − α u_f^saved − (1 − α) u_f^P2G)    (what G2P hands the particles)
 /// (α the FLIP share; the second sum is exactly the particles' momentum change that G2P makes
 /// through those faces), and the push-out's velocity change of the particles it moves off the
-/// body (stages/push_out.h). The body takes D and minus the push-out's impulse, with their
-/// moments, at the end of the substep. In still water every term is zero.
+/// body (stages/push_out.h). The body takes D and minus the push-out's impulse at the end of
+/// the substep, as a force through its centre: their moments, taken at the faces rather than at
+/// the particles, spun a flat box over (docs/method.md). In still water every term is zero.
 #pragma once
-#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -40,17 +40,14 @@ struct BodyLedger {
         double mass;     ///< m·Σ_p w_fp
     };
     std::vector<size_t> bodies;  ///< the obstacle index of each body
-    std::vector<Vec3d> centers;  ///< each body's centre for the moments
     std::vector<Face> faces;
-    /// Per body: impulse (0-2) and its moment about the body's centre (3-5), kg·m/s and kg·m²/s.
-    std::vector<std::array<double, 6>> owed;
+    std::vector<Vec3d> owed;     ///< per body: the impulse it is owed, kg·m/s
 };
 
 /// After P2G: the faces within reach of each rigid body (each face to its nearest body) that
 /// some particle reaches, with their P2G velocity and mass (`weight_sums` from P2G, times the
 /// particle mass).
-void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const std::vector<Vec3d>& centers,
-                      const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
+void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
                       double particle_mass, BodyLedger& L);
 
 /// After the projections: adds what they charged the liquid on the ledger's faces.
@@ -59,11 +56,10 @@ void charge_projection(const FaceWeights& weights, const CellLabels& labels, con
                        BodyLedger& L);
 
 /// Right before G2P: takes away what G2P will hand the particles through the ledger's faces.
-void charge_transfer(const MacVelocity& vel, const MacVelocity& saved, double flip_ratio, const GridSpec& g,
-                     BodyLedger& L);
+void charge_transfer(const MacVelocity& vel, const MacVelocity& saved, double flip_ratio, BodyLedger& L);
 
 /// After the push-out: takes away the impulses it gave the particles off each body
-/// (`impulses` per obstacle, as push_out_of_solids returns them; moments about the origin).
-void charge_push_out(const std::vector<std::array<double, 6>>& impulses, BodyLedger& L);
+/// (`impulses` per obstacle, as push_out_of_solids returns them, times the particle mass).
+void charge_push_out(const std::vector<Vec3d>& impulses, BodyLedger& L);
 
 }  // namespace flipsim

@@ -82,7 +82,7 @@ bool keep_out_of_obstacles(const SolidStep& solids, double margin, double h, con
 
 PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                                 const DomainSides& sides, const SolidStep* solids,
-                                const Particles* start, std::vector<std::array<double, 6>>* impulses) {
+                                const Particles* start, std::vector<Vec3d>* impulses) {
     const Vec3d lo = g.origin + Vec3d(margin, margin, margin);
     const Vec3d hi = g.max_corner() - Vec3d(margin, margin, margin);
     const Vec3d dlo = g.origin, dhi = g.max_corner();
@@ -123,7 +123,7 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
         return moved;
     };
     const FloatBox box(lo, hi);
-    using Impulses = std::vector<std::array<double, 6>>;
+    using Impulses = std::vector<Vec3d>;
     const size_t n_obstacles = obstacles ? solids->size() : 0;
     auto one = [&](size_t i, Impulses* J) {
         // Walls first: an obstacle standing on a wall must get the last word, or the wall
@@ -137,12 +137,7 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                 if (J) {  // what the obstacle gave it, at the velocity it is stored with
                     const int o = solids->nearest_index(x);
                     if (o >= 0) {
-                        const Vec3d dv = Vec3d(float(v.x), float(v.y), float(v.z)) - p.velocity(i);
-                        const Vec3d m = cross(x, dv);
-                        for (int d = 0; d < 3; ++d) {
-                            (*J)[size_t(o)][size_t(d)] += dv[d];
-                            (*J)[size_t(o)][size_t(3 + d)] += m[d];
-                        }
+                        (*J)[size_t(o)] += Vec3d(float(v.x), float(v.y), float(v.z)) - p.velocity(i);
                     }
                 }
                 for (int a = 0; a < 3; ++a) { pos[a][i] = float(x[a]); vel[a][i] = float(v[a]); }
@@ -174,16 +169,15 @@ PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
             Impulses j;
         };
         Partial all = parallel_reduce_chunks(
-            p.size(), 4096, Partial{0.0, Impulses(n_obstacles, std::array<double, 6>{})},
+            p.size(), 4096, Partial{0.0, Impulses(n_obstacles, Vec3d())},
             [&](size_t b, size_t e) {
-                Partial c{0.0, Impulses(n_obstacles, std::array<double, 6>{})};
+                Partial c{0.0, Impulses(n_obstacles, Vec3d())};
                 c.pushed = chunk(b, e, &c.j);
                 return c;
             },
             [](Partial a, const Partial& b) {
                 a.pushed += b.pushed;
-                for (size_t o = 0; o < a.j.size(); ++o)
-                    for (size_t d = 0; d < 6; ++d) a.j[o][d] += b.j[o][d];
+                for (size_t o = 0; o < a.j.size(); ++o) a.j[o] += b.j[o];
                 return a;
             });
         pushed = all.pushed;

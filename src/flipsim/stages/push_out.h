@@ -11,7 +11,6 @@
 ///  3. Domain walls are planes: particles are moved back inside them the same way. Particles
 ///     that leave through an open side are removed.
 #pragma once
-#include <array>
 #include <vector>
 
 #include "flipsim/geometry/obstacle.h"
@@ -29,13 +28,12 @@ struct PushOutStats {
 /// `start` holds the particles' positions at the start of the step (x, y, z; the same order as
 /// `p`), or is null to skip the sweep. `solids` may be null (walls only). With `impulses`, it
 /// is resized to the obstacles and holds, per obstacle, the velocity changes Σ Δv its push-out
-/// gave the particles (0-2) and their moment Σ x × Δv about the origin (3-5), each particle
-/// counted at the obstacle nearest to where it ends (times the particle mass: the impulse);
-/// the same sums for any thread count.
+/// gave the particles, each counted at the obstacle nearest to where it ends (times the
+/// particle mass: the impulse); the same sums for any thread count.
 PushOutStats push_out_of_solids(const GridSpec& g, double margin, Particles& p,
                                 const DomainSides& sides = {}, const SolidStep* solids = nullptr,
                                 const Particles* start = nullptr,
-                                std::vector<std::array<double, 6>>* impulses = nullptr);
+                                std::vector<Vec3d>* impulses = nullptr);
 
 /// Particles with the obstacle SDF below zero (at the end of the step): should always be 0.
 size_t count_inside_solids(const Particles& p, const SolidStep& solids);
