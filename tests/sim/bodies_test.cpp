@@ -15,6 +15,7 @@
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
 #include "../test_util.h"
+#include "body_momentum_case.h"
 
 using namespace flipsim;
 
@@ -167,36 +168,9 @@ TEST(RigidBody, ABodyHeldOnEveryAxisIsTheStaticObstacleBitForBit) {
 }
 
 TEST(RigidBody, ABodyAndAFreeBallOfLiquidShareTheirMomentum) {
-    // Zero gravity, APIC: a neutrally buoyant ball set moving inside a free ball of liquid, in
-    // two directions, at three resolutions (the body 3.2, 4 and 4.8 cells in radius).
-    for (const char* res : {"32", "40", "48"})
-    for (const char* v : {"[0.04, 0, 0]", "[0.04, 0.01, 0]"}) {
-        SCOPED_TRACE(std::string(res) + "³, velocity " + v);
-        Simulation sim(io::parse_scene(std::string(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": )") + res + R"(},
-            "gravity": [0,0,0], "solver": {"transfer": "apic"},
-            "liquids": [{"shape": "sphere", "center": [0.2,0.2,0.2], "radius": 0.12}],
-            "obstacles": [{"shape": "sphere", "center": [0.15,0.2,0.2], "radius": 0.04,
-                           "motion": {"type": "rigid", "density": 1000, "velocity": )" + v + R"(}}],
-            "output": {"fps": 30, "frames": 30}})", "momentum.json"));
-        const double m = sim.particle_mass();
-        const double mb = sim.scene().obstacles[0].motion.rigid.mass.mass;
-        auto total = [&] { return momentum(sim.particles(), m) + sim.bodies()[0].state.v * mb; };
-        const Vec3d p0 = total();
-        sim.advance_frame();
-        // The body sets the liquid around it moving: its added mass (half the liquid it
-        // displaces) takes a third of its momentum. The body pays what the particles received
-        // (body_ledger.h), so even that sudden start holds the total (it lost 1.3 % without).
-        const Vec3d p1 = total();
-        EXPECT_GT(momentum(sim.particles(), m).x, 0.25 * p0.x) << v;
-        EXPECT_LT(length(p1 - p0), 0.01 * length(p0)) << v;
-        for (int f = 1; f < 30; ++f) sim.advance_frame();
-        // And over the second.
-        const Vec3d p30 = total();
-        std::printf("momentum, %s³, body velocity %s: |ΔP| / P after the first frame %.4f, over 1 s %.4f\n", res, v,
-                    length(p1 - p0) / length(p0), length(p30 - p0) / length(p0));
-        EXPECT_LT(length(p30 - p1), 0.01 * length(p1)) << v;
-        EXPECT_LT(length(p30 - p0), 0.01 * length(p0)) << v;
-    }
+    // At 32³ (the body 3.2 cells in radius) in two directions; 40³ and 48³ are in the slow
+    // label (tests/slow/bodies_test.cpp).
+    for (const char* v : {"[0.04, 0, 0]", "[0.04, 0.01, 0]"}) test::expect_body_momentum_held(32, v);
 }
 
 TEST(RigidBody, AViscousLiquidCarriesABodyWithTheMomentumHeld) {

@@ -1,10 +1,12 @@
-// A floating ball at its Archimedes draft stays put (2 s runs, label "slow").
+// A floating ball at its Archimedes draft stays put, and a body shares its momentum with a free
+// ball of liquid at finer grids (1-2 s runs, label "slow").
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
+#include "../sim/body_momentum_case.h"
 
 using namespace flipsim;
 
@@ -40,4 +42,11 @@ TEST(RigidBody, AFloatingBallAtItsDraftStaysPut) {
             std::printf("level %.4f m, seed %d: settled %.2f mm from its start, drift over the last 0.5 s %.3f mm/s, speed at 2 s %.3f mm/s\n",
                         level, seed, 1e3 * length(s.x - x0), 1e3 * length(s.x - x45) / 0.5, 1e3 * length(s.v));
         }
+}
+
+TEST(RigidBody, ABodyAndAFreeBallOfLiquidShareTheirMomentumAtFinerGrids) {
+    // The body 4 and 4.8 cells in radius (before the ledger the loss did not converge: 1.95 %
+    // over the second at 40³).
+    for (const int resolution : {40, 48})
+        for (const char* v : {"[0.04, 0, 0]", "[0.04, 0.01, 0]"}) test::expect_body_momentum_held(resolution, v);
 }
