@@ -166,7 +166,7 @@ class Run {
         io::Checkpoint ck;
         if (o_.resume) ck = open_checkpoint();
         prepare_folder(scene_, out_, o_.resume);
-        sim_ = std::make_unique<Simulation>(scene_);
+        sim_ = std::make_unique<Simulation>(scene_, o_.resume ? SimulationStart::ForRestore : SimulationStart::Seeded);
         if (o_.resume) restore(std::move(ck));
         bodies_path_ = (fs::path(out_) / "bodies.csv").string();
         if (!sim_->bodies().empty() && bodies_csv_.empty()) bodies_csv_ = io::bodies_csv_header();

@@ -60,7 +60,12 @@ TEST(Checkpoint, RestoredStateContinuesBitForBit) {
                 Simulation first(scene);
                 for (int k = 1; k <= stop; ++k) first.advance_frame();
                 SimulationState st = first.state();
-                Simulation resumed(scene);
+                // As a resume builds it (no particles seeded), and once as a seeded one.
+                Simulation resumed(scene, stop == 3 ? SimulationStart::Seeded : SimulationStart::ForRestore);
+                if (stop != 3) {
+                    EXPECT_EQ(std::as_const(resumed).particles().size(), 0u);
+                    EXPECT_THROW(resumed.advance_frame(), std::logic_error);
+                }
                 resumed.restore(std::move(st));
                 EXPECT_EQ(resumed.frame(), stop);
                 for (int k = stop + 1; k <= 7; ++k) {

@@ -167,15 +167,17 @@ TEST(NarrowBand, TheSameBitsForAnyThreadCountAndAcrossARestore) {
         const Array3<float>& y = ck.state.carried[a];
         EXPECT_TRUE(x.size() == y.size() && std::memcmp(x.data(), y.data(), x.count() * sizeof(float)) == 0);
     }
-    Simulation resumed(s);
-    resumed.restore(back.state);
-    for (int f = 4; f < 8; ++f) resumed.advance_frame();
-    EXPECT_TRUE(same(resumed.particles(), one->particles()));
+    for (const SimulationStart start : {SimulationStart::Seeded, SimulationStart::ForRestore}) {
+        Simulation resumed(s, start);
+        resumed.restore(back.state);
+        for (int f = 4; f < 8; ++f) resumed.advance_frame();
+        EXPECT_TRUE(same(resumed.particles(), one->particles()));
+    }
     EXPECT_LT(one->particles().size(), size_t(24 * 24 * 12 * 0.4 * 0.8 * 8));
     // A state without a band does not resume a run with one.
     SimulationState none = half->state();
     none.band = Array3<uint8_t>();
-    Simulation other(s);
+    Simulation other(s, SimulationStart::ForRestore);
     EXPECT_THROW(other.restore(none), InputError);
 }
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 
 #include "flipsim/core/error.h"
 #include "flipsim/core/float_box.h"
@@ -23,7 +24,8 @@
 
 namespace flipsim {
 
-Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) {
+Simulation::Simulation(const Scene& scene, SimulationStart start)
+    : scene_(scene), grid_(scene.grid()), awaiting_restore_(start == SimulationStart::ForRestore) {
     // The volume correction solves with the pressure's CG vectors and multigrid (idle then).
     density_.shared_pcg = &project_.pcg;
     density_.shared_multigrid = &project_.multigrid;
@@ -76,6 +78,19 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
         source_surface_phi(scene_.liquids, grid_, surface_);
         surface_seeded_ = true;
     }
+    vel_.resize(grid_);
+    vel_old_.resize(grid_);
+    valid_.resize(grid_);
+    labels_.resize(grid_.n);
+    phi_.resize(grid_.n);
+    if (awaiting_restore_) {
+        // restore() brings the particles, the band, its carried velocity and attributes.
+        if (narrow_band()) {
+            band_attr_.mask = sp.attributes & (kAttrAge | kAttrSource | kAttrColor);
+            band_attr_.field.assign(size_t(band_attr_.channels()), Array3<float>());
+        }
+        return;
+    }
     if (narrow_band()) {
         // The band from the sources' exact surface, before any particle: the deep cells get
         // none (seeding them all and removing most held the whole liquid's particles at once:
@@ -87,11 +102,6 @@ Simulation::Simulation(const Scene& scene) : scene_(scene), grid_(scene.grid()) 
     }
     particles_ = seed_liquids(scene_.liquids, grid_, sp, &solids_);
     number_new_particles(0);
-    vel_.resize(grid_);
-    vel_old_.resize(grid_);
-    valid_.resize(grid_);
-    labels_.resize(grid_.n);
-    phi_.resize(grid_.n);
     if (narrow_band()) {
         // The deep interior starts carried by the grid with the liquids' own velocity (what its
         // particles' P2G would have given it); the band's particles give theirs.
@@ -506,6 +516,7 @@ void Simulation::restore(SimulationState s) {
         throw InputError("", "", "cannot resume from this state: its particles carry other attributes than the scene's "
                                  "output.particle_attributes");
     particles_ = std::move(s.particles);
+    particles_edited_ = false;  // an edit of the particles restore() replaced is gone with them
     next_id_ = s.next_id;
     frame_ = s.frame;
     time_ = s.time;
@@ -554,6 +565,7 @@ void Simulation::restore(SimulationState s) {
     StageClock clock(ms);
     classify(clock, true, /*constrain_surface=*/false);
     measured_ = true;
+    awaiting_restore_ = false;
 }
 
 ProjectParams Simulation::project_params(double dt) const {
@@ -607,6 +619,7 @@ void Simulation::classify(StageClock& clock, bool volume_fractions, bool constra
 }
 
 SubstepStats Simulation::substep(double dt, double reach) {
+    if (awaiting_restore_) throw std::logic_error("Simulation built ForRestore was stepped before restore()");
     if (particles_edited_) accept_particles("particles()", false);
     SubstepStats st;
     st.dt = dt;
@@ -1171,6 +1184,7 @@ FrameStats Simulation::measure() {
 }
 
 FrameStats Simulation::advance_frame() {
+    if (awaiting_restore_) throw std::logic_error("Simulation built ForRestore was stepped before restore()");
     const auto t0 = std::chrono::steady_clock::now();
     if (particles_edited_) accept_particles("particles()", false);
     FrameStats f;

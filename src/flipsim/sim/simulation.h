@@ -111,9 +111,16 @@ struct StopRequested : std::exception {
     const char* what() const noexcept override { return "a stop was requested"; }
 };
 
+/// How a simulation starts: seeded from the scene's liquids, or without particles for restore()
+/// to fill (a resume: seeding the scene first held all its particles beside the checkpoint's
+/// and took 40 s at 256³, for nothing).
+enum class SimulationStart { Seeded, ForRestore };
+
 class Simulation {
   public:
-    explicit Simulation(const Scene& scene);
+    /// With SimulationStart::ForRestore, restore() must come before the first advance_frame()
+    /// or substep(), which refuse (std::logic_error) until it does.
+    explicit Simulation(const Scene& scene, SimulationStart start = SimulationStart::Seeded);
     // The placed obstacles point into scene_, so a copy would point into the original.
     Simulation(const Simulation&) = delete;
     Simulation& operator=(const Simulation&) = delete;
@@ -276,6 +283,7 @@ class Simulation {
     Array3<float> viscous_solid_;  ///< the solids' SDF the viscous solve reads (the bodies' shells left out)
     std::vector<RigidBodyState> body_placed_;  ///< each body as the solid grid placed it
     std::vector<Vec3d> body_velocity_;         ///< each body's velocity after its contacts
+    bool awaiting_restore_ = false;            ///< built ForRestore and not restored yet
     BodyLedger ledger_;                        ///< what each body's particles received this substep
     MacArrays<float> p2g_weights_;             ///< P2G's Σ w per face, with rigid bodies only (the ledger's masses)
     std::vector<Vec3d> push_impulses_;         ///< the push-out's, per obstacle
