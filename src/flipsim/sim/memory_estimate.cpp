@@ -200,11 +200,14 @@ MemoryEstimate estimate_memory(const Scene& s) {
                           12.0 * double(e.cells) + 8.0 * double(s.grid().n.y) * double(s.grid().n.z);
     }
     // The preview (src/render): the image and its samples (40 B a pixel), Embree's device and
-    // its scene of the mesh (or of the particles, 8 B each, when there is no surface): measured
-    // 37 to 45 MiB on the dam break at 64³ and 96³, with a mesh or with particles.
+    // its scene of the mesh, or of the particles when there is no surface: their points and
+    // the BVH over them, 48 B a particle. Measured on the dam break (2026-12-25, peak RSS with
+    // the preview of particles less without any surface, VDB or preview): 61, 120 and 273 MiB at
+    // 64³, 96³ and 128³ (0.67, 2.3 and 5.4 M particles: 32 MiB and 40-47 B a particle), where
+    // 8 B a particle had put the estimate 3 and 5 % below the peak at 96³ and 128³.
     if (s.output.preview.enabled)
         e.surface_bytes += 32.0 * 1024 * 1024 + 40.0 * double(s.output.preview.width) * double(s.output.preview.height) +
-                           (s.output.surface.enabled ? 0.0 : 8.0 * double(e.particles));
+                           (s.output.surface.enabled ? 0.0 : 48.0 * double(e.particles));
     // Whitewater: two frames' fields read back (17 B a cell each), and its particles (29 B each
     // in the file, 29 in memory, a keep flag and the rows' new ones: 64 B) up to the cap.
     if (s.output.whitewater.enabled)
