@@ -7,9 +7,8 @@
 
 namespace flipsim {
 
-
-void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
-                      double particle_mass, BodyLedger& L) {
+void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const GridSpec& g,
+                      const MacVelocity& p2g, const MacArrays<float>& weight_sums, double particle_mass, BodyLedger& L) {
     L.bodies = bodies;
     L.faces.clear();
     L.owed.assign(bodies.size(), Vec3d());
@@ -74,10 +73,14 @@ void charge_projection(const FaceWeights& weights, const CellLabels& labels, con
         const uint8_t l0 = labels(c0.x, c0.y, c0.z), l1 = labels(at.x, at.y, at.z);
         // The projection's mass of the face: θ = 1 between two FLUID cells, the ghost fluid's
         // liquid fraction at the surface (the value its gradient update read), none elsewhere.
+        auto theta_of = [&](const Index3& c, int side) {
+            const int32_t u = A.unknown_of_cell[g.cell_index(c.x, c.y, c.z)];
+            return u >= 0 ? double(A.theta[a][side][size_t(u)]) : 0.0;
+        };
         double theta = 0.0;
         if (l0 == kFluid && l1 == kFluid) theta = 1.0;
-        else if (l0 == kFluid && l1 == kAir) theta = A.theta[a][1][size_t(A.unknown_of_cell[g.cell_index(c0.x, c0.y, c0.z)])];
-        else if (l0 == kAir && l1 == kFluid) theta = A.theta[a][0][size_t(A.unknown_of_cell[g.cell_index(at.x, at.y, at.z)])];
+        else if (l0 == kFluid && l1 == kAir) theta = theta_of(c0, 1);
+        else if (l0 == kAir && l1 == kFluid) theta = theta_of(at, 0);
         if (theta <= 0.0) continue;
         const double change = double(vel[a][f.index]) - double(saved[a][f.index]);
         L.owed[f.body][a] += density * w * theta * dx3 * change;

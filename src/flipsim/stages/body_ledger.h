@@ -47,8 +47,8 @@ struct BodyLedger {
 /// After P2G: the faces within reach of each rigid body (each face to its nearest body) that
 /// some particle reaches, with their P2G velocity and mass (`weight_sums` from P2G, times the
 /// particle mass).
-void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const GridSpec& g, const MacVelocity& p2g, const MacArrays<float>& weight_sums,
-                      double particle_mass, BodyLedger& L);
+void open_body_ledger(const SolidStep& solids, const std::vector<size_t>& bodies, const GridSpec& g,
+                      const MacVelocity& p2g, const MacArrays<float>& weight_sums, double particle_mass, BodyLedger& L);
 
 /// After the projections: adds what they charged the liquid on the ledger's faces.
 void charge_projection(const FaceWeights& weights, const CellLabels& labels, const PoissonSystem& A,
