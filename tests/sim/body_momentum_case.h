@@ -8,6 +8,7 @@
 
 #include "flipsim/sim/simulation.h"
 #include "io/scene_json.h"
+#include "../test_util.h"
 
 namespace flipsim::test {
 
@@ -26,12 +27,7 @@ inline void expect_body_momentum_held(int resolution, const char* velocity) {
                                    "momentum.json"));
     const double m = sim.particle_mass();
     const double mb = sim.scene().obstacles[0].motion.rigid.mass.mass;
-    auto liquid = [&] {
-        Vec3d s;
-        const Particles& p = std::as_const(sim).particles();
-        for (size_t i = 0; i < p.size(); ++i) s += p.velocity(i);
-        return s * m;
-    };
+    auto liquid = [&] { return momentum(std::as_const(sim).particles(), m); };
     auto total = [&] { return liquid() + sim.bodies()[0].state.v * mb; };
     const Vec3d p0 = total();
     sim.advance_frame();

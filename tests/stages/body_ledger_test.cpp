@@ -16,14 +16,6 @@
 
 using namespace flipsim;
 
-namespace {
-Vec3d total_momentum(const Particles& p) {
-    Vec3d s;
-    for (size_t i = 0; i < p.size(); ++i) s += p.velocity(i);
-    return s;
-}
-}  // namespace
-
 TEST(BodyLedger, WhatItTakesBeforeG2PIsWhatG2PHandsTheParticles) {
     const Scene scene = io::parse_scene(R"({"domain": {"min": [0,0,0], "max": [0.4,0.4,0.4], "resolution": 20},
         "liquids": [{"shape": "sphere", "center": [0.2,0.21,0.19], "radius": 0.15}],
@@ -68,10 +60,10 @@ TEST(BodyLedger, WhatItTakesBeforeG2PIsWhatG2PHandsTheParticles) {
                 vel[f.axis][f.index] += u(rng);
                 saved[f.axis][f.index] += 0.5f * u(rng);
             }
-            const Vec3d before = total_momentum(p);
+            const Vec3d before = test::momentum(p, 1.0);
             charge_transfer(vel, saved, flip, L);
             grid_to_particles(vel, saved, flip, g, p);
-            const Vec3d handed = total_momentum(p) - before;
+            const Vec3d handed = test::momentum(p, 1.0) - before;
             const Vec3d taken = L.owed[0];
             // Against a change of some hundreds: float velocities, double sums.
             EXPECT_GT(length(handed), 10.0);

@@ -568,6 +568,10 @@ void Simulation::restore(SimulationState s) {
     awaiting_restore_ = false;
 }
 
+void Simulation::refuse_before_restore() const {
+    if (awaiting_restore_) throw std::logic_error("Simulation built ForRestore was stepped before restore()");
+}
+
 ProjectParams Simulation::project_params(double dt) const {
     ProjectParams pp;
     pp.solver = scene_.solver.pressure_solver;
@@ -619,7 +623,7 @@ void Simulation::classify(StageClock& clock, bool volume_fractions, bool constra
 }
 
 SubstepStats Simulation::substep(double dt, double reach) {
-    if (awaiting_restore_) throw std::logic_error("Simulation built ForRestore was stepped before restore()");
+    refuse_before_restore();
     if (particles_edited_) accept_particles("particles()", false);
     SubstepStats st;
     st.dt = dt;
@@ -1184,7 +1188,7 @@ FrameStats Simulation::measure() {
 }
 
 FrameStats Simulation::advance_frame() {
-    if (awaiting_restore_) throw std::logic_error("Simulation built ForRestore was stepped before restore()");
+    refuse_before_restore();
     const auto t0 = std::chrono::steady_clock::now();
     if (particles_edited_) accept_particles("particles()", false);
     FrameStats f;

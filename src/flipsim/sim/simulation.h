@@ -355,6 +355,8 @@ class Simulation {
     void add_to_volume_targets(int64_t net_particles);
     /// Whether any obstacle is `which`.
     bool any_obstacle(bool (*which)(const Obstacle&)) const;
+    /// std::logic_error while a simulation built ForRestore has not been restored.
+    void refuse_before_restore() const;
     uint32_t next_id_ = 0;
     /// Numbers the particles from `first` on with fresh ids (with the id attribute).
     void number_new_particles(size_t first);
