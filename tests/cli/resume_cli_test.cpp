@@ -299,11 +299,16 @@ TEST(ResumeCli, AFolderThatBecomesUnwritableStopsTheRunNamingTheFile) {
     // "cannot write '.../particles/frame_N.ply': Not a directory" (or, if the folder went while
     // a file was open in it, "cannot rename '...tmp' to '.../frame_N.ply': Not a directory"; or,
     // if a checkpoint read its frame's velocities back between the folder's going and the file's
-    // coming, "cannot read '.../frame_N.ply': No such file or directory").
+    // coming, "cannot read '.../frame_N.ply': No such file or directory", or, reading them back
+    // once the file stood in its place, "cannot read back frame N's velocities for its checkpoint:
+    // .../frame_N.ply: cannot open PLY file: Not a directory").
     EXPECT_EQ(err.find("flipsim: cannot "), 0u) << err;
     EXPECT_NE(err.find(d + "/m/particles/frame_"), std::string::npos) << err;
-    EXPECT_TRUE(err.find(".ply': Not a directory") != std::string::npos || err.find(".ply': No such file or directory") != std::string::npos)
-        << err;
+    const bool named_why = err.find(".ply': Not a directory") != std::string::npos ||
+                           err.find(".ply': No such file or directory") != std::string::npos ||
+                           err.find(".ply: cannot open PLY file: Not a directory") != std::string::npos ||
+                           err.find(".ply: cannot open PLY file: No such file or directory") != std::string::npos;
+    EXPECT_TRUE(named_why) << err;
     EXPECT_NE(err.find("flipsim run --resume " + d + "/m"), std::string::npos) << err;
     EXPECT_EQ(err.find("internal error"), std::string::npos) << err;
 
