@@ -41,7 +41,7 @@ TEST(Memory, EstimateBoundsThePeakOfARealRun) {
     // `flipsim run` keeps (Cli.MemoryEstimateBoundsTheRunCommandsPeak checks those) and without
     // the program's libraries that it links (OpenVDB, Embree), and without its preview (the
     // scene has no surface output; the estimate counts the preview there).
-    const double simulation_alone = e.peak_bytes - 1.15 * e.snapshot_bytes - 1.15 * e.surface_bytes - e.fixed_bytes;
+    const double simulation_alone = e.peak_bytes - kHeapSlack * e.snapshot_bytes - kHeapSlack * e.surface_bytes - e.fixed_bytes;
     EXPECT_GE(simulation_alone + 8.0 * 1048576.0, 0.95 * measured);
     EXPECT_LE(simulation_alone + 8.0 * 1048576.0, 1.6 * measured);
 }

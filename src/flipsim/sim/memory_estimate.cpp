@@ -60,12 +60,13 @@ double surface_slab_bytes(const Scene& s) {
     return 4.0 * slabs * double(n.x * scale) * double(n.y * scale) * double(cells * scale);
 }
 
-/// The surface output's structures that grow with the surface's area (its tree, the mesher's
-/// buffers, the mesh and its file bytes): fitted in estimate_memory's comment.
+/// The surface output's structures kept between frames and those that grow with the surface's
+/// area (its tree, the mesher's buffers, the mesh and its file bytes): fitted in
+/// estimate_memory's comment.
 double surface_area_bytes(const Scene& s) {
     const Index3 n = s.grid().n;
     const double side = double(std::max({n.x, n.y, n.z})) * double(s.output.surface.resolution_scale);
-    return 4500.0 * side * side;
+    return 16.0 * 1024 * 1024 + 200.0 * side * side;
 }
 
 }  // namespace
@@ -76,7 +77,7 @@ double memory_lower_bound(const Scene& s) {
     if (s.output.surface.enabled || s.output.vdb) {  // estimate_memory's surface terms that need no particle count
         surface = surface_slab_bytes(s) + surface_area_bytes(s);
     }
-    return 1.15 * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
+    return kHeapSlack * (grid_bytes_per_cell(s) * cells + surface) + 36.0 * 1024 * 1024;
 }
 
 double attribute_bytes(uint32_t attributes, bool in_file) {
@@ -181,17 +182,15 @@ MemoryEstimate estimate_memory(const Scene& s) {
     // Surfacing (src/surface) holds, while a frame is written: a float per voxel of the slabs of
     // cells being built (surface_slab_bytes), and near the surface the sparse tree, the
     // mesher's buffers, the mesh and its file bytes, which glibc keeps in the heap between
-    // frames up to 32 MiB each (cli/main.cpp): these grow with the surface's area, not the volume. Fitted to the
-    // default dam break at 96³ over 40 frames (its splash): every output (particles, surface,
-    // VDB, preview) took 216 MiB of the peak RSS (717 against 501 MiB without outputs, with
-    // one malloc arena; 323 MiB, 871 against 548, with the output thread's own), as 4.5 kB per
-    // (n·scale)², n the largest resolution, with the preview's, the particles' and the state
-    // copy's terms and the 15 % slack: 759 MiB estimated, 6 % over (764 with the correction's 26 B a cell). (5.5 kB before the single
-    // arena; 3.5 kB beside a float per voxel of the whole fine grid, which the slabs no longer
-    // hold.) Since the arrays grow tight (core/heap.h) that run peaks at 617 MiB against 728
-    // estimated (+18 %); the fit was left as it was. Plus a cell index per particle and the cell-centred velocity
-    // at its active cells (surface::CellVelocity: 16 B each, the liquid and a layer around it,
-    // counted as twice the liquid cells; it was 13 B every cell, dense).
+    // frames up to 32 MiB each (cli/main.cpp): 16 MiB and 200 B per (n·scale)², n the largest
+    // resolution (surface_area_bytes). Fitted (2026-12-25, docs/performance.md "Each output's
+    // share") to the default dam break with surface and VDB but no preview against nothing but
+    // particles: 26, 35 and about 0 MiB more peak RSS at 64³ (60 frames), 96³ (40) and 128³
+    // (40), since the copy's dropped velocities (below) make room for most of it. (It was
+    // 4.5 kB per (n·scale)², fitted with every output on, so it held the preview's mesh too.)
+    // Plus a cell index per particle and the cell-centred velocity at its active cells
+    // (surface::CellVelocity: 16 B each, the liquid and a layer around it, counted as twice the
+    // liquid cells; it was 13 B every cell, dense).
     if (s.output.surface.enabled || s.output.vdb) {
         // The tracked surface's blend: its copy (4 B; the blend reads it in place), the
         // curvature weights and their minimum (8 B) per cell.
@@ -200,14 +199,18 @@ MemoryEstimate estimate_memory(const Scene& s) {
                           12.0 * double(e.cells) + 8.0 * double(s.grid().n.y) * double(s.grid().n.z);
     }
     // The preview (src/render): the image and its samples (40 B a pixel), Embree's device and
-    // its scene of the mesh, or of the particles when there is no surface: their points and
-    // the BVH over them, 48 B a particle. Measured on the dam break (2026-12-25, peak RSS with
-    // the preview of particles less without any surface, VDB or preview): 61, 120 and 273 MiB at
-    // 64³, 96³ and 128³ (0.67, 2.3 and 5.4 M particles: 32 MiB and 40-47 B a particle), where
-    // 8 B a particle had put the estimate 3 and 5 % below the peak at 96³ and 128³.
+    // its scene of the mesh (its vertices, triangles and BVH, beside the mesh the writer holds
+    // while it draws), or of the particles when there is no surface: their points and the BVH
+    // over them. Measured on the dam break (2026-12-25, docs/performance.md "Each output's
+    // share"): the preview of the mesh took 61, 152 and 331 MiB of the peak RSS at 64³ (60
+    // frames), 96³ (40) and 128³ (40) over the run with surface and VDB alone; its mesh is
+    // the splash's, whose droplets finer grids resolve more of, so it grows with the liquid
+    // rather than with the surface's area: 24 MiB and 250 B per estimated liquid cell (166,
+    // 274 and 300 B measured). The preview of particles took 61, 120 and 273 MiB over nothing
+    // but particles at 64³, 96³ and 128³ (20 frames): 24 MiB and 36 B a particle.
     if (s.output.preview.enabled)
-        e.surface_bytes += 32.0 * 1024 * 1024 + 40.0 * double(s.output.preview.width) * double(s.output.preview.height) +
-                           (s.output.surface.enabled ? 0.0 : 48.0 * double(e.particles));
+        e.surface_bytes += 24.0 * 1024 * 1024 + 40.0 * double(s.output.preview.width) * double(s.output.preview.height) +
+                           (s.output.surface.enabled ? 250.0 * double(e.liquid_cells) : 36.0 * double(e.particles));
     // Whitewater: two frames' fields read back (17 B a cell each), and its particles (29 B each
     // in the file, 29 in memory, a keep flag and the rows' new ones: 64 B) up to the cap.
     if (s.output.whitewater.enabled)
@@ -248,9 +251,9 @@ MemoryEstimate estimate_memory(const Scene& s) {
         }
     }
     // Allocator slack (the holes a heap keeps between blocks under 32 MiB) and the sixteenth
-    // growing arrays keep spare (core/heap.h resize_tight): 15 % on top.
+    // growing arrays keep spare (core/heap.h resize_tight): kHeapSlack on top.
     const double steady =
-        1.15 * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes) + e.mesh_bytes;
+        kHeapSlack * (e.particle_bytes + e.grid_bytes + e.solver_bytes + e.surface_bytes + e.snapshot_bytes) + e.mesh_bytes;
     // Seeding holds per-row buffers (grown by doubling) and the final arrays at once.
     const double seeding = (72.0 + 3 * affine) * double(e.particles) + (solid_bytes_per_cell(s) + 12.0) * double(e.cells);
     e.peak_bytes = std::max(steady, seeding + e.mesh_bytes) + e.fixed_bytes;

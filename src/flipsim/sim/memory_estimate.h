@@ -29,6 +29,14 @@ struct MemoryEstimate {
 
 MemoryEstimate estimate_memory(const Scene& scene);
 
+/// What the estimate adds for the allocator on top of the arrays it counts: the holes a heap
+/// keeps between blocks under 32 MiB (cli/main.cpp's mallopt) and the sixteenth growing arrays
+/// keep spare (core/heap.h resize_tight). The default dam break at 128³ over 40 frames, nothing
+/// but particles written, peaked at 950 and 1,049 MiB RSS in two runs, where heaptrack saw
+/// 742 MiB live at most (the counted arrays: 818 MiB): 15 % had left the estimate below the
+/// second run's peak.
+inline constexpr double kHeapSlack = 1.2;
+
 /// A lower bound on estimate_memory's peak_bytes that needs no particle count (the grids, the
 /// surface output and the program alone): instant at any size, so a scene that cannot fit is
 /// refused before the count, which takes a minute at 1024³.
