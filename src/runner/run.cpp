@@ -314,6 +314,9 @@ class Run {
             }
             if (renderer_) {
                 // The same mesh (float, as the PLY holds it) or particles `flipsim render` reads back.
+                // Its vertex velocities are in its file and the preview does not draw them: they
+                // go before Embree's copy of the mesh and its tree are built beside it.
+                std::vector<std::array<float, 3>>().swap(mesh.velocities);
                 const auto tp = std::chrono::steady_clock::now();
                 render::PreviewContent content;
                 if (output.surface.enabled) content.liquid = &mesh;
