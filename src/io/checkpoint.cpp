@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "flipsim/core/error.h"
+#include "io/input_file.h"
 #include "io/output.h"
 #include "io/scene_json.h"
 
@@ -236,7 +237,7 @@ void write_checkpoint_file(const std::string& path, const Checkpoint& c) {
 
 Checkpoint read_checkpoint(const std::string& path) {
     std::ifstream in(path, std::ios::binary | std::ios::ate);
-    if (!in) throw InputError(path, "", "cannot open checkpoint");
+    if (!in) throw InputError(path, "", cannot_open("checkpoint"));
     // Read straight into one buffer of the file's size: through a string stream the bytes were
     // held up to three times (its doubling buffer and the copy str() returns) beside the state
     // decoded from them (1.2 GB of file at 256³; a resume's peak there is still the scene's

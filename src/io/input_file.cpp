@@ -1,5 +1,7 @@
 #include "io/input_file.h"
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -19,6 +21,12 @@ std::string read_input_file(const std::string& path, const std::string& kind) {
     std::stringstream ss;
     ss << in.rdbuf();
     return ss.str();
+}
+
+std::string cannot_open(const char* what) {
+    const int why = errno;
+    std::string m = std::string("cannot open ") + what;
+    return why != 0 ? m + ": " + std::strerror(why) : m;
 }
 
 }  // namespace flipsim::io

@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <bit>
-#include <cerrno>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 #include <vector>
 
 #include "flipsim/core/error.h"
+#include "io/input_file.h"
 #include "io/output.h"
 
 namespace flipsim::io {
@@ -19,12 +19,6 @@ namespace {
 
 /// Records a streamed write or read-back handles at a time (64 Ki: a few MB of buffer).
 constexpr size_t kChunk = size_t(1) << 16;
-
-/// Why an ifstream just failed to open, from errno (which libstdc++'s filebuf leaves as open(2) set it).
-std::string cannot_open_reason() {
-    const int why = errno;
-    return why != 0 ? std::string("cannot open PLY file: ") + std::strerror(why) : std::string("cannot open PLY file");
-}
 
 const char* kProps[15] = {"x", "y", "z", "vx", "vy", "vz", "cxx", "cxy", "cxz", "cyx", "cyy", "cyz", "czx", "czy", "czz"};
 
@@ -111,7 +105,7 @@ void write_particles_ply(const std::string& path, const Particles& p, const std:
 
 Particles read_particles_ply(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
-    if (!in) throw InputError(path, "", cannot_open_reason());
+    if (!in) throw InputError(path, "", cannot_open("PLY file"));
     return read_particles_ply(in, path);
 }
 
@@ -222,7 +216,7 @@ Particles read_particles_ply(std::istream& in, const std::string& path) {
 
 void read_particle_velocities(const std::string& path, Particles& p) {
     std::ifstream in(path, std::ios::binary);
-    if (!in) throw InputError(path, "", cannot_open_reason());
+    if (!in) throw InputError(path, "", cannot_open("PLY file"));
     const CacheHeader h = read_cache_header(in, path);
     if (h.count != p.size())
         throw InputError(path, "", "holds " + std::to_string(h.count) + " particles, not the frame's " + std::to_string(p.size()) +

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "flipsim/core/error.h"
+#include "io/input_file.h"
 #include "io/output.h"
 
 namespace flipsim::surface {
@@ -137,7 +138,7 @@ void write_mesh_file(const std::string& path, const SurfaceMesh& m, MeshFormat f
 
 SurfaceMesh read_mesh_ply(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
-    if (!in) throw InputError(path, "", "cannot open PLY file");
+    if (!in) throw InputError(path, "", io::cannot_open("PLY file"));
     return read_mesh_ply(in, path);
 }
 
@@ -214,7 +215,7 @@ SurfaceMesh read_mesh_ply(std::istream& in, const std::string& path) {
 
 SurfaceMesh read_mesh_obj(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
-    if (!in) throw InputError(path, "", "cannot open OBJ file");
+    if (!in) throw InputError(path, "", io::cannot_open("OBJ file"));
     return read_mesh_obj(in, path);
 }
 

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "flipsim/core/error.h"
+#include "io/input_file.h"
 #include "io/output.h"
 #include "surface/frame_outputs.h"
 #include "surface/surface.h"
@@ -44,7 +45,7 @@ std::string encode_ply(const Diffuse& d, const std::string& comment) {
 
 Diffuse read_ply(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
-    if (!in) throw InputError(path, "", "cannot open whitewater PLY file");
+    if (!in) throw InputError(path, "", io::cannot_open("whitewater PLY file"));
     return read_ply(in, path);
 }
 
